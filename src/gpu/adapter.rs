@@ -1,0 +1,47 @@
+//! Adapter choice: `UVO_ADAPTER=<substring>` overrides; otherwise discrete >
+//! integrated > virtual > software (CPU) > other.
+
+use anyhow::{bail, Result};
+
+/// The message for a machine with no usable adapter: it says how to get one.
+pub const NO_ADAPTER_HELP: &str = "no GPU adapter found (Vulkan, Metal or DX12).\n\
+On Linux without a GPU, install the Vulkan software driver (Mesa lavapipe):\n    \
+sudo apt-get install -y mesa-vulkan-drivers libvulkan1\n\
+then run again; `uvo info` shows the adapter that will be used.";
+
+fn rank(t: wgpu::DeviceType) -> u32 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Cpu => 3,
+        wgpu::DeviceType::Other => 4,
+    }
+}
+
+/// Picks one adapter from the list, by `UVO_ADAPTER` when set.
+pub fn choose(adapters: Vec<wgpu::Adapter>, wanted: Option<&str>) -> Result<wgpu::Adapter> {
+    let compute_capable: Vec<wgpu::Adapter> = adapters
+        .into_iter()
+        .filter(|a| a.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS))
+        .collect();
+    if compute_capable.is_empty() {
+        bail!("{NO_ADAPTER_HELP}");
+    }
+    if let Some(w) = wanted.filter(|w| !w.is_empty()) {
+        let lw = w.to_lowercase();
+        let names: Vec<String> = compute_capable.iter().map(|a| a.get_info().name).collect();
+        return compute_capable
+            .into_iter()
+            .find(|a| a.get_info().name.to_lowercase().contains(&lw))
+            .ok_or_else(|| anyhow::anyhow!("UVO_ADAPTER={w:?} matches no adapter; available: {}", names.join(", ")));
+    }
+    let mut v = compute_capable;
+    v.sort_by_key(|a| {
+        let i = a.get_info();
+        // Prefer Vulkan/Metal/DX12 over GL for the same device type.
+        let backend = if i.backend == wgpu::Backend::Gl { 1 } else { 0 };
+        (rank(i.device_type), backend)
+    });
+    Ok(v.into_iter().next().expect("non-empty"))
+}

@@ -1,0 +1,128 @@
+//! The one way work reaches the GPU: a [`KernelSpec`] names a WGSL entry
+//! point, [`Gpu::dispatch`] binds buffers to it once and yields a recorded
+//! [`Dispatch`]; lists of dispatches are encoded into one compute pass and
+//! submitted at once ([`Gpu::submit`]). Compiled plans are such lists.
+//!
+//! Binding convention for every kernel in `shaders/`: `@group(0)
+//! @binding(0)` is a uniform block of parameters (u32/i32/f32 words), and
+//! `@binding(1..)` are the storage buffers in the order passed. At most 8
+//! storage buffers (the portable limit).
+
+use super::Gpu;
+use anyhow::{bail, Result};
+
+/// A WGSL entry point with its `override` constants.
+#[derive(Clone, Debug)]
+pub struct KernelSpec {
+    /// A name unique per WGSL source, e.g. `"conv2d"`.
+    pub shader: &'static str,
+    pub source: &'static str,
+    pub entry: &'static str,
+    pub constants: Vec<(&'static str, f64)>,
+}
+
+impl KernelSpec {
+    pub fn new(shader: &'static str, source: &'static str, entry: &'static str) -> Self {
+        Self { shader, source, entry, constants: Vec::new() }
+    }
+
+    pub fn with(mut self, name: &'static str, value: f64) -> Self {
+        self.constants.push((name, value));
+        self
+    }
+}
+
+/// One recorded dispatch: pipeline, bind group (created once) and grid.
+#[derive(Clone)]
+pub struct Dispatch {
+    pub label: &'static str,
+    pub pipeline: wgpu::ComputePipeline,
+    pub bind_group: wgpu::BindGroup,
+    pub workgroups: [u32; 3],
+}
+
+/// Maximum number of storage buffers per kernel.
+pub const MAX_STORAGE_BINDINGS: usize = 8;
+
+impl Gpu {
+    /// Records a dispatch of `spec` over `workgroups`, with `params` as the
+    /// uniform block (binding 0) and `buffers` as storage bindings 1...
+    pub fn dispatch(
+        &self,
+        spec: &KernelSpec,
+        params: &[u32],
+        buffers: &[&wgpu::Buffer],
+        workgroups: [u32; 3],
+    ) -> Result<Dispatch> {
+        if buffers.len() > MAX_STORAGE_BINDINGS {
+            bail!("kernel {}::{} binds {} storage buffers (max {MAX_STORAGE_BINDINGS})", spec.shader, spec.entry, buffers.len());
+        }
+        let max = self.limits.max_compute_workgroups_per_dimension;
+        if workgroups.iter().any(|&w| w > max) {
+            bail!("kernel {}::{} grid {:?} exceeds the adapter's {max} workgroups per dimension", spec.shader, spec.entry, workgroups);
+        }
+        let pipeline = self.pipelines.get(&self.device, spec.shader, spec.source, spec.entry, &spec.constants);
+        // Uniform blocks are 16-byte aligned; pad the words.
+        let mut words = params.to_vec();
+        while words.is_empty() || words.len() % 4 != 0 {
+            words.push(0);
+        }
+        let uniform = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("uvo.params"),
+            size: (words.len() * 4) as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        self.queue.write_buffer(&uniform, 0, bytemuck::cast_slice(&words));
+        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() }];
+        for (i, b) in buffers.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry { binding: (i + 1) as u32, resource: b.as_entire_binding() });
+        }
+        let layout = pipeline.get_bind_group_layout(0);
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(spec.entry),
+            layout: &layout,
+            entries: &entries,
+        });
+        Ok(Dispatch { label: spec.entry, pipeline, bind_group, workgroups })
+    }
+
+    /// Encodes `dispatches` in order into one compute pass and submits once.
+    /// Storage writes of one dispatch are visible to the next (WebGPU orders
+    /// dispatches within a pass).
+    pub fn submit(&self, dispatches: &[Dispatch]) -> wgpu::SubmissionIndex {
+        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.submit") });
+        encode(&mut enc, dispatches);
+        self.queue.submit([enc.finish()])
+    }
+
+    /// Submits and waits.
+    pub fn run(&self, dispatches: &[Dispatch]) -> Result<()> {
+        self.submit(dispatches);
+        self.wait()
+    }
+}
+
+/// Encodes dispatches into an existing encoder (one compute pass).
+pub fn encode(enc: &mut wgpu::CommandEncoder, dispatches: &[Dispatch]) {
+    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("uvo.pass"), timestamp_writes: None });
+    for d in dispatches {
+        if d.workgroups.iter().any(|&w| w == 0) {
+            continue;
+        }
+        pass.set_pipeline(&d.pipeline);
+        pass.set_bind_group(0, &d.bind_group, &[]);
+        pass.dispatch_workgroups(d.workgroups[0], d.workgroups[1], d.workgroups[2]);
+    }
+}
+
+/// Splits a 1-D count of workgroups into a grid within the per-dimension
+/// limit; kernels rebuild the linear index as `x + y * nx` (nx = grid x).
+pub fn grid_1d(workgroups: u32, max_per_dim: u32) -> [u32; 3] {
+    if workgroups <= max_per_dim {
+        [workgroups, 1, 1]
+    } else {
+        let y = workgroups.div_ceil(max_per_dim);
+        [workgroups.div_ceil(y), y, 1]
+    }
+}

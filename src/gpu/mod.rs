@@ -1,0 +1,12 @@
+//! The device layer: adapter choice, device and limits, pipeline cache,
+//! buffer pool, readback.
+
+pub mod adapter;
+pub mod context;
+pub mod info;
+pub mod kernel;
+pub mod pipeline_cache;
+pub mod pool;
+
+pub use context::Gpu;
+pub use kernel::{Dispatch, KernelSpec};

@@ -1,0 +1,10 @@
+//! uvo: a GPU compute engine on wgpu that trains and runs deep visual
+//! odometry with calibrated uncertainty (the UVO method).
+//!
+//! Layers, bottom-up (see `DESIGN.md` of the project): `gpu` (device),
+//! `tensor`, `ops` (WGSL kernels), `graph` (tape, autodiff, plans),
+//! `reference` (f64 CPU oracle), `lie` (CPU SE(3)), and the application
+//! layers above them.
+
+pub mod gpu;
+pub mod lie;

@@ -1,0 +1,110 @@
+//! KITTI pose files: one line per frame, 12 numbers, `[R | t]` row-major.
+//! Errors name the file and the 1-based line.
+
+use super::se3::Pose;
+use anyhow::{bail, Context, Result};
+use std::io::Write;
+use std::path::Path;
+
+/// Rotation blocks further than this from orthonormal are refused.
+pub const ORTHONORMAL_TOLERANCE: f64 = 1e-3;
+
+/// Parses whitespace-separated numbers of one line; names file and line on error.
+pub fn parse_numbers(text: &str, path: &Path, line_no: usize) -> Result<Vec<f64>> {
+    text.split_whitespace()
+        .enumerate()
+        .map(|(k, tok)| {
+            let v: f64 = tok.parse().map_err(|_| {
+                anyhow::anyhow!("{}:{}: field {} is not a number: {:?}", path.display(), line_no, k + 1, tok)
+            })?;
+            if !v.is_finite() {
+                bail!("{}:{}: field {} is not finite ({})", path.display(), line_no, k + 1, tok);
+            }
+            Ok(v)
+        })
+        .collect()
+}
+
+/// Parses the text of a KITTI pose file (blank lines are not allowed in the
+/// middle; a trailing newline is fine).
+pub fn parse_poses(text: &str, path: &Path) -> Result<Vec<Pose>> {
+    let mut poses = Vec::new();
+    let lines: Vec<&str> = text.lines().collect();
+    let last_nonblank = lines.iter().rposition(|l| !l.trim().is_empty());
+    let Some(last) = last_nonblank else {
+        bail!("{}: empty pose file", path.display());
+    };
+    for (i, line) in lines[..=last].iter().enumerate() {
+        let line_no = i + 1;
+        let v = parse_numbers(line, path, line_no)?;
+        if v.len() != 12 {
+            bail!("{}:{}: expected 12 numbers (3x4 [R|t] row-major), found {}", path.display(), line_no, v.len());
+        }
+        let arr: [f64; 12] = v.try_into().expect("length checked");
+        let pose = Pose::from_kitti_row(&arr);
+        let err = pose.orthonormality_error();
+        if err > ORTHONORMAL_TOLERANCE {
+            bail!(
+                "{}:{}: rotation block is not a rotation (orthonormality error {:.3e} > {:.0e})",
+                path.display(),
+                line_no,
+                err,
+                ORTHONORMAL_TOLERANCE
+            );
+        }
+        poses.push(pose);
+    }
+    Ok(poses)
+}
+
+pub fn read_poses(path: &Path) -> Result<Vec<Pose>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read pose file", path.display()))?;
+    parse_poses(&text, path)
+}
+
+/// Formats poses as KITTI lines (`%e`-style, as the devkit writes them).
+pub fn format_poses(poses: &[Pose]) -> String {
+    let mut s = String::with_capacity(poses.len() * 160);
+    for p in poses {
+        let row = p.to_kitti_row();
+        let parts: Vec<String> = row.iter().map(|v| format!("{:.9e}", v)).collect();
+        s.push_str(&parts.join(" "));
+        s.push('\n');
+    }
+    s
+}
+
+/// Writes a file atomically (temp file in the same folder, then rename), so
+/// that a failure never leaves a partial file behind.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().with_context(|| format!("{}: not a file path", path.display()))?;
+    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+        f.write_all(bytes).with_context(|| format!("{}: cannot write", tmp.display()))?;
+        f.sync_all().ok();
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot rename into place", path.display()))?;
+    Ok(())
+}
+
+pub fn write_poses(path: &Path, poses: &[Pose]) -> Result<()> {
+    write_atomic(path, format_poses(poses).as_bytes())
+}
+
+/// Relative poses `T_i = P_{i-1}^-1 P_i` for i = 1..N-1.
+pub fn relative_poses(global: &[Pose]) -> Vec<Pose> {
+    global.windows(2).map(|w| w[0].inverse() * w[1]).collect()
+}
+
+/// Global poses from relative ones, frame 0 at identity: `P_i = P_{i-1} T_i`.
+pub fn chain(relative: &[Pose]) -> Vec<Pose> {
+    let mut out = Vec::with_capacity(relative.len() + 1);
+    out.push(Pose::identity());
+    for t in relative {
+        let next = out.last().expect("non-empty") * t;
+        out.push(next);
+    }
+    out
+}

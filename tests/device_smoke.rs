@@ -1,0 +1,35 @@
+//! The device layer end to end: a dispatch with parameters and two storage
+//! buffers, read back through staging.
+
+use uvo::gpu::{Gpu, KernelSpec};
+
+const SAXPY: &str = r#"
+struct Params { n: u32, a: f32, _p0: u32, _p1: u32 }
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> x: array<f32>;
+@group(0) @binding(2) var<storage, read_write> y: array<f32>;
+override WG: u32 = 64u;
+@compute @workgroup_size(WG)
+fn saxpy(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i < params.n) { y[i] = params.a * x[i] + y[i]; }
+}
+"#;
+
+#[test]
+fn saxpy_dispatch_reads_back_expected_values() {
+    let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
+    let n = 1000usize;
+    let x: Vec<f32> = (0..n).map(|i| i as f32).collect();
+    let y: Vec<f32> = (0..n).map(|i| 1.0 - i as f32 * 0.5).collect();
+    let bx = gpu.upload_f32("x", &x);
+    let by = gpu.upload_f32("y", &y);
+    let spec = KernelSpec::new("saxpy_test", SAXPY, "saxpy").with("WG", 64.0);
+    let d = gpu.dispatch(&spec, &[n as u32, 2.0f32.to_bits()], &[&bx, &by], [(n as u32).div_ceil(64), 1, 1]).unwrap();
+    gpu.run(&[d.clone(), d]).unwrap();
+    let out = gpu.read_f32(&by, n).unwrap();
+    for i in 0..n {
+        assert_eq!(out[i], y[i] + 4.0 * x[i], "element {i}");
+    }
+    assert_eq!(gpu.pipelines.len(), 1, "pipeline compiled once and cached");
+}
