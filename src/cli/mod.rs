@@ -1,6 +1,7 @@
 //! The `uvo` subcommands, one file each.
 
 pub mod info;
+pub mod init;
 
 use clap::{Parser, Subcommand};
 
@@ -15,10 +16,13 @@ pub struct Cli {
 pub enum Command {
     /// Show the GPU adapter, backend, driver, limits and features.
     Info(info::InfoArgs),
+    /// Write a freshly initialised network checkpoint (safetensors, PyTorch names).
+    Init(init::InitArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Init(a) => init::run(a),
     }
 }

@@ -4,3 +4,10 @@
 pub mod config;
 
 pub use config::NetworkConfig;
+pub mod checkpoint;
+pub mod params;
+pub mod tensor_file;
+
+pub use checkpoint::Checkpoint;
+pub use params::{HostTensor, Parameters};
+pub mod flownets;
