@@ -9,3 +9,5 @@
 pub mod gpu;
 pub mod lie;
 pub mod model;
+pub mod tensor;
+pub mod graph;
