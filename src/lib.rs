@@ -11,3 +11,4 @@ pub mod lie;
 pub mod model;
 pub mod tensor;
 pub mod graph;
+pub mod reference;
