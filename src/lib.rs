@@ -12,3 +12,4 @@ pub mod model;
 pub mod tensor;
 pub mod graph;
 pub mod reference;
+pub mod ops;

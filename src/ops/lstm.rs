@@ -1,0 +1,225 @@
+//! One LSTM layer as a graph [`Op`] (PyTorch semantics, gate order i, f, g, o,
+//! batch-first): the input projection of all steps in one matmul, then per
+//! step one dispatch that fuses the recurrent product with the gate and cell
+//! update; backprop through time in reverse with the saved gates, then the
+//! weight gradients as two matmuls over all steps at once.
+//!
+//! Inputs: `x [B,T,In]`, `w_ih [4H,In]`, `w_hh [4H,H]`, `b_ih [4H]`, `b_hh [4H]`,
+//! `h0 [B,H]`, `c0 [B,H]` (zeros or a carried state). Outputs: `y [B,T,H]`,
+//! `h_last [B,H]`, `c_last [B,H]`. Reference: [`crate::reference::lstm`].
+
+use crate::gpu::kernel::grid_1d;
+use crate::gpu::{Dispatch, Gpu, KernelSpec};
+use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
+use anyhow::{bail, Result};
+
+const WG: u32 = 64;
+
+fn spec(name: &'static str, source: &'static str, entry: &'static str) -> KernelSpec {
+    KernelSpec::new(name, source, entry).with("WG", WG as f64)
+}
+
+fn forward_spec() -> KernelSpec {
+    spec("lstm_forward", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_forward.wgsl")), "lstm_step")
+}
+
+fn backward_spec() -> KernelSpec {
+    spec("lstm_backward", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_backward.wgsl")), "lstm_step_backward")
+}
+
+fn state_spec(in_sequence: bool) -> KernelSpec {
+    spec("lstm_state", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_state.wgsl")), "lstm_copy_state")
+        .with("IN_SEQUENCE", if in_sequence { 1.0 } else { 0.0 })
+}
+
+fn grad_state_spec() -> KernelSpec {
+    spec("lstm_grad_state", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_grad_state.wgsl")), "lstm_grad_h0")
+}
+
+fn bias_grad_spec() -> KernelSpec {
+    spec("lstm_bias_grad", include_str!("../../shaders/lstm_bias_grad.wgsl"), "lstm_bias_grad")
+}
+
+/// Every WGSL source of this op with its name (for the naga validation test).
+pub fn shader_sources() -> Vec<(&'static str, &'static str)> {
+    [forward_spec(), backward_spec(), state_spec(true), grad_state_spec(), bias_grad_spec()]
+        .into_iter()
+        .map(|s| (s.shader, s.source))
+        .chain(std::iter::once(("lstm_matmul", MATMUL)))
+        .collect()
+}
+
+const MATMUL: &str = include_str!("../../shaders/lstm_matmul.wgsl");
+
+/// `c[m,n] = op(a) op(b) (+ bias1 + bias2)`, see `shaders/lstm_matmul.wgsl`.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul(
+    gpu: &Gpu,
+    a: &wgpu::Buffer,
+    b: &wgpu::Buffer,
+    bias: Option<(&wgpu::Buffer, &wgpu::Buffer)>,
+    c: &wgpu::Buffer,
+    (m, n, k): (usize, usize, usize),
+    trans_a: bool,
+    trans_b: bool,
+) -> Result<Dispatch> {
+    let dummy;
+    let (b1, b2) = match bias {
+        Some(p) => p,
+        None => {
+            dummy = gpu.storage_buffer("lstm.nobias", 4);
+            (&dummy, &dummy)
+        }
+    };
+    let spec = KernelSpec::new("lstm_matmul", MATMUL, "matmul")
+        .with("TRANS_A", trans_a as u8 as f64)
+        .with("TRANS_B", trans_b as u8 as f64)
+        .with("HAS_BIAS", bias.is_some() as u8 as f64);
+    gpu.dispatch(&spec, &[m as u32, n as u32, k as u32], &[a, b, b1, b2, c], [(n as u32).div_ceil(16), (m as u32).div_ceil(16), 1])
+}
+
+/// Sizes of one layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LstmShape {
+    pub batch: usize,
+    pub steps: usize,
+    pub input: usize,
+    pub hidden: usize,
+}
+
+impl LstmShape {
+    pub fn from_inputs(inputs: &[Shape]) -> Result<Self> {
+        if inputs.len() != 7 {
+            bail!("lstm: expected 7 inputs (x, w_ih, w_hh, b_ih, b_hh, h0, c0), got {}", inputs.len());
+        }
+        let x = &inputs[0];
+        if x.len() != 3 {
+            bail!("lstm: x must be [B, T, In], got {x:?}");
+        }
+        let (batch, steps, input) = (x[0], x[1], x[2]);
+        let w_hh = &inputs[2];
+        if w_hh.len() != 2 || w_hh[0] != 4 * w_hh[1] {
+            bail!("lstm: w_hh must be [4H, H], got {w_hh:?}");
+        }
+        let hidden = w_hh[1];
+        let want: [(&str, Shape); 6] = [
+            ("w_ih", vec![4 * hidden, input]),
+            ("w_hh", vec![4 * hidden, hidden]),
+            ("b_ih", vec![4 * hidden]),
+            ("b_hh", vec![4 * hidden]),
+            ("h0", vec![batch, hidden]),
+            ("c0", vec![batch, hidden]),
+        ];
+        for (i, (name, shape)) in want.iter().enumerate() {
+            if &inputs[i + 1] != shape {
+                bail!("lstm: {name} must be {shape:?}, got {:?}", inputs[i + 1]);
+            }
+        }
+        if batch == 0 || steps == 0 || input == 0 || hidden == 0 {
+            bail!("lstm: empty shape {x:?} / hidden {hidden}");
+        }
+        Ok(Self { batch, steps, input, hidden })
+    }
+
+    fn params(&self, t: usize) -> [u32; 4] {
+        [self.batch as u32, self.steps as u32, self.hidden as u32, t as u32]
+    }
+
+    fn state_grid(&self, gpu: &Gpu) -> [u32; 3] {
+        grid_1d(((self.batch * self.hidden) as u32).div_ceil(WG), gpu.limits.max_compute_workgroups_per_dimension)
+    }
+}
+
+/// The LSTM layer op (shapes come from its inputs).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Lstm;
+
+impl Op for Lstm {
+    fn name(&self) -> &'static str {
+        "lstm"
+    }
+
+    fn output_shapes(&self, inputs: &[Shape]) -> Result<Vec<Shape>> {
+        let s = LstmShape::from_inputs(inputs)?;
+        Ok(vec![vec![s.batch, s.steps, s.hidden], vec![s.batch, s.hidden], vec![s.batch, s.hidden]])
+    }
+
+    /// Activated gates `[B,T,4H]`, `h_{t-1}` and `c_{t-1}` per step `[B,T,H]`.
+    fn saved_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
+        let s = LstmShape::from_inputs(inputs).expect("validated by output_shapes");
+        vec![vec![s.batch, s.steps, 4 * s.hidden], vec![s.batch, s.steps, s.hidden], vec![s.batch, s.steps, s.hidden]]
+    }
+
+    /// The input projection of all steps `[B,T,4H]`.
+    fn forward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
+        let s = LstmShape::from_inputs(inputs).expect("validated by output_shapes");
+        vec![vec![s.batch, s.steps, 4 * s.hidden]]
+    }
+
+    /// Pre-activation gate gradients `[B,T,4H]`, carried dh and dc `[B,H]`,
+    /// and a `[B,H]` sink for the copy kernel's unused half.
+    fn backward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
+        let s = LstmShape::from_inputs(inputs).expect("validated by output_shapes");
+        let state = vec![s.batch, s.hidden];
+        vec![vec![s.batch, s.steps, 4 * s.hidden], state.clone(), state.clone(), state]
+    }
+
+    fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
+        let shapes: Vec<Shape> = ctx.inputs.iter().map(|t| t.shape.to_vec()).collect();
+        let s = LstmShape::from_inputs(&shapes)?;
+        let gpu = ctx.gpu;
+        let [x, w_ih, w_hh, b_ih, b_hh, h0, c0] = [0, 1, 2, 3, 4, 5, 6].map(|i| ctx.inputs[i].buffer);
+        let [y, h_last, c_last] = [0, 1, 2].map(|i| ctx.outputs[i].buffer);
+        let [gates, h_prev, c_prev] = [0, 1, 2].map(|i| ctx.saved[i].buffer);
+        let xproj = ctx.scratch[0].buffer;
+        let mut out = Vec::with_capacity(s.steps + 2);
+        out.push(matmul(gpu, x, w_ih, Some((b_ih, b_hh)), xproj, (s.batch * s.steps, 4 * s.hidden, s.input), false, true)?);
+        out.push(gpu.dispatch(&state_spec(true), &s.params(0), &[h0, c0, h_prev, c_prev], s.state_grid(gpu))?);
+        let step = forward_spec();
+        for t in 0..s.steps {
+            out.push(gpu.dispatch(&step, &s.params(t), &[xproj, w_hh, h_prev, c_prev, gates, y, h_last, c_last], s.state_grid(gpu))?);
+        }
+        Ok(out)
+    }
+
+    fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
+        let shapes: Vec<Shape> = ctx.inputs.iter().map(|t| t.shape.to_vec()).collect();
+        let s = LstmShape::from_inputs(&shapes)?;
+        let gpu = ctx.gpu;
+        let [x, w_ih, w_hh] = [0, 1, 2].map(|i| ctx.inputs[i].buffer);
+        let [dy, dh_last, dc_last] = [0, 1, 2].map(|i| ctx.grad_outputs[i].buffer);
+        let [gates, h_prev, c_prev] = [0, 1, 2].map(|i| ctx.saved[i].buffer);
+        let [dgates, dh_carry, dc_carry, sink_h] = [0, 1, 2, 3].map(|i| ctx.scratch[i].buffer);
+        let grad = |i: usize| ctx.grad_inputs.get(i).and_then(|g| g.as_ref()).map(|t| t.buffer);
+        let rows = s.batch * s.steps;
+        let g4 = 4 * s.hidden;
+        let mut out = Vec::with_capacity(s.steps + 8);
+        out.push(gpu.dispatch(&state_spec(false), &s.params(0), &[dh_last, dc_last, dh_carry, dc_carry], s.state_grid(gpu))?);
+        let step = backward_spec();
+        for t in (0..s.steps).rev() {
+            out.push(gpu.dispatch(&step, &s.params(t), &[dy, w_hh, gates, c_prev, dgates, dh_carry, dc_carry], s.state_grid(gpu))?);
+        }
+        if let Some(dh0) = grad(5) {
+            out.push(gpu.dispatch(&grad_state_spec(), &s.params(0), &[w_hh, dgates, dh0], s.state_grid(gpu))?);
+        }
+        if let Some(dc0) = grad(6) {
+            // dc_carry now holds dL/dc0; copy it (the pair kernel copies h too, into a sink).
+            out.push(gpu.dispatch(&state_spec(false), &s.params(0), &[dh_carry, dc_carry, sink_h, dc0], s.state_grid(gpu))?);
+        }
+        if let Some(dw_ih) = grad(1) {
+            out.push(matmul(gpu, dgates, x, None, dw_ih, (g4, s.input, rows), true, false)?);
+        }
+        if let Some(dw_hh) = grad(2) {
+            out.push(matmul(gpu, dgates, h_prev, None, dw_hh, (g4, s.hidden, rows), true, false)?);
+        }
+        for i in [3, 4] {
+            if let Some(db) = grad(i) {
+                out.push(gpu.dispatch(&bias_grad_spec(), &[rows as u32, g4 as u32], &[dgates, db], [(g4 as u32).div_ceil(WG), 1, 1])?);
+            }
+        }
+        if let Some(dx) = grad(0) {
+            out.push(matmul(gpu, dgates, w_ih, None, dx, (rows, s.input, g4), false, false)?);
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,3 @@
+//! GPU operations, one op family per file (WGSL kernels under `shaders/`).
+
+pub mod lstm;
