@@ -1,0 +1,89 @@
+#!/usr/bin/env python3
+"""The UVO network in PyTorch, for interop checks of uvo checkpoints and
+`uvo forward` (needs torch and safetensors; not used by the tests).
+
+    python3 tools/uvo_torch.py load C.safetensors              # load_state_dict(strict) into nn modules
+    python3 tools/uvo_torch.py forward C.safetensors X.safetensors Y.safetensors
+        # recompute Y's `outputs` (and, if X holds grad_outputs, every gradient) and print the largest differences
+"""
+import json
+import sys
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+from safetensors.torch import load_file
+from safetensors import safe_open
+
+LAYERS = [("conv1", 7, 2), ("conv2", 5, 2), ("conv3", 5, 2), ("conv3_1", 3, 1), ("conv4", 3, 2),
+          ("conv4_1", 3, 1), ("conv5", 3, 2), ("conv5_1", 3, 1), ("conv6", 3, 2)]
+
+
+class Encoder(nn.Module):
+    def __init__(self, widths):
+        super().__init__()
+        cin = 6
+        for (name, k, s), w in zip(LAYERS, widths):
+            setattr(self, name, nn.Conv2d(cin, w, k, s, k // 2))
+            cin = w
+
+    def forward(self, x):
+        for name, _, _ in LAYERS:
+            x = F.leaky_relu(getattr(self, name)(x), 0.1)
+        return x.mean(dim=(2, 3))
+
+
+class Head(nn.Module):
+    def __init__(self, hidden, fc):
+        super().__init__()
+        self.fc1 = nn.Linear(hidden, fc)
+        self.fc2 = nn.Linear(fc, 12)
+
+    def forward(self, x):
+        return self.fc2(F.leaky_relu(self.fc1(x), 0.1))
+
+
+class UVONet(nn.Module):
+    def __init__(self, cfg):
+        super().__init__()
+        self.encoder = Encoder(cfg["conv_widths"])
+        self.lstm = nn.LSTM(cfg["conv_widths"][-1], cfg["lstm_hidden"], cfg["lstm_layers"], batch_first=True)
+        self.head = Head(cfg["lstm_hidden"], cfg["fc_width"])
+
+    def forward(self, images):  # [B, T+1, 3, H, W] -> [B, T, 12]
+        b, t1 = images.shape[:2]
+        pairs = torch.cat([images[:, :-1], images[:, 1:]], dim=2).reshape(b * (t1 - 1), 6, *images.shape[3:])
+        feats = self.encoder(pairs).reshape(b, t1 - 1, -1)
+        y, _ = self.lstm(feats)
+        return self.head(y)
+
+
+def load(path):
+    with safe_open(path, "pt") as f:
+        cfg = json.loads(f.metadata()["uvo_config"])
+    sd = {k: v for k, v in load_file(path).items() if not k.startswith("optim.")}
+    net = UVONet(cfg).double()
+    net.load_state_dict({k: v.double() for k, v in sd.items()}, strict=True)
+    return net, cfg
+
+
+def main():
+    cmd = sys.argv[1]
+    net, cfg = load(sys.argv[2])
+    print(f"loaded {sys.argv[2]}: {sum(p.numel() for p in net.parameters())} parameters, config {cfg}")
+    if cmd == "forward":
+        x = load_file(sys.argv[3])
+        y = load_file(sys.argv[4])
+        out = net(x["images"].double())
+        ref = y["outputs"].double()
+        print(f"outputs {list(out.shape)}: max |torch - uvo| = {(out - ref).abs().max().item():.3e} (max |torch| {out.abs().max().item():.3e})")
+        if "grad_outputs" in x:
+            (out * x["grad_outputs"].double()).sum().backward()
+            for name, p in net.named_parameters():
+                g = y[name].double()
+                err = (p.grad - g).abs().max().item()
+                print(f"grad {name}: max |torch - uvo| = {err:.3e} (max |torch| {p.grad.abs().max().item():.3e})")
+
+
+if __name__ == "__main__":
+    main()
