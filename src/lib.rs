@@ -10,3 +10,5 @@ pub mod gpu;
 pub mod lie;
 pub mod tensor;
 pub mod graph;
+pub mod ops;
+pub mod reference;

@@ -1,0 +1,75 @@
+//! Elementwise ops and their backwards (`shaders/elementwise.wgsl`).
+
+use super::launch::{check_len, grid_for, word};
+use crate::gpu::{Dispatch, Gpu, KernelSpec};
+use anyhow::Result;
+
+const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
+const WG: u32 = 256;
+
+/// The slope of LeakyReLU on negative inputs used throughout UVO.
+pub const LEAKY_SLOPE: f32 = 0.1;
+
+/// `out = f(x)`.
+#[derive(Clone, Copy, Debug)]
+pub enum Unary {
+    /// `out = alpha * x`
+    Scale(f32),
+    /// `out += alpha * x`
+    Accumulate(f32),
+    /// `out = x > 0 ? x : slope * x`
+    LeakyRelu(f32),
+    Tanh,
+    Sigmoid,
+}
+
+/// `out = f(x, y)`; the backwards take the forward input or output as `x`
+/// and the output gradient as `y`.
+#[derive(Clone, Copy, Debug)]
+pub enum Binary {
+    /// `out = x + alpha * y`
+    Add(f32),
+    /// x = forward input: `out = y * (x > 0 ? 1 : slope)`
+    LeakyReluBwd(f32),
+    /// x = forward output t: `out = y * (1 - t^2)`
+    TanhBwd,
+    /// x = forward output s: `out = y * s * (1 - s)`
+    SigmoidBwd,
+}
+
+fn launch(gpu: &Gpu, entry: &'static str, alpha: f32, n: usize, buffers: &[&wgpu::Buffer]) -> Result<Dispatch> {
+    for (i, b) in buffers.iter().enumerate() {
+        check_len(b, n, &format!("elementwise {entry} operand {i}"))?;
+    }
+    let (grid, row_threads) = grid_for(gpu, n, WG)?;
+    let spec = KernelSpec::new("elementwise", SHADER, entry).with("WG", WG as f64);
+    gpu.dispatch(&spec, &[word(n, "elementwise n")?, row_threads, alpha.to_bits(), 0], buffers, grid)
+}
+
+/// Records `out = op(x)` over `n` elements (`x` and `out` distinct).
+pub fn unary(gpu: &Gpu, op: Unary, n: usize, x: &wgpu::Buffer, out: &wgpu::Buffer) -> Result<Dispatch> {
+    let (entry, alpha) = match op {
+        Unary::Scale(a) => ("scale", a),
+        Unary::Accumulate(a) => ("accumulate", a),
+        Unary::LeakyRelu(s) => ("leaky_relu", s),
+        Unary::Tanh => ("tanh_fwd", 0.0),
+        Unary::Sigmoid => ("sigmoid_fwd", 0.0),
+    };
+    launch(gpu, entry, alpha, n, &[x, out])
+}
+
+/// Records `out = op(x, y)` over `n` elements (all three distinct).
+pub fn binary(gpu: &Gpu, op: Binary, n: usize, x: &wgpu::Buffer, y: &wgpu::Buffer, out: &wgpu::Buffer) -> Result<Dispatch> {
+    let (entry, alpha) = match op {
+        Binary::Add(a) => ("add", a),
+        Binary::LeakyReluBwd(s) => ("leaky_relu_bwd", s),
+        Binary::TanhBwd => ("tanh_bwd", 0.0),
+        Binary::SigmoidBwd => ("sigmoid_bwd", 0.0),
+    };
+    launch(gpu, entry, alpha, n, &[x, y, out])
+}
+
+/// Records `out[..n] = value`.
+pub fn fill(gpu: &Gpu, n: usize, value: f32, out: &wgpu::Buffer) -> Result<Dispatch> {
+    launch(gpu, "fill", value, n, &[out])
+}

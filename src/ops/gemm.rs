@@ -1,0 +1,86 @@
+//! GEMM / linear: `C = op(A) op(B) (+ bias) (+ C)`, row-major, f32
+//! (`shaders/gemm.wgsl`). The transposes cover what a linear layer's
+//! backward needs: `dX = dY W` and `dW = dY^T X` with `Y = X W^T + b`.
+
+use super::launch::{check_len, word};
+use crate::gpu::{Dispatch, Gpu, KernelSpec};
+use anyhow::Result;
+
+const SHADER: &str = include_str!("../../shaders/gemm.wgsl");
+/// Outputs per invocation (rows x cols), fixed in the shader.
+const TM: usize = 4;
+const TN: usize = 4;
+const WG_X: u32 = 8;
+const WG_Y: u32 = 8;
+
+/// Sizes and modes of one GEMM: C is `m x n`, the reduction is over `k`.
+/// `trans_a`: A is stored `[k, m]` (use A^T); `trans_b`: B is stored
+/// `[n, k]` (use B^T). `accumulate`: C += result (beta = 1), e.g. for
+/// gradient accumulation; otherwise C is overwritten.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GemmShape {
+    pub m: usize,
+    pub n: usize,
+    pub k: usize,
+    pub trans_a: bool,
+    pub trans_b: bool,
+    pub accumulate: bool,
+}
+
+impl GemmShape {
+    pub fn new(m: usize, n: usize, k: usize) -> Self {
+        Self { m, n, k, trans_a: false, trans_b: false, accumulate: false }
+    }
+
+    pub fn trans_a(mut self) -> Self {
+        self.trans_a = true;
+        self
+    }
+
+    pub fn trans_b(mut self) -> Self {
+        self.trans_b = true;
+        self
+    }
+
+    pub fn accumulate(mut self) -> Self {
+        self.accumulate = true;
+        self
+    }
+
+    /// Multiply-adds count twice.
+    pub fn flops(&self) -> f64 {
+        2.0 * self.m as f64 * self.n as f64 * self.k as f64
+    }
+}
+
+/// Records `C = op(A) op(B) (+ bias[n]) (+ C)`. All buffers must be
+/// distinct. `bias` is broadcast over rows.
+pub fn gemm(gpu: &Gpu, s: &GemmShape, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: Option<&wgpu::Buffer>, c: &wgpu::Buffer) -> Result<Dispatch> {
+    check_len(a, s.m * s.k, "gemm A")?;
+    check_len(b, s.k * s.n, "gemm B")?;
+    check_len(c, s.m * s.n, "gemm C")?;
+    if let Some(bias) = bias {
+        check_len(bias, s.n, "gemm bias")?;
+    }
+    // Without a bias the kernel still declares the binding; bind a tiny
+    // constant buffer (recorded once, so this is not a per-step allocation).
+    let dummy;
+    let bias_buf = match bias {
+        Some(b) => b,
+        None => {
+            dummy = gpu.storage_buffer("uvo.gemm.no_bias", 16);
+            &dummy
+        }
+    };
+    let spec = KernelSpec::new("gemm", SHADER, "gemm")
+        .with("TRANS_A", s.trans_a as u32 as f64)
+        .with("TRANS_B", s.trans_b as u32 as f64)
+        .with("ACCUMULATE", s.accumulate as u32 as f64)
+        .with("HAS_BIAS", bias.is_some() as u32 as f64)
+        .with("WG_X", WG_X as f64)
+        .with("WG_Y", WG_Y as f64);
+    let params = [word(s.m, "gemm m")?, word(s.n, "gemm n")?, word(s.k, "gemm k")?, 0];
+    let gx = s.n.div_ceil(TN).div_ceil(WG_X as usize) as u32;
+    let gy = s.m.div_ceil(TM).div_ceil(WG_Y as usize) as u32;
+    gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])
+}

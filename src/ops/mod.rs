@@ -1,0 +1,9 @@
+//! WGSL kernels (`shaders/`), one op family per file: shape rules and the
+//! recording of forward and backward dispatches.
+
+pub mod elementwise;
+pub mod gemm;
+pub mod launch;
+pub mod pool;
+pub mod reduce;
+pub mod sgd;

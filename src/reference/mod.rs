@@ -1,0 +1,7 @@
+//! Plain f64 CPU versions of every kernel: the oracle of the tests.
+
+pub mod elementwise;
+pub mod finite_diff;
+pub mod gemm;
+pub mod pool;
+pub mod reduce;
