@@ -8,8 +8,8 @@
 
 pub mod gpu;
 pub mod lie;
-pub mod model;
 pub mod tensor;
 pub mod graph;
-pub mod reference;
 pub mod ops;
+pub mod reference;
+pub mod model;

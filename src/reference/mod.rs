@@ -1,3 +1,8 @@
-//! Plain f64 CPU versions of the kernels: the oracle of the tests.
+//! Plain f64 CPU versions of every kernel: the oracle of the tests.
 
+pub mod elementwise;
+pub mod finite_diff;
+pub mod gemm;
+pub mod pool;
+pub mod reduce;
 pub mod lstm;
