@@ -1,7 +1,7 @@
 // One LSTM layer, batch-first [B, T, .], PyTorch gate order i, f, g, o.
 // Per time step ONE dispatch: the recurrent product W_hh h_{t-1} for the
 // four gates of (b, j) fused with the gate activations and the cell update
-// (the input projection of all steps comes before, in one matmul). The
+// (the input projection of all steps comes before, in one GEMM). The
 // backward walks the steps in reverse with the saved gates and c_{t-1}.
 
 struct Params { batch: u32, steps: u32, hidden: u32, t: u32 }

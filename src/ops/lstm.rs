@@ -1,13 +1,16 @@
 //! One LSTM layer as a graph [`Op`] (PyTorch semantics, gate order i, f, g, o,
-//! batch-first): the input projection of all steps in one matmul, then per
+//! batch-first): the input projection of all steps in one GEMM, then per
 //! step one dispatch that fuses the recurrent product with the gate and cell
 //! update; backprop through time in reverse with the saved gates, then the
-//! weight gradients as two matmuls over all steps at once.
+//! weight gradients as two GEMMs over all steps at once (`ops::gemm`).
 //!
 //! Inputs: `x [B,T,In]`, `w_ih [4H,In]`, `w_hh [4H,H]`, `b_ih [4H]`, `b_hh [4H]`,
 //! `h0 [B,H]`, `c0 [B,H]` (zeros or a carried state). Outputs: `y [B,T,H]`,
 //! `h_last [B,H]`, `c_last [B,H]`. Reference: [`crate::reference::lstm`].
 
+use super::elementwise::{self, Binary};
+use super::gemm::{gemm, GemmShape};
+use super::reduce::column_sum;
 use crate::gpu::kernel::grid_1d;
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
@@ -36,46 +39,9 @@ fn grad_state_spec() -> KernelSpec {
     spec("lstm_grad_state", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_grad_state.wgsl")), "lstm_grad_h0")
 }
 
-fn bias_grad_spec() -> KernelSpec {
-    spec("lstm_bias_grad", include_str!("../../shaders/lstm_bias_grad.wgsl"), "lstm_bias_grad")
-}
-
 /// Every WGSL source of this op with its name (for the naga validation test).
 pub fn shader_sources() -> Vec<(&'static str, &'static str)> {
-    [forward_spec(), backward_spec(), state_spec(true), grad_state_spec(), bias_grad_spec()]
-        .into_iter()
-        .map(|s| (s.shader, s.source))
-        .chain(std::iter::once(("lstm_matmul", MATMUL)))
-        .collect()
-}
-
-const MATMUL: &str = include_str!("../../shaders/lstm_matmul.wgsl");
-
-/// `c[m,n] = op(a) op(b) (+ bias1 + bias2)`, see `shaders/lstm_matmul.wgsl`.
-#[allow(clippy::too_many_arguments)]
-pub fn matmul(
-    gpu: &Gpu,
-    a: &wgpu::Buffer,
-    b: &wgpu::Buffer,
-    bias: Option<(&wgpu::Buffer, &wgpu::Buffer)>,
-    c: &wgpu::Buffer,
-    (m, n, k): (usize, usize, usize),
-    trans_a: bool,
-    trans_b: bool,
-) -> Result<Dispatch> {
-    let dummy;
-    let (b1, b2) = match bias {
-        Some(p) => p,
-        None => {
-            dummy = gpu.storage_buffer("lstm.nobias", 4);
-            (&dummy, &dummy)
-        }
-    };
-    let spec = KernelSpec::new("lstm_matmul", MATMUL, "matmul")
-        .with("TRANS_A", trans_a as u8 as f64)
-        .with("TRANS_B", trans_b as u8 as f64)
-        .with("HAS_BIAS", bias.is_some() as u8 as f64);
-    gpu.dispatch(&spec, &[m as u32, n as u32, k as u32], &[a, b, b1, b2, c], [(n as u32).div_ceil(16), (m as u32).div_ceil(16), 1])
+    [forward_spec(), backward_spec(), state_spec(true), grad_state_spec()].into_iter().map(|s| (s.shader, s.source)).collect()
 }
 
 /// Sizes of one layer.
@@ -150,10 +116,10 @@ impl Op for Lstm {
         vec![vec![s.batch, s.steps, 4 * s.hidden], vec![s.batch, s.steps, s.hidden], vec![s.batch, s.steps, s.hidden]]
     }
 
-    /// The input projection of all steps `[B,T,4H]`.
+    /// The input projection of all steps `[B,T,4H]` and `b_ih + b_hh`.
     fn forward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
         let s = LstmShape::from_inputs(inputs).expect("validated by output_shapes");
-        vec![vec![s.batch, s.steps, 4 * s.hidden]]
+        vec![vec![s.batch, s.steps, 4 * s.hidden], vec![4 * s.hidden]]
     }
 
     /// Pre-activation gate gradients `[B,T,4H]`, carried dh and dc `[B,H]`,
@@ -171,9 +137,11 @@ impl Op for Lstm {
         let [x, w_ih, w_hh, b_ih, b_hh, h0, c0] = [0, 1, 2, 3, 4, 5, 6].map(|i| ctx.inputs[i].buffer);
         let [y, h_last, c_last] = [0, 1, 2].map(|i| ctx.outputs[i].buffer);
         let [gates, h_prev, c_prev] = [0, 1, 2].map(|i| ctx.saved[i].buffer);
-        let xproj = ctx.scratch[0].buffer;
-        let mut out = Vec::with_capacity(s.steps + 2);
-        out.push(matmul(gpu, x, w_ih, Some((b_ih, b_hh)), xproj, (s.batch * s.steps, 4 * s.hidden, s.input), false, true)?);
+        let (xproj, bias) = (ctx.scratch[0].buffer, ctx.scratch[1].buffer);
+        let g4 = 4 * s.hidden;
+        let mut out = Vec::with_capacity(s.steps + 3);
+        out.push(elementwise::binary(gpu, Binary::Add(1.0), g4, b_ih, b_hh, bias)?);
+        out.push(gemm(gpu, &GemmShape::new(s.batch * s.steps, g4, s.input).trans_b(), x, w_ih, Some(bias), xproj)?);
         out.push(gpu.dispatch(&state_spec(true), &s.params(0), &[h0, c0, h_prev, c_prev], s.state_grid(gpu))?);
         let step = forward_spec();
         for t in 0..s.steps {
@@ -207,18 +175,18 @@ impl Op for Lstm {
             out.push(gpu.dispatch(&state_spec(false), &s.params(0), &[dh_carry, dc_carry, sink_h, dc0], s.state_grid(gpu))?);
         }
         if let Some(dw_ih) = grad(1) {
-            out.push(matmul(gpu, dgates, x, None, dw_ih, (g4, s.input, rows), true, false)?);
+            out.push(gemm(gpu, &GemmShape::new(g4, s.input, rows).trans_a(), dgates, x, None, dw_ih)?);
         }
         if let Some(dw_hh) = grad(2) {
-            out.push(matmul(gpu, dgates, h_prev, None, dw_hh, (g4, s.hidden, rows), true, false)?);
+            out.push(gemm(gpu, &GemmShape::new(g4, s.hidden, rows).trans_a(), dgates, h_prev, None, dw_hh)?);
         }
         for i in [3, 4] {
             if let Some(db) = grad(i) {
-                out.push(gpu.dispatch(&bias_grad_spec(), &[rows as u32, g4 as u32], &[dgates, db], [(g4 as u32).div_ceil(WG), 1, 1])?);
+                out.push(column_sum(gpu, rows, g4, 1.0, dgates, db)?);
             }
         }
         if let Some(dx) = grad(0) {
-            out.push(matmul(gpu, dgates, w_ih, None, dx, (rows, s.input, g4), false, false)?);
+            out.push(gemm(gpu, &GemmShape::new(rows, s.input, g4), dgates, w_ih, None, dx)?);
         }
         Ok(out)
     }
