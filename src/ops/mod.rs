@@ -8,3 +8,4 @@ pub mod pool;
 pub mod reduce;
 pub mod sgd;
 pub mod lstm;
+pub mod optim;

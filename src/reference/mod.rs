@@ -6,3 +6,4 @@ pub mod gemm;
 pub mod pool;
 pub mod reduce;
 pub mod lstm;
+pub mod optim;

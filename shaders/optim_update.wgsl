@@ -1,0 +1,63 @@
+// Parameter updates, one invocation per element, reading the per-step
+// scalars written by `begin_step` (optim_step.wgsl): [1] lr, [2] clip scale,
+// [4]/[5] Adam bias corrections. The gradient is scaled by the clip scale
+// first; weight decay is L2 (added to the gradient, as torch.optim.Adam/SGD)
+// or, with DECOUPLED, AdamW's `p -= lr * wd * p`.
+
+struct Params {
+    n: u32,
+    row_threads: u32,
+    weight_decay: f32,
+    beta1: f32,       // Adam; SGD: momentum
+    beta2: f32,
+    eps: f32,
+    _p0: u32, _p1: u32,
+}
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read_write> param: array<f32>;
+@group(0) @binding(2) var<storage, read> grad: array<f32>;
+@group(0) @binding(3) var<storage, read> scalars: array<f32>;
+@group(0) @binding(4) var<storage, read_write> slot0: array<f32>;  // Adam m; SGD momentum buffer
+@group(0) @binding(5) var<storage, read_write> slot1: array<f32>;  // Adam v (SGD binds only 1..4)
+
+override WG: u32 = 256u;
+override DECOUPLED: bool = false;
+
+@compute @workgroup_size(WG)
+fn adam(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x + gid.y * params.row_threads;
+    if (i >= params.n) { return; }
+    let lr = scalars[1];
+    var p = param[i];
+    var g = grad[i] * scalars[2];
+    if (DECOUPLED) {
+        p = p - lr * params.weight_decay * p;
+    } else {
+        g = g + params.weight_decay * p;
+    }
+    let m = params.beta1 * slot0[i] + (1.0 - params.beta1) * g;
+    let v = params.beta2 * slot1[i] + (1.0 - params.beta2) * g * g;
+    slot0[i] = m;
+    slot1[i] = v;
+    let m_hat = m / scalars[4];
+    let v_hat = v / scalars[5];
+    param[i] = p - lr * m_hat / (sqrt(v_hat) + params.eps);
+}
+
+@compute @workgroup_size(WG)
+fn sgd_momentum(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x + gid.y * params.row_threads;
+    if (i >= params.n) { return; }
+    let lr = scalars[1];
+    var p = param[i];
+    var g = grad[i] * scalars[2];
+    if (DECOUPLED) {
+        p = p - lr * params.weight_decay * p;
+    } else {
+        g = g + params.weight_decay * p;
+    }
+    // torch.optim.SGD without dampening: the buffer starts at zero, so its first value is g.
+    let b = params.beta1 * slot0[i] + g;
+    slot0[i] = b;
+    param[i] = p - lr * b;
+}
