@@ -9,3 +9,4 @@ pub mod reduce;
 pub mod sgd;
 pub mod lstm;
 pub mod optim;
+pub mod dropout;
