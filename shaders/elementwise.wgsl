@@ -110,3 +110,17 @@ fn fill(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = index(gid);
     if (i < p.n) { fout[i] = p.alpha; }
 }
+
+// out = alpha * x[0]: the backward of sum and mean (x = the scalar gradient).
+@compute @workgroup_size(WG)
+fn broadcast_scalar(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = index(gid);
+    if (i < p.n) { uout[i] = p.alpha * ux[0]; }
+}
+
+// out = alpha * y[0] * x: the backward of the sum of squares (alpha = 2).
+@compute @workgroup_size(WG)
+fn scale_by_scalar(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = index(gid);
+    if (i < p.n) { bout[i] = p.alpha * by[0] * bx[i]; }
+}

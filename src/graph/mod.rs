@@ -2,7 +2,27 @@
 //! shapes, reverse-mode autodiff over it, and compilation into a [`Plan`]
 //! (every buffer allocated once with reuse by liveness, every dispatch
 //! recorded once, one submit per step).
+//!
+//! ```text
+//! let mut g = Graph::new();
+//! let x = g.input("x", &[batch, 8]);
+//! let w = g.parameter("w", &[4, 8]);  let b = g.parameter("b", &[4]);
+//! let y = g.linear(x, w, b)?;  let t = g.input("target", &[batch, 4]);
+//! let loss = g.mse(y, t)?;
+//! let plan = g.compile(&gpu, PlanOptions { loss: Some(loss), optimizer: Some(Box::new(Sgd { lr: 0.1 })), keep: vec![] })?;
+//! plan.write(w, &w0)?; ...
+//! let l = plan.step(&[(x, &xs), (t, &ts)], &[loss])?;
+//! ```
 
+pub mod builtin;
+pub mod liveness;
 pub mod op;
+pub mod optimizer;
+pub mod plan;
+pub mod schedule;
+pub mod tape;
 
 pub use op::{BackwardCtx, ForwardCtx, Op, Shape};
+pub use optimizer::{Optimizer, Sgd};
+pub use plan::{MemoryReport, Plan, PlanOptions};
+pub use tape::{Graph, TensorId, TensorKind};

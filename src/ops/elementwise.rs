@@ -19,6 +19,8 @@ pub enum Unary {
     Accumulate(f32),
     /// `out = x > 0 ? x : slope * x`
     LeakyRelu(f32),
+    /// `out = alpha * x[0]` (x holds one value)
+    BroadcastScalar(f32),
     Tanh,
     Sigmoid,
 }
@@ -35,6 +37,8 @@ pub enum Binary {
     TanhBwd,
     /// x = forward output s: `out = y * s * (1 - s)`
     SigmoidBwd,
+    /// `out = alpha * y[0] * x` (y holds one value)
+    ScaleByScalar(f32),
 }
 
 fn launch(gpu: &Gpu, entry: &'static str, alpha: f32, n: usize, buffers: &[&wgpu::Buffer]) -> Result<Dispatch> {
@@ -52,9 +56,17 @@ pub fn unary(gpu: &Gpu, op: Unary, n: usize, x: &wgpu::Buffer, out: &wgpu::Buffe
         Unary::Scale(a) => ("scale", a),
         Unary::Accumulate(a) => ("accumulate", a),
         Unary::LeakyRelu(s) => ("leaky_relu", s),
+        Unary::BroadcastScalar(a) => ("broadcast_scalar", a),
         Unary::Tanh => ("tanh_fwd", 0.0),
         Unary::Sigmoid => ("sigmoid_fwd", 0.0),
     };
+    if let Unary::BroadcastScalar(_) = op {
+        check_len(x, 1, "broadcast_scalar input")?;
+        check_len(out, n, "broadcast_scalar output")?;
+        let (grid, row_threads) = grid_for(gpu, n, WG)?;
+        let spec = KernelSpec::new("elementwise", SHADER, entry).with("WG", WG as f64);
+        return gpu.dispatch(&spec, &[word(n, "elementwise n")?, row_threads, alpha.to_bits(), 0], &[x, out], grid);
+    }
     launch(gpu, entry, alpha, n, &[x, out])
 }
 
@@ -65,6 +77,14 @@ pub fn binary(gpu: &Gpu, op: Binary, n: usize, x: &wgpu::Buffer, y: &wgpu::Buffe
         Binary::LeakyReluBwd(s) => ("leaky_relu_bwd", s),
         Binary::TanhBwd => ("tanh_bwd", 0.0),
         Binary::SigmoidBwd => ("sigmoid_bwd", 0.0),
+        Binary::ScaleByScalar(a) => {
+            check_len(y, 1, "scale_by_scalar scalar")?;
+            check_len(x, n, "scale_by_scalar x")?;
+            check_len(out, n, "scale_by_scalar out")?;
+            let (grid, row_threads) = grid_for(gpu, n, WG)?;
+            let spec = KernelSpec::new("elementwise", SHADER, "scale_by_scalar").with("WG", WG as f64);
+            return gpu.dispatch(&spec, &[word(n, "elementwise n")?, row_threads, a.to_bits(), 0], &[x, y, out], grid);
+        }
     };
     launch(gpu, entry, alpha, n, &[x, y, out])
 }

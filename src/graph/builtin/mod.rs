@@ -1,0 +1,68 @@
+//! The engine's own ops as [`crate::graph::Op`]s, and shorthands on
+//! [`Graph`] to record them.
+
+pub mod activation;
+pub mod arith;
+pub mod linear;
+pub mod pool;
+pub mod reduce;
+
+use super::tape::{Graph, TensorId};
+use crate::ops::reduce::Reduction;
+use activation::Activation;
+use anyhow::Result;
+
+impl Graph {
+    /// `x W^T + b` with W `[out, in]`.
+    pub fn linear(&mut self, x: TensorId, w: TensorId, b: TensorId) -> Result<TensorId> {
+        self.apply1(linear::Linear, &[x, w, b])
+    }
+
+    pub fn leaky_relu(&mut self, x: TensorId) -> Result<TensorId> {
+        self.apply1(Activation::LeakyRelu(crate::ops::elementwise::LEAKY_SLOPE), &[x])
+    }
+
+    pub fn tanh(&mut self, x: TensorId) -> Result<TensorId> {
+        self.apply1(Activation::Tanh, &[x])
+    }
+
+    pub fn sigmoid(&mut self, x: TensorId) -> Result<TensorId> {
+        self.apply1(Activation::Sigmoid, &[x])
+    }
+
+    pub fn add(&mut self, a: TensorId, b: TensorId) -> Result<TensorId> {
+        self.apply1(arith::AddScaled(1.0), &[a, b])
+    }
+
+    pub fn sub(&mut self, a: TensorId, b: TensorId) -> Result<TensorId> {
+        self.apply1(arith::AddScaled(-1.0), &[a, b])
+    }
+
+    pub fn scale(&mut self, x: TensorId, alpha: f32) -> Result<TensorId> {
+        self.apply1(arith::Scale(alpha), &[x])
+    }
+
+    pub fn global_avg_pool(&mut self, x: TensorId) -> Result<TensorId> {
+        self.apply1(pool::GlobalAvgPool, &[x])
+    }
+
+    pub fn sum(&mut self, x: TensorId) -> Result<TensorId> {
+        self.apply1(reduce::Reduce(Reduction::Sum), &[x])
+    }
+
+    pub fn mean(&mut self, x: TensorId) -> Result<TensorId> {
+        self.apply1(reduce::Reduce(Reduction::Mean), &[x])
+    }
+
+    pub fn sum_squares(&mut self, x: TensorId) -> Result<TensorId> {
+        self.apply1(reduce::Reduce(Reduction::SumSquares), &[x])
+    }
+
+    /// Mean squared error `mean((a - b)^2)`, a scalar.
+    pub fn mse(&mut self, a: TensorId, b: TensorId) -> Result<TensorId> {
+        let n = crate::tensor::numel(self.shape(a));
+        let d = self.sub(a, b)?;
+        let s = self.sum_squares(d)?;
+        self.scale(s, 1.0 / n as f32)
+    }
+}

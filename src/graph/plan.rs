@@ -1,0 +1,267 @@
+//! A compiled step for fixed shapes: forward, backward and optimizer update
+//! recorded once into one list of dispatches over buffers allocated once
+//! (shared by liveness). A step writes the inputs, submits the list once and
+//! then reads back only the tensors asked for, through staging buffers that
+//! were also allocated at compile time.
+
+use super::liveness::{self, Lifetime};
+use super::op::{BackwardCtx, ForwardCtx};
+use super::optimizer::Optimizer;
+use super::schedule::{self, Schedule, Step};
+use super::tape::{Graph, TensorId};
+use crate::gpu::{kernel, Dispatch, Gpu};
+use crate::ops::elementwise::{self, Unary};
+use crate::tensor::{numel, TensorRef};
+use anyhow::{anyhow, bail, Context as _, Result};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// What to compile.
+#[derive(Default)]
+pub struct PlanOptions {
+    /// A one-element tensor; with it, the plan also computes the gradient of
+    /// it w.r.t. every parameter.
+    pub loss: Option<TensorId>,
+    /// Applied after the backward (needs `loss`).
+    pub optimizer: Option<Box<dyn Optimizer>>,
+    /// Tensors the host reads after a step (the loss is always kept).
+    pub keep: Vec<TensorId>,
+}
+
+/// Bytes of the plan's buffers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MemoryReport {
+    /// Transient buffers if each had its own allocation.
+    pub naive_bytes: u64,
+    /// Transient buffers as placed by liveness.
+    pub planned_bytes: u64,
+    /// Inputs, parameters, gradients, kept tensors, optimizer state.
+    pub persistent_bytes: u64,
+    /// Number of physical transient buffers.
+    pub transient_buffers: usize,
+}
+
+pub struct Plan {
+    gpu: Arc<Gpu>,
+    dispatches: Vec<Dispatch>,
+    /// Persistent tensors (inputs, parameters, kept): buffer and shape.
+    persistent: HashMap<TensorId, (wgpu::Buffer, Vec<usize>)>,
+    grads: HashMap<TensorId, wgpu::Buffer>,
+    staging: HashMap<TensorId, wgpu::Buffer>,
+    hyper: Option<(wgpu::Buffer, usize)>,
+    memory: MemoryReport,
+    loss: Option<TensorId>,
+    /// Keeps the transient buffers alive (the dispatches bind them).
+    _transient: Vec<wgpu::Buffer>,
+}
+
+fn bytes_of(shape: &[usize]) -> u64 {
+    (numel(shape).max(1) * 4) as u64
+}
+
+impl Graph {
+    /// Compiles the tape into a [`Plan`].
+    pub fn compile(&self, gpu: &Arc<Gpu>, options: PlanOptions) -> Result<Plan> {
+        if options.optimizer.is_some() && options.loss.is_none() {
+            bail!("an optimizer needs a loss to differentiate");
+        }
+        let state_fn = options.optimizer.as_ref().map(|o| move |shape: &[usize]| o.state_shapes(shape));
+        let sched = schedule::build(self, options.loss, &options.keep, state_fn.as_ref().map(|f| f as &dyn Fn(&[usize]) -> Vec<_>))?;
+
+        // Lifetimes of the transient buffers.
+        let mut first = vec![usize::MAX; sched.buffers.len()];
+        let mut last = vec![0usize; sched.buffers.len()];
+        for (si, step) in sched.steps.iter().enumerate() {
+            for b in sched.uses(self, step) {
+                first[b] = first[b].min(si);
+                last[b] = last[b].max(si);
+            }
+        }
+        let transient: Vec<usize> = (0..sched.buffers.len()).filter(|&b| !sched.buffers[b].persistent && first[b] != usize::MAX).collect();
+        let lifetimes: Vec<Lifetime> = transient.iter().map(|&b| Lifetime { bytes: bytes_of(&sched.buffers[b].shape), first: first[b], last: last[b] }).collect();
+        let assignment = liveness::assign(&lifetimes);
+
+        let physical: Vec<wgpu::Buffer> = assignment.slot_bytes.iter().enumerate().map(|(i, &bytes)| gpu.storage_buffer(&format!("uvo.plan.slot{i}"), bytes)).collect();
+        let mut buffer_of: Vec<Option<wgpu::Buffer>> = vec![None; sched.buffers.len()];
+        for (i, &b) in transient.iter().enumerate() {
+            buffer_of[b] = Some(physical[assignment.slot_of[i]].clone());
+        }
+        let mut persistent_bytes = 0;
+        for (b, vb) in sched.buffers.iter().enumerate() {
+            if vb.persistent {
+                persistent_bytes += bytes_of(&vb.shape);
+                buffer_of[b] = Some(gpu.storage_buffer(&vb.label, bytes_of(&vb.shape)));
+            }
+        }
+        let memory = MemoryReport {
+            naive_bytes: lifetimes.iter().map(|l| l.bytes).sum(),
+            planned_bytes: assignment.planned_bytes(),
+            persistent_bytes,
+            transient_buffers: physical.len(),
+        };
+
+        let hyper = options.optimizer.as_ref().map(|o| {
+            let h = o.hyper();
+            (gpu.upload_f32("uvo.plan.hyper", &h), h.len())
+        });
+        let dispatches = record(gpu, self, &sched, &buffer_of, options.optimizer.as_deref(), hyper.as_ref().map(|h| &h.0))?;
+
+        let buf = |b: usize| buffer_of[b].clone().expect("every scheduled buffer is placed");
+        let mut persistent = HashMap::new();
+        for (i, t) in self.tensors.iter().enumerate() {
+            if sched.buffers[sched.value[i]].persistent {
+                persistent.insert(TensorId(i), (buf(sched.value[i]), t.shape.clone()));
+            }
+        }
+        let grads = sched.grad.iter().map(|&(p, g)| (p, buf(g))).collect();
+        let mut readable: Vec<TensorId> = options.keep.clone();
+        readable.extend(options.loss);
+        let staging = readable
+            .into_iter()
+            .map(|t| {
+                let b = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("uvo.plan.staging"),
+                    size: bytes_of(self.shape(t)),
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                (t, b)
+            })
+            .collect();
+        Ok(Plan { gpu: gpu.clone(), dispatches, persistent, grads, staging, hyper, memory, loss: options.loss, _transient: physical })
+    }
+}
+
+fn record(gpu: &Gpu, graph: &Graph, sched: &Schedule, buffer_of: &[Option<wgpu::Buffer>], optimizer: Option<&dyn Optimizer>, hyper: Option<&wgpu::Buffer>) -> Result<Vec<Dispatch>> {
+    let view = |b: usize| TensorRef { buffer: buffer_of[b].as_ref().expect("placed"), shape: &sched.buffers[b].shape };
+    let values = |ts: &[TensorId]| ts.iter().map(|t| view(sched.value[t.0])).collect::<Vec<_>>();
+    let mut out = Vec::new();
+    for step in &sched.steps {
+        match step {
+            Step::Forward { node, saved, scratch } => {
+                let n = &graph.nodes[*node];
+                let (inputs, outputs) = (values(&n.inputs), values(&n.outputs));
+                let saved: Vec<_> = saved.iter().map(|&b| view(b)).collect();
+                let scratch: Vec<_> = scratch.iter().map(|&b| view(b)).collect();
+                let ctx = ForwardCtx { gpu, inputs: &inputs, outputs: &outputs, saved: &saved, scratch: &scratch };
+                out.extend(n.op.forward(&ctx).with_context(|| format!("recording forward of op {} (node {node})", n.op.name()))?);
+            }
+            Step::Backward { node, saved, scratch, grad_outputs, grad_inputs } => {
+                let n = &graph.nodes[*node];
+                let (inputs, outputs) = (values(&n.inputs), values(&n.outputs));
+                let saved: Vec<_> = saved.iter().map(|&b| view(b)).collect();
+                let scratch: Vec<_> = scratch.iter().map(|&b| view(b)).collect();
+                let grad_outputs: Vec<_> = grad_outputs.iter().map(|&b| view(b)).collect();
+                let grad_inputs: Vec<_> = grad_inputs.iter().map(|g| g.map(view)).collect();
+                let ctx = BackwardCtx { gpu, inputs: &inputs, outputs: &outputs, saved: &saved, scratch: &scratch, grad_outputs: &grad_outputs, grad_inputs: &grad_inputs };
+                out.extend(n.op.backward(&ctx).with_context(|| format!("recording backward of op {} (node {node})", n.op.name()))?);
+            }
+            Step::Fill { buf, value } => {
+                let v = view(*buf);
+                out.push(elementwise::fill(gpu, v.numel(), *value, v.buffer)?);
+            }
+            Step::Accumulate { dst, src } => {
+                let (d, s) = (view(*dst), view(*src));
+                out.push(elementwise::unary(gpu, Unary::Accumulate(1.0), d.numel(), s.buffer, d.buffer)?);
+            }
+            Step::Update { param, grad, state } => {
+                let (opt, hyper) = optimizer.zip(hyper).ok_or_else(|| anyhow!("update step without an optimizer"))?;
+                let state: Vec<_> = state.iter().map(|&b| view(b)).collect();
+                out.extend(opt.update(gpu, view(*param), view(*grad), &state, hyper).with_context(|| format!("recording {} update of {}", opt.name(), sched.buffers[*param].label))?);
+            }
+        }
+    }
+    Ok(out)
+}
+
+impl Plan {
+    /// Writes a persistent tensor (an input or a parameter).
+    pub fn write(&self, t: TensorId, data: &[f32]) -> Result<()> {
+        let (buffer, shape) = self.persistent.get(&t).ok_or_else(|| anyhow!("tensor {t:?} is not an input, parameter or kept tensor of this plan"))?;
+        if data.len() != numel(shape) {
+            bail!("tensor {t:?} of shape {shape:?} needs {} values, got {}", numel(shape), data.len());
+        }
+        self.gpu.queue.write_buffer(buffer, 0, bytemuck::cast_slice(data));
+        Ok(())
+    }
+
+    /// Reads a persistent tensor (allocates a staging buffer: not for the
+    /// hot loop; use the `read` list of [`Plan::step`] there).
+    pub fn read(&self, t: TensorId) -> Result<Vec<f32>> {
+        let (buffer, shape) = self.persistent.get(&t).ok_or_else(|| anyhow!("tensor {t:?} is not persistent in this plan; add it to PlanOptions::keep"))?;
+        self.gpu.read_f32(buffer, numel(shape))
+    }
+
+    /// The gradient of the loss w.r.t. `param` after the last step.
+    pub fn gradient(&self, param: TensorId) -> Result<Vec<f32>> {
+        let g = self.grads.get(&param).ok_or_else(|| anyhow!("{param:?} is not a parameter of a plan with a loss"))?;
+        let n = self.persistent.get(&param).map(|(_, s)| numel(s)).unwrap_or(0);
+        self.gpu.read_f32(g, n)
+    }
+
+    /// Rewrites the optimizer's hyper-parameter buffer (e.g. a new learning rate).
+    pub fn set_hyper(&self, values: &[f32]) -> Result<()> {
+        let (buf, len) = self.hyper.as_ref().ok_or_else(|| anyhow!("this plan has no optimizer"))?;
+        if values.len() != *len {
+            bail!("optimizer takes {len} hyper-parameters, got {}", values.len());
+        }
+        self.gpu.queue.write_buffer(buf, 0, bytemuck::cast_slice(values));
+        Ok(())
+    }
+
+    /// One step: writes `inputs`, submits every dispatch in one pass and one
+    /// submit, then reads back the `read` tensors (kept ones or the loss).
+    pub fn step(&self, inputs: &[(TensorId, &[f32])], read: &[TensorId]) -> Result<Vec<Vec<f32>>> {
+        for (t, data) in inputs {
+            self.write(*t, data)?;
+        }
+        let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.plan.step") });
+        kernel::encode(&mut enc, &self.dispatches);
+        let mut reads = Vec::new();
+        for t in read {
+            let staging = self.staging.get(t).ok_or_else(|| anyhow!("tensor {t:?} was not kept when the plan was compiled (PlanOptions::keep)"))?;
+            let (buffer, shape) = &self.persistent[t];
+            let bytes = (numel(shape) * 4) as u64;
+            enc.copy_buffer_to_buffer(buffer, 0, staging, 0, bytes);
+            reads.push((staging, numel(shape)));
+        }
+        self.gpu.queue.submit([enc.finish()]);
+        let mut receivers = Vec::new();
+        for (staging, _) in &reads {
+            let (tx, rx) = std::sync::mpsc::channel();
+            staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+            receivers.push(rx);
+        }
+        self.gpu.wait()?;
+        let mut out = Vec::new();
+        for ((staging, n), rx) in reads.iter().zip(receivers) {
+            rx.recv().context("readback callback dropped")?.context("staging map failed")?;
+            let data = {
+                let range = staging.slice(..).get_mapped_range().context("mapped range unavailable")?;
+                bytemuck::cast_slice::<u8, f32>(&range)[..*n].to_vec()
+            };
+            staging.unmap();
+            out.push(data);
+        }
+        Ok(out)
+    }
+
+    /// The loss tensor, if the plan has one.
+    pub fn loss(&self) -> Option<TensorId> {
+        self.loss
+    }
+
+    pub fn memory(&self) -> MemoryReport {
+        self.memory
+    }
+
+    pub fn dispatch_count(&self) -> usize {
+        self.dispatches.len()
+    }
+
+    pub fn dispatches(&self) -> &[Dispatch] {
+        &self.dispatches
+    }
+}

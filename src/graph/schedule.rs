@@ -1,0 +1,201 @@
+//! From a tape to a list of steps over virtual buffers: the forward nodes,
+//! then reverse-mode autodiff (seed, each node's backward in reverse order,
+//! accumulation where a tensor feeds several ops), then the optimizer.
+//! Buffers are virtual here; `liveness` places them.
+
+use super::op::Shape;
+use super::tape::{Graph, TensorId, TensorKind};
+use crate::tensor::numel;
+use anyhow::{bail, Result};
+
+/// A buffer the schedule needs, before placement.
+#[derive(Clone, Debug)]
+pub struct VirtualBuffer {
+    pub label: String,
+    pub shape: Shape,
+    /// Allocated on its own and kept across steps (inputs, parameters,
+    /// their gradients, tensors the host reads, optimizer state).
+    pub persistent: bool,
+}
+
+#[derive(Clone, Debug)]
+pub enum Step {
+    Forward { node: usize, saved: Vec<usize>, scratch: Vec<usize> },
+    /// `buf = value` (the gradient seed, or zero gradients).
+    Fill { buf: usize, value: f32 },
+    Backward { node: usize, saved: Vec<usize>, scratch: Vec<usize>, grad_outputs: Vec<usize>, grad_inputs: Vec<Option<usize>> },
+    /// `dst += src`
+    Accumulate { dst: usize, src: usize },
+    Update { param: usize, grad: usize, state: Vec<usize> },
+}
+
+pub struct Schedule {
+    pub buffers: Vec<VirtualBuffer>,
+    pub steps: Vec<Step>,
+    /// Value buffer of every tensor.
+    pub value: Vec<usize>,
+    /// Gradient buffer of every parameter (when there is a loss).
+    pub grad: Vec<(TensorId, usize)>,
+}
+
+impl Schedule {
+    fn add(&mut self, label: String, shape: Shape, persistent: bool) -> usize {
+        self.buffers.push(VirtualBuffer { label, shape, persistent });
+        self.buffers.len() - 1
+    }
+
+    /// The virtual buffers a step touches (their lifetimes cover it).
+    pub fn uses(&self, graph: &Graph, step: &Step) -> Vec<usize> {
+        let node_values = |node: usize| {
+            let n = &graph.nodes[node];
+            n.inputs.iter().chain(&n.outputs).map(|t| self.value[t.0]).collect::<Vec<_>>()
+        };
+        match step {
+            Step::Forward { node, saved, scratch } => [node_values(*node), saved.clone(), scratch.clone()].concat(),
+            Step::Fill { buf, .. } => vec![*buf],
+            Step::Backward { node, saved, scratch, grad_outputs, grad_inputs } => {
+                let mut v = [node_values(*node), saved.clone(), scratch.clone(), grad_outputs.clone()].concat();
+                v.extend(grad_inputs.iter().flatten());
+                v
+            }
+            Step::Accumulate { dst, src } => vec![*dst, *src],
+            Step::Update { param, grad, state } => [vec![*param, *grad], state.clone()].concat(),
+        }
+    }
+}
+
+/// Builds the steps. `loss` (a one-element tensor) turns on the backward;
+/// `keep` are tensors the host reads after a step; `state_shapes` gives the
+/// optimizer state per parameter shape, `None` for no optimizer.
+pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_shapes: Option<&dyn Fn(&[usize]) -> Vec<Shape>>) -> Result<Schedule> {
+    let nt = graph.tensors.len();
+    let mut s = Schedule { buffers: Vec::new(), steps: Vec::new(), value: Vec::with_capacity(nt), grad: Vec::new() };
+    for (i, t) in graph.tensors.iter().enumerate() {
+        let persistent = !matches!(t.kind, TensorKind::Computed { .. }) || keep.contains(&TensorId(i)) || loss == Some(TensorId(i));
+        let v = s.add(t.name.clone(), t.shape.clone(), persistent);
+        s.value.push(v);
+    }
+    for &k in keep {
+        if k.0 >= nt {
+            bail!("kept tensor {k:?} is not in the graph");
+        }
+    }
+
+    for (ni, node) in graph.nodes.iter().enumerate() {
+        let in_shapes: Vec<Shape> = node.inputs.iter().map(|t| graph.tensors[t.0].shape.clone()).collect();
+        let saved = node.op.saved_shapes(&in_shapes).into_iter().enumerate().map(|(i, sh)| s.add(format!("{}#{ni}.saved{i}", node.op.name()), sh, false)).collect();
+        let scratch = node.op.forward_scratch_shapes(&in_shapes).into_iter().enumerate().map(|(i, sh)| s.add(format!("{}#{ni}.fscratch{i}", node.op.name()), sh, false)).collect();
+        s.steps.push(Step::Forward { node: ni, saved, scratch });
+    }
+
+    let Some(loss) = loss else { return Ok(s) };
+    if loss.0 >= nt {
+        bail!("loss {loss:?} is not in the graph");
+    }
+    if numel(&graph.tensors[loss.0].shape) != 1 {
+        bail!("loss {} has shape {:?}; a loss must hold one value", graph.tensors[loss.0].name, graph.tensors[loss.0].shape);
+    }
+
+    // needs_grad: depends on a parameter through differentiable inputs.
+    let mut needs = vec![false; nt];
+    for (i, t) in graph.tensors.iter().enumerate() {
+        needs[i] = t.kind == TensorKind::Parameter;
+    }
+    for node in &graph.nodes {
+        let any = node.inputs.iter().enumerate().any(|(i, t)| node.op.differentiable_input(i) && needs[t.0]);
+        for o in &node.outputs {
+            needs[o.0] = any;
+        }
+    }
+    // relevant: the loss depends on it (through differentiable inputs).
+    let mut relevant = vec![false; nt];
+    relevant[loss.0] = true;
+    for node in graph.nodes.iter().rev() {
+        if node.outputs.iter().any(|o| relevant[o.0]) {
+            for (i, t) in node.inputs.iter().enumerate() {
+                if node.op.differentiable_input(i) {
+                    relevant[t.0] = true;
+                }
+            }
+        }
+    }
+    let wanted = |t: TensorId| needs[t.0] && relevant[t.0];
+
+    let mut grad: Vec<Option<usize>> = vec![None; nt];
+    let grad_label = |t: TensorId| format!("grad({})", graph.tensors[t.0].name);
+    let is_param = |t: TensorId| graph.tensors[t.0].kind == TensorKind::Parameter;
+    if wanted(loss) {
+        let g = s.add(grad_label(loss), vec![1], false);
+        s.steps.push(Step::Fill { buf: g, value: 1.0 });
+        grad[loss.0] = Some(g);
+    }
+    for (ni, node) in graph.nodes.iter().enumerate().rev() {
+        let slots: Vec<bool> = node.inputs.iter().enumerate().map(|(i, t)| node.op.differentiable_input(i) && wanted(*t)).collect();
+        if !slots.iter().any(|&b| b) || !node.outputs.iter().any(|o| relevant[o.0]) {
+            continue;
+        }
+        let mut grad_outputs = Vec::new();
+        for &o in &node.outputs {
+            let g = match grad[o.0] {
+                Some(g) => g,
+                None => {
+                    // Nothing downstream uses this output: its gradient is zero.
+                    let z = s.add(format!("zero {}", grad_label(o)), graph.tensors[o.0].shape.clone(), false);
+                    s.steps.push(Step::Fill { buf: z, value: 0.0 });
+                    z
+                }
+            };
+            grad_outputs.push(g);
+        }
+        let mut grad_inputs = Vec::new();
+        let mut accumulate = Vec::new();
+        for (i, &t) in node.inputs.iter().enumerate() {
+            if !slots[i] {
+                grad_inputs.push(None);
+                continue;
+            }
+            match grad[t.0] {
+                None => {
+                    let g = s.add(grad_label(t), graph.tensors[t.0].shape.clone(), is_param(t));
+                    grad[t.0] = Some(g);
+                    grad_inputs.push(Some(g));
+                }
+                Some(g) => {
+                    // Second and later uses write a temporary that is added in.
+                    let tmp = s.add(format!("{} part", grad_label(t)), graph.tensors[t.0].shape.clone(), false);
+                    grad_inputs.push(Some(tmp));
+                    accumulate.push(Step::Accumulate { dst: g, src: tmp });
+                }
+            }
+        }
+        let in_shapes: Vec<Shape> = node.inputs.iter().map(|t| graph.tensors[t.0].shape.clone()).collect();
+        let saved = match &s.steps[ni] {
+            Step::Forward { saved, .. } => saved.clone(),
+            _ => unreachable!("forward steps come first, one per node"),
+        };
+        let scratch = node.op.backward_scratch_shapes(&in_shapes).into_iter().enumerate().map(|(i, sh)| s.add(format!("{}#{ni}.bscratch{i}", node.op.name()), sh, false)).collect();
+        s.steps.push(Step::Backward { node: ni, saved, scratch, grad_outputs, grad_inputs });
+        s.steps.extend(accumulate);
+    }
+
+    for p in graph.parameters() {
+        let g = match grad[p.0] {
+            Some(g) => g,
+            None => {
+                // The loss does not depend on this parameter: zero gradient.
+                let g = s.add(grad_label(p), graph.tensors[p.0].shape.clone(), true);
+                s.steps.push(Step::Fill { buf: g, value: 0.0 });
+                g
+            }
+        };
+        s.grad.push((p, g));
+    }
+    if let Some(state_shapes) = state_shapes {
+        for (p, g) in s.grad.clone() {
+            let shape = graph.tensors[p.0].shape.clone();
+            let state = state_shapes(&shape).into_iter().enumerate().map(|(i, sh)| s.add(format!("state{i}({})", graph.tensors[p.0].name), sh, true)).collect();
+            s.steps.push(Step::Update { param: s.value[p.0], grad: g, state });
+        }
+    }
+    Ok(s)
+}

@@ -1,0 +1,219 @@
+//! The tape, autodiff and compiled plans on lavapipe: gradients and SGD
+//! steps against the f64 reference, summed gradients of reused tensors,
+//! bit-identical replays, and liveness reuse.
+
+use uvo::graph::{Graph, PlanOptions, Sgd, TensorId};
+use uvo::gpu::Gpu;
+use uvo::reference::elementwise as ew;
+use uvo::reference::finite_diff::rand_vec;
+use uvo::reference::gemm::{linear, linear_backward};
+
+fn f32s(v: &[f64]) -> Vec<f32> {
+    v.iter().map(|&x| x as f32).collect()
+}
+
+fn rounded(n: usize, seed: u64, scale: f64) -> Vec<f64> {
+    rand_vec(n, seed).iter().map(|&x| (x * scale) as f32 as f64).collect()
+}
+
+/// Norm-relative error per tensor, plus an elementwise bound.
+fn assert_rel(got: &[f32], want: &[f64], tol: f64, what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: lengths");
+    let norm = want.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
+    let err = got.iter().zip(want).map(|(g, w)| (*g as f64 - w).powi(2)).sum::<f64>().sqrt();
+    assert!(err / norm <= tol, "{what}: relative error {:e} > {tol:e}", err / norm);
+    let scale = norm / (want.len() as f64).sqrt();
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!((*g as f64 - w).abs() <= tol * (w.abs() + scale), "{what}[{i}]: got {g}, want {w}");
+    }
+}
+
+const B: usize = 5;
+const IN: usize = 7;
+const HID: usize = 9;
+const OUT: usize = 3;
+
+struct Mlp {
+    g: Graph,
+    x: TensorId,
+    t: TensorId,
+    params: [TensorId; 4],
+    loss: TensorId,
+    y: TensorId,
+}
+
+/// linear -> tanh -> linear -> MSE.
+fn mlp() -> Mlp {
+    let mut g = Graph::new();
+    let x = g.input("x", &[B, IN]);
+    let t = g.input("target", &[B, OUT]);
+    let w1 = g.parameter("w1", &[HID, IN]);
+    let b1 = g.parameter("b1", &[HID]);
+    let w2 = g.parameter("w2", &[OUT, HID]);
+    let b2 = g.parameter("b2", &[OUT]);
+    let h = g.linear(x, w1, b1).unwrap();
+    let a = g.tanh(h).unwrap();
+    let y = g.linear(a, w2, b2).unwrap();
+    let loss = g.mse(y, t).unwrap();
+    Mlp { g, x, t, params: [w1, b1, w2, b2], loss, y }
+}
+
+/// One f64 SGD step of the same network; returns the loss and updates `p`.
+fn reference_step(p: &mut [Vec<f64>; 4], x: &[f64], t: &[f64], lr: f64) -> f64 {
+    let h = linear(B, IN, HID, x, &p[0], &p[1]);
+    let a = ew::tanh(&h);
+    let y = linear(B, HID, OUT, &a, &p[2], &p[3]);
+    let n = (B * OUT) as f64;
+    let loss = y.iter().zip(t).map(|(y, t)| (y - t).powi(2)).sum::<f64>() / n;
+    let dy: Vec<f64> = y.iter().zip(t).map(|(y, t)| 2.0 * (y - t) / n).collect();
+    let (da, dw2, db2) = linear_backward(B, HID, OUT, &a, &p[2], &dy);
+    let dh = ew::tanh_backward(&a, &da);
+    let (_, dw1, db1) = linear_backward(B, IN, HID, x, &p[0], &dh);
+    for (param, grad) in p.iter_mut().zip([dw1, db1, dw2, db2]) {
+        for (w, g) in param.iter_mut().zip(grad) {
+            *w -= lr * g;
+        }
+    }
+    loss
+}
+
+fn init_params(seed: u64) -> [Vec<f64>; 4] {
+    [rounded(HID * IN, seed, 0.6), rounded(HID, seed + 1, 0.3), rounded(OUT * HID, seed + 2, 0.6), rounded(OUT, seed + 3, 0.3)]
+}
+
+#[test]
+fn mlp_sgd_steps_match_the_f64_reference() {
+    let gpu = Gpu::shared().unwrap();
+    let m = mlp();
+    let lr = 0.2;
+    let plan = m.g.compile(&gpu, PlanOptions { loss: Some(m.loss), optimizer: Some(Box::new(Sgd { lr: lr as f32 })), keep: vec![] }).unwrap();
+    let mut p = init_params(100);
+    for (id, v) in m.params.iter().zip(&p) {
+        plan.write(*id, &f32s(v)).unwrap();
+    }
+    for step in 0..4 {
+        let x = rounded(B * IN, 200 + step, 1.0);
+        let t = rounded(B * OUT, 300 + step, 1.0);
+        let got = plan.step(&[(m.x, &f32s(&x)), (m.t, &f32s(&t))], &[m.loss]).unwrap();
+        let want = reference_step(&mut p, &x, &t, lr);
+        assert_rel(&got[0], &[want], 1e-4, &format!("loss at step {step}"));
+        for (i, (id, v)) in m.params.iter().zip(&p).enumerate() {
+            assert_rel(&plan.read(*id).unwrap(), v, 1e-4, &format!("param {i} after step {step}"));
+        }
+    }
+}
+
+#[test]
+fn gradients_of_a_tensor_used_twice_are_summed() {
+    let gpu = Gpu::shared().unwrap();
+    let mut g = Graph::new();
+    let (batch, inp, out) = (4, 6, 5);
+    let x = g.input("x", &[batch, inp]);
+    let w = g.parameter("w", &[out, inp]);
+    let b = g.parameter("b", &[out]);
+    let a = g.linear(x, w, b).unwrap();
+    let t = g.tanh(a).unwrap();
+    let both = g.add(t, a).unwrap(); // a used by tanh and by add
+    let s1 = g.sum(both).unwrap();
+    let s2 = g.sum_squares(a).unwrap(); // and a third time
+    let loss = g.add(s1, s2).unwrap();
+    let plan = g.compile(&gpu, PlanOptions { loss: Some(loss), ..Default::default() }).unwrap();
+    let xv = rounded(batch * inp, 1, 1.0);
+    let wv = rounded(out * inp, 2, 0.5);
+    let bv = rounded(out, 3, 0.5);
+    plan.write(w, &f32s(&wv)).unwrap();
+    plan.write(b, &f32s(&bv)).unwrap();
+    let l = plan.step(&[(x, &f32s(&xv))], &[loss]).unwrap()[0][0];
+
+    let av = linear(batch, inp, out, &xv, &wv, &bv);
+    let tv = ew::tanh(&av);
+    let want_loss: f64 = tv.iter().zip(&av).map(|(t, a)| t + a + a * a).sum();
+    let da: Vec<f64> = tv.iter().zip(&av).map(|(t, a)| (1.0 - t * t) + 1.0 + 2.0 * a).collect();
+    let (_, dw, db) = linear_backward(batch, inp, out, &xv, &wv, &da);
+    assert_rel(&[l], &[want_loss], 1e-5, "loss");
+    assert_rel(&plan.gradient(w).unwrap(), &dw, 1e-5, "dW");
+    assert_rel(&plan.gradient(b).unwrap(), &db, 1e-5, "db");
+}
+
+#[test]
+fn replaying_a_plan_gives_bit_identical_results() {
+    let gpu = Gpu::shared().unwrap();
+    let m = mlp();
+    let plan = m.g.compile(&gpu, PlanOptions { loss: Some(m.loss), optimizer: None, keep: vec![m.y] }).unwrap();
+    for (id, v) in m.params.iter().zip(&init_params(7)) {
+        plan.write(*id, &f32s(v)).unwrap();
+    }
+    let x = f32s(&rounded(B * IN, 8, 1.0));
+    let t = f32s(&rounded(B * OUT, 9, 1.0));
+    let run = || {
+        let r = plan.step(&[(m.x, &x), (m.t, &t)], &[m.loss, m.y]).unwrap();
+        let grads: Vec<Vec<f32>> = m.params.iter().map(|p| plan.gradient(*p).unwrap()).collect();
+        (r, grads)
+    };
+    let bits = |v: &[Vec<f32>]| v.iter().flatten().map(|f| f.to_bits()).collect::<Vec<u32>>();
+    let (r1, g1) = run();
+    let (r2, g2) = run();
+    assert_eq!(bits(&r1), bits(&r2), "loss and output differ between replays");
+    assert_eq!(bits(&g1), bits(&g2), "gradients differ between replays");
+    assert!(g1.iter().flatten().any(|&v| v != 0.0), "gradients are all zero");
+}
+
+#[test]
+fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
+    let gpu = Gpu::shared().unwrap();
+    // A deep inference chain: each activation dies after the next layer.
+    let (batch, width, depth) = (3, 33, 8);
+    let mut g = Graph::new();
+    let x = g.input("x", &[batch, width]);
+    let mut h = x;
+    let mut params = Vec::new();
+    for i in 0..depth {
+        let w = g.parameter(&format!("w{i}"), &[width, width]);
+        let b = g.parameter(&format!("b{i}"), &[width]);
+        let z = g.linear(h, w, b).unwrap();
+        h = g.tanh(z).unwrap();
+        params.push((w, b));
+    }
+    let plan = g.compile(&gpu, PlanOptions { keep: vec![h], ..Default::default() }).unwrap();
+    let mem = plan.memory();
+    assert!(mem.planned_bytes * 3 <= mem.naive_bytes, "planned {} vs naive {} bytes", mem.planned_bytes, mem.naive_bytes);
+
+    let mut hv = rounded(batch * width, 1, 1.0);
+    for (i, (w, b)) in params.iter().enumerate() {
+        let wv = rounded(width * width, 10 + i as u64, 0.3);
+        let bv = rounded(width, 30 + i as u64, 0.3);
+        plan.write(*w, &f32s(&wv)).unwrap();
+        plan.write(*b, &f32s(&bv)).unwrap();
+        hv = ew::tanh(&linear(batch, width, width, &hv, &wv, &bv));
+    }
+    let got = plan.step(&[(x, &f32s(&rounded(batch * width, 1, 1.0)))], &[h]).unwrap();
+    assert_rel(&got[0], &hv, 1e-5, "output of the planned chain");
+
+    // With the backward, the saved activations live longer, but gradients
+    // of activations still share.
+    let loss = g.sum(h).unwrap();
+    let train = g.compile(&gpu, PlanOptions { loss: Some(loss), optimizer: Some(Box::new(Sgd { lr: 0.1 })), keep: vec![] }).unwrap();
+    let tm = train.memory();
+    assert!(tm.planned_bytes < tm.naive_bytes, "training plan: planned {} vs naive {}", tm.planned_bytes, tm.naive_bytes);
+    eprintln!("inference plan {mem:?}; training plan {tm:?}");
+}
+
+#[test]
+fn shape_errors_name_the_op_and_reading_unkept_tensors_fails_clearly() {
+    let gpu = Gpu::shared().unwrap();
+    let mut g = Graph::new();
+    let x = g.input("x", &[2, 3]);
+    let w = g.parameter("w", &[4, 5]);
+    let b = g.parameter("b", &[4]);
+    let err = g.linear(x, w, b).unwrap_err();
+    assert!(format!("{err:#}").contains("linear"), "{err:#}");
+    let w = g.parameter("w_ok", &[4, 3]);
+    let y = g.linear(x, w, b).unwrap();
+    let z = g.tanh(y).unwrap();
+    let plan = g.compile(&gpu, PlanOptions { keep: vec![z], ..Default::default() }).unwrap();
+    let err = plan.step(&[], &[y]).unwrap_err();
+    assert!(format!("{err:#}").contains("not kept"), "{err:#}");
+    assert!(plan.write(x, &[1.0; 5]).is_err(), "wrong length must fail");
+    let err = g.compile(&gpu, PlanOptions { loss: Some(z), ..Default::default() }).err().expect("non-scalar loss");
+    assert!(format!("{err:#}").contains("one value"), "{err:#}");
+}
