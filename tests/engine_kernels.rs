@@ -62,6 +62,21 @@ fn gemm_matches_reference_on_odd_shapes_transposes_bias_and_accumulate() {
 }
 
 #[test]
+fn vec4_gemm_matches_reference_on_aligned_shapes_with_ragged_blocks() {
+    // Multiples of 4 but not of the 8x8 block, in all four transpositions.
+    for base in [GemmShape::new(36, 20, 12), GemmShape::new(5, 44, 8), GemmShape::new(12, 4, 100), GemmShape::new(4, 4, 4)] {
+        for s in [base, base.trans_b(), base.trans_a(), base.trans_a().trans_b(), base.accumulate()] {
+            if s.vec4_aligned() {
+                check_gemm(s, false);
+                check_gemm(s, true);
+            }
+        }
+    }
+    assert!(GemmShape::new(36, 20, 12).trans_a().trans_b().vec4_aligned());
+    assert!(!GemmShape::new(37, 61, 29).vec4_aligned());
+}
+
+#[test]
 fn gemm_rejects_too_small_buffers() {
     let gpu = Gpu::shared().unwrap();
     let small = gpu.upload_f32("small", &[0.0; 4]);
@@ -191,6 +206,7 @@ fn sgd_step_matches_reference() {
 fn engine_shaders_validate_with_naga() {
     for (name, src) in [
         ("gemm", include_str!("../shaders/gemm.wgsl")),
+        ("gemm_vec4", include_str!("../shaders/gemm_vec4.wgsl")),
         ("elementwise", include_str!("../shaders/elementwise.wgsl")),
         ("reduce", include_str!("../shaders/reduce.wgsl")),
         ("pool", include_str!("../shaders/pool.wgsl")),

@@ -7,6 +7,9 @@ use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::Result;
 
 const SHADER: &str = include_str!("../../shaders/gemm.wgsl");
+const SHADER_VEC4: &str = include_str!("../../shaders/gemm_vec4.wgsl");
+/// Outputs per invocation of the vec4 kernel (8 x 8).
+const BLOCK_VEC4: usize = 8;
 /// Outputs per invocation (rows x cols), fixed in the shader.
 const TM: usize = 4;
 const TN: usize = 4;
@@ -47,6 +50,14 @@ impl GemmShape {
         self
     }
 
+    /// Whether the vec4 kernel applies: K and each operand's contiguous
+    /// dimension are multiples of 4.
+    pub fn vec4_aligned(&self) -> bool {
+        let a_ok = if self.trans_a { self.m % 4 == 0 } else { true };
+        let b_ok = if self.trans_b { true } else { self.n % 4 == 0 };
+        self.k % 4 == 0 && a_ok && b_ok
+    }
+
     /// Multiply-adds count twice.
     pub fn flops(&self) -> f64 {
         2.0 * self.m as f64 * self.n as f64 * self.k as f64
@@ -72,6 +83,23 @@ pub fn gemm(gpu: &Gpu, s: &GemmShape, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: 
             &dummy
         }
     };
+    let params = [word(s.m, "gemm m")?, word(s.n, "gemm n")?, word(s.k, "gemm k")?, 0];
+    if s.vec4_aligned() && s.m > 0 && s.n > 0 {
+        let entry = match (s.trans_a, s.trans_b) {
+            (false, false) => "gemm_nn",
+            (false, true) => "gemm_nt",
+            (true, false) => "gemm_tn",
+            (true, true) => "gemm_tt",
+        };
+        let spec = KernelSpec::new("gemm_vec4", SHADER_VEC4, entry)
+            .with("ACCUMULATE", s.accumulate as u32 as f64)
+            .with("HAS_BIAS", bias.is_some() as u32 as f64)
+            .with("WG_X", WG_X as f64)
+            .with("WG_Y", WG_Y as f64);
+        let gx = s.n.div_ceil(BLOCK_VEC4).div_ceil(WG_X as usize) as u32;
+        let gy = s.m.div_ceil(BLOCK_VEC4).div_ceil(WG_Y as usize) as u32;
+        return gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1]);
+    }
     let spec = KernelSpec::new("gemm", SHADER, "gemm")
         .with("TRANS_A", s.trans_a as u32 as f64)
         .with("TRANS_B", s.trans_b as u32 as f64)
@@ -79,7 +107,6 @@ pub fn gemm(gpu: &Gpu, s: &GemmShape, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: 
         .with("HAS_BIAS", bias.is_some() as u32 as f64)
         .with("WG_X", WG_X as f64)
         .with("WG_Y", WG_Y as f64);
-    let params = [word(s.m, "gemm m")?, word(s.n, "gemm n")?, word(s.k, "gemm k")?, 0];
     let gx = s.n.div_ceil(TN).div_ceil(WG_X as usize) as u32;
     let gy = s.m.div_ceil(TM).div_ceil(WG_Y as usize) as u32;
     gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])
