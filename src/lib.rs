@@ -8,3 +8,5 @@
 
 pub mod gpu;
 pub mod lie;
+pub mod ops;
+pub mod reference;

@@ -1,0 +1,304 @@
+//! conv2d on the GPU (NCHW f32, weights `[Co, Ci, Kh, Kw]`, bias `[Co]`):
+//! forward with fused bias + LeakyReLU(0.1), backward to the input, and
+//! backward to weights and bias. All three are implicit GEMMs (see the
+//! kernels in `shaders/conv2d_*.wgsl` for the blocking); this file holds the
+//! shape rules, the choice of tiles, and the recorded dispatches.
+//!
+//! Each function is called once when a plan is recorded; the dispatches it
+//! returns can be replayed any number of times. Scratch (split-K partials)
+//! is allocated here, at record time, never per replay.
+
+use crate::gpu::kernel::grid_1d;
+use crate::gpu::{Dispatch, Gpu, KernelSpec};
+use anyhow::{bail, ensure, Result};
+use wgpu::Buffer;
+
+const FWD_WGSL: &str = include_str!("../../shaders/conv2d_fwd.wgsl");
+const BWD_DATA_WGSL: &str = include_str!("../../shaders/conv2d_bwd_data.wgsl");
+const BWD_WEIGHT_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight.wgsl");
+const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight_reduce.wgsl");
+const BWD_BIAS_WGSL: &str = include_str!("../../shaders/conv2d_bwd_bias.wgsl");
+
+/// Largest register tile the kernels declare (`MAX_TM`, `MAX_TN` in WGSL).
+pub const MAX_TM: u32 = 16;
+pub const MAX_TN: u32 = 4;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Conv2dShape {
+    pub batch: usize,
+    pub in_channels: usize,
+    pub in_h: usize,
+    pub in_w: usize,
+    pub out_channels: usize,
+    pub kernel_h: usize,
+    pub kernel_w: usize,
+    pub stride: usize,
+    pub padding: usize,
+}
+
+impl Conv2dShape {
+    pub fn out_h(&self) -> usize {
+        out_extent(self.in_h, self.kernel_h, self.stride, self.padding)
+    }
+
+    pub fn out_w(&self) -> usize {
+        out_extent(self.in_w, self.kernel_w, self.stride, self.padding)
+    }
+
+    /// 2 * N * Co * Ho * Wo * Ci * Kh * Kw (each backward costs the same).
+    pub fn flops_forward(&self) -> f64 {
+        2.0 * self.batch as f64
+            * self.out_channels as f64
+            * self.out_h() as f64
+            * self.out_w() as f64
+            * self.in_channels as f64
+            * self.kernel_h as f64
+            * self.kernel_w as f64
+    }
+
+    pub fn input_len(&self) -> usize {
+        self.batch * self.in_channels * self.in_h * self.in_w
+    }
+
+    pub fn output_len(&self) -> usize {
+        self.batch * self.out_channels * self.out_h() * self.out_w()
+    }
+
+    pub fn weight_len(&self) -> usize {
+        self.out_channels * self.in_channels * self.kernel_h * self.kernel_w
+    }
+
+    /// Rejects shapes the kernels cannot run: empty extents, a kernel larger
+    /// than the padded input, or indices beyond 32 bits.
+    pub fn validate(&self) -> Result<()> {
+        let s = self;
+        for (name, v) in [
+            ("batch", s.batch),
+            ("in_channels", s.in_channels),
+            ("in_h", s.in_h),
+            ("in_w", s.in_w),
+            ("out_channels", s.out_channels),
+            ("kernel_h", s.kernel_h),
+            ("kernel_w", s.kernel_w),
+            ("stride", s.stride),
+        ] {
+            ensure!(v > 0, "conv2d {s:?}: {name} must be at least 1");
+        }
+        ensure!(
+            s.in_h + 2 * s.padding >= s.kernel_h && s.in_w + 2 * s.padding >= s.kernel_w,
+            "conv2d {s:?}: kernel {}x{} larger than the padded input {}x{}",
+            s.kernel_h,
+            s.kernel_w,
+            s.in_h + 2 * s.padding,
+            s.in_w + 2 * s.padding
+        );
+        let biggest = s.input_len().max(s.output_len()).max(s.weight_len()) as u64;
+        // Kernels form signed offsets in i32.
+        ensure!(biggest < i32::MAX as u64 / 2, "conv2d {s:?}: tensors too large for 32-bit indexing");
+        Ok(())
+    }
+
+    fn words(&self) -> [u32; 11] {
+        [
+            self.batch as u32,
+            self.in_channels as u32,
+            self.in_h as u32,
+            self.in_w as u32,
+            self.out_channels as u32,
+            self.kernel_h as u32,
+            self.kernel_w as u32,
+            self.stride as u32,
+            self.padding as u32,
+            self.out_h() as u32,
+            self.out_w() as u32,
+        ]
+    }
+}
+
+fn out_extent(input: usize, kernel: usize, stride: usize, padding: usize) -> usize {
+    if stride == 0 || input + 2 * padding < kernel {
+        return 0;
+    }
+    (input + 2 * padding - kernel) / stride + 1
+}
+
+/// Register tile and workgroup size of one conv2d kernel: `tm` rows
+/// (channels) x `tn` columns (positions) per invocation, `wg` invocations per
+/// workgroup. `splits` is the split-K factor of the weight gradient (0 = choose).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Tiles {
+    pub wg: u32,
+    pub tm: u32,
+    pub tn: u32,
+    pub splits: u32,
+}
+
+impl Tiles {
+    pub fn validate(&self) -> Result<()> {
+        ensure!(self.tm >= 1 && self.tm <= MAX_TM, "conv2d tile tm={} outside 1..={MAX_TM}", self.tm);
+        ensure!(self.tn >= 1 && self.tn <= MAX_TN, "conv2d tile tn={} outside 1..={MAX_TN}", self.tn);
+        ensure!(self.wg >= 1 && self.wg <= 1024, "conv2d workgroup size {} outside 1..=1024", self.wg);
+        Ok(())
+    }
+
+    fn spec(&self, name: &'static str, source: &'static str, entry: &'static str) -> KernelSpec {
+        KernelSpec::new(name, source, entry)
+            .with("WG", self.wg as f64)
+            .with("TM", self.tm as f64)
+            .with("TN", self.tn as f64)
+    }
+}
+
+/// Default tiles per kernel. The rows of a tile are the uniform
+/// (broadcast) operand, so a tall tile amortises the per-lane load best;
+/// a tile taller than the channel count only wastes work.
+pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
+    let rows = match kernel {
+        Kernel::Forward | Kernel::BackwardWeight => s.out_channels,
+        Kernel::BackwardData => s.in_channels,
+    };
+    let tm = (rows as u32).clamp(1, 8);
+    let wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
+    Tiles { wg, tm, tn: 1, splits: 0 }
+}
+
+/// The three conv2d kernels, for tile choice and benchmarks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Kernel {
+    Forward,
+    BackwardData,
+    BackwardWeight,
+}
+
+fn check_len(what: &str, buf: &Buffer, floats: usize) -> Result<()> {
+    let need = (floats * 4) as u64;
+    if buf.size() < need {
+        bail!("conv2d: {what} buffer holds {} bytes, the shape needs {need}", buf.size());
+    }
+    Ok(())
+}
+
+/// Spreads `blocks` workgroups over x (and y when x would exceed the
+/// adapter's per-dimension limit); `z` must fit as is.
+fn grid(gpu: &Gpu, blocks: usize, z: usize) -> Result<[u32; 3]> {
+    let max = gpu.limits.max_compute_workgroups_per_dimension;
+    ensure!(z as u64 <= max as u64, "conv2d: {z} workgroups in z exceed the adapter's {max}");
+    ensure!((blocks as u64) < (max as u64) * (max as u64), "conv2d: {blocks} workgroups exceed the adapter's grid");
+    let g = grid_1d(blocks as u32, max);
+    Ok([g[0], g[1], z as u32])
+}
+
+/// y = act(conv(x, w) + b); act = LeakyReLU(0.1) when `leaky`.
+pub fn forward(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, w: &Buffer, b: &Buffer, y: &Buffer, leaky: bool) -> Result<Vec<Dispatch>> {
+    forward_with(gpu, s, x, w, b, y, leaky, &default_tiles(gpu, s, Kernel::Forward))
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn forward_with(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    w: &Buffer,
+    b: &Buffer,
+    y: &Buffer,
+    leaky: bool,
+    t: &Tiles,
+) -> Result<Vec<Dispatch>> {
+    s.validate()?;
+    t.validate()?;
+    check_len("x", x, s.input_len())?;
+    check_len("w", w, s.weight_len())?;
+    check_len("b", b, s.out_channels)?;
+    check_len("y", y, s.output_len())?;
+    let positions = s.batch * s.out_h() * s.out_w();
+    let blocks = positions.div_ceil((t.wg * t.tn) as usize);
+    let g = grid(gpu, blocks, s.out_channels.div_ceil(t.tm as usize))?;
+    let mut words = s.words().to_vec();
+    words.extend([g[0], leaky as u32]);
+    let spec = t.spec("conv2d_fwd", FWD_WGSL, "conv2d_fwd");
+    Ok(vec![gpu.dispatch(&spec, &words, &[x, w, b, y], g)?])
+}
+
+/// dx = conv2d's input gradient from dz, the gradient of the
+/// pre-activation. Overwrites dx.
+pub fn backward_data(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer) -> Result<Vec<Dispatch>> {
+    backward_data_with(gpu, s, dz, w, dx, &default_tiles(gpu, s, Kernel::BackwardData))
+}
+
+pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles) -> Result<Vec<Dispatch>> {
+    s.validate()?;
+    t.validate()?;
+    check_len("dz", dz, s.output_len())?;
+    check_len("w", w, s.weight_len())?;
+    check_len("dx", dx, s.input_len())?;
+    // The largest phase (0, 0) has ceil(H/s) x ceil(W/s) positions.
+    let positions = s.batch * s.in_h.div_ceil(s.stride) * s.in_w.div_ceil(s.stride);
+    let blocks = positions.div_ceil((t.wg * t.tn) as usize);
+    let ci_blocks = s.in_channels.div_ceil(t.tm as usize);
+    let g = grid(gpu, blocks, ci_blocks * s.stride * s.stride)?;
+    let mut words = s.words().to_vec();
+    words.extend([g[0], ci_blocks as u32]);
+    let spec = t.spec("conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data");
+    Ok(vec![gpu.dispatch(&spec, &words, &[dz, w, dx], g)?])
+}
+
+/// dw, db = conv2d's weight and bias gradients from x and dz. Overwrites both.
+pub fn backward_weight(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, dz: &Buffer, dw: &Buffer, db: &Buffer) -> Result<Vec<Dispatch>> {
+    backward_weight_with(gpu, s, x, dz, dw, db, &default_tiles(gpu, s, Kernel::BackwardWeight))
+}
+
+/// Split-K factor: enough workgroups to keep every core busy, while each
+/// split still sums a few hundred positions.
+pub fn choose_splits(s: &Conv2dShape, base_workgroups: usize) -> usize {
+    const TARGET_WORKGROUPS: usize = 64;
+    const MIN_POSITIONS_PER_SPLIT: usize = 256;
+    let rows = s.batch * s.out_h();
+    let max_by_length = (rows * s.out_w() / MIN_POSITIONS_PER_SPLIT).max(1);
+    TARGET_WORKGROUPS.div_ceil(base_workgroups.max(1)).clamp(1, max_by_length.min(rows))
+}
+
+pub fn backward_weight_with(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    dz: &Buffer,
+    dw: &Buffer,
+    db: &Buffer,
+    t: &Tiles,
+) -> Result<Vec<Dispatch>> {
+    s.validate()?;
+    t.validate()?;
+    check_len("x", x, s.input_len())?;
+    check_len("dz", dz, s.output_len())?;
+    check_len("dw", dw, s.weight_len())?;
+    check_len("db", db, s.out_channels)?;
+    let cols = s.in_channels * s.kernel_h * s.kernel_w;
+    let blocks = cols.div_ceil((t.wg * t.tn) as usize);
+    let co_blocks = s.out_channels.div_ceil(t.tm as usize);
+    let rows = s.batch * s.out_h();
+    let wanted = if t.splits == 0 { choose_splits(s, blocks * co_blocks) } else { (t.splits as usize).min(rows) };
+    let rows_per_split = rows.div_ceil(wanted);
+    let splits = rows.div_ceil(rows_per_split);
+    let g = grid(gpu, blocks, co_blocks * splits)?;
+    let mut words = s.words().to_vec();
+    words.extend([g[0], co_blocks as u32, rows_per_split as u32, splits as u32]);
+    let spec = t.spec("conv2d_bwd_weight", BWD_WEIGHT_WGSL, "conv2d_bwd_weight");
+    let mut out = Vec::new();
+    if splits == 1 {
+        out.push(gpu.dispatch(&spec, &words, &[x, dz, dw], g)?);
+    } else {
+        let len = s.weight_len();
+        let partials = gpu.storage_buffer("uvo.conv2d.split_k", (splits * len * 4) as u64);
+        out.push(gpu.dispatch(&spec, &words, &[x, dz, &partials], g)?);
+        let rspec = KernelSpec::new("conv2d_bwd_weight_reduce", BWD_WEIGHT_REDUCE_WGSL, "conv2d_bwd_weight_reduce")
+            .with("WG", t.wg as f64);
+        let rg = grid(gpu, len.div_ceil(t.wg as usize), 1)?;
+        out.push(gpu.dispatch(&rspec, &[len as u32, splits as u32, rg[0]], &[&partials, dw], rg)?);
+    }
+    let bg = grid(gpu, s.out_channels, 1)?;
+    ensure!(bg[1] == 1, "conv2d: {} output channels exceed the adapter's grid", s.out_channels);
+    let bspec = KernelSpec::new("conv2d_bwd_bias", BWD_BIAS_WGSL, "conv2d_bwd_bias");
+    let plane = (s.out_h() * s.out_w()) as u32;
+    out.push(gpu.dispatch(&bspec, &[s.batch as u32, s.out_channels as u32, plane], &[dz, db], bg)?);
+    Ok(out)
+}

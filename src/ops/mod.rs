@@ -1,0 +1,4 @@
+//! GPU ops: shape rules plus recorded forward / backward dispatches, one op
+//! family per file, each backed by WGSL kernels in `shaders/`.
+
+pub mod conv2d;

@@ -1,0 +1,53 @@
+//! Every WGSL file under `shaders/` parses and validates with naga, so a
+//! shader mistake fails `cargo test` with the file and line, not at run time.
+//! The folder is globbed: new shaders are covered without editing this test.
+
+use std::path::{Path, PathBuf};
+
+fn wgsl_files() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "wgsl"))
+        .collect();
+    files.sort();
+    files
+}
+
+/// The error of one shader, with its file name and line, or None when valid.
+fn check(path: &Path) -> Option<String> {
+    let name = path.display().to_string();
+    let source = match std::fs::read_to_string(path) {
+        Ok(s) => s,
+        Err(e) => return Some(format!("{name}: {e}")),
+    };
+    let module = match naga::front::wgsl::parse_str(&source) {
+        Ok(m) => m,
+        Err(e) => return Some(e.emit_to_string_with_path(&source, &name)),
+    };
+    let mut validator = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all());
+    match validator.validate(&module) {
+        Ok(_) => None,
+        Err(e) => Some(e.emit_to_string_with_path(&source, &name)),
+    }
+}
+
+#[test]
+fn every_shader_parses_and_validates() {
+    let files = wgsl_files();
+    assert!(!files.is_empty(), "no .wgsl files found under shaders/");
+    let errors: Vec<String> = files.iter().filter_map(|p| check(p)).collect();
+    assert!(errors.is_empty(), "{} of {} shaders are invalid:\n{}", errors.len(), files.len(), errors.join("\n"));
+}
+
+#[test]
+fn a_broken_shader_is_reported_with_its_line() {
+    let dir = std::env::temp_dir().join(format!("uvo-shader-check-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("broken.wgsl");
+    std::fs::write(&bad, "@compute @workgroup_size(1)\nfn main() {\n    let a: f32 = 1u;\n}\n").unwrap();
+    let msg = check(&bad).expect("a type mismatch must be rejected");
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(msg.contains("broken.wgsl:3"), "error should point at line 3: {msg}");
+}
