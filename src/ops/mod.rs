@@ -10,3 +10,4 @@ pub mod sgd;
 pub mod lstm;
 pub mod optim;
 pub mod dropout;
+pub mod conv2d;

@@ -7,3 +7,4 @@ pub mod pool;
 pub mod reduce;
 pub mod lstm;
 pub mod optim;
+pub mod conv2d;
