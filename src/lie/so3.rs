@@ -36,7 +36,11 @@ pub fn exp(phi: &Vector3<f64>) -> Matrix3<f64> {
 /// Inverse of [`exp`], angle in `[0, pi]`.
 pub fn log(r: &Matrix3<f64>) -> Vector3<f64> {
     let cos_t = ((r.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
-    let t = cos_t.acos();
+    // atan2 of (sin t, cos t) rather than acos: acos loses precision near pi
+    // and its error would be amplified again by 1 / sin t below.
+    let w = vee(r);
+    let sin_t = w.norm();
+    let t = sin_t.atan2(cos_t);
     if t < SMALL_ANGLE {
         // sin t / t ~ 1 + t^2/6: the antisymmetric part gives phi directly.
         return vee(r) * (1.0 + t * t / 6.0);
@@ -53,15 +57,13 @@ pub fn log(r: &Matrix3<f64>) -> Vector3<f64> {
             axis /= n;
         }
         // Choose the sign that agrees with the (small) antisymmetric part.
-        let w = vee(r);
         if w.dot(&axis) < 0.0 {
             axis = -axis;
         }
         // Refine t with the antisymmetric part: |w| = sin t.
-        let t = w.norm().atan2(cos_t);
         return axis * t;
     }
-    vee(r) * (t / t.sin())
+    w * (t / sin_t)
 }
 
 /// Left Jacobian `J = I + (1 - cos t)/t^2 phi^ + (t - sin t)/t^3 (phi^)^2`.
