@@ -1,6 +1,7 @@
 //! The `uvo` subcommands, one file each.
 
 pub mod info;
+pub mod propagate;
 
 use clap::{Parser, Subcommand};
 
@@ -15,10 +16,13 @@ pub struct Cli {
 pub enum Command {
     /// Show the GPU adapter, backend, driver, limits and features.
     Info(info::InfoArgs),
+    /// Propagate relative-pose covariances to global poses (SE(3) compounding).
+    Propagate(propagate::PropagateArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Propagate(a) => propagate::run(a),
     }
 }

@@ -2,6 +2,7 @@
 //! pose graph. Conventions: `shared/spec/uvo-math.md`.
 
 pub mod compound;
+pub mod covariance_file;
 pub mod pose_file;
 pub mod se3;
 pub mod so3;

@@ -43,7 +43,7 @@ pub fn log(r: &Matrix3<f64>) -> Vector3<f64> {
     let t = sin_t.atan2(cos_t);
     if t < SMALL_ANGLE {
         // sin t / t ~ 1 + t^2/6: the antisymmetric part gives phi directly.
-        return vee(r) * (1.0 + t * t / 6.0);
+        return w * (1.0 + t * t / 6.0);
     }
     if std::f64::consts::PI - t < 1e-3 {
         // Near pi the antisymmetric part vanishes; read the axis from the
@@ -60,7 +60,6 @@ pub fn log(r: &Matrix3<f64>) -> Vector3<f64> {
         if w.dot(&axis) < 0.0 {
             axis = -axis;
         }
-        // Refine t with the antisymmetric part: |w| = sin t.
         return axis * t;
     }
     w * (t / sin_t)
