@@ -1,0 +1,5 @@
+//! Plain f64 CPU versions of the kernels: the oracle for the GPU tests.
+
+pub mod cholesky;
+pub mod compound_backward;
+pub mod losses;
