@@ -8,4 +8,7 @@
 
 pub mod gpu;
 pub mod lie;
+pub mod tensor;
+pub mod graph;
+pub mod ops;
 pub mod reference;

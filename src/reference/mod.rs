@@ -1,5 +1,10 @@
-//! Plain f64 CPU versions of the kernels: the oracle for the GPU tests.
+//! Plain f64 CPU versions of every kernel: the oracle of the tests.
 
 pub mod cholesky;
 pub mod compound_backward;
+pub mod elementwise;
+pub mod finite_diff;
+pub mod gemm;
 pub mod losses;
+pub mod pool;
+pub mod reduce;
