@@ -16,25 +16,8 @@ fn random_spd(rng: &mut ChaCha8Rng, scale: f64) -> Matrix6<f64> {
     (m * m.transpose() + Matrix6::identity() * 0.1) * scale
 }
 
-/// Random outputs `[B, L, 12]` and ground truth `[B, L, 4, 4]` near them.
-pub fn random_batch(rng: &mut ChaCha8Rng, batch: usize, steps: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut out = Vec::new();
-    let mut gt = Vec::new();
-    for _ in 0..batch * steps {
-        let xi: Vec<f64> = (0..6).map(|i| if i < 3 { rng.random_range(-1.0..1.0) } else { rng.random_range(-0.3..0.3) }).collect();
-        let s: Vec<f64> = (0..6).map(|_| rng.random_range(-3.0..0.5)).collect();
-        out.extend(&xi);
-        out.extend(&s);
-        let noise = Vector6::from_fn(|i, _| rng.random_range(-0.1..0.1) * if i < 3 { 1.0 } else { 0.3 });
-        let pose = se3::exp(&noise) * se3::exp(&Vector6::from_column_slice(&xi));
-        let m = pose.to_matrix();
-        for r in 0..4 {
-            for c in 0..4 {
-                gt.push(m[(r, c)]);
-            }
-        }
-    }
-    (out, gt)
+fn random_batch(rng: &mut ChaCha8Rng, batch: usize, steps: usize) -> (Vec<f64>, Vec<f64>) {
+    losses::random_inputs(rng, batch, steps)
 }
 
 #[test]

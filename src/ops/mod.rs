@@ -7,3 +7,4 @@ pub mod launch;
 pub mod pool;
 pub mod reduce;
 pub mod sgd;
+pub mod uvo_loss;

@@ -285,3 +285,24 @@ pub fn loss(cfg: &LossConfig, outputs: &[f64], gt_rel: &[f64], batch: usize, ste
     let l_comp = if wins.is_empty() { 0.0 } else { sum_comp / n_comp };
     LossResult { loss: l_inc + comp_scale * l_comp, l_inc, l_comp, nonpd, failed, grad }
 }
+
+/// Random network outputs `[B, L, 12]` (rho in +-1, phi in +-0.3, s in
+/// [-3, 0.5]) and ground truth `[B, L, 4, 4]` near them (a left error of up
+/// to 0.1 in rho and 0.03 rad in phi): test inputs for the oracle checks.
+pub fn random_inputs(rng: &mut impl rand::Rng, batch: usize, steps: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut out = Vec::with_capacity(batch * steps * 12);
+    let mut gt = Vec::with_capacity(batch * steps * 16);
+    for _ in 0..batch * steps {
+        let xi = Vector6::from_fn(|i, _| if i < 3 { rng.random_range(-1.0..1.0) } else { rng.random_range(-0.3..0.3) });
+        out.extend(xi.iter());
+        out.extend((0..6).map(|_| rng.random_range(-3.0..0.5)));
+        let noise = Vector6::from_fn(|i, _| rng.random_range(-0.1..0.1) * if i < 3 { 1.0 } else { 0.3 });
+        let m = (se3::exp(&noise) * se3::exp(&xi)).to_matrix();
+        for r in 0..4 {
+            for c in 0..4 {
+                gt.push(m[(r, c)]);
+            }
+        }
+    }
+    (out, gt)
+}
