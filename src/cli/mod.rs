@@ -2,6 +2,7 @@
 
 pub mod info;
 pub mod init;
+pub mod propagate;
 
 use clap::{Parser, Subcommand};
 
@@ -18,11 +19,14 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Write a freshly initialised network checkpoint (safetensors, PyTorch names).
     Init(init::InitArgs),
+    /// Propagate relative-pose covariances to global poses (SE(3) compounding).
+    Propagate(propagate::PropagateArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info(a) => info::run(a),
         Command::Init(a) => init::run(a),
+        Command::Propagate(a) => propagate::run(a),
     }
 }

@@ -11,3 +11,4 @@ pub mod lstm;
 pub mod optim;
 pub mod dropout;
 pub mod conv2d;
+pub mod uvo_loss;
