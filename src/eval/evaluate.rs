@@ -1,0 +1,142 @@
+//! Everything `uvo eval` reports, computed from checked inputs: the figures
+//! (serialised as the `--json` object) and what the plots need.
+
+use super::ate::{ate_rmse, fit_alignment, Alignment};
+use super::calibration::{calibrate, step_residuals, Calibration, FixedInterval};
+use super::first_order_propagation::global_covariances;
+use super::inputs::SequenceInput;
+use super::kitti_metric::{mean_error, per_length_errors, sequence_errors, LengthError, MeanError, SegmentError};
+use super::rpe::one_frame_rpe;
+use super::umeyama::Similarity;
+use super::weighting::{weighting_curve, WeightingPoint};
+use crate::lie::{pose_file::relative_poses, Pose};
+use anyhow::{Context, Result};
+use nalgebra::Matrix6;
+use serde::Serialize;
+
+/// Longest window of the weighting analysis (steps).
+pub const WEIGHTING_MAX_STEPS: usize = 20;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SequenceFigures {
+    pub name: String,
+    pub frames: usize,
+    pub segments: usize,
+    pub t_rel_pct: f64,
+    pub r_deg_per_100m: f64,
+    pub ate_rmse_m: f64,
+    pub ate_align: Alignment,
+    /// The fitted scale, for `--align sim3` only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sim3_scale: Option<f64>,
+    /// RMSE of the one-frame RPE.
+    pub rpe_trans_m: f64,
+    pub rpe_rot_deg: f64,
+    pub rpe_trans_mean_m: f64,
+    pub rpe_rot_mean_deg: f64,
+    pub per_length: Vec<LengthError>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<Calibration>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weighting: Option<Vec<WeightingPoint>>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct MeanOfSequences {
+    pub t_rel_pct: f64,
+    pub r_deg_per_100m: f64,
+}
+
+/// The `--json` object.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalFigures {
+    pub sequences: Vec<SequenceFigures>,
+    /// All segments of all sequences pooled, as the benchmark computes it.
+    pub pooled: MeanError,
+    /// Mean of the per-sequence figures (the paper's "Avg." rows).
+    pub mean_of_sequences: MeanOfSequences,
+}
+
+/// Where the global covariances of the ellipses came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GlobalCovSource {
+    File,
+    FirstOrder,
+}
+
+/// What the plots need beyond the figures.
+#[derive(Clone, Debug)]
+pub struct SequenceDetail {
+    pub name: String,
+    pub gt: Vec<Pose>,
+    /// The estimate after the alignment.
+    pub est_aligned: Vec<Pose>,
+    pub alignment: Similarity,
+    pub segments: Vec<SegmentError>,
+    /// Global covariances of the (unaligned) estimate, when known.
+    pub global_cov: Option<(Vec<Matrix6<f64>>, GlobalCovSource)>,
+}
+
+pub struct Evaluation {
+    pub figures: EvalFigures,
+    pub details: Vec<SequenceDetail>,
+}
+
+fn apply(s: &Similarity, p: &Pose) -> Pose {
+    Pose { r: s.r * p.r, t: s.apply(&p.t) }
+}
+
+pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&FixedInterval>) -> Result<Evaluation> {
+    let mut sequences = Vec::with_capacity(inputs.len());
+    let mut details = Vec::with_capacity(inputs.len());
+    let mut all_segments = Vec::new();
+    for s in inputs {
+        let segments = sequence_errors(&s.gt, &s.est);
+        let mean = mean_error(&segments);
+        let sim = fit_alignment(&s.gt, &s.est, alignment)
+            .with_context(|| format!("{}: --align {}", s.est_path.display(), alignment.name()))?;
+        let rpe = one_frame_rpe(&s.gt, &s.est);
+        let calibration =
+            s.step_cov.as_ref().map(|c| calibrate(&step_residuals(&s.gt, &s.est), c, fixed));
+        let weighting =
+            s.step_cov.as_ref().map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
+        let global_cov = match (&s.global_cov, &s.step_cov) {
+            (Some(g), _) => Some((g.clone(), GlobalCovSource::File)),
+            (None, Some(c)) => Some((global_covariances(&s.est, c), GlobalCovSource::FirstOrder)),
+            (None, None) => None,
+        };
+        sequences.push(SequenceFigures {
+            name: s.name.clone(),
+            frames: s.gt.len(),
+            segments: mean.segments,
+            t_rel_pct: mean.t_rel_pct,
+            r_deg_per_100m: mean.r_deg_per_100m,
+            ate_rmse_m: ate_rmse(&s.gt, &s.est, &sim),
+            ate_align: alignment,
+            sim3_scale: (alignment == Alignment::Sim3).then_some(sim.scale),
+            rpe_trans_m: rpe.trans_rmse_m,
+            rpe_rot_deg: rpe.rot_rmse_deg,
+            rpe_trans_mean_m: rpe.trans_mean_m,
+            rpe_rot_mean_deg: rpe.rot_mean_deg,
+            per_length: per_length_errors(&segments),
+            calibration,
+            weighting,
+        });
+        details.push(SequenceDetail {
+            name: s.name.clone(),
+            gt: s.gt.clone(),
+            est_aligned: s.est.iter().map(|p| apply(&sim, p)).collect(),
+            alignment: sim,
+            segments: segments.clone(),
+            global_cov,
+        });
+        all_segments.extend(segments);
+    }
+    let pooled = mean_error(&all_segments);
+    let k = 1.0 / sequences.len().max(1) as f64;
+    let mean_of_sequences = MeanOfSequences {
+        t_rel_pct: sequences.iter().map(|s| s.t_rel_pct).sum::<f64>() * k,
+        r_deg_per_100m: sequences.iter().map(|s| s.r_deg_per_100m).sum::<f64>() * k,
+    };
+    Ok(Evaluation { figures: EvalFigures { sequences, pooled, mean_of_sequences }, details })
+}

@@ -1,0 +1,15 @@
+//! Evaluation of odometry against ground truth: the KITTI benchmark metric
+//! (devkit-exact), ATE with Umeyama alignment, one-frame RPE, uncertainty
+//! calibration, plots and a Markdown report. CPU only, f64.
+
+pub mod ate;
+pub mod calibration;
+pub mod covariance_file;
+pub mod evaluate;
+pub mod first_order_propagation;
+pub mod gaussian;
+pub mod inputs;
+pub mod kitti_metric;
+pub mod rpe;
+pub mod umeyama;
+pub mod weighting;
