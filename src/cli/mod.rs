@@ -1,5 +1,6 @@
 //! The `uvo` subcommands, one file each.
 
+pub mod eval;
 pub mod info;
 
 use clap::{Parser, Subcommand};
@@ -15,10 +16,13 @@ pub struct Cli {
 pub enum Command {
     /// Show the GPU adapter, backend, driver, limits and features.
     Info(info::InfoArgs),
+    /// Score odometry against ground truth: KITTI metric, ATE, RPE, calibration, plots, report.
+    Eval(eval::EvalArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Eval(a) => eval::run(a),
     }
 }

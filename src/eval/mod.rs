@@ -13,3 +13,8 @@ pub mod kitti_metric;
 pub mod rpe;
 pub mod umeyama;
 pub mod weighting;
+pub mod font;
+pub mod plots;
+pub mod text_table;
+pub mod markdown_report;
+pub mod run;

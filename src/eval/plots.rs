@@ -1,0 +1,443 @@
+//! The figures of `uvo eval --plots`, each rendered to PNG and SVG in memory
+//! (written later, atomically, with everything else):
+//! bird's-eye trajectories with covariance ellipses, error against segment
+//! length, coverage curves, and the weighting analysis.
+
+use super::calibration::AXIS_NAMES;
+use super::evaluate::{EvalFigures, SequenceDetail};
+use super::first_order_propagation::{position_covariance, xz_block};
+use super::font::FAMILY;
+use anyhow::{anyhow, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// Chi-square quantile with 2 degrees of freedom at 95 %: the ellipses hold
+/// 95 % of the position's probability in the x-z plane.
+const CHI2_2DOF_95: f64 = 5.991_464_547_107_979;
+
+/// One figure file pair.
+pub struct RenderedFigure {
+    /// File stem inside the plots folder (`trajectory_00`).
+    pub stem: String,
+    /// One line for the report.
+    pub title: String,
+    pub png: Vec<u8>,
+    pub svg: String,
+}
+
+/// A figure that can draw itself on any plotters backend.
+trait Figure {
+    fn size(&self) -> (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()>;
+}
+
+fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("plot: {e:?}")
+}
+
+fn render(fig: &impl Figure, text: bool) -> Result<(Vec<u8>, String)> {
+    let (w, h) = fig.size();
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        fig.draw(&root, text)?;
+        root.present().map_err(plot_err)?;
+    }
+    let mut png = Vec::new();
+    {
+        use image::ImageEncoder;
+        image::codecs::png::PngEncoder::new(&mut png)
+            .write_image(&rgb, w, h, image::ExtendedColorType::Rgb8)
+            .map_err(|e| anyhow!("png encoding: {e}"))?;
+    }
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        fig.draw(&root, text)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok((png, svg))
+}
+
+fn palette(i: usize) -> RGBColor {
+    const COLORS: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(255, 127, 14),
+        RGBColor(23, 190, 207),
+        RGBColor(140, 86, 75),
+        RGBColor(127, 127, 127),
+    ];
+    COLORS[i % COLORS.len()]
+}
+
+/// Chart area with or without caption and label areas.
+fn chart_builder<'a, 'b, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    text: bool,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut b = ChartBuilder::on(area);
+    b.margin(if text { 12 } else { 20 });
+    if text {
+        b.caption(caption, (FAMILY, 22)).x_label_area_size(42).y_label_area_size(62);
+    }
+    b
+}
+
+// ---------------------------------------------------------------- trajectory
+
+struct TrajectoryFigure {
+    name: String,
+    gt: Vec<(f64, f64)>,
+    est: Vec<(f64, f64)>,
+    ellipses: Vec<Vec<(f64, f64)>>,
+}
+
+/// The 95 % ellipse of a 2x2 covariance around `c`, as a closed polygon.
+fn ellipse(c: (f64, f64), cov: &nalgebra::Matrix2<f64>) -> Vec<(f64, f64)> {
+    let eig = nalgebra::SymmetricEigen::new(*cov);
+    let a = eig.eigenvalues[0].max(0.0).sqrt() * CHI2_2DOF_95.sqrt();
+    let b = eig.eigenvalues[1].max(0.0).sqrt() * CHI2_2DOF_95.sqrt();
+    let (e1, e2) = (eig.eigenvectors.column(0), eig.eigenvectors.column(1));
+    (0..=48)
+        .map(|k| {
+            let th = k as f64 / 48.0 * std::f64::consts::TAU;
+            let (s, co) = th.sin_cos();
+            (c.0 + a * co * e1[0] + b * s * e2[0], c.1 + a * co * e1[1] + b * s * e2[1])
+        })
+        .collect()
+}
+
+impl TrajectoryFigure {
+    fn new(d: &SequenceDetail, ellipse_every: usize) -> Self {
+        let xz = |p: &crate::lie::Pose| (p.t.x, p.t.z);
+        let mut ellipses = Vec::new();
+        if let Some((covs, _)) = &d.global_cov {
+            let s = &d.alignment;
+            let every = ellipse_every.max(1);
+            for i in (every..d.est_aligned.len()).step_by(every) {
+                // The covariance belongs to the unaligned estimate: carry its
+                // position block through the similarity (s R . R^T s).
+                let original_t = s.r.transpose() * (d.est_aligned[i].t - s.t) / s.scale;
+                let original = crate::lie::Pose { r: s.r.transpose() * d.est_aligned[i].r, t: original_t };
+                let c = position_covariance(&original, &covs[i]);
+                let c_aligned = s.r * c * s.r.transpose() * (s.scale * s.scale);
+                ellipses.push(ellipse(xz(&d.est_aligned[i]), &xz_block(&c_aligned)));
+            }
+        }
+        Self { name: d.name.clone(), gt: d.gt.iter().map(xz).collect(), est: d.est_aligned.iter().map(xz).collect(), ellipses }
+    }
+}
+
+impl Figure for TrajectoryFigure {
+    fn size(&self) -> (u32, u32) {
+        (900, 900)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
+        // Equal scales on both axes: a square range around the trajectories.
+        let pts = self.gt.iter().chain(&self.est);
+        let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for &(x, z) in pts {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            z0 = z0.min(z);
+            z1 = z1.max(z);
+        }
+        let half = 0.5 * ((x1 - x0).max(z1 - z0).max(1.0)) * 1.08;
+        let (cx, cz) = (0.5 * (x0 + x1), 0.5 * (z0 + z1));
+        let mut chart = chart_builder(root, &format!("sequence {}: bird's-eye view (x-z)", self.name), text)
+            .build_cartesian_2d(cx - half..cx + half, cz - half..cz + half)
+            .map_err(plot_err)?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc("x (m)").y_desc("z (m)").label_style((FAMILY, 15));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw().map_err(plot_err)?;
+        let ell_color = palette(1).mix(0.35);
+        for (k, e) in self.ellipses.iter().enumerate() {
+            let s = chart.draw_series(LineSeries::new(e.iter().copied(), ell_color.stroke_width(1))).map_err(plot_err)?;
+            if k == 0 && text {
+                s.label("95 % position ellipse").legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], ell_color));
+            }
+        }
+        let gt = chart.draw_series(LineSeries::new(self.gt.iter().copied(), BLACK.stroke_width(2))).map_err(plot_err)?;
+        if text {
+            gt.label("ground truth").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        }
+        let est_color = palette(0);
+        let est = chart.draw_series(LineSeries::new(self.est.iter().copied(), est_color.stroke_width(2))).map_err(plot_err)?;
+        if text {
+            est.label("estimate").legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], est_color.stroke_width(2)));
+        }
+        if let (Some(&g), Some(&e)) = (self.gt.first(), self.est.first()) {
+            chart.draw_series([Circle::new(g, 5, BLACK.filled()), Circle::new(e, 3, est_color.filled())]).map_err(plot_err)?;
+        }
+        if text {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, 15))
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .map_err(plot_err)?;
+        }
+        Ok(())
+    }
+}
+
+// ------------------------------------------------------ error vs seg. length
+
+struct SegmentErrorFigure {
+    /// (label, t_rel % per length, r deg/100 m per length), lengths with segments only.
+    lines: Vec<(String, Vec<(f64, f64)>, Vec<(f64, f64)>)>,
+}
+
+impl SegmentErrorFigure {
+    fn new(f: &EvalFigures, details: &[SequenceDetail]) -> Self {
+        let mut lines: Vec<_> = f
+            .sequences
+            .iter()
+            .map(|s| {
+                let l = s.per_length.iter().filter(|l| l.segments > 0);
+                (
+                    format!("sequence {}", s.name),
+                    l.clone().map(|l| (l.length_m, l.t_rel_pct)).collect(),
+                    l.map(|l| (l.length_m, l.r_deg_per_100m)).collect(),
+                )
+            })
+            .collect();
+        if f.sequences.len() > 1 {
+            let all: Vec<_> = details.iter().flat_map(|d| d.segments.iter().copied()).collect();
+            let per = super::kitti_metric::per_length_errors(&all);
+            let l = per.iter().filter(|l| l.segments > 0);
+            lines.push((
+                "pooled".into(),
+                l.clone().map(|l| (l.length_m, l.t_rel_pct)).collect(),
+                l.map(|l| (l.length_m, l.r_deg_per_100m)).collect(),
+            ));
+        }
+        Self { lines }
+    }
+
+    fn panel<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, text: bool, rotation: bool) -> Result<()> {
+        let pick = |l: &(String, Vec<(f64, f64)>, Vec<(f64, f64)>)| if rotation { l.2.clone() } else { l.1.clone() };
+        let y_max = self.lines.iter().flat_map(|l| pick(l)).map(|p| p.1).fold(0.0f64, f64::max).max(1e-6) * 1.15;
+        let (caption, desc) = if rotation {
+            ("rotation error vs segment length", "r_rel (deg/100 m)")
+        } else {
+            ("translation error vs segment length", "t_rel (%)")
+        };
+        let mut chart = chart_builder(area, caption, text)
+            .build_cartesian_2d(50.0..850.0, 0.0..y_max)
+            .map_err(plot_err)?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc("segment length (m)").y_desc(desc).label_style((FAMILY, 14)).x_labels(9);
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw().map_err(plot_err)?;
+        for (i, l) in self.lines.iter().enumerate() {
+            let color = if l.0 == "pooled" { BLACK } else { palette(i) };
+            let pts = pick(l);
+            let s = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2))).map_err(plot_err)?;
+            if text {
+                s.label(l.0.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            }
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(plot_err)?;
+        }
+        if text {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, 14))
+                .draw()
+                .map_err(plot_err)?;
+        }
+        Ok(())
+    }
+}
+
+impl Figure for SegmentErrorFigure {
+    fn size(&self) -> (u32, u32) {
+        (1300, 520)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
+        let panels = root.split_evenly((1, 2));
+        self.panel(&panels[0], text, false)?;
+        self.panel(&panels[1], text, true)
+    }
+}
+
+// ------------------------------------------------------------- coverage curve
+
+struct CoverageFigure {
+    name: String,
+    nominal: Vec<f64>,
+    predicted: Vec<Vec<f64>>,
+    fixed: Option<Vec<Vec<f64>>>,
+}
+
+impl Figure for CoverageFigure {
+    fn size(&self) -> (u32, u32) {
+        (800, 800)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
+        let mut chart =
+            chart_builder(root, &format!("sequence {}: coverage of +-k sigma intervals", self.name), text)
+                .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+                .map_err(plot_err)?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc("nominal coverage (Gaussian)").y_desc("observed coverage").label_style((FAMILY, 14));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw().map_err(plot_err)?;
+        let ideal = chart.draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], BLACK.stroke_width(1))).map_err(plot_err)?;
+        if text {
+            ideal.label("calibrated").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        }
+        let with_ends = |v: &Vec<f64>| -> Vec<(f64, f64)> {
+            std::iter::once((0.0, 0.0)).chain(self.nominal.iter().copied().zip(v.iter().copied())).collect()
+        };
+        for (a, curve) in self.predicted.iter().enumerate() {
+            let color = palette(a);
+            let s = chart.draw_series(LineSeries::new(with_ends(curve), color.stroke_width(2))).map_err(plot_err)?;
+            if text {
+                s.label(format!("{} predicted", AXIS_NAMES[a]))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            }
+        }
+        if let Some(fixed) = &self.fixed {
+            for (a, curve) in fixed.iter().enumerate() {
+                let color = palette(a);
+                let style = color.stroke_width(1);
+                let s = chart.draw_series(DashedLineSeries::new(with_ends(curve), 6, 4, style)).map_err(plot_err)?;
+                if text && a == 0 {
+                    s.label("fixed interval (dashed)")
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], style));
+                }
+            }
+        }
+        if text {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, 14))
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .map_err(plot_err)?;
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------- weighting
+
+struct WeightingFigure {
+    name: String,
+    translation: Vec<(f64, f64)>,
+    rotation: Vec<(f64, f64)>,
+}
+
+impl Figure for WeightingFigure {
+    fn size(&self) -> (u32, u32) {
+        (800, 560)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
+        let ys = self.translation.iter().chain(&self.rotation).map(|p| p.1);
+        let (lo, hi) = ys.fold((1.0f64, 1.0f64), |(lo, hi), y| (lo.min(y), hi.max(y)));
+        let x_max = self.translation.last().map(|p| p.0).unwrap_or(1.0).max(2.0);
+        let mut chart = chart_builder(
+            root,
+            &format!("sequence {}: weight of compounded windows", self.name),
+            text,
+        )
+        .build_cartesian_2d(1.0..x_max, (lo * 0.8..hi * 1.25).log_scale())
+        .map_err(plot_err)?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc("compounded steps").y_desc("normalised |Sigma^-1|^(1/3)").label_style((FAMILY, 14));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw().map_err(plot_err)?;
+        for (i, (label, pts)) in [("translation block", &self.translation), ("rotation block", &self.rotation)].into_iter().enumerate() {
+            let color = palette(i);
+            let s = chart.draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2))).map_err(plot_err)?;
+            if text {
+                s.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            }
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled()))).map_err(plot_err)?;
+        }
+        if text {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FAMILY, 14))
+                .draw()
+                .map_err(plot_err)?;
+        }
+        Ok(())
+    }
+}
+
+// ------------------------------------------------------------------- public
+
+/// Every figure of an evaluation. `text == false` draws them without any
+/// text (no font available).
+pub fn render_all(f: &EvalFigures, details: &[SequenceDetail], ellipse_every: usize, text: bool) -> Result<Vec<RenderedFigure>> {
+    let mut out = Vec::new();
+    let mut push = |stem: String, title: String, fig: &dyn Fn(bool) -> Result<(Vec<u8>, String)>| -> Result<()> {
+        let (png, svg) = fig(text)?;
+        out.push(RenderedFigure { stem, title, png, svg });
+        Ok(())
+    };
+    for d in details {
+        let fig = TrajectoryFigure::new(d, ellipse_every);
+        let what = if fig.ellipses.is_empty() { "" } else { " with 95 % position ellipses" };
+        push(format!("trajectory_{}", d.name), format!("Sequence {}: trajectory (x-z){what}", d.name), &|t| render(&fig, t))?;
+    }
+    let seg = SegmentErrorFigure::new(f, details);
+    push("segment_errors".into(), "Translation and rotation error vs segment length".into(), &|t| render(&seg, t))?;
+    for s in &f.sequences {
+        if let Some(c) = &s.calibration {
+            let fig = CoverageFigure {
+                name: s.name.clone(),
+                nominal: c.coverage.nominal.clone(),
+                predicted: c.coverage.predicted.clone(),
+                fixed: c.coverage.fixed.clone(),
+            };
+            push(format!("coverage_{}", s.name), format!("Sequence {}: coverage curve per axis", s.name), &|t| render(&fig, t))?;
+        }
+        if let Some(w) = &s.weighting {
+            let fig = WeightingFigure {
+                name: s.name.clone(),
+                translation: w.iter().map(|p| (p.steps as f64, p.translation)).collect(),
+                rotation: w.iter().map(|p| (p.steps as f64, p.rotation)).collect(),
+            };
+            push(
+                format!("weighting_{}", s.name),
+                format!("Sequence {}: normalised precision of compounded windows", s.name),
+                &|t| render(&fig, t),
+            )?;
+        }
+    }
+    Ok(out)
+}
