@@ -156,12 +156,12 @@ impl Figure for TrajectoryFigure {
             .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("x (m)").y_desc("z (m)").label_style((FAMILY, 15));
+            mesh.x_desc("x (m)").y_desc("z (m)").label_style((FAMILY, 15)).x_label_formatter(&|v| format!("{v:.0}")).y_label_formatter(&|v| format!("{v:.0}"));
         } else {
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw().map_err(plot_err)?;
-        let ell_color = palette(1).mix(0.35);
+        let ell_color = palette(1).mix(0.6);
         for (k, e) in self.ellipses.iter().enumerate() {
             let s = chart.draw_series(LineSeries::new(e.iter().copied(), ell_color.stroke_width(1))).map_err(plot_err)?;
             if k == 0 && text {
@@ -241,7 +241,7 @@ impl SegmentErrorFigure {
             .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("segment length (m)").y_desc(desc).label_style((FAMILY, 14)).x_labels(9);
+            mesh.x_desc("segment length (m)").y_desc(desc).label_style((FAMILY, 14)).x_labels(9).x_label_formatter(&|v| format!("{v:.0}"));
         } else {
             mesh.x_labels(0).y_labels(0);
         }
@@ -372,7 +372,7 @@ impl Figure for WeightingFigure {
         .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("compounded steps").y_desc("normalised |Sigma^-1|^(1/3)").label_style((FAMILY, 14));
+            mesh.x_desc("compounded steps").y_desc("normalised |Sigma^-1|^(1/3)").label_style((FAMILY, 14)).x_label_formatter(&|v| format!("{v:.0}"));
         } else {
             mesh.x_labels(0).y_labels(0);
         }
