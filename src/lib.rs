@@ -13,3 +13,4 @@ pub mod graph;
 pub mod ops;
 pub mod reference;
 pub mod model;
+pub mod eval;

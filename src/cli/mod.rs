@@ -1,5 +1,6 @@
 //! The `uvo` subcommands, one file each.
 
+pub mod eval;
 pub mod info;
 pub mod init;
 pub mod propagate;
@@ -21,6 +22,8 @@ pub enum Command {
     Init(init::InitArgs),
     /// Propagate relative-pose covariances to global poses (SE(3) compounding).
     Propagate(propagate::PropagateArgs),
+    /// Score odometry against ground truth: KITTI metric, ATE, RPE, calibration, plots, report.
+    Eval(eval::EvalArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -28,5 +31,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Info(a) => info::run(a),
         Command::Init(a) => init::run(a),
         Command::Propagate(a) => propagate::run(a),
+        Command::Eval(a) => eval::run(a),
     }
 }
