@@ -8,3 +8,4 @@
 
 pub mod gpu;
 pub mod lie;
+pub mod posegraph;
