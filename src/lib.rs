@@ -14,3 +14,4 @@ pub mod ops;
 pub mod reference;
 pub mod model;
 pub mod eval;
+pub mod posegraph;

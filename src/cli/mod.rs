@@ -4,6 +4,7 @@ pub mod eval;
 pub mod info;
 pub mod init;
 pub mod propagate;
+pub mod posegraph;
 
 use clap::{Parser, Subcommand};
 
@@ -24,6 +25,8 @@ pub enum Command {
     Propagate(propagate::PropagateArgs),
     /// Score odometry against ground truth: KITTI metric, ATE, RPE, calibration, plots, report.
     Eval(eval::EvalArgs),
+    /// Solve an SE(3) pose graph (g2o) with Levenberg-Marquardt on a sparse Cholesky.
+    Posegraph(posegraph::PosegraphArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -32,5 +35,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Init(a) => init::run(a),
         Command::Propagate(a) => propagate::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Posegraph(a) => posegraph::run(a),
     }
 }
