@@ -7,4 +7,5 @@
 //! layers above them.
 
 pub mod gpu;
+pub mod data;
 pub mod lie;

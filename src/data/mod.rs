@@ -1,0 +1,10 @@
+//! Data: the KITTI odometry reader, preprocessing (resize, FlowNetS
+//! normalisation, binary cache), the synthetic world (`uvo synth`) and the
+//! training-window sampler.
+
+pub mod calib;
+pub mod synth;
+pub mod cache;
+pub mod frames;
+pub mod kitti;
+pub mod sampler;

@@ -1,0 +1,102 @@
+//! Host side of the GPU street renderer (`shaders/synth_render.wgsl`):
+//! uploads the grid, the scene constants and every frame's camera once,
+//! then renders frames in batches (one dispatch per batch, workgroups over
+//! x, y and the frames of the batch) and reads the RGBA8 pixels back.
+
+use super::world::WorldMap;
+use crate::data::calib::Intrinsics;
+use crate::gpu::{Gpu, KernelSpec};
+use crate::lie::Pose;
+use anyhow::{bail, Result};
+use nalgebra::Vector3;
+
+const SHADER: &str = include_str!("../../../shaders/synth_render.wgsl");
+
+/// The renderer's kernel with its supersampling factor.
+pub fn kernel(samples: u32) -> KernelSpec {
+    KernelSpec::new("synth_render", SHADER, "render").with("SS", samples as f64)
+}
+
+/// Camera words for the shader: R (row-major), centre, fx, fy, cx, cy.
+pub fn camera_words(pose: &Pose, k: &Intrinsics) -> [f32; 16] {
+    let r = &pose.r;
+    [
+        r[(0, 0)] as f32,
+        r[(0, 1)] as f32,
+        r[(0, 2)] as f32,
+        r[(1, 0)] as f32,
+        r[(1, 1)] as f32,
+        r[(1, 2)] as f32,
+        r[(2, 0)] as f32,
+        r[(2, 1)] as f32,
+        r[(2, 2)] as f32,
+        pose.t.x as f32,
+        pose.t.y as f32,
+        pose.t.z as f32,
+        k.fx as f32,
+        k.fy as f32,
+        k.cx as f32,
+        k.cy as f32,
+    ]
+}
+
+/// The pose of a camera `offset_x` metres along camera 0's x axis.
+pub fn offset_camera(pose: &Pose, offset_x: f64) -> Pose {
+    Pose::new(pose.r, pose.t + pose.r * Vector3::new(offset_x, 0.0, 0.0))
+}
+
+pub struct RenderJob<'a> {
+    pub world: &'a WorldMap,
+    pub scene: &'a [f32],
+    /// Camera-to-map poses of the rendered camera.
+    pub cameras: &'a [Pose],
+    pub intrinsics: Intrinsics,
+    pub width: u32,
+    pub height: u32,
+    pub samples: u32,
+}
+
+/// Renders every camera of `job`; `sink(frame, rgba)` gets each frame's
+/// pixels (row-major RGBA8) in order.
+pub fn render(gpu: &Gpu, job: &RenderJob, mut sink: impl FnMut(usize, &[u8]) -> Result<()>) -> Result<()> {
+    let (w, h) = (job.width, job.height);
+    if w == 0 || h == 0 {
+        bail!("image size must be positive, got {w}x{h}");
+    }
+    let max_binding = gpu.limits.max_storage_buffer_binding_size as u64;
+    let grid_bytes = (job.world.cells.len() * 4) as u64;
+    if grid_bytes > max_binding {
+        bail!("synthetic world grid needs {grid_bytes} bytes, over this adapter's storage binding limit of {max_binding}");
+    }
+    let pixels = (w * h) as u64;
+    // Frames per dispatch: enough to keep the device busy, bounded by the
+    // output binding and by the grid limit on z.
+    let per_batch = ((1u64 << 22) / pixels).clamp(1, 64).min(gpu.limits.max_compute_workgroups_per_dimension as u64) as usize;
+    let cells = gpu.storage_buffer("synth.cells", grid_bytes);
+    gpu.queue.write_buffer(&cells, 0, bytemuck::cast_slice(&job.world.cells));
+    let blocks = gpu.upload_f32("synth.blocks", &job.world.blocks);
+    let cam_words: Vec<f32> = job.cameras.iter().flat_map(|p| camera_words(p, &job.intrinsics)).collect();
+    let cams = gpu.upload_f32("synth.cams", &cam_words);
+    let scene = gpu.upload_f32("synth.scene", job.scene);
+    let out = gpu.storage_buffer("synth.out", pixels * 4 * per_batch as u64);
+    let spec = kernel(job.samples.max(1));
+    let n = job.cameras.len();
+    let mut frame = 0usize;
+    while frame < n {
+        let count = per_batch.min(n - frame);
+        let d = gpu.dispatch(
+            &spec,
+            &[w, h, frame as u32, count as u32],
+            &[&cells, &blocks, &cams, &scene, &out],
+            [w.div_ceil(8), h.div_ceil(8), count as u32],
+        )?;
+        gpu.submit(&[d]);
+        let bytes = gpu.read_bytes(&out, 0, pixels * 4 * count as u64)?;
+        for k in 0..count {
+            let a = k * pixels as usize * 4;
+            sink(frame + k, &bytes[a..a + pixels as usize * 4])?;
+        }
+        frame += count;
+    }
+    Ok(())
+}
