@@ -7,6 +7,7 @@
 //! layers above them.
 
 pub mod gpu;
+pub mod data;
 pub mod lie;
 pub mod tensor;
 pub mod graph;

@@ -5,6 +5,7 @@ pub mod info;
 pub mod init;
 pub mod propagate;
 pub mod posegraph;
+pub mod synth;
 
 use clap::{Parser, Subcommand};
 
@@ -27,6 +28,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Solve an SE(3) pose graph (g2o) with Levenberg-Marquardt on a sparse Cholesky.
     Posegraph(posegraph::PosegraphArgs),
+    /// Render a synthetic driving world in the KITTI odometry layout.
+    Synth(synth::SynthArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -36,5 +39,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Propagate(a) => propagate::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Posegraph(a) => posegraph::run(a),
+        Command::Synth(a) => synth::run(a),
     }
 }
