@@ -1,3 +1,4 @@
+// requires: lstm_cell.wgsl
 // LSTM backprop through time, one dispatch per step, t = T-1 down to 0
 // (helpers in lstm_cell.wgsl, prepended). Writes the pre-activation gate
 // gradients of step t; the gradient reaching h_t from step t+1 is

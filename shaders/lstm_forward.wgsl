@@ -1,3 +1,4 @@
+// requires: lstm_cell.wgsl
 // LSTM forward entry points (helpers in lstm_cell.wgsl, prepended).
 
 @group(0) @binding(1) var<storage, read> xproj: array<f32>;        // [B, T, 4H] = W_ih x + b_ih + b_hh

@@ -1,3 +1,4 @@
+// requires: lstm_cell.wgsl
 // dL/dh0 = W_hh^T dgates_0 for every (b, j) (helpers in lstm_cell.wgsl).
 
 @group(0) @binding(1) var<storage, read> w_hh: array<f32>;        // [4H, H]

@@ -1,3 +1,4 @@
+// requires: lstm_cell.wgsl
 // Copies a [B, H] state pair into place: the initial state into row 0 of
 // the saved h_prev/c_prev sequences (IN_SEQUENCE, row stride T*H), or
 // carried gradients between [B, H] buffers (row stride H).

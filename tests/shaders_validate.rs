@@ -1,6 +1,9 @@
 //! Every WGSL file under `shaders/` parses and validates with naga, so a
 //! shader mistake fails `cargo test` with the file and line, not at run time.
 //! The folder is globbed: new shaders are covered without editing this test.
+//! A file that uses helpers of another names it on a `// requires: other.wgsl`
+//! line; the helpers are appended (WGSL declarations are order-independent),
+//! so the reported line numbers stay those of the file itself.
 
 use std::path::{Path, PathBuf};
 
@@ -22,6 +25,22 @@ fn check(path: &Path) -> Option<String> {
         Ok(s) => s,
         Err(e) => return Some(format!("{name}: {e}")),
     };
+    let mut source = source;
+    let required: Vec<String> = source
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("// requires:"))
+        .flat_map(|r| r.split([',', ' ']).filter(|s| !s.is_empty()).map(str::to_string).collect::<Vec<_>>())
+        .collect();
+    for r in required {
+        let dep = path.with_file_name(&r);
+        match std::fs::read_to_string(&dep) {
+            Ok(text) => {
+                source.push('\n');
+                source.push_str(&text);
+            }
+            Err(e) => return Some(format!("{name}: required {}: {e}", dep.display())),
+        }
+    }
     let module = match naga::front::wgsl::parse_str(&source) {
         Ok(m) => m,
         Err(e) => return Some(e.emit_to_string_with_path(&source, &name)),
