@@ -1,55 +1,59 @@
-// conv2d forward, NCHW, as an implicit GEMM: rows = output channels, columns =
-// output positions (n, oh, ow), reduction = (ci, kh, kw), with the input patch
-// gathered on the fly (no im2col buffer). Bias + optional LeakyReLU(0.1) fused
-// into the epilogue.
+// conv2d forward as an implicit GEMM over packed operands (see
+// conv2d_pack.wgsl): rows = output channels, columns = output positions
+// (n, oh, ow), reduction = (kh, kw, ci). Bias + optional LeakyReLU(0.1) are
+// fused into the epilogue, which writes y in NCHW.
 //
-// Each invocation owns TM output channels x TN output positions (register
-// blocking). The TM channels are the same for the whole workgroup, so every
-// weight load has a workgroup-uniform address: software rasterisers such as
-// lavapipe then issue one scalar load + broadcast instead of a per-lane gather,
-// and only the input value is a per-lane load. No workgroup memory, no
-// barriers (on lavapipe they cost more than they save).
+// Each invocation owns 4*TM4 output channels x TN positions (register
+// blocking). Per tap and input-channel quad it makes TN vec4 loads of the
+// packed input (per lane) and 4*TM4 vec4 loads of the packed weights (the
+// same address for the whole workgroup) and does 16*TM4*TN FMAs: on lavapipe
+// loads, not FMAs, are the cost, so the tile is as large as the registers
+// allow (TM4 = 2, TN = 8 measured best there). The padded input needs no
+// bounds checks in the loop. No workgroup memory, no barriers (on lavapipe
+// they cost more than they save).
+//
+// The channel-quad blocks are written out (acc, acc1) rather than looped:
+// a loop over them kept the accumulators out of registers on lavapipe
+// (measured 10x slower); `TM4 > 1` is a constant, so the second block
+// vanishes when TM4 = 1.
 
 struct Params {
     batch: u32, cin: u32, h: u32, w: u32,
     cout: u32, kh: u32, kw: u32, stride: u32,
     pad: u32, oh: u32, ow: u32, grid_x: u32,
-    leaky: u32, _p0: u32, _p1: u32, _p2: u32,
+    leaky: u32, ci4: u32, co4: u32, _p0: u32,
 }
 
 @group(0) @binding(0) var<uniform> p: Params;
-@group(0) @binding(1) var<storage, read> x: array<f32>;
-@group(0) @binding(2) var<storage, read> wt: array<f32>;
+// [N][H + 2 pad][W + 2 pad][ci4] channel quads.
+@group(0) @binding(1) var<storage, read> xp: array<vec4<f32>>;
+// [Kh * Kw][4 ci4][co4] output-channel quads.
+@group(0) @binding(2) var<storage, read> wp: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> bias: array<f32>;
 @group(0) @binding(4) var<storage, read_write> y: array<f32>;
 
-// Invocations per workgroup.
 override WG: u32 = 64u;
-// Output channels per invocation (<= MAX_TM).
-override TM: u32 = 8u;
-// Output positions per invocation (<= MAX_TN), WG apart so that neighbouring
-// lanes read neighbouring inputs.
-override TN: u32 = 1u;
+// Output-channel quads per invocation: 1 or 2.
+override TM4: u32 = 2u;
+// Output positions per invocation (<= MAX_TN), WG apart.
+override TN: u32 = 4u;
 
-// Private arrays need constant sizes; loops run to TM / TN only, so after
+// Private arrays need constant sizes; loops run to TM4 / TN only, so after
 // specialisation the unused slots are dead.
-const MAX_TM: u32 = 16u;
-const MAX_TN: u32 = 4u;
+const MAX_TM4: u32 = 2u;
+const MAX_TN: u32 = 16u;
 
 @compute @workgroup_size(WG)
 fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let plane = p.oh * p.ow;
     let positions = p.batch * plane;
-    let hw = p.h * p.w;
-    let ksize = p.cin * p.kh * p.kw;
+    let hp = p.h + 2u * p.pad;
+    let wpad = p.w + 2u * p.pad;
     let block = wid.x + wid.y * p.grid_x;
-    let co0 = wid.z * TM;
+    let q40 = wid.z * TM4;
 
-    // Per position: where its receptive field starts in x.
     var pos: array<u32, MAX_TN>;
-    var row0: array<i32, MAX_TN>;
-    var col0: array<i32, MAX_TN>;
-    var base: array<i32, MAX_TN>;
+    var xbase: array<u32, MAX_TN>;
     for (var j = 0u; j < TN; j++) {
         let q = (block * TN + j) * WG + lid;
         pos[j] = q;
@@ -58,57 +62,67 @@ fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
         let r = qc - n * plane;
         let oy = r / p.ow;
         let ox = r - oy * p.ow;
-        row0[j] = i32(oy * p.stride) - i32(p.pad);
-        col0[j] = i32(ox * p.stride) - i32(p.pad);
-        base[j] = i32(n * p.cin * hw) + row0[j] * i32(p.w) + col0[j];
+        xbase[j] = ((n * hp + oy * p.stride) * wpad + ox * p.stride) * p.ci4;
     }
-    // Weight row offsets, clamped so a partial channel tile still reads valid memory.
-    var wrow: array<u32, MAX_TM>;
-    for (var i = 0u; i < TM; i++) {
-        wrow[i] = min(co0 + i, p.cout - 1u) * ksize;
+    var wq: array<u32, MAX_TM4>;
+    for (var i = 0u; i < TM4; i++) {
+        wq[i] = min(q40 + i, p.co4 - 1u);
     }
 
-    var acc: array<f32, 64>; // MAX_TM * MAX_TN
-    var v: array<f32, MAX_TN>;
-    var rowok: array<bool, MAX_TN>;
-    var k = 0u;
-    for (var ci = 0u; ci < p.cin; ci++) {
-        for (var ky = 0u; ky < p.kh; ky++) {
-            for (var j = 0u; j < TN; j++) {
-                rowok[j] = u32(row0[j] + i32(ky)) < p.h;
-            }
-            let off = i32(ci * hw + ky * p.w);
-            for (var kx = 0u; kx < p.kw; kx++) {
+    var acc: array<vec4<f32>, MAX_TN>;
+    var acc1: array<vec4<f32>, MAX_TN>;
+    var xv: array<vec4<f32>, MAX_TN>;
+    for (var ky = 0u; ky < p.kh; ky++) {
+        for (var kx = 0u; kx < p.kw; kx++) {
+            let xoff = (ky * wpad + kx) * p.ci4;
+            let tap = (ky * p.kw + kx) * 4u * p.ci4;
+            for (var c4 = 0u; c4 < p.ci4; c4++) {
                 for (var j = 0u; j < TN; j++) {
-                    let ok = rowok[j] && u32(col0[j] + i32(kx)) < p.w;
-                    let idx = select(0u, u32(base[j] + off + i32(kx)), ok);
-                    v[j] = select(0.0, x[idx], ok);
+                    xv[j] = xp[xbase[j] + xoff + c4];
                 }
-                for (var i = 0u; i < TM; i++) {
-                    let wv = wt[wrow[i] + k];
+                let wrow = (tap + 4u * c4) * p.co4;
+                let w0 = wp[wrow + wq[0]];
+                let w1 = wp[wrow + p.co4 + wq[0]];
+                let w2 = wp[wrow + 2u * p.co4 + wq[0]];
+                let w3 = wp[wrow + 3u * p.co4 + wq[0]];
+                for (var j = 0u; j < TN; j++) {
+                    acc[j] = fma(w0, vec4<f32>(xv[j].x), acc[j]);
+                    acc[j] = fma(w1, vec4<f32>(xv[j].y), acc[j]);
+                    acc[j] = fma(w2, vec4<f32>(xv[j].z), acc[j]);
+                    acc[j] = fma(w3, vec4<f32>(xv[j].w), acc[j]);
+                }
+                if (TM4 > 1u) {
+                    let u0 = wp[wrow + wq[1]];
+                    let u1 = wp[wrow + p.co4 + wq[1]];
+                    let u2 = wp[wrow + 2u * p.co4 + wq[1]];
+                    let u3 = wp[wrow + 3u * p.co4 + wq[1]];
                     for (var j = 0u; j < TN; j++) {
-                        acc[i * MAX_TN + j] = fma(wv, v[j], acc[i * MAX_TN + j]);
+                        acc1[j] = fma(u0, vec4<f32>(xv[j].x), acc1[j]);
+                        acc1[j] = fma(u1, vec4<f32>(xv[j].y), acc1[j]);
+                        acc1[j] = fma(u2, vec4<f32>(xv[j].z), acc1[j]);
+                        acc1[j] = fma(u3, vec4<f32>(xv[j].w), acc1[j]);
                     }
                 }
-                k++;
             }
         }
     }
 
-    for (var i = 0u; i < TM; i++) {
-        let co = co0 + i;
-        if (co < p.cout) {
-            let b = bias[co];
-            for (var j = 0u; j < TN; j++) {
-                let q = pos[j];
-                if (q < positions) {
-                    let n = q / plane;
-                    let r = q - n * plane;
-                    var o = acc[i * MAX_TN + j] + b;
-                    if (p.leaky != 0u) {
-                        o = select(o, 0.1 * o, o < 0.0);
+    for (var i = 0u; i < TM4; i++) {
+        for (var k = 0u; k < 4u; k++) {
+            let co = 4u * (q40 + i) + k;
+            if (co < p.cout) {
+                let b = bias[co];
+                for (var j = 0u; j < TN; j++) {
+                    let q = pos[j];
+                    if (q < positions) {
+                        let n = q / plane;
+                        let r = q - n * plane;
+                        var o = select(acc[j][k], acc1[j][k], i == 1u) + b;
+                        if (p.leaky != 0u) {
+                            o = select(o, 0.1 * o, o < 0.0);
+                        }
+                        y[(n * p.cout + co) * plane + r] = o;
                     }
-                    y[(n * p.cout + co) * plane + r] = o;
                 }
             }
         }

@@ -10,3 +10,4 @@ pub mod gpu;
 pub mod lie;
 pub mod ops;
 pub mod reference;
+pub mod bench;

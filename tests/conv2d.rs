@@ -54,8 +54,8 @@ fn odd_shapes() -> Vec<Conv2dShape> {
 fn tile_variants() -> Vec<Option<Tiles>> {
     vec![
         None,
-        Some(Tiles { wg: 32, tm: 3, tn: 2, splits: 3 }),
-        Some(Tiles { wg: 16, tm: 16, tn: 4, splits: 1 }),
+        Some(Tiles { wg: 32, tm4: 1, tn: 3, splits: 3 }),
+        Some(Tiles { wg: 16, tm4: 2, tn: 8, splits: 1 }),
     ]
 }
 
@@ -170,7 +170,7 @@ fn replays_are_bit_identical() {
     let bdz = gpu.upload_f32("dz", &to_f32(&random(&mut rng, s.output_len())));
     let bdw = gpu.storage_buffer("dw", (s.weight_len() * 4) as u64);
     let bdb = gpu.storage_buffer("db", (s.out_channels * 4) as u64);
-    let t = Tiles { wg: 32, tm: 4, tn: 1, splits: 4 };
+    let t = Tiles { wg: 32, tm4: 1, tn: 1, splits: 4 };
     let d = conv2d::backward_weight_with(&gpu, &s, &bx, &bdz, &bdw, &bdb, &t).unwrap();
     gpu.run(&d).unwrap();
     let first = gpu.read_u32(&bdw, s.weight_len()).unwrap();

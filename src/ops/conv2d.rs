@@ -18,10 +18,12 @@ const BWD_DATA_WGSL: &str = include_str!("../../shaders/conv2d_bwd_data.wgsl");
 const BWD_WEIGHT_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight.wgsl");
 const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight_reduce.wgsl");
 const BWD_BIAS_WGSL: &str = include_str!("../../shaders/conv2d_bwd_bias.wgsl");
+const PACK_WGSL: &str = include_str!("../../shaders/conv2d_pack.wgsl");
+const PACK_WG: u32 = 64;
 
-/// Largest register tile the kernels declare (`MAX_TM`, `MAX_TN` in WGSL).
-pub const MAX_TM: u32 = 16;
-pub const MAX_TN: u32 = 4;
+/// Largest register tile the kernels declare (`MAX_TM4`, `MAX_TN` in WGSL).
+pub const MAX_TM4: u32 = 2;
+pub const MAX_TN: u32 = 16;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Conv2dShape {
@@ -122,20 +124,21 @@ fn out_extent(input: usize, kernel: usize, stride: usize, padding: usize) -> usi
     (input + 2 * padding - kernel) / stride + 1
 }
 
-/// Register tile and workgroup size of one conv2d kernel: `tm` rows
-/// (channels) x `tn` columns (positions) per invocation, `wg` invocations per
-/// workgroup. `splits` is the split-K factor of the weight gradient (0 = choose).
+/// Register tile and workgroup size of one conv2d kernel: `tm4` channel
+/// quads (4 * tm4 channels, the rows of the implicit GEMM) x `tn` columns
+/// per invocation, `wg` invocations per workgroup. `splits` is the split-K
+/// factor of the weight gradient (0 = choose).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Tiles {
     pub wg: u32,
-    pub tm: u32,
+    pub tm4: u32,
     pub tn: u32,
     pub splits: u32,
 }
 
 impl Tiles {
     pub fn validate(&self) -> Result<()> {
-        ensure!(self.tm >= 1 && self.tm <= MAX_TM, "conv2d tile tm={} outside 1..={MAX_TM}", self.tm);
+        ensure!(self.tm4 >= 1 && self.tm4 <= MAX_TM4, "conv2d tile tm4={} outside 1..={MAX_TM4}", self.tm4);
         ensure!(self.tn >= 1 && self.tn <= MAX_TN, "conv2d tile tn={} outside 1..={MAX_TN}", self.tn);
         ensure!(self.wg >= 1 && self.wg <= 1024, "conv2d workgroup size {} outside 1..=1024", self.wg);
         Ok(())
@@ -144,22 +147,22 @@ impl Tiles {
     fn spec(&self, name: &'static str, source: &'static str, entry: &'static str) -> KernelSpec {
         KernelSpec::new(name, source, entry)
             .with("WG", self.wg as f64)
-            .with("TM", self.tm as f64)
-            .with("TN", self.tn as f64)
+            .with("TM", (4 * self.tm4).min(16) as f64)
+            .with("TN", self.tn.min(4) as f64)
     }
 }
 
-/// Default tiles per kernel. The rows of a tile are the uniform
-/// (broadcast) operand, so a tall tile amortises the per-lane load best;
-/// a tile taller than the channel count only wastes work.
+/// Default tiles per kernel. On lavapipe a storage load costs far more than
+/// an FMA, so the tile is as large as the registers allow; a tile taller than
+/// the channel count only wastes work.
 pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
     let rows = match kernel {
         Kernel::Forward | Kernel::BackwardWeight => s.out_channels,
         Kernel::BackwardData => s.in_channels,
     };
-    let tm = (rows as u32).clamp(1, 8);
+    let tm4 = (quads(rows) as u32).clamp(1, 2);
     let wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
-    Tiles { wg, tm, tn: 1, splits: 0 }
+    Tiles { wg, tm4, tn: 8, splits: 0 }
 }
 
 /// The three conv2d kernels, for tile choice and benchmarks.
@@ -188,6 +191,54 @@ fn grid(gpu: &Gpu, blocks: usize, z: usize) -> Result<[u32; 3]> {
     Ok([g[0], g[1], z as u32])
 }
 
+fn quads(n: usize) -> usize {
+    n.div_ceil(4)
+}
+
+/// A zero-padded NHWC copy of an NCHW activation in channel quads:
+/// `[batch][h + 2 pad_h][w + 2 pad_w][quads(channels)]` vec4s.
+struct PackedActivation {
+    buffer: Buffer,
+    dispatch: Dispatch,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn pack_activation(
+    gpu: &Gpu,
+    src: &Buffer,
+    batch: usize,
+    channels: usize,
+    h: usize,
+    w: usize,
+    pad_h: usize,
+    pad_w: usize,
+) -> Result<PackedActivation> {
+    let (hp, wp, c4) = (h + 2 * pad_h, w + 2 * pad_w, quads(channels));
+    let total = batch * hp * wp * c4;
+    ensure!(total < (u32::MAX / 16) as usize, "conv2d: packed activation of {total} quads too large");
+    let buffer = gpu.storage_buffer("uvo.conv2d.packed_activation", (total * 16) as u64);
+    let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
+    let words = [batch, channels, h, w, pad_h, pad_w, hp, wp, c4, total, g[0] as usize].map(|v| v as u32);
+    let spec = KernelSpec::new("conv2d_pack", PACK_WGSL, "pack_activation").with("WG", PACK_WG as f64);
+    let dispatch = gpu.dispatch(&spec, &words, &[src, &buffer], g)?;
+    Ok(PackedActivation { buffer, dispatch })
+}
+
+/// Weights `[Co, Ci, Kh, Kw]` as `[tap][rows padded to quads][column quads]`
+/// vec4s, rows = Ci and columns = Co (forward), or swapped (backward data).
+fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<PackedActivation> {
+    let (rows, cols) = if swap { (s.out_channels, s.in_channels) } else { (s.in_channels, s.out_channels) };
+    let (rows_p, c4) = (4 * quads(rows), quads(cols));
+    let total = s.kernel_h * s.kernel_w * rows_p * c4;
+    let buffer = gpu.storage_buffer("uvo.conv2d.packed_weight", (total * 16) as u64);
+    let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
+    let words = [s.out_channels, s.in_channels, s.kernel_h, s.kernel_w, rows_p, c4, swap as usize, 0, 0, total, g[0] as usize]
+        .map(|v| v as u32);
+    let spec = KernelSpec::new("conv2d_pack", PACK_WGSL, "pack_weight").with("WG", PACK_WG as f64);
+    let dispatch = gpu.dispatch(&spec, &words, &[w, &buffer], g)?;
+    Ok(PackedActivation { buffer, dispatch })
+}
+
 /// y = act(conv(x, w) + b); act = LeakyReLU(0.1) when `leaky`.
 pub fn forward(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, w: &Buffer, b: &Buffer, y: &Buffer, leaky: bool) -> Result<Vec<Dispatch>> {
     forward_with(gpu, s, x, w, b, y, leaky, &default_tiles(gpu, s, Kernel::Forward))
@@ -210,13 +261,20 @@ pub fn forward_with(
     check_len("w", w, s.weight_len())?;
     check_len("b", b, s.out_channels)?;
     check_len("y", y, s.output_len())?;
+    let xp = pack_activation(gpu, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
+    let wp = pack_weight(gpu, s, w, false)?;
     let positions = s.batch * s.out_h() * s.out_w();
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
-    let g = grid(gpu, blocks, s.out_channels.div_ceil(t.tm as usize))?;
+    let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
+    let g = grid(gpu, blocks, co4.div_ceil(t.tm4 as usize))?;
     let mut words = s.words().to_vec();
-    words.extend([g[0], leaky as u32]);
-    let spec = t.spec("conv2d_fwd", FWD_WGSL, "conv2d_fwd");
-    Ok(vec![gpu.dispatch(&spec, &words, &[x, w, b, y], g)?])
+    words.extend([g[0], leaky as u32, ci4 as u32, co4 as u32]);
+    let spec = KernelSpec::new("conv2d_fwd", FWD_WGSL, "conv2d_fwd")
+        .with("WG", t.wg as f64)
+        .with("TM4", t.tm4 as f64)
+        .with("TN", t.tn as f64);
+    let conv = gpu.dispatch(&spec, &words, &[&xp.buffer, &wp.buffer, b, y], g)?;
+    Ok(vec![xp.dispatch, wp.dispatch, conv])
 }
 
 /// dx = conv2d's input gradient from dz, the gradient of the
@@ -234,7 +292,7 @@ pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, d
     // The largest phase (0, 0) has ceil(H/s) x ceil(W/s) positions.
     let positions = s.batch * s.in_h.div_ceil(s.stride) * s.in_w.div_ceil(s.stride);
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
-    let ci_blocks = s.in_channels.div_ceil(t.tm as usize);
+    let ci_blocks = s.in_channels.div_ceil((4 * t.tm4).min(16) as usize);
     let g = grid(gpu, blocks, ci_blocks * s.stride * s.stride)?;
     let mut words = s.words().to_vec();
     words.extend([g[0], ci_blocks as u32]);
@@ -274,7 +332,7 @@ pub fn backward_weight_with(
     check_len("db", db, s.out_channels)?;
     let cols = s.in_channels * s.kernel_h * s.kernel_w;
     let blocks = cols.div_ceil((t.wg * t.tn) as usize);
-    let co_blocks = s.out_channels.div_ceil(t.tm as usize);
+    let co_blocks = s.out_channels.div_ceil((4 * t.tm4).min(16) as usize);
     let rows = s.batch * s.out_h();
     let wanted = if t.splits == 0 { choose_splits(s, blocks * co_blocks) } else { (t.splits as usize).min(rows) };
     let rows_per_split = rows.div_ceil(wanted);

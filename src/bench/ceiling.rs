@@ -1,0 +1,39 @@
+//! The adapter's measured FMA ceiling (GFLOP/s), from a short probe kernel
+//! run in the same process as the kernels it is compared with.
+
+use super::timer;
+use crate::gpu::kernel::grid_1d;
+use crate::gpu::{Gpu, KernelSpec};
+use anyhow::Result;
+
+const PROBE_WGSL: &str = include_str!("../../shaders/fma_probe.wgsl");
+/// FMAs per loop iteration of the probe (2 vec4 chains x 4 steps).
+const FMAS_PER_ITERATION: f64 = 32.0;
+const WG: u32 = 64;
+
+pub struct Ceiling {
+    pub gflops: f64,
+    pub median_ms: f64,
+    pub clock: timer::Clock,
+}
+
+/// Invocations and loop length sized so one probe runs for milliseconds:
+/// a CPU adapter has a few SIMD lanes, a GPU many thousands.
+fn probe_size(gpu: &Gpu) -> (u32, u32) {
+    match gpu.info.device_type {
+        wgpu::DeviceType::Cpu => (256, 4096),
+        _ => (16384, 4096),
+    }
+}
+
+pub fn measure(gpu: &Gpu, replays: usize) -> Result<Ceiling> {
+    let (workgroups, iterations) = probe_size(gpu);
+    let grid = grid_1d(workgroups, gpu.limits.max_compute_workgroups_per_dimension);
+    let sink = gpu.storage_buffer("uvo.bench.fma_sink", (workgroups * WG * 4) as u64);
+    let spec = KernelSpec::new("fma_probe", PROBE_WGSL, "fma_probe").with("WG", WG as f64);
+    let d = gpu.dispatch(&spec, &[iterations, grid[0], 0.999f32.to_bits(), 0.001f32.to_bits()], &[&sink], grid)?;
+    let t = timer::time(gpu, &[d], 2, replays)?;
+    let flops = 2.0 * FMAS_PER_ITERATION * iterations as f64 * (workgroups * WG) as f64;
+    let median_ms = t.median_ms();
+    Ok(Ceiling { gflops: flops / (median_ms * 1e6), median_ms, clock: t.clock })
+}
