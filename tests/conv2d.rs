@@ -55,7 +55,7 @@ fn tile_variants() -> Vec<Option<Tiles>> {
     vec![
         None,
         Some(Tiles { wg: 32, tm4: 1, tn: 3, splits: 3 }),
-        Some(Tiles { wg: 16, tm4: 2, tn: 8, splits: 1 }),
+        Some(Tiles { wg: 16, tm4: 2, tn: 4, splits: 1 }),
     ]
 }
 
@@ -154,7 +154,7 @@ fn split_k_matches_reference_on_a_long_reduction() {
     let bdw = gpu.storage_buffer("dw", (s.weight_len() * 4) as u64);
     let bdb = gpu.storage_buffer("db", (s.out_channels * 4) as u64);
     let d = conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb).unwrap();
-    assert!(d.len() == 3, "split-K records partials, reduce and bias dispatches");
+    assert_eq!(d.len(), 5, "split-K records two packs, partials, reduce and bias dispatches");
     run(&gpu, d);
     let terms = s.batch * s.out_h() * s.out_w();
     assert_close("split-K dw", &s, &gpu.read_f32(&bdw, s.weight_len()).unwrap(), &want_w, terms);

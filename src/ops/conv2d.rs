@@ -21,9 +21,16 @@ const BWD_BIAS_WGSL: &str = include_str!("../../shaders/conv2d_bwd_bias.wgsl");
 const PACK_WGSL: &str = include_str!("../../shaders/conv2d_pack.wgsl");
 const PACK_WG: u32 = 64;
 
-/// Largest register tile the kernels declare (`MAX_TM4`, `MAX_TN` in WGSL).
+/// Largest register tile the kernels declare: channel quads per invocation
+/// (blocks written out in WGSL) and columns (`MAX_TN` in WGSL).
 pub const MAX_TM4: u32 = 2;
-pub const MAX_TN: u32 = 16;
+
+pub fn max_tn(kernel: Kernel) -> u32 {
+    match kernel {
+        Kernel::Forward | Kernel::BackwardData => 16,
+        Kernel::BackwardWeight => 4,
+    }
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Conv2dShape {
@@ -137,9 +144,10 @@ pub struct Tiles {
 }
 
 impl Tiles {
-    pub fn validate(&self) -> Result<()> {
+    pub fn validate(&self, kernel: Kernel) -> Result<()> {
         ensure!(self.tm4 >= 1 && self.tm4 <= MAX_TM4, "conv2d tile tm4={} outside 1..={MAX_TM4}", self.tm4);
-        ensure!(self.tn >= 1 && self.tn <= MAX_TN, "conv2d tile tn={} outside 1..={MAX_TN}", self.tn);
+        let max = max_tn(kernel);
+        ensure!(self.tn >= 1 && self.tn <= max, "conv2d {kernel:?} tile tn={} outside 1..={max}", self.tn);
         ensure!(self.wg >= 1 && self.wg <= 1024, "conv2d workgroup size {} outside 1..=1024", self.wg);
         Ok(())
     }
@@ -147,8 +155,8 @@ impl Tiles {
     fn spec(&self, name: &'static str, source: &'static str, entry: &'static str) -> KernelSpec {
         KernelSpec::new(name, source, entry)
             .with("WG", self.wg as f64)
-            .with("TM", (4 * self.tm4).min(16) as f64)
-            .with("TN", self.tn.min(4) as f64)
+            .with("TM4", self.tm4 as f64)
+            .with("TN", self.tn as f64)
     }
 }
 
@@ -160,9 +168,16 @@ pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
         Kernel::Forward | Kernel::BackwardWeight => s.out_channels,
         Kernel::BackwardData => s.in_channels,
     };
-    let tm4 = (quads(rows) as u32).clamp(1, 2);
+    let tm4 = (quads(rows) as u32).clamp(1, MAX_TM4);
     let wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
-    Tiles { wg, tm4, tn: 8, splits: 0 }
+    // Measured on lavapipe (2 cores, LLVM 15, 256-bit): 2 channel quads x 8
+    // positions for the forward and backward-data, 2 quads x 4 columns for
+    // the weight gradient; larger tiles fall off a cliff (registers spill).
+    let tn = match kernel {
+        Kernel::Forward | Kernel::BackwardData => 8,
+        Kernel::BackwardWeight => 4,
+    };
+    Tiles { wg, tm4, tn, splits: 0 }
 }
 
 /// The three conv2d kernels, for tile choice and benchmarks.
@@ -256,7 +271,7 @@ pub fn forward_with(
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
-    t.validate()?;
+    t.validate(Kernel::Forward)?;
     check_len("x", x, s.input_len())?;
     check_len("w", w, s.weight_len())?;
     check_len("b", b, s.out_channels)?;
@@ -285,19 +300,24 @@ pub fn backward_data(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &B
 
 pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles) -> Result<Vec<Dispatch>> {
     s.validate()?;
-    t.validate()?;
+    t.validate(Kernel::BackwardData)?;
     check_len("dz", dz, s.output_len())?;
     check_len("w", w, s.weight_len())?;
     check_len("dx", dx, s.input_len())?;
+    // A zero border of Kh rows / Kw columns covers every tap (see the kernel).
+    let dzp = pack_activation(gpu, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), s.kernel_h, s.kernel_w)?;
+    let wp = pack_weight(gpu, s, w, true)?;
     // The largest phase (0, 0) has ceil(H/s) x ceil(W/s) positions.
     let positions = s.batch * s.in_h.div_ceil(s.stride) * s.in_w.div_ceil(s.stride);
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
-    let ci_blocks = s.in_channels.div_ceil((4 * t.tm4).min(16) as usize);
+    let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
+    let ci_blocks = ci4.div_ceil(t.tm4 as usize);
     let g = grid(gpu, blocks, ci_blocks * s.stride * s.stride)?;
     let mut words = s.words().to_vec();
-    words.extend([g[0], ci_blocks as u32]);
+    words.extend([g[0], ci_blocks as u32, ci4 as u32, co4 as u32]);
     let spec = t.spec("conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data");
-    Ok(vec![gpu.dispatch(&spec, &words, &[dz, w, dx], g)?])
+    let conv = gpu.dispatch(&spec, &words, &[&dzp.buffer, &wp.buffer, dx], g)?;
+    Ok(vec![dzp.dispatch, wp.dispatch, conv])
 }
 
 /// dw, db = conv2d's weight and bias gradients from x and dz. Overwrites both.
@@ -325,29 +345,33 @@ pub fn backward_weight_with(
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
-    t.validate()?;
+    t.validate(Kernel::BackwardWeight)?;
     check_len("x", x, s.input_len())?;
     check_len("dz", dz, s.output_len())?;
     check_len("dw", dw, s.weight_len())?;
     check_len("db", db, s.out_channels)?;
-    let cols = s.in_channels * s.kernel_h * s.kernel_w;
+    let xp = pack_activation(gpu, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
+    let dzp = pack_activation(gpu, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0)?;
+    let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
+    let cols = s.kernel_h * s.kernel_w * ci4;
     let blocks = cols.div_ceil((t.wg * t.tn) as usize);
-    let co_blocks = s.out_channels.div_ceil((4 * t.tm4).min(16) as usize);
+    let co_blocks = co4.div_ceil(t.tm4 as usize);
     let rows = s.batch * s.out_h();
     let wanted = if t.splits == 0 { choose_splits(s, blocks * co_blocks) } else { (t.splits as usize).min(rows) };
     let rows_per_split = rows.div_ceil(wanted);
     let splits = rows.div_ceil(rows_per_split);
     let g = grid(gpu, blocks, co_blocks * splits)?;
     let mut words = s.words().to_vec();
-    words.extend([g[0], co_blocks as u32, rows_per_split as u32, splits as u32]);
+    words.extend([g[0], co_blocks as u32, rows_per_split as u32, ci4 as u32, co4 as u32]);
     let spec = t.spec("conv2d_bwd_weight", BWD_WEIGHT_WGSL, "conv2d_bwd_weight");
-    let mut out = Vec::new();
+    let mut out = vec![xp.dispatch, dzp.dispatch];
+    let (xq, dzq) = (&xp.buffer, &dzp.buffer);
     if splits == 1 {
-        out.push(gpu.dispatch(&spec, &words, &[x, dz, dw], g)?);
+        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, dw], g)?);
     } else {
         let len = s.weight_len();
         let partials = gpu.storage_buffer("uvo.conv2d.split_k", (splits * len * 4) as u64);
-        out.push(gpu.dispatch(&spec, &words, &[x, dz, &partials], g)?);
+        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, &partials], g)?);
         let rspec = KernelSpec::new("conv2d_bwd_weight_reduce", BWD_WEIGHT_REDUCE_WGSL, "conv2d_bwd_weight_reduce")
             .with("WG", t.wg as f64);
         let rg = grid(gpu, len.div_ceil(t.wg as usize), 1)?;
