@@ -1,6 +1,7 @@
-//! WGSL kernels (`shaders/`), one op family per file: shape rules and the
-//! recording of forward and backward dispatches.
+//! GPU ops: shape rules plus recorded forward / backward dispatches, one op
+//! family per file, each backed by WGSL kernels in `shaders/`.
 
+pub mod conv2d;
 pub mod elementwise;
 pub mod gemm;
 pub mod launch;
