@@ -77,11 +77,12 @@ fn add(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i < p.n) { bout[i] = fma(p.alpha, by[i], bx[i]); }
 }
 
-// x = forward input, y = grad of output: out = y * (x > 0 ? 1 : alpha)
+// x = forward input or output (same sign), y = grad of output:
+// out = y * (x < 0 ? alpha : 1); at 0 the slope is 1, as in conv2d.
 @compute @workgroup_size(WG)
 fn leaky_relu_bwd(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = index(gid);
-    if (i < p.n) { bout[i] = select(p.alpha * by[i], by[i], bx[i] > 0.0); }
+    if (i < p.n) { bout[i] = select(by[i], p.alpha * by[i], bx[i] < 0.0); }
 }
 
 // x = forward output t, y = grad of output: out = y * (1 - t^2)

@@ -217,3 +217,99 @@ fn shape_errors_name_the_op_and_reading_unkept_tensors_fails_clearly() {
     let err = g.compile(&gpu, PlanOptions { loss: Some(z), ..Default::default() }).err().expect("non-scalar loss");
     assert!(format!("{err:#}").contains("one value"), "{err:#}");
 }
+
+mod convnet {
+    use super::*;
+    use uvo::ops::conv2d::Conv2dShape;
+    use uvo::reference::conv2d as rc;
+
+    const N: usize = 3;
+    const C0: usize = 3;
+    const H: usize = 7;
+    const W: usize = 13;
+    const C1: usize = 5;
+    const C2: usize = 6;
+    const OUT: usize = 4;
+
+    fn shapes() -> (Conv2dShape, Conv2dShape) {
+        let s1 = Conv2dShape { batch: N, in_channels: C0, in_h: H, in_w: W, out_channels: C1, kernel_h: 3, kernel_w: 3, stride: 1, padding: 1 };
+        let s2 = Conv2dShape { batch: N, in_channels: C1, in_h: s1.out_h(), in_w: s1.out_w(), out_channels: C2, kernel_h: 3, kernel_w: 3, stride: 2, padding: 1 };
+        (s1, s2)
+    }
+
+    /// One f64 SGD step of conv(leaky) -> conv(leaky) -> pool -> linear -> MSE.
+    fn reference_step(p: &mut [Vec<f64>; 6], x: &[f64], t: &[f64], lr: f64) -> f64 {
+        let (s1, s2) = shapes();
+        let z1 = rc::forward_linear(&s1, x, &p[0], &p[1]);
+        let a1: Vec<f64> = z1.iter().map(|&v| rc::leaky_relu(v)).collect();
+        let z2 = rc::forward_linear(&s2, &a1, &p[2], &p[3]);
+        let a2: Vec<f64> = z2.iter().map(|&v| rc::leaky_relu(v)).collect();
+        let plane = s2.out_h() * s2.out_w();
+        let pooled = uvo::reference::pool::global_avg_pool(&a2, N * C2, plane);
+        let y = linear(N, C2, OUT, &pooled, &p[4], &p[5]);
+        let n = (N * OUT) as f64;
+        let loss = y.iter().zip(t).map(|(y, t)| (y - t).powi(2)).sum::<f64>() / n;
+        let dy: Vec<f64> = y.iter().zip(t).map(|(y, t)| 2.0 * (y - t) / n).collect();
+        let (dpooled, dw3, db3) = linear_backward(N, C2, OUT, &pooled, &p[4], &dy);
+        let da2 = uvo::reference::pool::global_avg_pool_backward(&dpooled, plane);
+        let dz2 = rc::activation_backward(&z2, &da2, true);
+        let (dw2, db2) = rc::backward_weight(&s2, &a1, &dz2);
+        let da1 = rc::backward_data(&s2, &dz2, &p[2]);
+        let dz1 = rc::activation_backward(&z1, &da1, true);
+        let (dw1, db1) = rc::backward_weight(&s1, x, &dz1);
+        for (param, grad) in p.iter_mut().zip([dw1, db1, dw2, db2, dw3, db3]) {
+            for (w, g) in param.iter_mut().zip(grad) {
+                *w -= lr * g;
+            }
+        }
+        loss
+    }
+
+    #[test]
+    fn conv_pool_linear_sgd_steps_match_the_f64_reference() {
+        let gpu = Gpu::shared().unwrap();
+        let (s1, s2) = shapes();
+        let mut g = Graph::new();
+        let x = g.input("images", &[N, C0, H, W]);
+        let t = g.input("target", &[N, OUT]);
+        let w1 = g.parameter("conv1.w", &[C1, C0, 3, 3]);
+        let b1 = g.parameter("conv1.b", &[C1]);
+        let w2 = g.parameter("conv2.w", &[C2, C1, 3, 3]);
+        let b2 = g.parameter("conv2.b", &[C2]);
+        let w3 = g.parameter("fc.w", &[OUT, C2]);
+        let b3 = g.parameter("fc.b", &[OUT]);
+        let a1 = g.conv2d(x, w1, b1, 1, 1, true).unwrap();
+        let a2 = g.conv2d(a1, w2, b2, 2, 1, true).unwrap();
+        assert_eq!(g.shape(a2), &[N, C2, s2.out_h(), s2.out_w()]);
+        let pooled = g.global_avg_pool(a2).unwrap();
+        let y = g.linear(pooled, w3, b3).unwrap();
+        let loss = g.mse(y, t).unwrap();
+        let lr = 0.5;
+        let plan = g.compile(&gpu, PlanOptions { loss: Some(loss), optimizer: Some(Box::new(Sgd { lr: lr as f32 })), keep: vec![] }).unwrap();
+        let ids = [w1, b1, w2, b2, w3, b3];
+        let mut p = [
+            rounded(s1.weight_len(), 1, 0.5),
+            rounded(C1, 2, 0.2),
+            rounded(s2.weight_len(), 3, 0.5),
+            rounded(C2, 4, 0.2),
+            rounded(OUT * C2, 5, 0.8),
+            rounded(OUT, 6, 0.2),
+        ];
+        for (id, v) in ids.iter().zip(&p) {
+            plan.write(*id, &f32s(v)).unwrap();
+        }
+        let mut losses = Vec::new();
+        for step in 0..4 {
+            let xv = rounded(s1.input_len(), 40 + step, 1.0);
+            let tv = rounded(N * OUT, 50 + step, 1.0);
+            let got = plan.step(&[(x, &f32s(&xv)), (t, &f32s(&tv))], &[loss]).unwrap();
+            let want = reference_step(&mut p, &xv, &tv, lr);
+            assert_rel(&got[0], &[want], 1e-4, &format!("loss at step {step}"));
+            for (i, (id, v)) in ids.iter().zip(&p).enumerate() {
+                assert_rel(&plan.read(*id).unwrap(), v, 1e-4, &format!("param {i} after step {step}"));
+            }
+            losses.push(want);
+        }
+        eprintln!("losses {losses:?}; memory {:?}; {} dispatches", plan.memory(), plan.dispatch_count());
+    }
+}

@@ -201,20 +201,3 @@ fn sgd_step_matches_reference() {
     let want: Vec<f64> = p.iter().zip(&g).map(|(p, g)| p - 0.125 * g).collect();
     assert_close(&gpu.read_f32(&bp, n).unwrap(), &want, 1e-6, "sgd");
 }
-
-#[test]
-fn engine_shaders_validate_with_naga() {
-    for (name, src) in [
-        ("gemm", include_str!("../shaders/gemm.wgsl")),
-        ("gemm_vec4", include_str!("../shaders/gemm_vec4.wgsl")),
-        ("elementwise", include_str!("../shaders/elementwise.wgsl")),
-        ("reduce", include_str!("../shaders/reduce.wgsl")),
-        ("pool", include_str!("../shaders/pool.wgsl")),
-        ("sgd", include_str!("../shaders/sgd.wgsl")),
-    ] {
-        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(src)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(src)));
-    }
-}

@@ -31,7 +31,7 @@ pub enum Unary {
 pub enum Binary {
     /// `out = x + alpha * y`
     Add(f32),
-    /// x = forward input: `out = y * (x > 0 ? 1 : slope)`
+    /// x = forward input or output (same sign): `out = y * (x < 0 ? slope : 1)`
     LeakyReluBwd(f32),
     /// x = forward output t: `out = y * (1 - t^2)`
     TanhBwd,

@@ -4,9 +4,9 @@ pub fn leaky_relu(x: &[f64], slope: f64) -> Vec<f64> {
     x.iter().map(|&v| if v > 0.0 { v } else { slope * v }).collect()
 }
 
-/// Gradient w.r.t. the input `x` for output gradient `dy`.
+/// Gradient w.r.t. the input `x` for output gradient `dy` (slope 1 at 0).
 pub fn leaky_relu_backward(x: &[f64], dy: &[f64], slope: f64) -> Vec<f64> {
-    x.iter().zip(dy).map(|(&v, &g)| if v > 0.0 { g } else { slope * g }).collect()
+    x.iter().zip(dy).map(|(&v, &g)| if v < 0.0 { slope * g } else { g }).collect()
 }
 
 pub fn tanh(x: &[f64]) -> Vec<f64> {

@@ -3,6 +3,7 @@
 
 pub mod activation;
 pub mod arith;
+pub mod conv2d;
 pub mod linear;
 pub mod pool;
 pub mod reduce;
@@ -16,6 +17,12 @@ impl Graph {
     /// `x W^T + b` with W `[out, in]`.
     pub fn linear(&mut self, x: TensorId, w: TensorId, b: TensorId) -> Result<TensorId> {
         self.apply1(linear::Linear, &[x, w, b])
+    }
+
+    /// conv2d of x `[N, Ci, H, W]` with w `[Co, Ci, Kh, Kw]` and b `[Co]`,
+    /// followed by LeakyReLU(0.1) when `leaky`.
+    pub fn conv2d(&mut self, x: TensorId, w: TensorId, b: TensorId, stride: usize, padding: usize, leaky: bool) -> Result<TensorId> {
+        self.apply1(conv2d::Conv2d { stride, padding, leaky }, &[x, w, b])
     }
 
     pub fn leaky_relu(&mut self, x: TensorId) -> Result<TensorId> {
