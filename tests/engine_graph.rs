@@ -194,7 +194,7 @@ fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
     let loss = g.sum(h).unwrap();
     let train = g.compile(&gpu, PlanOptions { loss: Some(loss), optimizer: Some(Box::new(Sgd { lr: 0.1 })), keep: vec![] }).unwrap();
     let tm = train.memory();
-    assert!(tm.planned_bytes < tm.naive_bytes, "training plan: planned {} vs naive {}", tm.planned_bytes, tm.naive_bytes);
+    assert!(tm.planned_bytes * 2 <= tm.naive_bytes, "training plan: planned {} vs naive {}", tm.planned_bytes, tm.naive_bytes);
     eprintln!("inference plan {mem:?}; training plan {tm:?}");
 }
 

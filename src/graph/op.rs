@@ -14,8 +14,11 @@
 //! - `backward` returns dispatches that OVERWRITE (never accumulate into)
 //!   every `grad_inputs[i]` that is `Some`; `None` means nobody needs that
 //!   gradient (skip it). `grad_outputs` are always given (zero-filled for an
-//!   output nothing depends on). Inputs, outputs and saved buffers still hold
-//!   the forward values. Backward scratch is live only during this backward.
+//!   output nothing depends on). Saved buffers, and the inputs and outputs
+//!   the op declares with `backward_uses_input` / `backward_uses_output`
+//!   (all, by default), still hold the forward values; an undeclared one
+//!   may already hold other data: use only its shape and never bind it.
+//!   Backward scratch is live only during this backward.
 //!   When one tensor feeds several ops, the graph sums their contributions.
 //! - Buffers may be LARGER than the tensor (planned buffers are shared by
 //!   tensors whose lifetimes do not overlap): take sizes from the shapes,
@@ -78,6 +81,17 @@ pub trait Op {
     /// Whether input `i` can carry a gradient (false e.g. for indices or
     /// targets); the graph then never asks for it.
     fn differentiable_input(&self, _i: usize) -> bool {
+        true
+    }
+
+    /// Whether the backward reads the forward value of input `i`. Saying
+    /// false lets the planner reuse that buffer earlier.
+    fn backward_uses_input(&self, _i: usize) -> bool {
+        true
+    }
+
+    /// Whether the backward reads the forward value of output `i`.
+    fn backward_uses_output(&self, _i: usize) -> bool {
         true
     }
 

@@ -54,7 +54,11 @@ impl Schedule {
             Step::Forward { node, saved, scratch } => [node_values(*node), saved.clone(), scratch.clone()].concat(),
             Step::Fill { buf, .. } => vec![*buf],
             Step::Backward { node, saved, scratch, grad_outputs, grad_inputs } => {
-                let mut v = [node_values(*node), saved.clone(), scratch.clone(), grad_outputs.clone()].concat();
+                let n = &graph.nodes[*node];
+                let ins = n.inputs.iter().enumerate().filter(|(i, _)| n.op.backward_uses_input(*i)).map(|(_, t)| self.value[t.0]);
+                let outs = n.outputs.iter().enumerate().filter(|(i, _)| n.op.backward_uses_output(*i)).map(|(_, t)| self.value[t.0]);
+                let mut v: Vec<usize> = ins.chain(outs).collect();
+                v.extend([saved.clone(), scratch.clone(), grad_outputs.clone()].concat());
                 v.extend(grad_inputs.iter().flatten());
                 v
             }

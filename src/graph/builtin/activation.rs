@@ -28,6 +28,14 @@ impl Op for Activation {
         }
     }
 
+    fn backward_uses_input(&self, _i: usize) -> bool {
+        matches!(self, Activation::LeakyRelu(_))
+    }
+
+    fn backward_uses_output(&self, _i: usize) -> bool {
+        !matches!(self, Activation::LeakyRelu(_))
+    }
+
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let op = match *self {
             Activation::LeakyRelu(s) => Unary::LeakyRelu(s),

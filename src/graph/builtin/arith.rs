@@ -20,6 +20,14 @@ impl Op for AddScaled {
         }
     }
 
+    fn backward_uses_input(&self, _i: usize) -> bool {
+        false
+    }
+
+    fn backward_uses_output(&self, _i: usize) -> bool {
+        false
+    }
+
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         Ok(vec![binary(c.gpu, Binary::Add(self.0), c.inputs[0].numel(), c.inputs[0].buffer, c.inputs[1].buffer, c.outputs[0].buffer)?])
     }
@@ -50,6 +58,14 @@ impl Op for Scale {
             [x] => Ok(vec![x.clone()]),
             _ => bail!("scale takes one input, got {}", inputs.len()),
         }
+    }
+
+    fn backward_uses_input(&self, _i: usize) -> bool {
+        false
+    }
+
+    fn backward_uses_output(&self, _i: usize) -> bool {
+        false
     }
 
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {

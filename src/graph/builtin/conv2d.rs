@@ -47,6 +47,15 @@ impl Op for Conv2d {
         vec![y, inputs[1].clone(), inputs[2].clone()]
     }
 
+    // x for dw, w for dx, the output's sign for the LeakyReLU slope.
+    fn backward_uses_input(&self, i: usize) -> bool {
+        i < 2
+    }
+
+    fn backward_uses_output(&self, _i: usize) -> bool {
+        self.leaky
+    }
+
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let s = self.shape(c.inputs[0].shape, c.inputs[1].shape, c.inputs[2].shape)?;
         conv2d::forward(c.gpu, &s, c.inputs[0].buffer, c.inputs[1].buffer, c.inputs[2].buffer, c.outputs[0].buffer, self.leaky)

@@ -27,6 +27,15 @@ impl Op for Linear {
         Ok(vec![vec![batch, out]])
     }
 
+    // X for dW, W for dX; the output is not needed.
+    fn backward_uses_input(&self, i: usize) -> bool {
+        i < 2
+    }
+
+    fn backward_uses_output(&self, _i: usize) -> bool {
+        false
+    }
+
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let (batch, inp, out) = dims(&[c.inputs[0].shape, c.inputs[1].shape, c.inputs[2].shape])?;
         let s = GemmShape::new(batch, out, inp).trans_b();

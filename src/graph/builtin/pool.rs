@@ -29,6 +29,14 @@ impl Op for GlobalAvgPool {
         }
     }
 
+    fn backward_uses_input(&self, _i: usize) -> bool {
+        false
+    }
+
+    fn backward_uses_output(&self, _i: usize) -> bool {
+        false
+    }
+
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let (p, size) = planes(c.inputs[0].shape)?;
         Ok(vec![pool::forward(c.gpu, p, size, c.inputs[0].buffer, c.outputs[0].buffer)?])

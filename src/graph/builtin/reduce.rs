@@ -29,6 +29,14 @@ impl Op for Reduce {
         scratch_lens(numel(&inputs[0])).into_iter().map(|l| vec![l]).collect()
     }
 
+    fn backward_uses_input(&self, _i: usize) -> bool {
+        self.0 == Reduction::SumSquares
+    }
+
+    fn backward_uses_output(&self, _i: usize) -> bool {
+        false
+    }
+
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let scratch: Vec<&wgpu::Buffer> = c.scratch.iter().map(|s| s.buffer).collect();
         reduce(c.gpu, self.0, c.inputs[0].numel(), c.inputs[0].buffer, &scratch, c.outputs[0].buffer)
