@@ -86,7 +86,7 @@ fn mlp_sgd_steps_match_the_f64_reference() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
     let lr = 0.2;
-    let plan = m.g.compile(&gpu, PlanOptions { loss: Some(m.loss), optimizer: Some(Box::new(Sgd { lr: lr as f32 })), keep: vec![] }).unwrap();
+    let plan = m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: lr as f32 })).unwrap();
     let mut p = init_params(100);
     for (id, v) in m.params.iter().zip(&p) {
         plan.write(*id, &f32s(v)).unwrap();
@@ -117,7 +117,7 @@ fn gradients_of_a_tensor_used_twice_are_summed() {
     let s1 = g.sum(both).unwrap();
     let s2 = g.sum_squares(a).unwrap(); // and a third time
     let loss = g.add(s1, s2).unwrap();
-    let plan = g.compile(&gpu, PlanOptions { loss: Some(loss), ..Default::default() }).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::gradients(loss)).unwrap();
     let xv = rounded(batch * inp, 1, 1.0);
     let wv = rounded(out * inp, 2, 0.5);
     let bv = rounded(out, 3, 0.5);
@@ -139,7 +139,7 @@ fn gradients_of_a_tensor_used_twice_are_summed() {
 fn replaying_a_plan_gives_bit_identical_results() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
-    let plan = m.g.compile(&gpu, PlanOptions { loss: Some(m.loss), optimizer: None, keep: vec![m.y] }).unwrap();
+    let plan = m.g.compile(&gpu, PlanOptions::gradients(m.loss).keep(&[m.y])).unwrap();
     for (id, v) in m.params.iter().zip(&init_params(7)) {
         plan.write(*id, &f32s(v)).unwrap();
     }
@@ -174,7 +174,7 @@ fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
         h = g.tanh(z).unwrap();
         params.push((w, b));
     }
-    let plan = g.compile(&gpu, PlanOptions { keep: vec![h], ..Default::default() }).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::inference().keep(&[h])).unwrap();
     let mem = plan.memory();
     assert!(mem.planned_bytes * 3 <= mem.naive_bytes, "planned {} vs naive {} bytes", mem.planned_bytes, mem.naive_bytes);
 
@@ -192,7 +192,7 @@ fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
     // With the backward, the saved activations live longer, but gradients
     // of activations still share.
     let loss = g.sum(h).unwrap();
-    let train = g.compile(&gpu, PlanOptions { loss: Some(loss), optimizer: Some(Box::new(Sgd { lr: 0.1 })), keep: vec![] }).unwrap();
+    let train = g.compile(&gpu, PlanOptions::training(loss, Sgd { lr: 0.1 })).unwrap();
     let tm = train.memory();
     assert!(tm.planned_bytes * 2 <= tm.naive_bytes, "training plan: planned {} vs naive {}", tm.planned_bytes, tm.naive_bytes);
     eprintln!("inference plan {mem:?}; training plan {tm:?}");
@@ -210,11 +210,11 @@ fn shape_errors_name_the_op_and_reading_unkept_tensors_fails_clearly() {
     let w = g.parameter("w_ok", &[4, 3]);
     let y = g.linear(x, w, b).unwrap();
     let z = g.tanh(y).unwrap();
-    let plan = g.compile(&gpu, PlanOptions { keep: vec![z], ..Default::default() }).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::inference().keep(&[z])).unwrap();
     let err = plan.step(&[], &[y]).unwrap_err();
     assert!(format!("{err:#}").contains("not kept"), "{err:#}");
     assert!(plan.write(x, &[1.0; 5]).is_err(), "wrong length must fail");
-    let err = g.compile(&gpu, PlanOptions { loss: Some(z), ..Default::default() }).err().expect("non-scalar loss");
+    let err = g.compile(&gpu, PlanOptions::gradients(z)).err().expect("non-scalar loss");
     assert!(format!("{err:#}").contains("one value"), "{err:#}");
 }
 
@@ -285,7 +285,7 @@ mod convnet {
         let y = g.linear(pooled, w3, b3).unwrap();
         let loss = g.mse(y, t).unwrap();
         let lr = 0.5;
-        let plan = g.compile(&gpu, PlanOptions { loss: Some(loss), optimizer: Some(Box::new(Sgd { lr: lr as f32 })), keep: vec![] }).unwrap();
+        let plan = g.compile(&gpu, PlanOptions::training(loss, Sgd { lr: lr as f32 })).unwrap();
         let ids = [w1, b1, w2, b2, w3, b3];
         let mut p = [
             rounded(s1.weight_len(), 1, 0.5),
@@ -312,4 +312,23 @@ mod convnet {
         }
         eprintln!("losses {losses:?}; memory {:?}; {} dispatches", plan.memory(), plan.dispatch_count());
     }
+}
+
+#[test]
+fn carried_state_stays_on_the_gpu_between_steps() {
+    let gpu = Gpu::shared().unwrap();
+    let mut g = Graph::new();
+    let x = g.input("x", &[2, 3]);
+    let state_in = g.input("state", &[2, 3]);
+    let state_out = g.add(state_in, x).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::inference().carry(state_out, state_in)).unwrap();
+    let xv = [1.0f32, -2.0, 0.5, 3.0, 0.25, -1.0];
+    for step in 1..=3 {
+        let out = plan.step(&[(x, &xv)], &[state_out]).unwrap();
+        let want: Vec<f32> = xv.iter().map(|v| v * step as f32).collect();
+        assert_eq!(out[0], want, "state after step {step}");
+    }
+    assert_eq!(plan.read(state_in).unwrap(), xv.iter().map(|v| v * 3.0).collect::<Vec<f32>>());
+    let bad = g.compile(&gpu, PlanOptions::inference().carry(x, state_out));
+    assert!(bad.is_err(), "a computed tensor cannot be a carry target");
 }

@@ -9,7 +9,7 @@
 //! let w = g.parameter("w", &[4, 8]);  let b = g.parameter("b", &[4]);
 //! let y = g.linear(x, w, b)?;  let t = g.input("target", &[batch, 4]);
 //! let loss = g.mse(y, t)?;
-//! let plan = g.compile(&gpu, PlanOptions { loss: Some(loss), optimizer: Some(Box::new(Sgd { lr: 0.1 })), keep: vec![] })?;
+//! let plan = g.compile(&gpu, PlanOptions::training(loss, Sgd { lr: 0.1 }))?;
 //! plan.write(w, &w0)?; ...
 //! let l = plan.step(&[(x, &xs), (t, &ts)], &[loss])?;
 //! ```

@@ -16,7 +16,9 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use std::collections::HashMap;
 use std::sync::Arc;
 
-/// What to compile.
+/// What to compile. Build it with the methods (new fields may come):
+/// `PlanOptions::inference().keep(&[y])`,
+/// `PlanOptions::training(loss, Sgd { lr: 0.1 })`.
 #[derive(Default)]
 pub struct PlanOptions {
     /// A one-element tensor; with it, the plan also computes the gradient of
@@ -26,6 +28,39 @@ pub struct PlanOptions {
     pub optimizer: Option<Box<dyn Optimizer>>,
     /// Tensors the host reads after a step (the loss is always kept).
     pub keep: Vec<TensorId>,
+    /// State carried on the GPU from one step to the next: after each step
+    /// `from` (a computed tensor) is copied into `to` (an input of the same
+    /// shape), e.g. the LSTM state of a streaming plan.
+    pub carry: Vec<(TensorId, TensorId)>,
+}
+
+impl PlanOptions {
+    /// Forward only.
+    pub fn inference() -> Self {
+        Self::default()
+    }
+
+    /// Forward, gradients of `loss` w.r.t. every parameter, and no update.
+    pub fn gradients(loss: TensorId) -> Self {
+        Self { loss: Some(loss), ..Self::default() }
+    }
+
+    /// Forward, backward of `loss` and the `optimizer` update.
+    pub fn training(loss: TensorId, optimizer: impl Optimizer + 'static) -> Self {
+        Self { loss: Some(loss), optimizer: Some(Box::new(optimizer)), ..Self::default() }
+    }
+
+    /// Also keep these tensors readable after a step.
+    pub fn keep(mut self, tensors: &[TensorId]) -> Self {
+        self.keep.extend_from_slice(tensors);
+        self
+    }
+
+    /// Copy `from` into the input `to` after every step.
+    pub fn carry(mut self, from: TensorId, to: TensorId) -> Self {
+        self.carry.push((from, to));
+        self
+    }
 }
 
 /// Bytes of the plan's buffers.
@@ -51,6 +86,7 @@ pub struct Plan {
     hyper: Option<(wgpu::Buffer, usize)>,
     memory: MemoryReport,
     loss: Option<TensorId>,
+    carry: Vec<(wgpu::Buffer, wgpu::Buffer, u64)>,
     /// Keeps the transient buffers alive (the dispatches bind them).
     _transient: Vec<wgpu::Buffer>,
 }
@@ -65,8 +101,23 @@ impl Graph {
         if options.optimizer.is_some() && options.loss.is_none() {
             bail!("an optimizer needs a loss to differentiate");
         }
+        for &(from, to) in &options.carry {
+            for t in [from, to] {
+                if t.0 >= self.tensors.len() {
+                    bail!("carried tensor {t:?} is not in the graph");
+                }
+            }
+            if self.info(to).kind != super::tape::TensorKind::Input {
+                bail!("carry target {} must be an input", self.info(to).name);
+            }
+            if self.shape(from) != self.shape(to) {
+                bail!("carry {} {:?} -> {} {:?}: shapes differ", self.info(from).name, self.shape(from), self.info(to).name, self.shape(to));
+            }
+        }
+        let mut keep = options.keep.clone();
+        keep.extend(options.carry.iter().map(|c| c.0));
         let state_fn = options.optimizer.as_ref().map(|o| move |shape: &[usize]| o.state_shapes(shape));
-        let sched = schedule::build(self, options.loss, &options.keep, state_fn.as_ref().map(|f| f as &dyn Fn(&[usize]) -> Vec<_>))?;
+        let sched = schedule::build(self, options.loss, &keep, state_fn.as_ref().map(|f| f as &dyn Fn(&[usize]) -> Vec<_>))?;
 
         // Lifetimes of the transient buffers.
         let mut first = vec![usize::MAX; sched.buffers.len()];
@@ -114,7 +165,7 @@ impl Graph {
             }
         }
         let grads = sched.grad.iter().map(|&(p, g)| (p, buf(g))).collect();
-        let mut readable: Vec<TensorId> = options.keep.clone();
+        let mut readable: Vec<TensorId> = keep.clone();
         readable.extend(options.loss);
         let staging = readable
             .into_iter()
@@ -128,7 +179,8 @@ impl Graph {
                 (t, b)
             })
             .collect();
-        Ok(Plan { gpu: gpu.clone(), dispatches, persistent, grads, staging, hyper, memory, loss: options.loss, _transient: physical })
+        let carry = options.carry.iter().map(|&(from, to)| (persistent[&from].0.clone(), persistent[&to].0.clone(), (numel(self.shape(to)) * 4) as u64)).collect();
+        Ok(Plan { gpu: gpu.clone(), dispatches, persistent, grads, staging, hyper, memory, loss: options.loss, carry, _transient: physical })
     }
 }
 
@@ -210,13 +262,17 @@ impl Plan {
     }
 
     /// One step: writes `inputs`, submits every dispatch in one pass and one
-    /// submit, then reads back the `read` tensors (kept ones or the loss).
+    /// submit (with the carry copies), then reads back the `read` tensors
+    /// (kept ones or the loss).
     pub fn step(&self, inputs: &[(TensorId, &[f32])], read: &[TensorId]) -> Result<Vec<Vec<f32>>> {
         for (t, data) in inputs {
             self.write(*t, data)?;
         }
         let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.plan.step") });
         kernel::encode(&mut enc, &self.dispatches);
+        for (from, to, bytes) in &self.carry {
+            enc.copy_buffer_to_buffer(from, 0, to, 0, *bytes);
+        }
         let mut reads = Vec::new();
         for t in read {
             let staging = self.staging.get(t).ok_or_else(|| anyhow!("tensor {t:?} was not kept when the plan was compiled (PlanOptions::keep)"))?;
