@@ -15,6 +15,7 @@
 //! ```
 
 pub mod builtin;
+pub mod check;
 pub mod liveness;
 pub mod op;
 pub mod optimizer;
