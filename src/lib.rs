@@ -11,3 +11,5 @@ pub mod lie;
 pub mod ops;
 pub mod reference;
 pub mod bench;
+pub mod tensor;
+pub mod graph;

@@ -2,3 +2,9 @@
 //! family per file, each backed by WGSL kernels in `shaders/`.
 
 pub mod conv2d;
+pub mod elementwise;
+pub mod gemm;
+pub mod launch;
+pub mod pool;
+pub mod reduce;
+pub mod sgd;

@@ -1,3 +1,8 @@
 //! Plain f64 CPU versions of the GPU kernels: the oracle of the tests.
 
 pub mod conv2d;
+pub mod elementwise;
+pub mod finite_diff;
+pub mod gemm;
+pub mod pool;
+pub mod reduce;
