@@ -26,7 +26,7 @@ struct Params {
 @group(0) @binding(0) var<uniform> p: Params;
 // [N][Ho + 2 Kh][Wo + 2 Kw][co4] channel quads.
 @group(0) @binding(1) var<storage, read> dzp: array<vec4<f32>>;
-// [Kh * Kw][4 co4][ci4] input-channel quads.
+// [ci4][Kh * Kw][4 co4] input-channel quads.
 @group(0) @binding(2) var<storage, read> wp: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> dx: array<f32>;
 
@@ -35,6 +35,8 @@ override WG: u32 = 64u;
 override TM4: u32 = 2u;
 // Input positions per invocation (<= MAX_TN), WG apart.
 override TN: u32 = 8u;
+// Output-channel quads per reduction chunk.
+override CHUNK: u32 = 8u;
 
 const MAX_TN: u32 = 16u;
 
@@ -77,27 +79,35 @@ fn conv2d_bwd_data(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
         let ocol = (iw + p.pad - kx0) / s + p.kw;
         base[j] = ((n * hq + orow) * wq + ocol) * p.co4;
     }
-    let c0 = min(q40, p.ci4 - 1u);
-    let c1 = min(q40 + 1u, p.ci4 - 1u);
+    // Start of each channel quad's weights (clamped: a partial tile reads
+    // valid memory and stores nothing).
+    let taps = p.kh * p.kw;
+    let rows_p = 4u * p.co4;
+    let c0 = min(q40, p.ci4 - 1u) * taps * rows_p;
+    let c1 = min(q40 + 1u, p.ci4 - 1u) * taps * rows_p;
 
     var acc: array<vec4<f32>, MAX_TN>;
     var acc1: array<vec4<f32>, MAX_TN>;
     var dv: array<vec4<f32>, MAX_TN>;
+    // Chunks of CHUNK output-channel quads, all taps of a chunk before the
+    // next, so the gradient pixels a workgroup reads stay in cache.
+    for (var cb = 0u; cb < p.co4; cb += CHUNK) {
+    let ce = min(cb + CHUNK, p.co4);
     var m = 0u;
     for (var ky = ky0; ky < p.kh; ky += s) {
         var l = 0u;
         for (var kx = kx0; kx < p.kw; kx += s) {
             let back = (m * wq + l) * p.co4;
-            let tap = (ky * p.kw + kx) * 4u * p.co4;
-            for (var c4 = 0u; c4 < p.co4; c4++) {
+            let tap = (ky * p.kw + kx) * rows_p;
+            for (var c4 = cb; c4 < ce; c4++) {
                 for (var j = 0u; j < TN; j++) {
                     dv[j] = dzp[base[j] - back + c4];
                 }
-                let wrow = (tap + 4u * c4) * p.ci4;
-                let w0 = wp[wrow + c0];
-                let w1 = wp[wrow + p.ci4 + c0];
-                let w2 = wp[wrow + 2u * p.ci4 + c0];
-                let w3 = wp[wrow + 3u * p.ci4 + c0];
+                let wrow = tap + 4u * c4;
+                let w0 = wp[c0 + wrow];
+                let w1 = wp[c0 + wrow + 1u];
+                let w2 = wp[c0 + wrow + 2u];
+                let w3 = wp[c0 + wrow + 3u];
                 for (var j = 0u; j < TN; j++) {
                     acc[j] = fma(w0, vec4<f32>(dv[j].x), acc[j]);
                     acc[j] = fma(w1, vec4<f32>(dv[j].y), acc[j]);
@@ -105,10 +115,10 @@ fn conv2d_bwd_data(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
                     acc[j] = fma(w3, vec4<f32>(dv[j].w), acc[j]);
                 }
                 if (TM4 > 1u) {
-                    let u0 = wp[wrow + c1];
-                    let u1 = wp[wrow + p.ci4 + c1];
-                    let u2 = wp[wrow + 2u * p.ci4 + c1];
-                    let u3 = wp[wrow + 3u * p.ci4 + c1];
+                    let u0 = wp[c1 + wrow];
+                    let u1 = wp[c1 + wrow + 1u];
+                    let u2 = wp[c1 + wrow + 2u];
+                    let u3 = wp[c1 + wrow + 3u];
                     for (var j = 0u; j < TN; j++) {
                         acc1[j] = fma(u0, vec4<f32>(dv[j].x), acc1[j]);
                         acc1[j] = fma(u1, vec4<f32>(dv[j].y), acc1[j]);
@@ -120,6 +130,7 @@ fn conv2d_bwd_data(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
             l++;
         }
         m++;
+    }
     }
 
     let hw = p.h * p.w;

@@ -27,7 +27,7 @@ struct Params {
 @group(0) @binding(0) var<uniform> p: Params;
 // [N][H + 2 pad][W + 2 pad][ci4] channel quads.
 @group(0) @binding(1) var<storage, read> xp: array<vec4<f32>>;
-// [Kh * Kw][4 ci4][co4] output-channel quads.
+// [co4][Kh * Kw][4 ci4] output-channel quads.
 @group(0) @binding(2) var<storage, read> wp: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> bias: array<f32>;
 @group(0) @binding(4) var<storage, read_write> y: array<f32>;
@@ -36,11 +36,12 @@ override WG: u32 = 64u;
 // Output-channel quads per invocation: 1 or 2.
 override TM4: u32 = 2u;
 // Output positions per invocation (<= MAX_TN), WG apart.
-override TN: u32 = 4u;
+override TN: u32 = 8u;
+// Input-channel quads per reduction chunk.
+override CHUNK: u32 = 8u;
 
 // Private arrays need constant sizes; loops run to TM4 / TN only, so after
 // specialisation the unused slots are dead.
-const MAX_TM4: u32 = 2u;
 const MAX_TN: u32 = 16u;
 
 @compute @workgroup_size(WG)
@@ -64,27 +65,34 @@ fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
         let ox = r - oy * p.ow;
         xbase[j] = ((n * hp + oy * p.stride) * wpad + ox * p.stride) * p.ci4;
     }
-    var wq: array<u32, MAX_TM4>;
-    for (var i = 0u; i < TM4; i++) {
-        wq[i] = min(q40 + i, p.co4 - 1u);
-    }
+    // Start of each channel quad's weights (clamped: a partial tile reads
+    // valid memory and stores nothing).
+    let taps = p.kh * p.kw;
+    let rows_p = 4u * p.ci4;
+    let wq0 = min(q40, p.co4 - 1u) * taps * rows_p;
+    let wq1 = min(q40 + 1u, p.co4 - 1u) * taps * rows_p;
 
     var acc: array<vec4<f32>, MAX_TN>;
     var acc1: array<vec4<f32>, MAX_TN>;
     var xv: array<vec4<f32>, MAX_TN>;
+    // The reduction runs over chunks of CHUNK channel quads, all taps of a
+    // chunk before the next, so the input pixels a workgroup reads stay in
+    // cache across its taps (wide layers otherwise stream from memory).
+    for (var cb = 0u; cb < p.ci4; cb += CHUNK) {
+    let ce = min(cb + CHUNK, p.ci4);
     for (var ky = 0u; ky < p.kh; ky++) {
         for (var kx = 0u; kx < p.kw; kx++) {
             let xoff = (ky * wpad + kx) * p.ci4;
-            let tap = (ky * p.kw + kx) * 4u * p.ci4;
-            for (var c4 = 0u; c4 < p.ci4; c4++) {
+            let tap = (ky * p.kw + kx) * rows_p;
+            for (var c4 = cb; c4 < ce; c4++) {
                 for (var j = 0u; j < TN; j++) {
                     xv[j] = xp[xbase[j] + xoff + c4];
                 }
-                let wrow = (tap + 4u * c4) * p.co4;
-                let w0 = wp[wrow + wq[0]];
-                let w1 = wp[wrow + p.co4 + wq[0]];
-                let w2 = wp[wrow + 2u * p.co4 + wq[0]];
-                let w3 = wp[wrow + 3u * p.co4 + wq[0]];
+                let wrow = tap + 4u * c4;
+                let w0 = wp[wq0 + wrow];
+                let w1 = wp[wq0 + wrow + 1u];
+                let w2 = wp[wq0 + wrow + 2u];
+                let w3 = wp[wq0 + wrow + 3u];
                 for (var j = 0u; j < TN; j++) {
                     acc[j] = fma(w0, vec4<f32>(xv[j].x), acc[j]);
                     acc[j] = fma(w1, vec4<f32>(xv[j].y), acc[j]);
@@ -92,10 +100,10 @@ fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
                     acc[j] = fma(w3, vec4<f32>(xv[j].w), acc[j]);
                 }
                 if (TM4 > 1u) {
-                    let u0 = wp[wrow + wq[1]];
-                    let u1 = wp[wrow + p.co4 + wq[1]];
-                    let u2 = wp[wrow + 2u * p.co4 + wq[1]];
-                    let u3 = wp[wrow + 3u * p.co4 + wq[1]];
+                    let u0 = wp[wq1 + wrow];
+                    let u1 = wp[wq1 + wrow + 1u];
+                    let u2 = wp[wq1 + wrow + 2u];
+                    let u3 = wp[wq1 + wrow + 3u];
                     for (var j = 0u; j < TN; j++) {
                         acc1[j] = fma(u0, vec4<f32>(xv[j].x), acc1[j]);
                         acc1[j] = fma(u1, vec4<f32>(xv[j].y), acc1[j]);
@@ -105,6 +113,7 @@ fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
                 }
             }
         }
+    }
     }
 
     for (var i = 0u; i < TM4; i++) {

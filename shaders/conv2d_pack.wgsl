@@ -4,7 +4,8 @@
 // few, wide loads: activations become zero-padded NHWC with channels in vec4
 // quads (one vec4 load = 4 channels of one pixel, no bounds checks, padding
 // already in memory), and weights become [tap][row][col quad] so that one
-// vec4 load gives 4 output (or input) channels of one tap.
+// vec4 load gives 4 output (or input) channels of one tap, with the weights
+// of one channel quad contiguous (the GEMM walks them in order).
 
 struct Params {
     // pack_activation: batch, channels, h, w, pad_top, pad_left, hp, wp, c4
@@ -55,7 +56,7 @@ fn pack_activation(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
     dst[o] = v;
 }
 
-// Weights [Co, Ci, Kh, Kw] to dst[(tap * rows_p + r) * c4 + q] = the 4
+// Weights [Co, Ci, Kh, Kw] to dst[(q * taps + tap) * rows_p + r] = the 4
 // entries (r, 4q..4q+3), where (r, c) = (ci, co) (forward) or (co, ci)
 // (backward to the input, swap = 1); zero past the last row or column.
 @compute @workgroup_size(WG)
@@ -70,10 +71,10 @@ fn pack_weight(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     let rows_p = p.e;
     let c4 = p.f;
     let swap = p.g != 0u;
-    let q = o % c4;
-    let t = o / c4;
-    let r = t % rows_p;
-    let tap = t / rows_p;
+    let r = o % rows_p;
+    let t = o / rows_p;
+    let tap = t % kk;
+    let q = t / kk;
     let rows = select(cin, cout, swap);
     let cols = select(cout, cin, swap);
     var v = vec4<f32>(0.0);

@@ -4,6 +4,7 @@
 
 use crate::gpu::{Dispatch, Gpu};
 use crate::ops::conv2d::{self, Conv2dShape, Kernel};
+use crate::ops::gemm::{gemm, GemmShape};
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -139,6 +140,44 @@ impl ConvBuffers {
             Kernel::BackwardData => conv2d::backward_data(gpu, s, &self.dz, &self.w, &self.dx),
             Kernel::BackwardWeight => conv2d::backward_weight(gpu, s, &self.x, &self.dz, &self.dw, &self.db),
         }
+    }
+}
+
+/// A square GEMM `C = A B` of side `n` (row-major), with random operands:
+/// the linear-layer / LSTM kernel of `ops::gemm`.
+pub struct GemmCase {
+    pub shape: GemmShape,
+    pub a: wgpu::Buffer,
+    pub b: wgpu::Buffer,
+    pub c: wgpu::Buffer,
+}
+
+impl GemmCase {
+    pub fn square(gpu: &Gpu, n: usize, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        GemmCase {
+            shape: GemmShape::new(n, n, n),
+            a: random_buffer(gpu, &mut rng, "bench.gemm.a", n * n),
+            b: random_buffer(gpu, &mut rng, "bench.gemm.b", n * n),
+            c: gpu.storage_buffer("bench.gemm.c", (n * n * 4) as u64),
+        }
+    }
+
+    pub fn record(&self, gpu: &Gpu) -> Result<Vec<Dispatch>> {
+        Ok(vec![gemm(gpu, &self.shape, &self.a, &self.b, None, &self.c)?])
+    }
+
+    pub fn describe(&self) -> String {
+        format!("M=N=K={} (C = A B, row-major)", self.shape.m)
+    }
+}
+
+/// Side of the benchmarked square GEMM (issue 9: 1024^3).
+pub fn gemm_side(quick: bool) -> usize {
+    if quick {
+        256
+    } else {
+        1024
     }
 }
 

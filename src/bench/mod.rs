@@ -46,10 +46,16 @@ pub fn measure(
     Ok(KernelFigure { name: name.to_string(), shape, median_ms, gflops, ratio_to_ceiling: gflops / ceiling_gflops, replays })
 }
 
-/// The whole benchmark: ceiling, then every case's kernels. `progress`
+/// The whole benchmark: every case's kernels, then the ceiling. `progress`
 /// hears about each figure as it is measured.
+///
+/// The FMA probe runs before the first case and again after every case, and
+/// the ceiling is the best it reached: on a shared machine the share of the
+/// CPU (for lavapipe) drifts, and the highest probe is the conservative
+/// denominator (it can only lower the ratios).
 pub fn run(gpu: &Gpu, opts: Options, mut progress: impl FnMut(&KernelFigure)) -> Result<Report> {
-    let ceiling = ceiling::measure(gpu, if opts.quick { 3 } else { 15 })?;
+    let probe_replays = if opts.quick { 3 } else { 7 };
+    let mut ceiling = ceiling::measure(gpu, probe_replays)?;
     let mut kernels = Vec::new();
     for (i, case) in cases::conv_cases(opts.quick).iter().enumerate() {
         let s = &case.shape;
@@ -57,10 +63,20 @@ pub fn run(gpu: &Gpu, opts: Options, mut progress: impl FnMut(&KernelFigure)) ->
         for k in [Kernel::Forward, Kernel::BackwardData, Kernel::BackwardWeight] {
             let d = bufs.record(gpu, s, k).with_context(|| format!("recording {} {}", cases::kernel_name(k), case.label))?;
             let shape = format!("{} ({})", cases::describe(s), case.label);
-            let f = measure(gpu, cases::kernel_name(k), shape, s.flops_forward(), &d, ceiling.gflops, opts.quick)?;
+            let f = measure(gpu, cases::kernel_name(k), shape, s.flops_forward(), &d, f64::NAN, opts.quick)?;
             progress(&f);
             kernels.push(f);
         }
+        ceiling = best(ceiling, ceiling::measure(gpu, probe_replays)?);
+    }
+    let g = cases::GemmCase::square(gpu, cases::gemm_side(opts.quick), 7);
+    let d = g.record(gpu).context("recording gemm")?;
+    let f = measure(gpu, "gemm", g.describe(), g.shape.flops(), &d, f64::NAN, opts.quick)?;
+    progress(&f);
+    kernels.push(f);
+    ceiling = best(ceiling, ceiling::measure(gpu, probe_replays)?);
+    for k in &mut kernels {
+        k.ratio_to_ceiling = k.gflops / ceiling.gflops;
     }
     Ok(Report {
         adapter: AdapterSummary {
@@ -73,4 +89,12 @@ pub fn run(gpu: &Gpu, opts: Options, mut progress: impl FnMut(&KernelFigure)) ->
         kernels,
         steps: Vec::new(),
     })
+}
+
+fn best(a: ceiling::Ceiling, b: ceiling::Ceiling) -> ceiling::Ceiling {
+    if b.gflops > a.gflops {
+        b
+    } else {
+        a
+    }
 }

@@ -16,7 +16,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let json = args.json;
     let report = bench::run(&gpu, Options { quick: args.quick }, |f| {
         if !json {
-            eprintln!("  {} {:.3} ms {:.2} GFLOP/s  {}", f.name, f.median_ms, f.gflops, f.shape);
+            eprintln!("  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}", f.name, f.median_ms, f.gflops, f.shape);
         }
     })?;
     if json {

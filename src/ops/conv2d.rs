@@ -162,14 +162,15 @@ impl Tiles {
 
 /// Default tiles per kernel. On lavapipe a storage load costs far more than
 /// an FMA, so the tile is as large as the registers allow; a tile taller than
-/// the channel count only wastes work.
+/// the channel count only wastes work, and the workgroup shrinks (down to the
+/// 8 SIMD lanes of a CPU adapter) when the columns would leave most of a
+/// workgroup idle, as in the small late layers.
 pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
     let rows = match kernel {
         Kernel::Forward | Kernel::BackwardWeight => s.out_channels,
         Kernel::BackwardData => s.in_channels,
     };
     let tm4 = (quads(rows) as u32).clamp(1, MAX_TM4);
-    let wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
     // Measured on lavapipe (2 cores, LLVM 15, 256-bit): 2 channel quads x 8
     // positions for the forward and backward-data, 2 quads x 4 columns for
     // the weight gradient; larger tiles fall off a cliff (registers spill).
@@ -177,7 +178,37 @@ pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
         Kernel::Forward | Kernel::BackwardData => 8,
         Kernel::BackwardWeight => 4,
     };
+    let columns = match kernel {
+        Kernel::Forward => s.batch * s.out_h() * s.out_w(),
+        Kernel::BackwardData => s.batch * s.in_h.div_ceil(s.stride.max(1)) * s.in_w.div_ceil(s.stride.max(1)),
+        Kernel::BackwardWeight => s.kernel_h * s.kernel_w * quads(s.in_channels),
+    };
+    let max_wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
+    let min_wg = if gpu.info.device_type == wgpu::DeviceType::Cpu { 8 } else { 64 };
+    let wg = fit_workgroup(columns, tn as usize, min_wg.min(max_wg), max_wg);
     Tiles { wg, tm4, tn, splits: 0 }
+}
+
+/// The largest power-of-two workgroup in `min..=max` whose padded columns
+/// waste at most an eighth of the work (else the least wasteful one).
+pub fn fit_workgroup(columns: usize, tn: usize, min: u32, max: u32) -> u32 {
+    let waste = |wg: u32| {
+        let tile = wg as usize * tn;
+        (columns.div_ceil(tile) * tile - columns) as f64 / columns.max(1) as f64
+    };
+    let mut candidates = Vec::new();
+    let mut wg = max.max(1);
+    while wg >= min.max(1) {
+        candidates.push(wg);
+        wg /= 2;
+    }
+    if candidates.is_empty() {
+        return max.max(1);
+    }
+    if let Some(&wg) = candidates.iter().find(|&&wg| waste(wg) <= 0.125) {
+        return wg;
+    }
+    *candidates.iter().min_by(|a, b| waste(**a).total_cmp(&waste(**b))).expect("non-empty")
 }
 
 /// The three conv2d kernels, for tile choice and benchmarks.
@@ -239,7 +270,7 @@ fn pack_activation(
     Ok(PackedActivation { buffer, dispatch })
 }
 
-/// Weights `[Co, Ci, Kh, Kw]` as `[tap][rows padded to quads][column quads]`
+/// Weights `[Co, Ci, Kh, Kw]` as `[column quad][tap][rows padded to quads]`
 /// vec4s, rows = Ci and columns = Co (forward), or swapped (backward data).
 fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<PackedActivation> {
     let (rows, cols) = if swap { (s.out_channels, s.in_channels) } else { (s.in_channels, s.out_channels) };
