@@ -163,7 +163,7 @@ impl Tiles {
 /// Default tiles per kernel. On lavapipe a storage load costs far more than
 /// an FMA, so the tile is as large as the registers allow; a tile taller than
 /// the channel count only wastes work, and the workgroup shrinks (down to the
-/// 8 SIMD lanes of a CPU adapter) when the columns would leave most of a
+/// 8 SIMD lanes of a CPU adapter) when the columns would leave much of a
 /// workgroup idle, as in the small late layers.
 pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
     let rows = match kernel {
@@ -190,7 +190,9 @@ pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
 }
 
 /// The largest power-of-two workgroup in `min..=max` whose padded columns
-/// waste at most an eighth of the work (else the least wasteful one).
+/// waste at most a quarter of the work (else the least wasteful one): on
+/// lavapipe a large workgroup is worth some idle lanes (fewer, longer tasks
+/// per thread), a mostly idle one is not.
 pub fn fit_workgroup(columns: usize, tn: usize, min: u32, max: u32) -> u32 {
     let waste = |wg: u32| {
         let tile = wg as usize * tn;
@@ -205,7 +207,7 @@ pub fn fit_workgroup(columns: usize, tn: usize, min: u32, max: u32) -> u32 {
     if candidates.is_empty() {
         return max.max(1);
     }
-    if let Some(&wg) = candidates.iter().find(|&&wg| waste(wg) <= 0.125) {
+    if let Some(&wg) = candidates.iter().find(|&&wg| waste(wg) <= 0.25) {
         return wg;
     }
     *candidates.iter().min_by(|a, b| waste(**a).total_cmp(&waste(**b))).expect("non-empty")
