@@ -17,11 +17,15 @@ pub struct Ceiling {
     pub clock: timer::Clock,
 }
 
-/// Invocations and loop length sized so one probe runs for milliseconds:
-/// a CPU adapter has a few SIMD lanes, a GPU many thousands.
+/// Invocations and loop length sized so one probe runs for a few
+/// milliseconds: a CPU adapter has a few SIMD lanes, a GPU many thousands.
+/// Short on purpose: on a shared CPU a long dispatch is time-sliced with
+/// other processes (measured on the 2-core build machine: a 0.4 s probe
+/// reached 17 GFLOP/s, a 5 ms one 40), and the ceiling should be the
+/// adapter's best, not its share of a busy machine.
 fn probe_size(gpu: &Gpu) -> (u32, u32) {
     match gpu.info.device_type {
-        wgpu::DeviceType::Cpu => (256, 4096),
+        wgpu::DeviceType::Cpu => (128, 512),
         _ => (16384, 4096),
     }
 }
