@@ -5,7 +5,8 @@
 //! shape rules, the choice of tiles, and the recorded dispatches.
 //!
 //! Each function is called once when a plan is recorded; the dispatches it
-//! returns can be replayed any number of times. Scratch (split-K partials)
+//! returns can be replayed any number of times. Scratch (the packed copies
+//! of the operands that each list starts by writing, and split-K partials)
 //! is allocated here, at record time, never per replay.
 
 use crate::gpu::kernel::grid_1d;
@@ -152,11 +153,21 @@ impl Tiles {
         Ok(())
     }
 
-    fn spec(&self, name: &'static str, source: &'static str, entry: &'static str) -> KernelSpec {
-        KernelSpec::new(name, source, entry)
+    /// The kernel specialised to these tiles, after checking the workgroup
+    /// against the adapter's limits.
+    fn spec(&self, gpu: &Gpu, name: &'static str, source: &'static str, entry: &'static str) -> Result<KernelSpec> {
+        let l = &gpu.limits;
+        ensure!(
+            self.wg <= l.max_compute_workgroup_size_x && self.wg <= l.max_compute_invocations_per_workgroup,
+            "conv2d workgroup size {} exceeds the adapter's limit ({} x, {} invocations)",
+            self.wg,
+            l.max_compute_workgroup_size_x,
+            l.max_compute_invocations_per_workgroup
+        );
+        Ok(KernelSpec::new(name, source, entry)
             .with("WG", self.wg as f64)
             .with("TM4", self.tm4 as f64)
-            .with("TN", self.tn as f64)
+            .with("TN", self.tn as f64))
     }
 }
 
@@ -317,10 +328,7 @@ pub fn forward_with(
     let g = grid(gpu, blocks, co4.div_ceil(t.tm4 as usize))?;
     let mut words = s.words().to_vec();
     words.extend([g[0], leaky as u32, ci4 as u32, co4 as u32]);
-    let spec = KernelSpec::new("conv2d_fwd", FWD_WGSL, "conv2d_fwd")
-        .with("WG", t.wg as f64)
-        .with("TM4", t.tm4 as f64)
-        .with("TN", t.tn as f64);
+    let spec = t.spec(gpu, "conv2d_fwd", FWD_WGSL, "conv2d_fwd")?;
     let conv = gpu.dispatch(&spec, &words, &[&xp.buffer, &wp.buffer, b, y], g)?;
     Ok(vec![xp.dispatch, wp.dispatch, conv])
 }
@@ -348,7 +356,7 @@ pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, d
     let g = grid(gpu, blocks, ci_blocks * s.stride * s.stride)?;
     let mut words = s.words().to_vec();
     words.extend([g[0], ci_blocks as u32, ci4 as u32, co4 as u32]);
-    let spec = t.spec("conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data");
+    let spec = t.spec(gpu, "conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data")?;
     let conv = gpu.dispatch(&spec, &words, &[&dzp.buffer, &wp.buffer, dx], g)?;
     Ok(vec![dzp.dispatch, wp.dispatch, conv])
 }
@@ -396,7 +404,7 @@ pub fn backward_weight_with(
     let g = grid(gpu, blocks, co_blocks * splits)?;
     let mut words = s.words().to_vec();
     words.extend([g[0], co_blocks as u32, rows_per_split as u32, ci4 as u32, co4 as u32]);
-    let spec = t.spec("conv2d_bwd_weight", BWD_WEIGHT_WGSL, "conv2d_bwd_weight");
+    let spec = t.spec(gpu, "conv2d_bwd_weight", BWD_WEIGHT_WGSL, "conv2d_bwd_weight")?;
     let mut out = vec![xp.dispatch, dzp.dispatch];
     let (xq, dzq) = (&xp.buffer, &dzp.buffer);
     if splits == 1 {
