@@ -16,3 +16,4 @@ pub mod reference;
 pub mod model;
 pub mod eval;
 pub mod posegraph;
+pub mod bench;

@@ -1,6 +1,7 @@
 //! The `uvo` subcommands, one file each.
 
 pub mod eval;
+pub mod bench;
 pub mod info;
 pub mod init;
 pub mod propagate;
@@ -30,6 +31,8 @@ pub enum Command {
     Posegraph(posegraph::PosegraphArgs),
     /// Render a synthetic driving world in the KITTI odometry layout.
     Synth(synth::SynthArgs),
+    /// Time the kernels on the adapter: median ms, GFLOP/s, ratio to its FMA ceiling.
+    Bench(bench::BenchArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -40,5 +43,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Posegraph(a) => posegraph::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Bench(a) => bench::run(a),
     }
 }

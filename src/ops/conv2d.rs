@@ -5,7 +5,8 @@
 //! shape rules, the choice of tiles, and the recorded dispatches.
 //!
 //! Each function is called once when a plan is recorded; the dispatches it
-//! returns can be replayed any number of times. Scratch (split-K partials)
+//! returns can be replayed any number of times. Scratch (the packed copies
+//! of the operands that each list starts by writing, and split-K partials)
 //! is allocated here, at record time, never per replay.
 
 use crate::gpu::kernel::grid_1d;
@@ -18,10 +19,19 @@ const BWD_DATA_WGSL: &str = include_str!("../../shaders/conv2d_bwd_data.wgsl");
 const BWD_WEIGHT_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight.wgsl");
 const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight_reduce.wgsl");
 const BWD_BIAS_WGSL: &str = include_str!("../../shaders/conv2d_bwd_bias.wgsl");
+const PACK_WGSL: &str = include_str!("../../shaders/conv2d_pack.wgsl");
+const PACK_WG: u32 = 64;
 
-/// Largest register tile the kernels declare (`MAX_TM`, `MAX_TN` in WGSL).
-pub const MAX_TM: u32 = 16;
-pub const MAX_TN: u32 = 4;
+/// Largest register tile the kernels declare: channel quads per invocation
+/// (blocks written out in WGSL) and columns (`MAX_TN` in WGSL).
+pub const MAX_TM4: u32 = 2;
+
+pub fn max_tn(kernel: Kernel) -> u32 {
+    match kernel {
+        Kernel::Forward | Kernel::BackwardData => 16,
+        Kernel::BackwardWeight => 4,
+    }
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Conv2dShape {
@@ -122,44 +132,96 @@ fn out_extent(input: usize, kernel: usize, stride: usize, padding: usize) -> usi
     (input + 2 * padding - kernel) / stride + 1
 }
 
-/// Register tile and workgroup size of one conv2d kernel: `tm` rows
-/// (channels) x `tn` columns (positions) per invocation, `wg` invocations per
-/// workgroup. `splits` is the split-K factor of the weight gradient (0 = choose).
+/// Register tile and workgroup size of one conv2d kernel: `tm4` channel
+/// quads (4 * tm4 channels, the rows of the implicit GEMM) x `tn` columns
+/// per invocation, `wg` invocations per workgroup. `splits` is the split-K
+/// factor of the weight gradient (0 = choose).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Tiles {
     pub wg: u32,
-    pub tm: u32,
+    pub tm4: u32,
     pub tn: u32,
     pub splits: u32,
 }
 
 impl Tiles {
-    pub fn validate(&self) -> Result<()> {
-        ensure!(self.tm >= 1 && self.tm <= MAX_TM, "conv2d tile tm={} outside 1..={MAX_TM}", self.tm);
-        ensure!(self.tn >= 1 && self.tn <= MAX_TN, "conv2d tile tn={} outside 1..={MAX_TN}", self.tn);
+    pub fn validate(&self, kernel: Kernel) -> Result<()> {
+        ensure!(self.tm4 >= 1 && self.tm4 <= MAX_TM4, "conv2d tile tm4={} outside 1..={MAX_TM4}", self.tm4);
+        let max = max_tn(kernel);
+        ensure!(self.tn >= 1 && self.tn <= max, "conv2d {kernel:?} tile tn={} outside 1..={max}", self.tn);
         ensure!(self.wg >= 1 && self.wg <= 1024, "conv2d workgroup size {} outside 1..=1024", self.wg);
         Ok(())
     }
 
-    fn spec(&self, name: &'static str, source: &'static str, entry: &'static str) -> KernelSpec {
-        KernelSpec::new(name, source, entry)
+    /// The kernel specialised to these tiles, after checking the workgroup
+    /// against the adapter's limits.
+    fn spec(&self, gpu: &Gpu, name: &'static str, source: &'static str, entry: &'static str) -> Result<KernelSpec> {
+        let l = &gpu.limits;
+        ensure!(
+            self.wg <= l.max_compute_workgroup_size_x && self.wg <= l.max_compute_invocations_per_workgroup,
+            "conv2d workgroup size {} exceeds the adapter's limit ({} x, {} invocations)",
+            self.wg,
+            l.max_compute_workgroup_size_x,
+            l.max_compute_invocations_per_workgroup
+        );
+        Ok(KernelSpec::new(name, source, entry)
             .with("WG", self.wg as f64)
-            .with("TM", self.tm as f64)
-            .with("TN", self.tn as f64)
+            .with("TM4", self.tm4 as f64)
+            .with("TN", self.tn as f64))
     }
 }
 
-/// Default tiles per kernel. The rows of a tile are the uniform
-/// (broadcast) operand, so a tall tile amortises the per-lane load best;
-/// a tile taller than the channel count only wastes work.
+/// Default tiles per kernel. On lavapipe a storage load costs far more than
+/// an FMA, so the tile is as large as the registers allow; a tile taller than
+/// the channel count only wastes work, and the workgroup shrinks (down to the
+/// 8 SIMD lanes of a CPU adapter) when the columns would leave much of a
+/// workgroup idle, as in the small late layers.
 pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
     let rows = match kernel {
         Kernel::Forward | Kernel::BackwardWeight => s.out_channels,
         Kernel::BackwardData => s.in_channels,
     };
-    let tm = (rows as u32).clamp(1, 8);
-    let wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
-    Tiles { wg, tm, tn: 1, splits: 0 }
+    let tm4 = (quads(rows) as u32).clamp(1, MAX_TM4);
+    // Measured on lavapipe (2 cores, LLVM 15, 256-bit): 2 channel quads x 8
+    // positions for the forward and backward-data, 2 quads x 4 columns for
+    // the weight gradient; larger tiles fall off a cliff (registers spill).
+    let tn = match kernel {
+        Kernel::Forward | Kernel::BackwardData => 8,
+        Kernel::BackwardWeight => 4,
+    };
+    let columns = match kernel {
+        Kernel::Forward => s.batch * s.out_h() * s.out_w(),
+        Kernel::BackwardData => s.batch * s.in_h.div_ceil(s.stride.max(1)) * s.in_w.div_ceil(s.stride.max(1)),
+        Kernel::BackwardWeight => s.kernel_h * s.kernel_w * quads(s.in_channels),
+    };
+    let max_wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
+    let min_wg = if gpu.info.device_type == wgpu::DeviceType::Cpu { 8 } else { 64 };
+    let wg = fit_workgroup(columns, tn as usize, min_wg.min(max_wg), max_wg);
+    Tiles { wg, tm4, tn, splits: 0 }
+}
+
+/// The largest power-of-two workgroup in `min..=max` whose padded columns
+/// waste at most a quarter of the work (else the least wasteful one): on
+/// lavapipe a large workgroup is worth some idle lanes (fewer, longer tasks
+/// per thread), a mostly idle one is not.
+pub fn fit_workgroup(columns: usize, tn: usize, min: u32, max: u32) -> u32 {
+    let waste = |wg: u32| {
+        let tile = wg as usize * tn;
+        (columns.div_ceil(tile) * tile - columns) as f64 / columns.max(1) as f64
+    };
+    let mut candidates = Vec::new();
+    let mut wg = max.max(1);
+    while wg >= min.max(1) {
+        candidates.push(wg);
+        wg /= 2;
+    }
+    if candidates.is_empty() {
+        return max.max(1);
+    }
+    if let Some(&wg) = candidates.iter().find(|&&wg| waste(wg) <= 0.25) {
+        return wg;
+    }
+    *candidates.iter().min_by(|a, b| waste(**a).total_cmp(&waste(**b))).expect("non-empty")
 }
 
 /// The three conv2d kernels, for tile choice and benchmarks.
@@ -188,6 +250,54 @@ fn grid(gpu: &Gpu, blocks: usize, z: usize) -> Result<[u32; 3]> {
     Ok([g[0], g[1], z as u32])
 }
 
+fn quads(n: usize) -> usize {
+    n.div_ceil(4)
+}
+
+/// A zero-padded NHWC copy of an NCHW activation in channel quads:
+/// `[batch][h + 2 pad_h][w + 2 pad_w][quads(channels)]` vec4s.
+struct PackedActivation {
+    buffer: Buffer,
+    dispatch: Dispatch,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn pack_activation(
+    gpu: &Gpu,
+    src: &Buffer,
+    batch: usize,
+    channels: usize,
+    h: usize,
+    w: usize,
+    pad_h: usize,
+    pad_w: usize,
+) -> Result<PackedActivation> {
+    let (hp, wp, c4) = (h + 2 * pad_h, w + 2 * pad_w, quads(channels));
+    let total = batch * hp * wp * c4;
+    ensure!(total < (u32::MAX / 16) as usize, "conv2d: packed activation of {total} quads too large");
+    let buffer = gpu.storage_buffer("uvo.conv2d.packed_activation", (total * 16) as u64);
+    let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
+    let words = [batch, channels, h, w, pad_h, pad_w, hp, wp, c4, total, g[0] as usize].map(|v| v as u32);
+    let spec = KernelSpec::new("conv2d_pack", PACK_WGSL, "pack_activation").with("WG", PACK_WG as f64);
+    let dispatch = gpu.dispatch(&spec, &words, &[src, &buffer], g)?;
+    Ok(PackedActivation { buffer, dispatch })
+}
+
+/// Weights `[Co, Ci, Kh, Kw]` as `[column quad][tap][rows padded to quads]`
+/// vec4s, rows = Ci and columns = Co (forward), or swapped (backward data).
+fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<PackedActivation> {
+    let (rows, cols) = if swap { (s.out_channels, s.in_channels) } else { (s.in_channels, s.out_channels) };
+    let (rows_p, c4) = (4 * quads(rows), quads(cols));
+    let total = s.kernel_h * s.kernel_w * rows_p * c4;
+    let buffer = gpu.storage_buffer("uvo.conv2d.packed_weight", (total * 16) as u64);
+    let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
+    let words = [s.out_channels, s.in_channels, s.kernel_h, s.kernel_w, rows_p, c4, swap as usize, 0, 0, total, g[0] as usize]
+        .map(|v| v as u32);
+    let spec = KernelSpec::new("conv2d_pack", PACK_WGSL, "pack_weight").with("WG", PACK_WG as f64);
+    let dispatch = gpu.dispatch(&spec, &words, &[w, &buffer], g)?;
+    Ok(PackedActivation { buffer, dispatch })
+}
+
 /// y = act(conv(x, w) + b); act = LeakyReLU(0.1) when `leaky`.
 pub fn forward(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, w: &Buffer, b: &Buffer, y: &Buffer, leaky: bool) -> Result<Vec<Dispatch>> {
     forward_with(gpu, s, x, w, b, y, leaky, &default_tiles(gpu, s, Kernel::Forward))
@@ -205,18 +315,22 @@ pub fn forward_with(
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
-    t.validate()?;
+    t.validate(Kernel::Forward)?;
     check_len("x", x, s.input_len())?;
     check_len("w", w, s.weight_len())?;
     check_len("b", b, s.out_channels)?;
     check_len("y", y, s.output_len())?;
+    let xp = pack_activation(gpu, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
+    let wp = pack_weight(gpu, s, w, false)?;
     let positions = s.batch * s.out_h() * s.out_w();
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
-    let g = grid(gpu, blocks, s.out_channels.div_ceil(t.tm as usize))?;
+    let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
+    let g = grid(gpu, blocks, co4.div_ceil(t.tm4 as usize))?;
     let mut words = s.words().to_vec();
-    words.extend([g[0], leaky as u32]);
-    let spec = t.spec("conv2d_fwd", FWD_WGSL, "conv2d_fwd");
-    Ok(vec![gpu.dispatch(&spec, &words, &[x, w, b, y], g)?])
+    words.extend([g[0], leaky as u32, ci4 as u32, co4 as u32]);
+    let spec = t.spec(gpu, "conv2d_fwd", FWD_WGSL, "conv2d_fwd")?;
+    let conv = gpu.dispatch(&spec, &words, &[&xp.buffer, &wp.buffer, b, y], g)?;
+    Ok(vec![xp.dispatch, wp.dispatch, conv])
 }
 
 /// dx = conv2d's input gradient from dz, the gradient of the
@@ -227,19 +341,24 @@ pub fn backward_data(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &B
 
 pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles) -> Result<Vec<Dispatch>> {
     s.validate()?;
-    t.validate()?;
+    t.validate(Kernel::BackwardData)?;
     check_len("dz", dz, s.output_len())?;
     check_len("w", w, s.weight_len())?;
     check_len("dx", dx, s.input_len())?;
+    // A zero border of Kh rows / Kw columns covers every tap (see the kernel).
+    let dzp = pack_activation(gpu, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), s.kernel_h, s.kernel_w)?;
+    let wp = pack_weight(gpu, s, w, true)?;
     // The largest phase (0, 0) has ceil(H/s) x ceil(W/s) positions.
     let positions = s.batch * s.in_h.div_ceil(s.stride) * s.in_w.div_ceil(s.stride);
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
-    let ci_blocks = s.in_channels.div_ceil(t.tm as usize);
+    let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
+    let ci_blocks = ci4.div_ceil(t.tm4 as usize);
     let g = grid(gpu, blocks, ci_blocks * s.stride * s.stride)?;
     let mut words = s.words().to_vec();
-    words.extend([g[0], ci_blocks as u32]);
-    let spec = t.spec("conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data");
-    Ok(vec![gpu.dispatch(&spec, &words, &[dz, w, dx], g)?])
+    words.extend([g[0], ci_blocks as u32, ci4 as u32, co4 as u32]);
+    let spec = t.spec(gpu, "conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data")?;
+    let conv = gpu.dispatch(&spec, &words, &[&dzp.buffer, &wp.buffer, dx], g)?;
+    Ok(vec![dzp.dispatch, wp.dispatch, conv])
 }
 
 /// dw, db = conv2d's weight and bias gradients from x and dz. Overwrites both.
@@ -267,29 +386,33 @@ pub fn backward_weight_with(
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
-    t.validate()?;
+    t.validate(Kernel::BackwardWeight)?;
     check_len("x", x, s.input_len())?;
     check_len("dz", dz, s.output_len())?;
     check_len("dw", dw, s.weight_len())?;
     check_len("db", db, s.out_channels)?;
-    let cols = s.in_channels * s.kernel_h * s.kernel_w;
+    let xp = pack_activation(gpu, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
+    let dzp = pack_activation(gpu, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0)?;
+    let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
+    let cols = s.kernel_h * s.kernel_w * ci4;
     let blocks = cols.div_ceil((t.wg * t.tn) as usize);
-    let co_blocks = s.out_channels.div_ceil(t.tm as usize);
+    let co_blocks = co4.div_ceil(t.tm4 as usize);
     let rows = s.batch * s.out_h();
     let wanted = if t.splits == 0 { choose_splits(s, blocks * co_blocks) } else { (t.splits as usize).min(rows) };
     let rows_per_split = rows.div_ceil(wanted);
     let splits = rows.div_ceil(rows_per_split);
     let g = grid(gpu, blocks, co_blocks * splits)?;
     let mut words = s.words().to_vec();
-    words.extend([g[0], co_blocks as u32, rows_per_split as u32, splits as u32]);
-    let spec = t.spec("conv2d_bwd_weight", BWD_WEIGHT_WGSL, "conv2d_bwd_weight");
-    let mut out = Vec::new();
+    words.extend([g[0], co_blocks as u32, rows_per_split as u32, ci4 as u32, co4 as u32]);
+    let spec = t.spec(gpu, "conv2d_bwd_weight", BWD_WEIGHT_WGSL, "conv2d_bwd_weight")?;
+    let mut out = vec![xp.dispatch, dzp.dispatch];
+    let (xq, dzq) = (&xp.buffer, &dzp.buffer);
     if splits == 1 {
-        out.push(gpu.dispatch(&spec, &words, &[x, dz, dw], g)?);
+        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, dw], g)?);
     } else {
         let len = s.weight_len();
         let partials = gpu.storage_buffer("uvo.conv2d.split_k", (splits * len * 4) as u64);
-        out.push(gpu.dispatch(&spec, &words, &[x, dz, &partials], g)?);
+        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, &partials], g)?);
         let rspec = KernelSpec::new("conv2d_bwd_weight_reduce", BWD_WEIGHT_REDUCE_WGSL, "conv2d_bwd_weight_reduce")
             .with("WG", t.wg as f64);
         let rg = grid(gpu, len.div_ceil(t.wg as usize), 1)?;

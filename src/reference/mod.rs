@@ -2,12 +2,12 @@
 
 pub mod cholesky;
 pub mod compound_backward;
+pub mod conv2d;
 pub mod elementwise;
 pub mod finite_diff;
 pub mod gemm;
 pub mod losses;
-pub mod pool;
-pub mod reduce;
 pub mod lstm;
 pub mod optim;
-pub mod conv2d;
+pub mod pool;
+pub mod reduce;
