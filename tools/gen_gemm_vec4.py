@@ -45,73 +45,79 @@ fn store(row: u32, col: u32, v: f32) {
 COMP = "xyzw"
 
 
-def entry(ta, tb):
+def entry(ta, tb, R=8, C=8):
     name = "gemm_" + ("t" if ta else "n") + ("t" if tb else "n")
+    RV, CV = R // 4, C // 4  # vec4 groups of rows and columns
     L = []
     w = L.append
     w(f"@compute @workgroup_size(WG_X, WG_Y, 1)")
     w(f"fn {name}(@builtin(global_invocation_id) gid: vec3<u32>) {{")
-    w("    let row0 = gid.y * 8u;")
-    w("    let col0 = gid.x * 8u;")
+    w(f"    let row0 = gid.y * {R}u;")
+    w(f"    let col0 = gid.x * {C}u;")
     w("    if (row0 >= p.m || col0 >= p.n) { return; }")
     w("    let k4 = p.k / 4u;")
     if ta:
         w("    let m4 = p.m / 4u;")
-        w("    let ra = min(row0 / 4u, m4 - 1u);")
-        w("    let rb = min(row0 / 4u + 1u, m4 - 1u);")
+        for g in range(RV):
+            w(f"    let rg{g} = min(row0 / 4u + {g}u, m4 - 1u);")
     else:
-        for i in range(8):
+        for i in range(R):
             w(f"    let r{i} = min(row0 + {i}u, p.m - 1u) * k4;")
     if tb:
-        for j in range(8):
+        for j in range(C):
             w(f"    let c{j} = min(col0 + {j}u, p.n - 1u) * k4;")
     else:
         w("    let n4 = p.n / 4u;")
-        w("    let ca = min(col0 / 4u, n4 - 1u);")
-        w("    let cb = min(col0 / 4u + 1u, n4 - 1u);")
-    for i in range(8):
-        w(f"    var acc{i}a = vec4<f32>(0.0);")
-        w(f"    var acc{i}b = vec4<f32>(0.0);")
+        for h in range(CV):
+            w(f"    let cg{h} = min(col0 / 4u + {h}u, n4 - 1u);")
+    for i in range(R):
+        for h in range(CV):
+            w(f"    var acc{i}_{h} = vec4<f32>(0.0);")
     w("    for (var kq = 0u; kq < k4; kq++) {")
     # Loads of A: a_i(kk) expressions.
     if ta:
         for kk in range(4):
             w(f"        let arow{kk} = (kq * 4u + {kk}u) * m4;")
-            w(f"        let at{kk}a = a[arow{kk} + ra];")
-            w(f"        let at{kk}b = a[arow{kk} + rb];")
-        aval = lambda i, kk: f"at{kk}{'ab'[i // 4]}.{COMP[i % 4]}"
+            for g in range(RV):
+                w(f"        let at{kk}_{g} = a[arow{kk} + rg{g}];")
+        aval = lambda i, kk: f"at{kk}_{i // 4}.{COMP[i % 4]}"
     else:
-        for i in range(8):
+        for i in range(R):
             w(f"        let av{i} = a[r{i} + kq];")
         aval = lambda i, kk: f"av{i}.{COMP[kk]}"
     if tb:
-        for j in range(8):
+        for j in range(C):
             w(f"        let bt{j} = b[c{j} + kq];")
         for kk in range(4):
             cs = COMP[kk]
-            w(f"        let b{kk}a = vec4<f32>(bt0.{cs}, bt1.{cs}, bt2.{cs}, bt3.{cs});")
-            w(f"        let b{kk}b = vec4<f32>(bt4.{cs}, bt5.{cs}, bt6.{cs}, bt7.{cs});")
+            for h in range(CV):
+                parts = ", ".join(f"bt{4 * h + q}.{cs}" for q in range(4))
+                w(f"        let b{kk}_{h} = vec4<f32>({parts});")
     else:
         for kk in range(4):
             w(f"        let brow{kk} = (kq * 4u + {kk}u) * n4;")
-            w(f"        let b{kk}a = b[brow{kk} + ca];")
-            w(f"        let b{kk}b = b[brow{kk} + cb];")
+            for h in range(CV):
+                w(f"        let b{kk}_{h} = b[brow{kk} + cg{h}];")
     for kk in range(4):
-        for i in range(8):
+        for i in range(R):
             av = aval(i, kk)
-            w(f"        acc{i}a = fma(vec4<f32>({av}), b{kk}a, acc{i}a);")
-            w(f"        acc{i}b = fma(vec4<f32>({av}), b{kk}b, acc{i}b);")
+            for h in range(CV):
+                w(f"        acc{i}_{h} = fma(vec4<f32>({av}), b{kk}_{h}, acc{i}_{h});")
     w("    }")
-    for i in range(8):
-        for h, hv in enumerate("ab"):
+    for i in range(R):
+        for h in range(CV):
             for cc in range(4):
-                w(f"    store(row0 + {i}u, col0 + {4 * h + cc}u, acc{i}{hv}.{COMP[cc]});")
+                w(f"    store(row0 + {i}u, col0 + {4 * h + cc}u, acc{i}_{h}.{COMP[cc]});")
     w("}")
     return "\n".join(L)
 
 
-print(HEADER)
-for ta in (False, True):
-    for tb in (False, True):
-        print(entry(ta, tb))
-        print()
+if __name__ == "__main__":
+    import sys
+    R = int(sys.argv[1]) if len(sys.argv) > 1 else 8
+    C = int(sys.argv[2]) if len(sys.argv) > 2 else 8
+    print(HEADER.replace("8x8 block", f"{R}x{C} block").replace("16 vec4 registers", f"{R * C // 4} vec4 registers"))
+    for ta in (False, True):
+        for tb in (False, True):
+            print(entry(ta, tb, R, C))
+            print()
