@@ -304,6 +304,12 @@ impl Plan {
         Ok(out)
     }
 
+    /// The buffer of a persistent tensor (input, parameter, kept), e.g. to
+    /// bind it in another plan or copy from it; None for transient ones.
+    pub fn buffer(&self, t: TensorId) -> Option<&wgpu::Buffer> {
+        self.persistent.get(&t).map(|(b, _)| b)
+    }
+
     /// The loss tensor, if the plan has one.
     pub fn loss(&self) -> Option<TensorId> {
         self.loss
