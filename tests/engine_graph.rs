@@ -136,6 +136,22 @@ fn gradients_of_a_tensor_used_twice_are_summed() {
 }
 
 #[test]
+fn one_tensor_in_two_slots_of_one_op_gets_both_gradients() {
+    let gpu = Gpu::shared().unwrap();
+    let mut g = Graph::new();
+    let w = g.parameter("w", &[5]);
+    let twice = g.add(w, w).unwrap();
+    let loss = g.sum_squares(twice).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::gradients(loss)).unwrap();
+    let wv = [0.5f32, -1.0, 2.0, 0.0, 3.0];
+    plan.write(w, &wv).unwrap();
+    plan.step(&[], &[loss]).unwrap();
+    // loss = sum (2w)^2, so dloss/dw = 8w.
+    let want: Vec<f32> = wv.iter().map(|v| 8.0 * v).collect();
+    assert_eq!(plan.gradient(w).unwrap(), want);
+}
+
+#[test]
 fn replaying_a_plan_gives_bit_identical_results() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
@@ -338,7 +354,11 @@ fn carried_state_stays_on_the_gpu_between_steps() {
 mod op_check {
     use uvo::graph::builtin::activation::Activation;
     use uvo::graph::builtin::conv2d::Conv2d;
+    use uvo::graph::builtin::arith::AddScaled;
     use uvo::graph::builtin::linear::Linear;
+    use uvo::graph::builtin::pool::GlobalAvgPool;
+    use uvo::graph::builtin::reduce::Reduce;
+    use uvo::ops::reduce::Reduction;
     use uvo::graph::check::check_op;
     use uvo::graph::{BackwardCtx, ForwardCtx, Op, Shape};
     use uvo::gpu::{Dispatch, Gpu};
@@ -360,6 +380,19 @@ mod op_check {
         )
         .unwrap();
         check_op(&gpu, Activation::Sigmoid, &[(vec![4, 5], rand_vec(20, 4))], |v| vec![reference::elementwise::sigmoid(&v[0])], 1e-3).unwrap();
+        // LeakyReLU inputs kept away from the kink, where differences are meaningless.
+        let away: Vec<f64> = rand_vec(21, 11).iter().map(|v| if v.abs() < 0.05 { v + 0.1 } else { *v }).collect();
+        check_op(&gpu, Activation::LeakyRelu(0.1), &[(vec![3, 7], away)], |v| vec![reference::elementwise::leaky_relu(&v[0], 0.1)], 1e-3).unwrap();
+        check_op(&gpu, Activation::Tanh, &[(vec![9], rand_vec(9, 12))], |v| vec![reference::elementwise::tanh(&v[0])], 1e-3).unwrap();
+        check_op(&gpu, GlobalAvgPool, &[(vec![3, 5, 7, 13], rand_vec(3 * 5 * 7 * 13, 13))], |v| vec![reference::pool::global_avg_pool(&v[0], 15, 91)], 1e-3).unwrap();
+        for (kind, f) in [
+            (Reduction::Sum, reference::reduce::sum as fn(&[f64]) -> f64),
+            (Reduction::Mean, reference::reduce::mean),
+            (Reduction::SumSquares, reference::reduce::sum_squares),
+        ] {
+            check_op(&gpu, Reduce(kind), &[(vec![2, 3, 5], rand_vec(30, 14))], |v| vec![vec![f(&v[0])]], 1e-3).unwrap();
+        }
+        check_op(&gpu, AddScaled(-0.5), &[(vec![4, 3], rand_vec(12, 15)), (vec![4, 3], rand_vec(12, 16))], |v| vec![reference::elementwise::add(&v[0], &v[1], -0.5)], 1e-3).unwrap();
         let s = Conv2dShape { batch: 2, in_channels: 3, in_h: 5, in_w: 7, out_channels: 4, kernel_h: 3, kernel_w: 2, stride: 2, padding: 1 };
         check_op(
             &gpu,
