@@ -11,8 +11,8 @@ const SHADER_VEC4: &str = include_str!("../../shaders/gemm_vec4.wgsl");
 /// Outputs per invocation of the vec4 kernel (8 x 8).
 const BLOCK_VEC4: usize = 8;
 /// Outputs per invocation (rows x cols), fixed in the shader.
-const TM: usize = 4;
-const TN: usize = 4;
+const TM: usize = 8;
+const TN: usize = 8;
 const WG_X: u32 = 8;
 const WG_Y: u32 = 8;
 
