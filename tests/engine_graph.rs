@@ -430,3 +430,38 @@ mod op_check {
         assert!(format!("{err:#}").contains("gradient of input 0"), "{err:#}");
     }
 }
+
+#[test]
+fn pipelined_steps_give_the_same_losses_as_sequential_ones() {
+    let gpu = Gpu::shared().unwrap();
+    let m = mlp();
+    let make = || {
+        let plan = m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: 0.2 })).unwrap();
+        for (id, v) in m.params.iter().zip(&init_params(70)) {
+            plan.write(*id, &f32s(v)).unwrap();
+        }
+        plan
+    };
+    let batches: Vec<(Vec<f32>, Vec<f32>)> = (0..4).map(|s| (f32s(&rounded(B * IN, 80 + s, 1.0)), f32s(&rounded(B * OUT, 90 + s, 1.0)))).collect();
+    let seq = make();
+    let sequential: Vec<u32> = batches.iter().map(|(x, t)| seq.step(&[(m.x, x), (m.t, t)], &[m.loss]).unwrap()[0][0].to_bits()).collect();
+
+    let pipe = make();
+    let mut pipelined = Vec::new();
+    let mut pending = None;
+    for (x, t) in &batches {
+        let p = pipe.submit(&[(m.x, x), (m.t, t)], &[m.loss]).unwrap();
+        if let Some(prev) = pending.replace(p) {
+            let prev: uvo::graph::plan::PendingStep = prev;
+            pipelined.push(prev.wait().unwrap()[0][0].to_bits());
+        }
+    }
+    pipelined.push(pending.take().unwrap().wait().unwrap()[0][0].to_bits());
+    assert_eq!(sequential, pipelined);
+
+    let a = pipe.submit(&[], &[m.loss]).unwrap();
+    let b = pipe.submit(&[], &[m.loss]).unwrap();
+    assert!(pipe.submit(&[], &[m.loss]).is_err(), "a third pending step must be refused");
+    drop(a);
+    b.wait().unwrap();
+}

@@ -25,5 +25,5 @@ pub mod tape;
 
 pub use op::{BackwardCtx, ForwardCtx, Op, Shape};
 pub use optimizer::{Optimizer, Sgd};
-pub use plan::{MemoryReport, Plan, PlanOptions};
+pub use plan::{MemoryReport, PendingStep, Plan, PlanOptions};
 pub use tape::{Graph, TensorId, TensorKind};

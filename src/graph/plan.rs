@@ -13,6 +13,7 @@ use crate::gpu::{kernel, Dispatch, Gpu};
 use crate::ops::elementwise::{self, Unary};
 use crate::tensor::{numel, TensorRef};
 use anyhow::{anyhow, bail, Context as _, Result};
+use std::cell::Cell;
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -82,7 +83,11 @@ pub struct Plan {
     /// Persistent tensors (inputs, parameters, kept): buffer and shape.
     persistent: HashMap<TensorId, (wgpu::Buffer, Vec<usize>)>,
     grads: HashMap<TensorId, wgpu::Buffer>,
-    staging: HashMap<TensorId, wgpu::Buffer>,
+    /// Two staging buffers per readable tensor, so that one step's results
+    /// can wait while the next step runs.
+    staging: HashMap<TensorId, [wgpu::Buffer; 2]>,
+    next_set: Cell<usize>,
+    set_busy: [Cell<bool>; 2],
     hyper: Option<(wgpu::Buffer, usize)>,
     memory: MemoryReport,
     loss: Option<TensorId>,
@@ -170,17 +175,19 @@ impl Graph {
         let staging = readable
             .into_iter()
             .map(|t| {
-                let b = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("uvo.plan.staging"),
-                    size: bytes_of(self.shape(t)),
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                });
-                (t, b)
+                let make = || {
+                    gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some("uvo.plan.staging"),
+                        size: bytes_of(self.shape(t)),
+                        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                        mapped_at_creation: false,
+                    })
+                };
+                (t, [make(), make()])
             })
             .collect();
         let carry = options.carry.iter().map(|&(from, to)| (persistent[&from].0.clone(), persistent[&to].0.clone(), (numel(self.shape(to)) * 4) as u64)).collect();
-        Ok(Plan { gpu: gpu.clone(), dispatches, persistent, grads, staging, hyper, memory, loss: options.loss, carry, _transient: physical })
+        Ok(Plan { gpu: gpu.clone(), dispatches, persistent, grads, staging, next_set: Cell::new(0), set_busy: [Cell::new(false), Cell::new(false)], hyper, memory, loss: options.loss, carry, _transient: physical })
     }
 }
 
@@ -265,6 +272,23 @@ impl Plan {
     /// submit (with the carry copies), then reads back the `read` tensors
     /// (kept ones or the loss).
     pub fn step(&self, inputs: &[(TensorId, &[f32])], read: &[TensorId]) -> Result<Vec<Vec<f32>>> {
+        self.submit(inputs, read)?.wait()
+    }
+
+    /// Like [`Plan::step`] but returns once the work is submitted; the
+    /// results come from [`PendingStep::wait`]. At most two steps may be
+    /// pending (their readbacks use alternate staging buffers), so a loop can
+    /// submit step n + 1 before it waits for the loss of step n.
+    pub fn submit(&self, inputs: &[(TensorId, &[f32])], read: &[TensorId]) -> Result<PendingStep<'_>> {
+        let set = self.next_set.get();
+        if self.set_busy[set].get() {
+            bail!("two steps are already pending: wait for the older one before submitting another");
+        }
+        for t in read {
+            if !self.staging.contains_key(t) {
+                bail!("tensor {t:?} was not kept when the plan was compiled (PlanOptions::keep)");
+            }
+        }
         for (t, data) in inputs {
             self.write(*t, data)?;
         }
@@ -275,33 +299,23 @@ impl Plan {
         }
         let mut reads = Vec::new();
         for t in read {
-            let staging = self.staging.get(t).ok_or_else(|| anyhow!("tensor {t:?} was not kept when the plan was compiled (PlanOptions::keep)"))?;
+            let staging = &self.staging[t][set];
             let (buffer, shape) = &self.persistent[t];
-            let bytes = (numel(shape) * 4) as u64;
-            enc.copy_buffer_to_buffer(buffer, 0, staging, 0, bytes);
+            enc.copy_buffer_to_buffer(buffer, 0, staging, 0, (numel(shape) * 4) as u64);
             reads.push((staging, numel(shape)));
         }
-        self.gpu.queue.submit([enc.finish()]);
-        let mut receivers = Vec::new();
-        for (staging, _) in &reads {
+        let index = self.gpu.queue.submit([enc.finish()]);
+        let mut pending = Vec::new();
+        for (staging, n) in reads {
             let (tx, rx) = std::sync::mpsc::channel();
             staging.slice(..).map_async(wgpu::MapMode::Read, move |r| {
                 let _ = tx.send(r);
             });
-            receivers.push(rx);
+            pending.push((staging, n, rx));
         }
-        self.gpu.wait()?;
-        let mut out = Vec::new();
-        for ((staging, n), rx) in reads.iter().zip(receivers) {
-            rx.recv().context("readback callback dropped")?.context("staging map failed")?;
-            let data = {
-                let range = staging.slice(..).get_mapped_range().context("mapped range unavailable")?;
-                bytemuck::cast_slice::<u8, f32>(&range)[..*n].to_vec()
-            };
-            staging.unmap();
-            out.push(data);
-        }
-        Ok(out)
+        self.set_busy[set].set(true);
+        self.next_set.set(1 - set);
+        Ok(PendingStep { plan: self, set, index: Some(index), reads: pending })
     }
 
     /// The buffer of a persistent tensor (input, parameter, kept), e.g. to
@@ -325,5 +339,52 @@ impl Plan {
 
     pub fn dispatches(&self) -> &[Dispatch] {
         &self.dispatches
+    }
+}
+
+/// A submitted step whose readbacks have not been collected yet.
+pub struct PendingStep<'p> {
+    plan: &'p Plan,
+    set: usize,
+    index: Option<wgpu::SubmissionIndex>,
+    reads: Vec<(&'p wgpu::Buffer, usize, std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>)>,
+}
+
+impl PendingStep<'_> {
+    /// Blocks until this step is done and returns the requested tensors.
+    pub fn wait(mut self) -> Result<Vec<Vec<f32>>> {
+        let index = self.index.take();
+        self.plan
+            .gpu
+            .device
+            .poll(wgpu::PollType::Wait { submission_index: index, timeout: None })
+            .context("device poll failed")?;
+        let mut out = Vec::new();
+        for (staging, n, rx) in self.reads.drain(..) {
+            rx.recv().context("readback callback dropped")?.context("staging map failed")?;
+            let data = {
+                let range = staging.slice(..).get_mapped_range().context("mapped range unavailable")?;
+                bytemuck::cast_slice::<u8, f32>(&range)[..n].to_vec()
+            };
+            staging.unmap();
+            out.push(data);
+        }
+        Ok(out)
+    }
+}
+
+impl Drop for PendingStep<'_> {
+    fn drop(&mut self) {
+        // Dropped without waiting: finish the maps so the staging buffers can
+        // be used again.
+        if !self.reads.is_empty() {
+            let _ = self.plan.gpu.device.poll(wgpu::PollType::Wait { submission_index: self.index.take(), timeout: None });
+            for (staging, _, rx) in self.reads.drain(..) {
+                if matches!(rx.recv(), Ok(Ok(()))) {
+                    staging.unmap();
+                }
+            }
+        }
+        self.plan.set_busy[self.set].set(false);
     }
 }
