@@ -8,7 +8,9 @@
 // the clamped rows and columns are computed but never stored. No workgroup
 // memory: on CPU adapters (lavapipe) barriers cost more than the reuse saves.
 
-struct Params { m: u32, n: u32, k: u32, _pad: u32 }
+// Offsets (in f32 elements) select sub-matrices of larger buffers, e.g.
+// one time step of a sequence.
+struct Params { m: u32, n: u32, k: u32, _pad: u32, a_off: u32, b_off: u32, c_off: u32, _pad2: u32 }
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> a: array<f32>;
@@ -24,20 +26,20 @@ override WG_X: u32 = 8u;
 override WG_Y: u32 = 8u;
 
 fn load_a(row: u32, kk: u32) -> f32 {
-    if (TRANS_A != 0u) { return a[kk * p.m + row]; }
-    return a[row * p.k + kk];
+    if (TRANS_A != 0u) { return a[p.a_off + kk * p.m + row]; }
+    return a[p.a_off + row * p.k + kk];
 }
 
 fn load_b(kk: u32, col: u32) -> f32 {
-    if (TRANS_B != 0u) { return b[col * p.k + kk]; }
-    return b[kk * p.n + col];
+    if (TRANS_B != 0u) { return b[p.b_off + col * p.k + kk]; }
+    return b[p.b_off + kk * p.n + col];
 }
 
 fn store(row: u32, col: u32, v: f32) {
     if (row >= p.m || col >= p.n) { return; }
     var out = v;
     if (HAS_BIAS != 0u) { out += bias[col]; }
-    let idx = row * p.n + col;
+    let idx = p.c_off + row * p.n + col;
     if (ACCUMULATE != 0u) { out += c[idx]; }
     c[idx] = out;
 }

@@ -9,7 +9,9 @@
 // their stores. No workgroup memory (on lavapipe barriers cost more than
 // the reuse saves).
 
-struct Params { m: u32, n: u32, k: u32, _pad: u32 }
+// Offsets select sub-matrices of larger buffers (a_off4 and b_off4 in
+// vec4 units, c_off in f32 elements).
+struct Params { m: u32, n: u32, k: u32, _pad: u32, a_off4: u32, b_off4: u32, c_off: u32, _pad2: u32 }
 
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> a: array<vec4<f32>>;
@@ -26,7 +28,7 @@ fn store(row: u32, col: u32, v: f32) {
     if (row >= p.m || col >= p.n) { return; }
     var out = v;
     if (HAS_BIAS != 0u) { out += bias[col]; }
-    let idx = row * p.n + col;
+    let idx = p.c_off + row * p.n + col;
     if (ACCUMULATE != 0u) { out += c[idx]; }
     c[idx] = out;
 }
@@ -37,14 +39,14 @@ fn gemm_nn(@builtin(global_invocation_id) gid: vec3<u32>) {
     let col0 = gid.x * 8u;
     if (row0 >= p.m || col0 >= p.n) { return; }
     let k4 = p.k / 4u;
-    let r0 = min(row0 + 0u, p.m - 1u) * k4;
-    let r1 = min(row0 + 1u, p.m - 1u) * k4;
-    let r2 = min(row0 + 2u, p.m - 1u) * k4;
-    let r3 = min(row0 + 3u, p.m - 1u) * k4;
-    let r4 = min(row0 + 4u, p.m - 1u) * k4;
-    let r5 = min(row0 + 5u, p.m - 1u) * k4;
-    let r6 = min(row0 + 6u, p.m - 1u) * k4;
-    let r7 = min(row0 + 7u, p.m - 1u) * k4;
+    let r0 = p.a_off4 + min(row0 + 0u, p.m - 1u) * k4;
+    let r1 = p.a_off4 + min(row0 + 1u, p.m - 1u) * k4;
+    let r2 = p.a_off4 + min(row0 + 2u, p.m - 1u) * k4;
+    let r3 = p.a_off4 + min(row0 + 3u, p.m - 1u) * k4;
+    let r4 = p.a_off4 + min(row0 + 4u, p.m - 1u) * k4;
+    let r5 = p.a_off4 + min(row0 + 5u, p.m - 1u) * k4;
+    let r6 = p.a_off4 + min(row0 + 6u, p.m - 1u) * k4;
+    let r7 = p.a_off4 + min(row0 + 7u, p.m - 1u) * k4;
     let n4 = p.n / 4u;
     let cg0 = min(col0 / 4u + 0u, n4 - 1u);
     let cg1 = min(col0 / 4u + 1u, n4 - 1u);
@@ -73,16 +75,16 @@ fn gemm_nn(@builtin(global_invocation_id) gid: vec3<u32>) {
         let av5 = a[r5 + kq];
         let av6 = a[r6 + kq];
         let av7 = a[r7 + kq];
-        let brow0 = (kq * 4u + 0u) * n4;
+        let brow0 = p.b_off4 + (kq * 4u + 0u) * n4;
         let b0_0 = b[brow0 + cg0];
         let b0_1 = b[brow0 + cg1];
-        let brow1 = (kq * 4u + 1u) * n4;
+        let brow1 = p.b_off4 + (kq * 4u + 1u) * n4;
         let b1_0 = b[brow1 + cg0];
         let b1_1 = b[brow1 + cg1];
-        let brow2 = (kq * 4u + 2u) * n4;
+        let brow2 = p.b_off4 + (kq * 4u + 2u) * n4;
         let b2_0 = b[brow2 + cg0];
         let b2_1 = b[brow2 + cg1];
-        let brow3 = (kq * 4u + 3u) * n4;
+        let brow3 = p.b_off4 + (kq * 4u + 3u) * n4;
         let b3_0 = b[brow3 + cg0];
         let b3_1 = b[brow3 + cg1];
         acc0_0 = fma(vec4<f32>(av0.x), b0_0, acc0_0);
@@ -222,22 +224,22 @@ fn gemm_nt(@builtin(global_invocation_id) gid: vec3<u32>) {
     let col0 = gid.x * 8u;
     if (row0 >= p.m || col0 >= p.n) { return; }
     let k4 = p.k / 4u;
-    let r0 = min(row0 + 0u, p.m - 1u) * k4;
-    let r1 = min(row0 + 1u, p.m - 1u) * k4;
-    let r2 = min(row0 + 2u, p.m - 1u) * k4;
-    let r3 = min(row0 + 3u, p.m - 1u) * k4;
-    let r4 = min(row0 + 4u, p.m - 1u) * k4;
-    let r5 = min(row0 + 5u, p.m - 1u) * k4;
-    let r6 = min(row0 + 6u, p.m - 1u) * k4;
-    let r7 = min(row0 + 7u, p.m - 1u) * k4;
-    let c0 = min(col0 + 0u, p.n - 1u) * k4;
-    let c1 = min(col0 + 1u, p.n - 1u) * k4;
-    let c2 = min(col0 + 2u, p.n - 1u) * k4;
-    let c3 = min(col0 + 3u, p.n - 1u) * k4;
-    let c4 = min(col0 + 4u, p.n - 1u) * k4;
-    let c5 = min(col0 + 5u, p.n - 1u) * k4;
-    let c6 = min(col0 + 6u, p.n - 1u) * k4;
-    let c7 = min(col0 + 7u, p.n - 1u) * k4;
+    let r0 = p.a_off4 + min(row0 + 0u, p.m - 1u) * k4;
+    let r1 = p.a_off4 + min(row0 + 1u, p.m - 1u) * k4;
+    let r2 = p.a_off4 + min(row0 + 2u, p.m - 1u) * k4;
+    let r3 = p.a_off4 + min(row0 + 3u, p.m - 1u) * k4;
+    let r4 = p.a_off4 + min(row0 + 4u, p.m - 1u) * k4;
+    let r5 = p.a_off4 + min(row0 + 5u, p.m - 1u) * k4;
+    let r6 = p.a_off4 + min(row0 + 6u, p.m - 1u) * k4;
+    let r7 = p.a_off4 + min(row0 + 7u, p.m - 1u) * k4;
+    let c0 = p.b_off4 + min(col0 + 0u, p.n - 1u) * k4;
+    let c1 = p.b_off4 + min(col0 + 1u, p.n - 1u) * k4;
+    let c2 = p.b_off4 + min(col0 + 2u, p.n - 1u) * k4;
+    let c3 = p.b_off4 + min(col0 + 3u, p.n - 1u) * k4;
+    let c4 = p.b_off4 + min(col0 + 4u, p.n - 1u) * k4;
+    let c5 = p.b_off4 + min(col0 + 5u, p.n - 1u) * k4;
+    let c6 = p.b_off4 + min(col0 + 6u, p.n - 1u) * k4;
+    let c7 = p.b_off4 + min(col0 + 7u, p.n - 1u) * k4;
     var acc0_0 = vec4<f32>(0.0);
     var acc0_1 = vec4<f32>(0.0);
     var acc1_0 = vec4<f32>(0.0);
@@ -439,28 +441,28 @@ fn gemm_tn(@builtin(global_invocation_id) gid: vec3<u32>) {
     var acc7_0 = vec4<f32>(0.0);
     var acc7_1 = vec4<f32>(0.0);
     for (var kq = 0u; kq < k4; kq++) {
-        let arow0 = (kq * 4u + 0u) * m4;
+        let arow0 = p.a_off4 + (kq * 4u + 0u) * m4;
         let at0_0 = a[arow0 + rg0];
         let at0_1 = a[arow0 + rg1];
-        let arow1 = (kq * 4u + 1u) * m4;
+        let arow1 = p.a_off4 + (kq * 4u + 1u) * m4;
         let at1_0 = a[arow1 + rg0];
         let at1_1 = a[arow1 + rg1];
-        let arow2 = (kq * 4u + 2u) * m4;
+        let arow2 = p.a_off4 + (kq * 4u + 2u) * m4;
         let at2_0 = a[arow2 + rg0];
         let at2_1 = a[arow2 + rg1];
-        let arow3 = (kq * 4u + 3u) * m4;
+        let arow3 = p.a_off4 + (kq * 4u + 3u) * m4;
         let at3_0 = a[arow3 + rg0];
         let at3_1 = a[arow3 + rg1];
-        let brow0 = (kq * 4u + 0u) * n4;
+        let brow0 = p.b_off4 + (kq * 4u + 0u) * n4;
         let b0_0 = b[brow0 + cg0];
         let b0_1 = b[brow0 + cg1];
-        let brow1 = (kq * 4u + 1u) * n4;
+        let brow1 = p.b_off4 + (kq * 4u + 1u) * n4;
         let b1_0 = b[brow1 + cg0];
         let b1_1 = b[brow1 + cg1];
-        let brow2 = (kq * 4u + 2u) * n4;
+        let brow2 = p.b_off4 + (kq * 4u + 2u) * n4;
         let b2_0 = b[brow2 + cg0];
         let b2_1 = b[brow2 + cg1];
-        let brow3 = (kq * 4u + 3u) * n4;
+        let brow3 = p.b_off4 + (kq * 4u + 3u) * n4;
         let b3_0 = b[brow3 + cg0];
         let b3_1 = b[brow3 + cg1];
         acc0_0 = fma(vec4<f32>(at0_0.x), b0_0, acc0_0);
@@ -603,14 +605,14 @@ fn gemm_tt(@builtin(global_invocation_id) gid: vec3<u32>) {
     let m4 = p.m / 4u;
     let rg0 = min(row0 / 4u + 0u, m4 - 1u);
     let rg1 = min(row0 / 4u + 1u, m4 - 1u);
-    let c0 = min(col0 + 0u, p.n - 1u) * k4;
-    let c1 = min(col0 + 1u, p.n - 1u) * k4;
-    let c2 = min(col0 + 2u, p.n - 1u) * k4;
-    let c3 = min(col0 + 3u, p.n - 1u) * k4;
-    let c4 = min(col0 + 4u, p.n - 1u) * k4;
-    let c5 = min(col0 + 5u, p.n - 1u) * k4;
-    let c6 = min(col0 + 6u, p.n - 1u) * k4;
-    let c7 = min(col0 + 7u, p.n - 1u) * k4;
+    let c0 = p.b_off4 + min(col0 + 0u, p.n - 1u) * k4;
+    let c1 = p.b_off4 + min(col0 + 1u, p.n - 1u) * k4;
+    let c2 = p.b_off4 + min(col0 + 2u, p.n - 1u) * k4;
+    let c3 = p.b_off4 + min(col0 + 3u, p.n - 1u) * k4;
+    let c4 = p.b_off4 + min(col0 + 4u, p.n - 1u) * k4;
+    let c5 = p.b_off4 + min(col0 + 5u, p.n - 1u) * k4;
+    let c6 = p.b_off4 + min(col0 + 6u, p.n - 1u) * k4;
+    let c7 = p.b_off4 + min(col0 + 7u, p.n - 1u) * k4;
     var acc0_0 = vec4<f32>(0.0);
     var acc0_1 = vec4<f32>(0.0);
     var acc1_0 = vec4<f32>(0.0);
@@ -628,16 +630,16 @@ fn gemm_tt(@builtin(global_invocation_id) gid: vec3<u32>) {
     var acc7_0 = vec4<f32>(0.0);
     var acc7_1 = vec4<f32>(0.0);
     for (var kq = 0u; kq < k4; kq++) {
-        let arow0 = (kq * 4u + 0u) * m4;
+        let arow0 = p.a_off4 + (kq * 4u + 0u) * m4;
         let at0_0 = a[arow0 + rg0];
         let at0_1 = a[arow0 + rg1];
-        let arow1 = (kq * 4u + 1u) * m4;
+        let arow1 = p.a_off4 + (kq * 4u + 1u) * m4;
         let at1_0 = a[arow1 + rg0];
         let at1_1 = a[arow1 + rg1];
-        let arow2 = (kq * 4u + 2u) * m4;
+        let arow2 = p.a_off4 + (kq * 4u + 2u) * m4;
         let at2_0 = a[arow2 + rg0];
         let at2_1 = a[arow2 + rg1];
-        let arow3 = (kq * 4u + 3u) * m4;
+        let arow3 = p.a_off4 + (kq * 4u + 3u) * m4;
         let at3_0 = a[arow3 + rg0];
         let at3_1 = a[arow3 + rg1];
         let bt0 = b[c0 + kq];

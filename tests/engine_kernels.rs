@@ -77,6 +77,30 @@ fn vec4_gemm_matches_reference_on_aligned_shapes_with_ragged_blocks() {
 }
 
 #[test]
+fn gemm_on_sub_matrices_at_offsets_matches_reference() {
+    use uvo::ops::gemm::{gemm_at, GemmOffsets};
+    let gpu = Gpu::shared().unwrap();
+    // Aligned offsets (vec4 kernel) and odd ones (scalar kernel).
+    for (s, off) in [
+        (GemmShape::new(12, 8, 16), GemmOffsets { a: 8, b: 4, c: 12 }),
+        (GemmShape::new(12, 8, 16).trans_b(), GemmOffsets { a: 3, b: 5, c: 7 }),
+        (GemmShape::new(9, 5, 7).trans_a().accumulate(), GemmOffsets { a: 11, b: 2, c: 1 }),
+    ] {
+        let pad = 13;
+        let a = rounded(off.a + s.m * s.k + pad, 71);
+        let b = rounded(off.b + s.k * s.n + pad, 72);
+        let c0 = rounded(off.c + s.m * s.n + pad, 73);
+        let (ba, bb, bc) = (gpu.upload_f32("a", &f32s(&a)), gpu.upload_f32("b", &f32s(&b)), gpu.upload_f32("c", &f32s(&c0)));
+        gpu.run(&[gemm_at(&gpu, &s, off, &ba, &bb, None, &bc).unwrap()]).unwrap();
+        let got = gpu.read_f32(&bc, c0.len()).unwrap();
+        let sub = reference::gemm::gemm(&s, &a[off.a..], &b[off.b..], None, &c0[off.c..]);
+        let mut want = c0.clone();
+        want[off.c..off.c + s.m * s.n].copy_from_slice(&sub);
+        assert_close(&got, &want, 1e-5 * 4.0, &format!("{s:?} {off:?}"));
+    }
+}
+
+#[test]
 fn gemm_rejects_too_small_buffers() {
     let gpu = Gpu::shared().unwrap();
     let small = gpu.upload_f32("small", &[0.0; 4]);

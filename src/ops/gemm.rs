@@ -64,12 +64,27 @@ impl GemmShape {
     }
 }
 
+/// Where the matrices start in their buffers, in f32 elements (e.g. one
+/// time step of a sequence held in one buffer).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GemmOffsets {
+    pub a: usize,
+    pub b: usize,
+    pub c: usize,
+}
+
 /// Records `C = op(A) op(B) (+ bias[n]) (+ C)`. All buffers must be
 /// distinct. `bias` is broadcast over rows.
 pub fn gemm(gpu: &Gpu, s: &GemmShape, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: Option<&wgpu::Buffer>, c: &wgpu::Buffer) -> Result<Dispatch> {
-    check_len(a, s.m * s.k, "gemm A")?;
-    check_len(b, s.k * s.n, "gemm B")?;
-    check_len(c, s.m * s.n, "gemm C")?;
+    gemm_at(gpu, s, GemmOffsets::default(), a, b, bias, c)
+}
+
+/// [`gemm`] on sub-matrices starting at `off` in their buffers. Offsets
+/// that are multiples of 4 keep the vec4 kernel for aligned shapes.
+pub fn gemm_at(gpu: &Gpu, s: &GemmShape, off: GemmOffsets, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: Option<&wgpu::Buffer>, c: &wgpu::Buffer) -> Result<Dispatch> {
+    check_len(a, off.a + s.m * s.k, "gemm A")?;
+    check_len(b, off.b + s.k * s.n, "gemm B")?;
+    check_len(c, off.c + s.m * s.n, "gemm C")?;
     if let Some(bias) = bias {
         check_len(bias, s.n, "gemm bias")?;
     }
@@ -83,8 +98,10 @@ pub fn gemm(gpu: &Gpu, s: &GemmShape, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: 
             &dummy
         }
     };
-    let params = [word(s.m, "gemm m")?, word(s.n, "gemm n")?, word(s.k, "gemm k")?, 0];
-    if s.vec4_aligned() && s.m > 0 && s.n > 0 {
+    let dims = [word(s.m, "gemm m")?, word(s.n, "gemm n")?, word(s.k, "gemm k")?, 0];
+    let c_off = word(off.c, "gemm C offset")?;
+    if s.vec4_aligned() && off.a % 4 == 0 && off.b % 4 == 0 && s.m > 0 && s.n > 0 {
+        let params = [dims[0], dims[1], dims[2], 0, word(off.a / 4, "gemm A offset")?, word(off.b / 4, "gemm B offset")?, c_off, 0];
         let entry = match (s.trans_a, s.trans_b) {
             (false, false) => "gemm_nn",
             (false, true) => "gemm_nt",
@@ -100,6 +117,7 @@ pub fn gemm(gpu: &Gpu, s: &GemmShape, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: 
         let gy = s.m.div_ceil(BLOCK_VEC4).div_ceil(WG_Y as usize) as u32;
         return gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1]);
     }
+    let params = [dims[0], dims[1], dims[2], 0, word(off.a, "gemm A offset")?, word(off.b, "gemm B offset")?, c_off, 0];
     let spec = KernelSpec::new("gemm", SHADER, "gemm")
         .with("TRANS_A", s.trans_a as u32 as f64)
         .with("TRANS_B", s.trans_b as u32 as f64)
