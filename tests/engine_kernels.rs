@@ -101,6 +101,21 @@ fn gemm_on_sub_matrices_at_offsets_matches_reference() {
 }
 
 #[test]
+fn tensor_upload_write_download_round_trip_and_length_errors() {
+    use uvo::tensor::Tensor;
+    let gpu = Gpu::shared().unwrap();
+    let t = Tensor::upload(&gpu, "t", &[2, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
+    assert_eq!(t.numel(), 6);
+    assert_eq!(t.download(&gpu).unwrap(), vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    t.write(&gpu, &[0.5; 6]).unwrap();
+    assert_eq!(t.download(&gpu).unwrap(), vec![0.5; 6]);
+    let err = Tensor::upload(&gpu, "bad", &[2, 3], &[1.0; 5]).err().expect("wrong length");
+    assert!(format!("{err:#}").contains("bad"), "{err:#}");
+    assert!(t.write(&gpu, &[1.0; 7]).is_err());
+    assert_eq!(Tensor::zeros(&gpu, "z", &[4]).download(&gpu).unwrap(), vec![0.0; 4]);
+}
+
+#[test]
 fn gemm_rejects_too_small_buffers() {
     let gpu = Gpu::shared().unwrap();
     let small = gpu.upload_f32("small", &[0.0; 4]);
