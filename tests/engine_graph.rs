@@ -327,6 +327,20 @@ mod convnet {
             losses.push(want);
         }
         eprintln!("losses {losses:?}; memory {:?}; {} dispatches", plan.memory(), plan.dispatch_count());
+
+        // Replays of the conv plan (split-K weight gradients included) are bit-identical.
+        let grads_plan = g.compile(&gpu, PlanOptions::gradients(loss)).unwrap();
+        for (id, v) in ids.iter().zip(&p) {
+            grads_plan.write(*id, &f32s(v)).unwrap();
+        }
+        let xv = f32s(&rounded(s1.input_len(), 60, 1.0));
+        let tv = f32s(&rounded(N * OUT, 61, 1.0));
+        let run = || {
+            let l = grads_plan.step(&[(x, &xv), (t, &tv)], &[loss]).unwrap()[0][0].to_bits();
+            let g: Vec<u32> = ids.iter().flat_map(|id| grads_plan.gradient(*id).unwrap()).map(f32::to_bits).collect();
+            (l, g)
+        };
+        assert_eq!(run(), run(), "conv plan replays differ");
     }
 }
 
