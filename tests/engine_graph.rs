@@ -136,6 +136,22 @@ fn gradients_of_a_tensor_used_twice_are_summed() {
 }
 
 #[test]
+fn one_tensor_in_two_slots_of_one_op_gets_both_gradients() {
+    let gpu = Gpu::shared().unwrap();
+    let mut g = Graph::new();
+    let w = g.parameter("w", &[5]);
+    let twice = g.add(w, w).unwrap();
+    let loss = g.sum_squares(twice).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::gradients(loss)).unwrap();
+    let wv = [0.5f32, -1.0, 2.0, 0.0, 3.0];
+    plan.write(w, &wv).unwrap();
+    plan.step(&[], &[loss]).unwrap();
+    // loss = sum (2w)^2, so dloss/dw = 8w.
+    let want: Vec<f32> = wv.iter().map(|v| 8.0 * v).collect();
+    assert_eq!(plan.gradient(w).unwrap(), want);
+}
+
+#[test]
 fn replaying_a_plan_gives_bit_identical_results() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
@@ -311,6 +327,20 @@ mod convnet {
             losses.push(want);
         }
         eprintln!("losses {losses:?}; memory {:?}; {} dispatches", plan.memory(), plan.dispatch_count());
+
+        // Replays of the conv plan (split-K weight gradients included) are bit-identical.
+        let grads_plan = g.compile(&gpu, PlanOptions::gradients(loss)).unwrap();
+        for (id, v) in ids.iter().zip(&p) {
+            grads_plan.write(*id, &f32s(v)).unwrap();
+        }
+        let xv = f32s(&rounded(s1.input_len(), 60, 1.0));
+        let tv = f32s(&rounded(N * OUT, 61, 1.0));
+        let run = || {
+            let l = grads_plan.step(&[(x, &xv), (t, &tv)], &[loss]).unwrap()[0][0].to_bits();
+            let g: Vec<u32> = ids.iter().flat_map(|id| grads_plan.gradient(*id).unwrap()).map(f32::to_bits).collect();
+            (l, g)
+        };
+        assert_eq!(run(), run(), "conv plan replays differ");
     }
 }
 
@@ -331,4 +361,121 @@ fn carried_state_stays_on_the_gpu_between_steps() {
     assert_eq!(plan.read(state_in).unwrap(), xv.iter().map(|v| v * 3.0).collect::<Vec<f32>>());
     let bad = g.compile(&gpu, PlanOptions::inference().carry(x, state_out));
     assert!(bad.is_err(), "a computed tensor cannot be a carry target");
+}
+
+/// `graph::check::check_op` passes for correct ops and catches a wrong
+/// backward; it also covers builtin ops one by one.
+mod op_check {
+    use uvo::graph::builtin::activation::Activation;
+    use uvo::graph::builtin::conv2d::Conv2d;
+    use uvo::graph::builtin::arith::AddScaled;
+    use uvo::graph::builtin::linear::Linear;
+    use uvo::graph::builtin::pool::GlobalAvgPool;
+    use uvo::graph::builtin::reduce::Reduce;
+    use uvo::ops::reduce::Reduction;
+    use uvo::graph::check::check_op;
+    use uvo::graph::{BackwardCtx, ForwardCtx, Op, Shape};
+    use uvo::gpu::{Dispatch, Gpu};
+    use uvo::ops::conv2d::Conv2dShape;
+    use uvo::ops::elementwise::{unary, Unary};
+    use uvo::reference;
+    use uvo::reference::finite_diff::rand_vec;
+
+    #[test]
+    fn builtin_ops_pass_the_check() {
+        let gpu = Gpu::shared().unwrap();
+        let (b, i, o) = (3, 6, 5);
+        check_op(
+            &gpu,
+            Linear,
+            &[(vec![b, i], rand_vec(b * i, 1)), (vec![o, i], rand_vec(o * i, 2)), (vec![o], rand_vec(o, 3))],
+            |v| vec![reference::gemm::linear(b, i, o, &v[0], &v[1], &v[2])],
+            1e-3,
+        )
+        .unwrap();
+        check_op(&gpu, Activation::Sigmoid, &[(vec![4, 5], rand_vec(20, 4))], |v| vec![reference::elementwise::sigmoid(&v[0])], 1e-3).unwrap();
+        // LeakyReLU inputs kept away from the kink, where differences are meaningless.
+        let away: Vec<f64> = rand_vec(21, 11).iter().map(|v| if v.abs() < 0.05 { v + 0.1 } else { *v }).collect();
+        check_op(&gpu, Activation::LeakyRelu(0.1), &[(vec![3, 7], away)], |v| vec![reference::elementwise::leaky_relu(&v[0], 0.1)], 1e-3).unwrap();
+        check_op(&gpu, Activation::Tanh, &[(vec![9], rand_vec(9, 12))], |v| vec![reference::elementwise::tanh(&v[0])], 1e-3).unwrap();
+        check_op(&gpu, GlobalAvgPool, &[(vec![3, 5, 7, 13], rand_vec(3 * 5 * 7 * 13, 13))], |v| vec![reference::pool::global_avg_pool(&v[0], 15, 91)], 1e-3).unwrap();
+        for (kind, f) in [
+            (Reduction::Sum, reference::reduce::sum as fn(&[f64]) -> f64),
+            (Reduction::Mean, reference::reduce::mean),
+            (Reduction::SumSquares, reference::reduce::sum_squares),
+        ] {
+            check_op(&gpu, Reduce(kind), &[(vec![2, 3, 5], rand_vec(30, 14))], |v| vec![vec![f(&v[0])]], 1e-3).unwrap();
+        }
+        check_op(&gpu, AddScaled(-0.5), &[(vec![4, 3], rand_vec(12, 15)), (vec![4, 3], rand_vec(12, 16))], |v| vec![reference::elementwise::add(&v[0], &v[1], -0.5)], 1e-3).unwrap();
+        let s = Conv2dShape { batch: 2, in_channels: 3, in_h: 5, in_w: 7, out_channels: 4, kernel_h: 3, kernel_w: 2, stride: 2, padding: 1 };
+        check_op(
+            &gpu,
+            Conv2d { stride: 2, padding: 1, leaky: false },
+            &[(vec![2, 3, 5, 7], rand_vec(s.input_len(), 5)), (vec![4, 3, 3, 2], rand_vec(s.weight_len(), 6)), (vec![4], rand_vec(4, 7))],
+            |v| vec![reference::conv2d::forward(&s, &v[0], &v[1], &v[2], false)],
+            1e-3,
+        )
+        .unwrap();
+    }
+
+    /// `2x` whose backward forgets the factor 2.
+    struct WrongDouble;
+
+    impl Op for WrongDouble {
+        fn name(&self) -> &'static str {
+            "wrong_double"
+        }
+        fn output_shapes(&self, inputs: &[Shape]) -> anyhow::Result<Vec<Shape>> {
+            Ok(vec![inputs[0].clone()])
+        }
+        fn forward(&self, c: &ForwardCtx) -> anyhow::Result<Vec<Dispatch>> {
+            Ok(vec![unary(c.gpu, Unary::Scale(2.0), c.inputs[0].numel(), c.inputs[0].buffer, c.outputs[0].buffer)?])
+        }
+        fn backward(&self, c: &BackwardCtx) -> anyhow::Result<Vec<Dispatch>> {
+            let dx = c.grad_inputs[0].unwrap();
+            Ok(vec![unary(c.gpu, Unary::Scale(1.0), dx.numel(), c.grad_outputs[0].buffer, dx.buffer)?])
+        }
+    }
+
+    #[test]
+    fn a_wrong_backward_is_caught() {
+        let gpu = Gpu::shared().unwrap();
+        let err = check_op(&gpu, WrongDouble, &[(vec![7], rand_vec(7, 9))], |v| vec![v[0].iter().map(|x| 2.0 * x).collect()], 1e-3).unwrap_err();
+        assert!(format!("{err:#}").contains("gradient of input 0"), "{err:#}");
+    }
+}
+
+#[test]
+fn pipelined_steps_give_the_same_losses_as_sequential_ones() {
+    let gpu = Gpu::shared().unwrap();
+    let m = mlp();
+    let make = || {
+        let plan = m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: 0.2 })).unwrap();
+        for (id, v) in m.params.iter().zip(&init_params(70)) {
+            plan.write(*id, &f32s(v)).unwrap();
+        }
+        plan
+    };
+    let batches: Vec<(Vec<f32>, Vec<f32>)> = (0..4).map(|s| (f32s(&rounded(B * IN, 80 + s, 1.0)), f32s(&rounded(B * OUT, 90 + s, 1.0)))).collect();
+    let seq = make();
+    let sequential: Vec<u32> = batches.iter().map(|(x, t)| seq.step(&[(m.x, x), (m.t, t)], &[m.loss]).unwrap()[0][0].to_bits()).collect();
+
+    let pipe = make();
+    let mut pipelined = Vec::new();
+    let mut pending = None;
+    for (x, t) in &batches {
+        let p = pipe.submit(&[(m.x, x), (m.t, t)], &[m.loss]).unwrap();
+        if let Some(prev) = pending.replace(p) {
+            let prev: uvo::graph::plan::PendingStep = prev;
+            pipelined.push(prev.wait().unwrap()[0][0].to_bits());
+        }
+    }
+    pipelined.push(pending.take().unwrap().wait().unwrap()[0][0].to_bits());
+    assert_eq!(sequential, pipelined);
+
+    let a = pipe.submit(&[], &[m.loss]).unwrap();
+    let b = pipe.submit(&[], &[m.loss]).unwrap();
+    assert!(pipe.submit(&[], &[m.loss]).is_err(), "a third pending step must be refused");
+    drop(a);
+    b.wait().unwrap();
 }
