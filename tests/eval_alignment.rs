@@ -100,6 +100,20 @@ fn rpe_of_a_trajectory_against_itself_is_zero_and_of_known_steps_is_known() {
 }
 
 #[test]
+fn rpe_of_the_kitti_file_against_itself_is_zero_despite_its_rounding() {
+    let gt = uvo::lie::pose_file::read_poses(&eval_common::kitti00("00_gt.txt")).unwrap();
+    let rpe = one_frame_rpe(&gt, &gt);
+    assert!(rpe.trans_rmse_m < 1e-12, "{}", rpe.trans_rmse_m);
+    assert!(rpe.rot_rmse_deg < 1e-6, "{}", rpe.rot_rmse_deg);
+    // acos of the trace would have read the 7-digit rounding as a rotation.
+    let naive = gt.windows(2).map(|w| {
+        let e = (w[0].inverse() * w[1]).inverse() * (w[0].inverse() * w[1]);
+        so3::angle(&e.r).to_degrees()
+    });
+    assert!(naive.fold(0.0f64, f64::max) > 1e-3);
+}
+
+#[test]
 fn rpe_rmse_matches_the_drawn_noise() {
     // With small Gaussian step errors, E[|t_E|^2] ~ sum of the three rho variances.
     let n = noisy_trajectory(20000, &SIGMA, 7);

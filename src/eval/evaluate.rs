@@ -53,7 +53,8 @@ pub struct EvalFigures {
     pub sequences: Vec<SequenceFigures>,
     /// All segments of all sequences pooled, as the benchmark computes it.
     pub pooled: MeanError,
-    /// Mean of the per-sequence figures (the paper's "Avg." rows).
+    /// Mean of the per-sequence figures (the paper's "Avg." rows), over the
+    /// sequences that have at least one segment.
     pub mean_of_sequences: MeanOfSequences,
 }
 
@@ -133,10 +134,12 @@ pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&F
         all_segments.extend(segments);
     }
     let pooled = mean_error(&all_segments);
-    let k = 1.0 / sequences.len().max(1) as f64;
+    // A sequence shorter than 100 m of path has no figure to average.
+    let scored: Vec<&SequenceFigures> = sequences.iter().filter(|s| s.segments > 0).collect();
+    let k = 1.0 / scored.len().max(1) as f64;
     let mean_of_sequences = MeanOfSequences {
-        t_rel_pct: sequences.iter().map(|s| s.t_rel_pct).sum::<f64>() * k,
-        r_deg_per_100m: sequences.iter().map(|s| s.r_deg_per_100m).sum::<f64>() * k,
+        t_rel_pct: scored.iter().map(|s| s.t_rel_pct).sum::<f64>() * k,
+        r_deg_per_100m: scored.iter().map(|s| s.r_deg_per_100m).sum::<f64>() * k,
     };
     Ok(Evaluation { figures: EvalFigures { sequences, pooled, mean_of_sequences }, details })
 }

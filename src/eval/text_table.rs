@@ -3,6 +3,15 @@
 use super::evaluate::EvalFigures;
 use super::kitti_metric::SEGMENT_LENGTHS_M;
 
+/// A figure with two decimals, or "-" when no segment was long enough.
+fn figure(v: f64, segments: usize) -> String {
+    if segments == 0 {
+        "-".into()
+    } else {
+        format!("{v:.2}")
+    }
+}
+
 /// Right-aligns every column to its widest cell; the first column left-aligned.
 pub fn aligned(rows: &[Vec<String>]) -> String {
     let cols = rows.iter().map(|r| r.len()).max().unwrap_or(0);
@@ -37,8 +46,8 @@ pub fn summary_rows(f: &EvalFigures) -> Vec<Vec<String>> {
             s.name.clone(),
             s.frames.to_string(),
             s.segments.to_string(),
-            format!("{:.2}", s.t_rel_pct),
-            format!("{:.2}", s.r_deg_per_100m),
+            figure(s.t_rel_pct, s.segments),
+            figure(s.r_deg_per_100m, s.segments),
             format!("{:.3}", s.ate_rmse_m),
         ];
         if sim3 {
@@ -56,8 +65,8 @@ pub fn summary_rows(f: &EvalFigures) -> Vec<Vec<String>> {
         "pooled (benchmark)".into(),
         String::new(),
         f.pooled.segments.to_string(),
-        format!("{:.2}", f.pooled.t_rel_pct),
-        format!("{:.2}", f.pooled.r_deg_per_100m),
+        figure(f.pooled.t_rel_pct, f.pooled.segments),
+        figure(f.pooled.r_deg_per_100m, f.pooled.segments),
     ]);
     rows.push(vec![
         "mean of sequences".into(),
@@ -80,7 +89,7 @@ pub fn per_length_rows(f: &EvalFigures) -> Vec<Vec<String>> {
         let mut r = vec![format!("{len:.0}")];
         for s in &f.sequences {
             let l = &s.per_length[i];
-            r.extend([l.segments.to_string(), format!("{:.2}", l.t_rel_pct), format!("{:.2}", l.r_deg_per_100m)]);
+            r.extend([l.segments.to_string(), figure(l.t_rel_pct, l.segments), figure(l.r_deg_per_100m, l.segments)]);
         }
         rows.push(r);
     }
