@@ -13,7 +13,9 @@ use uvo::lie::{pose_file::chain, se3, so3, Pose};
 
 fn random_points(n: usize, seed: u64) -> Vec<Vector3<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| Vector3::new(rng.random_range(-50.0..50.0), rng.random_range(-5.0..5.0), rng.random_range(0.0..300.0))).collect()
+    (0..n)
+        .map(|_| Vector3::new(rng.random_range(-50.0..50.0), rng.random_range(-5.0..5.0), rng.random_range(0.0..300.0)))
+        .collect()
 }
 
 #[test]
@@ -58,7 +60,10 @@ fn umeyama_refuses_bad_inputs() {
     assert_eq!(umeyama(&x, &x[..4], false), Err(UmeyamaError::CountMismatch(5, 4)));
     assert_eq!(umeyama(&x[..2], &x[..2], false), Err(UmeyamaError::TooFewPoints(2)));
     let same = vec![Vector3::new(1.0, 2.0, 3.0); 10];
-    assert_eq!(umeyama(&same, &x.iter().cycle().take(10).copied().collect::<Vec<_>>(), true), Err(UmeyamaError::Degenerate));
+    assert_eq!(
+        umeyama(&same, &x.iter().cycle().take(10).copied().collect::<Vec<_>>(), true),
+        Err(UmeyamaError::Degenerate)
+    );
 }
 
 #[test]

@@ -93,7 +93,17 @@ fn full_covariances_are_used_in_the_likelihood() {
     use rand::SeedableRng;
     use rand_distr::{Distribution, StandardNormal};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(41);
-    let l = Matrix6::from_fn(|i, j| if j <= i { if i == j { 0.01 } else { 0.006 } } else { 0.0 });
+    let l = Matrix6::from_fn(|i, j| {
+        if j <= i {
+            if i == j {
+                0.01
+            } else {
+                0.006
+            }
+        } else {
+            0.0
+        }
+    });
     let cov = l * l.transpose();
     let r: Vec<Vector6<f64>> = (0..STEPS)
         .map(|_| {

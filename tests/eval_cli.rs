@@ -12,7 +12,11 @@ use uvo::lie::pose_file::{format_poses, read_poses};
 
 fn uvo(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_uvo")).args(args).output().unwrap();
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn s(p: &Path) -> String {
@@ -125,7 +129,15 @@ fn a_report_with_covariances_plots_and_a_fixed_interval() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("uncertainty calibration"), "{out}");
     let md = std::fs::read_to_string(&report).unwrap();
-    for needle in ["## Summary", "## Per segment length", "## Uncertainty calibration", "1 fixed", "first order", "![", "report_figures/trajectory_test_gt.png"] {
+    for needle in [
+        "## Summary",
+        "## Per segment length",
+        "## Uncertainty calibration",
+        "1 fixed",
+        "first order",
+        "![",
+        "report_figures/trajectory_test_gt.png",
+    ] {
         assert!(md.contains(needle), "report lacks {needle:?}");
     }
     for stem in ["trajectory_test_gt", "segment_errors", "coverage_test_gt", "weighting_test_gt"] {

@@ -82,10 +82,8 @@ fn segment_ends_at_the_first_frame_beyond_its_length() {
     assert_eq!(last_frame_of_segment(&dist, 900, 100.0), None);
     let segments = sequence_errors(&gt, &gt);
     // Starts 0, 10, ..., 990; a length L fits when first + L + 1 <= 999.
-    let expected: usize = SEGMENT_LENGTHS_M
-        .iter()
-        .map(|&l| (0..1000).step_by(10).filter(|&f| f + l as usize + 1 <= 999).count())
-        .sum();
+    let expected: usize =
+        SEGMENT_LENGTHS_M.iter().map(|&l| (0..1000).step_by(10).filter(|&f| f + l as usize + 1 <= 999).count()).sum();
     assert_eq!(segments.len(), expected);
 }
 
@@ -103,7 +101,8 @@ fn a_known_scale_drift_gives_the_value_computed_by_hand() {
         assert_eq!(s.r_err, 0.0);
     }
     let m = mean_error(&segments);
-    let hand: f64 = segments.iter().map(|s| 0.01 * (s.length_m + 1.0) / s.length_m).sum::<f64>() / segments.len() as f64;
+    let hand: f64 =
+        segments.iter().map(|s| 0.01 * (s.length_m + 1.0) / s.length_m).sum::<f64>() / segments.len() as f64;
     assert!((m.t_rel_pct - 100.0 * hand).abs() < 1e-10);
 }
 

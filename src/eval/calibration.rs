@@ -101,7 +101,11 @@ pub struct Calibration {
 
 /// Calibration of `covariances[i]` against `residuals[i]` (same length, every
 /// matrix positive definite: checked when the file is read).
-pub fn calibrate(residuals: &[Vector6<f64>], covariances: &[Matrix6<f64>], fixed: Option<&FixedInterval>) -> Calibration {
+pub fn calibrate(
+    residuals: &[Vector6<f64>],
+    covariances: &[Matrix6<f64>],
+    fixed: Option<&FixedInterval>,
+) -> Calibration {
     assert_eq!(residuals.len(), covariances.len(), "counts are checked when the files are read");
     let n = residuals.len();
     let z: Vec<[f64; 6]> =
@@ -152,8 +156,7 @@ pub fn calibrate(residuals: &[Vector6<f64>], covariances: &[Matrix6<f64>], fixed
         .collect();
 
     let nominal = curve_levels();
-    let predicted =
-        (0..6).map(|a| nominal.iter().map(|&p| 1.0 - share_outside(a, two_sided_k(p))).collect()).collect();
+    let predicted = (0..6).map(|a| nominal.iter().map(|&p| 1.0 - share_outside(a, two_sided_k(p))).collect()).collect();
     let fixed_curve =
         fixed.map(|f| (0..6).map(|a| nominal.iter().map(|&p| 1.0 - fixed_outside(f, a, p).0).collect()).collect());
 

@@ -97,10 +97,8 @@ pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&F
         let sim = fit_alignment(&s.gt, &s.est, alignment)
             .with_context(|| format!("{}: --align {}", s.est_path.display(), alignment.name()))?;
         let rpe = one_frame_rpe(&s.gt, &s.est);
-        let calibration =
-            s.step_cov.as_ref().map(|c| calibrate(&step_residuals(&s.gt, &s.est), c, fixed));
-        let weighting =
-            s.step_cov.as_ref().map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
+        let calibration = s.step_cov.as_ref().map(|c| calibrate(&step_residuals(&s.gt, &s.est), c, fixed));
+        let weighting = s.step_cov.as_ref().map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
         let global_cov = match (&s.global_cov, &s.step_cov) {
             (Some(g), _) => Some((g.clone(), GlobalCovSource::File)),
             (None, Some(c)) => Some((global_covariances(&s.est, c), GlobalCovSource::FirstOrder)),

@@ -120,7 +120,12 @@ pub fn per_length_errors(segments: &[SegmentError]) -> Vec<LengthError> {
         .iter()
         .map(|&len| {
             let m = mean_error(segments.iter().filter(|s| s.length_m == len));
-            LengthError { length_m: len, segments: m.segments, t_rel_pct: m.t_rel_pct, r_deg_per_100m: m.r_deg_per_100m }
+            LengthError {
+                length_m: len,
+                segments: m.segments,
+                t_rel_pct: m.t_rel_pct,
+                r_deg_per_100m: m.r_deg_per_100m,
+            }
         })
         .collect()
 }

@@ -35,7 +35,12 @@ pub struct ReportContext<'a> {
     pub alignment: &'a str,
 }
 
-pub fn markdown_report(f: &EvalFigures, details: &[SequenceDetail], ctx: &ReportContext, figures: &[FigureLink]) -> String {
+pub fn markdown_report(
+    f: &EvalFigures,
+    details: &[SequenceDetail],
+    ctx: &ReportContext,
+    figures: &[FigureLink],
+) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Odometry evaluation\n");
     let _ = writeln!(s, "- ground truth: `{}`\n- estimate: `{}`", ctx.gt, ctx.est);

@@ -130,7 +130,12 @@ impl TrajectoryFigure {
                 ellipses.push(ellipse(xz(&d.est_aligned[i]), &xz_block(&c_aligned)));
             }
         }
-        Self { name: d.name.clone(), gt: d.gt.iter().map(xz).collect(), est: d.est_aligned.iter().map(xz).collect(), ellipses }
+        Self {
+            name: d.name.clone(),
+            gt: d.gt.iter().map(xz).collect(),
+            est: d.est_aligned.iter().map(xz).collect(),
+            ellipses,
+        }
     }
 }
 
@@ -156,29 +161,42 @@ impl Figure for TrajectoryFigure {
             .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("x (m)").y_desc("z (m)").label_style((FAMILY, 15)).x_label_formatter(&|v| format!("{v:.0}")).y_label_formatter(&|v| format!("{v:.0}"));
+            mesh.x_desc("x (m)")
+                .y_desc("z (m)")
+                .label_style((FAMILY, 15))
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| format!("{v:.0}"));
         } else {
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw().map_err(plot_err)?;
         let ell_color = palette(1).mix(0.6);
         for (k, e) in self.ellipses.iter().enumerate() {
-            let s = chart.draw_series(LineSeries::new(e.iter().copied(), ell_color.stroke_width(1))).map_err(plot_err)?;
+            let s =
+                chart.draw_series(LineSeries::new(e.iter().copied(), ell_color.stroke_width(1))).map_err(plot_err)?;
             if k == 0 && text {
-                s.label("95 % position ellipse").legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], ell_color));
+                s.label("95 % position ellipse")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], ell_color));
             }
         }
-        let gt = chart.draw_series(LineSeries::new(self.gt.iter().copied(), BLACK.stroke_width(2))).map_err(plot_err)?;
+        let gt =
+            chart.draw_series(LineSeries::new(self.gt.iter().copied(), BLACK.stroke_width(2))).map_err(plot_err)?;
         if text {
-            gt.label("ground truth").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+            gt.label("ground truth")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
         }
         let est_color = palette(0);
-        let est = chart.draw_series(LineSeries::new(self.est.iter().copied(), est_color.stroke_width(2))).map_err(plot_err)?;
+        let est = chart
+            .draw_series(LineSeries::new(self.est.iter().copied(), est_color.stroke_width(2)))
+            .map_err(plot_err)?;
         if text {
-            est.label("estimate").legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], est_color.stroke_width(2)));
+            est.label("estimate")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], est_color.stroke_width(2)));
         }
         if let (Some(&g), Some(&e)) = (self.gt.first(), self.est.first()) {
-            chart.draw_series([Circle::new(g, 5, BLACK.filled()), Circle::new(e, 3, est_color.filled())]).map_err(plot_err)?;
+            chart
+                .draw_series([Circle::new(g, 5, BLACK.filled()), Circle::new(e, 3, est_color.filled())])
+                .map_err(plot_err)?;
         }
         if text {
             chart
@@ -236,12 +254,15 @@ impl SegmentErrorFigure {
         } else {
             ("translation error vs segment length", "t_rel (%)")
         };
-        let mut chart = chart_builder(area, caption, text)
-            .build_cartesian_2d(50.0..850.0, 0.0..y_max)
-            .map_err(plot_err)?;
+        let mut chart =
+            chart_builder(area, caption, text).build_cartesian_2d(50.0..850.0, 0.0..y_max).map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("segment length (m)").y_desc(desc).label_style((FAMILY, 14)).x_labels(9).x_label_formatter(&|v| format!("{v:.0}"));
+            mesh.x_desc("segment length (m)")
+                .y_desc(desc)
+                .label_style((FAMILY, 14))
+                .x_labels(9)
+                .x_label_formatter(&|v| format!("{v:.0}"));
         } else {
             mesh.x_labels(0).y_labels(0);
         }
@@ -251,7 +272,8 @@ impl SegmentErrorFigure {
             let pts = pick(l);
             let s = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2))).map_err(plot_err)?;
             if text {
-                s.label(l.0.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                s.label(l.0.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
             }
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(plot_err)?;
         }
@@ -295,10 +317,9 @@ impl Figure for CoverageFigure {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
-        let mut chart =
-            chart_builder(root, &format!("sequence {}: coverage of +-k sigma intervals", self.name), text)
-                .build_cartesian_2d(0.0..1.0, 0.0..1.0)
-                .map_err(plot_err)?;
+        let mut chart = chart_builder(root, &format!("sequence {}: coverage of +-k sigma intervals", self.name), text)
+            .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+            .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
             mesh.x_desc("nominal coverage (Gaussian)").y_desc("observed coverage").label_style((FAMILY, 14));
@@ -306,7 +327,8 @@ impl Figure for CoverageFigure {
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw().map_err(plot_err)?;
-        let ideal = chart.draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], BLACK.stroke_width(1))).map_err(plot_err)?;
+        let ideal =
+            chart.draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], BLACK.stroke_width(1))).map_err(plot_err)?;
         if text {
             ideal.label("calibrated").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
         }
@@ -363,21 +385,22 @@ impl Figure for WeightingFigure {
         let ys = self.translation.iter().chain(&self.rotation).map(|p| p.1);
         let (lo, hi) = ys.fold((1.0f64, 1.0f64), |(lo, hi), y| (lo.min(y), hi.max(y)));
         let x_max = self.translation.last().map(|p| p.0).unwrap_or(1.0).max(2.0);
-        let mut chart = chart_builder(
-            root,
-            &format!("sequence {}: weight of compounded windows", self.name),
-            text,
-        )
-        .build_cartesian_2d(1.0..x_max, (lo * 0.8..hi * 1.25).log_scale())
-        .map_err(plot_err)?;
+        let mut chart = chart_builder(root, &format!("sequence {}: weight of compounded windows", self.name), text)
+            .build_cartesian_2d(1.0..x_max, (lo * 0.8..hi * 1.25).log_scale())
+            .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("compounded steps").y_desc("normalised |Sigma^-1|^(1/3)").label_style((FAMILY, 14)).x_label_formatter(&|v| format!("{v:.0}"));
+            mesh.x_desc("compounded steps")
+                .y_desc("normalised |Sigma^-1|^(1/3)")
+                .label_style((FAMILY, 14))
+                .x_label_formatter(&|v| format!("{v:.0}"));
         } else {
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw().map_err(plot_err)?;
-        for (i, (label, pts)) in [("translation block", &self.translation), ("rotation block", &self.rotation)].into_iter().enumerate() {
+        for (i, (label, pts)) in
+            [("translation block", &self.translation), ("rotation block", &self.rotation)].into_iter().enumerate()
+        {
             let color = palette(i);
             let s = chart.draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2))).map_err(plot_err)?;
             if text {
@@ -402,7 +425,12 @@ impl Figure for WeightingFigure {
 
 /// Every figure of an evaluation. `text == false` draws them without any
 /// text (no font available).
-pub fn render_all(f: &EvalFigures, details: &[SequenceDetail], ellipse_every: usize, text: bool) -> Result<Vec<RenderedFigure>> {
+pub fn render_all(
+    f: &EvalFigures,
+    details: &[SequenceDetail],
+    ellipse_every: usize,
+    text: bool,
+) -> Result<Vec<RenderedFigure>> {
     let mut out = Vec::new();
     let mut push = |stem: String, title: String, fig: &dyn Fn(bool) -> Result<(Vec<u8>, String)>| -> Result<()> {
         let (png, svg) = fig(text)?;
@@ -412,7 +440,9 @@ pub fn render_all(f: &EvalFigures, details: &[SequenceDetail], ellipse_every: us
     for d in details {
         let fig = TrajectoryFigure::new(d, ellipse_every);
         let what = if fig.ellipses.is_empty() { "" } else { " with 95 % position ellipses" };
-        push(format!("trajectory_{}", d.name), format!("Sequence {}: trajectory (x-z){what}", d.name), &|t| render(&fig, t))?;
+        push(format!("trajectory_{}", d.name), format!("Sequence {}: trajectory (x-z){what}", d.name), &|t| {
+            render(&fig, t)
+        })?;
     }
     let seg = SegmentErrorFigure::new(f, details);
     push("segment_errors".into(), "Translation and rotation error vs segment length".into(), &|t| render(&seg, t))?;
@@ -424,7 +454,9 @@ pub fn render_all(f: &EvalFigures, details: &[SequenceDetail], ellipse_every: us
                 predicted: c.coverage.predicted.clone(),
                 fixed: c.coverage.fixed.clone(),
             };
-            push(format!("coverage_{}", s.name), format!("Sequence {}: coverage curve per axis", s.name), &|t| render(&fig, t))?;
+            push(format!("coverage_{}", s.name), format!("Sequence {}: coverage curve per axis", s.name), &|t| {
+                render(&fig, t)
+            })?;
         }
         if let Some(w) = &s.weighting {
             let fig = WeightingFigure {
