@@ -152,3 +152,86 @@ fn a_report_with_covariances_plots_and_a_fixed_interval() {
         assert!(md.contains(&format!("report_figures/{stem}.png")));
     }
 }
+
+/// A small noisy pair with per-step covariances in a scratch folder.
+fn small_pair(d: &Path) {
+    let n = noisy_trajectory(400, &SIGMA, 9);
+    std::fs::write(d.join("gt.txt"), format_poses(&n.gt)).unwrap();
+    std::fs::write(d.join("est.txt"), format_poses(&n.est)).unwrap();
+    let cov: Vec<String> = (0..400).map(|_| cov_line(&diag_cov(&SIGMA))).collect();
+    std::fs::write(d.join("cov.txt"), cov.join("\n") + "\n").unwrap();
+}
+
+#[test]
+fn without_a_font_the_figures_have_no_text_and_the_user_is_told() {
+    let d = scratch("nofont");
+    small_pair(&d);
+    let out = Command::new(env!("CARGO_BIN_EXE_uvo"))
+        .env("UVO_FONT", d.join("no-such-font.ttf"))
+        .args(["eval", "--gt", &s(&d.join("gt.txt")), "--est", &s(&d.join("est.txt")), "--cov", &s(&d.join("cov.txt"))])
+        .arg("--plots")
+        .arg(d.join("figs"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no font found"));
+    for stem in ["trajectory_gt", "segment_errors", "coverage_gt", "weighting_gt"] {
+        let svg = std::fs::read_to_string(d.join("figs").join(format!("{stem}.svg"))).unwrap();
+        assert!(!svg.contains("<text"), "{stem}");
+        assert!(svg.contains("polyline"), "{stem}");
+    }
+}
+
+#[test]
+fn with_a_system_font_the_figures_carry_text() {
+    // The binary looks for a font as this process does: assert whichever
+    // behaviour this machine's fonts call for (CI installs DejaVu Sans).
+    let font = std::env::var_os("UVO_FONT").is_none().then(uvo::eval::font::ensure_font).flatten();
+    let d = scratch("font");
+    small_pair(&d);
+    let (code, _, err) = uvo(&[
+        "eval",
+        "--gt",
+        &s(&d.join("gt.txt")),
+        "--est",
+        &s(&d.join("est.txt")),
+        "--cov",
+        &s(&d.join("cov.txt")),
+        "--plots",
+        &s(&d.join("figs")),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let svg = std::fs::read_to_string(d.join("figs/coverage_gt.svg")).unwrap();
+    if font.is_some() {
+        assert!(!err.contains("no font found"), "{err}");
+        assert!(svg.contains("<text") && svg.contains("observed coverage"));
+    } else {
+        assert!(err.contains("no font found"), "{err}");
+        assert!(!svg.contains("<text"));
+    }
+}
+
+#[test]
+fn global_covariances_beside_the_estimate_are_used_for_the_ellipses() {
+    let d = scratch("globalcov");
+    small_pair(&d);
+    // Constant global covariance (zero at frame 0): read, not propagated.
+    let mut lines = vec![cov_line(&nalgebra::Matrix6::zeros())];
+    lines.extend((0..400).map(|_| cov_line(&diag_cov(&SIGMA))));
+    std::fs::write(d.join("est_global_cov.txt"), lines.join("\n") + "\n").unwrap();
+    let (code, _, err) = uvo(&[
+        "eval",
+        "--gt",
+        &s(&d.join("gt.txt")),
+        "--est",
+        &s(&d.join("est.txt")),
+        "--cov",
+        &s(&d.join("cov.txt")),
+        "--report",
+        &s(&d.join("r.md")),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let md = std::fs::read_to_string(d.join("r.md")).unwrap();
+    assert!(md.contains("read from the propagated global covariances"), "{md}");
+    assert!(d.join("r_figures/trajectory_gt.png").is_file());
+}
