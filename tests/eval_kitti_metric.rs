@@ -25,6 +25,8 @@ fn orbslam2_stereo_on_00_gives_the_published_figures() {
     let m = mean_error(&segments);
     assert_eq!(printed(m.t_rel_pct), "0.70", "t_rel = {}", m.t_rel_pct);
     assert_eq!(printed(m.r_deg_per_100m), "0.25", "r_rel = {}", m.r_deg_per_100m);
+    // The segment count issue 6 quotes for sequence 00.
+    assert_eq!(m.segments, 3283);
     // Every start is a multiple of 10 and every length is tried.
     assert!(segments.iter().all(|s| s.first_frame % 10 == 0));
     let per = per_length_errors(&segments);
