@@ -52,7 +52,8 @@ fn json_on_kitti_00_has_the_documented_shape_and_figures() {
     assert_eq!(seq["ate_align"], "sim3");
     let per = seq["per_length"].as_array().unwrap();
     assert_eq!(per.len(), 8);
-    assert_eq!(per[0]["length_m"].as_f64(), Some(100.0));
+    assert_eq!(per[0]["length_m"].as_u64(), Some(100));
+    assert_eq!(per[7]["length_m"].as_u64(), Some(800));
     assert_eq!(per.iter().map(|l| l["segments"].as_u64().unwrap()).sum::<u64>(), segments);
     assert_eq!(v["pooled"]["segments"].as_u64(), Some(segments));
     assert_eq!(v["pooled"]["t_rel_pct"], seq["t_rel_pct"]);

@@ -38,7 +38,8 @@ pub struct MeanError {
 /// The same for one segment length.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct LengthError {
-    pub length_m: f64,
+    /// Whole metres (the benchmark's lengths are), so the JSON reads `100`.
+    pub length_m: u32,
     pub segments: usize,
     pub t_rel_pct: f64,
     pub r_deg_per_100m: f64,
@@ -121,7 +122,7 @@ pub fn per_length_errors(segments: &[SegmentError]) -> Vec<LengthError> {
         .map(|&len| {
             let m = mean_error(segments.iter().filter(|s| s.length_m == len));
             LengthError {
-                length_m: len,
+                length_m: len as u32,
                 segments: m.segments,
                 t_rel_pct: m.t_rel_pct,
                 r_deg_per_100m: m.r_deg_per_100m,

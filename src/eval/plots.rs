@@ -228,8 +228,8 @@ impl SegmentErrorFigure {
                 let l = s.per_length.iter().filter(|l| l.segments > 0);
                 (
                     format!("sequence {}", s.name),
-                    l.clone().map(|l| (l.length_m, l.t_rel_pct)).collect(),
-                    l.map(|l| (l.length_m, l.r_deg_per_100m)).collect(),
+                    l.clone().map(|l| (l.length_m as f64, l.t_rel_pct)).collect(),
+                    l.map(|l| (l.length_m as f64, l.r_deg_per_100m)).collect(),
                 )
             })
             .collect();
@@ -239,8 +239,8 @@ impl SegmentErrorFigure {
             let l = per.iter().filter(|l| l.segments > 0);
             lines.push((
                 "pooled".into(),
-                l.clone().map(|l| (l.length_m, l.t_rel_pct)).collect(),
-                l.map(|l| (l.length_m, l.r_deg_per_100m)).collect(),
+                l.clone().map(|l| (l.length_m as f64, l.t_rel_pct)).collect(),
+                l.map(|l| (l.length_m as f64, l.r_deg_per_100m)).collect(),
             ));
         }
         Self { lines }
