@@ -61,6 +61,16 @@ fn render(fig: &impl Figure, text: bool) -> Result<(Vec<u8>, String)> {
     Ok((png, svg))
 }
 
+/// A tick label with two significant digits (log axes otherwise print
+/// binary round-off such as `0.7000000001`).
+fn significant(v: f64) -> String {
+    if v <= 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let decimals = (1 - v.log10().floor() as i32).max(0) as usize;
+    format!("{v:.decimals$}")
+}
+
 fn palette(i: usize) -> RGBColor {
     const COLORS: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
@@ -393,7 +403,9 @@ impl Figure for WeightingFigure {
             mesh.x_desc("compounded steps")
                 .y_desc("normalised |Sigma^-1|^(1/3)")
                 .label_style((FAMILY, 14))
-                .x_label_formatter(&|v| format!("{v:.0}"));
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| significant(*v))
+                .y_labels(8);
         } else {
             mesh.x_labels(0).y_labels(0);
         }
