@@ -13,7 +13,9 @@ use uvo::lie::{pose_file::chain, se3, so3, Pose};
 
 fn random_points(n: usize, seed: u64) -> Vec<Vector3<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| Vector3::new(rng.random_range(-50.0..50.0), rng.random_range(-5.0..5.0), rng.random_range(0.0..300.0))).collect()
+    (0..n)
+        .map(|_| Vector3::new(rng.random_range(-50.0..50.0), rng.random_range(-5.0..5.0), rng.random_range(0.0..300.0)))
+        .collect()
 }
 
 #[test]
@@ -58,7 +60,10 @@ fn umeyama_refuses_bad_inputs() {
     assert_eq!(umeyama(&x, &x[..4], false), Err(UmeyamaError::CountMismatch(5, 4)));
     assert_eq!(umeyama(&x[..2], &x[..2], false), Err(UmeyamaError::TooFewPoints(2)));
     let same = vec![Vector3::new(1.0, 2.0, 3.0); 10];
-    assert_eq!(umeyama(&same, &x.iter().cycle().take(10).copied().collect::<Vec<_>>(), true), Err(UmeyamaError::Degenerate));
+    assert_eq!(
+        umeyama(&same, &x.iter().cycle().take(10).copied().collect::<Vec<_>>(), true),
+        Err(UmeyamaError::Degenerate)
+    );
 }
 
 #[test]
@@ -97,6 +102,20 @@ fn rpe_of_a_trajectory_against_itself_is_zero_and_of_known_steps_is_known() {
     let t_hand = (extra.t).norm();
     assert!((rpe.trans_mean_m - t_hand).abs() < 1e-12 && (rpe.trans_rmse_m - t_hand).abs() < 1e-12);
     assert!((rpe.rot_mean_deg - 0.01f64.to_degrees()).abs() < 1e-9);
+}
+
+#[test]
+fn rpe_of_the_kitti_file_against_itself_is_zero_despite_its_rounding() {
+    let gt = uvo::lie::pose_file::read_poses(&eval_common::kitti00("00_gt.txt")).unwrap();
+    let rpe = one_frame_rpe(&gt, &gt);
+    assert!(rpe.trans_rmse_m < 1e-12, "{}", rpe.trans_rmse_m);
+    assert!(rpe.rot_rmse_deg < 1e-6, "{}", rpe.rot_rmse_deg);
+    // acos of the trace would have read the 7-digit rounding as a rotation.
+    let naive = gt.windows(2).map(|w| {
+        let e = (w[0].inverse() * w[1]).inverse() * (w[0].inverse() * w[1]);
+        so3::angle(&e.r).to_degrees()
+    });
+    assert!(naive.fold(0.0f64, f64::max) > 1e-3);
 }
 
 #[test]

@@ -53,7 +53,8 @@ pub struct EvalFigures {
     pub sequences: Vec<SequenceFigures>,
     /// All segments of all sequences pooled, as the benchmark computes it.
     pub pooled: MeanError,
-    /// Mean of the per-sequence figures (the paper's "Avg." rows).
+    /// Mean of the per-sequence figures (the paper's "Avg." rows), over the
+    /// sequences that have at least one segment.
     pub mean_of_sequences: MeanOfSequences,
 }
 
@@ -96,10 +97,8 @@ pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&F
         let sim = fit_alignment(&s.gt, &s.est, alignment)
             .with_context(|| format!("{}: --align {}", s.est_path.display(), alignment.name()))?;
         let rpe = one_frame_rpe(&s.gt, &s.est);
-        let calibration =
-            s.step_cov.as_ref().map(|c| calibrate(&step_residuals(&s.gt, &s.est), c, fixed));
-        let weighting =
-            s.step_cov.as_ref().map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
+        let calibration = s.step_cov.as_ref().map(|c| calibrate(&step_residuals(&s.gt, &s.est), c, fixed));
+        let weighting = s.step_cov.as_ref().map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
         let global_cov = match (&s.global_cov, &s.step_cov) {
             (Some(g), _) => Some((g.clone(), GlobalCovSource::File)),
             (None, Some(c)) => Some((global_covariances(&s.est, c), GlobalCovSource::FirstOrder)),
@@ -133,10 +132,12 @@ pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&F
         all_segments.extend(segments);
     }
     let pooled = mean_error(&all_segments);
-    let k = 1.0 / sequences.len().max(1) as f64;
+    // A sequence shorter than 100 m of path has no figure to average.
+    let scored: Vec<&SequenceFigures> = sequences.iter().filter(|s| s.segments > 0).collect();
+    let k = 1.0 / scored.len().max(1) as f64;
     let mean_of_sequences = MeanOfSequences {
-        t_rel_pct: sequences.iter().map(|s| s.t_rel_pct).sum::<f64>() * k,
-        r_deg_per_100m: sequences.iter().map(|s| s.r_deg_per_100m).sum::<f64>() * k,
+        t_rel_pct: scored.iter().map(|s| s.t_rel_pct).sum::<f64>() * k,
+        r_deg_per_100m: scored.iter().map(|s| s.r_deg_per_100m).sum::<f64>() * k,
     };
     Ok(Evaluation { figures: EvalFigures { sequences, pooled, mean_of_sequences }, details })
 }
