@@ -274,7 +274,8 @@ fn trace(o: vec3<f32>, dir: vec3<f32>) -> Hit {
         var kind = 0u;
         if (c.okind != 0u) {
             var bot = 0.0;
-            if (c.okind == 4u) { bot = CANOPY_BOTTOM; }
+            // Canopies are ellipsoids: their underside rises towards the rim.
+            if (c.okind == 4u) { bot = CANOPY_BOTTOM + 0.2 * f32(c.variant); }
             let oh = interval_hit(o.y, dir.y, t, t1, c.ground - c.top, c.ground - bot);
             if (oh.x >= 0.0 && (best.x < 0.0 || oh.x <= best.x)) { best = oh; kind = c.okind; }
         }
@@ -285,6 +286,10 @@ fn trace(o: vec3<f32>, dir: vec3<f32>) -> Hit {
             hit.iz = iz;
             hit.kind = kind;
             hit.face_top = best.y == 1.0;
+            // Road grades are stored in 4 mm steps: a step that shallow is
+            // still the road's top, not a wall (kerbs are 10+ cm).
+            let shallow = kind == 0u && best.y == 0.0 && (o.y + dir.y * t) - c.ground < 0.03;
+            if (shallow) { best.y = 1.0; }
             if (best.y == 1.0) { hit.n = vec3<f32>(0.0, -1.0, 0.0); }
             else if (best.y == 2.0) { hit.n = vec3<f32>(0.0, 1.0, 0.0); }
             else if (axis == 0) { hit.n = vec3<f32>(-f32(stepx), 0.0, 0.0); }
@@ -367,7 +372,8 @@ fn shade(o: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
             albedo = sc3(49u) * (0.7 + 0.5 * noise3(p * vec3<f32>(6.0, 1.5, 6.0), 13));
         } else if (h.kind == 4u) {
             let leaf = noise3(p * 2.2, 14 + i32(h.cell.variant));
-            albedo = sc3(52u) * (0.45 + 0.9 * leaf) * (0.85 + 0.03 * f32(h.cell.variant));
+            let tint = hash3i(i32(floor(p.x / 6.0)), i32(floor(p.z / 6.0)), 16);
+            albedo = sc3(52u) * (0.45 + 0.9 * leaf) * (0.8 + 0.4 * tint);
             n = normalize(n + vec3<f32>(leaf - 0.5, -0.6, noise3(p * 2.7, 15) - 0.5));
         } else {
             albedo = car_albedo(h.cell, height, h.face_top);

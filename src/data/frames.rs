@@ -51,6 +51,7 @@ impl Photometric {
 pub fn normalise_jittered_into(rgb: &[u8], width: usize, out: &mut [f32], jitter: &Photometric, mirror: bool) {
     let pixels = rgb.len() / 3;
     assert_eq!(out.len(), pixels * 3, "output must hold 3 x H x W floats");
+    let identity = *jitter == Photometric::IDENTITY;
     for c in 0..3 {
         let plane = &mut out[c * pixels..(c + 1) * pixels];
         for (i, v) in plane.iter_mut().enumerate() {
@@ -60,8 +61,11 @@ pub fn normalise_jittered_into(rgb: &[u8], width: usize, out: &mut [f32], jitter
             } else {
                 i
             };
-            let x = rgb[src * 3 + c] as f32 / 255.0;
-            let x = ((x * jitter.gain[c] - 0.5) * jitter.contrast + 0.5 + jitter.brightness).clamp(0.0, 1.0);
+            let mut x = rgb[src * 3 + c] as f32 / 255.0;
+            // Without jitter, bit-identical to `normalise_into`.
+            if !identity {
+                x = ((x * jitter.gain[c] - 0.5) * jitter.contrast + 0.5 + jitter.brightness).clamp(0.0, 1.0);
+            }
             *v = x - FLOWNET_MEAN[c];
         }
     }

@@ -49,7 +49,7 @@ impl Appearance {
         let warm = rng.random_range(0.0..0.25);
         let sun_strength = 1.6 - 1.1 * overcast;
         let sun_colour = [sun_strength * (1.0 + warm * 0.3), sun_strength, sun_strength * (1.0 - warm * 0.5)];
-        let ambient_strength = 0.35 + 0.45 * overcast;
+        let ambient_strength = 0.3 + 0.4 * overcast;
         let sky_zenith = jitter(&mut rng, [0.25 + 0.4 * overcast, 0.42 + 0.3 * overcast, 0.75 + 0.05 * overcast], 0.1);
         let sky_horizon = jitter(&mut rng, [0.7 + 0.15 * overcast, 0.75 + 0.1 * overcast, 0.82], 0.06);
         let ambient = [ambient_strength * sky_zenith[0].max(0.5), ambient_strength * sky_zenith[1].max(0.55), ambient_strength * sky_zenith[2]];
@@ -99,7 +99,7 @@ impl Appearance {
             window: jitter(&mut rng, [0.16, 0.2, 0.26], 0.2),
             buildings,
             cars,
-            fog_density: rng.random_range(0.002..0.012),
+            fog_density: rng.random_range(0.001..0.005),
             exposure: rng.random_range(1.2..2.0),
             sensor_noise: rng.random_range(0.004..0.02),
             cloudiness: rng.random_range(0.0..1.0),

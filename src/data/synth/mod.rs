@@ -28,6 +28,8 @@ pub const LOOP_RADIUS: f64 = 4.0;
 
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct SynthConfig {
+    /// Not recorded in `synth.json`: the same world written elsewhere is the same bytes.
+    #[serde(skip)]
     pub out: PathBuf,
     pub sequences: usize,
     /// Frames per sequence; with a trajectory file, None takes all its poses.

@@ -157,15 +157,24 @@ impl StreetLayout {
             let wt = self.sidewalk_width - 1.0;
             let r2 = ((s - st).powi(2) + (walk - wt).powi(2)).sqrt();
             let crown = 1.5 + 1.2 * hash01(self.salt, kt, side, 9);
+            let crown_height = 2.5 + 3.0 * hash01(self.salt, kt, side, 10);
             if r2 <= hit_r(0.2) {
                 c.object = OBJ_TRUNK;
-                c.top = CANOPY_BOTTOM + 0.6;
+                c.top = CANOPY_BOTTOM + 0.5 * crown_height;
                 return c;
             }
-            if r2 <= crown {
-                c.object = OBJ_CANOPY;
-                c.top = CANOPY_BOTTOM + 2.5 + 3.0 * hash01(self.salt, kt, side, 10);
-                c.variant = (hash01(self.salt, kt, side, 11) * 16.0) as u32;
+            // A ragged ellipsoid crown: half-thickness shrinks towards the
+            // rim; the underside offset goes in the variant (0.2 m units).
+            let ragged = crown * (0.85 + 0.3 * hash01(self.salt, (s * 2.0).floor() as i64, (walk * 2.0).floor() as i64, 12));
+            if r2 <= ragged {
+                let half = 0.5 * crown_height * (1.0 - (r2 / ragged).powi(2)).max(0.0).sqrt();
+                let centre = CANOPY_BOTTOM + 0.5 * crown_height;
+                let under = ((centre - half - CANOPY_BOTTOM) / 0.2).round().clamp(0.0, 15.0);
+                if half > 0.2 {
+                    c.object = OBJ_CANOPY;
+                    c.top = centre + half;
+                    c.variant = under as u32;
+                }
                 // A building behind still wins where they overlap (below).
             }
         }
