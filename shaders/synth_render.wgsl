@@ -212,6 +212,22 @@ fn interval_hit(oy: f32, dy: f32, t0: f32, t1: f32, ya: f32, yb: f32) -> vec2<f3
     return vec2<f32>(-1.0, 0.0);
 }
 
+fn outside_hit(o: vec3<f32>, dir: vec3<f32>, t: f32, tmax: f32) -> Hit {
+    // Outside the grid: open ground at the default height.
+    var hit: Hit;
+    hit.t = -1.0;
+    if (dir.y > 0.0) {
+        let tg = (sc(8u) - o.y) / dir.y;
+        if (tg >= t && tg < tmax) {
+            hit.t = tg;
+            hit.n = vec3<f32>(0.0, -1.0, 0.0);
+            hit.kind = 100u;
+            hit.face_top = true;
+        }
+    }
+    return hit;
+}
+
 fn trace(o: vec3<f32>, dir: vec3<f32>) -> Hit {
     var hit: Hit;
     hit.t = -1.0;
@@ -220,41 +236,35 @@ fn trace(o: vec3<f32>, dir: vec3<f32>) -> Hit {
     let oz = sc(1u);
     let tmax = sc(10u);
     let top_y = sc(9u);
+    let gnx = nx();
+    let gnz = nz();
+    let bnx = i32(sc(5u));
     let stepx = select(-1, 1, dir.x >= 0.0);
     let stepz = select(-1, 1, dir.z >= 0.0);
     let invx = 1.0 / select(dir.x, 1e-12, abs(dir.x) < 1e-12);
     let invz = 1.0 / select(dir.z, 1e-12, abs(dir.z) < 1e-12);
+    let dtx = abs(cs * invx);
+    let dtz = abs(cs * invz);
+    let upx = select(0, 1, stepx > 0);
+    let upz = select(0, 1, stepz > 0);
     var t = 0.0;
     var axis = -1;
     var ix = i32(floor((o.x - ox) / cs));
     var iz = i32(floor((o.z - oz) / cs));
-    for (var it = 0u; it < MAX_STEPS; it++) {
-        if (t > tmax) { break; }
-        let y_here = o.y + dir.y * t;
-        if (dir.y <= 0.0 && y_here < top_y) { break; } // above everything, rising
-        if (ix < 0 || iz < 0 || ix >= nx() || iz >= nz()) {
-            // Outside the grid: open ground at the default height.
-            if (dir.y > 0.0) {
-                let tg = (sc(8u) - o.y) / dir.y;
-                if (tg >= t && tg < tmax) {
-                    hit.t = tg;
-                    hit.n = vec3<f32>(0.0, -1.0, 0.0);
-                    hit.kind = 100u;
-                    hit.face_top = true;
-                }
-            }
-            return hit;
-        }
-        let tx = (ox + f32(ix + select(0, 1, stepx > 0)) * cs - o.x) * invx;
-        let tz = (oz + f32(iz + select(0, 1, stepz > 0)) * cs - o.z) * invz;
-        // Coarse skip: the whole block lies below the ray.
+    var steps = 0u;
+    // Outer loop: 8x8-cell blocks; inner loop: the cells of one block.
+    loop {
+        if (t > tmax || steps >= MAX_STEPS) { break; }
+        if (dir.y <= 0.0 && o.y + dir.y * t < top_y) { break; } // above everything, rising
+        if (ix < 0 || iz < 0 || ix >= gnx || iz >= gnz) { return outside_hit(o, dir, t, tmax); }
         let bx = ix / BLOCK;
         let bz = iz / BLOCK;
-        let btop = blocks[u32(bz * i32(sc(5u)) + bx)];
-        let btx = (ox + f32((bx + select(0, 1, stepx > 0)) * BLOCK) * cs - o.x) * invx;
-        let btz = (oz + f32((bz + select(0, 1, stepz > 0)) * BLOCK) * cs - o.z) * invz;
+        let btx = (ox + f32((bx + upx) * BLOCK) * cs - o.x) * invx;
+        let btz = (oz + f32((bz + upz) * BLOCK) * cs - o.z) * invz;
         let tb = min(btx, btz);
-        if (max(y_here, o.y + dir.y * tb) < btop - 0.01) {
+        steps += 1u;
+        // Skip a block whose highest surface lies below the ray throughout.
+        if (max(o.y + dir.y * t, o.y + dir.y * tb) < blocks[u32(bz * bnx + bx)] - 0.01) {
             t = tb;
             let p = o + dir * (t + 1e-4);
             if (btx < btz) {
@@ -268,36 +278,43 @@ fn trace(o: vec3<f32>, dir: vec3<f32>) -> Hit {
             }
             continue;
         }
-        let t1 = min(min(tx, tz), tmax);
-        let c = load_cell(ix, iz);
-        var best = interval_hit(o.y, dir.y, t, t1, c.ground, 1e9);
-        var kind = 0u;
-        if (c.okind != 0u) {
-            var bot = 0.0;
-            // Canopies are ellipsoids: their underside rises towards the rim.
-            if (c.okind == 4u) { bot = CANOPY_BOTTOM + 0.2 * f32(c.variant); }
-            let oh = interval_hit(o.y, dir.y, t, t1, c.ground - c.top, c.ground - bot);
-            if (oh.x >= 0.0 && (best.x < 0.0 || oh.x <= best.x)) { best = oh; kind = c.okind; }
+        var tx = (ox + f32(ix + upx) * cs - o.x) * invx;
+        var tz = (oz + f32(iz + upz) * cs - o.z) * invz;
+        loop {
+            steps += 1u;
+            let t1 = min(min(tx, tz), tmax);
+            let c = load_cell(ix, iz);
+            var best = interval_hit(o.y, dir.y, t, t1, c.ground, 1e9);
+            var kind = 0u;
+            if (c.okind != 0u) {
+                var bot = 0.0;
+                // Canopies are ellipsoids: their underside rises towards the rim.
+                if (c.okind == 4u) { bot = CANOPY_BOTTOM + 0.2 * f32(c.variant); }
+                let oh = interval_hit(o.y, dir.y, t, t1, c.ground - c.top, c.ground - bot);
+                if (oh.x >= 0.0 && (best.x < 0.0 || oh.x <= best.x)) { best = oh; kind = c.okind; }
+            }
+            if (best.x >= 0.0) {
+                // Road grades are stored in 4 mm steps: a step that shallow is
+                // still the road's top, not a wall (kerbs are 10+ cm).
+                if (kind == 0u && best.y == 0.0 && (o.y + dir.y * t) - c.ground < 0.03) { best.y = 1.0; }
+                hit.t = best.x;
+                hit.cell = c;
+                hit.ix = ix;
+                hit.iz = iz;
+                hit.kind = kind;
+                hit.face_top = best.y == 1.0;
+                if (best.y == 1.0) { hit.n = vec3<f32>(0.0, -1.0, 0.0); }
+                else if (best.y == 2.0) { hit.n = vec3<f32>(0.0, 1.0, 0.0); }
+                else if (axis == 0) { hit.n = vec3<f32>(-f32(stepx), 0.0, 0.0); }
+                else if (axis == 1) { hit.n = vec3<f32>(0.0, 0.0, -f32(stepz)); }
+                else { hit.n = -dir; }
+                return hit;
+            }
+            if (tx < tz) { ix += stepx; t = tx; tx += dtx; axis = 0; } else { iz += stepz; t = tz; tz += dtz; axis = 1; }
+            if (t > tmax || steps >= MAX_STEPS) { break; }
+            if (ix < 0 || iz < 0 || ix >= gnx || iz >= gnz) { break; }
+            if (ix / BLOCK != bx || iz / BLOCK != bz) { break; }
         }
-        if (best.x >= 0.0) {
-            hit.t = best.x;
-            hit.cell = c;
-            hit.ix = ix;
-            hit.iz = iz;
-            hit.kind = kind;
-            hit.face_top = best.y == 1.0;
-            // Road grades are stored in 4 mm steps: a step that shallow is
-            // still the road's top, not a wall (kerbs are 10+ cm).
-            let shallow = kind == 0u && best.y == 0.0 && (o.y + dir.y * t) - c.ground < 0.03;
-            if (shallow) { best.y = 1.0; }
-            if (best.y == 1.0) { hit.n = vec3<f32>(0.0, -1.0, 0.0); }
-            else if (best.y == 2.0) { hit.n = vec3<f32>(0.0, 1.0, 0.0); }
-            else if (axis == 0) { hit.n = vec3<f32>(-f32(stepx), 0.0, 0.0); }
-            else if (axis == 1) { hit.n = vec3<f32>(0.0, 0.0, -f32(stepz)); }
-            else { hit.n = -dir; }
-            return hit;
-        }
-        if (tx < tz) { ix += stepx; t = tx; axis = 0; } else { iz += stepz; t = tz; axis = 1; }
     }
     return hit;
 }
