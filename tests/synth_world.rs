@@ -172,6 +172,7 @@ fn projected_road_marker_lands_where_it_was_drawn() {
         }
         let (cu, cv) = (su / n, sv / n);
         let err = ((cu - u).powi(2) + (cv - v).powi(2)).sqrt();
+        eprintln!("frame {k}: marker centroid ({cu:.2}, {cv:.2}) of {n} px, projection ({u:.2}, {v:.2}), error {err:.3} px");
         assert!(err < 1.0, "frame {k}: marker drawn at ({cu:.2}, {cv:.2}), projected to ({u:.2}, {v:.2}): {err:.2} px");
         checked += 1;
     }

@@ -79,10 +79,13 @@ fn route(rng: &mut ChaCha8Rng, min_length: f64, loops: bool) -> Vec<Piece> {
     let mut pieces = Vec::new();
     let mut total = 0.0;
     let mut since_loop = 0.0;
+    let mut loops_made = 0;
     pieces.push(Piece { length: rng.random_range(20.0..60.0), curvature: 0.0 });
     while total < min_length {
         let before = pieces.len();
-        if loops && since_loop > rng.random_range(150.0..300.0) {
+        // The first loop starts early so that short sequences revisit too.
+        let loop_gap = if loops_made == 0 { rng.random_range(30.0..80.0) } else { rng.random_range(150.0..300.0) };
+        if loops && since_loop > loop_gap {
             // A block loop: four equal-radius turns the same way with equal
             // opposite sides comes back exactly onto the first side, which
             // is then driven again (as KITTI 00 revisits its streets).
@@ -97,6 +100,7 @@ fn route(rng: &mut ChaCha8Rng, min_length: f64, loops: bool) -> Vec<Piece> {
             }
             pieces.push(Piece { length: a * rng.random_range(0.6..1.0), curvature: 0.0 });
             since_loop = 0.0;
+            loops_made += 1;
         } else {
             match rng.random_range(0..10) {
                 0..=3 => pieces.push(Piece { length: rng.random_range(30.0..180.0), curvature: 0.0 }),
