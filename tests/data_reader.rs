@@ -202,3 +202,12 @@ fn downscaling_averages_area() {
         assert!((p[0] as i32 - 128).abs() <= 16, "{:?}", p);
     }
 }
+
+#[test]
+fn numbers_are_written_as_c_printf_e() {
+    use uvo::data::calib::format_c_exp;
+    assert_eq!(format_c_exp(718.856, 12), "7.188560000000e+02");
+    assert_eq!(format_c_exp(0.0, 6), "0.000000e+00");
+    assert_eq!(format_c_exp(-0.001, 3), "-1.000e-03");
+    assert_eq!(format_c_exp(1.5e-120, 2), "1.50e-120");
+}

@@ -132,8 +132,8 @@ fn projected_road_marker_lands_where_it_was_drawn() {
     let poses: Vec<Pose> = (0..5)
         .map(|k| {
             let k = k as f64;
-            let r = trajectory::camera_rotation(-0.02 * k, 0.01 * (k * 0.7).sin(), 0.008 * (k * 1.3).sin());
-            Pose::new(r, Vector3::new(-0.03 * k * k, 0.0, 1.2 * k))
+            let r = trajectory::camera_rotation(-0.006 * k, 0.01 * (k * 0.7).sin(), 0.008 * (k * 1.3).sin());
+            Pose::new(r, Vector3::new(-0.002 * k * k, 0.0, 0.6 * k))
         })
         .collect();
     let mut poses = poses;
@@ -141,7 +141,7 @@ fn projected_road_marker_lands_where_it_was_drawn() {
     poses = poses.iter().map(|p| &p0inv * p).collect();
     let traj_file = root.join("traj.txt");
     write_poses(&traj_file, &poses).unwrap();
-    let marker = [0.9, 9.0, 0.22];
+    let marker = [0.5, 9.5, 0.3];
     let mut cfg = SynthConfig::new(root.join("data"));
     cfg.trajectory = Some(traj_file);
     cfg.seed = 5;
@@ -149,7 +149,14 @@ fn projected_road_marker_lands_where_it_was_drawn() {
     synth::generate(&gpu, &cfg, |_| {}).unwrap();
     let plan = synth::plan_sequence(&cfg, 0, Some(&read_poses(cfg.trajectory.as_ref().unwrap()).unwrap())).unwrap();
     let ground = plan.world.ground_y_at(marker[0], marker[1]).unwrap();
-    assert_eq!(plan.world.kinds_at(marker[0], marker[1]).unwrap(), (uvo::data::synth::world::GROUND_ROAD, 0));
+    // The whole disc lies on open road (nothing standing on it to hide a part).
+    for i in -4..=4 {
+        for j in -4..=4 {
+            let (x, z) = (marker[0] + 0.1 * i as f64, marker[1] + 0.1 * j as f64);
+            assert_eq!(plan.world.kinds_at(x, z).unwrap(), (uvo::data::synth::world::GROUND_ROAD, 0), "at ({x}, {z})");
+            assert!((plan.world.ground_y_at(x, z).unwrap() - ground).abs() < 0.005);
+        }
+    }
     let seq = KittiSequence::open(&cfg.out, "00", Camera::LeftColour).unwrap();
     let calib = seq.calib.clone().unwrap();
     let written = seq.poses.clone().unwrap();
@@ -159,6 +166,11 @@ fn projected_road_marker_lands_where_it_was_drawn() {
         let x = pose.inverse().transform_point(&Vector3::new(marker[0], ground, marker[1]));
         let Some([u, v]) = calib.project(2, [x.x, x.y, x.z]) else { continue };
         let img = seq.read_rgb(k).unwrap();
+        // Only whole discs: a disc cut by the border has a shifted centroid.
+        let margin = 6.0;
+        if u < margin || v < margin || u > img.width() as f64 - margin || v > img.height() as f64 - margin {
+            continue;
+        }
         let (mut su, mut sv, mut n) = (0.0, 0.0, 0.0);
         for (px, py, p) in img.enumerate_pixels() {
             if p[0] > 150 && p[1] < 50 && p[2] > 150 {
@@ -167,9 +179,7 @@ fn projected_road_marker_lands_where_it_was_drawn() {
                 n += 1.0;
             }
         }
-        if n < 6.0 {
-            continue;
-        }
+        assert!(n >= 15.0, "frame {k}: marker at ({u:.1}, {v:.1}) drawn with only {n} pixels");
         let (cu, cv) = (su / n, sv / n);
         let err = ((cu - u).powi(2) + (cv - v).powi(2)).sqrt();
         eprintln!("frame {k}: marker centroid ({cu:.2}, {cv:.2}) of {n} px, projection ({u:.2}, {v:.2}), error {err:.3} px");

@@ -17,6 +17,19 @@ pub const KITTI_CY: f64 = 185.2157;
 /// x offsets of cameras 0..3 in camera 0's frame (metres): P_k = K [I | -c_k].
 pub const CAMERA_OFFSETS: [f64; 4] = [0.0, 0.54, -0.06, 0.48];
 
+/// C's `%.{digits}e` (`7.188560000000e+02`), as the KITTI files are written;
+/// Rust's `{:e}` would give `7.18856e2`.
+pub fn format_c_exp(v: f64, digits: usize) -> String {
+    let s = format!("{:.*e}", digits, v);
+    match s.split_once('e') {
+        Some((mantissa, exp)) => {
+            let e: i32 = exp.parse().unwrap_or(0);
+            format!("{mantissa}e{}{:02}", if e < 0 { '-' } else { '+' }, e.abs())
+        }
+        None => s, // inf / NaN have no exponent
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Intrinsics {
     pub fx: f64,
@@ -72,7 +85,7 @@ impl Calib {
     pub fn format(&self) -> String {
         let mut s = String::new();
         let line = |key: &str, v: &[f64; 12]| {
-            let nums: Vec<String> = v.iter().map(|x| format!("{:.12e}", x)).collect();
+            let nums: Vec<String> = v.iter().map(|x| format_c_exp(*x, 12)).collect();
             format!("{key}: {}\n", nums.join(" "))
         };
         for (i, p) in self.p.iter().enumerate() {
