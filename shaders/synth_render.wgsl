@@ -24,6 +24,7 @@ struct Params { width: u32, height: u32, frame0: u32, nframes: u32 }
 // Samples per pixel along each axis (SS x SS supersampling).
 override SS: u32 = 1u;
 override MAX_STEPS: u32 = 1400u;
+override SHADOW_STEPS: u32 = 400u;
 const BLOCK: i32 = 8;
 const CANOPY_BOTTOM: f32 = 2.4;
 
@@ -228,13 +229,13 @@ fn outside_hit(o: vec3<f32>, dir: vec3<f32>, t: f32, tmax: f32) -> Hit {
     return hit;
 }
 
-fn trace(o: vec3<f32>, dir: vec3<f32>) -> Hit {
+fn trace(o: vec3<f32>, dir: vec3<f32>, max_t: f32, max_steps: u32) -> Hit {
     var hit: Hit;
     hit.t = -1.0;
     let cs = sc(2u);
     let ox = sc(0u);
     let oz = sc(1u);
-    let tmax = sc(10u);
+    let tmax = max_t;
     let top_y = sc(9u);
     let gnx = nx();
     let gnz = nz();
@@ -254,7 +255,7 @@ fn trace(o: vec3<f32>, dir: vec3<f32>) -> Hit {
     var steps = 0u;
     // Outer loop: 8x8-cell blocks; inner loop: the cells of one block.
     loop {
-        if (t > tmax || steps >= MAX_STEPS) { break; }
+        if (t > tmax || steps >= max_steps) { break; }
         if (dir.y <= 0.0 && o.y + dir.y * t < top_y) { break; } // above everything, rising
         if (ix < 0 || iz < 0 || ix >= gnx || iz >= gnz) { return outside_hit(o, dir, t, tmax); }
         let bx = ix / BLOCK;
@@ -311,7 +312,7 @@ fn trace(o: vec3<f32>, dir: vec3<f32>) -> Hit {
                 return hit;
             }
             if (tx < tz) { ix += stepx; t = tx; tx += dtx; axis = 0; } else { iz += stepz; t = tz; tz += dtz; axis = 1; }
-            if (t > tmax || steps >= MAX_STEPS) { break; }
+            if (t > tmax || steps >= max_steps) { break; }
             if (ix < 0 || iz < 0 || ix >= gnx || iz >= gnz) { break; }
             if (ix / BLOCK != bx || iz / BLOCK != bz) { break; }
         }
@@ -357,7 +358,7 @@ fn sky(dir: vec3<f32>, o: vec3<f32>) -> vec3<f32> {
 }
 
 fn shade(o: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
-    let h = trace(o, dir);
+    let h = trace(o, dir, sc(10u), MAX_STEPS);
     if (h.t < 0.0) { return sky(dir, o); }
     let p = o + dir * h.t;
     var albedo: vec3<f32>;
@@ -398,7 +399,12 @@ fn shade(o: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
     }
     if (emissive) { return vec3<f32>(1.0, 0.0, 1.0); }
     let sun = sc3(16u);
-    let diffuse = max(dot(n, sun), 0.0);
+    var diffuse = max(dot(n, sun), 0.0);
+    // Sun shadows: anything between the surface and the sun (within 60 m).
+    if (diffuse > 0.0 && h.t < 80.0) {
+        let sh = trace(p + h.n * 0.03 + sun * 0.02, sun, 60.0, SHADOW_STEPS);
+        if (sh.t >= 0.0) { diffuse = 0.0; }
+    }
     // Sky light falls off near the ground at the foot of walls.
     var occl = 1.0;
     if (h.kind != 0u && h.kind != 100u && !h.face_top) {
