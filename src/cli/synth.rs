@@ -58,7 +58,8 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
     let expected = match (&cfg.trajectory, cfg.frames) {
         (_, Some(f)) => f * cfg.sequences,
         (None, None) => synth::DEFAULT_FRAMES * cfg.sequences,
-        (Some(_), None) => 0,
+        // Only for the progress bar: generate() reads (and checks) the file itself.
+        (Some(p), None) => std::fs::read_to_string(p).map(|t| t.lines().filter(|l| !l.trim().is_empty()).count()).unwrap_or(0) * cfg.sequences,
     };
     let bar = indicatif::ProgressBar::new(expected as u64);
     bar.set_style(
