@@ -36,7 +36,9 @@ pub struct SamplerConfig {
     pub jitter: f32,
     /// Probability that a window is played backwards.
     pub reverse_probability: f64,
-    /// Probability that a window is mirrored left-right.
+    /// Probability that a window is mirrored left-right. Exact for a
+    /// principal point on the image centre line; KITTI's (cx = 0.49 W) makes
+    /// it an approximation of about 2% of the width.
     pub mirror_probability: f64,
     /// Batches prepared ahead by the worker.
     pub prefetch: usize,
