@@ -90,9 +90,9 @@ fn route(rng: &mut ChaCha8Rng, min_length: f64, loops: bool) -> Vec<Piece> {
             // opposite sides comes back exactly onto the first side, which
             // is then driven again (as KITTI 00 revisits its streets).
             let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            let radius: f64 = rng.random_range(9.0..18.0);
-            let a = rng.random_range(50.0..130.0);
-            let b = rng.random_range(40.0..100.0);
+            let radius: f64 = rng.random_range(8.0..15.0);
+            let a = rng.random_range(40.0..90.0);
+            let b = rng.random_range(30.0..70.0);
             let quarter = std::f64::consts::FRAC_PI_2 * radius;
             for side in [a, b, a, b] {
                 pieces.push(Piece { length: side, curvature: 0.0 });
