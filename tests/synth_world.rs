@@ -224,3 +224,22 @@ fn loops_revisit_earlier_places() {
         assert!((dx.x * dx.x + dx.z * dx.z).sqrt() <= synth::LOOP_RADIUS + 1e-9);
     }
 }
+
+#[test]
+fn camera_rides_1_65_m_above_the_road_also_on_revisits() {
+    let mut cfg = SynthConfig::new("unused");
+    cfg.frames = Some(900);
+    cfg.seed = 2;
+    cfg.loops = true;
+    let plan = synth::plan_sequence(&cfg, 0, None).unwrap();
+    assert!(plan.revisits.len() > 50, "only {} revisits", plan.revisits.len());
+    let mut worst: f64 = 0.0;
+    for (k, p) in plan.trajectory.map_poses.iter().enumerate() {
+        let ground = plan.world.ground_y_at(p.t.x, p.t.z).unwrap();
+        let height = ground - p.t.y;
+        worst = worst.max((height - trajectory::CAMERA_HEIGHT).abs());
+        assert!((height - trajectory::CAMERA_HEIGHT).abs() < 0.03, "frame {k}: camera {height:.3} m above the road");
+        assert_eq!(plan.world.kinds_at(p.t.x, p.t.z).unwrap(), (uvo::data::synth::world::GROUND_ROAD, 0), "frame {k} not on an open road");
+    }
+    eprintln!("largest deviation from 1.65 m: {worst:.4} m over {} frames", plan.poses.len());
+}

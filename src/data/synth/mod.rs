@@ -120,7 +120,7 @@ pub fn plan_sequence(cfg: &SynthConfig, index: usize, file_poses: Option<&[Pose]
     };
     let layout = world::layout_for(seed);
     let look = Appearance::random(seed);
-    let world = WorldMap::build(&trajectory.path, &layout, cfg.cell_size)?;
+    let world = WorldMap::build(&trajectory.path, &layout, cfg.cell_size, trajectory.terrain.as_ref())?;
     let poses = trajectory.kitti_poses();
     let revisits = trajectory::revisits(&poses, LOOP_MIN_GAP, LOOP_RADIUS);
     let calib = Calib::stereo_rig(Intrinsics::kitti_scaled(cfg.width, cfg.height));

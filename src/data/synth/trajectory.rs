@@ -40,6 +40,9 @@ pub struct Trajectory {
     pub path: Vec<PathPoint>,
     /// Where it came from, for `synth.json`.
     pub source: String,
+    /// Road height over the plane, when it is a function of position
+    /// (procedural worlds); else the road follows `path`'s heights.
+    pub terrain: Option<Terrain>,
 }
 
 impl Trajectory {
@@ -182,8 +185,35 @@ impl Wiggle {
     fn at(&self, u: f64) -> f64 {
         self.terms.iter().map(|(a, w, p)| a * (w * u + p).sin()).sum()
     }
-    fn slope(&self, u: f64) -> f64 {
-        self.terms.iter().map(|(a, w, p)| a * w * (w * u + p).cos()).sum()
+}
+
+/// Smooth terrain height over the ground plane: a few plane waves of random
+/// direction. A function of position (not of arc length), so a route that
+/// comes back to a place finds the road at the same height.
+#[derive(Clone, Debug)]
+pub struct Terrain {
+    waves: Vec<(f64, f64, f64, f64)>,
+}
+
+impl Terrain {
+    fn new(rng: &mut ChaCha8Rng, amplitude: f64, min_period: f64, max_period: f64) -> Self {
+        let waves = (0..3)
+            .map(|_| {
+                let period: f64 = rng.random_range(min_period..max_period);
+                let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                let k = std::f64::consts::TAU / period;
+                (amplitude / 3.0, k * angle.cos(), k * angle.sin(), rng.random_range(0.0..std::f64::consts::TAU))
+            })
+            .collect();
+        Terrain { waves }
+    }
+    /// Height offset (map y, down) of the road surface at (x, z).
+    pub fn at(&self, x: f64, z: f64) -> f64 {
+        self.waves.iter().map(|(a, kx, kz, p)| a * (kx * x + kz * z + p).sin()).sum()
+    }
+    /// Slope along the unit direction (fx, fz).
+    fn slope(&self, x: f64, z: f64, fx: f64, fz: f64) -> f64 {
+        self.waves.iter().map(|(a, kx, kz, p)| a * (kx * fx + kz * fz) * (kx * x + kz * z + p).cos()).sum()
     }
 }
 
@@ -220,7 +250,7 @@ pub fn procedural(frames: usize, model: &DrivingModel, seed: u64) -> Trajectory 
         }
         0.0
     };
-    let elevation = Wiggle::new(&mut rng, 2.5, 150.0, 450.0);
+    let elevation = Terrain::new(&mut rng, 2.5, 150.0, 450.0);
     let pitch_noise = Wiggle::new(&mut rng, 0.006, 1.5, 6.0);
     let roll_noise = Wiggle::new(&mut rng, 0.005, 1.5, 6.0);
     let bounce = Wiggle::new(&mut rng, 0.012, 0.8, 3.0);
@@ -266,8 +296,8 @@ pub fn procedural(frames: usize, model: &DrivingModel, seed: u64) -> Trajectory 
     let mut map_poses = Vec::with_capacity(frames);
     for (k, &(s, accel, lateral)) in states.iter().enumerate() {
         let (x, z, heading) = sample_at(&samples, s);
-        let ground = CAMERA_HEIGHT + elevation.at(s);
-        let grade = elevation.slope(s);
+        let ground = CAMERA_HEIGHT + elevation.at(x, z);
+        let grade = elevation.slope(x, z, heading.sin(), heading.cos());
         let time = k as f64 * dt;
         // Body pitch: nose dips when braking; roll outwards in turns.
         let pitch = -grade.atan() + pitch_noise.at(time) + 0.004 * accel;
@@ -281,11 +311,11 @@ pub fn procedural(frames: usize, model: &DrivingModel, seed: u64) -> Trajectory 
     let mut next = 0.0;
     for &(x, z, _, s) in &samples {
         if s + 1e-9 >= next && s <= end {
-            path.push(PathPoint { x, z, ground_y: CAMERA_HEIGHT + elevation.at(s), s });
+            path.push(PathPoint { x, z, ground_y: CAMERA_HEIGHT + elevation.at(x, z), s });
             next = s + PATH_SPACING;
         }
     }
-    Trajectory { map_poses, path, source: "procedural".into() }
+    Trajectory { map_poses, path, source: "procedural".into(), terrain: Some(elevation) }
 }
 
 /// The poses of a KITTI pose file; the map frame is its frame-0 frame.
@@ -321,7 +351,7 @@ pub fn from_poses(poses: &[Pose], source: &str) -> Trajectory {
             push(&mut path, g.x + fwd.x / n * d, g.z + fwd.z / n * d, g.y);
         }
     }
-    Trajectory { map_poses: poses.to_vec(), path, source: source.to_string() }
+    Trajectory { map_poses: poses.to_vec(), path, source: source.to_string(), terrain: None }
 }
 
 /// Revisits: for every frame j, the earliest-best frame i at least

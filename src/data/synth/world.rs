@@ -8,7 +8,7 @@
 //! blocks. Since cells are fixed in the world, so is everything drawn on
 //! them: appearance is consistent from frame to frame.
 
-use super::trajectory::PathPoint;
+use super::trajectory::{PathPoint, Terrain, CAMERA_HEIGHT};
 use anyhow::{bail, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -230,8 +230,10 @@ struct Nearest {
 }
 
 impl WorldMap {
-    /// Builds the grid around `path` (at least two points).
-    pub fn build(path: &[PathPoint], layout: &StreetLayout, preferred_cell: f64) -> Result<WorldMap> {
+    /// Builds the grid around `path` (at least two points). With a
+    /// `terrain`, the road height of a cell is the terrain's at the cell
+    /// (so revisits and crossings agree); else that of the nearest path point.
+    pub fn build(path: &[PathPoint], layout: &StreetLayout, preferred_cell: f64, terrain: Option<&Terrain>) -> Result<WorldMap> {
         if path.len() < 2 {
             bail!("the road centreline needs at least two points");
         }
@@ -316,7 +318,10 @@ impl WorldMap {
                 // Right of the driving direction is (uz, -ux) in (x, z).
                 let side = (px - qx) * uz - (pz - qz) * ux;
                 let d = if side >= 0.0 { near.dist as f64 } else { -(near.dist as f64) };
-                let road_y = a.ground_y + u * (b.ground_y - a.ground_y);
+                let road_y = match terrain {
+                    Some(t) => CAMERA_HEIGHT + t.at(px, pz),
+                    None => a.ground_y + u * (b.ground_y - a.ground_y),
+                };
                 let content = layout.content(s, d, cell);
                 let ground = road_y - content.raise;
                 let packed = pack_cell(s, d, ground - ground_ref, &content)?;
