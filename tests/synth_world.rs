@@ -95,6 +95,7 @@ fn synth_then_reader_round_trip() {
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(root.join("synth.json")).unwrap()).unwrap();
     assert_eq!(json["config"]["seed"], 3);
     assert_eq!(json["sequences"].as_array().unwrap().len(), 2);
+    let _ = std::fs::remove_dir_all(&root);
 }
 
 #[test]
@@ -121,6 +122,9 @@ fn same_seed_same_bytes() {
     }
     let img = Path::new("sequences/00/image_2/000000.png");
     assert!(std::fs::read(a.join(img)).unwrap() != std::fs::read(c.join(img)).unwrap(), "another seed, another world");
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]
@@ -187,6 +191,7 @@ fn projected_road_marker_lands_where_it_was_drawn() {
         checked += 1;
     }
     assert!(checked >= 3, "marker visible in only {checked} frames");
+    let _ = std::fs::remove_dir_all(&root);
 }
 
 #[test]
