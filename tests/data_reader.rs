@@ -210,4 +210,5 @@ fn numbers_are_written_as_c_printf_e() {
     assert_eq!(format_c_exp(0.0, 6), "0.000000e+00");
     assert_eq!(format_c_exp(-0.001, 3), "-1.000e-03");
     assert_eq!(format_c_exp(1.5e-120, 2), "1.50e-120");
+    assert_eq!(format_c_exp(-0.0, 3), "0.000e+00");
 }

@@ -20,6 +20,8 @@ pub const CAMERA_OFFSETS: [f64; 4] = [0.0, 0.54, -0.06, 0.48];
 /// C's `%.{digits}e` (`7.188560000000e+02`), as the KITTI files are written;
 /// Rust's `{:e}` would give `7.18856e2`.
 pub fn format_c_exp(v: f64, digits: usize) -> String {
+    // Negative zero (e.g. -fx * 0) prints as plain zero, as in KITTI's files.
+    let v = if v == 0.0 { 0.0 } else { v };
     let s = format!("{:.*e}", digits, v);
     match s.split_once('e') {
         Some((mantissa, exp)) => {
