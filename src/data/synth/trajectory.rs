@@ -40,6 +40,9 @@ pub struct Trajectory {
     pub path: Vec<PathPoint>,
     /// Where it came from, for `synth.json`.
     pub source: String,
+    /// Road height over the plane, when it is a function of position
+    /// (procedural worlds); else the road follows `path`'s heights.
+    pub terrain: Option<Terrain>,
 }
 
 impl Trajectory {
@@ -79,17 +82,20 @@ fn route(rng: &mut ChaCha8Rng, min_length: f64, loops: bool) -> Vec<Piece> {
     let mut pieces = Vec::new();
     let mut total = 0.0;
     let mut since_loop = 0.0;
+    let mut loops_made = 0;
     pieces.push(Piece { length: rng.random_range(20.0..60.0), curvature: 0.0 });
     while total < min_length {
         let before = pieces.len();
-        if loops && since_loop > rng.random_range(150.0..300.0) {
+        // The first loop starts early so that short sequences revisit too.
+        let loop_gap = if loops_made == 0 { rng.random_range(30.0..80.0) } else { rng.random_range(150.0..300.0) };
+        if loops && since_loop > loop_gap {
             // A block loop: four equal-radius turns the same way with equal
             // opposite sides comes back exactly onto the first side, which
             // is then driven again (as KITTI 00 revisits its streets).
             let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-            let radius: f64 = rng.random_range(9.0..18.0);
-            let a = rng.random_range(50.0..130.0);
-            let b = rng.random_range(40.0..100.0);
+            let radius: f64 = rng.random_range(8.0..15.0);
+            let a = rng.random_range(40.0..90.0);
+            let b = rng.random_range(30.0..70.0);
             let quarter = std::f64::consts::FRAC_PI_2 * radius;
             for side in [a, b, a, b] {
                 pieces.push(Piece { length: side, curvature: 0.0 });
@@ -97,6 +103,7 @@ fn route(rng: &mut ChaCha8Rng, min_length: f64, loops: bool) -> Vec<Piece> {
             }
             pieces.push(Piece { length: a * rng.random_range(0.6..1.0), curvature: 0.0 });
             since_loop = 0.0;
+            loops_made += 1;
         } else {
             match rng.random_range(0..10) {
                 0..=3 => pieces.push(Piece { length: rng.random_range(30.0..180.0), curvature: 0.0 }),
@@ -178,8 +185,35 @@ impl Wiggle {
     fn at(&self, u: f64) -> f64 {
         self.terms.iter().map(|(a, w, p)| a * (w * u + p).sin()).sum()
     }
-    fn slope(&self, u: f64) -> f64 {
-        self.terms.iter().map(|(a, w, p)| a * w * (w * u + p).cos()).sum()
+}
+
+/// Smooth terrain height over the ground plane: a few plane waves of random
+/// direction. A function of position (not of arc length), so a route that
+/// comes back to a place finds the road at the same height.
+#[derive(Clone, Debug)]
+pub struct Terrain {
+    waves: Vec<(f64, f64, f64, f64)>,
+}
+
+impl Terrain {
+    fn new(rng: &mut ChaCha8Rng, amplitude: f64, min_period: f64, max_period: f64) -> Self {
+        let waves = (0..3)
+            .map(|_| {
+                let period: f64 = rng.random_range(min_period..max_period);
+                let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                let k = std::f64::consts::TAU / period;
+                (amplitude / 3.0, k * angle.cos(), k * angle.sin(), rng.random_range(0.0..std::f64::consts::TAU))
+            })
+            .collect();
+        Terrain { waves }
+    }
+    /// Height offset (map y, down) of the road surface at (x, z).
+    pub fn at(&self, x: f64, z: f64) -> f64 {
+        self.waves.iter().map(|(a, kx, kz, p)| a * (kx * x + kz * z + p).sin()).sum()
+    }
+    /// Slope along the unit direction (fx, fz).
+    fn slope(&self, x: f64, z: f64, fx: f64, fz: f64) -> f64 {
+        self.waves.iter().map(|(a, kx, kz, p)| a * (kx * fx + kz * fz) * (kx * x + kz * z + p).cos()).sum()
     }
 }
 
@@ -216,7 +250,7 @@ pub fn procedural(frames: usize, model: &DrivingModel, seed: u64) -> Trajectory 
         }
         0.0
     };
-    let elevation = Wiggle::new(&mut rng, 2.5, 150.0, 450.0);
+    let elevation = Terrain::new(&mut rng, 2.5, 150.0, 450.0);
     let pitch_noise = Wiggle::new(&mut rng, 0.006, 1.5, 6.0);
     let roll_noise = Wiggle::new(&mut rng, 0.005, 1.5, 6.0);
     let bounce = Wiggle::new(&mut rng, 0.012, 0.8, 3.0);
@@ -262,8 +296,8 @@ pub fn procedural(frames: usize, model: &DrivingModel, seed: u64) -> Trajectory 
     let mut map_poses = Vec::with_capacity(frames);
     for (k, &(s, accel, lateral)) in states.iter().enumerate() {
         let (x, z, heading) = sample_at(&samples, s);
-        let ground = CAMERA_HEIGHT + elevation.at(s);
-        let grade = elevation.slope(s);
+        let ground = CAMERA_HEIGHT + elevation.at(x, z);
+        let grade = elevation.slope(x, z, heading.sin(), heading.cos());
         let time = k as f64 * dt;
         // Body pitch: nose dips when braking; roll outwards in turns.
         let pitch = -grade.atan() + pitch_noise.at(time) + 0.004 * accel;
@@ -277,11 +311,11 @@ pub fn procedural(frames: usize, model: &DrivingModel, seed: u64) -> Trajectory 
     let mut next = 0.0;
     for &(x, z, _, s) in &samples {
         if s + 1e-9 >= next && s <= end {
-            path.push(PathPoint { x, z, ground_y: CAMERA_HEIGHT + elevation.at(s), s });
+            path.push(PathPoint { x, z, ground_y: CAMERA_HEIGHT + elevation.at(x, z), s });
             next = s + PATH_SPACING;
         }
     }
-    Trajectory { map_poses, path, source: "procedural".into() }
+    Trajectory { map_poses, path, source: "procedural".into(), terrain: Some(elevation) }
 }
 
 /// The poses of a KITTI pose file; the map frame is its frame-0 frame.
@@ -317,7 +351,7 @@ pub fn from_poses(poses: &[Pose], source: &str) -> Trajectory {
             push(&mut path, g.x + fwd.x / n * d, g.z + fwd.z / n * d, g.y);
         }
     }
-    Trajectory { map_poses: poses.to_vec(), path, source: source.to_string() }
+    Trajectory { map_poses: poses.to_vec(), path, source: source.to_string(), terrain: None }
 }
 
 /// Revisits: for every frame j, the earliest-best frame i at least
