@@ -7,8 +7,11 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use super::connectivity::unanchored_component;
-use super::g2o::{G2oFile, VERTEX_TAG};
-use super::information::{g2o_information_matrix, numbers_from_pose, pose_from_numbers, tangent_information, InfoConvention};
+use super::g2o::{EdgeRecord, FixRecord, G2oFile, VertexRecord, VERTEX_TAG};
+use super::information::{
+    g2o_information, g2o_information_matrix, numbers_from_pose, pose_from_numbers, tangent_information, upper_triangle,
+    InfoConvention,
+};
 use crate::lie::Pose;
 
 /// A relative-pose measurement `Z ~ T_from^-1 T_to`, information on `[rho; phi]`
@@ -108,6 +111,35 @@ impl PoseGraph {
             );
         }
         Ok(graph)
+    }
+
+    /// Records for a graph made in code (vertex `ids`, FIX for fixed vertices).
+    pub fn to_new_g2o(&self, convention: InfoConvention) -> G2oFile {
+        let vertices = self
+            .ids
+            .iter()
+            .zip(&self.poses)
+            .map(|(&id, pose)| VertexRecord { id, pose: numbers_from_pose(pose), line: 0 })
+            .collect();
+        let fixed = self
+            .ids
+            .iter()
+            .zip(&self.fixed)
+            .filter(|(_, f)| **f)
+            .map(|(&id, _)| FixRecord { id, line: 0 })
+            .collect();
+        let edges = self
+            .edges
+            .iter()
+            .map(|e| EdgeRecord {
+                from: self.ids[e.from],
+                to: self.ids[e.to],
+                measurement: numbers_from_pose(&e.measurement),
+                information: upper_triangle(&g2o_information(&e.information, convention)),
+                line: 0,
+            })
+            .collect();
+        G2oFile { vertices, edges, fixed }
     }
 
     /// The file's records with the vertices replaced by this graph's poses.

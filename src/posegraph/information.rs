@@ -52,6 +52,28 @@ pub fn tangent_information(omega: &Matrix6<f64>, convention: InfoConvention) -> 
     }
 }
 
+/// Inverse of [`tangent_information`]: the g2o information that reads back as `lambda`.
+pub fn g2o_information(lambda: &Matrix6<f64>, convention: InfoConvention) -> Matrix6<f64> {
+    match convention {
+        InfoConvention::G2o => {
+            let d_inv = Matrix6::from_diagonal(&nalgebra::Vector6::new(1.0, 1.0, 1.0, 2.0, 2.0, 2.0));
+            d_inv * lambda * d_inv
+        }
+        InfoConvention::Gtsam => *lambda,
+    }
+}
+
+/// The 21 upper-triangle numbers of a symmetric 6x6 (its upper triangle is read).
+pub fn upper_triangle(m: &Matrix6<f64>) -> [f64; 21] {
+    let mut out = [0.0; 21];
+    for r in 0..6 {
+        for c in r..6 {
+            out[upper_triangle_index(r, c)] = m[(r, c)];
+        }
+    }
+    out
+}
+
 /// The pose of `x y z qx qy qz qw`; `None` when the quaternion has no length
 /// (any other quaternion is normalised, as g2o does).
 pub fn pose_from_numbers(n: &PoseNumbers) -> Option<Pose> {

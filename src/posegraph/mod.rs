@@ -12,6 +12,7 @@ pub mod normal_equations;
 pub mod residual;
 pub mod robust;
 pub mod solver;
+pub mod synthetic;
 
 pub use graph::{Edge, PoseGraph};
 pub use information::InfoConvention;

@@ -4,10 +4,12 @@
 //! numbers into a fixed array and refactorises numerically.
 
 use anyhow::{anyhow, Result};
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
-use faer::{Mat, Side};
+use faer::{Conj, Mat, Side};
 use nalgebra::{Matrix6, Vector6};
 
 use super::graph::PoseGraph;
@@ -28,9 +30,41 @@ pub struct NormalEquations {
     pub n_free: usize,
     col_ptr: Vec<usize>,
     edge_slots: Vec<EdgeSlots>,
+    /// `H` (lower triangle).
     matrix: SparseColMat<usize, f64>,
-    symbolic: SymbolicLlt<usize>,
+    /// `H` plus the damping of the current trial step.
+    damped: SparseColMat<usize, f64>,
+    symbolic: SymbolicCholesky<usize>,
+    /// Numeric factor and workspaces, kept across iterations.
+    factor: Vec<f64>,
+    factor_workspace: MemBuffer,
+    solve_workspace: MemBuffer,
     pub gradient: Vec<f64>,
+}
+
+/// A fill-reducing ordering of the 6x6 blocks (AMD on the vertex graph, which
+/// is 36 times smaller than the scalar pattern), expanded to scalars so that
+/// each pose's six unknowns stay together.
+fn block_ordering(n_blocks: usize, below: &[Vec<usize>]) -> Result<(Vec<usize>, Vec<usize>)> {
+    let mut col_ptr = Vec::with_capacity(n_blocks + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for (c, list) in below.iter().enumerate() {
+        row_idx.push(c);
+        row_idx.extend_from_slice(list);
+        col_ptr.push(row_idx.len());
+    }
+    let nnz = row_idx.len();
+    let pattern = SymbolicSparseColMat::new_checked(n_blocks, n_blocks, col_ptr, None, row_idx);
+    let mut perm = vec![0usize; n_blocks];
+    let mut perm_inv = vec![0usize; n_blocks];
+    let mut buf = MemBuffer::try_new(amd::order_scratch::<usize>(n_blocks, nnz))
+        .map_err(|_| anyhow!("out of memory for the ordering"))?;
+    amd::order(&mut perm, &mut perm_inv, pattern.as_ref(), Default::default(), MemStack::new(&mut buf))
+        .map_err(|e| anyhow!("fill-reducing ordering failed: {:?}", e))?;
+    let fwd = (0..6 * n_blocks).map(|i| 6 * perm[i / 6] + i % 6).collect();
+    let inv = (0..6 * n_blocks).map(|i| 6 * perm_inv[i / 6] + i % 6).collect();
+    Ok((fwd, inv))
 }
 
 impl NormalEquations {
@@ -93,10 +127,31 @@ impl NormalEquations {
             .collect();
         let nnz = row_idx.len();
         let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
-        let symbolic = SymbolicLlt::try_new(pattern.as_ref(), Side::Lower)
+        let (fwd, inv) = block_ordering(n_free, &below)?;
+        let ordering = SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, n));
+        let symbolic = factorize_symbolic_cholesky(pattern.as_ref(), Side::Lower, ordering, Default::default())
             .map_err(|e| anyhow!("sparse symbolic factorisation failed: {:?}", e))?;
-        let matrix = SparseColMat::new(pattern, vec![0.0; nnz]);
-        Ok(Self { free_index, n_free, col_ptr, edge_slots, matrix, symbolic, gradient: vec![0.0; n] })
+        let par = faer::get_global_parallelism();
+        let factor_workspace = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+            .map_err(|_| anyhow!("out of memory for the factorisation workspace"))?;
+        let solve_workspace = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(1, par))
+            .map_err(|_| anyhow!("out of memory for the solve workspace"))?;
+        let factor = vec![0.0; symbolic.len_val()];
+        let matrix = SparseColMat::new(pattern.clone(), vec![0.0; nnz]);
+        let damped = SparseColMat::new(pattern, vec![0.0; nnz]);
+        Ok(Self {
+            free_index,
+            n_free,
+            col_ptr,
+            edge_slots,
+            matrix,
+            damped,
+            symbolic,
+            factor,
+            factor_workspace,
+            solve_workspace,
+            gradient: vec![0.0; n],
+        })
     }
 
     pub fn dim(&self) -> usize {
@@ -108,30 +163,34 @@ impl NormalEquations {
         self.gradient.iter_mut().for_each(|v| *v = 0.0);
     }
 
-    /// Adds one edge with residual Jacobians `-J` (for `from`) and `J` (for `to`):
-    /// `h = J^T W J` and `b = J^T W e` (both computed by the caller).
-    pub fn add_edge(&mut self, edge: usize, h: &Matrix6<f64>, b: &Vector6<f64>) {
+    /// Adds one edge whose residual `e` (weight `W`) has Jacobians `j_from`
+    /// and `j_to`: `J^T W J` into the blocks and `J^T W e` into the gradient.
+    pub fn add_edge(&mut self, edge: usize, w: &Matrix6<f64>, e: &Vector6<f64>, j_from: &Matrix6<f64>, j_to: &Matrix6<f64>) {
         let slots = self.edge_slots[edge];
+        let wt_from = j_from.transpose() * w;
+        let wt_to = j_to.transpose() * w;
         if let Some(f) = slots.from {
-            self.add_diagonal_block(f, h);
+            self.add_diagonal_block(f, &(wt_from * j_from));
+            let b = wt_from * e;
             for a in 0..6 {
-                self.gradient[6 * f + a] -= b[a];
+                self.gradient[6 * f + a] += b[a];
             }
         }
         if let Some(t) = slots.to {
-            self.add_diagonal_block(t, h);
+            self.add_diagonal_block(t, &(wt_to * j_to));
+            let b = wt_to * e;
             for a in 0..6 {
                 self.gradient[6 * t + a] += b[a];
             }
         }
-        if let Some((lo, _hi, m)) = slots.off_diagonal {
-            // Block (hi, lo) = J_hi^T W J_lo = -h; h is symmetric, so the
-            // transpose needs no care.
+        if let Some((lo, hi, m)) = slots.off_diagonal {
+            // Block (row hi, column lo) = J_hi^T W J_lo.
+            let block = if Some(hi) == slots.to { wt_to * j_from } else { wt_from * j_to };
             let vals = self.matrix.val_mut();
             for k in 0..6 {
                 let base = self.col_ptr[6 * lo + k] + (6 - k) + 6 * m;
                 for a in 0..6 {
-                    vals[base + a] -= h[(a, k)];
+                    vals[base + a] += block[(a, k)];
                 }
             }
         }
@@ -155,18 +214,34 @@ impl NormalEquations {
 
     /// Solves `(H + diag(damping)) delta = -g`; `None` when the damped matrix
     /// is not positive definite (the caller raises the damping).
-    pub fn solve_damped(&self, damping: &[f64]) -> Option<Vec<f64>> {
-        let mut damped = self.matrix.clone();
+    pub fn solve_damped(&mut self, damping: &[f64]) -> Option<Vec<f64>> {
         {
-            let vals = damped.val_mut();
+            let vals = self.damped.val_mut();
+            vals.copy_from_slice(self.matrix.val());
             for (j, d) in damping.iter().enumerate() {
                 vals[self.col_ptr[j]] += d;
             }
         }
-        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), damped.as_ref(), Side::Lower).ok()?;
+        let par = faer::get_global_parallelism();
+        self.symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut self.factor,
+                self.damped.as_ref(),
+                Side::Lower,
+                Default::default(),
+                par,
+                MemStack::new(&mut self.factor_workspace),
+                Default::default(),
+            )
+            .ok()?;
         let n = self.dim();
         let mut rhs = Mat::<f64>::from_fn(n, 1, |i, _| -self.gradient[i]);
-        llt.solve_in_place(rhs.as_mut());
+        LltRef::new(&self.symbolic, &self.factor).solve_in_place_with_conj(
+            Conj::No,
+            rhs.as_mut(),
+            par,
+            MemStack::new(&mut self.solve_workspace),
+        );
         let delta: Vec<f64> = (0..n).map(|i| rhs[(i, 0)]).collect();
         if delta.iter().all(|v| v.is_finite()) {
             Some(delta)

@@ -1,10 +1,21 @@
-//! The edge residual and its Jacobians under left perturbations
-//! `T <- exp(delta^) T` of the two poses.
+//! The edge residual and its Jacobians under right (body-frame)
+//! perturbations `T <- T exp(delta^)` of the two poses.
 //!
-//! With `A = Z^-1 T_i^-1` and `E = A T_j`, the residual is `e = log(E)`.
-//! Perturbing `T_j` gives `A exp(d^) T_j = exp((Ad(A) d)^) E`, perturbing `T_i`
-//! gives `exp((-Ad(A) d)^) E`, and `log(exp(u^) E) = e + J_l(e)^-1 u + O(u^2)`, so
-//! `de/d(delta_j) = J_l(e)^-1 Ad(A) = -de/d(delta_i)`.
+//! The solver updates poses on the right although the crate's uncertainty
+//! convention is a left perturbation: a left update rotates a pose about the
+//! world origin, so far from the origin a small rotation comes with a large
+//! translation (the lever arm), the residuals are far more nonlinear in the
+//! update, and Gauss-Newton converges only linearly (sphere2500: 11
+//! iterations instead of 6). The optimum is the same either way.
+//!
+//! With `E = Z^-1 T_i^-1 T_j` and `e = log(E)`: perturbing `T_j` gives
+//! `E exp(d^)`; perturbing `T_i` gives `Z^-1 exp(-d^) T_i^-1 T_j = E exp((-Ad(T_j^-1 T_i) d)^)`;
+//! and `log(E exp(u^)) = e + J_r(e)^-1 u + O(u^2)` with `J_r(e) = J_l(-e)`. So
+//!
+//! ```text
+//! de/d(delta_j) =  J_r(e)^-1
+//! de/d(delta_i) = -J_r(e)^-1 Ad(T_j^-1 T_i)
+//! ```
 
 use crate::lie::{se3, Pose};
 use nalgebra::{Matrix6, Vector6};
@@ -14,10 +25,15 @@ pub fn edge_residual(t_i: &Pose, t_j: &Pose, z_inv: &Pose) -> Vector6<f64> {
     se3::log(&(z_inv * &(t_i.inverse() * *t_j)))
 }
 
-/// The residual and `de/d(delta_j)` (the Jacobian for `T_i` is its negative).
-pub fn edge_residual_and_jacobian(t_i: &Pose, t_j: &Pose, z_inv: &Pose) -> (Vector6<f64>, Matrix6<f64>) {
-    let a = z_inv * &t_i.inverse();
-    let e = se3::log(&(a * *t_j));
-    let jac = se3::left_jacobian_inv(&e) * a.adjoint();
-    (e, jac)
+/// The residual with its Jacobians for `T_i` and for `T_j`.
+pub fn edge_residual_and_jacobians(t_i: &Pose, t_j: &Pose, z_inv: &Pose) -> (Vector6<f64>, Matrix6<f64>, Matrix6<f64>) {
+    let e = edge_residual(t_i, t_j, z_inv);
+    let jr_inv = se3::left_jacobian_inv(&(-e));
+    let j_i = -(jr_inv * (t_j.inverse() * *t_i).adjoint());
+    (e, j_i, jr_inv)
+}
+
+/// `T exp(delta^)`: the update the solver applies.
+pub fn retract(t: &Pose, delta: &Vector6<f64>) -> Pose {
+    t * &se3::exp(delta)
 }

@@ -1,7 +1,7 @@
-//! Levenberg-Marquardt on SE(3) with left updates `T <- exp(delta^) T`,
-//! Marquardt's diagonal scaling and Nielsen's damping schedule; one symbolic
-//! sparse Cholesky for the whole solve, one numeric factorisation per trial
-//! step.
+//! Levenberg-Marquardt on SE(3) with body-frame updates `T <- T exp(delta^)`
+//! (why: [`super::residual`]), damping `H + lambda I` on Nielsen's gain-ratio
+//! schedule (at most a tenfold decrease per accepted step); one symbolic
+//! sparse Cholesky for the whole solve, one numeric factorisation per trial step.
 
 use anyhow::Result;
 use nalgebra::Vector6;
@@ -9,9 +9,9 @@ use std::time::{Duration, Instant};
 
 use super::graph::PoseGraph;
 use super::normal_equations::NormalEquations;
-use super::residual::{edge_residual, edge_residual_and_jacobian};
+use super::residual::{edge_residual, edge_residual_and_jacobians, retract};
 use super::robust::RobustKernel;
-use crate::lie::{se3, Pose};
+use crate::lie::Pose;
 
 #[derive(Clone, Copy, Debug)]
 pub struct SolverOptions {
@@ -20,7 +20,7 @@ pub struct SolverOptions {
     /// Stop when an accepted step lowers the cost by less than this fraction.
     pub relative_tolerance: f64,
     pub robust: RobustKernel,
-    /// First damping, relative to the diagonal of `H`.
+    /// First damping `lambda` (GTSAM's default).
     pub initial_lambda: f64,
 }
 
@@ -62,19 +62,17 @@ pub fn graph_cost(graph: &PoseGraph, poses: &[Pose], z_inv: &[Pose], robust: &Ro
         .sum()
 }
 
-fn linearize(graph: &PoseGraph, z_inv: &[Pose], robust: &RobustKernel, system: &mut NormalEquations) {
+/// Fills `system` with `H = sum J^T W J` and `g = sum J^T W e` at the current poses.
+pub fn linearize(graph: &PoseGraph, z_inv: &[Pose], robust: &RobustKernel, system: &mut NormalEquations) {
     system.clear();
     for (k, (e, zi)) in graph.edges.iter().zip(z_inv).enumerate() {
         if system.free_index[e.from].is_none() && system.free_index[e.to].is_none() {
             continue;
         }
-        let (r, jac) = edge_residual_and_jacobian(&graph.poses[e.from], &graph.poses[e.to], zi);
+        let (r, j_from, j_to) = edge_residual_and_jacobians(&graph.poses[e.from], &graph.poses[e.to], zi);
         let s = (e.information * r).dot(&r);
         let w = e.information * robust.weight(s);
-        let jt_w = jac.transpose() * w;
-        let h = jt_w * jac;
-        let b = jt_w * r;
-        system.add_edge(k, &h, &b);
+        system.add_edge(k, &w, &r, &j_from, &j_to);
     }
 }
 
@@ -85,7 +83,7 @@ fn updated_poses(poses: &[Pose], free_index: &[Option<usize>], delta: &[f64]) ->
         .map(|(p, f)| match f {
             Some(c) => {
                 let d = Vector6::from_column_slice(&delta[6 * c..6 * c + 6]);
-                se3::exp(&d) * *p
+                retract(p, &d)
             }
             None => *p,
         })
@@ -120,11 +118,11 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
     'outer: while report.iterations < options.max_iterations {
         linearize(graph, &z_inv, &robust, &mut system);
         report.iterations += 1;
-        let diag = system.diagonal();
         loop {
-            // Marquardt scaling, floored so a weakly constrained direction
-            // still gets some damping.
-            let damping: Vec<f64> = diag.iter().map(|d| lambda * d.max(1e-9)).collect();
+            // Levenberg's damping `H + lambda I`: on sphere2500 it reaches
+            // the optimum in fewer steps than Marquardt's `lambda diag(H)`,
+            // which keeps holding back the strongly weighted rotations.
+            let damping = vec![lambda; system.dim()];
             let Some(delta) = system.solve_damped(&damping) else {
                 lambda *= nu;
                 nu *= 2.0;
@@ -152,7 +150,7 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
                 graph.poses = candidate;
                 let relative = actual / cost;
                 cost = new_cost;
-                lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * ratio - 1.0).powi(3));
+                lambda *= (1.0f64 / 10.0).max(1.0 - (2.0 * ratio - 1.0).powi(3));
                 nu = 2.0;
                 if relative < options.relative_tolerance {
                     report.converged = true;
