@@ -111,10 +111,10 @@ def main():
         for name, fn in rows.items():
             runs[name].append(fn())
 
-    import gtsam
+    from importlib.metadata import version
 
     print(f"sphere2500: {g2o_path}")
-    print(f"GTSAM {getattr(gtsam, '__version__', '?')}, numpy {np.__version__}, {os.cpu_count()} CPUs, "
+    print(f"GTSAM {version('gtsam')}, numpy {np.__version__}, {os.cpu_count()} CPUs, "
           f"median of {args.repeats} alternating runs")
     print()
     print("| solver | initial cost | final cost | iterations | solve time (s) | ATE vs GT (m, rigid-aligned) |")

@@ -206,12 +206,6 @@ impl NormalEquations {
         }
     }
 
-    /// The diagonal of `H`.
-    pub fn diagonal(&self) -> Vec<f64> {
-        let vals = self.matrix.val();
-        (0..self.dim()).map(|j| vals[self.col_ptr[j]]).collect()
-    }
-
     /// Solves `(H + diag(damping)) delta = -g`; `None` when the damped matrix
     /// is not positive definite (the caller raises the damping).
     pub fn solve_damped(&mut self, damping: &[f64]) -> Option<Vec<f64>> {
