@@ -59,7 +59,8 @@ fn malformed_lines_name_the_line_and_field() {
     assert_error(&format!("{V0}\nVERTEX_SE2 1 0 0 0\n"), "bad.g2o:2", "unsupported record type");
     assert_error(&format!("{V0}\nFIX\n"), "bad.g2o:2", "at least one");
     assert_error(&format!("{V0}\n{V1}\nFIX 4\n{}\n", edge(0, 1, INFO)), "bad.g2o:3", "vertex 4");
-    assert_error(&format!("{V0}\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 0\n"), "bad.g2o:2", "zero quaternion");
+    assert_error(&format!("{V0}\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 0\n"), "bad.g2o:2", "zero (or overflowing) quaternion");
+    assert_error(&format!("{V0}\nVERTEX_SE3:QUAT 1 1 0 0 1e300 1e300 0 1\n"), "bad.g2o:2", "zero (or overflowing) quaternion");
     assert_error(&format!("{V0}\n{V1}\n{}\n", edge(1, 1, INFO)), "bad.g2o:3", "itself");
     assert_error("# nothing here\n", "bad.g2o", "no VERTEX_SE3:QUAT");
 }
@@ -77,7 +78,12 @@ fn disconnected_graph_names_a_vertex_line() {
     let text = format!("{V0}\n{V1}\n{V2}\n{}\n", edge(0, 1, INFO));
     assert_error(&text, "bad.g2o:3", "not connected");
     // Fixing a vertex of the other part makes the same graph solvable.
-    load(&format!("{text}FIX 0 2\n")).unwrap();
+    let mut g = load(&format!("{text}FIX 0 2\n")).unwrap();
+    uvo::posegraph::optimize(&mut g, &Default::default()).unwrap();
+    // All vertices fixed: nothing to solve, and no failure.
+    let mut g = load(&format!("{text}FIX 0 1 2\n")).unwrap();
+    let report = uvo::posegraph::optimize(&mut g, &Default::default()).unwrap();
+    assert_eq!(report.iterations, 0);
 }
 
 #[test]

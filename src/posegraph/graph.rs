@@ -63,7 +63,7 @@ impl PoseGraph {
                 bail!("{}:{}: vertex id {} is already defined at line {}", p, v.line, v.id, vertex_line[k]);
             }
             let Some(pose) = pose_from_numbers(&v.pose) else {
-                bail!("{}:{}: vertex {} has a zero quaternion", p, v.line, v.id);
+                bail!("{}:{}: vertex {} has a zero (or overflowing) quaternion", p, v.line, v.id);
             };
             index_of.insert(v.id, graph.ids.len());
             graph.ids.push(v.id);
@@ -92,7 +92,7 @@ impl PoseGraph {
                 bail!("{}:{}: edge joins vertex {} to itself", p, e.line, e.from);
             }
             let Some(measurement) = pose_from_numbers(&e.measurement) else {
-                bail!("{}:{}: edge {} -> {} has a zero quaternion", p, e.line, e.from, e.to);
+                bail!("{}:{}: edge {} -> {} has a zero (or overflowing) quaternion", p, e.line, e.from, e.to);
             };
             let omega = g2o_information_matrix(&e.information);
             if let Some(why) = information_problem(&omega) {

@@ -74,12 +74,12 @@ pub fn upper_triangle(m: &Matrix6<f64>) -> [f64; 21] {
     out
 }
 
-/// The pose of `x y z qx qy qz qw`; `None` when the quaternion has no length
-/// (any other quaternion is normalised, as g2o does).
+/// The pose of `x y z qx qy qz qw`; `None` when the quaternion's length is
+/// zero or overflows (any other quaternion is normalised, as g2o does).
 pub fn pose_from_numbers(n: &PoseNumbers) -> Option<Pose> {
     let q = Quaternion::new(n[6], n[3], n[4], n[5]);
     let norm = q.norm();
-    if !(norm > 1e-12) {
+    if !(norm > 1e-12 && norm.is_finite()) {
         return None;
     }
     let r: Matrix3<f64> = UnitQuaternion::from_quaternion(q).to_rotation_matrix().into_inner();

@@ -105,13 +105,13 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
         stop_reason: String::new(),
         time: Duration::ZERO,
     };
-    let mut system = NormalEquations::new(graph)?;
-    if system.n_free == 0 || graph.edges.is_empty() {
+    if graph.fixed.iter().all(|f| *f) || graph.edges.is_empty() {
         report.converged = true;
         report.stop_reason = "nothing to optimise".into();
         report.time = start.elapsed();
         return Ok(report);
     }
+    let mut system = NormalEquations::new(graph)?;
     let mut cost = initial_cost;
     let mut lambda = options.initial_lambda;
     let mut nu = 2.0;
