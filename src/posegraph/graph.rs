@@ -7,8 +7,11 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use super::connectivity::unanchored_component;
-use super::g2o::{G2oFile, VERTEX_TAG};
-use super::information::{g2o_information_matrix, numbers_from_pose, pose_from_numbers, tangent_information, InfoConvention};
+use super::g2o::{EdgeRecord, FixRecord, G2oFile, VertexRecord, VERTEX_TAG};
+use super::information::{
+    g2o_information, g2o_information_matrix, numbers_from_pose, pose_from_numbers, tangent_information, upper_triangle,
+    InfoConvention,
+};
 use crate::lie::Pose;
 
 /// A relative-pose measurement `Z ~ T_from^-1 T_to`, information on `[rho; phi]`
@@ -60,7 +63,7 @@ impl PoseGraph {
                 bail!("{}:{}: vertex id {} is already defined at line {}", p, v.line, v.id, vertex_line[k]);
             }
             let Some(pose) = pose_from_numbers(&v.pose) else {
-                bail!("{}:{}: vertex {} has a zero quaternion", p, v.line, v.id);
+                bail!("{}:{}: vertex {} has a zero (or overflowing) quaternion", p, v.line, v.id);
             };
             index_of.insert(v.id, graph.ids.len());
             graph.ids.push(v.id);
@@ -89,7 +92,7 @@ impl PoseGraph {
                 bail!("{}:{}: edge joins vertex {} to itself", p, e.line, e.from);
             }
             let Some(measurement) = pose_from_numbers(&e.measurement) else {
-                bail!("{}:{}: edge {} -> {} has a zero quaternion", p, e.line, e.from, e.to);
+                bail!("{}:{}: edge {} -> {} has a zero (or overflowing) quaternion", p, e.line, e.from, e.to);
             };
             let omega = g2o_information_matrix(&e.information);
             if let Some(why) = information_problem(&omega) {
@@ -108,6 +111,35 @@ impl PoseGraph {
             );
         }
         Ok(graph)
+    }
+
+    /// Records for a graph made in code (vertex `ids`, FIX for fixed vertices).
+    pub fn to_new_g2o(&self, convention: InfoConvention) -> G2oFile {
+        let vertices = self
+            .ids
+            .iter()
+            .zip(&self.poses)
+            .map(|(&id, pose)| VertexRecord { id, pose: numbers_from_pose(pose), line: 0 })
+            .collect();
+        let fixed = self
+            .ids
+            .iter()
+            .zip(&self.fixed)
+            .filter(|(_, f)| **f)
+            .map(|(&id, _)| FixRecord { id, line: 0 })
+            .collect();
+        let edges = self
+            .edges
+            .iter()
+            .map(|e| EdgeRecord {
+                from: self.ids[e.from],
+                to: self.ids[e.to],
+                measurement: numbers_from_pose(&e.measurement),
+                information: upper_triangle(&g2o_information(&e.information, convention)),
+                line: 0,
+            })
+            .collect();
+        G2oFile { vertices, edges, fixed }
     }
 
     /// The file's records with the vertices replaced by this graph's poses.
