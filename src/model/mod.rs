@@ -11,3 +11,6 @@ pub mod tensor_file;
 pub use checkpoint::Checkpoint;
 pub use params::{HostTensor, Parameters};
 pub mod flownets;
+pub mod layers;
+pub mod executor;
+pub mod network;

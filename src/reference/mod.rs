@@ -8,3 +8,4 @@ pub mod reduce;
 pub mod lstm;
 pub mod optim;
 pub mod conv2d;
+pub mod network;

@@ -1,0 +1,229 @@
+//! The UVO network assembled on the graph (spec "Network"): frame pairs ->
+//! nine convolutions with LeakyReLU(0.1) -> global average pooling per step
+//! -> an LSTM of `lstm_layers` layers -> fc1 -> LeakyReLU -> fc2, 12 numbers
+//! per step. Dropout (when the config enables it) acts on the input of each
+//! LSTM layer and of fc1.
+//!
+//! [`Network`] binds the recorded graph to GPU buffers ([`Executor`]): write
+//! images, run the forward, read the `[B, T, 12]` outputs; write the
+//! gradient of the outputs, run the backward (and an optimizer step in the
+//! same submit). The LSTM state starts at zero unless carried in.
+
+use super::config::{NetworkConfig, CONV_LAYERS, OUTPUT_WIDTH};
+use super::executor::Executor;
+use super::layers::{ConvLeaky, FramePairs, Reshape};
+use super::params::{param_specs, HostTensor, Parameters};
+use super::checkpoint::Checkpoint;
+use crate::gpu::{Dispatch, Gpu};
+use crate::graph::{Graph, TensorId};
+use crate::ops::dropout::Dropout;
+use crate::ops::lstm::Lstm;
+use crate::ops::optim::{Optimizer, OptimizerSettings};
+use anyhow::{bail, Context, Result};
+use std::sync::Arc;
+
+/// The tape of the network for a fixed batch and sequence length.
+pub struct NetworkGraph {
+    pub graph: Graph,
+    /// `[B, T+1, 3, H, W]`
+    pub images: TensorId,
+    /// `[B, T, 12]`
+    pub outputs: TensorId,
+    /// Per LSTM layer: initial and final state `[B, H]`.
+    pub h0: Vec<TensorId>,
+    pub c0: Vec<TensorId>,
+    pub h_last: Vec<TensorId>,
+    pub c_last: Vec<TensorId>,
+    /// `[1]`, present when dropout is on.
+    pub dropout_seed: Option<TensorId>,
+    /// Parameters in checkpoint order, with their names.
+    pub params: Vec<(String, TensorId)>,
+}
+
+impl NetworkGraph {
+    /// `dropout`: record the dropout ops (training, or MC dropout at inference).
+    pub fn build(cfg: &NetworkConfig, batch: usize, steps: usize, dropout: bool) -> Result<Self> {
+        cfg.validate()?;
+        if batch == 0 || steps == 0 {
+            bail!("network needs batch >= 1 and steps >= 1, got batch {batch}, steps {steps}");
+        }
+        let mut g = Graph::new();
+        let params: Vec<(String, TensorId)> = param_specs(cfg).into_iter().map(|s| (s.name.clone(), g.parameter(&s.name, &s.shape))).collect();
+        let p = |name: &str| params.iter().find(|(n, _)| n == name).map(|(_, t)| *t).expect("parameter of the config");
+        let images = g.input("images", &[batch, steps + 1, 3, cfg.image_height, cfg.image_width]);
+        let use_dropout = dropout && cfg.dropout > 0.0;
+        let dropout_seed = use_dropout.then(|| g.input("dropout_seed", &[1]));
+        let drop = |g: &mut Graph, x: TensorId| -> Result<TensorId> {
+            match dropout_seed {
+                Some(seed) => g.apply1(Dropout::new(cfg.dropout)?, &[x, seed]),
+                None => Ok(x),
+            }
+        };
+        let mut x = g.apply1(FramePairs, &[images])?;
+        for &(layer, k, stride) in CONV_LAYERS.iter() {
+            x = g.apply1(ConvLeaky { stride, padding: k / 2 }, &[x, p(&format!("encoder.{layer}.weight")), p(&format!("encoder.{layer}.bias"))])?;
+        }
+        let pooled = g.global_avg_pool(x)?;
+        let mut seq = g.apply1(Reshape(vec![batch, steps, cfg.feature_width()]), &[pooled])?;
+        let h = cfg.lstm_hidden;
+        let (mut h0, mut c0, mut h_last, mut c_last) = (vec![], vec![], vec![], vec![]);
+        for l in 0..cfg.lstm_layers {
+            seq = drop(&mut g, seq)?;
+            let hi = g.input(&format!("h0_l{l}"), &[batch, h]);
+            let ci = g.input(&format!("c0_l{l}"), &[batch, h]);
+            let names = ["weight_ih", "weight_hh", "bias_ih", "bias_hh"].map(|n| p(&format!("lstm.{n}_l{l}")));
+            let outs = g.apply(Lstm, &[seq, names[0], names[1], names[2], names[3], hi, ci])?;
+            seq = outs[0];
+            h0.push(hi);
+            c0.push(ci);
+            h_last.push(outs[1]);
+            c_last.push(outs[2]);
+        }
+        let flat = g.apply1(Reshape(vec![batch * steps, h]), &[seq])?;
+        let flat = drop(&mut g, flat)?;
+        let fc1 = g.linear(flat, p("head.fc1.weight"), p("head.fc1.bias"))?;
+        let act = g.leaky_relu(fc1)?;
+        let fc2 = g.linear(act, p("head.fc2.weight"), p("head.fc2.bias"))?;
+        let outputs = g.apply1(Reshape(vec![batch, steps, OUTPUT_WIDTH]), &[fc2])?;
+        Ok(Self { graph: g, images, outputs, h0, c0, h_last, c_last, dropout_seed, params })
+    }
+}
+
+/// Options of a [`Network`] instance.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NetworkOptions {
+    /// Record the backward (gradients of every parameter).
+    pub backward: bool,
+    /// Apply dropout (training, or Monte Carlo dropout at inference).
+    pub dropout: bool,
+}
+
+/// The network on the GPU for a fixed batch and sequence length.
+pub struct Network {
+    pub config: NetworkConfig,
+    pub batch: usize,
+    pub steps: usize,
+    gpu: Arc<Gpu>,
+    pub graph: NetworkGraph,
+    exec: Executor,
+    optimizer: Option<Optimizer>,
+}
+
+impl Network {
+    pub fn new(gpu: &Arc<Gpu>, config: &NetworkConfig, batch: usize, steps: usize, options: NetworkOptions) -> Result<Self> {
+        let graph = NetworkGraph::build(config, batch, steps, options.dropout)?;
+        let seeds = if options.backward { vec![graph.outputs] } else { vec![] };
+        let exec = Executor::new(gpu, &graph.graph, &seeds)?;
+        Ok(Self { config: config.clone(), batch, steps, gpu: gpu.clone(), graph, exec, optimizer: None })
+    }
+
+    /// Uploads parameters (their config must equal the network's).
+    pub fn set_parameters(&self, params: &Parameters) -> Result<()> {
+        if params.config != self.config {
+            bail!("parameters belong to another network config");
+        }
+        for ((name, t), host) in self.graph.params.iter().zip(&params.tensors) {
+            self.exec.value(*t).write(&self.gpu, &host.data).with_context(|| format!("parameter {name}"))?;
+        }
+        Ok(())
+    }
+
+    fn read_named(&self, pick: impl Fn(TensorId) -> Result<Vec<f32>>) -> Result<Parameters> {
+        let mut tensors = Vec::new();
+        for (name, t) in &self.graph.params {
+            let shape = self.graph.graph.shape(*t).to_vec();
+            tensors.push(HostTensor::new(shape, pick(*t).with_context(|| format!("reading {name}"))?));
+        }
+        Ok(Parameters { config: self.config.clone(), names: self.graph.params.iter().map(|(n, _)| n.clone()).collect(), tensors })
+    }
+
+    pub fn parameters(&self) -> Result<Parameters> {
+        self.read_named(|t| self.exec.value(t).download(&self.gpu))
+    }
+
+    /// Gradients of the last backward, one per parameter, under the parameter names.
+    pub fn gradients(&self) -> Result<Parameters> {
+        self.read_named(|t| self.exec.grad(t).context("network built without backward")?.download(&self.gpu))
+    }
+
+    pub fn write_images(&self, images: &[f32]) -> Result<()> {
+        self.exec.value(self.graph.images).write(&self.gpu, images).context("images")
+    }
+
+    /// Sets the seed of the dropout masks (a new one per step or MC sample).
+    pub fn set_dropout_seed(&self, seed: u32) -> Result<()> {
+        match self.graph.dropout_seed {
+            Some(t) => self.exec.value(t).write(&self.gpu, &[(seed % (1 << 24)) as f32]),
+            None => Ok(()),
+        }
+    }
+
+    /// Initial LSTM state per layer (zeros unless written).
+    pub fn write_initial_state(&self, layer: usize, h: &[f32], c: &[f32]) -> Result<()> {
+        self.exec.value(self.graph.h0[layer]).write(&self.gpu, h)?;
+        self.exec.value(self.graph.c0[layer]).write(&self.gpu, c)
+    }
+
+    pub fn final_state(&self, layer: usize) -> Result<(Vec<f32>, Vec<f32>)> {
+        Ok((self.exec.value(self.graph.h_last[layer]).download(&self.gpu)?, self.exec.value(self.graph.c_last[layer]).download(&self.gpu)?))
+    }
+
+    pub fn forward_dispatches(&self) -> &[Dispatch] {
+        self.exec.forward_dispatches()
+    }
+
+    pub fn forward(&self) -> Result<()> {
+        self.gpu.run(self.exec.forward_dispatches())
+    }
+
+    pub fn outputs(&self) -> Result<Vec<f32>> {
+        self.exec.value(self.graph.outputs).download(&self.gpu)
+    }
+
+    /// Writes dL/d(outputs) `[B, T, 12]`, the seed of the backward.
+    pub fn write_grad_outputs(&self, grad: &[f32]) -> Result<()> {
+        self.exec.grad(self.graph.outputs).context("network built without backward")?.write(&self.gpu, grad)
+    }
+
+    pub fn backward(&self) -> Result<()> {
+        self.gpu.run(self.exec.backward_dispatches())
+    }
+
+    /// Binds an optimizer to the parameters and their gradients (state at zero).
+    pub fn attach_optimizer(&mut self, settings: OptimizerSettings) -> Result<()> {
+        let params: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.value(*t)).collect();
+        let grads: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.grad(*t).context("network built without backward")).collect::<Result<_>>()?;
+        self.optimizer = Some(Optimizer::new(&self.gpu, settings, &params, &grads)?);
+        Ok(())
+    }
+
+    pub fn optimizer(&self) -> Option<&Optimizer> {
+        self.optimizer.as_ref()
+    }
+
+    /// Backward and optimizer update in one submit (after `forward` and
+    /// `write_grad_outputs`).
+    pub fn backward_and_update(&self) -> Result<()> {
+        let opt = self.optimizer.as_ref().context("no optimizer attached")?;
+        let list: Vec<Dispatch> = self.exec.backward_dispatches().iter().chain(opt.step_dispatches()).cloned().collect();
+        self.gpu.run(&list)
+    }
+
+    /// Parameters and optimizer state as a checkpoint.
+    pub fn checkpoint(&self) -> Result<Checkpoint> {
+        let optimizer = match &self.optimizer {
+            Some(o) => Some(o.state(&self.gpu)?),
+            None => None,
+        };
+        Ok(Checkpoint { params: self.parameters()?, optimizer })
+    }
+
+    /// Loads a checkpoint's parameters and, if an optimizer is attached, its state.
+    pub fn load_checkpoint(&self, ck: &Checkpoint) -> Result<()> {
+        self.set_parameters(&ck.params)?;
+        if let (Some(opt), Some(state)) = (&self.optimizer, &ck.optimizer) {
+            opt.load_state(&self.gpu, state)?;
+        }
+        Ok(())
+    }
+}
