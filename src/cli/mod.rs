@@ -2,6 +2,7 @@
 
 pub mod info;
 pub mod init;
+pub mod forward;
 
 use clap::{Parser, Subcommand};
 
@@ -18,11 +19,14 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Write a freshly initialised network checkpoint (safetensors, PyTorch names).
     Init(init::InitArgs),
+    /// Run a checkpoint on images from a safetensors file (interop checks), optionally with gradients.
+    Forward(forward::ForwardArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info(a) => info::run(a),
         Command::Init(a) => init::run(a),
+        Command::Forward(a) => forward::run(a),
     }
 }

@@ -14,3 +14,4 @@ pub mod flownets;
 pub mod layers;
 pub mod executor;
 pub mod network;
+pub mod forward_file;
