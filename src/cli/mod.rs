@@ -1,6 +1,7 @@
 //! The `uvo` subcommands, one file each.
 
 pub mod info;
+pub mod loss;
 pub mod propagate;
 
 use clap::{Parser, Subcommand};
@@ -18,11 +19,14 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Propagate relative-pose covariances to global poses (SE(3) compounding).
     Propagate(propagate::PropagateArgs),
+    /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
+    Loss(loss::LossArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Info(a) => info::run(a),
         Command::Propagate(a) => propagate::run(a),
+        Command::Loss(a) => loss::run(a),
     }
 }

@@ -8,3 +8,4 @@ pub mod pool;
 pub mod reduce;
 pub mod sgd;
 pub mod uvo_loss;
+pub mod uvo_loss_file;
