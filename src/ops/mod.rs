@@ -6,6 +6,7 @@ pub mod gemm;
 pub mod launch;
 pub mod pool;
 pub mod reduce;
+pub mod se3;
 pub mod sgd;
 pub mod uvo_loss;
 pub mod uvo_loss_file;
