@@ -172,9 +172,9 @@ def main():
             total, li, lc = loss(kind, o, torch.tensor(gt.astype(np.float64)), 5)
             total.backward()
             g = o.grad.numpy()
-            d_loss = max(abs(float(y[n][0]) - float(v)) for n, v in [("loss", total), ("l_inc", li), ("l_comp", lc)])
+            d_loss = max(abs(float(y[n][0]) - float(v)) for n, v in [("loss", total.detach()), ("l_inc", li.detach()), ("l_comp", lc.detach())])
             d_grad = float(np.abs(y["grad_outputs"] - g).max())
-            print(f"{kind:>12}: torch loss {float(total):.7f} (l_inc {float(li):.7f}, l_comp {float(lc):.7f}); "
+            print(f"{kind:>12}: torch loss {total.item():.7f} (l_inc {li.item():.7f}, l_comp {lc.item():.7f}); "
                   f"max |diff| loss/parts {d_loss:.2e}, grad {d_grad:.2e} (max |grad| {np.abs(g).max():.3e})")
             worst[kind] = (d_loss, d_grad)
     return worst
