@@ -3,6 +3,8 @@
 pub mod info;
 pub mod init;
 pub mod forward;
+pub mod loss;
+pub mod propagate;
 
 use clap::{Parser, Subcommand};
 
@@ -21,6 +23,10 @@ pub enum Command {
     Init(init::InitArgs),
     /// Run a checkpoint on images from a safetensors file (interop checks), optionally with gradients.
     Forward(forward::ForwardArgs),
+    /// Propagate relative-pose covariances to global poses (SE(3) compounding).
+    Propagate(propagate::PropagateArgs),
+    /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
+    Loss(loss::LossArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -28,5 +34,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Info(a) => info::run(a),
         Command::Init(a) => init::run(a),
         Command::Forward(a) => forward::run(a),
+        Command::Propagate(a) => propagate::run(a),
+        Command::Loss(a) => loss::run(a),
     }
 }

@@ -1,8 +1,11 @@
 //! Plain f64 CPU versions of every kernel: the oracle of the tests.
 
+pub mod cholesky;
+pub mod compound_backward;
 pub mod elementwise;
 pub mod finite_diff;
 pub mod gemm;
+pub mod losses;
 pub mod pool;
 pub mod reduce;
 pub mod lstm;
