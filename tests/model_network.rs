@@ -26,7 +26,7 @@ fn micro_network_forward_and_backward_match_reference() {
     let images: Vec<f32> = (0..n_img).map(|_| rng.random_range(-1.0..1.0)).collect();
     let grad_out: Vec<f32> = (0..batch * steps * 12).map(|_| rng.random_range(-1.0..1.0)).collect();
 
-    let net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions { backward: true, dropout: false }).unwrap();
+    let net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions { backward: true, ..Default::default() }).unwrap();
     net.set_parameters(&params).unwrap();
     net.write_images(&images).unwrap();
     net.forward().unwrap();

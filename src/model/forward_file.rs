@@ -49,7 +49,7 @@ pub fn run(checkpoint: &Path, input: &Path, output: &Path, grad: bool) -> Result
         bail!("{}: tensor {IMAGES} holds a non-finite value at flat index {bad}", input.display());
     }
     let gpu = Gpu::shared()?;
-    let net = Network::new(&gpu, cfg, batch, steps, NetworkOptions { backward: grad, dropout: false })?;
+    let net = Network::new(&gpu, cfg, batch, steps, NetworkOptions { backward: grad, ..Default::default() })?;
     net.set_parameters(&ck.params)?;
     net.write_images(&images.data)?;
     net.forward()?;

@@ -19,6 +19,7 @@ use crate::graph::{Graph, TensorId};
 use crate::ops::dropout::Dropout;
 use crate::ops::lstm::Lstm;
 use crate::ops::optim::{Optimizer, OptimizerSettings};
+use crate::ops::uvo_loss::{LossConfig, UvoLoss};
 use anyhow::{bail, Context, Result};
 use std::sync::Arc;
 
@@ -38,11 +39,22 @@ pub struct NetworkGraph {
     pub dropout_seed: Option<TensorId>,
     /// Parameters in checkpoint order, with their names.
     pub params: Vec<(String, TensorId)>,
+    /// With a loss: ground-truth relative poses `[B, T, 4, 4]`, the loss `[1]`
+    /// and its stats `[l_inc, l_comp, nonpd, failed]`.
+    pub loss: Option<LossTensors>,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct LossTensors {
+    pub gt_rel: TensorId,
+    pub loss: TensorId,
+    pub stats: TensorId,
 }
 
 impl NetworkGraph {
     /// `dropout`: record the dropout ops (training, or MC dropout at inference).
-    pub fn build(cfg: &NetworkConfig, batch: usize, steps: usize, dropout: bool) -> Result<Self> {
+    /// `loss`: append the training loss (`ops::uvo_loss`) on the outputs.
+    pub fn build(cfg: &NetworkConfig, batch: usize, steps: usize, dropout: bool, loss: Option<LossConfig>) -> Result<Self> {
         cfg.validate()?;
         if batch == 0 || steps == 0 {
             bail!("network needs batch >= 1 and steps >= 1, got batch {batch}, steps {steps}");
@@ -85,17 +97,28 @@ impl NetworkGraph {
         let act = g.leaky_relu(fc1)?;
         let fc2 = g.linear(act, p("head.fc2.weight"), p("head.fc2.bias"))?;
         let outputs = g.apply1(Reshape(vec![batch, steps, OUTPUT_WIDTH]), &[fc2])?;
-        Ok(Self { graph: g, images, outputs, h0, c0, h_last, c_last, dropout_seed, params })
+        let loss = match loss {
+            Some(cfg) => {
+                let gt_rel = g.input("gt_rel", &[batch, steps, 4, 4]);
+                let outs = g.apply(UvoLoss::new(cfg, batch, steps)?, &[outputs, gt_rel])?;
+                Some(LossTensors { gt_rel, loss: outs[0], stats: outs[1] })
+            }
+            None => None,
+        };
+        Ok(Self { graph: g, images, outputs, h0, c0, h_last, c_last, dropout_seed, params, loss })
     }
 }
 
 /// Options of a [`Network`] instance.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NetworkOptions {
-    /// Record the backward (gradients of every parameter).
+    /// Record the backward (gradients of every parameter), seeded by the
+    /// gradient of the outputs the host writes, or by the loss.
     pub backward: bool,
     /// Apply dropout (training, or Monte Carlo dropout at inference).
     pub dropout: bool,
+    /// Append this loss; with `backward`, the backward starts from it.
+    pub loss: Option<LossConfig>,
 }
 
 /// The network on the GPU for a fixed batch and sequence length.
@@ -111,9 +134,17 @@ pub struct Network {
 
 impl Network {
     pub fn new(gpu: &Arc<Gpu>, config: &NetworkConfig, batch: usize, steps: usize, options: NetworkOptions) -> Result<Self> {
-        let graph = NetworkGraph::build(config, batch, steps, options.dropout)?;
-        let seeds = if options.backward { vec![graph.outputs] } else { vec![] };
+        let graph = NetworkGraph::build(config, batch, steps, options.dropout, options.loss)?;
+        let seeds = match (options.backward, &graph.loss) {
+            (false, _) => vec![],
+            (true, Some(l)) => vec![l.loss, l.stats],
+            (true, None) => vec![graph.outputs],
+        };
         let exec = Executor::new(gpu, &graph.graph, &seeds)?;
+        if let (true, Some(l)) = (options.backward, &graph.loss) {
+            // d loss / d loss; the stats are for logging and get no gradient.
+            exec.grad(l.loss).expect("seeded").write(gpu, &[1.0])?;
+        }
         Ok(Self { config: config.clone(), batch, steps, gpu: gpu.clone(), graph, exec, optimizer: None })
     }
 
@@ -206,6 +237,29 @@ impl Network {
     pub fn backward_and_update(&self) -> Result<()> {
         let opt = self.optimizer.as_ref().context("no optimizer attached")?;
         let list: Vec<Dispatch> = self.exec.backward_dispatches().iter().chain(opt.step_dispatches()).cloned().collect();
+        self.gpu.run(&list)
+    }
+
+    /// Ground-truth relative poses `[B, T, 4, 4]` for the loss.
+    pub fn write_targets(&self, gt_rel: &[f32]) -> Result<()> {
+        let l = self.graph.loss.as_ref().context("network built without a loss")?;
+        self.exec.value(l.gt_rel).write(&self.gpu, gt_rel).context("gt_rel")
+    }
+
+    /// The loss of the last forward and its stats `[l_inc, l_comp, nonpd, failed]`.
+    pub fn loss(&self) -> Result<(f32, Vec<f32>)> {
+        let l = self.graph.loss.as_ref().context("network built without a loss")?;
+        Ok((self.exec.value(l.loss).download(&self.gpu)?[0], self.exec.value(l.stats).download(&self.gpu)?))
+    }
+
+    /// One training step in one submit: forward, loss, backward, optimizer update.
+    pub fn train_step(&self) -> Result<()> {
+        let opt = self.optimizer.as_ref().context("no optimizer attached")?;
+        if self.graph.loss.is_none() {
+            bail!("train_step needs a network built with a loss");
+        }
+        let list: Vec<Dispatch> =
+            self.exec.forward_dispatches().iter().chain(self.exec.backward_dispatches()).chain(opt.step_dispatches()).cloned().collect();
         self.gpu.run(&list)
     }
 
