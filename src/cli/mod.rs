@@ -3,6 +3,7 @@
 pub mod info;
 pub mod init;
 pub mod forward;
+pub mod bench_network;
 pub mod loss;
 pub mod propagate;
 
@@ -23,6 +24,8 @@ pub enum Command {
     Init(init::InitArgs),
     /// Run a checkpoint on images from a safetensors file (interop checks), optionally with gradients.
     Forward(forward::ForwardArgs),
+    /// Time the network's forward and training step per frame pair.
+    BenchNetwork(bench_network::BenchNetworkArgs),
     /// Propagate relative-pose covariances to global poses (SE(3) compounding).
     Propagate(propagate::PropagateArgs),
     /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
@@ -34,6 +37,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Info(a) => info::run(a),
         Command::Init(a) => init::run(a),
         Command::Forward(a) => forward::run(a),
+        Command::BenchNetwork(a) => bench_network::run(a),
         Command::Propagate(a) => propagate::run(a),
         Command::Loss(a) => loss::run(a),
     }

@@ -15,3 +15,4 @@ pub mod layers;
 pub mod executor;
 pub mod network;
 pub mod forward_file;
+pub mod timing;
