@@ -45,3 +45,29 @@ fn micro_network_forward_and_backward_match_reference() {
     // Parameters read back unchanged.
     assert_eq!(net.parameters().unwrap(), params);
 }
+
+#[test]
+fn mc_dropout_at_inference_follows_the_seed() {
+    let gpu = Gpu::shared().unwrap();
+    let mut cfg = NetworkConfig::micro();
+    cfg.dropout = 0.3;
+    let (batch, steps) = (1, 2);
+    let params = Parameters::init(&cfg, 3).unwrap();
+    let n_img = batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width;
+    let images: Vec<f32> = (0..n_img).map(|i| ((i * 13) % 17) as f32 / 8.0 - 1.0).collect();
+    let run = |dropout: bool, seed: u32| {
+        let net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions { dropout, ..Default::default() }).unwrap();
+        net.set_parameters(&params).unwrap();
+        net.write_images(&images).unwrap();
+        net.set_dropout_seed(seed).unwrap();
+        net.forward().unwrap();
+        net.outputs().unwrap()
+    };
+    let plain = run(false, 0);
+    let a = run(true, 1);
+    assert_eq!(run(true, 1), a, "same seed, same sample");
+    let b = run(true, 2);
+    assert_ne!(a, b, "another seed, another sample");
+    assert_ne!(a, plain, "dropout changes the outputs");
+    assert_eq!(run(false, 7), plain, "without dropout the seed is irrelevant");
+}
