@@ -71,3 +71,13 @@ fn mc_dropout_at_inference_follows_the_seed() {
     assert_ne!(a, plain, "dropout changes the outputs");
     assert_eq!(run(false, 7), plain, "without dropout the seed is irrelevant");
 }
+
+#[test]
+fn network_shaders_validate_with_naga() {
+    for (name, src) in uvo::model::layers::shader_sources() {
+        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+    }
+}

@@ -130,6 +130,10 @@ pub struct Network {
     pub graph: NetworkGraph,
     exec: Executor,
     optimizer: Option<Optimizer>,
+    /// Backward + update, and forward + backward + update, recorded when the
+    /// optimizer is attached (so a step allocates nothing).
+    update_list: Vec<Dispatch>,
+    train_list: Vec<Dispatch>,
 }
 
 impl Network {
@@ -145,7 +149,7 @@ impl Network {
             // d loss / d loss; the stats are for logging and get no gradient.
             exec.grad(l.loss).expect("seeded").write(gpu, &[1.0])?;
         }
-        Ok(Self { config: config.clone(), batch, steps, gpu: gpu.clone(), graph, exec, optimizer: None })
+        Ok(Self { config: config.clone(), batch, steps, gpu: gpu.clone(), graph, exec, optimizer: None, update_list: vec![], train_list: vec![] })
     }
 
     /// Uploads parameters (their config must equal the network's).
@@ -224,7 +228,10 @@ impl Network {
     pub fn attach_optimizer(&mut self, settings: OptimizerSettings) -> Result<()> {
         let params: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.value(*t)).collect();
         let grads: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.grad(*t).context("network built without backward")).collect::<Result<_>>()?;
-        self.optimizer = Some(Optimizer::new(&self.gpu, settings, &params, &grads)?);
+        let opt = Optimizer::new(&self.gpu, settings, &params, &grads)?;
+        self.update_list = self.exec.backward_dispatches().iter().chain(opt.step_dispatches()).cloned().collect();
+        self.train_list = self.exec.forward_dispatches().iter().chain(&self.update_list).cloned().collect();
+        self.optimizer = Some(opt);
         Ok(())
     }
 
@@ -235,9 +242,8 @@ impl Network {
     /// Backward and optimizer update in one submit (after `forward` and
     /// `write_grad_outputs`).
     pub fn backward_and_update(&self) -> Result<()> {
-        let opt = self.optimizer.as_ref().context("no optimizer attached")?;
-        let list: Vec<Dispatch> = self.exec.backward_dispatches().iter().chain(opt.step_dispatches()).cloned().collect();
-        self.gpu.run(&list)
+        self.optimizer.as_ref().context("no optimizer attached")?;
+        self.gpu.run(&self.update_list)
     }
 
     /// Ground-truth relative poses `[B, T, 4, 4]` for the loss.
@@ -254,13 +260,11 @@ impl Network {
 
     /// One training step in one submit: forward, loss, backward, optimizer update.
     pub fn train_step(&self) -> Result<()> {
-        let opt = self.optimizer.as_ref().context("no optimizer attached")?;
+        self.optimizer.as_ref().context("no optimizer attached")?;
         if self.graph.loss.is_none() {
             bail!("train_step needs a network built with a loss");
         }
-        let list: Vec<Dispatch> =
-            self.exec.forward_dispatches().iter().chain(self.exec.backward_dispatches()).chain(opt.step_dispatches()).cloned().collect();
-        self.gpu.run(&list)
+        self.gpu.run(&self.train_list)
     }
 
     /// Parameters and optimizer state as a checkpoint.
