@@ -1,7 +1,23 @@
 // LSTM backprop through time, one dispatch per step, t = T-1 down to 0
-// (helpers in lstm_cell.wgsl, prepended). Writes the pre-activation gate
+//. Writes the pre-activation gate
 // gradients of step t; the gradient reaching h_t from step t+1 is
 // W_hh^T dgates_{t+1}, computed here for (b, j) from the row just written.
+
+struct Params { batch: u32, steps: u32, hidden: u32, t: u32 }
+@group(0) @binding(0) var<uniform> params: Params;
+
+override WG: u32 = 64u;
+
+// tanh without exp overflow for large |v| (e^{2v} / e^{2v} would be inf/inf).
+fn tanh_stable(v: f32) -> f32 {
+    let e = exp(-2.0 * abs(v));
+    return sign(v) * (1.0 - e) / (1.0 + e);
+}
+
+// The linear invocation index over a grid split into rows (kernel::grid_1d).
+fn linear_id(wid: vec3<u32>, nwg: vec3<u32>, lid: vec3<u32>) -> u32 {
+    return (wid.x + wid.y * nwg.x) * WG + lid.x;
+}
 
 @group(0) @binding(1) var<storage, read> dy: array<f32>;              // [B, T, H]
 @group(0) @binding(2) var<storage, read> w_hh: array<f32>;            // [4H, H]

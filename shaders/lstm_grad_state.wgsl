@@ -1,4 +1,14 @@
-// dL/dh0 = W_hh^T dgates_0 for every (b, j) (helpers in lstm_cell.wgsl).
+// dL/dh0 = W_hh^T dgates_0 for every (b, j).
+
+struct Params { batch: u32, steps: u32, hidden: u32, t: u32 }
+@group(0) @binding(0) var<uniform> params: Params;
+
+override WG: u32 = 64u;
+
+// The linear invocation index over a grid split into rows (kernel::grid_1d).
+fn linear_id(wid: vec3<u32>, nwg: vec3<u32>, lid: vec3<u32>) -> u32 {
+    return (wid.x + wid.y * nwg.x) * WG + lid.x;
+}
 
 @group(0) @binding(1) var<storage, read> w_hh: array<f32>;        // [4H, H]
 @group(0) @binding(2) var<storage, read> dgates: array<f32>;      // [B, T, 4H]

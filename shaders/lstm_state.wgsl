@@ -2,6 +2,16 @@
 // the saved h_prev/c_prev sequences (IN_SEQUENCE, row stride T*H), or
 // carried gradients between [B, H] buffers (row stride H).
 
+struct Params { batch: u32, steps: u32, hidden: u32, t: u32 }
+@group(0) @binding(0) var<uniform> params: Params;
+
+override WG: u32 = 64u;
+
+// The linear invocation index over a grid split into rows (kernel::grid_1d).
+fn linear_id(wid: vec3<u32>, nwg: vec3<u32>, lid: vec3<u32>) -> u32 {
+    return (wid.x + wid.y * nwg.x) * WG + lid.x;
+}
+
 @group(0) @binding(1) var<storage, read> src_h: array<f32>;
 @group(0) @binding(2) var<storage, read> src_c: array<f32>;
 @group(0) @binding(3) var<storage, read_write> dst_h: array<f32>;

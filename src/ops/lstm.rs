@@ -23,20 +23,20 @@ fn spec(name: &'static str, source: &'static str, entry: &'static str) -> Kernel
 }
 
 fn forward_spec() -> KernelSpec {
-    spec("lstm_forward", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_forward.wgsl")), "lstm_step")
+    spec("lstm_forward", include_str!("../../shaders/lstm_forward.wgsl"), "lstm_step")
 }
 
 fn backward_spec() -> KernelSpec {
-    spec("lstm_backward", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_backward.wgsl")), "lstm_step_backward")
+    spec("lstm_backward", include_str!("../../shaders/lstm_backward.wgsl"), "lstm_step_backward")
 }
 
 fn state_spec(in_sequence: bool) -> KernelSpec {
-    spec("lstm_state", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_state.wgsl")), "lstm_copy_state")
+    spec("lstm_state", include_str!("../../shaders/lstm_state.wgsl"), "lstm_copy_state")
         .with("IN_SEQUENCE", if in_sequence { 1.0 } else { 0.0 })
 }
 
 fn grad_state_spec() -> KernelSpec {
-    spec("lstm_grad_state", concat!(include_str!("../../shaders/lstm_cell.wgsl"), include_str!("../../shaders/lstm_grad_state.wgsl")), "lstm_grad_h0")
+    spec("lstm_grad_state", include_str!("../../shaders/lstm_grad_state.wgsl"), "lstm_grad_h0")
 }
 
 /// Every WGSL source of this op with its name (for the naga validation test).
