@@ -7,6 +7,9 @@ pub mod init;
 pub mod propagate;
 pub mod posegraph;
 pub mod synth;
+pub mod forward;
+pub mod bench_network;
+pub mod loss;
 
 use clap::{Parser, Subcommand};
 
@@ -33,6 +36,12 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Time the kernels on the adapter: median ms, GFLOP/s, ratio to its FMA ceiling.
     Bench(bench::BenchArgs),
+    /// Run a checkpoint on images from a safetensors file (interop checks), optionally with gradients.
+    Forward(forward::ForwardArgs),
+    /// Time the network's forward and training step per frame pair.
+    BenchNetwork(bench_network::BenchNetworkArgs),
+    /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
+    Loss(loss::LossArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -44,5 +53,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Posegraph(a) => posegraph::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Forward(a) => forward::run(a),
+        Command::BenchNetwork(a) => bench_network::run(a),
+        Command::Loss(a) => loss::run(a),
     }
 }

@@ -11,3 +11,4 @@ pub mod lstm;
 pub mod optim;
 pub mod pool;
 pub mod reduce;
+pub mod network;
