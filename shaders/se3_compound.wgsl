@@ -1,3 +1,4 @@
+// requires: se3.wgsl
 // 4th-order SE(3) covariance compounding and its reverse mode, in f32.
 // Mirrors src/lie/compound.rs (forward) and src/reference/compound_backward.rs
 // (backward) function for function. Needs shaders/se3.wgsl before it.

@@ -1,3 +1,4 @@
+// requires: se3.wgsl
 // exp of tangent vectors (as 4x4 row-major poses) and log of those poses, one
 // invocation per vector, on top of shaders/se3.wgsl: checks the f32 exp/log
 // helpers of the loss kernels against src/lie, near 0 and pi included.

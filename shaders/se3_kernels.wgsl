@@ -1,3 +1,4 @@
+// requires: se3.wgsl se3_compound.wgsl
 // The streaming pose + covariance update of inference, one invocation per
 // problem, on top of shaders/se3.wgsl and se3_compound.wgsl:
 // P_i = P_{i-1} exp(xi_i^), Sigma_i = compound(Sigma_{i-1}, diag(exp s_i), P_{i-1}).

@@ -1,3 +1,4 @@
+// requires: se3.wgsl se3_compound.wgsl
 // The training losses mse / nll / mse-composed / uvo and their gradient with
 // respect to the network outputs [B, L, 12] = [xi (6), s (6)] per step.
 // Needs shaders/se3.wgsl and shaders/se3_compound.wgsl before it. Mirrors

@@ -1,6 +1,9 @@
 //! Every WGSL file under `shaders/` parses and validates with naga, so a
 //! shader mistake fails `cargo test` with the file and line, not at run time.
 //! The folder is globbed: new shaders are covered without editing this test.
+//! WGSL has no includes: a shader whose first line is `// requires: a.wgsl
+//! b.wgsl` is validated with those files of `shaders/` prepended in that
+//! order (as its Rust side assembles it with `concat!`).
 
 use std::path::{Path, PathBuf};
 
@@ -15,12 +18,27 @@ fn wgsl_files() -> Vec<PathBuf> {
     files
 }
 
+/// The file's text after the files its `// requires:` line names.
+fn assembled(path: &Path) -> Result<String, String> {
+    let own = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut source = String::new();
+    if let Some(list) = own.lines().next().and_then(|l| l.strip_prefix("// requires:")) {
+        for dep in list.split_whitespace() {
+            let dep_path = path.with_file_name(dep);
+            source += &std::fs::read_to_string(&dep_path).map_err(|e| format!("{}: required {}: {e}", path.display(), dep_path.display()))?;
+        }
+    }
+    Ok(source + &own)
+}
+
 /// The error of one shader, with its file name and line, or None when valid.
+/// (Line numbers of a shader with requirements count from the start of the
+/// assembled text.)
 fn check(path: &Path) -> Option<String> {
     let name = path.display().to_string();
-    let source = match std::fs::read_to_string(path) {
+    let source = match assembled(path) {
         Ok(s) => s,
-        Err(e) => return Some(format!("{name}: {e}")),
+        Err(e) => return Some(e),
     };
     let module = match naga::front::wgsl::parse_str(&source) {
         Ok(m) => m,

@@ -25,6 +25,30 @@ fn loss_shaders_validate_with_naga() {
     }
 }
 
+/// The Rust side assembles each shader in the order its `// requires:` line
+/// names (the order `tests/shaders_validate.rs` validates).
+#[test]
+fn assembled_shaders_follow_their_requires_lines() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    for (file, assembled) in [
+        ("uvo_loss.wgsl", uvo_loss::TERMS_SHADER),
+        ("uvo_loss_grad.wgsl", uvo_loss::GRAD_SHADER),
+        ("uvo_loss_scalars.wgsl", uvo_loss::SCALARS_SHADER),
+        ("se3_kernels.wgsl", uvo::ops::se3::ACCUMULATE_SHADER),
+        ("se3_exp_log.wgsl", uvo::ops::se3::EXP_LOG_SHADER),
+    ] {
+        let own = std::fs::read_to_string(dir.join(file)).unwrap();
+        let mut want = String::new();
+        if let Some(list) = own.lines().next().and_then(|l| l.strip_prefix("// requires:")) {
+            for dep in list.split_whitespace() {
+                want += &std::fs::read_to_string(dir.join(dep)).unwrap();
+            }
+        }
+        want += &own;
+        assert!(want == assembled, "{file}: the Rust concat! order differs from its requires line");
+    }
+}
+
 /// Runs kernel and reference on the same (f32-rounded) inputs; returns the
 /// relative errors of the loss and the gradient.
 fn compare(gpu: &Gpu, cfg: LossConfig, batch: usize, steps: usize, seed: u64) -> (f64, f64) {
