@@ -2,7 +2,10 @@
 // per entry (b, i, c) sums, in a fixed order, the per-term gradient slabs
 // written by uvo_loss.wgsl::terms for every term containing step i (its own
 // step term, then windows by length 2..W and start), each with the weight of
-// its mean, times the upstream gradient of the loss. Deterministic.
+// its mean. The loss is `l_inc + lambda l_comp` and the stats output carries
+// `l_inc`, `l_comp` too, so with upstream gradients `u` (loss) and `v`
+// (stats) the result is `(u + v0) dl_inc + (lambda u + v1) dl_comp` (the
+// counts in v2, v3 have no gradient). Deterministic.
 
 struct Params {
     batch: u32,
@@ -13,12 +16,17 @@ struct Params {
     row_threads: u32,
     inc_weight: f32,
     comp_weight: f32,
+    composed_weight: f32,
+    _p0: u32,
+    _p1: u32,
+    _p2: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> slab: array<f32>;
-@group(0) @binding(2) var<storage, read> upstream: array<f32>;
-@group(0) @binding(3) var<storage, read_write> grad: array<f32>;
+@group(0) @binding(2) var<storage, read> up_loss: array<f32>;
+@group(0) @binding(3) var<storage, read> up_stats: array<f32>;
+@group(0) @binding(4) var<storage, read_write> grad: array<f32>;
 
 override WG: u32 = 64u;
 
@@ -42,5 +50,6 @@ fn reduce_grad(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         offset += steps - w + 1u;
     }
-    grad[idx] = upstream[0] * (params.inc_weight * inc + params.comp_weight * comp);
+    let u = up_loss[0];
+    grad[idx] = (u + up_stats[0]) * params.inc_weight * inc + (params.composed_weight * u + up_stats[1]) * params.comp_weight * comp;
 }

@@ -1,9 +1,9 @@
 //! Every WGSL file under `shaders/` parses and validates with naga, so a
 //! shader mistake fails `cargo test` with the file and line, not at run time.
 //! The folder is globbed: new shaders are covered without editing this test.
-//! A file that uses helpers of another names it on a `// requires: other.wgsl`
-//! line; the helpers are appended (WGSL declarations are order-independent),
-//! so the reported line numbers stay those of the file itself.
+//! WGSL has no includes: a shader whose first line is `// requires: a.wgsl
+//! b.wgsl` is validated with those files of `shaders/` prepended in that
+//! order (as its Rust side assembles it with `concat!`).
 
 use std::path::{Path, PathBuf};
 
@@ -18,29 +18,28 @@ fn wgsl_files() -> Vec<PathBuf> {
     files
 }
 
-/// The error of one shader, with its file name and line, or None when valid.
-fn check(path: &Path) -> Option<String> {
-    let name = path.display().to_string();
-    let source = match std::fs::read_to_string(path) {
-        Ok(s) => s,
-        Err(e) => return Some(format!("{name}: {e}")),
-    };
-    let mut source = source;
-    let required: Vec<String> = source
-        .lines()
-        .filter_map(|l| l.trim().strip_prefix("// requires:"))
-        .flat_map(|r| r.split([',', ' ']).filter(|s| !s.is_empty()).map(str::to_string).collect::<Vec<_>>())
-        .collect();
-    for r in required {
-        let dep = path.with_file_name(&r);
-        match std::fs::read_to_string(&dep) {
-            Ok(text) => {
-                source.push('\n');
-                source.push_str(&text);
-            }
-            Err(e) => return Some(format!("{name}: required {}: {e}", dep.display())),
+/// The file's text after the files its `// requires:` line names.
+fn assembled(path: &Path) -> Result<String, String> {
+    let own = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut source = String::new();
+    if let Some(list) = own.lines().next().and_then(|l| l.strip_prefix("// requires:")) {
+        for dep in list.split_whitespace() {
+            let dep_path = path.with_file_name(dep);
+            source += &std::fs::read_to_string(&dep_path).map_err(|e| format!("{}: required {}: {e}", path.display(), dep_path.display()))?;
         }
     }
+    Ok(source + &own)
+}
+
+/// The error of one shader, with its file name and line, or None when valid.
+/// (Line numbers of a shader with requirements count from the start of the
+/// assembled text.)
+fn check(path: &Path) -> Option<String> {
+    let name = path.display().to_string();
+    let source = match assembled(path) {
+        Ok(s) => s,
+        Err(e) => return Some(e),
+    };
     let module = match naga::front::wgsl::parse_str(&source) {
         Ok(m) => m,
         Err(e) => return Some(e.emit_to_string_with_path(&source, &name)),

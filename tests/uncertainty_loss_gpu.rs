@@ -6,10 +6,10 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::Gpu;
-use uvo::graph::{BackwardCtx, ForwardCtx, Op};
+use uvo::graph::check::check_op;
+use uvo::graph::Op;
 use uvo::ops::uvo_loss::{self, LossConfig, LossKind, LossPlan, UvoLoss};
 use uvo::reference::losses;
-use uvo::tensor::Tensor;
 
 fn f32s(v: &[f64]) -> Vec<f32> {
     v.iter().map(|&x| x as f32).collect()
@@ -22,6 +22,30 @@ fn loss_shaders_validate_with_naga() {
         naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
             .validate(&module)
             .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    }
+}
+
+/// The Rust side assembles each shader in the order its `// requires:` line
+/// names (the order `tests/shaders_validate.rs` validates).
+#[test]
+fn assembled_shaders_follow_their_requires_lines() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    for (file, assembled) in [
+        ("uvo_loss.wgsl", uvo_loss::TERMS_SHADER),
+        ("uvo_loss_grad.wgsl", uvo_loss::GRAD_SHADER),
+        ("uvo_loss_scalars.wgsl", uvo_loss::SCALARS_SHADER),
+        ("se3_kernels.wgsl", uvo::ops::se3::ACCUMULATE_SHADER),
+        ("se3_exp_log.wgsl", uvo::ops::se3::EXP_LOG_SHADER),
+    ] {
+        let own = std::fs::read_to_string(dir.join(file)).unwrap();
+        let mut want = String::new();
+        if let Some(list) = own.lines().next().and_then(|l| l.strip_prefix("// requires:")) {
+            for dep in list.split_whitespace() {
+                want += &std::fs::read_to_string(dir.join(dep)).unwrap();
+            }
+        }
+        want += &own;
+        assert!(want == assembled, "{file}: the Rust concat! order differs from its requires line");
     }
 }
 
@@ -101,41 +125,25 @@ fn gpu_loss_is_deterministic() {
 }
 
 #[test]
-fn as_a_graph_op_the_backward_scales_by_the_upstream_gradient() {
+fn as_a_graph_op_it_passes_the_graph_check_for_all_kinds() {
+    // check_op runs the op inside a compiled plan and differentiates
+    // sum((loss + r0)^2) + sum((stats + r)^2): the gradient through both
+    // outputs is compared with finite differences of the f64 reference.
     let gpu = Gpu::shared().expect("a GPU adapter");
     let mut rng = ChaCha8Rng::seed_from_u64(50);
     let (batch, steps) = (2, 4);
-    let (out, gt) = losses::random_inputs(&mut rng, batch, steps);
-    let op = UvoLoss::new(LossConfig::new(LossKind::Uvo, 3), batch, steps).unwrap();
-    let in_shapes = vec![vec![batch, steps, 12], vec![batch, steps, 4, 4]];
-    let out_shapes = op.output_shapes(&in_shapes).unwrap();
-    assert_eq!(out_shapes, vec![vec![1], vec![4]]);
-    assert!(op.output_shapes(&[vec![batch, steps, 11], vec![batch, steps, 4, 4]]).is_err());
-    assert!(op.differentiable_input(0) && !op.differentiable_input(1));
-    let x = Tensor::upload(&gpu, "x", &in_shapes[0], &f32s(&out)).unwrap();
-    let g = Tensor::upload(&gpu, "gt", &in_shapes[1], &f32s(&gt)).unwrap();
-    let outs: Vec<Tensor> = out_shapes.iter().map(|s| Tensor::zeros(&gpu, "o", s)).collect();
-    let saved: Vec<Tensor> = op.saved_shapes(&in_shapes).iter().map(|s| Tensor::zeros(&gpu, "s", s)).collect();
-    let upstream = Tensor::upload(&gpu, "up", &[1], &[-2.5]).unwrap();
-    let stats_grad = Tensor::zeros(&gpu, "up2", &[4]);
-    let grad = Tensor::zeros(&gpu, "grad", &in_shapes[0]);
-    let inputs = [x.view(), g.view()];
-    let outputs: Vec<_> = outs.iter().map(|t| t.view()).collect();
-    let saved_v: Vec<_> = saved.iter().map(|t| t.view()).collect();
-    let fwd = op.forward(&ForwardCtx { gpu: &gpu, inputs: &inputs, outputs: &outputs, saved: &saved_v, scratch: &[] }).unwrap();
-    let grad_outputs = [upstream.view(), stats_grad.view()];
-    let grad_inputs = [Some(grad.view()), None];
-    let bwd = op
-        .backward(&BackwardCtx { gpu: &gpu, inputs: &inputs, outputs: &outputs, saved: &saved_v, scratch: &[], grad_outputs: &grad_outputs, grad_inputs: &grad_inputs })
-        .unwrap();
-    gpu.run(&fwd).unwrap();
-    gpu.run(&bwd).unwrap();
-    let plan = LossPlan::new(&gpu, op.clone()).unwrap();
-    let direct = plan.run(&gpu, &f32s(&out), &f32s(&gt)).unwrap();
-    assert_eq!(outs[0].download(&gpu).unwrap()[0], direct.loss);
-    let got = grad.download(&gpu).unwrap();
-    for (a, b) in got.iter().zip(&direct.grad) {
-        assert!((a - (-2.5) * b).abs() <= 1e-6 * b.abs().max(1e-6), "{a} vs -2.5 * {b}");
+    for kind in [LossKind::Mse, LossKind::Nll, LossKind::MseComposed, LossKind::Uvo] {
+        let (out, gt) = losses::random_inputs(&mut rng, batch, steps);
+        let cfg = LossConfig::new(kind, 3);
+        let op = UvoLoss::new(cfg, batch, steps).unwrap();
+        assert!(op.output_shapes(&[vec![batch, steps, 11], vec![batch, steps, 4, 4]]).is_err());
+        assert!(op.differentiable_input(0) && !op.differentiable_input(1));
+        let reference = move |v: &[Vec<f64>]| {
+            let r = losses::loss(&cfg, &v[0], &v[1], batch, steps);
+            vec![vec![r.loss], vec![r.l_inc, r.l_comp, r.nonpd as f64, r.failed as f64]]
+        };
+        check_op(&gpu, op, &[(vec![batch, steps, 12], out), (vec![batch, steps, 4, 4], gt)], reference, 1e-4)
+            .unwrap_or_else(|e| panic!("{}: {e:#}", kind.name()));
     }
 }
 

@@ -138,11 +138,14 @@ impl UvoLoss {
         Ok(vec![terms, scalars])
     }
 
-    /// Dispatch of the backward: `grad` `[B,L,12]` = `upstream[0]` times the
-    /// gradient of the loss, from the slabs of the forward.
-    pub fn record_backward(&self, gpu: &Gpu, slab: &wgpu::Buffer, upstream: &wgpu::Buffer, grad: &wgpu::Buffer) -> Result<Vec<Dispatch>> {
+    /// Dispatch of the backward: `grad` `[B,L,12]` from the slabs of the
+    /// forward and the upstream gradients of the two outputs, `up_loss`
+    /// `[1]` and `up_stats` `[4]` (stats 0 and 1 are `l_inc`, `l_comp`, so
+    /// their gradient is exact too; the counts have none).
+    pub fn record_backward(&self, gpu: &Gpu, slab: &wgpu::Buffer, up_loss: &wgpu::Buffer, up_stats: &wgpu::Buffer, grad: &wgpu::Buffer) -> Result<Vec<Dispatch>> {
         check_len(slab, self.slab_len(), "loss gradient slabs")?;
-        check_len(upstream, 1, "loss upstream gradient")?;
+        check_len(up_loss, 1, "loss upstream gradient")?;
+        check_len(up_stats, STATS_LEN, "loss stats upstream gradient")?;
         check_len(grad, self.outputs_len(), "loss gradient")?;
         let (grid, row) = grid_for(gpu, self.outputs_len(), WG)?;
         let spec = KernelSpec::new("uvo_loss_grad", GRAD_SHADER, "reduce_grad").with("WG", WG as f64);
@@ -154,9 +157,13 @@ impl UvoLoss {
             word(self.window, "slab width")?,
             row,
             self.inc_weight().to_bits(),
-            (self.comp_mean_weight() * self.composed_weight()).to_bits(),
+            self.comp_mean_weight().to_bits(),
+            self.composed_weight().to_bits(),
+            0,
+            0,
+            0,
         ];
-        Ok(vec![gpu.dispatch(&spec, &p, &[slab, upstream, grad], grid)?])
+        Ok(vec![gpu.dispatch(&spec, &p, &[slab, up_loss, up_stats, grad], grid)?])
     }
 }
 
@@ -172,6 +179,7 @@ pub struct LossPlan {
     pub loss: wgpu::Buffer,
     pub stats: wgpu::Buffer,
     pub upstream: wgpu::Buffer,
+    pub stats_upstream: wgpu::Buffer,
     pub grad: wgpu::Buffer,
     pub dispatches: Vec<Dispatch>,
 }
@@ -198,10 +206,11 @@ impl LossPlan {
         let loss = buf("loss.loss", 1);
         let stats = buf("loss.stats", STATS_LEN);
         let upstream = gpu.upload_f32("loss.upstream", &[1.0]);
+        let stats_upstream = gpu.upload_f32("loss.stats_upstream", &[0.0; STATS_LEN]);
         let grad = buf("loss.grad", loss_op.outputs_len());
         let mut dispatches = loss_op.record_forward(gpu, &outputs, &gt, &values, &flags, &slab, &loss, &stats)?;
-        dispatches.extend(loss_op.record_backward(gpu, &slab, &upstream, &grad)?);
-        Ok(LossPlan { loss_op, outputs, gt, values, flags, slab, loss, stats, upstream, grad, dispatches })
+        dispatches.extend(loss_op.record_backward(gpu, &slab, &upstream, &stats_upstream, &grad)?);
+        Ok(LossPlan { loss_op, outputs, gt, values, flags, slab, loss, stats, upstream, stats_upstream, grad, dispatches })
     }
 
     /// Uploads the inputs, runs forward and backward, reads the results.
@@ -227,8 +236,8 @@ impl LossPlan {
 
 /// As a graph op: inputs `outputs [B, L, 12]` and `gt_rel [B, L, 4, 4]` (no
 /// gradient); outputs `loss [1]` and `stats [4]` (`[l_inc, l_comp, nonpd,
-/// failed]`, for logging: its gradient is ignored); saved: values, flags,
-/// slabs.
+/// failed]`, for logging; a gradient reaching it is honoured); saved: values,
+/// flags (u32 bits), slabs. The backward reads only the slabs.
 impl Op for UvoLoss {
     fn name(&self) -> &'static str {
         "uvo_loss"
@@ -250,6 +259,14 @@ impl Op for UvoLoss {
         i == 0
     }
 
+    fn backward_uses_input(&self, _i: usize) -> bool {
+        false
+    }
+
+    fn backward_uses_output(&self, _i: usize) -> bool {
+        false
+    }
+
     fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let (i, o, s) = (ctx.inputs, ctx.outputs, ctx.saved);
         self.record_forward(ctx.gpu, i[0].buffer, i[1].buffer, s[0].buffer, s[1].buffer, s[2].buffer, o[0].buffer, o[1].buffer)
@@ -257,7 +274,7 @@ impl Op for UvoLoss {
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
         match &ctx.grad_inputs[0] {
-            Some(g) => self.record_backward(ctx.gpu, ctx.saved[2].buffer, ctx.grad_outputs[0].buffer, g.buffer),
+            Some(g) => self.record_backward(ctx.gpu, ctx.saved[2].buffer, ctx.grad_outputs[0].buffer, ctx.grad_outputs[1].buffer, g.buffer),
             None => Ok(Vec::new()),
         }
     }
