@@ -86,7 +86,7 @@ fn mlp_sgd_steps_match_the_f64_reference() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
     let lr = 0.2;
-    let plan = m.g.compile(&gpu, PlanOptions { loss: Some(m.loss), optimizer: Some(Box::new(Sgd { lr: lr as f32 })), keep: vec![] }).unwrap();
+    let plan = m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: lr as f32 })).unwrap();
     let mut p = init_params(100);
     for (id, v) in m.params.iter().zip(&p) {
         plan.write(*id, &f32s(v)).unwrap();
@@ -117,7 +117,7 @@ fn gradients_of_a_tensor_used_twice_are_summed() {
     let s1 = g.sum(both).unwrap();
     let s2 = g.sum_squares(a).unwrap(); // and a third time
     let loss = g.add(s1, s2).unwrap();
-    let plan = g.compile(&gpu, PlanOptions { loss: Some(loss), ..Default::default() }).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::gradients(loss)).unwrap();
     let xv = rounded(batch * inp, 1, 1.0);
     let wv = rounded(out * inp, 2, 0.5);
     let bv = rounded(out, 3, 0.5);
@@ -139,7 +139,7 @@ fn gradients_of_a_tensor_used_twice_are_summed() {
 fn replaying_a_plan_gives_bit_identical_results() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
-    let plan = m.g.compile(&gpu, PlanOptions { loss: Some(m.loss), optimizer: None, keep: vec![m.y] }).unwrap();
+    let plan = m.g.compile(&gpu, PlanOptions::gradients(m.loss).keep(&[m.y])).unwrap();
     for (id, v) in m.params.iter().zip(&init_params(7)) {
         plan.write(*id, &f32s(v)).unwrap();
     }
@@ -174,7 +174,7 @@ fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
         h = g.tanh(z).unwrap();
         params.push((w, b));
     }
-    let plan = g.compile(&gpu, PlanOptions { keep: vec![h], ..Default::default() }).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::inference().keep(&[h])).unwrap();
     let mem = plan.memory();
     assert!(mem.planned_bytes * 3 <= mem.naive_bytes, "planned {} vs naive {} bytes", mem.planned_bytes, mem.naive_bytes);
 
@@ -192,9 +192,9 @@ fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
     // With the backward, the saved activations live longer, but gradients
     // of activations still share.
     let loss = g.sum(h).unwrap();
-    let train = g.compile(&gpu, PlanOptions { loss: Some(loss), optimizer: Some(Box::new(Sgd { lr: 0.1 })), keep: vec![] }).unwrap();
+    let train = g.compile(&gpu, PlanOptions::training(loss, Sgd { lr: 0.1 })).unwrap();
     let tm = train.memory();
-    assert!(tm.planned_bytes < tm.naive_bytes, "training plan: planned {} vs naive {}", tm.planned_bytes, tm.naive_bytes);
+    assert!(tm.planned_bytes * 2 <= tm.naive_bytes, "training plan: planned {} vs naive {}", tm.planned_bytes, tm.naive_bytes);
     eprintln!("inference plan {mem:?}; training plan {tm:?}");
 }
 
@@ -210,10 +210,125 @@ fn shape_errors_name_the_op_and_reading_unkept_tensors_fails_clearly() {
     let w = g.parameter("w_ok", &[4, 3]);
     let y = g.linear(x, w, b).unwrap();
     let z = g.tanh(y).unwrap();
-    let plan = g.compile(&gpu, PlanOptions { keep: vec![z], ..Default::default() }).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::inference().keep(&[z])).unwrap();
     let err = plan.step(&[], &[y]).unwrap_err();
     assert!(format!("{err:#}").contains("not kept"), "{err:#}");
     assert!(plan.write(x, &[1.0; 5]).is_err(), "wrong length must fail");
-    let err = g.compile(&gpu, PlanOptions { loss: Some(z), ..Default::default() }).err().expect("non-scalar loss");
+    let err = g.compile(&gpu, PlanOptions::gradients(z)).err().expect("non-scalar loss");
     assert!(format!("{err:#}").contains("one value"), "{err:#}");
+}
+
+mod convnet {
+    use super::*;
+    use uvo::ops::conv2d::Conv2dShape;
+    use uvo::reference::conv2d as rc;
+
+    const N: usize = 3;
+    const C0: usize = 3;
+    const H: usize = 7;
+    const W: usize = 13;
+    const C1: usize = 5;
+    const C2: usize = 6;
+    const OUT: usize = 4;
+
+    fn shapes() -> (Conv2dShape, Conv2dShape) {
+        let s1 = Conv2dShape { batch: N, in_channels: C0, in_h: H, in_w: W, out_channels: C1, kernel_h: 3, kernel_w: 3, stride: 1, padding: 1 };
+        let s2 = Conv2dShape { batch: N, in_channels: C1, in_h: s1.out_h(), in_w: s1.out_w(), out_channels: C2, kernel_h: 3, kernel_w: 3, stride: 2, padding: 1 };
+        (s1, s2)
+    }
+
+    /// One f64 SGD step of conv(leaky) -> conv(leaky) -> pool -> linear -> MSE.
+    fn reference_step(p: &mut [Vec<f64>; 6], x: &[f64], t: &[f64], lr: f64) -> f64 {
+        let (s1, s2) = shapes();
+        let z1 = rc::forward_linear(&s1, x, &p[0], &p[1]);
+        let a1: Vec<f64> = z1.iter().map(|&v| rc::leaky_relu(v)).collect();
+        let z2 = rc::forward_linear(&s2, &a1, &p[2], &p[3]);
+        let a2: Vec<f64> = z2.iter().map(|&v| rc::leaky_relu(v)).collect();
+        let plane = s2.out_h() * s2.out_w();
+        let pooled = uvo::reference::pool::global_avg_pool(&a2, N * C2, plane);
+        let y = linear(N, C2, OUT, &pooled, &p[4], &p[5]);
+        let n = (N * OUT) as f64;
+        let loss = y.iter().zip(t).map(|(y, t)| (y - t).powi(2)).sum::<f64>() / n;
+        let dy: Vec<f64> = y.iter().zip(t).map(|(y, t)| 2.0 * (y - t) / n).collect();
+        let (dpooled, dw3, db3) = linear_backward(N, C2, OUT, &pooled, &p[4], &dy);
+        let da2 = uvo::reference::pool::global_avg_pool_backward(&dpooled, plane);
+        let dz2 = rc::activation_backward(&z2, &da2, true);
+        let (dw2, db2) = rc::backward_weight(&s2, &a1, &dz2);
+        let da1 = rc::backward_data(&s2, &dz2, &p[2]);
+        let dz1 = rc::activation_backward(&z1, &da1, true);
+        let (dw1, db1) = rc::backward_weight(&s1, x, &dz1);
+        for (param, grad) in p.iter_mut().zip([dw1, db1, dw2, db2, dw3, db3]) {
+            for (w, g) in param.iter_mut().zip(grad) {
+                *w -= lr * g;
+            }
+        }
+        loss
+    }
+
+    #[test]
+    fn conv_pool_linear_sgd_steps_match_the_f64_reference() {
+        let gpu = Gpu::shared().unwrap();
+        let (s1, s2) = shapes();
+        let mut g = Graph::new();
+        let x = g.input("images", &[N, C0, H, W]);
+        let t = g.input("target", &[N, OUT]);
+        let w1 = g.parameter("conv1.w", &[C1, C0, 3, 3]);
+        let b1 = g.parameter("conv1.b", &[C1]);
+        let w2 = g.parameter("conv2.w", &[C2, C1, 3, 3]);
+        let b2 = g.parameter("conv2.b", &[C2]);
+        let w3 = g.parameter("fc.w", &[OUT, C2]);
+        let b3 = g.parameter("fc.b", &[OUT]);
+        let a1 = g.conv2d(x, w1, b1, 1, 1, true).unwrap();
+        let a2 = g.conv2d(a1, w2, b2, 2, 1, true).unwrap();
+        assert_eq!(g.shape(a2), &[N, C2, s2.out_h(), s2.out_w()]);
+        let pooled = g.global_avg_pool(a2).unwrap();
+        let y = g.linear(pooled, w3, b3).unwrap();
+        let loss = g.mse(y, t).unwrap();
+        let lr = 0.5;
+        let plan = g.compile(&gpu, PlanOptions::training(loss, Sgd { lr: lr as f32 })).unwrap();
+        let ids = [w1, b1, w2, b2, w3, b3];
+        let mut p = [
+            rounded(s1.weight_len(), 1, 0.5),
+            rounded(C1, 2, 0.2),
+            rounded(s2.weight_len(), 3, 0.5),
+            rounded(C2, 4, 0.2),
+            rounded(OUT * C2, 5, 0.8),
+            rounded(OUT, 6, 0.2),
+        ];
+        for (id, v) in ids.iter().zip(&p) {
+            plan.write(*id, &f32s(v)).unwrap();
+        }
+        let mut losses = Vec::new();
+        for step in 0..4 {
+            let xv = rounded(s1.input_len(), 40 + step, 1.0);
+            let tv = rounded(N * OUT, 50 + step, 1.0);
+            let got = plan.step(&[(x, &f32s(&xv)), (t, &f32s(&tv))], &[loss]).unwrap();
+            let want = reference_step(&mut p, &xv, &tv, lr);
+            assert_rel(&got[0], &[want], 1e-4, &format!("loss at step {step}"));
+            for (i, (id, v)) in ids.iter().zip(&p).enumerate() {
+                assert_rel(&plan.read(*id).unwrap(), v, 1e-4, &format!("param {i} after step {step}"));
+            }
+            losses.push(want);
+        }
+        eprintln!("losses {losses:?}; memory {:?}; {} dispatches", plan.memory(), plan.dispatch_count());
+    }
+}
+
+#[test]
+fn carried_state_stays_on_the_gpu_between_steps() {
+    let gpu = Gpu::shared().unwrap();
+    let mut g = Graph::new();
+    let x = g.input("x", &[2, 3]);
+    let state_in = g.input("state", &[2, 3]);
+    let state_out = g.add(state_in, x).unwrap();
+    let plan = g.compile(&gpu, PlanOptions::inference().carry(state_out, state_in)).unwrap();
+    let xv = [1.0f32, -2.0, 0.5, 3.0, 0.25, -1.0];
+    for step in 1..=3 {
+        let out = plan.step(&[(x, &xv)], &[state_out]).unwrap();
+        let want: Vec<f32> = xv.iter().map(|v| v * step as f32).collect();
+        assert_eq!(out[0], want, "state after step {step}");
+    }
+    assert_eq!(plan.read(state_in).unwrap(), xv.iter().map(|v| v * 3.0).collect::<Vec<f32>>());
+    let bad = g.compile(&gpu, PlanOptions::inference().carry(x, state_out));
+    assert!(bad.is_err(), "a computed tensor cannot be a carry target");
 }
