@@ -3,6 +3,7 @@
 pub mod eval;
 pub mod info;
 pub mod init;
+pub mod loss;
 pub mod propagate;
 pub mod posegraph;
 pub mod synth;
@@ -30,6 +31,8 @@ pub enum Command {
     Posegraph(posegraph::PosegraphArgs),
     /// Render a synthetic driving world in the KITTI odometry layout.
     Synth(synth::SynthArgs),
+    /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
+    Loss(loss::LossArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -40,5 +43,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Posegraph(a) => posegraph::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Loss(a) => loss::run(a),
     }
 }
