@@ -1,6 +1,7 @@
 //! The `uvo` subcommands, one file each.
 
 pub mod eval;
+pub mod bench;
 pub mod info;
 pub mod init;
 pub mod loss;
@@ -33,6 +34,8 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
     Loss(loss::LossArgs),
+    /// Time the kernels on the adapter: median ms, GFLOP/s, ratio to its FMA ceiling.
+    Bench(bench::BenchArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -44,5 +47,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Posegraph(a) => posegraph::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Loss(a) => loss::run(a),
+        Command::Bench(a) => bench::run(a),
     }
 }
