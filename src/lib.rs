@@ -17,3 +17,5 @@ pub mod model;
 pub mod eval;
 pub mod posegraph;
 pub mod bench;
+pub mod infer;
+pub mod train;

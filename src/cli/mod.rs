@@ -8,6 +8,9 @@ pub mod loss;
 pub mod propagate;
 pub mod posegraph;
 pub mod synth;
+pub mod train;
+pub mod infer;
+pub mod demo;
 
 use clap::{Parser, Subcommand};
 
@@ -34,6 +37,12 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
     Loss(loss::LossArgs),
+    /// Train the network on a KITTI-format dataset (checkpoints, metrics, resume).
+    Train(train::TrainArgs),
+    /// Poses and covariances of whole sequences from a checkpoint.
+    Infer(infer::InferArgs),
+    /// The main job: fresh synthetic world, bundled model vs mean-motion baseline, short training, report.
+    Demo(demo::DemoArgs),
     /// Time the kernels on the adapter: median ms, GFLOP/s, ratio to its FMA ceiling.
     Bench(bench::BenchArgs),
 }
@@ -47,6 +56,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Posegraph(a) => posegraph::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Loss(a) => loss::run(a),
+        Command::Train(a) => train::run(a),
+        Command::Infer(a) => infer::run(a),
+        Command::Demo(a) => demo::run(a),
         Command::Bench(a) => bench::run(a),
     }
 }

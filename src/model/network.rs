@@ -172,6 +172,12 @@ impl Network {
         self.exec.forward_dispatches()
     }
 
+    /// The value and gradient buffers (streaming inference copies the LSTM
+    /// state between them on the GPU).
+    pub fn executor(&self) -> &Executor {
+        &self.exec
+    }
+
     pub fn forward(&self) -> Result<()> {
         self.gpu.run(self.exec.forward_dispatches())
     }

@@ -1,0 +1,53 @@
+//! `uvo infer`: poses and covariances of whole sequences (library: `uvo::infer`).
+
+use anyhow::Context;
+use std::path::PathBuf;
+use uvo::gpu::Gpu;
+use uvo::infer::frames::{check_sequences, open_sequence, parse_list, sequence_frames};
+use uvo::infer::write::write_prediction;
+use uvo::infer::Predictor;
+use uvo::model::Checkpoint;
+
+#[derive(clap::Args)]
+pub struct InferArgs {
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Sequences, comma separated.
+    #[arg(long)]
+    pub sequences: String,
+    /// Output folder: NN.txt, NN_cov.txt, NN_global_cov.txt.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Monte Carlo dropout samples (0: off; needs a config with dropout).
+    #[arg(long, default_value_t = 0)]
+    pub mc_dropout: usize,
+    /// Reset the LSTM state every N steps (default: carried over the whole sequence).
+    #[arg(long)]
+    pub restart_every: Option<usize>,
+    /// Steps per network call.
+    #[arg(long, default_value_t = 32)]
+    pub chunk: usize,
+    /// Scale images of another size to the network's input size.
+    #[arg(long)]
+    pub resize: bool,
+}
+
+pub fn run(args: InferArgs) -> anyhow::Result<()> {
+    let names = parse_list(&args.sequences);
+    check_sequences(&args.data, &names, "--sequences")?;
+    let ck = Checkpoint::load(&args.checkpoint).with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
+    let cfg = ck.params.config.clone();
+    let seqs = names.iter().map(|n| open_sequence(&args.data, n, &cfg, args.resize)).collect::<anyhow::Result<Vec<_>>>()?;
+    let gpu = Gpu::new()?;
+    let mut predictor = Predictor::new(&gpu, &cfg, args.chunk, args.restart_every, args.mc_dropout)?;
+    predictor.set_parameters(&ck.params)?;
+    for (name, seq) in names.iter().zip(&seqs) {
+        let frames = sequence_frames(seq, &cfg)?;
+        let pred = predictor.predict(&frames).with_context(|| format!("sequence {name}"))?;
+        let files = write_prediction(&args.out, name, &pred)?;
+        println!("{name}: {} frames -> {}", frames.frames, files[0].display());
+    }
+    Ok(())
+}

@@ -1,0 +1,15 @@
+//! Training: the step loop on the network's recorded forward/backward/update
+//! lists, metrics log, validation with the evaluation code, checkpoints
+//! (last and best, atomic), resume, interruption and bad-step handling.
+
+pub mod interrupt;
+pub mod metrics;
+pub mod options;
+pub mod revision;
+pub mod state;
+pub mod trainer;
+pub mod validation;
+pub mod demo;
+
+pub use options::TrainOptions;
+pub use trainer::{train, TrainOutcome};

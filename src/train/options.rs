@@ -1,0 +1,117 @@
+//! Everything that decides a training run; written to `RUN_DIR/config.json`.
+
+use crate::reference::losses::LossKind;
+use anyhow::{bail, Result};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct TrainOptions {
+    pub data: PathBuf,
+    pub train: Vec<String>,
+    pub val: Vec<String>,
+    /// `tiny`, `paper`, `micro` or a TOML file.
+    pub preset: String,
+    /// `uvo`, `mse`, `nll` or `mse-composed`.
+    pub loss: String,
+    pub steps: Option<u64>,
+    pub epochs: Option<f64>,
+    pub batch: usize,
+    pub seq_len: usize,
+    pub window: usize,
+    pub lr: f32,
+    pub seed: u64,
+    pub init_encoder: Option<PathBuf>,
+    pub out: PathBuf,
+    pub resume: bool,
+    /// Write `last.safetensors` every this many steps (and at the end).
+    pub checkpoint_every: u64,
+    /// Validate every this many steps (and at the end); 0: only at the end.
+    pub validate_every: u64,
+    /// Global gradient-norm clip (0: off).
+    pub clip_norm: f32,
+    /// Linear learning-rate warm-up steps; cosine decay to `final_lr_fraction` follows.
+    pub warmup_steps: u32,
+    pub final_lr_fraction: f32,
+    /// Sampler augmentation.
+    pub jitter: f32,
+    pub mirror_probability: f64,
+    pub reverse_probability: f64,
+    /// Stop after this many NaN/Inf steps in a row.
+    pub max_bad_steps: u32,
+    /// Scale images of another size to the network's.
+    pub resize: bool,
+    pub progress: bool,
+    /// Behave as if interrupted after this step (tests of --resume).
+    pub stop_after: Option<u64>,
+    /// Stop (checkpoint and exit, as on Ctrl-C) once this many seconds have passed.
+    pub max_seconds: Option<f64>,
+}
+
+impl TrainOptions {
+    pub fn new(data: impl Into<PathBuf>, train: Vec<String>, val: Vec<String>, out: impl Into<PathBuf>) -> Self {
+        Self {
+            data: data.into(),
+            train,
+            val,
+            preset: "tiny".into(),
+            loss: "uvo".into(),
+            steps: None,
+            epochs: None,
+            batch: 16,
+            seq_len: 32,
+            window: 5,
+            lr: 3e-4,
+            seed: 0,
+            init_encoder: None,
+            out: out.into(),
+            resume: false,
+            checkpoint_every: 100,
+            validate_every: 500,
+            clip_norm: 5.0,
+            warmup_steps: 100,
+            final_lr_fraction: 0.1,
+            jitter: 0.1,
+            mirror_probability: 0.5,
+            reverse_probability: 0.0,
+            max_bad_steps: 20,
+            resize: false,
+            progress: false,
+            stop_after: None,
+            max_seconds: None,
+        }
+    }
+
+    pub fn loss_kind(&self) -> Result<LossKind> {
+        LossKind::parse(&self.loss).ok_or_else(|| anyhow::anyhow!("--loss {:?}: expected uvo, mse, nll or mse-composed", self.loss))
+    }
+
+    /// Total steps from `--steps` or `--epochs` (windows per epoch / batch).
+    pub fn total_steps(&self, windows_per_epoch: usize) -> Result<u64> {
+        match (self.steps, self.epochs) {
+            (Some(_), Some(_)) => bail!("give --steps or --epochs, not both"),
+            (Some(0), _) => bail!("--steps must be at least 1"),
+            (Some(s), None) => Ok(s),
+            (None, Some(e)) if !(e.is_finite() && e > 0.0) => bail!("--epochs must be positive, got {e}"),
+            (None, Some(e)) => Ok(((e * windows_per_epoch as f64) / self.batch as f64).ceil().max(1.0) as u64),
+            (None, None) => bail!("give --steps N or --epochs E"),
+        }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.loss_kind()?;
+        if self.batch == 0 || self.seq_len == 0 {
+            bail!("--batch and --seq-len must be at least 1");
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            bail!("--lr must be positive, got {}", self.lr);
+        }
+        if self.checkpoint_every == 0 {
+            bail!("--checkpoint-every must be at least 1");
+        }
+        if self.max_bad_steps == 0 {
+            bail!("--max-bad-steps must be at least 1");
+        }
+        Ok(())
+    }
+}

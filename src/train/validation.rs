@@ -1,0 +1,63 @@
+//! Validation: whole-sequence inference on the validation sequences with the
+//! current parameters, scored by the evaluation code's KITTI metric (pooled
+//! over every segment of every sequence). Sequences too short for a 100 m
+//! segment have no KITTI figure; then the best checkpoint is chosen by the
+//! mean one-step translation error instead, and the log says so.
+
+use crate::data::cache::FrameStack;
+use crate::eval::kitti_metric::{mean_error, sequence_errors};
+use crate::infer::Predictor;
+use crate::lie::Pose;
+use crate::model::Parameters;
+use anyhow::Result;
+use serde::Serialize;
+
+pub struct ValSequence {
+    pub name: String,
+    pub frames: FrameStack,
+    pub poses: Vec<Pose>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ValidationResult {
+    pub segments: usize,
+    /// KITTI t_rel (%) and r_rel (deg/100 m), None without segments.
+    pub t_rel_pct: Option<f64>,
+    pub r_deg_per_100m: Option<f64>,
+    /// Mean over steps of |t_est - t_gt| of the relative pose (m).
+    pub step_translation_error_m: f64,
+    /// What `best.safetensors` is chosen by: "t_rel" or "step_translation_error".
+    pub criterion: &'static str,
+}
+
+impl ValidationResult {
+    /// Lower is better.
+    pub fn score(&self) -> f64 {
+        self.t_rel_pct.unwrap_or(self.step_translation_error_m)
+    }
+}
+
+pub fn validate(predictor: &mut Predictor, params: &Parameters, sequences: &[ValSequence]) -> Result<ValidationResult> {
+    predictor.set_parameters(params)?;
+    let mut segments = Vec::new();
+    let (mut err_sum, mut err_n) = (0.0, 0usize);
+    for s in sequences {
+        let pred = predictor.predict(&s.frames)?;
+        let est = pred.global_poses();
+        segments.extend(sequence_errors(&s.poses, &est));
+        for (k, step) in pred.steps.iter().enumerate() {
+            let gt = s.poses[k].inverse().compose(&s.poses[k + 1]);
+            err_sum += (step.pose.t - gt.t).norm();
+            err_n += 1;
+        }
+    }
+    let m = mean_error(&segments);
+    let has = m.segments > 0;
+    Ok(ValidationResult {
+        segments: m.segments,
+        t_rel_pct: has.then_some(m.t_rel_pct),
+        r_deg_per_100m: has.then_some(m.r_deg_per_100m),
+        step_translation_error_m: err_sum / err_n.max(1) as f64,
+        criterion: if has { "t_rel" } else { "step_translation_error" },
+    })
+}

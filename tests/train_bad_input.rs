@@ -1,0 +1,71 @@
+//! Bad input to training and inference gives a clear error naming the
+//! problem: missing data folder, unknown sequence, checkpoint of another
+//! network config, images of another size.
+
+mod train_support;
+
+use train_support::{micro_world, temp_dir};
+use uvo::gpu::Gpu;
+use uvo::model::NetworkConfig;
+use uvo::train::{train, TrainOptions};
+
+fn err_of(opts: &TrainOptions) -> String {
+    let gpu = Gpu::shared().unwrap();
+    format!("{:#}", train(&gpu, opts).unwrap_err())
+}
+
+fn micro_options(data: &std::path::Path, out: std::path::PathBuf) -> TrainOptions {
+    let mut o = TrainOptions::new(data, vec!["00".into()], vec![], out);
+    o.preset = "micro".into();
+    o.steps = Some(1);
+    o.batch = 1;
+    o.seq_len = 3;
+    o.window = 2;
+    o
+}
+
+#[test]
+fn bad_inputs_are_named() {
+    let root = temp_dir("train-bad");
+    let data = root.join("data");
+    micro_world(&data, 1, 6, 2);
+
+    let e = err_of(&micro_options(&root.join("nowhere"), root.join("r0")));
+    assert!(e.contains("does not exist") && e.contains("nowhere"), "{e}");
+
+    let mut o = micro_options(&data, root.join("r1"));
+    o.train = vec!["07".into()];
+    let e = err_of(&o);
+    assert!(e.contains("unknown sequence \"07\"") && e.contains("00"), "{e}");
+    let mut o = micro_options(&data, root.join("r1"));
+    o.val = vec!["3".into()];
+    assert!(err_of(&o).contains("--val: unknown sequence"));
+
+    let mut o = micro_options(&data, root.join("r2"));
+    o.preset = "tiny".into();
+    let e = err_of(&o);
+    assert!(e.contains("40x24") && e.contains("208x64"), "{e}");
+
+    let mut o = micro_options(&data, root.join("r3"));
+    o.loss = "l2".into();
+    assert!(err_of(&o).contains("--loss"));
+    assert!(!root.join("r3").exists(), "a refused run writes nothing");
+
+    // A run of micro, resumed with a config of the same input size but another LSTM.
+    let gpu = Gpu::shared().unwrap();
+    train(&gpu, &micro_options(&data, root.join("run"))).unwrap();
+    let mut other = NetworkConfig::micro();
+    other.lstm_hidden = 7;
+    let toml = root.join("other.toml");
+    std::fs::write(&toml, other.to_toml_string()).unwrap();
+    let mut o = micro_options(&data, root.join("run"));
+    o.preset = toml.display().to_string();
+    o.resume = true;
+    let e = err_of(&o);
+    assert!(e.contains("another network config") && e.contains("last.safetensors"), "{e}");
+
+    // Resuming where there is no run.
+    let mut o = micro_options(&data, root.join("empty"));
+    o.resume = true;
+    assert!(err_of(&o).contains("nothing to resume"));
+}

@@ -1,0 +1,86 @@
+//! A micro training run interrupted after 3 of 6 steps and resumed gives
+//! the same parameters, optimizer state and per-step log as an
+//! uninterrupted run (same adapter, same seed).
+
+mod train_support;
+
+use train_support::{micro_world, temp_dir};
+use uvo::gpu::Gpu;
+use uvo::model::Checkpoint;
+use uvo::train::{train, TrainOptions};
+
+fn options(data: &std::path::Path, out: std::path::PathBuf) -> TrainOptions {
+    let mut o = TrainOptions::new(data, vec!["00".into(), "01".into()], vec!["02".into()], out);
+    o.preset = "micro".into();
+    o.loss = "uvo".into();
+    o.steps = Some(6);
+    o.batch = 2;
+    o.seq_len = 4;
+    o.window = 3;
+    o.lr = 1e-3;
+    o.warmup_steps = 2;
+    o.checkpoint_every = 2;
+    o.validate_every = 3;
+    o.seed = 11;
+    o
+}
+
+/// The step lines of a metrics log without the timing fields.
+fn step_lines(run: &std::path::Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
+    text.lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            let o = v.as_object_mut().unwrap();
+            o.remove("seconds");
+            o.remove("frames_per_s");
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn resumed_run_equals_uninterrupted_run() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("train-resume");
+    let data = root.join("data");
+    micro_world(&data, 3, 12, 5);
+
+    let whole = train(&gpu, &options(&data, root.join("whole"))).unwrap();
+    assert_eq!((whole.step, whole.applied, whole.interrupted), (6, 6, false));
+    assert!(whole.losses.iter().all(|(_, l)| l.is_finite()));
+
+    let mut first = options(&data, root.join("split"));
+    first.stop_after = Some(3);
+    let half = train(&gpu, &first).unwrap();
+    assert_eq!((half.step, half.interrupted), (3, true));
+    let mut again = options(&data, root.join("split"));
+    again.resume = true;
+    let rest = train(&gpu, &again).unwrap();
+    assert_eq!((rest.step, rest.applied, rest.interrupted), (6, 6, false));
+
+    let a = Checkpoint::load(&root.join("whole/last.safetensors")).unwrap();
+    let b = Checkpoint::load(&root.join("split/last.safetensors")).unwrap();
+    assert_eq!(a.optimizer.as_ref().unwrap().step, 6);
+    assert!(a == b, "resumed parameters or optimizer state differ from the uninterrupted run");
+    let (la, lb) = (step_lines(&root.join("whole")), step_lines(&root.join("split")));
+    assert_eq!(la.len(), 6 + 2, "6 step lines and 2 validation lines");
+    assert_eq!(la, lb);
+    // The uninterrupted run's losses, resumed or not, are the same bits.
+    let losses: Vec<(u64, f32)> = half.losses.iter().chain(&rest.losses).copied().collect();
+    assert_eq!(losses, whole.losses);
+    assert!(root.join("whole/best.safetensors").is_file());
+    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(root.join("whole/config.json")).unwrap()).unwrap();
+    assert!(config["git_revision"].as_str().is_some_and(|s| !s.is_empty()));
+    assert_eq!(config["network"]["lstm_hidden"], 13);
+
+    // Resuming a finished run with other options is refused.
+    let mut other = options(&data, root.join("split"));
+    other.resume = true;
+    other.lr = 2e-3;
+    let err = format!("{:#}", train(&gpu, &other).unwrap_err());
+    assert!(err.contains("lr"), "{err}");
+    // Starting over in a folder that holds a run is refused (nothing is overwritten).
+    let err = format!("{:#}", train(&gpu, &options(&data, root.join("whole"))).unwrap_err());
+    assert!(err.contains("--resume"), "{err}");
+}
