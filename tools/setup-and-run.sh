@@ -26,3 +26,6 @@ fi
 
 cargo build --release
 ./target/release/uvo info
+# The main job: fresh synthetic world, bundled model (or, while it is missing, a
+# briefly trained one: it says so) against the mean-motion baseline, report.
+./target/release/uvo demo --out runs/demo

@@ -12,4 +12,5 @@ pub mod write;
 
 pub use decode::StepEstimate;
 pub use sequence::{Predictor, SequencePrediction};
-pub use stream::Odometry;
+pub use stream::{Odometry, OdometryStep};
+

@@ -28,6 +28,27 @@ pub struct OdometryStep {
     pub covariance: Matrix6<f64>,
 }
 
+/// A visual odometry session on the GPU (the example is README's):
+///
+/// ```no_run
+/// use uvo::gpu::Gpu;
+/// use uvo::infer::Odometry;
+///
+/// fn main() -> anyhow::Result<()> {
+///     let gpu = Gpu::new()?;
+///     let mut odometry = Odometry::from_file(&gpu, "models/uvo-tiny.safetensors".as_ref())?;
+///     let (w, h) = (odometry.config().image_width, odometry.config().image_height);
+///     let frame = vec![128u8; w * h * 3]; // from the camera: RGB8, row-major, w x h
+///     for _ in 0..3 {
+///         if let Some(step) = odometry.step(&frame)? {
+///             println!("moved {:.3} m, variance of x {:.2e}", step.relative.t.norm(), step.covariance[(0, 0)]);
+///         }
+///     }
+///     println!("at {:?}, covariance trace {:.3e}", odometry.global_pose().t, odometry.global_covariance().trace());
+///     odometry.reset()?; // a new run starts at identity
+///     Ok(())
+/// }
+/// ```
 pub struct Odometry {
     gpu: Arc<Gpu>,
     network: Network,

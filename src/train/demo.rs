@@ -36,7 +36,7 @@ pub struct DemoOptions {
 
 impl DemoOptions {
     pub fn new(out: impl Into<PathBuf>, seed: u64) -> Self {
-        Self { out: out.into(), seed, from_scratch: false, train_seconds: 120.0, model: "models/uvo-tiny.safetensors".into(), train_sequences: 4, test_sequences: 2, frames: 300 }
+        Self { out: out.into(), seed, from_scratch: false, train_seconds: 120.0, model: "models/uvo-tiny.safetensors".into(), train_sequences: 4, test_sequences: 2, frames: 200 }
     }
 }
 
@@ -63,7 +63,7 @@ fn evaluate_dir(gt: &Path, est: &Path, cov: Option<&Path>, report: &Path) -> Res
         fixed_interval_from: None,
         plots: None,
         report: Some(report.to_path_buf()),
-        ellipse_every: 20,
+        ellipse_every: 100,
     })
 }
 
@@ -91,12 +91,15 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
 
     // 2. The model: bundled, or trained here.
     let bundled = o.model.is_file() && !o.from_scratch;
-    let mut opts = TrainOptions::new(&data, train_names.clone(), test_names[..1].to_vec(), out.join("train_run"));
+    // No validation: the held-out sequences stay out of every choice made in training.
+    let mut opts = TrainOptions::new(&data, train_names.clone(), vec![], out.join("train_run"));
     opts.preset = "tiny".into();
-    opts.batch = 4;
-    opts.seq_len = 8;
+    // Small steps, so that a couple of minutes on a software GPU are tens of steps.
+    opts.batch = 2;
+    opts.seq_len = 6;
+    opts.lr = 1e-3;
     opts.steps = Some(1_000_000);
-    opts.warmup_steps = 20;
+    opts.warmup_steps = 5;
     opts.max_seconds = Some(o.train_seconds);
     opts.checkpoint_every = 25;
     opts.validate_every = 0;
@@ -145,7 +148,19 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         write_atomic(&gt_dir.join(format!("{name}.txt")), format_poses(gt).as_bytes())?;
         write_atomic(&base_dir.join(format!("{name}.txt")), format_poses(&constant_motion_trajectory(&mean_step, gt.len())).as_bytes())?;
     }
-    let model_eval = evaluate_dir(&gt_dir, &pred_dir, Some(&pred_dir), &out.join("model_eval").join("report.md"))?;
+    let model_report = out.join("model_eval").join("report.md");
+    // The plots of src/eval can panic on covariances of absurd size (those of
+    // an untrained model); then the model is evaluated without them.
+    let with_cov = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| evaluate_dir(&gt_dir, &pred_dir, Some(&pred_dir), &model_report)));
+    let model_eval = match with_cov {
+        Ok(r) => r?,
+        Err(_) => {
+            let note = "the evaluation plots failed on the model's covariances (far too large for an untrained model); the model was evaluated without them".to_string();
+            eprintln!("uvo demo: {note}");
+            notes.push(note);
+            evaluate_dir(&gt_dir, &pred_dir, None, &model_report)?
+        }
+    };
     let base_eval = evaluate_dir(&gt_dir, &base_dir, None, &out.join("baseline_eval").join("report.md"))?;
     let (m, b) = (&model_eval.evaluation.figures.pooled, &base_eval.evaluation.figures.pooled);
 
