@@ -10,6 +10,9 @@ pub mod synth;
 pub mod forward;
 pub mod bench_network;
 pub mod loss;
+pub mod train;
+pub mod infer;
+pub mod demo;
 
 use clap::{Parser, Subcommand};
 
@@ -42,6 +45,12 @@ pub enum Command {
     BenchNetwork(bench_network::BenchNetworkArgs),
     /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
     Loss(loss::LossArgs),
+    /// Train the network on a KITTI-format dataset (checkpoints, metrics, resume).
+    Train(train::TrainArgs),
+    /// Poses and covariances of whole sequences from a checkpoint.
+    Infer(infer::InferArgs),
+    /// The main job: fresh synthetic world, bundled model vs mean-motion baseline, short training, report.
+    Demo(demo::DemoArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -56,5 +65,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Forward(a) => forward::run(a),
         Command::BenchNetwork(a) => bench_network::run(a),
         Command::Loss(a) => loss::run(a),
+        Command::Train(a) => train::run(a),
+        Command::Infer(a) => infer::run(a),
+        Command::Demo(a) => demo::run(a),
     }
 }
