@@ -41,12 +41,12 @@ impl Default for LoopDetectorOptions {
         LoopDetectorOptions {
             thumbnail: ThumbnailShape::default(),
             exclusion: 300,
-            trail: 20,
-            enhance_radius: 10,
+            trail: 30,
+            enhance_radius: 60,
             min_speed_ratio: 0.6,
             max_speed_ratio: 1.6,
             speed_steps: 11,
-            min_margin: 0.5,
+            min_margin: 2.0,
             uniqueness_radius: 20,
         }
     }

@@ -22,7 +22,7 @@ pub struct ThumbnailShape {
 
 impl Default for ThumbnailShape {
     fn default() -> Self {
-        ThumbnailShape { width: 48, height: 16, patch: 4 }
+        ThumbnailShape { width: 96, height: 32, patch: 8 }
     }
 }
 
