@@ -135,7 +135,7 @@ fn a_report_with_covariances_plots_and_a_fixed_interval() {
         "## Per segment length",
         "## Uncertainty calibration",
         "1 fixed",
-        "first order",
+        "4th-order compounding",
         "![",
         "report_figures/trajectory_test_gt.png",
     ] {

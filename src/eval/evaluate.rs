@@ -3,12 +3,12 @@
 
 use super::ate::{ate_rmse, fit_alignment, Alignment};
 use super::calibration::{calibrate, step_residuals, Calibration, FixedInterval};
-use super::first_order_propagation::global_covariances;
 use super::inputs::SequenceInput;
 use super::kitti_metric::{mean_error, per_length_errors, sequence_errors, LengthError, MeanError, SegmentError};
 use super::rpe::one_frame_rpe;
 use super::umeyama::Similarity;
 use super::weighting::{weighting_curve, WeightingPoint};
+use crate::lie::compound::{propagate, Order};
 use crate::lie::{pose_file::relative_poses, Pose};
 use anyhow::{Context, Result};
 use nalgebra::Matrix6;
@@ -62,7 +62,8 @@ pub struct EvalFigures {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GlobalCovSource {
     File,
-    FirstOrder,
+    /// Propagated from the per-step covariances (4th-order compounding).
+    Propagated,
 }
 
 /// What the plots need beyond the figures.
@@ -101,8 +102,11 @@ pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&F
         let weighting = s.step_cov.as_ref().map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
         let global_cov = match (&s.global_cov, &s.step_cov) {
             (Some(g), _) => Some((g.clone(), GlobalCovSource::File)),
-            (None, Some(c)) => Some((global_covariances(&s.est, c), GlobalCovSource::FirstOrder)),
-            (None, None) => None,
+            (None, Some(c)) if !s.est.is_empty() => {
+                let steps = c.len().min(s.est.len() - 1);
+                Some((propagate(&s.est[..=steps], &c[..steps], Order::Fourth), GlobalCovSource::Propagated))
+            }
+            (None, _) => None,
         };
         sequences.push(SequenceFigures {
             name: s.name.clone(),

@@ -81,7 +81,7 @@ pub fn markdown_report(
             if let Some((_, src)) = &d.global_cov {
                 let how = match src {
                     GlobalCovSource::File => "read from the propagated global covariances beside the estimate",
-                    GlobalCovSource::FirstOrder => "propagated from the per-step covariances at first order",
+                    GlobalCovSource::Propagated => "propagated from the per-step covariances with 4th-order compounding",
                 };
                 let _ = writeln!(s, "- sequence {}: {how}", d.name);
             }

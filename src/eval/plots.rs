@@ -5,7 +5,7 @@
 
 use super::calibration::AXIS_NAMES;
 use super::evaluate::{EvalFigures, SequenceDetail};
-use super::first_order_propagation::{position_covariance, xz_block};
+use super::position_covariance::{position_covariance, xz_block};
 use super::font::FAMILY;
 use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
@@ -14,6 +14,12 @@ use plotters::prelude::*;
 /// Chi-square quantile with 2 degrees of freedom at 95 %: the ellipses hold
 /// 95 % of the position's probability in the x-z plane.
 const CHI2_2DOF_95: f64 = 5.991_464_547_107_979;
+
+/// An ellipse with a semi-axis longer than this many times the side of the
+/// trajectory plot says nothing a reader can see, and far larger ones
+/// overflow plotters' pixel arithmetic (a panic): such ellipses, and those
+/// that are not finite, are left out and counted.
+pub const MAX_ELLIPSE_EXTENT: f64 = 10.0;
 
 /// One figure file pair.
 pub struct RenderedFigure {
@@ -105,46 +111,91 @@ struct TrajectoryFigure {
     name: String,
     gt: Vec<(f64, f64)>,
     est: Vec<(f64, f64)>,
-    ellipses: Vec<Vec<(f64, f64)>>,
+    ellipses: TrajectoryEllipses,
 }
 
-/// The 95 % ellipse of a 2x2 covariance around `c`, as a closed polygon.
-fn ellipse(c: (f64, f64), cov: &nalgebra::Matrix2<f64>) -> Vec<(f64, f64)> {
+/// The 95 % position ellipses of a trajectory figure.
+pub struct TrajectoryEllipses {
+    /// Closed polygons in the plot's (x, z) coordinates.
+    pub drawn: Vec<Vec<(f64, f64)>>,
+    /// Ellipses not drawn: not finite, or larger than `MAX_ELLIPSE_EXTENT`.
+    pub left_out: usize,
+}
+
+/// Centre and half side of the square (x, z) range around the points.
+fn square_range<'a>(pts: impl Iterator<Item = &'a (f64, f64)>) -> (f64, f64, f64) {
+    let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, z) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        z0 = z0.min(z);
+        z1 = z1.max(z);
+    }
+    let half = 0.5 * ((x1 - x0).max(z1 - z0).max(1.0)) * 1.08;
+    (0.5 * (x0 + x1), 0.5 * (z0 + z1), half)
+}
+
+/// The 95 % ellipse of a 2x2 covariance around `c`, as a closed polygon, or
+/// `None` when a semi-axis is not finite or longer than `max_semi_axis`.
+fn ellipse(c: (f64, f64), cov: &nalgebra::Matrix2<f64>, max_semi_axis: f64) -> Option<Vec<(f64, f64)>> {
+    if !cov.iter().all(|v| v.is_finite()) {
+        return None;
+    }
     let eig = nalgebra::SymmetricEigen::new(*cov);
     let a = eig.eigenvalues[0].max(0.0).sqrt() * CHI2_2DOF_95.sqrt();
     let b = eig.eigenvalues[1].max(0.0).sqrt() * CHI2_2DOF_95.sqrt();
     let (e1, e2) = (eig.eigenvectors.column(0), eig.eigenvectors.column(1));
-    (0..=48)
-        .map(|k| {
-            let th = k as f64 / 48.0 * std::f64::consts::TAU;
-            let (s, co) = th.sin_cos();
-            (c.0 + a * co * e1[0] + b * s * e2[0], c.1 + a * co * e1[1] + b * s * e2[1])
-        })
-        .collect()
+    let fits = |v: f64| v.is_finite() && v <= max_semi_axis;
+    if !(fits(a) && fits(b) && e1.iter().chain(e2.iter()).all(|v| v.is_finite())) {
+        return None;
+    }
+    Some(
+        (0..=48)
+            .map(|k| {
+                let th = k as f64 / 48.0 * std::f64::consts::TAU;
+                let (s, co) = th.sin_cos();
+                (c.0 + a * co * e1[0] + b * s * e2[0], c.1 + a * co * e1[1] + b * s * e2[1])
+            })
+            .collect(),
+    )
+}
+
+/// The ellipses of every `ellipse_every`-th frame of `d` (none without
+/// global covariances), in the aligned frame of the plot.
+pub fn trajectory_ellipses(d: &SequenceDetail, ellipse_every: usize) -> TrajectoryEllipses {
+    let xz = |p: &crate::lie::Pose| (p.t.x, p.t.z);
+    let mut out = TrajectoryEllipses { drawn: Vec::new(), left_out: 0 };
+    let Some((covs, _)) = &d.global_cov else {
+        return out;
+    };
+    let points: Vec<_> = d.gt.iter().chain(&d.est_aligned).map(xz).collect();
+    let (_, _, half) = square_range(points.iter());
+    let max_semi_axis = MAX_ELLIPSE_EXTENT * 2.0 * half;
+    let s = &d.alignment;
+    let every = ellipse_every.max(1);
+    for i in (every..d.est_aligned.len().min(covs.len())).step_by(every) {
+        // The covariance belongs to the unaligned estimate: carry its
+        // position block through the similarity (s R . R^T s).
+        let original_t = s.r.transpose() * (d.est_aligned[i].t - s.t) / s.scale;
+        let original = crate::lie::Pose { r: s.r.transpose() * d.est_aligned[i].r, t: original_t };
+        let c = position_covariance(&original, &covs[i]);
+        let c_aligned = s.r * c * s.r.transpose() * (s.scale * s.scale);
+        match ellipse(xz(&d.est_aligned[i]), &xz_block(&c_aligned), max_semi_axis) {
+            Some(e) => out.drawn.push(e),
+            None => out.left_out += 1,
+        }
+    }
+    out
 }
 
 impl TrajectoryFigure {
     fn new(d: &SequenceDetail, ellipse_every: usize) -> Self {
         let xz = |p: &crate::lie::Pose| (p.t.x, p.t.z);
-        let mut ellipses = Vec::new();
-        if let Some((covs, _)) = &d.global_cov {
-            let s = &d.alignment;
-            let every = ellipse_every.max(1);
-            for i in (every..d.est_aligned.len()).step_by(every) {
-                // The covariance belongs to the unaligned estimate: carry its
-                // position block through the similarity (s R . R^T s).
-                let original_t = s.r.transpose() * (d.est_aligned[i].t - s.t) / s.scale;
-                let original = crate::lie::Pose { r: s.r.transpose() * d.est_aligned[i].r, t: original_t };
-                let c = position_covariance(&original, &covs[i]);
-                let c_aligned = s.r * c * s.r.transpose() * (s.scale * s.scale);
-                ellipses.push(ellipse(xz(&d.est_aligned[i]), &xz_block(&c_aligned)));
-            }
-        }
         Self {
             name: d.name.clone(),
             gt: d.gt.iter().map(xz).collect(),
             est: d.est_aligned.iter().map(xz).collect(),
-            ellipses,
+            ellipses: trajectory_ellipses(d, ellipse_every),
         }
     }
 }
@@ -156,16 +207,7 @@ impl Figure for TrajectoryFigure {
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
         // Equal scales on both axes: a square range around the trajectories.
-        let pts = self.gt.iter().chain(&self.est);
-        let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for &(x, z) in pts {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            z0 = z0.min(z);
-            z1 = z1.max(z);
-        }
-        let half = 0.5 * ((x1 - x0).max(z1 - z0).max(1.0)) * 1.08;
-        let (cx, cz) = (0.5 * (x0 + x1), 0.5 * (z0 + z1));
+        let (cx, cz, half) = square_range(self.gt.iter().chain(&self.est));
         let mut chart = chart_builder(root, &format!("sequence {}: bird's-eye view (x-z)", self.name), text)
             .build_cartesian_2d(cx - half..cx + half, cz - half..cz + half)
             .map_err(plot_err)?;
@@ -181,7 +223,7 @@ impl Figure for TrajectoryFigure {
         }
         mesh.draw().map_err(plot_err)?;
         let ell_color = palette(1).mix(0.6);
-        for (k, e) in self.ellipses.iter().enumerate() {
+        for (k, e) in self.ellipses.drawn.iter().enumerate() {
             let s =
                 chart.draw_series(LineSeries::new(e.iter().copied(), ell_color.stroke_width(1))).map_err(plot_err)?;
             if k == 0 && text {
@@ -394,9 +436,11 @@ impl Figure for WeightingFigure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
         let ys = self.translation.iter().chain(&self.rotation).map(|p| p.1);
         let (lo, hi) = ys.fold((1.0f64, 1.0f64), |(lo, hi), y| (lo.min(y), hi.max(y)));
+        // The points are within `WEIGHTING_RANGE`, see `drawable`.
+        let (lo, hi) = (lo * 0.8, hi * 1.25);
         let x_max = self.translation.last().map(|p| p.0).unwrap_or(1.0).max(2.0);
         let mut chart = chart_builder(root, &format!("sequence {}: weight of compounded windows", self.name), text)
-            .build_cartesian_2d(1.0..x_max, (lo * 0.8..hi * 1.25).log_scale())
+            .build_cartesian_2d(1.0..x_max, (lo..hi).log_scale())
             .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
@@ -433,6 +477,18 @@ impl Figure for WeightingFigure {
     }
 }
 
+/// The weighting figure shows normalised precisions within
+/// `[1 / WEIGHTING_RANGE, WEIGHTING_RANGE]`: beyond it a window has no weight
+/// worth seeing (absurd covariances), and plotters' log axis spends minutes
+/// on ranges of hundreds of decades.
+pub const WEIGHTING_RANGE: f64 = 1e12;
+
+/// The points the weighting figure shows: finite and within
+/// `WEIGHTING_RANGE` (windows whose covariance overflowed give NaN).
+fn drawable(pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    pts.filter(|p| p.1.is_finite() && p.1 >= 1.0 / WEIGHTING_RANGE && p.1 <= WEIGHTING_RANGE).collect()
+}
+
 // ------------------------------------------------------------------- public
 
 /// Every figure of an evaluation. `text == false` draws them without any
@@ -451,7 +507,13 @@ pub fn render_all(
     };
     for d in details {
         let fig = TrajectoryFigure::new(d, ellipse_every);
-        let what = if fig.ellipses.is_empty() { "" } else { " with 95 % position ellipses" };
+        let mut what = if fig.ellipses.drawn.is_empty() { String::new() } else { " with 95 % position ellipses".into() };
+        if fig.ellipses.left_out > 0 {
+            what += &format!(
+                " ({} ellipses left out: not finite or a semi-axis over {MAX_ELLIPSE_EXTENT} times the plot's side)",
+                fig.ellipses.left_out
+            );
+        }
         push(format!("trajectory_{}", d.name), format!("Sequence {}: trajectory (x-z){what}", d.name), &|t| {
             render(&fig, t)
         })?;
@@ -473,8 +535,8 @@ pub fn render_all(
         if let Some(w) = &s.weighting {
             let fig = WeightingFigure {
                 name: s.name.clone(),
-                translation: w.iter().map(|p| (p.steps as f64, p.translation)).collect(),
-                rotation: w.iter().map(|p| (p.steps as f64, p.rotation)).collect(),
+                translation: drawable(w.iter().map(|p| (p.steps as f64, p.translation))),
+                rotation: drawable(w.iter().map(|p| (p.steps as f64, p.rotation))),
             };
             push(
                 format!("weighting_{}", s.name),

@@ -149,18 +149,7 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         write_atomic(&base_dir.join(format!("{name}.txt")), format_poses(&constant_motion_trajectory(&mean_step, gt.len())).as_bytes())?;
     }
     let model_report = out.join("model_eval").join("report.md");
-    // The plots of src/eval can panic on covariances of absurd size (those of
-    // an untrained model); then the model is evaluated without them.
-    let with_cov = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| evaluate_dir(&gt_dir, &pred_dir, Some(&pred_dir), &model_report)));
-    let model_eval = match with_cov {
-        Ok(r) => r?,
-        Err(_) => {
-            let note = "the evaluation plots failed on the model's covariances (far too large for an untrained model); the model was evaluated without them".to_string();
-            eprintln!("uvo demo: {note}");
-            notes.push(note);
-            evaluate_dir(&gt_dir, &pred_dir, None, &model_report)?
-        }
-    };
+    let model_eval = evaluate_dir(&gt_dir, &pred_dir, Some(&pred_dir), &model_report)?;
     let base_eval = evaluate_dir(&gt_dir, &base_dir, None, &out.join("baseline_eval").join("report.md"))?;
     let (m, b) = (&model_eval.evaluation.figures.pooled, &base_eval.evaluation.figures.pooled);
 
