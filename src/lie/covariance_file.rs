@@ -37,9 +37,27 @@ pub fn from_upper_triangle(v: &[f64]) -> Matrix6<f64> {
     m
 }
 
+/// What a covariance line must be: per-step covariances that give an
+/// interval and a likelihood must be positive definite; a global covariance
+/// may be singular (it is zero at frame 0).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Definiteness {
+    SemiDefinite,
+    Definite,
+}
+
+/// Eigenvalues at or below `DEFINITE_TOLERANCE * max |eigenvalue|` make a
+/// covariance "not positive definite".
+pub const DEFINITE_TOLERANCE: f64 = 1e-12;
+
 /// Parses one covariance line (6 or 21 numbers) and checks that it is
 /// positive semi-definite.
 pub fn parse_covariance_line(line: &str, path: &Path, line_no: usize) -> Result<Matrix6<f64>> {
+    parse_covariance_line_as(line, path, line_no, Definiteness::SemiDefinite)
+}
+
+/// Parses one covariance line (6 or 21 numbers) and checks its definiteness.
+pub fn parse_covariance_line_as(line: &str, path: &Path, line_no: usize, need: Definiteness) -> Result<Matrix6<f64>> {
     let v = parse_numbers(line, path, line_no)?;
     let m = match v.len() {
         6 => Matrix6::from_diagonal(&nalgebra::Vector6::from_column_slice(&v)),
@@ -53,14 +71,28 @@ pub fn parse_covariance_line(line: &str, path: &Path, line_no: usize) -> Result<
     let eig = SymmetricEigen::new(m).eigenvalues;
     let scale = eig.iter().fold(0.0f64, |a, &e| a.max(e.abs()));
     let min = eig.min();
-    if min < -PSD_TOLERANCE * scale {
+    let (bad, what) = match need {
+        Definiteness::SemiDefinite => (min < -PSD_TOLERANCE * scale, "semi-definite"),
+        Definiteness::Definite => (min <= DEFINITE_TOLERANCE * scale, "definite"),
+    };
+    if bad {
         bail!(
-            "{}:{}: covariance is not positive semi-definite (smallest eigenvalue {min:.3e}, largest |eigenvalue| {scale:.3e})",
+            "{}:{}: covariance is not positive {what} (smallest eigenvalue {min:.3e}, largest |eigenvalue| {scale:.3e})",
             path.display(),
             line_no
         );
     }
     Ok(m)
+}
+
+/// Parses every line of a non-empty covariance file (a trailing newline is
+/// fine, blank lines are not), whatever their number.
+pub fn parse_covariance_lines(text: &str, path: &Path, need: Definiteness) -> Result<Vec<Matrix6<f64>>> {
+    let lines: Vec<&str> = text.lines().collect();
+    let Some(last) = lines.iter().rposition(|l| !l.trim().is_empty()) else {
+        bail!("{}: empty covariance file", path.display());
+    };
+    lines[..=last].iter().enumerate().map(|(i, l)| parse_covariance_line_as(l, path, i + 1, need)).collect()
 }
 
 /// Parses a covariance file with exactly `expected` lines (a trailing
