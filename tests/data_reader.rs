@@ -205,10 +205,38 @@ fn downscaling_averages_area() {
 
 #[test]
 fn numbers_are_written_as_c_printf_e() {
-    use uvo::data::calib::format_c_exp;
+    use uvo::lie::c_format::format_c_exp;
     assert_eq!(format_c_exp(718.856, 12), "7.188560000000e+02");
     assert_eq!(format_c_exp(0.0, 6), "0.000000e+00");
     assert_eq!(format_c_exp(-0.001, 3), "-1.000e-03");
     assert_eq!(format_c_exp(1.5e-120, 2), "1.50e-120");
     assert_eq!(format_c_exp(-0.0, 3), "0.000e+00");
+}
+
+#[test]
+fn pose_files_are_written_as_c_printf_e_and_read_back() {
+    use uvo::lie::pose_file::{format_poses, parse_poses};
+    use uvo::lie::{se3, Pose};
+    let p = se3::exp(&nalgebra::Vector6::new(1.5, -0.25, 1234.5678, 0.1, -0.2, 0.3));
+    let text = format_poses(&[Pose::identity(), p]);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(
+        lines[0],
+        "1.000000000e+00 0.000000000e+00 0.000000000e+00 0.000000000e+00 \
+         0.000000000e+00 1.000000000e+00 0.000000000e+00 0.000000000e+00 \
+         0.000000000e+00 0.000000000e+00 1.000000000e+00 0.000000000e+00"
+    );
+    for field in lines[1].split(' ') {
+        // d.ddddddddde[+-]XX, as C's %.9e
+        let (mantissa, exp) = field.split_once('e').expect(field);
+        assert_eq!(mantissa.trim_start_matches('-').len(), 11, "{field}");
+        assert!(exp.starts_with('+') || exp.starts_with('-'), "{field}");
+        assert_eq!(exp.len(), 3, "{field}");
+    }
+    let back = parse_poses(&text, std::path::Path::new("mem.txt")).unwrap();
+    let (a, b) = (back[1].to_kitti_row(), p.to_kitti_row());
+    for k in 0..12 {
+        assert!((a[k] - b[k]).abs() <= 1e-9 * b[k].abs().max(1.0), "{k}: {} vs {}", a[k], b[k]);
+    }
 }

@@ -2,6 +2,7 @@
 //! `Tr:`, velodyne to camera 0), one `KEY: 12 numbers` line each, written
 //! with `%e` numbers as the KITTI devkit files are.
 
+use crate::lie::c_format::format_c_exp;
 use crate::lie::pose_file::parse_numbers;
 use anyhow::{bail, Context, Result};
 use std::path::Path;
@@ -16,21 +17,6 @@ pub const KITTI_CX: f64 = 607.1928;
 pub const KITTI_CY: f64 = 185.2157;
 /// x offsets of cameras 0..3 in camera 0's frame (metres): P_k = K [I | -c_k].
 pub const CAMERA_OFFSETS: [f64; 4] = [0.0, 0.54, -0.06, 0.48];
-
-/// C's `%.{digits}e` (`7.188560000000e+02`), as the KITTI files are written;
-/// Rust's `{:e}` would give `7.18856e2`.
-pub fn format_c_exp(v: f64, digits: usize) -> String {
-    // Negative zero (e.g. -fx * 0) prints as plain zero, as in KITTI's files.
-    let v = if v == 0.0 { 0.0 } else { v };
-    let s = format!("{:.*e}", digits, v);
-    match s.split_once('e') {
-        Some((mantissa, exp)) => {
-            let e: i32 = exp.parse().unwrap_or(0);
-            format!("{mantissa}e{}{:02}", if e < 0 { '-' } else { '+' }, e.abs())
-        }
-        None => s, // inf / NaN have no exponent
-    }
-}
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Intrinsics {

@@ -1,6 +1,7 @@
 //! KITTI pose files: one line per frame, 12 numbers, `[R | t]` row-major.
 //! Errors name the file and the 1-based line.
 
+use super::c_format::format_c_exp;
 use super::se3::Pose;
 use anyhow::{bail, Context, Result};
 use std::io::Write;
@@ -62,12 +63,16 @@ pub fn read_poses(path: &Path) -> Result<Vec<Pose>> {
     parse_poses(&text, path)
 }
 
-/// Formats poses as KITTI lines (`%e`-style, as the devkit writes them).
+/// Digits after the point in written poses: they read back exact to 1e-9
+/// relative.
+pub const POSE_DIGITS: usize = 9;
+
+/// Formats poses as KITTI lines (C `%e`, as the devkit writes them).
 pub fn format_poses(poses: &[Pose]) -> String {
-    let mut s = String::with_capacity(poses.len() * 160);
+    let mut s = String::with_capacity(poses.len() * 200);
     for p in poses {
         let row = p.to_kitti_row();
-        let parts: Vec<String> = row.iter().map(|v| format!("{:.9e}", v)).collect();
+        let parts: Vec<String> = row.iter().map(|v| format_c_exp(*v, POSE_DIGITS)).collect();
         s.push_str(&parts.join(" "));
         s.push('\n');
     }

@@ -12,9 +12,10 @@ pub mod render;
 pub mod trajectory;
 pub mod world;
 
-use crate::data::calib::{format_c_exp, Calib, Intrinsics, CAMERA_OFFSETS};
+use crate::data::calib::{Calib, Intrinsics, CAMERA_OFFSETS};
 use crate::gpu::Gpu;
-use crate::lie::pose_file::write_atomic;
+use crate::lie::c_format::format_c_exp;
+use crate::lie::pose_file::{format_poses, write_atomic};
 use crate::lie::Pose;
 use anyhow::{bail, Context, Result};
 use appearance::Appearance;
@@ -299,20 +300,8 @@ fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &
     write_atomic(&seq_dir.join("times.txt"), times.as_bytes())?;
     let loops: String = plan.revisits.iter().map(|(j, i, d)| format!("{j} {i} {d:.3}\n")).collect();
     write_atomic(&seq_dir.join("loops.txt"), loops.as_bytes())?;
-    write_atomic(&cfg.out.join("poses").join(format!("{}.txt", plan.name)), kitti_pose_text(&plan.poses).as_bytes())?;
+    write_atomic(&cfg.out.join("poses").join(format!("{}.txt", plan.name)), format_poses(&plan.poses).as_bytes())?;
     Ok(())
-}
-
-/// Poses as KITTI's files write them (C `%e`), with 9 digits so that they
-/// read back exact to 1e-9.
-pub fn kitti_pose_text(poses: &[Pose]) -> String {
-    let mut s = String::with_capacity(poses.len() * 200);
-    for p in poses {
-        let row: Vec<String> = p.to_kitti_row().iter().map(|v| format_c_exp(*v, 9)).collect();
-        s.push_str(&row.join(" "));
-        s.push('\n');
-    }
-    s
 }
 
 /// Where `uvo synth` put sequence `name`'s frames.
