@@ -1,8 +1,11 @@
 //! The benchmark harness: the timer returns one positive sample per replay,
 //! the median is the median, the FMA probe and the report have the fields
-//! of issue 9. (No speed is asserted: speed is measured by `uvo bench`.)
+//! of issue 9, network steps are timed into `"steps"` (on the micro preset,
+//! so in seconds) and `uvo bench` resolves its networks before timing.
+//! (No speed is asserted: speed is measured by `uvo bench`.)
 
-use uvo::bench::report::{AdapterSummary, KernelFigure, Report};
+use uvo::bench::report::{AdapterSummary, KernelFigure, Report, StepFigure};
+use uvo::bench::steps::{self, SizeOverrides, StepSize};
 use uvo::bench::{ceiling, timer};
 use uvo::gpu::Gpu;
 use uvo::ops::conv2d::{self, fit_workgroup, Conv2dShape};
@@ -48,7 +51,15 @@ fn report_json_has_the_issue_9_fields() {
             ratio_to_ceiling: 0.15,
             replays: 5,
         }],
-        steps: vec![],
+        steps: vec![StepFigure {
+            preset: "tiny".into(),
+            train_ms_per_pair: 80.0,
+            infer_ms_per_pair: 25.0,
+            batch: 8,
+            pairs_per_sequence: 5,
+            reps: 3,
+            parameters: 1000,
+        }],
     };
     let v: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
     for key in ["name", "backend", "device_type"] {
@@ -61,7 +72,87 @@ fn report_json_has_the_issue_9_fields() {
     for key in ["median_ms", "gflops", "ratio_to_ceiling"] {
         assert!(v["kernels"][0][key].is_number(), "kernels[0].{key}");
     }
-    assert_eq!(v["steps"], serde_json::json!([]));
+    assert_step_fields(&v["steps"][0]);
+    assert_eq!(v["steps"][0]["preset"], "tiny");
+}
+
+fn assert_step_fields(step: &serde_json::Value) {
+    assert!(step["preset"].is_string(), "steps[].preset in {step}");
+    for key in ["train_ms_per_pair", "infer_ms_per_pair"] {
+        let ms = step[key].as_f64().unwrap_or_else(|| panic!("steps[].{key} in {step}"));
+        assert!(ms > 0.0 && ms.is_finite(), "steps[].{key} = {ms}");
+    }
+    for key in ["batch", "pairs_per_sequence", "reps", "parameters"] {
+        assert!(step[key].as_u64().is_some_and(|n| n > 0), "steps[].{key} in {step}");
+    }
+}
+
+#[test]
+fn network_steps_fill_the_report() {
+    let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
+    let networks = steps::cases(&["micro".to_string()], SizeOverrides::default(), true).unwrap();
+    let opts = uvo::bench::Options { quick: true, kernels: false, steps: networks };
+    let mut heard = Vec::new();
+    let report = uvo::bench::run(&gpu, &opts, |p| {
+        heard.push(match p {
+            uvo::bench::Progress::Kernel(_) => "kernel",
+            uvo::bench::Progress::StepStart(_) => "start",
+            uvo::bench::Progress::Step(_) => "step",
+        })
+    })
+    .unwrap();
+    assert_eq!(heard, ["start", "step"]);
+    let v: serde_json::Value = serde_json::to_value(&report).unwrap();
+    assert_eq!(v["kernels"], serde_json::json!([]));
+    assert!(v["ceiling_gflops"].as_f64().is_some_and(|g| g > 0.0));
+    let all = v["steps"].as_array().unwrap();
+    assert_eq!(all.len(), 1);
+    assert_step_fields(&all[0]);
+    assert_eq!(all[0]["preset"], "micro");
+    assert_eq!((all[0]["batch"].as_u64(), all[0]["pairs_per_sequence"].as_u64(), all[0]["reps"].as_u64()), (Some(1), Some(2), Some(1)));
+    let micro = uvo::model::Parameters::init(&uvo::model::NetworkConfig::micro(), 0).unwrap().count();
+    assert_eq!(all[0]["parameters"].as_u64(), Some(micro as u64));
+}
+
+#[test]
+fn network_sizes_default_per_preset_and_follow_overrides() {
+    assert_eq!(StepSize::default_for("tiny", false), StepSize { batch: 8, steps: 5, reps: 3 });
+    assert_eq!(StepSize::default_for("paper", false).batch, 2);
+    assert_eq!(StepSize::default_for("paper", true), StepSize::QUICK);
+    let presets = ["tiny".to_string(), "paper".to_string()];
+    let c = steps::cases(&presets, SizeOverrides::default(), false).unwrap();
+    assert_eq!(c.iter().map(|c| c.preset.as_str()).collect::<Vec<_>>(), ["tiny", "paper"]);
+    assert_eq!(c[1].config, uvo::model::NetworkConfig::paper());
+    let c = steps::cases(&presets, SizeOverrides { batch: Some(3), steps: None, reps: Some(2) }, false).unwrap();
+    assert_eq!(c[0].size, StepSize { batch: 3, steps: 5, reps: 2 });
+    assert_eq!(c[1].size, StepSize { batch: 3, steps: 5, reps: 2 });
+    let e = steps::cases(&["tiny".to_string(), "tinny".to_string()], SizeOverrides::default(), false).unwrap_err();
+    assert!(format!("{e:#}").contains("tinny"), "{e:#}");
+    let e = steps::cases(&presets, SizeOverrides { batch: Some(0), ..Default::default() }, false).unwrap_err();
+    assert!(format!("{e:#}").contains("--batch"), "{e:#}");
+}
+
+fn uvo_bench(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_uvo")).arg("bench").args(args).output().expect("run uvo")
+}
+
+#[test]
+fn uvo_bench_json_carries_the_steps() {
+    let out = uvo_bench(&["--json", "--quick", "--no-kernels", "--presets", "micro"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    assert_eq!(v["kernels"], serde_json::json!([]));
+    assert_eq!(v["steps"].as_array().map(|a| a.len()), Some(1));
+    assert_step_fields(&v["steps"][0]);
+}
+
+#[test]
+fn uvo_bench_refuses_an_unknown_network_before_timing() {
+    let out = uvo_bench(&["--json", "--presets", "tiny,nope"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("nope") && err.contains("--presets"), "{err}");
+    assert!(out.stdout.is_empty(), "nothing timed: {}", String::from_utf8_lossy(&out.stdout));
 }
 
 #[test]

@@ -21,13 +21,17 @@ pub struct KernelFigure {
     pub replays: usize,
 }
 
-/// Training / inference time per frame pair of a network preset (filled by
-/// the network benchmarks; empty until they exist).
+/// Training-step and inference wall time per frame pair of a network
+/// (median over `reps` runs of `batch` sequences of `pairs_per_sequence`).
 #[derive(Serialize, Debug, Clone)]
 pub struct StepFigure {
     pub preset: String,
     pub train_ms_per_pair: f64,
     pub infer_ms_per_pair: f64,
+    pub batch: usize,
+    pub pairs_per_sequence: usize,
+    pub reps: usize,
+    pub parameters: usize,
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -56,6 +60,22 @@ impl Report {
                 100.0 * k.ratio_to_ceiling,
                 k.shape
             ));
+        }
+        if !self.steps.is_empty() {
+            s.push_str(&format!(
+                "\n{:<12} {:>14} {:>14} {:>12} {:>12}  (wall-clock medians)\n",
+                "network", "train ms/pair", "infer ms/pair", "batch x T", "parameters"
+            ));
+            for st in &self.steps {
+                s.push_str(&format!(
+                    "{:<12} {:>14.2} {:>14.2} {:>12} {:>12}\n",
+                    st.preset,
+                    st.train_ms_per_pair,
+                    st.infer_ms_per_pair,
+                    format!("{} x {}", st.batch, st.pairs_per_sequence),
+                    st.parameters
+                ));
+            }
         }
         s
     }

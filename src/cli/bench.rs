@@ -1,4 +1,5 @@
-use uvo::bench::{self, Options};
+use uvo::bench::steps::{self, SizeOverrides};
+use uvo::bench::{self, Options, Progress};
 use uvo::gpu::Gpu;
 
 #[derive(clap::Args)]
@@ -6,17 +7,45 @@ pub struct BenchArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
-    /// A short smoke run: fewer, smaller shapes and replays.
+    /// A short smoke run: fewer, smaller kernel shapes and replays, and each
+    /// network at batch 1 x 2 pairs, timed once.
     #[arg(long)]
     pub quick: bool,
+    /// Networks to time (training step and inference per frame pair), comma
+    /// separated: presets (tiny, paper, micro) or network config TOML files.
+    /// `paper` is very slow on a software adapter (lavapipe: about 5 minutes
+    /// at its default batch 2 x 5 pairs, 3 repetitions; tiny: about 20 s).
+    #[arg(long, value_delimiter = ',', default_value = "tiny")]
+    pub presets: Vec<String>,
+    /// Time no network (empty "steps").
+    #[arg(long, conflicts_with_all = ["presets", "batch", "steps", "reps"])]
+    pub no_steps: bool,
+    /// Time only the networks (empty "kernels"; the FMA probe still runs).
+    #[arg(long, conflicts_with = "no_steps")]
+    pub no_kernels: bool,
+    /// Sequences per batch for every network (default: 8; paper 2; --quick 1).
+    #[arg(long)]
+    pub batch: Option<usize>,
+    /// Frame pairs per sequence for every network (default: 5; --quick 2).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Timed repetitions per network, after one warm-up (default: 3; --quick 1).
+    #[arg(long)]
+    pub reps: Option<usize>,
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    let networks = if args.no_steps {
+        Vec::new()
+    } else {
+        steps::cases(&args.presets, SizeOverrides { batch: args.batch, steps: args.steps, reps: args.reps }, args.quick)?
+    };
+    let opts = Options { quick: args.quick, kernels: !args.no_kernels, steps: networks };
     let gpu = Gpu::new()?;
     let json = args.json;
-    let report = bench::run(&gpu, Options { quick: args.quick }, |f| {
+    let report = bench::run(&gpu, &opts, |p| {
         if !json {
-            eprintln!("  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}", f.name, f.median_ms, f.gflops, f.shape);
+            progress_line(p);
         }
     })?;
     if json {
@@ -25,4 +54,16 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         print!("{}", report.to_text());
     }
     Ok(())
+}
+
+/// Progress on stderr, so that stdout holds only the table (or the JSON).
+pub fn progress_line(p: Progress) {
+    match p {
+        Progress::Kernel(f) => eprintln!("  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}", f.name, f.median_ms, f.gflops, f.shape),
+        Progress::StepStart(c) => eprintln!(
+            "  timing network {} (batch {} x {} pairs, {} repetitions after a warm-up) ...",
+            c.preset, c.size.batch, c.size.steps, c.size.reps
+        ),
+        Progress::Step(f) => eprintln!("  {:<18} train {:.2} ms/pair, infer {:.2} ms/pair", f.preset, f.train_ms_per_pair, f.infer_ms_per_pair),
+    }
 }

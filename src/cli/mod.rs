@@ -8,7 +8,6 @@ pub mod propagate;
 pub mod posegraph;
 pub mod synth;
 pub mod forward;
-pub mod bench_network;
 pub mod loss;
 pub mod train;
 pub mod infer;
@@ -37,12 +36,10 @@ pub enum Command {
     Posegraph(posegraph::PosegraphArgs),
     /// Render a synthetic driving world in the KITTI odometry layout.
     Synth(synth::SynthArgs),
-    /// Time the kernels on the adapter: median ms, GFLOP/s, ratio to its FMA ceiling.
+    /// Time the kernels (median ms, GFLOP/s, ratio to the FMA ceiling) and the networks' training step and inference per frame pair.
     Bench(bench::BenchArgs),
     /// Run a checkpoint on images from a safetensors file (interop checks), optionally with gradients.
     Forward(forward::ForwardArgs),
-    /// Time the network's forward and training step per frame pair.
-    BenchNetwork(bench_network::BenchNetworkArgs),
     /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
     Loss(loss::LossArgs),
     /// Train the network on a KITTI-format dataset (checkpoints, metrics, resume).
@@ -63,7 +60,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Synth(a) => synth::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Forward(a) => forward::run(a),
-        Command::BenchNetwork(a) => bench_network::run(a),
         Command::Loss(a) => loss::run(a),
         Command::Train(a) => train::run(a),
         Command::Infer(a) => infer::run(a),
