@@ -136,7 +136,7 @@ fn bad_covariance_files_are_refused_with_file_and_line() {
     let mut lines = vec![good.clone(); 29];
     lines[4] = "1 2 3".into();
     let cov = write(&d, "cov.txt", &lines);
-    expect_error(&d, options(&d, gt.clone(), est.clone(), Some(cov)), &["cov.txt:5", "6 (variances) or 21"]);
+    expect_error(&d, options(&d, gt.clone(), est.clone(), Some(cov)), &["cov.txt:5", "expected 6 numbers (diagonal) or 21"]);
 
     let mut lines = vec![good.clone(); 29];
     lines[9] = "1e-4 1e-4 -1e-4 1e-6 1e-6 1e-6".into();
