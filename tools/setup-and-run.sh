@@ -9,7 +9,7 @@ if [ "$(id -u)" != 0 ] && command -v sudo >/dev/null 2>&1; then SUDO=sudo; fi
 
 need=()
 ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 || need+=(mesa-vulkan-drivers)
-ldconfig -p | grep -q libvulkan.so.1 || need+=(libvulkan1)
+ldconfig -p | grep libvulkan.so.1 >/dev/null || need+=(libvulkan1)
 command -v cc >/dev/null 2>&1 || need+=(build-essential)
 command -v pkg-config >/dev/null 2>&1 || need+=(pkg-config)
 # A font for the text of `uvo eval --plots` figures (without one they carry no text).
