@@ -3,27 +3,12 @@
 //! widths and 64x208 input, and paper-size layers as in issue 9's table.
 
 use crate::gpu::{Dispatch, Gpu};
+use crate::model::config::{NetworkConfig, CONV_LAYERS, INPUT_CHANNELS};
 use crate::ops::conv2d::{self, Conv2dShape, Kernel};
 use crate::ops::gemm::{gemm, GemmShape};
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-/// (name, kernel, stride) of the nine encoder layers.
-pub const FLOWNETS_LAYERS: [(&str, usize, usize); 9] = [
-    ("conv1", 7, 2),
-    ("conv2", 5, 2),
-    ("conv3", 5, 2),
-    ("conv3_1", 3, 1),
-    ("conv4", 3, 2),
-    ("conv4_1", 3, 1),
-    ("conv5", 3, 2),
-    ("conv5_1", 3, 1),
-    ("conv6", 3, 2),
-];
-
-/// Output widths of the `tiny` preset (configs/tiny.toml).
-pub const TINY_WIDTHS: [usize; 9] = [16, 32, 64, 64, 128, 128, 128, 128, 256];
 
 /// One conv layer to benchmark, with a label naming where it comes from.
 #[derive(Clone, Debug)]
@@ -34,9 +19,10 @@ pub struct ConvCase {
 
 /// The encoder of `tiny` at 64x208, two stacked RGB frames in (6 channels).
 pub fn tiny_encoder(batch: usize) -> Vec<ConvCase> {
-    let (mut c, mut h, mut w) = (6, 64, 208);
+    let tiny = NetworkConfig::tiny();
+    let (mut c, mut h, mut w) = (INPUT_CHANNELS, tiny.image_height, tiny.image_width);
     let mut out = Vec::new();
-    for (&(name, k, stride), &co) in FLOWNETS_LAYERS.iter().zip(&TINY_WIDTHS) {
+    for (&(name, k, stride), &co) in CONV_LAYERS.iter().zip(&tiny.conv_widths) {
         let shape = Conv2dShape {
             batch,
             in_channels: c,
