@@ -23,11 +23,9 @@ struct Params {
 override WG: u32 = 256u;
 override DECOUPLED: bool = false;
 
-@compute @workgroup_size(WG)
-fn adam(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x + gid.y * params.row_threads;
-    if (i >= params.n) { return; }
-    let lr = scalars[1];
+// The parameter and its clipped gradient after weight decay: decoupled
+// (AdamW-style, applied to the parameter) or L2 (added to the gradient).
+fn decayed(i: u32, lr: f32) -> vec2<f32> {
     var p = param[i];
     var g = grad[i] * scalars[2];
     if (DECOUPLED) {
@@ -35,6 +33,17 @@ fn adam(@builtin(global_invocation_id) gid: vec3<u32>) {
     } else {
         g = g + params.weight_decay * p;
     }
+    return vec2<f32>(p, g);
+}
+
+@compute @workgroup_size(WG)
+fn adam(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x + gid.y * params.row_threads;
+    if (i >= params.n) { return; }
+    let lr = scalars[1];
+    let pg = decayed(i, lr);
+    let p = pg.x;
+    let g = pg.y;
     let m = params.beta1 * slot0[i] + (1.0 - params.beta1) * g;
     let v = params.beta2 * slot1[i] + (1.0 - params.beta2) * g * g;
     slot0[i] = m;
@@ -49,13 +58,9 @@ fn sgd_momentum(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x + gid.y * params.row_threads;
     if (i >= params.n) { return; }
     let lr = scalars[1];
-    var p = param[i];
-    var g = grad[i] * scalars[2];
-    if (DECOUPLED) {
-        p = p - lr * params.weight_decay * p;
-    } else {
-        g = g + params.weight_decay * p;
-    }
+    let pg = decayed(i, lr);
+    let p = pg.x;
+    let g = pg.y;
     // torch.optim.SGD without dampening: the buffer starts at zero, so its first value is g.
     let b = params.beta1 * slot0[i] + g;
     slot0[i] = b;
