@@ -12,6 +12,7 @@ pub mod loss;
 pub mod train;
 pub mod infer;
 pub mod demo;
+pub mod loopclose;
 
 use clap::{Parser, Subcommand};
 
@@ -34,6 +35,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Solve an SE(3) pose graph (g2o) with Levenberg-Marquardt on a sparse Cholesky.
     Posegraph(posegraph::PosegraphArgs),
+    /// Loop closure with the network's covariances on one sequence: Table III (no loops / fixed / network covariance).
+    Loopclose(loopclose::LoopcloseArgs),
     /// Render a synthetic driving world in the KITTI odometry layout.
     Synth(synth::SynthArgs),
     /// Time the kernels (median ms, GFLOP/s, ratio to the FMA ceiling) and the networks' training step and inference per frame pair.
@@ -57,6 +60,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Propagate(a) => propagate::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Posegraph(a) => posegraph::run(a),
+        Command::Loopclose(a) => loopclose::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Forward(a) => forward::run(a),

@@ -84,7 +84,8 @@ pub struct Evaluation {
     pub details: Vec<SequenceDetail>,
 }
 
-fn apply(s: &Similarity, p: &Pose) -> Pose {
+/// A pose moved by an alignment (rotation and position; a scale scales positions).
+pub fn apply(s: &Similarity, p: &Pose) -> Pose {
     Pose { r: s.r * p.r, t: s.apply(&p.t) }
 }
 

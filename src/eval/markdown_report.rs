@@ -4,7 +4,8 @@ use super::evaluate::{EvalFigures, GlobalCovSource, SequenceDetail};
 use super::text_table::{calibration_rows, per_length_rows, summary_rows};
 use std::fmt::Write;
 
-fn table(rows: &[Vec<String>]) -> String {
+/// A Markdown table; the first row is the header.
+pub fn table(rows: &[Vec<String>]) -> String {
     let mut out = String::new();
     let Some(header) = rows.first() else { return out };
     let cols = header.len();
