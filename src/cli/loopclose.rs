@@ -38,6 +38,9 @@ pub struct LoopcloseArgs {
     /// ... and at least this many frames apart.
     #[arg(long, default_value_t = uvo::data::synth::LOOP_MIN_GAP)]
     pub revisit_gap: usize,
+    /// Most Levenberg-Marquardt iterations of each solve.
+    #[arg(long, default_value_t = uvo::loopclose::options::DEFAULT_ITERATIONS)]
+    pub iters: usize,
     /// Scale images of another size to the network's input size.
     #[arg(long)]
     pub resize: bool,
@@ -53,6 +56,7 @@ pub fn run(args: LoopcloseArgs) -> anyhow::Result<()> {
     opts.revisit_radius = args.revisit_radius;
     opts.revisit_min_gap = args.revisit_gap;
     opts.resize = args.resize;
+    opts.solver.max_iterations = args.iters;
     let gpu = Gpu::new()?;
     let outcome = run_loopclose(&gpu, &opts)?;
     print!("{}", text_summary(&outcome, &opts));

@@ -24,6 +24,12 @@ impl CovarianceMode {
     }
 }
 
+/// Most Levenberg-Marquardt iterations of each solve. Graphs of consistent
+/// odometry converge in tens; an untrained network's (the same tight turn
+/// every step, loop edges pulling the circles apart) took up to 2600 on a
+/// 900-frame sequence, about 12 s.
+pub const DEFAULT_ITERATIONS: usize = 5000;
+
 #[derive(Clone, Debug)]
 pub struct LoopCloseOptions {
     pub checkpoint: PathBuf,
@@ -66,7 +72,7 @@ impl LoopCloseOptions {
             detector: LoopDetectorOptions { exclusion: LOOP_MIN_GAP, ..LoopDetectorOptions::default() },
             gate_probability: 0.99,
             max_loop_translation: LOOP_RADIUS,
-            solver: SolverOptions::default(),
+            solver: SolverOptions { max_iterations: DEFAULT_ITERATIONS, ..SolverOptions::default() },
             revisit_radius: LOOP_RADIUS,
             revisit_min_gap: LOOP_MIN_GAP,
             chunk: 32,
