@@ -157,7 +157,7 @@ pub fn markdown(o: &LoopCloseOutcome, opts: &LoopCloseOptions) -> String {
     if o.checks.is_empty() {
         let _ = writeln!(s, "None.");
     } else {
-        let mut rows = vec![["query j", "matched i", "SeqSLAM score", "margin", "loop |t| (m)", "Mahalanobis^2", "verdict"].map(String::from).to_vec()];
+        let mut rows = vec![["query j", "matched i", "SeqSLAM score", "margin", "loop translation (m)", "Mahalanobis^2", "verdict"].map(String::from).to_vec()];
         for c in &o.checks {
             rows.push(vec![
                 c.candidate.query.to_string(),
