@@ -19,3 +19,4 @@ pub mod posegraph;
 pub mod bench;
 pub mod infer;
 pub mod train;
+pub mod reproduce;

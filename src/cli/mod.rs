@@ -12,6 +12,7 @@ pub mod loss;
 pub mod train;
 pub mod infer;
 pub mod demo;
+pub mod reproduce;
 
 use clap::{Parser, Subcommand};
 
@@ -48,6 +49,8 @@ pub enum Command {
     Infer(infer::InferArgs),
     /// The main job: fresh synthetic world, bundled model vs mean-motion baseline, short training, report.
     Demo(demo::DemoArgs),
+    /// The paper's three experiments (Tables I-III and the weighting figure) in one report.
+    Reproduce(reproduce::ReproduceArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -64,5 +67,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(a) => train::run(a),
         Command::Infer(a) => infer::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
     }
 }

@@ -32,16 +32,17 @@ pub struct RenderedFigure {
 }
 
 /// A figure that can draw itself on any plotters backend.
-trait Figure {
+pub trait Figure {
     fn size(&self) -> (u32, u32);
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()>;
 }
 
-fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+pub fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plot: {e:?}")
 }
 
-fn render(fig: &impl Figure, text: bool) -> Result<(Vec<u8>, String)> {
+/// The PNG bytes and the SVG text of a figure.
+pub fn render(fig: &impl Figure, text: bool) -> Result<(Vec<u8>, String)> {
     let (w, h) = fig.size();
     let mut rgb = vec![0u8; (w * h * 3) as usize];
     {
@@ -69,7 +70,7 @@ fn render(fig: &impl Figure, text: bool) -> Result<(Vec<u8>, String)> {
 
 /// A tick label with two significant digits (log axes otherwise print
 /// binary round-off such as `0.7000000001`).
-fn significant(v: f64) -> String {
+pub fn significant(v: f64) -> String {
     if v <= 0.0 || !v.is_finite() {
         return format!("{v}");
     }
@@ -77,7 +78,7 @@ fn significant(v: f64) -> String {
     format!("{v:.decimals$}")
 }
 
-fn palette(i: usize) -> RGBColor {
+pub fn palette(i: usize) -> RGBColor {
     const COLORS: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
@@ -92,7 +93,7 @@ fn palette(i: usize) -> RGBColor {
 }
 
 /// Chart area with or without caption and label areas.
-fn chart_builder<'a, 'b, DB: DrawingBackend>(
+pub fn chart_builder<'a, 'b, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: &str,
     text: bool,

@@ -57,7 +57,7 @@ pub fn best_checkpoint_path(run: &Path) -> PathBuf {
 }
 
 /// The options that decide the numbers of a run (what --resume must keep).
-fn decisive(o: &TrainOptions) -> serde_json::Value {
+pub fn decisive(o: &TrainOptions) -> serde_json::Value {
     let mut v = serde_json::to_value(o).expect("options serialise");
     for k in ["resume", "progress", "stop_after", "max_seconds"] {
         v.as_object_mut().expect("object").remove(k);
