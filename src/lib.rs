@@ -19,4 +19,5 @@ pub mod posegraph;
 pub mod bench;
 pub mod infer;
 pub mod train;
+pub mod loopclose;
 pub mod reproduce;
