@@ -130,7 +130,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
 
     let t = Instant::now();
     let checkpoint = &uvo.first().context("no uvo model")?.0.checkpoint;
-    let table3 = table_loopclose::loop_table(&gpu, checkpoint, &split.loop_root, &split.loops, &out.join("loopclose"));
+    let table3 = table_loopclose::loop_table(&gpu, checkpoint, &split.loop_root, &split.loops, split.resize, &out.join("loopclose"));
     timing.loopclose_seconds = t.elapsed().as_secs_f64();
     timing.wall_seconds = started.elapsed().as_secs_f64();
 

@@ -175,8 +175,10 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let t = &p.train;
     let _ = writeln!(
         s,
-        "- Training, the same for every loss and seed: {} steps, batch {} x {} frames, windows up to {}, Adam lr {} with {} warm-up steps and cosine decay, gradient clip 5, jitter 0.1, mirror 0.5, validation every {} steps (best checkpoint by validation t_rel). Seeds: {:?}.\n",
-        t.steps, t.batch, t.seq_len, t.window, t.lr, t.warmup_steps, t.validate_every, r.seeds
+        "- Training, the same for every loss and seed: {} steps, batch {} x {} frames, windows up to {}, Adam lr {} with {} warm-up steps and cosine decay to 0.1 lr, gradient clip 5, jitter 0.1, mirror 0.5; {}. Seeds: {:?}.\n",
+        t.steps, t.batch, t.seq_len, t.window, t.lr, t.warmup_steps,
+        if t.validate_every == 0 { "validation at the end only (the evaluated checkpoint is the last)".to_string() } else { format!("validation every {} steps, the evaluated checkpoint the best by validation t_rel", t.validate_every) },
+        r.seeds
     );
     let _ = writeln!(s, "| loss | seed | steps | best step | training (s) | reused | checkpoint |\n| --- | --- | --- | --- | --- | --- | --- |");
     for m in &r.models {

@@ -49,14 +49,15 @@ pub struct LoopTable {
 
 /// Runs loop closure on every sequence; a failure is recorded for the
 /// report rather than ending the reproduction (the other tables stand).
-pub fn loop_table(gpu: &Arc<Gpu>, checkpoint: &Path, root: &Path, sequences: &[String], out: &Path) -> LoopTable {
+pub fn loop_table(gpu: &Arc<Gpu>, checkpoint: &Path, root: &Path, sequences: &[String], resize: bool, out: &Path) -> LoopTable {
     let mut result = Vec::new();
     let mut commands = Vec::new();
     for name in sequences {
         let dir = out.join(name);
         let mut opts = LoopCloseOptions::new(checkpoint, root, name.as_str(), &dir);
         opts.cov = CovarianceMode::Network;
-        commands.push(format!("uvo loopclose --checkpoint {} --data {} --sequence {name} --out {} --cov network", checkpoint.display(), root.display(), dir.display()));
+        opts.resize = resize;
+        commands.push(format!("uvo loopclose --checkpoint {} --data {} --sequence {name} --out {} --cov network{}", checkpoint.display(), root.display(), dir.display(), if resize { " --resize" } else { "" }));
         eprintln!("uvo reproduce: loop closure on sequence {name}");
         let t = std::time::Instant::now();
         let r = run(gpu, &opts);
