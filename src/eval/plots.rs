@@ -92,6 +92,23 @@ pub fn palette(i: usize) -> RGBColor {
     COLORS[i % COLORS.len()]
 }
 
+/// The legend of a chart: a framed box on a translucent white ground.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    font_size: u32,
+    position: SeriesLabelPosition,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FAMILY, font_size))
+        .position(position)
+        .draw()
+        .map_err(plot_err)?;
+    Ok(())
+}
+
 /// Chart area with or without caption and label areas.
 pub fn chart_builder<'a, 'b, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
@@ -252,14 +269,7 @@ impl Figure for TrajectoryFigure {
                 .map_err(plot_err)?;
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 15))
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, 15, SeriesLabelPosition::UpperLeft)?;
         }
         Ok(())
     }
@@ -331,13 +341,7 @@ impl SegmentErrorFigure {
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(plot_err)?;
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 14))
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
         }
         Ok(())
     }
@@ -408,14 +412,7 @@ impl Figure for CoverageFigure {
             }
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 14))
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, 14, SeriesLabelPosition::UpperLeft)?;
         }
         Ok(())
     }
@@ -466,13 +463,7 @@ impl Figure for WeightingFigure {
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled()))).map_err(plot_err)?;
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 14))
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
         }
         Ok(())
     }

@@ -3,7 +3,7 @@
 //! (coverage curve, weighting) are all of this kind.
 
 use crate::eval::font::{ensure_font, FAMILY};
-use crate::eval::plots::{chart_builder, palette, plot_err, render, significant, Figure};
+use crate::eval::plots::{chart_builder, draw_legend, palette, plot_err, render, significant, Figure};
 use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -80,14 +80,7 @@ impl LineChart {
             }
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 13))
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(chart, 13, SeriesLabelPosition::UpperLeft)?;
         }
         Ok(())
     }

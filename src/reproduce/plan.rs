@@ -108,7 +108,7 @@ impl ScalePlan {
                             4 losses x 3 seeds into about half an hour on lavapipe with two cores, far below the tens of thousands of \
                             frame pairs the prototype needed, so the models are barely trained",
                 world: WorldPlan { seed: 20260, train_sequences: 6, val_sequences: 1, test_sequences: 3, frames: 300, loop_sequences: 1, loop_frames: 900 },
-                train: TrainPlan { steps: 240, batch: 2, seq_len: 8, window: 5, lr: 1e-3, warmup_steps: 20, validate_every: 60, checkpoint_every: 60 },
+                train: TrainPlan { steps: 160, batch: 2, seq_len: 8, window: 5, lr: 1e-3, warmup_steps: 16, validate_every: 40, checkpoint_every: 40 },
                 weighting_max_steps: 20,
             },
             Scale::Full => ScalePlan {
