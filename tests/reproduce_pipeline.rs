@@ -95,3 +95,27 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
     assert_eq!(j2["table1"]["rows"], j["table1"]["rows"]);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_kitti_root_without_the_papers_sequences_or_poses_is_a_clear_error() {
+    let root = std::env::temp_dir().join(format!("uvo-test-reproduce-kitti-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let err = uvo::reproduce::data::kitti_split(&root).unwrap_err().to_string();
+    assert!(err.contains("no sequences/ folder"), "{err}");
+    for n in (0..=10).map(|i| format!("{i:02}")).chain(["13".to_string()]) {
+        std::fs::create_dir_all(root.join("sequences").join(n)).unwrap();
+    }
+    let err = uvo::reproduce::data::kitti_split(&root).unwrap_err().to_string();
+    assert!(err.contains("sequences 15 are missing"), "{err}");
+    std::fs::create_dir_all(root.join("sequences/15")).unwrap();
+    std::fs::create_dir_all(root.join("poses")).unwrap();
+    for i in 0..=9 {
+        std::fs::write(root.join(format!("poses/{i:02}.txt")), "").unwrap();
+    }
+    let err = uvo::reproduce::data::kitti_split(&root).unwrap_err().to_string();
+    assert!(err.contains("ground-truth poses missing") && err.contains("poses/10.txt") && !err.contains("poses/09.txt"), "{err}");
+    std::fs::write(root.join("poses/10.txt"), "").unwrap();
+    let split = uvo::reproduce::data::kitti_split(&root).unwrap();
+    assert_eq!((split.train.len(), split.val, split.test, split.loops), (7, vec!["07".to_string()], vec!["08".to_string(), "09".into(), "10".into()], vec!["13".to_string(), "15".into()]));
+    let _ = std::fs::remove_dir_all(&root);
+}
