@@ -72,7 +72,7 @@ impl LineChart {
             } else {
                 chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(plot_err)?
             };
-            if text {
+            if text && !s.label.is_empty() {
                 drawn.label(s.label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
             }
             if pts.len() <= 30 {

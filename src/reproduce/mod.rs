@@ -61,6 +61,8 @@ fn preset_for(plan: &ScalePlan, out: &std::path::Path) -> Result<String> {
 
 pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     let started = Instant::now();
+    // Read now: the tree may change while a long reproduction runs.
+    let git_revision = crate::train::revision::git_revision();
     if o.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
@@ -139,7 +141,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         seeds: (0..o.seeds as u64).collect(),
         command_line: o.command_line.clone(),
         adapter: format!("{} ({}, driver {} {})", gpu.info.name, gpu.info.backend, gpu.info.driver, gpu.info.driver_info),
-        git_revision: crate::train::revision::git_revision(),
+        git_revision,
         split,
         preset,
         models,
