@@ -20,3 +20,4 @@ pub mod bench;
 pub mod infer;
 pub mod train;
 pub mod loopclose;
+pub mod reproduce;

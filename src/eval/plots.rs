@@ -32,16 +32,17 @@ pub struct RenderedFigure {
 }
 
 /// A figure that can draw itself on any plotters backend.
-trait Figure {
+pub trait Figure {
     fn size(&self) -> (u32, u32);
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()>;
 }
 
-fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+pub fn plot_err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plot: {e:?}")
 }
 
-fn render(fig: &impl Figure, text: bool) -> Result<(Vec<u8>, String)> {
+/// The PNG bytes and the SVG text of a figure.
+pub fn render(fig: &impl Figure, text: bool) -> Result<(Vec<u8>, String)> {
     let (w, h) = fig.size();
     let mut rgb = vec![0u8; (w * h * 3) as usize];
     {
@@ -69,7 +70,7 @@ fn render(fig: &impl Figure, text: bool) -> Result<(Vec<u8>, String)> {
 
 /// A tick label with two significant digits (log axes otherwise print
 /// binary round-off such as `0.7000000001`).
-fn significant(v: f64) -> String {
+pub fn significant(v: f64) -> String {
     if v <= 0.0 || !v.is_finite() {
         return format!("{v}");
     }
@@ -77,7 +78,7 @@ fn significant(v: f64) -> String {
     format!("{v:.decimals$}")
 }
 
-fn palette(i: usize) -> RGBColor {
+pub fn palette(i: usize) -> RGBColor {
     const COLORS: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
@@ -91,8 +92,25 @@ fn palette(i: usize) -> RGBColor {
     COLORS[i % COLORS.len()]
 }
 
+/// The legend of a chart: a framed box on a translucent white ground.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    font_size: u32,
+    position: SeriesLabelPosition,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FAMILY, font_size))
+        .position(position)
+        .draw()
+        .map_err(plot_err)?;
+    Ok(())
+}
+
 /// Chart area with or without caption and label areas.
-fn chart_builder<'a, 'b, DB: DrawingBackend>(
+pub fn chart_builder<'a, 'b, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: &str,
     text: bool,
@@ -251,14 +269,7 @@ impl Figure for TrajectoryFigure {
                 .map_err(plot_err)?;
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 15))
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, 15, SeriesLabelPosition::UpperLeft)?;
         }
         Ok(())
     }
@@ -330,13 +341,7 @@ impl SegmentErrorFigure {
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(plot_err)?;
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 14))
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
         }
         Ok(())
     }
@@ -407,14 +412,7 @@ impl Figure for CoverageFigure {
             }
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 14))
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, 14, SeriesLabelPosition::UpperLeft)?;
         }
         Ok(())
     }
@@ -465,13 +463,7 @@ impl Figure for WeightingFigure {
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled()))).map_err(plot_err)?;
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 14))
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
         }
         Ok(())
     }
