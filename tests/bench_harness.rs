@@ -42,6 +42,7 @@ fn report_json_has_the_issue_9_fields() {
     let r = Report {
         adapter: AdapterSummary { name: "a".into(), backend: "vulkan".into(), device_type: "cpu".into() },
         timing: "wall-clock".into(),
+        conv_tiles: "rules".into(),
         ceiling_gflops: 100.0,
         kernels: vec![KernelFigure {
             name: "conv2d_fwd".into(),
@@ -59,6 +60,8 @@ fn report_json_has_the_issue_9_fields() {
             pairs_per_sequence: 5,
             reps: 3,
             parameters: 1000,
+            train_peak_bytes: 4096,
+            infer_peak_bytes: 1024,
         }],
     };
     let v: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
@@ -82,9 +85,13 @@ fn assert_step_fields(step: &serde_json::Value) {
         let ms = step[key].as_f64().unwrap_or_else(|| panic!("steps[].{key} in {step}"));
         assert!(ms > 0.0 && ms.is_finite(), "steps[].{key} = {ms}");
     }
-    for key in ["batch", "pairs_per_sequence", "reps", "parameters"] {
+    for key in ["batch", "pairs_per_sequence", "reps", "parameters", "train_peak_bytes", "infer_peak_bytes"] {
         assert!(step[key].as_u64().is_some_and(|n| n > 0), "steps[].{key} in {step}");
     }
+    // Training holds the parameters, their gradients and two Adam moments
+    // besides what inference holds.
+    let (train, infer, params) = (step["train_peak_bytes"].as_u64().unwrap(), step["infer_peak_bytes"].as_u64().unwrap(), step["parameters"].as_u64().unwrap());
+    assert!(train >= infer + 3 * 4 * params, "train {train} B vs infer {infer} B with {params} parameters");
 }
 
 #[test]

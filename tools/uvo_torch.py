@@ -12,8 +12,6 @@ import sys
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
-from safetensors.torch import load_file
-from safetensors import safe_open
 
 LAYERS = [("conv1", 7, 2), ("conv2", 5, 2), ("conv3", 5, 2), ("conv3_1", 3, 1), ("conv4", 3, 2),
           ("conv4_1", 3, 1), ("conv5", 3, 2), ("conv5_1", 3, 1), ("conv6", 3, 2)]
@@ -59,6 +57,11 @@ class UVONet(nn.Module):
 
 
 def load(path):
+    # Imported here so that tools/bench_pytorch.py can use the modules
+    # without safetensors installed.
+    from safetensors.torch import load_file
+    from safetensors import safe_open
+
     with safe_open(path, "pt") as f:
         cfg = json.loads(f.metadata()["uvo_config"])
     sd = {k: v for k, v in load_file(path).items() if not k.startswith("optim.")}
@@ -72,6 +75,7 @@ def main():
     net, cfg = load(sys.argv[2])
     print(f"loaded {sys.argv[2]}: {sum(p.numel() for p in net.parameters())} parameters, config {cfg}")
     if cmd == "forward":
+        from safetensors.torch import load_file
         x = load_file(sys.argv[3])
         y = load_file(sys.argv[4])
         out = net(x["images"].double())

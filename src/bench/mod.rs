@@ -12,6 +12,7 @@ pub mod timer;
 use crate::gpu::info::device_type_name;
 use crate::gpu::{Dispatch, Gpu};
 use crate::ops::conv2d::Kernel;
+use crate::ops::conv2d_tune;
 use anyhow::{Context as _, Result};
 use report::{AdapterSummary, KernelFigure, Report, StepFigure};
 use std::sync::Arc;
@@ -99,6 +100,11 @@ pub fn run(gpu: &Arc<Gpu>, opts: &Options, mut progress: impl FnMut(Progress)) -
             device_type: device_type_name(gpu.info.device_type).to_string(),
         },
         timing: ceiling.clock.name().to_string(),
+        conv_tiles: match conv2d_tune::Mode::from_env(gpu)? {
+            conv2d_tune::Mode::Rules => "rules",
+            conv2d_tune::Mode::Tune { .. } => "autotune",
+        }
+        .to_string(),
         ceiling_gflops: ceiling.gflops,
         kernels,
         steps: step_figures,

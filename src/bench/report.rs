@@ -32,6 +32,10 @@ pub struct StepFigure {
     pub pairs_per_sequence: usize,
     pub reps: usize,
     pub parameters: usize,
+    /// Peak device bytes of the training step (every buffer of the
+    /// training network, op scratch included) and of inference.
+    pub train_peak_bytes: u64,
+    pub infer_peak_bytes: u64,
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -39,6 +43,8 @@ pub struct Report {
     pub adapter: AdapterSummary,
     /// How times were taken: "gpu-timestamps" or "wall-clock".
     pub timing: String,
+    /// How conv2d tiles were chosen: "rules" or "autotune" (`UVO_AUTOTUNE`).
+    pub conv_tiles: String,
     pub ceiling_gflops: f64,
     pub kernels: Vec<KernelFigure>,
     pub steps: Vec<StepFigure>,
@@ -47,8 +53,8 @@ pub struct Report {
 impl Report {
     pub fn to_text(&self) -> String {
         let mut s = format!(
-            "adapter  {} ({}, {})\ntiming   {}\nceiling  {:.1} GFLOP/s (FMA probe)\n\n",
-            self.adapter.name, self.adapter.backend, self.adapter.device_type, self.timing, self.ceiling_gflops
+            "adapter  {} ({}, {})\ntiming   {}\ntiles    {}\nceiling  {:.1} GFLOP/s (FMA probe)\n\n",
+            self.adapter.name, self.adapter.backend, self.adapter.device_type, self.timing, self.conv_tiles, self.ceiling_gflops
         );
         s.push_str(&format!("{:<18} {:>10} {:>9} {:>7}  shape\n", "kernel", "median ms", "GFLOP/s", "ratio"));
         for k in &self.kernels {
@@ -63,17 +69,20 @@ impl Report {
         }
         if !self.steps.is_empty() {
             s.push_str(&format!(
-                "\n{:<12} {:>14} {:>14} {:>12} {:>12}  (wall-clock medians)\n",
-                "network", "train ms/pair", "infer ms/pair", "batch x T", "parameters"
+                "\n{:<12} {:>14} {:>14} {:>12} {:>12} {:>10} {:>10}  (wall-clock medians; peak device memory)\n",
+                "network", "train ms/pair", "infer ms/pair", "batch x T", "parameters", "train MiB", "infer MiB"
             ));
+            let mib = |b: u64| b as f64 / (1024.0 * 1024.0);
             for st in &self.steps {
                 s.push_str(&format!(
-                    "{:<12} {:>14.2} {:>14.2} {:>12} {:>12}\n",
+                    "{:<12} {:>14.2} {:>14.2} {:>12} {:>12} {:>10.1} {:>10.1}\n",
                     st.preset,
                     st.train_ms_per_pair,
                     st.infer_ms_per_pair,
                     format!("{} x {}", st.batch, st.pairs_per_sequence),
-                    st.parameters
+                    st.parameters,
+                    mib(st.train_peak_bytes),
+                    mib(st.infer_peak_bytes)
                 ));
             }
         }

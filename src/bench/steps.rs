@@ -91,5 +91,7 @@ pub fn measure(gpu: &Arc<Gpu>, case: &StepCase) -> Result<StepFigure> {
         pairs_per_sequence: t.steps,
         reps: t.reps,
         parameters: t.parameters,
+        train_peak_bytes: t.train_memory_bytes,
+        infer_peak_bytes: t.infer_memory_bytes,
     })
 }

@@ -72,6 +72,7 @@ impl Gpu {
     }
 
     pub fn storage_buffer(&self, label: &str, size_bytes: u64) -> wgpu::Buffer {
+        super::allocated::note(size_bytes.max(4));
         self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
             size: size_bytes.max(4),

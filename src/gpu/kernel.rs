@@ -67,6 +67,7 @@ impl Gpu {
         while words.is_empty() || words.len() % 4 != 0 {
             words.push(0);
         }
+        super::allocated::note((words.len() * 4) as u64);
         let uniform = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uvo.params"),
             size: (words.len() * 4) as u64,

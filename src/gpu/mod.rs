@@ -2,6 +2,7 @@
 //! buffer pool, readback.
 
 pub mod adapter;
+pub mod allocated;
 pub mod context;
 pub mod info;
 pub mod kernel;

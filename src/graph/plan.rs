@@ -9,7 +9,7 @@ use super::op::{BackwardCtx, ForwardCtx};
 use super::optimizer::Optimizer;
 use super::schedule::{self, Schedule, Step};
 use super::tape::{Graph, TensorId};
-use crate::gpu::{kernel, Dispatch, Gpu};
+use crate::gpu::{allocated, kernel, Dispatch, Gpu};
 use crate::ops::elementwise::{self, Unary};
 use crate::tensor::{numel, TensorRef};
 use anyhow::{anyhow, bail, Context as _, Result};
@@ -75,6 +75,17 @@ pub struct MemoryReport {
     pub persistent_bytes: u64,
     /// Number of physical transient buffers.
     pub transient_buffers: usize,
+    /// Buffers the ops create for themselves while recorded, out of the
+    /// graph's sight (conv2d's packed operands and split-K partials), and
+    /// the dispatches' uniform blocks.
+    pub op_scratch_bytes: u64,
+}
+
+impl MemoryReport {
+    /// Everything the plan holds on the device (staging for reads aside).
+    pub fn total_bytes(&self) -> u64 {
+        self.planned_bytes + self.persistent_bytes + self.op_scratch_bytes
+    }
 }
 
 pub struct Plan {
@@ -149,18 +160,20 @@ impl Graph {
                 buffer_of[b] = Some(gpu.storage_buffer(&vb.label, bytes_of(&vb.shape)));
             }
         }
+        let hyper = options.optimizer.as_ref().map(|o| {
+            let h = o.hyper();
+            (gpu.upload_f32("uvo.plan.hyper", &h), h.len())
+        });
+        let (dispatches, op_scratch_bytes) =
+            allocated::counting(|| record(gpu, self, &sched, &buffer_of, options.optimizer.as_deref(), hyper.as_ref().map(|h| &h.0)));
+        let dispatches = dispatches?;
         let memory = MemoryReport {
             naive_bytes: lifetimes.iter().map(|l| l.bytes).sum(),
             planned_bytes: assignment.planned_bytes(),
             persistent_bytes,
             transient_buffers: physical.len(),
+            op_scratch_bytes,
         };
-
-        let hyper = options.optimizer.as_ref().map(|o| {
-            let h = o.hyper();
-            (gpu.upload_f32("uvo.plan.hyper", &h), h.len())
-        });
-        let dispatches = record(gpu, self, &sched, &buffer_of, options.optimizer.as_deref(), hyper.as_ref().map(|h| &h.0))?;
 
         let buf = |b: usize| buffer_of[b].clone().expect("every scheduled buffer is placed");
         let mut persistent = HashMap::new();

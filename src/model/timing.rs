@@ -5,7 +5,7 @@
 
 use super::network::{Network, NetworkOptions};
 use super::{NetworkConfig, Parameters};
-use crate::gpu::Gpu;
+use crate::gpu::{allocated, Gpu};
 use crate::ops::optim::OptimizerSettings;
 use crate::ops::uvo_loss::{LossConfig, LossKind};
 use anyhow::{bail, Result};
@@ -23,6 +23,12 @@ pub struct NetworkTiming {
     /// Median over `reps` runs, divided by batch * steps.
     pub train_ms_per_pair: f64,
     pub infer_ms_per_pair: f64,
+    /// Device bytes of the training network (values, gradients, saved
+    /// tensors, conv packing and split-K scratch, uniforms, Adam state):
+    /// the executor keeps every buffer alive, so this is the step's peak.
+    pub train_memory_bytes: u64,
+    /// The same for the inference network.
+    pub infer_memory_bytes: u64,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -58,8 +64,12 @@ pub fn time_network(gpu: &Arc<Gpu>, cfg: &NetworkConfig, batch: usize, steps: us
     let pairs = (batch * steps) as f64;
 
     let loss = LossConfig::new(LossKind::Uvo, 5.min(steps.max(2)));
-    let mut train = Network::new(gpu, cfg, batch, steps, NetworkOptions { backward: true, dropout: cfg.dropout > 0.0, loss: Some(loss) })?;
-    train.attach_optimizer(OptimizerSettings::adam(1e-4))?;
+    let (train, train_memory_bytes) = allocated::counting(|| -> Result<Network> {
+        let mut train = Network::new(gpu, cfg, batch, steps, NetworkOptions { backward: true, dropout: cfg.dropout > 0.0, loss: Some(loss) })?;
+        train.attach_optimizer(OptimizerSettings::adam(1e-4))?;
+        Ok(train)
+    });
+    let train = train?;
     train.set_parameters(&params)?;
     fill_inputs(&train, cfg, batch, steps)?;
     let mut gt = Vec::with_capacity(batch * steps * 16);
@@ -71,7 +81,8 @@ pub fn time_network(gpu: &Arc<Gpu>, cfg: &NetworkConfig, batch: usize, steps: us
     // Free the training plan's buffers before building the inference one.
     drop(train);
 
-    let infer = Network::new(gpu, cfg, batch, steps, NetworkOptions { backward: false, dropout: false, loss: None })?;
+    let (infer, infer_memory_bytes) = allocated::counting(|| Network::new(gpu, cfg, batch, steps, NetworkOptions { backward: false, dropout: false, loss: None }));
+    let infer = infer?;
     infer.set_parameters(&params)?;
     fill_inputs(&infer, cfg, batch, steps)?;
     let infer_ms_per_pair = time_per_pair(reps, pairs, || infer.forward())?;
@@ -84,5 +95,7 @@ pub fn time_network(gpu: &Arc<Gpu>, cfg: &NetworkConfig, batch: usize, steps: us
         parameters: params.count(),
         train_ms_per_pair,
         infer_ms_per_pair,
+        train_memory_bytes,
+        infer_memory_bytes,
     })
 }

@@ -300,7 +300,7 @@ fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<Pac
 
 /// y = act(conv(x, w) + b); act = LeakyReLU(0.1) when `leaky`.
 pub fn forward(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, w: &Buffer, b: &Buffer, y: &Buffer, leaky: bool) -> Result<Vec<Dispatch>> {
-    forward_with(gpu, s, x, w, b, y, leaky, &default_tiles(gpu, s, Kernel::Forward))
+    forward_with(gpu, s, x, w, b, y, leaky, &super::conv2d_tune::tiles(gpu, s, Kernel::Forward)?)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -336,7 +336,7 @@ pub fn forward_with(
 /// dx = conv2d's input gradient from dz, the gradient of the
 /// pre-activation. Overwrites dx.
 pub fn backward_data(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer) -> Result<Vec<Dispatch>> {
-    backward_data_with(gpu, s, dz, w, dx, &default_tiles(gpu, s, Kernel::BackwardData))
+    backward_data_with(gpu, s, dz, w, dx, &super::conv2d_tune::tiles(gpu, s, Kernel::BackwardData)?)
 }
 
 pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles) -> Result<Vec<Dispatch>> {
@@ -363,7 +363,7 @@ pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, d
 
 /// dw, db = conv2d's weight and bias gradients from x and dz. Overwrites both.
 pub fn backward_weight(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, dz: &Buffer, dw: &Buffer, db: &Buffer) -> Result<Vec<Dispatch>> {
-    backward_weight_with(gpu, s, x, dz, dw, db, &default_tiles(gpu, s, Kernel::BackwardWeight))
+    backward_weight_with(gpu, s, x, dz, dw, db, &super::conv2d_tune::tiles(gpu, s, Kernel::BackwardWeight)?)
 }
 
 /// Split-K factor: enough workgroups to keep every core busy, while each

@@ -12,5 +12,6 @@ pub mod lstm;
 pub mod optim;
 pub mod dropout;
 pub mod conv2d;
+pub mod conv2d_tune;
 pub mod uvo_loss;
 pub mod uvo_loss_file;
