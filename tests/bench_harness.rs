@@ -60,7 +60,7 @@ fn report_json_has_the_issue_9_fields() {
             pairs_per_sequence: 5,
             reps: 3,
             parameters: 1000,
-            train_peak_bytes: 4096,
+            train_peak_bytes: 64_000,
             infer_peak_bytes: 1024,
         }],
     };
