@@ -16,6 +16,10 @@
 // a loop over them kept the accumulators out of registers on lavapipe
 // (measured 10x slower); `TM4 > 1` is a constant, so the second block
 // vanishes when TM4 = 1.
+//
+// ops::conv2d derives a second kernel from this text where subgroups of 8+
+// lanes exist: the eight weight loads (w0..w3, u0..u3) become one load per
+// lane and eight subgroupBroadcasts, so keep those lines as they are.
 
 struct Params {
     batch: u32, cin: u32, h: u32, w: u32,

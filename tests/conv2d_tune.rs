@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::Gpu;
 use uvo::graph::{Graph, PlanOptions};
-use uvo::ops::conv2d::{Conv2dShape, Kernel};
+use uvo::ops::conv2d::{self, Conv2dShape, Kernel};
 use uvo::ops::conv2d_tune::{candidates, Bound, Tuner};
 use uvo::reference::conv2d as reference;
 
@@ -67,6 +67,30 @@ fn every_candidate_tile_matches_the_reference() {
                         assert_close(&what, &gpu.read_f32(&bdb, s.out_channels).unwrap(), &want_db, terms);
                     }
                 }
+            }
+        }
+    }
+}
+
+#[test]
+fn forward_with_and_without_shared_weight_loads_matches_the_reference() {
+    let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    let modes: Vec<bool> = if conv2d::subgroup_weights(&gpu) { vec![false, true] } else { vec![false] };
+    for s in odd_shapes() {
+        let (x, w, b) = (random(&mut rng, s.input_len()), random(&mut rng, s.weight_len()), random(&mut rng, s.out_channels));
+        let want = reference::forward(&s, &x, &w, &b, true);
+        let (bx, bw, bb) = (gpu.upload_f32("x", &f32s(&x)), gpu.upload_f32("w", &f32s(&w)), gpu.upload_f32("b", &f32s(&b)));
+        let by = gpu.upload_f32("y", &vec![7.0; s.output_len()]);
+        for &shared in &modes {
+            for t in candidates(&gpu, &s, Kernel::Forward) {
+                if shared && t.wg % 8 != 0 {
+                    assert!(conv2d::forward_with_loads(&gpu, &s, &bx, &bw, &bb, &by, true, &t, true).is_err(), "partial subgroups refused");
+                    continue;
+                }
+                gpu.run(&conv2d::forward_with_loads(&gpu, &s, &bx, &bw, &bb, &by, true, &t, shared).unwrap()).unwrap();
+                let got = gpu.read_f32(&by, s.output_len()).unwrap();
+                assert_close(&format!("forward shared={shared} {s:?} {t:?}"), &got, &want, s.in_channels * s.kernel_h * s.kernel_w + 1);
             }
         }
     }

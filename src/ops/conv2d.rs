@@ -298,6 +298,44 @@ fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<Pac
     Ok(PackedActivation { buffer, dispatch })
 }
 
+/// Whether the forward shares its weight loads across a subgroup: one vec4
+/// load per lane and eight `subgroupBroadcast`s instead of eight loads of the
+/// same address by every lane. On lavapipe a storage load costs a loop over
+/// the SIMD lanes while a broadcast is a register shuffle (measured 2.4x
+/// faster in a probe loop). Needs subgroups of at least 8 lanes;
+/// `UVO_SUBGROUPS=off` turns it off (for side-by-side timing).
+pub fn subgroup_weights(gpu: &Gpu) -> bool {
+    gpu.features.contains(wgpu::Features::SUBGROUP)
+        && gpu.info.subgroup_min_size >= 8
+        && !matches!(std::env::var("UVO_SUBGROUPS").as_deref(), Ok("off") | Ok("0"))
+}
+
+/// The forward kernel's source with the weight loads shared across the
+/// subgroup (see [`subgroup_weights`]), derived from the plain one so that
+/// both stay one kernel.
+fn forward_subgroup_source() -> &'static str {
+    static SRC: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    SRC.get_or_init(|| {
+        let mut src = FWD_WGSL.to_string();
+        let swaps = [
+            ("@builtin(local_invocation_index) lid: u32)", "@builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32)"),
+            (
+                "                let w0 = wp[wq0 + wrow];\n                let w1 = wp[wq0 + wrow + 1u];\n                let w2 = wp[wq0 + wrow + 2u];\n                let w3 = wp[wq0 + wrow + 3u];",
+                "                let mine = wp[select(wq0, wq1, (sl & 7u) >= 4u) + wrow + (sl & 3u)];\n                let w0 = subgroupBroadcast(mine, 0u);\n                let w1 = subgroupBroadcast(mine, 1u);\n                let w2 = subgroupBroadcast(mine, 2u);\n                let w3 = subgroupBroadcast(mine, 3u);",
+            ),
+            (
+                "                    let u0 = wp[wq1 + wrow];\n                    let u1 = wp[wq1 + wrow + 1u];\n                    let u2 = wp[wq1 + wrow + 2u];\n                    let u3 = wp[wq1 + wrow + 3u];",
+                "                    let u0 = subgroupBroadcast(mine, 4u);\n                    let u1 = subgroupBroadcast(mine, 5u);\n                    let u2 = subgroupBroadcast(mine, 6u);\n                    let u3 = subgroupBroadcast(mine, 7u);",
+            ),
+        ];
+        for (from, to) in swaps {
+            assert!(src.contains(from), "conv2d_fwd.wgsl changed: {from:?} not found");
+            src = src.replace(from, to);
+        }
+        src
+    })
+}
+
 /// y = act(conv(x, w) + b); act = LeakyReLU(0.1) when `leaky`.
 pub fn forward(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, w: &Buffer, b: &Buffer, y: &Buffer, leaky: bool) -> Result<Vec<Dispatch>> {
     forward_with(gpu, s, x, w, b, y, leaky, &super::conv2d_tune::tiles(gpu, s, Kernel::Forward)?)
@@ -314,6 +352,25 @@ pub fn forward_with(
     leaky: bool,
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
+    forward_with_loads(gpu, s, x, w, b, y, leaky, t, subgroup_weights(gpu) && t.wg % 8 == 0)
+}
+
+/// [`forward_with`] with the weight loads shared across the subgroup or not
+/// (`subgroups` needs [`subgroup_weights`] and whole subgroups: a workgroup
+/// of a multiple of 8 invocations, else lanes would broadcast from lanes that
+/// do not exist).
+#[allow(clippy::too_many_arguments)]
+pub fn forward_with_loads(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    w: &Buffer,
+    b: &Buffer,
+    y: &Buffer,
+    leaky: bool,
+    t: &Tiles,
+    subgroups: bool,
+) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::Forward)?;
     check_len("x", x, s.input_len())?;
@@ -328,7 +385,16 @@ pub fn forward_with(
     let g = grid(gpu, blocks, co4.div_ceil(t.tm4 as usize))?;
     let mut words = s.words().to_vec();
     words.extend([g[0], leaky as u32, ci4 as u32, co4 as u32]);
-    let spec = t.spec(gpu, "conv2d_fwd", FWD_WGSL, "conv2d_fwd")?;
+    let spec = if subgroups {
+        ensure!(
+            gpu.features.contains(wgpu::Features::SUBGROUP) && gpu.info.subgroup_min_size >= 8 && t.wg % 8 == 0,
+            "conv2d: shared weight loads need subgroups of at least 8 lanes and a workgroup of a multiple of 8 (got {})",
+            t.wg
+        );
+        t.spec(gpu, "conv2d_fwd_subgroup", forward_subgroup_source(), "conv2d_fwd")?
+    } else {
+        t.spec(gpu, "conv2d_fwd", FWD_WGSL, "conv2d_fwd")?
+    };
     let conv = gpu.dispatch(&spec, &words, &[&xp.buffer, &wp.buffer, b, y], g)?;
     Ok(vec![xp.dispatch, wp.dispatch, conv])
 }
