@@ -15,6 +15,9 @@
 // address per workgroup) x TN positions (gradients, per lane), the two
 // channel-quad blocks written out because a loop over them kept the
 // accumulators out of registers on lavapipe.
+//
+// ops::conv2d derives a second kernel from this text where subgroups of 8+
+// lanes exist (see conv2d_fwd.wgsl): keep the weight-load lines as they are.
 
 struct Params {
     batch: u32, cin: u32, h: u32, w: u32,

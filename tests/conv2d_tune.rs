@@ -73,7 +73,7 @@ fn every_candidate_tile_matches_the_reference() {
 }
 
 #[test]
-fn forward_with_and_without_shared_weight_loads_matches_the_reference() {
+fn forward_and_backward_data_with_and_without_shared_weight_loads_match_the_reference() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let mut rng = ChaCha8Rng::seed_from_u64(22);
     let modes: Vec<bool> = if conv2d::subgroup_weights(&gpu) { vec![false, true] } else { vec![false] };
@@ -82,6 +82,21 @@ fn forward_with_and_without_shared_weight_loads_matches_the_reference() {
         let want = reference::forward(&s, &x, &w, &b, true);
         let (bx, bw, bb) = (gpu.upload_f32("x", &f32s(&x)), gpu.upload_f32("w", &f32s(&w)), gpu.upload_f32("b", &f32s(&b)));
         let by = gpu.upload_f32("y", &vec![7.0; s.output_len()]);
+        let dz = random(&mut rng, s.output_len());
+        let want_dx = reference::backward_data(&s, &dz, &w);
+        let (bdz, bdx) = (gpu.upload_f32("dz", &f32s(&dz)), gpu.upload_f32("dx", &vec![7.0; s.input_len()]));
+        for &shared in &modes {
+            for t in candidates(&gpu, &s, Kernel::BackwardData) {
+                let d = conv2d::backward_data_with_loads(&gpu, &s, &bdz, &bw, &bdx, &t, shared);
+                if shared && t.wg % 8 != 0 {
+                    assert!(d.is_err(), "partial subgroups refused");
+                    continue;
+                }
+                gpu.run(&d.unwrap()).unwrap();
+                let got = gpu.read_f32(&bdx, s.input_len()).unwrap();
+                assert_close(&format!("backward_data shared={shared} {s:?} {t:?}"), &got, &want_dx, s.out_channels * s.kernel_h * s.kernel_w);
+            }
+        }
         for &shared in &modes {
             for t in candidates(&gpu, &s, Kernel::Forward) {
                 if shared && t.wg % 8 != 0 {

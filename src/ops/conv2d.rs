@@ -298,7 +298,7 @@ fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<Pac
     Ok(PackedActivation { buffer, dispatch })
 }
 
-/// Whether the forward shares its weight loads across a subgroup: one vec4
+/// Whether the forward and backward-data kernels share their weight loads across a subgroup: one vec4
 /// load per lane and eight `subgroupBroadcast`s instead of eight loads of the
 /// same address by every lane. On lavapipe a storage load costs a loop over
 /// the SIMD lanes while a broadcast is a register shuffle (measured 2.4x
@@ -310,30 +310,49 @@ pub fn subgroup_weights(gpu: &Gpu) -> bool {
         && !matches!(std::env::var("UVO_SUBGROUPS").as_deref(), Ok("off") | Ok("0"))
 }
 
-/// The forward kernel's source with the weight loads shared across the
-/// subgroup (see [`subgroup_weights`]), derived from the plain one so that
-/// both stay one kernel.
+/// `src` (the forward or backward-data kernel) with its eight weight loads,
+/// from the channel-quad bases `q0` and `q1`, shared across the subgroup
+/// (see [`subgroup_weights`]): derived from the plain text so that both
+/// stay one kernel.
+fn shared_weight_loads(src: &str, q0: &str, q1: &str) -> String {
+    let loads = |v: &str, q: &str, indent: &str| {
+        (0..4).map(|k| format!("{indent}let {v}{k} = wp[{q} + wrow{}];", if k == 0 { String::new() } else { format!(" + {k}u") })).collect::<Vec<_>>().join("\n")
+    };
+    let broadcasts = |v: &str, first: u32, indent: &str| {
+        (0..4).map(|k| format!("{indent}let {v}{k} = subgroupBroadcast(mine, {}u);", first + k)).collect::<Vec<_>>().join("\n")
+    };
+    let (i4, i5) = (" ".repeat(16), " ".repeat(20));
+    let own = format!("{i4}let mine = wp[select({q0}, {q1}, (sl & 7u) >= 4u) + wrow + (sl & 3u)];\n");
+    let swaps = [
+        ("@builtin(local_invocation_index) lid: u32)".to_string(), "@builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32)".to_string()),
+        (loads("w", q0, &i4), own + &broadcasts("w", 0, &i4)),
+        (loads("u", q1, &i5), broadcasts("u", 4, &i5)),
+    ];
+    let mut out = src.to_string();
+    for (from, to) in swaps {
+        assert!(out.contains(&from), "conv2d kernel text changed: {from:?} not found");
+        out = out.replace(&from, &to);
+    }
+    out
+}
+
 fn forward_subgroup_source() -> &'static str {
     static SRC: std::sync::OnceLock<String> = std::sync::OnceLock::new();
-    SRC.get_or_init(|| {
-        let mut src = FWD_WGSL.to_string();
-        let swaps = [
-            ("@builtin(local_invocation_index) lid: u32)", "@builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32)"),
-            (
-                "                let w0 = wp[wq0 + wrow];\n                let w1 = wp[wq0 + wrow + 1u];\n                let w2 = wp[wq0 + wrow + 2u];\n                let w3 = wp[wq0 + wrow + 3u];",
-                "                let mine = wp[select(wq0, wq1, (sl & 7u) >= 4u) + wrow + (sl & 3u)];\n                let w0 = subgroupBroadcast(mine, 0u);\n                let w1 = subgroupBroadcast(mine, 1u);\n                let w2 = subgroupBroadcast(mine, 2u);\n                let w3 = subgroupBroadcast(mine, 3u);",
-            ),
-            (
-                "                    let u0 = wp[wq1 + wrow];\n                    let u1 = wp[wq1 + wrow + 1u];\n                    let u2 = wp[wq1 + wrow + 2u];\n                    let u3 = wp[wq1 + wrow + 3u];",
-                "                    let u0 = subgroupBroadcast(mine, 4u);\n                    let u1 = subgroupBroadcast(mine, 5u);\n                    let u2 = subgroupBroadcast(mine, 6u);\n                    let u3 = subgroupBroadcast(mine, 7u);",
-            ),
-        ];
-        for (from, to) in swaps {
-            assert!(src.contains(from), "conv2d_fwd.wgsl changed: {from:?} not found");
-            src = src.replace(from, to);
-        }
-        src
-    })
+    SRC.get_or_init(|| shared_weight_loads(FWD_WGSL, "wq0", "wq1"))
+}
+
+fn backward_data_subgroup_source() -> &'static str {
+    static SRC: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    SRC.get_or_init(|| shared_weight_loads(BWD_DATA_WGSL, "c0", "c1"))
+}
+
+fn check_shared_loads(gpu: &Gpu, t: &Tiles) -> Result<()> {
+    ensure!(
+        gpu.features.contains(wgpu::Features::SUBGROUP) && gpu.info.subgroup_min_size >= 8 && t.wg % 8 == 0,
+        "conv2d: shared weight loads need subgroups of at least 8 lanes and a workgroup of a multiple of 8 (got {})",
+        t.wg
+    );
+    Ok(())
 }
 
 /// y = act(conv(x, w) + b); act = LeakyReLU(0.1) when `leaky`.
@@ -386,11 +405,7 @@ pub fn forward_with_loads(
     let mut words = s.words().to_vec();
     words.extend([g[0], leaky as u32, ci4 as u32, co4 as u32]);
     let spec = if subgroups {
-        ensure!(
-            gpu.features.contains(wgpu::Features::SUBGROUP) && gpu.info.subgroup_min_size >= 8 && t.wg % 8 == 0,
-            "conv2d: shared weight loads need subgroups of at least 8 lanes and a workgroup of a multiple of 8 (got {})",
-            t.wg
-        );
+        check_shared_loads(gpu, t)?;
         t.spec(gpu, "conv2d_fwd_subgroup", forward_subgroup_source(), "conv2d_fwd")?
     } else {
         t.spec(gpu, "conv2d_fwd", FWD_WGSL, "conv2d_fwd")?
@@ -406,6 +421,12 @@ pub fn backward_data(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &B
 }
 
 pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles) -> Result<Vec<Dispatch>> {
+    backward_data_with_loads(gpu, s, dz, w, dx, t, subgroup_weights(gpu) && t.wg % 8 == 0)
+}
+
+/// [`backward_data_with`] with the weight loads shared across the subgroup
+/// or not (as [`forward_with_loads`]).
+pub fn backward_data_with_loads(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles, subgroups: bool) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::BackwardData)?;
     check_len("dz", dz, s.output_len())?;
@@ -422,7 +443,12 @@ pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, d
     let g = grid(gpu, blocks, ci_blocks * s.stride * s.stride)?;
     let mut words = s.words().to_vec();
     words.extend([g[0], ci_blocks as u32, ci4 as u32, co4 as u32]);
-    let spec = t.spec(gpu, "conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data")?;
+    let spec = if subgroups {
+        check_shared_loads(gpu, t)?;
+        t.spec(gpu, "conv2d_bwd_data_subgroup", backward_data_subgroup_source(), "conv2d_bwd_data")?
+    } else {
+        t.spec(gpu, "conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data")?
+    };
     let conv = gpu.dispatch(&spec, &words, &[&dzp.buffer, &wp.buffer, dx], g)?;
     Ok(vec![dzp.dispatch, wp.dispatch, conv])
 }
