@@ -48,7 +48,7 @@ def main():
         if k["name"] == "gemm":
             label = k["shape"].split(" ")[0]
         print(f"| {k['name']} | {label} | {fmt(k['gflops'])} | {fmt(100 * k['ratio_to_ceiling'], 1)} % | "
-              f"{fmt(b and b['gflops'])} | {fmt(b and k['gflops'] / b['gflops'])} | "
+              f"{fmt(b and b['gflops'])} | {fmt(b and b['gflops'] and k['gflops'] / b['gflops'])} | "
               f"{fmt(t and t['gflops'])} | {fmt(t and k['gflops'] / t['gflops'])} |")
     if uvo["steps"]:
         torch_steps = {s["preset"]: s for s in (torch_cpu["steps"] if torch_cpu else [])}

@@ -3,21 +3,17 @@
 //! batch 8) and the 1024^3 matmul; prints one JSON object with the median
 //! time and GFLOP/s of each, in the shape of `uvo bench`'s `"kernels"`.
 //!
-//! Backward passes go through `Autodiff<Wgpu>`: a replay runs the forward
+//! Backward passes go through Burn's autodiff: a replay runs the forward
 //! and the backward with only the input (data gradient) or only the weight
 //! (weight gradient) tracked, and the backward's time is that replay's
 //! median minus the forward's median on the same backend.
 
-use burn::backend::{Autodiff, Wgpu};
-use burn::tensor::backend::Backend;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
-use burn::tensor::{Distribution, Tensor};
+use burn::tensor::{Device, DeviceKind, Distribution, Tensor};
 use serde_json::{json, Value};
 use std::time::Instant;
 
-type Ad = Autodiff<Wgpu>;
-type Device = <Wgpu as Backend>::Device;
 
 /// FlowNetS encoder layers: name, kernel, stride (padding = kernel / 2).
 const LAYERS: [(&str, usize, usize); 9] = [
@@ -98,9 +94,7 @@ fn conv_cases(quick: bool) -> Vec<Conv> {
 }
 
 fn sync(device: &Device) {
-    // Some Burn versions return a Result here, others (); both are fine to drop.
-    #[allow(clippy::let_unit_value)]
-    let _ = Wgpu::sync(device);
+    device.sync().expect("device sync");
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -114,73 +108,84 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Two warm-up runs (Burn autotunes and compiles on first use), then about
-/// a second of replays (5 to 50, 3 when quick), as `uvo bench` does.
-fn time(device: &Device, quick: bool, f: &dyn Fn()) -> (f64, usize) {
+/// a second of replays (5 to 50, 3 when quick), as `uvo bench` does. `f`
+/// syncs the device itself while its results are alive (a lazy backend
+/// could otherwise skip work whose result is dropped unread).
+fn time(quick: bool, f: &dyn Fn()) -> (f64, usize) {
     for _ in 0..2 {
         f();
-        sync(device);
     }
     let t0 = Instant::now();
     f();
-    sync(device);
     let first = t0.elapsed().as_secs_f64() * 1e3;
     let replays = if quick { 3 } else { ((1000.0 / first.max(1e-3)) as usize).clamp(5, 50) };
     let mut ms = Vec::with_capacity(replays);
     for _ in 0..replays {
         let t = Instant::now();
         f();
-        sync(device);
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
     (median(ms), replays)
 }
 
 fn figure(name: &str, shape: String, median_ms: f64, replays: usize, flops: f64, note: Option<&str>) -> Value {
-    let mut v = json!({"name": name, "shape": shape, "median_ms": median_ms, "gflops": flops / (median_ms * 1e6), "replays": replays});
+    // A backward taken as a difference of two noisy medians can come out at
+    // or below zero; such a figure is reported as null, not as a speed.
+    let gflops = (median_ms > 0.0).then(|| flops / (median_ms * 1e6));
+    let mut v = json!({"name": name, "shape": shape, "median_ms": median_ms, "gflops": gflops, "replays": replays});
     if let Some(n) = note {
         v["note"] = json!(n);
     }
-    eprintln!("  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}", name, median_ms, flops / (median_ms * 1e6), v["shape"].as_str().unwrap_or(""));
+    eprintln!("  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}", name, median_ms, gflops.unwrap_or(f64::NAN), v["shape"].as_str().unwrap_or(""));
     v
 }
 
 fn conv_figures(device: &Device, c: &Conv, quick: bool, out: &mut Vec<Value>) {
     let dist = Distribution::Uniform(-1.0, 1.0);
-    let x = Tensor::<Ad, 4>::random([c.n, c.ci, c.h, c.w], dist, device);
-    let w = Tensor::<Ad, 4>::random([c.co, c.ci, c.k, c.k], dist, device);
-    let b = Tensor::<Ad, 1>::random([c.co], dist, device);
+    // Tensors of an autodiff device (the plain forward is timed on it too,
+    // so that the backward's figure is the difference of like with like).
+    let ad = device.clone().autodiff();
+    let x = Tensor::<4>::random([c.n, c.ci, c.h, c.w], dist, &ad);
+    let w = Tensor::<4>::random([c.co, c.ci, c.k, c.k], dist, &ad);
+    let b = Tensor::<1>::random([c.co], dist, &ad);
     let opts = c.options();
 
-    let (fwd, r) = time(device, quick, &|| {
-        let _y = conv2d(x.clone(), w.clone(), Some(b.clone()), opts.clone());
+    let (fwd, r) = time(quick, &|| {
+        let y = conv2d(x.clone(), w.clone(), Some(b.clone()), opts.clone());
+        sync(&ad);
+        drop(y);
     });
     out.push(figure("conv2d_fwd", c.describe(), fwd, r, c.flops(), None));
 
-    let (fwd_bwd_data, r) = time(device, quick, &|| {
+    let (fwd_bwd_data, r) = time(quick, &|| {
         let xt = x.clone().require_grad();
         let y = conv2d(xt.clone(), w.clone(), Some(b.clone()), opts.clone());
         let grads = y.backward();
-        let _dx = xt.grad(&grads).expect("input tracked");
+        let dx = xt.grad(&grads).expect("input tracked");
+        sync(&ad);
+        drop(dx);
     });
     out.push(figure(
         "conv2d_bwd_data",
         c.describe(),
-        (fwd_bwd_data - fwd).max(1e-6),
+        fwd_bwd_data - fwd,
         r,
         c.flops(),
         Some("median of forward + backward (input tracked) minus the forward median"),
     ));
 
-    let (fwd_bwd_weight, r) = time(device, quick, &|| {
+    let (fwd_bwd_weight, r) = time(quick, &|| {
         let wt = w.clone().require_grad();
         let y = conv2d(x.clone(), wt.clone(), Some(b.clone()), opts.clone());
         let grads = y.backward();
-        let _dw = wt.grad(&grads).expect("weight tracked");
+        let dw = wt.grad(&grads).expect("weight tracked");
+        sync(&ad);
+        drop(dw);
     });
     out.push(figure(
         "conv2d_bwd_weight",
         c.describe(),
-        (fwd_bwd_weight - fwd).max(1e-6),
+        fwd_bwd_weight - fwd,
         r,
         c.flops(),
         Some("median of forward + backward (weight tracked) minus the forward median"),
@@ -189,17 +194,19 @@ fn conv_figures(device: &Device, c: &Conv, quick: bool, out: &mut Vec<Value>) {
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
-    let device = Device::default();
+    let device = Device::wgpu(DeviceKind::DefaultDevice);
     let mut kernels = Vec::new();
     for c in conv_cases(quick) {
         conv_figures(&device, &c, quick, &mut kernels);
     }
     let n = if quick { 256 } else { 1024 };
     let dist = Distribution::Uniform(-1.0, 1.0);
-    let a = Tensor::<Wgpu, 2>::random([n, n], dist, &device);
-    let b = Tensor::<Wgpu, 2>::random([n, n], dist, &device);
-    let (ms, r) = time(&device, quick, &|| {
-        let _c = a.clone().matmul(b.clone());
+    let a = Tensor::<2>::random([n, n], dist, &device);
+    let b = Tensor::<2>::random([n, n], dist, &device);
+    let (ms, r) = time(quick, &|| {
+        let c = a.clone().matmul(b.clone());
+        sync(&device);
+        drop(c);
     });
     kernels.push(figure("gemm", format!("M=N=K={n} (C = A B, row-major)"), ms, r, 2.0 * (n * n * n) as f64, None));
     let report = json!({
