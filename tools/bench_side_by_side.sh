@@ -2,8 +2,8 @@
 # uvo, Burn (benches/burn-compare, built once in release) and PyTorch CPU on
 # the same shapes, one after the other in one run, then the README table.
 #   tools/bench_side_by_side.sh OUTDIR [--quick] [--presets tiny,paper]
-# Needs: the uvo binary (UVO, default target/debug/uvo: the kernels run in the
-# driver's JIT, so the host build profile does not change their times), the burn-compare binary (BURN_COMPARE, default
+# Needs: the uvo binary (UVO, default target/release/uvo: the kernels run in the
+# driver's JIT either way, but the host's share of a training step does not), the burn-compare binary (BURN_COMPARE, default
 # benches/burn-compare/target/release/burn-compare), python3 with torch.
 set -euo pipefail
 out=${1:?usage: tools/bench_side_by_side.sh OUTDIR [uvo bench flags]}
@@ -18,7 +18,7 @@ for ((i = 0; i < ${#args[@]}; i++)); do [[ ${args[i]} == --presets ]] && presets
 loads=()
 load() { loads+=("$1 $(cut -d' ' -f1 /proc/loadavg)"); }
 load uvo
-"${UVO:-target/debug/uvo}" bench --json "$@" > "$out/uvo.json"
+"${UVO:-target/release/uvo}" bench --json "$@" > "$out/uvo.json"
 if [[ -x $burn ]]; then
   load burn
   "$burn" "${quick[@]}" > "$out/burn.json"
