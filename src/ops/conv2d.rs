@@ -305,9 +305,7 @@ fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<Pac
 /// faster in a probe loop). Needs subgroups of at least 8 lanes;
 /// `UVO_SUBGROUPS=off` turns it off (for side-by-side timing).
 pub fn subgroup_weights(gpu: &Gpu) -> bool {
-    gpu.features.contains(wgpu::Features::SUBGROUP)
-        && gpu.info.subgroup_min_size >= 8
-        && !matches!(std::env::var("UVO_SUBGROUPS").as_deref(), Ok("off") | Ok("0"))
+    has_subgroups_of_eight(gpu) && !matches!(std::env::var("UVO_SUBGROUPS").as_deref(), Ok("off") | Ok("0"))
 }
 
 /// `src` (the forward or backward-data kernel) with its eight weight loads,
@@ -346,9 +344,14 @@ fn backward_data_subgroup_source() -> &'static str {
     SRC.get_or_init(|| shared_weight_loads(BWD_DATA_WGSL, "c0", "c1"))
 }
 
+/// The adapter guarantees subgroups of at least the 8 lanes a shared weight load spans.
+fn has_subgroups_of_eight(gpu: &Gpu) -> bool {
+    gpu.features.contains(wgpu::Features::SUBGROUP) && gpu.info.subgroup_min_size >= 8
+}
+
 fn check_shared_loads(gpu: &Gpu, t: &Tiles) -> Result<()> {
     ensure!(
-        gpu.features.contains(wgpu::Features::SUBGROUP) && gpu.info.subgroup_min_size >= 8 && t.wg % 8 == 0,
+        has_subgroups_of_eight(gpu) && t.wg % 8 == 0,
         "conv2d: shared weight loads need subgroups of at least 8 lanes and a workgroup of a multiple of 8 (got {})",
         t.wg
     );

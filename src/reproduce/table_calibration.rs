@@ -6,6 +6,7 @@
 use super::line_chart::{write_chart, LineChart, Series};
 use super::predictions::LoadedSequence;
 use super::stats::SeedStat;
+use crate::eval::markdown_report::table as markdown_table;
 use crate::eval::calibration::{calibrate, step_residuals, Calibration, FixedInterval, AXIS_NAMES};
 use crate::infer::SequencePrediction;
 use anyhow::Result;
@@ -139,19 +140,17 @@ impl CalibrationTable {
         }
         for r in &self.rows {
             let _ = writeln!(s, "**+-{} sigma** (a calibrated Gaussian leaves {:.1} % outside):\n", r.k, r.expected_out_of_range_pct);
-            let _ = writeln!(s, "| axis | uvo out of range (%) | fixed out of range (%) | uvo mean interval | fixed interval |");
-            let _ = writeln!(s, "| --- | --- | --- | --- | --- |");
-            for a in &r.axes {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {} | {} | {} |",
-                    a.axis,
+            let mut rows = vec![["axis", "uvo out of range (%)", "fixed out of range (%)", "uvo mean interval", "fixed interval"].map(String::from).to_vec()];
+            rows.extend(r.axes.iter().map(|a| {
+                vec![
+                    a.axis.to_string(),
                     a.uvo_out_of_range_pct.show(1),
                     a.fixed_out_of_range_pct.show(1),
                     show_width(&a.uvo_mean_width),
-                    show_width(&a.fixed_mean_width)
-                );
-            }
+                    show_width(&a.fixed_mean_width),
+                ]
+            }));
+            s.push_str(&markdown_table(&rows));
             let _ = writeln!(s);
         }
         s

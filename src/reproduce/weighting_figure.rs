@@ -9,6 +9,7 @@
 use super::line_chart::{write_chart, LineChart, Series};
 use super::predictions::LoadedSequence;
 use super::stats::SeedStat;
+use crate::eval::markdown_report::table as markdown_table;
 use crate::eval::weighting::weighting_curve;
 use crate::infer::SequencePrediction;
 use crate::lie::compound::{compound, Order};
@@ -17,7 +18,6 @@ use crate::lie::se3;
 use crate::reference::losses::{LossConfig, LossKind};
 use anyhow::Result;
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Mean composed terms of one model for windows of 1..=max steps.
@@ -167,21 +167,19 @@ pub fn weighting(test: &[LoadedSequence], uvo: &[&[SequencePrediction]], mse_com
 
 impl WeightingResult {
     pub fn markdown(&self) -> String {
-        let mut s = String::new();
-        let _ = writeln!(s, "| steps | uvo precision, translation | uvo precision, rotation | uvo r^T Sigma^-1 r | uvo NLL term | mse-composed term |");
-        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- |");
-        for p in &self.points {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} |",
-                p.steps,
+        let mut rows = vec![["steps", "uvo precision, translation", "uvo precision, rotation", "uvo r^T Sigma^-1 r", "uvo NLL term", "mse-composed term"]
+            .map(String::from)
+            .to_vec()];
+        rows.extend(self.points.iter().map(|p| {
+            vec![
+                p.steps.to_string(),
                 p.precision_translation.show(3),
                 p.precision_rotation.show(3),
                 p.uvo_mahalanobis.show(2),
                 p.uvo_nll.show(2),
-                p.mse_composed.show(4)
-            );
-        }
-        s
+                p.mse_composed.show(4),
+            ]
+        }));
+        markdown_table(&rows)
     }
 }
