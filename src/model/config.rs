@@ -69,6 +69,12 @@ impl NetworkConfig {
         }
     }
 
+    /// `tiny`'s widths at half its resolution (104x32): a quarter of its cost
+    /// per frame pair, the size the bundled model is trained at on a CPU.
+    pub fn small() -> Self {
+        Self { image_height: 32, image_width: 104, ..Self::tiny() }
+    }
+
     /// The smallest useful network, for tests: odd widths so no kernel tile fits exactly.
     pub fn micro() -> Self {
         Self {
@@ -82,12 +88,13 @@ impl NetworkConfig {
         }
     }
 
-    pub const PRESETS: [&'static str; 3] = ["paper", "tiny", "micro"];
+    pub const PRESETS: [&'static str; 4] = ["paper", "tiny", "small", "micro"];
 
     pub fn preset(name: &str) -> Result<Self> {
         match name {
             "paper" => Ok(Self::paper()),
             "tiny" => Ok(Self::tiny()),
+            "small" => Ok(Self::small()),
             "micro" => Ok(Self::micro()),
             other => bail!("unknown preset {other:?} (known: {})", Self::PRESETS.join(", ")),
         }

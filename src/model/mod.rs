@@ -12,6 +12,7 @@ pub use checkpoint::Checkpoint;
 pub use params::{HostTensor, Parameters};
 pub mod flownets;
 pub mod layers;
+pub mod encoder;
 pub mod executor;
 pub mod network;
 pub mod forward_file;

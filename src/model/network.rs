@@ -9,9 +9,10 @@
 //! gradient of the outputs, run the backward (and an optimizer step in the
 //! same submit). The LSTM state starts at zero unless carried in.
 
-use super::config::{NetworkConfig, CONV_LAYERS, OUTPUT_WIDTH};
+use super::config::{NetworkConfig, OUTPUT_WIDTH};
+use super::encoder::build_encoder;
 use super::executor::Executor;
-use super::layers::{ConvLeaky, FramePairs, Reshape};
+use super::layers::{FramePairs, Reshape};
 use super::params::{param_specs, HostTensor, Parameters};
 use super::checkpoint::Checkpoint;
 use crate::gpu::{Dispatch, Gpu};
@@ -71,11 +72,9 @@ impl NetworkGraph {
                 None => Ok(x),
             }
         };
-        let mut x = g.apply1(FramePairs, &[images])?;
-        for &(layer, k, stride) in CONV_LAYERS.iter() {
-            x = g.apply1(ConvLeaky { stride, padding: k / 2 }, &[x, p(&format!("encoder.{layer}.weight")), p(&format!("encoder.{layer}.bias"))])?;
-        }
-        let pooled = g.global_avg_pool(x)?;
+        let pairs = g.apply1(FramePairs, &[images])?;
+        let features = build_encoder(&mut g, cfg, pairs, &p)?;
+        let pooled = g.global_avg_pool(*features.last().expect("nine layers"))?;
         let mut seq = g.apply1(Reshape(vec![batch, steps, cfg.feature_width()]), &[pooled])?;
         let h = cfg.lstm_hidden;
         let (mut h0, mut c0, mut h_last, mut c_last) = (vec![], vec![], vec![], vec![]);
