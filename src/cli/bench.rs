@@ -12,7 +12,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub quick: bool,
     /// Networks to time (training step and inference per frame pair), comma
-    /// separated: presets (tiny, paper, micro) or network config TOML files.
+    /// separated: presets (tiny, small, paper, micro) or network config TOML files.
     /// `paper` is very slow on a software adapter (lavapipe: about 5 minutes
     /// at its default batch 2 x 5 pairs, 3 repetitions; tiny: about 20 s).
     #[arg(long, value_delimiter = ',', default_value = "tiny")]

@@ -18,7 +18,7 @@ pub struct DemoArgs {
     #[arg(long)]
     pub train_seconds: Option<f64>,
     /// The pretrained model.
-    #[arg(long, default_value = "models/uvo-tiny.safetensors")]
+    #[arg(long, default_value = uvo::train::demo::BUNDLED_MODEL)]
     pub model: PathBuf,
 }
 

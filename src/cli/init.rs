@@ -3,7 +3,7 @@ use uvo::model::{flownets, Checkpoint, NetworkConfig, Parameters};
 
 #[derive(clap::Args)]
 pub struct InitArgs {
-    /// A preset (paper, tiny, micro) or a network config TOML file.
+    /// A preset (paper, tiny, small, micro) or a network config TOML file.
     #[arg(long)]
     pub preset: String,
     /// Seed of the initialisation (same seed, same checkpoint).

@@ -14,6 +14,7 @@ pub mod infer;
 pub mod demo;
 pub mod loopclose;
 pub mod reproduce;
+pub mod curve;
 
 use clap::{Parser, Subcommand};
 
@@ -54,6 +55,8 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// The paper's three experiments (Tables I-III and the weighting figure) in one report.
     Reproduce(reproduce::ReproduceArgs),
+    /// Learning curves of training runs: held-out t_rel / r_rel over the baseline's against frame pairs seen.
+    Curve(curve::CurveArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -72,5 +75,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Infer(a) => infer::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Curve(a) => curve::run(a),
     }
 }

@@ -16,7 +16,7 @@ pub struct TrainArgs {
     /// Validation sequences, comma separated (empty: no validation, no best.safetensors).
     #[arg(long, default_value = "")]
     pub val: String,
-    /// Network preset (tiny, paper, micro) or a TOML file.
+    /// Network preset (tiny, small, paper, micro) or a TOML file.
     #[arg(long, default_value = "tiny")]
     pub preset: String,
     /// uvo, mse, nll or mse-composed.
@@ -134,7 +134,13 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     );
     if let Some(v) = &out.last_validation {
         match (v.t_rel_pct, v.r_deg_per_100m) {
-            (Some(t), Some(r)) => println!("validation: t_rel {t:.2} %, r_rel {r:.2} deg/100 m ({} segments)", v.segments),
+            (Some(t), Some(r)) => {
+                let ratios = match (v.t_ratio, v.r_ratio) {
+                    (Some(a), Some(b)) => format!("; {a:.2}x / {b:.2}x the mean-motion baseline's"),
+                    _ => String::new(),
+                };
+                println!("validation: t_rel {t:.2} %, r_rel {r:.2} deg/100 m ({} segments){ratios}", v.segments)
+            }
             _ => println!("validation: no 100 m segment; mean step translation error {:.4} m", v.step_translation_error_m),
         }
     }

@@ -1,8 +1,13 @@
 //! `uvo demo`, the main job: a fresh synthetic world from the seed, the
-//! bundled `tiny` model (or, without it, a model trained here) and the
-//! mean-motion baseline evaluated on its held-out sequences, a short
-//! training run to show the loss falling, then `report.md` and
-//! `summary.json`.
+//! bundled model (or, without it, a model trained here) and the mean-motion
+//! baseline evaluated on its held-out sequences, a short training run to
+//! show the loss falling, then `report.md` and `summary.json`.
+//!
+//! The world is rendered at twice the network's input size and read
+//! downscaled, as the bundled model's training world is (the downscaling
+//! averages 2x2 rays per pixel). The held-out sequences are long (600
+//! frames, tens of KITTI segments); the training sequences only give the
+//! baseline its mean step and the short run its data, so they are short.
 
 use super::options::TrainOptions;
 use super::trainer::{best_checkpoint_path, last_checkpoint_path, train, TrainOutcome};
@@ -31,14 +36,33 @@ pub struct DemoOptions {
     pub model: PathBuf,
     pub train_sequences: usize,
     pub test_sequences: usize,
+    /// Frames of each training sequence.
     pub frames: usize,
+    /// Frames of each held-out sequence.
+    pub test_frames: usize,
+    /// The preset trained here when there is no bundled model (or with `from_scratch`).
+    pub preset: String,
 }
 
 impl DemoOptions {
     pub fn new(out: impl Into<PathBuf>, seed: u64) -> Self {
-        Self { out: out.into(), seed, from_scratch: false, train_seconds: 120.0, model: "models/uvo-tiny.safetensors".into(), train_sequences: 4, test_sequences: 2, frames: 200 }
+        Self {
+            out: out.into(),
+            seed,
+            from_scratch: false,
+            train_seconds: 120.0,
+            model: BUNDLED_MODEL.into(),
+            train_sequences: 4,
+            test_sequences: 2,
+            frames: 200,
+            test_frames: 600,
+            preset: "small".into(),
+        }
     }
 }
+
+/// The model `uvo demo` evaluates by default.
+pub const BUNDLED_MODEL: &str = "models/uvo-small.safetensors";
 
 pub struct DemoSummary {
     pub report: PathBuf,
@@ -71,29 +95,40 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     std::fs::create_dir_all(&o.out).with_context(|| format!("{}: cannot create", o.out.display()))?;
     let out = std::path::absolute(&o.out)?;
     let gpu = Gpu::new()?;
-    let cfg = NetworkConfig::tiny();
+    let bundled = o.model.is_file() && !o.from_scratch;
+    let cfg = if bundled { Checkpoint::load(&o.model)?.params.config } else { NetworkConfig::from_preset_or_file(&o.preset)? };
     let mut notes: Vec<String> = Vec::new();
 
-    // 1. The world.
+    // 1. The world: short training sequences and long held-out ones, each
+    // set from its own seed (so neither is a prefix of the other).
     let data = out.join("world");
-    let mut sc = SynthConfig::new(&data);
-    sc.sequences = o.train_sequences + o.test_sequences;
-    sc.frames = Some(o.frames);
-    sc.width = cfg.image_width as u32;
-    sc.height = cfg.image_height as u32;
-    sc.seed = demo_world_seed(o.seed);
-    eprintln!("uvo demo: rendering {} sequences of {} frames (world seed {}) into {}", sc.sequences, o.frames, sc.seed, data.display());
+    let test_data = out.join("world_test");
+    let world_seed = demo_world_seed(o.seed);
+    let render = |root: &Path, sequences: usize, frames: usize, seed: u64, first: usize| -> Result<Vec<String>> {
+        let mut sc = SynthConfig::new(root);
+        sc.sequences = sequences;
+        sc.frames = Some(frames);
+        sc.width = 2 * cfg.image_width as u32;
+        sc.height = 2 * cfg.image_height as u32;
+        sc.seed = seed;
+        sc.first_sequence = first;
+        eprintln!("uvo demo: rendering {sequences} sequences of {frames} frames at {}x{} (world seed {seed}) into {}", sc.width, sc.height, root.display());
+        Ok(synth::generate(&gpu, &sc, |_| {})?.sequences)
+    };
     let t = Instant::now();
-    let world = synth::generate(&gpu, &sc, |_| {})?;
+    let train_names = render(&data, o.train_sequences, o.frames, world_seed, 0)?;
+    let test_names = render(&test_data, o.test_sequences, o.test_frames, world_seed.wrapping_add(1), o.train_sequences)?;
     let render_s = t.elapsed().as_secs_f64();
-    let train_names: Vec<String> = world.sequences[..o.train_sequences].to_vec();
-    let test_names: Vec<String> = world.sequences[o.train_sequences..].to_vec();
+    let (render_w, render_h) = (2 * cfg.image_width, 2 * cfg.image_height);
 
     // 2. The model: bundled, or trained here.
-    let bundled = o.model.is_file() && !o.from_scratch;
     // No validation: the held-out sequences stay out of every choice made in training.
     let mut opts = TrainOptions::new(&data, train_names.clone(), vec![], out.join("train_run"));
-    opts.preset = "tiny".into();
+    // The short run trains the evaluated model's network from scratch.
+    let network_toml = out.join("network.toml");
+    write_atomic(&network_toml, cfg.to_toml_string().as_bytes())?;
+    opts.preset = network_toml.display().to_string();
+    opts.resize = true;
     // Small steps, so that a couple of minutes on a software GPU are tens of steps.
     opts.batch = 2;
     opts.seq_len = 6;
@@ -106,7 +141,7 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     opts.progress = true;
     opts.seed = o.seed;
     let _ = std::fs::remove_dir_all(&opts.out); // a previous demo's run: this one starts afresh
-    eprintln!("uvo demo: training {} for up to {:.0} s ({} steps of {}x{} frame pairs at most)", cfg_name(&opts), o.train_seconds, opts.steps.unwrap_or(0), opts.batch, opts.seq_len);
+    eprintln!("uvo demo: training {} for up to {:.0} s ({} steps of {}x{} frame pairs at most)", format!("the {}x{} network", cfg.image_width, cfg.image_height), o.train_seconds, opts.steps.unwrap_or(0), opts.batch, opts.seq_len);
     let run: TrainOutcome = train(&gpu, &opts)?;
     let (model_path, model_kind) = if bundled {
         (o.model.clone(), format!("bundled model {}", o.model.display()))
@@ -131,6 +166,9 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     // 3. Inference and baseline on the held-out sequences.
     let ck = Checkpoint::load(&model_path)?;
     let mcfg = ck.params.config.clone();
+    if mcfg != cfg {
+        anyhow::bail!("{}: the evaluated model's network differs from the one the world was rendered for", model_path.display());
+    }
     let mut predictor = Predictor::new(&gpu, &mcfg, 32, None, 0)?;
     predictor.set_parameters(&ck.params)?;
     let pred_dir = out.join("predictions");
@@ -141,7 +179,7 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     std::fs::create_dir_all(&base_dir)?;
     std::fs::create_dir_all(&gt_dir)?;
     for name in &test_names {
-        let seq = open_sequence(&data, name, &mcfg, false)?;
+        let seq = open_sequence(&test_data, name, &mcfg, true)?;
         let pred = predictor.predict(&sequence_frames(&seq, &mcfg)?)?;
         write_prediction(&pred_dir, name, &pred)?;
         let gt = seq.poses_required()?;
@@ -157,7 +195,26 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     let ratio = |x: f64, y: f64| if y > 0.0 { format!("{:.2}x", x / y) } else { "-".into() };
     let mut r = String::new();
     writeln!(r, "# uvo demo\n")?;
-    writeln!(r, "World: `{}` (demo seed {}, world seed {}), {} training sequences ({}), {} held-out test sequences ({}), {} frames each at {}x{}; rendered in {:.1} s.\n", data.display(), o.seed, sc.seed, train_names.len(), train_names.join(", "), test_names.len(), test_names.join(", "), o.frames, sc.width, sc.height, render_s)?;
+    writeln!(
+        r,
+        "World: `{}` and `{}` (demo seed {}, world seeds {} and {}), {} training sequences ({}) of {} frames, {} held-out test sequences ({}) of {} frames, rendered at {}x{} and read at the network's {}x{}; rendered in {:.1} s.\n",
+        data.display(),
+        test_data.display(),
+        o.seed,
+        world_seed,
+        world_seed.wrapping_add(1),
+        train_names.len(),
+        train_names.join(", "),
+        o.frames,
+        test_names.len(),
+        test_names.join(", "),
+        o.test_frames,
+        render_w,
+        render_h,
+        cfg.image_width,
+        cfg.image_height,
+        render_s
+    )?;
     for n in &notes {
         writeln!(r, "**Note:** {n}\n")?;
     }
@@ -174,7 +231,7 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         }
     }
     writeln!(r, "## Training here\n")?;
-    writeln!(r, "`tiny`, batch {} x {} steps, Adam lr {} with {} warm-up steps, loss {}: {} steps in {:.1} s ({:.2} frame pairs/s) on {} ({:?}).\n", opts.batch, opts.seq_len, opts.lr, opts.warmup_steps, opts.loss, run.step, run.seconds, run.frames_per_second, gpu.info.name, gpu.info.backend)?;
+    writeln!(r, "The evaluated model's network ({}x{}) from scratch, batch {} x {} steps, Adam lr {} with {} warm-up steps, loss {}: {} steps in {:.1} s ({:.2} frame pairs/s) on {} ({:?}).\n", cfg.image_width, cfg.image_height, opts.batch, opts.seq_len, opts.lr, opts.warmup_steps, opts.loss, run.step, run.seconds, run.frames_per_second, gpu.info.name, gpu.info.backend)?;
     writeln!(r, "| step | loss (mean of the steps up to it since the previous row) |\n| --- | --- |")?;
     for (step, l) in loss_table(&run.losses, 12) {
         writeln!(r, "| {step} | {l:.4} |")?;
@@ -186,18 +243,19 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         "data": data,
         "train": train_names,
         "test": test_names,
+        "test_data": test_data,
+        "model_path": model_path,
+        "bundled": bundled,
         "predictions": pred_dir,
-        "model": { "t_rel_pct": m.t_rel_pct, "r_deg_per_100m": m.r_deg_per_100m },
-        "baseline": { "t_rel_pct": b.t_rel_pct, "r_deg_per_100m": b.r_deg_per_100m },
+        "model": { "t_rel_pct": m.t_rel_pct, "r_deg_per_100m": m.r_deg_per_100m, "segments": m.segments },
+        "baseline": { "t_rel_pct": b.t_rel_pct, "r_deg_per_100m": b.r_deg_per_100m, "segments": b.segments },
+        "ratio": { "t_rel": m.t_rel_pct / b.t_rel_pct, "r_rel": m.r_deg_per_100m / b.r_deg_per_100m },
     });
     let summary_path = out.join("summary.json");
     write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
     Ok(DemoSummary { report, summary: summary_path })
 }
 
-fn cfg_name(o: &TrainOptions) -> String {
-    format!("preset {}", o.preset)
-}
 
 /// About `rows` rows: the mean loss of consecutive blocks of steps.
 pub fn loss_table(losses: &[(u64, f32)], rows: usize) -> Vec<(u64, f64)> {

@@ -3,6 +3,7 @@
 //! (last and best, atomic), resume, interruption and bad-step handling.
 
 pub mod interrupt;
+pub mod learning_curve;
 pub mod metrics;
 pub mod options;
 pub mod revision;

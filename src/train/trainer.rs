@@ -15,7 +15,11 @@ use crate::data::kitti::Camera;
 use crate::data::sampler::{SamplerConfig, Sampler, WindowSource};
 use crate::gpu::Gpu;
 use crate::infer::frames::{check_sequences, open_sequence, sequence_frames};
+use crate::infer::baseline::mean_relative_pose;
 use crate::infer::Predictor;
+use crate::data::kitti::pose_path;
+use crate::lie::pose_file::read_poses;
+use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::{Checkpoint, NetworkConfig, Parameters};
 use crate::ops::optim::{OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR};
@@ -185,6 +189,12 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
         val.push(ValSequence { name: name.clone(), frames: sequence_frames(&seq, &cfg)?, poses });
     }
     let mut predictor = if val.is_empty() { None } else { Some(Predictor::new(gpu, &cfg, VALIDATION_CHUNK, None, 0)?) };
+    let mean_step = if val.is_empty() {
+        None
+    } else {
+        let train_poses: Vec<Vec<Pose>> = opts.train.iter().map(|n| read_poses(&pose_path(&opts.data, n))).collect::<Result<_>>()?;
+        Some(mean_relative_pose(&train_poses)?)
+    };
 
     if resumed.is_none() {
         let config = json!({
@@ -292,9 +302,9 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
         let at_end = step == total;
         if let Some(pred) = predictor.as_mut().filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0)) {
             let params = network.parameters()?;
-            let v = validate(pred, &params, &val)?;
+            let v = validate(pred, &params, &val, mean_step.as_ref())?;
             let better = state.best_score.is_none_or(|b| v.score() < b);
-            log.write(&json!({ "step": step, "validation": v, "sequences": opts.val, "best": better }))?;
+            log.write(&json!({ "step": step, "pairs_seen": step as f64 * frames_per_step, "validation": v, "sequences": opts.val, "best": better }))?;
             if better {
                 state.best_score = Some(v.score());
                 state.best_step = Some(step);

@@ -3,9 +3,15 @@
 //! over every segment of every sequence). Sequences too short for a 100 m
 //! segment have no KITTI figure; then the best checkpoint is chosen by the
 //! mean one-step translation error instead, and the log says so.
+//!
+//! Each figure is also given as a ratio to the mean-motion baseline's on the
+//! same sequences (every step the training set's mean relative pose), the
+//! measure of whether a network has learned odometry at all: a ratio of 1
+//! is what predicting the mean step gets.
 
 use crate::data::cache::FrameStack;
 use crate::eval::kitti_metric::{mean_error, sequence_errors};
+use crate::infer::baseline::constant_motion_trajectory;
 use crate::infer::Predictor;
 use crate::lie::Pose;
 use crate::model::Parameters;
@@ -28,6 +34,12 @@ pub struct ValidationResult {
     pub step_translation_error_m: f64,
     /// What `best.safetensors` is chosen by: "t_rel" or "step_translation_error".
     pub criterion: &'static str,
+    /// The mean-motion baseline's t_rel / r_rel on the same segments, and the
+    /// network's figures over them (None without segments or baseline).
+    pub baseline_t_rel_pct: Option<f64>,
+    pub baseline_r_deg_per_100m: Option<f64>,
+    pub t_ratio: Option<f64>,
+    pub r_ratio: Option<f64>,
 }
 
 impl ValidationResult {
@@ -37,14 +49,20 @@ impl ValidationResult {
     }
 }
 
-pub fn validate(predictor: &mut Predictor, params: &Parameters, sequences: &[ValSequence]) -> Result<ValidationResult> {
+/// `mean_step`: the mean relative pose of the training sequences, for the
+/// baseline ratios.
+pub fn validate(predictor: &mut Predictor, params: &Parameters, sequences: &[ValSequence], mean_step: Option<&Pose>) -> Result<ValidationResult> {
     predictor.set_parameters(params)?;
     let mut segments = Vec::new();
+    let mut baseline_segments = Vec::new();
     let (mut err_sum, mut err_n) = (0.0, 0usize);
     for s in sequences {
         let pred = predictor.predict(&s.frames)?;
         let est = pred.global_poses();
         segments.extend(sequence_errors(&s.poses, &est));
+        if let Some(step) = mean_step {
+            baseline_segments.extend(sequence_errors(&s.poses, &constant_motion_trajectory(step, s.poses.len())));
+        }
         for (k, step) in pred.steps.iter().enumerate() {
             let gt = s.poses[k].inverse().compose(&s.poses[k + 1]);
             err_sum += (step.pose.t - gt.t).norm();
@@ -53,11 +71,17 @@ pub fn validate(predictor: &mut Predictor, params: &Parameters, sequences: &[Val
     }
     let m = mean_error(&segments);
     let has = m.segments > 0;
+    let b = (mean_step.is_some() && has).then(|| mean_error(&baseline_segments));
+    let ratio = |x: f64, y: f64| (y > 0.0).then_some(x / y);
     Ok(ValidationResult {
         segments: m.segments,
         t_rel_pct: has.then_some(m.t_rel_pct),
         r_deg_per_100m: has.then_some(m.r_deg_per_100m),
         step_translation_error_m: err_sum / err_n.max(1) as f64,
         criterion: if has { "t_rel" } else { "step_translation_error" },
+        baseline_t_rel_pct: b.as_ref().map(|b| b.t_rel_pct),
+        baseline_r_deg_per_100m: b.as_ref().map(|b| b.r_deg_per_100m),
+        t_ratio: b.as_ref().and_then(|b| ratio(m.t_rel_pct, b.t_rel_pct)),
+        r_ratio: b.as_ref().and_then(|b| ratio(m.r_deg_per_100m, b.r_deg_per_100m)),
     })
 }
