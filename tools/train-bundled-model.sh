@@ -1,43 +1,77 @@
 #!/usr/bin/env bash
-# Trains the bundled model as models/README.md records it, in slices: each call
-# trains for at most SECONDS (default 540) and the next call resumes the run, so
-# the training fits machines that are lent for a few minutes at a time (a GPU
-# session's commands end after ten). `uvo train` checkpoints on its time limit
-# exactly as on Ctrl-C, and a resumed run gives the numbers of an uninterrupted one.
+# Trains the bundled model, models/uvo-small.safetensors, as models/README.md
+# records it, in resumable slices: each call works for at most SECONDS
+# (default 540) and the next call carries on where it stopped, so the
+# training fits sessions or machines lent for a while at a time. Every stage
+# is a `uvo` command that checkpoints on its time limit exactly as on Ctrl-C;
+# a resumed run gives the numbers of an uninterrupted one.
 #
 #   tools/train-bundled-model.sh [SECONDS]
 #
-# Environment: UVO (the binary, default target/release/uvo), WORLD (default
-# data/uvo-train-world), RUN (default runs/uvo-tiny). When the run has ended
-# (all steps done), best.safetensors is copied to models/uvo-tiny.safetensors;
-# then record the adapter, wall time and figures in models/README.md.
+# Stages (each skipped once done):
+#   1. the odometry world: 18 sequences of 600 frames at 208x64, seed 1
+#      (read at the network's 104x32; train 00-13, validation 14-17);
+#   2. the flow world: 6 sequences of 400 frames at 208x64, seed 2, with
+#      ground-truth optical flow (another world: pretraining never sees the
+#      odometry validation sequences);
+#   3. flow pretraining of the encoder (FlowNetS decoder, multi-scale EPE);
+#   4. odometry training from the pretrained encoder (uvo loss);
+#   5. best.safetensors (by validation t_rel) copied to the bundled model.
+#
+# Environment: UVO (the binary, default target/release/uvo), DATA (default
+# data), RUNS (default runs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 UVO=${UVO:-target/release/uvo}
-WORLD=${WORLD:-data/uvo-train-world}
-RUN=${RUN:-runs/uvo-tiny}
+DATA=${DATA:-data}
+RUNS=${RUNS:-runs}
 LIMIT=${1:-540}
-STEPS=40000
+WORLD=$DATA/uvo-train-world
+FLOW_WORLD=$DATA/uvo-flow-world
+FLOW_RUN=$RUNS/flow-small
+RUN=$RUNS/uvo-small
+FLOW_STEPS=${FLOW_STEPS:-4000}
+STEPS=${STEPS:-1600}
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
 
-if [ ! -f "$WORLD/poses/17.txt" ]; then
+start=$(date +%s)
+left() { echo $((LIMIT - ($(date +%s) - start))); }
+
+if [ ! -f "$WORLD/synth.json" ]; then
+  rm -rf "$WORLD"
   "$UVO" synth --out "$WORLD" --sequences 18 --frames 600 --size 208x64 --seed 1
 fi
+if [ ! -f "$FLOW_WORLD/synth.json" ]; then
+  rm -rf "$FLOW_WORLD"
+  "$UVO" synth --out "$FLOW_WORLD" --sequences 6 --frames 400 --size 208x64 --seed 2 --flow
+fi
 
-resume=()
-if [ -f "$RUN/last.safetensors" ]; then resume=(--resume); fi
+last_step() { tail -n 400 "$1/metrics.jsonl" 2>/dev/null | grep -o '"step":[0-9]*' | tail -n 1 | cut -d: -f2; }
 
-"$UVO" train --data "$WORLD" \
-  --train 00,01,02,03,04,05,06,07,08,09,10,11,12,13,14,15 --val 16,17 \
-  --preset tiny --loss uvo --window 5 --batch 8 --seq-len 16 \
-  --lr 3e-4 --warmup 500 --final-lr-fraction 0.1 --clip-norm 5 \
+if [ ! -f "$FLOW_RUN/encoder.safetensors" ] || [ "$(last_step "$FLOW_RUN")" != "$FLOW_STEPS" ]; then
+  [ "$(left)" -gt 30 ] || exit 0
+  resume=(); [ -f "$FLOW_RUN/last.safetensors" ] && resume=(--resume)
+  "$UVO" pretrain-flow --data "$FLOW_WORLD" --preset small --resize \
+    --train 00,01,02,03,04 --val 05 --steps "$FLOW_STEPS" --batch 8 \
+    --lr 1e-3 --clip-norm 5 --mirror 0.5 --validate-every 500 --seed 1 \
+    --max-seconds "$(left)" --out "$FLOW_RUN" "${resume[@]}"
+  [ "$(last_step "$FLOW_RUN")" = "$FLOW_STEPS" ] || { echo "train-bundled-model: flow pretraining at step $(last_step "$FLOW_RUN") of $FLOW_STEPS"; exit 0; }
+fi
+
+[ "$(left)" -gt 30 ] || exit 0
+resume=(); [ -f "$RUN/last.safetensors" ] && resume=(--resume)
+"$UVO" train --data "$WORLD" --resize \
+  --train 00,01,02,03,04,05,06,07,08,09,10,11,12,13 --val 14,15,16,17 \
+  --preset small --init-encoder "$FLOW_RUN/encoder.safetensors" \
+  --loss uvo --window 5 --batch 8 --seq-len 8 \
+  --lr 1e-3 --warmup 50 --final-lr-fraction 0.1 --clip-norm 5 \
   --jitter 0.1 --mirror 0.5 --steps "$STEPS" \
-  --validate-every 1000 --checkpoint-every 500 --seed 1 \
-  --max-seconds "$LIMIT" --quiet --out "$RUN" "${resume[@]}"
+  --validate-every 160 --checkpoint-every 40 --seed 1 \
+  --max-seconds "$(left)" --quiet --out "$RUN" "${resume[@]}"
 
-last_step=$(tail -n 200 "$RUN/metrics.jsonl" | grep -o '"step":[0-9]*' | tail -n 1 | cut -d: -f2)
-echo "train-bundled-model: step ${last_step:-0} of $STEPS"
-if [ "${last_step:-0}" -ge "$STEPS" ]; then
-  cp "$RUN/best.safetensors" models/uvo-tiny.safetensors
-  echo "train-bundled-model: wrote models/uvo-tiny.safetensors (best by validation)"
+echo "train-bundled-model: odometry training at step $(last_step "$RUN") of $STEPS"
+if [ "$(last_step "$RUN")" = "$STEPS" ]; then
+  cp "$RUN/best.safetensors" models/uvo-small.safetensors
+  echo "train-bundled-model: wrote models/uvo-small.safetensors (best by validation)"
 fi

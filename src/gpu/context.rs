@@ -21,6 +21,7 @@ pub struct Gpu {
 impl Gpu {
     /// Opens the adapter chosen by [`adapter::choose`] with its own limits.
     pub fn new() -> Result<Arc<Gpu>> {
+        super::runtime_dir::ensure_runtime_dir();
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
         let instance = wgpu::Instance::new(desc);

@@ -8,6 +8,7 @@ pub mod info;
 pub mod kernel;
 pub mod pipeline_cache;
 pub mod pool;
+pub mod runtime_dir;
 
 pub use context::Gpu;
 pub use kernel::{Dispatch, KernelSpec};
