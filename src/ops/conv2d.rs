@@ -513,10 +513,18 @@ pub fn backward_weight_with(
         let rg = grid(gpu, len.div_ceil(t.wg as usize), 1)?;
         out.push(gpu.dispatch(&rspec, &[len as u32, splits as u32, rg[0]], &[&partials, dw], rg)?);
     }
-    let bg = grid(gpu, s.out_channels, 1)?;
-    ensure!(bg[1] == 1, "conv2d: {} output channels exceed the adapter's grid", s.out_channels);
-    let bspec = KernelSpec::new("conv2d_bwd_bias", BWD_BIAS_WGSL, "conv2d_bwd_bias");
-    let plane = (s.out_h() * s.out_w()) as u32;
-    out.push(gpu.dispatch(&bspec, &[s.batch as u32, s.out_channels as u32, plane], &[dz, db], bg)?);
+    out.push(bias_gradient(gpu, s.batch, s.out_channels, s.out_h() * s.out_w(), dz, db)?);
     Ok(out)
+}
+
+/// `db[c] = sum over (n, position) of dz[n, c, position]` for dz `[batch,
+/// channels, plane]`: the bias gradient of conv2d, and of the transposed
+/// convolution built on it. Overwrites db.
+pub fn bias_gradient(gpu: &Gpu, batch: usize, channels: usize, plane: usize, dz: &Buffer, db: &Buffer) -> Result<Dispatch> {
+    check_len("dz", dz, batch * channels * plane)?;
+    check_len("db", db, channels)?;
+    let bg = grid(gpu, channels, 1)?;
+    ensure!(bg[1] == 1, "conv2d: {channels} output channels exceed the adapter's grid");
+    let bspec = KernelSpec::new("conv2d_bwd_bias", BWD_BIAS_WGSL, "conv2d_bwd_bias");
+    gpu.dispatch(&bspec, &[batch as u32, channels as u32, plane as u32], &[dz, db], bg)
 }

@@ -13,5 +13,8 @@ pub mod optim;
 pub mod dropout;
 pub mod conv2d;
 pub mod conv2d_tune;
+pub mod conv_transpose2d;
+pub mod channel_block;
+pub mod epe_loss;
 pub mod uvo_loss;
 pub mod uvo_loss_file;

@@ -3,6 +3,9 @@
 pub mod cholesky;
 pub mod compound_backward;
 pub mod conv2d;
+pub mod conv_transpose2d;
+pub mod epe;
+pub mod layout;
 pub mod elementwise;
 pub mod finite_diff;
 pub mod gemm;

@@ -3,7 +3,10 @@
 
 pub mod activation;
 pub mod arith;
+pub mod concat;
 pub mod conv2d;
+pub mod conv_transpose2d;
+pub mod crop;
 pub mod linear;
 pub mod pool;
 pub mod reduce;
@@ -23,6 +26,27 @@ impl Graph {
     /// followed by LeakyReLU(0.1) when `leaky`.
     pub fn conv2d(&mut self, x: TensorId, w: TensorId, b: TensorId, stride: usize, padding: usize, leaky: bool) -> Result<TensorId> {
         self.apply1(conv2d::Conv2d { stride, padding, leaky }, &[x, w, b])
+    }
+
+    /// Transposed convolution of x `[N, Ci, H, W]` with w `[Ci, Co, k, k]`
+    /// (PyTorch layout) and an optional bias `[Co]`, followed by
+    /// LeakyReLU(0.1) when `leaky`.
+    pub fn conv_transpose2d(&mut self, x: TensorId, w: TensorId, b: Option<TensorId>, stride: usize, padding: usize, leaky: bool) -> Result<TensorId> {
+        let op = conv_transpose2d::ConvTranspose2d { stride, padding, leaky };
+        match b {
+            Some(b) => self.apply1(op, &[x, w, b]),
+            None => self.apply1(op, &[x, w]),
+        }
+    }
+
+    /// Channel concatenation (`torch.cat(dim=1)`) of NCHW tensors.
+    pub fn concat(&mut self, xs: &[TensorId]) -> Result<TensorId> {
+        self.apply1(concat::Concat, xs)
+    }
+
+    /// The top-left `h x w` window of an NCHW tensor.
+    pub fn crop(&mut self, x: TensorId, h: usize, w: usize) -> Result<TensorId> {
+        self.apply1(crop::Crop { h, w }, &[x])
     }
 
     pub fn leaky_relu(&mut self, x: TensorId) -> Result<TensorId> {
