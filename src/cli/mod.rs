@@ -10,6 +10,7 @@ pub mod synth;
 pub mod forward;
 pub mod loss;
 pub mod train;
+pub mod pretrain_flow;
 pub mod infer;
 pub mod demo;
 pub mod loopclose;
@@ -48,6 +49,8 @@ pub enum Command {
     Loss(loss::LossArgs),
     /// Train the network on a KITTI-format dataset (checkpoints, metrics, resume).
     Train(train::TrainArgs),
+    /// Pretrain the encoder on ground-truth optical flow (FlowNetS decoder, multi-scale EPE) for `uvo train --init-encoder`.
+    PretrainFlow(pretrain_flow::PretrainFlowArgs),
     /// Poses and covariances of whole sequences from a checkpoint.
     Infer(infer::InferArgs),
     /// The main job: fresh synthetic world, bundled model vs mean-motion baseline, short training, report.
@@ -69,6 +72,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Forward(a) => forward::run(a),
         Command::Loss(a) => loss::run(a),
         Command::Train(a) => train::run(a),
+        Command::PretrainFlow(a) => pretrain_flow::run(a),
         Command::Infer(a) => infer::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Reproduce(a) => reproduce::run(a),

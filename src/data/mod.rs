@@ -6,5 +6,7 @@ pub mod calib;
 pub mod synth;
 pub mod cache;
 pub mod frames;
+/// Until `data::flow` lands: see the file.
+pub mod flow_standin;
 pub mod kitti;
 pub mod sampler;

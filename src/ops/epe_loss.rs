@@ -2,7 +2,7 @@
 //! predicted flow `[N, 2, h, w]`, the target `[N, 2, h, w]` and per-pixel
 //! weights `[N, 1, h, w]`; output `sum weight * sqrt(du^2 + dv^2 + eps)`,
 //! shape `[1]`. With weights `valid / (number of valid pixels)` (what
-//! `train::flow_targets` writes) it is the mean EPE over the valid pixels of
+//! `train::flow_data` writes) it is the mean EPE over the valid pixels of
 //! the batch, FlowNetS's masked EPE. Only the prediction gets a gradient.
 //! Kernels: `shaders/epe_loss.wgsl`, then the deterministic tree sum.
 

@@ -15,3 +15,4 @@ pub mod optim;
 pub mod pool;
 pub mod reduce;
 pub mod network;
+pub mod flow_network;

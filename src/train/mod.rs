@@ -10,6 +10,9 @@ pub mod state;
 pub mod trainer;
 pub mod validation;
 pub mod demo;
+pub mod flow_data;
+pub mod flow_pretrain;
+pub mod flow_targets;
 
 pub use options::TrainOptions;
 pub use trainer::{train, TrainOutcome};

@@ -1,0 +1,91 @@
+//! Files of flow pretraining. `last.safetensors`: every tensor of the flow
+//! network (encoder and decoder) under its name, with the optimizer state in
+//! the layout of `model::checkpoint` (`optim.step`, `optim.<slot>.<name>`)
+//! and the config under `uvo_config`; format `uvo-flow-checkpoint-1` (not a
+//! network checkpoint: `uvo train` cannot resume it). `encoder.safetensors`:
+//! only the `encoder.*` tensors, what `model::flownets::load_encoder` reads
+//! for `uvo train --init-encoder`.
+
+use super::checkpoint::{Checkpoint, OptimizerState, CONFIG_KEY, FORMAT_KEY, OPTIM_PREFIX, OPTIM_SETTINGS_KEY, OPTIM_STEP};
+use super::config::NetworkConfig;
+use super::flow_network::{flow_param_specs, ENCODER_PREFIX};
+use super::params::Parameters;
+use super::tensor_file::{StoredTensor, TensorFile};
+use anyhow::{bail, Context, Result};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+pub const FLOW_FORMAT: &str = "uvo-flow-checkpoint-1";
+pub const ENCODER_FORMAT: &str = "uvo-flow-encoder-1";
+
+pub fn save_flow_checkpoint(ck: &Checkpoint, path: &Path) -> Result<()> {
+    let mut f = ck.to_file()?;
+    f.metadata.insert(FORMAT_KEY.into(), FLOW_FORMAT.into());
+    f.write(path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Reads a flow checkpoint written for `cfg`: every tensor of the flow
+/// network with its shape, the optimizer state when present, nothing else.
+pub fn load_flow_checkpoint(path: &Path, cfg: &NetworkConfig) -> Result<Checkpoint> {
+    let f = TensorFile::read(path)?;
+    let file = path.display();
+    if f.metadata.get(FORMAT_KEY).map(String::as_str) != Some(FLOW_FORMAT) {
+        bail!("{file}: not a flow-pretraining checkpoint (metadata {FORMAT_KEY} is not {FLOW_FORMAT:?})");
+    }
+    let json = f.metadata.get(CONFIG_KEY).with_context(|| format!("{file}: no {CONFIG_KEY:?} in the metadata"))?;
+    let stored = NetworkConfig::from_json_str(json).with_context(|| format!("{file}: metadata {CONFIG_KEY}"))?;
+    if &stored != cfg {
+        bail!("{file} was written for another network config ({}x{}, conv widths {:?}) than this run's ({}x{}, {:?})", stored.image_width, stored.image_height, stored.conv_widths, cfg.image_width, cfg.image_height, cfg.conv_widths);
+    }
+    let specs = flow_param_specs(cfg);
+    let mut tensors = Vec::with_capacity(specs.len());
+    for s in &specs {
+        let t = f.f32(&s.name, path)?;
+        if t.shape != s.shape {
+            bail!("{file}: tensor {} has shape {:?}, the flow network needs {:?}", s.name, t.shape, s.shape);
+        }
+        tensors.push(t.clone());
+    }
+    let names: Vec<String> = specs.into_iter().map(|s| s.name).collect();
+    if let Some(k) = f.tensors.keys().find(|k| !k.starts_with(OPTIM_PREFIX) && !names.contains(k)) {
+        bail!("{file}: unexpected tensor {k:?}");
+    }
+    let optimizer = match f.tensors.get(OPTIM_STEP) {
+        None => None,
+        Some(StoredTensor::I64 { data, .. }) if data.len() == 1 && data[0] >= 0 => {
+            let mut slots = BTreeMap::new();
+            for slot in ["m", "v", "momentum"] {
+                if !f.tensors.contains_key(&format!("{OPTIM_PREFIX}{slot}.{}", names[0])) {
+                    continue;
+                }
+                let mut ts = Vec::new();
+                for (name, p) in names.iter().zip(&tensors) {
+                    let key = format!("{OPTIM_PREFIX}{slot}.{name}");
+                    let t = f.f32(&key, path)?;
+                    if t.shape != p.shape {
+                        bail!("{file}: tensor {key} has shape {:?}, its parameter {:?}", t.shape, p.shape);
+                    }
+                    ts.push(t.clone());
+                }
+                slots.insert(slot.to_string(), ts);
+            }
+            let settings_json = f.metadata.get(OPTIM_SETTINGS_KEY).cloned().unwrap_or_default();
+            Some(OptimizerState { settings_json, step: data[0] as u64, slots })
+        }
+        Some(_) => bail!("{file}: {OPTIM_STEP} must be one non-negative int64"),
+    };
+    Ok(Checkpoint { params: Parameters { config: cfg.clone(), names, tensors }, optimizer })
+}
+
+/// Writes the `encoder.*` tensors of `params` (and the config, for the record).
+pub fn save_encoder(params: &Parameters, path: &Path) -> Result<()> {
+    let mut f = TensorFile::default();
+    f.metadata.insert(CONFIG_KEY.into(), params.config.to_json_string());
+    f.metadata.insert(FORMAT_KEY.into(), ENCODER_FORMAT.into());
+    for (name, t) in params.names.iter().zip(&params.tensors) {
+        if name.starts_with(ENCODER_PREFIX) {
+            f.insert_f32(name.clone(), t.clone());
+        }
+    }
+    f.write(path).with_context(|| format!("cannot write {}", path.display()))
+}

@@ -1,0 +1,362 @@
+//! `uvo pretrain-flow`: trains the encoder with the FlowNetS decoder on
+//! ground-truth optical flow (multi-scale EPE, Adam with warm-up + cosine
+//! decay and global-norm clipping), and writes the encoder for
+//! `uvo train --init-encoder`.
+//!
+//! Run folder: `config.json` (the options that decide the numbers, the
+//! network, the optimizer), `metrics.jsonl` (a line per step: loss, EPE per
+//! scale in pixels, pairs seen, pairs/s; a line per validation),
+//! `last.safetensors` + `last.json` (for `--resume`: parameters, Adam state,
+//! step and batch position; the batches are a pure function of seed and
+//! index, so a resumed run continues bit-identically), `encoder.safetensors`
+//! (rewritten with every checkpoint).
+//!
+//! Validation: each held-out pair's flow2 is upsampled bilinearly to the
+//! network's input size and multiplied by DIV_FLOW; its endpoint error over
+//! the valid pixels is reported next to the zero-flow baseline's on the same
+//! pixels (a model that learned nothing scores about the baseline).
+
+use super::flow_data::FlowPairs;
+use super::flow_targets::{epe_sums, upsample_bilinear};
+use super::interrupt;
+use super::metrics::MetricsLog;
+use super::revision::git_revision;
+use super::state::TrainState;
+use crate::gpu::Gpu;
+use crate::infer::frames::check_sequences;
+use crate::model::flow_checkpoint::{load_flow_checkpoint, save_encoder, save_flow_checkpoint};
+use crate::model::flow_decoder::{flow_sizes, DIV_FLOW, SCALE_NAMES};
+use crate::model::flow_network::{init_flow_parameters, FlowBatchData, FlowNet};
+use crate::model::{Checkpoint, NetworkConfig};
+use crate::ops::optim::{OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR};
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FlowPretrainOptions {
+    pub data: PathBuf,
+    pub train: Vec<String>,
+    pub val: Vec<String>,
+    pub preset: String,
+    pub out: PathBuf,
+    pub steps: u64,
+    /// Frame pairs per step.
+    pub batch: usize,
+    pub lr: f32,
+    pub warmup_steps: u32,
+    pub final_lr_fraction: f32,
+    /// Global gradient-norm clip (0: off).
+    pub clip_norm: f32,
+    pub seed: u64,
+    /// Probability that a pair is mirrored left-right.
+    pub mirror_probability: f64,
+    /// Scale images and flow of another size to the network's.
+    pub resize: bool,
+    pub checkpoint_every: u64,
+    /// Validate every this many steps (and at the end); 0: only at the end.
+    pub validate_every: u64,
+    pub max_bad_steps: u32,
+    pub resume: bool,
+    pub progress: bool,
+    pub stop_after: Option<u64>,
+    pub max_seconds: Option<f64>,
+}
+
+impl FlowPretrainOptions {
+    pub fn new(data: impl Into<PathBuf>, train: Vec<String>, val: Vec<String>, out: impl Into<PathBuf>) -> Self {
+        Self {
+            data: data.into(),
+            train,
+            val,
+            preset: "small".into(),
+            out: out.into(),
+            steps: 1000,
+            batch: 8,
+            lr: 1e-4,
+            warmup_steps: 50,
+            final_lr_fraction: 0.1,
+            clip_norm: 5.0,
+            seed: 0,
+            mirror_probability: 0.5,
+            resize: false,
+            checkpoint_every: 100,
+            validate_every: 200,
+            max_bad_steps: 20,
+            resume: false,
+            progress: false,
+            stop_after: None,
+            max_seconds: None,
+        }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if self.steps == 0 {
+            bail!("--steps must be at least 1");
+        }
+        if self.batch == 0 {
+            bail!("--batch must be at least 1");
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            bail!("--lr must be positive, got {}", self.lr);
+        }
+        if !(self.clip_norm.is_finite() && self.clip_norm >= 0.0) {
+            bail!("--clip-norm must be 0 (off) or positive, got {}", self.clip_norm);
+        }
+        if !(0.0..=1.0).contains(&self.final_lr_fraction) {
+            bail!("--final-lr-fraction must lie in [0, 1], got {}", self.final_lr_fraction);
+        }
+        if !(0.0..=1.0).contains(&self.mirror_probability) {
+            bail!("--mirror must be a probability in [0, 1], got {}", self.mirror_probability);
+        }
+        if self.checkpoint_every == 0 {
+            bail!("--checkpoint-every must be at least 1");
+        }
+        if self.max_bad_steps == 0 {
+            bail!("--max-bad-steps must be at least 1");
+        }
+        if self.max_seconds.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
+            bail!("--max-seconds must be a non-negative number of seconds");
+        }
+        Ok(())
+    }
+}
+
+/// The options that decide the numbers (what `--resume` must keep).
+fn decisive(o: &FlowPretrainOptions) -> serde_json::Value {
+    let mut v = serde_json::to_value(o).expect("options serialise");
+    for k in ["resume", "progress", "stop_after", "max_seconds"] {
+        v.as_object_mut().expect("object").remove(k);
+    }
+    v
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct FlowValidation {
+    pub pairs: usize,
+    pub pixels: usize,
+    /// Mean endpoint error (input pixels) of the upsampled flow2 over valid pixels.
+    pub epe: f64,
+    /// The same for a prediction of zero flow.
+    pub zero_flow_epe: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct FlowPretrainOutcome {
+    pub run_dir: PathBuf,
+    pub step: u64,
+    pub applied: u64,
+    pub skipped: u64,
+    pub interrupted: bool,
+    pub seconds: f64,
+    pub pairs_per_second: f64,
+    /// (step, loss) of every applied step of this invocation.
+    pub losses: Vec<(u64, f32)>,
+    pub last_validation: Option<FlowValidation>,
+}
+
+pub fn last_path(run: &Path) -> PathBuf {
+    run.join("last.safetensors")
+}
+
+pub fn encoder_path(run: &Path) -> PathBuf {
+    run.join("encoder.safetensors")
+}
+
+fn check_resume_options(run: &Path, opts: &FlowPretrainOptions) -> Result<()> {
+    let path = run.join("config.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("--resume: cannot read {}", path.display()))?;
+    let saved: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let Some(old) = saved.get("options").and_then(|o| o.as_object()) else { bail!("{}: no \"options\" object", path.display()) };
+    let new = decisive(opts);
+    let differing: Vec<&str> = new.as_object().expect("object").iter().filter(|(k, v)| old.get(*k) != Some(v)).map(|(k, _)| k.as_str()).collect();
+    if !differing.is_empty() {
+        bail!("--resume: these options differ from the run in {} ({}): {}; resume with the same options", run.display(), path.display(), differing.join(", "));
+    }
+    Ok(())
+}
+
+fn save_last(run: &Path, net: &FlowNet, state: &TrainState) -> Result<Checkpoint> {
+    let ck = net.checkpoint()?;
+    save_flow_checkpoint(&ck, &last_path(run))?;
+    save_encoder(&ck.params, &encoder_path(run))?;
+    state.save(&run.join("last.json"))?;
+    Ok(ck)
+}
+
+/// Held-out EPE of the upsampled flow2 and of zero flow, pooled over pixels.
+pub fn validate_flow(net: &FlowNet, cfg: &NetworkConfig, val: &FlowPairs) -> Result<FlowValidation> {
+    let (h2, w2) = flow_sizes(cfg)[4];
+    let (h, w) = (cfg.image_height, cfg.image_width);
+    let (mut model, mut zero, mut pixels) = (0.0, 0.0, 0usize);
+    let mut first = 0;
+    while first < val.pairs.len() {
+        let (batch, real) = val.in_order(cfg, first, net.batch);
+        net.write_pairs(&batch.pairs)?;
+        net.forward()?;
+        let flow2 = net.finest_flow()?;
+        for (k, &(s, p, _)) in batch.items.iter().take(real).enumerate() {
+            let mut up = upsample_bilinear(&flow2[k * 2 * h2 * w2..(k + 1) * 2 * h2 * w2], 2, h2, w2, h, w);
+            up.iter_mut().for_each(|v| *v *= DIV_FLOW);
+            let (m, z, n) = epe_sums(&up, &val.flow_of(s, p, false));
+            model += m;
+            zero += z;
+            pixels += n;
+        }
+        first += real;
+    }
+    let mean = |s: f64| if pixels == 0 { f64::NAN } else { s / pixels as f64 };
+    Ok(FlowValidation { pairs: val.pairs.len(), pixels, epe: mean(model), zero_flow_epe: mean(zero) })
+}
+
+pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowPretrainOutcome> {
+    opts.validate()?;
+    check_sequences(&opts.data, &opts.train, "--train")?;
+    if !opts.val.is_empty() {
+        check_sequences(&opts.data, &opts.val, "--val")?;
+    }
+    let cfg = NetworkConfig::from_preset_or_file(&opts.preset).with_context(|| format!("--preset {}", opts.preset))?;
+    let run = opts.out.clone();
+    let (last, state_path) = (last_path(&run), run.join("last.json"));
+    let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
+        if !last.exists() {
+            bail!("--resume: {} does not exist (nothing to resume in {})", last.display(), run.display());
+        }
+        let ck = load_flow_checkpoint(&last, &cfg).context("--resume")?;
+        check_resume_options(&run, opts)?;
+        let state = TrainState::load(&state_path)?;
+        let ck_step = ck.optimizer.as_ref().map(|o| o.step).context("--resume: the checkpoint has no optimizer state")?;
+        if ck_step != state.applied {
+            bail!("--resume: {} holds {ck_step} optimizer steps but {} says {}; the pair is inconsistent", last.display(), state_path.display(), state.applied);
+        }
+        Some((ck, state))
+    } else {
+        if last.exists() {
+            bail!("{} already holds a run ({}); pass --resume to continue it or choose another --out", run.display(), last.display());
+        }
+        None
+    };
+
+    let train = FlowPairs::load(&opts.data, &opts.train, &cfg, opts.resize, "--train")?;
+    let val = if opts.val.is_empty() { None } else { Some(FlowPairs::load(&opts.data, &opts.val, &cfg, opts.resize, "--val")?) };
+    std::fs::create_dir_all(&run).with_context(|| format!("{}: cannot create the run folder", run.display()))?;
+
+    let mut net = FlowNet::new(gpu, &cfg, opts.batch, true)?;
+    let settings = OptimizerSettings {
+        clip_norm: opts.clip_norm,
+        schedule: Schedule { warmup_steps: opts.warmup_steps.min(opts.steps as u32), total_steps: opts.steps.min(u32::MAX as u64) as u32, final_fraction: opts.final_lr_fraction },
+        ..OptimizerSettings::adam(opts.lr)
+    };
+    net.attach_optimizer(settings)?;
+    let mut state = match &resumed {
+        Some((ck, st)) => {
+            net.load_checkpoint(ck)?;
+            st.clone()
+        }
+        None => {
+            net.set_parameters(&init_flow_parameters(&cfg, opts.seed)?)?;
+            TrainState { step: 0, applied: 0, sampler_position: 0, skipped: 0, seed: opts.seed, best_score: None, best_step: None, seconds: 0.0 }
+        }
+    };
+    if resumed.is_none() {
+        let config = json!({
+            "options": decisive(opts),
+            "network": cfg,
+            "decoder_deconv_widths": crate::model::flow_decoder::deconv_widths(&cfg),
+            "optimizer": settings,
+            "train_pairs": train.pairs.len(),
+            "git_revision": git_revision(),
+            "adapter": { "name": gpu.info.name, "backend": format!("{:?}", gpu.info.backend), "driver": gpu.info.driver },
+            "uvo_version": env!("CARGO_PKG_VERSION"),
+        });
+        crate::lie::pose_file::write_atomic(&run.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
+    }
+    let mut log = MetricsLog::open(&run.join("metrics.jsonl"), resumed.as_ref().map(|(_, s)| s.step))?;
+    interrupt::install();
+    let bar = if opts.progress { indicatif::ProgressBar::new(opts.steps) } else { indicatif::ProgressBar::hidden() };
+    bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg} ETA {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    bar.set_position(state.step);
+
+    let mut last_good = match &resumed {
+        Some((ck, _)) => ck.clone(),
+        None => net.checkpoint()?,
+    };
+    let started = Instant::now();
+    let seconds_before = state.seconds;
+    let (start_step, mut steps_here) = (state.step, 0u64);
+    let (mut losses, mut bad_in_row, mut interrupted, mut last_validation) = (Vec::new(), 0u32, false, None);
+    while state.step < opts.steps {
+        if interrupt::requested() || opts.stop_after.is_some_and(|s| state.step >= s) || opts.max_seconds.is_some_and(|m| started.elapsed().as_secs_f64() >= m) {
+            interrupted = true;
+            break;
+        }
+        let step = state.step + 1;
+        let t0 = Instant::now();
+        let b = train.batch_at(&cfg, state.sampler_position, opts.batch, opts.seed, opts.mirror_probability);
+        net.write_batch(&FlowBatchData { pairs: &b.pairs, targets: b.targets.each_ref().map(|v| v.as_slice()), weights: b.weights.each_ref().map(|v| v.as_slice()) })?;
+        net.train_step()?;
+        let (loss, epe) = net.loss()?;
+        let sc = net.optimizer().context("optimizer attached")?.scalars(gpu)?;
+        let (lr, grad_norm) = (sc[SCALAR_LR], sc[SCALAR_GRAD_NORM]);
+        let ok = loss.is_finite() && grad_norm.is_finite();
+        if ok {
+            state.applied += 1;
+        } else {
+            // The update already ran on a non-finite gradient: back to the last good state.
+            net.load_checkpoint(&last_good)?;
+            state.applied = last_good.optimizer.as_ref().map_or(0, |o| o.step);
+        }
+        state.step = step;
+        state.sampler_position += 1;
+        steps_here += 1;
+        let secs = t0.elapsed().as_secs_f64();
+        let per_scale: serde_json::Map<String, serde_json::Value> = SCALE_NAMES.iter().zip(epe).map(|(n, e)| (n.to_string(), json!(e * DIV_FLOW))).collect();
+        log.write(&json!({
+            "step": step, "loss": loss, "epe_px": per_scale, "pairs_seen": step * opts.batch as u64, "lr": lr, "grad_norm": grad_norm,
+            "applied": ok, "seconds": secs, "pairs_per_s": opts.batch as f64 / secs.max(1e-9),
+        }))?;
+        if ok {
+            bad_in_row = 0;
+            losses.push((step, loss));
+        } else {
+            bad_in_row += 1;
+            state.skipped += 1;
+            if bad_in_row >= opts.max_bad_steps {
+                bar.abandon();
+                bail!("stopping: {bad_in_row} steps in a row (up to step {step}) had a NaN/Inf loss or gradient; the last good checkpoint {} is kept (try a lower --lr or a --clip-norm)", last.display());
+            }
+        }
+        bar.set_position(step);
+        bar.set_message(format!("loss {loss:.4}, flow2 EPE {:.3} px, {:.1} pairs/s", epe[4] * DIV_FLOW, opts.batch as f64 / secs.max(1e-9)));
+        let at_end = step == opts.steps;
+        if let Some(v) = val.as_ref().filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0)) {
+            let r = validate_flow(&net, &cfg, v)?;
+            log.write(&json!({ "step": step, "validation": r, "sequences": opts.val }))?;
+            last_validation = Some(r);
+        }
+        if at_end || step % opts.checkpoint_every == 0 {
+            state.seconds = seconds_before + started.elapsed().as_secs_f64();
+            last_good = save_last(&run, &net, &state)?;
+        }
+    }
+    if interrupted || state.step == start_step {
+        state.seconds = seconds_before + started.elapsed().as_secs_f64();
+        save_last(&run, &net, &state)?;
+    }
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    Ok(FlowPretrainOutcome {
+        run_dir: run,
+        step: state.step,
+        applied: state.applied,
+        skipped: state.skipped,
+        interrupted,
+        seconds,
+        pairs_per_second: steps_here as f64 * opts.batch as f64 / seconds.max(1e-9),
+        losses,
+        last_validation,
+    })
+}
