@@ -184,3 +184,22 @@ fn a_translation_is_learned_from_the_frames_well_below_the_zero_flow_baseline() 
     assert!((v.zero_flow_epe - 10f64.sqrt()).abs() < 1e-6, "{v:?}");
     assert!(v.epe < 0.5 * v.zero_flow_epe, "held-out EPE {} is not clearly below the zero-flow baseline {}", v.epe, v.zero_flow_epe);
 }
+
+#[test]
+fn resize_scales_images_and_flow_vectors_to_the_network() {
+    // 80x48 frames moving by (4, 2) px are the micro network's 40x24 moving
+    // by (2, 1): zero flow scores sqrt(5) px on the held-out pair.
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("pretrain-flow-resize");
+    let data = root.join("data");
+    translating_sequence(&data, "00", 3, 80, 48, (4, 2), 21);
+    translating_sequence(&data, "01", 2, 80, 48, (4, 2), 22);
+    let mut o = FlowPretrainOptions::new(&data, vec!["00".into()], vec!["01".into()], root.join("run"));
+    o.preset = "micro".into();
+    o.steps = 1;
+    o.batch = 2;
+    o.resize = true;
+    let v = pretrain_flow(&gpu, &o).unwrap().last_validation.unwrap();
+    assert!((v.zero_flow_epe - 5f64.sqrt()).abs() < 1e-6, "{v:?}");
+    assert!(v.pixels > 0 && v.pixels < 40 * 24, "the border leaving the frame is invalid: {v:?}");
+}
