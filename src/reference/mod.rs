@@ -3,6 +3,9 @@
 pub mod cholesky;
 pub mod compound_backward;
 pub mod conv2d;
+pub mod conv_transpose2d;
+pub mod epe;
+pub mod layout;
 pub mod elementwise;
 pub mod finite_diff;
 pub mod gemm;
@@ -12,3 +15,4 @@ pub mod optim;
 pub mod pool;
 pub mod reduce;
 pub mod network;
+pub mod flow_network;
