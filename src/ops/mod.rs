@@ -12,6 +12,7 @@ pub mod lstm;
 pub mod optim;
 pub mod dropout;
 pub mod conv2d;
+pub mod batch_norm;
 pub mod conv2d_tune;
 pub mod uvo_loss;
 pub mod uvo_loss_file;

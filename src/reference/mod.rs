@@ -1,5 +1,6 @@
 //! Plain f64 CPU versions of every kernel: the oracle of the tests.
 
+pub mod batch_norm;
 pub mod cholesky;
 pub mod compound_backward;
 pub mod conv2d;

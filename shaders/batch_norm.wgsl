@@ -1,0 +1,165 @@
+// Batch normalisation over NCHW (PyTorch BatchNorm2d), optionally followed
+// by LeakyReLU. Statistics per channel over all N*H*W values: one
+// workgroup per channel sums in a fixed order (strided per invocation, then
+// a tree in workgroup memory), so the same input gives the same bits. The
+// variance is a second pass over (x - mean)^2, not E[x^2] - mean^2, whose
+// cancellation loses the small variances of deep layers in f32.
+//
+// stats: [2, C] = (mean, biased variance); gsum: [2, C] = (sum dz, sum dz xhat).
+
+struct Params { batch: u32, channels: u32, plane: u32, row_threads: u32, unbias: f32, momentum: f32, _p0: u32, _p1: u32 }
+
+@group(0) @binding(0) var<uniform> p: Params;
+
+const WG: u32 = 256u;
+const EPS: f32 = 1e-5;
+// 1: the output is LeakyReLU(z) and the backward recovers the slope from
+// the output's sign (LeakyReLU with a positive slope keeps it).
+override LEAKY: u32 = 0u;
+override SLOPE: f32 = 0.1;
+
+var<workgroup> part_a: array<f32, WG>;
+var<workgroup> part_b: array<f32, WG>;
+
+fn channel_index(c: u32, k: u32) -> u32 {
+    let n = k / p.plane;
+    return (n * p.channels + c) * p.plane + k % p.plane;
+}
+
+fn tree(lid: u32) {
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s = s / 2u) {
+        if (lid < s) {
+            part_a[lid] += part_a[lid + s];
+            part_b[lid] += part_b[lid + s];
+        }
+        workgroupBarrier();
+    }
+}
+
+fn inv_std(var_: f32) -> f32 {
+    return 1.0 / sqrt(var_ + EPS);
+}
+
+@group(0) @binding(1) var<storage, read> st_x: array<f32>;
+@group(0) @binding(2) var<storage, read_write> st_stats: array<f32>;
+
+@compute @workgroup_size(WG)
+fn stats(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let c = wid.x + wid.y * nwg.x;
+    // Uniform per workgroup: the barriers below stay in uniform control flow.
+    if (c >= p.channels) { return; }
+    let count = p.batch * p.plane;
+    var s = 0.0;
+    for (var k = lid; k < count; k += WG) { s += st_x[channel_index(c, k)]; }
+    part_a[lid] = s;
+    part_b[lid] = 0.0;
+    tree(lid);
+    let mean = part_a[0] / f32(count);
+    workgroupBarrier();
+    var q = 0.0;
+    for (var k = lid; k < count; k += WG) {
+        let d = st_x[channel_index(c, k)] - mean;
+        q = fma(d, d, q);
+    }
+    part_a[lid] = q;
+    tree(lid);
+    if (lid == 0u) {
+        st_stats[c] = mean;
+        st_stats[p.channels + c] = part_a[0] / f32(count);
+    }
+}
+
+// z = gamma (x - mean) / sqrt(var + eps) + beta, then the activation.
+@group(0) @binding(1) var<storage, read> nf_x: array<f32>;
+@group(0) @binding(2) var<storage, read> nf_gamma: array<f32>;
+@group(0) @binding(3) var<storage, read> nf_beta: array<f32>;
+@group(0) @binding(4) var<storage, read> nf_stats: array<f32>;
+@group(0) @binding(5) var<storage, read_write> nf_y: array<f32>;
+
+@compute @workgroup_size(WG)
+fn normalise(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x + gid.y * p.row_threads;
+    if (i >= p.batch * p.channels * p.plane) { return; }
+    let c = (i / p.plane) % p.channels;
+    var z = nf_gamma[c] * (nf_x[i] - nf_stats[c]) * inv_std(nf_stats[p.channels + c]) + nf_beta[c];
+    if (LEAKY != 0u && z < 0.0) { z = SLOPE * z; }
+    nf_y[i] = z;
+}
+
+fn dz_of(y: f32, dy: f32) -> f32 {
+    if (LEAKY != 0u && y < 0.0) { return SLOPE * dy; }
+    return dy;
+}
+
+// Per channel: sum dz and sum dz * xhat (= dbeta and dgamma).
+@group(0) @binding(1) var<storage, read> br_x: array<f32>;
+@group(0) @binding(2) var<storage, read> br_y: array<f32>;
+@group(0) @binding(3) var<storage, read> br_dy: array<f32>;
+@group(0) @binding(4) var<storage, read> br_stats: array<f32>;
+@group(0) @binding(5) var<storage, read_write> br_gsum: array<f32>;
+@group(0) @binding(6) var<storage, read_write> br_dgamma: array<f32>;
+@group(0) @binding(7) var<storage, read_write> br_dbeta: array<f32>;
+
+@compute @workgroup_size(WG)
+fn backward_reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let c = wid.x + wid.y * nwg.x;
+    if (c >= p.channels) { return; }
+    let count = p.batch * p.plane;
+    let mean = br_stats[c];
+    let inv = inv_std(br_stats[p.channels + c]);
+    var sd = 0.0;
+    var sdx = 0.0;
+    for (var k = lid; k < count; k += WG) {
+        let i = channel_index(c, k);
+        let dz = dz_of(br_y[i], br_dy[i]);
+        sd += dz;
+        sdx = fma(dz, (br_x[i] - mean) * inv, sdx);
+    }
+    part_a[lid] = sd;
+    part_b[lid] = sdx;
+    tree(lid);
+    if (lid == 0u) {
+        br_gsum[c] = part_a[0];
+        br_gsum[p.channels + c] = part_b[0];
+        br_dbeta[c] = part_a[0];
+        br_dgamma[c] = part_b[0];
+    }
+}
+
+// dx = gamma / sqrt(var + eps) * (dz - mean(dz) - xhat * mean(dz xhat)):
+// the gradient through the batch mean and variance as well as x itself.
+@group(0) @binding(1) var<storage, read> bd_x: array<f32>;
+@group(0) @binding(2) var<storage, read> bd_y: array<f32>;
+@group(0) @binding(3) var<storage, read> bd_dy: array<f32>;
+@group(0) @binding(4) var<storage, read> bd_gamma: array<f32>;
+@group(0) @binding(5) var<storage, read> bd_stats: array<f32>;
+@group(0) @binding(6) var<storage, read> bd_gsum: array<f32>;
+@group(0) @binding(7) var<storage, read_write> bd_dx: array<f32>;
+
+@compute @workgroup_size(WG)
+fn backward_data(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x + gid.y * p.row_threads;
+    if (i >= p.batch * p.channels * p.plane) { return; }
+    let c = (i / p.plane) % p.channels;
+    let inv = inv_std(bd_stats[p.channels + c]);
+    let m = f32(p.batch * p.plane);
+    let xhat = (bd_x[i] - bd_stats[c]) * inv;
+    let dz = dz_of(bd_y[i], bd_dy[i]);
+    bd_dx[i] = bd_gamma[c] * inv * (dz - bd_gsum[c] / m - xhat * (bd_gsum[p.channels + c] / m));
+}
+
+// PyTorch's running update: r = (1 - momentum) r + momentum * batch, the
+// variance unbiased (times count / (count - 1)). running: [2, C] like stats.
+@group(0) @binding(1) var<storage, read> ru_stats: array<f32>;
+@group(0) @binding(2) var<storage, read_write> ru_running: array<f32>;
+
+@compute @workgroup_size(64)
+fn running_update(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let c = gid.x;
+    if (c >= p.channels) { return; }
+    let m = p.momentum;
+    ru_running[c] = (1.0 - m) * ru_running[c] + m * ru_stats[c];
+    let v = p.channels + c;
+    ru_running[v] = (1.0 - m) * ru_running[v] + m * (ru_stats[v] * p.unbias);
+}

@@ -1,0 +1,161 @@
+//! Batch normalisation over NCHW with optional fused LeakyReLU
+//! (`shaders/batch_norm.wgsl`), its backward through the batch statistics,
+//! PyTorch's running-statistics update, and the fixed output layer of
+//! standardised targets (`shaders/target_scale.wgsl`).
+//!
+//! Buffers: `stats [2, C]` = (batch mean, biased batch variance), written by
+//! the forward and read by the backward and the running update; `running
+//! [2, C]` = (running mean, running variance); `gsum [2, C]` is backward
+//! scratch.
+
+use super::launch::{check_len, grid_for, word};
+use crate::gpu::kernel::grid_1d;
+use crate::gpu::{Dispatch, Gpu, KernelSpec};
+use anyhow::{bail, Result};
+use wgpu::Buffer;
+
+const SHADER: &str = include_str!("../../shaders/batch_norm.wgsl");
+const TARGET_SHADER: &str = include_str!("../../shaders/target_scale.wgsl");
+const WG: u32 = 256;
+
+/// PyTorch's defaults (`BatchNorm2d(eps=1e-5, momentum=0.1)`); the shader
+/// holds the same eps.
+pub const EPS: f32 = 1e-5;
+pub const MOMENTUM: f32 = 0.1;
+
+pub fn shader_sources() -> [(&'static str, &'static str); 2] {
+    [("batch_norm", SHADER), ("target_scale", TARGET_SHADER)]
+}
+
+/// An NCHW tensor seen per channel: `plane` = H * W.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BatchNormShape {
+    pub batch: usize,
+    pub channels: usize,
+    pub plane: usize,
+}
+
+impl BatchNormShape {
+    pub fn len(&self) -> usize {
+        self.batch * self.channels * self.plane
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Values each channel's statistics are taken over (N * H * W).
+    pub fn count(&self) -> usize {
+        self.batch * self.plane
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if self.channels == 0 || self.count() == 0 {
+            bail!("batch norm over {self:?}: needs at least one channel and one value per channel");
+        }
+        word(self.len(), "batch norm elements")?;
+        Ok(())
+    }
+
+    fn words(&self, row_threads: u32, unbias: f32) -> Result<[u32; 8]> {
+        Ok([word(self.batch, "batch")?, word(self.channels, "channels")?, word(self.plane, "plane")?, row_threads, unbias.to_bits(), MOMENTUM.to_bits(), 0, 0])
+    }
+}
+
+/// The entries that apply or undo the activation take its overrides; the
+/// reductions and the running update declare none.
+fn spec(entry: &'static str, leaky: Option<bool>) -> KernelSpec {
+    let s = KernelSpec::new("batch_norm", SHADER, entry);
+    match leaky {
+        Some(l) => s.with("LEAKY", l as u32 as f64).with("SLOPE", super::elementwise::LEAKY_SLOPE as f64),
+        None => s,
+    }
+}
+
+fn per_channel_grid(gpu: &Gpu, s: &BatchNormShape) -> Result<[u32; 3]> {
+    Ok(grid_1d(word(s.channels, "channels")?, gpu.limits.max_compute_workgroups_per_dimension))
+}
+
+/// Records the training forward: `stats` from `x`, then
+/// `y = act(gamma * (x - mean) / sqrt(var + eps) + beta)`.
+pub fn forward(gpu: &Gpu, s: &BatchNormShape, leaky: bool, x: &Buffer, gamma: &Buffer, beta: &Buffer, stats: &Buffer, y: &Buffer) -> Result<Vec<Dispatch>> {
+    s.validate()?;
+    check_len(x, s.len(), "batch norm x")?;
+    check_len(y, s.len(), "batch norm y")?;
+    check_len(gamma, s.channels, "batch norm gamma")?;
+    check_len(beta, s.channels, "batch norm beta")?;
+    check_len(stats, 2 * s.channels, "batch norm stats")?;
+    let (grid, row_threads) = grid_for(gpu, s.len(), WG)?;
+    let words = s.words(row_threads, 1.0)?;
+    Ok(vec![
+        gpu.dispatch(&spec("stats", None), &words, &[x, stats], per_channel_grid(gpu, s)?)?,
+        gpu.dispatch(&spec("normalise", Some(leaky)), &words, &[x, gamma, beta, stats, y], grid)?,
+    ])
+}
+
+/// Records the backward from `dy`: `dgamma`, `dbeta` (always written; pass
+/// scratch when unwanted) and, when given, `dx`. `gsum` is `[2, C]` scratch.
+#[allow(clippy::too_many_arguments)]
+pub fn backward(
+    gpu: &Gpu,
+    s: &BatchNormShape,
+    leaky: bool,
+    x: &Buffer,
+    y: &Buffer,
+    dy: &Buffer,
+    gamma: &Buffer,
+    stats: &Buffer,
+    gsum: &Buffer,
+    dgamma: &Buffer,
+    dbeta: &Buffer,
+    dx: Option<&Buffer>,
+) -> Result<Vec<Dispatch>> {
+    s.validate()?;
+    for (b, n, what) in [(x, s.len(), "x"), (y, s.len(), "y"), (dy, s.len(), "dy"), (gamma, s.channels, "gamma"), (stats, 2 * s.channels, "stats"), (gsum, 2 * s.channels, "gsum"), (dgamma, s.channels, "dgamma"), (dbeta, s.channels, "dbeta")] {
+        check_len(b, n, &format!("batch norm backward {what}"))?;
+    }
+    let (grid, row_threads) = grid_for(gpu, s.len(), WG)?;
+    let words = s.words(row_threads, 1.0)?;
+    let mut out = vec![gpu.dispatch(&spec("backward_reduce", Some(leaky)), &words, &[x, y, dy, stats, gsum, dgamma, dbeta], per_channel_grid(gpu, s)?)?];
+    if let Some(dx) = dx {
+        check_len(dx, s.len(), "batch norm backward dx")?;
+        out.push(gpu.dispatch(&spec("backward_data", Some(leaky)), &words, &[x, y, dy, gamma, stats, gsum, dx], grid)?);
+    }
+    Ok(out)
+}
+
+/// Records PyTorch's running update of `running [2, C]` from the batch
+/// `stats [2, C]`. Needs more than one value per channel (the unbiased
+/// variance divides by count - 1).
+pub fn running_update(gpu: &Gpu, s: &BatchNormShape, stats: &Buffer, running: &Buffer) -> Result<Dispatch> {
+    s.validate()?;
+    if s.count() < 2 {
+        bail!("batch norm running statistics need at least 2 values per channel, the batch gives {} ({s:?})", s.count());
+    }
+    check_len(stats, 2 * s.channels, "running update stats")?;
+    check_len(running, 2 * s.channels, "running update running")?;
+    let unbias = (s.count() as f64 / (s.count() as f64 - 1.0)) as f32;
+    let (grid, _) = grid_for(gpu, s.channels, 64)?;
+    gpu.dispatch(&spec("running_update", None), &s.words(0, unbias)?, &[stats, running], grid)
+}
+
+/// Records `out = destandardise(raw)` on `rows` rows of 12 (`mean`, `std` `[6]`).
+pub fn destandardise(gpu: &Gpu, rows: usize, raw: &Buffer, mean: &Buffer, std: &Buffer, out: &Buffer) -> Result<Dispatch> {
+    let n = rows * 12;
+    check_len(raw, n, "destandardise raw")?;
+    check_len(out, n, "destandardise out")?;
+    check_len(mean, 6, "destandardise mean")?;
+    check_len(std, 6, "destandardise std")?;
+    let (grid, row_threads) = grid_for(gpu, n, WG)?;
+    gpu.dispatch(&KernelSpec::new("target_scale", TARGET_SHADER, "destandardise"), &[word(n, "destandardise n")?, row_threads, 0, 0], &[raw, mean, std, out], grid)
+}
+
+/// Records the backward of [`destandardise`] to the raw outputs.
+pub fn destandardise_backward(gpu: &Gpu, rows: usize, grad: &Buffer, std: &Buffer, draw: &Buffer) -> Result<Dispatch> {
+    let n = rows * 12;
+    check_len(grad, n, "destandardise grad")?;
+    check_len(draw, n, "destandardise draw")?;
+    check_len(std, 6, "destandardise std")?;
+    let (grid, row_threads) = grid_for(gpu, n, WG)?;
+    gpu.dispatch(&KernelSpec::new("target_scale", TARGET_SHADER, "destandardise_backward"), &[word(n, "destandardise n")?, row_threads, 0, 0], &[grad, std, draw], grid)
+}
