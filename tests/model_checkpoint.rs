@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use uvo::model::checkpoint::OptimizerState;
-use uvo::model::tensor_file::TensorFile;
+use uvo::model::tensor_file::{StoredTensor, TensorFile};
 use uvo::model::{flownets, Checkpoint, HostTensor, NetworkConfig, Parameters};
 
 fn temp(name: &str) -> PathBuf {
@@ -113,4 +113,104 @@ fn flownets_encoder_replaces_exactly_the_nine_convolutions() {
     let mut wrong = Parameters::init(&NetworkConfig::tiny(), 1).unwrap();
     let err = format!("{:#}", flownets::load_encoder(&mut wrong, &path).unwrap_err());
     assert!(err.contains("encoder.conv1.weight"), "{err}");
+}
+
+fn recipe_config() -> NetworkConfig {
+    NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() }
+}
+
+/// Parameters with buffers away from their initial values.
+fn recipe_params(seed: u64) -> Parameters {
+    let mut p = Parameters::init(&recipe_config(), seed).unwrap();
+    for (k, t) in p.buffers.iter_mut().enumerate() {
+        t.data.iter_mut().enumerate().for_each(|(i, v)| *v += 0.01 * (k + i) as f32);
+    }
+    p.batches_tracked = 42;
+    p
+}
+
+#[test]
+fn batch_norm_buffers_and_target_statistics_round_trip_under_pytorch_names() {
+    let params = recipe_params(3);
+    let ck = with_optimizer(&params);
+    let path = temp("recipe.safetensors");
+    ck.save(&path).unwrap();
+    let back = Checkpoint::load(&path).unwrap();
+    assert_eq!(back, ck);
+    let f = TensorFile::read(&path).unwrap();
+    match &f.tensors["encoder.conv4_1.bn.num_batches_tracked"] {
+        StoredTensor::I64 { shape, data } => assert_eq!((shape.as_slice(), data.as_slice()), (&[][..], &[42i64][..])),
+        other => panic!("num_batches_tracked stored as {other:?}"),
+    }
+    for name in ["encoder.conv1.bn.weight", "encoder.conv1.bn.bias", "encoder.conv1.bn.running_mean", "encoder.conv1.bn.running_var", "head.target_mean", "head.target_std"] {
+        assert!(f.tensors.contains_key(name), "{name}");
+    }
+    assert!(!f.tensors.contains_key("encoder.conv1.bias"));
+    // Buffers get no optimizer state: Adam never sees them.
+    assert!(!f.tensors.keys().any(|k| k.starts_with("optim.") && (k.contains("running_") || k.contains("target_"))));
+
+    let mut missing = f.clone();
+    missing.tensors.remove("head.target_std");
+    let err = format!("{:#}", Checkpoint::from_file(&missing, &path).unwrap_err());
+    assert!(err.contains("head.target_std") && err.contains("recipe.safetensors"), "{err}");
+    let mut negative = f.clone();
+    negative.insert_f32("encoder.conv2.bn.running_var", HostTensor::new(vec![6], vec![1.0, -1.0, 1.0, 1.0, 1.0, 1.0]));
+    let err = format!("{:#}", Checkpoint::from_file(&negative, &path).unwrap_err());
+    assert!(err.contains("encoder.conv2.bn.running_var"), "{err}");
+}
+
+#[test]
+fn a_checkpoint_written_before_the_recipe_options_loads_unchanged() {
+    let params = Parameters::init(&NetworkConfig::micro(), 4).unwrap();
+    let mut f = with_optimizer(&params).to_file().unwrap();
+    // The config JSON as written before the fields existed.
+    let mut cfg: serde_json::Value = serde_json::from_str(&f.metadata["uvo_config"]).unwrap();
+    let obj = cfg.as_object_mut().unwrap();
+    assert!(obj.remove("batch_norm").is_some() && obj.remove("standardised_targets").is_some());
+    f.metadata.insert("uvo_config".into(), serde_json::to_string(&cfg).unwrap());
+    let back = Checkpoint::from_file(&f, &temp("old.safetensors")).unwrap();
+    assert_eq!(back, with_optimizer(&params));
+    assert!(back.params.buffers.is_empty() && !back.params.config.batch_norm && !back.params.config.standardised_targets);
+}
+
+#[test]
+fn flownets_encoder_with_batch_norm_loads_or_folds_and_a_mismatch_is_refused() {
+    let donor = recipe_params(5);
+    let path = temp("flownets-bn.safetensors");
+    let mut f = TensorFile::default();
+    for (n, t) in donor.names.iter().zip(&donor.tensors).chain(donor.buffer_names.iter().zip(&donor.buffers)).filter(|(n, _)| n.starts_with("encoder.")) {
+        f.insert_f32(n.clone(), t.clone());
+    }
+    f.tensors.insert("encoder.conv1.bn.num_batches_tracked".into(), StoredTensor::I64 { shape: vec![], data: vec![7] });
+    f.write(&path).unwrap();
+
+    // A batch-norm config takes weights, scale, shift and running statistics.
+    let mut params = Parameters::init(&recipe_config(), 1).unwrap();
+    assert_eq!(flownets::load_encoder(&mut params, &path).unwrap(), 45);
+    for (n, t) in params.names.iter().zip(&params.tensors).chain(params.buffer_names.iter().zip(&params.buffers)) {
+        if n.starts_with("encoder.") {
+            let want = donor.get(n).or_else(|| donor.buffer(n)).unwrap();
+            assert_eq!(t, want, "{n}");
+        }
+    }
+    assert_eq!(params.batches_tracked, 7);
+    assert_eq!(params.buffer("head.target_std").unwrap().data, vec![1.0; 6], "the head's buffers are not the encoder's");
+
+    // A plain config folds the file's inference-mode batch norm into its convs.
+    let mut plain = Parameters::init(&NetworkConfig::micro(), 1).unwrap();
+    assert_eq!(flownets::load_encoder(&mut plain, &path).unwrap(), 45);
+    let folded = donor.folded().unwrap();
+    for (n, t) in plain.names.iter().zip(&plain.tensors).filter(|(n, _)| n.starts_with("encoder.")) {
+        assert_eq!(t, folded.get(n).unwrap(), "{n}");
+    }
+
+    // A batch-norm config refuses a plain encoder file.
+    let plain_file = temp("flownets-plain.safetensors");
+    let mut g = TensorFile::default();
+    for (n, t) in plain.names.iter().zip(&plain.tensors).filter(|(n, _)| n.starts_with("encoder.")) {
+        g.insert_f32(n.clone(), t.clone());
+    }
+    g.write(&plain_file).unwrap();
+    let err = format!("{:#}", flownets::load_encoder(&mut params, &plain_file).unwrap_err());
+    assert!(err.contains("batch_norm") && err.contains("flownets-plain.safetensors"), "{err}");
 }

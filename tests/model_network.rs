@@ -81,3 +81,137 @@ fn network_shaders_validate_with_naga() {
             .unwrap_or_else(|e| panic!("{name}: {e:?}"));
     }
 }
+
+/// micro with both recipe options, and buffers away from their initial values
+/// (running statistics and target statistics that change the numbers).
+fn recipe_parameters(seed: u64) -> Parameters {
+    let cfg = NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() };
+    let mut p = Parameters::init(&cfg, seed).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 100);
+    for (name, t) in p.names.iter().zip(p.tensors.iter_mut()).chain(p.buffer_names.iter().zip(p.buffers.iter_mut())) {
+        if name.contains(".bn.") || name.starts_with("head.target") {
+            let positive = name.ends_with("running_var") || name.ends_with("target_std") || name.ends_with("bn.weight");
+            t.data.iter_mut().for_each(|v| *v = if positive { rng.random_range(0.5..1.5) } else { rng.random_range(-0.3..0.3) });
+        }
+    }
+    p
+}
+
+fn random_images(cfg: &NetworkConfig, batch: usize, steps: usize, seed: u64) -> Vec<f32> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width).map(|_| rng.random_range(-1.0..1.0)).collect()
+}
+
+#[test]
+fn micro_with_batch_norm_and_standardised_targets_matches_reference_in_training() {
+    let gpu = Gpu::shared().unwrap();
+    let params = recipe_parameters(5);
+    let cfg = params.config.clone();
+    let (batch, steps) = (2, 3);
+    let images = random_images(&cfg, batch, steps, 19);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(20);
+    let grad_out: Vec<f32> = (0..batch * steps * 12).map(|_| rng.random_range(-1.0..1.0)).collect();
+
+    let mut net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions { backward: true, ..Default::default() }).unwrap();
+    assert!(!net.is_folded());
+    net.set_parameters(&params).unwrap();
+    assert_eq!(net.parameters().unwrap(), params, "parameters and buffers read back unchanged");
+    net.write_images(&images).unwrap();
+    net.forward().unwrap();
+    net.write_grad_outputs(&grad_out).unwrap();
+    net.backward().unwrap();
+    let outputs = net.outputs().unwrap();
+    let grads = net.gradients().unwrap();
+    assert!(grads.names.iter().any(|n| n == "encoder.conv3.bn.weight") && !grads.names.iter().any(|n| n == "encoder.conv3.bias"));
+
+    let img64: Vec<f64> = images.iter().map(|&v| v as f64).collect();
+    let g64: Vec<f64> = grad_out.iter().map(|&v| v as f64).collect();
+    let (want, cache) = reference::forward(&params, &img64, batch, steps);
+    let want_grads = reference::backward(&params, &cache, &g64);
+    close(&outputs, &want, 1e-4, "outputs");
+    for ((name, g), w) in grads.names.iter().zip(&grads.tensors).zip(&want_grads) {
+        close(&g.data, w, 2e-3, name);
+    }
+
+    // One optimizer step updates the running statistics from this batch, as PyTorch does.
+    net.attach_optimizer(uvo::ops::optim::OptimizerSettings::adam(1e-3)).unwrap();
+    net.write_grad_outputs(&grad_out).unwrap();
+    net.backward_and_update().unwrap();
+    let after = net.parameters().unwrap();
+    assert_eq!(after.batches_tracked, 1);
+    for ((mean, var, count), (layer, _, _)) in cache.batch_statistics().into_iter().zip(uvo::model::config::CONV_LAYERS) {
+        let buf = |n: &str| params.buffer(&format!("encoder.{layer}.bn.{n}")).unwrap().data.iter().map(|&v| v as f64).collect::<Vec<f64>>();
+        let (mut rm, mut rv) = (buf("running_mean"), buf("running_var"));
+        uvo::reference::batch_norm::update_running(count, &mean, &var, &mut rm, &mut rv);
+        close(&after.buffer(&format!("encoder.{layer}.bn.running_mean")).unwrap().data, &rm, 1e-4, &format!("{layer} running mean"));
+        close(&after.buffer(&format!("encoder.{layer}.bn.running_var")).unwrap().data, &rv, 1e-4, &format!("{layer} running var"));
+    }
+    // Adam moved the trained parameters but left the target statistics alone.
+    assert_ne!(after.get("encoder.conv1.bn.weight"), params.get("encoder.conv1.bn.weight"));
+    assert_eq!(after.buffer("head.target_std"), params.buffer("head.target_std"));
+    assert_eq!(after.buffer("head.target_mean"), params.buffer("head.target_mean"));
+}
+
+#[test]
+fn whole_network_gradient_with_batch_norm_matches_finite_differences() {
+    let params = recipe_parameters(6);
+    let cfg = params.config.clone();
+    let (batch, steps) = (2, 2);
+    let img64: Vec<f64> = random_images(&cfg, batch, steps, 21).iter().map(|&v| v as f64).collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(22);
+    let g64: Vec<f64> = (0..batch * steps * 12).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let objective = |p: &Parameters| reference::forward(p, &img64, batch, steps).0.iter().zip(&g64).map(|(a, b)| a * b).sum::<f64>();
+    let (_, cache) = reference::forward(&params, &img64, batch, steps);
+    let analytic = reference::backward(&params, &cache, &g64);
+    // A few entries of every kind of parameter, through batch norm and the output layer.
+    let h = 1e-4;
+    for (name, picks) in [
+        ("encoder.conv1.weight", vec![0, 77, 290]),
+        ("encoder.conv1.bn.weight", vec![0, 4]),
+        ("encoder.conv3_1.bn.bias", vec![2, 6]),
+        ("encoder.conv6.weight", vec![5, 400]),
+        ("encoder.conv6.bn.weight", vec![3]),
+        ("lstm.weight_ih_l0", vec![11]),
+        ("head.fc2.weight", vec![3, 80]),
+        ("head.fc2.bias", vec![1, 9]),
+    ] {
+        let i = params.names.iter().position(|n| n == name).unwrap();
+        for k in picks {
+            let at = |d: f32| {
+                let mut p = params.clone();
+                p.tensors[i].data[k] += d;
+                objective(&p)
+            };
+            // The step is taken in f32 parameters: divide by the step actually taken.
+            let x = params.tensors[i].data[k];
+            let (up, down) = ((x + h) - x, x - (x - h));
+            let numeric = (at(h) - at(-h)) / (up + down) as f64;
+            let got = analytic[i][k];
+            assert!((got - numeric).abs() <= 1e-4 * numeric.abs().max(1.0), "{name}[{k}]: analytic {got}, finite differences {numeric}");
+        }
+    }
+}
+
+#[test]
+fn inference_network_folds_running_and_target_statistics() {
+    let gpu = Gpu::shared().unwrap();
+    let params = recipe_parameters(7);
+    let cfg = params.config.clone();
+    let (batch, steps) = (1, 3);
+    let images = random_images(&cfg, batch, steps, 23);
+    let net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions::default()).unwrap();
+    assert!(net.is_folded());
+    net.set_parameters(&params).unwrap();
+    net.write_images(&images).unwrap();
+    net.forward().unwrap();
+    let img64: Vec<f64> = images.iter().map(|&v| v as f64).collect();
+    // The reference runs batch norm with the running statistics, unfolded.
+    let want = reference::forward_inference(&params, &img64, batch, steps);
+    close(&net.outputs().unwrap(), &want, 1e-4, "folded inference outputs");
+    // Without the options the inference network is the one it always was.
+    let plain = Parameters::init(&NetworkConfig::micro(), 7).unwrap();
+    let pnet = Network::new(&gpu, &plain.config, batch, steps, NetworkOptions::default()).unwrap();
+    assert!(!pnet.is_folded());
+    pnet.set_parameters(&plain).unwrap();
+    assert_eq!(pnet.parameters().unwrap(), plain);
+}

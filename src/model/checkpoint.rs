@@ -6,9 +6,14 @@
 //! updates done; `optim.<slot>.<parameter name>` holds each per-parameter
 //! state tensor (Adam: slots `m` and `v`; SGD with momentum: `momentum`); the
 //! metadata key `optim` holds the optimizer's settings as JSON.
+//!
+//! Buffers (not trained, PyTorch's names): with `batch_norm`,
+//! `encoder.<layer>.bn.running_mean` / `.running_var` (F32 `[C]`) and
+//! `encoder.<layer>.bn.num_batches_tracked` (I64, shape `[]`); with
+//! `standardised_targets`, `head.target_mean` / `head.target_std` (F32 `[6]`).
 
 use super::config::NetworkConfig;
-use super::params::{param_specs, HostTensor, Parameters};
+use super::params::{batches_tracked_names, buffer_specs, param_specs, HostTensor, Parameters};
 use super::tensor_file::{StoredTensor, TensorFile};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -46,8 +51,11 @@ impl Checkpoint {
         let mut f = TensorFile::default();
         f.metadata.insert(CONFIG_KEY.into(), self.params.config.to_json_string());
         f.metadata.insert(FORMAT_KEY.into(), FORMAT_VERSION.into());
-        for (name, t) in self.params.names.iter().zip(&self.params.tensors) {
+        for (name, t) in self.params.names.iter().zip(&self.params.tensors).chain(self.params.buffer_names.iter().zip(&self.params.buffers)) {
             f.insert_f32(name.clone(), t.clone());
+        }
+        for name in batches_tracked_names(&self.params.config) {
+            f.tensors.insert(name, StoredTensor::I64 { shape: vec![], data: vec![self.params.batches_tracked as i64] });
         }
         if let Some(o) = &self.optimizer {
             f.metadata.insert(OPTIM_SETTINGS_KEY.into(), o.settings_json.clone());
@@ -89,12 +97,32 @@ impl Checkpoint {
             tensors.push(t.clone());
         }
         let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+        let mut buffers = Vec::new();
+        for s in buffer_specs(&config) {
+            let t = f.f32(&s.name, path)?;
+            if t.shape != s.shape {
+                bail!("{file}: buffer {} has shape {:?} but its config needs {:?}", s.name, t.shape, s.shape);
+            }
+            buffers.push(t.clone());
+        }
+        let buffer_names: Vec<String> = buffer_specs(&config).into_iter().map(|s| s.name).collect();
+        let counters = batches_tracked_names(&config);
+        let mut batches_tracked = None;
+        for name in &counters {
+            let n = read_counter(f, name, path)?;
+            // PyTorch counts per layer; this network updates every layer each step.
+            if batches_tracked.is_some_and(|b| b != n) {
+                bail!("{file}: {name} = {n} differs from the other layers' num_batches_tracked ({})", batches_tracked.unwrap_or(0));
+            }
+            batches_tracked = Some(n);
+        }
         for key in f.tensors.keys() {
-            if !key.starts_with(OPTIM_PREFIX) && !names.contains(key) {
-                bail!("{file}: unexpected tensor {key:?} (not a parameter of this config)");
+            if !key.starts_with(OPTIM_PREFIX) && !names.contains(key) && !buffer_names.contains(key) && !counters.contains(key) {
+                bail!("{file}: unexpected tensor {key:?} (not a parameter or buffer of this config)");
             }
         }
-        let params = Parameters { config, names, tensors };
+        let params = Parameters { config, names, tensors, buffer_names, buffers, batches_tracked: batches_tracked.unwrap_or(0) };
+        params.validate_buffers().with_context(|| format!("{file}"))?;
         let optimizer = match f.tensors.get(OPTIM_STEP) {
             None => {
                 if f.tensors.keys().any(|k| k.starts_with(OPTIM_PREFIX)) {
@@ -134,5 +162,14 @@ impl Checkpoint {
             Some(_) => bail!("{file}: {OPTIM_STEP} must be one non-negative int64"),
         };
         Ok(Self { params, optimizer })
+    }
+}
+
+/// A non-negative I64 counter stored with shape `[]` (PyTorch) or `[1]`.
+pub fn read_counter(f: &TensorFile, name: &str, path: &Path) -> Result<u64> {
+    match f.tensors.get(name) {
+        Some(StoredTensor::I64 { data, .. }) if data.len() == 1 && data[0] >= 0 => Ok(data[0] as u64),
+        Some(_) => bail!("{}: tensor {name:?} must be one non-negative int64", path.display()),
+        None => bail!("{}: missing tensor {name:?}", path.display()),
     }
 }

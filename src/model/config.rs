@@ -40,6 +40,17 @@ pub struct NetworkConfig {
     /// after fc1; 0 turns it off (the default).
     #[serde(default)]
     pub dropout: f32,
+    /// Batch normalisation after every encoder conv, before its LeakyReLU
+    /// (the conv then has no bias). Training normalises with the batch's
+    /// statistics and updates running ones; inference folds the running
+    /// statistics into the conv.
+    #[serde(default)]
+    pub batch_norm: bool,
+    /// fc2 emits standardised `[z, s_z]`; a fixed output layer maps them to
+    /// `xi = mean + std * z`, `s = s_z + 2 ln std` with the training set's
+    /// per-axis statistics (checkpoint buffers `head.target_mean/std`).
+    #[serde(default)]
+    pub standardised_targets: bool,
 }
 
 impl NetworkConfig {
@@ -53,6 +64,8 @@ impl NetworkConfig {
             lstm_layers: 2,
             fc_width: 128,
             dropout: 0.0,
+            batch_norm: false,
+            standardised_targets: false,
         }
     }
 
@@ -66,6 +79,8 @@ impl NetworkConfig {
             lstm_layers: 2,
             fc_width: 32,
             dropout: 0.0,
+            batch_norm: false,
+            standardised_targets: false,
         }
     }
 
@@ -85,6 +100,8 @@ impl NetworkConfig {
             lstm_layers: 2,
             fc_width: 9,
             dropout: 0.0,
+            batch_norm: false,
+            standardised_targets: false,
         }
     }
 
@@ -184,6 +201,13 @@ impl NetworkConfig {
         std::iter::once(INPUT_CHANNELS).chain(self.conv_widths[..CONV_LAYERS.len() - 1].iter().copied()).collect()
     }
 
+    /// The config of the network inference runs: batch norm folded into the
+    /// convs and the target standardisation into fc2 (see
+    /// [`super::params::Parameters::folded`]).
+    pub fn folded(&self) -> Self {
+        Self { batch_norm: false, standardised_targets: false, ..self.clone() }
+    }
+
     /// Width of the pooled feature vector fed to the LSTM.
     pub fn feature_width(&self) -> usize {
         *self.conv_widths.last().expect("validated")
@@ -219,6 +243,18 @@ mod tests {
             let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs").join(format!("{name}.toml"));
             assert_eq!(NetworkConfig::from_toml_file(&path).unwrap(), NetworkConfig::preset(name).unwrap(), "{name}");
         }
+    }
+
+    #[test]
+    fn configs_written_before_the_recipe_options_load_with_them_off() {
+        let old_json = r#"{"image_height":24,"image_width":40,"conv_widths":[5,6,7,7,9,9,10,10,11],"lstm_hidden":13,"lstm_layers":2,"fc_width":9,"dropout":0.0}"#;
+        assert_eq!(NetworkConfig::from_json_str(old_json).unwrap(), NetworkConfig::micro());
+        let old_toml = "image_height = 24\nimage_width = 40\nconv_widths = [5, 6, 7, 7, 9, 9, 10, 10, 11]\nlstm_hidden = 13\nlstm_layers = 2\nfc_width = 9\n";
+        assert_eq!(NetworkConfig::from_toml_str(old_toml).unwrap(), NetworkConfig::micro());
+        let on = NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() };
+        assert_eq!(NetworkConfig::from_toml_str(&on.to_toml_string()).unwrap(), on);
+        assert_eq!(NetworkConfig::from_json_str(&on.to_json_string()).unwrap(), on);
+        assert_eq!(on.folded(), NetworkConfig::micro());
     }
 
     #[test]

@@ -18,6 +18,12 @@ pub const OUTPUTS: &str = "outputs";
 /// `grad`), runs the network with the LSTM state at zero and writes
 /// `outputs [B, T, 12]` (and the gradient of `sum(outputs * grad_outputs)`
 /// under each parameter's name) to `output`, atomically.
+///
+/// Without `grad` the network runs in inference mode (batch norm with the
+/// running statistics, folded; target statistics folded into fc2); with
+/// `grad` it is the training network, so batch norm normalises with the
+/// statistics of the file's batch (PyTorch's `model.train()`), and the
+/// gradients are those of the checkpoint's own parameters.
 pub fn run(checkpoint: &Path, input: &Path, output: &Path, grad: bool) -> Result<()> {
     let ck = Checkpoint::load(checkpoint)?;
     let cfg = &ck.params.config;

@@ -8,15 +8,28 @@
 //! images, run the forward, read the `[B, T, 12]` outputs; write the
 //! gradient of the outputs, run the backward (and an optimizer step in the
 //! same submit). The LSTM state starts at zero unless carried in.
+//!
+//! Batch norm and standardised targets (config `batch_norm`,
+//! `standardised_targets`): a network with a backward is the training
+//! network — batch norm normalises with the batch's statistics, and each
+//! optimizer step (in the same submit) updates the running statistics kept
+//! in GPU buffers next to the parameters; the target statistics are graph
+//! inputs the output layer reads. A network without a backward is the
+//! inference network: it records the plain network of
+//! [`NetworkConfig::folded`] and `set_parameters` folds the running and
+//! target statistics into the convs and fc2 ([`Parameters::folded`]).
 
 use super::config::{NetworkConfig, OUTPUT_WIDTH};
-use super::encoder::build_encoder;
+use super::encoder::build_encoder_with_stats;
 use super::executor::Executor;
-use super::layers::{FramePairs, Reshape};
-use super::params::{param_specs, HostTensor, Parameters};
+use super::layers::{BatchNorm, Destandardise, FramePairs, Reshape};
+use super::params::{buffer_specs, param_specs, HostTensor, Parameters, TARGET_MEAN, TARGET_STD};
 use super::checkpoint::Checkpoint;
 use crate::gpu::{Dispatch, Gpu};
 use crate::graph::{Graph, TensorId};
+use crate::ops::batch_norm::{self, BatchNormShape};
+use crate::tensor::Tensor;
+use std::cell::Cell;
 use crate::ops::dropout::Dropout;
 use crate::ops::lstm::Lstm;
 use crate::ops::optim::{Optimizer, OptimizerSettings};
@@ -40,6 +53,11 @@ pub struct NetworkGraph {
     pub dropout_seed: Option<TensorId>,
     /// Parameters in checkpoint order, with their names.
     pub params: Vec<(String, TensorId)>,
+    /// With `batch_norm`: per encoder layer the batch statistics `[2, C]`.
+    pub bn_stats: Vec<TensorId>,
+    /// With `standardised_targets`: the inputs `[6]` holding the target
+    /// mean and standard deviation.
+    pub target_stats: Option<(TensorId, TensorId)>,
     /// With a loss: ground-truth relative poses `[B, T, 4, 4]`, the loss `[1]`
     /// and its stats `[l_inc, l_comp, nonpd, failed]`.
     pub loss: Option<LossTensors>,
@@ -73,8 +91,8 @@ impl NetworkGraph {
             }
         };
         let pairs = g.apply1(FramePairs, &[images])?;
-        let features = build_encoder(&mut g, cfg, pairs, &p)?;
-        let pooled = g.global_avg_pool(*features.last().expect("nine layers"))?;
+        let encoder = build_encoder_with_stats(&mut g, cfg, pairs, &p)?;
+        let pooled = g.global_avg_pool(*encoder.layers.last().expect("nine layers"))?;
         let mut seq = g.apply1(Reshape(vec![batch, steps, cfg.feature_width()]), &[pooled])?;
         let h = cfg.lstm_hidden;
         let (mut h0, mut c0, mut h_last, mut c_last) = (vec![], vec![], vec![], vec![]);
@@ -94,7 +112,11 @@ impl NetworkGraph {
         let flat = drop(&mut g, flat)?;
         let fc1 = g.linear(flat, p("head.fc1.weight"), p("head.fc1.bias"))?;
         let act = g.leaky_relu(fc1)?;
-        let fc2 = g.linear(act, p("head.fc2.weight"), p("head.fc2.bias"))?;
+        let mut fc2 = g.linear(act, p("head.fc2.weight"), p("head.fc2.bias"))?;
+        let target_stats = cfg.standardised_targets.then(|| (g.input(TARGET_MEAN, &[6]), g.input(TARGET_STD, &[6])));
+        if let Some((mean, std)) = target_stats {
+            fc2 = g.apply1(Destandardise, &[fc2, mean, std])?;
+        }
         let outputs = g.apply1(Reshape(vec![batch, steps, OUTPUT_WIDTH]), &[fc2])?;
         let loss = match loss {
             Some(cfg) => {
@@ -104,7 +126,7 @@ impl NetworkGraph {
             }
             None => None,
         };
-        Ok(Self { graph: g, images, outputs, h0, c0, h_last, c_last, dropout_seed, params, loss })
+        Ok(Self { graph: g, images, outputs, h0, c0, h_last, c_last, dropout_seed, params, bn_stats: encoder.batch_stats, target_stats, loss })
     }
 }
 
@@ -122,7 +144,14 @@ pub struct NetworkOptions {
 
 /// The network on the GPU for a fixed batch and sequence length.
 pub struct Network {
+    /// The config the network was asked for (that of the checkpoints it loads).
     pub config: NetworkConfig,
+    /// The config recorded: `config`, or its folded form for inference.
+    graph_config: NetworkConfig,
+    /// Running statistics `[2, C]` (mean, variance) per batch-normalised
+    /// layer with the shape of its batch; training networks only.
+    running: Vec<(Tensor, BatchNormShape)>,
+    batches_tracked: Cell<u64>,
     pub batch: usize,
     pub steps: usize,
     gpu: Arc<Gpu>,
@@ -137,7 +166,9 @@ pub struct Network {
 
 impl Network {
     pub fn new(gpu: &Arc<Gpu>, config: &NetworkConfig, batch: usize, steps: usize, options: NetworkOptions) -> Result<Self> {
-        let graph = NetworkGraph::build(config, batch, steps, options.dropout, options.loss)?;
+        config.validate()?;
+        let graph_config = if options.backward { config.clone() } else { config.folded() };
+        let graph = NetworkGraph::build(&graph_config, batch, steps, options.dropout, options.loss)?;
         let seeds = match (options.backward, &graph.loss) {
             (false, _) => vec![],
             (true, Some(l)) => vec![l.loss, l.stats],
@@ -148,36 +179,109 @@ impl Network {
             // d loss / d loss; the stats are for logging and get no gradient.
             exec.grad(l.loss).expect("seeded").write(gpu, &[1.0])?;
         }
-        Ok(Self { config: config.clone(), batch, steps, gpu: gpu.clone(), graph, exec, optimizer: None, update_list: vec![], train_list: vec![] })
+        let mut running = Vec::new();
+        for t in &graph.bn_stats {
+            // stats [2, C]; the op that wrote them reads the conv output [N, C, H, W].
+            let c = [graph.graph.shape(*t)[1]];
+            let node = graph.graph.nodes().iter().find(|n| n.outputs.contains(t)).context("batch norm stats without their op")?;
+            let input = graph.graph.shape(node.inputs[0]);
+            let shape = BatchNorm::shape(&[input, c.as_slice(), c.as_slice()])?;
+            let c = c[0];
+            running.push((Tensor::zeros(gpu, "bn.running", &[2, c]), shape));
+        }
+        Ok(Self {
+            config: config.clone(),
+            graph_config,
+            running,
+            batches_tracked: Cell::new(0),
+            batch,
+            steps,
+            gpu: gpu.clone(),
+            graph,
+            exec,
+            optimizer: None,
+            update_list: vec![],
+            train_list: vec![],
+        })
     }
 
-    /// Uploads parameters (their config must equal the network's).
+    /// Whether this network runs the folded inference form of its config.
+    pub fn is_folded(&self) -> bool {
+        self.graph_config != self.config
+    }
+
+    /// Uploads parameters and buffers. Their config must equal the
+    /// network's; an inference network folds them first (it also takes
+    /// parameters already folded, of the config [`NetworkConfig::folded`]).
     pub fn set_parameters(&self, params: &Parameters) -> Result<()> {
-        if params.config != self.config {
+        let folded;
+        let params = if params.config == self.graph_config {
+            params
+        } else if params.config == self.config {
+            folded = params.folded()?;
+            &folded
+        } else {
             bail!("parameters belong to another network config");
-        }
+        };
+        params.validate_buffers()?;
         for ((name, t), host) in self.graph.params.iter().zip(&params.tensors) {
             self.exec.value(*t).write(&self.gpu, &host.data).with_context(|| format!("parameter {name}"))?;
         }
+        let layers = params.buffer_names.iter().zip(&params.buffers).filter(|(n, _)| n.ends_with(".running_mean")).count();
+        if layers != self.running.len() {
+            bail!("parameters hold running statistics of {layers} layers, the network has {}", self.running.len());
+        }
+        for (i, (running, _)) in self.running.iter().enumerate() {
+            // Buffers come in buffer_specs order: mean then variance per layer.
+            let mut data = params.buffers[2 * i].data.clone();
+            data.extend_from_slice(&params.buffers[2 * i + 1].data);
+            running.write(&self.gpu, &data).with_context(|| format!("buffer {}", params.buffer_names[2 * i]))?;
+        }
+        if let Some((mean, std)) = self.graph.target_stats {
+            for (t, name) in [(mean, TARGET_MEAN), (std, TARGET_STD)] {
+                let host = params.buffer(name).with_context(|| format!("parameters lack buffer {name}"))?;
+                self.exec.value(t).write(&self.gpu, &host.data).with_context(|| format!("buffer {name}"))?;
+            }
+        }
+        self.batches_tracked.set(params.batches_tracked);
         Ok(())
     }
 
-    fn read_named(&self, pick: impl Fn(TensorId) -> Result<Vec<f32>>) -> Result<Parameters> {
+    fn read_named(&self, pick: impl Fn(TensorId) -> Result<Vec<f32>>) -> Result<(Vec<String>, Vec<HostTensor>)> {
         let mut tensors = Vec::new();
         for (name, t) in &self.graph.params {
             let shape = self.graph.graph.shape(*t).to_vec();
             tensors.push(HostTensor::new(shape, pick(*t).with_context(|| format!("reading {name}"))?));
         }
-        Ok(Parameters { config: self.config.clone(), names: self.graph.params.iter().map(|(n, _)| n.clone()).collect(), tensors })
+        Ok((self.graph.params.iter().map(|(n, _)| n.clone()).collect(), tensors))
     }
 
+    /// Parameters and buffers as on the GPU now (an inference network's are
+    /// the folded ones, of [`NetworkConfig::folded`]).
     pub fn parameters(&self) -> Result<Parameters> {
-        self.read_named(|t| self.exec.value(t).download(&self.gpu))
+        let (names, tensors) = self.read_named(|t| self.exec.value(t).download(&self.gpu))?;
+        let specs = buffer_specs(&self.graph_config);
+        let mut buffers = Vec::with_capacity(specs.len());
+        for (running, shape) in &self.running {
+            let data = running.download(&self.gpu)?;
+            let (mean, var) = data.split_at(shape.channels);
+            buffers.push(HostTensor::new(vec![shape.channels], mean.to_vec()));
+            buffers.push(HostTensor::new(vec![shape.channels], var.to_vec()));
+        }
+        if let Some((mean, std)) = self.graph.target_stats {
+            for t in [mean, std] {
+                buffers.push(HostTensor::new(vec![6], self.exec.value(t).download(&self.gpu)?));
+            }
+        }
+        let batches_tracked = if self.graph_config.batch_norm { self.batches_tracked.get() } else { 0 };
+        Ok(Parameters { config: self.graph_config.clone(), names, tensors, buffer_names: specs.into_iter().map(|s| s.name).collect(), buffers, batches_tracked })
     }
 
-    /// Gradients of the last backward, one per parameter, under the parameter names.
+    /// Gradients of the last backward, one per parameter, under the
+    /// parameter names (no buffers: they get none).
     pub fn gradients(&self) -> Result<Parameters> {
-        self.read_named(|t| self.exec.grad(t).context("network built without backward")?.download(&self.gpu))
+        let (names, tensors) = self.read_named(|t| self.exec.grad(t).context("network built without backward")?.download(&self.gpu))?;
+        Ok(Parameters { config: self.graph_config.clone(), names, tensors, buffer_names: vec![], buffers: vec![], batches_tracked: 0 })
     }
 
     pub fn write_images(&self, images: &[f32]) -> Result<()> {
@@ -234,7 +338,13 @@ impl Network {
         let params: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.value(*t)).collect();
         let grads: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.grad(*t).context("network built without backward")).collect::<Result<_>>()?;
         let opt = Optimizer::new(&self.gpu, settings, &params, &grads)?;
-        self.update_list = self.exec.backward_dispatches().iter().chain(opt.step_dispatches()).cloned().collect();
+        // The running statistics follow every applied step, after the
+        // update, from the batch statistics of that step's forward.
+        let mut running_updates = Vec::new();
+        for ((running, shape), stats) in self.running.iter().zip(&self.graph.bn_stats) {
+            running_updates.push(batch_norm::running_update(&self.gpu, shape, &self.exec.value(*stats).buffer, &running.buffer).context("batch norm in training")?);
+        }
+        self.update_list = self.exec.backward_dispatches().iter().chain(opt.step_dispatches()).chain(&running_updates).cloned().collect();
         self.train_list = self.exec.forward_dispatches().iter().chain(&self.update_list).cloned().collect();
         self.optimizer = Some(opt);
         Ok(())
@@ -248,7 +358,15 @@ impl Network {
     /// `write_grad_outputs`).
     pub fn backward_and_update(&self) -> Result<()> {
         self.optimizer.as_ref().context("no optimizer attached")?;
-        self.gpu.run(&self.update_list)
+        self.gpu.run(&self.update_list)?;
+        self.count_batch();
+        Ok(())
+    }
+
+    fn count_batch(&self) {
+        if !self.running.is_empty() {
+            self.batches_tracked.set(self.batches_tracked.get() + 1);
+        }
     }
 
     /// Ground-truth relative poses `[B, T, 4, 4]` for the loss.
@@ -269,7 +387,9 @@ impl Network {
         if self.graph.loss.is_none() {
             bail!("train_step needs a network built with a loss");
         }
-        self.gpu.run(&self.train_list)
+        self.gpu.run(&self.train_list)?;
+        self.count_batch();
+        Ok(())
     }
 
     /// Parameters and optimizer state as a checkpoint.
