@@ -3,13 +3,14 @@
 //! the layout of `model::checkpoint` (`optim.step`, `optim.<slot>.<name>`)
 //! and the config under `uvo_config`; format `uvo-flow-checkpoint-1` (not a
 //! network checkpoint: `uvo train` cannot resume it). `encoder.safetensors`:
-//! only the `encoder.*` tensors, what `model::flownets::load_encoder` reads
-//! for `uvo train --init-encoder`.
+//! only the `encoder.*` tensors (with batch norm also the running statistics
+//! and `num_batches_tracked`), what `model::flownets::load_encoder` reads for
+//! `uvo train --init-encoder`.
 
-use super::checkpoint::{Checkpoint, OptimizerState, CONFIG_KEY, FORMAT_KEY, OPTIM_PREFIX, OPTIM_SETTINGS_KEY, OPTIM_STEP};
+use super::checkpoint::{read_counter, Checkpoint, OptimizerState, CONFIG_KEY, FORMAT_KEY, OPTIM_PREFIX, OPTIM_SETTINGS_KEY, OPTIM_STEP};
 use super::config::NetworkConfig;
-use super::flow_network::{flow_param_specs, ENCODER_PREFIX};
-use super::params::Parameters;
+use super::flow_network::{flow_buffer_specs, flow_param_specs, ENCODER_PREFIX};
+use super::params::{batches_tracked_names, Parameters};
 use super::tensor_file::{StoredTensor, TensorFile};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -47,7 +48,22 @@ pub fn load_flow_checkpoint(path: &Path, cfg: &NetworkConfig) -> Result<Checkpoi
         tensors.push(t.clone());
     }
     let names: Vec<String> = specs.into_iter().map(|s| s.name).collect();
-    if let Some(k) = f.tensors.keys().find(|k| !k.starts_with(OPTIM_PREFIX) && !names.contains(k)) {
+    let mut buffers = Vec::new();
+    let buffer_specs = flow_buffer_specs(cfg);
+    for s in &buffer_specs {
+        let t = f.f32(&s.name, path)?;
+        if t.shape != s.shape {
+            bail!("{file}: buffer {} has shape {:?}, the flow network needs {:?}", s.name, t.shape, s.shape);
+        }
+        buffers.push(t.clone());
+    }
+    let buffer_names: Vec<String> = buffer_specs.into_iter().map(|s| s.name).collect();
+    let counters = batches_tracked_names(cfg);
+    let mut batches_tracked = 0;
+    for name in &counters {
+        batches_tracked = read_counter(&f, name, path)?;
+    }
+    if let Some(k) = f.tensors.keys().find(|k| !k.starts_with(OPTIM_PREFIX) && !names.contains(k) && !buffer_names.contains(k) && !counters.contains(k)) {
         bail!("{file}: unexpected tensor {k:?}");
     }
     let optimizer = match f.tensors.get(OPTIM_STEP) {
@@ -74,7 +90,9 @@ pub fn load_flow_checkpoint(path: &Path, cfg: &NetworkConfig) -> Result<Checkpoi
         }
         Some(_) => bail!("{file}: {OPTIM_STEP} must be one non-negative int64"),
     };
-    Ok(Checkpoint { params: Parameters { config: cfg.clone(), names, tensors }, optimizer })
+    let params = Parameters { config: cfg.clone(), names, tensors, buffer_names, buffers, batches_tracked };
+    params.validate_buffers().with_context(|| format!("{file}"))?;
+    Ok(Checkpoint { params, optimizer })
 }
 
 /// Writes the `encoder.*` tensors of `params` (and the config, for the record).
@@ -82,10 +100,13 @@ pub fn save_encoder(params: &Parameters, path: &Path) -> Result<()> {
     let mut f = TensorFile::default();
     f.metadata.insert(CONFIG_KEY.into(), params.config.to_json_string());
     f.metadata.insert(FORMAT_KEY.into(), ENCODER_FORMAT.into());
-    for (name, t) in params.names.iter().zip(&params.tensors) {
+    for (name, t) in params.names.iter().zip(&params.tensors).chain(params.buffer_names.iter().zip(&params.buffers)) {
         if name.starts_with(ENCODER_PREFIX) {
             f.insert_f32(name.clone(), t.clone());
         }
+    }
+    for name in batches_tracked_names(&params.config) {
+        f.tensors.insert(name, StoredTensor::I64 { shape: vec![], data: vec![params.batches_tracked as i64] });
     }
     f.write(path).with_context(|| format!("cannot write {}", path.display()))
 }

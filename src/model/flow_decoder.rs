@@ -22,7 +22,7 @@
 //! original FlowNet (the PyTorch port drops it); the flow upsamplings do not.
 
 use super::config::{NetworkConfig, CONV_LAYERS};
-use super::params::ParamSpec;
+use super::params::{ParamInit, ParamSpec};
 use crate::graph::{Graph, TensorId};
 use anyhow::{ensure, Result};
 
@@ -71,7 +71,7 @@ pub fn flow_sizes(cfg: &NetworkConfig) -> [(usize, usize); 5] {
 /// computes it for both module types).
 pub fn decoder_param_specs(cfg: &NetworkConfig) -> Vec<ParamSpec> {
     let mut specs = Vec::new();
-    let mut push = |name: String, shape: Vec<usize>, fan_in: usize| specs.push(ParamSpec { name, shape, init_bound: 1.0 / (fan_in as f32).sqrt() });
+    let mut push = |name: String, shape: Vec<usize>, fan_in: usize| specs.push(ParamSpec { name, shape, init: ParamInit::Uniform(1.0 / (fan_in as f32).sqrt()) });
     let d = deconv_widths(cfg);
     let ins = predict_inputs(cfg);
     push("decoder.predict_flow6.weight".into(), vec![2, ins[0], 3, 3], ins[0] * 9);

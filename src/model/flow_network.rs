@@ -7,14 +7,21 @@
 //! [`FlowNet`] runs it on an [`Executor`] with the engine's Adam
 //! (`ops::optim`) bound to every parameter: one submit per training step
 //! (forward, backward, update), then only the loss and the five per-scale
-//! EPEs are read back.
+//! EPEs are read back. With `batch_norm` the encoder normalises with each
+//! batch's statistics and the running statistics follow every step on the
+//! GPU (PyTorch's update), so the encoder file carries what inference and
+//! `uvo train --init-encoder` need.
 
 use super::checkpoint::Checkpoint;
 use super::config::NetworkConfig;
-use super::encoder::build_encoder;
+use super::encoder::build_encoder_with_stats;
+use super::layers::BatchNorm;
 use super::executor::Executor;
 use super::flow_decoder::{build_decoder, decoder_param_specs, flow_sizes, SCALE_WEIGHTS};
-use super::params::{param_specs, HostTensor, ParamSpec, Parameters};
+use super::params::{buffer_specs, param_specs, BufferSpec, HostTensor, ParamInit, ParamSpec, Parameters};
+use crate::ops::batch_norm::{self, BatchNormShape};
+use crate::tensor::Tensor;
+use std::cell::Cell;
 use crate::gpu::{Dispatch, Gpu};
 use crate::graph::{Graph, TensorId};
 use crate::ops::epe_loss::WeightedEpe;
@@ -34,8 +41,15 @@ pub fn flow_param_specs(cfg: &NetworkConfig) -> Vec<ParamSpec> {
     param_specs(cfg).into_iter().filter(|s| s.name.starts_with(ENCODER_PREFIX)).chain(decoder_param_specs(cfg)).collect()
 }
 
+/// The encoder's buffers (batch-norm running statistics); the target
+/// statistics of the odometry head are no part of the flow network.
+pub fn flow_buffer_specs(cfg: &NetworkConfig) -> Vec<BufferSpec> {
+    buffer_specs(cfg).into_iter().filter(|s| s.name.starts_with(ENCODER_PREFIX)).collect()
+}
+
 /// Seeded PyTorch-style initialisation of [`flow_param_specs`] (uniform in
-/// each tensor's bound, drawn in order).
+/// each tensor's bound, drawn in order; batch-norm scales 1 and shifts 0)
+/// and the buffers at their initial values.
 pub fn init_flow_parameters(cfg: &NetworkConfig, seed: u64) -> Result<Parameters> {
     cfg.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xf10e_5eed);
@@ -44,10 +58,22 @@ pub fn init_flow_parameters(cfg: &NetworkConfig, seed: u64) -> Result<Parameters
         .iter()
         .map(|s| {
             let n = s.shape.iter().product();
-            HostTensor::new(s.shape.clone(), (0..n).map(|_| rng.random_range(-s.init_bound..=s.init_bound)).collect())
+            let data = match s.init {
+                ParamInit::Uniform(bound) => (0..n).map(|_| rng.random_range(-bound..=bound)).collect(),
+                ParamInit::Constant(v) => vec![v; n],
+            };
+            HostTensor::new(s.shape.clone(), data)
         })
         .collect();
-    Ok(Parameters { config: cfg.clone(), names: specs.into_iter().map(|s| s.name).collect(), tensors })
+    let buffers = flow_buffer_specs(cfg);
+    Ok(Parameters {
+        config: cfg.clone(),
+        names: specs.into_iter().map(|s| s.name).collect(),
+        tensors,
+        buffer_names: buffers.iter().map(|b| b.name.clone()).collect(),
+        buffers: buffers.iter().map(|b| HostTensor::new(b.shape.clone(), vec![b.init; b.shape.iter().product()])).collect(),
+        batches_tracked: 0,
+    })
 }
 
 /// The tape for a fixed batch of frame pairs.
@@ -64,6 +90,8 @@ pub struct FlowGraph {
     pub epe: [TensorId; 5],
     pub loss: TensorId,
     pub params: Vec<(String, TensorId)>,
+    /// With batch norm: each layer's batch statistics `[2, C]`.
+    pub bn_stats: Vec<TensorId>,
 }
 
 impl FlowGraph {
@@ -76,8 +104,8 @@ impl FlowGraph {
         let params: Vec<(String, TensorId)> = flow_param_specs(cfg).into_iter().map(|s| (s.name.clone(), g.parameter(&s.name, &s.shape))).collect();
         let p = |name: &str| params.iter().find(|(n, _)| n == name).map(|(_, t)| *t).unwrap_or_else(|| panic!("parameter {name} of the flow network"));
         let pairs = g.input("pairs", &[batch, 6, cfg.image_height, cfg.image_width]);
-        let layers = build_encoder(&mut g, cfg, pairs, &p)?;
-        let flows = build_decoder(&mut g, &layers, &p)?;
+        let encoder = build_encoder_with_stats(&mut g, cfg, pairs, &p)?;
+        let flows = build_decoder(&mut g, &encoder.layers, &p)?;
         let sizes = flow_sizes(cfg);
         let mut targets = [pairs; 5];
         let mut weights = [pairs; 5];
@@ -94,7 +122,7 @@ impl FlowGraph {
                 Some(l) => g.add(l, term)?,
             });
         }
-        Ok(Self { graph: g, pairs, flows, targets, weights, epe, loss: loss.expect("five scales"), params })
+        Ok(Self { graph: g, pairs, flows, targets, weights, epe, loss: loss.expect("five scales"), params, bn_stats: encoder.batch_stats })
     }
 }
 
@@ -113,6 +141,9 @@ pub struct FlowNet {
     gpu: Arc<Gpu>,
     pub graph: FlowGraph,
     exec: Executor,
+    /// Running statistics `[2, C]` (mean, variance) per batch-normalised layer.
+    running: Vec<(Tensor, BatchNormShape)>,
+    batches_tracked: Cell<u64>,
     optimizer: Option<Optimizer>,
     train_list: Vec<Dispatch>,
 }
@@ -126,7 +157,14 @@ impl FlowNet {
         if backward {
             exec.grad(graph.loss).expect("seeded").write(gpu, &[1.0])?;
         }
-        Ok(Self { config: cfg.clone(), batch, gpu: gpu.clone(), graph, exec, optimizer: None, train_list: vec![] })
+        let mut running = Vec::new();
+        for t in &graph.bn_stats {
+            let c = [graph.graph.shape(*t)[1]];
+            let node = graph.graph.nodes().iter().find(|n| n.outputs.contains(t)).context("batch norm stats without their op")?;
+            let shape = BatchNorm::shape(&[graph.graph.shape(node.inputs[0]), c.as_slice(), c.as_slice()])?;
+            running.push((Tensor::zeros(gpu, "bn.running", &[2, c[0]]), shape));
+        }
+        Ok(Self { config: cfg.clone(), batch, gpu: gpu.clone(), graph, exec, running, batches_tracked: Cell::new(0), optimizer: None, train_list: vec![] })
     }
 
     pub fn param_names(&self) -> Vec<String> {
@@ -147,24 +185,47 @@ impl FlowNet {
             }
             self.exec.value(*t).write(&self.gpu, &host.data).with_context(|| format!("parameter {name}"))?;
         }
+        let want: Vec<String> = flow_buffer_specs(&self.config).into_iter().map(|s| s.name).collect();
+        if params.buffer_names != want {
+            bail!("flow parameters hold buffers {:?}, the network needs {:?}", params.buffer_names, want);
+        }
+        params.validate_buffers()?;
+        for (i, (running, _)) in self.running.iter().enumerate() {
+            // flow_buffer_specs order: mean then variance per layer.
+            let mut data = params.buffers[2 * i].data.clone();
+            data.extend_from_slice(&params.buffers[2 * i + 1].data);
+            running.write(&self.gpu, &data).with_context(|| format!("buffer {}", params.buffer_names[2 * i]))?;
+        }
+        self.batches_tracked.set(params.batches_tracked);
         Ok(())
     }
 
-    fn read_named(&self, pick: impl Fn(TensorId) -> Result<Vec<f32>>) -> Result<Parameters> {
+    fn read_named(&self, pick: impl Fn(TensorId) -> Result<Vec<f32>>) -> Result<Vec<HostTensor>> {
         let mut tensors = Vec::new();
         for (name, t) in &self.graph.params {
             tensors.push(HostTensor::new(self.graph.graph.shape(*t).to_vec(), pick(*t).with_context(|| format!("reading {name}"))?));
         }
-        Ok(Parameters { config: self.config.clone(), names: self.param_names(), tensors })
+        Ok(tensors)
     }
 
+    /// Parameters and the running statistics as on the GPU now.
     pub fn parameters(&self) -> Result<Parameters> {
-        self.read_named(|t| self.exec.value(t).download(&self.gpu))
+        let tensors = self.read_named(|t| self.exec.value(t).download(&self.gpu))?;
+        let mut buffers = Vec::new();
+        for (running, shape) in &self.running {
+            let data = running.download(&self.gpu)?;
+            let (mean, var) = data.split_at(shape.channels);
+            buffers.push(HostTensor::new(vec![shape.channels], mean.to_vec()));
+            buffers.push(HostTensor::new(vec![shape.channels], var.to_vec()));
+        }
+        let buffer_names = flow_buffer_specs(&self.config).into_iter().map(|s| s.name).collect();
+        Ok(Parameters { config: self.config.clone(), names: self.param_names(), tensors, buffer_names, buffers, batches_tracked: self.batches_tracked.get() })
     }
 
-    /// Gradients of the last backward, under the parameter names.
+    /// Gradients of the last backward, under the parameter names (no buffers).
     pub fn gradients(&self) -> Result<Parameters> {
-        self.read_named(|t| self.exec.grad(t).context("flow network built without backward")?.download(&self.gpu))
+        let tensors = self.read_named(|t| self.exec.grad(t).context("flow network built without backward")?.download(&self.gpu))?;
+        Ok(Parameters { config: self.config.clone(), names: self.param_names(), tensors, buffer_names: vec![], buffers: vec![], batches_tracked: 0 })
     }
 
     pub fn write_batch(&self, data: &FlowBatchData) -> Result<()> {
@@ -213,7 +274,20 @@ impl FlowNet {
         let params: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.value(*t)).collect();
         let grads: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.grad(*t).context("flow network built without backward")).collect::<Result<_>>()?;
         let opt = Optimizer::new(&self.gpu, settings, &params, &grads)?;
-        self.train_list = self.exec.forward_dispatches().iter().chain(self.exec.backward_dispatches()).chain(opt.step_dispatches()).cloned().collect();
+        // The running statistics follow each step, from that step's batch statistics.
+        let mut running_updates = Vec::new();
+        for ((running, shape), stats) in self.running.iter().zip(&self.graph.bn_stats) {
+            running_updates.push(batch_norm::running_update(&self.gpu, shape, &self.exec.value(*stats).buffer, &running.buffer).context("batch norm in flow training")?);
+        }
+        self.train_list = self
+            .exec
+            .forward_dispatches()
+            .iter()
+            .chain(self.exec.backward_dispatches())
+            .chain(opt.step_dispatches())
+            .chain(&running_updates)
+            .cloned()
+            .collect();
         self.optimizer = Some(opt);
         Ok(())
     }
@@ -225,7 +299,11 @@ impl FlowNet {
     /// Forward, backward and optimizer update in one submit.
     pub fn train_step(&self) -> Result<()> {
         self.optimizer.as_ref().context("no optimizer attached")?;
-        self.gpu.run(&self.train_list)
+        self.gpu.run(&self.train_list)?;
+        if !self.running.is_empty() {
+            self.batches_tracked.set(self.batches_tracked.get() + 1);
+        }
+        Ok(())
     }
 
     /// Parameters and optimizer state.
