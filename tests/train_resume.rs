@@ -84,3 +84,45 @@ fn resumed_run_equals_uninterrupted_run() {
     let err = format!("{:#}", train(&gpu, &options(&data, root.join("whole"))).unwrap_err());
     assert!(err.contains("--resume"), "{err}");
 }
+
+#[test]
+fn resumed_run_with_batch_norm_and_standardised_targets_equals_uninterrupted_run() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("train-resume-recipe");
+    let data = root.join("data");
+    micro_world(&data, 3, 12, 5);
+    let cfg = uvo::model::NetworkConfig { batch_norm: true, standardised_targets: true, ..uvo::model::NetworkConfig::micro() };
+    let toml = root.join("micro-recipe.toml");
+    std::fs::write(&toml, cfg.to_toml_string()).unwrap();
+    let opts = |out: &str| {
+        let mut o = options(&data, root.join(out));
+        o.preset = toml.display().to_string();
+        o
+    };
+
+    let whole = train(&gpu, &opts("whole")).unwrap();
+    assert_eq!((whole.step, whole.applied), (6, 6));
+    assert!(whole.losses.iter().all(|(_, l)| l.is_finite()));
+    let mut first = opts("split");
+    first.stop_after = Some(3);
+    train(&gpu, &first).unwrap();
+    let mut again = opts("split");
+    again.resume = true;
+    train(&gpu, &again).unwrap();
+
+    let a = Checkpoint::load(&root.join("whole/last.safetensors")).unwrap();
+    let b = Checkpoint::load(&root.join("split/last.safetensors")).unwrap();
+    assert!(a == b, "resumed parameters, buffers or optimizer state differ from the uninterrupted run");
+    assert_eq!(step_lines(&root.join("whole")), step_lines(&root.join("split")));
+    let p = &a.params;
+    assert_eq!(p.config, cfg);
+    assert_eq!(p.batches_tracked, 6, "every applied step updates the running statistics");
+    assert!(p.buffer("encoder.conv2.bn.running_var").unwrap().data.iter().all(|&v| v != 1.0), "running statistics moved");
+    // The target statistics come from the training poses, with mirroring
+    // (probability 0.5 by default) centring x translation exactly.
+    let mean = &p.buffer("head.target_mean").unwrap().data;
+    let std = &p.buffer("head.target_std").unwrap().data;
+    assert!(mean[0].abs() < 1e-6 && mean[2].abs() > 1e-4 && std.iter().all(|&s| s > 0.0 && s != 1.0), "mean {mean:?}, std {std:?}");
+    let init = Checkpoint::load(&root.join("whole/best.safetensors")).unwrap();
+    assert_eq!(init.params.buffer("head.target_std"), p.buffer("head.target_std"), "kept through training");
+}

@@ -7,6 +7,7 @@ pub mod metrics;
 pub mod options;
 pub mod revision;
 pub mod state;
+pub mod targets;
 pub mod trainer;
 pub mod validation;
 pub mod demo;

@@ -17,7 +17,9 @@ use crate::gpu::Gpu;
 use crate::infer::frames::{check_sequences, open_sequence, sequence_frames};
 use crate::infer::Predictor;
 use crate::model::network::{Network, NetworkOptions};
-use crate::model::{Checkpoint, NetworkConfig, Parameters};
+use crate::model::params::{TARGET_MEAN, TARGET_STD};
+use crate::model::{Checkpoint, HostTensor, NetworkConfig, Parameters};
+use super::targets::target_statistics;
 use crate::ops::optim::{OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR};
 use crate::ops::uvo_loss::{LossPlan, UvoLoss};
 use crate::reference::losses::LossConfig;
@@ -172,6 +174,11 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             let mut params = Parameters::init(&cfg, opts.seed)?;
             if let Some(enc) = &opts.init_encoder {
                 crate::model::flownets::load_encoder(&mut params, enc).with_context(|| format!("--init-encoder {}", enc.display()))?;
+            }
+            if cfg.standardised_targets {
+                let (mean, std) = target_statistics(&source, opts.reverse_probability, opts.mirror_probability).context("--train")?;
+                params.set_buffer(TARGET_MEAN, HostTensor::new(vec![6], mean.map(|v| v as f32).to_vec()))?;
+                params.set_buffer(TARGET_STD, HostTensor::new(vec![6], std.map(|v| v as f32).to_vec()))?;
             }
             network.set_parameters(&params)?;
             TrainState { step: 0, applied: 0, sampler_position: 0, skipped: 0, seed: opts.seed, best_score: None, best_step: None, seconds: 0.0 }

@@ -1,0 +1,113 @@
+//! Target statistics for `standardised_targets`: the per-axis mean and
+//! standard deviation of `xi_gt = log(T_gt)` over the training
+//! distribution, which `uvo train` writes into `head.target_mean` /
+//! `head.target_std` at the start of a fresh run (a resumed run keeps the
+//! checkpoint's).
+//!
+//! "The training distribution" is what the sampler draws: every step of
+//! every window, so a relative pose counts once per window that contains
+//! it (steps near a sequence's ends fall in fewer windows), and each window
+//! is played backwards with probability `reverse` (its poses inverted) and
+//! mirrored with probability `mirror` (poses conjugated by diag(-1, 1, 1)),
+//! independently. The statistics are the exact expectation over those four
+//! variants, not a sample of them, so they do not depend on the seed.
+
+use crate::data::sampler::{mirror_pose, WindowSource};
+use crate::lie::se3::log;
+use crate::model::params::TARGET_STD_FLOOR;
+use anyhow::{bail, Result};
+
+/// `(mean, std)` per axis, translation first, then rotation (spec order);
+/// each std at least [`TARGET_STD_FLOOR`].
+pub fn target_statistics(source: &WindowSource, reverse: f64, mirror: f64) -> Result<([f64; 6], [f64; 6])> {
+    let (reverse, mirror) = (reverse.clamp(0.0, 1.0), mirror.clamp(0.0, 1.0));
+    let steps = source.config.seq_len;
+    // coverage[s][i]: windows of sequence s holding step i (frame i -> i + 1).
+    let mut coverage: Vec<Vec<f64>> = source.sequences.iter().map(|s| vec![0.0; s.poses.len().saturating_sub(1)]).collect();
+    for &(s, start) in &source.windows {
+        for c in &mut coverage[s as usize][start as usize..start as usize + steps] {
+            *c += 1.0;
+        }
+    }
+    let variants = [(false, false, (1.0 - reverse) * (1.0 - mirror)), (true, false, reverse * (1.0 - mirror)), (false, true, (1.0 - reverse) * mirror), (true, true, reverse * mirror)];
+    let (mut weight, mut sum, mut sum_sq) = (0.0, [0.0; 6], [0.0; 6]);
+    let mut samples = Vec::new();
+    for (seq, cov) in source.sequences.iter().zip(&coverage) {
+        for (i, &count) in cov.iter().enumerate().filter(|(_, c)| **c > 0.0) {
+            let t = seq.poses[i].inverse().compose(&seq.poses[i + 1]);
+            for &(rev, mir, p) in variants.iter().filter(|v| v.2 > 0.0) {
+                let t = if rev { t.inverse() } else { t.clone() };
+                let t = if mir { mirror_pose(&t) } else { t };
+                samples.push((log(&t), count * p));
+            }
+        }
+    }
+    for (xi, w) in &samples {
+        weight += w;
+        for k in 0..6 {
+            sum[k] += w * xi[k];
+        }
+    }
+    if weight <= 0.0 {
+        bail!("target statistics: the training sequences hold no window");
+    }
+    let mean = sum.map(|s| s / weight);
+    // Deviations from the mean, not E[x^2] - mean^2: small spreads around a large mean survive.
+    for (xi, w) in &samples {
+        for k in 0..6 {
+            sum_sq[k] += w * (xi[k] - mean[k]).powi(2);
+        }
+    }
+    let std = sum_sq.map(|s| (s / weight).sqrt().max(TARGET_STD_FLOOR));
+    if mean.iter().chain(&std).any(|v| !v.is_finite()) {
+        bail!("target statistics are not finite (mean {mean:?}, std {std:?}): check the ground-truth poses");
+    }
+    Ok((mean, std))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::cache::FrameStack;
+    use crate::data::sampler::{SamplerConfig, TrainSequence};
+    use crate::lie::se3::exp;
+    use crate::lie::Pose;
+    use nalgebra::Vector6;
+
+    fn source(steps: &[Vector6<f64>], seq_len: usize) -> WindowSource {
+        let mut poses = vec![Pose::identity()];
+        for xi in steps {
+            let next = poses.last().expect("one").compose(&exp(xi));
+            poses.push(next);
+        }
+        let frames = FrameStack { width: 2, height: 2, frames: poses.len(), rgb: vec![0; 12 * poses.len()] };
+        let cfg = SamplerConfig { seq_len, batch: 1, ..SamplerConfig::default() };
+        WindowSource::from_sequences(vec![TrainSequence { name: "t".into(), frames, poses }], cfg).unwrap()
+    }
+
+    #[test]
+    fn statistics_weight_steps_by_windows_and_follow_the_augmentation() {
+        let a = Vector6::new(0.1, 0.0, 1.0, 0.01, 0.02, 0.0);
+        let b = Vector6::new(-0.1, 0.2, 1.4, 0.0, -0.02, 0.03);
+        // One window of two steps: each step counted once.
+        let src = source(&[a, b], 2);
+        let (mean, std) = target_statistics(&src, 0.0, 0.0).unwrap();
+        for k in 0..6 {
+            assert!((mean[k] - (a[k] + b[k]) / 2.0).abs() < 1e-12, "mean {k}");
+            assert!((std[k] - ((a[k] - b[k]) / 2.0).abs().max(TARGET_STD_FLOOR)).abs() < 1e-12, "std {k}");
+        }
+        // Three steps, windows of two: the middle step is in both windows.
+        let src = source(&[a, b, a], 2);
+        let (mean, _) = target_statistics(&src, 0.0, 0.0).unwrap();
+        assert!((mean[2] - (1.0 + 2.0 * 1.4 + 1.0) / 4.0).abs() < 1e-12);
+        // Mirroring half the windows centres x translation and y/z rotation.
+        let (mean, std) = target_statistics(&source(&[a, b], 2), 0.0, 0.5).unwrap();
+        for k in [0, 4, 5] {
+            assert!(mean[k].abs() < 1e-12, "axis {k} mirrored: mean {}", mean[k]);
+        }
+        assert!((mean[2] - 1.2).abs() < 1e-12 && std[0] > 0.09);
+        // Always reversed: every xi negated (log T^-1 = -log T).
+        let (rev, _) = target_statistics(&source(&[a, b], 2), 1.0, 0.0).unwrap();
+        assert!((rev[2] + 1.2).abs() < 1e-12);
+    }
+}
