@@ -76,3 +76,43 @@ fn streaming_equals_batch_inference() {
     // MC dropout needs a config with dropout.
     assert!(Predictor::new(&gpu, &cfg, 4, None, 3).err().unwrap().to_string().contains("dropout"));
 }
+
+#[test]
+fn streaming_and_batch_inference_fold_batch_norm_and_target_statistics() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("infer-stream-recipe");
+    let data = root.join("data");
+    micro_world(&data, 1, 6, 4);
+    let cfg = NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() };
+    let mut params = Parameters::init(&cfg, 22).unwrap();
+    // Statistics away from identity, so that folding them matters.
+    for (name, t) in params.buffer_names.iter().zip(params.buffers.iter_mut()) {
+        let spread = name.ends_with("_var") || name.ends_with("_std");
+        t.data.iter_mut().enumerate().for_each(|(i, v)| *v = if spread { 0.5 + 0.1 * (i % 7) as f32 } else { 0.05 * (i % 5) as f32 - 0.1 });
+    }
+    let seq = KittiSequence::open(&data, "00", Camera::LeftColour).unwrap();
+    let frames = sequence_frames(&seq, &cfg).unwrap();
+    let mut batch = Predictor::new(&gpu, &cfg, 3, None, 0).unwrap();
+    batch.set_parameters(&params).unwrap();
+    let pred = batch.predict(&frames).unwrap();
+
+    // The first step against the f64 reference with unfolded inference batch norm.
+    let plane = 3 * cfg.image_width * cfg.image_height;
+    let mut images = vec![0f32; 2 * plane];
+    uvo::data::frames::normalise_into(frames.frame(0), &mut images[..plane]);
+    uvo::data::frames::normalise_into(frames.frame(1), &mut images[plane..]);
+    let img64: Vec<f64> = images.iter().map(|&v| v as f64).collect();
+    let want = uvo::reference::network::forward_inference(&params, &img64, 1, 1);
+    let got = &pred.steps[0].xi;
+    for k in 0..6 {
+        assert!((got[k] - want[k]).abs() < 1e-4 * (1.0 + want[k].abs()), "xi[{k}]: {} vs reference {}", got[k], want[k]);
+    }
+
+    let mut odo = Odometry::new(&gpu, &Checkpoint::new(params)).unwrap();
+    assert!(odo.step(frames.frame(0)).unwrap().is_none());
+    for k in 1..frames.frames {
+        let s = odo.step(frames.frame(k)).unwrap().unwrap();
+        let d = (se3::log(&s.relative) - pred.steps[k - 1].xi).abs().max();
+        assert!(d < 1e-4, "step {k}: streaming and batch differ by {d}");
+    }
+}
