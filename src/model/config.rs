@@ -84,10 +84,12 @@ impl NetworkConfig {
         }
     }
 
-    /// `tiny`'s widths at half its resolution (104x32): a quarter of its cost
-    /// per frame pair, the size the bundled model is trained at on a CPU.
+    /// The bundled model's network: `tiny`'s widths at half its resolution
+    /// (104x32, a quarter of its cost per frame pair, so that it trains on a
+    /// CPU), with batch norm in the encoder and standardised targets, the
+    /// recipe that learns (see `docs/LEARNING.md`).
     pub fn small() -> Self {
-        Self { image_height: 32, image_width: 104, ..Self::tiny() }
+        Self { image_height: 32, image_width: 104, batch_norm: true, standardised_targets: true, ..Self::tiny() }
     }
 
     /// The smallest useful network, for tests: odd widths so no kernel tile fits exactly.

@@ -11,9 +11,18 @@
 //! mirrored with probability `mirror` (poses conjugated by diag(-1, 1, 1)),
 //! independently. The statistics are the exact expectation over those four
 //! variants, not a sample of them, so they do not depend on the seed.
+//!
+//! The spread of an axis is the larger of two: the standard deviation of
+//! `xi_gt`, and the RMS of that axis of the loss's residual
+//! `log(exp(mean) T_gt^-1)` for the mean-step predictor. They differ where
+//! the left residual mixes axes: lateral translation in the tangent barely
+//! varies (std ~2e-4 m on the synthetic world) while a yaw error of the
+//! forward step moves the residual's lateral part twenty times more; a
+//! spread from `xi_gt` alone starts that axis's variance (`2 ln std`) so
+//! small that its NLL term dominates the first hundreds of steps.
 
 use crate::data::sampler::{mirror_pose, WindowSource};
-use crate::lie::se3::log;
+use crate::lie::se3::{exp, log};
 use crate::model::params::TARGET_STD_FLOOR;
 use anyhow::{bail, Result};
 
@@ -32,6 +41,7 @@ pub fn target_statistics(source: &WindowSource, reverse: f64, mirror: f64) -> Re
     let variants = [(false, false, (1.0 - reverse) * (1.0 - mirror)), (true, false, reverse * (1.0 - mirror)), (false, true, (1.0 - reverse) * mirror), (true, true, reverse * mirror)];
     let (mut weight, mut sum, mut sum_sq) = (0.0, [0.0; 6], [0.0; 6]);
     let mut samples = Vec::new();
+    let mut poses = Vec::new();
     for (seq, cov) in source.sequences.iter().zip(&coverage) {
         for (i, &count) in cov.iter().enumerate().filter(|(_, c)| **c > 0.0) {
             let t = seq.poses[i].inverse().compose(&seq.poses[i + 1]);
@@ -39,6 +49,7 @@ pub fn target_statistics(source: &WindowSource, reverse: f64, mirror: f64) -> Re
                 let t = if rev { t.inverse() } else { t.clone() };
                 let t = if mir { mirror_pose(&t) } else { t };
                 samples.push((log(&t), count * p));
+                poses.push((t, count * p));
             }
         }
     }
@@ -58,7 +69,18 @@ pub fn target_statistics(source: &WindowSource, reverse: f64, mirror: f64) -> Re
             sum_sq[k] += w * (xi[k] - mean[k]).powi(2);
         }
     }
-    let std = sum_sq.map(|s| (s / weight).sqrt().max(TARGET_STD_FLOOR));
+    let mean_step = exp(&nalgebra::Vector6::from_column_slice(&mean));
+    let mut residual_sq = [0.0; 6];
+    for (t, w) in &poses {
+        let r = log(&mean_step.compose(&t.inverse()));
+        for k in 0..6 {
+            residual_sq[k] += w * r[k].powi(2);
+        }
+    }
+    let mut std = [0.0; 6];
+    for k in 0..6 {
+        std[k] = (sum_sq[k] / weight).sqrt().max((residual_sq[k] / weight).sqrt()).max(TARGET_STD_FLOOR);
+    }
     if mean.iter().chain(&std).any(|v| !v.is_finite()) {
         bail!("target statistics are not finite (mean {mean:?}, std {std:?}): check the ground-truth poses");
     }
@@ -70,7 +92,6 @@ mod tests {
     use super::*;
     use crate::data::cache::FrameStack;
     use crate::data::sampler::{SamplerConfig, TrainSequence};
-    use crate::lie::se3::exp;
     use crate::lie::Pose;
     use nalgebra::Vector6;
 
@@ -92,9 +113,15 @@ mod tests {
         // One window of two steps: each step counted once.
         let src = source(&[a, b], 2);
         let (mean, std) = target_statistics(&src, 0.0, 0.0).unwrap();
+        let mean_step = exp(&Vector6::from_column_slice(&mean));
         for k in 0..6 {
             assert!((mean[k] - (a[k] + b[k]) / 2.0).abs() < 1e-12, "mean {k}");
-            assert!((std[k] - ((a[k] - b[k]) / 2.0).abs().max(TARGET_STD_FLOOR)).abs() < 1e-12, "std {k}");
+            // The larger of the spread of xi and the RMS of the mean predictor's residual.
+            let res = [a, b].map(|x| log(&mean_step.compose(&exp(&x).inverse()))[k]);
+            let rms = ((res[0].powi(2) + res[1].powi(2)) / 2.0).sqrt();
+            let want = ((a[k] - b[k]) / 2.0).abs().max(rms).max(TARGET_STD_FLOOR);
+            assert!((std[k] - want).abs() < 1e-12, "std {k}: {} vs {want}", std[k]);
+            assert!(std[k] >= ((a[k] - b[k]) / 2.0).abs() - 1e-12);
         }
         // Three steps, windows of two: the middle step is in both windows.
         let src = source(&[a, b, a], 2);
