@@ -19,7 +19,8 @@ struct Params { width: u32, height: u32, frame0: u32, nframes: u32 }
 // Per frame 16 floats: R camera-to-map (row-major, 9), centre (3), fx, fy, cx, cy.
 @group(0) @binding(3) var<storage, read> cams: array<f32>;
 @group(0) @binding(4) var<storage, read> scene: array<f32>;
-@group(0) @binding(5) var<storage, read_write> out_rgba: array<u32>;
+// `render` writes packed RGBA8 here, `depth` the bits of an f32 depth.
+@group(0) @binding(5) var<storage, read_write> out_words: array<u32>;
 
 // Samples per pixel along each axis (SS x SS supersampling).
 override SS: u32 = 1u;
@@ -416,6 +417,31 @@ fn shade(o: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
     return col;
 }
 
+struct PixelCamera { r0: vec3<f32>, r1: vec3<f32>, r2: vec3<f32>, o: vec3<f32>, fx: f32, fy: f32, cx: f32, cy: f32 }
+
+fn load_camera(f: u32) -> PixelCamera {
+    let cb = f * 16u;
+    var c: PixelCamera;
+    c.r0 = vec3<f32>(cams[cb], cams[cb + 1u], cams[cb + 2u]);
+    c.r1 = vec3<f32>(cams[cb + 3u], cams[cb + 4u], cams[cb + 5u]);
+    c.r2 = vec3<f32>(cams[cb + 6u], cams[cb + 7u], cams[cb + 8u]);
+    c.o = vec3<f32>(cams[cb + 9u], cams[cb + 10u], cams[cb + 11u]);
+    c.fx = cams[cb + 12u];
+    c.fy = cams[cb + 13u];
+    c.cx = cams[cb + 14u];
+    c.cy = cams[cb + 15u];
+    return c;
+}
+
+// The ray through image point (px, py) in camera coordinates (z = 1).
+fn camera_ray(c: PixelCamera, px: f32, py: f32) -> vec3<f32> {
+    return vec3<f32>((px - c.cx) / c.fx, (py - c.cy) / c.fy, 1.0);
+}
+
+fn to_map(c: PixelCamera, dc: vec3<f32>) -> vec3<f32> {
+    return normalize(vec3<f32>(dot(c.r0, dc), dot(c.r1, dc), dot(c.r2, dc)));
+}
+
 @compute @workgroup_size(8, 8, 1)
 fn render(@builtin(global_invocation_id) gid: vec3<u32>) {
     let x = gid.x;
@@ -423,24 +449,14 @@ fn render(@builtin(global_invocation_id) gid: vec3<u32>) {
     let k = gid.z;
     if (x >= params.width || y >= params.height || k >= params.nframes) { return; }
     let f = params.frame0 + k;
-    let cb = f * 16u;
-    let r0 = vec3<f32>(cams[cb], cams[cb + 1u], cams[cb + 2u]);
-    let r1 = vec3<f32>(cams[cb + 3u], cams[cb + 4u], cams[cb + 5u]);
-    let r2 = vec3<f32>(cams[cb + 6u], cams[cb + 7u], cams[cb + 8u]);
-    let o = vec3<f32>(cams[cb + 9u], cams[cb + 10u], cams[cb + 11u]);
-    let fx = cams[cb + 12u];
-    let fy = cams[cb + 13u];
-    let cx = cams[cb + 14u];
-    let cy = cams[cb + 15u];
+    let cam = load_camera(f);
     var acc = vec3<f32>(0.0);
     for (var sy = 0u; sy < SS; sy++) {
         for (var sx = 0u; sx < SS; sx++) {
             // Pixel centres at integer coordinates (KITTI / OpenCV convention).
             let px = f32(x) + (f32(sx) + 0.5) / f32(SS) - 0.5;
             let py = f32(y) + (f32(sy) + 0.5) / f32(SS) - 0.5;
-            let dc = vec3<f32>((px - cx) / fx, (py - cy) / fy, 1.0);
-            let dir = normalize(vec3<f32>(dot(r0, dc), dot(r1, dc), dot(r2, dc)));
-            acc += shade(o, dir);
+            acc += shade(cam.o, to_map(cam, camera_ray(cam, px, py)));
         }
     }
     var col = acc / f32(SS * SS);
@@ -453,5 +469,23 @@ fn render(@builtin(global_invocation_id) gid: vec3<u32>) {
     let ri = u32(col.r * 255.0 + 0.5);
     let gi = u32(col.g * 255.0 + 0.5);
     let bi = u32(col.b * 255.0 + 0.5);
-    out_rgba[(k * params.height + y) * params.width + x] = ri | (gi << 8u) | (bi << 16u) | (255u << 24u);
+    out_words[(k * params.height + y) * params.width + x] = ri | (gi << 8u) | (bi << 16u) | (255u << 24u);
+}
+
+// Camera-frame depth (z along the optical axis) of the first surface hit by
+// the pixel-centre ray, whatever SS is (flow needs one point per pixel, not
+// an average of surfaces); 0 where the ray meets nothing (sky).
+@compute @workgroup_size(8, 8, 1)
+fn depth(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let x = gid.x;
+    let y = gid.y;
+    let k = gid.z;
+    if (x >= params.width || y >= params.height || k >= params.nframes) { return; }
+    let cam = load_camera(params.frame0 + k);
+    let dc = camera_ray(cam, f32(x), f32(y));
+    let h = trace(cam.o, to_map(cam, dc), sc(10u), MAX_STEPS);
+    var z = 0.0;
+    // t runs along the unit map ray; the camera ray dc has z = 1.
+    if (h.t > 0.0) { z = h.t / length(dc); }
+    out_words[(k * params.height + y) * params.width + x] = bitcast<u32>(z);
 }

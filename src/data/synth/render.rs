@@ -1,7 +1,9 @@
 //! Host side of the GPU street renderer (`shaders/synth_render.wgsl`):
 //! uploads the grid, the scene constants and every frame's camera once,
 //! then renders frames in batches (one dispatch per batch, workgroups over
-//! x, y and the frames of the batch) and reads the RGBA8 pixels back.
+//! x, y and the frames of the batch) and reads the RGBA8 pixels back; on
+//! request also each pixel's camera-frame depth (a second entry point,
+//! `depth`, casting only the pixel-centre ray).
 
 use super::world::WorldMap;
 use crate::data::calib::Intrinsics;
@@ -16,6 +18,15 @@ const SHADER: &str = include_str!("../../../shaders/synth_render.wgsl");
 pub fn kernel(samples: u32) -> KernelSpec {
     KernelSpec::new("synth_render", SHADER, "render").with("SS", samples as f64)
 }
+
+/// The depth kernel: one pixel-centre ray, whatever the supersampling.
+pub fn depth_kernel() -> KernelSpec {
+    KernelSpec::new("synth_render", SHADER, "depth")
+}
+
+/// Depth the `depth` kernel writes where the pixel-centre ray hits nothing
+/// (sky); every hit has a positive depth.
+pub const NO_HIT: f32 = 0.0;
 
 /// Camera words for the shader: R (row-major), centre, fx, fy, cx, cy.
 pub fn camera_words(pose: &Pose, k: &Intrinsics) -> [f32; 16] {
@@ -59,6 +70,19 @@ pub struct RenderJob<'a> {
 /// Renders every camera of `job`; `sink(frame, rgba)` gets each frame's
 /// pixels (row-major RGBA8) in order.
 pub fn render(gpu: &Gpu, job: &RenderJob, mut sink: impl FnMut(usize, &[u8]) -> Result<()>) -> Result<()> {
+    render_frames(gpu, job, false, &mut |k, rgba, _| sink(k, rgba))
+}
+
+/// As [`render`], and `sink(frame, rgba, depth)` also gets each pixel's
+/// camera-frame depth (z along the optical axis, metres) of the pixel-centre
+/// ray, [`NO_HIT`] where it meets no surface.
+pub fn render_with_depth(gpu: &Gpu, job: &RenderJob, mut sink: impl FnMut(usize, &[u8], &[f32]) -> Result<()>) -> Result<()> {
+    render_frames(gpu, job, true, &mut |k, rgba, depth| sink(k, rgba, depth.unwrap_or(&[])))
+}
+
+type FrameSink<'s> = dyn FnMut(usize, &[u8], Option<&[f32]>) -> Result<()> + 's;
+
+fn render_frames(gpu: &Gpu, job: &RenderJob, with_depth: bool, sink: &mut FrameSink) -> Result<()> {
     let (w, h) = (job.width, job.height);
     if w == 0 || h == 0 {
         bail!("image size must be positive, got {w}x{h}");
@@ -79,22 +103,28 @@ pub fn render(gpu: &Gpu, job: &RenderJob, mut sink: impl FnMut(usize, &[u8]) -> 
     let cams = gpu.upload_f32("synth.cams", &cam_words);
     let scene = gpu.upload_f32("synth.scene", job.scene);
     let out = gpu.storage_buffer("synth.out", pixels * 4 * per_batch as u64);
+    let depth_out = with_depth.then(|| gpu.storage_buffer("synth.depth", pixels * 4 * per_batch as u64));
     let spec = kernel(job.samples.max(1));
     let n = job.cameras.len();
     let mut frame = 0usize;
     while frame < n {
         let count = per_batch.min(n - frame);
-        let d = gpu.dispatch(
-            &spec,
-            &[w, h, frame as u32, count as u32],
-            &[&cells, &blocks, &cams, &scene, &out],
-            [w.div_ceil(8), h.div_ceil(8), count as u32],
-        )?;
-        gpu.submit(&[d]);
+        let params = [w, h, frame as u32, count as u32];
+        let grid = [w.div_ceil(8), h.div_ceil(8), count as u32];
+        let mut dispatches = vec![gpu.dispatch(&spec, &params, &[&cells, &blocks, &cams, &scene, &out], grid)?];
+        if let Some(d) = &depth_out {
+            dispatches.push(gpu.dispatch(&depth_kernel(), &params, &[&cells, &blocks, &cams, &scene, d], grid)?);
+        }
+        gpu.submit(&dispatches);
         let bytes = gpu.read_bytes(&out, 0, pixels * 4 * count as u64)?;
+        let depths = match &depth_out {
+            Some(d) => Some(gpu.read_f32(d, pixels as usize * count)?),
+            None => None,
+        };
         for k in 0..count {
-            let a = k * pixels as usize * 4;
-            sink(frame + k, &bytes[a..a + pixels as usize * 4])?;
+            let a = k * pixels as usize;
+            let depth = depths.as_ref().map(|d| &d[a..a + pixels as usize]);
+            sink(frame + k, &bytes[a * 4..(a + pixels as usize) * 4], depth)?;
         }
         frame += count;
     }
