@@ -1,10 +1,12 @@
 //! Data: the KITTI odometry reader, preprocessing (resize, FlowNetS
-//! normalisation, binary cache), the synthetic world (`uvo synth`) and the
-//! training-window sampler.
+//! normalisation, binary cache), optical-flow files, the synthetic world
+//! (`uvo synth`) and the training-window sampler.
 
 pub mod calib;
 pub mod synth;
 pub mod cache;
+pub mod flow;
+pub mod flow_png;
 pub mod frames;
 pub mod kitti;
 pub mod sampler;
