@@ -31,6 +31,10 @@ pub struct SynthArgs {
     /// Number of the first sequence written.
     #[arg(long, default_value_t = 0)]
     pub first_sequence: usize,
+    /// Also write the ground-truth optical flow of every frame pair
+    /// (sequences/NN/flow/IIIIII.png: frame i-1 to frame i, KITTI flow_occ 16-bit PNG).
+    #[arg(long)]
+    pub flow: bool,
 }
 
 pub fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
@@ -54,6 +58,7 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
     cfg.loops = args.loops;
     cfg.samples = args.samples;
     cfg.first_sequence = args.first_sequence;
+    cfg.flow = args.flow;
     let gpu = Gpu::new()?;
     let expected = match (&cfg.trajectory, cfg.frames) {
         (_, Some(f)) => f * cfg.sequences,
@@ -83,5 +88,13 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         summary.frames as f64 / summary.render_seconds.max(1e-9),
         args.out.display()
     );
+    if let Some(share) = summary.flow_valid_share {
+        println!(
+            "uvo synth: flow of {} frame pairs, {:.1} % of the vectors valid, {:.2} s computing them from the depth maps",
+            summary.flow_pairs,
+            100.0 * share,
+            summary.flow_seconds
+        );
+    }
     Ok(())
 }

@@ -5,14 +5,18 @@
 //! street layout and a look drawn from the sequence seed, a world grid built
 //! around the road, frames rendered on the GPU, then
 //! `sequences/NN/{image_2/*.png, calib.txt, times.txt, loops.txt}`,
-//! `poses/NN.txt` and one `synth.json` with every parameter and the seed.
+//! `poses/NN.txt` and one `synth.json` with every parameter and the seed;
+//! with `flow`, also the ground-truth optical flow of every frame pair
+//! (`sequences/NN/flow/*.png`, see [`crate::data::flow`]).
 
 pub mod appearance;
+pub mod depth_flow;
 pub mod render;
 pub mod trajectory;
 pub mod world;
 
 use crate::data::calib::{Calib, Intrinsics, CAMERA_OFFSETS};
+use crate::data::flow::{flow_path, write_flow_png, FlowField};
 use crate::gpu::Gpu;
 use crate::lie::c_format::format_c_exp;
 use crate::lie::pose_file::{format_poses, write_atomic};
@@ -49,6 +53,10 @@ pub struct SynthConfig {
     /// Magenta ground discs (x, z, radius) in the map frame, for geometry tests.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub markers: Vec<[f64; 3]>,
+    /// Also write the ground-truth flow of every frame pair. Left out of
+    /// `synth.json` when off, so a run without it writes the bytes it always did.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub flow: bool,
 }
 
 impl SynthConfig {
@@ -66,6 +74,7 @@ impl SynthConfig {
             first_sequence: 0,
             cell_size: 0.25,
             markers: Vec::new(),
+            flow: false,
         }
     }
 }
@@ -151,6 +160,8 @@ struct SequenceRecord<'a> {
     world: WorldRecord,
     layout: &'a StreetLayout,
     appearance: &'a Appearance,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    flow_valid_share: Option<f64>,
 }
 
 #[derive(serde::Serialize)]
@@ -168,7 +179,17 @@ struct SynthRecord<'a> {
     version: u32,
     config: &'a SynthConfig,
     camera: CameraRecord,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    flow: Option<FlowRecord>,
     sequences: Vec<SequenceRecord<'a>>,
+}
+
+#[derive(serde::Serialize)]
+struct FlowRecord {
+    files: &'static str,
+    format: &'static str,
+    invalid: &'static str,
+    depth_tolerance: f64,
 }
 
 #[derive(serde::Serialize)]
@@ -190,6 +211,21 @@ pub struct SynthSummary {
     pub frames: usize,
     pub render_seconds: f64,
     pub sequences: Vec<String>,
+    /// Flow files written (0 without `flow`).
+    pub flow_pairs: usize,
+    /// Share of valid vectors over all flow files (None without `flow`).
+    pub flow_valid_share: Option<f64>,
+    /// Time spent computing flow fields from the depth maps (the render
+    /// time includes the depth pass and the flow files' writing).
+    pub flow_seconds: f64,
+}
+
+/// Per-sequence outcome of [`write_sequence`].
+struct SequenceOutcome {
+    flow_pairs: usize,
+    flow_valid: usize,
+    flow_pixels: usize,
+    flow_seconds: f64,
 }
 
 /// Generates the whole dataset. `progress(frames_done_total)` after every frame.
@@ -212,13 +248,15 @@ pub fn generate(gpu: &Gpu, cfg: &SynthConfig, mut progress: impl FnMut(usize)) -
     let mut plans = Vec::new();
     let mut total = 0usize;
     let mut render_seconds = 0.0;
+    let mut outcomes = Vec::new();
     for index in 0..cfg.sequences {
         let plan = plan_sequence(cfg, index, file_poses.as_deref())?;
-        write_sequence(gpu, cfg, &plan, &mut |_| {
+        let outcome = write_sequence(gpu, cfg, &plan, &mut |_| {
             total += 1;
             progress(total);
         }, &mut render_seconds)?;
         plans.push(plan);
+        outcomes.push(outcome);
     }
     let k = Intrinsics::kitti_scaled(cfg.width, cfg.height);
     let record = SynthRecord {
@@ -237,9 +275,16 @@ pub fn generate(gpu: &Gpu, cfg: &SynthConfig, mut progress: impl FnMut(usize)) -
             rate_hz: trajectory::FRAME_HZ,
             pixel_centres: "integer pixel coordinates (KITTI/OpenCV)",
         },
+        flow: cfg.flow.then_some(FlowRecord {
+            files: "sequences/NN/flow/IIIIII.png: flow of image_2 frame i-1 to frame i (i >= 1), in pixels of frame i-1",
+            format: "KITTI flow_occ: 16-bit RGB PNG, R = u*64 + 2^15, G = v*64 + 2^15, B = 1 valid / 0 invalid",
+            invalid: "sky in frame i-1, landing behind or outside frame i, or occluded there (depth mismatch)",
+            depth_tolerance: depth_flow::DEPTH_TOLERANCE,
+        }),
         sequences: plans
             .iter()
-            .map(|p| SequenceRecord {
+            .zip(&outcomes)
+            .map(|(p, o)| SequenceRecord {
                 name: &p.name,
                 seed: p.seed,
                 frames: p.poses.len(),
@@ -250,46 +295,92 @@ pub fn generate(gpu: &Gpu, cfg: &SynthConfig, mut progress: impl FnMut(usize)) -
                 world: WorldRecord { origin_x: p.world.origin_x, origin_z: p.world.origin_z, cell_m: p.world.cell, nx: p.world.nx, nz: p.world.nz },
                 layout: &p.layout,
                 appearance: &p.look,
+                flow_valid_share: cfg.flow.then(|| o.flow_valid as f64 / o.flow_pixels.max(1) as f64),
             })
             .collect(),
     };
     let json = serde_json::to_string_pretty(&record)?;
     write_atomic(&root.join("synth.json"), json.as_bytes())?;
-    Ok(SynthSummary { frames: total, render_seconds, sequences: plans.iter().map(|p| p.name.clone()).collect() })
+    let flow_pixels: usize = outcomes.iter().map(|o| o.flow_pixels).sum();
+    let flow_valid: usize = outcomes.iter().map(|o| o.flow_valid).sum();
+    Ok(SynthSummary {
+        frames: total,
+        render_seconds,
+        sequences: plans.iter().map(|p| p.name.clone()).collect(),
+        flow_pairs: outcomes.iter().map(|o| o.flow_pairs).sum(),
+        flow_valid_share: cfg.flow.then(|| flow_valid as f64 / flow_pixels.max(1) as f64),
+        flow_seconds: outcomes.iter().map(|o| o.flow_seconds).sum(),
+    })
 }
 
-fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &mut dyn FnMut(usize), render_seconds: &mut f64) -> Result<()> {
+/// What the writer thread writes.
+enum Output {
+    Image(PathBuf, Vec<u8>),
+    Flow(PathBuf, FlowField),
+}
+
+fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &mut dyn FnMut(usize), render_seconds: &mut f64) -> Result<SequenceOutcome> {
     let seq_dir = cfg.out.join("sequences").join(&plan.name);
     let image_dir = seq_dir.join("image_2");
     std::fs::create_dir_all(&image_dir).with_context(|| format!("{}: cannot create", image_dir.display()))?;
+    if cfg.flow {
+        let flow_dir = flow_path(&cfg.out, &plan.name, 1).parent().map(Path::to_path_buf).unwrap_or_default();
+        std::fs::create_dir_all(&flow_dir).with_context(|| format!("{}: cannot create", flow_dir.display()))?;
+    }
     let scene = appearance::scene_buffer(&plan.world, &plan.layout, &plan.look, &cfg.markers);
     // image_2 is camera 2, offset from camera 0 (whose poses are written).
     let cameras: Vec<Pose> = plan.trajectory.map_poses.iter().map(|p| render::offset_camera(p, CAMERA_OFFSETS[2])).collect();
+    let intrinsics = Intrinsics::kitti_scaled(cfg.width, cfg.height);
     let job = render::RenderJob {
         world: &plan.world,
         scene: &scene,
         cameras: &cameras,
-        intrinsics: Intrinsics::kitti_scaled(cfg.width, cfg.height),
+        intrinsics,
         width: cfg.width,
         height: cfg.height,
         samples: cfg.samples,
     };
     // PNG encoding and writing overlap the next batch on a second thread.
-    let (tx, rx) = std::sync::mpsc::sync_channel::<(PathBuf, Vec<u8>)>(128);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Output>(128);
     let (w, h) = (cfg.width, cfg.height);
     let writer = std::thread::spawn(move || -> Result<()> {
-        for (path, rgba) in rx {
-            let png = encode_png(&rgba, w, h)?;
-            write_atomic(&path, &png)?;
+        for out in rx {
+            match out {
+                Output::Image(path, rgba) => write_atomic(&path, &encode_png(&rgba, w, h)?)?,
+                Output::Flow(path, field) => write_flow_png(&path, &field)?,
+            }
         }
         Ok(())
     });
-    let start = std::time::Instant::now();
-    let rendered = render::render(gpu, &job, |k, rgba| {
-        tx.send((image_dir.join(format!("{k:06}.png")), rgba.to_vec())).map_err(|_| anyhow::anyhow!("image writer stopped"))?;
+    let mut outcome = SequenceOutcome { flow_pairs: 0, flow_valid: 0, flow_pixels: 0, flow_seconds: 0.0 };
+    let mut send_image = |k: usize, rgba: &[u8]| -> Result<()> {
+        tx.send(Output::Image(image_dir.join(format!("{k:06}.png")), rgba.to_vec())).map_err(|_| anyhow::anyhow!("image writer stopped"))?;
         progress(k);
         Ok(())
-    });
+    };
+    let start = std::time::Instant::now();
+    let rendered = if cfg.flow {
+        let mut previous: Option<Vec<f32>> = None;
+        render::render_with_depth(gpu, &job, |k, rgba, depth| {
+            send_image(k, rgba)?;
+            if let Some(prev) = &previous {
+                let flow_start = std::time::Instant::now();
+                // Pair k: frame k-1 to frame k, both seen by camera 2.
+                let b_from_a = depth_flow::camera_b_from_a(&plan.poses[k - 1], &plan.poses[k], CAMERA_OFFSETS[2]);
+                let field = depth_flow::flow_from_depth(prev, depth, w as usize, h as usize, &intrinsics, &b_from_a);
+                outcome.flow_seconds += flow_start.elapsed().as_secs_f64();
+                outcome.flow_pairs += 1;
+                outcome.flow_valid += field.valid.iter().filter(|&&b| b).count();
+                outcome.flow_pixels += field.valid.len();
+                tx.send(Output::Flow(flow_path(&cfg.out, &plan.name, k), field)).map_err(|_| anyhow::anyhow!("flow writer stopped"))?;
+            }
+            previous = Some(depth.to_vec());
+            Ok(())
+        })
+    } else {
+        render::render(gpu, &job, |k, rgba| send_image(k, rgba))
+    };
+    drop(send_image);
     drop(tx);
     let written = writer.join().map_err(|_| anyhow::anyhow!("image writer panicked"))?;
     *render_seconds += start.elapsed().as_secs_f64();
@@ -301,7 +392,7 @@ fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &
     let loops: String = plan.revisits.iter().map(|(j, i, d)| format!("{j} {i} {d:.3}\n")).collect();
     write_atomic(&seq_dir.join("loops.txt"), loops.as_bytes())?;
     write_atomic(&cfg.out.join("poses").join(format!("{}.txt", plan.name)), format_poses(&plan.poses).as_bytes())?;
-    Ok(())
+    Ok(outcome)
 }
 
 /// Where `uvo synth` put sequence `name`'s frames.
