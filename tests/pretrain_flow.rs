@@ -130,8 +130,8 @@ fn bad_input_is_refused_naming_the_option_or_file() {
     assert!(err.contains("sequences/01/flow/000003.png"), "{err}");
 
     // A flow file of the wrong size.
-    let small = uvo::data::flow_standin::FlowField { width: 4, height: 3, u: vec![0.0; 12], v: vec![0.0; 12], valid: vec![true; 12] };
-    uvo::data::flow_standin::write_flow_png(&data.join("sequences/00/flow/000002.png"), &small).unwrap();
+    let small = uvo::data::flow::FlowField { width: 4, height: 3, u: vec![0.0; 12], v: vec![0.0; 12], valid: vec![true; 12] };
+    uvo::data::flow::write_flow_png(&data.join("sequences/00/flow/000002.png"), &small).unwrap();
     let err = err_of(&options(&data, root.join("c")));
     assert!(err.contains("sequences/00/flow/000002.png") && err.contains("4x3"), "{err}");
 

@@ -9,6 +9,5 @@ pub mod flow;
 pub mod flow_png;
 pub mod frames;
 /// Until `data::flow` lands: see the file.
-pub mod flow_standin;
 pub mod kitti;
 pub mod sampler;

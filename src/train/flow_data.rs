@@ -7,7 +7,7 @@
 
 use super::flow_targets::{area_target, mirror};
 use crate::data::cache::{load_frames, CachePolicy, FrameStack};
-use crate::data::flow_standin::{self as flow, FlowField};
+use crate::data::flow::{self, FlowField};
 use crate::data::frames::{normalise_jittered_into, Photometric};
 use crate::data::kitti::{Camera, KittiSequence};
 use crate::model::flow_decoder::flow_sizes;

@@ -10,7 +10,7 @@
 //! divide them by `DIV_FLOW`, as FlowNetS trains (it pools the target
 //! without rescaling it); the predictions are in those units too.
 
-use crate::data::flow_standin::FlowField;
+use crate::data::flow::FlowField;
 use crate::model::flow_decoder::DIV_FLOW;
 
 /// The cells of `[0, full)` pooled into cell `i` of `cells`:

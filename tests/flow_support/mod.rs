@@ -8,7 +8,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
-use uvo::data::flow_standin::{flow_path, write_flow_png, FlowField};
+use uvo::data::flow::{flow_path, write_flow_png, FlowField};
 
 pub fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("uvo-test-{name}-{}", std::process::id()));
