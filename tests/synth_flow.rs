@@ -266,7 +266,7 @@ fn bad_flow_files_are_refused_naming_the_file() {
     assert!(format!("{:#}", read_flow_png(&text).unwrap_err()).contains("notes.png"));
     assert!(format!("{:#}", read_flow_png(&dir.join("absent.png")).unwrap_err()).contains("absent.png"));
     // B = 0 is invalid whatever R and G say.
-    let mut words = vec![0u16; 2 * 1 * 3];
+    let mut words = vec![0u16; 6];
     words[..3].copy_from_slice(&[32768 + 640, 32768, 0]);
     words[3..].copy_from_slice(&[32768 + 640, 32768 - 64, 1]);
     let hand = dir.join("hand.png");
