@@ -36,7 +36,7 @@ pub struct OdometryStep {
 ///
 /// fn main() -> anyhow::Result<()> {
 ///     let gpu = Gpu::new()?;
-///     let mut odometry = Odometry::from_file(&gpu, "models/uvo-tiny.safetensors".as_ref())?;
+///     let mut odometry = Odometry::from_file(&gpu, "models/uvo-small.safetensors".as_ref())?;
 ///     let (w, h) = (odometry.config().image_width, odometry.config().image_height);
 ///     let frame = vec![128u8; w * h * 3]; // from the camera: RGB8, row-major, w x h
 ///     for _ in 0..3 {
