@@ -62,7 +62,9 @@ impl FlowPairs {
             if seq.images.len() < 2 {
                 bail!("{flag} {name}: {} frame(s); a frame pair needs 2", seq.images.len());
             }
-            if !flow::has_flow(root, name) {
+            // No flow folder at all: the world was rendered without --flow
+            // (a missing file inside one is named by the loop below).
+            if !flow::flow_path(root, name, 1).is_file() {
                 bail!(
                     "{flag} {name}: no ground-truth flow ({} is missing); `uvo synth --flow` writes it with the frames",
                     flow::flow_path(root, name, 1).display()

@@ -71,6 +71,8 @@ pub fn translating_sequence(root: &Path, name: &str, frames: usize, width: usize
                 f.valid.push(nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64);
             }
         }
-        write_flow_png(&flow_path(root, name, pair), &f).unwrap();
+        let path = flow_path(root, name, pair);
+        std::fs::create_dir_all(path.parent().expect("a flow folder")).unwrap();
+        write_flow_png(&path, &f).unwrap();
     }
 }
