@@ -18,7 +18,7 @@ use super::encoder::build_encoder_with_stats;
 use super::layers::BatchNorm;
 use super::executor::Executor;
 use super::flow_decoder::{build_decoder, decoder_param_specs, flow_sizes, SCALE_WEIGHTS};
-use super::params::{buffer_specs, param_specs, BufferSpec, HostTensor, ParamInit, ParamSpec, Parameters};
+use super::params::{buffer_specs, param_specs, BufferSpec, HostTensor, ParamSpec, Parameters};
 use crate::ops::batch_norm::{self, BatchNormShape};
 use crate::tensor::Tensor;
 use std::cell::Cell;
@@ -27,7 +27,7 @@ use crate::graph::{Graph, TensorId};
 use crate::ops::epe_loss::WeightedEpe;
 use crate::ops::optim::{Optimizer, OptimizerSettings};
 use anyhow::{bail, Context, Result};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
@@ -52,28 +52,7 @@ pub fn flow_buffer_specs(cfg: &NetworkConfig) -> Vec<BufferSpec> {
 /// and the buffers at their initial values.
 pub fn init_flow_parameters(cfg: &NetworkConfig, seed: u64) -> Result<Parameters> {
     cfg.validate()?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xf10e_5eed);
-    let specs = flow_param_specs(cfg);
-    let tensors = specs
-        .iter()
-        .map(|s| {
-            let n = s.shape.iter().product();
-            let data = match s.init {
-                ParamInit::Uniform(bound) => (0..n).map(|_| rng.random_range(-bound..=bound)).collect(),
-                ParamInit::Constant(v) => vec![v; n],
-            };
-            HostTensor::new(s.shape.clone(), data)
-        })
-        .collect();
-    let buffers = flow_buffer_specs(cfg);
-    Ok(Parameters {
-        config: cfg.clone(),
-        names: specs.into_iter().map(|s| s.name).collect(),
-        tensors,
-        buffer_names: buffers.iter().map(|b| b.name.clone()).collect(),
-        buffers: buffers.iter().map(|b| HostTensor::new(b.shape.clone(), vec![b.init; b.shape.iter().product()])).collect(),
-        batches_tracked: 0,
-    })
+    Ok(Parameters::from_specs(cfg, &flow_param_specs(cfg), &flow_buffer_specs(cfg), &mut ChaCha8Rng::seed_from_u64(seed ^ 0xf10e_5eed)))
 }
 
 /// The tape for a fixed batch of frame pairs.

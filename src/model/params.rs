@@ -154,29 +154,32 @@ impl Parameters {
     /// Seeded PyTorch-style initialisation (same seed, same numbers).
     pub fn init(cfg: &NetworkConfig, seed: u64) -> Result<Self> {
         cfg.validate()?;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let specs = param_specs(cfg);
+        Ok(Self::from_specs(cfg, &param_specs(cfg), &buffer_specs(cfg), &mut ChaCha8Rng::seed_from_u64(seed)))
+    }
+
+    /// The tensors of `specs` drawn in order from `rng` (constants draw
+    /// nothing, so the other tensors keep their numbers) and the buffers at
+    /// their initial values.
+    pub fn from_specs(cfg: &NetworkConfig, specs: &[ParamSpec], buffers: &[BufferSpec], rng: &mut ChaCha8Rng) -> Self {
         let tensors = specs
             .iter()
             .map(|s| {
                 let n = s.shape.iter().product();
                 let data = match s.init {
                     ParamInit::Uniform(bound) => (0..n).map(|_| rng.random_range(-bound..=bound)).collect(),
-                    // Constants draw nothing, so the other tensors keep their numbers.
                     ParamInit::Constant(v) => vec![v; n],
                 };
                 HostTensor::new(s.shape.clone(), data)
             })
             .collect();
-        let buffers = buffer_specs(cfg);
-        Ok(Self {
+        Self {
             config: cfg.clone(),
-            names: specs.into_iter().map(|s| s.name).collect(),
+            names: specs.iter().map(|s| s.name.clone()).collect(),
             tensors,
             buffer_names: buffers.iter().map(|b| b.name.clone()).collect(),
             buffers: buffers.iter().map(|b| HostTensor::new(b.shape.clone(), vec![b.init; b.shape.iter().product()])).collect(),
             batches_tracked: 0,
-        })
+        }
     }
 
     pub fn zeros_like(&self) -> Self {

@@ -5,9 +5,10 @@
 //!
 //! The world is rendered at twice the network's input size and read
 //! downscaled, as the bundled model's training world is (the downscaling
-//! averages 2x2 rays per pixel). The held-out sequences are long (600
-//! frames, tens of KITTI segments); the training sequences only give the
-//! baseline its mean step and the short run its data, so they are short.
+//! averages 2x2 rays per pixel). Every sequence is 600 frames: the held-out
+//! ones give tens of KITTI segments each, and the training ones give the
+//! baseline its mean step, which shorter sequences would bias low (a
+//! procedural drive starts slowly).
 
 use super::options::TrainOptions;
 use super::trainer::{best_checkpoint_path, last_checkpoint_path, train, TrainOutcome};
@@ -52,9 +53,9 @@ impl DemoOptions {
             from_scratch: false,
             train_seconds: 120.0,
             model: BUNDLED_MODEL.into(),
-            train_sequences: 4,
+            train_sequences: 2,
             test_sequences: 2,
-            frames: 200,
+            frames: 600,
             test_frames: 600,
             preset: "small".into(),
         }
