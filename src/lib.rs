@@ -6,6 +6,8 @@
 //! `reference` (f64 CPU oracle), `lie` (CPU SE(3)), and the application
 //! layers above them.
 
+pub mod files;
+pub mod output_manifest;
 pub mod gpu;
 pub mod data;
 pub mod lie;

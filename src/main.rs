@@ -6,6 +6,6 @@ fn main() {
     let parsed = cli::Cli::parse();
     if let Err(e) = cli::run(parsed) {
         eprintln!("uvo: error: {e:#}");
-        std::process::exit(1);
+        std::process::exit(cli::exit::code_of(&e));
     }
 }

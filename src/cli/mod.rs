@@ -16,6 +16,7 @@ pub mod demo;
 pub mod loopclose;
 pub mod reproduce;
 pub mod curve;
+pub mod exit;
 
 use clap::{Parser, Subcommand};
 

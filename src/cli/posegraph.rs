@@ -81,12 +81,16 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
     };
     let report = optimize(&mut graph, &options)?;
     let final_ate = truth.as_ref().map(|t| alignment::aligned_ate(&graph.poses, t)).transpose()?;
-    if let Some(p) = &args.out_poses {
-        pose_file::write_poses(p, &graph.poses)?;
+    // A diverged solve writes nothing: its poses are no answer, and an earlier output stays as it was.
+    if !report.diverged {
+        if let Some(p) = &args.out_poses {
+            pose_file::write_poses(p, &graph.poses)?;
+        }
+        if let Some(p) = &args.out_g2o {
+            g2o::write_g2o(p, &graph.to_g2o(&file))?;
+        }
     }
-    if let Some(p) = &args.out_g2o {
-        g2o::write_g2o(p, &graph.to_g2o(&file))?;
-    }
+    let diverged = report.diverged.then(|| format!("{}: the solve diverged (final cost {:e}; {}); no poses written", args.input.display(), report.final_cost, report.stop_reason));
     let summary = Summary {
         input: args.input.display().to_string(),
         vertices: graph.poses.len(),
@@ -99,9 +103,17 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
-        return Ok(());
+    } else {
+        print_summary(&summary);
     }
-    let s = &summary;
+    match diverged {
+        Some(message) => Err(super::exit::ExitError::diverged(message)),
+        None => Ok(()),
+    }
+}
+
+fn print_summary(summary: &Summary) {
+    let s = summary;
     println!("graph:         {} ({} vertices, {} fixed, {} edges)", s.input, s.vertices, s.fixed, s.edges);
     println!("initial cost:  {:.10e}", s.solve.initial_cost);
     println!("final cost:    {:.10e}", s.solve.final_cost);
@@ -113,5 +125,4 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
     if let (Some(a), Some(b)) = (s.initial_ate, s.final_ate) {
         println!("ATE (aligned): {:.6} initial, {:.6} final", a, b);
     }
-    Ok(())
 }

@@ -8,6 +8,7 @@ use uvo::infer::frames::parse_list;
 use uvo::train::flow_pretrain::{encoder_path, pretrain_flow, FlowPretrainOptions};
 
 #[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct PretrainFlowArgs {
     /// KITTI-format dataset root with ground-truth flow (sequences/NN/flow/, written by `uvo synth --flow`).
     #[arg(long)]
@@ -96,6 +97,8 @@ impl PretrainFlowArgs {
 
 pub fn run(args: PretrainFlowArgs) -> anyhow::Result<()> {
     let opts = args.options();
+    // Options are checked before the adapter opens: a typo fails at once.
+    opts.validate()?;
     let gpu = Gpu::new()?;
     let out = pretrain_flow(&gpu, &opts)?;
     let first = out.losses.first().map(|l| l.1);
@@ -116,5 +119,8 @@ pub fn run(args: PretrainFlowArgs) -> anyhow::Result<()> {
         println!("validation: EPE {:.3} px vs {:.3} px for zero flow ({} pairs, {} valid pixels)", v.epe, v.zero_flow_epe, v.pairs, v.pixels);
     }
     println!("encoder: {} (uvo train --init-encoder)", encoder_path(&out.run_dir).display());
+    if let Some(signal) = uvo::train::interrupt::signal().filter(|_| out.interrupted) {
+        return Err(super::exit::ExitError::interrupted(signal, format!("checkpoint written at step {}; continue with --resume", out.step)));
+    }
     Ok(())
 }

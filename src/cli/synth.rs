@@ -35,6 +35,10 @@ pub struct SynthArgs {
     /// (sequences/NN/flow/IIIIII.png: frame i-1 to frame i, KITTI flow_occ 16-bit PNG).
     #[arg(long)]
     pub flow: bool,
+    /// Replace the contents of a non-empty --out (refused without it). The new
+    /// world replaces the old one only once it is complete.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 pub fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
@@ -59,6 +63,8 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
     cfg.samples = args.samples;
     cfg.first_sequence = args.first_sequence;
     cfg.flow = args.flow;
+    cfg.overwrite = args.overwrite;
+    synth::check_options(&cfg)?;
     let gpu = Gpu::new()?;
     let expected = match (&cfg.trajectory, cfg.frames) {
         (_, Some(f)) => f * cfg.sequences,

@@ -6,6 +6,7 @@ use uvo::infer::frames::parse_list;
 use uvo::train::{train, TrainOptions};
 
 #[derive(clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct TrainArgs {
     /// KITTI-format dataset root (sequences/NN/image_2, poses/NN.txt).
     #[arg(long)]
@@ -116,6 +117,8 @@ impl TrainArgs {
 
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let opts = args.options();
+    // Options are checked before the adapter opens: a typo fails at once.
+    opts.validate()?;
     let gpu = Gpu::new()?;
     let out = train(&gpu, &opts)?;
     let first = out.losses.first().map(|l| l.1);
@@ -145,5 +148,8 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         }
     }
     println!("run folder: {}", out.run_dir.display());
+    if let Some(signal) = uvo::train::interrupt::signal().filter(|_| out.interrupted) {
+        return Err(super::exit::ExitError::interrupted(signal, format!("checkpoint written at step {}; continue with --resume", out.step)));
+    }
     Ok(())
 }

@@ -118,6 +118,7 @@ impl KittiSequence {
         }
         let image_dir = dir.join(camera.folder());
         let images = list_images(&image_dir)?;
+        check_against_world_record(root, name, images.len())?;
         let (width, height) = image::image_dimensions(&images[0]).with_context(|| format!("{}: cannot read image", images[0].display()))?;
         let pose_file = pose_path(root, name);
         let poses = if pose_file.exists() {
@@ -186,6 +187,29 @@ impl KittiSequence {
     /// Relative poses `T_i = P_{i-1}^-1 P_i`, i = 1..N-1.
     pub fn relative_poses(&self) -> Result<Vec<Pose>> {
         Ok(crate::lie::pose_file::relative_poses(self.poses_required()?))
+    }
+}
+
+/// A world written by `uvo synth` records every sequence and its frame count
+/// in `ROOT/synth.json`, written last: a sequence it does not list, or with
+/// another number of images, is incomplete or was changed since. A root
+/// without the record (KITTI itself) is taken as it is.
+fn check_against_world_record(root: &Path, name: &str, images: usize) -> Result<()> {
+    let record = root.join("synth.json");
+    let Ok(text) = std::fs::read_to_string(&record) else { return Ok(()) };
+    let parsed: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON (a damaged world record)", record.display()))?;
+    let listed = parsed.get("sequences").and_then(|s| s.as_array()).and_then(|list| {
+        list.iter().find(|s| s.get("name").and_then(|n| n.as_str()) == Some(name)).map(|s| s.get("frames").and_then(|f| f.as_u64()))
+    });
+    match listed {
+        None => bail!("sequence {name}: {} does not list it (the world is incomplete, or the sequence was added by hand); render the world again with `uvo synth --overwrite`", record.display()),
+        Some(Some(frames)) if frames as usize != images => bail!(
+            "sequence {name}: {} images in {}, but {} records {frames} frames (the world is incomplete or was changed); render it again with `uvo synth --overwrite`",
+            images,
+            sequence_dir(root, name).display(),
+            record.display()
+        ),
+        _ => Ok(()),
     }
 }
 

@@ -75,6 +75,7 @@ pub fn pair_files(gt: &Path, est: &Path) -> Result<Vec<(String, PathBuf, PathBuf
 
 /// Reads a GT/estimate pair and checks that the pose counts agree.
 pub fn read_pose_pair(gt_path: &Path, est_path: &Path) -> Result<(Vec<Pose>, Vec<Pose>)> {
+    crate::output_manifest::check_listed(est_path)?;
     let gt = read_poses(gt_path)?;
     let est = read_poses(est_path)?;
     if gt.len() != est.len() {
@@ -105,10 +106,12 @@ fn step_cov_path(cov: &Path, name: &str) -> Result<PathBuf> {
         if !cov.is_file() {
             bail!("{}: no such covariance file", cov.display());
         }
+        crate::output_manifest::check_listed(cov)?;
         return Ok(cov.to_path_buf());
     }
     for candidate in [cov.join(format!("{name}_cov.txt")), cov.join(format!("{name}.txt"))] {
         if candidate.is_file() {
+            crate::output_manifest::check_listed(&candidate)?;
             return Ok(candidate);
         }
     }
@@ -153,6 +156,7 @@ pub fn read_sequences(gt: &Path, est: &Path, cov: Option<&Path>) -> Result<Vec<S
         let global_cov = match global_cov_path(&est_path) {
             None => None,
             Some(path) => {
+                crate::output_manifest::check_listed(&path)?;
                 let covs = read_covariances(&path, false)?;
                 if covs.len() != gt.len() {
                     bail!(

@@ -7,7 +7,10 @@ use anyhow::{bail, Result};
 pub const NO_ADAPTER_HELP: &str = "no GPU adapter found (Vulkan, Metal or DX12).\n\
 On Linux without a GPU, install the Vulkan software driver (Mesa lavapipe):\n    \
 sudo apt-get install -y mesa-vulkan-drivers libvulkan1\n\
-then run again; `uvo info` shows the adapter that will be used.";
+then run again; `uvo info` shows the adapter that will be used.\n\
+With a driver installed where the loader does not look, point it at the driver's manifest with\n    \
+VK_ICD_FILENAMES=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json (for example);\n\
+with several adapters, UVO_ADAPTER=NAME picks one by (part of) its name.";
 
 fn rank(t: wgpu::DeviceType) -> u32 {
     match t {

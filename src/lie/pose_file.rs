@@ -4,7 +4,6 @@
 use super::c_format::format_c_exp;
 use super::se3::Pose;
 use anyhow::{bail, Context, Result};
-use std::io::Write;
 use std::path::Path;
 
 /// Rotation blocks further than this from orthonormal are refused.
@@ -79,20 +78,7 @@ pub fn format_poses(poses: &[Pose]) -> String {
     s
 }
 
-/// Writes a file atomically (temp file in the same folder, then rename), so
-/// that a failure never leaves a partial file behind.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().with_context(|| format!("{}: not a file path", path.display()))?;
-    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
-    {
-        let mut f = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
-        f.write_all(bytes).with_context(|| format!("{}: cannot write", tmp.display()))?;
-        f.sync_all().ok();
-    }
-    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot rename into place", path.display()))?;
-    Ok(())
-}
+pub use crate::files::write_atomic;
 
 pub fn write_poses(path: &Path, poses: &[Pose]) -> Result<()> {
     write_atomic(path, format_poses(poses).as_bytes())

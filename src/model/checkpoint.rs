@@ -85,6 +85,7 @@ impl Checkpoint {
     /// the right shape, nothing unknown.
     pub fn from_file(f: &TensorFile, path: &Path) -> Result<Self> {
         let file = path.display();
+        f.check_finite(path)?;
         let json = f.metadata.get(CONFIG_KEY).with_context(|| format!("{file}: no {CONFIG_KEY:?} in the metadata: not a uvo checkpoint"))?;
         let config = NetworkConfig::from_json_str(json).with_context(|| format!("{file}: metadata {CONFIG_KEY}"))?;
         let specs = param_specs(&config);

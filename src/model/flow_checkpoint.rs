@@ -19,17 +19,27 @@ use std::path::Path;
 pub const FLOW_FORMAT: &str = "uvo-flow-checkpoint-1";
 pub const ENCODER_FORMAT: &str = "uvo-flow-encoder-1";
 
-pub fn save_flow_checkpoint(ck: &Checkpoint, path: &Path) -> Result<()> {
+/// The file contents of a flow checkpoint.
+pub fn flow_checkpoint_file(ck: &Checkpoint) -> Result<TensorFile> {
     let mut f = ck.to_file()?;
     f.metadata.insert(FORMAT_KEY.into(), FLOW_FORMAT.into());
-    f.write(path).with_context(|| format!("cannot write {}", path.display()))
+    Ok(f)
+}
+
+pub fn save_flow_checkpoint(ck: &Checkpoint, path: &Path) -> Result<()> {
+    flow_checkpoint_file(ck)?.write(path).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Reads a flow checkpoint written for `cfg`: every tensor of the flow
 /// network with its shape, the optimizer state when present, nothing else.
 pub fn load_flow_checkpoint(path: &Path, cfg: &NetworkConfig) -> Result<Checkpoint> {
-    let f = TensorFile::read(path)?;
+    flow_checkpoint_from_file(&TensorFile::read(path)?, path, cfg)
+}
+
+/// [`load_flow_checkpoint`] on contents already read; `path` names them in errors.
+pub fn flow_checkpoint_from_file(f: &TensorFile, path: &Path, cfg: &NetworkConfig) -> Result<Checkpoint> {
     let file = path.display();
+    f.check_finite(path)?;
     if f.metadata.get(FORMAT_KEY).map(String::as_str) != Some(FLOW_FORMAT) {
         bail!("{file}: not a flow-pretraining checkpoint (metadata {FORMAT_KEY} is not {FLOW_FORMAT:?})");
     }
@@ -61,7 +71,7 @@ pub fn load_flow_checkpoint(path: &Path, cfg: &NetworkConfig) -> Result<Checkpoi
     let counters = batches_tracked_names(cfg);
     let mut batches_tracked = 0;
     for name in &counters {
-        batches_tracked = read_counter(&f, name, path)?;
+        batches_tracked = read_counter(f, name, path)?;
     }
     if let Some(k) = f.tensors.keys().find(|k| !k.starts_with(OPTIM_PREFIX) && !names.contains(k) && !buffer_names.contains(k) && !counters.contains(k)) {
         bail!("{file}: unexpected tensor {k:?}");

@@ -48,6 +48,7 @@ fn checked<'a>(f: &'a TensorFile, path: &Path, name: &str, want: &[usize]) -> Re
 /// tensors were loaded.
 pub fn load_encoder(params: &mut Parameters, path: &Path) -> Result<usize> {
     let f = TensorFile::read(path)?;
+    f.check_finite(path)?;
     let file_has_bn = f.tensors.contains_key("encoder.conv1.bn.weight");
     let cfg_bn = params.config.batch_norm;
     if cfg_bn && !file_has_bn {

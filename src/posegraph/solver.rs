@@ -40,6 +40,8 @@ pub struct SolveReport {
     /// Trial steps that raised the cost and were undone.
     pub rejected_steps: usize,
     pub converged: bool,
+    /// The solve failed: the damping grew without bound, or the cost is not finite.
+    pub diverged: bool,
     pub stop_reason: String,
     #[serde(serialize_with = "seconds")]
     pub time: Duration,
@@ -102,6 +104,7 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
         iterations: 0,
         rejected_steps: 0,
         converged: false,
+        diverged: false,
         stop_reason: String::new(),
         time: Duration::ZERO,
     };
@@ -129,6 +132,7 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
                 report.rejected_steps += 1;
                 if lambda > 1e20 {
                     report.stop_reason = "damping grew without bound (the system stays singular)".into();
+                    report.diverged = true;
                     break 'outer;
                 }
                 continue;
@@ -175,6 +179,7 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
             nu *= 2.0;
             if lambda > 1e20 {
                 report.stop_reason = "damping grew without bound (no step lowers the cost)".into();
+                report.diverged = true;
                 break 'outer;
             }
         }
@@ -183,6 +188,7 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
         report.stop_reason = format!("reached the iteration limit ({})", options.max_iterations);
     }
     report.final_cost = cost;
+    report.diverged |= !cost.is_finite();
     report.time = start.elapsed();
     Ok(report)
 }

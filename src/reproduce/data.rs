@@ -126,7 +126,9 @@ fn generate_world(gpu: &Gpu, cfg: &SynthConfig) -> Result<f64> {
     }
     eprintln!("uvo reproduce: rendering {} sequences of {} frames into {}", cfg.sequences, cfg.frames.unwrap_or(0), cfg.out.display());
     let t = std::time::Instant::now();
-    synth::generate(gpu, cfg, |_| {}).with_context(|| format!("generating the world in {}", cfg.out.display()))?;
+    // The reproduction's folder is its own: a world left incomplete or from other settings is re-rendered.
+    let cfg = SynthConfig { overwrite: true, ..cfg.clone() };
+    synth::generate(gpu, &cfg, |_| {}).with_context(|| format!("generating the world in {}", cfg.out.display()))?;
     Ok(t.elapsed().as_secs_f64())
 }
 

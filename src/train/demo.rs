@@ -113,6 +113,8 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         sc.height = 2 * cfg.image_height as u32;
         sc.seed = seed;
         sc.first_sequence = first;
+        // The demo's folder is its own: a rerun renders its worlds afresh.
+        sc.overwrite = true;
         eprintln!("uvo demo: rendering {sequences} sequences of {frames} frames at {}x{} (world seed {seed}) into {}", sc.width, sc.height, root.display());
         Ok(synth::generate(&gpu, &sc, |_| {})?.sequences)
     };

@@ -21,10 +21,11 @@ use super::flow_targets::{epe_sums, upsample_bilinear};
 use super::interrupt;
 use super::metrics::MetricsLog;
 use super::revision::git_revision;
+use super::run_folder;
 use super::state::TrainState;
 use crate::gpu::Gpu;
 use crate::infer::frames::check_sequences;
-use crate::model::flow_checkpoint::{load_flow_checkpoint, save_encoder, save_flow_checkpoint};
+use crate::model::flow_checkpoint::{flow_checkpoint_file, flow_checkpoint_from_file, save_encoder};
 use crate::model::flow_decoder::{flow_sizes, DIV_FLOW, SCALE_NAMES};
 use crate::model::flow_network::{init_flow_parameters, FlowBatchData, FlowNet};
 use crate::model::{Checkpoint, NetworkConfig};
@@ -109,9 +110,8 @@ impl FlowPretrainOptions {
         if !(0.0..=1.0).contains(&self.final_lr_fraction) {
             bail!("--final-lr-fraction must lie in [0, 1], got {}", self.final_lr_fraction);
         }
-        if !(0.0..=1.0).contains(&self.mirror_probability) {
-            bail!("--mirror must be a probability in [0, 1], got {}", self.mirror_probability);
-        }
+        super::options::check_probability("--mirror", self.mirror_probability)?;
+        super::options::check_split(&self.train, &self.val)?;
         if self.checkpoint_every == 0 {
             bail!("--checkpoint-every must be at least 1");
         }
@@ -166,24 +166,11 @@ pub fn encoder_path(run: &Path) -> PathBuf {
     run.join("encoder.safetensors")
 }
 
-fn check_resume_options(run: &Path, opts: &FlowPretrainOptions) -> Result<()> {
-    let path = run.join("config.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("--resume: cannot read {}", path.display()))?;
-    let saved: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    let Some(old) = saved.get("options").and_then(|o| o.as_object()) else { bail!("{}: no \"options\" object", path.display()) };
-    let new = decisive(opts);
-    let differing: Vec<&str> = new.as_object().expect("object").iter().filter(|(k, v)| old.get(*k) != Some(v)).map(|(k, _)| k.as_str()).collect();
-    if !differing.is_empty() {
-        bail!("--resume: these options differ from the run in {} ({}): {}; resume with the same options", run.display(), path.display(), differing.join(", "));
-    }
-    Ok(())
-}
-
 fn save_last(run: &Path, net: &FlowNet, state: &TrainState) -> Result<Checkpoint> {
     let ck = net.checkpoint()?;
-    save_flow_checkpoint(&ck, &last_path(run))?;
+    // The encoder first: a kill between the two leaves an older last, which resumes and writes it again.
     save_encoder(&ck.params, &encoder_path(run))?;
-    state.save(&run.join("last.json"))?;
+    run_folder::write_last(run, flow_checkpoint_file(&ck)?, state)?;
     Ok(ck)
 }
 
@@ -220,17 +207,14 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
     }
     let cfg = NetworkConfig::from_preset_or_file(&opts.preset).with_context(|| format!("--preset {}", opts.preset))?;
     let run = opts.out.clone();
-    let (last, state_path) = (last_path(&run), run.join("last.json"));
+    let last = last_path(&run);
+    let fingerprint = run_folder::data_fingerprint(&opts.data, &opts.train);
     let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
-        if !last.exists() {
-            bail!("--resume: {} does not exist (nothing to resume in {})", last.display(), run.display());
-        }
-        let ck = load_flow_checkpoint(&last, &cfg).context("--resume")?;
-        check_resume_options(&run, opts)?;
-        let state = TrainState::load(&state_path)?;
-        let ck_step = ck.optimizer.as_ref().map(|o| o.step).context("--resume: the checkpoint has no optimizer state")?;
-        if ck_step != state.applied {
-            bail!("--resume: {} holds {ck_step} optimizer steps but {} says {}; the pair is inconsistent", last.display(), state_path.display(), state.applied);
+        let (file, state) = run_folder::read_last(&run, |f| Ok(flow_checkpoint_from_file(f, &last, &cfg)?.optimizer.map_or(0, |o| o.step)))?;
+        let ck = flow_checkpoint_from_file(&file, &last, &cfg).context("--resume")?;
+        run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
+        if ck.optimizer.is_none() {
+            bail!("--resume: {} has no optimizer state", last.display());
         }
         Some((ck, state))
     } else {
@@ -243,6 +227,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
     let train = FlowPairs::load(&opts.data, &opts.train, &cfg, opts.resize, "--train")?;
     let val = if opts.val.is_empty() { None } else { Some(FlowPairs::load(&opts.data, &opts.val, &cfg, opts.resize, "--val")?) };
     std::fs::create_dir_all(&run).with_context(|| format!("{}: cannot create the run folder", run.display()))?;
+    crate::files::remove_stale_temporaries(&run);
 
     let mut net = FlowNet::new(gpu, &cfg, opts.batch, true)?;
     let settings = OptimizerSettings {
@@ -268,6 +253,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             "decoder_deconv_widths": crate::model::flow_decoder::deconv_widths(&cfg),
             "optimizer": settings,
             "train_pairs": train.pairs.len(),
+            "data_fingerprint": fingerprint,
             "git_revision": git_revision(),
             "adapter": { "name": gpu.info.name, "backend": format!("{:?}", gpu.info.backend), "driver": gpu.info.driver },
             "uvo_version": env!("CARGO_PKG_VERSION"),
@@ -326,7 +312,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             state.skipped += 1;
             if bad_in_row >= opts.max_bad_steps {
                 bar.abandon();
-                bail!("stopping: {bad_in_row} steps in a row (up to step {step}) had a NaN/Inf loss or gradient; the last good checkpoint {} is kept (try a lower --lr or a --clip-norm)", last.display());
+                return Err(super::Diverged::after_bad_steps(bad_in_row, step, &last).into());
             }
         }
         bar.set_position(step);

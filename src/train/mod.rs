@@ -7,14 +7,17 @@ pub mod learning_curve;
 pub mod metrics;
 pub mod options;
 pub mod revision;
+pub mod run_folder;
 pub mod state;
 pub mod targets;
 pub mod trainer;
 pub mod validation;
 pub mod demo;
+pub mod diverged;
 pub mod flow_data;
 pub mod flow_pretrain;
 pub mod flow_targets;
 
+pub use diverged::Diverged;
 pub use options::TrainOptions;
 pub use trainer::{train, TrainOutcome};

@@ -98,13 +98,35 @@ impl TrainOptions {
         }
     }
 
+    /// Checks every option that needs no file or adapter (run before either is opened).
     pub fn validate(&self) -> Result<()> {
         self.loss_kind()?;
+        check_split(&self.train, &self.val)?;
         if self.batch == 0 || self.seq_len == 0 {
             bail!("--batch and --seq-len must be at least 1");
         }
+        if self.window == 0 {
+            bail!("--window must be at least 1");
+        }
+        if self.steps == Some(0) {
+            bail!("--steps must be at least 1");
+        }
         if !(self.lr.is_finite() && self.lr > 0.0) {
             bail!("--lr must be positive, got {}", self.lr);
+        }
+        if !(self.clip_norm.is_finite() && self.clip_norm >= 0.0) {
+            bail!("--clip-norm must be 0 (off) or positive, got {}", self.clip_norm);
+        }
+        if !(0.0..=1.0).contains(&self.final_lr_fraction) {
+            bail!("--final-lr-fraction must lie in [0, 1], got {}", self.final_lr_fraction);
+        }
+        if !(self.jitter.is_finite() && self.jitter >= 0.0) {
+            bail!("--jitter must be 0 (off) or positive, got {}", self.jitter);
+        }
+        check_probability("--mirror", self.mirror_probability)?;
+        check_probability("--reverse", self.reverse_probability)?;
+        if self.max_seconds.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
+            bail!("--max-seconds must be a non-negative number of seconds");
         }
         if self.checkpoint_every == 0 {
             bail!("--checkpoint-every must be at least 1");
@@ -114,4 +136,27 @@ impl TrainOptions {
         }
         Ok(())
     }
+}
+
+/// A probability option (`--mirror`, `--reverse`) lies in [0, 1].
+pub fn check_probability(flag: &str, p: f64) -> Result<()> {
+    if !(0.0..=1.0).contains(&p) {
+        bail!("{flag} must be a probability in [0, 1], got {p}");
+    }
+    Ok(())
+}
+
+/// No sequence twice in `--train` or `--val`, and none in both: a
+/// validation sequence that is also trained on would choose the best
+/// checkpoint on training data.
+pub fn check_split(train: &[String], val: &[String]) -> Result<()> {
+    for (flag, list) in [("--train", train), ("--val", val)] {
+        if let Some((i, n)) = list.iter().enumerate().find(|(i, n)| list[..*i].contains(n)) {
+            bail!("{flag}: sequence {n:?} is listed twice (positions {} and {})", list.iter().position(|m| m == n).unwrap_or(0) + 1, i + 1);
+        }
+    }
+    if let Some(n) = val.iter().find(|n| train.contains(n)) {
+        bail!("--val: sequence {n:?} is also in --train; validation must be held out (choose other --val sequences)");
+    }
+    Ok(())
 }

@@ -8,6 +8,7 @@ use super::interrupt;
 use super::metrics::MetricsLog;
 use super::options::TrainOptions;
 use super::revision::git_revision;
+use super::run_folder;
 use super::state::{dropout_seed, TrainState};
 use super::validation::{validate, ValSequence, ValidationResult};
 use crate::data::cache::CachePolicy;
@@ -55,9 +56,7 @@ pub struct TrainOutcome {
     pub best_step: Option<u64>,
 }
 
-pub fn last_checkpoint_path(run: &Path) -> PathBuf {
-    run.join("last.safetensors")
-}
+pub use super::run_folder::last_checkpoint_path;
 pub fn best_checkpoint_path(run: &Path) -> PathBuf {
     run.join("best.safetensors")
 }
@@ -71,25 +70,9 @@ pub fn decisive(o: &TrainOptions) -> serde_json::Value {
     v
 }
 
-fn check_resume_options(run: &Path, opts: &TrainOptions) -> Result<()> {
-    let path = run.join("config.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("--resume: cannot read {}", path.display()))?;
-    let saved: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    let (Some(old), new) = (saved.get("options").and_then(|o| o.as_object()), decisive(opts)) else {
-        bail!("{}: no \"options\" object", path.display());
-    };
-    let differing: Vec<&String> = new.as_object().expect("object").iter().filter(|(k, v)| old.get(*k) != Some(v)).map(|(k, _)| k).collect();
-    if !differing.is_empty() {
-        let names: Vec<&str> = differing.iter().map(|s| s.as_str()).collect();
-        bail!("--resume: these options differ from the run in {} ({}): {}; resume with the same options", run.display(), path.display(), names.join(", "));
-    }
-    Ok(())
-}
-
 fn save_last(run: &Path, network: &Network, state: &TrainState) -> Result<Checkpoint> {
     let ck = network.checkpoint()?;
-    ck.save(&last_checkpoint_path(run))?;
-    state.save(&run.join("last.json"))?;
+    run_folder::write_last(run, ck.to_file()?, state)?;
     Ok(ck)
 }
 
@@ -106,14 +89,12 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     }
     let run = opts.out.clone();
     let last_path = last_checkpoint_path(&run);
-    let state_path = run.join("last.json");
+    let fingerprint = run_folder::data_fingerprint(&opts.data, &opts.train);
 
     // Resume state first: a wrong checkpoint fails before any data is read.
     let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
-        if !last_path.exists() {
-            bail!("--resume: {} does not exist (nothing to resume in {})", last_path.display(), run.display());
-        }
-        let ck = Checkpoint::load(&last_path)?;
+        let (file, state) = run_folder::read_last(&run, |f| Ok(Checkpoint::from_file(f, &last_path)?.optimizer.map_or(0, |o| o.step)))?;
+        let ck = Checkpoint::from_file(&file, &last_path)?;
         if ck.params.config != cfg {
             bail!(
                 "--resume: {} was written for another network config than --preset {} (checkpoint: {}x{} input, conv widths {:?}, LSTM {}x{}; preset: {}x{}, {:?}, {}x{})",
@@ -131,11 +112,9 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
                 cfg.lstm_layers
             );
         }
-        check_resume_options(&run, opts)?;
-        let state = TrainState::load(&state_path)?;
-        let ck_step = ck.optimizer.as_ref().map(|o| o.step).context("--resume: the checkpoint has no optimizer state")?;
-        if ck_step != state.applied {
-            bail!("--resume: {} holds {} optimizer steps but {} says {}; the pair is inconsistent", last_path.display(), ck_step, state_path.display(), state.applied);
+        run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
+        if ck.optimizer.is_none() {
+            bail!("--resume: {} has no optimizer state", last_path.display());
         }
         Some((ck, state))
     } else {
@@ -145,6 +124,7 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
         None
     };
     std::fs::create_dir_all(&run).with_context(|| format!("{}: cannot create the run folder", run.display()))?;
+    crate::files::remove_stale_temporaries(&run);
 
     let sampler_cfg = SamplerConfig {
         seq_len: opts.seq_len,
@@ -210,6 +190,7 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             "optimizer": settings,
             "total_steps": total,
             "frames_per_step": opts.batch * opts.seq_len,
+            "data_fingerprint": fingerprint,
             "git_revision": git_revision(),
             "adapter": { "name": gpu.info.name, "backend": format!("{:?}", gpu.info.backend), "driver": gpu.info.driver, "driver_info": gpu.info.driver_info },
             "uvo_version": env!("CARGO_PKG_VERSION"),
@@ -297,10 +278,7 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             state.skipped += 1;
             if bad_in_row >= opts.max_bad_steps {
                 bar.abandon();
-                bail!(
-                    "stopping: {bad_in_row} steps in a row (up to step {step}) had a NaN/Inf loss or gradient; the last good checkpoint {} is kept (try a lower --lr or a --clip-norm)",
-                    last_path.display()
-                );
+                return Err(super::Diverged::after_bad_steps(bad_in_row, step, &last_path).into());
             }
         }
         bar.set_position(step);

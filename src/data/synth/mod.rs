@@ -57,6 +57,9 @@ pub struct SynthConfig {
     /// `synth.json` when off, so a run without it writes the bytes it always did.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub flow: bool,
+    /// Replace a non-empty `out` (refused otherwise). Not recorded.
+    #[serde(skip)]
+    pub overwrite: bool,
 }
 
 impl SynthConfig {
@@ -75,6 +78,7 @@ impl SynthConfig {
             cell_size: 0.25,
             markers: Vec::new(),
             flow: false,
+            overwrite: false,
         }
     }
 }
@@ -229,7 +233,47 @@ struct SequenceOutcome {
 }
 
 /// Generates the whole dataset. `progress(frames_done_total)` after every frame.
-pub fn generate(gpu: &Gpu, cfg: &SynthConfig, mut progress: impl FnMut(usize)) -> Result<SynthSummary> {
+///
+/// The world is written into a temporary folder beside `out` and moved into
+/// place once `synth.json` closes it, so `out` is never a half-written world:
+/// a kill or a full disk leaves the old contents (or nothing) and a stale
+/// temporary that the next run removes. A non-empty `out` is refused unless
+/// `overwrite` is set.
+pub fn generate(gpu: &Gpu, cfg: &SynthConfig, progress: impl FnMut(usize)) -> Result<SynthSummary> {
+    check_config(gpu, cfg)?;
+    let target = &cfg.out;
+    let non_empty = std::fs::read_dir(target).map(|mut d| d.next().is_some()).unwrap_or(false);
+    if target.exists() && !target.is_dir() {
+        bail!("--out {}: exists and is not a folder", target.display());
+    }
+    if non_empty && !cfg.overwrite {
+        let what = if target.join("synth.json").is_file() { "a world" } else { "files" };
+        bail!("--out {}: the folder is not empty (it holds {what}); pass --overwrite to replace it, or choose another --out", target.display());
+    }
+    let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create", parent.display()))?;
+    crate::files::remove_stale_temporaries(parent);
+    let staged = crate::files::temporary_for(target)?;
+    if staged.exists() {
+        std::fs::remove_dir_all(&staged).with_context(|| format!("{}: cannot remove", staged.display()))?;
+    }
+    let mut staged_cfg = cfg.clone();
+    staged_cfg.out = staged.clone();
+    let summary = generate_into(gpu, &staged_cfg, progress).and_then(|s| crate::files::replace_folder(&staged, target).map(|_| s));
+    if summary.is_err() {
+        std::fs::remove_dir_all(&staged).ok();
+    }
+    summary
+}
+
+/// The options that need no rendering, checked before anything is written.
+fn check_config(gpu: &Gpu, cfg: &SynthConfig) -> Result<()> {
+    check_options(cfg)?;
+    render::check_image_size(gpu, cfg.width, cfg.height)
+}
+
+/// The options that need no adapter either (run before one is opened).
+pub fn check_options(cfg: &SynthConfig) -> Result<()> {
     if cfg.sequences == 0 {
         bail!("--sequences must be at least 1");
     }
@@ -239,6 +283,13 @@ pub fn generate(gpu: &Gpu, cfg: &SynthConfig, mut progress: impl FnMut(usize)) -
     if cfg.samples == 0 || cfg.samples > 4 {
         bail!("--samples {}: use 1..=4 rays per pixel and axis", cfg.samples);
     }
+    if cfg.frames == Some(0) {
+        bail!("--frames must be at least 1");
+    }
+    Ok(())
+}
+
+fn generate_into(gpu: &Gpu, cfg: &SynthConfig, mut progress: impl FnMut(usize)) -> Result<SynthSummary> {
     let file_poses = match &cfg.trajectory {
         Some(p) => Some(crate::lie::pose_file::read_poses(p)?),
         None => None,
@@ -384,8 +435,9 @@ fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &
     drop(tx);
     let written = writer.join().map_err(|_| anyhow::anyhow!("image writer panicked"))?;
     *render_seconds += start.elapsed().as_secs_f64();
-    rendered?;
+    // The writer's own error first: "writer stopped" on the render side is its consequence.
     written?;
+    rendered?;
     write_atomic(&seq_dir.join("calib.txt"), plan.calib.format().as_bytes())?;
     let times: String = (0..plan.poses.len()).map(|k| format!("{}\n", format_c_exp(k as f64 / trajectory::FRAME_HZ, 6))).collect();
     write_atomic(&seq_dir.join("times.txt"), times.as_bytes())?;

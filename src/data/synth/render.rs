@@ -80,19 +80,35 @@ pub fn render_with_depth(gpu: &Gpu, job: &RenderJob, mut sink: impl FnMut(usize,
     render_frames(gpu, job, true, &mut |k, rgba, depth| sink(k, rgba, depth.unwrap_or(&[])))
 }
 
+/// Refuses an image size this adapter cannot render in one dispatch (the
+/// workgroup grid, one frame's output binding) before any buffer is made.
+pub fn check_image_size(gpu: &Gpu, w: u32, h: u32) -> Result<()> {
+    if w == 0 || h == 0 {
+        bail!("--size {w}x{h}: the image size must be positive");
+    }
+    let groups = gpu.limits.max_compute_workgroups_per_dimension;
+    if w.div_ceil(8) > groups || h.div_ceil(8) > groups {
+        bail!("--size {w}x{h}: over this adapter's limit of {} pixels a side ({groups} workgroups of 8)", groups as u64 * 8);
+    }
+    let frame_bytes = w as u64 * h as u64 * 4;
+    let limit = (gpu.limits.max_storage_buffer_binding_size as u64).min(gpu.limits.max_buffer_size);
+    if frame_bytes > limit {
+        bail!("--size {w}x{h}: one frame needs {frame_bytes} bytes on the device, over this adapter's buffer limit of {limit} bytes; choose a smaller size");
+    }
+    Ok(())
+}
+
 type FrameSink<'s> = dyn FnMut(usize, &[u8], Option<&[f32]>) -> Result<()> + 's;
 
 fn render_frames(gpu: &Gpu, job: &RenderJob, with_depth: bool, sink: &mut FrameSink) -> Result<()> {
     let (w, h) = (job.width, job.height);
-    if w == 0 || h == 0 {
-        bail!("image size must be positive, got {w}x{h}");
-    }
+    check_image_size(gpu, w, h)?;
     let max_binding = gpu.limits.max_storage_buffer_binding_size as u64;
     let grid_bytes = (job.world.cells.len() * 4) as u64;
     if grid_bytes > max_binding {
         bail!("synthetic world grid needs {grid_bytes} bytes, over this adapter's storage binding limit of {max_binding}");
     }
-    let pixels = (w * h) as u64;
+    let pixels = w as u64 * h as u64;
     // Frames per dispatch: enough to keep the device busy, bounded by the
     // output binding and by the grid limit on z.
     let per_batch = ((1u64 << 22) / pixels).clamp(1, 64).min(gpu.limits.max_compute_workgroups_per_dimension as u64) as usize;

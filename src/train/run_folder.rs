@@ -1,0 +1,122 @@
+//! A run folder's resumable state, shared by `uvo train` and `uvo
+//! pretrain-flow`. `last.safetensors` carries the run state (step, sampler
+//! position, counters, best validation) in its own metadata, so one rename
+//! makes a checkpoint and no kill can leave the weights and the state out of
+//! step; `last.json` is a readable copy written after it (and what runs
+//! written before the state moved into the checkpoint resume from).
+//! `--resume` compares the options that decide the numbers, with paths
+//! compared as what they name, not as strings.
+
+use super::state::TrainState;
+use crate::model::tensor_file::TensorFile;
+use anyhow::{bail, Context, Result};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+/// Metadata key of the run state in `last.safetensors`.
+pub const TRAIN_STATE_KEY: &str = "uvo_train_state";
+/// Key of `config.json` holding the training data's fingerprint.
+pub const DATA_FINGERPRINT_KEY: &str = "data_fingerprint";
+
+pub fn last_checkpoint_path(run: &Path) -> PathBuf {
+    run.join("last.safetensors")
+}
+
+pub fn state_copy_path(run: &Path) -> PathBuf {
+    run.join("last.json")
+}
+
+/// Writes `file` with `state` in its metadata as `last.safetensors`, then the readable copy.
+pub fn write_last(run: &Path, mut file: TensorFile, state: &TrainState) -> Result<()> {
+    file.metadata.insert(TRAIN_STATE_KEY.into(), serde_json::to_string(state)?);
+    let last = last_checkpoint_path(run);
+    file.write(&last).with_context(|| format!("cannot write checkpoint {}", last.display()))?;
+    state.save(&state_copy_path(run))
+}
+
+/// `last.safetensors` and its run state (from its metadata, or for older
+/// runs from `last.json`, which must then agree with it on the step count).
+pub fn read_last(run: &Path, optimizer_step: impl Fn(&TensorFile) -> Result<u64>) -> Result<(TensorFile, TrainState)> {
+    let last = last_checkpoint_path(run);
+    if !last.exists() {
+        bail!("--resume: {} does not exist (nothing to resume in {})", last.display(), run.display());
+    }
+    let file = TensorFile::read(&last).context("--resume")?;
+    let step = optimizer_step(&file).with_context(|| format!("--resume: {}", last.display()))?;
+    let state = match file.metadata.get(TRAIN_STATE_KEY) {
+        Some(json) => serde_json::from_str::<TrainState>(json).with_context(|| format!("--resume: {}: metadata {TRAIN_STATE_KEY} is not a training state", last.display()))?,
+        None => {
+            let copy = state_copy_path(run);
+            let state = TrainState::load(&copy)?;
+            if state.applied != step {
+                bail!("--resume: {} holds {step} optimizer steps but {} says {}; the pair is inconsistent", last.display(), copy.display(), state.applied);
+            }
+            state
+        }
+    };
+    if state.applied != step {
+        bail!("--resume: {}: its optimizer holds {step} steps but its run state says {}", last.display(), state.applied);
+    }
+    Ok((file, state))
+}
+
+/// Options that need not match on resume: where the run folder is (it may
+/// have moved), the initial encoder (its weights are in the checkpoint), the
+/// preset (the checkpoint's network config is compared itself).
+const NOT_COMPARED: [&str; 3] = ["out", "init_encoder", "preset"];
+
+/// A fingerprint of the training data: each sequence's name, image count and pose file.
+pub fn data_fingerprint(root: &Path, sequences: &[String]) -> String {
+    // FNV-1a: stable across builds and platforms (std's hasher is not).
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= *b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for name in sequences {
+        eat(name.as_bytes());
+        let images = std::fs::read_dir(crate::data::kitti::sequence_dir(root, name).join("image_2")).map(|d| d.count()).unwrap_or(0);
+        eat(&(images as u64).to_le_bytes());
+        eat(&std::fs::read(crate::data::kitti::pose_path(root, name)).unwrap_or_default());
+    }
+    format!("{h:016x}")
+}
+
+fn same_folder(saved: &str, given: &str) -> bool {
+    saved == given || matches!((std::fs::canonicalize(saved), std::fs::canonicalize(given)), (Ok(a), Ok(b)) if a == b)
+}
+
+/// Refuses a resume whose decisive options differ from those in `config.json`.
+/// `--data` passes when it names the same folder (through any path or
+/// link) or holds the same data (the fingerprint), e.g. after a move.
+pub fn check_resume_options(run: &Path, new: &Value, fingerprint: Option<&str>) -> Result<()> {
+    let path = run.join("config.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("--resume: cannot read {}", path.display()))?;
+    let saved: Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let Some(old) = saved.get("options").and_then(|o| o.as_object()) else { bail!("{}: no \"options\" object", path.display()) };
+    let Some(new) = new.as_object() else { bail!("options must be a JSON object") };
+    let saved_fingerprint = saved.get(DATA_FINGERPRINT_KEY).and_then(Value::as_str);
+    let mut differing = Vec::new();
+    for (key, value) in new {
+        if NOT_COMPARED.contains(&key.as_str()) {
+            continue;
+        }
+        let old_value = old.get(key);
+        let same = match (key.as_str(), old_value.and_then(Value::as_str), value.as_str()) {
+            ("data", Some(a), Some(b)) => same_folder(a, b) || (saved_fingerprint.is_some() && saved_fingerprint == fingerprint),
+            _ => old_value == Some(value),
+        };
+        if !same {
+            differing.push(match old_value {
+                Some(o) => format!("{key} (run: {o}, now: {value})"),
+                None => format!("{key} (not in the run's options)"),
+            });
+        }
+    }
+    if !differing.is_empty() {
+        bail!("--resume: these options differ from the run in {} ({}): {}; resume with the same options", run.display(), path.display(), differing.join(", "));
+    }
+    Ok(())
+}
