@@ -5,6 +5,7 @@
 
 pub mod cases;
 pub mod ceiling;
+pub mod profile;
 pub mod report;
 pub mod steps;
 pub mod timer;

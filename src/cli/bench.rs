@@ -32,9 +32,20 @@ pub struct BenchArgs {
     /// Timed repetitions per network, after one warm-up (default: 3; --quick 1).
     #[arg(long)]
     pub reps: Option<usize>,
+    /// Profile a training step dispatch by dispatch instead: the first of
+    /// --presets at --batch (default 8) x --steps pairs (default 8), over
+    /// --reps steps (default 5) after a warm-up.
+    #[arg(long, conflicts_with_all = ["no_steps", "no_kernels", "quick"])]
+    pub profile: bool,
+    /// With --profile: also write the Chrome trace-event JSON (Perfetto, chrome://tracing) here.
+    #[arg(long, requires = "profile")]
+    pub trace: Option<std::path::PathBuf>,
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    if args.profile {
+        return profile(&args);
+    }
     let networks = if args.no_steps {
         Vec::new()
     } else {
@@ -66,4 +77,24 @@ pub fn progress_line(p: Progress) {
         ),
         Progress::Step(f) => eprintln!("  {:<18} train {:.2} ms/pair, infer {:.2} ms/pair", f.preset, f.train_ms_per_pair, f.infer_ms_per_pair),
     }
+}
+
+fn profile(args: &BenchArgs) -> anyhow::Result<()> {
+    let o = uvo::bench::profile::ProfileOptions {
+        preset: args.presets.first().cloned().unwrap_or_else(|| "tiny".into()),
+        batch: args.batch.unwrap_or(8),
+        seq_len: args.steps.unwrap_or(8),
+        steps: args.reps.unwrap_or(5),
+    };
+    let gpu = Gpu::new()?;
+    let p = uvo::bench::profile::profile_training(&gpu, &o)?;
+    if let Some(path) = &args.trace {
+        uvo::files::write_atomic(path, p.trace_json()?.as_bytes())?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&p)?);
+    } else {
+        print!("{}", p.to_text(0.005));
+    }
+    Ok(())
 }

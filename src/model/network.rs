@@ -350,6 +350,12 @@ impl Network {
         Ok(())
     }
 
+    /// Backward, optimizer update and running statistics, as one submit runs
+    /// them (None before `attach_optimizer`).
+    pub fn update_dispatches(&self) -> Option<&[Dispatch]> {
+        self.optimizer.as_ref().map(|_| self.update_list.as_slice())
+    }
+
     pub fn optimizer(&self) -> Option<&Optimizer> {
         self.optimizer.as_ref()
     }

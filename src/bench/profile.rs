@@ -1,0 +1,313 @@
+//! `uvo bench --profile`: where the time of a training step goes, dispatch
+//! by dispatch. The step is the one `uvo train` runs (forward submit, outputs
+//! read back, the loss plan, the output gradient uploaded, backward + Adam +
+//! running statistics in a second submit, the optimizer's scalars read back);
+//! each of its dispatches gets a compute pass of its own with GPU timestamps
+//! around it where the adapter has them (else one submit per dispatch, timed
+//! by the host clock). Host phases are rows of their own, and a submit's wall
+//! time beyond its kernels ("submit + wait overhead") too, so the rows add up
+//! to the profiled step. The same step without the instrumentation is timed
+//! in the same run, for the cost of the instrumentation itself.
+
+use super::timer::{clock_of, median, Clock};
+use crate::gpu::{Dispatch, Gpu};
+use crate::model::network::{Network, NetworkOptions};
+use crate::model::{NetworkConfig, Parameters};
+use crate::ops::optim::{OptimizerSettings, Schedule};
+use crate::ops::uvo_loss::{LossConfig, LossKind, LossPlan, UvoLoss};
+use anyhow::{ensure, Context as _, Result};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Clone, Debug)]
+pub struct ProfileOptions {
+    pub preset: String,
+    pub batch: usize,
+    pub seq_len: usize,
+    /// Profiled steps after one warm-up step (medians over them).
+    pub steps: usize,
+}
+
+/// One row: a kernel at one grid in one phase, or a host phase.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProfileRow {
+    /// `forward`, `backward+update` or `host`.
+    pub phase: String,
+    pub name: String,
+    /// Workgroup grid of the dispatch (empty for host rows).
+    pub grid: String,
+    pub calls_per_step: usize,
+    pub ms_per_step: f64,
+    /// Of the profiled step.
+    pub share: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TrainingProfile {
+    pub adapter: String,
+    pub clock: Clock,
+    pub preset: String,
+    pub batch: usize,
+    pub seq_len: usize,
+    pub steps: usize,
+    pub dispatches_per_step: usize,
+    /// Wall time of the instrumented step: the mean (what the rows add up to) and the median.
+    pub profiled_step_ms: f64,
+    pub profiled_step_median_ms: f64,
+    /// The sum of the rows (each a mean over the profiled steps).
+    pub rows_sum_ms: f64,
+    /// Median wall time of the same step without instrumentation (as `uvo train` runs it).
+    pub plain_step_ms: f64,
+    pub plain_pairs_per_s: f64,
+    pub rows: Vec<ProfileRow>,
+    #[serde(skip)]
+    pub trace: Vec<TraceEvent>,
+}
+
+/// A Chrome trace-event "complete" event (Perfetto, chrome://tracing).
+#[derive(Clone, Debug, Serialize)]
+pub struct TraceEvent {
+    pub name: String,
+    pub cat: String,
+    pub ph: &'static str,
+    /// Microseconds from the start of the first profiled step.
+    pub ts: f64,
+    pub dur: f64,
+    pub pid: u32,
+    pub tid: u32,
+}
+
+/// Per-dispatch milliseconds of one instrumented run of `dispatches`, and its wall time.
+fn time_each(gpu: &Gpu, dispatches: &[Dispatch]) -> Result<(Vec<f64>, f64)> {
+    let live: Vec<&Dispatch> = dispatches.iter().filter(|d| d.workgroups.iter().all(|&w| w > 0)).collect();
+    let t0 = Instant::now();
+    let mut ms = Vec::with_capacity(live.len());
+    match clock_of(gpu) {
+        Clock::GpuTimestamps => {
+            // Two timestamps a dispatch; a query set holds at most 4096.
+            for chunk in live.chunks(2048) {
+                let queries = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("uvo.profile"), ty: wgpu::QueryType::Timestamp, count: (2 * chunk.len()) as u32 });
+                let mut enc = gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.profile") });
+                for (i, d) in chunk.iter().enumerate() {
+                    let timestamp_writes = wgpu::ComputePassTimestampWrites { query_set: &queries, beginning_of_pass_write_index: Some((2 * i) as u32), end_of_pass_write_index: Some((2 * i + 1) as u32) };
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(d.label), timestamp_writes: Some(timestamp_writes) });
+                    pass.set_pipeline(&d.pipeline);
+                    pass.set_bind_group(0, &d.bind_group, &[]);
+                    pass.dispatch_workgroups(d.workgroups[0], d.workgroups[1], d.workgroups[2]);
+                }
+                let bytes = (2 * chunk.len() * 8) as u64;
+                let resolve = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("uvo.profile.resolve"),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                });
+                enc.resolve_query_set(&queries, 0..(2 * chunk.len()) as u32, &resolve, 0);
+                gpu.queue.submit([enc.finish()]);
+                let raw = gpu.read_bytes(&resolve, 0, bytes).context("reading the profile's timestamps")?;
+                let ticks: &[u64] = bytemuck::cast_slice(&raw);
+                let ns = gpu.queue.get_timestamp_period() as f64;
+                ms.extend(ticks.chunks(2).map(|p| p[1].saturating_sub(p[0]) as f64 * ns * 1e-6));
+            }
+        }
+        Clock::WallClock => {
+            for d in &live {
+                let t = Instant::now();
+                gpu.run(std::slice::from_ref(*d))?;
+                ms.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64() * 1e3;
+    // Zero-sized dispatches are skipped by `encode` too: they cost nothing.
+    let mut out = Vec::with_capacity(dispatches.len());
+    let mut it = ms.into_iter();
+    for d in dispatches {
+        out.push(if d.workgroups.iter().all(|&w| w > 0) { it.next().unwrap_or(0.0) } else { 0.0 });
+    }
+    Ok((out, wall))
+}
+
+/// A batch of images in [-1, 1] and forward steps of 0.7 m, deterministic.
+fn synthetic_batch(cfg: &NetworkConfig, batch: usize, seq_len: usize) -> (Vec<f32>, Vec<f32>) {
+    let n = batch * (seq_len + 1) * 3 * cfg.image_height * cfg.image_width;
+    let images = (0..n).map(|i| ((i.wrapping_mul(2_654_435_761) >> 7) % 2001) as f32 / 1000.0 - 1.0).collect();
+    let mut gt = Vec::with_capacity(batch * seq_len * 16);
+    for _ in 0..batch * seq_len {
+        gt.extend_from_slice(&[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.7, 0.0, 0.0, 0.0, 1.0]);
+    }
+    (images, gt)
+}
+
+struct Accumulator {
+    rows: BTreeMap<(String, String, String), (usize, f64)>,
+    order: Vec<(String, String, String)>,
+    trace: Vec<TraceEvent>,
+    cursor_us: f64,
+}
+
+impl Accumulator {
+    fn add(&mut self, phase: &str, name: &str, grid: String, ms: f64) {
+        let key = (phase.to_string(), name.to_string(), grid);
+        let e = self.rows.entry(key.clone()).or_insert_with(|| {
+            self.order.push(key);
+            (0, 0.0)
+        });
+        e.0 += 1;
+        e.1 += ms;
+        self.trace.push(TraceEvent { name: name.to_string(), cat: phase.to_string(), ph: "X", ts: self.cursor_us, dur: ms * 1e3, pid: 1, tid: 1 });
+        self.cursor_us += ms * 1e3;
+    }
+
+    fn kernels(&mut self, phase: &str, dispatches: &[Dispatch], ms: &[f64], wall: f64) {
+        for (d, &t) in dispatches.iter().zip(ms) {
+            let g = d.workgroups;
+            self.add(phase, d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t);
+        }
+        let overhead = wall - ms.iter().sum::<f64>();
+        self.add(phase, "submit + wait overhead (host and driver, beyond the kernels)", String::new(), overhead.max(0.0));
+    }
+}
+
+fn ms_since(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingProfile> {
+    ensure!(o.batch >= 1 && o.seq_len >= 2 && o.steps >= 1, "--batch must be at least 1, --seq-len at least 2 (the consistency loss needs a window), --profile-steps at least 1");
+    let cfg = NetworkConfig::from_preset_or_file(&o.preset).with_context(|| format!("--preset {}", o.preset))?;
+    let mut network = Network::new(gpu, &cfg, o.batch, o.seq_len, NetworkOptions { backward: true, loss: None, dropout: cfg.dropout > 0.0 })?;
+    let settings = OptimizerSettings { clip_norm: 5.0, schedule: Schedule { warmup_steps: 0, total_steps: 1_000_000, final_fraction: 1.0 }, ..OptimizerSettings::adam(1e-4) };
+    network.attach_optimizer(settings)?;
+    network.set_parameters(&Parameters::init(&cfg, 1)?)?;
+    let loss = LossPlan::new(gpu, UvoLoss::new(LossConfig::new(LossKind::Uvo, 5.min(o.seq_len)), o.batch, o.seq_len)?)?;
+    let (images, gt) = synthetic_batch(&cfg, o.batch, o.seq_len);
+    let backward_len = network.executor().backward_dispatches().len();
+    let optimizer_len = network.optimizer().context("optimizer attached")?.step_dispatches().len();
+
+    // The plain step, as the trainer runs it (warm-up first).
+    let plain_step = |network: &Network| -> Result<f64> {
+        let t = Instant::now();
+        network.write_images(&images)?;
+        network.forward()?;
+        let outputs = network.outputs()?;
+        let lv = loss.run(gpu, &outputs, &gt)?;
+        network.write_grad_outputs(&lv.grad)?;
+        network.backward_and_update()?;
+        network.optimizer().context("optimizer attached")?.scalars(gpu)?;
+        Ok(ms_since(t))
+    };
+    plain_step(&network)?;
+    let mut plain = Vec::with_capacity(o.steps);
+    let mut profiled = Vec::with_capacity(o.steps);
+    let mut acc = Accumulator { rows: BTreeMap::new(), order: Vec::new(), trace: Vec::new(), cursor_us: 0.0 };
+    let update = network.update_dispatches().context("optimizer attached")?.to_vec();
+    let phase_of = |i: usize| if i < backward_len { "backward" } else if i < backward_len + optimizer_len { "optimizer" } else { "batch-norm running statistics" };
+    for _ in 0..o.steps {
+        plain.push(plain_step(&network)?);
+        let step = Instant::now();
+        let t = Instant::now();
+        network.write_images(&images)?;
+        acc.add("host", "upload images", String::new(), ms_since(t));
+        let (ms, wall) = time_each(gpu, network.forward_dispatches())?;
+        acc.kernels("forward", network.forward_dispatches(), &ms, wall);
+        let t = Instant::now();
+        let outputs = network.outputs()?;
+        acc.add("host", "read back the outputs", String::new(), ms_since(t));
+        let t = Instant::now();
+        let lv = loss.run(gpu, &outputs, &gt)?;
+        acc.add("loss", "loss plan (2 uploads, its kernels, 3 readbacks)", String::new(), ms_since(t));
+        let t = Instant::now();
+        network.write_grad_outputs(&lv.grad)?;
+        acc.add("host", "upload the output gradient", String::new(), ms_since(t));
+        let (ms, wall) = time_each(gpu, &update)?;
+        for (i, (d, &t)) in update.iter().zip(&ms).enumerate() {
+            let g = d.workgroups;
+            acc.add(phase_of(i), d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t);
+        }
+        acc.add("backward", "submit + wait overhead (host and driver, beyond the kernels)", String::new(), (wall - ms.iter().sum::<f64>()).max(0.0));
+        let t = Instant::now();
+        network.optimizer().context("optimizer attached")?.scalars(gpu)?;
+        acc.add("host", "read back the optimizer scalars", String::new(), ms_since(t));
+        profiled.push(ms_since(step));
+    }
+    let steps = o.steps as f64;
+    let mean_profiled = profiled.iter().sum::<f64>() / steps;
+    let mut rows: Vec<ProfileRow> = acc
+        .order
+        .iter()
+        .map(|k| {
+            let (calls, ms) = acc.rows[k];
+            ProfileRow { phase: k.0.clone(), name: k.1.clone(), grid: k.2.clone(), calls_per_step: calls / o.steps, ms_per_step: ms / steps, share: ms / steps / mean_profiled }
+        })
+        .collect();
+    rows.sort_by(|a, b| b.ms_per_step.total_cmp(&a.ms_per_step));
+    let rows_sum_ms = rows.iter().map(|r| r.ms_per_step).sum();
+    let plain_step_ms = median(&plain);
+    Ok(TrainingProfile {
+        adapter: gpu.info.name.clone(),
+        clock: clock_of(gpu),
+        preset: o.preset.clone(),
+        batch: o.batch,
+        seq_len: o.seq_len,
+        steps: o.steps,
+        dispatches_per_step: network.forward_dispatches().len() + update.len(),
+        profiled_step_ms: mean_profiled,
+        profiled_step_median_ms: median(&profiled),
+        rows_sum_ms,
+        plain_step_ms,
+        plain_pairs_per_s: (o.batch * o.seq_len) as f64 / (plain_step_ms * 1e-3),
+        rows,
+        trace: acc.trace,
+    })
+}
+
+impl TrainingProfile {
+    /// The Chrome trace-event JSON of the profiled steps.
+    pub fn trace_json(&self) -> Result<String> {
+        Ok(serde_json::to_string(&serde_json::json!({ "traceEvents": self.trace, "displayTimeUnit": "ms" }))?)
+    }
+
+    /// The table: the rows of at least `min_share` of the step, the rest summed per phase.
+    pub fn to_text(&self, min_share: f64) -> String {
+        let mut s = format!(
+            "training step of {} at batch {} x {} pairs on {} ({}; {} steps after a warm-up, {} dispatches a step)\n",
+            self.preset,
+            self.batch,
+            self.seq_len,
+            self.adapter,
+            self.clock.name(),
+            self.steps,
+            self.dispatches_per_step
+        );
+        s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10} {:>7}\n", "phase", "kernel / host part", "grid", "calls", "ms/step", "share");
+        let mut rest: BTreeMap<&str, (usize, f64)> = BTreeMap::new();
+        for r in &self.rows {
+            if r.share >= min_share {
+                s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}%\n", r.phase, r.name, r.grid, r.calls_per_step, r.ms_per_step, 100.0 * r.share);
+            } else {
+                let e = rest.entry(r.phase.as_str()).or_default();
+                e.0 += r.calls_per_step;
+                e.1 += r.ms_per_step;
+            }
+        }
+        for (phase, (calls, ms)) in rest {
+            s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}%\n", phase, format!("(other rows, each under {:.1} %)", 100.0 * min_share), "", calls, ms, 100.0 * ms / self.rows_sum_ms.max(1e-12));
+        }
+        let mut phases: BTreeMap<&str, f64> = BTreeMap::new();
+        for r in &self.rows {
+            *phases.entry(r.phase.as_str()).or_default() += r.ms_per_step;
+        }
+        s += "by phase:";
+        for (p, ms) in &phases {
+            s += &format!("  {p} {ms:.2} ms ({:.1} %)", 100.0 * ms / self.rows_sum_ms.max(1e-12));
+        }
+        s += &format!(
+            "\nrows sum {:.2} ms/step; profiled step {:.2} ms (mean; median {:.2}); the same step uninstrumented {:.2} ms (median, {:.1} frame pairs/s)\n",
+            self.rows_sum_ms, self.profiled_step_ms, self.profiled_step_median_ms, self.plain_step_ms, self.plain_pairs_per_s
+        );
+        s
+    }
+}

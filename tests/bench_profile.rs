@@ -1,0 +1,32 @@
+//! `uvo bench --profile` on the `micro` preset (lavapipe in CI): the rows
+//! add up to the profiled step, every dispatch of the step is in them, and
+//! the trace is Chrome trace-event JSON with the expected events.
+
+use uvo::bench::profile::{profile_training, ProfileOptions};
+use uvo::gpu::Gpu;
+
+#[test]
+fn profile_rows_add_up_and_the_trace_parses() {
+    let gpu = Gpu::shared().unwrap();
+    let p = profile_training(&gpu, &ProfileOptions { preset: "micro".into(), batch: 2, seq_len: 3, steps: 3 }).unwrap();
+    let mean_calls: usize = p.rows.iter().filter(|r| !r.grid.is_empty()).map(|r| r.calls_per_step).sum();
+    assert_eq!(mean_calls, p.dispatches_per_step, "every dispatch of the step is a row");
+    // The rows are the step's parts: their sum is the profiled step's mean (within 5 %).
+    let rel = (p.rows_sum_ms - p.profiled_step_ms).abs() / p.profiled_step_ms;
+    assert!(rel < 0.05, "rows sum {} ms vs profiled step {} ms", p.rows_sum_ms, p.profiled_step_ms);
+    assert!(p.rows.iter().all(|r| r.ms_per_step >= 0.0 && r.ms_per_step.is_finite()));
+    for phase in ["forward", "backward", "optimizer", "host", "loss"] {
+        assert!(p.rows.iter().any(|r| r.phase == phase), "no {phase} row");
+    }
+    assert!(p.plain_step_ms > 0.0 && p.plain_pairs_per_s > 0.0);
+    let text = p.to_text(0.01);
+    assert!(text.contains("rows sum") && text.contains("uninstrumented"), "{text}");
+
+    let trace: serde_json::Value = serde_json::from_str(&p.trace_json().unwrap()).unwrap();
+    let events = trace["traceEvents"].as_array().unwrap();
+    assert!(events.len() >= 3 * p.dispatches_per_step, "{} events", events.len());
+    assert!(events.iter().all(|e| e["ph"] == "X" && e["dur"].as_f64().unwrap() >= 0.0 && e["name"].is_string()));
+    assert!(events.iter().any(|e| e["name"] == "upload images"));
+    let ts: Vec<f64> = events.iter().map(|e| e["ts"].as_f64().unwrap()).collect();
+    assert!(ts.windows(2).all(|w| w[0] <= w[1]), "events in time order");
+}
