@@ -18,7 +18,10 @@ fn profile_rows_add_up_and_the_trace_parses() {
     for phase in ["forward", "backward", "optimizer", "host", "loss"] {
         assert!(p.rows.iter().any(|r| r.phase == phase), "no {phase} row");
     }
-    assert!(p.plain_step_ms > 0.0 && p.plain_pairs_per_s > 0.0);
+    assert!(p.plain_step_ms > 0.0 && p.plain_pairs_per_s > 0.0 && p.fma_ceiling_gflops > 0.0);
+    // Convolutions count their FLOPs: their rows have a rate, host rows none.
+    assert!(p.rows.iter().any(|r| r.name.starts_with("conv2d_fwd") && r.gflops > 0.0 && r.ceiling_ratio > 0.0));
+    assert!(p.rows.iter().filter(|r| r.phase == "host").all(|r| r.gflops == 0.0));
     let text = p.to_text(0.01);
     assert!(text.contains("rows sum") && text.contains("uninstrumented"), "{text}");
 

@@ -30,4 +30,6 @@ resume=(); [ -f "$run/last.safetensors" ] && resume=(--resume)
 curves=()
 [ -f runs/curve-a/metrics.jsonl ] && curves+=(--run "a: no batch norm, raw targets=runs/curve-a")
 [ -f runs/curve-b/metrics.jsonl ] && curves+=(--run "b: batch norm + standardised targets=runs/curve-b")
+# (c) counts the 32 000 pairs of its flow pretraining too.
+[ -f runs/uvo-small/metrics.jsonl ] && curves+=(--run "c: (b) + flow-pretrained encoder=runs/uvo-small+32000")
 "$UVO" curve "${curves[@]}" --out docs/learning

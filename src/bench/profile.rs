@@ -42,6 +42,10 @@ pub struct ProfileRow {
     pub ms_per_step: f64,
     /// Of the profiled step.
     pub share: f64,
+    /// Where the op counts its FLOPs (convolutions, GEMMs), else 0.
+    pub gflops: f64,
+    /// `gflops` over the adapter's FMA ceiling measured in the same run.
+    pub ceiling_ratio: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -61,6 +65,8 @@ pub struct TrainingProfile {
     /// Median wall time of the same step without instrumentation (as `uvo train` runs it).
     pub plain_step_ms: f64,
     pub plain_pairs_per_s: f64,
+    /// The FMA probe's GFLOP/s on this adapter, measured before the steps.
+    pub fma_ceiling_gflops: f64,
     pub rows: Vec<ProfileRow>,
     #[serde(skip)]
     pub trace: Vec<TraceEvent>,
@@ -142,7 +148,8 @@ fn synthetic_batch(cfg: &NetworkConfig, batch: usize, seq_len: usize) -> (Vec<f3
 }
 
 struct Accumulator {
-    rows: BTreeMap<(String, String, String), (usize, f64)>,
+    /// (calls, ms, flops) per (phase, name, grid).
+    rows: BTreeMap<(String, String, String), (usize, f64, f64)>,
     order: Vec<(String, String, String)>,
     trace: Vec<TraceEvent>,
     cursor_us: f64,
@@ -150,13 +157,18 @@ struct Accumulator {
 
 impl Accumulator {
     fn add(&mut self, phase: &str, name: &str, grid: String, ms: f64) {
+        self.add_op(phase, name, grid, ms, 0.0);
+    }
+
+    fn add_op(&mut self, phase: &str, name: &str, grid: String, ms: f64, flops: f64) {
         let key = (phase.to_string(), name.to_string(), grid);
         let e = self.rows.entry(key.clone()).or_insert_with(|| {
             self.order.push(key);
-            (0, 0.0)
+            (0, 0.0, 0.0)
         });
         e.0 += 1;
         e.1 += ms;
+        e.2 += flops;
         self.trace.push(TraceEvent { name: name.to_string(), cat: phase.to_string(), ph: "X", ts: self.cursor_us, dur: ms * 1e3, pid: 1, tid: 1 });
         self.cursor_us += ms * 1e3;
     }
@@ -164,7 +176,7 @@ impl Accumulator {
     fn kernels(&mut self, phase: &str, dispatches: &[Dispatch], ms: &[f64], wall: f64) {
         for (d, &t) in dispatches.iter().zip(ms) {
             let g = d.workgroups;
-            self.add(phase, d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t);
+            self.add_op(phase, d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t, d.flops);
         }
         let overhead = wall - ms.iter().sum::<f64>();
         self.add(phase, "submit + wait overhead (host and driver, beyond the kernels)", String::new(), overhead.max(0.0));
@@ -184,6 +196,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
     network.set_parameters(&Parameters::init(&cfg, 1)?)?;
     let loss = LossPlan::new(gpu, UvoLoss::new(LossConfig::new(LossKind::Uvo, 5.min(o.seq_len)), o.batch, o.seq_len)?)?;
     let (images, gt) = synthetic_batch(&cfg, o.batch, o.seq_len);
+    let ceiling = super::ceiling::measure(gpu, 5)?.gflops;
     let backward_len = network.executor().backward_dispatches().len();
     let optimizer_len = network.optimizer().context("optimizer attached")?.step_dispatches().len();
 
@@ -225,7 +238,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         let (ms, wall) = time_each(gpu, &update)?;
         for (i, (d, &t)) in update.iter().zip(&ms).enumerate() {
             let g = d.workgroups;
-            acc.add(phase_of(i), d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t);
+            acc.add_op(phase_of(i), d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t, d.flops);
         }
         acc.add("backward", "submit + wait overhead (host and driver, beyond the kernels)", String::new(), (wall - ms.iter().sum::<f64>()).max(0.0));
         let t = Instant::now();
@@ -239,8 +252,18 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         .order
         .iter()
         .map(|k| {
-            let (calls, ms) = acc.rows[k];
-            ProfileRow { phase: k.0.clone(), name: k.1.clone(), grid: k.2.clone(), calls_per_step: calls / o.steps, ms_per_step: ms / steps, share: ms / steps / mean_profiled }
+            let (calls, ms, flops) = acc.rows[k];
+            let gflops = if ms > 0.0 { flops / (ms * 1e-3) * 1e-9 } else { 0.0 };
+            ProfileRow {
+                phase: k.0.clone(),
+                name: k.1.clone(),
+                grid: k.2.clone(),
+                calls_per_step: calls / o.steps,
+                ms_per_step: ms / steps,
+                share: ms / steps / mean_profiled,
+                gflops,
+                ceiling_ratio: gflops / ceiling,
+            }
         })
         .collect();
     rows.sort_by(|a, b| b.ms_per_step.total_cmp(&a.ms_per_step));
@@ -259,6 +282,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         rows_sum_ms,
         plain_step_ms,
         plain_pairs_per_s: (o.batch * o.seq_len) as f64 / (plain_step_ms * 1e-3),
+        fma_ceiling_gflops: ceiling,
         rows,
         trace: acc.trace,
     })
@@ -282,11 +306,12 @@ impl TrainingProfile {
             self.steps,
             self.dispatches_per_step
         );
-        s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10} {:>7}\n", "phase", "kernel / host part", "grid", "calls", "ms/step", "share");
+        s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10} {:>7} {:>9} {:>8}\n", "phase", "kernel / host part", "grid", "calls", "ms/step", "share", "GFLOP/s", "ceiling");
         let mut rest: BTreeMap<&str, (usize, f64)> = BTreeMap::new();
         for r in &self.rows {
             if r.share >= min_share {
-                s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}%\n", r.phase, r.name, r.grid, r.calls_per_step, r.ms_per_step, 100.0 * r.share);
+                let (gf, ratio) = if r.gflops > 0.0 { (format!("{:.2}", r.gflops), format!("{:.1}%", 100.0 * r.ceiling_ratio)) } else { (String::new(), String::new()) };
+                s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}% {:>9} {:>8}\n", r.phase, r.name, r.grid, r.calls_per_step, r.ms_per_step, 100.0 * r.share, gf, ratio);
             } else {
                 let e = rest.entry(r.phase.as_str()).or_default();
                 e.0 += r.calls_per_step;
@@ -305,8 +330,8 @@ impl TrainingProfile {
             s += &format!("  {p} {ms:.2} ms ({:.1} %)", 100.0 * ms / self.rows_sum_ms.max(1e-12));
         }
         s += &format!(
-            "\nrows sum {:.2} ms/step; profiled step {:.2} ms (mean; median {:.2}); the same step uninstrumented {:.2} ms (median, {:.1} frame pairs/s)\n",
-            self.rows_sum_ms, self.profiled_step_ms, self.profiled_step_median_ms, self.plain_step_ms, self.plain_pairs_per_s
+            "\nrows sum {:.2} ms/step; profiled step {:.2} ms (mean; median {:.2}); the same step uninstrumented {:.2} ms (median, {:.1} frame pairs/s); FMA ceiling {:.1} GFLOP/s\n",
+            self.rows_sum_ms, self.profiled_step_ms, self.profiled_step_median_ms, self.plain_step_ms, self.plain_pairs_per_s, self.fma_ceiling_gflops
         );
         s
     }

@@ -39,6 +39,16 @@ pub struct Dispatch {
     pub pipeline: wgpu::ComputePipeline,
     pub bind_group: wgpu::BindGroup,
     pub workgroups: [u32; 3],
+    /// Floating-point operations of the dispatch where its op counts them
+    /// (convolutions, GEMMs; 0 elsewhere), for the profile's GFLOP/s.
+    pub flops: f64,
+}
+
+impl Dispatch {
+    pub fn with_flops(mut self, flops: f64) -> Self {
+        self.flops = flops;
+        self
+    }
 }
 
 /// Maximum number of storage buffers per kernel.
@@ -85,7 +95,7 @@ impl Gpu {
             layout: &layout,
             entries: &entries,
         });
-        Ok(Dispatch { label: spec.entry, pipeline, bind_group, workgroups })
+        Ok(Dispatch { label: spec.entry, pipeline, bind_group, workgroups, flops: 0.0 })
     }
 
     /// Encodes `dispatches` in order into one compute pass and submits once.

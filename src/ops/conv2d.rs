@@ -413,7 +413,7 @@ pub fn forward_with_loads(
     } else {
         t.spec(gpu, "conv2d_fwd", FWD_WGSL, "conv2d_fwd")?
     };
-    let conv = gpu.dispatch(&spec, &words, &[&xp.buffer, &wp.buffer, b, y], g)?;
+    let conv = gpu.dispatch(&spec, &words, &[&xp.buffer, &wp.buffer, b, y], g)?.with_flops(s.flops_forward());
     Ok(vec![xp.dispatch, wp.dispatch, conv])
 }
 
@@ -452,7 +452,7 @@ pub fn backward_data_with_loads(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buf
     } else {
         t.spec(gpu, "conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data")?
     };
-    let conv = gpu.dispatch(&spec, &words, &[&dzp.buffer, &wp.buffer, dx], g)?;
+    let conv = gpu.dispatch(&spec, &words, &[&dzp.buffer, &wp.buffer, dx], g)?.with_flops(s.flops_forward());
     Ok(vec![dzp.dispatch, wp.dispatch, conv])
 }
 
@@ -503,11 +503,11 @@ pub fn backward_weight_with(
     let mut out = vec![xp.dispatch, dzp.dispatch];
     let (xq, dzq) = (&xp.buffer, &dzp.buffer);
     if splits == 1 {
-        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, dw], g)?);
+        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, dw], g)?.with_flops(s.flops_forward()));
     } else {
         let len = s.weight_len();
         let partials = gpu.storage_buffer("uvo.conv2d.split_k", (splits * len * 4) as u64);
-        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, &partials], g)?);
+        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, &partials], g)?.with_flops(s.flops_forward()));
         let rspec = KernelSpec::new("conv2d_bwd_weight_reduce", BWD_WEIGHT_REDUCE_WGSL, "conv2d_bwd_weight_reduce")
             .with("WG", t.wg as f64);
         let rg = grid(gpu, len.div_ceil(t.wg as usize), 1)?;

@@ -115,7 +115,7 @@ pub fn gemm_at(gpu: &Gpu, s: &GemmShape, off: GemmOffsets, a: &wgpu::Buffer, b: 
             .with("WG_Y", WG_Y as f64);
         let gx = s.n.div_ceil(BLOCK_VEC4).div_ceil(WG_X as usize) as u32;
         let gy = s.m.div_ceil(BLOCK_VEC4).div_ceil(WG_Y as usize) as u32;
-        return gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1]);
+        return Ok(gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?.with_flops(s.flops()));
     }
     let params = [dims[0], dims[1], dims[2], 0, word(off.a, "gemm A offset")?, word(off.b, "gemm B offset")?, c_off, 0];
     let spec = KernelSpec::new("gemm", SHADER, "gemm")
@@ -127,5 +127,5 @@ pub fn gemm_at(gpu: &Gpu, s: &GemmShape, off: GemmOffsets, a: &wgpu::Buffer, b: 
         .with("WG_Y", WG_Y as f64);
     let gx = s.n.div_ceil(TN).div_ceil(WG_X as usize) as u32;
     let gy = s.m.div_ceil(TM).div_ceil(WG_Y as usize) as u32;
-    gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])
+    Ok(gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?.with_flops(s.flops()))
 }
