@@ -87,6 +87,12 @@ fn train_args<'a>(data: &'a str, out: &'a str, steps: &'a str) -> Vec<&'a str> {
     ]
 }
 
+/// The last step line of a run's metrics log (0 without one).
+fn last_logged_step(run: &Path) -> u64 {
+    let Ok(text) = std::fs::read_to_string(run.join("metrics.jsonl")) else { return 0 };
+    text.lines().rev().find_map(|l| serde_json::from_str::<serde_json::Value>(l).ok().and_then(|v| v["step"].as_u64())).unwrap_or(0)
+}
+
 fn tensors(path: &Path) -> BTreeMap<String, uvo::model::tensor_file::StoredTensor> {
     TensorFile::read(path).unwrap().tensors
 }
@@ -95,12 +101,12 @@ fn tensors(path: &Path) -> BTreeMap<String, uvo::model::tensor_file::StoredTenso
 fn kill_9_during_training_never_leaves_an_unresumable_run() {
     let dir = temp_dir("faults-train");
     micro_world(&dir.join("w"), 1, 24, 3);
-    let start = Instant::now();
     let reference = uvo(&dir, &train_args("w", "ref", "150"));
     assert!(reference.status.success(), "{}", text(&reference));
-    // Kills land anywhere in a run's life, start-up included.
-    let lifetime = start.elapsed().as_millis() as u64;
 
+    // Kill moments: every third one in the start-up (a random delay from the
+    // spawn), the others a few steps into training plus a random delay, so
+    // that a loaded machine moves them in time but not out of the run.
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
     let (mut kills, mut resumes) = (0, 0);
     for attempt in 0..40 {
@@ -110,16 +116,27 @@ fn kill_9_during_training_never_leaves_an_unresumable_run() {
             args.push("--resume");
             resumes += 1;
         }
+        let before = last_logged_step(&dir.join("run"));
+        let target = before + rng.random_range(1..12);
+        let delay = Duration::from_millis(rng.random_range(0..400));
+        let in_start_up = attempt % 3 == 0;
         let mut child = Command::new(UVO).current_dir(&dir).args(&args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
-        let wait = Duration::from_millis(rng.random_range(lifetime / 8..lifetime.max(8) / 2));
         let start = Instant::now();
         let mut finished = None;
-        while start.elapsed() < wait {
+        let mut reached: Option<Instant> = None;
+        loop {
             if let Some(status) = child.try_wait().unwrap() {
                 finished = Some(status);
                 break;
             }
-            std::thread::sleep(Duration::from_millis(10));
+            if reached.is_none() && (in_start_up || last_logged_step(&dir.join("run")) >= target) {
+                reached = Some(Instant::now());
+            }
+            if reached.is_some_and(|t| t.elapsed() >= delay) {
+                break;
+            }
+            assert!(start.elapsed() < Duration::from_secs(300), "attempt {attempt}: no progress in 300 s");
+            std::thread::sleep(Duration::from_millis(5));
         }
         match finished {
             Some(status) => {
@@ -146,7 +163,7 @@ fn kill_9_during_training_never_leaves_an_unresumable_run() {
             break;
         }
     }
-    assert!(kills >= 4, "only {kills} kills landed");
+    assert_eq!(kills, 8, "the run finished before 8 kills");
     let (a, b) = (tensors(&dir.join("ref/last.safetensors")), tensors(&dir.join("run/last.safetensors")));
     assert_eq!(a.len(), b.len());
     for (name, t) in &a {

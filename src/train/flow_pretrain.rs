@@ -210,12 +210,9 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
     let last = last_path(&run);
     let fingerprint = run_folder::data_fingerprint(&opts.data, &opts.train);
     let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
-        let (file, state) = run_folder::read_last(&run, |f| Ok(flow_checkpoint_from_file(f, &last, &cfg)?.optimizer.map_or(0, |o| o.step)))?;
+        let (file, state) = run_folder::read_last(&run)?;
         let ck = flow_checkpoint_from_file(&file, &last, &cfg).context("--resume")?;
         run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
-        if ck.optimizer.is_none() {
-            bail!("--resume: {} has no optimizer state", last.display());
-        }
         Some((ck, state))
     } else {
         if last.exists() {
@@ -247,17 +244,17 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         }
     };
     if resumed.is_none() {
-        let config = json!({
+        let mut config = json!({
             "options": decisive(opts),
             "network": cfg,
             "decoder_deconv_widths": crate::model::flow_decoder::deconv_widths(&cfg),
             "optimizer": settings,
             "train_pairs": train.pairs.len(),
-            "data_fingerprint": fingerprint,
             "git_revision": git_revision(),
             "adapter": { "name": gpu.info.name, "backend": format!("{:?}", gpu.info.backend), "driver": gpu.info.driver },
             "uvo_version": env!("CARGO_PKG_VERSION"),
         });
+        config[run_folder::DATA_FINGERPRINT_KEY] = json!(fingerprint);
         crate::lie::pose_file::write_atomic(&run.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
     }
     let mut log = MetricsLog::open(&run.join("metrics.jsonl"), resumed.as_ref().map(|(_, s)| s.step))?;

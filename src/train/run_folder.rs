@@ -8,6 +8,7 @@
 //! compared as what they name, not as strings.
 
 use super::state::TrainState;
+use crate::model::checkpoint::{read_counter, OPTIM_STEP};
 use crate::model::tensor_file::TensorFile;
 use anyhow::{bail, Context, Result};
 use serde_json::Value;
@@ -36,13 +37,16 @@ pub fn write_last(run: &Path, mut file: TensorFile, state: &TrainState) -> Resul
 
 /// `last.safetensors` and its run state (from its metadata, or for older
 /// runs from `last.json`, which must then agree with it on the step count).
-pub fn read_last(run: &Path, optimizer_step: impl Fn(&TensorFile) -> Result<u64>) -> Result<(TensorFile, TrainState)> {
+pub fn read_last(run: &Path) -> Result<(TensorFile, TrainState)> {
     let last = last_checkpoint_path(run);
     if !last.exists() {
         bail!("--resume: {} does not exist (nothing to resume in {})", last.display(), run.display());
     }
     let file = TensorFile::read(&last).context("--resume")?;
-    let step = optimizer_step(&file).with_context(|| format!("--resume: {}", last.display()))?;
+    if !file.tensors.contains_key(OPTIM_STEP) {
+        bail!("--resume: {} has no optimizer state", last.display());
+    }
+    let step = read_counter(&file, OPTIM_STEP, &last).context("--resume")?;
     let state = match file.metadata.get(TRAIN_STATE_KEY) {
         Some(json) => serde_json::from_str::<TrainState>(json).with_context(|| format!("--resume: {}: metadata {TRAIN_STATE_KEY} is not a training state", last.display()))?,
         None => {

@@ -93,7 +93,7 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
 
     // Resume state first: a wrong checkpoint fails before any data is read.
     let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
-        let (file, state) = run_folder::read_last(&run, |f| Ok(Checkpoint::from_file(f, &last_path)?.optimizer.map_or(0, |o| o.step)))?;
+        let (file, state) = run_folder::read_last(&run)?;
         let ck = Checkpoint::from_file(&file, &last_path)?;
         if ck.params.config != cfg {
             bail!(
@@ -113,9 +113,6 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             );
         }
         run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
-        if ck.optimizer.is_none() {
-            bail!("--resume: {} has no optimizer state", last_path.display());
-        }
         Some((ck, state))
     } else {
         if last_path.exists() {
@@ -184,17 +181,17 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     };
 
     if resumed.is_none() {
-        let config = json!({
+        let mut config = json!({
             "options": decisive(opts),
             "network": cfg,
             "optimizer": settings,
             "total_steps": total,
             "frames_per_step": opts.batch * opts.seq_len,
-            "data_fingerprint": fingerprint,
             "git_revision": git_revision(),
             "adapter": { "name": gpu.info.name, "backend": format!("{:?}", gpu.info.backend), "driver": gpu.info.driver, "driver_info": gpu.info.driver_info },
             "uvo_version": env!("CARGO_PKG_VERSION"),
         });
+        config[run_folder::DATA_FINGERPRINT_KEY] = json!(fingerprint);
         crate::lie::pose_file::write_atomic(&run.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
     }
     let mut log = MetricsLog::open(&run.join("metrics.jsonl"), resumed.as_ref().map(|(_, s)| s.step))?;
