@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The learning-curve runs (a) and (b) of docs/LEARNING.md, resumable: each call
 # trains run A_OR_B for at most SECONDS (default 540) and carries on where the
-# last call stopped; then redraws docs/learning/ with `uvo curve`. Run (c) is
-# the bundled model's own run (tools/train-bundled-model.sh).
+# last call stopped; then redraws docs/learning/ with `uvo curve` (with (c) and
+# (d) where their runs exist). Run (c) is the bundled model's own run
+# (tools/train-bundled-model.sh); (d) is (c) with `--loss nll`, the command in
+# docs/LEARNING.md.
 #
 #   tools/learning-curve.sh a|b [SECONDS]
 set -euo pipefail
@@ -32,4 +34,5 @@ curves=()
 [ -f runs/curve-b/metrics.jsonl ] && curves+=(--run "b: batch norm + standardised targets=runs/curve-b")
 # (c) counts the 32 000 pairs of its flow pretraining too.
 [ -f runs/uvo-small/metrics.jsonl ] && curves+=(--run "c: (b) + flow-pretrained encoder=runs/uvo-small+32000")
+[ -f runs/curve-d/metrics.jsonl ] && curves+=(--run "d: (c) with --loss nll=runs/curve-d+32000")
 "$UVO" curve "${curves[@]}" --out docs/learning
