@@ -357,6 +357,7 @@ fn bad_inputs_are_refused_by_name_and_change_nothing() {
         (train(&["--jitter=-1"]), 1, vec!["--jitter"]),
         (train(&["--lr", "-1"]), 1, vec!["--lr must be positive"]),
         (train(&["--steps", "0"]), 1, vec!["--steps"]),
+        (train(&["--batch", "4000", "--seq-len", "20"]), 1, vec!["images", "--batch", "over this adapter's limit"]),
         (train(&["--train", "07"]), 1, vec!["--train", "\"07\""]),
         (s(&["train", "--data", "w", "--train", "00", "--preset", "micro", "--steps", "3", "--out", "run"]), 1, vec!["run", "--resume"]),
         (s(&["train", "--data", "w", "--train", "00", "--preset", "micro", "--steps", "3", "--lr", "0.1", "--out", "run", "--resume"]), 1, vec!["lr"]),

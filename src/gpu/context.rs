@@ -72,6 +72,22 @@ impl Gpu {
         Ok(())
     }
 
+    /// The most bytes one storage buffer may hold here (the buffer and the
+    /// storage-binding limits): every buffer is bound whole.
+    pub fn max_buffer_bytes(&self) -> u64 {
+        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+    }
+
+    /// Refuses a buffer of `bytes` over [`Self::max_buffer_bytes`], naming
+    /// `what`, before it is made (wgpu would stop the process instead).
+    pub fn check_buffer_bytes(&self, bytes: u64, what: &str) -> anyhow::Result<()> {
+        let limit = self.max_buffer_bytes();
+        if bytes > limit {
+            anyhow::bail!("{what} needs {bytes} bytes in one buffer, over this adapter's limit of {limit} bytes");
+        }
+        Ok(())
+    }
+
     pub fn storage_buffer(&self, label: &str, size_bytes: u64) -> wgpu::Buffer {
         super::allocated::note(size_bytes.max(4));
         self.device.create_buffer(&wgpu::BufferDescriptor {

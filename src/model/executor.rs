@@ -42,6 +42,7 @@ impl Executor {
     /// backward from gradients written into the seeds' gradient buffers
     /// (seeds must not feed other nodes).
     pub fn new(gpu: &Gpu, graph: &Graph, seeds: &[TensorId]) -> Result<Self> {
+        check_sizes(gpu, graph)?;
         let mut internal = Vec::new();
         let mut values = HashMap::new();
         for t in all_tensors(graph) {
@@ -157,4 +158,24 @@ impl Executor {
     pub fn backward_dispatches(&self) -> &[Dispatch] {
         &self.backward
     }
+}
+
+/// Every tensor the executor will make (values, their gradients, saved and
+/// scratch tensors) fits one buffer of this adapter: checked before any is
+/// made, so that a batch too large is an error naming the tensor, not a
+/// stop inside wgpu.
+fn check_sizes(gpu: &Gpu, graph: &Graph) -> Result<()> {
+    let bytes = |shape: &[usize]| 4 * shape.iter().product::<usize>() as u64;
+    let hint = "use a smaller --batch or --seq-len";
+    for t in all_tensors(graph) {
+        let info = graph.info(t);
+        gpu.check_buffer_bytes(bytes(&info.shape), &format!("tensor {} {:?} ({hint})", info.name, info.shape))?;
+    }
+    for node in graph.nodes() {
+        let shapes: Vec<Vec<usize>> = node.inputs.iter().map(|t| graph.shape(*t).to_vec()).collect();
+        for s in node.op.saved_shapes(&shapes).iter().chain(&node.op.forward_scratch_shapes(&shapes)) {
+            gpu.check_buffer_bytes(bytes(s), &format!("a {} buffer {s:?} ({hint})", node.op.name()))?;
+        }
+    }
+    Ok(())
 }

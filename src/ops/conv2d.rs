@@ -275,6 +275,7 @@ fn pack_activation(
     let (hp, wp, c4) = (h + 2 * pad_h, w + 2 * pad_w, quads(channels));
     let total = batch * hp * wp * c4;
     ensure!(total < (u32::MAX / 16) as usize, "conv2d: packed activation of {total} quads too large");
+    gpu.check_buffer_bytes((total * 16) as u64, &format!("conv2d: the packed activation [{batch}, {hp}, {wp}, {c4} quads]"))?;
     let buffer = gpu.storage_buffer("uvo.conv2d.packed_activation", (total * 16) as u64);
     let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
     let words = [batch, channels, h, w, pad_h, pad_w, hp, wp, c4, total, g[0] as usize].map(|v| v as u32);
@@ -289,6 +290,7 @@ fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<Pac
     let (rows, cols) = if swap { (s.out_channels, s.in_channels) } else { (s.in_channels, s.out_channels) };
     let (rows_p, c4) = (4 * quads(rows), quads(cols));
     let total = s.kernel_h * s.kernel_w * rows_p * c4;
+    gpu.check_buffer_bytes((total * 16) as u64, "conv2d: the packed weights")?;
     let buffer = gpu.storage_buffer("uvo.conv2d.packed_weight", (total * 16) as u64);
     let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
     let words = [s.out_channels, s.in_channels, s.kernel_h, s.kernel_w, rows_p, c4, swap as usize, 0, 0, total, g[0] as usize]
@@ -506,6 +508,7 @@ pub fn backward_weight_with(
         out.push(gpu.dispatch(&spec, &words, &[xq, dzq, dw], g)?.with_flops(s.flops_forward()));
     } else {
         let len = s.weight_len();
+        gpu.check_buffer_bytes((splits * len * 4) as u64, "conv2d: the split-K partial weight gradients")?;
         let partials = gpu.storage_buffer("uvo.conv2d.split_k", (splits * len * 4) as u64);
         out.push(gpu.dispatch(&spec, &words, &[xq, dzq, &partials], g)?.with_flops(s.flops_forward()));
         let rspec = KernelSpec::new("conv2d_bwd_weight_reduce", BWD_WEIGHT_REDUCE_WGSL, "conv2d_bwd_weight_reduce")
