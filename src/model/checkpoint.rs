@@ -89,23 +89,9 @@ impl Checkpoint {
         let json = f.metadata.get(CONFIG_KEY).with_context(|| format!("{file}: no {CONFIG_KEY:?} in the metadata: not a uvo checkpoint"))?;
         let config = NetworkConfig::from_json_str(json).with_context(|| format!("{file}: metadata {CONFIG_KEY}"))?;
         let specs = param_specs(&config);
-        let mut tensors = Vec::with_capacity(specs.len());
-        for s in &specs {
-            let t = f.f32(&s.name, path)?;
-            if t.shape != s.shape {
-                bail!("{file}: tensor {} has shape {:?} but its config needs {:?}", s.name, t.shape, s.shape);
-            }
-            tensors.push(t.clone());
-        }
+        let tensors = specs.iter().map(|s| f.f32_shaped(&s.name, &s.shape, path, "its config").cloned()).collect::<Result<Vec<_>>>()?;
         let names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
-        let mut buffers = Vec::new();
-        for s in buffer_specs(&config) {
-            let t = f.f32(&s.name, path)?;
-            if t.shape != s.shape {
-                bail!("{file}: buffer {} has shape {:?} but its config needs {:?}", s.name, t.shape, s.shape);
-            }
-            buffers.push(t.clone());
-        }
+        let buffers = buffer_specs(&config).iter().map(|s| f.f32_shaped(&s.name, &s.shape, path, "its config").cloned()).collect::<Result<Vec<_>>>()?;
         let buffer_names: Vec<String> = buffer_specs(&config).into_iter().map(|s| s.name).collect();
         let counters = batches_tracked_names(&config);
         let mut batches_tracked = None;

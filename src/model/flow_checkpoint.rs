@@ -49,24 +49,10 @@ pub fn flow_checkpoint_from_file(f: &TensorFile, path: &Path, cfg: &NetworkConfi
         bail!("{file} was written for another network config ({}x{}, conv widths {:?}) than this run's ({}x{}, {:?})", stored.image_width, stored.image_height, stored.conv_widths, cfg.image_width, cfg.image_height, cfg.conv_widths);
     }
     let specs = flow_param_specs(cfg);
-    let mut tensors = Vec::with_capacity(specs.len());
-    for s in &specs {
-        let t = f.f32(&s.name, path)?;
-        if t.shape != s.shape {
-            bail!("{file}: tensor {} has shape {:?}, the flow network needs {:?}", s.name, t.shape, s.shape);
-        }
-        tensors.push(t.clone());
-    }
+    let tensors = specs.iter().map(|s| f.f32_shaped(&s.name, &s.shape, path, "the flow network").cloned()).collect::<Result<Vec<_>>>()?;
     let names: Vec<String> = specs.into_iter().map(|s| s.name).collect();
-    let mut buffers = Vec::new();
     let buffer_specs = flow_buffer_specs(cfg);
-    for s in &buffer_specs {
-        let t = f.f32(&s.name, path)?;
-        if t.shape != s.shape {
-            bail!("{file}: buffer {} has shape {:?}, the flow network needs {:?}", s.name, t.shape, s.shape);
-        }
-        buffers.push(t.clone());
-    }
+    let buffers = buffer_specs.iter().map(|s| f.f32_shaped(&s.name, &s.shape, path, "the flow network").cloned()).collect::<Result<Vec<_>>>()?;
     let buffer_names: Vec<String> = buffer_specs.into_iter().map(|s| s.name).collect();
     let counters = batches_tracked_names(cfg);
     let mut batches_tracked = 0;

@@ -36,6 +36,15 @@ impl TensorFile {
         }
     }
 
+    /// The f32 tensor `name`, which must have `shape` (`needed_by` names what needs it in errors).
+    pub fn f32_shaped(&self, name: &str, shape: &[usize], file: &Path, needed_by: &str) -> Result<&HostTensor> {
+        let t = self.f32(name, file)?;
+        if t.shape != shape {
+            bail!("{}: tensor {name} has shape {:?} but {needed_by} needs {:?}", file.display(), t.shape, shape);
+        }
+        Ok(t)
+    }
+
     /// Refuses a float tensor holding NaN or Inf, naming it and the first bad
     /// element: weights like that would load and silently write NaN poses.
     pub fn check_finite(&self, file: &Path) -> Result<()> {
