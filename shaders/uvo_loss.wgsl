@@ -30,8 +30,11 @@ struct Params {
     n_terms: u32,
     slab_w: u32,
     row_threads: u32,
-    rotation_weight: f32,
-    _pad: u32,
+    _pad0: u32,
+    _pad1: u32,
+    // Per-axis weights of the squared losses (xyz used).
+    weight_rho: vec4<f32>,
+    weight_phi: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -66,11 +69,12 @@ fn load_gt(b: u32, i: u32) -> Pose {
 fn v6_exp(v: V6) -> V6 { return V6(exp(v.r), exp(v.p)); }
 fn v6_mul(a: V6, b: V6) -> V6 { return V6(a.r * b.r, a.p * b.p); }
 
-// Value and gradient of |e_rho|^2 + k |e_phi|^2.
+// Value and gradient of sum_i w_i e_i^2.
 struct Square { value: f32, grad: V6 }
 fn weighted_square(e: V6) -> Square {
-    let k = params.rotation_weight;
-    return Square(dot(e.r, e.r) + k * dot(e.p, e.p), V6(2.0 * e.r, 2.0 * k * e.p));
+    let wr = params.weight_rho.xyz;
+    let wp = params.weight_phi.xyz;
+    return Square(dot(wr * e.r, e.r) + dot(wp * e.p, e.p), V6(2.0 * wr * e.r, 2.0 * wp * e.p));
 }
 
 fn write_slab(base: u32, j: u32, g_xi: V6, g_s: V6) {

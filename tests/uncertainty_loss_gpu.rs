@@ -87,6 +87,23 @@ fn gpu_loss_and_gradient_match_the_f64_reference() {
     }
 }
 
+/// Six different per-axis weights (spreads 0.01..0.35, weights 8..10 000)
+/// reach the kernel as they reach the reference. The random errors are of
+/// order 0.1 on every axis, so tiny spreads would only measure f32's
+/// rounding of `log`, not the weighting.
+#[test]
+fn gpu_standardised_squared_losses_match_the_f64_reference() {
+    let gpu = Gpu::shared().expect("a GPU adapter");
+    let std = [0.05, 0.04, 0.35, 0.01, 0.03, 0.02];
+    for (kind, seed) in [(LossKind::Mse, 41), (LossKind::MseComposed, 42)] {
+        let cfg = LossConfig::standardised(kind, 4, &std);
+        let (le, ge) = compare(&gpu, cfg, 3, 7, seed);
+        println!("{:>12} standardised: loss rel err {le:.2e}, grad max err / max|grad| {ge:.2e}", kind.name());
+        assert!(le < 1e-5, "{} standardised loss error {le:.3e}", kind.name());
+        assert!(ge < 1e-4, "{} standardised gradient error {ge:.3e}", kind.name());
+    }
+}
+
 #[test]
 fn gpu_counts_and_survives_non_pd_windows_like_the_reference() {
     let gpu = Gpu::shared().expect("a GPU adapter");

@@ -48,6 +48,39 @@ fn loss_gradient_matches_finite_differences_for_all_kinds() {
     }
 }
 
+/// Standardised weights: a step's term is the sum of its squared per-axis
+/// errors in units of the axis' spread (closed form), and the gradient
+/// matches finite differences, for the incremental and the composed loss.
+#[test]
+fn standardised_weights_measure_each_axis_in_its_own_spread() {
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let std = [0.004, 0.0041, 0.354, 0.0008, 0.0104, 0.0012];
+    let (out, gt) = random_batch(&mut rng, 1, 1);
+    let cfg = LossConfig::standardised(LossKind::Mse, 2, &std);
+    let e = Vector6::from_column_slice(&out[..6]) - se3::log(&losses::pose_from_row_major(&gt));
+    let want: f64 = (0..6).map(|i| (e[i] / std[i]).powi(2)).sum();
+    let got = losses::loss(&cfg, &out, &gt, 1, 1).loss;
+    assert!((got - want).abs() <= 1e-9 * want, "standardised mse {got} vs closed form {want}");
+    let deepvo: f64 = (0..6).map(|i| if i < 3 { e[i] * e[i] } else { 100.0 * e[i] * e[i] }).sum();
+    assert!((losses::loss(&LossConfig::new(LossKind::Mse, 2), &out, &gt, 1, 1).loss - deepvo).abs() <= 1e-12 * deepvo);
+
+    let (batch, steps) = (2, 5);
+    for kind in [LossKind::Mse, LossKind::MseComposed] {
+        let cfg = LossConfig::standardised(kind, 3, &std);
+        let (out, gt) = random_batch(&mut rng, batch, steps);
+        let res = losses::loss(&cfg, &out, &gt, batch, steps);
+        let scale = res.grad.iter().fold(0.0f64, |a, g| a.max(g.abs()));
+        let h = 1e-7;
+        for p in 0..out.len() {
+            let (mut plus, mut minus) = (out.clone(), out.clone());
+            plus[p] += h;
+            minus[p] -= h;
+            let fd = (losses::loss(&cfg, &plus, &gt, batch, steps).loss - losses::loss(&cfg, &minus, &gt, batch, steps).loss) / (2.0 * h);
+            assert!((fd - res.grad[p]).abs() / scale < 1e-6, "{} standardised param {p}: analytic {} vs fd {fd}", kind.name(), res.grad[p]);
+        }
+    }
+}
+
 #[test]
 fn compound_backward_matches_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(12);

@@ -23,6 +23,10 @@ pub struct TrainArgs {
     /// uvo, mse, nll or mse-composed.
     #[arg(long, default_value = "uvo")]
     pub loss: String,
+    /// Per-axis weights of the squared losses: deepvo (rotation x100) or
+    /// standardised (each axis by the inverse variance of the training targets).
+    #[arg(long, default_value = "deepvo")]
+    pub axis_weights: String,
     #[arg(long)]
     pub steps: Option<u64>,
     #[arg(long)]
@@ -41,6 +45,10 @@ pub struct TrainArgs {
     /// FlowNetS weights (safetensors) for the encoder.
     #[arg(long)]
     pub init_encoder: Option<PathBuf>,
+    /// A trained network (checkpoint or model) to start from, with a fresh
+    /// optimiser (fine-tuning, e.g. with another --loss).
+    #[arg(long)]
+    pub init_model: Option<PathBuf>,
     /// Run folder: config.json, metrics.jsonl, last/best checkpoints.
     #[arg(long)]
     pub out: PathBuf,
@@ -89,6 +97,7 @@ impl TrainArgs {
         let mut o = TrainOptions::new(&self.data, parse_list(&self.train), parse_list(&self.val), &self.out);
         o.preset = self.preset.clone();
         o.loss = self.loss.clone();
+        o.axis_weights = self.axis_weights.clone();
         o.steps = self.steps;
         o.epochs = self.epochs;
         o.batch = self.batch;
@@ -97,6 +106,7 @@ impl TrainArgs {
         o.lr = self.lr;
         o.seed = self.seed;
         o.init_encoder = self.init_encoder.clone();
+        o.init_model = self.init_model.clone();
         o.resume = self.resume;
         o.checkpoint_every = self.checkpoint_every;
         o.validate_every = self.validate_every;

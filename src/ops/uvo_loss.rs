@@ -55,8 +55,8 @@ impl UvoLoss {
         if cfg.kind.composes() && !(2..=MAX_WINDOW).contains(&cfg.window) {
             bail!("loss {}: window {} must be in 2..={MAX_WINDOW}", cfg.kind.name(), cfg.window);
         }
-        if !(cfg.rotation_weight.is_finite() && cfg.composed_weight.is_finite()) {
-            bail!("loss {}: weights must be finite", cfg.kind.name());
+        if !(cfg.axis_weights.iter().all(|w| w.is_finite() && *w >= 0.0) && cfg.composed_weight.is_finite()) {
+            bail!("loss {}: weights must be finite and not negative", cfg.kind.name());
         }
         let wins = if cfg.kind.composes() { windows(steps, cfg.window).len() } else { 0 };
         let window = if cfg.kind.composes() { cfg.window.min(steps) } else { 1 };
@@ -119,9 +119,11 @@ impl UvoLoss {
             word(self.n_terms, "terms")?,
             word(self.window, "slab width")?,
             row,
-            (self.cfg.rotation_weight as f32).to_bits(),
+            0,
             0,
         ];
+        let w = self.cfg.axis_weights.map(|v| (v as f32).to_bits());
+        let p: Vec<u32> = p.into_iter().chain(w[..3].iter().copied()).chain([0]).chain(w[3..].iter().copied()).chain([0]).collect();
         let terms = gpu.dispatch(&spec, &p, &[outputs, gt, values, flags, slab], grid)?;
         let spec = KernelSpec::new("uvo_loss_scalars", SCALARS_SHADER, "reduce_scalars");
         let p = [

@@ -10,6 +10,9 @@ use crate::lie::compound::{compound, Order};
 use crate::lie::{se3, Pose};
 use nalgebra::{Matrix4, Matrix6, Vector6};
 
+/// The spec's weight k of the rotation part of the DeepVO squared loss.
+pub const DEEPVO_ROTATION_WEIGHT: f64 = 100.0;
+
 /// Which loss.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LossKind {
@@ -66,15 +69,26 @@ pub struct LossConfig {
     pub kind: LossKind,
     /// Longest composed window W (windows of length 2..=W).
     pub window: usize,
-    /// Weight k of the rotation part of the squared losses (spec: 100).
-    pub rotation_weight: f64,
+    /// Per-axis weights `[rho (3), phi (3)]` of the squared losses: the
+    /// spec's DeepVO weighting `[1, 1, 1, k, k, k]` with k = 100
+    /// ([`LossConfig::new`]), or the inverse variances of the training
+    /// targets ([`LossConfig::standardised`]).
+    pub axis_weights: [f64; 6],
     /// Weight lambda of the composed part of `mse-composed` (spec: 1).
     pub composed_weight: f64,
 }
 
 impl LossConfig {
     pub fn new(kind: LossKind, window: usize) -> Self {
-        Self { kind, window, rotation_weight: 100.0, composed_weight: 1.0 }
+        let k = DEEPVO_ROTATION_WEIGHT;
+        Self { kind, window, axis_weights: [1.0, 1.0, 1.0, k, k, k], composed_weight: 1.0 }
+    }
+
+    /// The squared losses with every axis' error divided by the spread of
+    /// the training targets on that axis (`std`, per step), so that each axis
+    /// weighs alike: predicting the mean costs 6 per step.
+    pub fn standardised(kind: LossKind, window: usize, std: &[f64; 6]) -> Self {
+        Self { axis_weights: std.map(|s| 1.0 / (s * s)), ..Self::new(kind, window) }
     }
 }
 
@@ -130,15 +144,9 @@ pub struct Term {
     pub failed: bool,
 }
 
-fn weighted_square(e: &Vector6<f64>, k: f64) -> (f64, Vector6<f64>) {
-    let mut g = e * 2.0;
-    let mut v = 0.0;
-    for i in 0..6 {
-        let w = if i < 3 { 1.0 } else { k };
-        v += w * e[i] * e[i];
-        g[i] *= w;
-    }
-    (v, g)
+fn weighted_square(e: &Vector6<f64>, w: &[f64; 6]) -> (f64, Vector6<f64>) {
+    let v = (0..6).map(|i| w[i] * e[i] * e[i]).sum();
+    (v, Vector6::from_fn(|i, _| 2.0 * w[i] * e[i]))
 }
 
 fn pack(g_xi: &Vector6<f64>, g_s: &Vector6<f64>) -> [f64; 12] {
@@ -163,7 +171,7 @@ pub fn step_term(cfg: &LossConfig, step: &Step, gt: &Pose) -> Term {
         Term { value, grad: vec![pack(&g_xi, &g_s)], nonpd: false, failed: false }
     } else {
         let e = step.xi - se3::log(gt);
-        let (value, g_xi) = weighted_square(&e, cfg.rotation_weight);
+        let (value, g_xi) = weighted_square(&e, &cfg.axis_weights);
         Term { value, grad: vec![pack(&g_xi, &Vector6::zeros())], nonpd: false, failed: false }
     }
 }
@@ -217,7 +225,7 @@ pub fn window_term(cfg: &LossConfig, steps: &[Step], gts: &[Pose]) -> Term {
     } else {
         let log_t = se3::log(&t);
         let e = log_t - se3::log(&t_gt);
-        let (v, g_log) = weighted_square(&e, cfg.rotation_weight);
+        let (v, g_log) = weighted_square(&e, &cfg.axis_weights);
         value = v;
         g_t = se3::left_jacobian_inv(&log_t).transpose() * g_log;
         g_sigma = Matrix6::zeros();

@@ -15,7 +15,7 @@ use crate::infer::SequencePrediction;
 use crate::lie::compound::{compound, Order};
 use crate::lie::pose_file::relative_poses;
 use crate::lie::se3;
-use crate::reference::losses::{LossConfig, LossKind};
+use crate::reference::losses::DEEPVO_ROTATION_WEIGHT;
 use anyhow::Result;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -29,7 +29,7 @@ struct WindowTerms {
 }
 
 fn window_terms(seqs: &[LoadedSequence], preds: &[SequencePrediction], max: usize) -> WindowTerms {
-    let k = LossConfig::new(LossKind::MseComposed, max).rotation_weight;
+    let k = DEEPVO_ROTATION_WEIGHT;
     let (mut maha, mut nll, mut sq, mut count) = (vec![0.0; max], vec![0.0; max], vec![0.0; max], vec![0usize; max]);
     for (s, p) in seqs.iter().zip(preds) {
         let gt = relative_poses(&s.gt);

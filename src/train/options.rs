@@ -14,6 +14,12 @@ pub struct TrainOptions {
     pub preset: String,
     /// `uvo`, `mse`, `nll` or `mse-composed`.
     pub loss: String,
+    /// Per-axis weights of the squared losses (`mse`, `mse-composed`):
+    /// `deepvo` (the spec's, rotation x100) or `standardised` (every axis by
+    /// the inverse variance of the training targets). Left out of
+    /// `config.json` when `deepvo`, so runs from before the option resume.
+    #[serde(default = "deepvo_weights", skip_serializing_if = "is_deepvo_weights")]
+    pub axis_weights: String,
     pub steps: Option<u64>,
     pub epochs: Option<f64>,
     pub batch: usize,
@@ -22,6 +28,10 @@ pub struct TrainOptions {
     pub lr: f32,
     pub seed: u64,
     pub init_encoder: Option<PathBuf>,
+    /// A whole trained network (a `uvo train` checkpoint or model) to start
+    /// from, with a fresh optimiser: fine-tuning, e.g. with another loss.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_model: Option<PathBuf>,
     pub out: PathBuf,
     pub resume: bool,
     /// Write `last.safetensors` every this many steps (and at the end).
@@ -56,6 +66,7 @@ impl TrainOptions {
             val,
             preset: "tiny".into(),
             loss: "uvo".into(),
+            axis_weights: deepvo_weights(),
             steps: None,
             epochs: None,
             batch: 16,
@@ -64,6 +75,7 @@ impl TrainOptions {
             lr: 3e-4,
             seed: 0,
             init_encoder: None,
+            init_model: None,
             out: out.into(),
             resume: false,
             checkpoint_every: 100,
@@ -86,6 +98,16 @@ impl TrainOptions {
         LossKind::parse(&self.loss).ok_or_else(|| anyhow::anyhow!("--loss {:?}: expected uvo, mse, nll or mse-composed", self.loss))
     }
 
+    /// Whether the squared losses weigh each axis by the inverse variance of
+    /// the training targets (else the spec's DeepVO weights).
+    pub fn standardised_weights(&self) -> Result<bool> {
+        match self.axis_weights.as_str() {
+            "deepvo" => Ok(false),
+            "standardised" => Ok(true),
+            other => bail!("--axis-weights {other:?}: expected deepvo or standardised"),
+        }
+    }
+
     /// Total steps from `--steps` or `--epochs` (windows per epoch / batch).
     pub fn total_steps(&self, windows_per_epoch: usize) -> Result<u64> {
         match (self.steps, self.epochs) {
@@ -100,7 +122,13 @@ impl TrainOptions {
 
     /// Checks every option that needs no file or adapter (run before either is opened).
     pub fn validate(&self) -> Result<()> {
-        self.loss_kind()?;
+        let kind = self.loss_kind()?;
+        if self.standardised_weights()? && kind.is_nll() {
+            bail!("--axis-weights standardised weighs the squared losses (mse, mse-composed); --loss {} has none", kind.name());
+        }
+        if self.init_model.is_some() && self.init_encoder.is_some() {
+            bail!("give --init-model or --init-encoder, not both (a model already holds its encoder)");
+        }
         check_split(&self.train, &self.val)?;
         if self.batch == 0 || self.seq_len == 0 {
             bail!("--batch and --seq-len must be at least 1");
@@ -159,4 +187,12 @@ pub fn check_split(train: &[String], val: &[String]) -> Result<()> {
         bail!("--val: sequence {n:?} is also in --train; validation must be held out (choose other --val sequences)");
     }
     Ok(())
+}
+
+fn deepvo_weights() -> String {
+    "deepvo".into()
+}
+
+fn is_deepvo_weights(w: &String) -> bool {
+    w == "deepvo"
 }

@@ -65,9 +65,9 @@ pub fn read_last(run: &Path) -> Result<(TensorFile, TrainState)> {
 }
 
 /// Options that need not match on resume: where the run folder is (it may
-/// have moved), the initial encoder (its weights are in the checkpoint), the
+/// have moved), the initial encoder or model (their weights are in the checkpoint), the
 /// preset (the checkpoint's network config is compared itself).
-const NOT_COMPARED: [&str; 3] = ["out", "init_encoder", "preset"];
+const NOT_COMPARED: [&str; 4] = ["out", "init_encoder", "init_model", "preset"];
 
 /// A fingerprint of the training data: each sequence's name, image count and pose file.
 pub fn data_fingerprint(root: &Path, sequences: &[String]) -> String {

@@ -70,6 +70,28 @@ pub fn decisive(o: &TrainOptions) -> serde_json::Value {
     v
 }
 
+/// Refuses a checkpoint (`what` names the option it came from) of another
+/// network than the preset's.
+fn check_same_network(saved: &NetworkConfig, cfg: &NetworkConfig, preset: &str, path: &Path, what: &str) -> Result<()> {
+    if saved != cfg {
+        bail!(
+            "{what}: {} was written for another network config than --preset {preset} (checkpoint: {}x{} input, conv widths {:?}, LSTM {}x{}; preset: {}x{}, {:?}, {}x{})",
+            path.display(),
+            saved.image_width,
+            saved.image_height,
+            saved.conv_widths,
+            saved.lstm_hidden,
+            saved.lstm_layers,
+            cfg.image_width,
+            cfg.image_height,
+            cfg.conv_widths,
+            cfg.lstm_hidden,
+            cfg.lstm_layers
+        );
+    }
+    Ok(())
+}
+
 fn save_last(run: &Path, network: &Network, state: &TrainState) -> Result<Checkpoint> {
     let ck = network.checkpoint()?;
     run_folder::write_last(run, ck.to_file()?, state)?;
@@ -95,23 +117,7 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
         let (file, state) = run_folder::read_last(&run)?;
         let ck = Checkpoint::from_file(&file, &last_path)?;
-        if ck.params.config != cfg {
-            bail!(
-                "--resume: {} was written for another network config than --preset {} (checkpoint: {}x{} input, conv widths {:?}, LSTM {}x{}; preset: {}x{}, {:?}, {}x{})",
-                last_path.display(),
-                opts.preset,
-                ck.params.config.image_width,
-                ck.params.config.image_height,
-                ck.params.config.conv_widths,
-                ck.params.config.lstm_hidden,
-                ck.params.config.lstm_layers,
-                cfg.image_width,
-                cfg.image_height,
-                cfg.conv_widths,
-                cfg.lstm_hidden,
-                cfg.lstm_layers
-            );
-        }
+        check_same_network(&ck.params.config, &cfg, &opts.preset, &last_path, "--resume")?;
         run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
         Some((ck, state))
     } else {
@@ -119,6 +125,14 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             bail!("{} already holds a run ({}); pass --resume to continue it or choose another --out", run.display(), last_path.display());
         }
         None
+    };
+    let init_model = match (&resumed, &opts.init_model) {
+        (None, Some(path)) => {
+            let ck = Checkpoint::load(path).with_context(|| format!("--init-model {}", path.display()))?;
+            check_same_network(&ck.params.config, &cfg, &opts.preset, path, "--init-model")?;
+            Some(ck)
+        }
+        _ => None,
     };
     std::fs::create_dir_all(&run).with_context(|| format!("{}: cannot create the run folder", run.display()))?;
     crate::files::remove_stale_temporaries(&run);
@@ -144,12 +158,22 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
         ..OptimizerSettings::adam(opts.lr)
     };
     network.attach_optimizer(settings)?;
-    let loss = LossPlan::new(gpu, UvoLoss::new(LossConfig::new(kind, opts.window), opts.batch, opts.seq_len)?)?;
+    let loss_cfg = if opts.standardised_weights()? {
+        let (_, std) = target_statistics(&source, opts.reverse_probability, opts.mirror_probability).context("--train")?;
+        LossConfig::standardised(kind, opts.window, &std)
+    } else {
+        LossConfig::new(kind, opts.window)
+    };
+    let loss = LossPlan::new(gpu, UvoLoss::new(loss_cfg, opts.batch, opts.seq_len)?)?;
 
     let mut state = match &resumed {
         Some((ck, st)) => {
             network.load_checkpoint(ck)?;
             st.clone()
+        }
+        None if init_model.is_some() => {
+            network.set_parameters(&init_model.as_ref().expect("checked").params)?;
+            TrainState { step: 0, applied: 0, sampler_position: 0, skipped: 0, seed: opts.seed, best_score: None, best_step: None, seconds: 0.0 }
         }
         None => {
             let mut params = Parameters::init(&cfg, opts.seed)?;
@@ -185,6 +209,7 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             "options": decisive(opts),
             "network": cfg,
             "optimizer": settings,
+            "loss_axis_weights": loss_cfg.axis_weights,
             "total_steps": total,
             "frames_per_step": opts.batch * opts.seq_len,
             "git_revision": git_revision(),

@@ -1,0 +1,128 @@
+//! Training recipes beyond the spec's defaults: the squared loss with every
+//! axis standardised by the training targets' spread, and fine-tuning from a
+//! whole trained network (`--init-model`) with a fresh optimiser.
+
+mod train_support;
+
+use train_support::{micro_world, temp_dir};
+use uvo::gpu::Gpu;
+use uvo::model::{Checkpoint, NetworkConfig};
+use uvo::train::{train, TrainOptions};
+
+fn options(data: &std::path::Path, out: std::path::PathBuf, preset: &str) -> TrainOptions {
+    let mut o = TrainOptions::new(data, vec!["00".into(), "01".into()], vec![], out);
+    o.preset = preset.into();
+    o.steps = Some(3);
+    o.batch = 2;
+    o.seq_len = 4;
+    o.window = 3;
+    o.lr = 1e-3;
+    o.warmup_steps = 1;
+    o.checkpoint_every = 3;
+    o.seed = 5;
+    o
+}
+
+fn config_of(run: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap()
+}
+
+fn err_of(opts: &TrainOptions) -> String {
+    format!("{:#}", train(&Gpu::shared().unwrap(), opts).unwrap_err())
+}
+
+#[test]
+fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("train-standardised");
+    let data = root.join("data");
+    micro_world(&data, 2, 12, 3);
+    // A network with standardised targets stores the same spread it is trained against.
+    let cfg = NetworkConfig { standardised_targets: true, ..NetworkConfig::micro() };
+    let toml = root.join("micro-standardised.toml");
+    std::fs::write(&toml, cfg.to_toml_string()).unwrap();
+    let mut o = options(&data, root.join("run"), &toml.display().to_string());
+    o.loss = "mse".into();
+    o.axis_weights = "standardised".into();
+    let out = train(&gpu, &o).unwrap();
+    assert_eq!(out.applied, 3);
+    assert!(out.losses.iter().all(|(_, l)| l.is_finite() && *l > 0.0));
+
+    let weights: Vec<f64> = config_of(&root.join("run"))["loss_axis_weights"].as_array().unwrap().iter().map(|w| w.as_f64().unwrap()).collect();
+    let ck = Checkpoint::load(&root.join("run/last.safetensors")).unwrap();
+    let std = &ck.params.buffer("head.target_std").unwrap().data;
+    for i in 0..6 {
+        let want = 1.0 / (std[i] as f64 * std[i] as f64);
+        assert!((weights[i] - want).abs() <= 1e-5 * want, "axis {i}: weight {} vs 1/std^2 {want}", weights[i]);
+    }
+    // Forward translation spreads far more than the lateral one: the weights differ.
+    assert!(weights[0] > 10.0 * weights[2], "{weights:?}");
+
+    // The DeepVO default is left out of config.json, so older runs resume.
+    let mut d = options(&data, root.join("deepvo"), "micro");
+    d.loss = "mse".into();
+    train(&gpu, &d).unwrap();
+    let c = config_of(&root.join("deepvo"));
+    assert!(c["options"].get("axis_weights").is_none(), "{}", c["options"]);
+    assert_eq!(c["loss_axis_weights"], serde_json::json!([1.0, 1.0, 1.0, 100.0, 100.0, 100.0]));
+    // Resuming with other weights is refused by name.
+    let mut again = options(&data, root.join("deepvo"), "micro");
+    again.loss = "mse".into();
+    again.axis_weights = "standardised".into();
+    again.resume = true;
+    again.steps = Some(4);
+    let e = err_of(&again);
+    assert!(e.contains("axis_weights"), "{e}");
+}
+
+#[test]
+fn init_model_starts_from_the_model_with_a_fresh_optimiser() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("train-init-model");
+    let data = root.join("data");
+    micro_world(&data, 2, 12, 3);
+    train(&gpu, &options(&data, root.join("first"), "micro")).unwrap();
+    let first = Checkpoint::load(&root.join("first/last.safetensors")).unwrap();
+
+    // One step at a vanishing learning rate: the parameters are the model's.
+    let mut o = options(&data, root.join("tuned"), "micro");
+    o.init_model = Some(root.join("first/last.safetensors"));
+    o.loss = "nll".into();
+    o.steps = Some(1);
+    o.lr = 1e-12;
+    train(&gpu, &o).unwrap();
+    let tuned = Checkpoint::load(&root.join("tuned/last.safetensors")).unwrap();
+    assert_eq!(tuned.optimizer.as_ref().unwrap().step, 1, "a fresh optimiser");
+    let fresh = uvo::model::Parameters::init(&first.params.config, 5).unwrap();
+    let (mut from_model, mut from_init) = (0.0f32, 0.0f32);
+    for (name, t) in tuned.params.names.iter().zip(&tuned.params.tensors) {
+        let m = first.params.get(name).unwrap();
+        let i = fresh.get(name).unwrap();
+        for ((a, b), c) in t.data.iter().zip(&m.data).zip(&i.data) {
+            from_model = from_model.max((a - b).abs());
+            from_init = from_init.max((a - c).abs());
+        }
+    }
+    assert!(from_model < 1e-6, "tuned parameters moved {from_model} from the model");
+    assert!(from_init > 1e-3, "tuned parameters equal a fresh initialisation");
+
+    // Another network, or both initialisations at once: refused by name.
+    let wide = NetworkConfig { fc_width: NetworkConfig::micro().fc_width + 1, ..NetworkConfig::micro() };
+    let toml = root.join("wide.toml");
+    std::fs::write(&toml, wide.to_toml_string()).unwrap();
+    let mut o = options(&data, root.join("wide"), &toml.display().to_string());
+    o.init_model = Some(root.join("first/last.safetensors"));
+    let e = err_of(&o);
+    assert!(e.contains("--init-model") && e.contains("another network config"), "{e}");
+    assert!(!root.join("wide").exists(), "nothing written for a refused model");
+    let mut o = options(&data, root.join("both"), "micro");
+    o.init_model = Some(root.join("first/last.safetensors"));
+    o.init_encoder = Some(root.join("first/last.safetensors"));
+    assert!(err_of(&o).contains("not both"));
+    let mut o = options(&data, root.join("nll-weights"), "micro");
+    o.loss = "uvo".into();
+    o.axis_weights = "standardised".into();
+    assert!(err_of(&o).contains("--axis-weights"));
+    o.axis_weights = "flat".into();
+    assert!(err_of(&o).contains("expected deepvo or standardised"));
+}
