@@ -3,7 +3,8 @@
 figures (issue 9). Not a test dependency; needs torch (and numpy for torch).
 
     python3 tools/bench_pytorch.py [--presets tiny,paper] [--quick] [--threads 2]
-                                   [--no-kernels] [--no-steps] [--batch B --steps T --reps R]
+                                   [--no-kernels] [--no-steps] [--no-cuda | --no-cpu]
+                                   [--batch B --steps T --reps R]
 
 Prints one JSON object: per run (CPU with --threads threads; and, when CUDA is
 present, CUDA with TF32 off and with TF32 on) the `"kernels"` (conv2d forward,
@@ -341,13 +342,14 @@ def main():
     ap.add_argument("--no-kernels", action="store_true")
     ap.add_argument("--no-steps", action="store_true")
     ap.add_argument("--no-cuda", action="store_true", help="CPU only even when CUDA is present")
+    ap.add_argument("--no-cpu", action="store_true", help="CUDA only (a GPU machine's check: its CPU is not the comparison)")
     ap.add_argument("--batch", type=int)
     ap.add_argument("--steps", type=int)
     ap.add_argument("--reps", type=int)
     args = ap.parse_args()
     presets = [p.strip() for p in args.presets.split(",") if p.strip()]
     torch.set_num_threads(args.threads)
-    runs = [run(torch.device("cpu"), False, args, presets)]
+    runs = [] if args.no_cpu else [run(torch.device("cpu"), False, args, presets)]
     if torch.cuda.is_available() and not args.no_cuda:
         for tf32 in (False, True):
             runs.append(run(torch.device("cuda"), tf32, args, presets))

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # uvo, Burn (benches/burn-compare, built once in release) and PyTorch CPU on
-# the same shapes, one after the other in one run, then the README table.
+# the same shapes, one after the other in one run, then the README table,
+# with the CPU's own 256-bit FMA peak (tools/fma_probe.c, built with gcc and
+# run before and after the benchmarks; the best counts) as a second ceiling.
 #   tools/bench_side_by_side.sh OUTDIR [--quick] [--presets tiny,paper]
 # Needs: the uvo binary (UVO, default target/release/uvo: the kernels run in the
 # driver's JIT either way, but the host's share of a training step does not), the burn-compare binary (BURN_COMPARE, default
@@ -17,6 +19,14 @@ args=("$@")
 for ((i = 0; i < ${#args[@]}; i++)); do [[ ${args[i]} == --presets ]] && presets=${args[i+1]}; done
 loads=()
 load() { loads+=("$1 $(cut -d' ' -f1 /proc/loadavg)"); }
+fma=()
+if gcc -O2 -mavx2 -mfma -pthread tools/fma_probe.c -o "$out/fma_probe" 2>/dev/null; then
+  load fma-probe
+  "$out/fma_probe" "$(nproc)" > "$out/cpu_fma_before.json"
+  fma=(--cpu-fma "$out/cpu_fma.json")
+else
+  echo "no gcc with AVX2/FMA: the CPU FMA peak column is left out" >&2
+fi
 load uvo
 "${UVO:-target/release/uvo}" bench --json "$@" > "$out/uvo.json"
 if [[ -x $burn ]]; then
@@ -28,4 +38,11 @@ else
 fi
 load pytorch
 python3 tools/bench_pytorch.py --presets "$presets" "${quick[@]}" > "$out/pytorch.json"
-python3 tools/bench_table.py "$out/uvo.json" "$out/burn.json" "$out/pytorch.json" "${loads[@]}" | tee "$out/table.md"
+if [[ ${#fma[@]} -gt 0 ]]; then
+  load fma-probe
+  "$out/fma_probe" "$(nproc)" > "$out/cpu_fma_after.json"
+  # The better of the two probes: a busy moment only lowers a probe.
+  python3 -c 'import json,sys; r=[json.load(open(p)) for p in sys.argv[1:3]]; json.dump(max(r, key=lambda x: x["cpu_fma_gflops"] or 0), open(sys.argv[3], "w"))' \
+    "$out/cpu_fma_before.json" "$out/cpu_fma_after.json" "$out/cpu_fma.json"
+fi
+python3 tools/bench_table.py "$out/uvo.json" "$out/burn.json" "$out/pytorch.json" "${loads[@]}" "${fma[@]}" | tee "$out/table.md"
