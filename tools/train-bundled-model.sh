@@ -15,8 +15,13 @@
 #      ground-truth optical flow (another world: pretraining never sees the
 #      odometry validation sequences);
 #   3. flow pretraining of the encoder (FlowNetS decoder, multi-scale EPE);
-#   4. odometry training from the pretrained encoder (uvo loss);
-#   5. best.safetensors (by validation t_rel) copied to the bundled model.
+#   4. odometry training from the pretrained encoder with the squared loss,
+#      every axis standardised by the training targets' spread (run (e) of
+#      docs/LEARNING.md: the recipe whose curve leaves the baseline);
+#   5. the covariances: stage 4's best checkpoint fine-tuned with the uvo
+#      loss (`--init-model`, lower learning rate);
+#   6. stage 5's best.safetensors (by validation t_rel) copied to the bundled
+#      model.
 #
 # Environment: UVO (the binary, default target/release/uvo), DATA (default
 # data), RUNS (default runs).
@@ -30,9 +35,11 @@ LIMIT=${1:-540}
 WORLD=$DATA/uvo-train-world
 FLOW_WORLD=$DATA/uvo-flow-world
 FLOW_RUN=$RUNS/flow-small
-RUN=$RUNS/uvo-small
+MEAN_RUN=$RUNS/curve-e
+RUN=$RUNS/uvo-small-tune
 FLOW_STEPS=${FLOW_STEPS:-4000}
 STEPS=${STEPS:-1600}
+TUNE_STEPS=${TUNE_STEPS:-240}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
 
 start=$(date +%s)
@@ -59,19 +66,31 @@ if [ ! -f "$FLOW_RUN/encoder.safetensors" ] || [ "$(last_step "$FLOW_RUN")" != "
   [ "$(last_step "$FLOW_RUN")" = "$FLOW_STEPS" ] || { echo "train-bundled-model: flow pretraining at step $(last_step "$FLOW_RUN") of $FLOW_STEPS"; exit 0; }
 fi
 
+TRAIN_ARGS=(--data "$WORLD" --resize
+  --train 00,01,02,03,04,05,06,07,08,09,10,11,12,13 --val 14,15,16,17
+  --preset small --batch 8 --seq-len 8 --clip-norm 5 --jitter 0.1 --mirror 0.5 --quiet)
+
+if [ "$(last_step "$MEAN_RUN")" != "$STEPS" ]; then
+  [ "$(left)" -gt 30 ] || exit 0
+  resume=(); [ -f "$MEAN_RUN/last.safetensors" ] && resume=(--resume)
+  "$UVO" train "${TRAIN_ARGS[@]}" --init-encoder "$FLOW_RUN/encoder.safetensors" \
+    --loss mse --axis-weights standardised \
+    --lr 1e-3 --warmup 50 --final-lr-fraction 0.1 --steps "$STEPS" \
+    --validate-every 80 --checkpoint-every 40 --seed 1 \
+    --max-seconds "$(left)" --out "$MEAN_RUN" "${resume[@]}"
+  echo "train-bundled-model: odometry training at step $(last_step "$MEAN_RUN") of $STEPS"
+  [ "$(last_step "$MEAN_RUN")" = "$STEPS" ] || exit 0
+fi
+
 [ "$(left)" -gt 30 ] || exit 0
 resume=(); [ -f "$RUN/last.safetensors" ] && resume=(--resume)
-"$UVO" train --data "$WORLD" --resize \
-  --train 00,01,02,03,04,05,06,07,08,09,10,11,12,13 --val 14,15,16,17 \
-  --preset small --init-encoder "$FLOW_RUN/encoder.safetensors" \
-  --loss uvo --window 5 --batch 8 --seq-len 8 \
-  --lr 1e-3 --warmup 50 --final-lr-fraction 0.1 --clip-norm 5 \
-  --jitter 0.1 --mirror 0.5 --steps "$STEPS" \
-  --validate-every 160 --checkpoint-every 40 --seed 1 \
-  --max-seconds "$(left)" --quiet --out "$RUN" "${resume[@]}"
+"$UVO" train "${TRAIN_ARGS[@]}" --init-model "$MEAN_RUN/best.safetensors" \
+  --loss uvo --window 5 --lr 1e-4 --warmup 20 --final-lr-fraction 0.1 --steps "$TUNE_STEPS" \
+  --validate-every 40 --checkpoint-every 20 --seed 2 \
+  --max-seconds "$(left)" --out "$RUN" "${resume[@]}"
 
-echo "train-bundled-model: odometry training at step $(last_step "$RUN") of $STEPS"
-if [ "$(last_step "$RUN")" = "$STEPS" ]; then
+echo "train-bundled-model: covariance fine-tuning at step $(last_step "$RUN") of $TUNE_STEPS"
+if [ "$(last_step "$RUN")" = "$TUNE_STEPS" ]; then
   cp "$RUN/best.safetensors" models/uvo-small.safetensors
   echo "train-bundled-model: wrote models/uvo-small.safetensors (best by validation)"
 fi
