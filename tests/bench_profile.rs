@@ -22,6 +22,15 @@ fn profile_rows_add_up_and_the_trace_parses() {
     // Convolutions count their FLOPs: their rows have a rate, host rows none.
     assert!(p.rows.iter().any(|r| r.name.starts_with("conv2d_fwd") && r.gflops > 0.0 && r.ceiling_ratio > 0.0));
     assert!(p.rows.iter().filter(|r| r.phase == "host").all(|r| r.gflops == 0.0));
+    // Kernel rows name their layer: the first conv's forward and weight gradient, the LSTM.
+    for (phase, layer, kernel) in [("forward", "encoder.conv1", "conv2d_fwd"), ("backward", "encoder.conv1", "conv2d_bwd_weight"), ("forward", "lstm.l0", "lstm")] {
+        assert!(
+            p.rows.iter().any(|r| r.phase == phase && r.layer == layer && r.name.starts_with(kernel)),
+            "no {phase} row of {layer} / {kernel}: {:?}",
+            p.rows.iter().map(|r| format!("{} {} {}", r.phase, r.layer, r.name)).collect::<Vec<_>>()
+        );
+    }
+    assert!(p.rows.iter().filter(|r| r.phase == "host").all(|r| r.layer.is_empty()));
     let text = p.to_text(0.01);
     assert!(text.contains("rows sum") && text.contains("uninstrumented"), "{text}");
 
@@ -30,6 +39,7 @@ fn profile_rows_add_up_and_the_trace_parses() {
     assert!(events.len() >= 3 * p.dispatches_per_step, "{} events", events.len());
     assert!(events.iter().all(|e| e["ph"] == "X" && e["dur"].as_f64().unwrap() >= 0.0 && e["name"].is_string()));
     assert!(events.iter().any(|e| e["name"] == "upload images"));
+    assert!(events.iter().any(|e| e["name"].as_str().unwrap().starts_with("encoder.conv1: conv2d_fwd")));
     let ts: Vec<f64> = events.iter().map(|e| e["ts"].as_f64().unwrap()).collect();
     assert!(ts.windows(2).all(|w| w[0] <= w[1]), "events in time order");
 }

@@ -2,9 +2,10 @@
 # The learning-curve runs (a) and (b) of docs/LEARNING.md, resumable: each call
 # trains run A_OR_B for at most SECONDS (default 540) and carries on where the
 # last call stopped; then redraws docs/learning/ with `uvo curve` (with (c) and
-# (d) where their runs exist). Run (c) is the bundled model's own run
-# (tools/train-bundled-model.sh); (d) is (c) with `--loss nll`, the command in
-# docs/LEARNING.md.
+# (d), (e) and the PyTorch cross-check of (e) where their runs exist). Run
+# (c) is the earlier bundled model's run; (d) is (c) with `--loss nll`; (e),
+# stage 4 of tools/train-bundled-model.sh, is the standardised-MSE run; the
+# commands are in docs/LEARNING.md.
 #
 #   tools/learning-curve.sh a|b [SECONDS]
 set -euo pipefail
@@ -35,4 +36,8 @@ curves=()
 # (c) counts the 32 000 pairs of its flow pretraining too.
 [ -f runs/uvo-small/metrics.jsonl ] && curves+=(--run "c: (b) + flow-pretrained encoder=runs/uvo-small+32000")
 [ -f runs/curve-d/metrics.jsonl ] && curves+=(--run "d: (c) with --loss nll=runs/curve-d+32000")
+[ -f runs/curve-e/metrics.jsonl ] && curves+=(--run "e: (c)'s encoder, standardised MSE=runs/curve-e+32000")
+# Not trained by uvo: the PyTorch study script on the same world from the same encoder.
+[ -f runs/pytorch-e/metrics.jsonl ] && curves+=(--run "PyTorch CPU, recipe (e), seed 1=runs/pytorch-e+32000")
+[ -f runs/pytorch-e-s2/metrics.jsonl ] && curves+=(--run "PyTorch CPU, recipe (e), seed 2=runs/pytorch-e-s2+32000")
 "$UVO" curve "${curves[@]}" --out docs/learning

@@ -35,6 +35,9 @@ pub struct ProfileOptions {
 pub struct ProfileRow {
     /// `forward`, `backward+update` or `host`.
     pub phase: String,
+    /// The network layer the dispatches belong to (`encoder.conv1`,
+    /// `lstm.l0`, ...; empty for host rows and the optimizer).
+    pub layer: String,
     pub name: String,
     /// Workgroup grid of the dispatch (empty for host rows).
     pub grid: String,
@@ -148,20 +151,20 @@ fn synthetic_batch(cfg: &NetworkConfig, batch: usize, seq_len: usize) -> (Vec<f3
 }
 
 struct Accumulator {
-    /// (calls, ms, flops) per (phase, name, grid).
-    rows: BTreeMap<(String, String, String), (usize, f64, f64)>,
-    order: Vec<(String, String, String)>,
+    /// (calls, ms, flops) per (phase, layer, name, grid).
+    rows: BTreeMap<(String, String, String, String), (usize, f64, f64)>,
+    order: Vec<(String, String, String, String)>,
     trace: Vec<TraceEvent>,
     cursor_us: f64,
 }
 
 impl Accumulator {
     fn add(&mut self, phase: &str, name: &str, grid: String, ms: f64) {
-        self.add_op(phase, name, grid, ms, 0.0);
+        self.add_op(phase, "", name, grid, ms, 0.0);
     }
 
-    fn add_op(&mut self, phase: &str, name: &str, grid: String, ms: f64, flops: f64) {
-        let key = (phase.to_string(), name.to_string(), grid);
+    fn add_op(&mut self, phase: &str, layer: &str, name: &str, grid: String, ms: f64, flops: f64) {
+        let key = (phase.to_string(), layer.to_string(), name.to_string(), grid);
         let e = self.rows.entry(key.clone()).or_insert_with(|| {
             self.order.push(key);
             (0, 0.0, 0.0)
@@ -169,14 +172,15 @@ impl Accumulator {
         e.0 += 1;
         e.1 += ms;
         e.2 += flops;
-        self.trace.push(TraceEvent { name: name.to_string(), cat: phase.to_string(), ph: "X", ts: self.cursor_us, dur: ms * 1e3, pid: 1, tid: 1 });
+        let label = if layer.is_empty() { name.to_string() } else { format!("{layer}: {name}") };
+        self.trace.push(TraceEvent { name: label, cat: phase.to_string(), ph: "X", ts: self.cursor_us, dur: ms * 1e3, pid: 1, tid: 1 });
         self.cursor_us += ms * 1e3;
     }
 
-    fn kernels(&mut self, phase: &str, dispatches: &[Dispatch], ms: &[f64], wall: f64) {
-        for (d, &t) in dispatches.iter().zip(ms) {
+    fn kernels(&mut self, phase: &str, dispatches: &[Dispatch], layers: &[String], ms: &[f64], wall: f64) {
+        for (i, (d, &t)) in dispatches.iter().zip(ms).enumerate() {
             let g = d.workgroups;
-            self.add_op(phase, d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t, d.flops);
+            self.add_op(phase, layers.get(i).map_or("", |l| l.as_str()), d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t, d.flops);
         }
         let overhead = wall - ms.iter().sum::<f64>();
         self.add(phase, "submit + wait overhead (host and driver, beyond the kernels)", String::new(), overhead.max(0.0));
@@ -217,6 +221,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
     let mut profiled = Vec::with_capacity(o.steps);
     let mut acc = Accumulator { rows: BTreeMap::new(), order: Vec::new(), trace: Vec::new(), cursor_us: 0.0 };
     let update = network.update_dispatches().context("optimizer attached")?.to_vec();
+    let backward_layers = network.executor().backward_layers().to_vec();
     let phase_of = |i: usize| if i < backward_len { "backward" } else if i < backward_len + optimizer_len { "optimizer" } else { "batch-norm running statistics" };
     for _ in 0..o.steps {
         plain.push(plain_step(&network)?);
@@ -225,7 +230,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         network.write_images(&images)?;
         acc.add("host", "upload images", String::new(), ms_since(t));
         let (ms, wall) = time_each(gpu, network.forward_dispatches())?;
-        acc.kernels("forward", network.forward_dispatches(), &ms, wall);
+        acc.kernels("forward", network.forward_dispatches(), network.executor().forward_layers(), &ms, wall);
         let t = Instant::now();
         let outputs = network.outputs()?;
         acc.add("host", "read back the outputs", String::new(), ms_since(t));
@@ -238,7 +243,8 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         let (ms, wall) = time_each(gpu, &update)?;
         for (i, (d, &t)) in update.iter().zip(&ms).enumerate() {
             let g = d.workgroups;
-            acc.add_op(phase_of(i), d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t, d.flops);
+            let layer = backward_layers.get(i).map_or("", |l| l.as_str());
+            acc.add_op(phase_of(i), layer, d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t, d.flops);
         }
         acc.add("backward", "submit + wait overhead (host and driver, beyond the kernels)", String::new(), (wall - ms.iter().sum::<f64>()).max(0.0));
         let t = Instant::now();
@@ -256,8 +262,9 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
             let gflops = if ms > 0.0 { flops / (ms * 1e-3) * 1e-9 } else { 0.0 };
             ProfileRow {
                 phase: k.0.clone(),
-                name: k.1.clone(),
-                grid: k.2.clone(),
+                layer: k.1.clone(),
+                name: k.2.clone(),
+                grid: k.3.clone(),
                 calls_per_step: calls / o.steps,
                 ms_per_step: ms / steps,
                 share: ms / steps / mean_profiled,
@@ -306,12 +313,13 @@ impl TrainingProfile {
             self.steps,
             self.dispatches_per_step
         );
-        s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10} {:>7} {:>9} {:>8}\n", "phase", "kernel / host part", "grid", "calls", "ms/step", "share", "GFLOP/s", "ceiling");
+        s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10} {:>7} {:>9} {:>8}\n", "phase", "layer: kernel / host part", "grid", "calls", "ms/step", "share", "GFLOP/s", "ceiling");
         let mut rest: BTreeMap<&str, (usize, f64)> = BTreeMap::new();
         for r in &self.rows {
             if r.share >= min_share {
                 let (gf, ratio) = if r.gflops > 0.0 { (format!("{:.2}", r.gflops), format!("{:.1}%", 100.0 * r.ceiling_ratio)) } else { (String::new(), String::new()) };
-                s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}% {:>9} {:>8}\n", r.phase, r.name, r.grid, r.calls_per_step, r.ms_per_step, 100.0 * r.share, gf, ratio);
+                let name = if r.layer.is_empty() { r.name.clone() } else { format!("{}: {}", r.layer, r.name) };
+                s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}% {:>9} {:>8}\n", r.phase, name, r.grid, r.calls_per_step, r.ms_per_step, 100.0 * r.share, gf, ratio);
             } else {
                 let e = rest.entry(r.phase.as_str()).or_default();
                 e.0 += r.calls_per_step;

@@ -22,8 +22,31 @@ pub struct Executor {
     grads: HashMap<TensorId, Tensor>,
     forward: Vec<Dispatch>,
     backward: Vec<Dispatch>,
+    /// The layer each dispatch of `forward` / `backward` belongs to (for
+    /// profiles): its node's first parameter without the last name part
+    /// (`encoder.conv1.weight` -> `encoder.conv1`, `lstm.weight_ih_l0` ->
+    /// `lstm.l0`); empty for ops without parameters.
+    forward_layers: Vec<String>,
+    backward_layers: Vec<String>,
     /// Saved and scratch buffers, kept alive for the recorded bind groups.
     _internal: Vec<Tensor>,
+}
+
+fn layer_of(graph: &Graph, parameters: &HashSet<TensorId>, node: &crate::graph::tape::Node) -> String {
+    match node.inputs.iter().find(|t| parameters.contains(t)) {
+        Some(t) => {
+            let name = &graph.info(*t).name;
+            match name.rsplit_once('.') {
+                // PyTorch's LSTM names its layers in the last part: `lstm.weight_ih_l1` -> `lstm.l1`.
+                Some((module, part)) => match part.rsplit_once("_l") {
+                    Some((_, n)) if !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()) => format!("{module}.l{n}"),
+                    _ => module.to_string(),
+                },
+                None => name.clone(),
+            }
+        }
+        None => String::new(),
+    }
 }
 
 fn all_tensors(graph: &Graph) -> Vec<TensorId> {
@@ -49,8 +72,10 @@ impl Executor {
             let info = graph.info(t);
             values.insert(t, Tensor::zeros(gpu, &info.name, &info.shape));
         }
+        let parameters: HashSet<TensorId> = graph.parameters().into_iter().collect();
         let mut saved_of = Vec::new();
         let mut forward = Vec::new();
+        let mut forward_layers = Vec::new();
         for (ni, node) in graph.nodes().iter().enumerate() {
             let shapes: Vec<Vec<usize>> = node.inputs.iter().map(|t| graph.shape(*t).to_vec()).collect();
             let saved: Vec<Tensor> = node.op.saved_shapes(&shapes).iter().map(|s| Tensor::zeros(gpu, "saved", s)).collect();
@@ -62,6 +87,7 @@ impl Executor {
                 let fv: Vec<TensorRef> = scratch.iter().map(|t| t.view()).collect();
                 let ctx = ForwardCtx { gpu, inputs: &inputs, outputs: &outputs, saved: &sv, scratch: &fv };
                 forward.extend(node.op.forward(&ctx).with_context(|| format!("recording forward of {} (node {ni})", node.op.name()))?);
+                forward_layers.resize(forward.len(), layer_of(graph, &parameters, node));
             }
             saved_of.push(saved);
             internal.extend(scratch);
@@ -69,6 +95,7 @@ impl Executor {
 
         let mut grads: HashMap<TensorId, Tensor> = HashMap::new();
         let mut backward = Vec::new();
+        let mut backward_layers = Vec::new();
         if !seeds.is_empty() {
             let consumed: HashSet<TensorId> = graph.nodes().iter().flat_map(|n| n.inputs.iter().copied()).collect();
             for s in seeds {
@@ -131,6 +158,7 @@ impl Executor {
                     backward.push(elementwise::unary(gpu, Unary::Accumulate(1.0), g.numel(), &part.buffer, &g.buffer)?);
                     internal.push(part);
                 }
+                backward_layers.resize(backward.len(), layer_of(graph, &parameters, node));
                 internal.extend(scratch);
                 internal.extend(zero_grads.into_iter().map(|(_, t)| t));
             }
@@ -139,7 +167,7 @@ impl Executor {
             }
         }
         internal.extend(saved_of.into_iter().flatten());
-        Ok(Self { values, grads, forward, backward, _internal: internal })
+        Ok(Self { values, grads, forward, backward, forward_layers, backward_layers, _internal: internal })
     }
 
     pub fn value(&self, t: TensorId) -> &Tensor {
@@ -157,6 +185,16 @@ impl Executor {
 
     pub fn backward_dispatches(&self) -> &[Dispatch] {
         &self.backward
+    }
+
+    /// The layer of each forward dispatch (same order and length).
+    pub fn forward_layers(&self) -> &[String] {
+        &self.forward_layers
+    }
+
+    /// The layer of each backward dispatch (same order and length).
+    pub fn backward_layers(&self) -> &[String] {
+        &self.backward_layers
     }
 }
 
