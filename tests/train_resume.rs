@@ -80,6 +80,11 @@ fn resumed_run_equals_uninterrupted_run() {
     other.lr = 2e-3;
     let err = format!("{:#}", train(&gpu, &other).unwrap_err());
     assert!(err.contains("lr"), "{err}");
+    // How often it validates may change (validation changes no trained number).
+    let mut sparser = options(&data, root.join("split"));
+    sparser.resume = true;
+    sparser.validate_every = 0;
+    train(&gpu, &sparser).unwrap();
     // Starting over in a folder that holds a run is refused (nothing is overwritten).
     let err = format!("{:#}", train(&gpu, &options(&data, root.join("whole"))).unwrap_err());
     assert!(err.contains("--resume"), "{err}");

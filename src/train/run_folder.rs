@@ -66,8 +66,11 @@ pub fn read_last(run: &Path) -> Result<(TensorFile, TrainState)> {
 
 /// Options that need not match on resume: where the run folder is (it may
 /// have moved), the initial encoder or model (their weights are in the checkpoint), the
-/// preset (the checkpoint's network config is compared itself).
-const NOT_COMPARED: [&str; 4] = ["out", "init_encoder", "init_model", "preset"];
+/// preset (the checkpoint's network config is compared itself), and how
+/// often the run validates (validation only reads the parameters; the
+/// checkpoint interval is compared, as a step with a non-finite gradient
+/// goes back to the last checkpoint).
+const NOT_COMPARED: [&str; 5] = ["out", "init_encoder", "init_model", "preset", "validate_every"];
 
 /// A fingerprint of the training data: each sequence's name, image count and pose file.
 pub fn data_fingerprint(root: &Path, sequences: &[String]) -> String {
