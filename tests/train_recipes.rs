@@ -73,6 +73,19 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
     again.steps = Some(4);
     let e = err_of(&again);
     assert!(e.contains("axis_weights"), "{e}");
+
+    // Targets that do not move on an axis give it no weight: refused by name.
+    let straight = root.join("straight");
+    micro_world(&straight, 2, 12, 3);
+    for name in ["00", "01"] {
+        let lines: String = (0..12).map(|i| format!("1 0 0 0 0 1 0 0 0 0 1 {}\n", 0.5 * i as f64)).collect();
+        std::fs::write(straight.join("poses").join(format!("{name}.txt")), lines).unwrap();
+    }
+    let mut s = options(&straight, root.join("straight-run"), "micro");
+    s.loss = "mse".into();
+    s.axis_weights = "standardised".into();
+    let e = err_of(&s);
+    assert!(e.contains("do not spread on rho_x") && e.contains("--axis-weights deepvo"), "{e}");
 }
 
 #[test]

@@ -39,7 +39,7 @@ MEAN_RUN=$RUNS/curve-e
 RUN=$RUNS/uvo-small-tune
 FLOW_STEPS=${FLOW_STEPS:-4000}
 STEPS=${STEPS:-1600}
-TUNE_STEPS=${TUNE_STEPS:-240}
+TUNE_STEPS=${TUNE_STEPS:-320}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
 
 start=$(date +%s)

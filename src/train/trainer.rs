@@ -160,6 +160,11 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     network.attach_optimizer(settings)?;
     let loss_cfg = if opts.standardised_weights()? {
         let (_, std) = target_statistics(&source, opts.reverse_probability, opts.mirror_probability).context("--train")?;
+        // The statistics floor an axis that never moves at TARGET_STD_FLOOR.
+        if let Some(axis) = (0..6).find(|&i| !(std[i].is_finite() && std[i] > crate::model::params::TARGET_STD_FLOOR)) {
+            const AXES: [&str; 6] = ["rho_x", "rho_y", "rho_z", "phi_x", "phi_y", "phi_z"];
+            bail!("--axis-weights standardised: the training targets do not spread on {} (standard deviation {:e}), so it has no weight; use --axis-weights deepvo", AXES[axis], std[axis]);
+        }
         LossConfig::standardised(kind, opts.window, &std)
     } else {
         LossConfig::new(kind, opts.window)
