@@ -24,6 +24,10 @@ pub struct LineChart {
     pub log_y: bool,
     /// Draw the diagonal y = x (a calibrated coverage curve).
     pub diagonal: bool,
+    /// A horizontal reference line (a target) and its legend label.
+    pub reference_y: Option<(f64, String)>,
+    /// Where the legend goes: the corner the data leave free.
+    pub legend: SeriesLabelPosition,
     pub series: Vec<Series>,
 }
 
@@ -39,6 +43,9 @@ impl LineChart {
         }
         if !x0.is_finite() {
             (x0, x1, y0, y1) = (0.0, 1.0, 1.0, 2.0);
+        }
+        if let Some(&(y, _)) = self.reference_y.as_ref().filter(|(y, _)| y.is_finite() && (!self.log_y || *y > 0.0)) {
+            (y0, y1) = (y0.min(y), y1.max(y));
         }
         if x1 <= x0 {
             x1 = x0 + 1.0;
@@ -63,6 +70,14 @@ impl LineChart {
                 d.label("ideal").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
             }
         }
+        if let Some((y, label)) = &self.reference_y {
+            let (x, _) = self.ranges();
+            let gray = RGBColor(120, 120, 120);
+            let d = chart.draw_series(DashedLineSeries::new([(x.0, *y), (x.1, *y)], 10, 5, gray.stroke_width(2))).map_err(plot_err)?;
+            if text {
+                d.label(label.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], gray.stroke_width(2)));
+            }
+        }
         for s in &self.series {
             let color = palette(s.color);
             let style = color.stroke_width(if s.dashed { 1 } else { 2 });
@@ -80,7 +95,7 @@ impl LineChart {
             }
         }
         if text {
-            draw_legend(chart, 13, SeriesLabelPosition::UpperLeft)?;
+            draw_legend(chart, 13, self.legend.clone())?;
         }
         Ok(())
     }
@@ -98,7 +113,8 @@ impl Figure for LineChart {
             let mut chart = builder.build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(plot_err)?;
             let mut mesh = chart.configure_mesh();
             if text {
-                mesh.x_desc(&self.x_label).y_desc(&self.y_label).label_style((FAMILY, 14)).y_label_formatter(&|v| significant(*v));
+                // Enough labels that a log axis shows values below 1 too.
+                mesh.x_desc(&self.x_label).y_desc(&self.y_label).label_style((FAMILY, 14)).y_labels(16).y_label_formatter(&|v| significant(*v));
             } else {
                 mesh.x_labels(0).y_labels(0);
             }

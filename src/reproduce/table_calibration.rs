@@ -118,6 +118,8 @@ pub fn table(per_seed: &[(u64, Option<Calibration>)], figures: &Path) -> Result<
         y_label: "observed coverage".into(),
         log_y: false,
         diagonal: true,
+        reference_y: None,
+        legend: plotters::prelude::SeriesLabelPosition::UpperLeft,
         series,
     };
     let figure = Some(write_chart(&chart, figures, "coverage")?);

@@ -144,6 +144,8 @@ pub fn weighting(test: &[LoadedSequence], uvo: &[&[SequencePrediction]], mse_com
         y_label: "normalised |Sigma^-1|^(1/3)".into(),
         log_y: true,
         diagonal: false,
+        reference_y: None,
+        legend: plotters::prelude::SeriesLabelPosition::UpperLeft,
         series: vec![line("translation block", 0, &|p| p.precision_translation.mean), line("rotation block", 1, &|p| p.precision_rotation.mean)],
     };
     // Each term relative to its one-step value, so both fit one log axis.
@@ -156,6 +158,8 @@ pub fn weighting(test: &[LoadedSequence], uvo: &[&[SequencePrediction]], mse_com
         y_label: "mean term / mean one-step term".into(),
         log_y: true,
         diagonal: false,
+        reference_y: None,
+        legend: plotters::prelude::SeriesLabelPosition::UpperLeft,
         series: vec![
             line("uvo: r^T Sigma_w^-1 r", 3, &|p| rel(p.uvo_mahalanobis.mean, bm)),
             line("mse-composed: weighted |log T - log T_gt|^2", 4, &|p| rel(p.mse_composed.mean, bs)),

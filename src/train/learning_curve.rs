@@ -69,6 +69,8 @@ pub fn write_curve(runs: &[CurveRun], out: &Path, stem: &str) -> Result<Vec<Path
         y_label: "ratio to the baseline (1 = mean step)".into(),
         log_y: true,
         diagonal: false,
+        reference_y: Some((0.5, "target: 0.5x the baseline".into())),
+        legend: plotters::prelude::SeriesLabelPosition::LowerLeft,
         series,
     };
     let (png, svg) = write_chart(&chart, out, stem)?;
