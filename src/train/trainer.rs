@@ -176,20 +176,23 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             network.load_checkpoint(ck)?;
             st.clone()
         }
-        None if init_model.is_some() => {
-            network.set_parameters(&init_model.as_ref().expect("checked").params)?;
-            TrainState { step: 0, applied: 0, sampler_position: 0, skipped: 0, seed: opts.seed, best_score: None, best_step: None, seconds: 0.0 }
-        }
         None => {
-            let mut params = Parameters::init(&cfg, opts.seed)?;
-            if let Some(enc) = &opts.init_encoder {
-                crate::model::flownets::load_encoder(&mut params, enc).with_context(|| format!("--init-encoder {}", enc.display()))?;
-            }
-            if cfg.standardised_targets {
-                let (mean, std) = target_statistics(&source, opts.reverse_probability, opts.mirror_probability).context("--train")?;
-                params.set_buffer(TARGET_MEAN, HostTensor::new(vec![6], mean.map(|v| v as f32).to_vec()))?;
-                params.set_buffer(TARGET_STD, HostTensor::new(vec![6], std.map(|v| v as f32).to_vec()))?;
-            }
+            let params = match &init_model {
+                // A trained network keeps its own target statistics.
+                Some(ck) => ck.params.clone(),
+                None => {
+                    let mut params = Parameters::init(&cfg, opts.seed)?;
+                    if let Some(enc) = &opts.init_encoder {
+                        crate::model::flownets::load_encoder(&mut params, enc).with_context(|| format!("--init-encoder {}", enc.display()))?;
+                    }
+                    if cfg.standardised_targets {
+                        let (mean, std) = target_statistics(&source, opts.reverse_probability, opts.mirror_probability).context("--train")?;
+                        params.set_buffer(TARGET_MEAN, HostTensor::new(vec![6], mean.map(|v| v as f32).to_vec()))?;
+                        params.set_buffer(TARGET_STD, HostTensor::new(vec![6], std.map(|v| v as f32).to_vec()))?;
+                    }
+                    params
+                }
+            };
             network.set_parameters(&params)?;
             TrainState { step: 0, applied: 0, sampler_position: 0, skipped: 0, seed: opts.seed, best_score: None, best_step: None, seconds: 0.0 }
         }
