@@ -18,6 +18,9 @@
 //
 // ops::conv2d derives a second kernel from this text where subgroups of 8+
 // lanes exist (see conv2d_fwd.wgsl): keep the weight-load lines as they are.
+// Packed operands are read through load_* (written through store_*):
+// ops::conv2d derives a variant that keeps them in textures, keep those
+// declarations and one-line accessors as they are.
 
 struct Params {
     batch: u32, cin: u32, h: u32, w: u32,
@@ -29,8 +32,10 @@ struct Params {
 @group(0) @binding(0) var<uniform> p: Params;
 // [N][Ho + 2 Kh][Wo + 2 Kw][co4] channel quads.
 @group(0) @binding(1) var<storage, read> dzp: array<vec4<f32>>;
+fn load_dzp(i: u32) -> vec4<f32> { return dzp[i]; }
 // [ci4][Kh * Kw][4 co4] input-channel quads.
 @group(0) @binding(2) var<storage, read> wp: array<vec4<f32>>;
+fn load_wp(i: u32) -> vec4<f32> { return wp[i]; }
 @group(0) @binding(3) var<storage, read_write> dx: array<f32>;
 
 override WG: u32 = 64u;
@@ -104,13 +109,13 @@ fn conv2d_bwd_data(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
             let tap = (ky * p.kw + kx) * rows_p;
             for (var c4 = cb; c4 < ce; c4++) {
                 for (var j = 0u; j < TN; j++) {
-                    dv[j] = dzp[base[j] - back + c4];
+                    dv[j] = load_dzp(base[j] - back + c4);
                 }
                 let wrow = tap + 4u * c4;
-                let w0 = wp[c0 + wrow];
-                let w1 = wp[c0 + wrow + 1u];
-                let w2 = wp[c0 + wrow + 2u];
-                let w3 = wp[c0 + wrow + 3u];
+                let w0 = load_wp(c0 + wrow);
+                let w1 = load_wp(c0 + wrow + 1u);
+                let w2 = load_wp(c0 + wrow + 2u);
+                let w3 = load_wp(c0 + wrow + 3u);
                 for (var j = 0u; j < TN; j++) {
                     acc[j] = fma(w0, vec4<f32>(dv[j].x), acc[j]);
                     acc[j] = fma(w1, vec4<f32>(dv[j].y), acc[j]);
@@ -118,10 +123,10 @@ fn conv2d_bwd_data(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
                     acc[j] = fma(w3, vec4<f32>(dv[j].w), acc[j]);
                 }
                 if (TM4 > 1u) {
-                    let u0 = wp[c1 + wrow];
-                    let u1 = wp[c1 + wrow + 1u];
-                    let u2 = wp[c1 + wrow + 2u];
-                    let u3 = wp[c1 + wrow + 3u];
+                    let u0 = load_wp(c1 + wrow);
+                    let u1 = load_wp(c1 + wrow + 1u);
+                    let u2 = load_wp(c1 + wrow + 2u);
+                    let u3 = load_wp(c1 + wrow + 3u);
                     for (var j = 0u; j < TN; j++) {
                         acc1[j] = fma(u0, vec4<f32>(dv[j].x), acc1[j]);
                         acc1[j] = fma(u1, vec4<f32>(dv[j].y), acc1[j]);

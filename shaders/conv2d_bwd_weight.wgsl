@@ -15,6 +15,10 @@
 // padded packed input (4 input channels of one tap each, per lane, no bounds
 // checks) and does 16*TM4*TN FMAs into 4*TM4*TN vec4 accumulators; the two
 // channel-quad blocks are written out, as in the forward.
+//
+// Packed operands are read through load_* (written through store_*):
+// ops::conv2d derives a variant that keeps them in textures, keep those
+// declarations and one-line accessors as they are.
 
 struct Params {
     batch: u32, cin: u32, h: u32, w: u32,
@@ -26,8 +30,10 @@ struct Params {
 @group(0) @binding(0) var<uniform> p: Params;
 // [N][H + 2 pad][W + 2 pad][ci4] channel quads.
 @group(0) @binding(1) var<storage, read> xp: array<vec4<f32>>;
+fn load_xp(i: u32) -> vec4<f32> { return xp[i]; }
 // [N][Ho][Wo][co4] channel quads.
 @group(0) @binding(2) var<storage, read> dzp: array<vec4<f32>>;
+fn load_dzp(i: u32) -> vec4<f32> { return dzp[i]; }
 @group(0) @binding(3) var<storage, read_write> out: array<f32>;
 
 override WG: u32 = 64u;
@@ -86,10 +92,10 @@ fn conv2d_bwd_weight(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invoc
         for (var ox = 0u; ox < p.ow; ox++) {
             let xpix = xrow + ox * p.stride * p.ci4;
             for (var j = 0u; j < TN; j++) {
-                xv[j] = xp[xpix + xoff[j]];
+                xv[j] = load_xp(xpix + xoff[j]);
             }
             let dpix = dzrow + ox * p.co4;
-            let g = dzp[dpix + d0];
+            let g = load_dzp(dpix + d0);
             for (var j = 0u; j < TN; j++) {
                 a0[j] = fma(vec4<f32>(g.x), xv[j], a0[j]);
                 a1[j] = fma(vec4<f32>(g.y), xv[j], a1[j]);
@@ -97,7 +103,7 @@ fn conv2d_bwd_weight(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invoc
                 a3[j] = fma(vec4<f32>(g.w), xv[j], a3[j]);
             }
             if (TM4 > 1u) {
-                let h = dzp[dpix + d1];
+                let h = load_dzp(dpix + d1);
                 for (var j = 0u; j < TN; j++) {
                     b0[j] = fma(vec4<f32>(h.x), xv[j], b0[j]);
                     b1[j] = fma(vec4<f32>(h.y), xv[j], b1[j]);

@@ -20,6 +20,9 @@
 // ops::conv2d derives a second kernel from this text where subgroups of 8+
 // lanes exist: the eight weight loads (w0..w3, u0..u3) become one load per
 // lane and eight subgroupBroadcasts, so keep those lines as they are.
+// Packed operands are read through load_* (written through store_*):
+// ops::conv2d derives a variant that keeps them in textures, keep those
+// declarations and one-line accessors as they are.
 
 struct Params {
     batch: u32, cin: u32, h: u32, w: u32,
@@ -31,8 +34,10 @@ struct Params {
 @group(0) @binding(0) var<uniform> p: Params;
 // [N][H + 2 pad][W + 2 pad][ci4] channel quads.
 @group(0) @binding(1) var<storage, read> xp: array<vec4<f32>>;
+fn load_xp(i: u32) -> vec4<f32> { return xp[i]; }
 // [co4][Kh * Kw][4 ci4] output-channel quads.
 @group(0) @binding(2) var<storage, read> wp: array<vec4<f32>>;
+fn load_wp(i: u32) -> vec4<f32> { return wp[i]; }
 @group(0) @binding(3) var<storage, read> bias: array<f32>;
 @group(0) @binding(4) var<storage, read_write> y: array<f32>;
 
@@ -90,13 +95,13 @@ fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
             let tap = (ky * p.kw + kx) * rows_p;
             for (var c4 = cb; c4 < ce; c4++) {
                 for (var j = 0u; j < TN; j++) {
-                    xv[j] = xp[xbase[j] + xoff + c4];
+                    xv[j] = load_xp(xbase[j] + xoff + c4);
                 }
                 let wrow = tap + 4u * c4;
-                let w0 = wp[wq0 + wrow];
-                let w1 = wp[wq0 + wrow + 1u];
-                let w2 = wp[wq0 + wrow + 2u];
-                let w3 = wp[wq0 + wrow + 3u];
+                let w0 = load_wp(wq0 + wrow);
+                let w1 = load_wp(wq0 + wrow + 1u);
+                let w2 = load_wp(wq0 + wrow + 2u);
+                let w3 = load_wp(wq0 + wrow + 3u);
                 for (var j = 0u; j < TN; j++) {
                     acc[j] = fma(w0, vec4<f32>(xv[j].x), acc[j]);
                     acc[j] = fma(w1, vec4<f32>(xv[j].y), acc[j]);
@@ -104,10 +109,10 @@ fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
                     acc[j] = fma(w3, vec4<f32>(xv[j].w), acc[j]);
                 }
                 if (TM4 > 1u) {
-                    let u0 = wp[wq1 + wrow];
-                    let u1 = wp[wq1 + wrow + 1u];
-                    let u2 = wp[wq1 + wrow + 2u];
-                    let u3 = wp[wq1 + wrow + 3u];
+                    let u0 = load_wp(wq1 + wrow);
+                    let u1 = load_wp(wq1 + wrow + 1u);
+                    let u2 = load_wp(wq1 + wrow + 2u);
+                    let u3 = load_wp(wq1 + wrow + 3u);
                     for (var j = 0u; j < TN; j++) {
                         acc1[j] = fma(u0, vec4<f32>(xv[j].x), acc1[j]);
                         acc1[j] = fma(u1, vec4<f32>(xv[j].y), acc1[j]);

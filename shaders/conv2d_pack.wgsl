@@ -6,6 +6,9 @@
 // already in memory), and weights become [tap][row][col quad] so that one
 // vec4 load gives 4 output (or input) channels of one tap, with the weights
 // of one channel quad contiguous (the GEMM walks them in order).
+//
+// The packed copies are written through store_dst: ops::conv2d derives a
+// variant that writes them into textures (see conv2d_fwd.wgsl).
 
 struct Params {
     // pack_activation: batch, channels, h, w, pad_top, pad_left, hp, wp, c4
@@ -18,6 +21,7 @@ struct Params {
 @group(0) @binding(0) var<uniform> p: Params;
 @group(0) @binding(1) var<storage, read> src: array<f32>;
 @group(0) @binding(2) var<storage, read_write> dst: array<vec4<f32>>;
+fn store_dst(i: u32, v: vec4<f32>) { dst[i] = v; }
 
 override WG: u32 = 64u;
 
@@ -53,7 +57,7 @@ fn pack_activation(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
             }
         }
     }
-    dst[o] = v;
+    store_dst(o, v);
 }
 
 // Weights [Co, Ci, Kh, Kw] to dst[(q * taps + tap) * rows_p + r] = the 4
@@ -88,5 +92,5 @@ fn pack_weight(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             }
         }
     }
-    dst[o] = v;
+    store_dst(o, v);
 }

@@ -1,13 +1,16 @@
 //! conv2d autotune: every tile it may choose matches the f64 reference on
 //! odd shapes (so a tuned run is as correct as the rules), its choice is
 //! one of those tiles and survives in its cache file, and a foreign or
-//! broken cache file is ignored. Also: a plan counts conv2d's own scratch.
+//! broken cache file is ignored. Also: every load path (weights shared over a
+//! subgroup or not, operands in buffers or textures) matches the reference,
+//! and a plan counts conv2d's own scratch.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::Gpu;
 use uvo::graph::{Graph, PlanOptions};
 use uvo::ops::conv2d::{self, Conv2dShape, Kernel};
+use uvo::ops::conv2d_operands::{Store, ROW_TEXELS};
 use uvo::ops::conv2d_tune::{candidates, Bound, Tuner};
 use uvo::reference::conv2d as reference;
 
@@ -73,11 +76,16 @@ fn every_candidate_tile_matches_the_reference() {
 }
 
 #[test]
-fn forward_and_backward_data_with_and_without_shared_weight_loads_match_the_reference() {
+fn every_load_path_matches_the_reference() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let mut rng = ChaCha8Rng::seed_from_u64(22);
-    let modes: Vec<bool> = if conv2d::subgroup_weights(&gpu) { vec![false, true] } else { vec![false] };
-    for s in odd_shapes() {
+    let shared_modes: Vec<bool> = if conv2d::subgroup_weights(&gpu) { vec![false, true] } else { vec![false] };
+    let modes: Vec<(bool, Store)> = shared_modes.iter().flat_map(|&m| [(m, Store::Buffers), (m, Store::Textures)]).collect();
+    // The last shape's packed operands span several texture rows.
+    let mut shapes = odd_shapes();
+    shapes.push(shape(2, 9, 33, 41, 10, 3, 1));
+    assert!(2 * 35 * 43 * 3 > 2 * ROW_TEXELS);
+    for s in shapes {
         let (x, w, b) = (random(&mut rng, s.input_len()), random(&mut rng, s.weight_len()), random(&mut rng, s.out_channels));
         let want = reference::forward(&s, &x, &w, &b, true);
         let (bx, bw, bb) = (gpu.upload_f32("x", &f32s(&x)), gpu.upload_f32("w", &f32s(&w)), gpu.upload_f32("b", &f32s(&b)));
@@ -85,27 +93,38 @@ fn forward_and_backward_data_with_and_without_shared_weight_loads_match_the_refe
         let dz = random(&mut rng, s.output_len());
         let want_dx = reference::backward_data(&s, &dz, &w);
         let (bdz, bdx) = (gpu.upload_f32("dz", &f32s(&dz)), gpu.upload_f32("dx", &vec![7.0; s.input_len()]));
-        for &shared in &modes {
+        let (want_dw, want_db) = reference::backward_weight(&s, &x, &dz);
+        let (bdw, bdb) = (gpu.upload_f32("dw", &vec![7.0; s.weight_len()]), gpu.upload_f32("db", &vec![7.0; s.out_channels]));
+        for store in [Store::Buffers, Store::Textures] {
+            for t in candidates(&gpu, &s, Kernel::BackwardWeight) {
+                gpu.run(&conv2d::backward_weight_with_store(&gpu, &s, &bx, &bdz, &bdw, &bdb, &t, store).unwrap()).unwrap();
+                let terms = s.batch * s.out_h() * s.out_w();
+                let what = format!("backward_weight {store:?} {s:?} {t:?}");
+                assert_close(&what, &gpu.read_f32(&bdw, s.weight_len()).unwrap(), &want_dw, terms);
+                assert_close(&what, &gpu.read_f32(&bdb, s.out_channels).unwrap(), &want_db, terms);
+            }
+        }
+        for &(shared, store) in &modes {
             for t in candidates(&gpu, &s, Kernel::BackwardData) {
-                let d = conv2d::backward_data_with_loads(&gpu, &s, &bdz, &bw, &bdx, &t, shared);
+                let d = conv2d::backward_data_with_loads(&gpu, &s, &bdz, &bw, &bdx, &t, shared, store);
                 if shared && t.wg % 8 != 0 {
                     assert!(d.is_err(), "partial subgroups refused");
                     continue;
                 }
                 gpu.run(&d.unwrap()).unwrap();
                 let got = gpu.read_f32(&bdx, s.input_len()).unwrap();
-                assert_close(&format!("backward_data shared={shared} {s:?} {t:?}"), &got, &want_dx, s.out_channels * s.kernel_h * s.kernel_w);
+                assert_close(&format!("backward_data shared={shared} {store:?} {s:?} {t:?}"), &got, &want_dx, s.out_channels * s.kernel_h * s.kernel_w);
             }
         }
-        for &shared in &modes {
+        for &(shared, store) in &modes {
             for t in candidates(&gpu, &s, Kernel::Forward) {
                 if shared && t.wg % 8 != 0 {
-                    assert!(conv2d::forward_with_loads(&gpu, &s, &bx, &bw, &bb, &by, true, &t, true).is_err(), "partial subgroups refused");
+                    assert!(conv2d::forward_with_loads(&gpu, &s, &bx, &bw, &bb, &by, true, &t, true, store).is_err(), "partial subgroups refused");
                     continue;
                 }
-                gpu.run(&conv2d::forward_with_loads(&gpu, &s, &bx, &bw, &bb, &by, true, &t, shared).unwrap()).unwrap();
+                gpu.run(&conv2d::forward_with_loads(&gpu, &s, &bx, &bw, &bb, &by, true, &t, shared, store).unwrap()).unwrap();
                 let got = gpu.read_f32(&by, s.output_len()).unwrap();
-                assert_close(&format!("forward shared={shared} {s:?} {t:?}"), &got, &want, s.in_channels * s.kernel_h * s.kernel_w + 1);
+                assert_close(&format!("forward shared={shared} {store:?} {s:?} {t:?}"), &got, &want, s.in_channels * s.kernel_h * s.kernel_w + 1);
             }
         }
     }

@@ -3,13 +3,14 @@
 //! read back, the loss plan, the output gradient uploaded, backward + Adam +
 //! running statistics in a second submit, the optimizer's scalars read back);
 //! each of its dispatches gets a compute pass of its own with GPU timestamps
-//! around it where the adapter has them (else one submit per dispatch, timed
-//! by the host clock). Host phases are rows of their own, and a submit's wall
+//! around it where the adapter has them and they can be trusted (else one
+//! submit per dispatch, timed by the host clock; see
+//! [`super::timer::profile_clock_of`]). Host phases are rows of their own, and a submit's wall
 //! time beyond its kernels ("submit + wait overhead") too, so the rows add up
 //! to the profiled step. The same step without the instrumentation is timed
 //! in the same run, for the cost of the instrumentation itself.
 
-use super::timer::{clock_of, median, Clock};
+use super::timer::{median, profile_clock_of, Clock};
 use crate::gpu::{Dispatch, Gpu};
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::{NetworkConfig, Parameters};
@@ -93,7 +94,7 @@ fn time_each(gpu: &Gpu, dispatches: &[Dispatch]) -> Result<(Vec<f64>, f64)> {
     let live: Vec<&Dispatch> = dispatches.iter().filter(|d| d.workgroups.iter().all(|&w| w > 0)).collect();
     let t0 = Instant::now();
     let mut ms = Vec::with_capacity(live.len());
-    match clock_of(gpu) {
+    match profile_clock_of(gpu) {
         Clock::GpuTimestamps => {
             // Two timestamps a dispatch; a query set holds at most 4096.
             for chunk in live.chunks(2048) {
@@ -278,7 +279,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
     let plain_step_ms = median(&plain);
     Ok(TrainingProfile {
         adapter: gpu.info.name.clone(),
-        clock: clock_of(gpu),
+        clock: profile_clock_of(gpu),
         preset: o.preset.clone(),
         batch: o.batch,
         seq_len: o.seq_len,

@@ -54,12 +54,31 @@ pub fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// The clock [`time`] will use on this adapter.
+/// The clock [`time`] will use on this adapter: its timestamps where it has
+/// them, unless `UVO_CLOCK=host` asks for the host clock.
 pub fn clock_of(gpu: &Gpu) -> Clock {
-    if gpu.features.contains(wgpu::Features::TIMESTAMP_QUERY) {
+    let host = matches!(std::env::var("UVO_CLOCK").as_deref(), Ok("host"));
+    if gpu.features.contains(wgpu::Features::TIMESTAMP_QUERY) && !host {
         Clock::GpuTimestamps
     } else {
         Clock::WallClock
+    }
+}
+
+/// The clock of the per-dispatch profile, which gives every dispatch a pass
+/// of its own: as [`clock_of`], except on CPU adapters, where the host clock
+/// (one submit per dispatch) is the default. Measured on lavapipe: a pass
+/// holding one dispatch that reads or writes textures (the conv2d operands,
+/// see `ops::conv2d_operands`) reads about 0 ms between its timestamps and
+/// its time lands in the submit's wait instead, so per-dispatch timestamps
+/// would credit the convolutions to the driver. `UVO_CLOCK=gpu` asks for the
+/// timestamps anyway.
+pub fn profile_clock_of(gpu: &Gpu) -> Clock {
+    let gpu_asked = matches!(std::env::var("UVO_CLOCK").as_deref(), Ok("gpu"));
+    if gpu.info.device_type == wgpu::DeviceType::Cpu && !gpu_asked {
+        Clock::WallClock
+    } else {
+        clock_of(gpu)
     }
 }
 

@@ -98,6 +98,22 @@ impl Gpu {
         })
     }
 
+    /// A `width` x `height` rgba32float texture that kernels write as a
+    /// storage texture and read with `textureLoad` (counted as a buffer is).
+    pub fn texture_rgba32f(&self, label: &str, width: u32, height: u32) -> wgpu::Texture {
+        super::allocated::note(width as u64 * height as u64 * 16);
+        self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Float,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::STORAGE_BINDING,
+            view_formats: &[],
+        })
+    }
+
     pub fn upload_f32(&self, label: &str, data: &[f32]) -> wgpu::Buffer {
         let buf = self.storage_buffer(label, (data.len() * 4) as u64);
         if !data.is_empty() {

@@ -5,8 +5,9 @@
 //!
 //! Binding convention for every kernel in `shaders/`: `@group(0)
 //! @binding(0)` is a uniform block of parameters (u32/i32/f32 words), and
-//! `@binding(1..)` are the storage buffers in the order passed. At most 8
-//! storage buffers (the portable limit).
+//! `@binding(1..)` are the storage buffers (or, through
+//! [`Gpu::dispatch_bindings`], textures) in the order passed. At most 8 of
+//! them (the portable storage-buffer limit).
 
 use super::Gpu;
 use anyhow::{bail, Result};
@@ -54,6 +55,14 @@ impl Dispatch {
 /// Maximum number of storage buffers per kernel.
 pub const MAX_STORAGE_BINDINGS: usize = 8;
 
+/// A resource bound at `@binding(1..)`: a storage buffer, or a texture view
+/// (sampled `texture_2d` or a write-only storage texture).
+#[derive(Clone, Copy)]
+pub enum Binding<'a> {
+    Buffer(&'a wgpu::Buffer),
+    Texture(&'a wgpu::TextureView),
+}
+
 impl Gpu {
     /// Records a dispatch of `spec` over `workgroups`, with `params` as the
     /// uniform block (binding 0) and `buffers` as storage bindings 1...
@@ -64,8 +73,20 @@ impl Gpu {
         buffers: &[&wgpu::Buffer],
         workgroups: [u32; 3],
     ) -> Result<Dispatch> {
-        if buffers.len() > MAX_STORAGE_BINDINGS {
-            bail!("kernel {}::{} binds {} storage buffers (max {MAX_STORAGE_BINDINGS})", spec.shader, spec.entry, buffers.len());
+        let bindings: Vec<Binding> = buffers.iter().map(|b| Binding::Buffer(b)).collect();
+        self.dispatch_bindings(spec, params, &bindings, workgroups)
+    }
+
+    /// [`Gpu::dispatch`] with any mix of buffers and textures at bindings 1...
+    pub fn dispatch_bindings(
+        &self,
+        spec: &KernelSpec,
+        params: &[u32],
+        bindings: &[Binding],
+        workgroups: [u32; 3],
+    ) -> Result<Dispatch> {
+        if bindings.len() > MAX_STORAGE_BINDINGS {
+            bail!("kernel {}::{} binds {} resources (max {MAX_STORAGE_BINDINGS})", spec.shader, spec.entry, bindings.len());
         }
         let max = self.limits.max_compute_workgroups_per_dimension;
         if workgroups.iter().any(|&w| w > max) {
@@ -86,8 +107,12 @@ impl Gpu {
         });
         self.queue.write_buffer(&uniform, 0, bytemuck::cast_slice(&words));
         let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() }];
-        for (i, b) in buffers.iter().enumerate() {
-            entries.push(wgpu::BindGroupEntry { binding: (i + 1) as u32, resource: b.as_entire_binding() });
+        for (i, b) in bindings.iter().enumerate() {
+            let resource = match b {
+                Binding::Buffer(buffer) => buffer.as_entire_binding(),
+                Binding::Texture(view) => wgpu::BindingResource::TextureView(view),
+            };
+            entries.push(wgpu::BindGroupEntry { binding: (i + 1) as u32, resource });
         }
         let layout = pipeline.get_bind_group_layout(0);
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -2,14 +2,16 @@
 //! forward with fused bias + LeakyReLU(0.1), backward to the input, and
 //! backward to weights and bias. All three are implicit GEMMs (see the
 //! kernels in `shaders/conv2d_*.wgsl` for the blocking); this file holds the
-//! shape rules, the choice of tiles, and the recorded dispatches.
+//! shape rules, the choice of tiles, and the recorded dispatches. Where the
+//! packed operands live (buffers or textures) is `conv2d_operands`.
 //!
 //! Each function is called once when a plan is recorded; the dispatches it
 //! returns can be replayed any number of times. Scratch (the packed copies
 //! of the operands that each list starts by writing, and split-K partials)
 //! is allocated here, at record time, never per replay.
 
-use crate::gpu::kernel::grid_1d;
+use super::conv2d_operands::{kernel_for, Packed, Store};
+use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::{bail, ensure, Result};
 use wgpu::Buffer;
@@ -254,16 +256,32 @@ fn quads(n: usize) -> usize {
     n.div_ceil(4)
 }
 
-/// A zero-padded NHWC copy of an NCHW activation in channel quads:
-/// `[batch][h + 2 pad_h][w + 2 pad_w][quads(channels)]` vec4s.
-struct PackedActivation {
-    buffer: Buffer,
+/// A packed operand and the dispatch that writes it.
+struct PackedOperand {
+    packed: Packed,
     dispatch: Dispatch,
 }
 
+fn pack_spec(store: Store, entry: &'static str) -> KernelSpec {
+    let (name, source) = kernel_for(store, "conv2d_pack", PACK_WGSL, &[], &["dst"]);
+    KernelSpec::new(name, source, entry).with("WG", PACK_WG as f64)
+}
+
+fn activation_quads(batch: usize, channels: usize, h: usize, w: usize, pad_h: usize, pad_w: usize) -> usize {
+    batch * (h + 2 * pad_h) * (w + 2 * pad_w) * quads(channels)
+}
+
+fn weight_quads(s: &Conv2dShape, swap: bool) -> usize {
+    let (rows, cols) = if swap { (s.out_channels, s.in_channels) } else { (s.in_channels, s.out_channels) };
+    s.kernel_h * s.kernel_w * 4 * quads(rows) * quads(cols)
+}
+
+/// A zero-padded NHWC copy of an NCHW activation in channel quads:
+/// `[batch][h + 2 pad_h][w + 2 pad_w][quads(channels)]` vec4s.
 #[allow(clippy::too_many_arguments)]
 fn pack_activation(
     gpu: &Gpu,
+    store: Store,
     src: &Buffer,
     batch: usize,
     channels: usize,
@@ -271,33 +289,29 @@ fn pack_activation(
     w: usize,
     pad_h: usize,
     pad_w: usize,
-) -> Result<PackedActivation> {
+) -> Result<PackedOperand> {
     let (hp, wp, c4) = (h + 2 * pad_h, w + 2 * pad_w, quads(channels));
-    let total = batch * hp * wp * c4;
+    let total = activation_quads(batch, channels, h, w, pad_h, pad_w);
     ensure!(total < (u32::MAX / 16) as usize, "conv2d: packed activation of {total} quads too large");
-    gpu.check_buffer_bytes((total * 16) as u64, &format!("conv2d: the packed activation [{batch}, {hp}, {wp}, {c4} quads]"))?;
-    let buffer = gpu.storage_buffer("uvo.conv2d.packed_activation", (total * 16) as u64);
+    let packed = Packed::allocate(gpu, store, &format!("conv2d: the packed activation [{batch}, {hp}, {wp}, {c4} quads]"), total)?;
     let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
     let words = [batch, channels, h, w, pad_h, pad_w, hp, wp, c4, total, g[0] as usize].map(|v| v as u32);
-    let spec = KernelSpec::new("conv2d_pack", PACK_WGSL, "pack_activation").with("WG", PACK_WG as f64);
-    let dispatch = gpu.dispatch(&spec, &words, &[src, &buffer], g)?;
-    Ok(PackedActivation { buffer, dispatch })
+    let dispatch = gpu.dispatch_bindings(&pack_spec(store, "pack_activation"), &words, &[Binding::Buffer(src), packed.binding()], g)?;
+    Ok(PackedOperand { packed, dispatch })
 }
 
 /// Weights `[Co, Ci, Kh, Kw]` as `[column quad][tap][rows padded to quads]`
 /// vec4s, rows = Ci and columns = Co (forward), or swapped (backward data).
-fn pack_weight(gpu: &Gpu, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<PackedActivation> {
+fn pack_weight(gpu: &Gpu, store: Store, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<PackedOperand> {
     let (rows, cols) = if swap { (s.out_channels, s.in_channels) } else { (s.in_channels, s.out_channels) };
     let (rows_p, c4) = (4 * quads(rows), quads(cols));
-    let total = s.kernel_h * s.kernel_w * rows_p * c4;
-    gpu.check_buffer_bytes((total * 16) as u64, "conv2d: the packed weights")?;
-    let buffer = gpu.storage_buffer("uvo.conv2d.packed_weight", (total * 16) as u64);
+    let total = weight_quads(s, swap);
+    let packed = Packed::allocate(gpu, store, "conv2d: the packed weights", total)?;
     let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
     let words = [s.out_channels, s.in_channels, s.kernel_h, s.kernel_w, rows_p, c4, swap as usize, 0, 0, total, g[0] as usize]
         .map(|v| v as u32);
-    let spec = KernelSpec::new("conv2d_pack", PACK_WGSL, "pack_weight").with("WG", PACK_WG as f64);
-    let dispatch = gpu.dispatch(&spec, &words, &[w, &buffer], g)?;
-    Ok(PackedActivation { buffer, dispatch })
+    let dispatch = gpu.dispatch_bindings(&pack_spec(store, "pack_weight"), &words, &[Binding::Buffer(w), packed.binding()], g)?;
+    Ok(PackedOperand { packed, dispatch })
 }
 
 /// Whether the forward and backward-data kernels share their weight loads across a subgroup: one vec4
@@ -316,13 +330,13 @@ pub fn subgroup_weights(gpu: &Gpu) -> bool {
 /// stay one kernel.
 fn shared_weight_loads(src: &str, q0: &str, q1: &str) -> String {
     let loads = |v: &str, q: &str, indent: &str| {
-        (0..4).map(|k| format!("{indent}let {v}{k} = wp[{q} + wrow{}];", if k == 0 { String::new() } else { format!(" + {k}u") })).collect::<Vec<_>>().join("\n")
+        (0..4).map(|k| format!("{indent}let {v}{k} = load_wp({q} + wrow{});", if k == 0 { String::new() } else { format!(" + {k}u") })).collect::<Vec<_>>().join("\n")
     };
     let broadcasts = |v: &str, first: u32, indent: &str| {
         (0..4).map(|k| format!("{indent}let {v}{k} = subgroupBroadcast(mine, {}u);", first + k)).collect::<Vec<_>>().join("\n")
     };
     let (i4, i5) = (" ".repeat(16), " ".repeat(20));
-    let own = format!("{i4}let mine = wp[select({q0}, {q1}, (sl & 7u) >= 4u) + wrow + (sl & 3u)];\n");
+    let own = format!("{i4}let mine = load_wp(select({q0}, {q1}, (sl & 7u) >= 4u) + wrow + (sl & 3u));\n");
     let swaps = [
         ("@builtin(local_invocation_index) lid: u32)".to_string(), "@builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32)".to_string()),
         (loads("w", q0, &i4), own + &broadcasts("w", 0, &i4)),
@@ -376,13 +390,14 @@ pub fn forward_with(
     leaky: bool,
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
-    forward_with_loads(gpu, s, x, w, b, y, leaky, t, subgroup_weights(gpu) && t.wg % 8 == 0)
+    forward_with_loads(gpu, s, x, w, b, y, leaky, t, subgroup_weights(gpu) && t.wg % 8 == 0, Store::default_for(gpu))
 }
 
 /// [`forward_with`] with the weight loads shared across the subgroup or not
 /// (`subgroups` needs [`subgroup_weights`] and whole subgroups: a workgroup
 /// of a multiple of 8 invocations, else lanes would broadcast from lanes that
-/// do not exist).
+/// do not exist), and the packed operands in `store` (buffers where a
+/// texture would not hold them).
 #[allow(clippy::too_many_arguments)]
 pub fn forward_with_loads(
     gpu: &Gpu,
@@ -394,6 +409,7 @@ pub fn forward_with_loads(
     leaky: bool,
     t: &Tiles,
     subgroups: bool,
+    store: Store,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::Forward)?;
@@ -401,21 +417,25 @@ pub fn forward_with_loads(
     check_len("w", w, s.weight_len())?;
     check_len("b", b, s.out_channels)?;
     check_len("y", y, s.output_len())?;
-    let xp = pack_activation(gpu, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
-    let wp = pack_weight(gpu, s, w, false)?;
+    let store = store.fitting(gpu, &[activation_quads(s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding), weight_quads(s, false)]);
+    let xp = pack_activation(gpu, store, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
+    let wp = pack_weight(gpu, store, s, w, false)?;
     let positions = s.batch * s.out_h() * s.out_w();
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
     let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
     let g = grid(gpu, blocks, co4.div_ceil(t.tm4 as usize))?;
     let mut words = s.words().to_vec();
     words.extend([g[0], leaky as u32, ci4 as u32, co4 as u32]);
-    let spec = if subgroups {
+    let (name, source) = if subgroups {
         check_shared_loads(gpu, t)?;
-        t.spec(gpu, "conv2d_fwd_subgroup", forward_subgroup_source(), "conv2d_fwd")?
+        ("conv2d_fwd_subgroup", forward_subgroup_source())
     } else {
-        t.spec(gpu, "conv2d_fwd", FWD_WGSL, "conv2d_fwd")?
+        ("conv2d_fwd", FWD_WGSL)
     };
-    let conv = gpu.dispatch(&spec, &words, &[&xp.buffer, &wp.buffer, b, y], g)?.with_flops(s.flops_forward());
+    let (name, source) = kernel_for(store, name, source, &["xp", "wp"], &[]);
+    let spec = t.spec(gpu, name, source, "conv2d_fwd")?;
+    let bindings = [xp.packed.binding(), wp.packed.binding(), Binding::Buffer(b), Binding::Buffer(y)];
+    let conv = gpu.dispatch_bindings(&spec, &words, &bindings, g)?.with_flops(s.flops_forward());
     Ok(vec![xp.dispatch, wp.dispatch, conv])
 }
 
@@ -426,20 +446,32 @@ pub fn backward_data(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &B
 }
 
 pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles) -> Result<Vec<Dispatch>> {
-    backward_data_with_loads(gpu, s, dz, w, dx, t, subgroup_weights(gpu) && t.wg % 8 == 0)
+    backward_data_with_loads(gpu, s, dz, w, dx, t, subgroup_weights(gpu) && t.wg % 8 == 0, Store::default_for(gpu))
 }
 
 /// [`backward_data_with`] with the weight loads shared across the subgroup
 /// or not (as [`forward_with_loads`]).
-pub fn backward_data_with_loads(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles, subgroups: bool) -> Result<Vec<Dispatch>> {
+#[allow(clippy::too_many_arguments)]
+pub fn backward_data_with_loads(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    dz: &Buffer,
+    w: &Buffer,
+    dx: &Buffer,
+    t: &Tiles,
+    subgroups: bool,
+    store: Store,
+) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::BackwardData)?;
     check_len("dz", dz, s.output_len())?;
     check_len("w", w, s.weight_len())?;
     check_len("dx", dx, s.input_len())?;
     // A zero border of Kh rows / Kw columns covers every tap (see the kernel).
-    let dzp = pack_activation(gpu, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), s.kernel_h, s.kernel_w)?;
-    let wp = pack_weight(gpu, s, w, true)?;
+    let dz_quads = activation_quads(s.batch, s.out_channels, s.out_h(), s.out_w(), s.kernel_h, s.kernel_w);
+    let store = store.fitting(gpu, &[dz_quads, weight_quads(s, true)]);
+    let dzp = pack_activation(gpu, store, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), s.kernel_h, s.kernel_w)?;
+    let wp = pack_weight(gpu, store, s, w, true)?;
     // The largest phase (0, 0) has ceil(H/s) x ceil(W/s) positions.
     let positions = s.batch * s.in_h.div_ceil(s.stride) * s.in_w.div_ceil(s.stride);
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
@@ -448,13 +480,15 @@ pub fn backward_data_with_loads(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buf
     let g = grid(gpu, blocks, ci_blocks * s.stride * s.stride)?;
     let mut words = s.words().to_vec();
     words.extend([g[0], ci_blocks as u32, ci4 as u32, co4 as u32]);
-    let spec = if subgroups {
+    let (name, source) = if subgroups {
         check_shared_loads(gpu, t)?;
-        t.spec(gpu, "conv2d_bwd_data_subgroup", backward_data_subgroup_source(), "conv2d_bwd_data")?
+        ("conv2d_bwd_data_subgroup", backward_data_subgroup_source())
     } else {
-        t.spec(gpu, "conv2d_bwd_data", BWD_DATA_WGSL, "conv2d_bwd_data")?
+        ("conv2d_bwd_data", BWD_DATA_WGSL)
     };
-    let conv = gpu.dispatch(&spec, &words, &[&dzp.buffer, &wp.buffer, dx], g)?.with_flops(s.flops_forward());
+    let (name, source) = kernel_for(store, name, source, &["dzp", "wp"], &[]);
+    let spec = t.spec(gpu, name, source, "conv2d_bwd_data")?;
+    let conv = gpu.dispatch_bindings(&spec, &words, &[dzp.packed.binding(), wp.packed.binding(), Binding::Buffer(dx)], g)?.with_flops(s.flops_forward());
     Ok(vec![dzp.dispatch, wp.dispatch, conv])
 }
 
@@ -482,14 +516,32 @@ pub fn backward_weight_with(
     db: &Buffer,
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
+    backward_weight_with_store(gpu, s, x, dz, dw, db, t, Store::default_for(gpu))
+}
+
+/// [`backward_weight_with`] with the packed operands in `store` (buffers
+/// where a texture would not hold them).
+#[allow(clippy::too_many_arguments)]
+pub fn backward_weight_with_store(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    dz: &Buffer,
+    dw: &Buffer,
+    db: &Buffer,
+    t: &Tiles,
+    store: Store,
+) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::BackwardWeight)?;
     check_len("x", x, s.input_len())?;
     check_len("dz", dz, s.output_len())?;
     check_len("dw", dw, s.weight_len())?;
     check_len("db", db, s.out_channels)?;
-    let xp = pack_activation(gpu, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
-    let dzp = pack_activation(gpu, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0)?;
+    let x_quads = activation_quads(s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding);
+    let store = store.fitting(gpu, &[x_quads, activation_quads(s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0)]);
+    let xp = pack_activation(gpu, store, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
+    let dzp = pack_activation(gpu, store, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0)?;
     let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
     let cols = s.kernel_h * s.kernel_w * ci4;
     let blocks = cols.div_ceil((t.wg * t.tn) as usize);
@@ -501,16 +553,17 @@ pub fn backward_weight_with(
     let g = grid(gpu, blocks, co_blocks * splits)?;
     let mut words = s.words().to_vec();
     words.extend([g[0], co_blocks as u32, rows_per_split as u32, ci4 as u32, co4 as u32]);
-    let spec = t.spec(gpu, "conv2d_bwd_weight", BWD_WEIGHT_WGSL, "conv2d_bwd_weight")?;
+    let (name, source) = kernel_for(store, "conv2d_bwd_weight", BWD_WEIGHT_WGSL, &["xp", "dzp"], &[]);
+    let spec = t.spec(gpu, name, source, "conv2d_bwd_weight")?;
+    let (xq, dzq) = (xp.packed.binding(), dzp.packed.binding());
     let mut out = vec![xp.dispatch, dzp.dispatch];
-    let (xq, dzq) = (&xp.buffer, &dzp.buffer);
     if splits == 1 {
-        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, dw], g)?.with_flops(s.flops_forward()));
+        out.push(gpu.dispatch_bindings(&spec, &words, &[xq, dzq, Binding::Buffer(dw)], g)?.with_flops(s.flops_forward()));
     } else {
         let len = s.weight_len();
         gpu.check_buffer_bytes((splits * len * 4) as u64, "conv2d: the split-K partial weight gradients")?;
         let partials = gpu.storage_buffer("uvo.conv2d.split_k", (splits * len * 4) as u64);
-        out.push(gpu.dispatch(&spec, &words, &[xq, dzq, &partials], g)?.with_flops(s.flops_forward()));
+        out.push(gpu.dispatch_bindings(&spec, &words, &[xq, dzq, Binding::Buffer(&partials)], g)?.with_flops(s.flops_forward()));
         let rspec = KernelSpec::new("conv2d_bwd_weight_reduce", BWD_WEIGHT_REDUCE_WGSL, "conv2d_bwd_weight_reduce")
             .with("WG", t.wg as f64);
         let rg = grid(gpu, len.div_ceil(t.wg as usize), 1)?;

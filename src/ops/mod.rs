@@ -12,6 +12,7 @@ pub mod lstm;
 pub mod optim;
 pub mod dropout;
 pub mod conv2d;
+pub mod conv2d_operands;
 pub mod batch_norm;
 pub mod conv2d_tune;
 pub mod conv_transpose2d;

@@ -1,0 +1,133 @@
+//! Where the conv2d kernels keep their packed operands: storage buffers, or
+//! 2-D `rgba32float` textures read with `textureLoad` (and written by the
+//! packing kernels with `textureStore`).
+//!
+//! Why two: on lavapipe (Mesa 22.3, LLVM 15) a storage-buffer load whose
+//! address differs from lane to lane is compiled as a loop over the SIMD
+//! lanes (per lane a mask test, a bounds test and a round trip through the
+//! stack), while a texel fetch is an unrolled gather. In one run on the
+//! 2-core test machine a conv-like inner loop (8 per-lane vec4 loads and 4
+//! shared ones per 128 multiply-adds) ran 5.7x faster with its operands in
+//! textures. GPUs have no such gap, so buffers stay their path.
+//!
+//! The kernels read every packed operand through a one-line accessor
+//! (`fn load_xp(i: u32) -> vec4<f32> { return xp[i]; }`) and the packing
+//! kernels write through `store_dst`; the texture variant of a kernel is its
+//! text with those declarations and accessors swapped, so both stay one
+//! kernel.
+
+use crate::gpu::kernel::Binding;
+use crate::gpu::Gpu;
+use anyhow::{ensure, Result};
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+
+/// Texels per texture row: a power of two, so that the kernels split a
+/// linear quad index with a mask and a shift.
+pub const ROW_TEXELS: usize = 1 << ROW_SHIFT;
+const ROW_SHIFT: u32 = 12;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Store {
+    Buffers,
+    Textures,
+}
+
+impl Store {
+    /// `UVO_CONV_OPERANDS=buffers|textures` where set, else textures on CPU
+    /// adapters (where they are faster, see the module doc) and buffers on
+    /// GPUs.
+    pub fn default_for(gpu: &Gpu) -> Store {
+        match std::env::var("UVO_CONV_OPERANDS").as_deref() {
+            Ok("buffers") => Store::Buffers,
+            Ok("textures") => Store::Textures,
+            _ if gpu.info.device_type == wgpu::DeviceType::Cpu => Store::Textures,
+            _ => Store::Buffers,
+        }
+    }
+
+    /// This store if every operand (in vec4 quads) fits a texture of the
+    /// adapter, else buffers.
+    pub fn fitting(self, gpu: &Gpu, quads: &[usize]) -> Store {
+        let max = gpu.limits.max_texture_dimension_2d as usize;
+        let fits = |q: usize| max >= ROW_TEXELS && q.div_ceil(ROW_TEXELS) <= max;
+        match self {
+            Store::Textures if quads.iter().all(|&q| fits(q)) => Store::Textures,
+            _ => Store::Buffers,
+        }
+    }
+}
+
+/// One packed operand, `quads` vec4s long.
+pub enum Packed {
+    Buffer(wgpu::Buffer),
+    Texture(wgpu::TextureView),
+}
+
+impl Packed {
+    pub fn allocate(gpu: &Gpu, store: Store, label: &str, quads: usize) -> Result<Packed> {
+        let bytes = (quads.max(1) * 16) as u64;
+        match store {
+            Store::Buffers => {
+                gpu.check_buffer_bytes(bytes, label)?;
+                Ok(Packed::Buffer(gpu.storage_buffer(label, bytes)))
+            }
+            Store::Textures => {
+                let rows = quads.max(1).div_ceil(ROW_TEXELS);
+                ensure!(
+                    rows <= gpu.limits.max_texture_dimension_2d as usize,
+                    "{label}: {quads} quads need {rows} texture rows, more than the adapter's {}",
+                    gpu.limits.max_texture_dimension_2d
+                );
+                Ok(Packed::Texture(gpu.texture_rgba32f(label, ROW_TEXELS as u32, rows as u32).create_view(&Default::default())))
+            }
+        }
+    }
+
+    pub fn binding(&self) -> Binding<'_> {
+        match self {
+            Packed::Buffer(b) => Binding::Buffer(b),
+            Packed::Texture(v) => Binding::Texture(v),
+        }
+    }
+}
+
+/// The kernel `name`/`source` for `store`: unchanged for buffers; for
+/// textures the operands named in `read` become sampled textures and those
+/// in `written` write-only storage textures (name and text made once per
+/// process).
+pub fn kernel_for(store: Store, name: &'static str, source: &'static str, read: &[&str], written: &[&str]) -> (&'static str, &'static str) {
+    if store == Store::Buffers {
+        return (name, source);
+    }
+    static VARIANTS: Mutex<BTreeMap<&'static str, (&'static str, &'static str)>> = Mutex::new(BTreeMap::new());
+    let mut variants = VARIANTS.lock().unwrap_or_else(|e| e.into_inner());
+    *variants.entry(name).or_insert_with(|| {
+        let text = texture_variant(source, read, written);
+        (Box::leak(format!("{name}.textures").into_boxed_str()), Box::leak(text.into_boxed_str()))
+    })
+}
+
+/// `source` with its packed operands moved from storage buffers to textures
+/// (see the module doc for the accessors it expects).
+pub fn texture_variant(source: &str, read: &[&str], written: &[&str]) -> String {
+    let coords = format!("vec2<u32>(i & {}u, i >> {ROW_SHIFT}u)", ROW_TEXELS - 1);
+    let mut swaps = Vec::new();
+    for name in read {
+        swaps.push((format!("var<storage, read> {name}: array<vec4<f32>>;"), format!("var {name}: texture_2d<f32>;")));
+        swaps.push((format!("return {name}[i];"), format!("return textureLoad({name}, {coords}, 0);")));
+    }
+    for name in written {
+        swaps.push((
+            format!("var<storage, read_write> {name}: array<vec4<f32>>;"),
+            format!("var {name}: texture_storage_2d<rgba32float, write>;"),
+        ));
+        swaps.push((format!("{{ {name}[i] = v; }}"), format!("{{ textureStore({name}, {coords}, v); }}")));
+    }
+    let mut out = source.to_string();
+    for (from, to) in swaps {
+        assert!(out.matches(&from).count() == 1, "conv2d kernel text changed: {from:?} not found once");
+        out = out.replace(&from, &to);
+    }
+    out
+}
