@@ -16,8 +16,9 @@
 #      odometry validation sequences);
 #   3. flow pretraining of the encoder (FlowNetS decoder, multi-scale EPE);
 #   4. odometry training from the pretrained encoder with the squared loss,
-#      every axis standardised by the training targets' spread (run (e) of
-#      docs/LEARNING.md: the recipe whose curve leaves the baseline);
+#      every axis standardised by the training targets' spread, without
+#      photometric jitter (run (g) of docs/LEARNING.md: with jitter 0.1, run
+#      (e), the network never learned the forward speed);
 #   5. the covariances: stage 4's best checkpoint fine-tuned with the uvo
 #      loss (`--init-model`, lower learning rate);
 #   6. stage 5's best.safetensors (by validation t_rel) copied to the bundled
@@ -35,8 +36,8 @@ LIMIT=${1:-540}
 WORLD=$DATA/uvo-train-world
 FLOW_WORLD=$DATA/uvo-flow-world
 FLOW_RUN=$RUNS/flow-small
-MEAN_RUN=$RUNS/curve-e
-RUN=$RUNS/uvo-small-tune
+MEAN_RUN=$RUNS/curve-g
+RUN=$RUNS/uvo-small-tune-g
 FLOW_STEPS=${FLOW_STEPS:-4000}
 STEPS=${STEPS:-1600}
 TUNE_STEPS=${TUNE_STEPS:-320}
@@ -68,7 +69,7 @@ fi
 
 TRAIN_ARGS=(--data "$WORLD" --resize
   --train 00,01,02,03,04,05,06,07,08,09,10,11,12,13 --val 14,15,16,17
-  --preset small --batch 8 --seq-len 8 --clip-norm 5 --jitter 0.1 --mirror 0.5 --quiet)
+  --preset small --batch 8 --seq-len 8 --clip-norm 5 --jitter 0 --mirror 0.5 --quiet)
 
 if [ "$(last_step "$MEAN_RUN")" != "$STEPS" ]; then
   [ "$(left)" -gt 30 ] || exit 0
