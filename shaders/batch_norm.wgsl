@@ -21,9 +21,28 @@ override SLOPE: f32 = 0.1;
 var<workgroup> part_a: array<f32, WG>;
 var<workgroup> part_b: array<f32, WG>;
 
-fn channel_index(c: u32, k: u32) -> u32 {
-    let n = k / p.plane;
-    return (n * p.channels + c) * p.plane + k % p.plane;
+// The per-channel reductions visit k = lid, lid + WG, ... of a channel's
+// batch * plane values; Walk follows k as (n, q) = (k / plane, k % plane)
+// without dividing per step (an integer division is scalar on a CPU
+// adapter's SIMD lanes), in the same order as k.
+struct Walk { n: u32, q: u32, dn: u32, dq: u32 }
+
+fn walk_from(k: u32) -> Walk {
+    return Walk(k / p.plane, k % p.plane, WG / p.plane, WG % p.plane);
+}
+
+fn walk_next(w: Walk) -> Walk {
+    var n = w.n + w.dn;
+    var q = w.q + w.dq;
+    if (q >= p.plane) {
+        q -= p.plane;
+        n += 1u;
+    }
+    return Walk(n, q, w.dn, w.dq);
+}
+
+fn walk_index(c: u32, w: Walk) -> u32 {
+    return (w.n * p.channels + c) * p.plane + w.q;
 }
 
 fn tree(lid: u32) {
@@ -51,16 +70,22 @@ fn stats(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     if (c >= p.channels) { return; }
     let count = p.batch * p.plane;
     var s = 0.0;
-    for (var k = lid; k < count; k += WG) { s += st_x[channel_index(c, k)]; }
+    var w = walk_from(lid);
+    for (var k = lid; k < count; k += WG) {
+        s += st_x[walk_index(c, w)];
+        w = walk_next(w);
+    }
     part_a[lid] = s;
     part_b[lid] = 0.0;
     tree(lid);
     let mean = part_a[0] / f32(count);
     workgroupBarrier();
     var q = 0.0;
+    w = walk_from(lid);
     for (var k = lid; k < count; k += WG) {
-        let d = st_x[channel_index(c, k)] - mean;
+        let d = st_x[walk_index(c, w)] - mean;
         q = fma(d, d, q);
+        w = walk_next(w);
     }
     part_a[lid] = q;
     tree(lid);
@@ -68,6 +93,22 @@ fn stats(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
         st_stats[c] = mean;
         st_stats[p.channels + c] = part_a[0] / f32(count);
     }
+}
+
+// The element-wise passes give each invocation PER consecutive values of one
+// (n, c) plane, so that the per-channel values are loaded once per PER
+// elements, not once per element: on lavapipe every storage load whose
+// address differs per lane costs a loop over the lanes, and the per-channel
+// loads were most of these kernels' loads.
+const PER: u32 = 8u;
+
+struct Run { base: u32, c: u32, first: u32, last: u32, live: bool }
+
+fn run_of(t: u32) -> Run {
+    let chunks = (p.plane + PER - 1u) / PER;
+    let nc = t / chunks;
+    let first = (t % chunks) * PER;
+    return Run(nc * p.plane, nc % p.channels, first, min(first + PER, p.plane), t < p.batch * p.channels * chunks);
 }
 
 // z = gamma (x - mean) / sqrt(var + eps) + beta, then the activation.
@@ -79,12 +120,18 @@ fn stats(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
 
 @compute @workgroup_size(WG)
 fn normalise(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x + gid.y * p.row_threads;
-    if (i >= p.batch * p.channels * p.plane) { return; }
-    let c = (i / p.plane) % p.channels;
-    var z = nf_gamma[c] * (nf_x[i] - nf_stats[c]) * inv_std(nf_stats[p.channels + c]) + nf_beta[c];
-    if (LEAKY != 0u && z < 0.0) { z = SLOPE * z; }
-    nf_y[i] = z;
+    let r = run_of(gid.x + gid.y * p.row_threads);
+    if (!r.live) { return; }
+    let gamma = nf_gamma[r.c];
+    let mean = nf_stats[r.c];
+    let inv = inv_std(nf_stats[p.channels + r.c]);
+    let beta = nf_beta[r.c];
+    for (var q = r.first; q < r.last; q++) {
+        let i = r.base + q;
+        var z = gamma * (nf_x[i] - mean) * inv + beta;
+        if (LEAKY != 0u && z < 0.0) { z = SLOPE * z; }
+        nf_y[i] = z;
+    }
 }
 
 fn dz_of(y: f32, dy: f32) -> f32 {
@@ -110,11 +157,13 @@ fn backward_reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
     let inv = inv_std(br_stats[p.channels + c]);
     var sd = 0.0;
     var sdx = 0.0;
+    var w = walk_from(lid);
     for (var k = lid; k < count; k += WG) {
-        let i = channel_index(c, k);
+        let i = walk_index(c, w);
         let dz = dz_of(br_y[i], br_dy[i]);
         sd += dz;
         sdx = fma(dz, (br_x[i] - mean) * inv, sdx);
+        w = walk_next(w);
     }
     part_a[lid] = sd;
     part_b[lid] = sdx;
@@ -139,14 +188,20 @@ fn backward_reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
 
 @compute @workgroup_size(WG)
 fn backward_data(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x + gid.y * p.row_threads;
-    if (i >= p.batch * p.channels * p.plane) { return; }
-    let c = (i / p.plane) % p.channels;
-    let inv = inv_std(bd_stats[p.channels + c]);
+    let r = run_of(gid.x + gid.y * p.row_threads);
+    if (!r.live) { return; }
+    let inv = inv_std(bd_stats[p.channels + r.c]);
     let m = f32(p.batch * p.plane);
-    let xhat = (bd_x[i] - bd_stats[c]) * inv;
-    let dz = dz_of(bd_y[i], bd_dy[i]);
-    bd_dx[i] = bd_gamma[c] * inv * (dz - bd_gsum[c] / m - xhat * (bd_gsum[p.channels + c] / m));
+    let mean = bd_stats[r.c];
+    let gamma = bd_gamma[r.c];
+    let mean_dz = bd_gsum[r.c] / m;
+    let mean_dz_xhat = bd_gsum[p.channels + r.c] / m;
+    for (var q = r.first; q < r.last; q++) {
+        let i = r.base + q;
+        let xhat = (bd_x[i] - mean) * inv;
+        let dz = dz_of(bd_y[i], bd_dy[i]);
+        bd_dx[i] = gamma * inv * (dz - mean_dz - xhat * mean_dz_xhat);
+    }
 }
 
 // PyTorch's running update: r = (1 - momentum) r + momentum * batch, the

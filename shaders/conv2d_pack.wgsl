@@ -26,25 +26,26 @@ fn store_dst(i: u32, v: vec4<f32>) { dst[i] = v; }
 override WG: u32 = 64u;
 
 // dst[((n * hp + y) * wp + x) * c4 + q] = src[n, 4q..4q+3, y - pad_top, x - pad_left],
-// zero outside the image or past the last channel.
+// zero outside the image or past the last channel. The grid is (row
+// quads / WG, hp, batch), so that only (x, q) is divided out per lane (an
+// integer division is scalar on a CPU adapter's SIMD lanes).
 @compute @workgroup_size(WG)
 fn pack_activation(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let o = (wid.x + wid.y * p.grid_x) * WG + lid;
-    if (o >= p.total) {
-        return;
-    }
     let channels = p.b;
     let h = p.c;
     let w = p.d;
     let hp = p.g;
     let wp = p.h;
     let c4 = p.i;
-    let q = o % c4;
-    let px = o / c4;
-    let x = px % wp;
-    let t = px / wp;
-    let y = t % hp;
-    let n = t / hp;
+    let r = wid.x * WG + lid;
+    if (r >= wp * c4) {
+        return;
+    }
+    let y = wid.y;
+    let n = wid.z;
+    let o = (n * hp + y) * wp * c4 + r;
+    let q = r % c4;
+    let x = r / c4;
     let iy = i32(y) - i32(p.e);
     let ix = i32(x) - i32(p.f);
     var v = vec4<f32>(0.0);

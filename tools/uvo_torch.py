@@ -1,6 +1,13 @@
 #!/usr/bin/env python3
 """The UVO network in PyTorch, for interop checks of uvo checkpoints and
-`uvo forward` (needs torch and safetensors; not used by the tests).
+`uvo forward` (needs torch and safetensors; not used by the tests). Covers
+every preset: plain convolutions, or batch norm after each (`batch_norm`:
+convolutions without bias, PyTorch's BatchNorm2d named `encoder.<layer>.bn`),
+and standardised targets (`head.target_mean`, `head.target_std`: the raw
+outputs z become xi = mean + std z and s = s_z + 2 ln std). With
+grad_outputs in X, as `uvo forward --grad`, batch norm uses the batch's
+statistics (training mode); without, its running statistics (as Y was
+made: with or without --grad).
 
     python3 tools/uvo_torch.py load C.safetensors              # load_state_dict(strict) into nn modules
     python3 tools/uvo_torch.py forward C.safetensors X.safetensors Y.safetensors
@@ -17,12 +24,25 @@ LAYERS = [("conv1", 7, 2), ("conv2", 5, 2), ("conv3", 5, 2), ("conv3_1", 3, 1), 
           ("conv4_1", 3, 1), ("conv5", 3, 2), ("conv5_1", 3, 1), ("conv6", 3, 2)]
 
 
+class ConvBn(nn.Module):
+    """A convolution without bias followed by BatchNorm2d (`<layer>.weight`, `<layer>.bn.*`)."""
+
+    def __init__(self, cin, cout, k, s):
+        super().__init__()
+        self.weight = nn.Parameter(torch.zeros(cout, cin, k, k))
+        self.stride, self.padding = s, k // 2
+        self.bn = nn.BatchNorm2d(cout)
+
+    def forward(self, x):
+        return self.bn(F.conv2d(x, self.weight, None, self.stride, self.padding))
+
+
 class Encoder(nn.Module):
-    def __init__(self, widths):
+    def __init__(self, widths, batch_norm=False):
         super().__init__()
         cin = 6
         for (name, k, s), w in zip(LAYERS, widths):
-            setattr(self, name, nn.Conv2d(cin, w, k, s, k // 2))
+            setattr(self, name, ConvBn(cin, w, k, s) if batch_norm else nn.Conv2d(cin, w, k, s, k // 2))
             cin = w
 
     def forward(self, x):
@@ -32,21 +52,28 @@ class Encoder(nn.Module):
 
 
 class Head(nn.Module):
-    def __init__(self, hidden, fc):
+    def __init__(self, hidden, fc, standardised=False):
         super().__init__()
         self.fc1 = nn.Linear(hidden, fc)
         self.fc2 = nn.Linear(fc, 12)
+        self.standardised = standardised
+        if standardised:
+            self.register_buffer("target_mean", torch.zeros(6))
+            self.register_buffer("target_std", torch.ones(6))
 
     def forward(self, x):
-        return self.fc2(F.leaky_relu(self.fc1(x), 0.1))
+        z = self.fc2(F.leaky_relu(self.fc1(x), 0.1))
+        if not self.standardised:
+            return z
+        return torch.cat([self.target_mean + self.target_std * z[..., :6], z[..., 6:] + 2 * torch.log(self.target_std)], -1)
 
 
 class UVONet(nn.Module):
     def __init__(self, cfg):
         super().__init__()
-        self.encoder = Encoder(cfg["conv_widths"])
+        self.encoder = Encoder(cfg["conv_widths"], cfg.get("batch_norm", False))
         self.lstm = nn.LSTM(cfg["conv_widths"][-1], cfg["lstm_hidden"], cfg["lstm_layers"], batch_first=True)
-        self.head = Head(cfg["lstm_hidden"], cfg["fc_width"])
+        self.head = Head(cfg["lstm_hidden"], cfg["fc_width"], cfg.get("standardised_targets", False))
 
     def forward(self, images):  # [B, T+1, 3, H, W] -> [B, T, 12]
         b, t1 = images.shape[:2]
@@ -78,10 +105,13 @@ def main():
         from safetensors.torch import load_file
         x = load_file(sys.argv[3])
         y = load_file(sys.argv[4])
+        # `uvo forward --grad` runs the training graph (batch statistics), without it the inference one.
+        with_grads = any(name in y for name, _ in net.named_parameters())
+        net.train(with_grads)
         out = net(x["images"].double())
         ref = y["outputs"].double()
         print(f"outputs {list(out.shape)}: max |torch - uvo| = {(out - ref).abs().max().item():.3e} (max |torch| {out.abs().max().item():.3e})")
-        if "grad_outputs" in x:
+        if with_grads:
             (out * x["grad_outputs"].double()).sum().backward()
             for name, p in net.named_parameters():
                 g = y[name].double()

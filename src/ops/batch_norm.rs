@@ -76,6 +76,16 @@ fn per_channel_grid(gpu: &Gpu, s: &BatchNormShape) -> Result<[u32; 3]> {
     Ok(grid_1d(word(s.channels, "channels")?, gpu.limits.max_compute_workgroups_per_dimension))
 }
 
+/// Values of one (n, c) plane per invocation of the element-wise kernels
+/// (`PER` in the WGSL).
+const PER_INVOCATION: usize = 8;
+
+/// Invocations of `normalise` and `backward_data`: one per run of up to
+/// [`PER_INVOCATION`] values of a plane.
+fn elementwise_threads(s: &BatchNormShape) -> usize {
+    s.batch * s.channels * s.plane.div_ceil(PER_INVOCATION)
+}
+
 /// Records the training forward: `stats` from `x`, then
 /// `y = act(gamma * (x - mean) / sqrt(var + eps) + beta)`.
 pub fn forward(gpu: &Gpu, s: &BatchNormShape, leaky: bool, x: &Buffer, gamma: &Buffer, beta: &Buffer, stats: &Buffer, y: &Buffer) -> Result<Vec<Dispatch>> {
@@ -85,7 +95,7 @@ pub fn forward(gpu: &Gpu, s: &BatchNormShape, leaky: bool, x: &Buffer, gamma: &B
     check_len(gamma, s.channels, "batch norm gamma")?;
     check_len(beta, s.channels, "batch norm beta")?;
     check_len(stats, 2 * s.channels, "batch norm stats")?;
-    let (grid, row_threads) = grid_for(gpu, s.len(), WG)?;
+    let (grid, row_threads) = grid_for(gpu, elementwise_threads(s), WG)?;
     let words = s.words(row_threads, 1.0)?;
     Ok(vec![
         gpu.dispatch(&spec("stats", None), &words, &[x, stats], per_channel_grid(gpu, s)?)?,
@@ -114,7 +124,7 @@ pub fn backward(
     for (b, n, what) in [(x, s.len(), "x"), (y, s.len(), "y"), (dy, s.len(), "dy"), (gamma, s.channels, "gamma"), (stats, 2 * s.channels, "stats"), (gsum, 2 * s.channels, "gsum"), (dgamma, s.channels, "dgamma"), (dbeta, s.channels, "dbeta")] {
         check_len(b, n, &format!("batch norm backward {what}"))?;
     }
-    let (grid, row_threads) = grid_for(gpu, s.len(), WG)?;
+    let (grid, row_threads) = grid_for(gpu, elementwise_threads(s), WG)?;
     let words = s.words(row_threads, 1.0)?;
     let mut out = vec![gpu.dispatch(&spec("backward_reduce", Some(leaky)), &words, &[x, y, dy, stats, gsum, dgamma, dbeta], per_channel_grid(gpu, s)?)?];
     if let Some(dx) = dx {

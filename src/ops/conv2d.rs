@@ -294,8 +294,14 @@ fn pack_activation(
     let total = activation_quads(batch, channels, h, w, pad_h, pad_w);
     ensure!(total < (u32::MAX / 16) as usize, "conv2d: packed activation of {total} quads too large");
     let packed = Packed::allocate(gpu, store, &format!("conv2d: the packed activation [{batch}, {hp}, {wp}, {c4} quads]"), total)?;
-    let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
-    let words = [batch, channels, h, w, pad_h, pad_w, hp, wp, c4, total, g[0] as usize].map(|v| v as u32);
+    let max = gpu.limits.max_compute_workgroups_per_dimension as usize;
+    let row_groups = (wp * c4).div_ceil(PACK_WG as usize);
+    ensure!(
+        row_groups <= max && hp <= max && batch <= max,
+        "conv2d: packing [{batch}, {hp}, {wp}, {c4} quads] needs a grid of {row_groups} x {hp} x {batch}, beyond the adapter's {max} per dimension"
+    );
+    let g = [row_groups as u32, hp as u32, batch as u32];
+    let words = [batch, channels, h, w, pad_h, pad_w, hp, wp, c4, total, 0].map(|v| v as u32);
     let dispatch = gpu.dispatch_bindings(&pack_spec(store, "pack_activation"), &words, &[Binding::Buffer(src), packed.binding()], g)?;
     Ok(PackedOperand { packed, dispatch })
 }
