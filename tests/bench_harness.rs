@@ -43,6 +43,7 @@ fn report_json_has_the_issue_9_fields() {
         adapter: AdapterSummary { name: "a".into(), backend: "vulkan".into(), device_type: "cpu".into() },
         timing: "wall-clock".into(),
         conv_tiles: "rules".into(),
+        conv_operands: "textures".into(),
         ceiling_gflops: 100.0,
         kernels: vec![KernelFigure {
             name: "conv2d_fwd".into(),
@@ -69,6 +70,7 @@ fn report_json_has_the_issue_9_fields() {
         assert!(v["adapter"][key].is_string(), "adapter.{key}");
     }
     assert!(v["ceiling_gflops"].is_number());
+    assert_eq!(v["conv_operands"], "textures");
     for key in ["name", "shape"] {
         assert!(v["kernels"][0][key].is_string(), "kernels[0].{key}");
     }

@@ -52,7 +52,7 @@ def main():
     torch_cpu = next((r for r in torch["runs"] if r["device"] == device and (tf32 is None or r["tf32"] == tf32)), None) if torch else None
     torch_k = by_key(torch_cpu["kernels"]) if torch_cpu else {}
     print(f"adapter: {uvo['adapter']['name']} ({uvo['adapter']['backend']}, {uvo['adapter']['device_type']}); "
-          f"conv2d tiles: {uvo.get('conv_tiles', '?')}; FMA ceiling of this run: {ceiling:.1f} GFLOP/s")
+          f"conv2d tiles: {uvo.get('conv_tiles', '?')}, operands in {uvo.get('conv_operands', 'buffers')}; FMA ceiling of this run: {ceiling:.1f} GFLOP/s")
     if cpu_fma:
         print(f"CPU 256-bit FMA peak (tools/fma_probe.c, same run): {cpu_fma:.1f} GFLOP/s; "
               f"the adapter's probe reaches {100 * ceiling / cpu_fma:.0f} % of it")

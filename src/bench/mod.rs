@@ -106,6 +106,11 @@ pub fn run(gpu: &Arc<Gpu>, opts: &Options, mut progress: impl FnMut(Progress)) -
             conv2d_tune::Mode::Tune { .. } => "autotune",
         }
         .to_string(),
+        conv_operands: match crate::ops::conv2d_operands::Store::default_for(gpu) {
+            crate::ops::conv2d_operands::Store::Buffers => "buffers",
+            crate::ops::conv2d_operands::Store::Textures => "textures",
+        }
+        .to_string(),
         ceiling_gflops: ceiling.gflops,
         kernels,
         steps: step_figures,

@@ -45,6 +45,9 @@ pub struct Report {
     pub timing: String,
     /// How conv2d tiles were chosen: "rules" or "autotune" (`UVO_AUTOTUNE`).
     pub conv_tiles: String,
+    /// Where conv2d keeps its packed operands: "buffers" or "textures"
+    /// (`ops::conv2d_operands`, `UVO_CONV_OPERANDS`).
+    pub conv_operands: String,
     pub ceiling_gflops: f64,
     pub kernels: Vec<KernelFigure>,
     pub steps: Vec<StepFigure>,
@@ -53,8 +56,8 @@ pub struct Report {
 impl Report {
     pub fn to_text(&self) -> String {
         let mut s = format!(
-            "adapter  {} ({}, {})\ntiming   {}\ntiles    {}\nceiling  {:.1} GFLOP/s (FMA probe)\n\n",
-            self.adapter.name, self.adapter.backend, self.adapter.device_type, self.timing, self.conv_tiles, self.ceiling_gflops
+            "adapter  {} ({}, {})\ntiming   {}\ntiles    {}\noperands {}\nceiling  {:.1} GFLOP/s (FMA probe)\n\n",
+            self.adapter.name, self.adapter.backend, self.adapter.device_type, self.timing, self.conv_tiles, self.conv_operands, self.ceiling_gflops
         );
         s.push_str(&format!("{:<18} {:>10} {:>9} {:>7}  shape\n", "kernel", "median ms", "GFLOP/s", "ratio"));
         for k in &self.kernels {
