@@ -12,9 +12,18 @@ fn main() -> anyhow::Result<()> {
     let quick = std::env::args().any(|a| a == "--quick");
     let gpu = Gpu::new()?;
     let report = bench::run(&gpu, &Options::standard(quick)?, |p| match p {
-        Progress::Kernel(f) => eprintln!("  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}", f.name, f.median_ms, f.gflops, f.shape),
-        Progress::StepStart(c) => eprintln!("  timing network {} (batch {} x {} pairs) ...", c.preset, c.size.batch, c.size.steps),
-        Progress::Step(f) => eprintln!("  {:<18} train {:.2} ms/pair, infer {:.2} ms/pair", f.preset, f.train_ms_per_pair, f.infer_ms_per_pair),
+        Progress::Kernel(f) => eprintln!(
+            "  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}",
+            f.name, f.median_ms, f.gflops, f.shape
+        ),
+        Progress::StepStart(c) => eprintln!(
+            "  timing network {} (batch {} x {} pairs) ...",
+            c.preset, c.size.batch, c.size.steps
+        ),
+        Progress::Step(f) => eprintln!(
+            "  {:<18} train {:.2} ms/pair, infer {:.2} ms/pair",
+            f.preset, f.train_ms_per_pair, f.infer_ms_per_pair
+        ),
     })?;
     print!("{}", report.to_text());
     println!("{}", serde_json::to_string_pretty(&report)?);

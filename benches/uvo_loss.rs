@@ -12,12 +12,20 @@ use uvo::reference::losses;
 
 fn main() -> anyhow::Result<()> {
     let gpu = Gpu::shared()?;
-    let cases = [(LossKind::Uvo, 16, 32, 5), (LossKind::Uvo, 4, 8, 5), (LossKind::Nll, 16, 32, 5), (LossKind::MseComposed, 16, 32, 5)];
+    let cases = [
+        (LossKind::Uvo, 16, 32, 5),
+        (LossKind::Uvo, 4, 8, 5),
+        (LossKind::Nll, 16, 32, 5),
+        (LossKind::MseComposed, 16, 32, 5),
+    ];
     for (kind, batch, steps, window) in cases {
         let cfg = LossConfig::new(kind, window);
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let (out, gt) = losses::random_inputs(&mut rng, batch, steps);
-        let (o32, g32): (Vec<f32>, Vec<f32>) = (out.iter().map(|&v| v as f32).collect(), gt.iter().map(|&v| v as f32).collect());
+        let (o32, g32): (Vec<f32>, Vec<f32>) = (
+            out.iter().map(|&v| v as f32).collect(),
+            gt.iter().map(|&v| v as f32).collect(),
+        );
         let plan = LossPlan::new(&gpu, UvoLoss::new(cfg, batch, steps)?)?;
         plan.run(&gpu, &o32, &g32)?; // compiles pipelines, uploads
         let iters = 20;

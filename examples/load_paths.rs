@@ -32,8 +32,13 @@ fn main() -> Result<()> {
         usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
-    gpu.queue.write_buffer(&constants, 0, bytemuck::cast_slice(&data[..4096 * 4]));
-    let extent = wgpu::Extent3d { width: 256, height: 256, depth_or_array_layers: 1 };
+    gpu.queue
+        .write_buffer(&constants, 0, bytemuck::cast_slice(&data[..4096 * 4]));
+    let extent = wgpu::Extent3d {
+        width: 256,
+        height: 256,
+        depth_or_array_layers: 1,
+    };
     let texture = device.create_texture(&wgpu::TextureDescriptor {
         label: Some("texels"),
         size: extent,
@@ -45,15 +50,27 @@ fn main() -> Result<()> {
         view_formats: &[],
     });
     gpu.queue.write_texture(
-        wgpu::TexelCopyTextureInfo { texture: &texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
         bytemuck::cast_slice(&data),
-        wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(256 * 16), rows_per_image: Some(256) },
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(256 * 16),
+            rows_per_image: Some(256),
+        },
         extent,
     );
     let texels = texture.create_view(&Default::default());
     let invocations = (64 * WORKGROUPS) as usize;
     let out = gpu.storage_buffer("out", (invocations * 16) as u64);
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("load_paths"), source: wgpu::ShaderSource::Wgsl(SOURCE.into()) });
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("load_paths"),
+        source: wgpu::ShaderSource::Wgsl(SOURCE.into()),
+    });
 
     // (entry point, the bindings it reads besides `out` at 5)
     let cases: [(&str, &[u32]); 9] = [
@@ -75,10 +92,16 @@ fn main() -> Result<()> {
             layout: None,
             module: &module,
             entry_point: Some(entry),
-            compilation_options: wgpu::PipelineCompilationOptions { constants: &[("K", LOADS_PER_INVOCATION as f64)], zero_initialize_workgroup_memory: false },
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &[("K", LOADS_PER_INVOCATION as f64)],
+                zero_initialize_workgroup_memory: false,
+            },
             cache: None,
         });
-        let mut entries = vec![wgpu::BindGroupEntry { binding: 5, resource: out.as_entire_binding() }];
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 5,
+            resource: out.as_entire_binding(),
+        }];
         for &b in reads.iter() {
             let resource = match b {
                 1 => vec4s.as_entire_binding(),
@@ -86,9 +109,16 @@ fn main() -> Result<()> {
                 3 => wgpu::BindingResource::TextureView(&texels),
                 _ => constants.as_entire_binding(),
             };
-            entries.push(wgpu::BindGroupEntry { binding: b, resource });
+            entries.push(wgpu::BindGroupEntry {
+                binding: b,
+                resource,
+            });
         }
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(entry), layout: &pipeline.get_bind_group_layout(0), entries: &entries });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(entry),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
         let mut times = Vec::new();
         for _ in 0..8 {
             let mut encoder = device.create_command_encoder(&Default::default());
@@ -111,13 +141,21 @@ fn main() -> Result<()> {
             if *entry == "conv_storage" {
                 conv_storage_ms = ms;
             }
-            println!("{entry:30} {ms:9.2} ms  {:6.2} GFLOP/s  {:5.2}x conv_storage's speed", flops / ms / 1e6, conv_storage_ms / ms);
+            println!(
+                "{entry:30} {ms:9.2} ms  {:6.2} GFLOP/s  {:5.2}x conv_storage's speed",
+                flops / ms / 1e6,
+                conv_storage_ms / ms
+            );
         } else {
             let ns = ms * 1e6 / (invocations as f64 * LOADS_PER_INVOCATION as f64);
             if *entry == "storage_vec4" {
                 storage_vec4_ns = ns;
             }
-            let ratio = if *entry == "no_load" { String::new() } else { format!("{:5.2}x storage_vec4's speed", storage_vec4_ns / ns) };
+            let ratio = if *entry == "no_load" {
+                String::new()
+            } else {
+                format!("{:5.2}x storage_vec4's speed", storage_vec4_ns / ns)
+            };
             println!("{entry:30} {ms:9.2} ms  {ns:6.2} ns a load  {ratio}");
         }
     }

@@ -11,9 +11,18 @@ use std::path::{Path, PathBuf};
 /// `.NAME.tmpPID` beside `path` (a file or a folder): hidden, and naming the
 /// process that writes it.
 pub fn temporary_for(path: &Path) -> Result<PathBuf> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().with_context(|| format!("{}: not a file path", path.display()))?;
-    Ok(dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id())))
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .with_context(|| format!("{}: not a file path", path.display()))?;
+    Ok(dir.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    )))
 }
 
 /// Moves the finished folder `staged` to `target`, replacing what was there
@@ -24,15 +33,32 @@ pub fn temporary_for(path: &Path) -> Result<PathBuf> {
 pub fn replace_folder(staged: &Path, target: &Path) -> Result<()> {
     if target.exists() && exchange(staged, target).is_ok() {
         // `staged` now holds the old contents.
-        return std::fs::remove_dir_all(staged).with_context(|| format!("{}: cannot remove the replaced contents", staged.display()));
+        return std::fs::remove_dir_all(staged)
+            .with_context(|| format!("{}: cannot remove the replaced contents", staged.display()));
     }
     if target.exists() {
-        let aside = temporary_for(&target.with_file_name(format!("{}.old", target.file_name().map(|n| n.to_string_lossy()).unwrap_or_default())))?;
-        std::fs::rename(target, &aside).with_context(|| format!("{}: cannot move the old contents aside", target.display()))?;
-        std::fs::rename(staged, target).with_context(|| format!("{}: cannot move {} into place", target.display(), staged.display()))?;
-        std::fs::remove_dir_all(&aside).with_context(|| format!("{}: cannot remove the replaced contents", aside.display()))?;
+        let aside = temporary_for(&target.with_file_name(
+            format!("{}.old", target.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()),
+        ))?;
+        std::fs::rename(target, &aside)
+            .with_context(|| format!("{}: cannot move the old contents aside", target.display()))?;
+        std::fs::rename(staged, target).with_context(|| {
+            format!(
+                "{}: cannot move {} into place",
+                target.display(),
+                staged.display()
+            )
+        })?;
+        std::fs::remove_dir_all(&aside)
+            .with_context(|| format!("{}: cannot remove the replaced contents", aside.display()))?;
     } else {
-        std::fs::rename(staged, target).with_context(|| format!("{}: cannot move {} into place", target.display(), staged.display()))?;
+        std::fs::rename(staged, target).with_context(|| {
+            format!(
+                "{}: cannot move {} into place",
+                target.display(),
+                staged.display()
+            )
+        })?;
     }
     Ok(())
 }
@@ -40,10 +66,21 @@ pub fn replace_folder(staged: &Path, target: &Path) -> Result<()> {
 #[cfg(target_os = "linux")]
 fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
     use std::os::unix::ffi::OsStrExt;
-    let c = |p: &Path| std::ffi::CString::new(p.as_os_str().as_bytes()).map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput));
+    let c = |p: &Path| {
+        std::ffi::CString::new(p.as_os_str().as_bytes())
+            .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))
+    };
     let (ca, cb) = (c(a)?, c(b)?);
     // SAFETY: two valid NUL-terminated paths.
-    let rc = unsafe { libc::renameat2(libc::AT_FDCWD, ca.as_ptr(), libc::AT_FDCWD, cb.as_ptr(), libc::RENAME_EXCHANGE) };
+    let rc = unsafe {
+        libc::renameat2(
+            libc::AT_FDCWD,
+            ca.as_ptr(),
+            libc::AT_FDCWD,
+            cb.as_ptr(),
+            libc::RENAME_EXCHANGE,
+        )
+    };
     if rc == 0 {
         Ok(())
     } else {
@@ -75,10 +112,17 @@ pub struct Staged {
 impl Staged {
     pub fn write(path: &Path, bytes: &[u8]) -> Result<Staged> {
         let tmp = temporary_for(path)?;
-        let staged = Staged { tmp: tmp.clone(), target: path.to_path_buf(), committed: false };
-        let mut f = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
-        f.write_all(bytes).with_context(|| format!("{}: cannot write {} bytes", path.display(), bytes.len()))?;
-        f.sync_all().with_context(|| format!("{}: cannot write {} bytes", path.display(), bytes.len()))?;
+        let staged = Staged {
+            tmp: tmp.clone(),
+            target: path.to_path_buf(),
+            committed: false,
+        };
+        let mut f = std::fs::File::create(&tmp)
+            .with_context(|| format!("{}: cannot create", tmp.display()))?;
+        f.write_all(bytes)
+            .with_context(|| format!("{}: cannot write {} bytes", path.display(), bytes.len()))?;
+        f.sync_all()
+            .with_context(|| format!("{}: cannot write {} bytes", path.display(), bytes.len()))?;
         Ok(staged)
     }
 
@@ -87,7 +131,8 @@ impl Staged {
     }
 
     pub fn commit(mut self) -> Result<()> {
-        std::fs::rename(&self.tmp, &self.target).with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
+        std::fs::rename(&self.tmp, &self.target)
+            .with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
         self.committed = true;
         Ok(())
     }
@@ -120,16 +165,24 @@ fn process_alive(pid: u32) -> bool {
 /// Removes the temporaries in `dir` whose writing process is gone; returns them.
 /// A missing folder has none.
 pub fn remove_stale_temporaries(dir: &Path) -> Vec<PathBuf> {
-    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
     let mut removed = Vec::new();
     for entry in entries.flatten() {
         let name = entry.file_name();
-        let Some(pid) = name.to_str().and_then(temporary_owner) else { continue };
+        let Some(pid) = name.to_str().and_then(temporary_owner) else {
+            continue;
+        };
         let path = entry.path();
         if process_alive(pid) {
             continue;
         }
-        let gone = if path.is_dir() { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+        let gone = if path.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
         if gone.is_ok() {
             removed.push(path);
         }
@@ -172,7 +225,11 @@ mod tests {
         // Renaming a file onto a non-empty folder fails after the temporary was written.
         std::fs::write(dir.join("target_is_a_folder/x"), b"x").unwrap();
         assert!(write_atomic(&dir.join("target_is_a_folder"), b"data").is_err());
-        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.file_name()).collect();
+        let left: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name())
+            .collect();
         assert_eq!(left.len(), 1, "{left:?}");
         std::fs::remove_dir_all(&dir).ok();
     }

@@ -6,20 +6,20 @@
 //! `reference` (f64 CPU oracle), `lie` (CPU SE(3)), and the application
 //! layers above them.
 
-pub mod files;
-pub mod output_manifest;
-pub mod gpu;
-pub mod data;
-pub mod lie;
-pub mod tensor;
-pub mod graph;
-pub mod ops;
-pub mod reference;
-pub mod model;
-pub mod eval;
-pub mod posegraph;
 pub mod bench;
+pub mod data;
+pub mod eval;
+pub mod files;
+pub mod gpu;
+pub mod graph;
 pub mod infer;
-pub mod train;
+pub mod lie;
 pub mod loopclose;
+pub mod model;
+pub mod ops;
+pub mod output_manifest;
+pub mod posegraph;
+pub mod reference;
 pub mod reproduce;
+pub mod tensor;
+pub mod train;

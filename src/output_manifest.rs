@@ -30,12 +30,19 @@ pub struct Group {
 
 fn read(dir: &Path) -> Result<Option<Manifest>> {
     let path = dir.join(MANIFEST_NAME);
-    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(None) };
-    serde_json::from_str(&text).map(Some).with_context(|| format!("{}: not a manifest (damaged?)", path.display()))
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(None);
+    };
+    serde_json::from_str(&text)
+        .map(Some)
+        .with_context(|| format!("{}: not a manifest (damaged?)", path.display()))
 }
 
 fn write(dir: &Path, m: &Manifest) -> Result<()> {
-    write_atomic(&dir.join(MANIFEST_NAME), serde_json::to_string_pretty(m)?.as_bytes())
+    write_atomic(
+        &dir.join(MANIFEST_NAME),
+        serde_json::to_string_pretty(m)?.as_bytes(),
+    )
 }
 
 /// Takes `group` off the list before its files are (re)written.
@@ -47,20 +54,44 @@ pub fn begin_group(dir: &Path, writer: &str, group: &str) -> Result<()> {
 }
 
 /// Lists `group` as complete once all its files are written.
-pub fn finish_group(dir: &Path, writer: &str, group: &str, files: &[&Path], detail: serde_json::Value) -> Result<()> {
+pub fn finish_group(
+    dir: &Path,
+    writer: &str,
+    group: &str,
+    files: &[&Path],
+    detail: serde_json::Value,
+) -> Result<()> {
     let mut m = read(dir)?.unwrap_or_default();
     m.writer = writer.to_string();
-    let names = files.iter().map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()).with_context(|| format!("{}: not a file", f.display()))).collect::<Result<_>>()?;
-    m.groups.insert(group.to_string(), Group { files: names, detail });
+    let names = files
+        .iter()
+        .map(|f| {
+            f.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .with_context(|| format!("{}: not a file", f.display()))
+        })
+        .collect::<Result<_>>()?;
+    m.groups.insert(
+        group.to_string(),
+        Group {
+            files: names,
+            detail,
+        },
+    );
     write(dir, &m)
 }
 
 /// Refuses `file` when its folder has a manifest that does not list it
 /// (a group its writer did not finish); files of folders without one pass.
 pub fn check_listed(file: &Path) -> Result<()> {
-    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = file
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let Some(m) = read(dir)? else { return Ok(()) };
-    let Some(name) = file.file_name().map(|n| n.to_string_lossy().into_owned()) else { return Ok(()) };
+    let Some(name) = file.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return Ok(());
+    };
     if !m.groups.values().any(|g| g.files.contains(&name)) {
         bail!(
             "{}: not listed in {} as complete: `{}` stopped before finishing it (killed, or the disk filled); run it again",
@@ -86,8 +117,18 @@ mod tests {
         assert!(check_listed(&file).is_ok());
         begin_group(&dir, "uvo infer", "00").unwrap();
         let e = check_listed(&file).unwrap_err().to_string();
-        assert!(e.contains("00.txt") && e.contains("uvo infer") && e.contains(MANIFEST_NAME), "{e}");
-        finish_group(&dir, "uvo infer", "00", &[&file], serde_json::json!({ "frames": 1 })).unwrap();
+        assert!(
+            e.contains("00.txt") && e.contains("uvo infer") && e.contains(MANIFEST_NAME),
+            "{e}"
+        );
+        finish_group(
+            &dir,
+            "uvo infer",
+            "00",
+            &[&file],
+            serde_json::json!({ "frames": 1 }),
+        )
+        .unwrap();
         assert!(check_listed(&file).is_ok());
         // Rewriting the group takes it off the list again.
         begin_group(&dir, "uvo infer", "00").unwrap();

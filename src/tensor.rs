@@ -34,23 +34,39 @@ impl Tensor {
     /// A tensor of zeros (wgpu zero-initialises new buffers).
     pub fn zeros(gpu: &Gpu, label: &str, shape: &[usize]) -> Tensor {
         let buffer = gpu.storage_buffer(label, (numel(shape) * 4) as u64);
-        Tensor { buffer, shape: shape.to_vec() }
+        Tensor {
+            buffer,
+            shape: shape.to_vec(),
+        }
     }
 
     /// Uploads `data`, which must hold exactly `numel(shape)` values.
     pub fn upload(gpu: &Gpu, label: &str, shape: &[usize], data: &[f32]) -> Result<Tensor> {
         if data.len() != numel(shape) {
-            bail!("tensor {label}: shape {shape:?} needs {} values, got {}", numel(shape), data.len());
+            bail!(
+                "tensor {label}: shape {shape:?} needs {} values, got {}",
+                numel(shape),
+                data.len()
+            );
         }
-        Ok(Tensor { buffer: gpu.upload_f32(label, data), shape: shape.to_vec() })
+        Ok(Tensor {
+            buffer: gpu.upload_f32(label, data),
+            shape: shape.to_vec(),
+        })
     }
 
     /// Overwrites the contents (no allocation).
     pub fn write(&self, gpu: &Gpu, data: &[f32]) -> Result<()> {
         if data.len() != self.numel() {
-            bail!("tensor of shape {:?} needs {} values, got {}", self.shape, self.numel(), data.len());
+            bail!(
+                "tensor of shape {:?} needs {} values, got {}",
+                self.shape,
+                self.numel(),
+                data.len()
+            );
         }
-        gpu.queue.write_buffer(&self.buffer, 0, bytemuck::cast_slice(data));
+        gpu.queue
+            .write_buffer(&self.buffer, 0, bytemuck::cast_slice(data));
         Ok(())
     }
 
@@ -63,6 +79,9 @@ impl Tensor {
     }
 
     pub fn view(&self) -> TensorRef<'_> {
-        TensorRef { buffer: &self.buffer, shape: &self.shape }
+        TensorRef {
+            buffer: &self.buffer,
+            shape: &self.shape,
+        }
     }
 }

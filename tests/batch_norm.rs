@@ -17,15 +17,25 @@ fn f32s(v: &[f64]) -> Vec<f32> {
 
 /// Random values rounded to f32, so the reference sees the GPU's inputs.
 fn rounded(n: usize, seed: u64, scale: f64, offset: f64) -> Vec<f64> {
-    rand_vec(n, seed).iter().map(|&x| (scale * x + offset) as f32 as f64).collect()
+    rand_vec(n, seed)
+        .iter()
+        .map(|&x| (scale * x + offset) as f32 as f64)
+        .collect()
 }
 
 fn assert_close(got: &[f32], want: &[f64], tol: f64, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     let scale = want.iter().fold(0f64, |m, v| m.max(v.abs())).max(1.0);
-    let worst = got.iter().zip(want).map(|(&g, &w)| (g as f64 - w).abs()).fold(0f64, f64::max);
+    let worst = got
+        .iter()
+        .zip(want)
+        .map(|(&g, &w)| (g as f64 - w).abs())
+        .fold(0f64, f64::max);
     eprintln!("{what}: max error {worst:.2e} (scale {scale:.2e})");
-    assert!(worst <= tol * scale, "{what}: max error {worst:e}, scale {scale:e}");
+    assert!(
+        worst <= tol * scale,
+        "{what}: max error {worst:e}, scale {scale:e}"
+    );
 }
 
 struct Case {
@@ -37,7 +47,11 @@ struct Case {
 }
 
 fn case(batch: usize, channels: usize, h: usize, w: usize, seed: u64) -> Case {
-    let s = BatchNormShape { batch, channels, plane: h * w };
+    let s = BatchNormShape {
+        batch,
+        channels,
+        plane: h * w,
+    };
     // An offset and spread per tensor, as conv outputs have.
     Case {
         s,
@@ -49,7 +63,11 @@ fn case(batch: usize, channels: usize, h: usize, w: usize, seed: u64) -> Case {
 }
 
 fn ref_shape(s: BatchNormShape) -> BnShape {
-    BnShape { batch: s.batch, channels: s.channels, plane: s.plane }
+    BnShape {
+        batch: s.batch,
+        channels: s.channels,
+        plane: s.plane,
+    }
 }
 
 /// GPU forward and backward of one case: (y, stats, dx, dgamma, dbeta).
@@ -64,10 +82,32 @@ fn run_gpu(c: &Case, leaky: bool) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>, Ve
     let [dgamma, dbeta] = [0, 1].map(|_| gpu.storage_buffer("dg", (s.channels * 4) as u64));
     let [y, dx] = [0, 1].map(|_| gpu.storage_buffer("y", (s.len() * 4) as u64));
     let mut d = batch_norm::forward(&gpu, s, leaky, &x, &gamma, &beta, &stats, &y).unwrap();
-    d.extend(batch_norm::backward(&gpu, s, leaky, &x, &y, &dy, &gamma, &stats, &gsum, &dgamma, &dbeta, Some(&dx)).unwrap());
+    d.extend(
+        batch_norm::backward(
+            &gpu,
+            s,
+            leaky,
+            &x,
+            &y,
+            &dy,
+            &gamma,
+            &stats,
+            &gsum,
+            &dgamma,
+            &dbeta,
+            Some(&dx),
+        )
+        .unwrap(),
+    );
     gpu.run(&d).unwrap();
     let read = |b: &wgpu::Buffer, n: usize| gpu.read_f32(b, n).unwrap();
-    (read(&y, s.len()), read(&stats, 2 * s.channels), read(&dx, s.len()), read(&dgamma, s.channels), read(&dbeta, s.channels))
+    (
+        read(&y, s.len()),
+        read(&stats, 2 * s.channels),
+        read(&dx, s.len()),
+        read(&dgamma, s.channels),
+        read(&dbeta, s.channels),
+    )
 }
 
 #[test]
@@ -83,7 +123,12 @@ fn forward_and_backward_match_the_reference_on_odd_shapes() {
             assert_close(&stats[..channels], &f.mean, 1e-6, &format!("{what} mean"));
             assert_close(&stats[channels..], &f.var, 1e-5, &format!("{what} var"));
             let n = c.s.count() as f64;
-            assert_close(&dgamma, &g.gamma, 1e-5 * n.sqrt(), &format!("{what} dgamma"));
+            assert_close(
+                &dgamma,
+                &g.gamma,
+                1e-5 * n.sqrt(),
+                &format!("{what} dgamma"),
+            );
             assert_close(&dbeta, &g.beta, 1e-5 * n.sqrt(), &format!("{what} dbeta"));
             assert_close(&dx, &g.x, 1e-4, &format!("{what} dx"));
         }
@@ -95,10 +140,32 @@ fn gpu_backward_matches_finite_differences_of_the_reference() {
     let c = case(3, 5, 7, 9, 40);
     let rs = ref_shape(c.s);
     let (_, _, dx, dgamma, dbeta) = run_gpu(&c, true);
-    let loss = |x: &[f64], g: &[f64], b: &[f64]| reference::forward(rs, x, g, b, true).y.iter().zip(&c.dy).map(|(a, b)| a * b).sum::<f64>();
-    assert_close(&dx, &numeric_grad(&c.x, |v| loss(v, &c.gamma, &c.beta)), 1e-4, "dx vs finite differences");
-    assert_close(&dgamma, &numeric_grad(&c.gamma, |v| loss(&c.x, v, &c.beta)), 1e-4, "dgamma vs finite differences");
-    assert_close(&dbeta, &numeric_grad(&c.beta, |v| loss(&c.x, &c.gamma, v)), 1e-4, "dbeta vs finite differences");
+    let loss = |x: &[f64], g: &[f64], b: &[f64]| {
+        reference::forward(rs, x, g, b, true)
+            .y
+            .iter()
+            .zip(&c.dy)
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+    };
+    assert_close(
+        &dx,
+        &numeric_grad(&c.x, |v| loss(v, &c.gamma, &c.beta)),
+        1e-4,
+        "dx vs finite differences",
+    );
+    assert_close(
+        &dgamma,
+        &numeric_grad(&c.gamma, |v| loss(&c.x, v, &c.beta)),
+        1e-4,
+        "dgamma vs finite differences",
+    );
+    assert_close(
+        &dbeta,
+        &numeric_grad(&c.beta, |v| loss(&c.x, &c.gamma, v)),
+        1e-4,
+        "dbeta vs finite differences",
+    );
 }
 
 #[test]
@@ -129,15 +196,31 @@ fn running_update_matches_pytorchs_rule() {
     assert_close(&got[..5], &rm, 1e-6, "running mean");
     assert_close(&got[5..], &rv, 1e-5, "running var");
     // One value per channel has no unbiased variance: refused, not NaN.
-    let one = BatchNormShape { batch: 1, channels: 5, plane: 1 };
-    let err = batch_norm::running_update(&gpu, &one, &stats, &running).err().expect("refused");
+    let one = BatchNormShape {
+        batch: 1,
+        channels: 5,
+        plane: 1,
+    };
+    let err = batch_norm::running_update(&gpu, &one, &stats, &running)
+        .err()
+        .expect("refused");
     assert!(format!("{err:#}").contains("at least 2 values"), "{err:#}");
 }
 
 #[test]
 fn folded_conv_equals_conv_then_inference_batch_norm() {
     let gpu = Gpu::shared().unwrap();
-    let s = Conv2dShape { batch: 3, in_channels: 4, in_h: 11, in_w: 13, out_channels: 7, kernel_h: 3, kernel_w: 3, stride: 2, padding: 1 };
+    let s = Conv2dShape {
+        batch: 3,
+        in_channels: 4,
+        in_h: 11,
+        in_w: 13,
+        out_channels: 7,
+        kernel_h: 3,
+        kernel_w: 3,
+        stride: 2,
+        padding: 1,
+    };
     let x = rounded(s.input_len(), 60, 1.0, 0.0);
     let w = rounded(s.weight_len(), 61, 0.3, 0.0);
     let co = s.out_channels;
@@ -145,12 +228,28 @@ fn folded_conv_equals_conv_then_inference_batch_norm() {
     let (rm, rv) = (rounded(co, 64, 0.5, 0.2), rounded(co, 65, 0.4, 0.6));
     let (wf, bf) = reference::fold(&w, &gamma, &beta, &rm, &rv);
     let out = gpu.storage_buffer("y", (s.output_len() * 4) as u64);
-    let d = conv2d::forward(&gpu, &s, &gpu.upload_f32("x", &f32s(&x)), &gpu.upload_f32("w", &f32s(&wf)), &gpu.upload_f32("b", &f32s(&bf)), &out, true).unwrap();
+    let d = conv2d::forward(
+        &gpu,
+        &s,
+        &gpu.upload_f32("x", &f32s(&x)),
+        &gpu.upload_f32("w", &f32s(&wf)),
+        &gpu.upload_f32("b", &f32s(&bf)),
+        &out,
+        true,
+    )
+    .unwrap();
     gpu.run(&d).unwrap();
     let got = gpu.read_f32(&out, s.output_len()).unwrap();
     let z = ref_conv::forward_linear(&s, &x, &w, &vec![0.0; co]);
-    let bs = BnShape { batch: s.batch, channels: co, plane: s.out_h() * s.out_w() };
-    let want: Vec<f64> = reference::inference(bs, &z, &gamma, &beta, &rm, &rv).iter().map(|&v| ref_conv::leaky_relu(v)).collect();
+    let bs = BnShape {
+        batch: s.batch,
+        channels: co,
+        plane: s.out_h() * s.out_w(),
+    };
+    let want: Vec<f64> = reference::inference(bs, &z, &gamma, &beta, &rm, &rv)
+        .iter()
+        .map(|&v| ref_conv::leaky_relu(v))
+        .collect();
     assert_close(&got, &want, 1e-5, "folded conv");
 }
 
@@ -163,13 +262,47 @@ fn destandardise_forward_and_backward_match_the_reference() {
     let std: Vec<f64> = rounded(6, 72, 0.4, 0.6);
     let grad = rounded(rows * 12, 73, 1.0, 0.0);
     let [out, draw] = [0, 1].map(|_| gpu.storage_buffer("o", (rows * 48) as u64));
-    let (bm, bs) = (gpu.upload_f32("m", &f32s(&mean)), gpu.upload_f32("s", &f32s(&std)));
+    let (bm, bs) = (
+        gpu.upload_f32("m", &f32s(&mean)),
+        gpu.upload_f32("s", &f32s(&std)),
+    );
     let d = vec![
-        batch_norm::destandardise(&gpu, rows, &gpu.upload_f32("raw", &f32s(&raw)), &bm, &bs, &out).unwrap(),
-        batch_norm::destandardise_backward(&gpu, rows, &gpu.upload_f32("g", &f32s(&grad)), &bs, &draw).unwrap(),
+        batch_norm::destandardise(
+            &gpu,
+            rows,
+            &gpu.upload_f32("raw", &f32s(&raw)),
+            &bm,
+            &bs,
+            &out,
+        )
+        .unwrap(),
+        batch_norm::destandardise_backward(
+            &gpu,
+            rows,
+            &gpu.upload_f32("g", &f32s(&grad)),
+            &bs,
+            &draw,
+        )
+        .unwrap(),
     ];
     gpu.run(&d).unwrap();
-    assert_close(&gpu.read_f32(&out, rows * 12).unwrap(), &reference::destandardise(&raw, &mean, &std), 1e-6, "destandardise");
-    let num = numeric_grad(&raw, |r| reference::destandardise(r, &mean, &std).iter().zip(&grad).map(|(a, b)| a * b).sum());
-    assert_close(&gpu.read_f32(&draw, rows * 12).unwrap(), &num, 1e-6, "destandardise backward vs finite differences");
+    assert_close(
+        &gpu.read_f32(&out, rows * 12).unwrap(),
+        &reference::destandardise(&raw, &mean, &std),
+        1e-6,
+        "destandardise",
+    );
+    let num = numeric_grad(&raw, |r| {
+        reference::destandardise(r, &mean, &std)
+            .iter()
+            .zip(&grad)
+            .map(|(a, b)| a * b)
+            .sum()
+    });
+    assert_close(
+        &gpu.read_f32(&draw, rows * 12).unwrap(),
+        &num,
+        1e-6,
+        "destandardise backward vs finite differences",
+    );
 }

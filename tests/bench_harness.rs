@@ -20,14 +20,32 @@ fn median_of_odd_and_even_counts() {
 #[test]
 fn timer_gives_one_positive_sample_per_replay() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
-    let s = Conv2dShape { batch: 1, in_channels: 3, in_h: 9, in_w: 11, out_channels: 5, kernel_h: 3, kernel_w: 3, stride: 1, padding: 1 };
+    let s = Conv2dShape {
+        batch: 1,
+        in_channels: 3,
+        in_h: 9,
+        in_w: 11,
+        out_channels: 5,
+        kernel_h: 3,
+        kernel_w: 3,
+        stride: 1,
+        padding: 1,
+    };
     let b = uvo::bench::cases::ConvBuffers::new(&gpu, &s, 3);
     let d = conv2d::forward(&gpu, &s, &b.x, &b.w, &b.b, &b.y, true).unwrap();
     let t = timer::time(&gpu, &d, 1, 4).unwrap();
     assert_eq!(t.samples_ms.len(), 4);
     assert_eq!(t.wall_ms.len(), 4);
-    assert!(t.samples_ms.iter().all(|&v| v > 0.0 && v.is_finite()), "{:?} ({:?})", t.samples_ms, t.clock);
-    assert!(timer::time(&gpu, &d, 0, 0).is_err(), "zero replays is an error");
+    assert!(
+        t.samples_ms.iter().all(|&v| v > 0.0 && v.is_finite()),
+        "{:?} ({:?})",
+        t.samples_ms,
+        t.clock
+    );
+    assert!(
+        timer::time(&gpu, &d, 0, 0).is_err(),
+        "zero replays is an error"
+    );
 }
 
 #[test]
@@ -40,7 +58,11 @@ fn fma_probe_reports_a_finite_ceiling() {
 #[test]
 fn report_json_has_the_issue_9_fields() {
     let r = Report {
-        adapter: AdapterSummary { name: "a".into(), backend: "vulkan".into(), device_type: "cpu".into() },
+        adapter: AdapterSummary {
+            name: "a".into(),
+            backend: "vulkan".into(),
+            device_type: "cpu".into(),
+        },
         timing: "wall-clock".into(),
         conv_tiles: "rules".into(),
         conv_operands: "textures".into(),
@@ -84,23 +106,46 @@ fn report_json_has_the_issue_9_fields() {
 fn assert_step_fields(step: &serde_json::Value) {
     assert!(step["preset"].is_string(), "steps[].preset in {step}");
     for key in ["train_ms_per_pair", "infer_ms_per_pair"] {
-        let ms = step[key].as_f64().unwrap_or_else(|| panic!("steps[].{key} in {step}"));
+        let ms = step[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("steps[].{key} in {step}"));
         assert!(ms > 0.0 && ms.is_finite(), "steps[].{key} = {ms}");
     }
-    for key in ["batch", "pairs_per_sequence", "reps", "parameters", "train_peak_bytes", "infer_peak_bytes"] {
-        assert!(step[key].as_u64().is_some_and(|n| n > 0), "steps[].{key} in {step}");
+    for key in [
+        "batch",
+        "pairs_per_sequence",
+        "reps",
+        "parameters",
+        "train_peak_bytes",
+        "infer_peak_bytes",
+    ] {
+        assert!(
+            step[key].as_u64().is_some_and(|n| n > 0),
+            "steps[].{key} in {step}"
+        );
     }
     // Training holds the parameters, their gradients and two Adam moments
     // besides what inference holds.
-    let (train, infer, params) = (step["train_peak_bytes"].as_u64().unwrap(), step["infer_peak_bytes"].as_u64().unwrap(), step["parameters"].as_u64().unwrap());
-    assert!(train >= infer + 3 * 4 * params, "train {train} B vs infer {infer} B with {params} parameters");
+    let (train, infer, params) = (
+        step["train_peak_bytes"].as_u64().unwrap(),
+        step["infer_peak_bytes"].as_u64().unwrap(),
+        step["parameters"].as_u64().unwrap(),
+    );
+    assert!(
+        train >= infer + 3 * 4 * params,
+        "train {train} B vs infer {infer} B with {params} parameters"
+    );
 }
 
 #[test]
 fn network_steps_fill_the_report() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let networks = steps::cases(&["micro".to_string()], SizeOverrides::default(), true).unwrap();
-    let opts = uvo::bench::Options { quick: true, kernels: false, steps: networks };
+    let opts = uvo::bench::Options {
+        quick: true,
+        kernels: false,
+        steps: networks,
+    };
     let mut heard = Vec::new();
     let report = uvo::bench::run(&gpu, &opts, |p| {
         heard.push(match p {
@@ -118,38 +163,102 @@ fn network_steps_fill_the_report() {
     assert_eq!(all.len(), 1);
     assert_step_fields(&all[0]);
     assert_eq!(all[0]["preset"], "micro");
-    assert_eq!((all[0]["batch"].as_u64(), all[0]["pairs_per_sequence"].as_u64(), all[0]["reps"].as_u64()), (Some(1), Some(2), Some(1)));
-    let micro = uvo::model::Parameters::init(&uvo::model::NetworkConfig::micro(), 0).unwrap().count();
+    assert_eq!(
+        (
+            all[0]["batch"].as_u64(),
+            all[0]["pairs_per_sequence"].as_u64(),
+            all[0]["reps"].as_u64()
+        ),
+        (Some(1), Some(2), Some(1))
+    );
+    let micro = uvo::model::Parameters::init(&uvo::model::NetworkConfig::micro(), 0)
+        .unwrap()
+        .count();
     assert_eq!(all[0]["parameters"].as_u64(), Some(micro as u64));
 }
 
 #[test]
 fn network_sizes_default_per_preset_and_follow_overrides() {
-    assert_eq!(StepSize::default_for("tiny", false), StepSize { batch: 8, steps: 5, reps: 3 });
+    assert_eq!(
+        StepSize::default_for("tiny", false),
+        StepSize {
+            batch: 8,
+            steps: 5,
+            reps: 3
+        }
+    );
     assert_eq!(StepSize::default_for("paper", false).batch, 2);
     assert_eq!(StepSize::default_for("paper", true), StepSize::QUICK);
     let presets = ["tiny".to_string(), "paper".to_string()];
     let c = steps::cases(&presets, SizeOverrides::default(), false).unwrap();
-    assert_eq!(c.iter().map(|c| c.preset.as_str()).collect::<Vec<_>>(), ["tiny", "paper"]);
+    assert_eq!(
+        c.iter().map(|c| c.preset.as_str()).collect::<Vec<_>>(),
+        ["tiny", "paper"]
+    );
     assert_eq!(c[1].config, uvo::model::NetworkConfig::paper());
-    let c = steps::cases(&presets, SizeOverrides { batch: Some(3), steps: None, reps: Some(2) }, false).unwrap();
-    assert_eq!(c[0].size, StepSize { batch: 3, steps: 5, reps: 2 });
-    assert_eq!(c[1].size, StepSize { batch: 3, steps: 5, reps: 2 });
-    let e = steps::cases(&["tiny".to_string(), "tinny".to_string()], SizeOverrides::default(), false).unwrap_err();
+    let c = steps::cases(
+        &presets,
+        SizeOverrides {
+            batch: Some(3),
+            steps: None,
+            reps: Some(2),
+        },
+        false,
+    )
+    .unwrap();
+    assert_eq!(
+        c[0].size,
+        StepSize {
+            batch: 3,
+            steps: 5,
+            reps: 2
+        }
+    );
+    assert_eq!(
+        c[1].size,
+        StepSize {
+            batch: 3,
+            steps: 5,
+            reps: 2
+        }
+    );
+    let e = steps::cases(
+        &["tiny".to_string(), "tinny".to_string()],
+        SizeOverrides::default(),
+        false,
+    )
+    .unwrap_err();
     assert!(format!("{e:#}").contains("tinny"), "{e:#}");
-    let e = steps::cases(&presets, SizeOverrides { batch: Some(0), ..Default::default() }, false).unwrap_err();
+    let e = steps::cases(
+        &presets,
+        SizeOverrides {
+            batch: Some(0),
+            ..Default::default()
+        },
+        false,
+    )
+    .unwrap_err();
     assert!(format!("{e:#}").contains("--batch"), "{e:#}");
 }
 
 fn uvo_bench(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_uvo")).arg("bench").args(args).output().expect("run uvo")
+    std::process::Command::new(env!("CARGO_BIN_EXE_uvo"))
+        .arg("bench")
+        .args(args)
+        .output()
+        .expect("run uvo")
 }
 
 #[test]
 fn uvo_bench_json_carries_the_steps() {
     let out = uvo_bench(&["--json", "--quick", "--no-kernels", "--presets", "micro"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
     assert_eq!(v["kernels"], serde_json::json!([]));
     assert_eq!(v["steps"].as_array().map(|a| a.len()), Some(1));
     assert_step_fields(&v["steps"][0]);
@@ -161,7 +270,11 @@ fn uvo_bench_refuses_an_unknown_network_before_timing() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("nope") && err.contains("--presets"), "{err}");
-    assert!(out.stdout.is_empty(), "nothing timed: {}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        out.stdout.is_empty(),
+        "nothing timed: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
 }
 
 #[test]

@@ -23,12 +23,34 @@ fn assert_close(what: &str, s: &Conv2dShape, gpu: &[f32], want: &[f64], terms: u
     let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
     let tol = 4.0 * f32::EPSILON as f64 * terms as f64 * scale;
     for (i, (&g, &r)) in gpu.iter().zip(want).enumerate() {
-        assert!((g as f64 - r).abs() <= tol, "{what} {s:?}: element {i}: gpu {g} vs reference {r} (tol {tol:e})");
+        assert!(
+            (g as f64 - r).abs() <= tol,
+            "{what} {s:?}: element {i}: gpu {g} vs reference {r} (tol {tol:e})"
+        );
     }
 }
 
-fn shape(batch: usize, ci: usize, h: usize, w: usize, co: usize, k: usize, stride: usize, padding: usize) -> Conv2dShape {
-    Conv2dShape { batch, in_channels: ci, in_h: h, in_w: w, out_channels: co, kernel_h: k, kernel_w: k, stride, padding }
+fn shape(
+    batch: usize,
+    ci: usize,
+    h: usize,
+    w: usize,
+    co: usize,
+    k: usize,
+    stride: usize,
+    padding: usize,
+) -> Conv2dShape {
+    Conv2dShape {
+        batch,
+        in_channels: ci,
+        in_h: h,
+        in_w: w,
+        out_channels: co,
+        kernel_h: k,
+        kernel_w: k,
+        stride,
+        padding,
+    }
 }
 
 /// Odd shapes: 7x13 images, 3 and 5 channels, batch 1 and 3, stride 1 and 2,
@@ -45,7 +67,17 @@ fn odd_shapes() -> Vec<Conv2dShape> {
         shape(1, 3, 9, 13, 17, 7, 1, 3),
         shape(2, 5, 7, 13, 4, 3, 2, 0),
         shape(1, 19, 5, 6, 3, 3, 1, 1),
-        Conv2dShape { batch: 2, in_channels: 3, in_h: 8, in_w: 11, out_channels: 5, kernel_h: 3, kernel_w: 5, stride: 3, padding: 1 },
+        Conv2dShape {
+            batch: 2,
+            in_channels: 3,
+            in_h: 8,
+            in_w: 11,
+            out_channels: 5,
+            kernel_h: 3,
+            kernel_w: 5,
+            stride: 3,
+            padding: 1,
+        },
     ]
 }
 
@@ -54,8 +86,18 @@ fn odd_shapes() -> Vec<Conv2dShape> {
 fn tile_variants() -> Vec<Option<Tiles>> {
     vec![
         None,
-        Some(Tiles { wg: 32, tm4: 1, tn: 3, splits: 3 }),
-        Some(Tiles { wg: 16, tm4: 2, tn: 4, splits: 1 }),
+        Some(Tiles {
+            wg: 32,
+            tm4: 1,
+            tn: 3,
+            splits: 3,
+        }),
+        Some(Tiles {
+            wg: 16,
+            tm4: 2,
+            tn: 4,
+            splits: 1,
+        }),
     ]
 }
 
@@ -71,7 +113,11 @@ fn forward_matches_reference_on_odd_shapes() {
         let x = random(&mut rng, s.input_len());
         let w = random(&mut rng, s.weight_len());
         let b = random(&mut rng, s.out_channels);
-        let (bx, bw, bb) = (gpu.upload_f32("x", &to_f32(&x)), gpu.upload_f32("w", &to_f32(&w)), gpu.upload_f32("b", &to_f32(&b)));
+        let (bx, bw, bb) = (
+            gpu.upload_f32("x", &to_f32(&x)),
+            gpu.upload_f32("w", &to_f32(&w)),
+            gpu.upload_f32("b", &to_f32(&b)),
+        );
         let by = gpu.storage_buffer("y", (s.output_len() * 4) as u64);
         for leaky in [false, true] {
             let want = reference::forward(&s, &x, &w, &b, leaky);
@@ -83,7 +129,13 @@ fn forward_matches_reference_on_odd_shapes() {
                 .unwrap();
                 run(&gpu, d);
                 let got = gpu.read_f32(&by, s.output_len()).unwrap();
-                assert_close(&format!("forward leaky={leaky} tiles={t:?}"), &s, &got, &want, s.in_channels * s.kernel_h * s.kernel_w + 1);
+                assert_close(
+                    &format!("forward leaky={leaky} tiles={t:?}"),
+                    &s,
+                    &got,
+                    &want,
+                    s.in_channels * s.kernel_h * s.kernel_w + 1,
+                );
             }
         }
     }
@@ -97,7 +149,10 @@ fn backward_data_matches_reference_on_odd_shapes() {
         let dz = random(&mut rng, s.output_len());
         let w = random(&mut rng, s.weight_len());
         let want = reference::backward_data(&s, &dz, &w);
-        let (bdz, bw) = (gpu.upload_f32("dz", &to_f32(&dz)), gpu.upload_f32("w", &to_f32(&w)));
+        let (bdz, bw) = (
+            gpu.upload_f32("dz", &to_f32(&dz)),
+            gpu.upload_f32("w", &to_f32(&w)),
+        );
         // Garbage in dx first: the kernel must overwrite, not accumulate.
         let bdx = gpu.upload_f32("dx", &vec![7.0; s.input_len()]);
         for t in tile_variants() {
@@ -108,7 +163,13 @@ fn backward_data_matches_reference_on_odd_shapes() {
             .unwrap();
             run(&gpu, d);
             let got = gpu.read_f32(&bdx, s.input_len()).unwrap();
-            assert_close(&format!("backward_data tiles={t:?}"), &s, &got, &want, s.out_channels * s.kernel_h * s.kernel_w);
+            assert_close(
+                &format!("backward_data tiles={t:?}"),
+                &s,
+                &got,
+                &want,
+                s.out_channels * s.kernel_h * s.kernel_w,
+            );
         }
     }
 }
@@ -121,7 +182,10 @@ fn backward_weight_matches_reference_on_odd_shapes() {
         let x = random(&mut rng, s.input_len());
         let dz = random(&mut rng, s.output_len());
         let (want_w, want_b) = reference::backward_weight(&s, &x, &dz);
-        let (bx, bdz) = (gpu.upload_f32("x", &to_f32(&x)), gpu.upload_f32("dz", &to_f32(&dz)));
+        let (bx, bdz) = (
+            gpu.upload_f32("x", &to_f32(&x)),
+            gpu.upload_f32("dz", &to_f32(&dz)),
+        );
         let bdw = gpu.upload_f32("dw", &vec![7.0; s.weight_len()]);
         let bdb = gpu.upload_f32("db", &vec![7.0; s.out_channels]);
         let terms = s.batch * s.out_h() * s.out_w();
@@ -134,8 +198,20 @@ fn backward_weight_matches_reference_on_odd_shapes() {
             run(&gpu, d);
             let got_w = gpu.read_f32(&bdw, s.weight_len()).unwrap();
             let got_b = gpu.read_f32(&bdb, s.out_channels).unwrap();
-            assert_close(&format!("backward_weight dw tiles={t:?}"), &s, &got_w, &want_w, terms);
-            assert_close(&format!("backward_weight db tiles={t:?}"), &s, &got_b, &want_b, terms);
+            assert_close(
+                &format!("backward_weight dw tiles={t:?}"),
+                &s,
+                &got_w,
+                &want_w,
+                terms,
+            );
+            assert_close(
+                &format!("backward_weight db tiles={t:?}"),
+                &s,
+                &got_b,
+                &want_b,
+                terms,
+            );
         }
     }
 }
@@ -145,20 +221,42 @@ fn split_k_matches_reference_on_a_long_reduction() {
     // Long enough (3 x 20 x 30 positions) that the default rule splits it.
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let s = shape(3, 4, 20, 30, 5, 3, 1, 1);
-    assert!(conv2d::choose_splits(&s, 1) > 1, "this shape should be split");
+    assert!(
+        conv2d::choose_splits(&s, 1) > 1,
+        "this shape should be split"
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(14);
     let x = random(&mut rng, s.input_len());
     let dz = random(&mut rng, s.output_len());
     let (want_w, want_b) = reference::backward_weight(&s, &x, &dz);
-    let (bx, bdz) = (gpu.upload_f32("x", &to_f32(&x)), gpu.upload_f32("dz", &to_f32(&dz)));
+    let (bx, bdz) = (
+        gpu.upload_f32("x", &to_f32(&x)),
+        gpu.upload_f32("dz", &to_f32(&dz)),
+    );
     let bdw = gpu.storage_buffer("dw", (s.weight_len() * 4) as u64);
     let bdb = gpu.storage_buffer("db", (s.out_channels * 4) as u64);
     let d = conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb).unwrap();
-    assert_eq!(d.len(), 5, "split-K records two packs, partials, reduce and bias dispatches");
+    assert_eq!(
+        d.len(),
+        5,
+        "split-K records two packs, partials, reduce and bias dispatches"
+    );
     run(&gpu, d);
     let terms = s.batch * s.out_h() * s.out_w();
-    assert_close("split-K dw", &s, &gpu.read_f32(&bdw, s.weight_len()).unwrap(), &want_w, terms);
-    assert_close("split-K db", &s, &gpu.read_f32(&bdb, s.out_channels).unwrap(), &want_b, terms);
+    assert_close(
+        "split-K dw",
+        &s,
+        &gpu.read_f32(&bdw, s.weight_len()).unwrap(),
+        &want_w,
+        terms,
+    );
+    assert_close(
+        "split-K db",
+        &s,
+        &gpu.read_f32(&bdb, s.out_channels).unwrap(),
+        &want_b,
+        terms,
+    );
 }
 
 #[test]
@@ -170,7 +268,12 @@ fn replays_are_bit_identical() {
     let bdz = gpu.upload_f32("dz", &to_f32(&random(&mut rng, s.output_len())));
     let bdw = gpu.storage_buffer("dw", (s.weight_len() * 4) as u64);
     let bdb = gpu.storage_buffer("db", (s.out_channels * 4) as u64);
-    let t = Tiles { wg: 32, tm4: 1, tn: 1, splits: 4 };
+    let t = Tiles {
+        wg: 32,
+        tm4: 1,
+        tn: 1,
+        splits: 4,
+    };
     let d = conv2d::backward_weight_with(&gpu, &s, &bx, &bdz, &bdw, &bdb, &t).unwrap();
     gpu.run(&d).unwrap();
     let first = gpu.read_u32(&bdw, s.weight_len()).unwrap();
@@ -183,11 +286,17 @@ fn bad_shapes_and_short_buffers_are_errors() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let s = shape(1, 3, 4, 4, 2, 7, 1, 0); // kernel larger than the input
     let b = gpu.storage_buffer("b", 4096);
-    let e = conv2d::forward(&gpu, &s, &b, &b, &b, &b, false).err().expect("must fail").to_string();
+    let e = conv2d::forward(&gpu, &s, &b, &b, &b, &b, false)
+        .err()
+        .expect("must fail")
+        .to_string();
     assert!(e.contains("larger than the padded input"), "{e}");
     let s = shape(1, 3, 20, 20, 2, 3, 1, 1);
     let small = gpu.storage_buffer("small", 16);
-    let e = conv2d::forward(&gpu, &s, &small, &b, &b, &b, false).err().expect("must fail").to_string();
+    let e = conv2d::forward(&gpu, &s, &small, &b, &b, &b, false)
+        .err()
+        .expect("must fail")
+        .to_string();
     assert!(e.contains("x buffer"), "{e}");
     let zero = Conv2dShape { stride: 0, ..s };
     assert!(conv2d::backward_data(&gpu, &zero, &b, &b, &b).is_err());
@@ -198,13 +307,21 @@ fn bad_shapes_and_short_buffers_are_errors() {
 #[test]
 fn reference_backward_matches_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(16);
-    for (s, leaky) in [(shape(2, 3, 5, 6, 4, 3, 2, 1), true), (shape(1, 2, 6, 5, 3, 5, 1, 2), false), (shape(1, 2, 7, 7, 2, 3, 3, 0), true)] {
+    for (s, leaky) in [
+        (shape(2, 3, 5, 6, 4, 3, 2, 1), true),
+        (shape(1, 2, 6, 5, 3, 5, 1, 2), false),
+        (shape(1, 2, 7, 7, 2, 3, 3, 0), true),
+    ] {
         let x = random(&mut rng, s.input_len());
         let w = random(&mut rng, s.weight_len());
         let b = random(&mut rng, s.out_channels);
         let c = random(&mut rng, s.output_len());
         let loss = |x: &[f64], w: &[f64], b: &[f64]| -> f64 {
-            reference::forward(&s, x, w, b, leaky).iter().zip(&c).map(|(y, c)| y * c).sum()
+            reference::forward(&s, x, w, b, leaky)
+                .iter()
+                .zip(&c)
+                .map(|(y, c)| y * c)
+                .sum()
         };
         let z = reference::forward_linear(&s, &x, &w, &b);
         let dz = reference::activation_backward(&z, &c, leaky);
@@ -220,15 +337,27 @@ fn reference_backward_matches_finite_differences() {
         };
         for i in 0..x.len() {
             let n = fd(&x, i, &|v| loss(v, &w, &b));
-            assert!((n - dx[i]).abs() < 1e-6 * (1.0 + n.abs()), "{s:?} dx[{i}]: fd {n} vs {}", dx[i]);
+            assert!(
+                (n - dx[i]).abs() < 1e-6 * (1.0 + n.abs()),
+                "{s:?} dx[{i}]: fd {n} vs {}",
+                dx[i]
+            );
         }
         for i in 0..w.len() {
             let n = fd(&w, i, &|v| loss(&x, v, &b));
-            assert!((n - dw[i]).abs() < 1e-6 * (1.0 + n.abs()), "{s:?} dw[{i}]: fd {n} vs {}", dw[i]);
+            assert!(
+                (n - dw[i]).abs() < 1e-6 * (1.0 + n.abs()),
+                "{s:?} dw[{i}]: fd {n} vs {}",
+                dw[i]
+            );
         }
         for i in 0..b.len() {
             let n = fd(&b, i, &|v| loss(&x, &w, v));
-            assert!((n - db[i]).abs() < 1e-6 * (1.0 + n.abs()), "{s:?} db[{i}]: fd {n} vs {}", db[i]);
+            assert!(
+                (n - db[i]).abs() < 1e-6 * (1.0 + n.abs()),
+                "{s:?} db[{i}]: fd {n} vs {}",
+                db[i]
+            );
         }
     }
 }

@@ -26,18 +26,44 @@ fn assert_close(what: &str, got: &[f32], want: &[f64], terms: usize) {
     let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
     let tol = 4.0 * f32::EPSILON as f64 * terms as f64 * scale;
     for (i, (&g, &r)) in got.iter().zip(want).enumerate() {
-        assert!((g as f64 - r).abs() <= tol, "{what}: element {i}: gpu {g} vs reference {r} (tol {tol:e})");
+        assert!(
+            (g as f64 - r).abs() <= tol,
+            "{what}: element {i}: gpu {g} vs reference {r} (tol {tol:e})"
+        );
     }
 }
 
-fn shape(batch: usize, ci: usize, h: usize, w: usize, co: usize, k: usize, stride: usize) -> Conv2dShape {
-    Conv2dShape { batch, in_channels: ci, in_h: h, in_w: w, out_channels: co, kernel_h: k, kernel_w: k, stride, padding: k / 2 }
+fn shape(
+    batch: usize,
+    ci: usize,
+    h: usize,
+    w: usize,
+    co: usize,
+    k: usize,
+    stride: usize,
+) -> Conv2dShape {
+    Conv2dShape {
+        batch,
+        in_channels: ci,
+        in_h: h,
+        in_w: w,
+        out_channels: co,
+        kernel_h: k,
+        kernel_w: k,
+        stride,
+        padding: k / 2,
+    }
 }
 
 /// Odd shapes shaped like the encoder's: a 7x7/2 first layer on 6 channels,
 /// a 5x5/2, and 3x3 at stride 1 and 2 with channel counts off the tile.
 fn odd_shapes() -> Vec<Conv2dShape> {
-    vec![shape(2, 6, 13, 19, 9, 7, 2), shape(1, 7, 11, 17, 13, 5, 2), shape(3, 9, 5, 11, 10, 3, 1), shape(2, 13, 9, 7, 5, 3, 2)]
+    vec![
+        shape(2, 6, 13, 19, 9, 7, 2),
+        shape(1, 7, 11, 17, 13, 5, 2),
+        shape(3, 9, 5, 11, 10, 3, 1),
+        shape(2, 13, 9, 7, 5, 3, 2),
+    ]
 }
 
 #[test]
@@ -45,29 +71,74 @@ fn every_candidate_tile_matches_the_reference() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     for s in odd_shapes() {
-        let (x, w, b, dz) = (random(&mut rng, s.input_len()), random(&mut rng, s.weight_len()), random(&mut rng, s.out_channels), random(&mut rng, s.output_len()));
+        let (x, w, b, dz) = (
+            random(&mut rng, s.input_len()),
+            random(&mut rng, s.weight_len()),
+            random(&mut rng, s.out_channels),
+            random(&mut rng, s.output_len()),
+        );
         let want_y = reference::forward(&s, &x, &w, &b, true);
         let want_dx = reference::backward_data(&s, &dz, &w);
         let (want_dw, want_db) = reference::backward_weight(&s, &x, &dz);
         let up = |l: &str, v: &[f64]| gpu.upload_f32(l, &f32s(v));
         let (bx, bw, bb, bdz) = (up("x", &x), up("w", &w), up("b", &b), up("dz", &dz));
         // Garbage first: every kernel must overwrite its output.
-        let (by, bdx) = (gpu.upload_f32("y", &vec![7.0; s.output_len()]), gpu.upload_f32("dx", &vec![7.0; s.input_len()]));
-        let (bdw, bdb) = (gpu.upload_f32("dw", &vec![7.0; s.weight_len()]), gpu.upload_f32("db", &vec![7.0; s.out_channels]));
-        let bound = Bound { x: &bx, w: &bw, b: &bb, y: &by, dz: &bdz, dx: &bdx, dw: &bdw, db: &bdb };
-        for kernel in [Kernel::Forward, Kernel::BackwardData, Kernel::BackwardWeight] {
+        let (by, bdx) = (
+            gpu.upload_f32("y", &vec![7.0; s.output_len()]),
+            gpu.upload_f32("dx", &vec![7.0; s.input_len()]),
+        );
+        let (bdw, bdb) = (
+            gpu.upload_f32("dw", &vec![7.0; s.weight_len()]),
+            gpu.upload_f32("db", &vec![7.0; s.out_channels]),
+        );
+        let bound = Bound {
+            x: &bx,
+            w: &bw,
+            b: &bb,
+            y: &by,
+            dz: &bdz,
+            dx: &bdx,
+            dw: &bdw,
+            db: &bdb,
+        };
+        for kernel in [
+            Kernel::Forward,
+            Kernel::BackwardData,
+            Kernel::BackwardWeight,
+        ] {
             let tiles = candidates(&gpu, &s, kernel);
             assert!(tiles.len() >= 4, "{kernel:?} {s:?}: only {tiles:?}");
             for t in tiles {
-                gpu.run(&bound.record(&gpu, &s, kernel, &t).unwrap()).unwrap();
+                gpu.run(&bound.record(&gpu, &s, kernel, &t).unwrap())
+                    .unwrap();
                 let what = format!("{kernel:?} {s:?} tiles {t:?}");
                 match kernel {
-                    Kernel::Forward => assert_close(&what, &gpu.read_f32(&by, s.output_len()).unwrap(), &want_y, s.in_channels * s.kernel_h * s.kernel_w + 1),
-                    Kernel::BackwardData => assert_close(&what, &gpu.read_f32(&bdx, s.input_len()).unwrap(), &want_dx, s.out_channels * s.kernel_h * s.kernel_w),
+                    Kernel::Forward => assert_close(
+                        &what,
+                        &gpu.read_f32(&by, s.output_len()).unwrap(),
+                        &want_y,
+                        s.in_channels * s.kernel_h * s.kernel_w + 1,
+                    ),
+                    Kernel::BackwardData => assert_close(
+                        &what,
+                        &gpu.read_f32(&bdx, s.input_len()).unwrap(),
+                        &want_dx,
+                        s.out_channels * s.kernel_h * s.kernel_w,
+                    ),
                     Kernel::BackwardWeight => {
                         let terms = s.batch * s.out_h() * s.out_w();
-                        assert_close(&what, &gpu.read_f32(&bdw, s.weight_len()).unwrap(), &want_dw, terms);
-                        assert_close(&what, &gpu.read_f32(&bdb, s.out_channels).unwrap(), &want_db, terms);
+                        assert_close(
+                            &what,
+                            &gpu.read_f32(&bdw, s.weight_len()).unwrap(),
+                            &want_dw,
+                            terms,
+                        );
+                        assert_close(
+                            &what,
+                            &gpu.read_f32(&bdb, s.out_channels).unwrap(),
+                            &want_db,
+                            terms,
+                        );
                     }
                 }
             }
@@ -79,52 +150,110 @@ fn every_candidate_tile_matches_the_reference() {
 fn every_load_path_matches_the_reference() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let mut rng = ChaCha8Rng::seed_from_u64(22);
-    let shared_modes: Vec<bool> = if conv2d::subgroup_weights(&gpu) { vec![false, true] } else { vec![false] };
-    let modes: Vec<(bool, Store)> = shared_modes.iter().flat_map(|&m| [(m, Store::Buffers), (m, Store::Textures)]).collect();
+    let shared_modes: Vec<bool> = if conv2d::subgroup_weights(&gpu) {
+        vec![false, true]
+    } else {
+        vec![false]
+    };
+    let modes: Vec<(bool, Store)> = shared_modes
+        .iter()
+        .flat_map(|&m| [(m, Store::Buffers), (m, Store::Textures)])
+        .collect();
     // The last shape's packed operands span several texture rows.
     let mut shapes = odd_shapes();
     shapes.push(shape(2, 9, 33, 41, 10, 3, 1));
     assert!(2 * 35 * 43 * 3 > 2 * ROW_TEXELS);
     for s in shapes {
-        let (x, w, b) = (random(&mut rng, s.input_len()), random(&mut rng, s.weight_len()), random(&mut rng, s.out_channels));
+        let (x, w, b) = (
+            random(&mut rng, s.input_len()),
+            random(&mut rng, s.weight_len()),
+            random(&mut rng, s.out_channels),
+        );
         let want = reference::forward(&s, &x, &w, &b, true);
-        let (bx, bw, bb) = (gpu.upload_f32("x", &f32s(&x)), gpu.upload_f32("w", &f32s(&w)), gpu.upload_f32("b", &f32s(&b)));
+        let (bx, bw, bb) = (
+            gpu.upload_f32("x", &f32s(&x)),
+            gpu.upload_f32("w", &f32s(&w)),
+            gpu.upload_f32("b", &f32s(&b)),
+        );
         let by = gpu.upload_f32("y", &vec![7.0; s.output_len()]);
         let dz = random(&mut rng, s.output_len());
         let want_dx = reference::backward_data(&s, &dz, &w);
-        let (bdz, bdx) = (gpu.upload_f32("dz", &f32s(&dz)), gpu.upload_f32("dx", &vec![7.0; s.input_len()]));
+        let (bdz, bdx) = (
+            gpu.upload_f32("dz", &f32s(&dz)),
+            gpu.upload_f32("dx", &vec![7.0; s.input_len()]),
+        );
         let (want_dw, want_db) = reference::backward_weight(&s, &x, &dz);
-        let (bdw, bdb) = (gpu.upload_f32("dw", &vec![7.0; s.weight_len()]), gpu.upload_f32("db", &vec![7.0; s.out_channels]));
+        let (bdw, bdb) = (
+            gpu.upload_f32("dw", &vec![7.0; s.weight_len()]),
+            gpu.upload_f32("db", &vec![7.0; s.out_channels]),
+        );
         for store in [Store::Buffers, Store::Textures] {
             for t in candidates(&gpu, &s, Kernel::BackwardWeight) {
-                gpu.run(&conv2d::backward_weight_with_store(&gpu, &s, &bx, &bdz, &bdw, &bdb, &t, store).unwrap()).unwrap();
+                gpu.run(
+                    &conv2d::backward_weight_with_store(&gpu, &s, &bx, &bdz, &bdw, &bdb, &t, store)
+                        .unwrap(),
+                )
+                .unwrap();
                 let terms = s.batch * s.out_h() * s.out_w();
                 let what = format!("backward_weight {store:?} {s:?} {t:?}");
-                assert_close(&what, &gpu.read_f32(&bdw, s.weight_len()).unwrap(), &want_dw, terms);
-                assert_close(&what, &gpu.read_f32(&bdb, s.out_channels).unwrap(), &want_db, terms);
+                assert_close(
+                    &what,
+                    &gpu.read_f32(&bdw, s.weight_len()).unwrap(),
+                    &want_dw,
+                    terms,
+                );
+                assert_close(
+                    &what,
+                    &gpu.read_f32(&bdb, s.out_channels).unwrap(),
+                    &want_db,
+                    terms,
+                );
             }
         }
         for &(shared, store) in &modes {
             for t in candidates(&gpu, &s, Kernel::BackwardData) {
-                let d = conv2d::backward_data_with_loads(&gpu, &s, &bdz, &bw, &bdx, &t, shared, store);
+                let d =
+                    conv2d::backward_data_with_loads(&gpu, &s, &bdz, &bw, &bdx, &t, shared, store);
                 if shared && t.wg % 8 != 0 {
                     assert!(d.is_err(), "partial subgroups refused");
                     continue;
                 }
                 gpu.run(&d.unwrap()).unwrap();
                 let got = gpu.read_f32(&bdx, s.input_len()).unwrap();
-                assert_close(&format!("backward_data shared={shared} {store:?} {s:?} {t:?}"), &got, &want_dx, s.out_channels * s.kernel_h * s.kernel_w);
+                assert_close(
+                    &format!("backward_data shared={shared} {store:?} {s:?} {t:?}"),
+                    &got,
+                    &want_dx,
+                    s.out_channels * s.kernel_h * s.kernel_w,
+                );
             }
         }
         for &(shared, store) in &modes {
             for t in candidates(&gpu, &s, Kernel::Forward) {
                 if shared && t.wg % 8 != 0 {
-                    assert!(conv2d::forward_with_loads(&gpu, &s, &bx, &bw, &bb, &by, true, &t, true, store).is_err(), "partial subgroups refused");
+                    assert!(
+                        conv2d::forward_with_loads(
+                            &gpu, &s, &bx, &bw, &bb, &by, true, &t, true, store
+                        )
+                        .is_err(),
+                        "partial subgroups refused"
+                    );
                     continue;
                 }
-                gpu.run(&conv2d::forward_with_loads(&gpu, &s, &bx, &bw, &bb, &by, true, &t, shared, store).unwrap()).unwrap();
+                gpu.run(
+                    &conv2d::forward_with_loads(
+                        &gpu, &s, &bx, &bw, &bb, &by, true, &t, shared, store,
+                    )
+                    .unwrap(),
+                )
+                .unwrap();
                 let got = gpu.read_f32(&by, s.output_len()).unwrap();
-                assert_close(&format!("forward shared={shared} {store:?} {s:?} {t:?}"), &got, &want, s.in_channels * s.kernel_h * s.kernel_w + 1);
+                assert_close(
+                    &format!("forward shared={shared} {store:?} {s:?} {t:?}"),
+                    &got,
+                    &want,
+                    s.in_channels * s.kernel_h * s.kernel_w + 1,
+                );
             }
         }
     }
@@ -139,18 +268,34 @@ fn the_choice_is_a_candidate_and_is_cached_per_adapter() {
     let tuner = Tuner::new(&path, &gpu.info.name);
     assert_eq!(tuner.cached(Kernel::BackwardWeight, &s), None);
     let t = tuner.tune(&gpu, &s, Kernel::BackwardWeight, 1).unwrap();
-    assert!(candidates(&gpu, &s, Kernel::BackwardWeight).contains(&t), "{t:?}");
+    assert!(
+        candidates(&gpu, &s, Kernel::BackwardWeight).contains(&t),
+        "{t:?}"
+    );
     // A new tuner (a later process) reads the same choice from the file.
-    assert_eq!(Tuner::new(&path, &gpu.info.name).cached(Kernel::BackwardWeight, &s), Some(t));
-    assert_eq!(Tuner::new(&path, &gpu.info.name).cached(Kernel::Forward, &s), None, "per kernel");
+    assert_eq!(
+        Tuner::new(&path, &gpu.info.name).cached(Kernel::BackwardWeight, &s),
+        Some(t)
+    );
+    assert_eq!(
+        Tuner::new(&path, &gpu.info.name).cached(Kernel::Forward, &s),
+        None,
+        "per kernel"
+    );
     // Another adapter's file, or a broken one, is ignored.
-    assert_eq!(Tuner::new(&path, "another adapter").cached(Kernel::BackwardWeight, &s), None);
+    assert_eq!(
+        Tuner::new(&path, "another adapter").cached(Kernel::BackwardWeight, &s),
+        None
+    );
     std::fs::write(&path, "{ not json").unwrap();
     let fresh = Tuner::new(&path, &gpu.info.name);
     assert_eq!(fresh.cached(Kernel::BackwardWeight, &s), None);
     let again = fresh.tune(&gpu, &s, Kernel::BackwardWeight, 1).unwrap();
     assert!(candidates(&gpu, &s, Kernel::BackwardWeight).contains(&again));
-    assert!(serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&path).unwrap()).is_ok(), "rewritten whole");
+    assert!(
+        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&path).unwrap()).is_ok(),
+        "rewritten whole"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -165,23 +310,48 @@ fn a_training_plan_counts_the_conv_scratch() {
     let b = g.parameter("b", &[s.out_channels]);
     let y = g.conv2d(x, w, b, 1, 1, true).unwrap();
     let loss = g.sum(y).unwrap();
-    let infer = g.compile(&gpu, PlanOptions::inference().keep(&[y])).unwrap().memory();
-    let train = g.compile(&gpu, PlanOptions::training(loss, uvo::graph::Sgd { lr: 0.1 })).unwrap().memory();
+    let infer = g
+        .compile(&gpu, PlanOptions::inference().keep(&[y]))
+        .unwrap()
+        .memory();
+    let train = g
+        .compile(
+            &gpu,
+            PlanOptions::training(loss, uvo::graph::Sgd { lr: 0.1 }),
+        )
+        .unwrap()
+        .memory();
     // Forward: packed input (padded, channel quads) and packed weights.
     let quads = |c: usize| c.div_ceil(4) * 16;
     let packed_x = (s.batch * (s.in_h + 2) * (s.in_w + 2) * quads(s.in_channels)) as u64;
-    assert!(infer.op_scratch_bytes >= packed_x, "inference scratch {} < packed input {packed_x}", infer.op_scratch_bytes);
+    assert!(
+        infer.op_scratch_bytes >= packed_x,
+        "inference scratch {} < packed input {packed_x}",
+        infer.op_scratch_bytes
+    );
     // Training adds the backward's packings and split-K partials.
     assert!(conv2d_splits(&s) > 1);
     let partials = (conv2d_splits(&s) * s.weight_len() * 4) as u64;
-    assert!(train.op_scratch_bytes >= infer.op_scratch_bytes + partials, "training scratch {} vs inference {} + partials {partials}", train.op_scratch_bytes, infer.op_scratch_bytes);
-    assert_eq!(train.total_bytes(), train.planned_bytes + train.persistent_bytes + train.op_scratch_bytes);
+    assert!(
+        train.op_scratch_bytes >= infer.op_scratch_bytes + partials,
+        "training scratch {} vs inference {} + partials {partials}",
+        train.op_scratch_bytes,
+        infer.op_scratch_bytes
+    );
+    assert_eq!(
+        train.total_bytes(),
+        train.planned_bytes + train.persistent_bytes + train.op_scratch_bytes
+    );
 }
 
 fn conv2d_splits(s: &Conv2dShape) -> usize {
     let d = uvo::ops::conv2d::default_tiles(&Gpu::shared().unwrap(), s, Kernel::BackwardWeight);
-    let blocks = (s.kernel_h * s.kernel_w * s.in_channels.div_ceil(4)).div_ceil((d.wg * d.tn) as usize);
-    let wanted = uvo::ops::conv2d::choose_splits(s, blocks * s.out_channels.div_ceil(4).div_ceil(d.tm4 as usize));
+    let blocks =
+        (s.kernel_h * s.kernel_w * s.in_channels.div_ceil(4)).div_ceil((d.wg * d.tn) as usize);
+    let wanted = uvo::ops::conv2d::choose_splits(
+        s,
+        blocks * s.out_channels.div_ceil(4).div_ceil(d.tm4 as usize),
+    );
     // As backward_weight_with: whole rows per split.
     let rows = s.batch * s.out_h();
     rows.div_ceil(rows.div_ceil(wanted))

@@ -56,20 +56,32 @@ fn missing_sequence_and_camera_folder_are_errors() {
 fn unreadable_image_names_the_file() {
     let root = temp_dir("reader-garbage");
     write_sequence(&root, "00", 4, 8, 8, 4);
-    std::fs::write(root.join("sequences/00/image_2/000001.png"), b"not a png at all").unwrap();
+    std::fs::write(
+        root.join("sequences/00/image_2/000001.png"),
+        b"not a png at all",
+    )
+    .unwrap();
     let seq = KittiSequence::open(&root, "00", Camera::LeftColour).unwrap();
     let e = err_text(load_frames(&seq, 8, 8, &CachePolicy::Off));
-    assert!(e.contains("000001.png") && e.contains("cannot decode"), "{e}");
+    assert!(
+        e.contains("000001.png") && e.contains("cannot decode"),
+        "{e}"
+    );
 }
 
 #[test]
 fn differently_sized_image_names_the_file() {
     let root = temp_dir("reader-size");
     write_sequence(&root, "00", 4, 10, 6, 5);
-    image::RgbImage::new(11, 6).save(root.join("sequences/00/image_2/000003.png")).unwrap();
+    image::RgbImage::new(11, 6)
+        .save(root.join("sequences/00/image_2/000003.png"))
+        .unwrap();
     let seq = KittiSequence::open(&root, "00", Camera::LeftColour).unwrap();
     let e = err_text(load_frames(&seq, 10, 6, &CachePolicy::Off));
-    assert!(e.contains("000003.png") && e.contains("11x6") && e.contains("10x6"), "{e}");
+    assert!(
+        e.contains("000003.png") && e.contains("11x6") && e.contains("10x6"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -81,7 +93,10 @@ fn short_pose_file_names_the_file() {
     let short: String = text.lines().take(4).map(|l| format!("{l}\n")).collect();
     std::fs::write(&path, short).unwrap();
     let e = err_text(KittiSequence::open(&root, "00", Camera::LeftColour));
-    assert!(e.contains("poses/00.txt") && e.contains("4 poses for 5 images"), "{e}");
+    assert!(
+        e.contains("poses/00.txt") && e.contains("4 poses for 5 images"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -122,7 +137,10 @@ fn malformed_times_and_calib_name_file_and_line() {
     assert!(e.contains("times.txt:2"), "{e}");
     std::fs::write(root.join("sequences/00/times.txt"), "0.0\n0.1\n").unwrap();
     let e = err_text(KittiSequence::open(&root, "00", Camera::LeftColour));
-    assert!(e.contains("times.txt") && e.contains("2 time stamps for 3 images"), "{e}");
+    assert!(
+        e.contains("times.txt") && e.contains("2 time stamps for 3 images"),
+        "{e}"
+    );
     std::fs::remove_file(root.join("sequences/00/times.txt")).unwrap();
     std::fs::write(root.join("sequences/00/calib.txt"), "P0: 1 2 3\n").unwrap();
     let e = err_text(KittiSequence::open(&root, "00", Camera::LeftColour));
@@ -136,11 +154,26 @@ fn sequence_without_poses_reads_for_inference_but_not_training() {
     std::fs::remove_file(root.join("poses/11.txt")).unwrap();
     let seq = KittiSequence::open(&root, "11", Camera::LeftColour).unwrap();
     assert!(seq.poses.is_none());
-    assert_eq!(load_frames(&seq, 8, 8, &CachePolicy::Off).unwrap().frames, 4);
+    assert_eq!(
+        load_frames(&seq, 8, 8, &CachePolicy::Off).unwrap().frames,
+        4
+    );
     let e = err_text(seq.relative_poses());
     assert!(e.contains("poses/11.txt"), "{e}");
-    let cfg = SamplerConfig { seq_len: 2, batch: 1, ..SamplerConfig::default() };
-    let e = err_text(WindowSource::load(&root, &["11".into()], Camera::LeftColour, 8, 8, &CachePolicy::Off, cfg));
+    let cfg = SamplerConfig {
+        seq_len: 2,
+        batch: 1,
+        ..SamplerConfig::default()
+    };
+    let e = err_text(WindowSource::load(
+        &root,
+        &["11".into()],
+        Camera::LeftColour,
+        8,
+        8,
+        &CachePolicy::Off,
+        cfg,
+    ));
     assert!(e.contains("poses/11.txt"), "{e}");
 }
 
@@ -161,9 +194,14 @@ fn cache_is_used_and_rebuilt_on_change() {
     std::fs::write(&file, &bytes).unwrap();
     let second = load_frames(&seq, 6, 4, &policy).unwrap();
     assert_ne!(first.rgb, second.rgb);
-    assert_eq!(first.rgb[..first.rgb.len() - 1], second.rgb[..second.rgb.len() - 1]);
+    assert_eq!(
+        first.rgb[..first.rgb.len() - 1],
+        second.rgb[..second.rgb.len() - 1]
+    );
     // A changed source image changes the fingerprint: rebuilt from PNGs.
-    image::RgbImage::from_pixel(12, 8, image::Rgb([9, 9, 9])).save(root.join("sequences/00/image_2/000001.png")).unwrap();
+    image::RgbImage::from_pixel(12, 8, image::Rgb([9, 9, 9]))
+        .save(root.join("sequences/00/image_2/000001.png"))
+        .unwrap();
     let seq = KittiSequence::open(&root, "00", Camera::LeftColour).unwrap();
     let third = load_frames(&seq, 6, 4, &policy).unwrap();
     assert!(third.frame(1).iter().all(|&v| v == 9));
@@ -196,7 +234,13 @@ fn normalisation_is_flownet_mean_subtraction_channels_first() {
 fn downscaling_averages_area() {
     // A 2-pixel checker shrunk 4x averages to mid grey (bilinear without
     // area support would alias towards black or white).
-    let img = image::RgbImage::from_fn(16, 16, |x, y| if (x + y) % 2 == 0 { image::Rgb([255; 3]) } else { image::Rgb([0; 3]) });
+    let img = image::RgbImage::from_fn(16, 16, |x, y| {
+        if (x + y) % 2 == 0 {
+            image::Rgb([255; 3])
+        } else {
+            image::Rgb([0; 3])
+        }
+    });
     let small = uvo::data::frames::resize_rgb(&img, 4, 4);
     for p in small.pixels() {
         assert!((p[0] as i32 - 128).abs() <= 16, "{:?}", p);
@@ -217,7 +261,9 @@ fn numbers_are_written_as_c_printf_e() {
 fn pose_files_are_written_as_c_printf_e_and_read_back() {
     use uvo::lie::pose_file::{format_poses, parse_poses};
     use uvo::lie::{se3, Pose};
-    let p = se3::exp(&nalgebra::Vector6::new(1.5, -0.25, 1234.5678, 0.1, -0.2, 0.3));
+    let p = se3::exp(&nalgebra::Vector6::new(
+        1.5, -0.25, 1234.5678, 0.1, -0.2, 0.3,
+    ));
     let text = format_poses(&[Pose::identity(), p]);
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 2);
@@ -237,6 +283,11 @@ fn pose_files_are_written_as_c_printf_e_and_read_back() {
     let back = parse_poses(&text, std::path::Path::new("mem.txt")).unwrap();
     let (a, b) = (back[1].to_kitti_row(), p.to_kitti_row());
     for k in 0..12 {
-        assert!((a[k] - b[k]).abs() <= 1e-9 * b[k].abs().max(1.0), "{k}: {} vs {}", a[k], b[k]);
+        assert!(
+            (a[k] - b[k]).abs() <= 1e-9 * b[k].abs().max(1.0),
+            "{k}: {} vs {}",
+            a[k],
+            b[k]
+        );
     }
 }

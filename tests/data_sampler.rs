@@ -23,7 +23,16 @@ fn dataset(name: &str) -> std::path::PathBuf {
 }
 
 fn source(root: &std::path::Path, cfg: SamplerConfig) -> WindowSource {
-    WindowSource::load(root, &["00".into(), "01".into()], Camera::LeftColour, W, H, &CachePolicy::Off, cfg).unwrap()
+    WindowSource::load(
+        root,
+        &["00".into(), "01".into()],
+        Camera::LeftColour,
+        W,
+        H,
+        &CachePolicy::Off,
+        cfg,
+    )
+    .unwrap()
 }
 
 fn close(a: &Pose, b: &Pose) -> bool {
@@ -33,7 +42,15 @@ fn close(a: &Pose, b: &Pose) -> bool {
 #[test]
 fn same_seed_same_batches_other_seed_other_order() {
     let root = dataset("sampler-det");
-    let cfg = SamplerConfig { seq_len: 3, batch: 4, seed: 5, jitter: 0.2, reverse_probability: 0.5, mirror_probability: 0.5, ..SamplerConfig::default() };
+    let cfg = SamplerConfig {
+        seq_len: 3,
+        batch: 4,
+        seed: 5,
+        jitter: 0.2,
+        reverse_probability: 0.5,
+        mirror_probability: 0.5,
+        ..SamplerConfig::default()
+    };
     let a = source(&root, cfg.clone());
     let b = source(&root, cfg.clone());
     let c = source(&root, SamplerConfig { seed: 6, ..cfg });
@@ -60,9 +77,17 @@ fn same_seed_same_batches_other_seed_other_order() {
 #[test]
 fn relative_poses_are_written_poses_composed() {
     let root = dataset("sampler-rel");
-    let cfg = SamplerConfig { seq_len: 4, batch: 3, seed: 1, ..SamplerConfig::default() };
+    let cfg = SamplerConfig {
+        seq_len: 4,
+        batch: 3,
+        seed: 1,
+        ..SamplerConfig::default()
+    };
     let src = source(&root, cfg);
-    let written = [read_poses(&root.join("poses/00.txt")).unwrap(), read_poses(&root.join("poses/01.txt")).unwrap()];
+    let written = [
+        read_poses(&root.join("poses/00.txt")).unwrap(),
+        read_poses(&root.join("poses/01.txt")).unwrap(),
+    ];
     let mut order = None;
     for i in 0..5 {
         let batch = src.batch_at(i, &mut order);
@@ -72,7 +97,10 @@ fn relative_poses_are_written_poses_composed() {
             let p = &written[w.sequence];
             for step in 1..=4 {
                 let expect = &p[w.start + step - 1].inverse() * &p[w.start + step];
-                assert!(close(&batch.relative[b * 4 + step - 1], &expect), "batch {i} window {b} step {step}");
+                assert!(
+                    close(&batch.relative[b * 4 + step - 1], &expect),
+                    "batch {i} window {b} step {step}"
+                );
             }
             // Frames are the sequence's frames, normalised.
             let frame = &src.sequences[w.sequence].frames;
@@ -88,12 +116,51 @@ fn relative_poses_are_written_poses_composed() {
 fn reversed_windows_invert_poses_and_mirrored_conjugate() {
     let root = dataset("sampler-rev");
     let l = 3;
-    let fwd = source(&root, SamplerConfig { seq_len: l, batch: 2, seed: 9, ..SamplerConfig::default() });
-    let rev = source(&root, SamplerConfig { seq_len: l, batch: 2, seed: 9, reverse_probability: 1.0, ..SamplerConfig::default() });
-    let mir = source(&root, SamplerConfig { seq_len: l, batch: 2, seed: 9, mirror_probability: 1.0, ..SamplerConfig::default() });
+    let fwd = source(
+        &root,
+        SamplerConfig {
+            seq_len: l,
+            batch: 2,
+            seed: 9,
+            ..SamplerConfig::default()
+        },
+    );
+    let rev = source(
+        &root,
+        SamplerConfig {
+            seq_len: l,
+            batch: 2,
+            seed: 9,
+            reverse_probability: 1.0,
+            ..SamplerConfig::default()
+        },
+    );
+    let mir = source(
+        &root,
+        SamplerConfig {
+            seq_len: l,
+            batch: 2,
+            seed: 9,
+            mirror_probability: 1.0,
+            ..SamplerConfig::default()
+        },
+    );
     let (mut o1, mut o2, mut o3) = (None, None, None);
-    let (a, b, m) = (fwd.batch_at(0, &mut o1), rev.batch_at(0, &mut o2), mir.batch_at(0, &mut o3));
-    assert_eq!(a.windows.iter().map(|w| (w.sequence, w.start)).collect::<Vec<_>>(), b.windows.iter().map(|w| (w.sequence, w.start)).collect::<Vec<_>>());
+    let (a, b, m) = (
+        fwd.batch_at(0, &mut o1),
+        rev.batch_at(0, &mut o2),
+        mir.batch_at(0, &mut o3),
+    );
+    assert_eq!(
+        a.windows
+            .iter()
+            .map(|w| (w.sequence, w.start))
+            .collect::<Vec<_>>(),
+        b.windows
+            .iter()
+            .map(|w| (w.sequence, w.start))
+            .collect::<Vec<_>>()
+    );
     let n = 3 * (W * H) as usize;
     for item in 0..2 {
         assert!(b.windows[item].reversed && !a.windows[item].reversed);
@@ -101,7 +168,10 @@ fn reversed_windows_invert_poses_and_mirrored_conjugate() {
             // Reversed step i covers forward step l + 1 - i backwards.
             let f = &a.relative[item * l + (l - i)];
             assert!(close(&b.relative[item * l + i - 1], &f.inverse()));
-            assert!(close(&m.relative[item * l + i - 1], &mirror_pose(&a.relative[item * l + i - 1])));
+            assert!(close(
+                &m.relative[item * l + i - 1],
+                &mirror_pose(&a.relative[item * l + i - 1])
+            ));
         }
         for k in 0..=l {
             let fa = (item * (l + 1) + k) * n;
@@ -121,7 +191,14 @@ fn reversed_windows_invert_poses_and_mirrored_conjugate() {
 #[test]
 fn worker_thread_yields_batch_at_from_any_start() {
     let root = dataset("sampler-thread");
-    let cfg = SamplerConfig { seq_len: 2, batch: 3, seed: 4, jitter: 0.1, prefetch: 2, ..SamplerConfig::default() };
+    let cfg = SamplerConfig {
+        seq_len: 2,
+        batch: 3,
+        seed: 4,
+        jitter: 0.1,
+        prefetch: 2,
+        ..SamplerConfig::default()
+    };
     let src = Arc::new(source(&root, cfg));
     let mut order = None;
     let expect: Vec<_> = (0..8).map(|i| src.batch_at(i, &mut order)).collect();
@@ -137,17 +214,50 @@ fn worker_thread_yields_batch_at_from_any_start() {
     let mut resumed = Sampler::spawn(src, 4);
     for e in expect.iter().skip(4) {
         let b = resumed.next_batch().unwrap();
-        assert_eq!((b.index, &b.images, &b.windows), (e.index, &e.images, &e.windows));
+        assert_eq!(
+            (b.index, &b.images, &b.windows),
+            (e.index, &e.images, &e.windows)
+        );
     }
 }
 
 #[test]
 fn bad_sampler_settings_are_errors() {
     let root = dataset("sampler-bad");
-    let e = WindowSource::load(&root, &["00".into()], Camera::LeftColour, W, H, &CachePolicy::Off, SamplerConfig { seq_len: 12, ..SamplerConfig::default() });
+    let e = WindowSource::load(
+        &root,
+        &["00".into()],
+        Camera::LeftColour,
+        W,
+        H,
+        &CachePolicy::Off,
+        SamplerConfig {
+            seq_len: 12,
+            ..SamplerConfig::default()
+        },
+    );
     assert!(format!("{:#}", e.err().unwrap()).contains("13 frames"));
-    let e = WindowSource::load(&root, &["00".into()], Camera::LeftColour, W, H, &CachePolicy::Off, SamplerConfig { batch: 0, ..SamplerConfig::default() });
+    let e = WindowSource::load(
+        &root,
+        &["00".into()],
+        Camera::LeftColour,
+        W,
+        H,
+        &CachePolicy::Off,
+        SamplerConfig {
+            batch: 0,
+            ..SamplerConfig::default()
+        },
+    );
     assert!(e.is_err());
-    let e = WindowSource::load(&root, &["05".into()], Camera::LeftColour, W, H, &CachePolicy::Off, SamplerConfig::default());
+    let e = WindowSource::load(
+        &root,
+        &["05".into()],
+        Camera::LeftColour,
+        W,
+        H,
+        &CachePolicy::Off,
+        SamplerConfig::default(),
+    );
     assert!(format!("{:#}", e.err().unwrap()).contains("sequences/05"));
 }

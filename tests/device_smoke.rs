@@ -25,7 +25,14 @@ fn saxpy_dispatch_reads_back_expected_values() {
     let bx = gpu.upload_f32("x", &x);
     let by = gpu.upload_f32("y", &y);
     let spec = KernelSpec::new("saxpy_test", SAXPY, "saxpy").with("WG", 64.0);
-    let d = gpu.dispatch(&spec, &[n as u32, 2.0f32.to_bits()], &[&bx, &by], [(n as u32).div_ceil(64), 1, 1]).unwrap();
+    let d = gpu
+        .dispatch(
+            &spec,
+            &[n as u32, 2.0f32.to_bits()],
+            &[&bx, &by],
+            [(n as u32).div_ceil(64), 1, 1],
+        )
+        .unwrap();
     gpu.run(&[d.clone(), d]).unwrap();
     let out = gpu.read_f32(&by, n).unwrap();
     for i in 0..n {

@@ -2,8 +2,8 @@
 //! steps against the f64 reference, summed gradients of reused tensors,
 //! bit-identical replays, and liveness reuse.
 
-use uvo::graph::{Graph, PlanOptions, Sgd, TensorId};
 use uvo::gpu::Gpu;
+use uvo::graph::{Graph, PlanOptions, Sgd, TensorId};
 use uvo::reference::elementwise as ew;
 use uvo::reference::finite_diff::rand_vec;
 use uvo::reference::gemm::{linear, linear_backward};
@@ -13,18 +13,33 @@ fn f32s(v: &[f64]) -> Vec<f32> {
 }
 
 fn rounded(n: usize, seed: u64, scale: f64) -> Vec<f64> {
-    rand_vec(n, seed).iter().map(|&x| (x * scale) as f32 as f64).collect()
+    rand_vec(n, seed)
+        .iter()
+        .map(|&x| (x * scale) as f32 as f64)
+        .collect()
 }
 
 /// Norm-relative error per tensor, plus an elementwise bound.
 fn assert_rel(got: &[f32], want: &[f64], tol: f64, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     let norm = want.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
-    let err = got.iter().zip(want).map(|(g, w)| (*g as f64 - w).powi(2)).sum::<f64>().sqrt();
-    assert!(err / norm <= tol, "{what}: relative error {:e} > {tol:e}", err / norm);
+    let err = got
+        .iter()
+        .zip(want)
+        .map(|(g, w)| (*g as f64 - w).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        err / norm <= tol,
+        "{what}: relative error {:e} > {tol:e}",
+        err / norm
+    );
     let scale = norm / (want.len() as f64).sqrt();
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!((*g as f64 - w).abs() <= tol * (w.abs() + scale), "{what}[{i}]: got {g}, want {w}");
+        assert!(
+            (*g as f64 - w).abs() <= tol * (w.abs() + scale),
+            "{what}[{i}]: got {g}, want {w}"
+        );
     }
 }
 
@@ -55,7 +70,14 @@ fn mlp() -> Mlp {
     let a = g.tanh(h).unwrap();
     let y = g.linear(a, w2, b2).unwrap();
     let loss = g.mse(y, t).unwrap();
-    Mlp { g, x, t, params: [w1, b1, w2, b2], loss, y }
+    Mlp {
+        g,
+        x,
+        t,
+        params: [w1, b1, w2, b2],
+        loss,
+        y,
+    }
 }
 
 /// One f64 SGD step of the same network; returns the loss and updates `p`.
@@ -78,7 +100,12 @@ fn reference_step(p: &mut [Vec<f64>; 4], x: &[f64], t: &[f64], lr: f64) -> f64 {
 }
 
 fn init_params(seed: u64) -> [Vec<f64>; 4] {
-    [rounded(HID * IN, seed, 0.6), rounded(HID, seed + 1, 0.3), rounded(OUT * HID, seed + 2, 0.6), rounded(OUT, seed + 3, 0.3)]
+    [
+        rounded(HID * IN, seed, 0.6),
+        rounded(HID, seed + 1, 0.3),
+        rounded(OUT * HID, seed + 2, 0.6),
+        rounded(OUT, seed + 3, 0.3),
+    ]
 }
 
 #[test]
@@ -86,7 +113,9 @@ fn mlp_sgd_steps_match_the_f64_reference() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
     let lr = 0.2;
-    let plan = m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: lr as f32 })).unwrap();
+    let plan =
+        m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: lr as f32 }))
+            .unwrap();
     let mut p = init_params(100);
     for (id, v) in m.params.iter().zip(&p) {
         plan.write(*id, &f32s(v)).unwrap();
@@ -94,11 +123,18 @@ fn mlp_sgd_steps_match_the_f64_reference() {
     for step in 0..4 {
         let x = rounded(B * IN, 200 + step, 1.0);
         let t = rounded(B * OUT, 300 + step, 1.0);
-        let got = plan.step(&[(m.x, &f32s(&x)), (m.t, &f32s(&t))], &[m.loss]).unwrap();
+        let got = plan
+            .step(&[(m.x, &f32s(&x)), (m.t, &f32s(&t))], &[m.loss])
+            .unwrap();
         let want = reference_step(&mut p, &x, &t, lr);
         assert_rel(&got[0], &[want], 1e-4, &format!("loss at step {step}"));
         for (i, (id, v)) in m.params.iter().zip(&p).enumerate() {
-            assert_rel(&plan.read(*id).unwrap(), v, 1e-4, &format!("param {i} after step {step}"));
+            assert_rel(
+                &plan.read(*id).unwrap(),
+                v,
+                1e-4,
+                &format!("param {i} after step {step}"),
+            );
         }
     }
 }
@@ -128,7 +164,11 @@ fn gradients_of_a_tensor_used_twice_are_summed() {
     let av = linear(batch, inp, out, &xv, &wv, &bv);
     let tv = ew::tanh(&av);
     let want_loss: f64 = tv.iter().zip(&av).map(|(t, a)| t + a + a * a).sum();
-    let da: Vec<f64> = tv.iter().zip(&av).map(|(t, a)| (1.0 - t * t) + 1.0 + 2.0 * a).collect();
+    let da: Vec<f64> = tv
+        .iter()
+        .zip(&av)
+        .map(|(t, a)| (1.0 - t * t) + 1.0 + 2.0 * a)
+        .collect();
     let (_, dw, db) = linear_backward(batch, inp, out, &xv, &wv, &da);
     assert_rel(&[l], &[want_loss], 1e-5, "loss");
     assert_rel(&plan.gradient(w).unwrap(), &dw, 1e-5, "dW");
@@ -155,7 +195,9 @@ fn one_tensor_in_two_slots_of_one_op_gets_both_gradients() {
 fn replaying_a_plan_gives_bit_identical_results() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
-    let plan = m.g.compile(&gpu, PlanOptions::gradients(m.loss).keep(&[m.y])).unwrap();
+    let plan =
+        m.g.compile(&gpu, PlanOptions::gradients(m.loss).keep(&[m.y]))
+            .unwrap();
     for (id, v) in m.params.iter().zip(&init_params(7)) {
         plan.write(*id, &f32s(v)).unwrap();
     }
@@ -163,15 +205,31 @@ fn replaying_a_plan_gives_bit_identical_results() {
     let t = f32s(&rounded(B * OUT, 9, 1.0));
     let run = || {
         let r = plan.step(&[(m.x, &x), (m.t, &t)], &[m.loss, m.y]).unwrap();
-        let grads: Vec<Vec<f32>> = m.params.iter().map(|p| plan.gradient(*p).unwrap()).collect();
+        let grads: Vec<Vec<f32>> = m
+            .params
+            .iter()
+            .map(|p| plan.gradient(*p).unwrap())
+            .collect();
         (r, grads)
     };
-    let bits = |v: &[Vec<f32>]| v.iter().flatten().map(|f| f.to_bits()).collect::<Vec<u32>>();
+    let bits = |v: &[Vec<f32>]| {
+        v.iter()
+            .flatten()
+            .map(|f| f.to_bits())
+            .collect::<Vec<u32>>()
+    };
     let (r1, g1) = run();
     let (r2, g2) = run();
-    assert_eq!(bits(&r1), bits(&r2), "loss and output differ between replays");
+    assert_eq!(
+        bits(&r1),
+        bits(&r2),
+        "loss and output differ between replays"
+    );
     assert_eq!(bits(&g1), bits(&g2), "gradients differ between replays");
-    assert!(g1.iter().flatten().any(|&v| v != 0.0), "gradients are all zero");
+    assert!(
+        g1.iter().flatten().any(|&v| v != 0.0),
+        "gradients are all zero"
+    );
 }
 
 #[test]
@@ -190,9 +248,16 @@ fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
         h = g.tanh(z).unwrap();
         params.push((w, b));
     }
-    let plan = g.compile(&gpu, PlanOptions::inference().keep(&[h])).unwrap();
+    let plan = g
+        .compile(&gpu, PlanOptions::inference().keep(&[h]))
+        .unwrap();
     let mem = plan.memory();
-    assert!(mem.planned_bytes * 3 <= mem.naive_bytes, "planned {} vs naive {} bytes", mem.planned_bytes, mem.naive_bytes);
+    assert!(
+        mem.planned_bytes * 3 <= mem.naive_bytes,
+        "planned {} vs naive {} bytes",
+        mem.planned_bytes,
+        mem.naive_bytes
+    );
 
     let mut hv = rounded(batch * width, 1, 1.0);
     for (i, (w, b)) in params.iter().enumerate() {
@@ -202,15 +267,24 @@ fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
         plan.write(*b, &f32s(&bv)).unwrap();
         hv = ew::tanh(&linear(batch, width, width, &hv, &wv, &bv));
     }
-    let got = plan.step(&[(x, &f32s(&rounded(batch * width, 1, 1.0)))], &[h]).unwrap();
+    let got = plan
+        .step(&[(x, &f32s(&rounded(batch * width, 1, 1.0)))], &[h])
+        .unwrap();
     assert_rel(&got[0], &hv, 1e-5, "output of the planned chain");
 
     // With the backward, the saved activations live longer, but gradients
     // of activations still share.
     let loss = g.sum(h).unwrap();
-    let train = g.compile(&gpu, PlanOptions::training(loss, Sgd { lr: 0.1 })).unwrap();
+    let train = g
+        .compile(&gpu, PlanOptions::training(loss, Sgd { lr: 0.1 }))
+        .unwrap();
     let tm = train.memory();
-    assert!(tm.planned_bytes * 2 <= tm.naive_bytes, "training plan: planned {} vs naive {}", tm.planned_bytes, tm.naive_bytes);
+    assert!(
+        tm.planned_bytes * 2 <= tm.naive_bytes,
+        "training plan: planned {} vs naive {}",
+        tm.planned_bytes,
+        tm.naive_bytes
+    );
     eprintln!("inference plan {mem:?}; training plan {tm:?}");
 }
 
@@ -226,11 +300,16 @@ fn shape_errors_name_the_op_and_reading_unkept_tensors_fails_clearly() {
     let w = g.parameter("w_ok", &[4, 3]);
     let y = g.linear(x, w, b).unwrap();
     let z = g.tanh(y).unwrap();
-    let plan = g.compile(&gpu, PlanOptions::inference().keep(&[z])).unwrap();
+    let plan = g
+        .compile(&gpu, PlanOptions::inference().keep(&[z]))
+        .unwrap();
     let err = plan.step(&[], &[y]).unwrap_err();
     assert!(format!("{err:#}").contains("not kept"), "{err:#}");
     assert!(plan.write(x, &[1.0; 5]).is_err(), "wrong length must fail");
-    let err = g.compile(&gpu, PlanOptions::gradients(z)).err().expect("non-scalar loss");
+    let err = g
+        .compile(&gpu, PlanOptions::gradients(z))
+        .err()
+        .expect("non-scalar loss");
     assert!(format!("{err:#}").contains("one value"), "{err:#}");
 }
 
@@ -248,8 +327,28 @@ mod convnet {
     const OUT: usize = 4;
 
     fn shapes() -> (Conv2dShape, Conv2dShape) {
-        let s1 = Conv2dShape { batch: N, in_channels: C0, in_h: H, in_w: W, out_channels: C1, kernel_h: 3, kernel_w: 3, stride: 1, padding: 1 };
-        let s2 = Conv2dShape { batch: N, in_channels: C1, in_h: s1.out_h(), in_w: s1.out_w(), out_channels: C2, kernel_h: 3, kernel_w: 3, stride: 2, padding: 1 };
+        let s1 = Conv2dShape {
+            batch: N,
+            in_channels: C0,
+            in_h: H,
+            in_w: W,
+            out_channels: C1,
+            kernel_h: 3,
+            kernel_w: 3,
+            stride: 1,
+            padding: 1,
+        };
+        let s2 = Conv2dShape {
+            batch: N,
+            in_channels: C1,
+            in_h: s1.out_h(),
+            in_w: s1.out_w(),
+            out_channels: C2,
+            kernel_h: 3,
+            kernel_w: 3,
+            stride: 2,
+            padding: 1,
+        };
         (s1, s2)
     }
 
@@ -301,7 +400,9 @@ mod convnet {
         let y = g.linear(pooled, w3, b3).unwrap();
         let loss = g.mse(y, t).unwrap();
         let lr = 0.5;
-        let plan = g.compile(&gpu, PlanOptions::training(loss, Sgd { lr: lr as f32 })).unwrap();
+        let plan = g
+            .compile(&gpu, PlanOptions::training(loss, Sgd { lr: lr as f32 }))
+            .unwrap();
         let ids = [w1, b1, w2, b2, w3, b3];
         let mut p = [
             rounded(s1.weight_len(), 1, 0.5),
@@ -318,15 +419,26 @@ mod convnet {
         for step in 0..4 {
             let xv = rounded(s1.input_len(), 40 + step, 1.0);
             let tv = rounded(N * OUT, 50 + step, 1.0);
-            let got = plan.step(&[(x, &f32s(&xv)), (t, &f32s(&tv))], &[loss]).unwrap();
+            let got = plan
+                .step(&[(x, &f32s(&xv)), (t, &f32s(&tv))], &[loss])
+                .unwrap();
             let want = reference_step(&mut p, &xv, &tv, lr);
             assert_rel(&got[0], &[want], 1e-4, &format!("loss at step {step}"));
             for (i, (id, v)) in ids.iter().zip(&p).enumerate() {
-                assert_rel(&plan.read(*id).unwrap(), v, 1e-4, &format!("param {i} after step {step}"));
+                assert_rel(
+                    &plan.read(*id).unwrap(),
+                    v,
+                    1e-4,
+                    &format!("param {i} after step {step}"),
+                );
             }
             losses.push(want);
         }
-        eprintln!("losses {losses:?}; memory {:?}; {} dispatches", plan.memory(), plan.dispatch_count());
+        eprintln!(
+            "losses {losses:?}; memory {:?}; {} dispatches",
+            plan.memory(),
+            plan.dispatch_count()
+        );
 
         // Replays of the conv plan (split-K weight gradients included) are bit-identical.
         let grads_plan = g.compile(&gpu, PlanOptions::gradients(loss)).unwrap();
@@ -337,7 +449,11 @@ mod convnet {
         let tv = f32s(&rounded(N * OUT, 61, 1.0));
         let run = || {
             let l = grads_plan.step(&[(x, &xv), (t, &tv)], &[loss]).unwrap()[0][0].to_bits();
-            let g: Vec<u32> = ids.iter().flat_map(|id| grads_plan.gradient(*id).unwrap()).map(f32::to_bits).collect();
+            let g: Vec<u32> = ids
+                .iter()
+                .flat_map(|id| grads_plan.gradient(*id).unwrap())
+                .map(f32::to_bits)
+                .collect();
             (l, g)
         };
         assert_eq!(run(), run(), "conv plan replays differ");
@@ -351,14 +467,19 @@ fn carried_state_stays_on_the_gpu_between_steps() {
     let x = g.input("x", &[2, 3]);
     let state_in = g.input("state", &[2, 3]);
     let state_out = g.add(state_in, x).unwrap();
-    let plan = g.compile(&gpu, PlanOptions::inference().carry(state_out, state_in)).unwrap();
+    let plan = g
+        .compile(&gpu, PlanOptions::inference().carry(state_out, state_in))
+        .unwrap();
     let xv = [1.0f32, -2.0, 0.5, 3.0, 0.25, -1.0];
     for step in 1..=3 {
         let out = plan.step(&[(x, &xv)], &[state_out]).unwrap();
         let want: Vec<f32> = xv.iter().map(|v| v * step as f32).collect();
         assert_eq!(out[0], want, "state after step {step}");
     }
-    assert_eq!(plan.read(state_in).unwrap(), xv.iter().map(|v| v * 3.0).collect::<Vec<f32>>());
+    assert_eq!(
+        plan.read(state_in).unwrap(),
+        xv.iter().map(|v| v * 3.0).collect::<Vec<f32>>()
+    );
     let bad = g.compile(&gpu, PlanOptions::inference().carry(x, state_out));
     assert!(bad.is_err(), "a computed tensor cannot be a carry target");
 }
@@ -366,18 +487,18 @@ fn carried_state_stays_on_the_gpu_between_steps() {
 /// `graph::check::check_op` passes for correct ops and catches a wrong
 /// backward; it also covers builtin ops one by one.
 mod op_check {
+    use uvo::gpu::{Dispatch, Gpu};
     use uvo::graph::builtin::activation::Activation;
-    use uvo::graph::builtin::conv2d::Conv2d;
     use uvo::graph::builtin::arith::AddScaled;
+    use uvo::graph::builtin::conv2d::Conv2d;
     use uvo::graph::builtin::linear::Linear;
     use uvo::graph::builtin::pool::GlobalAvgPool;
     use uvo::graph::builtin::reduce::Reduce;
-    use uvo::ops::reduce::Reduction;
     use uvo::graph::check::check_op;
     use uvo::graph::{BackwardCtx, ForwardCtx, Op, Shape};
-    use uvo::gpu::{Dispatch, Gpu};
     use uvo::ops::conv2d::Conv2dShape;
     use uvo::ops::elementwise::{unary, Unary};
+    use uvo::ops::reduce::Reduction;
     use uvo::reference;
     use uvo::reference::finite_diff::rand_vec;
 
@@ -388,30 +509,100 @@ mod op_check {
         check_op(
             &gpu,
             Linear,
-            &[(vec![b, i], rand_vec(b * i, 1)), (vec![o, i], rand_vec(o * i, 2)), (vec![o], rand_vec(o, 3))],
+            &[
+                (vec![b, i], rand_vec(b * i, 1)),
+                (vec![o, i], rand_vec(o * i, 2)),
+                (vec![o], rand_vec(o, 3)),
+            ],
             |v| vec![reference::gemm::linear(b, i, o, &v[0], &v[1], &v[2])],
             1e-3,
         )
         .unwrap();
-        check_op(&gpu, Activation::Sigmoid, &[(vec![4, 5], rand_vec(20, 4))], |v| vec![reference::elementwise::sigmoid(&v[0])], 1e-3).unwrap();
+        check_op(
+            &gpu,
+            Activation::Sigmoid,
+            &[(vec![4, 5], rand_vec(20, 4))],
+            |v| vec![reference::elementwise::sigmoid(&v[0])],
+            1e-3,
+        )
+        .unwrap();
         // LeakyReLU inputs kept away from the kink, where differences are meaningless.
-        let away: Vec<f64> = rand_vec(21, 11).iter().map(|v| if v.abs() < 0.05 { v + 0.1 } else { *v }).collect();
-        check_op(&gpu, Activation::LeakyRelu(0.1), &[(vec![3, 7], away)], |v| vec![reference::elementwise::leaky_relu(&v[0], 0.1)], 1e-3).unwrap();
-        check_op(&gpu, Activation::Tanh, &[(vec![9], rand_vec(9, 12))], |v| vec![reference::elementwise::tanh(&v[0])], 1e-3).unwrap();
-        check_op(&gpu, GlobalAvgPool, &[(vec![3, 5, 7, 13], rand_vec(3 * 5 * 7 * 13, 13))], |v| vec![reference::pool::global_avg_pool(&v[0], 15, 91)], 1e-3).unwrap();
+        let away: Vec<f64> = rand_vec(21, 11)
+            .iter()
+            .map(|v| if v.abs() < 0.05 { v + 0.1 } else { *v })
+            .collect();
+        check_op(
+            &gpu,
+            Activation::LeakyRelu(0.1),
+            &[(vec![3, 7], away)],
+            |v| vec![reference::elementwise::leaky_relu(&v[0], 0.1)],
+            1e-3,
+        )
+        .unwrap();
+        check_op(
+            &gpu,
+            Activation::Tanh,
+            &[(vec![9], rand_vec(9, 12))],
+            |v| vec![reference::elementwise::tanh(&v[0])],
+            1e-3,
+        )
+        .unwrap();
+        check_op(
+            &gpu,
+            GlobalAvgPool,
+            &[(vec![3, 5, 7, 13], rand_vec(3 * 5 * 7 * 13, 13))],
+            |v| vec![reference::pool::global_avg_pool(&v[0], 15, 91)],
+            1e-3,
+        )
+        .unwrap();
         for (kind, f) in [
             (Reduction::Sum, reference::reduce::sum as fn(&[f64]) -> f64),
             (Reduction::Mean, reference::reduce::mean),
             (Reduction::SumSquares, reference::reduce::sum_squares),
         ] {
-            check_op(&gpu, Reduce(kind), &[(vec![2, 3, 5], rand_vec(30, 14))], |v| vec![vec![f(&v[0])]], 1e-3).unwrap();
+            check_op(
+                &gpu,
+                Reduce(kind),
+                &[(vec![2, 3, 5], rand_vec(30, 14))],
+                |v| vec![vec![f(&v[0])]],
+                1e-3,
+            )
+            .unwrap();
         }
-        check_op(&gpu, AddScaled(-0.5), &[(vec![4, 3], rand_vec(12, 15)), (vec![4, 3], rand_vec(12, 16))], |v| vec![reference::elementwise::add(&v[0], &v[1], -0.5)], 1e-3).unwrap();
-        let s = Conv2dShape { batch: 2, in_channels: 3, in_h: 5, in_w: 7, out_channels: 4, kernel_h: 3, kernel_w: 2, stride: 2, padding: 1 };
         check_op(
             &gpu,
-            Conv2d { stride: 2, padding: 1, leaky: false },
-            &[(vec![2, 3, 5, 7], rand_vec(s.input_len(), 5)), (vec![4, 3, 3, 2], rand_vec(s.weight_len(), 6)), (vec![4], rand_vec(4, 7))],
+            AddScaled(-0.5),
+            &[
+                (vec![4, 3], rand_vec(12, 15)),
+                (vec![4, 3], rand_vec(12, 16)),
+            ],
+            |v| vec![reference::elementwise::add(&v[0], &v[1], -0.5)],
+            1e-3,
+        )
+        .unwrap();
+        let s = Conv2dShape {
+            batch: 2,
+            in_channels: 3,
+            in_h: 5,
+            in_w: 7,
+            out_channels: 4,
+            kernel_h: 3,
+            kernel_w: 2,
+            stride: 2,
+            padding: 1,
+        };
+        check_op(
+            &gpu,
+            Conv2d {
+                stride: 2,
+                padding: 1,
+                leaky: false,
+            },
+            &[
+                (vec![2, 3, 5, 7], rand_vec(s.input_len(), 5)),
+                (vec![4, 3, 3, 2], rand_vec(s.weight_len(), 6)),
+                (vec![4], rand_vec(4, 7)),
+            ],
             |v| vec![reference::conv2d::forward(&s, &v[0], &v[1], &v[2], false)],
             1e-3,
         )
@@ -429,19 +620,41 @@ mod op_check {
             Ok(vec![inputs[0].clone()])
         }
         fn forward(&self, c: &ForwardCtx) -> anyhow::Result<Vec<Dispatch>> {
-            Ok(vec![unary(c.gpu, Unary::Scale(2.0), c.inputs[0].numel(), c.inputs[0].buffer, c.outputs[0].buffer)?])
+            Ok(vec![unary(
+                c.gpu,
+                Unary::Scale(2.0),
+                c.inputs[0].numel(),
+                c.inputs[0].buffer,
+                c.outputs[0].buffer,
+            )?])
         }
         fn backward(&self, c: &BackwardCtx) -> anyhow::Result<Vec<Dispatch>> {
             let dx = c.grad_inputs[0].unwrap();
-            Ok(vec![unary(c.gpu, Unary::Scale(1.0), dx.numel(), c.grad_outputs[0].buffer, dx.buffer)?])
+            Ok(vec![unary(
+                c.gpu,
+                Unary::Scale(1.0),
+                dx.numel(),
+                c.grad_outputs[0].buffer,
+                dx.buffer,
+            )?])
         }
     }
 
     #[test]
     fn a_wrong_backward_is_caught() {
         let gpu = Gpu::shared().unwrap();
-        let err = check_op(&gpu, WrongDouble, &[(vec![7], rand_vec(7, 9))], |v| vec![v[0].iter().map(|x| 2.0 * x).collect()], 1e-3).unwrap_err();
-        assert!(format!("{err:#}").contains("gradient of input 0"), "{err:#}");
+        let err = check_op(
+            &gpu,
+            WrongDouble,
+            &[(vec![7], rand_vec(7, 9))],
+            |v| vec![v[0].iter().map(|x| 2.0 * x).collect()],
+            1e-3,
+        )
+        .unwrap_err();
+        assert!(
+            format!("{err:#}").contains("gradient of input 0"),
+            "{err:#}"
+        );
     }
 }
 
@@ -450,15 +663,27 @@ fn pipelined_steps_give_the_same_losses_as_sequential_ones() {
     let gpu = Gpu::shared().unwrap();
     let m = mlp();
     let make = || {
-        let plan = m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: 0.2 })).unwrap();
+        let plan =
+            m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: 0.2 }))
+                .unwrap();
         for (id, v) in m.params.iter().zip(&init_params(70)) {
             plan.write(*id, &f32s(v)).unwrap();
         }
         plan
     };
-    let batches: Vec<(Vec<f32>, Vec<f32>)> = (0..4).map(|s| (f32s(&rounded(B * IN, 80 + s, 1.0)), f32s(&rounded(B * OUT, 90 + s, 1.0)))).collect();
+    let batches: Vec<(Vec<f32>, Vec<f32>)> = (0..4)
+        .map(|s| {
+            (
+                f32s(&rounded(B * IN, 80 + s, 1.0)),
+                f32s(&rounded(B * OUT, 90 + s, 1.0)),
+            )
+        })
+        .collect();
     let seq = make();
-    let sequential: Vec<u32> = batches.iter().map(|(x, t)| seq.step(&[(m.x, x), (m.t, t)], &[m.loss]).unwrap()[0][0].to_bits()).collect();
+    let sequential: Vec<u32> = batches
+        .iter()
+        .map(|(x, t)| seq.step(&[(m.x, x), (m.t, t)], &[m.loss]).unwrap()[0][0].to_bits())
+        .collect();
 
     let pipe = make();
     let mut pipelined = Vec::new();
@@ -475,7 +700,10 @@ fn pipelined_steps_give_the_same_losses_as_sequential_ones() {
 
     let a = pipe.submit(&[], &[m.loss]).unwrap();
     let b = pipe.submit(&[], &[m.loss]).unwrap();
-    assert!(pipe.submit(&[], &[m.loss]).is_err(), "a third pending step must be refused");
+    assert!(
+        pipe.submit(&[], &[m.loss]).is_err(),
+        "a third pending step must be refused"
+    );
     drop(a);
     b.wait().unwrap();
 }

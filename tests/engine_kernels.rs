@@ -23,7 +23,10 @@ fn assert_close(got: &[f32], want: &[f64], tol: f64, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: lengths");
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         let err = (*g as f64 - w).abs();
-        assert!(err <= tol * w.abs().max(1.0), "{what}[{i}]: got {g}, want {w} (err {err:e})");
+        assert!(
+            err <= tol * w.abs().max(1.0),
+            "{what}[{i}]: got {g}, want {w} (err {err:e})"
+        );
     }
 }
 
@@ -41,7 +44,12 @@ fn check_gemm(s: GemmShape, with_bias: bool) {
     gpu.run(&[d]).unwrap();
     let got = gpu.read_f32(&bc, s.m * s.n).unwrap();
     let want = reference::gemm::gemm(&s, &a, &b, with_bias.then_some(&bias[..]), &c0);
-    assert_close(&got, &want, 1e-5 * (s.k as f64).sqrt().max(1.0), &format!("{s:?} bias={with_bias}"));
+    assert_close(
+        &got,
+        &want,
+        1e-5 * (s.k as f64).sqrt().max(1.0),
+        &format!("{s:?} bias={with_bias}"),
+    );
 }
 
 #[test]
@@ -64,15 +72,29 @@ fn gemm_matches_reference_on_odd_shapes_transposes_bias_and_accumulate() {
 #[test]
 fn vec4_gemm_matches_reference_on_aligned_shapes_with_ragged_blocks() {
     // Multiples of 4 but not of the 8x8 block, in all four transpositions.
-    for base in [GemmShape::new(36, 20, 12), GemmShape::new(5, 44, 8), GemmShape::new(12, 4, 100), GemmShape::new(4, 4, 4)] {
-        for s in [base, base.trans_b(), base.trans_a(), base.trans_a().trans_b(), base.accumulate()] {
+    for base in [
+        GemmShape::new(36, 20, 12),
+        GemmShape::new(5, 44, 8),
+        GemmShape::new(12, 4, 100),
+        GemmShape::new(4, 4, 4),
+    ] {
+        for s in [
+            base,
+            base.trans_b(),
+            base.trans_a(),
+            base.trans_a().trans_b(),
+            base.accumulate(),
+        ] {
             if s.vec4_aligned() {
                 check_gemm(s, false);
                 check_gemm(s, true);
             }
         }
     }
-    assert!(GemmShape::new(36, 20, 12).trans_a().trans_b().vec4_aligned());
+    assert!(GemmShape::new(36, 20, 12)
+        .trans_a()
+        .trans_b()
+        .vec4_aligned());
     assert!(!GemmShape::new(37, 61, 29).vec4_aligned());
 }
 
@@ -83,15 +105,26 @@ fn gemm_on_sub_matrices_at_offsets_matches_reference() {
     // Aligned offsets (vec4 kernel) and odd ones (scalar kernel).
     for (s, off) in [
         (GemmShape::new(12, 8, 16), GemmOffsets { a: 8, b: 4, c: 12 }),
-        (GemmShape::new(12, 8, 16).trans_b(), GemmOffsets { a: 3, b: 5, c: 7 }),
-        (GemmShape::new(9, 5, 7).trans_a().accumulate(), GemmOffsets { a: 11, b: 2, c: 1 }),
+        (
+            GemmShape::new(12, 8, 16).trans_b(),
+            GemmOffsets { a: 3, b: 5, c: 7 },
+        ),
+        (
+            GemmShape::new(9, 5, 7).trans_a().accumulate(),
+            GemmOffsets { a: 11, b: 2, c: 1 },
+        ),
     ] {
         let pad = 13;
         let a = rounded(off.a + s.m * s.k + pad, 71);
         let b = rounded(off.b + s.k * s.n + pad, 72);
         let c0 = rounded(off.c + s.m * s.n + pad, 73);
-        let (ba, bb, bc) = (gpu.upload_f32("a", &f32s(&a)), gpu.upload_f32("b", &f32s(&b)), gpu.upload_f32("c", &f32s(&c0)));
-        gpu.run(&[gemm_at(&gpu, &s, off, &ba, &bb, None, &bc).unwrap()]).unwrap();
+        let (ba, bb, bc) = (
+            gpu.upload_f32("a", &f32s(&a)),
+            gpu.upload_f32("b", &f32s(&b)),
+            gpu.upload_f32("c", &f32s(&c0)),
+        );
+        gpu.run(&[gemm_at(&gpu, &s, off, &ba, &bb, None, &bc).unwrap()])
+            .unwrap();
         let got = gpu.read_f32(&bc, c0.len()).unwrap();
         let sub = reference::gemm::gemm(&s, &a[off.a..], &b[off.b..], None, &c0[off.c..]);
         let mut want = c0.clone();
@@ -106,13 +139,21 @@ fn tensor_upload_write_download_round_trip_and_length_errors() {
     let gpu = Gpu::shared().unwrap();
     let t = Tensor::upload(&gpu, "t", &[2, 3], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap();
     assert_eq!(t.numel(), 6);
-    assert_eq!(t.download(&gpu).unwrap(), vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    assert_eq!(
+        t.download(&gpu).unwrap(),
+        vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    );
     t.write(&gpu, &[0.5; 6]).unwrap();
     assert_eq!(t.download(&gpu).unwrap(), vec![0.5; 6]);
-    let err = Tensor::upload(&gpu, "bad", &[2, 3], &[1.0; 5]).err().expect("wrong length");
+    let err = Tensor::upload(&gpu, "bad", &[2, 3], &[1.0; 5])
+        .err()
+        .expect("wrong length");
     assert!(format!("{err:#}").contains("bad"), "{err:#}");
     assert!(t.write(&gpu, &[1.0; 7]).is_err());
-    assert_eq!(Tensor::zeros(&gpu, "z", &[4]).download(&gpu).unwrap(), vec![0.0; 4]);
+    assert_eq!(
+        Tensor::zeros(&gpu, "z", &[4]).download(&gpu).unwrap(),
+        vec![0.0; 4]
+    );
 }
 
 #[test]
@@ -121,7 +162,9 @@ fn gemm_rejects_too_small_buffers() {
     let small = gpu.upload_f32("small", &[0.0; 4]);
     let other = gpu.upload_f32("other", &[0.0; 100]);
     let c = gpu.upload_f32("c", &[0.0; 100]);
-    let err = gemm(&gpu, &GemmShape::new(3, 3, 3), &small, &other, None, &c).err().expect("must fail");
+    let err = gemm(&gpu, &GemmShape::new(3, 3, 3), &small, &other, None, &c)
+        .err()
+        .expect("must fail");
     assert!(format!("{err:#}").contains("gemm A"), "{err:#}");
 }
 
@@ -140,13 +183,37 @@ fn elementwise_forward_and_backward_match_reference() {
         gpu.read_f32(&out, n).unwrap()
     };
     let s = elementwise::LEAKY_SLOPE as f64;
-    assert_close(&run_unary(Unary::LeakyRelu(0.1)), &reference::elementwise::leaky_relu(&x, s), 1e-6, "leaky_relu");
-    assert_close(&run_unary(Unary::Tanh), &reference::elementwise::tanh(&x), 1e-6, "tanh");
-    assert_close(&run_unary(Unary::Sigmoid), &reference::elementwise::sigmoid(&x), 1e-6, "sigmoid");
-    assert_close(&run_unary(Unary::Scale(-2.5)), &reference::elementwise::scale(&x, -2.5), 1e-6, "scale");
+    assert_close(
+        &run_unary(Unary::LeakyRelu(0.1)),
+        &reference::elementwise::leaky_relu(&x, s),
+        1e-6,
+        "leaky_relu",
+    );
+    assert_close(
+        &run_unary(Unary::Tanh),
+        &reference::elementwise::tanh(&x),
+        1e-6,
+        "tanh",
+    );
+    assert_close(
+        &run_unary(Unary::Sigmoid),
+        &reference::elementwise::sigmoid(&x),
+        1e-6,
+        "sigmoid",
+    );
+    assert_close(
+        &run_unary(Unary::Scale(-2.5)),
+        &reference::elementwise::scale(&x, -2.5),
+        1e-6,
+        "scale",
+    );
     let before = run_unary(Unary::Scale(1.0));
     let acc = run_unary(Unary::Accumulate(0.5));
-    let want: Vec<f64> = before.iter().zip(&x).map(|(b, x)| *b as f64 + 0.5 * x).collect();
+    let want: Vec<f64> = before
+        .iter()
+        .zip(&x)
+        .map(|(b, x)| *b as f64 + 0.5 * x)
+        .collect();
     assert_close(&acc, &want, 1e-6, "accumulate");
 
     let run_binary = |op: Binary, first: &wgpu::Buffer| {
@@ -154,14 +221,34 @@ fn elementwise_forward_and_backward_match_reference() {
         gpu.run(&[d]).unwrap();
         gpu.read_f32(&out, n).unwrap()
     };
-    assert_close(&run_binary(Binary::Add(-0.5), &bx), &reference::elementwise::add(&x, &y, -0.5), 1e-6, "add");
-    assert_close(&run_binary(Binary::LeakyReluBwd(0.1), &bx), &reference::elementwise::leaky_relu_backward(&x, &y, s), 1e-6, "leaky_relu_bwd");
+    assert_close(
+        &run_binary(Binary::Add(-0.5), &bx),
+        &reference::elementwise::add(&x, &y, -0.5),
+        1e-6,
+        "add",
+    );
+    assert_close(
+        &run_binary(Binary::LeakyReluBwd(0.1), &bx),
+        &reference::elementwise::leaky_relu_backward(&x, &y, s),
+        1e-6,
+        "leaky_relu_bwd",
+    );
     let t = reference::elementwise::tanh(&x);
     let bt = gpu.upload_f32("t", &f32s(&t));
-    assert_close(&run_binary(Binary::TanhBwd, &bt), &reference::elementwise::tanh_backward(&t, &y), 1e-6, "tanh_bwd");
+    assert_close(
+        &run_binary(Binary::TanhBwd, &bt),
+        &reference::elementwise::tanh_backward(&t, &y),
+        1e-6,
+        "tanh_bwd",
+    );
     let sg = reference::elementwise::sigmoid(&x);
     let bs = gpu.upload_f32("s", &f32s(&sg));
-    assert_close(&run_binary(Binary::SigmoidBwd, &bs), &reference::elementwise::sigmoid_backward(&sg, &y), 1e-6, "sigmoid_bwd");
+    assert_close(
+        &run_binary(Binary::SigmoidBwd, &bs),
+        &reference::elementwise::sigmoid_backward(&sg, &y),
+        1e-6,
+        "sigmoid_bwd",
+    );
 
     let d = elementwise::fill(&gpu, n, 3.25, &out).unwrap();
     gpu.run(&[d]).unwrap();
@@ -174,7 +261,10 @@ fn reductions_of_any_length_match_reference_and_are_deterministic() {
     for &n in &[1usize, 255, 1024, 1025, 1_000_003] {
         let x = rounded(n, 31 + n as u64);
         let bx = gpu.upload_f32("x", &f32s(&x));
-        let scratch: Vec<wgpu::Buffer> = reduce::scratch_lens(n).iter().map(|&l| gpu.storage_buffer("s", (l * 4) as u64)).collect();
+        let scratch: Vec<wgpu::Buffer> = reduce::scratch_lens(n)
+            .iter()
+            .map(|&l| gpu.storage_buffer("s", (l * 4) as u64))
+            .collect();
         let scratch_refs: Vec<&wgpu::Buffer> = scratch.iter().collect();
         let out = gpu.storage_buffer("out", 4);
         for (kind, want) in [
@@ -187,10 +277,17 @@ fn reductions_of_any_length_match_reference_and_are_deterministic() {
             let first = gpu.read_f32(&out, 1).unwrap()[0];
             gpu.run(&ds).unwrap();
             let second = gpu.read_f32(&out, 1).unwrap()[0];
-            assert_eq!(first.to_bits(), second.to_bits(), "{kind:?} n={n} not deterministic");
+            assert_eq!(
+                first.to_bits(),
+                second.to_bits(),
+                "{kind:?} n={n} not deterministic"
+            );
             // Sums of n signed values: f32 error grows like sqrt(n) * |x|.
             let tol = 1e-6 * (n as f64).sqrt() * 4.0;
-            assert!((first as f64 - want).abs() <= tol * want.abs().max(1.0), "{kind:?} n={n}: got {first}, want {want}");
+            assert!(
+                (first as f64 - want).abs() <= tol * want.abs().max(1.0),
+                "{kind:?} n={n}: got {first}, want {want}"
+            );
         }
     }
 }
@@ -202,9 +299,17 @@ fn column_sum_matches_reference() {
     let x = rounded(rows * cols, 41);
     let bx = gpu.upload_f32("x", &f32s(&x));
     let out = gpu.storage_buffer("out", (cols * 4) as u64);
-    gpu.run(&[reduce::column_sum(&gpu, rows, cols, 2.0, &bx, &out).unwrap()]).unwrap();
-    let want: Vec<f64> = (0..cols).map(|c| 2.0 * (0..rows).map(|r| x[r * cols + c]).sum::<f64>()).collect();
-    assert_close(&gpu.read_f32(&out, cols).unwrap(), &want, 1e-5, "column_sum");
+    gpu.run(&[reduce::column_sum(&gpu, rows, cols, 2.0, &bx, &out).unwrap()])
+        .unwrap();
+    let want: Vec<f64> = (0..cols)
+        .map(|c| 2.0 * (0..rows).map(|r| x[r * cols + c]).sum::<f64>())
+        .collect();
+    assert_close(
+        &gpu.read_f32(&out, cols).unwrap(),
+        &want,
+        1e-5,
+        "column_sum",
+    );
 }
 
 #[test]
@@ -222,8 +327,18 @@ fn global_avg_pool_forward_and_backward_match_reference() {
         let f = pool::forward(&gpu, planes, h * w, &bx, &by).unwrap();
         let b = pool::backward(&gpu, planes, h * w, &bdy, &bdx).unwrap();
         gpu.run(&[f, b]).unwrap();
-        assert_close(&gpu.read_f32(&by, planes).unwrap(), &reference::pool::global_avg_pool(&x, planes, h * w), 1e-6, "pool fwd");
-        assert_close(&gpu.read_f32(&bdx, planes * h * w).unwrap(), &reference::pool::global_avg_pool_backward(&dy, h * w), 1e-6, "pool bwd");
+        assert_close(
+            &gpu.read_f32(&by, planes).unwrap(),
+            &reference::pool::global_avg_pool(&x, planes, h * w),
+            1e-6,
+            "pool fwd",
+        );
+        assert_close(
+            &gpu.read_f32(&bdx, planes * h * w).unwrap(),
+            &reference::pool::global_avg_pool_backward(&dy, h * w),
+            1e-6,
+            "pool bwd",
+        );
     }
 }
 
@@ -236,7 +351,8 @@ fn sgd_step_matches_reference() {
     let bp = gpu.upload_f32("p", &f32s(&p));
     let bg = gpu.upload_f32("g", &f32s(&g));
     let lr = gpu.upload_f32("lr", &[0.125]);
-    gpu.run(&[sgd::sgd(&gpu, n, &bp, &bg, &lr).unwrap()]).unwrap();
+    gpu.run(&[sgd::sgd(&gpu, n, &bp, &bg, &lr).unwrap()])
+        .unwrap();
     let want: Vec<f64> = p.iter().zip(&g).map(|(p, g)| p - 0.125 * g).collect();
     assert_close(&gpu.read_f32(&bp, n).unwrap(), &want, 1e-6, "sgd");
 }

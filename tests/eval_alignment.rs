@@ -14,7 +14,13 @@ use uvo::lie::{pose_file::chain, se3, so3, Pose};
 fn random_points(n: usize, seed: u64) -> Vec<Vector3<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
-        .map(|_| Vector3::new(rng.random_range(-50.0..50.0), rng.random_range(-5.0..5.0), rng.random_range(0.0..300.0)))
+        .map(|_| {
+            Vector3::new(
+                rng.random_range(-50.0..50.0),
+                rng.random_range(-5.0..5.0),
+                rng.random_range(0.0..300.0),
+            )
+        })
         .collect()
 }
 
@@ -57,11 +63,21 @@ fn umeyama_never_returns_a_reflection() {
 #[test]
 fn umeyama_refuses_bad_inputs() {
     let x = random_points(5, 4);
-    assert_eq!(umeyama(&x, &x[..4], false), Err(UmeyamaError::CountMismatch(5, 4)));
-    assert_eq!(umeyama(&x[..2], &x[..2], false), Err(UmeyamaError::TooFewPoints(2)));
+    assert_eq!(
+        umeyama(&x, &x[..4], false),
+        Err(UmeyamaError::CountMismatch(5, 4))
+    );
+    assert_eq!(
+        umeyama(&x[..2], &x[..2], false),
+        Err(UmeyamaError::TooFewPoints(2))
+    );
     let same = vec![Vector3::new(1.0, 2.0, 3.0); 10];
     assert_eq!(
-        umeyama(&same, &x.iter().cycle().take(10).copied().collect::<Vec<_>>(), true),
+        umeyama(
+            &same,
+            &x.iter().cycle().take(10).copied().collect::<Vec<_>>(),
+            true
+        ),
         Err(UmeyamaError::Degenerate)
     );
 }
@@ -72,7 +88,10 @@ fn ate_is_zero_after_aligning_a_similar_copy_and_known_without_alignment() {
     let r = so3::exp(&Vector3::new(0.1, 0.7, -0.2));
     let t = Vector3::new(5.0, 1.0, -2.0);
     let s = 1.7;
-    let est: Vec<Pose> = gt.iter().map(|p| Pose::new(r * p.r, r * p.t * s + t)).collect();
+    let est: Vec<Pose> = gt
+        .iter()
+        .map(|p| Pose::new(r * p.r, r * p.t * s + t))
+        .collect();
     let sim = fit_alignment(&gt, &est, Alignment::Sim3).unwrap();
     assert!((sim.scale - 1.0 / s).abs() < 1e-12);
     assert!(ate_rmse(&gt, &est, &sim) < 1e-9);
@@ -81,7 +100,10 @@ fn ate_is_zero_after_aligning_a_similar_copy_and_known_without_alignment() {
     assert!(ate_rmse(&gt, &est, &rigid) > 1.0);
 
     // A constant offset of 3 m, no alignment: ATE = 3 exactly.
-    let shifted: Vec<Pose> = gt.iter().map(|p| Pose::new(p.r, p.t + Vector3::new(0.0, 3.0, 0.0))).collect();
+    let shifted: Vec<Pose> = gt
+        .iter()
+        .map(|p| Pose::new(p.r, p.t + Vector3::new(0.0, 3.0, 0.0)))
+        .collect();
     let none = fit_alignment(&gt, &shifted, Alignment::None).unwrap();
     assert!((ate_rmse(&gt, &shifted, &none) - 3.0).abs() < 1e-12);
 }
@@ -124,5 +146,10 @@ fn rpe_rmse_matches_the_drawn_noise() {
     let n = noisy_trajectory(20000, &SIGMA, 7);
     let rpe = one_frame_rpe(&n.gt, &n.est);
     let expected = (SIGMA[0].powi(2) + SIGMA[1].powi(2) + SIGMA[2].powi(2)).sqrt();
-    assert!((rpe.trans_rmse_m / expected - 1.0).abs() < 0.03, "{} vs {}", rpe.trans_rmse_m, expected);
+    assert!(
+        (rpe.trans_rmse_m / expected - 1.0).abs() < 0.03,
+        "{} vs {}",
+        rpe.trans_rmse_m,
+        expected
+    );
 }

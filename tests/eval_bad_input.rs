@@ -48,8 +48,14 @@ fn expect_error(dir: &Path, opts: EvalOptions, needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "error {err:?} lacks {n:?}");
     }
-    assert!(!dir.join("plots").exists(), "plots written despite the error");
-    assert!(!dir.join("report.md").exists(), "report written despite the error");
+    assert!(
+        !dir.join("plots").exists(),
+        "plots written despite the error"
+    );
+    assert!(
+        !dir.join("report.md").exists(),
+        "report written despite the error"
+    );
 }
 
 #[test]
@@ -58,7 +64,11 @@ fn pose_counts_that_differ_name_the_shorter_file_and_line() {
     let gt = write(&d, "gt.txt", &good_lines(30));
     let est = write(&d, "est.txt", &good_lines(27));
     let est_name = est.display().to_string();
-    expect_error(&d, options(&d, gt, est, None), &[&format!("{est_name}:28"), "pose counts differ", "gt.txt"]);
+    expect_error(
+        &d,
+        options(&d, gt, est, None),
+        &[&format!("{est_name}:28"), "pose counts differ", "gt.txt"],
+    );
 }
 
 #[test]
@@ -67,7 +77,11 @@ fn an_empty_file_is_refused() {
     let gt = write(&d, "gt.txt", &good_lines(30));
     let est = d.join("est.txt");
     std::fs::write(&est, "\n\n").unwrap();
-    expect_error(&d, options(&d, gt, est, None), &["est.txt", "empty pose file"]);
+    expect_error(
+        &d,
+        options(&d, gt, est, None),
+        &["est.txt", "empty pose file"],
+    );
 }
 
 #[test]
@@ -77,14 +91,22 @@ fn a_malformed_line_names_file_line_and_field() {
     lines[6] = "1 0 0 0 0 1 0 x 0 0 1 6".into();
     let gt = write(&d, "gt.txt", &lines);
     let est = write(&d, "est.txt", &good_lines(30));
-    expect_error(&d, options(&d, gt, est, None), &["gt.txt:7", "field 8", "not a number"]);
+    expect_error(
+        &d,
+        options(&d, gt, est, None),
+        &["gt.txt:7", "field 8", "not a number"],
+    );
 
     let d = scratch("short-line");
     let mut lines = good_lines(30);
     lines[3] = "1 0 0 0 0 1 0 0 0 0 1".into();
     let gt = write(&d, "gt.txt", &good_lines(30));
     let est = write(&d, "est.txt", &lines);
-    expect_error(&d, options(&d, gt, est, None), &["est.txt:4", "expected 12 numbers"]);
+    expect_error(
+        &d,
+        options(&d, gt, est, None),
+        &["est.txt:4", "expected 12 numbers"],
+    );
 }
 
 #[test]
@@ -94,7 +116,11 @@ fn nan_is_refused() {
     lines[11] = "1 0 0 NaN 0 1 0 0 0 0 1 11".into();
     let gt = write(&d, "gt.txt", &good_lines(30));
     let est = write(&d, "est.txt", &lines);
-    expect_error(&d, options(&d, gt, est, None), &["est.txt:12", "field 4", "not finite"]);
+    expect_error(
+        &d,
+        options(&d, gt, est, None),
+        &["est.txt:12", "field 4", "not finite"],
+    );
 }
 
 #[test]
@@ -104,17 +130,29 @@ fn a_rotation_far_from_orthonormal_is_refused() {
     lines[1] = "1.1 0 0 0 0 1 0 0 0 0 1 1".into();
     let gt = write(&d, "gt.txt", &lines);
     let est = write(&d, "est.txt", &good_lines(30));
-    expect_error(&d, options(&d, gt, est, None), &["gt.txt:2", "not a rotation"]);
+    expect_error(
+        &d,
+        options(&d, gt, est, None),
+        &["gt.txt:2", "not a rotation"],
+    );
 }
 
 #[test]
 fn missing_files_and_mixed_file_folder_pairs_are_refused() {
     let d = scratch("missing");
     let gt = write(&d, "gt.txt", &good_lines(30));
-    expect_error(&d, options(&d, gt.clone(), d.join("nope.txt"), None), &["nope.txt", "no such file"]);
+    expect_error(
+        &d,
+        options(&d, gt.clone(), d.join("nope.txt"), None),
+        &["nope.txt", "no such file"],
+    );
     let sub = d.join("folder");
     std::fs::create_dir_all(&sub).unwrap();
-    expect_error(&d, options(&d, gt.clone(), sub.clone(), None), &["estimate is a folder"]);
+    expect_error(
+        &d,
+        options(&d, gt.clone(), sub.clone(), None),
+        &["estimate is a folder"],
+    );
     // A folder pair where the estimate lacks a sequence.
     let gts = d.join("gts");
     std::fs::create_dir_all(&gts).unwrap();
@@ -131,33 +169,57 @@ fn bad_covariance_files_are_refused_with_file_and_line() {
 
     // One line short: 29 steps need 29 lines.
     let cov = write(&d, "cov.txt", &vec![good.clone(); 28]);
-    expect_error(&d, options(&d, gt.clone(), est.clone(), Some(cov)), &["cov.txt:29", "28 covariances", "29 steps"]);
+    expect_error(
+        &d,
+        options(&d, gt.clone(), est.clone(), Some(cov)),
+        &["cov.txt:29", "28 covariances", "29 steps"],
+    );
 
     let mut lines = vec![good.clone(); 29];
     lines[4] = "1 2 3".into();
     let cov = write(&d, "cov.txt", &lines);
-    expect_error(&d, options(&d, gt.clone(), est.clone(), Some(cov)), &["cov.txt:5", "expected 6 numbers (diagonal) or 21"]);
+    expect_error(
+        &d,
+        options(&d, gt.clone(), est.clone(), Some(cov)),
+        &["cov.txt:5", "expected 6 numbers (diagonal) or 21"],
+    );
 
     let mut lines = vec![good.clone(); 29];
     lines[9] = "1e-4 1e-4 -1e-4 1e-6 1e-6 1e-6".into();
     let cov = write(&d, "cov.txt", &lines);
-    expect_error(&d, options(&d, gt.clone(), est.clone(), Some(cov)), &["cov.txt:10", "not positive definite"]);
+    expect_error(
+        &d,
+        options(&d, gt.clone(), est.clone(), Some(cov)),
+        &["cov.txt:10", "not positive definite"],
+    );
 
     let mut lines = vec![good.clone(); 29];
     lines[2] = "1e-4 nan 1e-4 1e-6 1e-6 1e-6".into();
     let cov = write(&d, "cov.txt", &lines);
-    expect_error(&d, options(&d, gt.clone(), est.clone(), Some(cov)), &["cov.txt:3", "not finite"]);
+    expect_error(
+        &d,
+        options(&d, gt.clone(), est.clone(), Some(cov)),
+        &["cov.txt:3", "not finite"],
+    );
 
     // A global covariance file beside the estimate is checked too.
     let cov = write(&d, "cov.txt", &vec![good.clone(); 29]);
     write(&d, "est_global_cov.txt", &vec![good; 12]);
-    expect_error(&d, options(&d, gt, est, Some(cov)), &["est_global_cov.txt:13", "12 global covariances"]);
+    expect_error(
+        &d,
+        options(&d, gt, est, Some(cov)),
+        &["est_global_cov.txt:13", "12 global covariances"],
+    );
 }
 
 #[test]
 fn the_binary_exits_1_with_a_message_and_writes_nothing() {
     let d = scratch("binary");
-    let gt = write(&d, "gt.txt", &[ID.to_string(), "1 0 0 0 0 1 0 0 0 0 1 1e999".to_string()]);
+    let gt = write(
+        &d,
+        "gt.txt",
+        &[ID.to_string(), "1 0 0 0 0 1 0 0 0 0 1 1e999".to_string()],
+    );
     let est = write(&d, "est.txt", &good_lines(2));
     let out = Command::new(env!("CARGO_BIN_EXE_uvo"))
         .args(["eval", "--json", "--gt"])

@@ -50,7 +50,12 @@ fn calibrated_covariances_give_the_theoretical_coverage() {
         assert!((row.expected_out_of_range_pct / 100.0 - expected).abs() < 1e-6);
         for (a, ax) in row.predicted.iter().enumerate() {
             let got = ax.out_of_range_pct / 100.0;
-            assert!((got - expected).abs() < tolerance(expected), "k {} axis {}: {got} vs {expected}", row.k, ax.axis);
+            assert!(
+                (got - expected).abs() < tolerance(expected),
+                "k {} axis {}: {got} vs {expected}",
+                row.k,
+                ax.axis
+            );
             assert!((ax.mean_width - 2.0 * row.k * SIGMA[a]).abs() < 1e-12);
         }
         assert!(row.fixed.is_none());
@@ -66,7 +71,11 @@ fn calibrated_covariances_give_the_theoretical_coverage() {
     let log_det: f64 = SIGMA.iter().map(|s| 2.0 * s.ln()).sum();
     let expected = 0.5 * (6.0 + log_det + 6.0 * (2.0 * std::f64::consts::PI).ln());
     let spread = (0.5f64 * 6.0 / 2.0).sqrt() / (STEPS as f64).sqrt();
-    assert!((c.gaussian_nll - expected).abs() < 4.0 * spread, "{} vs {expected}", c.gaussian_nll);
+    assert!(
+        (c.gaussian_nll - expected).abs() < 4.0 * spread,
+        "{} vs {expected}",
+        c.gaussian_nll
+    );
 }
 
 #[test]
@@ -81,7 +90,11 @@ fn overconfident_covariances_leave_the_predicted_share_outside() {
         let expected = 1.0 - two_sided_coverage(row.k / 2.0);
         for ax in &row.predicted {
             let got = ax.out_of_range_pct / 100.0;
-            assert!((got - expected).abs() < tolerance(expected), "k {}: {got} vs {expected}", row.k);
+            assert!(
+                (got - expected).abs() < tolerance(expected),
+                "k {}: {got} vs {expected}",
+                row.k
+            );
         }
     }
 }
@@ -112,9 +125,17 @@ fn full_covariances_are_used_in_the_likelihood() {
         })
         .collect();
     let full = calibrate(&r, &vec![cov; STEPS], None);
-    let diag = calibrate(&r, &vec![Matrix6::from_diagonal(&cov.diagonal()); STEPS], None);
+    let diag = calibrate(
+        &r,
+        &vec![Matrix6::from_diagonal(&cov.diagonal()); STEPS],
+        None,
+    );
     let expected = 0.5 * (6.0 + cov.determinant().ln() + 6.0 * (2.0 * std::f64::consts::PI).ln());
-    assert!((full.gaussian_nll - expected).abs() < 0.05, "{} vs {expected}", full.gaussian_nll);
+    assert!(
+        (full.gaussian_nll - expected).abs() < 0.05,
+        "{} vs {expected}",
+        full.gaussian_nll
+    );
     assert!(diag.gaussian_nll > full.gaussian_nll + 0.1);
 }
 
@@ -131,9 +152,17 @@ fn a_fixed_interval_fitted_on_validation_holds_its_nominal_share() {
         for (a, ax) in fixed_row.iter().enumerate() {
             let got = ax.out_of_range_pct / 100.0;
             // Two samples (validation and test) contribute sampling error.
-            assert!((got - expected).abs() < 1.5 * tolerance(expected), "k {}: {got} vs {expected}", row.k);
+            assert!(
+                (got - expected).abs() < 1.5 * tolerance(expected),
+                "k {}: {got} vs {expected}",
+                row.k
+            );
             // Its width estimates 2 k sigma from the validation quantile.
-            assert!((ax.mean_width / (2.0 * row.k * SIGMA[a]) - 1.0).abs() < 0.06, "{} axis {a}", ax.mean_width);
+            assert!(
+                (ax.mean_width / (2.0 * row.k * SIGMA[a]) - 1.0).abs() < 0.06,
+                "{} axis {a}",
+                ax.mean_width
+            );
         }
     }
     let curve = c.coverage.fixed.as_ref().expect("fitted");

@@ -11,7 +11,10 @@ use std::process::Command;
 use uvo::lie::pose_file::{format_poses, read_poses};
 
 fn uvo(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_uvo")).args(args).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_uvo"))
+        .args(args)
+        .output()
+        .unwrap();
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into(),
@@ -45,8 +48,18 @@ fn json_on_kitti_00_has_the_documented_shape_and_figures() {
     let segments = seq["segments"].as_u64().unwrap();
     assert!(segments > 3000);
     assert_eq!(format!("{:.2}", seq["t_rel_pct"].as_f64().unwrap()), "0.70");
-    assert_eq!(format!("{:.2}", seq["r_deg_per_100m"].as_f64().unwrap()), "0.25");
-    for key in ["ate_rmse_m", "rpe_trans_m", "rpe_rot_deg", "rpe_trans_mean_m", "rpe_rot_mean_deg", "sim3_scale"] {
+    assert_eq!(
+        format!("{:.2}", seq["r_deg_per_100m"].as_f64().unwrap()),
+        "0.25"
+    );
+    for key in [
+        "ate_rmse_m",
+        "rpe_trans_m",
+        "rpe_rot_deg",
+        "rpe_trans_mean_m",
+        "rpe_rot_mean_deg",
+        "sim3_scale",
+    ] {
         assert!(seq[key].as_f64().unwrap() > 0.0, "{key}");
     }
     assert_eq!(seq["ate_align"], "sim3");
@@ -54,10 +67,18 @@ fn json_on_kitti_00_has_the_documented_shape_and_figures() {
     assert_eq!(per.len(), 8);
     assert_eq!(per[0]["length_m"].as_u64(), Some(100));
     assert_eq!(per[7]["length_m"].as_u64(), Some(800));
-    assert_eq!(per.iter().map(|l| l["segments"].as_u64().unwrap()).sum::<u64>(), segments);
+    assert_eq!(
+        per.iter()
+            .map(|l| l["segments"].as_u64().unwrap())
+            .sum::<u64>(),
+        segments
+    );
     assert_eq!(v["pooled"]["segments"].as_u64(), Some(segments));
     assert_eq!(v["pooled"]["t_rel_pct"], seq["t_rel_pct"]);
-    assert_eq!(v["mean_of_sequences"]["r_deg_per_100m"], seq["r_deg_per_100m"]);
+    assert_eq!(
+        v["mean_of_sequences"]["r_deg_per_100m"],
+        seq["r_deg_per_100m"]
+    );
     assert!(seq.get("calibration").is_none());
 }
 
@@ -83,19 +104,31 @@ fn folder_pairs_pool_segments_and_average_sequences() {
     assert_eq!(seqs[0]["name"], "00");
     assert_eq!(seqs[1]["name"], "01");
     assert_eq!(seqs[1]["frames"], 2000);
-    let n: Vec<f64> = seqs.iter().map(|q| q["segments"].as_f64().unwrap()).collect();
-    let t: Vec<f64> = seqs.iter().map(|q| q["t_rel_pct"].as_f64().unwrap()).collect();
+    let n: Vec<f64> = seqs
+        .iter()
+        .map(|q| q["segments"].as_f64().unwrap())
+        .collect();
+    let t: Vec<f64> = seqs
+        .iter()
+        .map(|q| q["t_rel_pct"].as_f64().unwrap())
+        .collect();
     let pooled = v["pooled"]["t_rel_pct"].as_f64().unwrap();
     assert_eq!(v["pooled"]["segments"].as_f64().unwrap(), n[0] + n[1]);
     assert!((pooled - (n[0] * t[0] + n[1] * t[1]) / (n[0] + n[1])).abs() < 1e-9);
     let mean = v["mean_of_sequences"]["t_rel_pct"].as_f64().unwrap();
     assert!((mean - 0.5 * (t[0] + t[1])).abs() < 1e-12);
-    assert!((pooled - mean).abs() > 1e-3, "the two means must differ here");
+    assert!(
+        (pooled - mean).abs() > 1e-3,
+        "the two means must differ here"
+    );
 
     // The text table labels both.
     let (code, out, _) = uvo(&["eval", "--gt", &s(&gt_dir), "--est", &s(&est_dir)]);
     assert_eq!(code, 0);
-    assert!(out.contains("pooled (benchmark)") && out.contains("mean of sequences"), "{out}");
+    assert!(
+        out.contains("pooled (benchmark)") && out.contains("mean of sequences"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -141,15 +174,25 @@ fn a_report_with_covariances_plots_and_a_fixed_interval() {
     ] {
         assert!(md.contains(needle), "report lacks {needle:?}");
     }
-    for stem in ["trajectory_test_gt", "segment_errors", "coverage_test_gt", "weighting_test_gt"] {
+    for stem in [
+        "trajectory_test_gt",
+        "segment_errors",
+        "coverage_test_gt",
+        "weighting_test_gt",
+    ] {
         let png = d.join("out/report_figures").join(format!("{stem}.png"));
-        let img = image::open(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display())).to_rgb8();
+        let img = image::open(&png)
+            .unwrap_or_else(|e| panic!("{}: {e}", png.display()))
+            .to_rgb8();
         assert!(img.width() > 300 && img.height() > 300);
         // Something is drawn: many pixels are not white.
         let inked = img.pixels().filter(|p| p.0 != [255, 255, 255]).count();
         assert!(inked > 2000, "{stem}: only {inked} pixels drawn");
         let svg = std::fs::read_to_string(png.with_extension("svg")).unwrap();
-        assert!(svg.starts_with("<svg") && svg.contains("polyline"), "{stem}.svg");
+        assert!(
+            svg.starts_with("<svg") && svg.contains("polyline"),
+            "{stem}.svg"
+        );
         assert!(md.contains(&format!("report_figures/{stem}.png")));
     }
 }
@@ -169,14 +212,27 @@ fn without_a_font_the_figures_have_no_text_and_the_user_is_told() {
     small_pair(&d);
     let out = Command::new(env!("CARGO_BIN_EXE_uvo"))
         .env("UVO_FONT", d.join("no-such-font.ttf"))
-        .args(["eval", "--gt", &s(&d.join("gt.txt")), "--est", &s(&d.join("est.txt")), "--cov", &s(&d.join("cov.txt"))])
+        .args([
+            "eval",
+            "--gt",
+            &s(&d.join("gt.txt")),
+            "--est",
+            &s(&d.join("est.txt")),
+            "--cov",
+            &s(&d.join("cov.txt")),
+        ])
         .arg("--plots")
         .arg(d.join("figs"))
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no font found"));
-    for stem in ["trajectory_gt", "segment_errors", "coverage_gt", "weighting_gt"] {
+    for stem in [
+        "trajectory_gt",
+        "segment_errors",
+        "coverage_gt",
+        "weighting_gt",
+    ] {
         let svg = std::fs::read_to_string(d.join("figs").join(format!("{stem}.svg"))).unwrap();
         assert!(!svg.contains("<text"), "{stem}");
         assert!(svg.contains("polyline"), "{stem}");
@@ -187,7 +243,10 @@ fn without_a_font_the_figures_have_no_text_and_the_user_is_told() {
 fn with_a_system_font_the_figures_carry_text() {
     // The binary looks for a font as this process does: assert whichever
     // behaviour this machine's fonts call for (CI installs DejaVu Sans).
-    let font = std::env::var_os("UVO_FONT").is_none().then(uvo::eval::font::ensure_font).flatten();
+    let font = std::env::var_os("UVO_FONT")
+        .is_none()
+        .then(uvo::eval::font::ensure_font)
+        .flatten();
     let d = scratch("font");
     small_pair(&d);
     let (code, _, err) = uvo(&[
@@ -233,6 +292,9 @@ fn global_covariances_beside_the_estimate_are_used_for_the_ellipses() {
     ]);
     assert_eq!(code, 0, "{err}");
     let md = std::fs::read_to_string(d.join("r.md")).unwrap();
-    assert!(md.contains("read from the propagated global covariances"), "{md}");
+    assert!(
+        md.contains("read from the propagated global covariances"),
+        "{md}"
+    );
     assert!(d.join("r_figures/trajectory_gt.png").is_file());
 }

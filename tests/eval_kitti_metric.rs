@@ -4,12 +4,15 @@
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;
 use uvo::eval::kitti_metric::{
-    last_frame_of_segment, mean_error, per_length_errors, sequence_errors, trajectory_distances, SEGMENT_LENGTHS_M,
+    last_frame_of_segment, mean_error, per_length_errors, sequence_errors, trajectory_distances,
+    SEGMENT_LENGTHS_M,
 };
 use uvo::lie::{pose_file::read_poses, so3, Pose};
 
 fn kitti00(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti00").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/kitti00")
+        .join(name)
 }
 
 /// Rounds as the benchmark prints its table (two decimals).
@@ -24,7 +27,12 @@ fn orbslam2_stereo_on_00_gives_the_published_figures() {
     let segments = sequence_errors(&gt, &est);
     let m = mean_error(&segments);
     assert_eq!(printed(m.t_rel_pct), "0.70", "t_rel = {}", m.t_rel_pct);
-    assert_eq!(printed(m.r_deg_per_100m), "0.25", "r_rel = {}", m.r_deg_per_100m);
+    assert_eq!(
+        printed(m.r_deg_per_100m),
+        "0.25",
+        "r_rel = {}",
+        m.r_deg_per_100m
+    );
     // The segment count issue 6 quotes for sequence 00.
     assert_eq!(m.segments, 3283);
     // Every start is a multiple of 10 and every length is tried.
@@ -71,7 +79,9 @@ fn the_raw_file_against_itself_shows_only_its_rounding() {
 
 /// Straight line along z, 1 m per frame.
 fn straight_line(frames: usize) -> Vec<Pose> {
-    (0..frames).map(|i| Pose::new(Matrix3::identity(), Vector3::new(0.0, 0.0, i as f64))).collect()
+    (0..frames)
+        .map(|i| Pose::new(Matrix3::identity(), Vector3::new(0.0, 0.0, i as f64)))
+        .collect()
 }
 
 #[test]
@@ -84,8 +94,15 @@ fn segment_ends_at_the_first_frame_beyond_its_length() {
     assert_eq!(last_frame_of_segment(&dist, 900, 100.0), None);
     let segments = sequence_errors(&gt, &gt);
     // Starts 0, 10, ..., 990; a length L fits when first + L + 1 <= 999.
-    let expected: usize =
-        SEGMENT_LENGTHS_M.iter().map(|&l| (0..1000).step_by(10).filter(|&f| f + l as usize + 1 <= 999).count()).sum();
+    let expected: usize = SEGMENT_LENGTHS_M
+        .iter()
+        .map(|&l| {
+            (0..1000)
+                .step_by(10)
+                .filter(|&f| f + l as usize + 1 <= 999)
+                .count()
+        })
+        .sum();
     assert_eq!(segments.len(), expected);
 }
 
@@ -103,8 +120,11 @@ fn a_known_scale_drift_gives_the_value_computed_by_hand() {
         assert_eq!(s.r_err, 0.0);
     }
     let m = mean_error(&segments);
-    let hand: f64 =
-        segments.iter().map(|s| 0.01 * (s.length_m + 1.0) / s.length_m).sum::<f64>() / segments.len() as f64;
+    let hand: f64 = segments
+        .iter()
+        .map(|s| 0.01 * (s.length_m + 1.0) / s.length_m)
+        .sum::<f64>()
+        / segments.len() as f64;
     assert!((m.t_rel_pct - 100.0 * hand).abs() < 1e-10);
 }
 
@@ -114,7 +134,10 @@ fn a_known_heading_drift_gives_the_value_computed_by_hand() {
     // frame. Over a segment of n = L + 1 frames the relative rotation error
     // is n * 0.001 rad whatever the start, so r_err = 0.001 (L + 1) / L.
     let gt = straight_line(1000);
-    let step = Pose::new(so3::exp(&Vector3::new(0.0, 0.001, 0.0)), Vector3::new(0.0, 0.0, 1.0));
+    let step = Pose::new(
+        so3::exp(&Vector3::new(0.0, 0.001, 0.0)),
+        Vector3::new(0.0, 0.0, 1.0),
+    );
     let mut est = vec![Pose::identity()];
     for _ in 1..1000 {
         let next = est.last().unwrap() * &step;

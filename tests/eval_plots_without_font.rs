@@ -24,9 +24,21 @@ fn figures_render_without_any_text_when_no_font_exists() {
     let e = evaluate(&[input], Alignment::Se3, None).unwrap();
     let figs = render_all(&e.figures, &e.details, 50, false).unwrap();
     let stems: Vec<&str> = figs.iter().map(|f| f.stem.as_str()).collect();
-    assert_eq!(stems, ["trajectory_07", "segment_errors", "coverage_07", "weighting_07"]);
+    assert_eq!(
+        stems,
+        [
+            "trajectory_07",
+            "segment_errors",
+            "coverage_07",
+            "weighting_07"
+        ]
+    );
     for f in &figs {
-        assert!(!f.svg.contains("<text"), "{}: text drawn without a font", f.stem);
+        assert!(
+            !f.svg.contains("<text"),
+            "{}: text drawn without a font",
+            f.stem
+        );
         assert!(f.svg.contains("polyline"), "{}: no lines", f.stem);
         let img = image::load_from_memory(&f.png).unwrap().to_rgb8();
         let inked = img.pixels().filter(|p| p.0 != [255, 255, 255]).count();

@@ -28,7 +28,10 @@ fn global_covariances_match_monte_carlo_for_small_noise() {
     let mut mc = Matrix6::zeros();
     let mut mc_pos = nalgebra::Matrix3::zeros();
     for _ in 0..samples {
-        let noisy: Vec<Pose> = steps.iter().map(|t| se3::exp(&draw(&mut rng, &sigma)) * *t).collect();
+        let noisy: Vec<Pose> = steps
+            .iter()
+            .map(|t| se3::exp(&draw(&mut rng, &sigma)) * *t)
+            .collect();
         let end = *chain(&noisy).last().unwrap();
         let e = se3::log(&(end * gt.last().unwrap().inverse()));
         mc += e * e.transpose();
@@ -64,9 +67,18 @@ fn isotropic_rotation_noise_follows_the_fourth_order_recursion() {
             v = v + s - v * s / 6.0;
         }
         assert_eq!(p.windows, 200 - p.steps + 1);
-        assert!((p.rotation - s / v).abs() < 1e-12, "{} at {}, expected {}", p.rotation, p.steps, s / v);
+        assert!(
+            (p.rotation - s / v).abs() < 1e-12,
+            "{} at {}, expected {}",
+            p.rotation,
+            p.steps,
+            s / v
+        );
         if p.steps > 1 {
-            assert!(p.rotation > 1.0 / p.steps as f64, "4th order differs from first");
+            assert!(
+                p.rotation > 1.0 / p.steps as f64,
+                "4th order differs from first"
+            );
         }
         // Rotation noise leaks into translation: it loses weight faster.
         assert!(p.translation <= p.rotation + 1e-12);

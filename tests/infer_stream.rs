@@ -34,7 +34,10 @@ fn streaming_equals_batch_inference() {
     assert!(odo.step(frames.frame(0)).unwrap().is_none());
     let mut worst: f64 = 0.0;
     for k in 1..frames.frames {
-        let s = odo.step(frames.frame(k)).unwrap().expect("a step after the first frame");
+        let s = odo
+            .step(frames.frame(k))
+            .unwrap()
+            .expect("a step after the first frame");
         let b = &pred.steps[k - 1];
         let d = se3::log(&s.relative) - b.xi;
         worst = worst.max(d.abs().max());
@@ -53,20 +56,30 @@ fn streaming_equals_batch_inference() {
     restarted.set_parameters(&params).unwrap();
     let r = restarted.predict(&frames).unwrap();
     assert!((r.steps[0].xi - pred.steps[0].xi).abs().max() < 1e-5);
-    assert!((r.steps[2].xi - pred.steps[2].xi).abs().max() > 1e-7, "restarting the LSTM changed nothing");
+    assert!(
+        (r.steps[2].xi - pred.steps[2].xi).abs().max() > 1e-7,
+        "restarting the LSTM changed nothing"
+    );
     // A reset odometry starts over.
     odo.reset().unwrap();
     assert!(odo.step(frames.frame(0)).unwrap().is_none());
     let s = odo.step(frames.frame(1)).unwrap().unwrap();
     assert!((se3::log(&s.relative) - pred.steps[0].xi).abs().max() < 1e-4);
-    assert!(odo.step(&[0u8; 5]).unwrap_err().to_string().contains("bytes"));
+    assert!(odo
+        .step(&[0u8; 5])
+        .unwrap_err()
+        .to_string()
+        .contains("bytes"));
 
     // The files: N poses, N-1 step covariances, N global covariances.
     let out = root.join("out");
     write_prediction(&out, "00", &pred).unwrap();
     let count = |f: &str, fields: usize| {
         let text = std::fs::read_to_string(out.join(f)).unwrap();
-        assert!(text.lines().all(|l| l.split_whitespace().count() == fields), "{f}");
+        assert!(
+            text.lines().all(|l| l.split_whitespace().count() == fields),
+            "{f}"
+        );
         text.lines().count()
     };
     assert_eq!(count("00.txt", 12), 11);
@@ -74,7 +87,11 @@ fn streaming_equals_batch_inference() {
     assert_eq!(count("00_global_cov.txt", 21), 11);
 
     // MC dropout needs a config with dropout.
-    assert!(Predictor::new(&gpu, &cfg, 4, None, 3).err().unwrap().to_string().contains("dropout"));
+    assert!(Predictor::new(&gpu, &cfg, 4, None, 3)
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("dropout"));
 }
 
 #[test]
@@ -83,12 +100,22 @@ fn streaming_and_batch_inference_fold_batch_norm_and_target_statistics() {
     let root = temp_dir("infer-stream-recipe");
     let data = root.join("data");
     micro_world(&data, 1, 6, 4);
-    let cfg = NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() };
+    let cfg = NetworkConfig {
+        batch_norm: true,
+        standardised_targets: true,
+        ..NetworkConfig::micro()
+    };
     let mut params = Parameters::init(&cfg, 22).unwrap();
     // Statistics away from identity, so that folding them matters.
     for (name, t) in params.buffer_names.iter().zip(params.buffers.iter_mut()) {
         let spread = name.ends_with("_var") || name.ends_with("_std");
-        t.data.iter_mut().enumerate().for_each(|(i, v)| *v = if spread { 0.5 + 0.1 * (i % 7) as f32 } else { 0.05 * (i % 5) as f32 - 0.1 });
+        t.data.iter_mut().enumerate().for_each(|(i, v)| {
+            *v = if spread {
+                0.5 + 0.1 * (i % 7) as f32
+            } else {
+                0.05 * (i % 5) as f32 - 0.1
+            }
+        });
     }
     let seq = KittiSequence::open(&data, "00", Camera::LeftColour).unwrap();
     let frames = sequence_frames(&seq, &cfg).unwrap();
@@ -105,7 +132,12 @@ fn streaming_and_batch_inference_fold_batch_norm_and_target_statistics() {
     let want = uvo::reference::network::forward_inference(&params, &img64, 1, 1);
     let got = &pred.steps[0].xi;
     for k in 0..6 {
-        assert!((got[k] - want[k]).abs() < 1e-4 * (1.0 + want[k].abs()), "xi[{k}]: {} vs reference {}", got[k], want[k]);
+        assert!(
+            (got[k] - want[k]).abs() < 1e-4 * (1.0 + want[k].abs()),
+            "xi[{k}]: {} vs reference {}",
+            got[k],
+            want[k]
+        );
     }
 
     let mut odo = Odometry::new(&gpu, &Checkpoint::new(params)).unwrap();

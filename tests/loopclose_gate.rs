@@ -32,7 +32,12 @@ fn full_covariance() -> Matrix6<f64> {
 #[test]
 fn chi_square_quantiles_match_the_tables() {
     // Published values of the chi-square(6) quantiles.
-    for (p, x) in [(0.5, 5.348121), (0.95, 12.591587), (0.99, 16.811894), (0.999, 22.457744)] {
+    for (p, x) in [
+        (0.5, 5.348121),
+        (0.95, 12.591587),
+        (0.99, 16.811894),
+        (0.999, 22.457744),
+    ] {
         let q = quantile6(p).unwrap();
         assert!((q - x).abs() < 1e-5, "p {p}: {q} vs {x}");
         assert!((cdf6(q) - p).abs() < 1e-12);
@@ -44,12 +49,30 @@ fn chi_square_quantiles_match_the_tables() {
 
 #[test]
 fn odometry_span_composes_the_steps_between_the_frames() {
-    let steps: Vec<Pose> = (0..6).map(|k| se3::exp(&xi([0.1 * k as f64, 0.0, 1.0, 0.01, 0.05 * k as f64, -0.02]))).collect();
-    let covs: Vec<Matrix6<f64>> = (0..6).map(|k| diag([1e-2, 2e-2, 3e-2, 1e-4, (k + 1) as f64 * 1e-4, 2e-4])).collect();
+    let steps: Vec<Pose> = (0..6)
+        .map(|k| {
+            se3::exp(&xi([
+                0.1 * k as f64,
+                0.0,
+                1.0,
+                0.01,
+                0.05 * k as f64,
+                -0.02,
+            ]))
+        })
+        .collect();
+    let covs: Vec<Matrix6<f64>> = (0..6)
+        .map(|k| diag([1e-2, 2e-2, 3e-2, 1e-4, (k + 1) as f64 * 1e-4, 2e-4]))
+        .collect();
     let (pose, cov) = odometry_between(&steps, &covs, 2, 5);
     let expected_pose = steps[2] * steps[3] * steps[4];
     assert!((pose.to_matrix() - expected_pose.to_matrix()).abs().max() < 1e-12);
-    let c = compound(&compound(&covs[2], &covs[3], &steps[2], Order::Fourth), &covs[4], &(steps[2] * steps[3]), Order::Fourth);
+    let c = compound(
+        &compound(&covs[2], &covs[3], &steps[2], Order::Fourth),
+        &covs[4],
+        &(steps[2] * steps[3]),
+        Order::Fourth,
+    );
     assert!((cov - c).abs().max() < 1e-15);
     let (one, one_cov) = odometry_between(&steps, &covs, 4, 5);
     assert_eq!((one, one_cov), (steps[4], covs[4]));
@@ -72,7 +95,11 @@ fn the_gate_passes_a_consistent_loop_and_rejects_an_inconsistent_one() {
     // To first order the distance is that of e1 - e2 under the summed covariance.
     let d = e1 - e2;
     let expected = d.dot(&((loop_cov + odo_cov).try_inverse().unwrap() * d));
-    assert!((ok.mahalanobis_sq - expected).abs() < 0.05 * expected, "{} vs {expected}", ok.mahalanobis_sq);
+    assert!(
+        (ok.mahalanobis_sq - expected).abs() < 0.05 * expected,
+        "{} vs {expected}",
+        ok.mahalanobis_sq
+    );
 
     // 0.5 rad of yaw off, against standard deviations of 0.01 and ~0.02 rad.
     let wrong = se3::exp(&xi([0.0, 0.0, 0.0, 0.0, 0.5, 0.0])) * truth;
@@ -84,11 +111,20 @@ fn the_gate_passes_a_consistent_loop_and_rejects_an_inconsistent_one() {
     assert_eq!(vague.verdict, Verdict::Accepted, "{vague:?}");
 
     let far = se3::exp(&xi([5.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
-    assert_eq!(gate.check(&far, &loop_cov, &far, &odo_cov).verdict, Verdict::TooFar);
+    assert_eq!(
+        gate.check(&far, &loop_cov, &far, &odo_cov).verdict,
+        Verdict::TooFar
+    );
     let mut broken = loop_cov;
     broken[(2, 2)] = f64::NAN;
-    assert_eq!(gate.check(&z, &broken, &o, &odo_cov).verdict, Verdict::Unusable);
-    assert_eq!(gate.check(&z, &-loop_cov, &o, &Matrix6::zeros()).verdict, Verdict::Unusable);
+    assert_eq!(
+        gate.check(&z, &broken, &o, &odo_cov).verdict,
+        Verdict::Unusable
+    );
+    assert_eq!(
+        gate.check(&z, &-loop_cov, &o, &Matrix6::zeros()).verdict,
+        Verdict::Unusable
+    );
 }
 
 #[test]
@@ -97,15 +133,24 @@ fn edge_information_weighs_the_solver_residual_of_a_left_perturbation() {
     let t = se3::exp(&xi([3.0, -1.0, 8.0, 0.2, -0.4, 0.3]));
     let sigma = full_covariance();
     let info = information_of(&t, &sigma).unwrap();
-    for eps in [xi([1e-3, -2e-3, 5e-4, 1e-4, 2e-4, -3e-4]), xi([-4e-4, 1e-3, 2e-3, -2e-4, 1e-4, 5e-5])] {
+    for eps in [
+        xi([1e-3, -2e-3, 5e-4, 1e-4, 2e-4, -3e-4]),
+        xi([-4e-4, 1e-3, 2e-3, -2e-4, 1e-4, 5e-5]),
+    ] {
         let z = se3::exp(&eps) * t;
         let e = se3::log(&(z.inverse() * t));
         let cost = e.dot(&(info * e));
         let expected = eps.dot(&(sigma.try_inverse().unwrap() * eps));
-        assert!((cost - expected).abs() < 1e-3 * expected, "{cost} vs {expected}");
+        assert!(
+            (cost - expected).abs() < 1e-3 * expected,
+            "{cost} vs {expected}"
+        );
     }
     assert!(information_of(&t, &Matrix6::zeros()).is_none());
-    let mean = fixed_covariance(&[diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]), diag([3.0, 2.0, 1.0, 0.0, 1.0, 2.0])]);
+    let mean = fixed_covariance(&[
+        diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]),
+        diag([3.0, 2.0, 1.0, 0.0, 1.0, 2.0]),
+    ]);
     assert_eq!(mean, diag([2.0, 2.0, 2.0, 2.0, 3.0, 4.0]));
 }
 
@@ -115,8 +160,24 @@ fn loop_files_read_back_and_bad_lines_name_the_line() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("00_loops.txt");
     let loops = vec![
-        (LoopEdge { i: 3, j: 400, pose: se3::exp(&xi([0.5, 0.1, -1.0, 0.01, 0.2, 0.0])), covariance: full_covariance() }, 2.5),
-        (LoopEdge { i: 10, j: 720, pose: Pose::identity(), covariance: diag([1.0, 1.0, 1.0, 0.1, 0.1, 0.1]) }, 0.0),
+        (
+            LoopEdge {
+                i: 3,
+                j: 400,
+                pose: se3::exp(&xi([0.5, 0.1, -1.0, 0.01, 0.2, 0.0])),
+                covariance: full_covariance(),
+            },
+            2.5,
+        ),
+        (
+            LoopEdge {
+                i: 10,
+                j: 720,
+                pose: Pose::identity(),
+                covariance: diag([1.0, 1.0, 1.0, 0.1, 0.1, 0.1]),
+            },
+            0.0,
+        ),
     ];
     write_loops(&path, &loops).unwrap();
     let back = read_loops(&path).unwrap();
@@ -127,9 +188,16 @@ fn loop_files_read_back_and_bad_lines_name_the_line() {
         assert!((a.covariance - b.covariance).abs().max() < 1e-9 * a.covariance.abs().max());
         assert!((da - db).abs() < 1e-6);
     }
-    std::fs::write(&path, std::fs::read_to_string(&path).unwrap() + "5 4 1 2 3\n").unwrap();
+    std::fs::write(
+        &path,
+        std::fs::read_to_string(&path).unwrap() + "5 4 1 2 3\n",
+    )
+    .unwrap();
     let e = format!("{:#}", read_loops(&path).unwrap_err());
-    assert!(e.contains("00_loops.txt:4") && e.contains("expected 36 numbers"), "{e}");
+    assert!(
+        e.contains("00_loops.txt:4") && e.contains("expected 36 numbers"),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -153,27 +221,44 @@ fn exact_loop_edges_pull_a_drifting_odometry_back_to_the_truth() {
     let true_steps: Vec<Pose> = truth.windows(2).map(|w| w[0].inverse() * w[1]).collect();
     // Drift: every step yaws 0.2 mrad too far and drives 2% too long.
     let bias = se3::exp(&xi([0.0, 0.0, 0.0, 0.0, 2e-4, 0.0]));
-    let steps: Vec<Pose> = true_steps.iter().map(|s| Pose::new(s.r, s.t * 1.02) * bias).collect();
+    let steps: Vec<Pose> = true_steps
+        .iter()
+        .map(|s| Pose::new(s.r, s.t * 1.02) * bias)
+        .collect();
     let step_cov = diag([1e-4, 1e-4, 1e-4, 1e-6, 1e-6, 1e-6]);
     let covs = vec![step_cov; steps.len()];
     let loops: Vec<LoopEdge> = (per_lap..truth.len())
         .step_by(25)
         .map(|j| {
             let i = j - per_lap;
-            LoopEdge { i, j, pose: truth[i].inverse() * truth[j], covariance: step_cov * 0.1 }
+            LoopEdge {
+                i,
+                j,
+                pose: truth[i].inverse() * truth[j],
+                covariance: step_cov * 0.1,
+            }
         })
         .collect();
     let odometry = chain(&steps);
     let mut graph = build_graph(&steps, &covs, &loops, EdgeWeights::Network).unwrap();
     let report = optimize(&mut graph, &SolverOptions::default()).unwrap();
-    assert!(report.converged && report.final_cost < report.initial_cost, "{report:?}");
+    assert!(
+        report.converged && report.final_cost < report.initial_cost,
+        "{report:?}"
+    );
     let before = aligned_ate(&odometry, &truth).unwrap();
     let after = aligned_ate(&graph.poses, &truth).unwrap();
     eprintln!("ATE odometry {before:.3} m, loop-closed {after:.3} m");
-    assert!(after < 0.5 * before, "ATE {after} not well below the odometry's {before}");
+    assert!(
+        after < 0.5 * before,
+        "ATE {after} not well below the odometry's {before}"
+    );
     let row_before = score_row("no loops", &truth, &odometry).unwrap();
     let row_after = score_row("loops", &truth, &graph.poses).unwrap();
-    assert!(row_after.unaligned_t_pct < row_before.unaligned_t_pct, "{row_after:?} vs {row_before:?}");
+    assert!(
+        row_after.unaligned_t_pct < row_before.unaligned_t_pct,
+        "{row_after:?} vs {row_before:?}"
+    );
     assert!(row_after.unaligned_r_deg_per_100m < row_before.unaligned_r_deg_per_100m);
     // Without loops the graph's optimum is the odometry itself.
     let mut plain = build_graph(&steps, &covs, &[], EdgeWeights::Network).unwrap();

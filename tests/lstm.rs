@@ -20,7 +20,10 @@ fn assert_close(gpu: &[f32], want: &[f64], tol: f64, what: &str) {
     assert_eq!(gpu.len(), want.len(), "{what}: length");
     let scale = want.iter().fold(1e-3f64, |m, v| m.max(v.abs()));
     for (i, (&g, &w)) in gpu.iter().zip(want).enumerate() {
-        assert!(((g as f64) - w).abs() <= tol * scale, "{what}[{i}]: gpu {g} vs reference {w} (scale {scale})");
+        assert!(
+            ((g as f64) - w).abs() <= tol * scale,
+            "{what}[{i}]: gpu {g} vs reference {w} (scale {scale})"
+        );
     }
 }
 
@@ -31,10 +34,14 @@ fn views(ts: &[Tensor]) -> Vec<TensorRef<'_>> {
 #[test]
 fn lstm_shaders_validate_with_naga() {
     for (name, src) in shader_sources() {
-        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        let module = naga::front::wgsl::parse_str(src)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {e:?}"));
     }
 }
 
@@ -51,7 +58,10 @@ fn run_case(d: LstmDims, seed: u64, carried_state: bool) {
         b_hh: random(&mut rng, 4 * h, bound),
     };
     let (h0, c0) = if carried_state {
-        (random(&mut rng, d.batch * h, 0.8), random(&mut rng, d.batch * h, 0.8))
+        (
+            random(&mut rng, d.batch * h, 0.8),
+            random(&mut rng, d.batch * h, 0.8),
+        )
     } else {
         (vec![0.0; d.batch * h], vec![0.0; d.batch * h])
     };
@@ -69,22 +79,57 @@ fn run_case(d: LstmDims, seed: u64, carried_state: bool) {
         vec![d.batch, h],
     ];
     let data = [&x, &w.w_ih, &w.w_hh, &w.b_ih, &w.b_hh, &h0, &c0];
-    let inputs: Vec<Tensor> = shapes.iter().zip(data).map(|(s, v)| Tensor::upload(&gpu, "in", s, &f32s(v)).unwrap()).collect();
+    let inputs: Vec<Tensor> = shapes
+        .iter()
+        .zip(data)
+        .map(|(s, v)| Tensor::upload(&gpu, "in", s, &f32s(v)).unwrap())
+        .collect();
     let op = Lstm;
     let out_shapes = op.output_shapes(&shapes).unwrap();
-    let alloc = |ss: &[Vec<usize>]| ss.iter().map(|s| Tensor::zeros(&gpu, "t", s)).collect::<Vec<_>>();
+    let alloc = |ss: &[Vec<usize>]| {
+        ss.iter()
+            .map(|s| Tensor::zeros(&gpu, "t", s))
+            .collect::<Vec<_>>()
+    };
     let outputs = alloc(&out_shapes);
     let saved = alloc(&op.saved_shapes(&shapes));
     let fscratch = alloc(&op.forward_scratch_shapes(&shapes));
     let bscratch = alloc(&op.backward_scratch_shapes(&shapes));
-    let grad_outs: Vec<Tensor> = out_shapes.iter().zip([&dy, &dhl, &dcl]).map(|(s, v)| Tensor::upload(&gpu, "gout", s, &f32s(v)).unwrap()).collect();
+    let grad_outs: Vec<Tensor> = out_shapes
+        .iter()
+        .zip([&dy, &dhl, &dcl])
+        .map(|(s, v)| Tensor::upload(&gpu, "gout", s, &f32s(v)).unwrap())
+        .collect();
     let grad_ins = alloc(&shapes);
 
-    let (iv, ov, sv, fv, bv, gv) = (views(&inputs), views(&outputs), views(&saved), views(&fscratch), views(&bscratch), views(&grad_outs));
+    let (iv, ov, sv, fv, bv, gv) = (
+        views(&inputs),
+        views(&outputs),
+        views(&saved),
+        views(&fscratch),
+        views(&bscratch),
+        views(&grad_outs),
+    );
     let giv: Vec<Option<TensorRef>> = grad_ins.iter().map(|t| Some(t.view())).collect();
-    let fwd = op.forward(&ForwardCtx { gpu: &gpu, inputs: &iv, outputs: &ov, saved: &sv, scratch: &fv }).unwrap();
+    let fwd = op
+        .forward(&ForwardCtx {
+            gpu: &gpu,
+            inputs: &iv,
+            outputs: &ov,
+            saved: &sv,
+            scratch: &fv,
+        })
+        .unwrap();
     let bwd = op
-        .backward(&BackwardCtx { gpu: &gpu, inputs: &iv, outputs: &ov, saved: &sv, scratch: &bv, grad_outputs: &gv, grad_inputs: &giv })
+        .backward(&BackwardCtx {
+            gpu: &gpu,
+            inputs: &iv,
+            outputs: &ov,
+            saved: &sv,
+            scratch: &bv,
+            grad_outputs: &gv,
+            grad_inputs: &giv,
+        })
         .unwrap();
     // Replay twice: recorded dispatches must give the same result again.
     for _ in 0..2 {
@@ -96,11 +141,23 @@ fn run_case(d: LstmDims, seed: u64, carried_state: bool) {
     let rg = reference::backward(d, &x, &w, &rf, &dy, &dhl, &dcl);
     let tol = 2e-5;
     assert_close(&outputs[0].download(&gpu).unwrap(), &rf.y, tol, "y");
-    assert_close(&outputs[1].download(&gpu).unwrap(), &rf.h_last, tol, "h_last");
-    assert_close(&outputs[2].download(&gpu).unwrap(), &rf.c_last, tol, "c_last");
+    assert_close(
+        &outputs[1].download(&gpu).unwrap(),
+        &rf.h_last,
+        tol,
+        "h_last",
+    );
+    assert_close(
+        &outputs[2].download(&gpu).unwrap(),
+        &rf.c_last,
+        tol,
+        "c_last",
+    );
     assert_close(&saved[0].download(&gpu).unwrap(), &rf.gates, tol, "gates");
     let names = ["dx", "dw_ih", "dw_hh", "db_ih", "db_hh", "dh0", "dc0"];
-    let want = [&rg.x, &rg.w_ih, &rg.w_hh, &rg.b_ih, &rg.b_hh, &rg.h0, &rg.c0];
+    let want = [
+        &rg.x, &rg.w_ih, &rg.w_hh, &rg.b_ih, &rg.b_hh, &rg.h0, &rg.c0,
+    ];
     for ((name, t), w) in names.iter().zip(&grad_ins).zip(want) {
         assert_close(&t.download(&gpu).unwrap(), w, 1e-4, name);
     }
@@ -108,18 +165,44 @@ fn run_case(d: LstmDims, seed: u64, carried_state: bool) {
 
 #[test]
 fn lstm_matches_reference_with_zero_initial_state() {
-    run_case(LstmDims { batch: 3, steps: 5, input: 19, hidden: 13 }, 1, false);
+    run_case(
+        LstmDims {
+            batch: 3,
+            steps: 5,
+            input: 19,
+            hidden: 13,
+        },
+        1,
+        false,
+    );
 }
 
 #[test]
 fn lstm_matches_reference_with_carried_state_and_wide_hidden() {
-    run_case(LstmDims { batch: 2, steps: 4, input: 37, hidden: 21 }, 2, true);
+    run_case(
+        LstmDims {
+            batch: 2,
+            steps: 4,
+            input: 37,
+            hidden: 21,
+        },
+        2,
+        true,
+    );
 }
 
 #[test]
 fn lstm_refuses_bad_shapes() {
     let op = Lstm;
-    let mut shapes = vec![vec![2, 3, 5], vec![28, 5], vec![28, 7], vec![28], vec![28], vec![2, 7], vec![2, 7]];
+    let mut shapes = vec![
+        vec![2, 3, 5],
+        vec![28, 5],
+        vec![28, 7],
+        vec![28],
+        vec![28],
+        vec![2, 7],
+        vec![2, 7],
+    ];
     assert!(op.output_shapes(&shapes).is_ok());
     shapes[1] = vec![28, 6];
     let err = format!("{:#}", op.output_shapes(&shapes).unwrap_err());

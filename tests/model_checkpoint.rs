@@ -14,10 +14,25 @@ fn temp(name: &str) -> PathBuf {
 }
 
 fn with_optimizer(params: &Parameters) -> Checkpoint {
-    let m: Vec<HostTensor> = params.tensors.iter().map(|t| HostTensor::new(t.shape.clone(), t.data.iter().map(|v| v * 0.5).collect())).collect();
-    let v: Vec<HostTensor> = params.tensors.iter().map(|t| HostTensor::new(t.shape.clone(), t.data.iter().map(|v| v * v).collect())).collect();
+    let m: Vec<HostTensor> = params
+        .tensors
+        .iter()
+        .map(|t| HostTensor::new(t.shape.clone(), t.data.iter().map(|v| v * 0.5).collect()))
+        .collect();
+    let v: Vec<HostTensor> = params
+        .tensors
+        .iter()
+        .map(|t| HostTensor::new(t.shape.clone(), t.data.iter().map(|v| v * v).collect()))
+        .collect();
     let slots = BTreeMap::from([("m".to_string(), m), ("v".to_string(), v)]);
-    Checkpoint { params: params.clone(), optimizer: Some(OptimizerState { settings_json: "{\"kind\":\"adam\"}".into(), step: 17, slots }) }
+    Checkpoint {
+        params: params.clone(),
+        optimizer: Some(OptimizerState {
+            settings_json: "{\"kind\":\"adam\"}".into(),
+            step: 17,
+            slots,
+        }),
+    }
 }
 
 #[test]
@@ -63,7 +78,10 @@ fn mismatched_files_are_refused_with_the_tensor_named() {
     let mut f = good.clone();
     f.insert_f32("head.fc1.weight", HostTensor::zeros(vec![9, 14]));
     let err = format!("{:#}", Checkpoint::from_file(&f, &path).unwrap_err());
-    assert!(err.contains("head.fc1.weight") && err.contains("[9, 14]"), "{err}");
+    assert!(
+        err.contains("head.fc1.weight") && err.contains("[9, 14]"),
+        "{err}"
+    );
 
     let mut f = good.clone();
     f.insert_f32("head.fc3.weight", HostTensor::zeros(vec![1]));
@@ -76,7 +94,8 @@ fn mismatched_files_are_refused_with_the_tensor_named() {
     assert!(err.contains("uvo_config"), "{err}");
 
     let mut f = good;
-    f.metadata.insert("uvo_config".into(), "{\"image_height\": 0}".into());
+    f.metadata
+        .insert("uvo_config".into(), "{\"image_height\": 0}".into());
     assert!(Checkpoint::from_file(&f, &path).is_err());
 }
 
@@ -87,7 +106,14 @@ fn failed_save_leaves_the_previous_checkpoint_intact() {
     Checkpoint::new(params.clone()).save(&path).unwrap();
     let before = std::fs::read(&path).unwrap();
     let mut broken = with_optimizer(&params);
-    broken.optimizer.as_mut().unwrap().slots.get_mut("m").unwrap().pop();
+    broken
+        .optimizer
+        .as_mut()
+        .unwrap()
+        .slots
+        .get_mut("m")
+        .unwrap()
+        .pop();
     assert!(broken.save(&path).is_err());
     assert_eq!(std::fs::read(&path).unwrap(), before);
 }
@@ -98,7 +124,12 @@ fn flownets_encoder_replaces_exactly_the_nine_convolutions() {
     let donor = Parameters::init(&cfg, 99).unwrap();
     let path = temp("flownets.safetensors");
     let mut f = TensorFile::default();
-    for (n, t) in donor.names.iter().zip(&donor.tensors).filter(|(n, _)| n.starts_with("encoder.")) {
+    for (n, t) in donor
+        .names
+        .iter()
+        .zip(&donor.tensors)
+        .filter(|(n, _)| n.starts_with("encoder."))
+    {
         f.insert_f32(n.clone(), t.clone());
     }
     f.insert_f32("encoder.conv6_1.weight", HostTensor::zeros(vec![2])); // FlowNetS has more layers: ignored
@@ -107,23 +138,37 @@ fn flownets_encoder_replaces_exactly_the_nine_convolutions() {
     let fresh = params.clone();
     assert_eq!(flownets::load_encoder(&mut params, &path).unwrap(), 18);
     for (i, n) in params.names.iter().enumerate() {
-        let want = if n.starts_with("encoder.") { &donor.tensors[i] } else { &fresh.tensors[i] };
+        let want = if n.starts_with("encoder.") {
+            &donor.tensors[i]
+        } else {
+            &fresh.tensors[i]
+        };
         assert_eq!(&params.tensors[i], want, "{n}");
     }
     let mut wrong = Parameters::init(&NetworkConfig::tiny(), 1).unwrap();
-    let err = format!("{:#}", flownets::load_encoder(&mut wrong, &path).unwrap_err());
+    let err = format!(
+        "{:#}",
+        flownets::load_encoder(&mut wrong, &path).unwrap_err()
+    );
     assert!(err.contains("encoder.conv1.weight"), "{err}");
 }
 
 fn recipe_config() -> NetworkConfig {
-    NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() }
+    NetworkConfig {
+        batch_norm: true,
+        standardised_targets: true,
+        ..NetworkConfig::micro()
+    }
 }
 
 /// Parameters with buffers away from their initial values.
 fn recipe_params(seed: u64) -> Parameters {
     let mut p = Parameters::init(&recipe_config(), seed).unwrap();
     for (k, t) in p.buffers.iter_mut().enumerate() {
-        t.data.iter_mut().enumerate().for_each(|(i, v)| *v += 0.01 * (k + i) as f32);
+        t.data
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v += 0.01 * (k + i) as f32);
     }
     p.batches_tracked = 42;
     p
@@ -139,22 +184,40 @@ fn batch_norm_buffers_and_target_statistics_round_trip_under_pytorch_names() {
     assert_eq!(back, ck);
     let f = TensorFile::read(&path).unwrap();
     match &f.tensors["encoder.conv4_1.bn.num_batches_tracked"] {
-        StoredTensor::I64 { shape, data } => assert_eq!((shape.as_slice(), data.as_slice()), (&[][..], &[42i64][..])),
+        StoredTensor::I64 { shape, data } => {
+            assert_eq!((shape.as_slice(), data.as_slice()), (&[][..], &[42i64][..]))
+        }
         other => panic!("num_batches_tracked stored as {other:?}"),
     }
-    for name in ["encoder.conv1.bn.weight", "encoder.conv1.bn.bias", "encoder.conv1.bn.running_mean", "encoder.conv1.bn.running_var", "head.target_mean", "head.target_std"] {
+    for name in [
+        "encoder.conv1.bn.weight",
+        "encoder.conv1.bn.bias",
+        "encoder.conv1.bn.running_mean",
+        "encoder.conv1.bn.running_var",
+        "head.target_mean",
+        "head.target_std",
+    ] {
         assert!(f.tensors.contains_key(name), "{name}");
     }
     assert!(!f.tensors.contains_key("encoder.conv1.bias"));
     // Buffers get no optimizer state: Adam never sees them.
-    assert!(!f.tensors.keys().any(|k| k.starts_with("optim.") && (k.contains("running_") || k.contains("target_"))));
+    assert!(!f
+        .tensors
+        .keys()
+        .any(|k| k.starts_with("optim.") && (k.contains("running_") || k.contains("target_"))));
 
     let mut missing = f.clone();
     missing.tensors.remove("head.target_std");
     let err = format!("{:#}", Checkpoint::from_file(&missing, &path).unwrap_err());
-    assert!(err.contains("head.target_std") && err.contains("recipe.safetensors"), "{err}");
+    assert!(
+        err.contains("head.target_std") && err.contains("recipe.safetensors"),
+        "{err}"
+    );
     let mut negative = f.clone();
-    negative.insert_f32("encoder.conv2.bn.running_var", HostTensor::new(vec![6], vec![1.0, -1.0, 1.0, 1.0, 1.0, 1.0]));
+    negative.insert_f32(
+        "encoder.conv2.bn.running_var",
+        HostTensor::new(vec![6], vec![1.0, -1.0, 1.0, 1.0, 1.0, 1.0]),
+    );
     let err = format!("{:#}", Checkpoint::from_file(&negative, &path).unwrap_err());
     assert!(err.contains("encoder.conv2.bn.running_var"), "{err}");
 }
@@ -167,10 +230,15 @@ fn a_checkpoint_written_before_the_recipe_options_loads_unchanged() {
     let mut cfg: serde_json::Value = serde_json::from_str(&f.metadata["uvo_config"]).unwrap();
     let obj = cfg.as_object_mut().unwrap();
     assert!(obj.remove("batch_norm").is_some() && obj.remove("standardised_targets").is_some());
-    f.metadata.insert("uvo_config".into(), serde_json::to_string(&cfg).unwrap());
+    f.metadata
+        .insert("uvo_config".into(), serde_json::to_string(&cfg).unwrap());
     let back = Checkpoint::from_file(&f, &temp("old.safetensors")).unwrap();
     assert_eq!(back, with_optimizer(&params));
-    assert!(back.params.buffers.is_empty() && !back.params.config.batch_norm && !back.params.config.standardised_targets);
+    assert!(
+        back.params.buffers.is_empty()
+            && !back.params.config.batch_norm
+            && !back.params.config.standardised_targets
+    );
 }
 
 #[test]
@@ -178,39 +246,76 @@ fn flownets_encoder_with_batch_norm_loads_or_folds_and_a_mismatch_is_refused() {
     let donor = recipe_params(5);
     let path = temp("flownets-bn.safetensors");
     let mut f = TensorFile::default();
-    for (n, t) in donor.names.iter().zip(&donor.tensors).chain(donor.buffer_names.iter().zip(&donor.buffers)).filter(|(n, _)| n.starts_with("encoder.")) {
+    for (n, t) in donor
+        .names
+        .iter()
+        .zip(&donor.tensors)
+        .chain(donor.buffer_names.iter().zip(&donor.buffers))
+        .filter(|(n, _)| n.starts_with("encoder."))
+    {
         f.insert_f32(n.clone(), t.clone());
     }
-    f.tensors.insert("encoder.conv1.bn.num_batches_tracked".into(), StoredTensor::I64 { shape: vec![], data: vec![7] });
+    f.tensors.insert(
+        "encoder.conv1.bn.num_batches_tracked".into(),
+        StoredTensor::I64 {
+            shape: vec![],
+            data: vec![7],
+        },
+    );
     f.write(&path).unwrap();
 
     // A batch-norm config takes weights, scale, shift and running statistics.
     let mut params = Parameters::init(&recipe_config(), 1).unwrap();
     assert_eq!(flownets::load_encoder(&mut params, &path).unwrap(), 45);
-    for (n, t) in params.names.iter().zip(&params.tensors).chain(params.buffer_names.iter().zip(&params.buffers)) {
+    for (n, t) in params
+        .names
+        .iter()
+        .zip(&params.tensors)
+        .chain(params.buffer_names.iter().zip(&params.buffers))
+    {
         if n.starts_with("encoder.") {
             let want = donor.get(n).or_else(|| donor.buffer(n)).unwrap();
             assert_eq!(t, want, "{n}");
         }
     }
     assert_eq!(params.batches_tracked, 7);
-    assert_eq!(params.buffer("head.target_std").unwrap().data, vec![1.0; 6], "the head's buffers are not the encoder's");
+    assert_eq!(
+        params.buffer("head.target_std").unwrap().data,
+        vec![1.0; 6],
+        "the head's buffers are not the encoder's"
+    );
 
     // A plain config folds the file's inference-mode batch norm into its convs.
     let mut plain = Parameters::init(&NetworkConfig::micro(), 1).unwrap();
     assert_eq!(flownets::load_encoder(&mut plain, &path).unwrap(), 45);
     let folded = donor.folded().unwrap();
-    for (n, t) in plain.names.iter().zip(&plain.tensors).filter(|(n, _)| n.starts_with("encoder.")) {
+    for (n, t) in plain
+        .names
+        .iter()
+        .zip(&plain.tensors)
+        .filter(|(n, _)| n.starts_with("encoder."))
+    {
         assert_eq!(t, folded.get(n).unwrap(), "{n}");
     }
 
     // A batch-norm config refuses a plain encoder file.
     let plain_file = temp("flownets-plain.safetensors");
     let mut g = TensorFile::default();
-    for (n, t) in plain.names.iter().zip(&plain.tensors).filter(|(n, _)| n.starts_with("encoder.")) {
+    for (n, t) in plain
+        .names
+        .iter()
+        .zip(&plain.tensors)
+        .filter(|(n, _)| n.starts_with("encoder."))
+    {
         g.insert_f32(n.clone(), t.clone());
     }
     g.write(&plain_file).unwrap();
-    let err = format!("{:#}", flownets::load_encoder(&mut params, &plain_file).unwrap_err());
-    assert!(err.contains("batch_norm") && err.contains("flownets-plain.safetensors"), "{err}");
+    let err = format!(
+        "{:#}",
+        flownets::load_encoder(&mut params, &plain_file).unwrap_err()
+    );
+    assert!(
+        err.contains("batch_norm") && err.contains("flownets-plain.safetensors"),
+        "{err}"
+    );
 }

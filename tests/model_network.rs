@@ -10,9 +10,16 @@ use uvo::reference::network as reference;
 fn close(got: &[f32], want: &[f64], tol: f64, what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: length");
     let scale = want.iter().fold(0f64, |m, v| m.max(v.abs())).max(1e-6);
-    let worst = got.iter().zip(want).map(|(&g, &w)| (g as f64 - w).abs()).fold(0f64, f64::max);
+    let worst = got
+        .iter()
+        .zip(want)
+        .map(|(&g, &w)| (g as f64 - w).abs())
+        .fold(0f64, f64::max);
     eprintln!("{what}: max error {worst:.2e}, scale {scale:.2e}");
-    assert!(worst <= tol * scale, "{what}: max error {worst:e} vs scale {scale:e}");
+    assert!(
+        worst <= tol * scale,
+        "{what}: max error {worst:e} vs scale {scale:e}"
+    );
 }
 
 #[test]
@@ -24,9 +31,21 @@ fn micro_network_forward_and_backward_match_reference() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     let n_img = batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width;
     let images: Vec<f32> = (0..n_img).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let grad_out: Vec<f32> = (0..batch * steps * 12).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let grad_out: Vec<f32> = (0..batch * steps * 12)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
 
-    let net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions { backward: true, ..Default::default() }).unwrap();
+    let net = Network::new(
+        &gpu,
+        &cfg,
+        batch,
+        steps,
+        NetworkOptions {
+            backward: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     net.set_parameters(&params).unwrap();
     net.write_images(&images).unwrap();
     net.forward().unwrap();
@@ -37,7 +56,11 @@ fn micro_network_forward_and_backward_match_reference() {
 
     let img64: Vec<f64> = images.iter().map(|&v| v as f64).collect();
     let (want, cache) = reference::forward(&params, &img64, batch, steps);
-    let want_grads = reference::backward(&params, &cache, &grad_out.iter().map(|&v| v as f64).collect::<Vec<_>>());
+    let want_grads = reference::backward(
+        &params,
+        &cache,
+        &grad_out.iter().map(|&v| v as f64).collect::<Vec<_>>(),
+    );
     close(&outputs, &want, 1e-4, "outputs");
     for ((name, g), w) in grads.names.iter().zip(&grads.tensors).zip(&want_grads) {
         close(&g.data, w, 2e-3, name);
@@ -54,9 +77,21 @@ fn mc_dropout_at_inference_follows_the_seed() {
     let (batch, steps) = (1, 2);
     let params = Parameters::init(&cfg, 3).unwrap();
     let n_img = batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width;
-    let images: Vec<f32> = (0..n_img).map(|i| ((i * 13) % 17) as f32 / 8.0 - 1.0).collect();
+    let images: Vec<f32> = (0..n_img)
+        .map(|i| ((i * 13) % 17) as f32 / 8.0 - 1.0)
+        .collect();
     let run = |dropout: bool, seed: u32| {
-        let net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions { dropout, ..Default::default() }).unwrap();
+        let net = Network::new(
+            &gpu,
+            &cfg,
+            batch,
+            steps,
+            NetworkOptions {
+                dropout,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         net.set_parameters(&params).unwrap();
         net.write_images(&images).unwrap();
         net.set_dropout_seed(seed).unwrap();
@@ -69,29 +104,54 @@ fn mc_dropout_at_inference_follows_the_seed() {
     let b = run(true, 2);
     assert_ne!(a, b, "another seed, another sample");
     assert_ne!(a, plain, "dropout changes the outputs");
-    assert_eq!(run(false, 7), plain, "without dropout the seed is irrelevant");
+    assert_eq!(
+        run(false, 7),
+        plain,
+        "without dropout the seed is irrelevant"
+    );
 }
 
 #[test]
 fn network_shaders_validate_with_naga() {
     for (name, src) in uvo::model::layers::shader_sources() {
-        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        let module = naga::front::wgsl::parse_str(src)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {e:?}"));
     }
 }
 
 /// micro with both recipe options, and buffers away from their initial values
 /// (running statistics and target statistics that change the numbers).
 fn recipe_parameters(seed: u64) -> Parameters {
-    let cfg = NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() };
+    let cfg = NetworkConfig {
+        batch_norm: true,
+        standardised_targets: true,
+        ..NetworkConfig::micro()
+    };
     let mut p = Parameters::init(&cfg, seed).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 100);
-    for (name, t) in p.names.iter().zip(p.tensors.iter_mut()).chain(p.buffer_names.iter().zip(p.buffers.iter_mut())) {
+    for (name, t) in p
+        .names
+        .iter()
+        .zip(p.tensors.iter_mut())
+        .chain(p.buffer_names.iter().zip(p.buffers.iter_mut()))
+    {
         if name.contains(".bn.") || name.starts_with("head.target") {
-            let positive = name.ends_with("running_var") || name.ends_with("target_std") || name.ends_with("bn.weight");
-            t.data.iter_mut().for_each(|v| *v = if positive { rng.random_range(0.5..1.5) } else { rng.random_range(-0.3..0.3) });
+            let positive = name.ends_with("running_var")
+                || name.ends_with("target_std")
+                || name.ends_with("bn.weight");
+            t.data.iter_mut().for_each(|v| {
+                *v = if positive {
+                    rng.random_range(0.5..1.5)
+                } else {
+                    rng.random_range(-0.3..0.3)
+                }
+            });
         }
     }
     p
@@ -99,7 +159,9 @@ fn recipe_parameters(seed: u64) -> Parameters {
 
 fn random_images(cfg: &NetworkConfig, batch: usize, steps: usize, seed: u64) -> Vec<f32> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    (0..batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width).map(|_| rng.random_range(-1.0..1.0)).collect()
+    (0..batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect()
 }
 
 #[test]
@@ -110,19 +172,38 @@ fn micro_with_batch_norm_and_standardised_targets_matches_reference_in_training(
     let (batch, steps) = (2, 3);
     let images = random_images(&cfg, batch, steps, 19);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(20);
-    let grad_out: Vec<f32> = (0..batch * steps * 12).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let grad_out: Vec<f32> = (0..batch * steps * 12)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
 
-    let mut net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions { backward: true, ..Default::default() }).unwrap();
+    let mut net = Network::new(
+        &gpu,
+        &cfg,
+        batch,
+        steps,
+        NetworkOptions {
+            backward: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert!(!net.is_folded());
     net.set_parameters(&params).unwrap();
-    assert_eq!(net.parameters().unwrap(), params, "parameters and buffers read back unchanged");
+    assert_eq!(
+        net.parameters().unwrap(),
+        params,
+        "parameters and buffers read back unchanged"
+    );
     net.write_images(&images).unwrap();
     net.forward().unwrap();
     net.write_grad_outputs(&grad_out).unwrap();
     net.backward().unwrap();
     let outputs = net.outputs().unwrap();
     let grads = net.gradients().unwrap();
-    assert!(grads.names.iter().any(|n| n == "encoder.conv3.bn.weight") && !grads.names.iter().any(|n| n == "encoder.conv3.bias"));
+    assert!(
+        grads.names.iter().any(|n| n == "encoder.conv3.bn.weight")
+            && !grads.names.iter().any(|n| n == "encoder.conv3.bias")
+    );
 
     let img64: Vec<f64> = images.iter().map(|&v| v as f64).collect();
     let g64: Vec<f64> = grad_out.iter().map(|&v| v as f64).collect();
@@ -134,22 +215,60 @@ fn micro_with_batch_norm_and_standardised_targets_matches_reference_in_training(
     }
 
     // One optimizer step updates the running statistics from this batch, as PyTorch does.
-    net.attach_optimizer(uvo::ops::optim::OptimizerSettings::adam(1e-3)).unwrap();
+    net.attach_optimizer(uvo::ops::optim::OptimizerSettings::adam(1e-3))
+        .unwrap();
     net.write_grad_outputs(&grad_out).unwrap();
     net.backward_and_update().unwrap();
     let after = net.parameters().unwrap();
     assert_eq!(after.batches_tracked, 1);
-    for ((mean, var, count), (layer, _, _)) in cache.batch_statistics().into_iter().zip(uvo::model::config::CONV_LAYERS) {
-        let buf = |n: &str| params.buffer(&format!("encoder.{layer}.bn.{n}")).unwrap().data.iter().map(|&v| v as f64).collect::<Vec<f64>>();
+    for ((mean, var, count), (layer, _, _)) in cache
+        .batch_statistics()
+        .into_iter()
+        .zip(uvo::model::config::CONV_LAYERS)
+    {
+        let buf = |n: &str| {
+            params
+                .buffer(&format!("encoder.{layer}.bn.{n}"))
+                .unwrap()
+                .data
+                .iter()
+                .map(|&v| v as f64)
+                .collect::<Vec<f64>>()
+        };
         let (mut rm, mut rv) = (buf("running_mean"), buf("running_var"));
         uvo::reference::batch_norm::update_running(count, &mean, &var, &mut rm, &mut rv);
-        close(&after.buffer(&format!("encoder.{layer}.bn.running_mean")).unwrap().data, &rm, 1e-4, &format!("{layer} running mean"));
-        close(&after.buffer(&format!("encoder.{layer}.bn.running_var")).unwrap().data, &rv, 1e-4, &format!("{layer} running var"));
+        close(
+            &after
+                .buffer(&format!("encoder.{layer}.bn.running_mean"))
+                .unwrap()
+                .data,
+            &rm,
+            1e-4,
+            &format!("{layer} running mean"),
+        );
+        close(
+            &after
+                .buffer(&format!("encoder.{layer}.bn.running_var"))
+                .unwrap()
+                .data,
+            &rv,
+            1e-4,
+            &format!("{layer} running var"),
+        );
     }
     // Adam moved the trained parameters but left the target statistics alone.
-    assert_ne!(after.get("encoder.conv1.bn.weight"), params.get("encoder.conv1.bn.weight"));
-    assert_eq!(after.buffer("head.target_std"), params.buffer("head.target_std"));
-    assert_eq!(after.buffer("head.target_mean"), params.buffer("head.target_mean"));
+    assert_ne!(
+        after.get("encoder.conv1.bn.weight"),
+        params.get("encoder.conv1.bn.weight")
+    );
+    assert_eq!(
+        after.buffer("head.target_std"),
+        params.buffer("head.target_std")
+    );
+    assert_eq!(
+        after.buffer("head.target_mean"),
+        params.buffer("head.target_mean")
+    );
 }
 
 #[test]
@@ -157,10 +276,22 @@ fn whole_network_gradient_with_batch_norm_matches_finite_differences() {
     let params = recipe_parameters(6);
     let cfg = params.config.clone();
     let (batch, steps) = (2, 2);
-    let img64: Vec<f64> = random_images(&cfg, batch, steps, 21).iter().map(|&v| v as f64).collect();
+    let img64: Vec<f64> = random_images(&cfg, batch, steps, 21)
+        .iter()
+        .map(|&v| v as f64)
+        .collect();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(22);
-    let g64: Vec<f64> = (0..batch * steps * 12).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let objective = |p: &Parameters| reference::forward(p, &img64, batch, steps).0.iter().zip(&g64).map(|(a, b)| a * b).sum::<f64>();
+    let g64: Vec<f64> = (0..batch * steps * 12)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let objective = |p: &Parameters| {
+        reference::forward(p, &img64, batch, steps)
+            .0
+            .iter()
+            .zip(&g64)
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+    };
     let (_, cache) = reference::forward(&params, &img64, batch, steps);
     let analytic = reference::backward(&params, &cache, &g64);
     // A few entries of every kind of parameter, through batch norm and the output layer.
@@ -187,7 +318,10 @@ fn whole_network_gradient_with_batch_norm_matches_finite_differences() {
             let (up, down) = ((x + h) - x, x - (x - h));
             let numeric = (at(h) - at(-h)) / (up + down) as f64;
             let got = analytic[i][k];
-            assert!((got - numeric).abs() <= 1e-4 * numeric.abs().max(1.0), "{name}[{k}]: analytic {got}, finite differences {numeric}");
+            assert!(
+                (got - numeric).abs() <= 1e-4 * numeric.abs().max(1.0),
+                "{name}[{k}]: analytic {got}, finite differences {numeric}"
+            );
         }
     }
 }
@@ -207,7 +341,12 @@ fn inference_network_folds_running_and_target_statistics() {
     let img64: Vec<f64> = images.iter().map(|&v| v as f64).collect();
     // The reference runs batch norm with the running statistics, unfolded.
     let want = reference::forward_inference(&params, &img64, batch, steps);
-    close(&net.outputs().unwrap(), &want, 1e-4, "folded inference outputs");
+    close(
+        &net.outputs().unwrap(),
+        &want,
+        1e-4,
+        "folded inference outputs",
+    );
     // Without the options the inference network is the one it always was.
     let plain = Parameters::init(&NetworkConfig::micro(), 7).unwrap();
     let pnet = Network::new(&gpu, &plain.config, batch, steps, NetworkOptions::default()).unwrap();

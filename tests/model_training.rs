@@ -30,7 +30,13 @@ fn data(cfg: &NetworkConfig, batch: usize, steps: usize, seed: u64) -> Data {
     }
     let (mut gt_rel, mut xi_gt) = (Vec::new(), Vec::new());
     for _ in 0..batch * steps {
-        let xi = Vector6::from_fn(|i, _| if i < 3 { rng.random_range(-1.0..1.0) } else { rng.random_range(-0.05..0.05) });
+        let xi = Vector6::from_fn(|i, _| {
+            if i < 3 {
+                rng.random_range(-1.0..1.0)
+            } else {
+                rng.random_range(-0.05..0.05)
+            }
+        });
         let pose = se3::exp(&xi);
         for r in 0..4 {
             for c in 0..4 {
@@ -45,12 +51,33 @@ fn data(cfg: &NetworkConfig, batch: usize, steps: usize, seed: u64) -> Data {
         }
         xi_gt.extend(xi.iter());
     }
-    Data { images, gt_rel, xi_gt }
+    Data {
+        images,
+        gt_rel,
+        xi_gt,
+    }
 }
 
-fn training_network(gpu: &std::sync::Arc<Gpu>, cfg: &NetworkConfig, batch: usize, steps: usize, lr: f32) -> Network {
+fn training_network(
+    gpu: &std::sync::Arc<Gpu>,
+    cfg: &NetworkConfig,
+    batch: usize,
+    steps: usize,
+    lr: f32,
+) -> Network {
     let loss = LossConfig::new(LossKind::Uvo, 3);
-    let mut net = Network::new(gpu, cfg, batch, steps, NetworkOptions { backward: true, dropout: false, loss: Some(loss) }).unwrap();
+    let mut net = Network::new(
+        gpu,
+        cfg,
+        batch,
+        steps,
+        NetworkOptions {
+            backward: true,
+            dropout: false,
+            loss: Some(loss),
+        },
+    )
+    .unwrap();
     net.attach_optimizer(OptimizerSettings::adam(lr)).unwrap();
     net
 }
@@ -101,28 +128,57 @@ fn overfit(kind: LossKind, lr: f32, max_steps: usize, done: impl Fn(&Fit) -> boo
     let cfg = NetworkConfig::micro();
     let (batch, steps) = (2, 3);
     let d = data(&cfg, batch, steps, 21);
-    let mut net = Network::new(&gpu, &cfg, batch, steps, NetworkOptions { backward: true, dropout: false, loss: Some(LossConfig::new(kind, 3)) }).unwrap();
+    let mut net = Network::new(
+        &gpu,
+        &cfg,
+        batch,
+        steps,
+        NetworkOptions {
+            backward: true,
+            dropout: false,
+            loss: Some(LossConfig::new(kind, 3)),
+        },
+    )
+    .unwrap();
     net.attach_optimizer(OptimizerSettings::adam(lr)).unwrap();
-    net.set_parameters(&signal_preserving_init(&cfg, 1)).unwrap();
+    net.set_parameters(&signal_preserving_init(&cfg, 1))
+        .unwrap();
     net.write_images(&d.images).unwrap();
     net.write_targets(&d.gt_rel).unwrap();
     net.forward().unwrap();
     let (loss0, _) = net.loss().unwrap();
     let rms0 = motion_rms(&net.outputs().unwrap(), &d.xi_gt);
-    let mut fit = Fit { loss0, loss: loss0, rms0, rms: rms0, steps: 0 };
+    let mut fit = Fit {
+        loss0,
+        loss: loss0,
+        rms0,
+        rms: rms0,
+        steps: 0,
+    };
     for step in 1..=max_steps {
         net.train_step().unwrap();
         if step % 10 == 0 {
             net.forward().unwrap();
             let (loss, stats) = net.loss().unwrap();
-            assert!(loss.is_finite() && stats[3] == 0.0, "step {step}: loss {loss}, stats {stats:?}");
-            fit = Fit { loss, rms: motion_rms(&net.outputs().unwrap(), &d.xi_gt), steps: step, ..fit };
+            assert!(
+                loss.is_finite() && stats[3] == 0.0,
+                "step {step}: loss {loss}, stats {stats:?}"
+            );
+            fit = Fit {
+                loss,
+                rms: motion_rms(&net.outputs().unwrap(), &d.xi_gt),
+                steps: step,
+                ..fit
+            };
             if done(&fit) {
                 break;
             }
         }
     }
-    eprintln!("{kind:?}: loss {:.3} -> {:.3}, motion RMS {:.4} -> {:.4} after {} Adam steps", fit.loss0, fit.loss, fit.rms0, fit.rms, fit.steps);
+    eprintln!(
+        "{kind:?}: loss {:.3} -> {:.3}, motion RMS {:.4} -> {:.4} after {} Adam steps",
+        fit.loss0, fit.loss, fit.rms0, fit.rms, fit.steps
+    );
     fit
 }
 
@@ -133,10 +189,28 @@ fn overfit(kind: LossKind, lr: f32, max_steps: usize, done: impl Fn(&Fit) -> boo
 /// required to fall clearly, not 10x.
 #[test]
 fn uvo_loss_with_adam_falls_tenfold_on_fixed_sequences() {
-    let fit = overfit(LossKind::Uvo, 3e-3, 300, |f| f.loss < f.loss0 / 10.0 && f.rms < f.rms0 / 1.25);
-    assert!(fit.loss0 > 1.0, "the initial loss {} must be clearly positive for a 10x fall to mean something", fit.loss0);
-    assert!(fit.loss < fit.loss0 / 10.0, "uvo loss fell only from {} to {} in {} steps", fit.loss0, fit.loss, fit.steps);
-    assert!(fit.rms < fit.rms0 / 1.25, "motion RMS fell only from {} to {} in {} steps", fit.rms0, fit.rms, fit.steps);
+    let fit = overfit(LossKind::Uvo, 3e-3, 300, |f| {
+        f.loss < f.loss0 / 10.0 && f.rms < f.rms0 / 1.25
+    });
+    assert!(
+        fit.loss0 > 1.0,
+        "the initial loss {} must be clearly positive for a 10x fall to mean something",
+        fit.loss0
+    );
+    assert!(
+        fit.loss < fit.loss0 / 10.0,
+        "uvo loss fell only from {} to {} in {} steps",
+        fit.loss0,
+        fit.loss,
+        fit.steps
+    );
+    assert!(
+        fit.rms < fit.rms0 / 1.25,
+        "motion RMS fell only from {} to {} in {} steps",
+        fit.rms0,
+        fit.rms,
+        fit.steps
+    );
 }
 
 #[test]
@@ -156,7 +230,10 @@ fn save_load_continue_equals_not_saving() {
     for _ in 0..3 {
         a.train_step().unwrap();
     }
-    let path = std::env::temp_dir().join(format!("uvo-model-training-{}.safetensors", std::process::id()));
+    let path = std::env::temp_dir().join(format!(
+        "uvo-model-training-{}.safetensors",
+        std::process::id()
+    ));
     a.checkpoint().unwrap().save(&path).unwrap();
     a.train_step().unwrap();
     let continued = a.parameters().unwrap();
@@ -170,7 +247,9 @@ fn save_load_continue_equals_not_saving() {
     let resumed = b.parameters().unwrap();
     assert_eq!(b.optimizer().unwrap().step_count(&gpu).unwrap(), 4);
     assert_ne!(resumed, init, "training moved the parameters");
-    assert_eq!(resumed, continued, "resumed step differs from the uninterrupted one");
+    assert_eq!(
+        resumed, continued,
+        "resumed step differs from the uninterrupted one"
+    );
     std::fs::remove_file(&path).ok();
 }
-

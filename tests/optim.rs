@@ -3,7 +3,9 @@
 
 use rand::{Rng, SeedableRng};
 use uvo::gpu::Gpu;
-use uvo::ops::optim::{Method, Optimizer, OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR, SCALAR_STEP};
+use uvo::ops::optim::{
+    Method, Optimizer, OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR, SCALAR_STEP,
+};
 use uvo::reference::optim::{scheduled_lr, ReferenceOptimizer};
 use uvo::tensor::Tensor;
 
@@ -23,44 +25,79 @@ fn compare(settings: OptimizerSettings, steps: usize, seed: u64) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let sizes: Vec<usize> = SHAPES.iter().map(|s| s.iter().product()).collect();
     let mut ref_params: Vec<Vec<f64>> = sizes.iter().map(|&n| random(&mut rng, n)).collect();
-    let params: Vec<Tensor> = SHAPES.iter().zip(&ref_params).map(|(s, p)| Tensor::upload(&gpu, "p", s, &f32s(p)).unwrap()).collect();
+    let params: Vec<Tensor> = SHAPES
+        .iter()
+        .zip(&ref_params)
+        .map(|(s, p)| Tensor::upload(&gpu, "p", s, &f32s(p)).unwrap())
+        .collect();
     let grads: Vec<Tensor> = SHAPES.iter().map(|s| Tensor::zeros(&gpu, "g", s)).collect();
-    let opt = Optimizer::new(&gpu, settings, &params.iter().collect::<Vec<_>>(), &grads.iter().collect::<Vec<_>>()).unwrap();
+    let opt = Optimizer::new(
+        &gpu,
+        settings,
+        &params.iter().collect::<Vec<_>>(),
+        &grads.iter().collect::<Vec<_>>(),
+    )
+    .unwrap();
     let mut reference = ReferenceOptimizer::new(settings, &sizes);
     for step in 1..=steps {
-        let g: Vec<Vec<f64>> = sizes.iter().map(|&n| random(&mut rng, n).iter().map(|v| v * 0.3).collect()).collect();
+        let g: Vec<Vec<f64>> = sizes
+            .iter()
+            .map(|&n| random(&mut rng, n).iter().map(|v| v * 0.3).collect())
+            .collect();
         for (t, v) in grads.iter().zip(&g) {
             t.write(&gpu, &f32s(v)).unwrap();
         }
         opt.step(&gpu).unwrap();
         // The reference sees the same f32-rounded gradients.
-        let g32: Vec<Vec<f64>> = g.iter().map(|v| v.iter().map(|&x| x as f32 as f64).collect()).collect();
+        let g32: Vec<Vec<f64>> = g
+            .iter()
+            .map(|v| v.iter().map(|&x| x as f32 as f64).collect())
+            .collect();
         let norm = reference.step(&mut ref_params, &g32);
         let sc = opt.scalars(&gpu).unwrap();
         assert_eq!(sc[SCALAR_STEP] as usize, step);
-        assert!((sc[SCALAR_LR] as f64 - scheduled_lr(&settings, step as u64)).abs() < 1e-6 * settings.lr as f64 + 1e-9, "lr at step {step}");
-        assert!((sc[SCALAR_GRAD_NORM] as f64 - norm).abs() < 1e-5 * norm, "norm at step {step}: {} vs {norm}", sc[SCALAR_GRAD_NORM]);
+        assert!(
+            (sc[SCALAR_LR] as f64 - scheduled_lr(&settings, step as u64)).abs()
+                < 1e-6 * settings.lr as f64 + 1e-9,
+            "lr at step {step}"
+        );
+        assert!(
+            (sc[SCALAR_GRAD_NORM] as f64 - norm).abs() < 1e-5 * norm,
+            "norm at step {step}: {} vs {norm}",
+            sc[SCALAR_GRAD_NORM]
+        );
     }
     for (i, (t, want)) in params.iter().zip(&ref_params).enumerate() {
         let got = t.download(&gpu).unwrap();
         for (j, (&g, &w)) in got.iter().zip(want).enumerate() {
-            assert!((g as f64 - w).abs() < 2e-5, "param {i}[{j}]: gpu {g} vs reference {w}");
+            assert!(
+                (g as f64 - w).abs() < 2e-5,
+                "param {i}[{j}]: gpu {g} vs reference {w}"
+            );
         }
     }
 }
 
 fn scheduled(mut s: OptimizerSettings) -> OptimizerSettings {
-    s.schedule = Schedule { warmup_steps: 3, total_steps: 9, final_fraction: 0.1 };
+    s.schedule = Schedule {
+        warmup_steps: 3,
+        total_steps: 9,
+        final_fraction: 0.1,
+    };
     s
 }
 
 #[test]
 fn optimizer_shaders_validate_with_naga() {
     for (name, src) in Optimizer::shader_sources() {
-        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        let module = naga::front::wgsl::parse_str(src)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {e:?}"));
     }
 }
 
@@ -93,12 +130,32 @@ fn restored_state_continues_exactly_like_no_interruption() {
     let gpu = Gpu::shared().unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
     let settings = scheduled(OptimizerSettings::adam(0.03));
-    let init: Vec<Vec<f32>> = SHAPES.iter().map(|s| f32s(&random(&mut rng, s.iter().product()))).collect();
-    let grad_seq: Vec<Vec<Vec<f32>>> = (0..5).map(|_| SHAPES.iter().map(|s| f32s(&random(&mut rng, s.iter().product()))).collect()).collect();
+    let init: Vec<Vec<f32>> = SHAPES
+        .iter()
+        .map(|s| f32s(&random(&mut rng, s.iter().product())))
+        .collect();
+    let grad_seq: Vec<Vec<Vec<f32>>> = (0..5)
+        .map(|_| {
+            SHAPES
+                .iter()
+                .map(|s| f32s(&random(&mut rng, s.iter().product())))
+                .collect()
+        })
+        .collect();
     let build = |values: &[Vec<f32>]| {
-        let params: Vec<Tensor> = SHAPES.iter().zip(values).map(|(s, v)| Tensor::upload(&gpu, "p", s, v).unwrap()).collect();
+        let params: Vec<Tensor> = SHAPES
+            .iter()
+            .zip(values)
+            .map(|(s, v)| Tensor::upload(&gpu, "p", s, v).unwrap())
+            .collect();
         let grads: Vec<Tensor> = SHAPES.iter().map(|s| Tensor::zeros(&gpu, "g", s)).collect();
-        let opt = Optimizer::new(&gpu, settings, &params.iter().collect::<Vec<_>>(), &grads.iter().collect::<Vec<_>>()).unwrap();
+        let opt = Optimizer::new(
+            &gpu,
+            settings,
+            &params.iter().collect::<Vec<_>>(),
+            &grads.iter().collect::<Vec<_>>(),
+        )
+        .unwrap();
         (params, grads, opt)
     };
     let run = |grads: &[Tensor], opt: &Optimizer, range: std::ops::Range<usize>| {
@@ -124,7 +181,13 @@ fn restored_state_continues_exactly_like_no_interruption() {
     }
     assert_eq!(o3.step_count(&gpu).unwrap(), 5);
     // Another method's state is refused.
-    let sgd = Optimizer::new(&gpu, OptimizerSettings::sgd(0.1, 0.5), &p3.iter().collect::<Vec<_>>(), &g3.iter().collect::<Vec<_>>()).unwrap();
+    let sgd = Optimizer::new(
+        &gpu,
+        OptimizerSettings::sgd(0.1, 0.5),
+        &p3.iter().collect::<Vec<_>>(),
+        &g3.iter().collect::<Vec<_>>(),
+    )
+    .unwrap();
     let err = format!("{:#}", sgd.load_state(&gpu, &state).unwrap_err());
     assert!(err.contains("momentum"), "{err}");
 }
@@ -132,7 +195,11 @@ fn restored_state_continues_exactly_like_no_interruption() {
 #[test]
 fn settings_are_validated() {
     let mut s = OptimizerSettings::adam(0.1);
-    s.method = Method::Adam { beta1: 1.0, beta2: 0.999, eps: 1e-8 };
+    s.method = Method::Adam {
+        beta1: 1.0,
+        beta2: 0.999,
+        eps: 1e-8,
+    };
     assert!(format!("{:#}", s.validate().unwrap_err()).contains("beta1"));
     let mut s = OptimizerSettings::sgd(0.1, 0.9);
     s.lr = f32::NAN;

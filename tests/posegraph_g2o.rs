@@ -8,7 +8,8 @@ use std::path::Path;
 use uvo::lie::{se3, so3};
 use uvo::posegraph::g2o::{format_g2o, parse_g2o, read_g2o, upper_triangle_index, write_g2o};
 use uvo::posegraph::information::{
-    g2o_information, g2o_information_matrix, numbers_from_pose, pose_from_numbers, tangent_information, upper_triangle,
+    g2o_information, g2o_information_matrix, numbers_from_pose, pose_from_numbers,
+    tangent_information, upper_triangle,
 };
 use uvo::posegraph::synthetic::{synthetic_graph, SyntheticSpec};
 use uvo::posegraph::{optimize, InfoConvention, PoseGraph, SolverOptions};
@@ -35,16 +36,31 @@ fn upper_triangle_index_walks_rows_of_the_upper_triangle() {
 
 #[test]
 fn round_trip_is_exact_on_a_real_file_and_on_a_solved_graph() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/posegraph/sphere2500.g2o");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/posegraph/sphere2500.g2o");
     let a = read_g2o(&path).unwrap();
     assert_eq!((a.vertices.len(), a.edges.len()), (2500, 4949));
     let text = format_g2o(&a);
     let b = parse_g2o(&text, Path::new("written.g2o")).unwrap();
-    assert_eq!(strip_lines(a.clone()), strip_lines(b.clone()), "records differ after a round trip");
-    assert_eq!(format_g2o(&b), text, "writing again must give the same text");
+    assert_eq!(
+        strip_lines(a.clone()),
+        strip_lines(b.clone()),
+        "records differ after a round trip"
+    );
+    assert_eq!(
+        format_g2o(&b),
+        text,
+        "writing again must give the same text"
+    );
 
     // A solved synthetic graph with FIX, non-diagonal information, odd numbers.
-    let s = synthetic_graph(&SyntheticSpec { poses: 40, loops: 10, sigma_translation: 0.1, sigma_rotation: 0.02, seed: 1 });
+    let s = synthetic_graph(&SyntheticSpec {
+        poses: 40,
+        loops: 10,
+        sigma_translation: 0.1,
+        sigma_rotation: 0.02,
+        seed: 1,
+    });
     let mut graph = s.graph;
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     for e in graph.edges.iter_mut() {
@@ -81,7 +97,10 @@ fn quaternion_numbers_and_poses_convert_both_ways() {
     // A quaternion of 90 degrees about z, scaled: g2o normalises it.
     let h = std::f64::consts::FRAC_1_SQRT_2;
     let p = pose_from_numbers(&[1.0, 2.0, 3.0, 0.0, 0.0, 2.0 * h, 2.0 * h]).unwrap();
-    assert!((so3::log(&p.r) - nalgebra::Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2)).norm() < 1e-12);
+    assert!(
+        (so3::log(&p.r) - nalgebra::Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2)).norm()
+            < 1e-12
+    );
     assert!(pose_from_numbers(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).is_none());
 }
 
@@ -103,7 +122,10 @@ fn g2o_convention_gives_g2os_cost_to_second_order() {
         let theirs = g.dot(&(omega * g));
         let ours = e.dot(&(lambda * e));
         // The forms agree up to third order in |e|.
-        assert!((theirs - ours).abs() < 10.0 * scale.powi(3) * omega.norm(), "scale {scale}: {theirs} vs {ours}");
+        assert!(
+            (theirs - ours).abs() < 10.0 * scale.powi(3) * omega.norm(),
+            "scale {scale}: {theirs} vs {ours}"
+        );
     }
     // GTSAM's reading differs by a factor 4 on a pure rotation.
     let rot = Vector6::new(0.0, 0.0, 0.0, 1e-4, 0.0, 0.0);

@@ -45,14 +45,30 @@ fn seqslam_finds_the_revisits_of_looped_synthetic_sequences() {
         let images: Vec<_> = (0..seq.len()).map(|k| seq.read_rgb(k).unwrap()).collect();
         let poses = seq.poses_required().unwrap().to_vec();
         let revisits = read_revisits(&root.join("sequences/00/loops.txt")).unwrap();
-        assert!(revisits.len() > 20, "seed {seed}: only {} revisits to find", revisits.len());
-        let opts = LoopDetectorOptions { exclusion: synth::LOOP_MIN_GAP, ..Default::default() };
+        assert!(
+            revisits.len() > 20,
+            "seed {seed}: only {} revisits to find",
+            revisits.len()
+        );
+        let opts = LoopDetectorOptions {
+            exclusion: synth::LOOP_MIN_GAP,
+            ..Default::default()
+        };
         let candidates = detect(&describe_all(&images, opts.thumbnail), &opts);
         for c in &candidates {
-            assert!(c.matched + opts.exclusion <= c.query, "temporal exclusion violated: {c:?}");
+            assert!(
+                c.matched + opts.exclusion <= c.query,
+                "temporal exclusion violated: {c:?}"
+            );
         }
         let pairs: Vec<(usize, usize)> = candidates.iter().map(|c| (c.query, c.matched)).collect();
-        let s = score(&pairs, &revisits, &poses, synth::LOOP_RADIUS, synth::LOOP_MIN_GAP);
+        let s = score(
+            &pairs,
+            &revisits,
+            &poses,
+            synth::LOOP_RADIUS,
+            synth::LOOP_MIN_GAP,
+        );
         eprintln!(
             "seed {seed}: {} detections, {} correct, {} of {} revisit frames found: precision {:.3}, recall {:.3}",
             s.detections, s.correct, s.found, s.revisits, s.precision, s.recall
@@ -67,7 +83,10 @@ fn seqslam_finds_the_revisits_of_looped_synthetic_sequences() {
     let recall = found as f64 / revisit_frames as f64;
     eprintln!("all: {detections} detections, {correct} correct, {found} of {revisit_frames} found: precision {precision:.3}, recall {recall:.3}");
     assert!(detections > 0);
-    assert!(precision >= MIN_PRECISION, "precision {precision:.3} < {MIN_PRECISION}");
+    assert!(
+        precision >= MIN_PRECISION,
+        "precision {precision:.3} < {MIN_PRECISION}"
+    );
     assert!(recall >= MIN_RECALL, "recall {recall:.3} < {MIN_RECALL}");
 }
 
@@ -76,10 +95,23 @@ fn seqslam_finds_the_revisits_of_looped_synthetic_sequences() {
 #[test]
 fn scoring_counts_what_it_should() {
     use uvo::lie::Pose;
-    let poses: Vec<Pose> = (0..10).map(|k| Pose::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(0.0, 0.0, if k < 5 { k as f64 } else { (k - 5) as f64 }))).collect();
+    let poses: Vec<Pose> = (0..10)
+        .map(|k| {
+            Pose::new(
+                nalgebra::Matrix3::identity(),
+                nalgebra::Vector3::new(0.0, 0.0, if k < 5 { k as f64 } else { (k - 5) as f64 }),
+            )
+        })
+        .collect();
     let revisits = vec![(5, 0, 0.0), (6, 1, 0.0), (7, 2, 0.0)];
     // (5,0) right; (6,4) 3 m apart: wrong at 2.5 m; (7,2) right; (8,0) 3 m: wrong; (9,8) too recent.
-    let s = score(&[(5, 0), (6, 4), (7, 2), (8, 0), (9, 8)], &revisits, &poses, 2.5, 3);
+    let s = score(
+        &[(5, 0), (6, 4), (7, 2), (8, 0), (9, 8)],
+        &revisits,
+        &poses,
+        2.5,
+        3,
+    );
     assert_eq!((s.detections, s.correct, s.found, s.revisits), (5, 2, 2, 3));
     assert!((s.precision - 0.4).abs() < 1e-12 && (s.recall - 2.0 / 3.0).abs() < 1e-12);
     let dir = temp_dir("loops-bad");

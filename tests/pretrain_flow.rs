@@ -20,7 +20,8 @@ fn micro_world(root: &std::path::Path) {
 }
 
 fn options(data: &std::path::Path, out: std::path::PathBuf) -> FlowPretrainOptions {
-    let mut o = FlowPretrainOptions::new(data, vec!["00".into(), "01".into()], vec!["02".into()], out);
+    let mut o =
+        FlowPretrainOptions::new(data, vec!["00".into(), "01".into()], vec!["02".into()], out);
     o.preset = "micro".into();
     o.steps = 6;
     o.batch = 3;
@@ -55,8 +56,15 @@ fn pretrain_flow_runs_writes_a_loadable_encoder_and_resumes_bit_identically() {
     micro_world(&data);
 
     let whole = pretrain_flow(&gpu, &options(&data, root.join("whole"))).unwrap();
-    assert_eq!((whole.step, whole.applied, whole.interrupted), (6, 6, false));
-    assert!(whole.losses.iter().all(|(_, l)| l.is_finite() && *l > 0.0), "{:?}", whole.losses);
+    assert_eq!(
+        (whole.step, whole.applied, whole.interrupted),
+        (6, 6, false)
+    );
+    assert!(
+        whole.losses.iter().all(|(_, l)| l.is_finite() && *l > 0.0),
+        "{:?}",
+        whole.losses
+    );
     let v = whole.last_validation.clone().expect("validated at the end");
     assert_eq!(v.pairs, 2);
     assert!(v.epe.is_finite() && v.zero_flow_epe > 1.0, "{v:?}");
@@ -65,17 +73,36 @@ fn pretrain_flow_runs_writes_a_loadable_encoder_and_resumes_bit_identically() {
     assert_eq!(log.len(), 6 + 2, "six step lines and two validation lines");
     let first = &log[0];
     for key in ["loss", "pairs_seen", "lr", "grad_norm"] {
-        assert!(first.get(key).is_some(), "metrics line lacks {key}: {first}");
+        assert!(
+            first.get(key).is_some(),
+            "metrics line lacks {key}: {first}"
+        );
     }
     assert_eq!(first["pairs_seen"], 3);
-    assert!(first["epe_px"]["flow2"].as_f64().is_some_and(f64::is_finite), "{first}");
-    assert!(log[3]["validation"]["zero_flow_epe"].as_f64().is_some(), "{}", log[3]);
+    assert!(
+        first["epe_px"]["flow2"]
+            .as_f64()
+            .is_some_and(f64::is_finite),
+        "{first}"
+    );
+    assert!(
+        log[3]["validation"]["zero_flow_epe"].as_f64().is_some(),
+        "{}",
+        log[3]
+    );
 
     // The encoder file loads into a fresh micro network for `uvo train --init-encoder`.
     let mut p = Parameters::init(&NetworkConfig::micro(), 0).unwrap();
-    assert_eq!(load_encoder(&mut p, &encoder_path(&root.join("whole"))).unwrap(), 18);
-    let ck = load_flow_checkpoint(&last_path(&root.join("whole")), &NetworkConfig::micro()).unwrap();
-    assert_eq!(p.get("encoder.conv3_1.weight"), ck.params.get("encoder.conv3_1.weight"));
+    assert_eq!(
+        load_encoder(&mut p, &encoder_path(&root.join("whole"))).unwrap(),
+        18
+    );
+    let ck =
+        load_flow_checkpoint(&last_path(&root.join("whole")), &NetworkConfig::micro()).unwrap();
+    assert_eq!(
+        p.get("encoder.conv3_1.weight"),
+        ck.params.get("encoder.conv3_1.weight")
+    );
     assert_eq!(ck.optimizer.as_ref().unwrap().step, 6);
 
     let mut half = options(&data, root.join("split"));
@@ -88,7 +115,10 @@ fn pretrain_flow_runs_writes_a_loadable_encoder_and_resumes_bit_identically() {
     assert_eq!((r.step, r.applied, r.interrupted), (6, 6, false));
     let a = load_flow_checkpoint(&last_path(&root.join("whole")), &NetworkConfig::micro()).unwrap();
     let b = load_flow_checkpoint(&last_path(&root.join("split")), &NetworkConfig::micro()).unwrap();
-    assert!(a == b, "the resumed run's parameters or Adam state differ from the uninterrupted run's");
+    assert!(
+        a == b,
+        "the resumed run's parameters or Adam state differ from the uninterrupted run's"
+    );
     assert_eq!(lines(&root.join("whole")), lines(&root.join("split")));
     let losses: Vec<(u64, f32)> = h.losses.iter().chain(&r.losses).copied().collect();
     assert_eq!(losses, whole.losses);
@@ -99,7 +129,10 @@ fn pretrain_flow_runs_writes_a_loadable_encoder_and_resumes_bit_identically() {
     other.batch = 2;
     let err = format!("{:#}", pretrain_flow(&gpu, &other).unwrap_err());
     assert!(err.contains("batch"), "{err}");
-    let err = format!("{:#}", pretrain_flow(&gpu, &options(&data, root.join("whole"))).unwrap_err());
+    let err = format!(
+        "{:#}",
+        pretrain_flow(&gpu, &options(&data, root.join("whole"))).unwrap_err()
+    );
     assert!(err.contains("--resume"), "{err}");
 }
 
@@ -120,7 +153,10 @@ fn bad_input_is_refused_naming_the_option_or_file() {
     let mut o = options(&data, root.join("a"));
     o.train = vec!["03".into()];
     let err = err_of(&o);
-    assert!(err.contains("--train") && err.contains("uvo synth --flow") && err.contains("000001.png"), "{err}");
+    assert!(
+        err.contains("--train") && err.contains("uvo synth --flow") && err.contains("000001.png"),
+        "{err}"
+    );
 
     // One flow file missing in the middle of a sequence: that file is named.
     std::fs::remove_file(data.join("sequences/01/flow/000003.png")).unwrap();
@@ -130,10 +166,19 @@ fn bad_input_is_refused_naming_the_option_or_file() {
     assert!(err.contains("sequences/01/flow/000003.png"), "{err}");
 
     // A flow file of the wrong size.
-    let small = uvo::data::flow::FlowField { width: 4, height: 3, u: vec![0.0; 12], v: vec![0.0; 12], valid: vec![true; 12] };
+    let small = uvo::data::flow::FlowField {
+        width: 4,
+        height: 3,
+        u: vec![0.0; 12],
+        v: vec![0.0; 12],
+        valid: vec![true; 12],
+    };
     uvo::data::flow::write_flow_png(&data.join("sequences/00/flow/000002.png"), &small).unwrap();
     let err = err_of(&options(&data, root.join("c")));
-    assert!(err.contains("sequences/00/flow/000002.png") && err.contains("4x3"), "{err}");
+    assert!(
+        err.contains("sequences/00/flow/000002.png") && err.contains("4x3"),
+        "{err}"
+    );
 
     let mut o = options(&data, root.join("d"));
     o.preset = "small".into();
@@ -180,9 +225,17 @@ fn a_translation_is_learned_from_the_frames_well_below_the_zero_flow_baseline() 
     o.checkpoint_every = 100;
     let out = pretrain_flow(&gpu, &o).unwrap();
     let v = out.last_validation.unwrap();
-    eprintln!("after 80 steps: held-out EPE {:.3} px, zero flow {:.3} px; losses {:?}", v.epe, v.zero_flow_epe, out.losses);
+    eprintln!(
+        "after 80 steps: held-out EPE {:.3} px, zero flow {:.3} px; losses {:?}",
+        v.epe, v.zero_flow_epe, out.losses
+    );
     assert!((v.zero_flow_epe - 10f64.sqrt()).abs() < 1e-6, "{v:?}");
-    assert!(v.epe < 0.5 * v.zero_flow_epe, "held-out EPE {} is not clearly below the zero-flow baseline {}", v.epe, v.zero_flow_epe);
+    assert!(
+        v.epe < 0.5 * v.zero_flow_epe,
+        "held-out EPE {} is not clearly below the zero-flow baseline {}",
+        v.epe,
+        v.zero_flow_epe
+    );
 }
 
 #[test]
@@ -194,12 +247,20 @@ fn resize_scales_images_and_flow_vectors_to_the_network() {
     let data = root.join("data");
     translating_sequence(&data, "00", 3, 80, 48, (4, 2), 21);
     translating_sequence(&data, "01", 2, 80, 48, (4, 2), 22);
-    let mut o = FlowPretrainOptions::new(&data, vec!["00".into()], vec!["01".into()], root.join("run"));
+    let mut o = FlowPretrainOptions::new(
+        &data,
+        vec!["00".into()],
+        vec!["01".into()],
+        root.join("run"),
+    );
     o.preset = "micro".into();
     o.steps = 1;
     o.batch = 2;
     o.resize = true;
     let v = pretrain_flow(&gpu, &o).unwrap().last_validation.unwrap();
     assert!((v.zero_flow_epe - 5f64.sqrt()).abs() < 1e-6, "{v:?}");
-    assert!(v.pixels > 0 && v.pixels < 40 * 24, "the border leaving the frame is invalid: {v:?}");
+    assert!(
+        v.pixels > 0 && v.pixels < 40 * 24,
+        "the border leaving the frame is invalid: {v:?}"
+    );
 }

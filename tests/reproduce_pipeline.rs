@@ -7,7 +7,9 @@ use uvo::reproduce::plan::Scale;
 use uvo::reproduce::{reproduce, ReproduceOptions};
 
 fn finite(v: &serde_json::Value, what: &str) -> f64 {
-    let x = v.as_f64().unwrap_or_else(|| panic!("{what}: not a number: {v}"));
+    let x = v
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: not a number: {v}"));
     assert!(x.is_finite(), "{what}: {x}");
     x
 }
@@ -18,7 +20,13 @@ fn check_stat(v: &serde_json::Value, what: &str) {
 }
 
 fn options(out: &Path) -> ReproduceOptions {
-    ReproduceOptions { out: out.to_path_buf(), kitti: None, scale: Scale::Micro, seeds: 2, command_line: "uvo reproduce --scale micro --seeds 2".into() }
+    ReproduceOptions {
+        out: out.to_path_buf(),
+        kitti: None,
+        scale: Scale::Micro,
+        seeds: 2,
+        command_line: "uvo reproduce --scale micro --seeds 2".into(),
+    }
 }
 
 #[test]
@@ -27,10 +35,19 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
     let _ = std::fs::remove_dir_all(&out);
     let done = reproduce(&options(&out)).unwrap();
     let md = std::fs::read_to_string(&done.report).unwrap();
-    for heading in ["## Table I", "## Table II", "## Table III", "## The weighting figure", "## Summary", "## Commands", "## Timing"] {
+    for heading in [
+        "## Table I",
+        "## Table II",
+        "## Table III",
+        "## The weighting figure",
+        "## Summary",
+        "## Commands",
+        "## Timing",
+    ] {
         assert!(md.contains(heading), "report lacks {heading}");
     }
-    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&done.json).unwrap()).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&done.json).unwrap()).unwrap();
 
     let rows = j["table1"]["rows"].as_array().unwrap();
     let losses: Vec<&str> = rows.iter().map(|r| r["loss"].as_str().unwrap()).collect();
@@ -39,10 +56,18 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
     assert_eq!(tests, 2);
     for r in &rows[..4] {
         assert_eq!(r["sequences"].as_array().unwrap().len(), tests);
-        for c in r["sequences"].as_array().unwrap().iter().chain([&r["average"], &r["pooled"]]) {
+        for c in r["sequences"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .chain([&r["average"], &r["pooled"]])
+        {
             check_stat(&c["t_rel_pct"], "t_rel");
             check_stat(&c["r_deg_per_100m"], "r_rel");
-            assert!(c["t_rel_pct"]["mean"].as_f64().unwrap() > 0.0, "a trained model's t_rel is not exactly 0");
+            assert!(
+                c["t_rel_pct"]["mean"].as_f64().unwrap() > 0.0,
+                "a trained model's t_rel is not exactly 0"
+            );
         }
     }
     finite(&rows[4]["average"]["t_rel_pct"]["mean"], "baseline t_rel");
@@ -52,13 +77,20 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
     for r in t2["rows"].as_array().unwrap() {
         assert_eq!(r["axes"].as_array().unwrap().len(), 6);
         for a in r["axes"].as_array().unwrap() {
-            for f in ["uvo_out_of_range_pct", "fixed_out_of_range_pct", "uvo_mean_width", "fixed_mean_width"] {
+            for f in [
+                "uvo_out_of_range_pct",
+                "fixed_out_of_range_pct",
+                "uvo_mean_width",
+                "fixed_mean_width",
+            ] {
                 let x = finite(&a[f]["mean"], f);
                 assert!(x >= 0.0);
             }
         }
     }
-    assert!(out.join("figures/coverage.png").is_file() && out.join("figures/coverage.svg").is_file());
+    assert!(
+        out.join("figures/coverage.png").is_file() && out.join("figures/coverage.svg").is_file()
+    );
 
     let points = j["weighting"]["points"].as_array().unwrap();
     assert!(points.len() >= 3);
@@ -67,8 +99,16 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
         finite(&p["mse_composed"]["mean"], "mse-composed term");
         finite(&p["precision_translation"]["mean"], "precision");
     }
-    assert!((points[0]["precision_rotation"]["mean"].as_f64().unwrap() - 1.0).abs() < 1e-9, "normalised to one step");
-    for f in ["weighting_precision.png", "weighting_loss.png", "weighting_precision.svg", "weighting_loss.svg"] {
+    assert!(
+        (points[0]["precision_rotation"]["mean"].as_f64().unwrap() - 1.0).abs() < 1e-9,
+        "normalised to one step"
+    );
+    for f in [
+        "weighting_precision.png",
+        "weighting_loss.png",
+        "weighting_precision.svg",
+        "weighting_loss.svg",
+    ] {
         assert!(out.join("figures").join(f).is_file(), "{f}");
     }
 
@@ -79,18 +119,32 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
         let rows = q["rows"].as_array().unwrap();
         assert_eq!(rows.len(), 3);
         for r in rows {
-            for f in ["unaligned_t_pct", "unaligned_r_deg_per_100m", "aligned_t_pct", "aligned_r_deg_per_100m"] {
+            for f in [
+                "unaligned_t_pct",
+                "unaligned_r_deg_per_100m",
+                "aligned_t_pct",
+                "aligned_r_deg_per_100m",
+            ] {
                 finite(&r[f], f);
             }
         }
     }
     assert_eq!(j["models"].as_array().unwrap().len(), 8);
-    assert!(j["models"].as_array().unwrap().iter().all(|m| m["reused"] == false));
+    assert!(j["models"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|m| m["reused"] == false));
 
     // Run again: the world and every training run are reused, the numbers agree.
     let again = reproduce(&options(&out)).unwrap();
-    let j2: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&again.json).unwrap()).unwrap();
-    assert!(j2["models"].as_array().unwrap().iter().all(|m| m["reused"] == true));
+    let j2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&again.json).unwrap()).unwrap();
+    assert!(j2["models"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|m| m["reused"] == true));
     assert_eq!(j2["split"]["render_seconds"].as_f64(), Some(0.0));
     assert_eq!(j2["table1"]["rows"], j["table1"]["rows"]);
     let _ = std::fs::remove_dir_all(&out);
@@ -98,24 +152,47 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
 
 #[test]
 fn a_kitti_root_without_the_papers_sequences_or_poses_is_a_clear_error() {
-    let root = std::env::temp_dir().join(format!("uvo-test-reproduce-kitti-{}", std::process::id()));
+    let root =
+        std::env::temp_dir().join(format!("uvo-test-reproduce-kitti-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
-    let err = uvo::reproduce::data::kitti_split(&root).unwrap_err().to_string();
+    let err = uvo::reproduce::data::kitti_split(&root)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("no sequences/ folder"), "{err}");
-    for n in (0..=10).map(|i| format!("{i:02}")).chain(["13".to_string()]) {
+    for n in (0..=10)
+        .map(|i| format!("{i:02}"))
+        .chain(["13".to_string()])
+    {
         std::fs::create_dir_all(root.join("sequences").join(n)).unwrap();
     }
-    let err = uvo::reproduce::data::kitti_split(&root).unwrap_err().to_string();
+    let err = uvo::reproduce::data::kitti_split(&root)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("sequences 15 are missing"), "{err}");
     std::fs::create_dir_all(root.join("sequences/15")).unwrap();
     std::fs::create_dir_all(root.join("poses")).unwrap();
     for i in 0..=9 {
         std::fs::write(root.join(format!("poses/{i:02}.txt")), "").unwrap();
     }
-    let err = uvo::reproduce::data::kitti_split(&root).unwrap_err().to_string();
-    assert!(err.contains("ground-truth poses missing") && err.contains("poses/10.txt") && !err.contains("poses/09.txt"), "{err}");
+    let err = uvo::reproduce::data::kitti_split(&root)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("ground-truth poses missing")
+            && err.contains("poses/10.txt")
+            && !err.contains("poses/09.txt"),
+        "{err}"
+    );
     std::fs::write(root.join("poses/10.txt"), "").unwrap();
     let split = uvo::reproduce::data::kitti_split(&root).unwrap();
-    assert_eq!((split.train.len(), split.val, split.test, split.loops), (7, vec!["07".to_string()], vec!["08".to_string(), "09".into(), "10".into()], vec!["13".to_string(), "15".into()]));
+    assert_eq!(
+        (split.train.len(), split.val, split.test, split.loops),
+        (
+            7,
+            vec!["07".to_string()],
+            vec!["08".to_string(), "09".into(), "10".into()],
+            vec!["13".to_string(), "15".into()]
+        )
+    );
     let _ = std::fs::remove_dir_all(&root);
 }

@@ -22,10 +22,15 @@ fn wgsl_files() -> Vec<PathBuf> {
 fn assembled(path: &Path) -> Result<String, String> {
     let own = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut source = String::new();
-    if let Some(list) = own.lines().next().and_then(|l| l.strip_prefix("// requires:")) {
+    if let Some(list) = own
+        .lines()
+        .next()
+        .and_then(|l| l.strip_prefix("// requires:"))
+    {
         for dep in list.split_whitespace() {
             let dep_path = path.with_file_name(dep);
-            source += &std::fs::read_to_string(&dep_path).map_err(|e| format!("{}: required {}: {e}", path.display(), dep_path.display()))?;
+            source += &std::fs::read_to_string(&dep_path)
+                .map_err(|e| format!("{}: required {}: {e}", path.display(), dep_path.display()))?;
         }
     }
     Ok(source + &own)
@@ -44,7 +49,10 @@ fn check(path: &Path) -> Option<String> {
         Ok(m) => m,
         Err(e) => return Some(e.emit_to_string_with_path(&source, &name)),
     };
-    let mut validator = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all());
+    let mut validator = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    );
     match validator.validate(&module) {
         Ok(_) => None,
         Err(e) => Some(e.emit_to_string_with_path(&source, &name)),
@@ -56,7 +64,13 @@ fn every_shader_parses_and_validates() {
     let files = wgsl_files();
     assert!(!files.is_empty(), "no .wgsl files found under shaders/");
     let errors: Vec<String> = files.iter().filter_map(|p| check(p)).collect();
-    assert!(errors.is_empty(), "{} of {} shaders are invalid:\n{}", errors.len(), files.len(), errors.join("\n"));
+    assert!(
+        errors.is_empty(),
+        "{} of {} shaders are invalid:\n{}",
+        errors.len(),
+        files.len(),
+        errors.join("\n")
+    );
 }
 
 #[test]
@@ -64,8 +78,15 @@ fn a_broken_shader_is_reported_with_its_line() {
     let dir = std::env::temp_dir().join(format!("uvo-shader-check-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("broken.wgsl");
-    std::fs::write(&bad, "@compute @workgroup_size(1)\nfn main() {\n    let a: f32 = 1u;\n}\n").unwrap();
+    std::fs::write(
+        &bad,
+        "@compute @workgroup_size(1)\nfn main() {\n    let a: f32 = 1u;\n}\n",
+    )
+    .unwrap();
     let msg = check(&bad).expect("a type mismatch must be rejected");
     std::fs::remove_dir_all(&dir).ok();
-    assert!(msg.contains("broken.wgsl:3"), "error should point at line 3: {msg}");
+    assert!(
+        msg.contains("broken.wgsl:3"),
+        "error should point at line 3: {msg}"
+    );
 }

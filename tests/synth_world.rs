@@ -56,7 +56,9 @@ fn synth_then_reader_round_trip() {
         assert_eq!((seq.len(), seq.width, seq.height), (5, 60, 21));
         // Poses as planned, frame 0 at the identity.
         let poses = seq.poses.as_ref().unwrap();
-        assert!((poses[0].r - nalgebra::Matrix3::identity()).norm() < 1e-9 && poses[0].t.norm() < 1e-9);
+        assert!(
+            (poses[0].r - nalgebra::Matrix3::identity()).norm() < 1e-9 && poses[0].t.norm() < 1e-9
+        );
         for (a, b) in poses.iter().zip(&plan.poses) {
             assert!((a.r - b.r).norm() < 1e-8 && (a.t - b.t).norm() < 1e-6 * (1.0 + b.t.norm()));
         }
@@ -70,7 +72,12 @@ fn synth_then_reader_round_trip() {
         }
         // Images: the decoded PNGs are the rendered pixels, losslessly.
         let scene = synth::appearance::scene_buffer(&plan.world, &plan.layout, &plan.look, &[]);
-        let cams: Vec<Pose> = plan.trajectory.map_poses.iter().map(|p| render::offset_camera(p, uvo::data::calib::CAMERA_OFFSETS[2])).collect();
+        let cams: Vec<Pose> = plan
+            .trajectory
+            .map_poses
+            .iter()
+            .map(|p| render::offset_camera(p, uvo::data::calib::CAMERA_OFFSETS[2]))
+            .collect();
         let job = render::RenderJob {
             world: &plan.world,
             scene: &scene,
@@ -90,9 +97,14 @@ fn synth_then_reader_round_trip() {
             Ok(())
         })
         .unwrap();
-        assert!(distinct.len() > 200, "a textured image, not a flat fill ({} colours)", distinct.len());
+        assert!(
+            distinct.len() > 200,
+            "a textured image, not a flat fill ({} colours)",
+            distinct.len()
+        );
     }
-    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(root.join("synth.json")).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(root.join("synth.json")).unwrap()).unwrap();
     assert_eq!(json["config"]["seed"], 3);
     assert_eq!(json["sequences"].as_array().unwrap().len(), 2);
     let _ = std::fs::remove_dir_all(&root);
@@ -101,7 +113,11 @@ fn synth_then_reader_round_trip() {
 #[test]
 fn same_seed_same_bytes() {
     let gpu = gpu();
-    let (a, b, c) = (temp_dir("synth-det-a"), temp_dir("synth-det-b"), temp_dir("synth-det-c"));
+    let (a, b, c) = (
+        temp_dir("synth-det-a"),
+        temp_dir("synth-det-b"),
+        temp_dir("synth-det-c"),
+    );
     let run = |dir: &Path, seed: u64| {
         let mut cfg = SynthConfig::new(dir);
         cfg.frames = Some(4);
@@ -118,10 +134,17 @@ fn same_seed_same_bytes() {
     assert_eq!(files, files_under(&b));
     assert!(files.iter().any(|f| f.ends_with("000003.png")));
     for f in &files {
-        assert!(std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(), "{} differs between two runs of one seed", f.display());
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{} differs between two runs of one seed",
+            f.display()
+        );
     }
     let img = Path::new("sequences/00/image_2/000000.png");
-    assert!(std::fs::read(a.join(img)).unwrap() != std::fs::read(c.join(img)).unwrap(), "another seed, another world");
+    assert!(
+        std::fs::read(a.join(img)).unwrap() != std::fs::read(c.join(img)).unwrap(),
+        "another seed, another world"
+    );
     for d in [a, b, c] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -136,7 +159,11 @@ fn projected_road_marker_lands_where_it_was_drawn() {
     let poses: Vec<Pose> = (0..5)
         .map(|k| {
             let k = k as f64;
-            let r = trajectory::camera_rotation(-0.006 * k, 0.01 * (k * 0.7).sin(), 0.008 * (k * 1.3).sin());
+            let r = trajectory::camera_rotation(
+                -0.006 * k,
+                0.01 * (k * 0.7).sin(),
+                0.008 * (k * 1.3).sin(),
+            );
             Pose::new(r, Vector3::new(-0.002 * k * k, 0.0, 0.6 * k))
         })
         .collect();
@@ -151,13 +178,22 @@ fn projected_road_marker_lands_where_it_was_drawn() {
     cfg.seed = 5;
     cfg.markers = vec![marker];
     synth::generate(&gpu, &cfg, |_| {}).unwrap();
-    let plan = synth::plan_sequence(&cfg, 0, Some(&read_poses(cfg.trajectory.as_ref().unwrap()).unwrap())).unwrap();
+    let plan = synth::plan_sequence(
+        &cfg,
+        0,
+        Some(&read_poses(cfg.trajectory.as_ref().unwrap()).unwrap()),
+    )
+    .unwrap();
     let ground = plan.world.ground_y_at(marker[0], marker[1]).unwrap();
     // The whole disc lies on open road (nothing standing on it to hide a part).
     for i in -4..=4 {
         for j in -4..=4 {
             let (x, z) = (marker[0] + 0.1 * i as f64, marker[1] + 0.1 * j as f64);
-            assert_eq!(plan.world.kinds_at(x, z).unwrap(), (uvo::data::synth::world::GROUND_ROAD, 0), "at ({x}, {z})");
+            assert_eq!(
+                plan.world.kinds_at(x, z).unwrap(),
+                (uvo::data::synth::world::GROUND_ROAD, 0),
+                "at ({x}, {z})"
+            );
             assert!((plan.world.ground_y_at(x, z).unwrap() - ground).abs() < 0.005);
         }
     }
@@ -167,12 +203,20 @@ fn projected_road_marker_lands_where_it_was_drawn() {
     let mut checked = 0;
     for (k, pose) in written.iter().enumerate() {
         // The marker centre in camera 0's frame, projected with P2.
-        let x = pose.inverse().transform_point(&Vector3::new(marker[0], ground, marker[1]));
-        let Some([u, v]) = calib.project(2, [x.x, x.y, x.z]) else { continue };
+        let x = pose
+            .inverse()
+            .transform_point(&Vector3::new(marker[0], ground, marker[1]));
+        let Some([u, v]) = calib.project(2, [x.x, x.y, x.z]) else {
+            continue;
+        };
         let img = seq.read_rgb(k).unwrap();
         // Only whole discs: a disc cut by the border has a shifted centroid.
         let margin = 6.0;
-        if u < margin || v < margin || u > img.width() as f64 - margin || v > img.height() as f64 - margin {
+        if u < margin
+            || v < margin
+            || u > img.width() as f64 - margin
+            || v > img.height() as f64 - margin
+        {
             continue;
         }
         let (mut su, mut sv, mut n) = (0.0, 0.0, 0.0);
@@ -183,7 +227,10 @@ fn projected_road_marker_lands_where_it_was_drawn() {
                 n += 1.0;
             }
         }
-        assert!(n >= 15.0, "frame {k}: marker at ({u:.1}, {v:.1}) drawn with only {n} pixels");
+        assert!(
+            n >= 15.0,
+            "frame {k}: marker at ({u:.1}, {v:.1}) drawn with only {n} pixels"
+        );
         let (cu, cv) = (su / n, sv / n);
         let err = ((cu - u).powi(2) + (cv - v).powi(2)).sqrt();
         eprintln!("frame {k}: marker centroid ({cu:.2}, {cv:.2}) of {n} px, projection ({u:.2}, {v:.2}), error {err:.3} px");
@@ -216,13 +263,22 @@ fn bad_synth_inputs_are_errors() {
 
 #[test]
 fn loops_revisit_earlier_places() {
-    let model = trajectory::DrivingModel { loops: true, ..Default::default() };
+    let model = trajectory::DrivingModel {
+        loops: true,
+        ..Default::default()
+    };
     let t = trajectory::procedural(1500, &model, 4);
     let poses = t.kitti_poses();
-    let speeds: Vec<f64> = poses.windows(2).map(|w| (w[1].t - w[0].t).norm() * trajectory::FRAME_HZ).collect();
+    let speeds: Vec<f64> = poses
+        .windows(2)
+        .map(|w| (w[1].t - w[0].t).norm() * trajectory::FRAME_HZ)
+        .collect();
     assert!(speeds.iter().all(|&v| v <= 15.0 + 1e-6));
     let rev = trajectory::revisits(&poses, synth::LOOP_MIN_GAP, synth::LOOP_RADIUS);
-    assert!(!rev.is_empty(), "a looped route of 1500 frames revisits a place");
+    assert!(
+        !rev.is_empty(),
+        "a looped route of 1500 frames revisits a place"
+    );
     for (j, i, d) in rev {
         assert!(j >= i + synth::LOOP_MIN_GAP && d <= synth::LOOP_RADIUS);
         let dx = poses[j].t - poses[i].t;
@@ -237,14 +293,28 @@ fn camera_rides_1_65_m_above_the_road_also_on_revisits() {
     cfg.seed = 2;
     cfg.loops = true;
     let plan = synth::plan_sequence(&cfg, 0, None).unwrap();
-    assert!(plan.revisits.len() > 50, "only {} revisits", plan.revisits.len());
+    assert!(
+        plan.revisits.len() > 50,
+        "only {} revisits",
+        plan.revisits.len()
+    );
     let mut worst: f64 = 0.0;
     for (k, p) in plan.trajectory.map_poses.iter().enumerate() {
         let ground = plan.world.ground_y_at(p.t.x, p.t.z).unwrap();
         let height = ground - p.t.y;
         worst = worst.max((height - trajectory::CAMERA_HEIGHT).abs());
-        assert!((height - trajectory::CAMERA_HEIGHT).abs() < 0.03, "frame {k}: camera {height:.3} m above the road");
-        assert_eq!(plan.world.kinds_at(p.t.x, p.t.z).unwrap(), (uvo::data::synth::world::GROUND_ROAD, 0), "frame {k} not on an open road");
+        assert!(
+            (height - trajectory::CAMERA_HEIGHT).abs() < 0.03,
+            "frame {k}: camera {height:.3} m above the road"
+        );
+        assert_eq!(
+            plan.world.kinds_at(p.t.x, p.t.z).unwrap(),
+            (uvo::data::synth::world::GROUND_ROAD, 0),
+            "frame {k} not on an open road"
+        );
     }
-    eprintln!("largest deviation from 1.65 m: {worst:.4} m over {} frames", plan.poses.len());
+    eprintln!(
+        "largest deviation from 1.65 m: {worst:.4} m over {} frames",
+        plan.poses.len()
+    );
 }

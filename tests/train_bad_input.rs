@@ -36,7 +36,10 @@ fn bad_inputs_are_named() {
     let mut o = micro_options(&data, root.join("r1"));
     o.train = vec!["07".into()];
     let e = err_of(&o);
-    assert!(e.contains("unknown sequence \"07\"") && e.contains("00"), "{e}");
+    assert!(
+        e.contains("unknown sequence \"07\"") && e.contains("00"),
+        "{e}"
+    );
     let mut o = micro_options(&data, root.join("r1"));
     o.val = vec!["3".into()];
     assert!(err_of(&o).contains("--val: unknown sequence"));
@@ -62,7 +65,10 @@ fn bad_inputs_are_named() {
     o.preset = toml.display().to_string();
     o.resume = true;
     let e = err_of(&o);
-    assert!(e.contains("another network config") && e.contains("last.safetensors"), "{e}");
+    assert!(
+        e.contains("another network config") && e.contains("last.safetensors"),
+        "{e}"
+    );
 
     // Resuming where there is no run.
     let mut o = micro_options(&data, root.join("empty"));

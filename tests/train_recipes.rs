@@ -38,7 +38,10 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
     let data = root.join("data");
     micro_world(&data, 2, 12, 3);
     // A network with standardised targets stores the same spread it is trained against.
-    let cfg = NetworkConfig { standardised_targets: true, ..NetworkConfig::micro() };
+    let cfg = NetworkConfig {
+        standardised_targets: true,
+        ..NetworkConfig::micro()
+    };
     let toml = root.join("micro-standardised.toml");
     std::fs::write(&toml, cfg.to_toml_string()).unwrap();
     let mut o = options(&data, root.join("run"), &toml.display().to_string());
@@ -48,12 +51,21 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
     assert_eq!(out.applied, 3);
     assert!(out.losses.iter().all(|(_, l)| l.is_finite() && *l > 0.0));
 
-    let weights: Vec<f64> = config_of(&root.join("run"))["loss_axis_weights"].as_array().unwrap().iter().map(|w| w.as_f64().unwrap()).collect();
+    let weights: Vec<f64> = config_of(&root.join("run"))["loss_axis_weights"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_f64().unwrap())
+        .collect();
     let ck = Checkpoint::load(&root.join("run/last.safetensors")).unwrap();
     let std = &ck.params.buffer("head.target_std").unwrap().data;
     for i in 0..6 {
         let want = 1.0 / (std[i] as f64 * std[i] as f64);
-        assert!((weights[i] - want).abs() <= 1e-5 * want, "axis {i}: weight {} vs 1/std^2 {want}", weights[i]);
+        assert!(
+            (weights[i] - want).abs() <= 1e-5 * want,
+            "axis {i}: weight {} vs 1/std^2 {want}",
+            weights[i]
+        );
     }
     // Forward translation spreads far more than the lateral one: the weights differ.
     assert!(weights[0] > 10.0 * weights[2], "{weights:?}");
@@ -63,8 +75,15 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
     d.loss = "mse".into();
     train(&gpu, &d).unwrap();
     let c = config_of(&root.join("deepvo"));
-    assert!(c["options"].get("axis_weights").is_none(), "{}", c["options"]);
-    assert_eq!(c["loss_axis_weights"], serde_json::json!([1.0, 1.0, 1.0, 100.0, 100.0, 100.0]));
+    assert!(
+        c["options"].get("axis_weights").is_none(),
+        "{}",
+        c["options"]
+    );
+    assert_eq!(
+        c["loss_axis_weights"],
+        serde_json::json!([1.0, 1.0, 1.0, 100.0, 100.0, 100.0])
+    );
     // Resuming with other weights is refused by name.
     let mut again = options(&data, root.join("deepvo"), "micro");
     again.loss = "mse".into();
@@ -78,14 +97,19 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
     let straight = root.join("straight");
     micro_world(&straight, 2, 12, 3);
     for name in ["00", "01"] {
-        let lines: String = (0..12).map(|i| format!("1 0 0 0 0 1 0 0 0 0 1 {}\n", 0.5 * i as f64)).collect();
+        let lines: String = (0..12)
+            .map(|i| format!("1 0 0 0 0 1 0 0 0 0 1 {}\n", 0.5 * i as f64))
+            .collect();
         std::fs::write(straight.join("poses").join(format!("{name}.txt")), lines).unwrap();
     }
     let mut s = options(&straight, root.join("straight-run"), "micro");
     s.loss = "mse".into();
     s.axis_weights = "standardised".into();
     let e = err_of(&s);
-    assert!(e.contains("do not spread on rho_x") && e.contains("--axis-weights deepvo"), "{e}");
+    assert!(
+        e.contains("do not spread on rho_x") && e.contains("--axis-weights deepvo"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -105,7 +129,11 @@ fn init_model_starts_from_the_model_with_a_fresh_optimiser() {
     o.lr = 1e-12;
     train(&gpu, &o).unwrap();
     let tuned = Checkpoint::load(&root.join("tuned/last.safetensors")).unwrap();
-    assert_eq!(tuned.optimizer.as_ref().unwrap().step, 1, "a fresh optimiser");
+    assert_eq!(
+        tuned.optimizer.as_ref().unwrap().step,
+        1,
+        "a fresh optimiser"
+    );
     let fresh = uvo::model::Parameters::init(&first.params.config, 5).unwrap();
     let (mut from_model, mut from_init) = (0.0f32, 0.0f32);
     for (name, t) in tuned.params.names.iter().zip(&tuned.params.tensors) {
@@ -116,18 +144,33 @@ fn init_model_starts_from_the_model_with_a_fresh_optimiser() {
             from_init = from_init.max((a - c).abs());
         }
     }
-    assert!(from_model < 1e-6, "tuned parameters moved {from_model} from the model");
-    assert!(from_init > 1e-3, "tuned parameters equal a fresh initialisation");
+    assert!(
+        from_model < 1e-6,
+        "tuned parameters moved {from_model} from the model"
+    );
+    assert!(
+        from_init > 1e-3,
+        "tuned parameters equal a fresh initialisation"
+    );
 
     // Another network, or both initialisations at once: refused by name.
-    let wide = NetworkConfig { fc_width: NetworkConfig::micro().fc_width + 1, ..NetworkConfig::micro() };
+    let wide = NetworkConfig {
+        fc_width: NetworkConfig::micro().fc_width + 1,
+        ..NetworkConfig::micro()
+    };
     let toml = root.join("wide.toml");
     std::fs::write(&toml, wide.to_toml_string()).unwrap();
     let mut o = options(&data, root.join("wide"), &toml.display().to_string());
     o.init_model = Some(root.join("first/last.safetensors"));
     let e = err_of(&o);
-    assert!(e.contains("--init-model") && e.contains("another network config"), "{e}");
-    assert!(!root.join("wide").exists(), "nothing written for a refused model");
+    assert!(
+        e.contains("--init-model") && e.contains("another network config"),
+        "{e}"
+    );
+    assert!(
+        !root.join("wide").exists(),
+        "nothing written for a refused model"
+    );
     let mut o = options(&data, root.join("both"), "micro");
     o.init_model = Some(root.join("first/last.safetensors"));
     o.init_encoder = Some(root.join("first/last.safetensors"));

@@ -47,7 +47,10 @@ fn resumed_run_equals_uninterrupted_run() {
     micro_world(&data, 3, 12, 5);
 
     let whole = train(&gpu, &options(&data, root.join("whole"))).unwrap();
-    assert_eq!((whole.step, whole.applied, whole.interrupted), (6, 6, false));
+    assert_eq!(
+        (whole.step, whole.applied, whole.interrupted),
+        (6, 6, false)
+    );
     assert!(whole.losses.iter().all(|(_, l)| l.is_finite()));
 
     let mut first = options(&data, root.join("split"));
@@ -62,16 +65,26 @@ fn resumed_run_equals_uninterrupted_run() {
     let a = Checkpoint::load(&root.join("whole/last.safetensors")).unwrap();
     let b = Checkpoint::load(&root.join("split/last.safetensors")).unwrap();
     assert_eq!(a.optimizer.as_ref().unwrap().step, 6);
-    assert!(a == b, "resumed parameters or optimizer state differ from the uninterrupted run");
-    let (la, lb) = (step_lines(&root.join("whole")), step_lines(&root.join("split")));
+    assert!(
+        a == b,
+        "resumed parameters or optimizer state differ from the uninterrupted run"
+    );
+    let (la, lb) = (
+        step_lines(&root.join("whole")),
+        step_lines(&root.join("split")),
+    );
     assert_eq!(la.len(), 6 + 2, "6 step lines and 2 validation lines");
     assert_eq!(la, lb);
     // The uninterrupted run's losses, resumed or not, are the same bits.
     let losses: Vec<(u64, f32)> = half.losses.iter().chain(&rest.losses).copied().collect();
     assert_eq!(losses, whole.losses);
     assert!(root.join("whole/best.safetensors").is_file());
-    let config: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(root.join("whole/config.json")).unwrap()).unwrap();
-    assert!(config["git_revision"].as_str().is_some_and(|s| !s.is_empty()));
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("whole/config.json")).unwrap())
+            .unwrap();
+    assert!(config["git_revision"]
+        .as_str()
+        .is_some_and(|s| !s.is_empty()));
     assert_eq!(config["network"]["lstm_hidden"], 13);
 
     // Resuming a finished run with other options is refused.
@@ -86,7 +99,10 @@ fn resumed_run_equals_uninterrupted_run() {
     sparser.validate_every = 0;
     train(&gpu, &sparser).unwrap();
     // Starting over in a folder that holds a run is refused (nothing is overwritten).
-    let err = format!("{:#}", train(&gpu, &options(&data, root.join("whole"))).unwrap_err());
+    let err = format!(
+        "{:#}",
+        train(&gpu, &options(&data, root.join("whole"))).unwrap_err()
+    );
     assert!(err.contains("--resume"), "{err}");
 }
 
@@ -96,7 +112,11 @@ fn resumed_run_with_batch_norm_and_standardised_targets_equals_uninterrupted_run
     let root = temp_dir("train-resume-recipe");
     let data = root.join("data");
     micro_world(&data, 3, 12, 5);
-    let cfg = uvo::model::NetworkConfig { batch_norm: true, standardised_targets: true, ..uvo::model::NetworkConfig::micro() };
+    let cfg = uvo::model::NetworkConfig {
+        batch_norm: true,
+        standardised_targets: true,
+        ..uvo::model::NetworkConfig::micro()
+    };
     let toml = root.join("micro-recipe.toml");
     std::fs::write(&toml, cfg.to_toml_string()).unwrap();
     let opts = |out: &str| {
@@ -117,17 +137,40 @@ fn resumed_run_with_batch_norm_and_standardised_targets_equals_uninterrupted_run
 
     let a = Checkpoint::load(&root.join("whole/last.safetensors")).unwrap();
     let b = Checkpoint::load(&root.join("split/last.safetensors")).unwrap();
-    assert!(a == b, "resumed parameters, buffers or optimizer state differ from the uninterrupted run");
-    assert_eq!(step_lines(&root.join("whole")), step_lines(&root.join("split")));
+    assert!(
+        a == b,
+        "resumed parameters, buffers or optimizer state differ from the uninterrupted run"
+    );
+    assert_eq!(
+        step_lines(&root.join("whole")),
+        step_lines(&root.join("split"))
+    );
     let p = &a.params;
     assert_eq!(p.config, cfg);
-    assert_eq!(p.batches_tracked, 6, "every applied step updates the running statistics");
-    assert!(p.buffer("encoder.conv2.bn.running_var").unwrap().data.iter().all(|&v| v != 1.0), "running statistics moved");
+    assert_eq!(
+        p.batches_tracked, 6,
+        "every applied step updates the running statistics"
+    );
+    assert!(
+        p.buffer("encoder.conv2.bn.running_var")
+            .unwrap()
+            .data
+            .iter()
+            .all(|&v| v != 1.0),
+        "running statistics moved"
+    );
     // The target statistics come from the training poses, with mirroring
     // (probability 0.5 by default) centring x translation exactly.
     let mean = &p.buffer("head.target_mean").unwrap().data;
     let std = &p.buffer("head.target_std").unwrap().data;
-    assert!(mean[0].abs() < 1e-6 && mean[2].abs() > 1e-4 && std.iter().all(|&s| s > 0.0 && s != 1.0), "mean {mean:?}, std {std:?}");
+    assert!(
+        mean[0].abs() < 1e-6 && mean[2].abs() > 1e-4 && std.iter().all(|&s| s > 0.0 && s != 1.0),
+        "mean {mean:?}, std {std:?}"
+    );
     let init = Checkpoint::load(&root.join("whole/best.safetensors")).unwrap();
-    assert_eq!(init.params.buffer("head.target_std"), p.buffer("head.target_std"), "kept through training");
+    assert_eq!(
+        init.params.buffer("head.target_std"),
+        p.buffer("head.target_std"),
+        "kept through training"
+    );
 }

@@ -35,7 +35,10 @@ fn a1_equals_its_exact_expectation() {
     for _ in 0..5 {
         let s1 = random_spd(&mut rng);
         let cross = block(&s1, 0, 1);
-        assert!((cross - cross.transpose()).norm() > 0.1, "test needs a non-symmetric cross block");
+        assert!(
+            (cross - cross.transpose()).norm() > 0.1,
+            "test needs a non-symmetric cross block"
+        );
         // E[e^ e^] with e = sum_i e_i u_i: sum_ij S1_ij u_i^ u_j^.
         let mut exact = Matrix6::zeros();
         for i in 0..6 {
@@ -44,7 +47,10 @@ fn a1_equals_its_exact_expectation() {
             }
         }
         let a1 = a_matrix(&s1);
-        assert!((a1 - exact).norm() < 1e-12 * exact.norm(), "A1 {a1} vs {exact}");
+        assert!(
+            (a1 - exact).norm() < 1e-12 * exact.norm(),
+            "A1 {a1} vs {exact}"
+        );
     }
 }
 
@@ -57,11 +63,17 @@ fn b_equals_its_exact_expectation_with_non_symmetric_cross_blocks() {
         let mut exact = Matrix6::zeros();
         for i in 0..6 {
             for j in 0..6 {
-                exact += se3::curly_wedge(&unit(i)) * s2 * se3::curly_wedge(&unit(j)).transpose() * s1[(i, j)];
+                exact += se3::curly_wedge(&unit(i))
+                    * s2
+                    * se3::curly_wedge(&unit(j)).transpose()
+                    * s1[(i, j)];
             }
         }
         let b = b_matrix(&s1, &s2);
-        assert!((b - exact).norm() < 1e-12 * exact.norm(), "B {b} vs {exact}");
+        assert!(
+            (b - exact).norm() < 1e-12 * exact.norm(),
+            "B {b} vs {exact}"
+        );
         // The variant with <<S1_rp, S2_pp>> in B_rp is measurably wrong here,
         // so this test can tell the two apart.
         let (s1rp, s1pp) = (block(&s1, 0, 1), block(&s1, 1, 1));
@@ -93,7 +105,14 @@ struct MonteCarlo {
     control_variate: Matrix6<f64>,
 }
 
-fn monte_carlo(s1: &Matrix6<f64>, s2: &Matrix6<f64>, t1: &Pose, t2: &Pose, n: usize, seed: u64) -> MonteCarlo {
+fn monte_carlo(
+    s1: &Matrix6<f64>,
+    s2: &Matrix6<f64>,
+    t1: &Pose,
+    t2: &Pose,
+    n: usize,
+    seed: u64,
+) -> MonteCarlo {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let l1 = s1.cholesky().unwrap().l();
     let l2 = s2.cholesky().unwrap().l();
@@ -114,7 +133,10 @@ fn monte_carlo(s1: &Matrix6<f64>, s2: &Matrix6<f64>, t1: &Pose, t2: &Pose, n: us
     }
     let plain = m / n as f64;
     let lin_exact = s1 + ad * s2 * ad.transpose();
-    MonteCarlo { plain, control_variate: plain - m_lin / n as f64 + lin_exact }
+    MonteCarlo {
+        plain,
+        control_variate: plain - m_lin / n as f64 + lin_exact,
+    }
 }
 
 #[test]
@@ -136,11 +158,20 @@ fn monte_carlo_fourth_order_beats_second_order_and_both_converge() {
         let c2 = compound::compound(&s1, &s2, &t1, Order::Second);
         let c4 = compound::compound(&s1, &s2, &t1, Order::Fourth);
         let (e2p, e4p) = (rel_err(&c2, &mc.plain), rel_err(&c4, &mc.plain));
-        let (e2, e4) = (rel_err(&c2, &mc.control_variate), rel_err(&c4, &mc.control_variate));
+        let (e2, e4) = (
+            rel_err(&c2, &mc.control_variate),
+            rel_err(&c4, &mc.control_variate),
+        );
         println!("{scale:5} | {e2p:.3e} | {e4p:.3e} | {e2:.3e} | {e4:.3e}");
-        assert!(e4 < e2, "scale {scale}: 4th order ({e4:.3e}) not closer than 2nd ({e2:.3e})");
+        assert!(
+            e4 < e2,
+            "scale {scale}: 4th order ({e4:.3e}) not closer than 2nd ({e2:.3e})"
+        );
         if let Some((p2, p4)) = last {
-            assert!(e2 < p2 && e4 < p4, "scale {scale}: errors did not shrink ({e2:.3e} vs {p2:.3e}, {e4:.3e} vs {p4:.3e})");
+            assert!(
+                e2 < p2 && e4 < p4,
+                "scale {scale}: errors did not shrink ({e2:.3e} vs {p2:.3e}, {e4:.3e} vs {p4:.3e})"
+            );
         }
         last = Some((e2, e4));
     }
@@ -155,7 +186,25 @@ fn random_axis(rng: &mut ChaCha8Rng) -> Vector3<f64> {
 fn exp_log_round_trips_near_zero_and_pi() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let pi = std::f64::consts::PI;
-    let angles = [0.0, 1e-12, 1e-8, 1e-6, 0.99e-5, 1.01e-5, 1e-4, 1e-3, 0.1, 1.0, 2.5, pi - 1e-2, pi - 1.01e-3, pi - 0.99e-3, pi - 1e-5, pi - 1e-8, pi];
+    let angles = [
+        0.0,
+        1e-12,
+        1e-8,
+        1e-6,
+        0.99e-5,
+        1.01e-5,
+        1e-4,
+        1e-3,
+        0.1,
+        1.0,
+        2.5,
+        pi - 1e-2,
+        pi - 1.01e-3,
+        pi - 0.99e-3,
+        pi - 1e-5,
+        pi - 1e-8,
+        pi,
+    ];
     for &t in &angles {
         for _ in 0..20 {
             let axis = random_axis(&mut rng);
@@ -164,20 +213,35 @@ fn exp_log_round_trips_near_zero_and_pi() {
             assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
             let back = so3::log(&r);
             // At exactly pi both signs of the axis are the same rotation.
-            assert!((so3::exp(&back) - r).norm() < 1e-9, "angle {t}: exp(log R) != R");
+            assert!(
+                (so3::exp(&back) - r).norm() < 1e-9,
+                "angle {t}: exp(log R) != R"
+            );
             if t < pi - 1e-6 {
-                assert!((back - phi).norm() < 1e-9 * t.max(1.0), "angle {t}: log(exp phi) = {back} vs {phi}");
+                assert!(
+                    (back - phi).norm() < 1e-9 * t.max(1.0),
+                    "angle {t}: log(exp phi) = {back} vs {phi}"
+                );
             }
             let rho = Vector3::from_fn(|_, _| rng.random_range(-2.0..2.0));
             let xi = se3::join(&rho, &phi);
             let pose = se3::exp(&xi);
             let xi_back = se3::log(&pose);
             let again = se3::exp(&xi_back);
-            assert!((again.r - pose.r).norm() < 1e-9 && (again.t - pose.t).norm() < 1e-7, "angle {t}: SE(3) exp(log T) != T");
+            assert!(
+                (again.r - pose.r).norm() < 1e-9 && (again.t - pose.t).norm() < 1e-7,
+                "angle {t}: SE(3) exp(log T) != T"
+            );
             if t < pi - 1e-3 {
-                assert!((xi_back - xi).norm() < 1e-8, "angle {t}: SE(3) log(exp xi) = {xi_back} vs {xi}");
+                assert!(
+                    (xi_back - xi).norm() < 1e-8,
+                    "angle {t}: SE(3) log(exp xi) = {xi_back} vs {xi}"
+                );
                 let jj = se3::left_jacobian(&xi) * se3::left_jacobian_inv(&xi);
-                assert!((jj - Matrix6::identity()).norm() < 1e-8, "angle {t}: J J^-1 != I");
+                assert!(
+                    (jj - Matrix6::identity()).norm() < 1e-8,
+                    "angle {t}: J J^-1 != I"
+                );
             }
         }
     }
@@ -186,7 +250,9 @@ fn exp_log_round_trips_near_zero_and_pi() {
 #[test]
 fn propagate_matches_pairwise_compounding_and_starts_at_zero() {
     let mut rng = ChaCha8Rng::seed_from_u64(6);
-    let rel: Vec<Pose> = (0..4).map(|_| se3::exp(&random_vec6(&mut rng, 0.5))).collect();
+    let rel: Vec<Pose> = (0..4)
+        .map(|_| se3::exp(&random_vec6(&mut rng, 0.5)))
+        .collect();
     let covs: Vec<Matrix6<f64>> = (0..4).map(|_| random_spd(&mut rng) * 1e-3).collect();
     let p0 = se3::exp(&random_vec6(&mut rng, 1.0));
     let mut global = vec![p0];

@@ -17,11 +17,19 @@ fn f32s(v: &[f64]) -> Vec<f32> {
 
 #[test]
 fn loss_shaders_validate_with_naga() {
-    for (name, src) in [("uvo_loss (terms)", uvo_loss::TERMS_SHADER), ("uvo_loss_grad", uvo_loss::GRAD_SHADER), ("uvo_loss_scalars", uvo_loss::SCALARS_SHADER)] {
-        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-            .validate(&module)
+    for (name, src) in [
+        ("uvo_loss (terms)", uvo_loss::TERMS_SHADER),
+        ("uvo_loss_grad", uvo_loss::GRAD_SHADER),
+        ("uvo_loss_scalars", uvo_loss::SCALARS_SHADER),
+    ] {
+        let module = naga::front::wgsl::parse_str(src)
             .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
     }
 }
 
@@ -39,13 +47,20 @@ fn assembled_shaders_follow_their_requires_lines() {
     ] {
         let own = std::fs::read_to_string(dir.join(file)).unwrap();
         let mut want = String::new();
-        if let Some(list) = own.lines().next().and_then(|l| l.strip_prefix("// requires:")) {
+        if let Some(list) = own
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("// requires:"))
+        {
             for dep in list.split_whitespace() {
                 want += &std::fs::read_to_string(dir.join(dep)).unwrap();
             }
         }
         want += &own;
-        assert!(want == assembled, "{file}: the Rust concat! order differs from its requires line");
+        assert!(
+            want == assembled,
+            "{file}: the Rust concat! order differs from its requires line"
+        );
     }
 }
 
@@ -61,14 +76,34 @@ fn compare(gpu: &Gpu, cfg: LossConfig, batch: usize, steps: usize, seed: u64) ->
     let want = losses::loss(&cfg, &out64, &gt64, batch, steps);
     let plan = LossPlan::new(gpu, UvoLoss::new(cfg, batch, steps).unwrap()).unwrap();
     let got = plan.run(gpu, &out32, &gt32).unwrap();
-    let scale = want.loss.abs().max(want.l_inc.abs()).max(want.l_comp.abs()).max(1.0);
-    let loss_err = [(got.loss, want.loss), (got.l_inc, want.l_inc), (got.l_comp, want.l_comp)]
-        .iter()
-        .map(|&(g, w)| (g as f64 - w).abs() / scale)
-        .fold(0.0, f64::max);
+    let scale = want
+        .loss
+        .abs()
+        .max(want.l_inc.abs())
+        .max(want.l_comp.abs())
+        .max(1.0);
+    let loss_err = [
+        (got.loss, want.loss),
+        (got.l_inc, want.l_inc),
+        (got.l_comp, want.l_comp),
+    ]
+    .iter()
+    .map(|&(g, w)| (g as f64 - w).abs() / scale)
+    .fold(0.0, f64::max);
     let gscale = want.grad.iter().fold(0.0f64, |a, g| a.max(g.abs()));
-    let grad_err = got.grad.iter().zip(&want.grad).map(|(&g, &w)| (g as f64 - w).abs()).fold(0.0, f64::max) / gscale;
-    assert_eq!((got.nonpd, got.failed), (want.nonpd, want.failed), "{} non-PD counts", cfg.kind.name());
+    let grad_err = got
+        .grad
+        .iter()
+        .zip(&want.grad)
+        .map(|(&g, &w)| (g as f64 - w).abs())
+        .fold(0.0, f64::max)
+        / gscale;
+    assert_eq!(
+        (got.nonpd, got.failed),
+        (want.nonpd, want.failed),
+        "{} non-PD counts",
+        cfg.kind.name()
+    );
     (loss_err, grad_err)
 }
 
@@ -76,7 +111,12 @@ fn compare(gpu: &Gpu, cfg: LossConfig, batch: usize, steps: usize, seed: u64) ->
 fn gpu_loss_and_gradient_match_the_f64_reference() {
     let gpu = Gpu::shared().expect("a GPU adapter");
     let mut seed = 20;
-    for kind in [LossKind::Mse, LossKind::Nll, LossKind::MseComposed, LossKind::Uvo] {
+    for kind in [
+        LossKind::Mse,
+        LossKind::Nll,
+        LossKind::MseComposed,
+        LossKind::Uvo,
+    ] {
         for (batch, steps, window) in [(3, 7, 5), (2, 5, 3), (1, 1, 5), (2, 3, 8)] {
             seed += 1;
             let (le, ge) = compare(&gpu, LossConfig::new(kind, window), batch, steps, seed);
@@ -98,9 +138,20 @@ fn gpu_standardised_squared_losses_match_the_f64_reference() {
     for (kind, seed) in [(LossKind::Mse, 41), (LossKind::MseComposed, 42)] {
         let cfg = LossConfig::standardised(kind, 4, &std);
         let (le, ge) = compare(&gpu, cfg, 3, 7, seed);
-        println!("{:>12} standardised: loss rel err {le:.2e}, grad max err / max|grad| {ge:.2e}", kind.name());
-        assert!(le < 1e-5, "{} standardised loss error {le:.3e}", kind.name());
-        assert!(ge < 1e-4, "{} standardised gradient error {ge:.3e}", kind.name());
+        println!(
+            "{:>12} standardised: loss rel err {le:.2e}, grad max err / max|grad| {ge:.2e}",
+            kind.name()
+        );
+        assert!(
+            le < 1e-5,
+            "{} standardised loss error {le:.3e}",
+            kind.name()
+        );
+        assert!(
+            ge < 1e-4,
+            "{} standardised gradient error {ge:.3e}",
+            kind.name()
+        );
     }
 }
 
@@ -134,11 +185,19 @@ fn gpu_loss_is_deterministic() {
     let mut rng = ChaCha8Rng::seed_from_u64(40);
     let (batch, steps) = (5, 9);
     let (out, gt) = losses::random_inputs(&mut rng, batch, steps);
-    let plan = LossPlan::new(&gpu, UvoLoss::new(LossConfig::new(LossKind::Uvo, 5), batch, steps).unwrap()).unwrap();
+    let plan = LossPlan::new(
+        &gpu,
+        UvoLoss::new(LossConfig::new(LossKind::Uvo, 5), batch, steps).unwrap(),
+    )
+    .unwrap();
     let a = plan.run(&gpu, &f32s(&out), &f32s(&gt)).unwrap();
     let b = plan.run(&gpu, &f32s(&out), &f32s(&gt)).unwrap();
     assert_eq!(a.loss.to_bits(), b.loss.to_bits());
-    assert!(a.grad.iter().zip(&b.grad).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(a
+        .grad
+        .iter()
+        .zip(&b.grad)
+        .all(|(x, y)| x.to_bits() == y.to_bits()));
 }
 
 #[test]
@@ -149,18 +208,37 @@ fn as_a_graph_op_it_passes_the_graph_check_for_all_kinds() {
     let gpu = Gpu::shared().expect("a GPU adapter");
     let mut rng = ChaCha8Rng::seed_from_u64(50);
     let (batch, steps) = (2, 4);
-    for kind in [LossKind::Mse, LossKind::Nll, LossKind::MseComposed, LossKind::Uvo] {
+    for kind in [
+        LossKind::Mse,
+        LossKind::Nll,
+        LossKind::MseComposed,
+        LossKind::Uvo,
+    ] {
         let (out, gt) = losses::random_inputs(&mut rng, batch, steps);
         let cfg = LossConfig::new(kind, 3);
         let op = UvoLoss::new(cfg, batch, steps).unwrap();
-        assert!(op.output_shapes(&[vec![batch, steps, 11], vec![batch, steps, 4, 4]]).is_err());
+        assert!(op
+            .output_shapes(&[vec![batch, steps, 11], vec![batch, steps, 4, 4]])
+            .is_err());
         assert!(op.differentiable_input(0) && !op.differentiable_input(1));
         let reference = move |v: &[Vec<f64>]| {
             let r = losses::loss(&cfg, &v[0], &v[1], batch, steps);
-            vec![vec![r.loss], vec![r.l_inc, r.l_comp, r.nonpd as f64, r.failed as f64]]
+            vec![
+                vec![r.loss],
+                vec![r.l_inc, r.l_comp, r.nonpd as f64, r.failed as f64],
+            ]
         };
-        check_op(&gpu, op, &[(vec![batch, steps, 12], out), (vec![batch, steps, 4, 4], gt)], reference, 1e-4)
-            .unwrap_or_else(|e| panic!("{}: {e:#}", kind.name()));
+        check_op(
+            &gpu,
+            op,
+            &[
+                (vec![batch, steps, 12], out),
+                (vec![batch, steps, 4, 4], gt),
+            ],
+            reference,
+            1e-4,
+        )
+        .unwrap_or_else(|e| panic!("{}: {e:#}", kind.name()));
     }
 }
 

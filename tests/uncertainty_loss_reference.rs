@@ -24,7 +24,12 @@ fn random_batch(rng: &mut ChaCha8Rng, batch: usize, steps: usize) -> (Vec<f64>, 
 fn loss_gradient_matches_finite_differences_for_all_kinds() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let (batch, steps) = (2, 6);
-    for kind in [LossKind::Mse, LossKind::Nll, LossKind::MseComposed, LossKind::Uvo] {
+    for kind in [
+        LossKind::Mse,
+        LossKind::Nll,
+        LossKind::MseComposed,
+        LossKind::Uvo,
+    ] {
         for window in [2, 3, 5] {
             let cfg = LossConfig::new(kind, window);
             let (out, gt) = random_batch(&mut rng, batch, steps);
@@ -38,10 +43,17 @@ fn loss_gradient_matches_finite_differences_for_all_kinds() {
                 plus[p] += h;
                 let mut minus = out.clone();
                 minus[p] -= h;
-                let fd = (losses::loss(&cfg, &plus, &gt, batch, steps).loss - losses::loss(&cfg, &minus, &gt, batch, steps).loss) / (2.0 * h);
+                let fd = (losses::loss(&cfg, &plus, &gt, batch, steps).loss
+                    - losses::loss(&cfg, &minus, &gt, batch, steps).loss)
+                    / (2.0 * h);
                 let err = (fd - res.grad[p]).abs() / scale;
                 worst = worst.max(err);
-                assert!(err < 1e-6, "{} W={window} param {p}: analytic {} vs fd {fd}", kind.name(), res.grad[p]);
+                assert!(
+                    err < 1e-6,
+                    "{} W={window} param {p}: analytic {} vs fd {fd}",
+                    kind.name(),
+                    res.grad[p]
+                );
             }
             println!("{:>12} W={window}: loss {:.6} (inc {:.6}, comp {:.6}), max |grad - fd| / max|grad| = {worst:.2e}", kind.name(), res.loss, res.l_inc, res.l_comp);
         }
@@ -60,9 +72,23 @@ fn standardised_weights_measure_each_axis_in_its_own_spread() {
     let e = Vector6::from_column_slice(&out[..6]) - se3::log(&losses::pose_from_row_major(&gt));
     let want: f64 = (0..6).map(|i| (e[i] / std[i]).powi(2)).sum();
     let got = losses::loss(&cfg, &out, &gt, 1, 1).loss;
-    assert!((got - want).abs() <= 1e-9 * want, "standardised mse {got} vs closed form {want}");
-    let deepvo: f64 = (0..6).map(|i| if i < 3 { e[i] * e[i] } else { 100.0 * e[i] * e[i] }).sum();
-    assert!((losses::loss(&LossConfig::new(LossKind::Mse, 2), &out, &gt, 1, 1).loss - deepvo).abs() <= 1e-12 * deepvo);
+    assert!(
+        (got - want).abs() <= 1e-9 * want,
+        "standardised mse {got} vs closed form {want}"
+    );
+    let deepvo: f64 = (0..6)
+        .map(|i| {
+            if i < 3 {
+                e[i] * e[i]
+            } else {
+                100.0 * e[i] * e[i]
+            }
+        })
+        .sum();
+    assert!(
+        (losses::loss(&LossConfig::new(LossKind::Mse, 2), &out, &gt, 1, 1).loss - deepvo).abs()
+            <= 1e-12 * deepvo
+    );
 
     let (batch, steps) = (2, 5);
     for kind in [LossKind::Mse, LossKind::MseComposed] {
@@ -75,8 +101,15 @@ fn standardised_weights_measure_each_axis_in_its_own_spread() {
             let (mut plus, mut minus) = (out.clone(), out.clone());
             plus[p] += h;
             minus[p] -= h;
-            let fd = (losses::loss(&cfg, &plus, &gt, batch, steps).loss - losses::loss(&cfg, &minus, &gt, batch, steps).loss) / (2.0 * h);
-            assert!((fd - res.grad[p]).abs() / scale < 1e-6, "{} standardised param {p}: analytic {} vs fd {fd}", kind.name(), res.grad[p]);
+            let fd = (losses::loss(&cfg, &plus, &gt, batch, steps).loss
+                - losses::loss(&cfg, &minus, &gt, batch, steps).loss)
+                / (2.0 * h);
+            assert!(
+                (fd - res.grad[p]).abs() / scale < 1e-6,
+                "{} standardised param {p}: analytic {} vs fd {fd}",
+                kind.name(),
+                res.grad[p]
+            );
         }
     }
 }
@@ -84,11 +117,18 @@ fn standardised_weights_measure_each_axis_in_its_own_spread() {
 #[test]
 fn compound_backward_matches_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let s1 = compound(&random_spd(&mut rng, 0.05), &random_spd(&mut rng, 0.05), &se3::exp(&Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0))), Order::Fourth);
+    let s1 = compound(
+        &random_spd(&mut rng, 0.05),
+        &random_spd(&mut rng, 0.05),
+        &se3::exp(&Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0))),
+        Order::Fourth,
+    );
     let s2 = random_spd(&mut rng, 0.05);
     let t1 = se3::exp(&Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0)));
     let g = Matrix6::from_fn(|_, _| rng.random_range(-1.0..1.0));
-    let f = |a: &Matrix6<f64>, b: &Matrix6<f64>, t: &Pose| (g.transpose() * compound(a, b, t, Order::Fourth)).trace();
+    let f = |a: &Matrix6<f64>, b: &Matrix6<f64>, t: &Pose| {
+        (g.transpose() * compound(a, b, t, Order::Fourth)).trace()
+    };
     let (g1, g2, gt) = compound_backward(&s1, &s2, &t1, &g, Order::Fourth);
     let h = 1e-6;
     for i in 0..6 {
@@ -97,19 +137,31 @@ fn compound_backward_matches_finite_differences() {
             e[(i, j)] = h;
             let fd1 = (f(&(s1 + e), &s2, &t1) - f(&(s1 - e), &s2, &t1)) / (2.0 * h);
             let fd2 = (f(&s1, &(s2 + e), &t1) - f(&s1, &(s2 - e), &t1)) / (2.0 * h);
-            assert!((fd1 - g1[(i, j)]).abs() < 1e-7, "dSigma1[{i},{j}] {} vs {fd1}", g1[(i, j)]);
-            assert!((fd2 - g2[(i, j)]).abs() < 1e-7, "dSigma2[{i},{j}] {} vs {fd2}", g2[(i, j)]);
+            assert!(
+                (fd1 - g1[(i, j)]).abs() < 1e-7,
+                "dSigma1[{i},{j}] {} vs {fd1}",
+                g1[(i, j)]
+            );
+            assert!(
+                (fd2 - g2[(i, j)]).abs() < 1e-7,
+                "dSigma2[{i},{j}] {} vs {fd2}",
+                g2[(i, j)]
+            );
         }
         let mut d = Vector6::zeros();
         d[i] = h;
-        let fdt = (f(&s1, &s2, &(se3::exp(&d) * t1)) - f(&s1, &s2, &(se3::exp(&-d) * t1))) / (2.0 * h);
+        let fdt =
+            (f(&s1, &s2, &(se3::exp(&d) * t1)) - f(&s1, &s2, &(se3::exp(&-d) * t1))) / (2.0 * h);
         assert!((fdt - gt[i]).abs() < 1e-7, "dT[{i}] {} vs {fdt}", gt[i]);
     }
 }
 
 #[test]
 fn windows_are_every_length_at_every_start() {
-    assert_eq!(losses::windows(4, 5), vec![(0, 2), (1, 2), (2, 2), (0, 3), (1, 3), (0, 4)]);
+    assert_eq!(
+        losses::windows(4, 5),
+        vec![(0, 2), (1, 2), (2, 2), (0, 3), (1, 3), (0, 4)]
+    );
     assert_eq!(losses::windows(1, 5), vec![]);
     assert_eq!(losses::windows(6, 2).len(), 5);
 }
@@ -147,9 +199,16 @@ fn a_non_pd_composed_covariance_is_counted_and_jittered_never_a_silent_nan() {
         let res = losses::loss(&LossConfig::new(LossKind::Uvo, 3), &out, &gt, 1, 3);
         if res.nonpd > 0 {
             found = true;
-            assert_eq!(res.loss.is_nan(), res.failed > 0, "NaN exactly when a window failed");
+            assert_eq!(
+                res.loss.is_nan(),
+                res.failed > 0,
+                "NaN exactly when a window failed"
+            );
             assert!(res.grad.iter().all(|g| g.is_finite()));
         }
     }
-    assert!(found, "no non-PD case produced; the test needs a harder input");
+    assert!(
+        found,
+        "no non-PD case produced; the test needs a harder input"
+    );
 }

@@ -34,7 +34,10 @@ pub fn tiny_encoder(batch: usize) -> Vec<ConvCase> {
             stride,
             padding: k / 2,
         };
-        out.push(ConvCase { label: format!("tiny {name}"), shape });
+        out.push(ConvCase {
+            label: format!("tiny {name}"),
+            shape,
+        });
         (c, h, w) = (co, shape.out_h(), shape.out_w());
     }
     out
@@ -62,7 +65,12 @@ pub fn paper_conv4_1(batch: usize) -> ConvCase {
 pub fn conv_cases(quick: bool) -> Vec<ConvCase> {
     if quick {
         let tiny = tiny_encoder(2);
-        vec![tiny[0].clone(), tiny[3].clone(), tiny[5].clone(), paper_conv4_1(1)]
+        vec![
+            tiny[0].clone(),
+            tiny[3].clone(),
+            tiny[5].clone(),
+            paper_conv4_1(1),
+        ]
     } else {
         let mut v = tiny_encoder(8);
         v.push(paper_conv4_1(8));
@@ -124,7 +132,9 @@ impl ConvBuffers {
         match kernel {
             Kernel::Forward => conv2d::forward(gpu, s, &self.x, &self.w, &self.b, &self.y, true),
             Kernel::BackwardData => conv2d::backward_data(gpu, s, &self.dz, &self.w, &self.dx),
-            Kernel::BackwardWeight => conv2d::backward_weight(gpu, s, &self.x, &self.dz, &self.dw, &self.db),
+            Kernel::BackwardWeight => {
+                conv2d::backward_weight(gpu, s, &self.x, &self.dz, &self.dw, &self.db)
+            }
         }
     }
 }
@@ -150,7 +160,14 @@ impl GemmCase {
     }
 
     pub fn record(&self, gpu: &Gpu) -> Result<Vec<Dispatch>> {
-        Ok(vec![gemm(gpu, &self.shape, &self.a, &self.b, None, &self.c)?])
+        Ok(vec![gemm(
+            gpu,
+            &self.shape,
+            &self.a,
+            &self.b,
+            None,
+            &self.c,
+        )?])
     }
 
     pub fn describe(&self) -> String {

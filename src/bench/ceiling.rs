@@ -35,9 +35,18 @@ pub fn measure(gpu: &Gpu, replays: usize) -> Result<Ceiling> {
     let grid = grid_1d(workgroups, gpu.limits.max_compute_workgroups_per_dimension);
     let sink = gpu.storage_buffer("uvo.bench.fma_sink", (workgroups * WG * 4) as u64);
     let spec = KernelSpec::new("fma_probe", PROBE_WGSL, "fma_probe").with("WG", WG as f64);
-    let d = gpu.dispatch(&spec, &[iterations, grid[0], 0.999f32.to_bits(), 0.001f32.to_bits()], &[&sink], grid)?;
+    let d = gpu.dispatch(
+        &spec,
+        &[iterations, grid[0], 0.999f32.to_bits(), 0.001f32.to_bits()],
+        &[&sink],
+        grid,
+    )?;
     let t = timer::time(gpu, &[d], 2, replays)?;
     let flops = 2.0 * FMAS_PER_ITERATION * iterations as f64 * (workgroups * WG) as f64;
     let median_ms = t.median_ms();
-    Ok(Ceiling { gflops: flops / (median_ms * 1e6), median_ms, clock: t.clock })
+    Ok(Ceiling {
+        gflops: flops / (median_ms * 1e6),
+        median_ms,
+        clock: t.clock,
+    })
 }

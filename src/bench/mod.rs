@@ -31,7 +31,11 @@ pub struct Options {
 impl Options {
     /// Every kernel case and the `tiny` network at its default size.
     pub fn standard(quick: bool) -> Result<Self> {
-        Ok(Options { quick, kernels: true, steps: steps::cases(&["tiny".to_string()], Default::default(), quick)? })
+        Ok(Options {
+            quick,
+            kernels: true,
+            steps: steps::cases(&["tiny".to_string()], Default::default(), quick)?,
+        })
     }
 }
 
@@ -67,7 +71,14 @@ pub fn measure(
     let t = timer::time(gpu, dispatches, 1, replays)?;
     let median_ms = t.median_ms();
     let gflops = flops / (median_ms * 1e6);
-    Ok(KernelFigure { name: name.to_string(), shape, median_ms, gflops, ratio_to_ceiling: gflops / ceiling_gflops, replays })
+    Ok(KernelFigure {
+        name: name.to_string(),
+        shape,
+        median_ms,
+        gflops,
+        ratio_to_ceiling: gflops / ceiling_gflops,
+        replays,
+    })
 }
 
 /// The whole benchmark: every case's kernels, then the ceiling, then the
@@ -82,7 +93,14 @@ pub fn run(gpu: &Arc<Gpu>, opts: &Options, mut progress: impl FnMut(Progress)) -
     let mut ceiling = ceiling::measure(gpu, probe_replays)?;
     let mut kernels = Vec::new();
     if opts.kernels {
-        ceiling = time_kernels(gpu, opts.quick, probe_replays, ceiling, &mut kernels, &mut progress)?;
+        ceiling = time_kernels(
+            gpu,
+            opts.quick,
+            probe_replays,
+            ceiling,
+            &mut kernels,
+            &mut progress,
+        )?;
     }
     for k in &mut kernels {
         k.ratio_to_ceiling = k.gflops / ceiling.gflops;
@@ -131,10 +149,24 @@ fn time_kernels(
     for (i, case) in cases::conv_cases(quick).iter().enumerate() {
         let s = &case.shape;
         let bufs = cases::ConvBuffers::new(gpu, s, 1000 + i as u64);
-        for k in [Kernel::Forward, Kernel::BackwardData, Kernel::BackwardWeight] {
-            let d = bufs.record(gpu, s, k).with_context(|| format!("recording {} {}", cases::kernel_name(k), case.label))?;
+        for k in [
+            Kernel::Forward,
+            Kernel::BackwardData,
+            Kernel::BackwardWeight,
+        ] {
+            let d = bufs
+                .record(gpu, s, k)
+                .with_context(|| format!("recording {} {}", cases::kernel_name(k), case.label))?;
             let shape = format!("{} ({})", cases::describe(s), case.label);
-            let f = measure(gpu, cases::kernel_name(k), shape, s.flops_forward(), &d, f64::NAN, quick)?;
+            let f = measure(
+                gpu,
+                cases::kernel_name(k),
+                shape,
+                s.flops_forward(),
+                &d,
+                f64::NAN,
+                quick,
+            )?;
             progress(Progress::Kernel(&f));
             kernels.push(f);
         }
@@ -142,7 +174,15 @@ fn time_kernels(
     }
     let g = cases::GemmCase::square(gpu, cases::gemm_side(quick), 7);
     let d = g.record(gpu).context("recording gemm")?;
-    let f = measure(gpu, "gemm", g.describe(), g.shape.flops(), &d, f64::NAN, quick)?;
+    let f = measure(
+        gpu,
+        "gemm",
+        g.describe(),
+        g.shape.flops(),
+        &d,
+        f64::NAN,
+        quick,
+    )?;
     progress(Progress::Kernel(&f));
     kernels.push(f);
     Ok(best(ceiling, ceiling::measure(gpu, probe_replays)?))

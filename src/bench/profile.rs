@@ -91,18 +91,36 @@ pub struct TraceEvent {
 
 /// Per-dispatch milliseconds of one instrumented run of `dispatches`, and its wall time.
 fn time_each(gpu: &Gpu, dispatches: &[Dispatch]) -> Result<(Vec<f64>, f64)> {
-    let live: Vec<&Dispatch> = dispatches.iter().filter(|d| d.workgroups.iter().all(|&w| w > 0)).collect();
+    let live: Vec<&Dispatch> = dispatches
+        .iter()
+        .filter(|d| d.workgroups.iter().all(|&w| w > 0))
+        .collect();
     let t0 = Instant::now();
     let mut ms = Vec::with_capacity(live.len());
     match profile_clock_of(gpu) {
         Clock::GpuTimestamps => {
             // Two timestamps a dispatch; a query set holds at most 4096.
             for chunk in live.chunks(2048) {
-                let queries = gpu.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("uvo.profile"), ty: wgpu::QueryType::Timestamp, count: (2 * chunk.len()) as u32 });
-                let mut enc = gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.profile") });
+                let queries = gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("uvo.profile"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: (2 * chunk.len()) as u32,
+                });
+                let mut enc = gpu
+                    .device
+                    .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                        label: Some("uvo.profile"),
+                    });
                 for (i, d) in chunk.iter().enumerate() {
-                    let timestamp_writes = wgpu::ComputePassTimestampWrites { query_set: &queries, beginning_of_pass_write_index: Some((2 * i) as u32), end_of_pass_write_index: Some((2 * i + 1) as u32) };
-                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(d.label), timestamp_writes: Some(timestamp_writes) });
+                    let timestamp_writes = wgpu::ComputePassTimestampWrites {
+                        query_set: &queries,
+                        beginning_of_pass_write_index: Some((2 * i) as u32),
+                        end_of_pass_write_index: Some((2 * i + 1) as u32),
+                    };
+                    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                        label: Some(d.label),
+                        timestamp_writes: Some(timestamp_writes),
+                    });
                     pass.set_pipeline(&d.pipeline);
                     pass.set_bind_group(0, &d.bind_group, &[]);
                     pass.dispatch_workgroups(d.workgroups[0], d.workgroups[1], d.workgroups[2]);
@@ -116,10 +134,16 @@ fn time_each(gpu: &Gpu, dispatches: &[Dispatch]) -> Result<(Vec<f64>, f64)> {
                 });
                 enc.resolve_query_set(&queries, 0..(2 * chunk.len()) as u32, &resolve, 0);
                 gpu.queue.submit([enc.finish()]);
-                let raw = gpu.read_bytes(&resolve, 0, bytes).context("reading the profile's timestamps")?;
+                let raw = gpu
+                    .read_bytes(&resolve, 0, bytes)
+                    .context("reading the profile's timestamps")?;
                 let ticks: &[u64] = bytemuck::cast_slice(&raw);
                 let ns = gpu.queue.get_timestamp_period() as f64;
-                ms.extend(ticks.chunks(2).map(|p| p[1].saturating_sub(p[0]) as f64 * ns * 1e-6));
+                ms.extend(
+                    ticks
+                        .chunks(2)
+                        .map(|p| p[1].saturating_sub(p[0]) as f64 * ns * 1e-6),
+                );
             }
         }
         Clock::WallClock => {
@@ -135,7 +159,11 @@ fn time_each(gpu: &Gpu, dispatches: &[Dispatch]) -> Result<(Vec<f64>, f64)> {
     let mut out = Vec::with_capacity(dispatches.len());
     let mut it = ms.into_iter();
     for d in dispatches {
-        out.push(if d.workgroups.iter().all(|&w| w > 0) { it.next().unwrap_or(0.0) } else { 0.0 });
+        out.push(if d.workgroups.iter().all(|&w| w > 0) {
+            it.next().unwrap_or(0.0)
+        } else {
+            0.0
+        });
     }
     Ok((out, wall))
 }
@@ -143,10 +171,14 @@ fn time_each(gpu: &Gpu, dispatches: &[Dispatch]) -> Result<(Vec<f64>, f64)> {
 /// A batch of images in [-1, 1] and forward steps of 0.7 m, deterministic.
 fn synthetic_batch(cfg: &NetworkConfig, batch: usize, seq_len: usize) -> (Vec<f32>, Vec<f32>) {
     let n = batch * (seq_len + 1) * 3 * cfg.image_height * cfg.image_width;
-    let images = (0..n).map(|i| ((i.wrapping_mul(2_654_435_761) >> 7) % 2001) as f32 / 1000.0 - 1.0).collect();
+    let images = (0..n)
+        .map(|i| ((i.wrapping_mul(2_654_435_761) >> 7) % 2001) as f32 / 1000.0 - 1.0)
+        .collect();
     let mut gt = Vec::with_capacity(batch * seq_len * 16);
     for _ in 0..batch * seq_len {
-        gt.extend_from_slice(&[1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.7, 0.0, 0.0, 0.0, 1.0]);
+        gt.extend_from_slice(&[
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.7, 0.0, 0.0, 0.0, 1.0,
+        ]);
     }
     (images, gt)
 }
@@ -173,18 +205,49 @@ impl Accumulator {
         e.0 += 1;
         e.1 += ms;
         e.2 += flops;
-        let label = if layer.is_empty() { name.to_string() } else { format!("{layer}: {name}") };
-        self.trace.push(TraceEvent { name: label, cat: phase.to_string(), ph: "X", ts: self.cursor_us, dur: ms * 1e3, pid: 1, tid: 1 });
+        let label = if layer.is_empty() {
+            name.to_string()
+        } else {
+            format!("{layer}: {name}")
+        };
+        self.trace.push(TraceEvent {
+            name: label,
+            cat: phase.to_string(),
+            ph: "X",
+            ts: self.cursor_us,
+            dur: ms * 1e3,
+            pid: 1,
+            tid: 1,
+        });
         self.cursor_us += ms * 1e3;
     }
 
-    fn kernels(&mut self, phase: &str, dispatches: &[Dispatch], layers: &[String], ms: &[f64], wall: f64) {
+    fn kernels(
+        &mut self,
+        phase: &str,
+        dispatches: &[Dispatch],
+        layers: &[String],
+        ms: &[f64],
+        wall: f64,
+    ) {
         for (i, (d, &t)) in dispatches.iter().zip(ms).enumerate() {
             let g = d.workgroups;
-            self.add_op(phase, layers.get(i).map_or("", |l| l.as_str()), d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t, d.flops);
+            self.add_op(
+                phase,
+                layers.get(i).map_or("", |l| l.as_str()),
+                d.label,
+                format!("{}x{}x{}", g[0], g[1], g[2]),
+                t,
+                d.flops,
+            );
         }
         let overhead = wall - ms.iter().sum::<f64>();
-        self.add(phase, "submit + wait overhead (host and driver, beyond the kernels)", String::new(), overhead.max(0.0));
+        self.add(
+            phase,
+            "submit + wait overhead (host and driver, beyond the kernels)",
+            String::new(),
+            overhead.max(0.0),
+        );
     }
 }
 
@@ -194,16 +257,46 @@ fn ms_since(t: Instant) -> f64 {
 
 pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingProfile> {
     ensure!(o.batch >= 1 && o.seq_len >= 2 && o.steps >= 1, "--batch must be at least 1, --seq-len at least 2 (the consistency loss needs a window), --profile-steps at least 1");
-    let cfg = NetworkConfig::from_preset_or_file(&o.preset).with_context(|| format!("--preset {}", o.preset))?;
-    let mut network = Network::new(gpu, &cfg, o.batch, o.seq_len, NetworkOptions { backward: true, loss: None, dropout: cfg.dropout > 0.0 })?;
-    let settings = OptimizerSettings { clip_norm: 5.0, schedule: Schedule { warmup_steps: 0, total_steps: 1_000_000, final_fraction: 1.0 }, ..OptimizerSettings::adam(1e-4) };
+    let cfg = NetworkConfig::from_preset_or_file(&o.preset)
+        .with_context(|| format!("--preset {}", o.preset))?;
+    let mut network = Network::new(
+        gpu,
+        &cfg,
+        o.batch,
+        o.seq_len,
+        NetworkOptions {
+            backward: true,
+            loss: None,
+            dropout: cfg.dropout > 0.0,
+        },
+    )?;
+    let settings = OptimizerSettings {
+        clip_norm: 5.0,
+        schedule: Schedule {
+            warmup_steps: 0,
+            total_steps: 1_000_000,
+            final_fraction: 1.0,
+        },
+        ..OptimizerSettings::adam(1e-4)
+    };
     network.attach_optimizer(settings)?;
     network.set_parameters(&Parameters::init(&cfg, 1)?)?;
-    let loss = LossPlan::new(gpu, UvoLoss::new(LossConfig::new(LossKind::Uvo, 5.min(o.seq_len)), o.batch, o.seq_len)?)?;
+    let loss = LossPlan::new(
+        gpu,
+        UvoLoss::new(
+            LossConfig::new(LossKind::Uvo, 5.min(o.seq_len)),
+            o.batch,
+            o.seq_len,
+        )?,
+    )?;
     let (images, gt) = synthetic_batch(&cfg, o.batch, o.seq_len);
     let ceiling = super::ceiling::measure(gpu, 5)?.gflops;
     let backward_len = network.executor().backward_dispatches().len();
-    let optimizer_len = network.optimizer().context("optimizer attached")?.step_dispatches().len();
+    let optimizer_len = network
+        .optimizer()
+        .context("optimizer attached")?
+        .step_dispatches()
+        .len();
 
     // The plain step, as the trainer runs it (warm-up first).
     let plain_step = |network: &Network| -> Result<f64> {
@@ -214,16 +307,35 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         let lv = loss.run(gpu, &outputs, &gt)?;
         network.write_grad_outputs(&lv.grad)?;
         network.backward_and_update()?;
-        network.optimizer().context("optimizer attached")?.scalars(gpu)?;
+        network
+            .optimizer()
+            .context("optimizer attached")?
+            .scalars(gpu)?;
         Ok(ms_since(t))
     };
     plain_step(&network)?;
     let mut plain = Vec::with_capacity(o.steps);
     let mut profiled = Vec::with_capacity(o.steps);
-    let mut acc = Accumulator { rows: BTreeMap::new(), order: Vec::new(), trace: Vec::new(), cursor_us: 0.0 };
-    let update = network.update_dispatches().context("optimizer attached")?.to_vec();
+    let mut acc = Accumulator {
+        rows: BTreeMap::new(),
+        order: Vec::new(),
+        trace: Vec::new(),
+        cursor_us: 0.0,
+    };
+    let update = network
+        .update_dispatches()
+        .context("optimizer attached")?
+        .to_vec();
     let backward_layers = network.executor().backward_layers().to_vec();
-    let phase_of = |i: usize| if i < backward_len { "backward" } else if i < backward_len + optimizer_len { "optimizer" } else { "batch-norm running statistics" };
+    let phase_of = |i: usize| {
+        if i < backward_len {
+            "backward"
+        } else if i < backward_len + optimizer_len {
+            "optimizer"
+        } else {
+            "batch-norm running statistics"
+        }
+    };
     for _ in 0..o.steps {
         plain.push(plain_step(&network)?);
         let step = Instant::now();
@@ -231,26 +343,62 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         network.write_images(&images)?;
         acc.add("host", "upload images", String::new(), ms_since(t));
         let (ms, wall) = time_each(gpu, network.forward_dispatches())?;
-        acc.kernels("forward", network.forward_dispatches(), network.executor().forward_layers(), &ms, wall);
+        acc.kernels(
+            "forward",
+            network.forward_dispatches(),
+            network.executor().forward_layers(),
+            &ms,
+            wall,
+        );
         let t = Instant::now();
         let outputs = network.outputs()?;
         acc.add("host", "read back the outputs", String::new(), ms_since(t));
         let t = Instant::now();
         let lv = loss.run(gpu, &outputs, &gt)?;
-        acc.add("loss", "loss plan (2 uploads, its kernels, 3 readbacks)", String::new(), ms_since(t));
+        acc.add(
+            "loss",
+            "loss plan (2 uploads, its kernels, 3 readbacks)",
+            String::new(),
+            ms_since(t),
+        );
         let t = Instant::now();
         network.write_grad_outputs(&lv.grad)?;
-        acc.add("host", "upload the output gradient", String::new(), ms_since(t));
+        acc.add(
+            "host",
+            "upload the output gradient",
+            String::new(),
+            ms_since(t),
+        );
         let (ms, wall) = time_each(gpu, &update)?;
         for (i, (d, &t)) in update.iter().zip(&ms).enumerate() {
             let g = d.workgroups;
             let layer = backward_layers.get(i).map_or("", |l| l.as_str());
-            acc.add_op(phase_of(i), layer, d.label, format!("{}x{}x{}", g[0], g[1], g[2]), t, d.flops);
+            acc.add_op(
+                phase_of(i),
+                layer,
+                d.label,
+                format!("{}x{}x{}", g[0], g[1], g[2]),
+                t,
+                d.flops,
+            );
         }
-        acc.add("backward", "submit + wait overhead (host and driver, beyond the kernels)", String::new(), (wall - ms.iter().sum::<f64>()).max(0.0));
+        acc.add(
+            "backward",
+            "submit + wait overhead (host and driver, beyond the kernels)",
+            String::new(),
+            (wall - ms.iter().sum::<f64>()).max(0.0),
+        );
         let t = Instant::now();
-        network.optimizer().context("optimizer attached")?.scalars(gpu)?;
-        acc.add("host", "read back the optimizer scalars", String::new(), ms_since(t));
+        network
+            .optimizer()
+            .context("optimizer attached")?
+            .scalars(gpu)?;
+        acc.add(
+            "host",
+            "read back the optimizer scalars",
+            String::new(),
+            ms_since(t),
+        );
         profiled.push(ms_since(step));
     }
     let steps = o.steps as f64;
@@ -260,7 +408,11 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         .iter()
         .map(|k| {
             let (calls, ms, flops) = acc.rows[k];
-            let gflops = if ms > 0.0 { flops / (ms * 1e-3) * 1e-9 } else { 0.0 };
+            let gflops = if ms > 0.0 {
+                flops / (ms * 1e-3) * 1e-9
+            } else {
+                0.0
+            };
             ProfileRow {
                 phase: k.0.clone(),
                 layer: k.1.clone(),
@@ -299,7 +451,9 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
 impl TrainingProfile {
     /// The Chrome trace-event JSON of the profiled steps.
     pub fn trace_json(&self) -> Result<String> {
-        Ok(serde_json::to_string(&serde_json::json!({ "traceEvents": self.trace, "displayTimeUnit": "ms" }))?)
+        Ok(serde_json::to_string(
+            &serde_json::json!({ "traceEvents": self.trace, "displayTimeUnit": "ms" }),
+        )?)
     }
 
     /// The table: the rows of at least `min_share` of the step, the rest summed per phase.
@@ -314,13 +468,44 @@ impl TrainingProfile {
             self.steps,
             self.dispatches_per_step
         );
-        s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10} {:>7} {:>9} {:>8}\n", "phase", "layer: kernel / host part", "grid", "calls", "ms/step", "share", "GFLOP/s", "ceiling");
+        s += &format!(
+            "{:<30} {:<58} {:>12} {:>6} {:>10} {:>7} {:>9} {:>8}\n",
+            "phase",
+            "layer: kernel / host part",
+            "grid",
+            "calls",
+            "ms/step",
+            "share",
+            "GFLOP/s",
+            "ceiling"
+        );
         let mut rest: BTreeMap<&str, (usize, f64)> = BTreeMap::new();
         for r in &self.rows {
             if r.share >= min_share {
-                let (gf, ratio) = if r.gflops > 0.0 { (format!("{:.2}", r.gflops), format!("{:.1}%", 100.0 * r.ceiling_ratio)) } else { (String::new(), String::new()) };
-                let name = if r.layer.is_empty() { r.name.clone() } else { format!("{}: {}", r.layer, r.name) };
-                s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}% {:>9} {:>8}\n", r.phase, name, r.grid, r.calls_per_step, r.ms_per_step, 100.0 * r.share, gf, ratio);
+                let (gf, ratio) = if r.gflops > 0.0 {
+                    (
+                        format!("{:.2}", r.gflops),
+                        format!("{:.1}%", 100.0 * r.ceiling_ratio),
+                    )
+                } else {
+                    (String::new(), String::new())
+                };
+                let name = if r.layer.is_empty() {
+                    r.name.clone()
+                } else {
+                    format!("{}: {}", r.layer, r.name)
+                };
+                s += &format!(
+                    "{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}% {:>9} {:>8}\n",
+                    r.phase,
+                    name,
+                    r.grid,
+                    r.calls_per_step,
+                    r.ms_per_step,
+                    100.0 * r.share,
+                    gf,
+                    ratio
+                );
             } else {
                 let e = rest.entry(r.phase.as_str()).or_default();
                 e.0 += r.calls_per_step;
@@ -328,7 +513,15 @@ impl TrainingProfile {
             }
         }
         for (phase, (calls, ms)) in rest {
-            s += &format!("{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}%\n", phase, format!("(other rows, each under {:.1} %)", 100.0 * min_share), "", calls, ms, 100.0 * ms / self.rows_sum_ms.max(1e-12));
+            s += &format!(
+                "{:<30} {:<58} {:>12} {:>6} {:>10.3} {:>6.1}%\n",
+                phase,
+                format!("(other rows, each under {:.1} %)", 100.0 * min_share),
+                "",
+                calls,
+                ms,
+                100.0 * ms / self.rows_sum_ms.max(1e-12)
+            );
         }
         let mut phases: BTreeMap<&str, f64> = BTreeMap::new();
         for r in &self.rows {
@@ -336,7 +529,10 @@ impl TrainingProfile {
         }
         s += "by phase:";
         for (p, ms) in &phases {
-            s += &format!("  {p} {ms:.2} ms ({:.1} %)", 100.0 * ms / self.rows_sum_ms.max(1e-12));
+            s += &format!(
+                "  {p} {ms:.2} ms ({:.1} %)",
+                100.0 * ms / self.rows_sum_ms.max(1e-12)
+            );
         }
         s += &format!(
             "\nrows sum {:.2} ms/step; profiled step {:.2} ms (mean; median {:.2}); the same step uninstrumented {:.2} ms (median, {:.1} frame pairs/s); FMA ceiling {:.1} GFLOP/s\n",

@@ -59,7 +59,10 @@ impl Report {
             "adapter  {} ({}, {})\ntiming   {}\ntiles    {}\noperands {}\nceiling  {:.1} GFLOP/s (FMA probe)\n\n",
             self.adapter.name, self.adapter.backend, self.adapter.device_type, self.timing, self.conv_tiles, self.conv_operands, self.ceiling_gflops
         );
-        s.push_str(&format!("{:<18} {:>10} {:>9} {:>7}  shape\n", "kernel", "median ms", "GFLOP/s", "ratio"));
+        s.push_str(&format!(
+            "{:<18} {:>10} {:>9} {:>7}  shape\n",
+            "kernel", "median ms", "GFLOP/s", "ratio"
+        ));
         for k in &self.kernels {
             s.push_str(&format!(
                 "{:<18} {:>10.3} {:>9.2} {:>6.1}%  {}\n",

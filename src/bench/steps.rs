@@ -19,7 +19,11 @@ pub struct StepSize {
 impl StepSize {
     /// The smallest setting that still runs every part of a training step
     /// (two pairs: the consistency loss needs a window of two), timed once.
-    pub const QUICK: StepSize = StepSize { batch: 1, steps: 2, reps: 1 };
+    pub const QUICK: StepSize = StepSize {
+        batch: 1,
+        steps: 2,
+        reps: 1,
+    };
 
     /// The default for a network: batch 8 x 5 pairs, 3 repetitions (tiny
     /// takes about 20 s on lavapipe); `paper` at batch 2 (its training step
@@ -29,8 +33,16 @@ impl StepSize {
             return Self::QUICK;
         }
         match preset {
-            "paper" => StepSize { batch: 2, steps: 5, reps: 3 },
-            _ => StepSize { batch: 8, steps: 5, reps: 3 },
+            "paper" => StepSize {
+                batch: 2,
+                steps: 5,
+                reps: 3,
+            },
+            _ => StepSize {
+                batch: 8,
+                steps: 5,
+                reps: 3,
+            },
         }
     }
 }
@@ -59,21 +71,33 @@ pub fn cases(presets: &[String], overrides: SizeOverrides, quick: bool) -> Resul
     for p in presets {
         let p = p.trim();
         if p.is_empty() {
-            bail!("--presets: empty name in the list (known presets: {})", NetworkConfig::PRESETS.join(", "));
+            bail!(
+                "--presets: empty name in the list (known presets: {})",
+                NetworkConfig::PRESETS.join(", ")
+            );
         }
-        let config = NetworkConfig::from_preset_or_file(p).with_context(|| format!("--presets: {p:?}"))?;
+        let config =
+            NetworkConfig::from_preset_or_file(p).with_context(|| format!("--presets: {p:?}"))?;
         let d = StepSize::default_for(p, quick);
         let size = StepSize {
             batch: overrides.batch.unwrap_or(d.batch),
             steps: overrides.steps.unwrap_or(d.steps),
             reps: overrides.reps.unwrap_or(d.reps),
         };
-        for (name, v) in [("--batch", size.batch), ("--steps", size.steps), ("--reps", size.reps)] {
+        for (name, v) in [
+            ("--batch", size.batch),
+            ("--steps", size.steps),
+            ("--reps", size.reps),
+        ] {
             if v == 0 {
                 bail!("{name} must be at least 1");
             }
         }
-        out.push(StepCase { preset: p.to_string(), config, size });
+        out.push(StepCase {
+            preset: p.to_string(),
+            config,
+            size,
+        });
     }
     Ok(out)
 }
@@ -82,7 +106,8 @@ pub fn cases(presets: &[String], overrides: SizeOverrides, quick: bool) -> Resul
 /// up once, and reports the medians per frame pair.
 pub fn measure(gpu: &Arc<Gpu>, case: &StepCase) -> Result<StepFigure> {
     let s = case.size;
-    let t = timing::time_network(gpu, &case.config, s.batch, s.steps, s.reps).with_context(|| format!("timing network {:?}", case.preset))?;
+    let t = timing::time_network(gpu, &case.config, s.batch, s.steps, s.reps)
+        .with_context(|| format!("timing network {:?}", case.preset))?;
     Ok(StepFigure {
         preset: case.preset.clone(),
         train_ms_per_pair: t.train_ms_per_pair,

@@ -88,7 +88,10 @@ pub const MAX_REPLAYS: usize = 1024;
 
 /// Runs `dispatches` `warmup` times untimed, then `replays` times timed.
 pub fn time(gpu: &Gpu, dispatches: &[Dispatch], warmup: usize, replays: usize) -> Result<Timing> {
-    ensure!(replays >= 1 && replays <= MAX_REPLAYS, "timed replays must be 1..={MAX_REPLAYS}, got {replays}");
+    ensure!(
+        replays >= 1 && replays <= MAX_REPLAYS,
+        "timed replays must be 1..={MAX_REPLAYS}, got {replays}"
+    );
     for _ in 0..warmup {
         gpu.run(dispatches)?;
     }
@@ -103,14 +106,21 @@ pub fn time(gpu: &Gpu, dispatches: &[Dispatch], warmup: usize, replays: usize) -
     };
     let mut wall_ms = Vec::with_capacity(replays);
     for i in 0..replays {
-        let mut enc = gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.bench") });
+        let mut enc = gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("uvo.bench"),
+            });
         {
             let timestamp_writes = queries.as_ref().map(|q| wgpu::ComputePassTimestampWrites {
                 query_set: q,
                 beginning_of_pass_write_index: Some((2 * i) as u32),
                 end_of_pass_write_index: Some((2 * i + 1) as u32),
             });
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("uvo.bench.pass"), timestamp_writes });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("uvo.bench.pass"),
+                timestamp_writes,
+            });
             for d in dispatches {
                 if d.workgroups.iter().any(|&w| w == 0) {
                     continue;
@@ -129,7 +139,11 @@ pub fn time(gpu: &Gpu, dispatches: &[Dispatch], warmup: usize, replays: usize) -
         Some(q) => read_timestamps(gpu, q, replays)?,
         None => wall_ms.clone(),
     };
-    Ok(Timing { clock, samples_ms, wall_ms })
+    Ok(Timing {
+        clock,
+        samples_ms,
+        wall_ms,
+    })
 }
 
 fn read_timestamps(gpu: &Gpu, q: &wgpu::QuerySet, replays: usize) -> Result<Vec<f64>> {
@@ -140,11 +154,20 @@ fn read_timestamps(gpu: &Gpu, q: &wgpu::QuerySet, replays: usize) -> Result<Vec<
         usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
         mapped_at_creation: false,
     });
-    let mut enc = gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.bench.resolve") });
+    let mut enc = gpu
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("uvo.bench.resolve"),
+        });
     enc.resolve_query_set(q, 0..(2 * replays) as u32, &resolve, 0);
     gpu.queue.submit([enc.finish()]);
-    let raw = gpu.read_bytes(&resolve, 0, bytes).context("reading timestamps")?;
+    let raw = gpu
+        .read_bytes(&resolve, 0, bytes)
+        .context("reading timestamps")?;
     let ticks: &[u64] = bytemuck::cast_slice(&raw);
     let ns_per_tick = gpu.queue.get_timestamp_period() as f64;
-    Ok(ticks.chunks(2).map(|p| p[1].saturating_sub(p[0]) as f64 * ns_per_tick * 1e-6).collect())
+    Ok(ticks
+        .chunks(2)
+        .map(|p| p[1].saturating_sub(p[0]) as f64 * ns_per_tick * 1e-6)
+        .collect())
 }

@@ -49,9 +49,21 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let networks = if args.no_steps {
         Vec::new()
     } else {
-        steps::cases(&args.presets, SizeOverrides { batch: args.batch, steps: args.steps, reps: args.reps }, args.quick)?
+        steps::cases(
+            &args.presets,
+            SizeOverrides {
+                batch: args.batch,
+                steps: args.steps,
+                reps: args.reps,
+            },
+            args.quick,
+        )?
     };
-    let opts = Options { quick: args.quick, kernels: !args.no_kernels, steps: networks };
+    let opts = Options {
+        quick: args.quick,
+        kernels: !args.no_kernels,
+        steps: networks,
+    };
     let gpu = Gpu::new()?;
     let json = args.json;
     let report = bench::run(&gpu, &opts, |p| {
@@ -70,18 +82,28 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
 /// Progress on stderr, so that stdout holds only the table (or the JSON).
 pub fn progress_line(p: Progress) {
     match p {
-        Progress::Kernel(f) => eprintln!("  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}", f.name, f.median_ms, f.gflops, f.shape),
+        Progress::Kernel(f) => eprintln!(
+            "  {:<18} {:>10.3} ms {:>8.2} GFLOP/s  {}",
+            f.name, f.median_ms, f.gflops, f.shape
+        ),
         Progress::StepStart(c) => eprintln!(
             "  timing network {} (batch {} x {} pairs, {} repetitions after a warm-up) ...",
             c.preset, c.size.batch, c.size.steps, c.size.reps
         ),
-        Progress::Step(f) => eprintln!("  {:<18} train {:.2} ms/pair, infer {:.2} ms/pair", f.preset, f.train_ms_per_pair, f.infer_ms_per_pair),
+        Progress::Step(f) => eprintln!(
+            "  {:<18} train {:.2} ms/pair, infer {:.2} ms/pair",
+            f.preset, f.train_ms_per_pair, f.infer_ms_per_pair
+        ),
     }
 }
 
 fn profile(args: &BenchArgs) -> anyhow::Result<()> {
     let o = uvo::bench::profile::ProfileOptions {
-        preset: args.presets.first().cloned().unwrap_or_else(|| "tiny".into()),
+        preset: args
+            .presets
+            .first()
+            .cloned()
+            .unwrap_or_else(|| "tiny".into()),
         batch: args.batch.unwrap_or(8),
         seq_len: args.steps.unwrap_or(8),
         steps: args.reps.unwrap_or(5),

@@ -17,7 +17,11 @@ pub struct CurveArgs {
 }
 
 pub fn run(args: CurveArgs) -> anyhow::Result<()> {
-    let runs = args.runs.iter().map(|s| parse_run(s)).collect::<anyhow::Result<Vec<_>>>()?;
+    let runs = args
+        .runs
+        .iter()
+        .map(|s| parse_run(s))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     for path in write_curve(&runs, &args.out, &args.stem)? {
         println!("{}", path.display());
     }

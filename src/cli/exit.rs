@@ -16,11 +16,17 @@ pub struct ExitError {
 impl ExitError {
     pub fn interrupted(signal: i32, what: String) -> anyhow::Error {
         let name = uvo::train::interrupt::signal_name(signal);
-        anyhow::Error::new(ExitError { code: uvo::train::interrupt::exit_code(signal), message: format!("interrupted by {name}: {what}") })
+        anyhow::Error::new(ExitError {
+            code: uvo::train::interrupt::exit_code(signal),
+            message: format!("interrupted by {name}: {what}"),
+        })
     }
 
     pub fn diverged(message: String) -> anyhow::Error {
-        anyhow::Error::new(ExitError { code: EXIT_DIVERGED, message })
+        anyhow::Error::new(ExitError {
+            code: EXIT_DIVERGED,
+            message,
+        })
     }
 }
 
@@ -37,7 +43,9 @@ pub fn code_of(e: &anyhow::Error) -> i32 {
     if let Some(x) = e.downcast_ref::<ExitError>() {
         return x.code;
     }
-    if e.chain().any(|c| c.downcast_ref::<uvo::train::Diverged>().is_some()) {
+    if e.chain()
+        .any(|c| c.downcast_ref::<uvo::train::Diverged>().is_some())
+    {
         return EXIT_DIVERGED;
     }
     1

@@ -37,15 +37,22 @@ pub struct InferArgs {
 pub fn run(args: InferArgs) -> anyhow::Result<()> {
     let names = parse_list(&args.sequences);
     check_sequences(&args.data, &names, "--sequences")?;
-    let ck = Checkpoint::load(&args.checkpoint).with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
+    let ck = Checkpoint::load(&args.checkpoint)
+        .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
     let cfg = ck.params.config.clone();
-    let seqs = names.iter().map(|n| open_sequence(&args.data, n, &cfg, args.resize)).collect::<anyhow::Result<Vec<_>>>()?;
+    let seqs = names
+        .iter()
+        .map(|n| open_sequence(&args.data, n, &cfg, args.resize))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let gpu = Gpu::new()?;
-    let mut predictor = Predictor::new(&gpu, &cfg, args.chunk, args.restart_every, args.mc_dropout)?;
+    let mut predictor =
+        Predictor::new(&gpu, &cfg, args.chunk, args.restart_every, args.mc_dropout)?;
     predictor.set_parameters(&ck.params)?;
     for (name, seq) in names.iter().zip(&seqs) {
         let frames = sequence_frames(seq, &cfg)?;
-        let pred = predictor.predict(&frames).with_context(|| format!("sequence {name}"))?;
+        let pred = predictor
+            .predict(&frames)
+            .with_context(|| format!("sequence {name}"))?;
         let files = write_prediction(&args.out, name, &pred)?;
         println!("{name}: {} frames -> {}", frames.frames, files[0].display());
     }

@@ -26,6 +26,11 @@ pub fn run(args: InitArgs) -> anyhow::Result<()> {
         eprintln!("loaded {n} encoder tensors from {}", path.display());
     }
     Checkpoint::new(params.clone()).save(&args.out)?;
-    println!("wrote {} ({} parameters, {} tensors)", args.out.display(), params.count(), params.names.len());
+    println!(
+        "wrote {} ({} parameters, {} tensors)",
+        args.out.display(),
+        params.count(),
+        params.names.len()
+    );
     Ok(())
 }

@@ -26,14 +26,29 @@ pub struct LossArgs {
 
 pub fn run(args: LossArgs) -> Result<()> {
     let Some(kind) = LossKind::parse(&args.loss) else {
-        bail!("--loss must be one of uvo, nll, mse, mse-composed, not {:?}", args.loss);
+        bail!(
+            "--loss must be one of uvo, nll, mse, mse-composed, not {:?}",
+            args.loss
+        );
     };
     let inputs = read_loss_inputs(&args.input)?;
-    let op = UvoLoss::new(LossConfig::new(kind, args.window), inputs.batch, inputs.steps)?;
+    let op = UvoLoss::new(
+        LossConfig::new(kind, args.window),
+        inputs.batch,
+        inputs.steps,
+    )?;
     let gpu = Gpu::new()?;
     let plan = LossPlan::new(&gpu, op)?;
     let r = plan.run(&gpu, &inputs.outputs, &inputs.gt_rel)?;
-    write_loss_outputs(&args.output, inputs.batch, inputs.steps, r.loss, r.l_inc, r.l_comp, &r.grad)?;
+    write_loss_outputs(
+        &args.output,
+        inputs.batch,
+        inputs.steps,
+        r.loss,
+        r.l_inc,
+        r.l_comp,
+        &r.grad,
+    )?;
     eprintln!(
         "uvo loss: {} B={} L={} W={}: loss {} (l_inc {}, l_comp {}), non-PD windows {} (failed {})",
         kind.name(),

@@ -1,27 +1,31 @@
 //! The `uvo` subcommands, one file each.
 
-pub mod eval;
 pub mod bench;
+pub mod curve;
+pub mod demo;
+pub mod eval;
+pub mod exit;
+pub mod forward;
+pub mod infer;
 pub mod info;
 pub mod init;
-pub mod propagate;
-pub mod posegraph;
-pub mod synth;
-pub mod forward;
-pub mod loss;
-pub mod train;
-pub mod pretrain_flow;
-pub mod infer;
-pub mod demo;
 pub mod loopclose;
+pub mod loss;
+pub mod posegraph;
+pub mod pretrain_flow;
+pub mod propagate;
 pub mod reproduce;
-pub mod curve;
-pub mod exit;
+pub mod synth;
+pub mod train;
 
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "uvo", version, about = "GPU visual odometry with calibrated uncertainty (UVO)")]
+#[command(
+    name = "uvo",
+    version,
+    about = "GPU visual odometry with calibrated uncertainty (UVO)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

@@ -2,7 +2,9 @@ use anyhow::{bail, Result};
 use std::path::PathBuf;
 use std::time::Instant;
 use uvo::lie::pose_file;
-use uvo::posegraph::{alignment, g2o, optimize, InfoConvention, PoseGraph, RobustKernel, RobustKind, SolverOptions};
+use uvo::posegraph::{
+    alignment, g2o, optimize, InfoConvention, PoseGraph, RobustKernel, RobustKind, SolverOptions,
+};
 
 #[derive(clap::Args)]
 pub struct PosegraphArgs {
@@ -53,10 +55,16 @@ struct Summary {
 
 pub fn run(args: PosegraphArgs) -> Result<()> {
     if !(args.robust_width > 0.0 && args.robust_width.is_finite()) {
-        bail!("--robust-width must be a positive number, got {}", args.robust_width);
+        bail!(
+            "--robust-width must be a positive number, got {}",
+            args.robust_width
+        );
     }
     if !(args.rel_tol >= 0.0 && args.rel_tol.is_finite()) {
-        bail!("--rel-tol must be a non-negative number, got {}", args.rel_tol);
+        bail!(
+            "--rel-tol must be a non-negative number, got {}",
+            args.rel_tol
+        );
     }
     let read_start = Instant::now();
     let file = g2o::read_g2o(&args.input)?;
@@ -66,13 +74,21 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
         Some(p) => {
             let t = pose_file::read_poses(p)?;
             if t.len() != graph.poses.len() {
-                bail!("{}: {} poses, but the graph has {} vertices", p.display(), t.len(), graph.poses.len());
+                bail!(
+                    "{}: {} poses, but the graph has {} vertices",
+                    p.display(),
+                    t.len(),
+                    graph.poses.len()
+                );
             }
             Some(t)
         }
         None => None,
     };
-    let initial_ate = truth.as_ref().map(|t| alignment::aligned_ate(&graph.poses, t)).transpose()?;
+    let initial_ate = truth
+        .as_ref()
+        .map(|t| alignment::aligned_ate(&graph.poses, t))
+        .transpose()?;
     let options = SolverOptions {
         max_iterations: args.iters,
         relative_tolerance: args.rel_tol,
@@ -80,7 +96,10 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
         ..SolverOptions::default()
     };
     let report = optimize(&mut graph, &options)?;
-    let final_ate = truth.as_ref().map(|t| alignment::aligned_ate(&graph.poses, t)).transpose()?;
+    let final_ate = truth
+        .as_ref()
+        .map(|t| alignment::aligned_ate(&graph.poses, t))
+        .transpose()?;
     // A diverged solve writes nothing: its poses are no answer, and an earlier output stays as it was.
     if !report.diverged {
         if let Some(p) = &args.out_poses {
@@ -90,7 +109,14 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
             g2o::write_g2o(p, &graph.to_g2o(&file))?;
         }
     }
-    let diverged = report.diverged.then(|| format!("{}: the solve diverged (final cost {:e}; {}); no poses written", args.input.display(), report.final_cost, report.stop_reason));
+    let diverged = report.diverged.then(|| {
+        format!(
+            "{}: the solve diverged (final cost {:e}; {}); no poses written",
+            args.input.display(),
+            report.final_cost,
+            report.stop_reason
+        )
+    });
     let summary = Summary {
         input: args.input.display().to_string(),
         vertices: graph.poses.len(),
@@ -114,14 +140,21 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
 
 fn print_summary(summary: &Summary) {
     let s = summary;
-    println!("graph:         {} ({} vertices, {} fixed, {} edges)", s.input, s.vertices, s.fixed, s.edges);
+    println!(
+        "graph:         {} ({} vertices, {} fixed, {} edges)",
+        s.input, s.vertices, s.fixed, s.edges
+    );
     println!("initial cost:  {:.10e}", s.solve.initial_cost);
     println!("final cost:    {:.10e}", s.solve.final_cost);
     println!(
         "iterations:    {} ({} rejected steps); {}",
         s.solve.iterations, s.solve.rejected_steps, s.solve.stop_reason
     );
-    println!("time:          {:.3} s solve, {:.3} s read", s.solve.time.as_secs_f64(), s.read_seconds);
+    println!(
+        "time:          {:.3} s solve, {:.3} s read",
+        s.solve.time.as_secs_f64(),
+        s.read_seconds
+    );
     if let (Some(a), Some(b)) = (s.initial_ate, s.final_ate) {
         println!("ATE (aligned): {:.6} initial, {:.6} final", a, b);
     }

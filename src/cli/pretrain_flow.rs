@@ -73,7 +73,12 @@ pub struct PretrainFlowArgs {
 
 impl PretrainFlowArgs {
     pub fn options(&self) -> FlowPretrainOptions {
-        let mut o = FlowPretrainOptions::new(&self.data, parse_list(&self.train), parse_list(&self.val), &self.out);
+        let mut o = FlowPretrainOptions::new(
+            &self.data,
+            parse_list(&self.train),
+            parse_list(&self.val),
+            &self.out,
+        );
         o.preset = self.preset.clone();
         o.steps = self.steps;
         o.batch = self.batch;
@@ -105,7 +110,11 @@ pub fn run(args: PretrainFlowArgs) -> anyhow::Result<()> {
     let last = out.losses.last().map(|l| l.1);
     println!(
         "{} at step {}/{} ({} applied, {} skipped) in {:.1} s, {:.2} frame pairs/s; loss {} -> {}",
-        if out.interrupted { "stopped" } else { "finished" },
+        if out.interrupted {
+            "stopped"
+        } else {
+            "finished"
+        },
         out.step,
         opts.steps,
         out.applied,
@@ -116,11 +125,23 @@ pub fn run(args: PretrainFlowArgs) -> anyhow::Result<()> {
         last.map_or("-".into(), |l| format!("{l:.4}")),
     );
     if let Some(v) = &out.last_validation {
-        println!("validation: EPE {:.3} px vs {:.3} px for zero flow ({} pairs, {} valid pixels)", v.epe, v.zero_flow_epe, v.pairs, v.pixels);
+        println!(
+            "validation: EPE {:.3} px vs {:.3} px for zero flow ({} pairs, {} valid pixels)",
+            v.epe, v.zero_flow_epe, v.pairs, v.pixels
+        );
     }
-    println!("encoder: {} (uvo train --init-encoder)", encoder_path(&out.run_dir).display());
+    println!(
+        "encoder: {} (uvo train --init-encoder)",
+        encoder_path(&out.run_dir).display()
+    );
     if let Some(signal) = uvo::train::interrupt::signal().filter(|_| out.interrupted) {
-        return Err(super::exit::ExitError::interrupted(signal, format!("checkpoint written at step {}; continue with --resume", out.step)));
+        return Err(super::exit::ExitError::interrupted(
+            signal,
+            format!(
+                "checkpoint written at step {}; continue with --resume",
+                out.step
+            ),
+        ));
     }
     Ok(())
 }

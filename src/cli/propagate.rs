@@ -1,13 +1,13 @@
 //! `uvo propagate`: global-pose covariances from relative-pose covariances
 //! by SE(3) compounding along the trajectory.
 
-use uvo::lie::compound::{propagate, Order};
-use uvo::lie::covariance_file::{format_covariances, parse_covariances};
-use uvo::lie::pose_file::{read_poses, write_atomic};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::io::Write;
 use std::path::PathBuf;
+use uvo::lie::compound::{propagate, Order};
+use uvo::lie::covariance_file::{format_covariances, parse_covariances};
+use uvo::lie::pose_file::{read_poses, write_atomic};
 
 #[derive(Args, Debug)]
 pub struct PropagateArgs {
@@ -31,12 +31,16 @@ pub fn run(args: PropagateArgs) -> Result<()> {
         bail!("--order must be 2 or 4, not {}", args.order);
     };
     let poses = read_poses(&args.poses)?;
-    let text = std::fs::read_to_string(&args.cov).with_context(|| format!("{}: cannot read covariance file", args.cov.display()))?;
+    let text = std::fs::read_to_string(&args.cov)
+        .with_context(|| format!("{}: cannot read covariance file", args.cov.display()))?;
     let covs = parse_covariances(&text, &args.cov, poses.len() - 1)?;
     let global = propagate(&poses, &covs, order);
     let out = format_covariances(&global);
     match &args.out {
         Some(path) => write_atomic(path, out.as_bytes()),
-        None => std::io::stdout().lock().write_all(out.as_bytes()).context("cannot write to stdout"),
+        None => std::io::stdout()
+            .lock()
+            .write_all(out.as_bytes())
+            .context("cannot write to stdout"),
     }
 }

@@ -21,8 +21,17 @@ pub struct ReproduceArgs {
 }
 
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
-    let command_line = std::iter::once("uvo".to_string()).chain(std::env::args().skip(1)).collect::<Vec<_>>().join(" ");
-    let o = ReproduceOptions { out: args.out, kitti: args.kitti, scale: Scale::parse(&args.scale)?, seeds: args.seeds, command_line };
+    let command_line = std::iter::once("uvo".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let o = ReproduceOptions {
+        out: args.out,
+        kitti: args.kitti,
+        scale: Scale::parse(&args.scale)?,
+        seeds: args.seeds,
+        command_line,
+    };
     let done = reproduce(&o)?;
     println!("report: {}", done.report.display());
     println!("numbers: {}", done.json.display());

@@ -45,8 +45,14 @@ pub fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
     let Some((w, h)) = text.split_once(['x', 'X']) else {
         bail!("--size {text:?}: expected WIDTHxHEIGHT, e.g. 416x128");
     };
-    let w: u32 = w.trim().parse().with_context(|| format!("--size {text:?}: width is not a number"))?;
-    let h: u32 = h.trim().parse().with_context(|| format!("--size {text:?}: height is not a number"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .with_context(|| format!("--size {text:?}: width is not a number"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .with_context(|| format!("--size {text:?}: height is not a number"))?;
     Ok((w, h))
 }
 
@@ -70,12 +76,19 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         (_, Some(f)) => f * cfg.sequences,
         (None, None) => synth::DEFAULT_FRAMES * cfg.sequences,
         // Only for the progress bar: generate() reads (and checks) the file itself.
-        (Some(p), None) => std::fs::read_to_string(p).map(|t| t.lines().filter(|l| !l.trim().is_empty()).count()).unwrap_or(0) * cfg.sequences,
+        (Some(p), None) => {
+            std::fs::read_to_string(p)
+                .map(|t| t.lines().filter(|l| !l.trim().is_empty()).count())
+                .unwrap_or(0)
+                * cfg.sequences
+        }
     };
     let bar = indicatif::ProgressBar::new(expected as u64);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {per_sec}  ETA {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} frames  {per_sec}  ETA {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let start = std::time::Instant::now();
     let summary = synth::generate(&gpu, &cfg, |n| bar.set_position(n as u64))?;

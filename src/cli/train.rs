@@ -94,7 +94,12 @@ pub struct TrainArgs {
 
 impl TrainArgs {
     pub fn options(&self) -> TrainOptions {
-        let mut o = TrainOptions::new(&self.data, parse_list(&self.train), parse_list(&self.val), &self.out);
+        let mut o = TrainOptions::new(
+            &self.data,
+            parse_list(&self.train),
+            parse_list(&self.val),
+            &self.out,
+        );
         o.preset = self.preset.clone();
         o.loss = self.loss.clone();
         o.axis_weights = self.axis_weights.clone();
@@ -135,7 +140,11 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let last = out.losses.last().map(|l| l.1);
     println!(
         "{} at step {}/{} ({} applied, {} skipped) in {:.1} s, {:.2} frames/s; loss {} -> {}",
-        if out.interrupted { "stopped" } else { "finished" },
+        if out.interrupted {
+            "stopped"
+        } else {
+            "finished"
+        },
         out.step,
         out.total_steps,
         out.applied,
@@ -152,14 +161,26 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
                     (Some(a), Some(b)) => format!("; {a:.2}x / {b:.2}x the mean-motion baseline's"),
                     _ => String::new(),
                 };
-                println!("validation: t_rel {t:.2} %, r_rel {r:.2} deg/100 m ({} segments){ratios}", v.segments)
+                println!(
+                    "validation: t_rel {t:.2} %, r_rel {r:.2} deg/100 m ({} segments){ratios}",
+                    v.segments
+                )
             }
-            _ => println!("validation: no 100 m segment; mean step translation error {:.4} m", v.step_translation_error_m),
+            _ => println!(
+                "validation: no 100 m segment; mean step translation error {:.4} m",
+                v.step_translation_error_m
+            ),
         }
     }
     println!("run folder: {}", out.run_dir.display());
     if let Some(signal) = uvo::train::interrupt::signal().filter(|_| out.interrupted) {
-        return Err(super::exit::ExitError::interrupted(signal, format!("checkpoint written at step {}; continue with --resume", out.step)));
+        return Err(super::exit::ExitError::interrupted(
+            signal,
+            format!(
+                "checkpoint written at step {}; continue with --resume",
+                out.step
+            ),
+        ));
     }
     Ok(())
 }

@@ -63,8 +63,14 @@ pub fn fingerprint(seq: &KittiSequence, width: u32, height: u32) -> Result<u64> 
     fnv(&mut h, &width.to_le_bytes());
     fnv(&mut h, &height.to_le_bytes());
     for p in &seq.images {
-        let meta = std::fs::metadata(p).with_context(|| format!("{}: cannot stat image", p.display()))?;
-        fnv(&mut h, p.file_name().map(|n| n.as_encoded_bytes()).unwrap_or_default());
+        let meta =
+            std::fs::metadata(p).with_context(|| format!("{}: cannot stat image", p.display()))?;
+        fnv(
+            &mut h,
+            p.file_name()
+                .map(|n| n.as_encoded_bytes())
+                .unwrap_or_default(),
+        );
         fnv(&mut h, &meta.len().to_le_bytes());
         if let Ok(m) = meta.modified() {
             if let Ok(d) = m.duration_since(std::time::UNIX_EPOCH) {
@@ -75,28 +81,54 @@ pub fn fingerprint(seq: &KittiSequence, width: u32, height: u32) -> Result<u64> 
     Ok(h)
 }
 
-pub fn cache_path(seq: &KittiSequence, policy: &CachePolicy, width: u32, height: u32) -> Option<PathBuf> {
+pub fn cache_path(
+    seq: &KittiSequence,
+    policy: &CachePolicy,
+    width: u32,
+    height: u32,
+) -> Option<PathBuf> {
     let file = format!("{}_{width}x{height}.frames", seq.camera.folder());
     match policy {
-        CachePolicy::InSequence => Some(super::kitti::sequence_dir(&seq.root, &seq.name).join("uvo_cache").join(file)),
+        CachePolicy::InSequence => Some(
+            super::kitti::sequence_dir(&seq.root, &seq.name)
+                .join("uvo_cache")
+                .join(file),
+        ),
         CachePolicy::Dir(d) => Some(d.join(format!("{}_{file}", seq.name))),
         CachePolicy::Off => None,
     }
 }
 
-fn read_cache(path: &Path, width: u32, height: u32, frames: usize, print: u64) -> Option<FrameStack> {
+fn read_cache(
+    path: &Path,
+    width: u32,
+    height: u32,
+    frames: usize,
+    print: u64,
+) -> Option<FrameStack> {
     let bytes = std::fs::read(path).ok()?;
     if bytes.len() < HEADER || &bytes[..8] != MAGIC {
         return None;
     }
-    let word = |i: usize| u32::from_le_bytes(bytes[8 + 4 * i..12 + 4 * i].try_into().expect("4 bytes"));
+    let word =
+        |i: usize| u32::from_le_bytes(bytes[8 + 4 * i..12 + 4 * i].try_into().expect("4 bytes"));
     let stored_print = u64::from_le_bytes(bytes[24..32].try_into().expect("8 bytes"));
     let (w, h, n) = (word(0), word(1), word(2) as usize);
     let body = w as usize * h as usize * 3 * n;
-    if w != width || h != height || n != frames || stored_print != print || bytes.len() != HEADER + body {
+    if w != width
+        || h != height
+        || n != frames
+        || stored_print != print
+        || bytes.len() != HEADER + body
+    {
         return None;
     }
-    Some(FrameStack { width, height, frames, rgb: bytes[HEADER..].to_vec() })
+    Some(FrameStack {
+        width,
+        height,
+        frames,
+        rgb: bytes[HEADER..].to_vec(),
+    })
 }
 
 fn decode_all(seq: &KittiSequence, width: u32, height: u32) -> Result<FrameStack> {
@@ -104,7 +136,11 @@ fn decode_all(seq: &KittiSequence, width: u32, height: u32) -> Result<FrameStack
     let frame_bytes = width as usize * height as usize * 3;
     let mut rgb = vec![0u8; n * frame_bytes];
     // PNG decoding dominates: split the frames over the available cores.
-    let workers = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).min(8).max(1);
+    let workers = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .min(8)
+        .max(1);
     let per = n.div_ceil(workers).max(1);
     std::thread::scope(|scope| -> Result<()> {
         let handles: Vec<_> = rgb
@@ -121,16 +157,27 @@ fn decode_all(seq: &KittiSequence, width: u32, height: u32) -> Result<FrameStack
             })
             .collect();
         for h in handles {
-            h.join().map_err(|_| anyhow::anyhow!("image decoder thread panicked"))??;
+            h.join()
+                .map_err(|_| anyhow::anyhow!("image decoder thread panicked"))??;
         }
         Ok(())
     })?;
-    Ok(FrameStack { width, height, frames: n, rgb })
+    Ok(FrameStack {
+        width,
+        height,
+        frames: n,
+        rgb,
+    })
 }
 
 /// Every frame of `seq` at `width` x `height`, from the cache when it is
 /// current, else decoded (and the cache rewritten).
-pub fn load_frames(seq: &KittiSequence, width: u32, height: u32, policy: &CachePolicy) -> Result<FrameStack> {
+pub fn load_frames(
+    seq: &KittiSequence,
+    width: u32,
+    height: u32,
+    policy: &CachePolicy,
+) -> Result<FrameStack> {
     if width == 0 || height == 0 {
         bail!("network image size must be positive, got {width}x{height}");
     }
@@ -151,12 +198,17 @@ pub fn load_frames(seq: &KittiSequence, width: u32, height: u32, policy: &CacheP
     bytes.extend_from_slice(&stack.rgb);
     let written = path
         .parent()
-        .map(|d| std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create cache folder", d.display())))
+        .map(|d| {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("{}: cannot create cache folder", d.display()))
+        })
         .unwrap_or(Ok(()))
         .and_then(|_| write_atomic(&path, &bytes));
     if let Err(e) = written {
         // A read-only dataset still works, only slower next time.
-        eprintln!("uvo: warning: frame cache not written ({e:#}); frames will be decoded again next run");
+        eprintln!(
+            "uvo: warning: frame cache not written ({e:#}); frames will be decoded again next run"
+        );
     }
     Ok(stack)
 }

@@ -31,7 +31,12 @@ impl Intrinsics {
     pub fn kitti_scaled(width: u32, height: u32) -> Self {
         let sx = width as f64 / KITTI_WIDTH;
         let sy = height as f64 / KITTI_HEIGHT;
-        Intrinsics { fx: KITTI_FOCAL * sx, fy: KITTI_FOCAL * sy, cx: KITTI_CX * sx, cy: KITTI_CY * sy }
+        Intrinsics {
+            fx: KITTI_FOCAL * sx,
+            fy: KITTI_FOCAL * sy,
+            cx: KITTI_CX * sx,
+            cy: KITTI_CY * sy,
+        }
     }
 }
 
@@ -48,7 +53,20 @@ impl Calib {
         let mut p = [[0.0; 12]; 4];
         for (i, off) in CAMERA_OFFSETS.iter().enumerate() {
             // P = K [I | t] with t = -c: the fourth column is K t = (-fx c, 0, 0).
-            p[i] = [k.fx, 0.0, k.cx, -k.fx * off, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0];
+            p[i] = [
+                k.fx,
+                0.0,
+                k.cx,
+                -k.fx * off,
+                0.0,
+                k.fy,
+                k.cy,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                0.0,
+            ];
         }
         // Nominal velodyne-to-camera axes (no lidar is simulated).
         let tr = [0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0];
@@ -57,7 +75,12 @@ impl Calib {
 
     pub fn intrinsics(&self, camera: usize) -> Intrinsics {
         let p = &self.p[camera];
-        Intrinsics { fx: p[0], fy: p[5], cx: p[2], cy: p[6] }
+        Intrinsics {
+            fx: p[0],
+            fy: p[5],
+            cx: p[2],
+            cy: p[6],
+        }
     }
 
     /// Projects a point given in camera 0's frame with `P_camera`; None
@@ -94,7 +117,12 @@ impl Calib {
                 continue;
             }
             let Some((key, rest)) = line.split_once(':') else {
-                bail!("{}:{}: expected `KEY: numbers`, found {:?}", path.display(), line_no, line);
+                bail!(
+                    "{}:{}: expected `KEY: numbers`, found {:?}",
+                    path.display(),
+                    line_no,
+                    line
+                );
             };
             let v = parse_numbers(rest, path, line_no)?;
             let key = key.trim();
@@ -107,7 +135,12 @@ impl Calib {
                 _ => continue, // other calibration keys (R_rect, Tr_imu_velo, ...) are not needed
             };
             if v.len() != 12 {
-                bail!("{}:{}: {key} needs 12 numbers (3x4 row-major), found {}", path.display(), line_no, v.len());
+                bail!(
+                    "{}:{}: {key} needs 12 numbers (3x4 row-major), found {}",
+                    path.display(),
+                    line_no,
+                    v.len()
+                );
             }
             *slot = Some(v.try_into().expect("length checked"));
         }
@@ -119,7 +152,8 @@ impl Calib {
     }
 
     pub fn read(path: &Path) -> Result<Calib> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read calibration", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read calibration", path.display()))?;
         Self::parse(&text, path)
     }
 }

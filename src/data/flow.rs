@@ -26,7 +26,10 @@ pub const FLOW_FOLDER: &str = "flow";
 
 /// The file of pair `pair` (frame `pair - 1` to frame `pair`, so `pair >= 1`).
 pub fn flow_path(root: &Path, sequence: &str, pair: usize) -> PathBuf {
-    root.join("sequences").join(sequence).join(FLOW_FOLDER).join(format!("{pair:06}.png"))
+    root.join("sequences")
+        .join(sequence)
+        .join(FLOW_FOLDER)
+        .join(format!("{pair:06}.png"))
 }
 
 /// Whether sequence `sequence` has a flow file for every pair of its
@@ -34,7 +37,9 @@ pub fn flow_path(root: &Path, sequence: &str, pair: usize) -> PathBuf {
 /// does not count).
 pub fn has_flow(root: &Path, sequence: &str) -> bool {
     let images = root.join("sequences").join(sequence).join("image_2");
-    let Ok(entries) = std::fs::read_dir(&images) else { return false };
+    let Ok(entries) = std::fs::read_dir(&images) else {
+        return false;
+    };
     let frames = entries
         .filter_map(|e| e.ok())
         .filter(|e| e.path().extension().and_then(|x| x.to_str()) == Some("png"))
@@ -46,7 +51,13 @@ impl FlowField {
     /// A field of `width x height` invalid vectors.
     pub fn invalid(width: usize, height: usize) -> FlowField {
         let n = width * height;
-        FlowField { width, height, u: vec![0.0; n], v: vec![0.0; n], valid: vec![false; n] }
+        FlowField {
+            width,
+            height,
+            u: vec![0.0; n],
+            v: vec![0.0; n],
+            valid: vec![false; n],
+        }
     }
 
     /// Share of valid vectors (0 for an empty field).
@@ -152,28 +163,55 @@ mod tests {
         let r = f.resize(2, 1);
         // Left block: valid (4,2), (8,-2), (6,0) -> mean (6, 0); x halves, y halves.
         assert_eq!(r.valid, vec![true, false]);
-        assert!((r.u[0] - 3.0).abs() < 1e-6 && (r.v[0] - 0.0).abs() < 1e-6, "{:?}", r);
+        assert!(
+            (r.u[0] - 3.0).abs() < 1e-6 && (r.v[0] - 0.0).abs() < 1e-6,
+            "{:?}",
+            r
+        );
         assert_eq!((r.u[1], r.v[1]), (0.0, 0.0));
     }
 
     #[test]
     fn fractional_overlaps_weigh_by_area() {
         // 3x1 -> 2x1: target 0 covers source [0, 1.5), target 1 covers [1.5, 3).
-        let f = field(3, 1, &[(3.0, 6.0, true), (9.0, 0.0, true), (0.0, 3.0, false)]);
+        let f = field(
+            3,
+            1,
+            &[(3.0, 6.0, true), (9.0, 0.0, true), (0.0, 3.0, false)],
+        );
         let r = f.resize(2, 1);
         // Target 0: (1 * 3 + 0.5 * 9) / 1.5 = 5, scaled by 2/3 -> 10/3; v: 6/1.5 = 4 (y scale 1).
-        assert!((r.u[0] - 10.0 / 3.0).abs() < 1e-5 && (r.v[0] - 4.0).abs() < 1e-5, "{:?}", r);
+        assert!(
+            (r.u[0] - 10.0 / 3.0).abs() < 1e-5 && (r.v[0] - 4.0).abs() < 1e-5,
+            "{:?}",
+            r
+        );
         // Target 1: only the half of source 1 is valid -> (9, 0) * (2/3, 1).
-        assert!(r.valid[1] && (r.u[1] - 6.0).abs() < 1e-5 && r.v[1].abs() < 1e-6, "{:?}", r);
+        assert!(
+            r.valid[1] && (r.u[1] - 6.0).abs() < 1e-5 && r.v[1].abs() < 1e-6,
+            "{:?}",
+            r
+        );
     }
 
     #[test]
     fn upsampling_copies_and_scales() {
         let f = field(2, 1, &[(1.0, 1.0, true), (0.0, 0.0, false)]);
         let r = f.resize(4, 2);
-        assert_eq!(r.valid, vec![true, true, false, false, true, true, false, false]);
-        assert!(r.u.iter().zip(&r.valid).all(|(&u, &ok)| !ok || (u - 2.0).abs() < 1e-6));
-        assert!(r.v.iter().zip(&r.valid).all(|(&v, &ok)| !ok || (v - 2.0).abs() < 1e-6));
+        assert_eq!(
+            r.valid,
+            vec![true, true, false, false, true, true, false, false]
+        );
+        assert!(r
+            .u
+            .iter()
+            .zip(&r.valid)
+            .all(|(&u, &ok)| !ok || (u - 2.0).abs() < 1e-6));
+        assert!(r
+            .v
+            .iter()
+            .zip(&r.valid)
+            .all(|(&v, &ok)| !ok || (v - 2.0).abs() < 1e-6));
         assert_eq!(f.resize(0, 3).u.len(), 0);
     }
 

@@ -17,7 +17,9 @@ pub const FLOW_SCALE: f64 = 64.0;
 pub const FLOW_OFFSET: f64 = 32768.0;
 
 fn encode_component(x: f32) -> u16 {
-    (x as f64 * FLOW_SCALE + FLOW_OFFSET).round().clamp(0.0, u16::MAX as f64) as u16
+    (x as f64 * FLOW_SCALE + FLOW_OFFSET)
+        .round()
+        .clamp(0.0, u16::MAX as f64) as u16
 }
 
 fn decode_component(w: u16) -> f32 {
@@ -39,15 +41,34 @@ pub fn write_flow_png(path: &Path, f: &FlowField) -> Result<()> {
         );
     }
     if n == 0 {
-        bail!("{}: cannot write an empty flow field ({}x{})", path.display(), f.width, f.height);
+        bail!(
+            "{}: cannot write an empty flow field ({}x{})",
+            path.display(),
+            f.width,
+            f.height
+        );
     }
     let (w, h) = (u32::try_from(f.width), u32::try_from(f.height));
-    let (Ok(w), Ok(h)) = (w, h) else { bail!("{}: flow field {}x{} too large for PNG", path.display(), f.width, f.height) };
+    let (Ok(w), Ok(h)) = (w, h) else {
+        bail!(
+            "{}: flow field {}x{} too large for PNG",
+            path.display(),
+            f.width,
+            f.height
+        )
+    };
     let mut words = Vec::with_capacity(n * 3);
     for i in 0..n {
         if f.valid[i] {
             if !f.u[i].is_finite() || !f.v[i].is_finite() {
-                bail!("{}: pixel ({}, {}) is valid but its flow ({}, {}) is not finite", path.display(), i % f.width, i / f.width, f.u[i], f.v[i]);
+                bail!(
+                    "{}: pixel ({}, {}) is valid but its flow ({}, {}) is not finite",
+                    path.display(),
+                    i % f.width,
+                    i / f.width,
+                    f.u[i],
+                    f.v[i]
+                );
             }
             words.extend_from_slice(&[encode_component(f.u[i]), encode_component(f.v[i]), 1]);
         } else {
@@ -57,26 +78,48 @@ pub fn write_flow_png(path: &Path, f: &FlowField) -> Result<()> {
     let mut bytes = Vec::new();
     use image::ImageEncoder;
     // Fixed settings: the same field gives the same bytes.
-    image::codecs::png::PngEncoder::new_with_quality(&mut bytes, image::codecs::png::CompressionType::Fast, image::codecs::png::FilterType::Sub)
-        .write_image(bytemuck::cast_slice(&words), w, h, image::ExtendedColorType::Rgb16)
-        .with_context(|| format!("{}: PNG encoding failed", path.display()))?;
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Sub,
+    )
+    .write_image(
+        bytemuck::cast_slice(&words),
+        w,
+        h,
+        image::ExtendedColorType::Rgb16,
+    )
+    .with_context(|| format!("{}: PNG encoding failed", path.display()))?;
     write_atomic(path, &bytes)
 }
 
 /// Reads a flow file; refuses anything but a 16-bit RGB PNG.
 pub fn read_flow_png(path: &Path) -> Result<FlowField> {
-    let file = std::fs::File::open(path).with_context(|| format!("{}: cannot open flow file", path.display()))?;
-    let decoder = image::codecs::png::PngDecoder::new(std::io::BufReader::new(file)).with_context(|| format!("{}: not a readable PNG", path.display()))?;
+    let file = std::fs::File::open(path)
+        .with_context(|| format!("{}: cannot open flow file", path.display()))?;
+    let decoder = image::codecs::png::PngDecoder::new(std::io::BufReader::new(file))
+        .with_context(|| format!("{}: not a readable PNG", path.display()))?;
     let colour = decoder.color_type();
     if colour != image::ColorType::Rgb16 {
-        bail!("{}: flow PNG must be 16-bit RGB (KITTI flow_occ), found {colour:?}", path.display());
+        bail!(
+            "{}: flow PNG must be 16-bit RGB (KITTI flow_occ), found {colour:?}",
+            path.display()
+        );
     }
     let (w, h) = decoder.dimensions();
     let (width, height) = (w as usize, h as usize);
     let mut bytes = vec![0u8; decoder.total_bytes() as usize];
-    decoder.read_image(&mut bytes).with_context(|| format!("{}: cannot decode flow PNG (truncated or corrupt?)", path.display()))?;
+    decoder.read_image(&mut bytes).with_context(|| {
+        format!(
+            "{}: cannot decode flow PNG (truncated or corrupt?)",
+            path.display()
+        )
+    })?;
     // The decoder hands 16-bit samples over in native byte order.
-    let words: Vec<u16> = bytes.chunks_exact(2).map(|b| u16::from_ne_bytes([b[0], b[1]])).collect();
+    let words: Vec<u16> = bytes
+        .chunks_exact(2)
+        .map(|b| u16::from_ne_bytes([b[0], b[1]]))
+        .collect();
     let mut f = FlowField::invalid(width, height);
     for (i, px) in words.chunks_exact(3).enumerate() {
         if px[2] != 0 {
@@ -118,7 +161,11 @@ mod tests {
         assert_eq!(g.valid, f.valid);
         for i in 0..n {
             if f.valid[i] {
-                assert!((g.u[i] - f.u[i]).abs() <= 0.5 / 64.0 + 1e-6 && (g.v[i] - f.v[i]).abs() <= 0.5 / 64.0 + 1e-6, "pixel {i}");
+                assert!(
+                    (g.u[i] - f.u[i]).abs() <= 0.5 / 64.0 + 1e-6
+                        && (g.v[i] - f.v[i]).abs() <= 0.5 / 64.0 + 1e-6,
+                    "pixel {i}"
+                );
             } else {
                 assert_eq!((g.u[i], g.v[i]), (0.0, 0.0));
             }

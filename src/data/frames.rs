@@ -44,11 +44,21 @@ pub struct Photometric {
 }
 
 impl Photometric {
-    pub const IDENTITY: Photometric = Photometric { gain: [1.0; 3], contrast: 1.0, brightness: 0.0 };
+    pub const IDENTITY: Photometric = Photometric {
+        gain: [1.0; 3],
+        contrast: 1.0,
+        brightness: 0.0,
+    };
 }
 
 /// `normalise_into` with `jitter` applied, optionally mirrored left-right.
-pub fn normalise_jittered_into(rgb: &[u8], width: usize, out: &mut [f32], jitter: &Photometric, mirror: bool) {
+pub fn normalise_jittered_into(
+    rgb: &[u8],
+    width: usize,
+    out: &mut [f32],
+    jitter: &Photometric,
+    mirror: bool,
+) {
     let pixels = rgb.len() / 3;
     assert_eq!(out.len(), pixels * 3, "output must hold 3 x H x W floats");
     let identity = *jitter == Photometric::IDENTITY;
@@ -64,7 +74,8 @@ pub fn normalise_jittered_into(rgb: &[u8], width: usize, out: &mut [f32], jitter
             let mut x = rgb[src * 3 + c] as f32 / 255.0;
             // Without jitter, bit-identical to `normalise_into`.
             if !identity {
-                x = ((x * jitter.gain[c] - 0.5) * jitter.contrast + 0.5 + jitter.brightness).clamp(0.0, 1.0);
+                x = ((x * jitter.gain[c] - 0.5) * jitter.contrast + 0.5 + jitter.brightness)
+                    .clamp(0.0, 1.0);
             }
             *v = x - FLOWNET_MEAN[c];
         }

@@ -66,7 +66,8 @@ pub fn pose_path(root: &Path, name: &str) -> PathBuf {
 
 /// The PNGs of an image folder, which must be numbered 000000.png, 000001.png, ...
 fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
-    let entries = std::fs::read_dir(dir).with_context(|| format!("{}: cannot read image folder", dir.display()))?;
+    let entries = std::fs::read_dir(dir)
+        .with_context(|| format!("{}: cannot read image folder", dir.display()))?;
     let mut numbered = Vec::new();
     for e in entries {
         let e = e.with_context(|| format!("{}: cannot list", dir.display()))?;
@@ -75,7 +76,9 @@ fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
             continue;
         }
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-        let n: usize = stem.parse().with_context(|| format!("{}: image name is not a frame number", path.display()))?;
+        let n: usize = stem
+            .parse()
+            .with_context(|| format!("{}: image name is not a frame number", path.display()))?;
         numbered.push((n, path));
     }
     numbered.sort();
@@ -93,7 +96,8 @@ fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Parses `times.txt`: one number (seconds) a line.
 pub fn read_times(path: &Path) -> Result<Vec<f64>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
@@ -101,7 +105,12 @@ pub fn read_times(path: &Path) -> Result<Vec<f64>> {
         }
         let v = parse_numbers(line, path, i + 1)?;
         if v.len() != 1 {
-            bail!("{}:{}: expected one time stamp, found {} numbers", path.display(), i + 1, v.len());
+            bail!(
+                "{}:{}: expected one time stamp, found {} numbers",
+                path.display(),
+                i + 1,
+                v.len()
+            );
         }
         out.push(v[0]);
     }
@@ -114,12 +123,16 @@ impl KittiSequence {
     pub fn open(root: &Path, name: &str, camera: Camera) -> Result<KittiSequence> {
         let dir = sequence_dir(root, name);
         if !dir.is_dir() {
-            bail!("{}: no such sequence folder (expected ROOT/sequences/{name})", dir.display());
+            bail!(
+                "{}: no such sequence folder (expected ROOT/sequences/{name})",
+                dir.display()
+            );
         }
         let image_dir = dir.join(camera.folder());
         let images = list_images(&image_dir)?;
         check_against_world_record(root, name, images.len())?;
-        let (width, height) = image::image_dimensions(&images[0]).with_context(|| format!("{}: cannot read image", images[0].display()))?;
+        let (width, height) = image::image_dimensions(&images[0])
+            .with_context(|| format!("{}: cannot read image", images[0].display()))?;
         let pose_file = pose_path(root, name);
         let poses = if pose_file.exists() {
             let poses = read_poses(&pose_file)?;
@@ -140,15 +153,34 @@ impl KittiSequence {
         let times = if times_file.exists() {
             let t = read_times(&times_file)?;
             if t.len() != images.len() {
-                bail!("{}: {} time stamps for {} images", times_file.display(), t.len(), images.len());
+                bail!(
+                    "{}: {} time stamps for {} images",
+                    times_file.display(),
+                    t.len(),
+                    images.len()
+                );
             }
             Some(t)
         } else {
             None
         };
         let calib_file = dir.join("calib.txt");
-        let calib = if calib_file.exists() { Some(Calib::read(&calib_file)?) } else { None };
-        Ok(KittiSequence { root: root.to_path_buf(), name: name.to_string(), camera, images, width, height, poses, times, calib })
+        let calib = if calib_file.exists() {
+            Some(Calib::read(&calib_file)?)
+        } else {
+            None
+        };
+        Ok(KittiSequence {
+            root: root.to_path_buf(),
+            name: name.to_string(),
+            camera,
+            images,
+            width,
+            height,
+            poses,
+            times,
+            calib,
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -161,8 +193,11 @@ impl KittiSequence {
 
     /// Decodes frame `i` as RGB8 at its native size (checked against the first).
     pub fn read_rgb(&self, i: usize) -> Result<image::RgbImage> {
-        let path = self.images.get(i).with_context(|| format!("sequence {}: no frame {i} (has {})", self.name, self.len()))?;
-        let img = image::open(path).with_context(|| format!("{}: cannot decode image", path.display()))?;
+        let path = self.images.get(i).with_context(|| {
+            format!("sequence {}: no frame {i} (has {})", self.name, self.len())
+        })?;
+        let img = image::open(path)
+            .with_context(|| format!("{}: cannot decode image", path.display()))?;
         if img.width() != self.width || img.height() != self.height {
             bail!(
                 "{}: image is {}x{}, but {} is {}x{} (all frames of a sequence must have one size)",
@@ -179,14 +214,20 @@ impl KittiSequence {
 
     /// Ground-truth poses, or an error naming the missing file.
     pub fn poses_required(&self) -> Result<&[Pose]> {
-        self.poses
-            .as_deref()
-            .with_context(|| format!("{}: no ground-truth poses for sequence {} (needed for training)", pose_path(&self.root, &self.name).display(), self.name))
+        self.poses.as_deref().with_context(|| {
+            format!(
+                "{}: no ground-truth poses for sequence {} (needed for training)",
+                pose_path(&self.root, &self.name).display(),
+                self.name
+            )
+        })
     }
 
     /// Relative poses `T_i = P_{i-1}^-1 P_i`, i = 1..N-1.
     pub fn relative_poses(&self) -> Result<Vec<Pose>> {
-        Ok(crate::lie::pose_file::relative_poses(self.poses_required()?))
+        Ok(crate::lie::pose_file::relative_poses(
+            self.poses_required()?,
+        ))
     }
 }
 
@@ -196,11 +237,19 @@ impl KittiSequence {
 /// without the record (KITTI itself) is taken as it is.
 fn check_against_world_record(root: &Path, name: &str, images: usize) -> Result<()> {
     let record = root.join("synth.json");
-    let Ok(text) = std::fs::read_to_string(&record) else { return Ok(()) };
-    let parsed: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON (a damaged world record)", record.display()))?;
-    let listed = parsed.get("sequences").and_then(|s| s.as_array()).and_then(|list| {
-        list.iter().find(|s| s.get("name").and_then(|n| n.as_str()) == Some(name)).map(|s| s.get("frames").and_then(|f| f.as_u64()))
-    });
+    let Ok(text) = std::fs::read_to_string(&record) else {
+        return Ok(());
+    };
+    let parsed: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not JSON (a damaged world record)", record.display()))?;
+    let listed = parsed
+        .get("sequences")
+        .and_then(|s| s.as_array())
+        .and_then(|list| {
+            list.iter()
+                .find(|s| s.get("name").and_then(|n| n.as_str()) == Some(name))
+                .map(|s| s.get("frames").and_then(|f| f.as_u64()))
+        });
     match listed {
         None => bail!("sequence {name}: {} does not list it (the world is incomplete, or the sequence was added by hand); render the world again with `uvo synth --overwrite`", record.display()),
         Some(Some(frames)) if frames as usize != images => bail!(
@@ -217,7 +266,12 @@ fn check_against_world_record(root: &Path, name: &str, images: usize) -> Result<
 pub fn list_sequences(root: &Path) -> Result<Vec<String>> {
     let dir = root.join("sequences");
     let mut names: Vec<String> = std::fs::read_dir(&dir)
-        .with_context(|| format!("{}: cannot read (expected a KITTI odometry root)", dir.display()))?
+        .with_context(|| {
+            format!(
+                "{}: cannot read (expected a KITTI odometry root)",
+                dir.display()
+            )
+        })?
         .filter_map(|e| e.ok())
         .filter(|e| e.path().is_dir())
         .filter_map(|e| e.file_name().to_str().map(str::to_string))

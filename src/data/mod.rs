@@ -2,12 +2,12 @@
 //! normalisation, binary cache), optical-flow files, the synthetic world
 //! (`uvo synth`) and the training-window sampler.
 
-pub mod calib;
-pub mod synth;
 pub mod cache;
+pub mod calib;
 pub mod flow;
 pub mod flow_png;
 pub mod frames;
 /// Until `data::flow` lands: see the file.
 pub mod kitti;
 pub mod sampler;
+pub mod synth;

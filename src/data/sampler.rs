@@ -46,7 +46,16 @@ pub struct SamplerConfig {
 
 impl Default for SamplerConfig {
     fn default() -> Self {
-        SamplerConfig { seq_len: 32, batch: 16, seed: 0, stride: 1, jitter: 0.0, reverse_probability: 0.0, mirror_probability: 0.0, prefetch: 2 }
+        SamplerConfig {
+            seq_len: 32,
+            batch: 16,
+            seed: 0,
+            stride: 1,
+            jitter: 0.0,
+            reverse_probability: 0.0,
+            mirror_probability: 0.0,
+            prefetch: 2,
+        }
     }
 }
 
@@ -88,20 +97,41 @@ pub struct WindowSource {
 
 impl WindowSource {
     /// Opens and preprocesses the named sequences of a KITTI-format root.
-    pub fn load(root: &Path, names: &[String], camera: Camera, width: u32, height: u32, cache: &CachePolicy, config: SamplerConfig) -> Result<WindowSource> {
+    pub fn load(
+        root: &Path,
+        names: &[String],
+        camera: Camera,
+        width: u32,
+        height: u32,
+        cache: &CachePolicy,
+        config: SamplerConfig,
+    ) -> Result<WindowSource> {
         let mut sequences = Vec::new();
         for name in names {
             let seq = KittiSequence::open(root, name, camera)?;
             let poses = seq.poses_required()?.to_vec();
-            let frames = load_frames(&seq, width, height, cache).with_context(|| format!("sequence {name}: preprocessing frames"))?;
-            sequences.push(TrainSequence { name: name.clone(), frames, poses });
+            let frames = load_frames(&seq, width, height, cache)
+                .with_context(|| format!("sequence {name}: preprocessing frames"))?;
+            sequences.push(TrainSequence {
+                name: name.clone(),
+                frames,
+                poses,
+            });
         }
         Self::from_sequences(sequences, config)
     }
 
-    pub fn from_sequences(sequences: Vec<TrainSequence>, config: SamplerConfig) -> Result<WindowSource> {
+    pub fn from_sequences(
+        sequences: Vec<TrainSequence>,
+        config: SamplerConfig,
+    ) -> Result<WindowSource> {
         if config.seq_len == 0 || config.batch == 0 || config.stride == 0 {
-            bail!("sampler: seq_len, batch and stride must be at least 1 (got {}, {}, {})", config.seq_len, config.batch, config.stride);
+            bail!(
+                "sampler: seq_len, batch and stride must be at least 1 (got {}, {}, {})",
+                config.seq_len,
+                config.batch,
+                config.stride
+            );
         }
         let Some(first) = sequences.first() else {
             bail!("sampler: no training sequences");
@@ -110,10 +140,20 @@ impl WindowSource {
         let mut windows = Vec::new();
         for (si, s) in sequences.iter().enumerate() {
             if s.frames.width != w || s.frames.height != h {
-                bail!("sequence {}: frames are {}x{}, others {w}x{h}", s.name, s.frames.width, s.frames.height);
+                bail!(
+                    "sequence {}: frames are {}x{}, others {w}x{h}",
+                    s.name,
+                    s.frames.width,
+                    s.frames.height
+                );
             }
             if s.poses.len() != s.frames.frames {
-                bail!("sequence {}: {} poses for {} frames", s.name, s.poses.len(), s.frames.frames);
+                bail!(
+                    "sequence {}: {} poses for {} frames",
+                    s.name,
+                    s.poses.len(),
+                    s.frames.frames
+                );
             }
             let mut k = 0;
             while k + config.seq_len < s.frames.frames {
@@ -122,15 +162,25 @@ impl WindowSource {
             }
         }
         if windows.is_empty() {
-            bail!("sampler: no sequence has the {} frames a window of {} steps needs", config.seq_len + 1, config.seq_len);
+            bail!(
+                "sampler: no sequence has the {} frames a window of {} steps needs",
+                config.seq_len + 1,
+                config.seq_len
+            );
         }
-        Ok(WindowSource { sequences, windows, config })
+        Ok(WindowSource {
+            sequences,
+            windows,
+            config,
+        })
     }
 
     /// Window order of one epoch.
     pub fn epoch_order(&self, epoch: u64) -> Vec<u32> {
         let mut order: Vec<u32> = (0..self.windows.len() as u32).collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed ^ epoch.wrapping_mul(0x9e3779b97f4a7c15) ^ 0x0051_de55);
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            self.config.seed ^ epoch.wrapping_mul(0x9e3779b97f4a7c15) ^ 0x0051_de55,
+        );
         order.shuffle(&mut rng);
         order
     }
@@ -157,33 +207,70 @@ impl WindowSource {
             if order.as_ref().is_none_or(|(e, _)| *e != epoch) {
                 *order = Some((epoch, self.epoch_order(epoch)));
             }
-            let (seq_i, start) = self.windows[order.as_ref().expect("set").1[(pos % total) as usize] as usize];
+            let (seq_i, start) =
+                self.windows[order.as_ref().expect("set").1[(pos % total) as usize] as usize];
             let seq = &self.sequences[seq_i as usize];
-            let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xa06_0e27 ^ pos.wrapping_mul(0xbf58476d1ce4e5b9));
-            let reversed = cfg.reverse_probability > 0.0 && rng.random_bool(cfg.reverse_probability.min(1.0));
-            let mirrored = cfg.mirror_probability > 0.0 && rng.random_bool(cfg.mirror_probability.min(1.0));
+            let mut rng = ChaCha8Rng::seed_from_u64(
+                cfg.seed ^ 0xa06_0e27 ^ pos.wrapping_mul(0xbf58476d1ce4e5b9),
+            );
+            let reversed =
+                cfg.reverse_probability > 0.0 && rng.random_bool(cfg.reverse_probability.min(1.0));
+            let mirrored =
+                cfg.mirror_probability > 0.0 && rng.random_bool(cfg.mirror_probability.min(1.0));
             let jitter = if cfg.jitter > 0.0 {
                 let j = cfg.jitter;
                 Photometric {
-                    gain: [rng.random_range(1.0 - j..1.0 + j), rng.random_range(1.0 - j..1.0 + j), rng.random_range(1.0 - j..1.0 + j)],
+                    gain: [
+                        rng.random_range(1.0 - j..1.0 + j),
+                        rng.random_range(1.0 - j..1.0 + j),
+                        rng.random_range(1.0 - j..1.0 + j),
+                    ],
                     contrast: rng.random_range(1.0 - j..1.0 + j),
                     brightness: rng.random_range(-0.5 * j..0.5 * j),
                 }
             } else {
                 Photometric::IDENTITY
             };
-            let frames: Vec<usize> = (0..=l).map(|k| if reversed { start as usize + l - k } else { start as usize + k }).collect();
+            let frames: Vec<usize> = (0..=l)
+                .map(|k| {
+                    if reversed {
+                        start as usize + l - k
+                    } else {
+                        start as usize + k
+                    }
+                })
+                .collect();
             for (k, &f) in frames.iter().enumerate() {
                 let at = (item * (l + 1) + k) * frame_floats;
-                normalise_jittered_into(seq.frames.frame(f), w, &mut images[at..at + frame_floats], &jitter, mirrored);
+                normalise_jittered_into(
+                    seq.frames.frame(f),
+                    w,
+                    &mut images[at..at + frame_floats],
+                    &jitter,
+                    mirrored,
+                );
             }
             for k in 1..=l {
                 let t = &seq.poses[frames[k - 1]].inverse() * &seq.poses[frames[k]];
                 relative.push(if mirrored { mirror_pose(&t) } else { t });
             }
-            windows.push(WindowInfo { sequence: seq_i as usize, start: start as usize, reversed, mirrored });
+            windows.push(WindowInfo {
+                sequence: seq_i as usize,
+                start: start as usize,
+                reversed,
+                mirrored,
+            });
         }
-        Batch { index, batch: b, steps: l, width: w, height: h, images, relative, windows }
+        Batch {
+            index,
+            batch: b,
+            steps: l,
+            width: w,
+            height: h,
+            images,
+            relative,
+            windows,
+        }
     }
 }
 
@@ -204,7 +291,8 @@ impl Sampler {
     /// Starts producing from batch `start` (0 for a new run; a resumed run
     /// passes the number of batches it already consumed).
     pub fn spawn(source: Arc<WindowSource>, start: u64) -> Sampler {
-        let (tx, rx): (SyncSender<Batch>, Receiver<Batch>) = std::sync::mpsc::sync_channel(source.config.prefetch.max(1));
+        let (tx, rx): (SyncSender<Batch>, Receiver<Batch>) =
+            std::sync::mpsc::sync_channel(source.config.prefetch.max(1));
         let worker = std::thread::Builder::new()
             .name("uvo-sampler".into())
             .spawn(move || {
@@ -219,7 +307,11 @@ impl Sampler {
                 }
             })
             .expect("cannot start the sampler thread");
-        Sampler { rx, worker: Some(worker), next_index: start }
+        Sampler {
+            rx,
+            worker: Some(worker),
+            next_index: start,
+        }
     }
 
     /// The next batch (waits only if the worker is behind).

@@ -28,7 +28,11 @@ impl Alignment {
 }
 
 /// The alignment that maps the estimate's positions onto the ground truth's.
-pub fn fit_alignment(gt: &[Pose], est: &[Pose], alignment: Alignment) -> Result<Similarity, UmeyamaError> {
+pub fn fit_alignment(
+    gt: &[Pose],
+    est: &[Pose],
+    alignment: Alignment,
+) -> Result<Similarity, UmeyamaError> {
     let x: Vec<Vector3<f64>> = est.iter().map(|p| p.t).collect();
     let y: Vec<Vector3<f64>> = gt.iter().map(|p| p.t).collect();
     match alignment {
@@ -43,6 +47,10 @@ pub fn ate_rmse(gt: &[Pose], est: &[Pose], s: &Similarity) -> f64 {
     if gt.is_empty() {
         return 0.0;
     }
-    let sum: f64 = gt.iter().zip(est).map(|(g, e)| (s.apply(&e.t) - g.t).norm_squared()).sum();
+    let sum: f64 = gt
+        .iter()
+        .zip(est)
+        .map(|(g, e)| (s.apply(&e.t) - g.t).norm_squared())
+        .sum();
     (sum / gt.len() as f64).sqrt()
 }

@@ -106,10 +106,17 @@ pub fn calibrate(
     covariances: &[Matrix6<f64>],
     fixed: Option<&FixedInterval>,
 ) -> Calibration {
-    assert_eq!(residuals.len(), covariances.len(), "counts are checked when the files are read");
+    assert_eq!(
+        residuals.len(),
+        covariances.len(),
+        "counts are checked when the files are read"
+    );
     let n = residuals.len();
-    let z: Vec<[f64; 6]> =
-        residuals.iter().zip(covariances).map(|(r, c)| std::array::from_fn(|a| r[a] / c[(a, a)].sqrt())).collect();
+    let z: Vec<[f64; 6]> = residuals
+        .iter()
+        .zip(covariances)
+        .map(|(r, c)| std::array::from_fn(|a| r[a] / c[(a, a)].sqrt()))
+        .collect();
     let share_outside = |axis: usize, k: f64| -> f64 {
         if n == 0 {
             return 0.0;
@@ -125,7 +132,11 @@ pub fn calibrate(
     });
     let fixed_outside = |f: &FixedInterval, axis: usize, p: f64| -> (f64, f64) {
         let w = f.half_width(axis, p);
-        let out = if n == 0 { 0.0 } else { residuals.iter().filter(|r| r[axis].abs() > w).count() as f64 / n as f64 };
+        let out = if n == 0 {
+            0.0
+        } else {
+            residuals.iter().filter(|r| r[axis].abs() > w).count() as f64 / n as f64
+        };
         (out, 2.0 * w)
     };
 
@@ -147,7 +158,11 @@ pub fn calibrate(
                     (0..6)
                         .map(|a| {
                             let (out, width) = fixed_outside(f, a, p);
-                            AxisInterval { axis: AXIS_NAMES[a], out_of_range_pct: 100.0 * out, mean_width: width }
+                            AxisInterval {
+                                axis: AXIS_NAMES[a],
+                                out_of_range_pct: 100.0 * out,
+                                mean_width: width,
+                            }
                         })
                         .collect()
                 }),
@@ -156,16 +171,33 @@ pub fn calibrate(
         .collect();
 
     let nominal = curve_levels();
-    let predicted = (0..6).map(|a| nominal.iter().map(|&p| 1.0 - share_outside(a, two_sided_k(p))).collect()).collect();
-    let fixed_curve =
-        fixed.map(|f| (0..6).map(|a| nominal.iter().map(|&p| 1.0 - fixed_outside(f, a, p).0).collect()).collect());
+    let predicted = (0..6)
+        .map(|a| {
+            nominal
+                .iter()
+                .map(|&p| 1.0 - share_outside(a, two_sided_k(p)))
+                .collect()
+        })
+        .collect();
+    let fixed_curve = fixed.map(|f| {
+        (0..6)
+            .map(|a| {
+                nominal
+                    .iter()
+                    .map(|&p| 1.0 - fixed_outside(f, a, p).0)
+                    .collect()
+            })
+            .collect()
+    });
 
     let log_2pi = (2.0 * std::f64::consts::PI).ln();
     let nll_sum: f64 = residuals
         .iter()
         .zip(covariances)
         .map(|(r, c)| {
-            let chol = c.cholesky().expect("positive definite: checked when the file is read");
+            let chol = c
+                .cholesky()
+                .expect("positive definite: checked when the file is read");
             let l = chol.l();
             let log_det = 2.0 * (0..6).map(|i| l[(i, i)].ln()).sum::<f64>();
             let maha = r.dot(&chol.solve(r));
@@ -177,7 +209,11 @@ pub fn calibrate(
         steps: n,
         axes: AXIS_NAMES.to_vec(),
         table,
-        coverage: CoverageCurve { nominal, predicted, fixed: fixed_curve },
+        coverage: CoverageCurve {
+            nominal,
+            predicted,
+            fixed: fixed_curve,
+        },
         gaussian_nll: if n == 0 { 0.0 } else { nll_sum / n as f64 },
     }
 }

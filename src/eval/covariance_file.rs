@@ -14,8 +14,12 @@ pub use crate::lie::covariance_file::upper_triangle;
 /// must be positive definite (per-step covariances); otherwise positive
 /// semi-definite is enough (a global covariance is zero at frame 0).
 pub fn read_covariances(path: &Path, require_positive_definite: bool) -> Result<Vec<Matrix6<f64>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("{}: cannot read covariance file", path.display()))?;
-    let need = if require_positive_definite { Definiteness::Definite } else { Definiteness::SemiDefinite };
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read covariance file", path.display()))?;
+    let need = if require_positive_definite {
+        Definiteness::Definite
+    } else {
+        Definiteness::SemiDefinite
+    };
     parse_covariance_lines(&text, path, need)
 }

@@ -4,7 +4,9 @@
 use super::ate::{ate_rmse, fit_alignment, Alignment};
 use super::calibration::{calibrate, step_residuals, Calibration, FixedInterval};
 use super::inputs::SequenceInput;
-use super::kitti_metric::{mean_error, per_length_errors, sequence_errors, LengthError, MeanError, SegmentError};
+use super::kitti_metric::{
+    mean_error, per_length_errors, sequence_errors, LengthError, MeanError, SegmentError,
+};
 use super::rpe::one_frame_rpe;
 use super::umeyama::Similarity;
 use super::weighting::{weighting_curve, WeightingPoint};
@@ -86,10 +88,17 @@ pub struct Evaluation {
 
 /// A pose moved by an alignment (rotation and position; a scale scales positions).
 pub fn apply(s: &Similarity, p: &Pose) -> Pose {
-    Pose { r: s.r * p.r, t: s.apply(&p.t) }
+    Pose {
+        r: s.r * p.r,
+        t: s.apply(&p.t),
+    }
 }
 
-pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&FixedInterval>) -> Result<Evaluation> {
+pub fn evaluate(
+    inputs: &[SequenceInput],
+    alignment: Alignment,
+    fixed: Option<&FixedInterval>,
+) -> Result<Evaluation> {
     let mut sequences = Vec::with_capacity(inputs.len());
     let mut details = Vec::with_capacity(inputs.len());
     let mut all_segments = Vec::new();
@@ -99,13 +108,22 @@ pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&F
         let sim = fit_alignment(&s.gt, &s.est, alignment)
             .with_context(|| format!("{}: --align {}", s.est_path.display(), alignment.name()))?;
         let rpe = one_frame_rpe(&s.gt, &s.est);
-        let calibration = s.step_cov.as_ref().map(|c| calibrate(&step_residuals(&s.gt, &s.est), c, fixed));
-        let weighting = s.step_cov.as_ref().map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
+        let calibration = s
+            .step_cov
+            .as_ref()
+            .map(|c| calibrate(&step_residuals(&s.gt, &s.est), c, fixed));
+        let weighting = s
+            .step_cov
+            .as_ref()
+            .map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
         let global_cov = match (&s.global_cov, &s.step_cov) {
             (Some(g), _) => Some((g.clone(), GlobalCovSource::File)),
             (None, Some(c)) if !s.est.is_empty() => {
                 let steps = c.len().min(s.est.len() - 1);
-                Some((propagate(&s.est[..=steps], &c[..steps], Order::Fourth), GlobalCovSource::Propagated))
+                Some((
+                    propagate(&s.est[..=steps], &c[..steps], Order::Fourth),
+                    GlobalCovSource::Propagated,
+                ))
             }
             (None, _) => None,
         };
@@ -144,5 +162,12 @@ pub fn evaluate(inputs: &[SequenceInput], alignment: Alignment, fixed: Option<&F
         t_rel_pct: scored.iter().map(|s| s.t_rel_pct).sum::<f64>() * k,
         r_deg_per_100m: scored.iter().map(|s| s.r_deg_per_100m).sum::<f64>() * k,
     };
-    Ok(Evaluation { figures: EvalFigures { sequences, pooled, mean_of_sequences }, details })
+    Ok(Evaluation {
+        figures: EvalFigures {
+            sequences,
+            pooled,
+            mean_of_sequences,
+        },
+        details,
+    })
 }

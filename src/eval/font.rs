@@ -40,7 +40,9 @@ pub fn ensure_font() -> Option<PathBuf> {
             if let Some(p) = std::env::var_os("UVO_FONT") {
                 return try_register(PathBuf::from(p));
             }
-            CANDIDATES.iter().find_map(|c| try_register(PathBuf::from(c)))
+            CANDIDATES
+                .iter()
+                .find_map(|c| try_register(PathBuf::from(c)))
         })
         .clone()
 }

@@ -24,7 +24,9 @@ pub struct SequenceInput {
 }
 
 fn stem(path: &Path) -> String {
-    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string())
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
 }
 
 /// Pose files of a folder (`*.txt`), sorted by name; covariance files
@@ -55,7 +57,11 @@ pub fn pair_files(gt: &Path, est: &Path) -> Result<Vec<(String, PathBuf, PathBuf
                 let name = stem(&g);
                 let e = est.join(g.file_name().expect("a listed file"));
                 if !e.is_file() {
-                    bail!("{}: no estimate for ground truth {}", e.display(), g.display());
+                    bail!(
+                        "{}: no estimate for ground truth {}",
+                        e.display(),
+                        g.display()
+                    );
                 }
                 Ok((name, g, e))
             })
@@ -68,8 +74,16 @@ pub fn pair_files(gt: &Path, est: &Path) -> Result<Vec<(String, PathBuf, PathBuf
             }
             Ok(vec![(stem(gt), gt.to_path_buf(), est.to_path_buf())])
         }
-        (true, false) => bail!("{}: ground truth is a folder but the estimate {} is not", gt.display(), est.display()),
-        (false, true) => bail!("{}: estimate is a folder but the ground truth {} is not", est.display(), gt.display()),
+        (true, false) => bail!(
+            "{}: ground truth is a folder but the estimate {} is not",
+            gt.display(),
+            est.display()
+        ),
+        (false, true) => bail!(
+            "{}: estimate is a folder but the ground truth {} is not",
+            est.display(),
+            gt.display()
+        ),
     }
 }
 
@@ -94,7 +108,11 @@ pub fn read_pose_pair(gt_path: &Path, est_path: &Path) -> Result<(Vec<Pose>, Vec
         );
     }
     if gt.len() < 2 {
-        bail!("{}: needs at least 2 poses, found {}", gt_path.display(), gt.len());
+        bail!(
+            "{}: needs at least 2 poses, found {}",
+            gt_path.display(),
+            gt.len()
+        );
     }
     Ok((gt, est))
 }
@@ -109,13 +127,19 @@ fn step_cov_path(cov: &Path, name: &str) -> Result<PathBuf> {
         crate::output_manifest::check_listed(cov)?;
         return Ok(cov.to_path_buf());
     }
-    for candidate in [cov.join(format!("{name}_cov.txt")), cov.join(format!("{name}.txt"))] {
+    for candidate in [
+        cov.join(format!("{name}_cov.txt")),
+        cov.join(format!("{name}.txt")),
+    ] {
         if candidate.is_file() {
             crate::output_manifest::check_listed(&candidate)?;
             return Ok(candidate);
         }
     }
-    bail!("{}: no covariance file {name}_cov.txt or {name}.txt for sequence {name}", cov.display())
+    bail!(
+        "{}: no covariance file {name}_cov.txt or {name}.txt for sequence {name}",
+        cov.display()
+    )
 }
 
 /// `<est folder>/<est stem>_global_cov.txt`, when it exists.
@@ -171,7 +195,15 @@ pub fn read_sequences(gt: &Path, est: &Path, cov: Option<&Path>) -> Result<Vec<S
                 Some(covs)
             }
         };
-        out.push(SequenceInput { name, gt_path, est_path, gt, est, step_cov, global_cov });
+        out.push(SequenceInput {
+            name,
+            gt_path,
+            est_path,
+            gt,
+            est,
+            step_cov,
+            global_cov,
+        });
     }
     Ok(out)
 }

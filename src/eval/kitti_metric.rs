@@ -80,7 +80,11 @@ pub fn translation_error(e: &Pose) -> f64 {
 /// Every segment of one sequence. Distances come from the GROUND TRUTH.
 /// `gt` and `est` must have the same length (checked by the caller).
 pub fn sequence_errors(gt: &[Pose], est: &[Pose]) -> Vec<SegmentError> {
-    assert_eq!(gt.len(), est.len(), "pose counts are checked when the files are read");
+    assert_eq!(
+        gt.len(),
+        est.len(),
+        "pose counts are checked when the files are read"
+    );
     let dist = trajectory_distances(gt);
     let mut out = Vec::new();
     for first in (0..gt.len()).step_by(STEP_FRAMES) {
@@ -111,8 +115,16 @@ pub fn mean_error<'a>(segments: impl IntoIterator<Item = &'a SegmentError>) -> M
         t += s.t_err;
         r += s.r_err;
     }
-    let (t_mean, r_mean) = if n == 0 { (0.0, 0.0) } else { (t / n as f64, r / n as f64) };
-    MeanError { segments: n, t_rel_pct: 100.0 * t_mean, r_deg_per_100m: r_mean.to_degrees() * 100.0 }
+    let (t_mean, r_mean) = if n == 0 {
+        (0.0, 0.0)
+    } else {
+        (t / n as f64, r / n as f64)
+    };
+    MeanError {
+        segments: n,
+        t_rel_pct: 100.0 * t_mean,
+        r_deg_per_100m: r_mean.to_degrees() * 100.0,
+    }
 }
 
 /// Mean errors per segment length (lengths with no segment are listed with 0 segments).

@@ -7,10 +7,14 @@ use std::fmt::Write;
 /// A Markdown table; the first row is the header.
 pub fn table(rows: &[Vec<String>]) -> String {
     let mut out = String::new();
-    let Some(header) = rows.first() else { return out };
+    let Some(header) = rows.first() else {
+        return out;
+    };
     let cols = header.len();
     let line = |r: &Vec<String>| {
-        let cells: Vec<String> = (0..cols).map(|c| r.get(c).cloned().unwrap_or_default()).collect();
+        let cells: Vec<String> = (0..cols)
+            .map(|c| r.get(c).cloned().unwrap_or_default())
+            .collect();
         format!("| {} |\n", cells.join(" | "))
     };
     out.push_str(&line(header));
@@ -49,7 +53,10 @@ pub fn markdown_report(
         let _ = writeln!(s, "- per-step covariances: `{c}`");
     }
     if let Some((e, g)) = ctx.fixed_from {
-        let _ = writeln!(s, "- fixed intervals fitted on: estimate `{e}`, ground truth `{g}`");
+        let _ = writeln!(
+            s,
+            "- fixed intervals fitted on: estimate `{e}`, ground truth `{g}`"
+        );
     }
     let _ = writeln!(s, "- ATE alignment: {}\n", ctx.alignment);
     let _ = writeln!(
@@ -81,8 +88,12 @@ pub fn markdown_report(
         for d in details {
             if let Some((_, src)) = &d.global_cov {
                 let how = match src {
-                    GlobalCovSource::File => "read from the propagated global covariances beside the estimate",
-                    GlobalCovSource::Propagated => "propagated from the per-step covariances with 4th-order compounding",
+                    GlobalCovSource::File => {
+                        "read from the propagated global covariances beside the estimate"
+                    }
+                    GlobalCovSource::Propagated => {
+                        "propagated from the per-step covariances with 4th-order compounding"
+                    }
                 };
                 let _ = writeln!(s, "- sequence {}: {how}", d.name);
             }
@@ -92,7 +103,11 @@ pub fn markdown_report(
     if !figures.is_empty() {
         let _ = writeln!(s, "## Figures\n");
         for fig in figures {
-            let _ = writeln!(s, "### {}\n\n![{}]({})\n\n[SVG]({})\n", fig.title, fig.title, fig.png_path, fig.svg_path);
+            let _ = writeln!(
+                s,
+                "### {}\n\n![{}]({})\n\n[SVG]({})\n",
+                fig.title, fig.title, fig.png_path, fig.svg_path
+            );
         }
     }
     s

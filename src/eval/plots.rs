@@ -5,8 +5,8 @@
 
 use super::calibration::AXIS_NAMES;
 use super::evaluate::{EvalFigures, SequenceDetail};
-use super::position_covariance::{position_covariance, xz_block};
 use super::font::FAMILY;
+use super::position_covariance::{position_covariance, xz_block};
 use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -118,7 +118,9 @@ pub fn chart_builder<'a, 'b, DB: DrawingBackend>(
     let mut b = ChartBuilder::on(area);
     b.margin(if text { 12 } else { 20 });
     if text {
-        b.caption(caption, (FAMILY, 22)).x_label_area_size(42).y_label_area_size(62);
+        b.caption(caption, (FAMILY, 22))
+            .x_label_area_size(42)
+            .y_label_area_size(62);
     }
     b
 }
@@ -155,7 +157,11 @@ fn square_range<'a>(pts: impl Iterator<Item = &'a (f64, f64)>) -> (f64, f64, f64
 
 /// The 95 % ellipse of a 2x2 covariance around `c`, as a closed polygon, or
 /// `None` when a semi-axis is not finite or longer than `max_semi_axis`.
-fn ellipse(c: (f64, f64), cov: &nalgebra::Matrix2<f64>, max_semi_axis: f64) -> Option<Vec<(f64, f64)>> {
+fn ellipse(
+    c: (f64, f64),
+    cov: &nalgebra::Matrix2<f64>,
+    max_semi_axis: f64,
+) -> Option<Vec<(f64, f64)>> {
     if !cov.iter().all(|v| v.is_finite()) {
         return None;
     }
@@ -172,7 +178,10 @@ fn ellipse(c: (f64, f64), cov: &nalgebra::Matrix2<f64>, max_semi_axis: f64) -> O
             .map(|k| {
                 let th = k as f64 / 48.0 * std::f64::consts::TAU;
                 let (s, co) = th.sin_cos();
-                (c.0 + a * co * e1[0] + b * s * e2[0], c.1 + a * co * e1[1] + b * s * e2[1])
+                (
+                    c.0 + a * co * e1[0] + b * s * e2[0],
+                    c.1 + a * co * e1[1] + b * s * e2[1],
+                )
             })
             .collect(),
     )
@@ -182,7 +191,10 @@ fn ellipse(c: (f64, f64), cov: &nalgebra::Matrix2<f64>, max_semi_axis: f64) -> O
 /// global covariances), in the aligned frame of the plot.
 pub fn trajectory_ellipses(d: &SequenceDetail, ellipse_every: usize) -> TrajectoryEllipses {
     let xz = |p: &crate::lie::Pose| (p.t.x, p.t.z);
-    let mut out = TrajectoryEllipses { drawn: Vec::new(), left_out: 0 };
+    let mut out = TrajectoryEllipses {
+        drawn: Vec::new(),
+        left_out: 0,
+    };
     let Some((covs, _)) = &d.global_cov else {
         return out;
     };
@@ -195,7 +207,10 @@ pub fn trajectory_ellipses(d: &SequenceDetail, ellipse_every: usize) -> Trajecto
         // The covariance belongs to the unaligned estimate: carry its
         // position block through the similarity (s R . R^T s).
         let original_t = s.r.transpose() * (d.est_aligned[i].t - s.t) / s.scale;
-        let original = crate::lie::Pose { r: s.r.transpose() * d.est_aligned[i].r, t: original_t };
+        let original = crate::lie::Pose {
+            r: s.r.transpose() * d.est_aligned[i].r,
+            t: original_t,
+        };
         let c = position_covariance(&original, &covs[i]);
         let c_aligned = s.r * c * s.r.transpose() * (s.scale * s.scale);
         match ellipse(xz(&d.est_aligned[i]), &xz_block(&c_aligned), max_semi_axis) {
@@ -226,9 +241,13 @@ impl Figure for TrajectoryFigure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
         // Equal scales on both axes: a square range around the trajectories.
         let (cx, cz, half) = square_range(self.gt.iter().chain(&self.est));
-        let mut chart = chart_builder(root, &format!("sequence {}: bird's-eye view (x-z)", self.name), text)
-            .build_cartesian_2d(cx - half..cx + half, cz - half..cz + half)
-            .map_err(plot_err)?;
+        let mut chart = chart_builder(
+            root,
+            &format!("sequence {}: bird's-eye view (x-z)", self.name),
+            text,
+        )
+        .build_cartesian_2d(cx - half..cx + half, cz - half..cz + half)
+        .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
             mesh.x_desc("x (m)")
@@ -242,30 +261,46 @@ impl Figure for TrajectoryFigure {
         mesh.draw().map_err(plot_err)?;
         let ell_color = palette(1).mix(0.6);
         for (k, e) in self.ellipses.drawn.iter().enumerate() {
-            let s =
-                chart.draw_series(LineSeries::new(e.iter().copied(), ell_color.stroke_width(1))).map_err(plot_err)?;
+            let s = chart
+                .draw_series(LineSeries::new(
+                    e.iter().copied(),
+                    ell_color.stroke_width(1),
+                ))
+                .map_err(plot_err)?;
             if k == 0 && text {
                 s.label("95 % position ellipse")
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], ell_color));
             }
         }
-        let gt =
-            chart.draw_series(LineSeries::new(self.gt.iter().copied(), BLACK.stroke_width(2))).map_err(plot_err)?;
+        let gt = chart
+            .draw_series(LineSeries::new(
+                self.gt.iter().copied(),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(plot_err)?;
         if text {
-            gt.label("ground truth")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+            gt.label("ground truth").legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
+            });
         }
         let est_color = palette(0);
         let est = chart
-            .draw_series(LineSeries::new(self.est.iter().copied(), est_color.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                self.est.iter().copied(),
+                est_color.stroke_width(2),
+            ))
             .map_err(plot_err)?;
         if text {
-            est.label("estimate")
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], est_color.stroke_width(2)));
+            est.label("estimate").legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], est_color.stroke_width(2))
+            });
         }
         if let (Some(&g), Some(&e)) = (self.gt.first(), self.est.first()) {
             chart
-                .draw_series([Circle::new(g, 5, BLACK.filled()), Circle::new(e, 3, est_color.filled())])
+                .draw_series([
+                    Circle::new(g, 5, BLACK.filled()),
+                    Circle::new(e, 3, est_color.filled()),
+                ])
                 .map_err(plot_err)?;
         }
         if text {
@@ -291,34 +326,60 @@ impl SegmentErrorFigure {
                 let l = s.per_length.iter().filter(|l| l.segments > 0);
                 (
                     format!("sequence {}", s.name),
-                    l.clone().map(|l| (l.length_m as f64, l.t_rel_pct)).collect(),
+                    l.clone()
+                        .map(|l| (l.length_m as f64, l.t_rel_pct))
+                        .collect(),
                     l.map(|l| (l.length_m as f64, l.r_deg_per_100m)).collect(),
                 )
             })
             .collect();
         if f.sequences.len() > 1 {
-            let all: Vec<_> = details.iter().flat_map(|d| d.segments.iter().copied()).collect();
+            let all: Vec<_> = details
+                .iter()
+                .flat_map(|d| d.segments.iter().copied())
+                .collect();
             let per = super::kitti_metric::per_length_errors(&all);
             let l = per.iter().filter(|l| l.segments > 0);
             lines.push((
                 "pooled".into(),
-                l.clone().map(|l| (l.length_m as f64, l.t_rel_pct)).collect(),
+                l.clone()
+                    .map(|l| (l.length_m as f64, l.t_rel_pct))
+                    .collect(),
                 l.map(|l| (l.length_m as f64, l.r_deg_per_100m)).collect(),
             ));
         }
         Self { lines }
     }
 
-    fn panel<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, text: bool, rotation: bool) -> Result<()> {
-        let pick = |l: &(String, Vec<(f64, f64)>, Vec<(f64, f64)>)| if rotation { l.2.clone() } else { l.1.clone() };
-        let y_max = self.lines.iter().flat_map(|l| pick(l)).map(|p| p.1).fold(0.0f64, f64::max).max(1e-6) * 1.15;
+    fn panel<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        text: bool,
+        rotation: bool,
+    ) -> Result<()> {
+        let pick = |l: &(String, Vec<(f64, f64)>, Vec<(f64, f64)>)| {
+            if rotation {
+                l.2.clone()
+            } else {
+                l.1.clone()
+            }
+        };
+        let y_max = self
+            .lines
+            .iter()
+            .flat_map(|l| pick(l))
+            .map(|p| p.1)
+            .fold(0.0f64, f64::max)
+            .max(1e-6)
+            * 1.15;
         let (caption, desc) = if rotation {
             ("rotation error vs segment length", "r_rel (deg/100 m)")
         } else {
             ("translation error vs segment length", "t_rel (%)")
         };
-        let mut chart =
-            chart_builder(area, caption, text).build_cartesian_2d(50.0..850.0, 0.0..y_max).map_err(plot_err)?;
+        let mut chart = chart_builder(area, caption, text)
+            .build_cartesian_2d(50.0..850.0, 0.0..y_max)
+            .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
             mesh.x_desc("segment length (m)")
@@ -333,12 +394,17 @@ impl SegmentErrorFigure {
         for (i, l) in self.lines.iter().enumerate() {
             let color = if l.0 == "pooled" { BLACK } else { palette(i) };
             let pts = pick(l);
-            let s = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2))).map_err(plot_err)?;
+            let s = chart
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                .map_err(plot_err)?;
             if text {
-                s.label(l.0.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                s.label(l.0.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
             }
-            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(plot_err)?;
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                .map_err(plot_err)?;
         }
         if text {
             draw_legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
@@ -374,37 +440,57 @@ impl Figure for CoverageFigure {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
-        let mut chart = chart_builder(root, &format!("sequence {}: coverage of +-k sigma intervals", self.name), text)
-            .build_cartesian_2d(0.0..1.0, 0.0..1.0)
-            .map_err(plot_err)?;
+        let mut chart = chart_builder(
+            root,
+            &format!("sequence {}: coverage of +-k sigma intervals", self.name),
+            text,
+        )
+        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+        .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("nominal coverage (Gaussian)").y_desc("observed coverage").label_style((FAMILY, 14));
+            mesh.x_desc("nominal coverage (Gaussian)")
+                .y_desc("observed coverage")
+                .label_style((FAMILY, 14));
         } else {
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw().map_err(plot_err)?;
-        let ideal =
-            chart.draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], BLACK.stroke_width(1))).map_err(plot_err)?;
+        let ideal = chart
+            .draw_series(LineSeries::new(
+                [(0.0, 0.0), (1.0, 1.0)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(plot_err)?;
         if text {
-            ideal.label("calibrated").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+            ideal
+                .label("calibrated")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
         }
         let with_ends = |v: &Vec<f64>| -> Vec<(f64, f64)> {
-            std::iter::once((0.0, 0.0)).chain(self.nominal.iter().copied().zip(v.iter().copied())).collect()
+            std::iter::once((0.0, 0.0))
+                .chain(self.nominal.iter().copied().zip(v.iter().copied()))
+                .collect()
         };
         for (a, curve) in self.predicted.iter().enumerate() {
             let color = palette(a);
-            let s = chart.draw_series(LineSeries::new(with_ends(curve), color.stroke_width(2))).map_err(plot_err)?;
+            let s = chart
+                .draw_series(LineSeries::new(with_ends(curve), color.stroke_width(2)))
+                .map_err(plot_err)?;
             if text {
                 s.label(format!("{} predicted", AXIS_NAMES[a]))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
             }
         }
         if let Some(fixed) = &self.fixed {
             for (a, curve) in fixed.iter().enumerate() {
                 let color = palette(a);
                 let style = color.stroke_width(1);
-                let s = chart.draw_series(DashedLineSeries::new(with_ends(curve), 6, 4, style)).map_err(plot_err)?;
+                let s = chart
+                    .draw_series(DashedLineSeries::new(with_ends(curve), 6, 4, style))
+                    .map_err(plot_err)?;
                 if text && a == 0 {
                     s.label("fixed interval (dashed)")
                         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], style));
@@ -437,9 +523,13 @@ impl Figure for WeightingFigure {
         // The points are within `WEIGHTING_RANGE`, see `drawable`.
         let (lo, hi) = (lo * 0.8, hi * 1.25);
         let x_max = self.translation.last().map(|p| p.0).unwrap_or(1.0).max(2.0);
-        let mut chart = chart_builder(root, &format!("sequence {}: weight of compounded windows", self.name), text)
-            .build_cartesian_2d(1.0..x_max, (lo..hi).log_scale())
-            .map_err(plot_err)?;
+        let mut chart = chart_builder(
+            root,
+            &format!("sequence {}: weight of compounded windows", self.name),
+            text,
+        )
+        .build_cartesian_2d(1.0..x_max, (lo..hi).log_scale())
+        .map_err(plot_err)?;
         let mut mesh = chart.configure_mesh();
         if text {
             mesh.x_desc("compounded steps")
@@ -452,15 +542,25 @@ impl Figure for WeightingFigure {
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw().map_err(plot_err)?;
-        for (i, (label, pts)) in
-            [("translation block", &self.translation), ("rotation block", &self.rotation)].into_iter().enumerate()
+        for (i, (label, pts)) in [
+            ("translation block", &self.translation),
+            ("rotation block", &self.rotation),
+        ]
+        .into_iter()
+        .enumerate()
         {
             let color = palette(i);
-            let s = chart.draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2))).map_err(plot_err)?;
+            let s = chart
+                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+                .map_err(plot_err)?;
             if text {
-                s.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                s.label(label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
             }
-            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled()))).map_err(plot_err)?;
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                .map_err(plot_err)?;
         }
         if text {
             draw_legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
@@ -478,7 +578,8 @@ pub const WEIGHTING_RANGE: f64 = 1e12;
 /// The points the weighting figure shows: finite and within
 /// `WEIGHTING_RANGE` (windows whose covariance overflowed give NaN).
 fn drawable(pts: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
-    pts.filter(|p| p.1.is_finite() && p.1 >= 1.0 / WEIGHTING_RANGE && p.1 <= WEIGHTING_RANGE).collect()
+    pts.filter(|p| p.1.is_finite() && p.1 >= 1.0 / WEIGHTING_RANGE && p.1 <= WEIGHTING_RANGE)
+        .collect()
 }
 
 // ------------------------------------------------------------------- public
@@ -492,26 +593,44 @@ pub fn render_all(
     text: bool,
 ) -> Result<Vec<RenderedFigure>> {
     let mut out = Vec::new();
-    let mut push = |stem: String, title: String, fig: &dyn Fn(bool) -> Result<(Vec<u8>, String)>| -> Result<()> {
+    let mut push = |stem: String,
+                    title: String,
+                    fig: &dyn Fn(bool) -> Result<(Vec<u8>, String)>|
+     -> Result<()> {
         let (png, svg) = fig(text)?;
-        out.push(RenderedFigure { stem, title, png, svg });
+        out.push(RenderedFigure {
+            stem,
+            title,
+            png,
+            svg,
+        });
         Ok(())
     };
     for d in details {
         let fig = TrajectoryFigure::new(d, ellipse_every);
-        let mut what = if fig.ellipses.drawn.is_empty() { String::new() } else { " with 95 % position ellipses".into() };
+        let mut what = if fig.ellipses.drawn.is_empty() {
+            String::new()
+        } else {
+            " with 95 % position ellipses".into()
+        };
         if fig.ellipses.left_out > 0 {
             what += &format!(
                 " ({} ellipses left out: not finite or a semi-axis over {MAX_ELLIPSE_EXTENT} times the plot's side)",
                 fig.ellipses.left_out
             );
         }
-        push(format!("trajectory_{}", d.name), format!("Sequence {}: trajectory (x-z){what}", d.name), &|t| {
-            render(&fig, t)
-        })?;
+        push(
+            format!("trajectory_{}", d.name),
+            format!("Sequence {}: trajectory (x-z){what}", d.name),
+            &|t| render(&fig, t),
+        )?;
     }
     let seg = SegmentErrorFigure::new(f, details);
-    push("segment_errors".into(), "Translation and rotation error vs segment length".into(), &|t| render(&seg, t))?;
+    push(
+        "segment_errors".into(),
+        "Translation and rotation error vs segment length".into(),
+        &|t| render(&seg, t),
+    )?;
     for s in &f.sequences {
         if let Some(c) = &s.calibration {
             let fig = CoverageFigure {
@@ -520,9 +639,11 @@ pub fn render_all(
                 predicted: c.coverage.predicted.clone(),
                 fixed: c.coverage.fixed.clone(),
             };
-            push(format!("coverage_{}", s.name), format!("Sequence {}: coverage curve per axis", s.name), &|t| {
-                render(&fig, t)
-            })?;
+            push(
+                format!("coverage_{}", s.name),
+                format!("Sequence {}: coverage curve per axis", s.name),
+                &|t| render(&fig, t),
+            )?;
         }
         if let Some(w) = &s.weighting {
             let fig = WeightingFigure {
@@ -532,7 +653,10 @@ pub fn render_all(
             };
             push(
                 format!("weighting_{}", s.name),
-                format!("Sequence {}: normalised precision of compounded windows", s.name),
+                format!(
+                    "Sequence {}: normalised precision of compounded windows",
+                    s.name
+                ),
                 &|t| render(&fig, t),
             )?;
         }

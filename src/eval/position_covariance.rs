@@ -9,8 +9,10 @@ use nalgebra::{Matrix2, Matrix3, Matrix3x6, Matrix6};
 /// Covariance of the position of `exp(eps^) pose`, `eps ~ N(0, sigma)`.
 pub fn position_covariance(pose: &Pose, sigma: &Matrix6<f64>) -> Matrix3<f64> {
     let mut j = Matrix3x6::zeros();
-    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
-    j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-so3::hat(&pose.t)));
+    j.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&Matrix3::identity());
+    j.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(-so3::hat(&pose.t)));
     j * sigma * j.transpose()
 }
 

@@ -38,7 +38,13 @@ pub fn one_frame_rpe(gt: &[Pose], est: &[Pose]) -> Rpe {
         r_sq += r * r;
     }
     if n == 0 {
-        return Rpe { steps: 0, trans_mean_m: 0.0, trans_rmse_m: 0.0, rot_mean_deg: 0.0, rot_rmse_deg: 0.0 };
+        return Rpe {
+            steps: 0,
+            trans_mean_m: 0.0,
+            trans_rmse_m: 0.0,
+            rot_mean_deg: 0.0,
+            rot_rmse_deg: 0.0,
+        };
     }
     let k = 1.0 / n as f64;
     Rpe {

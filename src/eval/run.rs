@@ -69,7 +69,10 @@ fn plots_dir(opts: &EvalOptions) -> Option<PathBuf> {
         return Some(p.clone());
     }
     let r = opts.report.as_ref()?;
-    let stem = r.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "report".into());
+    let stem = r
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "report".into());
     Some(r.with_file_name(format!("{stem}_figures")))
 }
 
@@ -87,8 +90,16 @@ pub fn run_eval(opts: &EvalOptions) -> Result<EvalOutcome> {
     let mut links = Vec::new();
     if let Some(dir) = &dir {
         plot_text = ensure_font().is_some();
-        let figs = render_all(&evaluation.figures, &evaluation.details, opts.ellipse_every, plot_text)?;
-        let report_dir = opts.report.as_ref().map(|r| r.parent().unwrap_or(Path::new("")).to_path_buf());
+        let figs = render_all(
+            &evaluation.figures,
+            &evaluation.details,
+            opts.ellipse_every,
+            plot_text,
+        )?;
+        let report_dir = opts
+            .report
+            .as_ref()
+            .map(|r| r.parent().unwrap_or(Path::new("")).to_path_buf());
         for fig in figs {
             let png = dir.join(format!("{}.png", fig.stem));
             let svg = dir.join(format!("{}.svg", fig.stem));
@@ -107,7 +118,10 @@ pub fn run_eval(opts: &EvalOptions) -> Result<EvalOutcome> {
         let shown = |p: &Path| p.display().to_string();
         let (gt, est) = (shown(&opts.gt), shown(&opts.est));
         let cov = opts.cov.as_deref().map(shown);
-        let fixed_from = opts.fixed_interval_from.as_ref().map(|(e, g)| (shown(e), shown(g)));
+        let fixed_from = opts
+            .fixed_interval_from
+            .as_ref()
+            .map(|(e, g)| (shown(e), shown(g)));
         let ctx = ReportContext {
             gt: &gt,
             est: &est,
@@ -122,12 +136,17 @@ pub fn run_eval(opts: &EvalOptions) -> Result<EvalOutcome> {
     let mut written = Vec::with_capacity(files.len());
     for (path, bytes) in files {
         if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create folder", parent.display()))?;
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("{}: cannot create folder", parent.display()))?;
         }
         write_atomic(&path, &bytes)?;
         written.push(path);
     }
-    Ok(EvalOutcome { evaluation, written, plot_text })
+    Ok(EvalOutcome {
+        evaluation,
+        written,
+        plot_text,
+    })
 }
 
 /// The text printed without `--json`.

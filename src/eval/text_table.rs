@@ -15,14 +15,27 @@ fn figure(v: f64, segments: usize) -> String {
 /// Right-aligns every column to its widest cell; the first column left-aligned.
 pub fn aligned(rows: &[Vec<String>]) -> String {
     let cols = rows.iter().map(|r| r.len()).max().unwrap_or(0);
-    let widths: Vec<usize> =
-        (0..cols).map(|c| rows.iter().filter_map(|r| r.get(c)).map(|s| s.chars().count()).max().unwrap_or(0)).collect();
+    let widths: Vec<usize> = (0..cols)
+        .map(|c| {
+            rows.iter()
+                .filter_map(|r| r.get(c))
+                .map(|s| s.chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
     let mut out = String::new();
     for r in rows {
         let cells: Vec<String> = r
             .iter()
             .enumerate()
-            .map(|(c, s)| if c == 0 { format!("{s:<w$}", w = widths[c]) } else { format!("{s:>w$}", w = widths[c]) })
+            .map(|(c, s)| {
+                if c == 0 {
+                    format!("{s:<w$}", w = widths[c])
+                } else {
+                    format!("{s:>w$}", w = widths[c])
+                }
+            })
             .collect();
         out.push_str(cells.join("  ").trim_end());
         out.push('\n');
@@ -33,13 +46,27 @@ pub fn aligned(rows: &[Vec<String>]) -> String {
 /// The main table, one row per sequence plus the pooled and mean rows.
 pub fn summary_rows(f: &EvalFigures) -> Vec<Vec<String>> {
     let sim3 = f.sequences.iter().any(|s| s.sim3_scale.is_some());
-    let align = f.sequences.first().map(|s| s.ate_align.name()).unwrap_or("none");
-    let mut header: Vec<String> = ["seq", "frames", "segments", "t_rel %", "r_rel deg/100m"].map(String::from).to_vec();
+    let align = f
+        .sequences
+        .first()
+        .map(|s| s.ate_align.name())
+        .unwrap_or("none");
+    let mut header: Vec<String> = ["seq", "frames", "segments", "t_rel %", "r_rel deg/100m"]
+        .map(String::from)
+        .to_vec();
     header.push(format!("ATE m ({align})"));
     if sim3 {
         header.push("sim3 scale".into());
     }
-    header.extend(["RPE t m mean", "RPE t m rmse", "RPE r deg mean", "RPE r deg rmse"].map(String::from));
+    header.extend(
+        [
+            "RPE t m mean",
+            "RPE t m rmse",
+            "RPE r deg mean",
+            "RPE r deg rmse",
+        ]
+        .map(String::from),
+    );
     let mut rows = vec![header];
     for s in &f.sequences {
         let mut r = vec![
@@ -82,14 +109,22 @@ pub fn summary_rows(f: &EvalFigures) -> Vec<Vec<String>> {
 pub fn per_length_rows(f: &EvalFigures) -> Vec<Vec<String>> {
     let mut header = vec!["length m".to_string()];
     for s in &f.sequences {
-        header.extend([format!("{} segs", s.name), format!("{} t_rel %", s.name), format!("{} r deg/100m", s.name)]);
+        header.extend([
+            format!("{} segs", s.name),
+            format!("{} t_rel %", s.name),
+            format!("{} r deg/100m", s.name),
+        ]);
     }
     let mut rows = vec![header];
     for (i, len) in SEGMENT_LENGTHS_M.iter().enumerate() {
         let mut r = vec![format!("{len:.0}")];
         for s in &f.sequences {
             let l = &s.per_length[i];
-            r.extend([l.segments.to_string(), figure(l.t_rel_pct, l.segments), figure(l.r_deg_per_100m, l.segments)]);
+            r.extend([
+                l.segments.to_string(),
+                figure(l.t_rel_pct, l.segments),
+                figure(l.r_deg_per_100m, l.segments),
+            ]);
         }
         rows.push(r);
     }
@@ -107,14 +142,20 @@ pub fn calibration_rows(f: &EvalFigures, seq: usize) -> Option<Vec<Vec<String>>>
     }
     let mut rows = vec![header];
     for row in &c.table {
-        let mut r = vec![format!("{:.0} predicted", row.k), format!("{:.2}", row.expected_out_of_range_pct)];
+        let mut r = vec![
+            format!("{:.0} predicted", row.k),
+            format!("{:.2}", row.expected_out_of_range_pct),
+        ];
         for a in &row.predicted {
             r.push(format!("{:.2}", a.out_of_range_pct));
             r.push(format!("{:.3e}", a.mean_width));
         }
         rows.push(r);
         if let Some(fixed) = &row.fixed {
-            let mut r = vec![format!("{:.0} fixed", row.k), format!("{:.2}", row.expected_out_of_range_pct)];
+            let mut r = vec![
+                format!("{:.0} fixed", row.k),
+                format!("{:.2}", row.expected_out_of_range_pct),
+            ];
             for a in fixed {
                 r.push(format!("{:.2}", a.out_of_range_pct));
                 r.push(format!("{:.3e}", a.mean_width));

@@ -14,7 +14,11 @@ pub struct Similarity {
 
 impl Similarity {
     pub fn identity() -> Self {
-        Self { scale: 1.0, r: Matrix3::identity(), t: Vector3::zeros() }
+        Self {
+            scale: 1.0,
+            r: Matrix3::identity(),
+            t: Vector3::zeros(),
+        }
     }
 
     pub fn apply(&self, p: &Vector3<f64>) -> Vector3<f64> {
@@ -33,7 +37,11 @@ pub enum UmeyamaError {
 }
 
 /// Fits `y ~ s R x + t`; with `with_scale == false`, `s = 1` (SE(3)).
-pub fn umeyama(x: &[Vector3<f64>], y: &[Vector3<f64>], with_scale: bool) -> Result<Similarity, UmeyamaError> {
+pub fn umeyama(
+    x: &[Vector3<f64>],
+    y: &[Vector3<f64>],
+    with_scale: bool,
+) -> Result<Similarity, UmeyamaError> {
     if x.len() != y.len() {
         return Err(UmeyamaError::CountMismatch(x.len(), y.len()));
     }

@@ -38,7 +38,11 @@ fn log_precision(block: &Matrix3<f64>) -> Option<f64> {
 }
 
 /// `relative[i]` are the steps' relative poses, `step_cov[i]` their covariances.
-pub fn weighting_curve(relative: &[Pose], step_cov: &[Matrix6<f64>], max_steps: usize) -> Vec<WeightingPoint> {
+pub fn weighting_curve(
+    relative: &[Pose],
+    step_cov: &[Matrix6<f64>],
+    max_steps: usize,
+) -> Vec<WeightingPoint> {
     let n = relative.len().min(step_cov.len());
     let max_steps = max_steps.min(n);
     let mut log_t = vec![0.0f64; max_steps];
@@ -74,7 +78,13 @@ pub fn weighting_curve(relative: &[Pose], step_cov: &[Matrix6<f64>], max_steps: 
     }
     // With no finite window of one step there is nothing to normalise by:
     // the points are NaN (null in JSON) and the figure leaves them out.
-    let mean = |sum: f64, count: usize| if count > 0 { sum / count as f64 } else { f64::NAN };
+    let mean = |sum: f64, count: usize| {
+        if count > 0 {
+            sum / count as f64
+        } else {
+            f64::NAN
+        }
+    };
     let base_t = mean(log_t[0], windows[0]);
     let base_r = mean(log_r[0], windows[0]);
     (0..max_steps)

@@ -26,7 +26,11 @@ fn rank(t: wgpu::DeviceType) -> u32 {
 pub fn choose(adapters: Vec<wgpu::Adapter>, wanted: Option<&str>) -> Result<wgpu::Adapter> {
     let compute_capable: Vec<wgpu::Adapter> = adapters
         .into_iter()
-        .filter(|a| a.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS))
+        .filter(|a| {
+            a.get_downlevel_capabilities()
+                .flags
+                .contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
+        })
         .collect();
     if compute_capable.is_empty() {
         bail!("{NO_ADAPTER_HELP}");
@@ -37,7 +41,12 @@ pub fn choose(adapters: Vec<wgpu::Adapter>, wanted: Option<&str>) -> Result<wgpu
         return compute_capable
             .into_iter()
             .find(|a| a.get_info().name.to_lowercase().contains(&lw))
-            .ok_or_else(|| anyhow::anyhow!("UVO_ADAPTER={w:?} matches no adapter; available: {}", names.join(", ")));
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "UVO_ADAPTER={w:?} matches no adapter; available: {}",
+                    names.join(", ")
+                )
+            });
     }
     let mut v = compute_capable;
     v.sort_by_key(|a| {

@@ -68,7 +68,9 @@ impl Gpu {
 
     /// Blocks until all submitted work is done.
     pub fn wait(&self) -> Result<()> {
-        self.device.poll(wgpu::PollType::wait_indefinitely()).context("device poll failed")?;
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .context("device poll failed")?;
         Ok(())
     }
 
@@ -93,7 +95,9 @@ impl Gpu {
         self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
             size: size_bytes.max(4),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
     }
@@ -104,7 +108,11 @@ impl Gpu {
         super::allocated::note(width as u64 * height as u64 * 16);
         self.device.create_texture(&wgpu::TextureDescriptor {
             label: Some(label),
-            size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -143,7 +151,11 @@ impl Gpu {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.readback") });
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("uvo.readback"),
+            });
         enc.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
         self.queue.submit([enc.finish()]);
         let slice = staging.slice(..);
@@ -152,8 +164,13 @@ impl Gpu {
             let _ = tx.send(r);
         });
         self.wait()?;
-        rx.recv().context("readback callback dropped")?.context("buffer mapping failed")?;
-        let out = slice.get_mapped_range().context("mapped range unavailable")?.to_vec();
+        rx.recv()
+            .context("readback callback dropped")?
+            .context("buffer mapping failed")?;
+        let out = slice
+            .get_mapped_range()
+            .context("mapped range unavailable")?
+            .to_vec();
         staging.unmap();
         Ok(out)
     }

@@ -38,7 +38,12 @@ impl AdapterReport {
             vendor: i.vendor,
             device: i.device,
             limits: gpu.limits.clone(),
-            features: gpu.adapter.features().iter_names().map(|(n, _)| n.to_string()).collect(),
+            features: gpu
+                .adapter
+                .features()
+                .iter_names()
+                .map(|(n, _)| n.to_string())
+                .collect(),
         }
     }
 
@@ -47,8 +52,14 @@ impl AdapterReport {
         s.push_str(&format!("adapter      {}\n", self.name));
         s.push_str(&format!("backend      {}\n", self.backend));
         s.push_str(&format!("device type  {}\n", self.device_type));
-        s.push_str(&format!("driver       {} ({})\n", self.driver, self.driver_info));
-        s.push_str(&format!("vendor/dev   {:#06x}/{:#06x}\n", self.vendor, self.device));
+        s.push_str(&format!(
+            "driver       {} ({})\n",
+            self.driver, self.driver_info
+        ));
+        s.push_str(&format!(
+            "vendor/dev   {:#06x}/{:#06x}\n",
+            self.vendor, self.device
+        ));
         s.push_str("limits\n");
         if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(&self.limits) {
             for (k, v) in m {

@@ -24,7 +24,12 @@ pub struct KernelSpec {
 
 impl KernelSpec {
     pub fn new(shader: &'static str, source: &'static str, entry: &'static str) -> Self {
-        Self { shader, source, entry, constants: Vec::new() }
+        Self {
+            shader,
+            source,
+            entry,
+            constants: Vec::new(),
+        }
     }
 
     pub fn with(mut self, name: &'static str, value: f64) -> Self {
@@ -86,13 +91,29 @@ impl Gpu {
         workgroups: [u32; 3],
     ) -> Result<Dispatch> {
         if bindings.len() > MAX_STORAGE_BINDINGS {
-            bail!("kernel {}::{} binds {} resources (max {MAX_STORAGE_BINDINGS})", spec.shader, spec.entry, bindings.len());
+            bail!(
+                "kernel {}::{} binds {} resources (max {MAX_STORAGE_BINDINGS})",
+                spec.shader,
+                spec.entry,
+                bindings.len()
+            );
         }
         let max = self.limits.max_compute_workgroups_per_dimension;
         if workgroups.iter().any(|&w| w > max) {
-            bail!("kernel {}::{} grid {:?} exceeds the adapter's {max} workgroups per dimension", spec.shader, spec.entry, workgroups);
+            bail!(
+                "kernel {}::{} grid {:?} exceeds the adapter's {max} workgroups per dimension",
+                spec.shader,
+                spec.entry,
+                workgroups
+            );
         }
-        let pipeline = self.pipelines.get(&self.device, spec.shader, spec.source, spec.entry, &spec.constants);
+        let pipeline = self.pipelines.get(
+            &self.device,
+            spec.shader,
+            spec.source,
+            spec.entry,
+            &spec.constants,
+        );
         // Uniform blocks are 16-byte aligned; pad the words.
         let mut words = params.to_vec();
         while words.is_empty() || words.len() % 4 != 0 {
@@ -105,14 +126,21 @@ impl Gpu {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        self.queue.write_buffer(&uniform, 0, bytemuck::cast_slice(&words));
-        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() }];
+        self.queue
+            .write_buffer(&uniform, 0, bytemuck::cast_slice(&words));
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: uniform.as_entire_binding(),
+        }];
         for (i, b) in bindings.iter().enumerate() {
             let resource = match b {
                 Binding::Buffer(buffer) => buffer.as_entire_binding(),
                 Binding::Texture(view) => wgpu::BindingResource::TextureView(view),
             };
-            entries.push(wgpu::BindGroupEntry { binding: (i + 1) as u32, resource });
+            entries.push(wgpu::BindGroupEntry {
+                binding: (i + 1) as u32,
+                resource,
+            });
         }
         let layout = pipeline.get_bind_group_layout(0);
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -120,14 +148,24 @@ impl Gpu {
             layout: &layout,
             entries: &entries,
         });
-        Ok(Dispatch { label: spec.entry, pipeline, bind_group, workgroups, flops: 0.0 })
+        Ok(Dispatch {
+            label: spec.entry,
+            pipeline,
+            bind_group,
+            workgroups,
+            flops: 0.0,
+        })
     }
 
     /// Encodes `dispatches` in order into one compute pass and submits once.
     /// Storage writes of one dispatch are visible to the next (WebGPU orders
     /// dispatches within a pass).
     pub fn submit(&self, dispatches: &[Dispatch]) -> wgpu::SubmissionIndex {
-        let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.submit") });
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("uvo.submit"),
+            });
         encode(&mut enc, dispatches);
         self.queue.submit([enc.finish()])
     }
@@ -141,7 +179,10 @@ impl Gpu {
 
 /// Encodes dispatches into an existing encoder (one compute pass).
 pub fn encode(enc: &mut wgpu::CommandEncoder, dispatches: &[Dispatch]) {
-    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("uvo.pass"), timestamp_writes: None });
+    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some("uvo.pass"),
+        timestamp_writes: None,
+    });
     for d in dispatches {
         if d.workgroups.iter().any(|&w| w == 0) {
             continue;

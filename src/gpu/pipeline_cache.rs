@@ -32,9 +32,17 @@ impl PipelineCache {
         let key = Key {
             shader,
             entry,
-            constants: constants.iter().map(|(k, v)| (k.to_string(), v.to_bits())).collect(),
+            constants: constants
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_bits()))
+                .collect(),
         };
-        if let Some(p) = self.pipelines.lock().expect("pipeline cache poisoned").get(&key) {
+        if let Some(p) = self
+            .pipelines
+            .lock()
+            .expect("pipeline cache poisoned")
+            .get(&key)
+        {
             return p.clone();
         }
         let module = {
@@ -55,10 +63,16 @@ impl PipelineCache {
             layout: None,
             module: &module,
             entry_point: Some(entry),
-            compilation_options: wgpu::PipelineCompilationOptions { constants: &consts, zero_initialize_workgroup_memory: false },
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &consts,
+                zero_initialize_workgroup_memory: false,
+            },
             cache: None,
         });
-        self.pipelines.lock().expect("pipeline cache poisoned").insert(key, pipeline.clone());
+        self.pipelines
+            .lock()
+            .expect("pipeline cache poisoned")
+            .insert(key, pipeline.clone());
         pipeline
     }
 

@@ -19,21 +19,34 @@ pub fn size_class(bytes: u64) -> u64 {
 impl BufferPool {
     pub fn take(&self, device: &wgpu::Device, bytes: u64) -> wgpu::Buffer {
         let class = size_class(bytes);
-        if let Some(b) = self.free.lock().expect("pool poisoned").get_mut(&class).and_then(|v| v.pop()) {
+        if let Some(b) = self
+            .free
+            .lock()
+            .expect("pool poisoned")
+            .get_mut(&class)
+            .and_then(|v| v.pop())
+        {
             return b;
         }
         *self.allocated_bytes.lock().expect("pool poisoned") += class;
         device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uvo.pool"),
             size: class,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
     }
 
     pub fn give_back(&self, buffer: wgpu::Buffer) {
         let class = buffer.size();
-        self.free.lock().expect("pool poisoned").entry(class).or_default().push(buffer);
+        self.free
+            .lock()
+            .expect("pool poisoned")
+            .entry(class)
+            .or_default()
+            .push(buffer);
     }
 
     /// Bytes ever allocated through the pool (it never shrinks).

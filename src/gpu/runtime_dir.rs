@@ -8,8 +8,13 @@
 #[cfg(target_os = "linux")]
 pub fn ensure_runtime_dir() {
     use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
-    let Ok(uid) = std::fs::metadata("/proc/self").map(|m| m.uid()) else { return };
-    let usable = |p: &std::path::Path| std::fs::metadata(p).is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o077 == 0);
+    let Ok(uid) = std::fs::metadata("/proc/self").map(|m| m.uid()) else {
+        return;
+    };
+    let usable = |p: &std::path::Path| {
+        std::fs::metadata(p)
+            .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o077 == 0)
+    };
     if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| usable(std::path::Path::new(&d))) {
         return;
     }

@@ -20,24 +20,59 @@ use std::sync::Arc;
 /// and compares with `reference` (f64 forward giving every output).
 /// `tol` bounds `|gpu - ref| <= tol * (|ref| + rms(ref))` elementwise,
 /// for outputs and gradients alike.
-pub fn check_op(gpu: &Arc<Gpu>, op: impl Op + 'static, inputs: &[(Shape, Vec<f64>)], reference: impl Fn(&[Vec<f64>]) -> Vec<Vec<f64>>, tol: f64) -> Result<()> {
+pub fn check_op(
+    gpu: &Arc<Gpu>,
+    op: impl Op + 'static,
+    inputs: &[(Shape, Vec<f64>)],
+    reference: impl Fn(&[Vec<f64>]) -> Vec<Vec<f64>>,
+    tol: f64,
+) -> Result<()> {
     let name = op.name();
-    let values: Vec<Vec<f64>> = inputs.iter().map(|(_, v)| v.iter().map(|&x| x as f32 as f64).collect()).collect();
+    let values: Vec<Vec<f64>> = inputs
+        .iter()
+        .map(|(_, v)| v.iter().map(|&x| x as f32 as f64).collect())
+        .collect();
     for (i, (shape, v)) in inputs.iter().enumerate() {
-        ensure!(numel(shape) == v.len(), "{name}: input {i} has shape {shape:?} but {} values", v.len());
+        ensure!(
+            numel(shape) == v.len(),
+            "{name}: input {i} has shape {shape:?} but {} values",
+            v.len()
+        );
     }
-    let differentiable: Vec<bool> = (0..inputs.len()).map(|i| op.differentiable_input(i)).collect();
+    let differentiable: Vec<bool> = (0..inputs.len())
+        .map(|i| op.differentiable_input(i))
+        .collect();
 
     let mut g = Graph::new();
     let ids: Vec<TensorId> = inputs
         .iter()
         .enumerate()
-        .map(|(i, (shape, _))| if differentiable[i] { g.parameter(&format!("in{i}"), shape) } else { g.input(&format!("in{i}"), shape) })
+        .map(|(i, (shape, _))| {
+            if differentiable[i] {
+                g.parameter(&format!("in{i}"), shape)
+            } else {
+                g.input(&format!("in{i}"), shape)
+            }
+        })
         .collect();
     let outs = g.apply(op, &ids)?;
     let want_out = reference(&values);
-    ensure!(want_out.len() == outs.len(), "{name}: reference gives {} outputs, op {}", want_out.len(), outs.len());
-    let offsets: Vec<Vec<f64>> = outs.iter().enumerate().map(|(j, &o)| rand_vec(numel(g.shape(o)), 1000 + j as u64).iter().map(|&x| x as f32 as f64).collect()).collect();
+    ensure!(
+        want_out.len() == outs.len(),
+        "{name}: reference gives {} outputs, op {}",
+        want_out.len(),
+        outs.len()
+    );
+    let offsets: Vec<Vec<f64>> = outs
+        .iter()
+        .enumerate()
+        .map(|(j, &o)| {
+            rand_vec(numel(g.shape(o)), 1000 + j as u64)
+                .iter()
+                .map(|&x| x as f32 as f64)
+                .collect()
+        })
+        .collect();
     let mut terms = Vec::new();
     let mut offset_ids = Vec::new();
     for (j, &o) in outs.iter().enumerate() {
@@ -63,7 +98,11 @@ pub fn check_op(gpu: &Arc<Gpu>, op: impl Op + 'static, inputs: &[(Shape, Vec<f64
     }
 
     let ref_loss = |vals: &[Vec<f64>]| -> f64 {
-        reference(vals).iter().zip(&offsets).map(|(o, r)| o.iter().zip(r).map(|(o, r)| (o + r).powi(2)).sum::<f64>()).sum()
+        reference(vals)
+            .iter()
+            .zip(&offsets)
+            .map(|(o, r)| o.iter().zip(r).map(|(o, r)| (o + r).powi(2)).sum::<f64>())
+            .sum()
     };
     let h = 1e-6;
     for (i, &id) in ids.iter().enumerate() {
@@ -81,13 +120,23 @@ pub fn check_op(gpu: &Arc<Gpu>, op: impl Op + 'static, inputs: &[(Shape, Vec<f64
                 (up - down) / (2.0 * h)
             })
             .collect();
-        compare(&plan.gradient(id)?, &numeric, tol, &format!("{name}: gradient of input {i}"))?;
+        compare(
+            &plan.gradient(id)?,
+            &numeric,
+            tol,
+            &format!("{name}: gradient of input {i}"),
+        )?;
     }
     Ok(())
 }
 
 fn compare(got: &[f32], want: &[f64], tol: f64, what: &str) -> Result<()> {
-    ensure!(got.len() == want.len(), "{what}: {} values, reference has {}", got.len(), want.len());
+    ensure!(
+        got.len() == want.len(),
+        "{what}: {} values, reference has {}",
+        got.len(),
+        want.len()
+    );
     let rms = (want.iter().map(|v| v * v).sum::<f64>() / want.len().max(1) as f64).sqrt();
     for (e, (g, w)) in got.iter().zip(want).enumerate() {
         if ((*g as f64) - w).abs() > tol * (w.abs() + rms) || !g.is_finite() {

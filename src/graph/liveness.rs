@@ -31,7 +31,13 @@ impl Assignment {
 pub fn assign(lifetimes: &[Lifetime]) -> Assignment {
     let mut order: Vec<usize> = (0..lifetimes.len()).collect();
     // Largest first; ties by start so the result does not depend on sort stability.
-    order.sort_by(|&a, &b| lifetimes[b].bytes.cmp(&lifetimes[a].bytes).then(lifetimes[a].first.cmp(&lifetimes[b].first)).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| {
+        lifetimes[b]
+            .bytes
+            .cmp(&lifetimes[a].bytes)
+            .then(lifetimes[a].first.cmp(&lifetimes[b].first))
+            .then(a.cmp(&b))
+    });
     let mut slot_of = vec![usize::MAX; lifetimes.len()];
     let mut slot_bytes: Vec<u64> = Vec::new();
     let mut slot_members: Vec<Vec<usize>> = Vec::new();
@@ -54,7 +60,10 @@ pub fn assign(lifetimes: &[Lifetime]) -> Assignment {
         slot_members[slot].push(v);
         slot_of[v] = slot;
     }
-    Assignment { slot_of, slot_bytes }
+    Assignment {
+        slot_of,
+        slot_bytes,
+    }
 }
 
 #[cfg(test)]
@@ -73,7 +82,10 @@ mod tests {
         for (i, x) in lts.iter().enumerate() {
             for (j, y) in lts.iter().enumerate() {
                 if i != j && a.slot_of[i] == a.slot_of[j] {
-                    assert!(x.last < y.first || y.last < x.first, "{i} and {j} overlap but share");
+                    assert!(
+                        x.last < y.first || y.last < x.first,
+                        "{i} and {j} overlap but share"
+                    );
                 }
             }
             assert!(a.slot_bytes[a.slot_of[i]] >= x.bytes);

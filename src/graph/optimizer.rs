@@ -22,7 +22,14 @@ pub trait Optimizer {
     }
 
     /// Records the in-place update of `param` (read-write) from `grad`.
-    fn update(&self, gpu: &Gpu, param: TensorRef, grad: TensorRef, state: &[TensorRef], hyper: &wgpu::Buffer) -> Result<Vec<Dispatch>>;
+    fn update(
+        &self,
+        gpu: &Gpu,
+        param: TensorRef,
+        grad: TensorRef,
+        state: &[TensorRef],
+        hyper: &wgpu::Buffer,
+    ) -> Result<Vec<Dispatch>>;
 }
 
 /// `param -= lr * grad`; hyper = `[lr]`.
@@ -40,7 +47,20 @@ impl Optimizer for Sgd {
         vec![self.lr]
     }
 
-    fn update(&self, gpu: &Gpu, param: TensorRef, grad: TensorRef, _state: &[TensorRef], hyper: &wgpu::Buffer) -> Result<Vec<Dispatch>> {
-        Ok(vec![sgd::sgd(gpu, param.numel(), param.buffer, grad.buffer, hyper)?])
+    fn update(
+        &self,
+        gpu: &Gpu,
+        param: TensorRef,
+        grad: TensorRef,
+        _state: &[TensorRef],
+        hyper: &wgpu::Buffer,
+    ) -> Result<Vec<Dispatch>> {
+        Ok(vec![sgd::sgd(
+            gpu,
+            param.numel(),
+            param.buffer,
+            grad.buffer,
+            hyper,
+        )?])
     }
 }

@@ -43,12 +43,19 @@ impl PlanOptions {
 
     /// Forward, gradients of `loss` w.r.t. every parameter, and no update.
     pub fn gradients(loss: TensorId) -> Self {
-        Self { loss: Some(loss), ..Self::default() }
+        Self {
+            loss: Some(loss),
+            ..Self::default()
+        }
     }
 
     /// Forward, backward of `loss` and the `optimizer` update.
     pub fn training(loss: TensorId, optimizer: impl Optimizer + 'static) -> Self {
-        Self { loss: Some(loss), optimizer: Some(Box::new(optimizer)), ..Self::default() }
+        Self {
+            loss: Some(loss),
+            optimizer: Some(Box::new(optimizer)),
+            ..Self::default()
+        }
     }
 
     /// Also keep these tensors readable after a step.
@@ -127,13 +134,27 @@ impl Graph {
                 bail!("carry target {} must be an input", self.info(to).name);
             }
             if self.shape(from) != self.shape(to) {
-                bail!("carry {} {:?} -> {} {:?}: shapes differ", self.info(from).name, self.shape(from), self.info(to).name, self.shape(to));
+                bail!(
+                    "carry {} {:?} -> {} {:?}: shapes differ",
+                    self.info(from).name,
+                    self.shape(from),
+                    self.info(to).name,
+                    self.shape(to)
+                );
             }
         }
         let mut keep = options.keep.clone();
         keep.extend(options.carry.iter().map(|c| c.0));
-        let state_fn = options.optimizer.as_ref().map(|o| move |shape: &[usize]| o.state_shapes(shape));
-        let sched = schedule::build(self, options.loss, &keep, state_fn.as_ref().map(|f| f as &dyn Fn(&[usize]) -> Vec<_>))?;
+        let state_fn = options
+            .optimizer
+            .as_ref()
+            .map(|o| move |shape: &[usize]| o.state_shapes(shape));
+        let sched = schedule::build(
+            self,
+            options.loss,
+            &keep,
+            state_fn.as_ref().map(|f| f as &dyn Fn(&[usize]) -> Vec<_>),
+        )?;
 
         // Lifetimes of the transient buffers.
         let mut first = vec![usize::MAX; sched.buffers.len()];
@@ -144,11 +165,25 @@ impl Graph {
                 last[b] = last[b].max(si);
             }
         }
-        let transient: Vec<usize> = (0..sched.buffers.len()).filter(|&b| !sched.buffers[b].persistent && first[b] != usize::MAX).collect();
-        let lifetimes: Vec<Lifetime> = transient.iter().map(|&b| Lifetime { bytes: bytes_of(&sched.buffers[b].shape), first: first[b], last: last[b] }).collect();
+        let transient: Vec<usize> = (0..sched.buffers.len())
+            .filter(|&b| !sched.buffers[b].persistent && first[b] != usize::MAX)
+            .collect();
+        let lifetimes: Vec<Lifetime> = transient
+            .iter()
+            .map(|&b| Lifetime {
+                bytes: bytes_of(&sched.buffers[b].shape),
+                first: first[b],
+                last: last[b],
+            })
+            .collect();
         let assignment = liveness::assign(&lifetimes);
 
-        let physical: Vec<wgpu::Buffer> = assignment.slot_bytes.iter().enumerate().map(|(i, &bytes)| gpu.storage_buffer(&format!("uvo.plan.slot{i}"), bytes)).collect();
+        let physical: Vec<wgpu::Buffer> = assignment
+            .slot_bytes
+            .iter()
+            .enumerate()
+            .map(|(i, &bytes)| gpu.storage_buffer(&format!("uvo.plan.slot{i}"), bytes))
+            .collect();
         let mut buffer_of: Vec<Option<wgpu::Buffer>> = vec![None; sched.buffers.len()];
         for (i, &b) in transient.iter().enumerate() {
             buffer_of[b] = Some(physical[assignment.slot_of[i]].clone());
@@ -164,8 +199,16 @@ impl Graph {
             let h = o.hyper();
             (gpu.upload_f32("uvo.plan.hyper", &h), h.len())
         });
-        let (dispatches, op_scratch_bytes) =
-            allocated::counting(|| record(gpu, self, &sched, &buffer_of, options.optimizer.as_deref(), hyper.as_ref().map(|h| &h.0)));
+        let (dispatches, op_scratch_bytes) = allocated::counting(|| {
+            record(
+                gpu,
+                self,
+                &sched,
+                &buffer_of,
+                options.optimizer.as_deref(),
+                hyper.as_ref().map(|h| &h.0),
+            )
+        });
         let dispatches = dispatches?;
         let memory = MemoryReport {
             naive_bytes: lifetimes.iter().map(|l| l.bytes).sum(),
@@ -175,7 +218,11 @@ impl Graph {
             op_scratch_bytes,
         };
 
-        let buf = |b: usize| buffer_of[b].clone().expect("every scheduled buffer is placed");
+        let buf = |b: usize| {
+            buffer_of[b]
+                .clone()
+                .expect("every scheduled buffer is placed")
+        };
         let mut persistent = HashMap::new();
         for (i, t) in self.tensors.iter().enumerate() {
             if sched.buffers[sched.value[i]].persistent {
@@ -199,34 +246,99 @@ impl Graph {
                 (t, [make(), make()])
             })
             .collect();
-        let carry = options.carry.iter().map(|&(from, to)| (persistent[&from].0.clone(), persistent[&to].0.clone(), (numel(self.shape(to)) * 4) as u64)).collect();
-        Ok(Plan { gpu: gpu.clone(), dispatches, persistent, grads, staging, next_set: Cell::new(0), set_busy: [Cell::new(false), Cell::new(false)], hyper, memory, loss: options.loss, carry, _transient: physical })
+        let carry = options
+            .carry
+            .iter()
+            .map(|&(from, to)| {
+                (
+                    persistent[&from].0.clone(),
+                    persistent[&to].0.clone(),
+                    (numel(self.shape(to)) * 4) as u64,
+                )
+            })
+            .collect();
+        Ok(Plan {
+            gpu: gpu.clone(),
+            dispatches,
+            persistent,
+            grads,
+            staging,
+            next_set: Cell::new(0),
+            set_busy: [Cell::new(false), Cell::new(false)],
+            hyper,
+            memory,
+            loss: options.loss,
+            carry,
+            _transient: physical,
+        })
     }
 }
 
-fn record(gpu: &Gpu, graph: &Graph, sched: &Schedule, buffer_of: &[Option<wgpu::Buffer>], optimizer: Option<&dyn Optimizer>, hyper: Option<&wgpu::Buffer>) -> Result<Vec<Dispatch>> {
-    let view = |b: usize| TensorRef { buffer: buffer_of[b].as_ref().expect("placed"), shape: &sched.buffers[b].shape };
-    let values = |ts: &[TensorId]| ts.iter().map(|t| view(sched.value[t.0])).collect::<Vec<_>>();
+fn record(
+    gpu: &Gpu,
+    graph: &Graph,
+    sched: &Schedule,
+    buffer_of: &[Option<wgpu::Buffer>],
+    optimizer: Option<&dyn Optimizer>,
+    hyper: Option<&wgpu::Buffer>,
+) -> Result<Vec<Dispatch>> {
+    let view = |b: usize| TensorRef {
+        buffer: buffer_of[b].as_ref().expect("placed"),
+        shape: &sched.buffers[b].shape,
+    };
+    let values = |ts: &[TensorId]| {
+        ts.iter()
+            .map(|t| view(sched.value[t.0]))
+            .collect::<Vec<_>>()
+    };
     let mut out = Vec::new();
     for step in &sched.steps {
         match step {
-            Step::Forward { node, saved, scratch } => {
+            Step::Forward {
+                node,
+                saved,
+                scratch,
+            } => {
                 let n = &graph.nodes[*node];
                 let (inputs, outputs) = (values(&n.inputs), values(&n.outputs));
                 let saved: Vec<_> = saved.iter().map(|&b| view(b)).collect();
                 let scratch: Vec<_> = scratch.iter().map(|&b| view(b)).collect();
-                let ctx = ForwardCtx { gpu, inputs: &inputs, outputs: &outputs, saved: &saved, scratch: &scratch };
-                out.extend(n.op.forward(&ctx).with_context(|| format!("recording forward of op {} (node {node})", n.op.name()))?);
+                let ctx = ForwardCtx {
+                    gpu,
+                    inputs: &inputs,
+                    outputs: &outputs,
+                    saved: &saved,
+                    scratch: &scratch,
+                };
+                out.extend(n.op.forward(&ctx).with_context(|| {
+                    format!("recording forward of op {} (node {node})", n.op.name())
+                })?);
             }
-            Step::Backward { node, saved, scratch, grad_outputs, grad_inputs } => {
+            Step::Backward {
+                node,
+                saved,
+                scratch,
+                grad_outputs,
+                grad_inputs,
+            } => {
                 let n = &graph.nodes[*node];
                 let (inputs, outputs) = (values(&n.inputs), values(&n.outputs));
                 let saved: Vec<_> = saved.iter().map(|&b| view(b)).collect();
                 let scratch: Vec<_> = scratch.iter().map(|&b| view(b)).collect();
                 let grad_outputs: Vec<_> = grad_outputs.iter().map(|&b| view(b)).collect();
                 let grad_inputs: Vec<_> = grad_inputs.iter().map(|g| g.map(view)).collect();
-                let ctx = BackwardCtx { gpu, inputs: &inputs, outputs: &outputs, saved: &saved, scratch: &scratch, grad_outputs: &grad_outputs, grad_inputs: &grad_inputs };
-                out.extend(n.op.backward(&ctx).with_context(|| format!("recording backward of op {} (node {node})", n.op.name()))?);
+                let ctx = BackwardCtx {
+                    gpu,
+                    inputs: &inputs,
+                    outputs: &outputs,
+                    saved: &saved,
+                    scratch: &scratch,
+                    grad_outputs: &grad_outputs,
+                    grad_inputs: &grad_inputs,
+                };
+                out.extend(n.op.backward(&ctx).with_context(|| {
+                    format!("recording backward of op {} (node {node})", n.op.name())
+                })?);
             }
             Step::Fill { buf, value } => {
                 let v = view(*buf);
@@ -234,12 +346,29 @@ fn record(gpu: &Gpu, graph: &Graph, sched: &Schedule, buffer_of: &[Option<wgpu::
             }
             Step::Accumulate { dst, src } => {
                 let (d, s) = (view(*dst), view(*src));
-                out.push(elementwise::unary(gpu, Unary::Accumulate(1.0), d.numel(), s.buffer, d.buffer)?);
+                out.push(elementwise::unary(
+                    gpu,
+                    Unary::Accumulate(1.0),
+                    d.numel(),
+                    s.buffer,
+                    d.buffer,
+                )?);
             }
             Step::Update { param, grad, state } => {
-                let (opt, hyper) = optimizer.zip(hyper).ok_or_else(|| anyhow!("update step without an optimizer"))?;
+                let (opt, hyper) = optimizer
+                    .zip(hyper)
+                    .ok_or_else(|| anyhow!("update step without an optimizer"))?;
                 let state: Vec<_> = state.iter().map(|&b| view(b)).collect();
-                out.extend(opt.update(gpu, view(*param), view(*grad), &state, hyper).with_context(|| format!("recording {} update of {}", opt.name(), sched.buffers[*param].label))?);
+                out.extend(
+                    opt.update(gpu, view(*param), view(*grad), &state, hyper)
+                        .with_context(|| {
+                            format!(
+                                "recording {} update of {}",
+                                opt.name(),
+                                sched.buffers[*param].label
+                            )
+                        })?,
+                );
             }
         }
     }
@@ -249,35 +378,60 @@ fn record(gpu: &Gpu, graph: &Graph, sched: &Schedule, buffer_of: &[Option<wgpu::
 impl Plan {
     /// Writes a persistent tensor (an input or a parameter).
     pub fn write(&self, t: TensorId, data: &[f32]) -> Result<()> {
-        let (buffer, shape) = self.persistent.get(&t).ok_or_else(|| anyhow!("tensor {t:?} is not an input, parameter or kept tensor of this plan"))?;
+        let (buffer, shape) = self.persistent.get(&t).ok_or_else(|| {
+            anyhow!("tensor {t:?} is not an input, parameter or kept tensor of this plan")
+        })?;
         if data.len() != numel(shape) {
-            bail!("tensor {t:?} of shape {shape:?} needs {} values, got {}", numel(shape), data.len());
+            bail!(
+                "tensor {t:?} of shape {shape:?} needs {} values, got {}",
+                numel(shape),
+                data.len()
+            );
         }
-        self.gpu.queue.write_buffer(buffer, 0, bytemuck::cast_slice(data));
+        self.gpu
+            .queue
+            .write_buffer(buffer, 0, bytemuck::cast_slice(data));
         Ok(())
     }
 
     /// Reads a persistent tensor (allocates a staging buffer: not for the
     /// hot loop; use the `read` list of [`Plan::step`] there).
     pub fn read(&self, t: TensorId) -> Result<Vec<f32>> {
-        let (buffer, shape) = self.persistent.get(&t).ok_or_else(|| anyhow!("tensor {t:?} is not persistent in this plan; add it to PlanOptions::keep"))?;
+        let (buffer, shape) = self.persistent.get(&t).ok_or_else(|| {
+            anyhow!("tensor {t:?} is not persistent in this plan; add it to PlanOptions::keep")
+        })?;
         self.gpu.read_f32(buffer, numel(shape))
     }
 
     /// The gradient of the loss w.r.t. `param` after the last step.
     pub fn gradient(&self, param: TensorId) -> Result<Vec<f32>> {
-        let g = self.grads.get(&param).ok_or_else(|| anyhow!("{param:?} is not a parameter of a plan with a loss"))?;
-        let n = self.persistent.get(&param).map(|(_, s)| numel(s)).unwrap_or(0);
+        let g = self
+            .grads
+            .get(&param)
+            .ok_or_else(|| anyhow!("{param:?} is not a parameter of a plan with a loss"))?;
+        let n = self
+            .persistent
+            .get(&param)
+            .map(|(_, s)| numel(s))
+            .unwrap_or(0);
         self.gpu.read_f32(g, n)
     }
 
     /// Rewrites the optimizer's hyper-parameter buffer (e.g. a new learning rate).
     pub fn set_hyper(&self, values: &[f32]) -> Result<()> {
-        let (buf, len) = self.hyper.as_ref().ok_or_else(|| anyhow!("this plan has no optimizer"))?;
+        let (buf, len) = self
+            .hyper
+            .as_ref()
+            .ok_or_else(|| anyhow!("this plan has no optimizer"))?;
         if values.len() != *len {
-            bail!("optimizer takes {len} hyper-parameters, got {}", values.len());
+            bail!(
+                "optimizer takes {len} hyper-parameters, got {}",
+                values.len()
+            );
         }
-        self.gpu.queue.write_buffer(buf, 0, bytemuck::cast_slice(values));
+        self.gpu
+            .queue
+            .write_buffer(buf, 0, bytemuck::cast_slice(values));
         Ok(())
     }
 
@@ -292,10 +446,16 @@ impl Plan {
     /// results come from [`PendingStep::wait`]. At most two steps may be
     /// pending (their readbacks use alternate staging buffers), so a loop can
     /// submit step n + 1 before it waits for the loss of step n.
-    pub fn submit(&self, inputs: &[(TensorId, &[f32])], read: &[TensorId]) -> Result<PendingStep<'_>> {
+    pub fn submit(
+        &self,
+        inputs: &[(TensorId, &[f32])],
+        read: &[TensorId],
+    ) -> Result<PendingStep<'_>> {
         let set = self.next_set.get();
         if self.set_busy[set].get() {
-            bail!("two steps are already pending: wait for the older one before submitting another");
+            bail!(
+                "two steps are already pending: wait for the older one before submitting another"
+            );
         }
         for t in read {
             if !self.staging.contains_key(t) {
@@ -305,7 +465,12 @@ impl Plan {
         for (t, data) in inputs {
             self.write(*t, data)?;
         }
-        let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("uvo.plan.step") });
+        let mut enc = self
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("uvo.plan.step"),
+            });
         kernel::encode(&mut enc, &self.dispatches);
         for (from, to, bytes) in &self.carry {
             enc.copy_buffer_to_buffer(from, 0, to, 0, *bytes);
@@ -328,7 +493,12 @@ impl Plan {
         }
         self.set_busy[set].set(true);
         self.next_set.set(1 - set);
-        Ok(PendingStep { plan: self, set, index: Some(index), reads: pending })
+        Ok(PendingStep {
+            plan: self,
+            set,
+            index: Some(index),
+            reads: pending,
+        })
     }
 
     /// The buffer of a persistent tensor (input, parameter, kept), e.g. to
@@ -360,7 +530,11 @@ pub struct PendingStep<'p> {
     plan: &'p Plan,
     set: usize,
     index: Option<wgpu::SubmissionIndex>,
-    reads: Vec<(&'p wgpu::Buffer, usize, std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>)>,
+    reads: Vec<(
+        &'p wgpu::Buffer,
+        usize,
+        std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>,
+    )>,
 }
 
 impl PendingStep<'_> {
@@ -370,13 +544,21 @@ impl PendingStep<'_> {
         self.plan
             .gpu
             .device
-            .poll(wgpu::PollType::Wait { submission_index: index, timeout: None })
+            .poll(wgpu::PollType::Wait {
+                submission_index: index,
+                timeout: None,
+            })
             .context("device poll failed")?;
         let mut out = Vec::new();
         for (staging, n, rx) in self.reads.drain(..) {
-            rx.recv().context("readback callback dropped")?.context("staging map failed")?;
+            rx.recv()
+                .context("readback callback dropped")?
+                .context("staging map failed")?;
             let data = {
-                let range = staging.slice(..).get_mapped_range().context("mapped range unavailable")?;
+                let range = staging
+                    .slice(..)
+                    .get_mapped_range()
+                    .context("mapped range unavailable")?;
                 bytemuck::cast_slice::<u8, f32>(&range)[..n].to_vec()
             };
             staging.unmap();
@@ -391,7 +573,10 @@ impl Drop for PendingStep<'_> {
         // Dropped without waiting: finish the maps so the staging buffers can
         // be used again.
         if !self.reads.is_empty() {
-            let _ = self.plan.gpu.device.poll(wgpu::PollType::Wait { submission_index: self.index.take(), timeout: None });
+            let _ = self.plan.gpu.device.poll(wgpu::PollType::Wait {
+                submission_index: self.index.take(),
+                timeout: None,
+            });
             for (staging, _, rx) in self.reads.drain(..) {
                 if matches!(rx.recv(), Ok(Ok(()))) {
                     staging.unmap();

@@ -20,13 +20,27 @@ pub struct VirtualBuffer {
 
 #[derive(Clone, Debug)]
 pub enum Step {
-    Forward { node: usize, saved: Vec<usize>, scratch: Vec<usize> },
+    Forward {
+        node: usize,
+        saved: Vec<usize>,
+        scratch: Vec<usize>,
+    },
     /// `buf = value` (the gradient seed, or zero gradients).
     Fill { buf: usize, value: f32 },
-    Backward { node: usize, saved: Vec<usize>, scratch: Vec<usize>, grad_outputs: Vec<usize>, grad_inputs: Vec<Option<usize>> },
+    Backward {
+        node: usize,
+        saved: Vec<usize>,
+        scratch: Vec<usize>,
+        grad_outputs: Vec<usize>,
+        grad_inputs: Vec<Option<usize>>,
+    },
     /// `dst += src`
     Accumulate { dst: usize, src: usize },
-    Update { param: usize, grad: usize, state: Vec<usize> },
+    Update {
+        param: usize,
+        grad: usize,
+        state: Vec<usize>,
+    },
 }
 
 pub struct Schedule {
@@ -40,7 +54,11 @@ pub struct Schedule {
 
 impl Schedule {
     fn add(&mut self, label: String, shape: Shape, persistent: bool) -> usize {
-        self.buffers.push(VirtualBuffer { label, shape, persistent });
+        self.buffers.push(VirtualBuffer {
+            label,
+            shape,
+            persistent,
+        });
         self.buffers.len() - 1
     }
 
@@ -48,15 +66,39 @@ impl Schedule {
     pub fn uses(&self, graph: &Graph, step: &Step) -> Vec<usize> {
         let node_values = |node: usize| {
             let n = &graph.nodes[node];
-            n.inputs.iter().chain(&n.outputs).map(|t| self.value[t.0]).collect::<Vec<_>>()
+            n.inputs
+                .iter()
+                .chain(&n.outputs)
+                .map(|t| self.value[t.0])
+                .collect::<Vec<_>>()
         };
         match step {
-            Step::Forward { node, saved, scratch } => [node_values(*node), saved.clone(), scratch.clone()].concat(),
+            Step::Forward {
+                node,
+                saved,
+                scratch,
+            } => [node_values(*node), saved.clone(), scratch.clone()].concat(),
             Step::Fill { buf, .. } => vec![*buf],
-            Step::Backward { node, saved, scratch, grad_outputs, grad_inputs } => {
+            Step::Backward {
+                node,
+                saved,
+                scratch,
+                grad_outputs,
+                grad_inputs,
+            } => {
                 let n = &graph.nodes[*node];
-                let ins = n.inputs.iter().enumerate().filter(|(i, _)| n.op.backward_uses_input(*i)).map(|(_, t)| self.value[t.0]);
-                let outs = n.outputs.iter().enumerate().filter(|(i, _)| n.op.backward_uses_output(*i)).map(|(_, t)| self.value[t.0]);
+                let ins = n
+                    .inputs
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| n.op.backward_uses_input(*i))
+                    .map(|(_, t)| self.value[t.0]);
+                let outs = n
+                    .outputs
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| n.op.backward_uses_output(*i))
+                    .map(|(_, t)| self.value[t.0]);
                 let mut v: Vec<usize> = ins.chain(outs).collect();
                 v.extend([saved.clone(), scratch.clone(), grad_outputs.clone()].concat());
                 v.extend(grad_inputs.iter().flatten());
@@ -71,11 +113,23 @@ impl Schedule {
 /// Builds the steps. `loss` (a one-element tensor) turns on the backward;
 /// `keep` are tensors the host reads after a step; `state_shapes` gives the
 /// optimizer state per parameter shape, `None` for no optimizer.
-pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_shapes: Option<&dyn Fn(&[usize]) -> Vec<Shape>>) -> Result<Schedule> {
+pub fn build(
+    graph: &Graph,
+    loss: Option<TensorId>,
+    keep: &[TensorId],
+    state_shapes: Option<&dyn Fn(&[usize]) -> Vec<Shape>>,
+) -> Result<Schedule> {
     let nt = graph.tensors.len();
-    let mut s = Schedule { buffers: Vec::new(), steps: Vec::new(), value: Vec::with_capacity(nt), grad: Vec::new() };
+    let mut s = Schedule {
+        buffers: Vec::new(),
+        steps: Vec::new(),
+        value: Vec::with_capacity(nt),
+        grad: Vec::new(),
+    };
     for (i, t) in graph.tensors.iter().enumerate() {
-        let persistent = !matches!(t.kind, TensorKind::Computed { .. }) || keep.contains(&TensorId(i)) || loss == Some(TensorId(i));
+        let persistent = !matches!(t.kind, TensorKind::Computed { .. })
+            || keep.contains(&TensorId(i))
+            || loss == Some(TensorId(i));
         let v = s.add(t.name.clone(), t.shape.clone(), persistent);
         s.value.push(v);
     }
@@ -86,10 +140,30 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_sha
     }
 
     for (ni, node) in graph.nodes.iter().enumerate() {
-        let in_shapes: Vec<Shape> = node.inputs.iter().map(|t| graph.tensors[t.0].shape.clone()).collect();
-        let saved = node.op.saved_shapes(&in_shapes).into_iter().enumerate().map(|(i, sh)| s.add(format!("{}#{ni}.saved{i}", node.op.name()), sh, false)).collect();
-        let scratch = node.op.forward_scratch_shapes(&in_shapes).into_iter().enumerate().map(|(i, sh)| s.add(format!("{}#{ni}.fscratch{i}", node.op.name()), sh, false)).collect();
-        s.steps.push(Step::Forward { node: ni, saved, scratch });
+        let in_shapes: Vec<Shape> = node
+            .inputs
+            .iter()
+            .map(|t| graph.tensors[t.0].shape.clone())
+            .collect();
+        let saved = node
+            .op
+            .saved_shapes(&in_shapes)
+            .into_iter()
+            .enumerate()
+            .map(|(i, sh)| s.add(format!("{}#{ni}.saved{i}", node.op.name()), sh, false))
+            .collect();
+        let scratch = node
+            .op
+            .forward_scratch_shapes(&in_shapes)
+            .into_iter()
+            .enumerate()
+            .map(|(i, sh)| s.add(format!("{}#{ni}.fscratch{i}", node.op.name()), sh, false))
+            .collect();
+        s.steps.push(Step::Forward {
+            node: ni,
+            saved,
+            scratch,
+        });
     }
 
     let Some(loss) = loss else { return Ok(s) };
@@ -97,7 +171,11 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_sha
         bail!("loss {loss:?} is not in the graph");
     }
     if numel(&graph.tensors[loss.0].shape) != 1 {
-        bail!("loss {} has shape {:?}; a loss must hold one value", graph.tensors[loss.0].name, graph.tensors[loss.0].shape);
+        bail!(
+            "loss {} has shape {:?}; a loss must hold one value",
+            graph.tensors[loss.0].name,
+            graph.tensors[loss.0].shape
+        );
     }
 
     // needs_grad: depends on a parameter through differentiable inputs.
@@ -106,7 +184,11 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_sha
         needs[i] = t.kind == TensorKind::Parameter;
     }
     for node in &graph.nodes {
-        let any = node.inputs.iter().enumerate().any(|(i, t)| node.op.differentiable_input(i) && needs[t.0]);
+        let any = node
+            .inputs
+            .iter()
+            .enumerate()
+            .any(|(i, t)| node.op.differentiable_input(i) && needs[t.0]);
         for o in &node.outputs {
             needs[o.0] = any;
         }
@@ -134,7 +216,12 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_sha
         grad[loss.0] = Some(g);
     }
     for (ni, node) in graph.nodes.iter().enumerate().rev() {
-        let slots: Vec<bool> = node.inputs.iter().enumerate().map(|(i, t)| node.op.differentiable_input(i) && wanted(*t)).collect();
+        let slots: Vec<bool> = node
+            .inputs
+            .iter()
+            .enumerate()
+            .map(|(i, t)| node.op.differentiable_input(i) && wanted(*t))
+            .collect();
         if !slots.iter().any(|&b| b) || !node.outputs.iter().any(|o| relevant[o.0]) {
             continue;
         }
@@ -144,7 +231,11 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_sha
                 Some(g) => g,
                 None => {
                     // Nothing downstream uses this output: its gradient is zero.
-                    let z = s.add(format!("zero {}", grad_label(o)), graph.tensors[o.0].shape.clone(), false);
+                    let z = s.add(
+                        format!("zero {}", grad_label(o)),
+                        graph.tensors[o.0].shape.clone(),
+                        false,
+                    );
                     s.steps.push(Step::Fill { buf: z, value: 0.0 });
                     z
                 }
@@ -166,19 +257,39 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_sha
                 }
                 Some(g) => {
                     // Second and later uses write a temporary that is added in.
-                    let tmp = s.add(format!("{} part", grad_label(t)), graph.tensors[t.0].shape.clone(), false);
+                    let tmp = s.add(
+                        format!("{} part", grad_label(t)),
+                        graph.tensors[t.0].shape.clone(),
+                        false,
+                    );
                     grad_inputs.push(Some(tmp));
                     accumulate.push(Step::Accumulate { dst: g, src: tmp });
                 }
             }
         }
-        let in_shapes: Vec<Shape> = node.inputs.iter().map(|t| graph.tensors[t.0].shape.clone()).collect();
+        let in_shapes: Vec<Shape> = node
+            .inputs
+            .iter()
+            .map(|t| graph.tensors[t.0].shape.clone())
+            .collect();
         let saved = match &s.steps[ni] {
             Step::Forward { saved, .. } => saved.clone(),
             _ => unreachable!("forward steps come first, one per node"),
         };
-        let scratch = node.op.backward_scratch_shapes(&in_shapes).into_iter().enumerate().map(|(i, sh)| s.add(format!("{}#{ni}.bscratch{i}", node.op.name()), sh, false)).collect();
-        s.steps.push(Step::Backward { node: ni, saved, scratch, grad_outputs, grad_inputs });
+        let scratch = node
+            .op
+            .backward_scratch_shapes(&in_shapes)
+            .into_iter()
+            .enumerate()
+            .map(|(i, sh)| s.add(format!("{}#{ni}.bscratch{i}", node.op.name()), sh, false))
+            .collect();
+        s.steps.push(Step::Backward {
+            node: ni,
+            saved,
+            scratch,
+            grad_outputs,
+            grad_inputs,
+        });
         s.steps.extend(accumulate);
     }
 
@@ -197,8 +308,16 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId], state_sha
     if let Some(state_shapes) = state_shapes {
         for (p, g) in s.grad.clone() {
             let shape = graph.tensors[p.0].shape.clone();
-            let state = state_shapes(&shape).into_iter().enumerate().map(|(i, sh)| s.add(format!("state{i}({})", graph.tensors[p.0].name), sh, true)).collect();
-            s.steps.push(Step::Update { param: s.value[p.0], grad: g, state });
+            let state = state_shapes(&shape)
+                .into_iter()
+                .enumerate()
+                .map(|(i, sh)| s.add(format!("state{i}({})", graph.tensors[p.0].name), sh, true))
+                .collect();
+            s.steps.push(Step::Update {
+                param: s.value[p.0],
+                grad: g,
+                state,
+            });
         }
     }
     Ok(s)

@@ -80,18 +80,36 @@ impl Graph {
     pub fn apply_rc(&mut self, op: Rc<dyn Op>, inputs: &[TensorId]) -> Result<Vec<TensorId>> {
         for t in inputs {
             if t.0 >= self.tensors.len() {
-                bail!("op {}: input {t:?} is not a tensor of this graph", op.name());
+                bail!(
+                    "op {}: input {t:?} is not a tensor of this graph",
+                    op.name()
+                );
             }
         }
-        let shapes: Vec<Shape> = inputs.iter().map(|t| self.tensors[t.0].shape.clone()).collect();
-        let out_shapes = op.output_shapes(&shapes).with_context(|| format!("op {} on input shapes {shapes:?}", op.name()))?;
+        let shapes: Vec<Shape> = inputs
+            .iter()
+            .map(|t| self.tensors[t.0].shape.clone())
+            .collect();
+        let out_shapes = op
+            .output_shapes(&shapes)
+            .with_context(|| format!("op {} on input shapes {shapes:?}", op.name()))?;
         let node = self.nodes.len();
         let outputs = out_shapes
             .into_iter()
             .enumerate()
-            .map(|(output, shape)| self.add_tensor(format!("{}#{node}.{output}", op.name()), shape, TensorKind::Computed { node, output }))
+            .map(|(output, shape)| {
+                self.add_tensor(
+                    format!("{}#{node}.{output}", op.name()),
+                    shape,
+                    TensorKind::Computed { node, output },
+                )
+            })
             .collect::<Vec<_>>();
-        self.nodes.push(Node { op, inputs: inputs.to_vec(), outputs: outputs.clone() });
+        self.nodes.push(Node {
+            op,
+            inputs: inputs.to_vec(),
+            outputs: outputs.clone(),
+        });
         Ok(outputs)
     }
 
@@ -105,7 +123,10 @@ impl Graph {
 
     /// All parameters, in creation order.
     pub fn parameters(&self) -> Vec<TensorId> {
-        (0..self.tensors.len()).map(TensorId).filter(|t| self.tensors[t.0].kind == TensorKind::Parameter).collect()
+        (0..self.tensors.len())
+            .map(TensorId)
+            .filter(|t| self.tensors[t.0].kind == TensorKind::Parameter)
+            .collect()
     }
 
     pub fn nodes(&self) -> &[Node] {

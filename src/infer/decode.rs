@@ -14,7 +14,11 @@ pub struct StepEstimate {
 pub fn decode_step(out: &[f32]) -> StepEstimate {
     let xi = Vector6::from_iterator(out[..6].iter().map(|&v| v as f64));
     let var = Vector6::from_iterator(out[6..12].iter().map(|&v| (v as f64).exp()));
-    StepEstimate { pose: se3::exp(&xi), xi, covariance: Matrix6::from_diagonal(&var) }
+    StepEstimate {
+        pose: se3::exp(&xi),
+        xi,
+        covariance: Matrix6::from_diagonal(&var),
+    }
 }
 
 /// Monte Carlo dropout: the mean of the sampled tangents, and the mean
@@ -29,5 +33,9 @@ pub fn combine_samples(samples: &[StepEstimate]) -> StepEstimate {
             cov += d * d.transpose() / (n - 1.0);
         }
     }
-    StepEstimate { pose: se3::exp(&mean), xi: mean, covariance: cov }
+    StepEstimate {
+        pose: se3::exp(&mean),
+        xi: mean,
+        covariance: cov,
+    }
 }

@@ -13,4 +13,3 @@ pub mod write;
 pub use decode::StepEstimate;
 pub use sequence::{Predictor, SequencePrediction};
 pub use stream::{Odometry, OdometryStep};
-

@@ -33,7 +33,11 @@ impl SequencePrediction {
     }
     /// Covariance of every global pose, 4th-order compounding (`uvo propagate`).
     pub fn global_covariances(&self) -> Vec<Matrix6<f64>> {
-        propagate(&self.global_poses(), &self.step_covariances(), Order::Fourth)
+        propagate(
+            &self.global_poses(),
+            &self.step_covariances(),
+            Order::Fourth,
+        )
     }
 }
 
@@ -48,7 +52,13 @@ pub struct Predictor {
 impl Predictor {
     /// `mc_samples` > 0 runs Monte Carlo dropout with that many samples (the
     /// config must have dropout); 0 runs the deterministic network.
-    pub fn new(gpu: &Arc<Gpu>, cfg: &NetworkConfig, chunk: usize, restart_every: Option<usize>, mc_samples: usize) -> Result<Self> {
+    pub fn new(
+        gpu: &Arc<Gpu>,
+        cfg: &NetworkConfig,
+        chunk: usize,
+        restart_every: Option<usize>,
+        mc_samples: usize,
+    ) -> Result<Self> {
         if chunk == 0 {
             bail!("inference chunk must be at least 1 step");
         }
@@ -60,9 +70,25 @@ impl Predictor {
         }
         // Restarts fall on chunk boundaries.
         let chunk = restart_every.map_or(chunk, |r| r.min(chunk));
-        let network = Network::new(gpu, cfg, 1, chunk, NetworkOptions { backward: false, dropout: mc_samples > 0, loss: None })?;
+        let network = Network::new(
+            gpu,
+            cfg,
+            1,
+            chunk,
+            NetworkOptions {
+                backward: false,
+                dropout: mc_samples > 0,
+                loss: None,
+            },
+        )?;
         let frame = 3 * cfg.image_width * cfg.image_height;
-        Ok(Self { network, chunk, restart_every, mc_samples, images: vec![0.0; (chunk + 1) * frame] })
+        Ok(Self {
+            network,
+            chunk,
+            restart_every,
+            mc_samples,
+            images: vec![0.0; (chunk + 1) * frame],
+        })
     }
 
     pub fn set_parameters(&self, params: &Parameters) -> Result<()> {
@@ -75,14 +101,22 @@ impl Predictor {
 
     fn zero_state(&self) -> Result<Vec<(Vec<f32>, Vec<f32>)>> {
         let h = self.network.config.lstm_hidden;
-        Ok((0..self.network.config.lstm_layers).map(|_| (vec![0.0; h], vec![0.0; h])).collect())
+        Ok((0..self.network.config.lstm_layers)
+            .map(|_| (vec![0.0; h], vec![0.0; h]))
+            .collect())
     }
 
     /// Predicts every step of a sequence (`frames.frames - 1` steps).
     pub fn predict(&mut self, frames: &FrameStack) -> Result<SequencePrediction> {
         let cfg = &self.network.config;
         if frames.width as usize != cfg.image_width || frames.height as usize != cfg.image_height {
-            bail!("frames are {}x{}, the network takes {}x{}", frames.width, frames.height, cfg.image_width, cfg.image_height);
+            bail!(
+                "frames are {}x{}, the network takes {}x{}",
+                frames.width,
+                frames.height,
+                cfg.image_width,
+                cfg.image_height
+            );
         }
         if frames.frames < 2 {
             bail!("a sequence needs at least 2 frames, got {}", frames.frames);
@@ -100,7 +134,10 @@ impl Predictor {
             let real = (n_steps - done).min(self.chunk);
             for k in 0..=self.chunk {
                 let f = (done + k.min(real)).min(frames.frames - 1);
-                normalise_into(frames.frame(f), &mut self.images[k * frame..(k + 1) * frame]);
+                normalise_into(
+                    frames.frame(f),
+                    &mut self.images[k * frame..(k + 1) * frame],
+                );
             }
             self.network.write_images(&self.images)?;
             let mut per_sample: Vec<Vec<f32>> = Vec::new();
@@ -109,7 +146,11 @@ impl Predictor {
                     self.network.write_initial_state(l, h, c)?;
                 }
                 // One fresh mask per sample and chunk, reproducible from the position.
-                self.network.set_dropout_seed((done as u32).wrapping_mul(7919).wrapping_add(s as u32 * 104729 + 1))?;
+                self.network.set_dropout_seed(
+                    (done as u32)
+                        .wrapping_mul(7919)
+                        .wrapping_add(s as u32 * 104729 + 1),
+                )?;
                 self.network.forward()?;
                 per_sample.push(self.network.outputs()?);
                 if real == self.chunk {
@@ -119,8 +160,15 @@ impl Predictor {
                 }
             }
             for k in 0..real {
-                let ests: Vec<StepEstimate> = per_sample.iter().map(|o| decode_step(&o[k * 12..(k + 1) * 12])).collect();
-                steps.push(if self.mc_samples > 0 { combine_samples(&ests) } else { ests.into_iter().next().expect("one sample") });
+                let ests: Vec<StepEstimate> = per_sample
+                    .iter()
+                    .map(|o| decode_step(&o[k * 12..(k + 1) * 12]))
+                    .collect();
+                steps.push(if self.mc_samples > 0 {
+                    combine_samples(&ests)
+                } else {
+                    ests.into_iter().next().expect("one sample")
+                });
             }
             done += real;
         }

@@ -75,8 +75,16 @@ impl Odometry {
         let bytes = (cfg.lstm_hidden * 4) as u64;
         let mut carries = Vec::new();
         for l in 0..cfg.lstm_layers {
-            carries.push((exec.value(g.h_last[l]).buffer.clone(), exec.value(g.h0[l]).buffer.clone(), bytes));
-            carries.push((exec.value(g.c_last[l]).buffer.clone(), exec.value(g.c0[l]).buffer.clone(), bytes));
+            carries.push((
+                exec.value(g.h_last[l]).buffer.clone(),
+                exec.value(g.h0[l]).buffer.clone(),
+                bytes,
+            ));
+            carries.push((
+                exec.value(g.c_last[l]).buffer.clone(),
+                exec.value(g.c0[l]).buffer.clone(),
+                bytes,
+            ));
         }
         let outputs = exec.value(g.outputs).buffer.clone();
         let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
@@ -86,7 +94,18 @@ impl Odometry {
             mapped_at_creation: false,
         });
         let images = vec![0.0; 2 * 3 * cfg.image_width * cfg.image_height];
-        Ok(Self { gpu: gpu.clone(), network, images, frames_seen: 0, global: Pose::identity(), global_covariance: Matrix6::zeros(), carries, outputs, staging, out: [0.0; 12] })
+        Ok(Self {
+            gpu: gpu.clone(),
+            network,
+            images,
+            frames_seen: 0,
+            global: Pose::identity(),
+            global_covariance: Matrix6::zeros(),
+            carries,
+            outputs,
+            staging,
+            out: [0.0; 12],
+        })
     }
 
     pub fn from_file(gpu: &Arc<Gpu>, checkpoint: &Path) -> Result<Self> {
@@ -104,7 +123,13 @@ impl Odometry {
         let cfg = &self.network.config;
         let frame = 3 * cfg.image_width * cfg.image_height;
         if rgb.len() != frame {
-            bail!("odometry frame has {} bytes, the network takes {}x{} RGB ({} bytes)", rgb.len(), cfg.image_width, cfg.image_height, frame);
+            bail!(
+                "odometry frame has {} bytes, the network takes {}x{} RGB ({} bytes)",
+                rgb.len(),
+                cfg.image_width,
+                cfg.image_height,
+                frame
+            );
         }
         self.images.copy_within(frame.., 0);
         normalise_into(rgb, &mut self.images[frame..]);
@@ -113,7 +138,12 @@ impl Odometry {
             return Ok(None);
         }
         self.network.write_images(&self.images)?;
-        let mut enc = self.gpu.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("odometry.step") });
+        let mut enc = self
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("odometry.step"),
+            });
         encode(&mut enc, self.network.forward_dispatches());
         for (from, to, bytes) in &self.carries {
             enc.copy_buffer_to_buffer(from, 0, to, 0, *bytes);
@@ -126,16 +156,28 @@ impl Odometry {
             let _ = tx.send(r);
         });
         self.gpu.wait()?;
-        rx.recv().context("odometry readback callback dropped")?.context("odometry readback mapping failed")?;
+        rx.recv()
+            .context("odometry readback callback dropped")?
+            .context("odometry readback mapping failed")?;
         {
-            let view = slice.get_mapped_range().context("odometry mapped range unavailable")?;
+            let view = slice
+                .get_mapped_range()
+                .context("odometry mapped range unavailable")?;
             self.out.copy_from_slice(bytemuck::cast_slice(&view[..48]));
         }
         self.staging.unmap();
         let est = decode_step(&self.out);
-        self.global_covariance = compound(&self.global_covariance, &est.covariance, &self.global, Order::Fourth);
+        self.global_covariance = compound(
+            &self.global_covariance,
+            &est.covariance,
+            &self.global,
+            Order::Fourth,
+        );
         self.global = self.global.compose(&est.pose);
-        Ok(Some(OdometryStep { relative: est.pose, covariance: est.covariance }))
+        Ok(Some(OdometryStep {
+            relative: est.pose,
+            covariance: est.covariance,
+        }))
     }
 
     /// Pose of the latest frame in the frame of the first one.

@@ -4,15 +4,16 @@
 //! `OUT/manifest.json` listing the sequences whose three files are complete.
 
 use super::sequence::SequencePrediction;
-use crate::lie::covariance_file::format_covariances;
 use crate::files::Staged;
+use crate::lie::covariance_file::format_covariances;
 use crate::lie::pose_file::format_poses;
 use crate::output_manifest;
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 
 pub fn write_prediction(out: &Path, name: &str, p: &SequencePrediction) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create folder", out.display()))?;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create folder", out.display()))?;
     crate::files::remove_stale_temporaries(out);
     let poses = out.join(format!("{name}.txt"));
     let cov = out.join(format!("{name}_cov.txt"));
@@ -22,13 +23,22 @@ pub fn write_prediction(out: &Path, name: &str, p: &SequencePrediction) -> Resul
     let staged = [
         Staged::write(&poses, format_poses(&global).as_bytes())?,
         Staged::write(&cov, format_covariances(&p.step_covariances()).as_bytes())?,
-        Staged::write(&global_cov, format_covariances(&p.global_covariances()).as_bytes())?,
+        Staged::write(
+            &global_cov,
+            format_covariances(&p.global_covariances()).as_bytes(),
+        )?,
     ];
     output_manifest::begin_group(out, WRITER, name)?;
     for s in staged {
         s.commit()?;
     }
-    output_manifest::finish_group(out, WRITER, name, &[&poses, &cov, &global_cov], serde_json::json!({ "frames": global.len() }))?;
+    output_manifest::finish_group(
+        out,
+        WRITER,
+        name,
+        &[&poses, &cov, &global_cov],
+        serde_json::json!({ "frames": global.len() }),
+    )?;
     Ok(vec![poses, cov, global_cov])
 }
 

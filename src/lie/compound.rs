@@ -91,7 +91,12 @@ pub fn compound_moved(s1: &Matrix6<f64>, s2: &Matrix6<f64>, order: Order) -> Mat
 
 /// Covariance of `T = T1 T2` with `T1 = exp(e1^) T1bar`, `T2 = exp(e2^) T2bar`,
 /// independent `e1 ~ N(0, sigma1)`, `e2 ~ N(0, sigma2)`: `T = exp(e^) T1bar T2bar`.
-pub fn compound(sigma1: &Matrix6<f64>, sigma2: &Matrix6<f64>, t1bar: &Pose, order: Order) -> Matrix6<f64> {
+pub fn compound(
+    sigma1: &Matrix6<f64>,
+    sigma2: &Matrix6<f64>,
+    t1bar: &Pose,
+    order: Order,
+) -> Matrix6<f64> {
     let ad = t1bar.adjoint();
     compound_moved(sigma1, &(ad * sigma2 * ad.transpose()), order)
 }
@@ -102,7 +107,11 @@ pub fn compound(sigma1: &Matrix6<f64>, sigma2: &Matrix6<f64>, t1bar: &Pose, orde
 /// `P_0` is taken as certain, so the result starts with zeros. The chain is
 /// folded left to right: `T1bar` of step i is `P_{i-1}`.
 pub fn propagate(global: &[Pose], covariances: &[Matrix6<f64>], order: Order) -> Vec<Matrix6<f64>> {
-    assert_eq!(global.len(), covariances.len() + 1, "one covariance per relative pose");
+    assert_eq!(
+        global.len(),
+        covariances.len() + 1,
+        "one covariance per relative pose"
+    );
     let mut out = Vec::with_capacity(global.len());
     let mut sigma = Matrix6::zeros();
     out.push(sigma);

@@ -57,7 +57,12 @@ pub fn parse_covariance_line(line: &str, path: &Path, line_no: usize) -> Result<
 }
 
 /// Parses one covariance line (6 or 21 numbers) and checks its definiteness.
-pub fn parse_covariance_line_as(line: &str, path: &Path, line_no: usize, need: Definiteness) -> Result<Matrix6<f64>> {
+pub fn parse_covariance_line_as(
+    line: &str,
+    path: &Path,
+    line_no: usize,
+    need: Definiteness,
+) -> Result<Matrix6<f64>> {
     let v = parse_numbers(line, path, line_no)?;
     let m = match v.len() {
         6 => Matrix6::from_diagonal(&nalgebra::Vector6::from_column_slice(&v)),
@@ -87,26 +92,41 @@ pub fn parse_covariance_line_as(line: &str, path: &Path, line_no: usize, need: D
 
 /// Parses every line of a non-empty covariance file (a trailing newline is
 /// fine, blank lines are not), whatever their number.
-pub fn parse_covariance_lines(text: &str, path: &Path, need: Definiteness) -> Result<Vec<Matrix6<f64>>> {
+pub fn parse_covariance_lines(
+    text: &str,
+    path: &Path,
+    need: Definiteness,
+) -> Result<Vec<Matrix6<f64>>> {
     let lines: Vec<&str> = text.lines().collect();
     let Some(last) = lines.iter().rposition(|l| !l.trim().is_empty()) else {
         bail!("{}: empty covariance file", path.display());
     };
-    lines[..=last].iter().enumerate().map(|(i, l)| parse_covariance_line_as(l, path, i + 1, need)).collect()
+    lines[..=last]
+        .iter()
+        .enumerate()
+        .map(|(i, l)| parse_covariance_line_as(l, path, i + 1, need))
+        .collect()
 }
 
 /// Parses a covariance file with exactly `expected` lines (a trailing
 /// newline is fine, blank lines are not).
 pub fn parse_covariances(text: &str, path: &Path, expected: usize) -> Result<Vec<Matrix6<f64>>> {
     let lines: Vec<&str> = text.lines().collect();
-    let count = lines.iter().rposition(|l| !l.trim().is_empty()).map_or(0, |i| i + 1);
+    let count = lines
+        .iter()
+        .rposition(|l| !l.trim().is_empty())
+        .map_or(0, |i| i + 1);
     if count != expected {
         bail!(
             "{}: expected {expected} covariance lines (one per relative pose, N-1 for N poses), found {count}",
             path.display()
         );
     }
-    lines[..count].iter().enumerate().map(|(i, l)| parse_covariance_line(l, path, i + 1)).collect()
+    lines[..count]
+        .iter()
+        .enumerate()
+        .map(|(i, l)| parse_covariance_line(l, path, i + 1))
+        .collect()
 }
 
 /// One line of 21 numbers per covariance.

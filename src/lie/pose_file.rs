@@ -15,10 +15,22 @@ pub fn parse_numbers(text: &str, path: &Path, line_no: usize) -> Result<Vec<f64>
         .enumerate()
         .map(|(k, tok)| {
             let v: f64 = tok.parse().map_err(|_| {
-                anyhow::anyhow!("{}:{}: field {} is not a number: {:?}", path.display(), line_no, k + 1, tok)
+                anyhow::anyhow!(
+                    "{}:{}: field {} is not a number: {:?}",
+                    path.display(),
+                    line_no,
+                    k + 1,
+                    tok
+                )
             })?;
             if !v.is_finite() {
-                bail!("{}:{}: field {} is not finite ({})", path.display(), line_no, k + 1, tok);
+                bail!(
+                    "{}:{}: field {} is not finite ({})",
+                    path.display(),
+                    line_no,
+                    k + 1,
+                    tok
+                );
             }
             Ok(v)
         })
@@ -38,7 +50,12 @@ pub fn parse_poses(text: &str, path: &Path) -> Result<Vec<Pose>> {
         let line_no = i + 1;
         let v = parse_numbers(line, path, line_no)?;
         if v.len() != 12 {
-            bail!("{}:{}: expected 12 numbers (3x4 [R|t] row-major), found {}", path.display(), line_no, v.len());
+            bail!(
+                "{}:{}: expected 12 numbers (3x4 [R|t] row-major), found {}",
+                path.display(),
+                line_no,
+                v.len()
+            );
         }
         let arr: [f64; 12] = v.try_into().expect("length checked");
         let pose = Pose::from_kitti_row(&arr);
@@ -58,7 +75,8 @@ pub fn parse_poses(text: &str, path: &Path) -> Result<Vec<Pose>> {
 }
 
 pub fn read_poses(path: &Path) -> Result<Vec<Pose>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read pose file", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read pose file", path.display()))?;
     parse_poses(&text, path)
 }
 

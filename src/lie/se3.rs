@@ -19,7 +19,10 @@ impl Default for Pose {
 
 impl Pose {
     pub fn identity() -> Self {
-        Self { r: Matrix3::identity(), t: Vector3::zeros() }
+        Self {
+            r: Matrix3::identity(),
+            t: Vector3::zeros(),
+        }
     }
 
     pub fn new(r: Matrix3<f64>, t: Vector3<f64>) -> Self {
@@ -28,11 +31,17 @@ impl Pose {
 
     pub fn inverse(&self) -> Self {
         let rt = self.r.transpose();
-        Self { r: rt, t: -(rt * self.t) }
+        Self {
+            r: rt,
+            t: -(rt * self.t),
+        }
     }
 
     pub fn compose(&self, other: &Pose) -> Pose {
-        Pose { r: self.r * other.r, t: self.r * other.t + self.t }
+        Pose {
+            r: self.r * other.r,
+            t: self.r * other.t + self.t,
+        }
     }
 
     pub fn transform_point(&self, p: &Vector3<f64>) -> Vector3<f64> {
@@ -47,7 +56,10 @@ impl Pose {
     }
 
     pub fn from_matrix(m: &Matrix4<f64>) -> Self {
-        Self { r: m.fixed_view::<3, 3>(0, 0).into_owned(), t: m.fixed_view::<3, 1>(0, 3).into_owned() }
+        Self {
+            r: m.fixed_view::<3, 3>(0, 0).into_owned(),
+            t: m.fixed_view::<3, 1>(0, 3).into_owned(),
+        }
     }
 
     /// The 12 numbers of a KITTI pose line: `[R | t]` row-major.
@@ -64,14 +76,18 @@ impl Pose {
 
     pub fn from_kitti_row(v: &[f64; 12]) -> Self {
         let r = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
-        Self { r, t: Vector3::new(v[3], v[7], v[11]) }
+        Self {
+            r,
+            t: Vector3::new(v[3], v[7], v[11]),
+        }
     }
 
     /// `Ad(T) = [[C, r^ C], [0, C]]`.
     pub fn adjoint(&self) -> Matrix6<f64> {
         let mut a = Matrix6::zeros();
         a.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.r);
-        a.fixed_view_mut::<3, 3>(0, 3).copy_from(&(so3::hat(&self.t) * self.r));
+        a.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(so3::hat(&self.t) * self.r));
         a.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.r);
         a
     }
@@ -79,7 +95,9 @@ impl Pose {
     /// Largest deviation of `R^T R` from identity, and `det R`: how far the
     /// rotation block is from a rotation.
     pub fn orthonormality_error(&self) -> f64 {
-        let e = (self.r.transpose() * self.r - Matrix3::identity()).abs().max();
+        let e = (self.r.transpose() * self.r - Matrix3::identity())
+            .abs()
+            .max();
         e.max((self.r.determinant() - 1.0).abs())
     }
 }
@@ -113,7 +131,10 @@ pub fn join(rho: &Vector3<f64>, phi: &Vector3<f64>) -> Vector6<f64> {
 /// `exp(xi^) = [[C, J rho], [0, 1]]`.
 pub fn exp(xi: &Vector6<f64>) -> Pose {
     let p = phi(xi);
-    Pose { r: so3::exp(&p), t: so3::left_jacobian(&p) * rho(xi) }
+    Pose {
+        r: so3::exp(&p),
+        t: so3::left_jacobian(&p) * rho(xi),
+    }
 }
 
 /// Inverse of [`exp`].
@@ -127,7 +148,8 @@ pub fn curly_wedge(xi: &Vector6<f64>) -> Matrix6<f64> {
     let mut m = Matrix6::zeros();
     let ph = so3::hat(&phi(xi));
     m.fixed_view_mut::<3, 3>(0, 0).copy_from(&ph);
-    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&so3::hat(&rho(xi)));
+    m.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&so3::hat(&rho(xi)));
     m.fixed_view_mut::<3, 3>(3, 3).copy_from(&ph);
     m
 }

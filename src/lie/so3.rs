@@ -26,7 +26,10 @@ pub fn exp(phi: &Vector3<f64>) -> Matrix3<f64> {
     let t = t2.sqrt();
     let k = hat(phi);
     let (a, b) = if t < SMALL_ANGLE {
-        (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
+        (
+            1.0 - t2 / 6.0 + t2 * t2 / 120.0,
+            0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+        )
     } else {
         (t.sin() / t, (1.0 - t.cos()) / t2)
     };
@@ -71,7 +74,10 @@ pub fn left_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
     let t = t2.sqrt();
     let k = hat(phi);
     let (a, b) = if t < SMALL_ANGLE {
-        (0.5 - t2 / 24.0 + t2 * t2 / 720.0, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0)
+        (
+            0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+            1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0,
+        )
     } else {
         ((1.0 - t.cos()) / t2, (t - t.sin()) / (t2 * t))
     };

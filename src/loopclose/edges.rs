@@ -50,21 +50,46 @@ pub fn fixed_covariance(step_covs: &[Matrix6<f64>]) -> Matrix6<f64> {
     Matrix6::from_diagonal(&mean.diagonal())
 }
 
-fn edge(from: usize, to: usize, z: &Pose, sigma: &Matrix6<f64>, what: &dyn Fn() -> String) -> Result<Edge> {
+fn edge(
+    from: usize,
+    to: usize,
+    z: &Pose,
+    sigma: &Matrix6<f64>,
+    what: &dyn Fn() -> String,
+) -> Result<Edge> {
     let information = match information_of(z, sigma) {
         Some(info) if info.iter().all(|v| v.is_finite()) => info,
-        _ => bail!("{}: covariance cannot be inverted (diagonal {:?})", what(), sigma.diagonal().as_slice()),
+        _ => bail!(
+            "{}: covariance cannot be inverted (diagonal {:?})",
+            what(),
+            sigma.diagonal().as_slice()
+        ),
     };
     if let Some(why) = information_problem(&information) {
         bail!("{}: {why}", what());
     }
-    Ok(Edge { from, to, measurement: *z, information, line: 0 })
+    Ok(Edge {
+        from,
+        to,
+        measurement: *z,
+        information,
+        line: 0,
+    })
 }
 
 /// The graph over `steps.len() + 1` frames. `steps[k]` (frame k -> k+1) has covariance `step_covs[k]`.
-pub fn build_graph(steps: &[Pose], step_covs: &[Matrix6<f64>], loops: &[LoopEdge], weights: EdgeWeights) -> Result<PoseGraph> {
+pub fn build_graph(
+    steps: &[Pose],
+    step_covs: &[Matrix6<f64>],
+    loops: &[LoopEdge],
+    weights: EdgeWeights,
+) -> Result<PoseGraph> {
     if steps.len() != step_covs.len() {
-        bail!("{} odometry steps but {} step covariances", steps.len(), step_covs.len());
+        bail!(
+            "{} odometry steps but {} step covariances",
+            steps.len(),
+            step_covs.len()
+        );
     }
     let frames = steps.len() + 1;
     let weight = |own: &Matrix6<f64>| match weights {
@@ -73,15 +98,28 @@ pub fn build_graph(steps: &[Pose], step_covs: &[Matrix6<f64>], loops: &[LoopEdge
     };
     let mut edges = Vec::with_capacity(steps.len() + loops.len());
     for (k, (z, c)) in steps.iter().zip(step_covs).enumerate() {
-        edges.push(edge(k, k + 1, z, &weight(c), &|| format!("odometry step {} (frame {k} -> {})", k + 1, k + 1))?);
+        edges.push(edge(k, k + 1, z, &weight(c), &|| {
+            format!("odometry step {} (frame {k} -> {})", k + 1, k + 1)
+        })?);
     }
     for l in loops {
         if !(l.i < l.j && l.j < frames) {
-            bail!("loop {} -> {} does not join two frames of the {frames}-frame sequence in order", l.i, l.j);
+            bail!(
+                "loop {} -> {} does not join two frames of the {frames}-frame sequence in order",
+                l.i,
+                l.j
+            );
         }
-        edges.push(edge(l.i, l.j, &l.pose, &weight(&l.covariance), &|| format!("loop {} -> {}", l.i, l.j))?);
+        edges.push(edge(l.i, l.j, &l.pose, &weight(&l.covariance), &|| {
+            format!("loop {} -> {}", l.i, l.j)
+        })?);
     }
     let mut fixed = vec![false; frames];
     fixed[0] = true;
-    Ok(PoseGraph { ids: (0..frames as i64).collect(), poses: chain(steps), fixed, edges })
+    Ok(PoseGraph {
+        ids: (0..frames as i64).collect(),
+        poses: chain(steps),
+        fixed,
+        edges,
+    })
 }

@@ -17,11 +17,23 @@ use nalgebra::Matrix6;
 /// The odometry-implied pose `P_i^-1 P_j` and its covariance (4th-order
 /// compounding of the steps i+1..j, frame i taken as certain).
 /// `steps[k]` is the relative pose of step k+1 (frame k -> k+1), `covs[k]` its covariance.
-pub fn odometry_between(steps: &[Pose], covs: &[Matrix6<f64>], i: usize, j: usize) -> (Pose, Matrix6<f64>) {
-    assert!(i < j && j <= steps.len() && steps.len() == covs.len(), "frames {i} < {j} within {} steps", steps.len());
+pub fn odometry_between(
+    steps: &[Pose],
+    covs: &[Matrix6<f64>],
+    i: usize,
+    j: usize,
+) -> (Pose, Matrix6<f64>) {
+    assert!(
+        i < j && j <= steps.len() && steps.len() == covs.len(),
+        "frames {i} < {j} within {} steps",
+        steps.len()
+    );
     let poses = chain(&steps[i..j]);
     let sigma = propagate(&poses, &covs[i..j], Order::Fourth);
-    (*poses.last().expect("at least one step"), *sigma.last().expect("at least one step"))
+    (
+        *poses.last().expect("at least one step"),
+        *sigma.last().expect("at least one step"),
+    )
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -60,10 +72,19 @@ impl LoopGate {
         if !(max_translation > 0.0 && max_translation.is_finite()) {
             bail!("largest loop translation must be a positive number of metres, got {max_translation}");
         }
-        Ok(LoopGate { threshold, max_translation })
+        Ok(LoopGate {
+            threshold,
+            max_translation,
+        })
     }
 
-    pub fn check(&self, loop_pose: &Pose, loop_cov: &Matrix6<f64>, odometry_pose: &Pose, odometry_cov: &Matrix6<f64>) -> GateResult {
+    pub fn check(
+        &self,
+        loop_pose: &Pose,
+        loop_cov: &Matrix6<f64>,
+        odometry_pose: &Pose,
+        odometry_cov: &Matrix6<f64>,
+    ) -> GateResult {
         let translation = loop_pose.t.norm();
         let r = se3::log(&(loop_pose * &odometry_pose.inverse()));
         let sum = loop_cov + odometry_cov;
@@ -80,6 +101,10 @@ impl LoopGate {
         } else {
             Verdict::Accepted
         };
-        GateResult { verdict, mahalanobis_sq, translation }
+        GateResult {
+            verdict,
+            mahalanobis_sq,
+            translation,
+        }
     }
 }

@@ -20,8 +20,17 @@ pub fn format_loops(loops: &[(LoopEdge, f64)]) -> String {
     let mut s = String::from(HEADER);
     for (l, d2) in loops {
         let mut parts = vec![l.i.to_string(), l.j.to_string()];
-        parts.extend(l.pose.to_kitti_row().iter().map(|v| format_c_exp(*v, POSE_DIGITS)));
-        parts.extend(upper_triangle(&l.covariance).iter().map(|v| format!("{v:.9e}")));
+        parts.extend(
+            l.pose
+                .to_kitti_row()
+                .iter()
+                .map(|v| format_c_exp(*v, POSE_DIGITS)),
+        );
+        parts.extend(
+            upper_triangle(&l.covariance)
+                .iter()
+                .map(|v| format!("{v:.9e}")),
+        );
         parts.push(format!("{d2:.6e}"));
         s.push_str(&parts.join(" "));
         s.push('\n');
@@ -35,7 +44,8 @@ pub fn write_loops(path: &Path, loops: &[(LoopEdge, f64)]) -> Result<()> {
 
 /// Reads a loop file back; errors name the file and line.
 pub fn read_loops(path: &Path) -> Result<Vec<(LoopEdge, f64)>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
     let mut out = Vec::new();
     for (n, line) in text.lines().enumerate() {
         let trimmed = line.trim();
@@ -48,13 +58,28 @@ pub fn read_loops(path: &Path) -> Result<Vec<(LoopEdge, f64)>> {
         }
         let frame = |x: f64| (x >= 0.0 && x.fract() == 0.0).then_some(x as usize);
         let (Some(i), Some(j)) = (frame(v[0]), frame(v[1])) else {
-            bail!("{}:{}: frames must be whole non-negative numbers, got {} {}", path.display(), n + 1, v[0], v[1]);
+            bail!(
+                "{}:{}: frames must be whole non-negative numbers, got {} {}",
+                path.display(),
+                n + 1,
+                v[0],
+                v[1]
+            );
         };
         if i >= j {
-            bail!("{}:{}: loop {i} -> {j}: the first frame must be the earlier one", path.display(), n + 1);
+            bail!(
+                "{}:{}: loop {i} -> {j}: the first frame must be the earlier one",
+                path.display(),
+                n + 1
+            );
         }
         let row: [f64; 12] = v[2..14].try_into().expect("length checked");
-        let edge = LoopEdge { i, j, pose: Pose::from_kitti_row(&row), covariance: from_upper_triangle(&v[14..35]) };
+        let edge = LoopEdge {
+            i,
+            j,
+            pose: Pose::from_kitti_row(&row),
+            covariance: from_upper_triangle(&v[14..35]),
+        };
         out.push((edge, v[35]));
     }
     Ok(out)

@@ -61,7 +61,12 @@ pub struct LoopCloseOptions {
 }
 
 impl LoopCloseOptions {
-    pub fn new(checkpoint: impl Into<PathBuf>, data: impl Into<PathBuf>, sequence: impl Into<String>, out: impl Into<PathBuf>) -> Self {
+    pub fn new(
+        checkpoint: impl Into<PathBuf>,
+        data: impl Into<PathBuf>,
+        sequence: impl Into<String>,
+        out: impl Into<PathBuf>,
+    ) -> Self {
         LoopCloseOptions {
             checkpoint: checkpoint.into(),
             data: data.into(),
@@ -69,10 +74,16 @@ impl LoopCloseOptions {
             out: out.into(),
             cov: CovarianceMode::Network,
             no_loops: false,
-            detector: LoopDetectorOptions { exclusion: LOOP_MIN_GAP, ..LoopDetectorOptions::default() },
+            detector: LoopDetectorOptions {
+                exclusion: LOOP_MIN_GAP,
+                ..LoopDetectorOptions::default()
+            },
             gate_probability: 0.99,
             max_loop_translation: LOOP_RADIUS,
-            solver: SolverOptions { max_iterations: DEFAULT_ITERATIONS, ..SolverOptions::default() },
+            solver: SolverOptions {
+                max_iterations: DEFAULT_ITERATIONS,
+                ..SolverOptions::default()
+            },
             revisit_radius: LOOP_RADIUS,
             revisit_min_gap: LOOP_MIN_GAP,
             chunk: 32,

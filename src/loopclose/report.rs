@@ -81,25 +81,47 @@ fn solve_line(label: &str, s: &crate::posegraph::SolveReport) -> String {
 /// The text `uvo loopclose` prints.
 pub fn text_summary(o: &LoopCloseOutcome, opts: &LoopCloseOptions) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "uvo loopclose: sequence {}, {} frames, checkpoint {}", o.sequence, o.frames, opts.checkpoint.display());
+    let _ = writeln!(
+        s,
+        "uvo loopclose: sequence {}, {} frames, checkpoint {}",
+        o.sequence,
+        o.frames,
+        opts.checkpoint.display()
+    );
     for line in detection_lines(o) {
         let _ = writeln!(s, "{line}");
     }
     let _ = writeln!(s, "fixed covariance (every edge, fixed-covariance row): {} (the mean network step covariance's diagonal)", diagonal(&o.fixed_covariance));
-    let _ = writeln!(s, "{}", solve_line("solve, fixed covariance", &o.fixed_solve));
-    let _ = writeln!(s, "{}", solve_line("solve, network covariance", &o.network_solve));
+    let _ = writeln!(
+        s,
+        "{}",
+        solve_line("solve, fixed covariance", &o.fixed_solve)
+    );
+    let _ = writeln!(
+        s,
+        "{}",
+        solve_line("solve, network covariance", &o.network_solve)
+    );
     match &o.table_note {
         Some(note) => {
             let _ = writeln!(s, "{note}");
         }
         None => {
-            let _ = writeln!(s, "\nTable III, sequence {} (KITTI metric over {} segments; aligned: Umeyama sim3):", o.sequence, o.rows.first().map_or(0, |r| r.segments));
+            let _ = writeln!(
+                s,
+                "\nTable III, sequence {} (KITTI metric over {} segments; aligned: Umeyama sim3):",
+                o.sequence,
+                o.rows.first().map_or(0, |r| r.segments)
+            );
             s.push_str(&table_text(&o.rows));
             s.push('\n');
         }
     }
     let _ = writeln!(s, "{} <- {}", o.trajectory.display(), chosen(opts));
-    let others: Vec<String> = o.files[1..].iter().map(|p| p.display().to_string()).collect();
+    let others: Vec<String> = o.files[1..]
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
     let _ = writeln!(s, "also wrote {}", others.join(", "));
     s
 }
@@ -157,7 +179,17 @@ pub fn markdown(o: &LoopCloseOutcome, opts: &LoopCloseOptions) -> String {
     if o.checks.is_empty() {
         let _ = writeln!(s, "None.");
     } else {
-        let mut rows = vec![["query j", "matched i", "SeqSLAM score", "margin", "loop translation (m)", "Mahalanobis^2", "verdict"].map(String::from).to_vec()];
+        let mut rows = vec![[
+            "query j",
+            "matched i",
+            "SeqSLAM score",
+            "margin",
+            "loop translation (m)",
+            "Mahalanobis^2",
+            "verdict",
+        ]
+        .map(String::from)
+        .to_vec()];
         for c in &o.checks {
             rows.push(vec![
                 c.candidate.query.to_string(),

@@ -31,16 +31,29 @@ pub struct DetectorScore {
 }
 
 /// Ground-truth revisits `(j, i, distance)` and a note saying where they come from.
-pub fn ground_truth_revisits(data: &Path, sequence: &str, poses: &[Pose], radius: f64, min_gap: usize) -> Result<(Vec<(usize, usize, f64)>, String)> {
+pub fn ground_truth_revisits(
+    data: &Path,
+    sequence: &str,
+    poses: &[Pose],
+    radius: f64,
+    min_gap: usize,
+) -> Result<(Vec<(usize, usize, f64)>, String)> {
     let file = sequence_dir(data, sequence).join("loops.txt");
     if file.exists() {
         let listed = read_revisits(&file)?;
         if let Some(&(j, _, _)) = listed.iter().find(|(j, _, _)| *j >= poses.len()) {
-            anyhow::bail!("{}: revisit frame {j} is beyond the sequence's {} frames", file.display(), poses.len());
+            anyhow::bail!(
+                "{}: revisit frame {j} is beyond the sequence's {} frames",
+                file.display(),
+                poses.len()
+            );
         }
         return Ok((listed, format!("{}", file.display())));
     }
-    Ok((revisits(poses, min_gap, radius), format!("ground-truth poses: within {radius} m, at least {min_gap} frames apart")))
+    Ok((
+        revisits(poses, min_gap, radius),
+        format!("ground-truth poses: within {radius} m, at least {min_gap} frames apart"),
+    ))
 }
 
 fn or_nan(v: f64, defined: bool) -> f64 {

@@ -10,7 +10,9 @@ use super::loop_file::write_loops;
 use super::options::{CovarianceMode, LoopCloseOptions};
 use super::report::markdown;
 use super::revisits::{ground_truth_revisits, score_detector, DetectorScore};
-use super::table::{score_row, table_markdown, TableRow, FIXED_COVARIANCE, NETWORK_COVARIANCE, NO_LOOPS};
+use super::table::{
+    score_row, table_markdown, TableRow, FIXED_COVARIANCE, NETWORK_COVARIANCE, NO_LOOPS,
+};
 use crate::data::cache::FrameStack;
 use crate::eval::kitti_metric::{trajectory_distances, SEGMENT_LENGTHS_M};
 use crate::gpu::Gpu;
@@ -60,10 +62,15 @@ pub struct LoopCloseOutcome {
 
 impl LoopCloseOutcome {
     pub fn accepted(&self) -> impl Iterator<Item = &CandidateCheck> {
-        self.checks.iter().filter(|c| c.gate.verdict == Verdict::Accepted)
+        self.checks
+            .iter()
+            .filter(|c| c.gate.verdict == Verdict::Accepted)
     }
     pub fn count(&self, verdict: Verdict) -> usize {
-        self.checks.iter().filter(|c| c.gate.verdict == verdict).count()
+        self.checks
+            .iter()
+            .filter(|c| c.gate.verdict == verdict)
+            .count()
     }
 }
 
@@ -71,7 +78,12 @@ fn pair_frames(frames: &FrameStack, i: usize, j: usize) -> FrameStack {
     let mut rgb = Vec::with_capacity(2 * frames.frame_bytes());
     rgb.extend_from_slice(frames.frame(i));
     rgb.extend_from_slice(frames.frame(j));
-    FrameStack { width: frames.width, height: frames.height, frames: 2, rgb }
+    FrameStack {
+        width: frames.width,
+        height: frames.height,
+        frames: 2,
+        rgb,
+    }
 }
 
 fn check_options(opts: &LoopCloseOptions) -> Result<LoopGate> {
@@ -79,15 +91,23 @@ fn check_options(opts: &LoopCloseOptions) -> Result<LoopGate> {
         bail!("inference chunk must be at least 1 step");
     }
     if !(opts.revisit_radius > 0.0 && opts.revisit_radius.is_finite()) {
-        bail!("revisit radius must be a positive number of metres, got {}", opts.revisit_radius);
+        bail!(
+            "revisit radius must be a positive number of metres, got {}",
+            opts.revisit_radius
+        );
     }
     LoopGate::new(opts.gate_probability, opts.max_loop_translation)
 }
 
 pub fn run(gpu: &Arc<Gpu>, opts: &LoopCloseOptions) -> Result<LoopCloseOutcome> {
     let gate = check_options(opts)?;
-    check_sequences(&opts.data, std::slice::from_ref(&opts.sequence), "--sequence")?;
-    let ck = Checkpoint::load(&opts.checkpoint).with_context(|| format!("--checkpoint {}", opts.checkpoint.display()))?;
+    check_sequences(
+        &opts.data,
+        std::slice::from_ref(&opts.sequence),
+        "--sequence",
+    )?;
+    let ck = Checkpoint::load(&opts.checkpoint)
+        .with_context(|| format!("--checkpoint {}", opts.checkpoint.display()))?;
     let cfg = ck.params.config.clone();
     let seq = open_sequence(&opts.data, &opts.sequence, &cfg, opts.resize)?;
     let frames = sequence_frames(&seq, &cfg)?;
@@ -95,7 +115,9 @@ pub fn run(gpu: &Arc<Gpu>, opts: &LoopCloseOptions) -> Result<LoopCloseOutcome> 
 
     let mut predictor = Predictor::new(gpu, &cfg, opts.chunk, None, 0)?;
     predictor.set_parameters(&ck.params)?;
-    let prediction = predictor.predict(&frames).with_context(|| format!("sequence {name}: odometry"))?;
+    let prediction = predictor
+        .predict(&frames)
+        .with_context(|| format!("sequence {name}: odometry"))?;
     let steps = prediction.relative_poses();
     let step_covs = prediction.step_covariances();
     let odometry = prediction.global_poses();
@@ -112,21 +134,40 @@ pub fn run(gpu: &Arc<Gpu>, opts: &LoopCloseOptions) -> Result<LoopCloseOutcome> 
     let mut checks = Vec::with_capacity(candidates.len());
     for c in &candidates {
         let (i, j) = (c.matched, c.query);
-        let pair = pair_predictor.predict(&pair_frames(&frames, i, j)).with_context(|| format!("loop pair {i} -> {j}"))?;
+        let pair = pair_predictor
+            .predict(&pair_frames(&frames, i, j))
+            .with_context(|| format!("loop pair {i} -> {j}"))?;
         let est = &pair.steps[0];
         let (odo_pose, odo_cov) = odometry_between(&steps, &step_covs, i, j);
         let result = gate.check(&est.pose, &est.covariance, &odo_pose, &odo_cov);
-        checks.push(CandidateCheck { candidate: *c, edge: LoopEdge { i, j, pose: est.pose, covariance: est.covariance }, gate: result });
+        checks.push(CandidateCheck {
+            candidate: *c,
+            edge: LoopEdge {
+                i,
+                j,
+                pose: est.pose,
+                covariance: est.covariance,
+            },
+            gate: result,
+        });
     }
-    let accepted: Vec<LoopEdge> = checks.iter().filter(|c| c.gate.verdict == Verdict::Accepted).map(|c| c.edge.clone()).collect();
+    let accepted: Vec<LoopEdge> = checks
+        .iter()
+        .filter(|c| c.gate.verdict == Verdict::Accepted)
+        .map(|c| c.edge.clone())
+        .collect();
 
     let fixed_cov = fixed_covariance(&step_covs);
-    let mut fixed_graph = build_graph(&steps, &step_covs, &accepted, EdgeWeights::Fixed(fixed_cov)).context("fixed-covariance graph")?;
+    let mut fixed_graph = build_graph(&steps, &step_covs, &accepted, EdgeWeights::Fixed(fixed_cov))
+        .context("fixed-covariance graph")?;
     let fixed_solve = optimize(&mut fixed_graph, &opts.solver).context("fixed-covariance solve")?;
-    let mut network_graph = build_graph(&steps, &step_covs, &accepted, EdgeWeights::Network).context("network-covariance graph")?;
-    let network_solve = optimize(&mut network_graph, &opts.solver).context("network-covariance solve")?;
+    let mut network_graph = build_graph(&steps, &step_covs, &accepted, EdgeWeights::Network)
+        .context("network-covariance graph")?;
+    let network_solve =
+        optimize(&mut network_graph, &opts.solver).context("network-covariance solve")?;
 
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("{}: cannot create folder", opts.out.display()))?;
+    std::fs::create_dir_all(&opts.out)
+        .with_context(|| format!("{}: cannot create folder", opts.out.display()))?;
     let trajectory = opts.out.join(format!("{name}.txt"));
     let chosen: &[Pose] = match (opts.no_loops, opts.cov) {
         (true, _) => &odometry,
@@ -137,11 +178,15 @@ pub fn run(gpu: &Arc<Gpu>, opts: &LoopCloseOptions) -> Result<LoopCloseOutcome> 
     let odometry_file = opts.out.join(format!("{name}_odometry.txt"));
     write_poses(&odometry_file, &odometry)?;
     let loops_file = opts.out.join(format!("{name}_loops.txt"));
-    let accepted_with_distance: Vec<(LoopEdge, f64)> =
-        checks.iter().filter(|c| c.gate.verdict == Verdict::Accepted).map(|c| (c.edge.clone(), c.gate.mahalanobis_sq)).collect();
+    let accepted_with_distance: Vec<(LoopEdge, f64)> = checks
+        .iter()
+        .filter(|c| c.gate.verdict == Verdict::Accepted)
+        .map(|c| (c.edge.clone(), c.gate.mahalanobis_sq))
+        .collect();
     write_loops(&loops_file, &accepted_with_distance)?;
 
-    let candidate_pairs: Vec<(usize, usize)> = checks.iter().map(|c| (c.edge.j, c.edge.i)).collect();
+    let candidate_pairs: Vec<(usize, usize)> =
+        checks.iter().map(|c| (c.edge.j, c.edge.i)).collect();
     let accepted_pairs: Vec<(usize, usize)> = accepted.iter().map(|l| (l.j, l.i)).collect();
     let (rows, detector, table_note) = match &seq.poses {
         None => (
@@ -169,7 +214,11 @@ pub fn run(gpu: &Arc<Gpu>, opts: &LoopCloseOptions) -> Result<LoopCloseOutcome> 
             }
         }
     };
-    let table = if rows.is_empty() { String::new() } else { table_markdown(&rows) };
+    let table = if rows.is_empty() {
+        String::new()
+    } else {
+        table_markdown(&rows)
+    };
     let report_file = opts.out.join("loopclose.md");
     let outcome = LoopCloseOutcome {
         rows,

@@ -33,14 +33,19 @@ pub struct TableRow {
 /// Scores one trajectory. A sequence with no 100 m segment has no KITTI figure: an error.
 pub fn score_row(label: &str, gt: &[Pose], est: &[Pose]) -> Result<TableRow> {
     if gt.len() != est.len() {
-        bail!("{label}: {} estimated poses for {} ground-truth poses", est.len(), gt.len());
+        bail!(
+            "{label}: {} estimated poses for {} ground-truth poses",
+            est.len(),
+            gt.len()
+        );
     }
     let segments = sequence_errors(gt, est);
     if segments.is_empty() {
         bail!("the ground truth's path is shorter than the KITTI metric's shortest segment (100 m): no t_rel / r_rel to report");
     }
     let raw = mean_error(&segments);
-    let sim = fit_alignment(gt, est, Alignment::Sim3).map_err(|e| anyhow::anyhow!("{label}: sim3 alignment: {e}"))?;
+    let sim = fit_alignment(gt, est, Alignment::Sim3)
+        .map_err(|e| anyhow::anyhow!("{label}: sim3 alignment: {e}"))?;
     let moved: Vec<Pose> = est.iter().map(|p| apply(&sim, p)).collect();
     let al = mean_error(&sequence_errors(gt, &moved));
     Ok(TableRow {

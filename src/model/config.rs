@@ -89,7 +89,13 @@ impl NetworkConfig {
     /// CPU), with batch norm in the encoder and standardised targets, the
     /// recipe that learns (see `docs/LEARNING.md`).
     pub fn small() -> Self {
-        Self { image_height: 32, image_width: 104, batch_norm: true, standardised_targets: true, ..Self::tiny() }
+        Self {
+            image_height: 32,
+            image_width: 104,
+            batch_norm: true,
+            standardised_targets: true,
+            ..Self::tiny()
+        }
     }
 
     /// The smallest useful network, for tests: odd widths so no kernel tile fits exactly.
@@ -115,7 +121,10 @@ impl NetworkConfig {
             "tiny" => Ok(Self::tiny()),
             "small" => Ok(Self::small()),
             "micro" => Ok(Self::micro()),
-            other => bail!("unknown preset {other:?} (known: {})", Self::PRESETS.join(", ")),
+            other => bail!(
+                "unknown preset {other:?} (known: {})",
+                Self::PRESETS.join(", ")
+            ),
         }
     }
 
@@ -128,11 +137,15 @@ impl NetworkConfig {
         if path.exists() {
             return Self::from_toml_file(path);
         }
-        bail!("{spec:?} is neither a preset ({}) nor an existing TOML file", Self::PRESETS.join(", "))
+        bail!(
+            "{spec:?} is neither a preset ({}) nor an existing TOML file",
+            Self::PRESETS.join(", ")
+        )
     }
 
     pub fn from_toml_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
         Self::from_toml_str(&text).with_context(|| format!("in network config {}", path.display()))
     }
 
@@ -159,10 +172,17 @@ impl NetworkConfig {
     /// Checks every field; errors name the field.
     pub fn validate(&self) -> Result<()> {
         if self.conv_widths.len() != CONV_LAYERS.len() {
-            bail!("field conv_widths: expected {} widths (one per conv layer), got {}", CONV_LAYERS.len(), self.conv_widths.len());
+            bail!(
+                "field conv_widths: expected {} widths (one per conv layer), got {}",
+                CONV_LAYERS.len(),
+                self.conv_widths.len()
+            );
         }
         if let Some(i) = self.conv_widths.iter().position(|&w| w == 0) {
-            bail!("field conv_widths[{i}] ({}): must be at least 1", CONV_LAYERS[i].0);
+            bail!(
+                "field conv_widths[{i}] ({}): must be at least 1",
+                CONV_LAYERS[i].0
+            );
         }
         for (name, v) in [
             ("image_height", self.image_height),
@@ -176,7 +196,11 @@ impl NetworkConfig {
             }
         }
         if self.image_height > 4096 || self.image_width > 4096 {
-            bail!("field image_height/image_width: {}x{} exceeds 4096", self.image_height, self.image_width);
+            bail!(
+                "field image_height/image_width: {}x{} exceeds 4096",
+                self.image_height,
+                self.image_width
+            );
         }
         if !(0.0..1.0).contains(&self.dropout) || !self.dropout.is_finite() {
             bail!("field dropout: {} must lie in [0, 1)", self.dropout);
@@ -200,14 +224,20 @@ impl NetworkConfig {
 
     /// Input channels of each conv layer.
     pub fn conv_input_channels(&self) -> Vec<usize> {
-        std::iter::once(INPUT_CHANNELS).chain(self.conv_widths[..CONV_LAYERS.len() - 1].iter().copied()).collect()
+        std::iter::once(INPUT_CHANNELS)
+            .chain(self.conv_widths[..CONV_LAYERS.len() - 1].iter().copied())
+            .collect()
     }
 
     /// The config of the network inference runs: batch norm folded into the
     /// convs and the target standardisation into fc2 (see
     /// [`super::params::Parameters::folded`]).
     pub fn folded(&self) -> Self {
-        Self { batch_norm: false, standardised_targets: false, ..self.clone() }
+        Self {
+            batch_norm: false,
+            standardised_targets: false,
+            ..self.clone()
+        }
     }
 
     /// Width of the pooled feature vector fed to the LSTM.
@@ -225,8 +255,14 @@ mod tests {
         for name in NetworkConfig::PRESETS {
             let cfg = NetworkConfig::preset(name).unwrap();
             cfg.validate().unwrap();
-            assert_eq!(NetworkConfig::from_toml_str(&cfg.to_toml_string()).unwrap(), cfg);
-            assert_eq!(NetworkConfig::from_json_str(&cfg.to_json_string()).unwrap(), cfg);
+            assert_eq!(
+                NetworkConfig::from_toml_str(&cfg.to_toml_string()).unwrap(),
+                cfg
+            );
+            assert_eq!(
+                NetworkConfig::from_json_str(&cfg.to_json_string()).unwrap(),
+                cfg
+            );
         }
     }
 
@@ -242,20 +278,42 @@ mod tests {
     #[test]
     fn shipped_toml_files_equal_the_presets() {
         for name in NetworkConfig::PRESETS {
-            let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs").join(format!("{name}.toml"));
-            assert_eq!(NetworkConfig::from_toml_file(&path).unwrap(), NetworkConfig::preset(name).unwrap(), "{name}");
+            let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("configs")
+                .join(format!("{name}.toml"));
+            assert_eq!(
+                NetworkConfig::from_toml_file(&path).unwrap(),
+                NetworkConfig::preset(name).unwrap(),
+                "{name}"
+            );
         }
     }
 
     #[test]
     fn configs_written_before_the_recipe_options_load_with_them_off() {
         let old_json = r#"{"image_height":24,"image_width":40,"conv_widths":[5,6,7,7,9,9,10,10,11],"lstm_hidden":13,"lstm_layers":2,"fc_width":9,"dropout":0.0}"#;
-        assert_eq!(NetworkConfig::from_json_str(old_json).unwrap(), NetworkConfig::micro());
+        assert_eq!(
+            NetworkConfig::from_json_str(old_json).unwrap(),
+            NetworkConfig::micro()
+        );
         let old_toml = "image_height = 24\nimage_width = 40\nconv_widths = [5, 6, 7, 7, 9, 9, 10, 10, 11]\nlstm_hidden = 13\nlstm_layers = 2\nfc_width = 9\n";
-        assert_eq!(NetworkConfig::from_toml_str(old_toml).unwrap(), NetworkConfig::micro());
-        let on = NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() };
-        assert_eq!(NetworkConfig::from_toml_str(&on.to_toml_string()).unwrap(), on);
-        assert_eq!(NetworkConfig::from_json_str(&on.to_json_string()).unwrap(), on);
+        assert_eq!(
+            NetworkConfig::from_toml_str(old_toml).unwrap(),
+            NetworkConfig::micro()
+        );
+        let on = NetworkConfig {
+            batch_norm: true,
+            standardised_targets: true,
+            ..NetworkConfig::micro()
+        };
+        assert_eq!(
+            NetworkConfig::from_toml_str(&on.to_toml_string()).unwrap(),
+            on
+        );
+        assert_eq!(
+            NetworkConfig::from_json_str(&on.to_json_string()).unwrap(),
+            on
+        );
         assert_eq!(on.folded(), NetworkConfig::micro());
     }
 

@@ -32,12 +32,22 @@ pub struct Encoder {
 /// Returns every layer's activation in [`CONV_LAYERS`] order (the last one is
 /// conv6). A caller that trains with batch norm and keeps running
 /// statistics uses [`build_encoder_with_stats`].
-pub fn build_encoder(g: &mut Graph, cfg: &NetworkConfig, pairs: TensorId, param: &dyn Fn(&str) -> TensorId) -> Result<Vec<TensorId>> {
+pub fn build_encoder(
+    g: &mut Graph,
+    cfg: &NetworkConfig,
+    pairs: TensorId,
+    param: &dyn Fn(&str) -> TensorId,
+) -> Result<Vec<TensorId>> {
     Ok(build_encoder_with_stats(g, cfg, pairs, param)?.layers)
 }
 
 /// [`build_encoder`], also returning the batch statistics of each batch norm.
-pub fn build_encoder_with_stats(g: &mut Graph, cfg: &NetworkConfig, pairs: TensorId, param: &dyn Fn(&str) -> TensorId) -> Result<Encoder> {
+pub fn build_encoder_with_stats(
+    g: &mut Graph,
+    cfg: &NetworkConfig,
+    pairs: TensorId,
+    param: &dyn Fn(&str) -> TensorId,
+) -> Result<Encoder> {
     debug_assert_eq!(cfg.conv_widths.len(), CONV_LAYERS.len());
     let mut x = pairs;
     let mut layers = Vec::with_capacity(CONV_LAYERS.len());
@@ -45,14 +55,36 @@ pub fn build_encoder_with_stats(g: &mut Graph, cfg: &NetworkConfig, pairs: Tenso
     for &(layer, k, stride) in CONV_LAYERS.iter() {
         let w = param(&format!("encoder.{layer}.weight"));
         if cfg.batch_norm {
-            let z = g.apply1(ConvNoBias { stride, padding: k / 2 }, &[x, w])?;
-            let outs = g.apply(BatchNorm { leaky: true }, &[z, param(&format!("encoder.{layer}.bn.weight")), param(&format!("encoder.{layer}.bn.bias"))])?;
+            let z = g.apply1(
+                ConvNoBias {
+                    stride,
+                    padding: k / 2,
+                },
+                &[x, w],
+            )?;
+            let outs = g.apply(
+                BatchNorm { leaky: true },
+                &[
+                    z,
+                    param(&format!("encoder.{layer}.bn.weight")),
+                    param(&format!("encoder.{layer}.bn.bias")),
+                ],
+            )?;
             x = outs[0];
             batch_stats.push(outs[1]);
         } else {
-            x = g.apply1(ConvLeaky { stride, padding: k / 2 }, &[x, w, param(&format!("encoder.{layer}.bias"))])?;
+            x = g.apply1(
+                ConvLeaky {
+                    stride,
+                    padding: k / 2,
+                },
+                &[x, w, param(&format!("encoder.{layer}.bias"))],
+            )?;
         }
         layers.push(x);
     }
-    Ok(Encoder { layers, batch_stats })
+    Ok(Encoder {
+        layers,
+        batch_stats,
+    })
 }

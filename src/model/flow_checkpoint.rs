@@ -7,7 +7,10 @@
 //! and `num_batches_tracked`), what `model::flownets::load_encoder` reads for
 //! `uvo train --init-encoder`.
 
-use super::checkpoint::{read_counter, Checkpoint, OptimizerState, CONFIG_KEY, FORMAT_KEY, OPTIM_PREFIX, OPTIM_SETTINGS_KEY, OPTIM_STEP};
+use super::checkpoint::{
+    read_counter, Checkpoint, OptimizerState, CONFIG_KEY, FORMAT_KEY, OPTIM_PREFIX,
+    OPTIM_SETTINGS_KEY, OPTIM_STEP,
+};
 use super::config::NetworkConfig;
 use super::flow_network::{flow_buffer_specs, flow_param_specs, ENCODER_PREFIX};
 use super::params::{batches_tracked_names, Parameters};
@@ -27,7 +30,9 @@ pub fn flow_checkpoint_file(ck: &Checkpoint) -> Result<TensorFile> {
 }
 
 pub fn save_flow_checkpoint(ck: &Checkpoint, path: &Path) -> Result<()> {
-    flow_checkpoint_file(ck)?.write(path).with_context(|| format!("cannot write {}", path.display()))
+    flow_checkpoint_file(ck)?
+        .write(path)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Reads a flow checkpoint written for `cfg`: every tensor of the flow
@@ -37,29 +42,54 @@ pub fn load_flow_checkpoint(path: &Path, cfg: &NetworkConfig) -> Result<Checkpoi
 }
 
 /// [`load_flow_checkpoint`] on contents already read; `path` names them in errors.
-pub fn flow_checkpoint_from_file(f: &TensorFile, path: &Path, cfg: &NetworkConfig) -> Result<Checkpoint> {
+pub fn flow_checkpoint_from_file(
+    f: &TensorFile,
+    path: &Path,
+    cfg: &NetworkConfig,
+) -> Result<Checkpoint> {
     let file = path.display();
     f.check_finite(path)?;
     if f.metadata.get(FORMAT_KEY).map(String::as_str) != Some(FLOW_FORMAT) {
         bail!("{file}: not a flow-pretraining checkpoint (metadata {FORMAT_KEY} is not {FLOW_FORMAT:?})");
     }
-    let json = f.metadata.get(CONFIG_KEY).with_context(|| format!("{file}: no {CONFIG_KEY:?} in the metadata"))?;
-    let stored = NetworkConfig::from_json_str(json).with_context(|| format!("{file}: metadata {CONFIG_KEY}"))?;
+    let json = f
+        .metadata
+        .get(CONFIG_KEY)
+        .with_context(|| format!("{file}: no {CONFIG_KEY:?} in the metadata"))?;
+    let stored = NetworkConfig::from_json_str(json)
+        .with_context(|| format!("{file}: metadata {CONFIG_KEY}"))?;
     if &stored != cfg {
         bail!("{file} was written for another network config ({}x{}, conv widths {:?}) than this run's ({}x{}, {:?})", stored.image_width, stored.image_height, stored.conv_widths, cfg.image_width, cfg.image_height, cfg.conv_widths);
     }
     let specs = flow_param_specs(cfg);
-    let tensors = specs.iter().map(|s| f.f32_shaped(&s.name, &s.shape, path, "the flow network").cloned()).collect::<Result<Vec<_>>>()?;
+    let tensors = specs
+        .iter()
+        .map(|s| {
+            f.f32_shaped(&s.name, &s.shape, path, "the flow network")
+                .cloned()
+        })
+        .collect::<Result<Vec<_>>>()?;
     let names: Vec<String> = specs.into_iter().map(|s| s.name).collect();
     let buffer_specs = flow_buffer_specs(cfg);
-    let buffers = buffer_specs.iter().map(|s| f.f32_shaped(&s.name, &s.shape, path, "the flow network").cloned()).collect::<Result<Vec<_>>>()?;
+    let buffers = buffer_specs
+        .iter()
+        .map(|s| {
+            f.f32_shaped(&s.name, &s.shape, path, "the flow network")
+                .cloned()
+        })
+        .collect::<Result<Vec<_>>>()?;
     let buffer_names: Vec<String> = buffer_specs.into_iter().map(|s| s.name).collect();
     let counters = batches_tracked_names(cfg);
     let mut batches_tracked = 0;
     for name in &counters {
         batches_tracked = read_counter(f, name, path)?;
     }
-    if let Some(k) = f.tensors.keys().find(|k| !k.starts_with(OPTIM_PREFIX) && !names.contains(k) && !buffer_names.contains(k) && !counters.contains(k)) {
+    if let Some(k) = f.tensors.keys().find(|k| {
+        !k.starts_with(OPTIM_PREFIX)
+            && !names.contains(k)
+            && !buffer_names.contains(k)
+            && !counters.contains(k)
+    }) {
         bail!("{file}: unexpected tensor {k:?}");
     }
     let optimizer = match f.tensors.get(OPTIM_STEP) {
@@ -67,7 +97,10 @@ pub fn flow_checkpoint_from_file(f: &TensorFile, path: &Path, cfg: &NetworkConfi
         Some(StoredTensor::I64 { data, .. }) if data.len() == 1 && data[0] >= 0 => {
             let mut slots = BTreeMap::new();
             for slot in ["m", "v", "momentum"] {
-                if !f.tensors.contains_key(&format!("{OPTIM_PREFIX}{slot}.{}", names[0])) {
+                if !f
+                    .tensors
+                    .contains_key(&format!("{OPTIM_PREFIX}{slot}.{}", names[0]))
+                {
                     continue;
                 }
                 let mut ts = Vec::new();
@@ -75,34 +108,68 @@ pub fn flow_checkpoint_from_file(f: &TensorFile, path: &Path, cfg: &NetworkConfi
                     let key = format!("{OPTIM_PREFIX}{slot}.{name}");
                     let t = f.f32(&key, path)?;
                     if t.shape != p.shape {
-                        bail!("{file}: tensor {key} has shape {:?}, its parameter {:?}", t.shape, p.shape);
+                        bail!(
+                            "{file}: tensor {key} has shape {:?}, its parameter {:?}",
+                            t.shape,
+                            p.shape
+                        );
                     }
                     ts.push(t.clone());
                 }
                 slots.insert(slot.to_string(), ts);
             }
-            let settings_json = f.metadata.get(OPTIM_SETTINGS_KEY).cloned().unwrap_or_default();
-            Some(OptimizerState { settings_json, step: data[0] as u64, slots })
+            let settings_json = f
+                .metadata
+                .get(OPTIM_SETTINGS_KEY)
+                .cloned()
+                .unwrap_or_default();
+            Some(OptimizerState {
+                settings_json,
+                step: data[0] as u64,
+                slots,
+            })
         }
         Some(_) => bail!("{file}: {OPTIM_STEP} must be one non-negative int64"),
     };
-    let params = Parameters { config: cfg.clone(), names, tensors, buffer_names, buffers, batches_tracked };
-    params.validate_buffers().with_context(|| format!("{file}"))?;
+    let params = Parameters {
+        config: cfg.clone(),
+        names,
+        tensors,
+        buffer_names,
+        buffers,
+        batches_tracked,
+    };
+    params
+        .validate_buffers()
+        .with_context(|| format!("{file}"))?;
     Ok(Checkpoint { params, optimizer })
 }
 
 /// Writes the `encoder.*` tensors of `params` (and the config, for the record).
 pub fn save_encoder(params: &Parameters, path: &Path) -> Result<()> {
     let mut f = TensorFile::default();
-    f.metadata.insert(CONFIG_KEY.into(), params.config.to_json_string());
+    f.metadata
+        .insert(CONFIG_KEY.into(), params.config.to_json_string());
     f.metadata.insert(FORMAT_KEY.into(), ENCODER_FORMAT.into());
-    for (name, t) in params.names.iter().zip(&params.tensors).chain(params.buffer_names.iter().zip(&params.buffers)) {
+    for (name, t) in params
+        .names
+        .iter()
+        .zip(&params.tensors)
+        .chain(params.buffer_names.iter().zip(&params.buffers))
+    {
         if name.starts_with(ENCODER_PREFIX) {
             f.insert_f32(name.clone(), t.clone());
         }
     }
     for name in batches_tracked_names(&params.config) {
-        f.tensors.insert(name, StoredTensor::I64 { shape: vec![], data: vec![params.batches_tracked as i64] });
+        f.tensors.insert(
+            name,
+            StoredTensor::I64 {
+                shape: vec![],
+                data: vec![params.batches_tracked as i64],
+            },
+        );
     }
-    f.write(path).with_context(|| format!("cannot write {}", path.display()))
+    f.write(path)
+        .with_context(|| format!("cannot write {}", path.display()))
 }

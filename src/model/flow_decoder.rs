@@ -62,7 +62,13 @@ pub fn predict_inputs(cfg: &NetworkConfig) -> [usize; 5] {
 /// Spatial size `(h, w)` of flow6..flow2: the sizes of conv6 and the skip layers.
 pub fn flow_sizes(cfg: &NetworkConfig) -> [(usize, usize); 5] {
     let s = cfg.conv_output_sizes();
-    [s[CONV6], s[LEVELS[0].1], s[LEVELS[1].1], s[LEVELS[2].1], s[LEVELS[3].1]]
+    [
+        s[CONV6],
+        s[LEVELS[0].1],
+        s[LEVELS[1].1],
+        s[LEVELS[2].1],
+        s[LEVELS[3].1],
+    ]
 }
 
 /// The decoder's parameters in PyTorch layout (`Conv2d [out, in, k, k]`,
@@ -71,17 +77,43 @@ pub fn flow_sizes(cfg: &NetworkConfig) -> [(usize, usize); 5] {
 /// computes it for both module types).
 pub fn decoder_param_specs(cfg: &NetworkConfig) -> Vec<ParamSpec> {
     let mut specs = Vec::new();
-    let mut push = |name: String, shape: Vec<usize>, fan_in: usize| specs.push(ParamSpec { name, shape, init: ParamInit::Uniform(1.0 / (fan_in as f32).sqrt()) });
+    let mut push = |name: String, shape: Vec<usize>, fan_in: usize| {
+        specs.push(ParamSpec {
+            name,
+            shape,
+            init: ParamInit::Uniform(1.0 / (fan_in as f32).sqrt()),
+        })
+    };
     let d = deconv_widths(cfg);
     let ins = predict_inputs(cfg);
-    push("decoder.predict_flow6.weight".into(), vec![2, ins[0], 3, 3], ins[0] * 9);
+    push(
+        "decoder.predict_flow6.weight".into(),
+        vec![2, ins[0], 3, 3],
+        ins[0] * 9,
+    );
     push("decoder.predict_flow6.bias".into(), vec![2], ins[0] * 9);
     for (i, &(level, _)) in LEVELS.iter().enumerate() {
-        push(format!("decoder.deconv{level}.weight"), vec![ins[i], d[i], 4, 4], d[i] * 16);
+        push(
+            format!("decoder.deconv{level}.weight"),
+            vec![ins[i], d[i], 4, 4],
+            d[i] * 16,
+        );
         push(format!("decoder.deconv{level}.bias"), vec![d[i]], d[i] * 16);
-        push(format!("decoder.upsampled_flow{}_to_{level}.weight", level + 1), vec![2, 2, 4, 4], 2 * 16);
-        push(format!("decoder.predict_flow{level}.weight"), vec![2, ins[i + 1], 3, 3], ins[i + 1] * 9);
-        push(format!("decoder.predict_flow{level}.bias"), vec![2], ins[i + 1] * 9);
+        push(
+            format!("decoder.upsampled_flow{}_to_{level}.weight", level + 1),
+            vec![2, 2, 4, 4],
+            2 * 16,
+        );
+        push(
+            format!("decoder.predict_flow{level}.weight"),
+            vec![2, ins[i + 1], 3, 3],
+            ins[i + 1] * 9,
+        );
+        push(
+            format!("decoder.predict_flow{level}.bias"),
+            vec![2],
+            ins[i + 1] * 9,
+        );
     }
     specs
 }
@@ -89,20 +121,60 @@ pub fn decoder_param_specs(cfg: &NetworkConfig) -> Vec<ParamSpec> {
 /// Records the decoder on the encoder's activations (`layers`, in
 /// [`CONV_LAYERS`] order, as `build_encoder` returns them); `param` maps a
 /// `decoder.*` name to its tensor. Returns flow6, flow5, flow4, flow3, flow2.
-pub fn build_decoder(g: &mut Graph, layers: &[TensorId], param: &dyn Fn(&str) -> TensorId) -> Result<[TensorId; 5]> {
-    ensure!(layers.len() == CONV_LAYERS.len(), "decoder: {} encoder layers given, {} expected", layers.len(), CONV_LAYERS.len());
+pub fn build_decoder(
+    g: &mut Graph,
+    layers: &[TensorId],
+    param: &dyn Fn(&str) -> TensorId,
+) -> Result<[TensorId; 5]> {
+    ensure!(
+        layers.len() == CONV_LAYERS.len(),
+        "decoder: {} encoder layers given, {} expected",
+        layers.len(),
+        CONV_LAYERS.len()
+    );
     let mut x = layers[CONV6];
-    let mut flow = g.conv2d(x, param("decoder.predict_flow6.weight"), param("decoder.predict_flow6.bias"), 1, 1, false)?;
+    let mut flow = g.conv2d(
+        x,
+        param("decoder.predict_flow6.weight"),
+        param("decoder.predict_flow6.bias"),
+        1,
+        1,
+        false,
+    )?;
     let mut flows = [flow; 5];
     for (i, &(level, skip)) in LEVELS.iter().enumerate() {
         let skip = layers[skip];
         let (h, w) = (g.shape(skip)[2], g.shape(skip)[3]);
-        let deconv = g.conv_transpose2d(x, param(&format!("decoder.deconv{level}.weight")), Some(param(&format!("decoder.deconv{level}.bias"))), 2, 1, true)?;
+        let deconv = g.conv_transpose2d(
+            x,
+            param(&format!("decoder.deconv{level}.weight")),
+            Some(param(&format!("decoder.deconv{level}.bias"))),
+            2,
+            1,
+            true,
+        )?;
         let deconv = crop_to(g, deconv, h, w)?;
-        let up = g.conv_transpose2d(flow, param(&format!("decoder.upsampled_flow{}_to_{level}.weight", level + 1)), None, 2, 1, false)?;
+        let up = g.conv_transpose2d(
+            flow,
+            param(&format!(
+                "decoder.upsampled_flow{}_to_{level}.weight",
+                level + 1
+            )),
+            None,
+            2,
+            1,
+            false,
+        )?;
         let up = crop_to(g, up, h, w)?;
         x = g.concat(&[skip, deconv, up])?;
-        flow = g.conv2d(x, param(&format!("decoder.predict_flow{level}.weight")), param(&format!("decoder.predict_flow{level}.bias")), 1, 1, false)?;
+        flow = g.conv2d(
+            x,
+            param(&format!("decoder.predict_flow{level}.weight")),
+            param(&format!("decoder.predict_flow{level}.bias")),
+            1,
+            1,
+            false,
+        )?;
         flows[i + 1] = flow;
     }
     Ok(flows)
@@ -111,7 +183,12 @@ pub fn build_decoder(g: &mut Graph, layers: &[TensorId], param: &dyn Fn(&str) ->
 /// `crop_like`, recorded only where the sizes differ.
 fn crop_to(g: &mut Graph, x: TensorId, h: usize, w: usize) -> Result<TensorId> {
     let s = g.shape(x);
-    ensure!(s[2] >= h && s[3] >= w, "decoder: an upsampled map of {}x{} is smaller than its skip {h}x{w}", s[2], s[3]);
+    ensure!(
+        s[2] >= h && s[3] >= w,
+        "decoder: an upsampled map of {}x{} is smaller than its skip {h}x{w}",
+        s[2],
+        s[3]
+    );
     if s[2] == h && s[3] == w {
         Ok(x)
     } else {

@@ -15,20 +15,20 @@
 use super::checkpoint::Checkpoint;
 use super::config::NetworkConfig;
 use super::encoder::build_encoder_with_stats;
-use super::layers::BatchNorm;
 use super::executor::Executor;
 use super::flow_decoder::{build_decoder, decoder_param_specs, flow_sizes, SCALE_WEIGHTS};
+use super::layers::BatchNorm;
 use super::params::{buffer_specs, param_specs, BufferSpec, HostTensor, ParamSpec, Parameters};
-use crate::ops::batch_norm::{self, BatchNormShape};
-use crate::tensor::Tensor;
-use std::cell::Cell;
 use crate::gpu::{Dispatch, Gpu};
 use crate::graph::{Graph, TensorId};
+use crate::ops::batch_norm::{self, BatchNormShape};
 use crate::ops::epe_loss::WeightedEpe;
 use crate::ops::optim::{Optimizer, OptimizerSettings};
+use crate::tensor::Tensor;
 use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::cell::Cell;
 use std::sync::Arc;
 
 /// Prefix of the encoder's tensors (what `--init-encoder` reads).
@@ -38,13 +38,20 @@ pub const ENCODER_PREFIX: &str = "encoder.";
 /// [`param_specs`] under `encoder.`, so whatever the encoder gains, batch
 /// norm included, comes along), then the decoder's.
 pub fn flow_param_specs(cfg: &NetworkConfig) -> Vec<ParamSpec> {
-    param_specs(cfg).into_iter().filter(|s| s.name.starts_with(ENCODER_PREFIX)).chain(decoder_param_specs(cfg)).collect()
+    param_specs(cfg)
+        .into_iter()
+        .filter(|s| s.name.starts_with(ENCODER_PREFIX))
+        .chain(decoder_param_specs(cfg))
+        .collect()
 }
 
 /// The encoder's buffers (batch-norm running statistics); the target
 /// statistics of the odometry head are no part of the flow network.
 pub fn flow_buffer_specs(cfg: &NetworkConfig) -> Vec<BufferSpec> {
-    buffer_specs(cfg).into_iter().filter(|s| s.name.starts_with(ENCODER_PREFIX)).collect()
+    buffer_specs(cfg)
+        .into_iter()
+        .filter(|s| s.name.starts_with(ENCODER_PREFIX))
+        .collect()
 }
 
 /// Seeded PyTorch-style initialisation of [`flow_param_specs`] (uniform in
@@ -52,7 +59,12 @@ pub fn flow_buffer_specs(cfg: &NetworkConfig) -> Vec<BufferSpec> {
 /// and the buffers at their initial values.
 pub fn init_flow_parameters(cfg: &NetworkConfig, seed: u64) -> Result<Parameters> {
     cfg.validate()?;
-    Ok(Parameters::from_specs(cfg, &flow_param_specs(cfg), &flow_buffer_specs(cfg), &mut ChaCha8Rng::seed_from_u64(seed ^ 0xf10e_5eed)))
+    Ok(Parameters::from_specs(
+        cfg,
+        &flow_param_specs(cfg),
+        &flow_buffer_specs(cfg),
+        &mut ChaCha8Rng::seed_from_u64(seed ^ 0xf10e_5eed),
+    ))
 }
 
 /// The tape for a fixed batch of frame pairs.
@@ -80,8 +92,17 @@ impl FlowGraph {
             bail!("flow network needs a batch of at least 1 frame pair");
         }
         let mut g = Graph::new();
-        let params: Vec<(String, TensorId)> = flow_param_specs(cfg).into_iter().map(|s| (s.name.clone(), g.parameter(&s.name, &s.shape))).collect();
-        let p = |name: &str| params.iter().find(|(n, _)| n == name).map(|(_, t)| *t).unwrap_or_else(|| panic!("parameter {name} of the flow network"));
+        let params: Vec<(String, TensorId)> = flow_param_specs(cfg)
+            .into_iter()
+            .map(|s| (s.name.clone(), g.parameter(&s.name, &s.shape)))
+            .collect();
+        let p = |name: &str| {
+            params
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, t)| *t)
+                .unwrap_or_else(|| panic!("parameter {name} of the flow network"))
+        };
         let pairs = g.input("pairs", &[batch, 6, cfg.image_height, cfg.image_width]);
         let encoder = build_encoder_with_stats(&mut g, cfg, pairs, &p)?;
         let flows = build_decoder(&mut g, &encoder.layers, &p)?;
@@ -101,7 +122,17 @@ impl FlowGraph {
                 Some(l) => g.add(l, term)?,
             });
         }
-        Ok(Self { graph: g, pairs, flows, targets, weights, epe, loss: loss.expect("five scales"), params, bn_stats: encoder.batch_stats })
+        Ok(Self {
+            graph: g,
+            pairs,
+            flows,
+            targets,
+            weights,
+            epe,
+            loss: loss.expect("five scales"),
+            params,
+            bn_stats: encoder.batch_stats,
+        })
     }
 }
 
@@ -139,11 +170,30 @@ impl FlowNet {
         let mut running = Vec::new();
         for t in &graph.bn_stats {
             let c = [graph.graph.shape(*t)[1]];
-            let node = graph.graph.nodes().iter().find(|n| n.outputs.contains(t)).context("batch norm stats without their op")?;
-            let shape = BatchNorm::shape(&[graph.graph.shape(node.inputs[0]), c.as_slice(), c.as_slice()])?;
+            let node = graph
+                .graph
+                .nodes()
+                .iter()
+                .find(|n| n.outputs.contains(t))
+                .context("batch norm stats without their op")?;
+            let shape = BatchNorm::shape(&[
+                graph.graph.shape(node.inputs[0]),
+                c.as_slice(),
+                c.as_slice(),
+            ])?;
             running.push((Tensor::zeros(gpu, "bn.running", &[2, c[0]]), shape));
         }
-        Ok(Self { config: cfg.clone(), batch, gpu: gpu.clone(), graph, exec, running, batches_tracked: Cell::new(0), optimizer: None, train_list: vec![] })
+        Ok(Self {
+            config: cfg.clone(),
+            batch,
+            gpu: gpu.clone(),
+            graph,
+            exec,
+            running,
+            batches_tracked: Cell::new(0),
+            optimizer: None,
+            train_list: vec![],
+        })
     }
 
     pub fn param_names(&self) -> Vec<String> {
@@ -160,20 +210,36 @@ impl FlowNet {
         }
         for ((name, t), host) in self.graph.params.iter().zip(&params.tensors) {
             if host.shape != self.graph.graph.shape(*t) {
-                bail!("parameter {name}: shape {:?}, the network's {:?}", host.shape, self.graph.graph.shape(*t));
+                bail!(
+                    "parameter {name}: shape {:?}, the network's {:?}",
+                    host.shape,
+                    self.graph.graph.shape(*t)
+                );
             }
-            self.exec.value(*t).write(&self.gpu, &host.data).with_context(|| format!("parameter {name}"))?;
+            self.exec
+                .value(*t)
+                .write(&self.gpu, &host.data)
+                .with_context(|| format!("parameter {name}"))?;
         }
-        let want: Vec<String> = flow_buffer_specs(&self.config).into_iter().map(|s| s.name).collect();
+        let want: Vec<String> = flow_buffer_specs(&self.config)
+            .into_iter()
+            .map(|s| s.name)
+            .collect();
         if params.buffer_names != want {
-            bail!("flow parameters hold buffers {:?}, the network needs {:?}", params.buffer_names, want);
+            bail!(
+                "flow parameters hold buffers {:?}, the network needs {:?}",
+                params.buffer_names,
+                want
+            );
         }
         params.validate_buffers()?;
         for (i, (running, _)) in self.running.iter().enumerate() {
             // flow_buffer_specs order: mean then variance per layer.
             let mut data = params.buffers[2 * i].data.clone();
             data.extend_from_slice(&params.buffers[2 * i + 1].data);
-            running.write(&self.gpu, &data).with_context(|| format!("buffer {}", params.buffer_names[2 * i]))?;
+            running
+                .write(&self.gpu, &data)
+                .with_context(|| format!("buffer {}", params.buffer_names[2 * i]))?;
         }
         self.batches_tracked.set(params.batches_tracked);
         Ok(())
@@ -182,7 +248,10 @@ impl FlowNet {
     fn read_named(&self, pick: impl Fn(TensorId) -> Result<Vec<f32>>) -> Result<Vec<HostTensor>> {
         let mut tensors = Vec::new();
         for (name, t) in &self.graph.params {
-            tensors.push(HostTensor::new(self.graph.graph.shape(*t).to_vec(), pick(*t).with_context(|| format!("reading {name}"))?));
+            tensors.push(HostTensor::new(
+                self.graph.graph.shape(*t).to_vec(),
+                pick(*t).with_context(|| format!("reading {name}"))?,
+            ));
         }
         Ok(tensors)
     }
@@ -197,27 +266,61 @@ impl FlowNet {
             buffers.push(HostTensor::new(vec![shape.channels], mean.to_vec()));
             buffers.push(HostTensor::new(vec![shape.channels], var.to_vec()));
         }
-        let buffer_names = flow_buffer_specs(&self.config).into_iter().map(|s| s.name).collect();
-        Ok(Parameters { config: self.config.clone(), names: self.param_names(), tensors, buffer_names, buffers, batches_tracked: self.batches_tracked.get() })
+        let buffer_names = flow_buffer_specs(&self.config)
+            .into_iter()
+            .map(|s| s.name)
+            .collect();
+        Ok(Parameters {
+            config: self.config.clone(),
+            names: self.param_names(),
+            tensors,
+            buffer_names,
+            buffers,
+            batches_tracked: self.batches_tracked.get(),
+        })
     }
 
     /// Gradients of the last backward, under the parameter names (no buffers).
     pub fn gradients(&self) -> Result<Parameters> {
-        let tensors = self.read_named(|t| self.exec.grad(t).context("flow network built without backward")?.download(&self.gpu))?;
-        Ok(Parameters { config: self.config.clone(), names: self.param_names(), tensors, buffer_names: vec![], buffers: vec![], batches_tracked: 0 })
+        let tensors = self.read_named(|t| {
+            self.exec
+                .grad(t)
+                .context("flow network built without backward")?
+                .download(&self.gpu)
+        })?;
+        Ok(Parameters {
+            config: self.config.clone(),
+            names: self.param_names(),
+            tensors,
+            buffer_names: vec![],
+            buffers: vec![],
+            batches_tracked: 0,
+        })
     }
 
     pub fn write_batch(&self, data: &FlowBatchData) -> Result<()> {
-        self.exec.value(self.graph.pairs).write(&self.gpu, data.pairs).context("frame pairs")?;
+        self.exec
+            .value(self.graph.pairs)
+            .write(&self.gpu, data.pairs)
+            .context("frame pairs")?;
         for s in 0..5 {
-            self.exec.value(self.graph.targets[s]).write(&self.gpu, data.targets[s]).with_context(|| format!("flow target of scale {s}"))?;
-            self.exec.value(self.graph.weights[s]).write(&self.gpu, data.weights[s]).with_context(|| format!("flow weights of scale {s}"))?;
+            self.exec
+                .value(self.graph.targets[s])
+                .write(&self.gpu, data.targets[s])
+                .with_context(|| format!("flow target of scale {s}"))?;
+            self.exec
+                .value(self.graph.weights[s])
+                .write(&self.gpu, data.weights[s])
+                .with_context(|| format!("flow weights of scale {s}"))?;
         }
         Ok(())
     }
 
     pub fn write_pairs(&self, pairs: &[f32]) -> Result<()> {
-        self.exec.value(self.graph.pairs).write(&self.gpu, pairs).context("frame pairs")
+        self.exec
+            .value(self.graph.pairs)
+            .write(&self.gpu, pairs)
+            .context("frame pairs")
     }
 
     pub fn forward(&self) -> Result<()> {
@@ -250,13 +353,35 @@ impl FlowNet {
 
     /// Binds the optimizer to every parameter and its gradient (state at zero).
     pub fn attach_optimizer(&mut self, settings: OptimizerSettings) -> Result<()> {
-        let params: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.value(*t)).collect();
-        let grads: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.grad(*t).context("flow network built without backward")).collect::<Result<_>>()?;
+        let params: Vec<_> = self
+            .graph
+            .params
+            .iter()
+            .map(|(_, t)| self.exec.value(*t))
+            .collect();
+        let grads: Vec<_> = self
+            .graph
+            .params
+            .iter()
+            .map(|(_, t)| {
+                self.exec
+                    .grad(*t)
+                    .context("flow network built without backward")
+            })
+            .collect::<Result<_>>()?;
         let opt = Optimizer::new(&self.gpu, settings, &params, &grads)?;
         // The running statistics follow each step, from that step's batch statistics.
         let mut running_updates = Vec::new();
         for ((running, shape), stats) in self.running.iter().zip(&self.graph.bn_stats) {
-            running_updates.push(batch_norm::running_update(&self.gpu, shape, &self.exec.value(*stats).buffer, &running.buffer).context("batch norm in flow training")?);
+            running_updates.push(
+                batch_norm::running_update(
+                    &self.gpu,
+                    shape,
+                    &self.exec.value(*stats).buffer,
+                    &running.buffer,
+                )
+                .context("batch norm in flow training")?,
+            );
         }
         self.train_list = self
             .exec
@@ -291,7 +416,10 @@ impl FlowNet {
             Some(o) => Some(o.state(&self.gpu)?),
             None => None,
         };
-        Ok(Checkpoint { params: self.parameters()?, optimizer })
+        Ok(Checkpoint {
+            params: self.parameters()?,
+            optimizer,
+        })
     }
 
     pub fn load_checkpoint(&self, ck: &Checkpoint) -> Result<()> {

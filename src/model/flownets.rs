@@ -30,7 +30,12 @@ use super::tensor_file::TensorFile;
 use anyhow::{bail, Result};
 use std::path::Path;
 
-fn checked<'a>(f: &'a TensorFile, path: &Path, name: &str, want: &[usize]) -> Result<&'a HostTensor> {
+fn checked<'a>(
+    f: &'a TensorFile,
+    path: &Path,
+    name: &str,
+    want: &[usize],
+) -> Result<&'a HostTensor> {
     let t = f.f32(name, path)?;
     if t.shape != want {
         bail!(
@@ -65,13 +70,20 @@ pub fn load_encoder(params: &mut Parameters, path: &Path) -> Result<usize> {
         let wname = format!("encoder.{layer}.weight");
         let want = params.get(&wname).expect("encoder parameter").shape.clone();
         let w = checked(&f, path, &wname, &want)?.clone();
-        let bn = |part: &str| checked(&f, path, &format!("encoder.{layer}.bn.{part}"), &[c]).cloned();
+        let bn =
+            |part: &str| checked(&f, path, &format!("encoder.{layer}.bn.{part}"), &[c]).cloned();
         if cfg_bn {
             params.set(&wname, w)?;
             params.set(&format!("encoder.{layer}.bn.weight"), bn("weight")?)?;
             params.set(&format!("encoder.{layer}.bn.bias"), bn("bias")?)?;
-            params.set_buffer(&format!("encoder.{layer}.bn.running_mean"), bn("running_mean")?)?;
-            params.set_buffer(&format!("encoder.{layer}.bn.running_var"), bn("running_var")?)?;
+            params.set_buffer(
+                &format!("encoder.{layer}.bn.running_mean"),
+                bn("running_mean")?,
+            )?;
+            params.set_buffer(
+                &format!("encoder.{layer}.bn.running_var"),
+                bn("running_var")?,
+            )?;
             let count_name = format!("encoder.{layer}.bn.num_batches_tracked");
             if f.tensors.contains_key(&count_name) {
                 counter = counter.max(read_counter(&f, &count_name, path)?);
@@ -90,16 +102,34 @@ pub fn load_encoder(params: &mut Parameters, path: &Path) -> Result<usize> {
         let f64s = |t: &HostTensor| t.data.iter().map(|&v| v as f64).collect::<Vec<f64>>();
         let (rm, rv) = (bn("running_mean")?, bn("running_var")?);
         if let Some(j) = rv.data.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
-            bail!("{}: encoder.{layer}.bn.running_var[{j}] = {} must be finite and non-negative", path.display(), rv.data[j]);
+            bail!(
+                "{}: encoder.{layer}.bn.running_var[{j}] = {} must be finite and non-negative",
+                path.display(),
+                rv.data[j]
+            );
         }
-        let (wf, bf) = crate::reference::batch_norm::fold(&f64s(&w), &f64s(&bn("weight")?), &f64s(&bn("bias")?), &f64s(&rm), &f64s(&rv));
-        params.set(&wname, HostTensor::new(want, wf.iter().map(|&v| v as f32).collect()))?;
-        params.set(&bname, HostTensor::new(vec![c], bf.iter().map(|&v| v as f32).collect()))?;
+        let (wf, bf) = crate::reference::batch_norm::fold(
+            &f64s(&w),
+            &f64s(&bn("weight")?),
+            &f64s(&bn("bias")?),
+            &f64s(&rm),
+            &f64s(&rv),
+        );
+        params.set(
+            &wname,
+            HostTensor::new(want, wf.iter().map(|&v| v as f32).collect()),
+        )?;
+        params.set(
+            &bname,
+            HostTensor::new(vec![c], bf.iter().map(|&v| v as f32).collect()),
+        )?;
         loaded += 5;
     }
     if cfg_bn {
         params.batches_tracked = counter;
-        params.validate_buffers().map_err(|e| anyhow::anyhow!("{}: {e:#}", path.display()))?;
+        params
+            .validate_buffers()
+            .map_err(|e| anyhow::anyhow!("{}: {e:#}", path.display()))?;
     }
     Ok(loaded)
 }

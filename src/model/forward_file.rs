@@ -30,7 +30,8 @@ pub fn run(checkpoint: &Path, input: &Path, output: &Path, grad: bool) -> Result
     let x = TensorFile::read(input)?;
     let images = x.f32(IMAGES, input)?;
     let s = &images.shape;
-    if s.len() != 5 || s[1] < 2 || s[2] != 3 || s[3] != cfg.image_height || s[4] != cfg.image_width {
+    if s.len() != 5 || s[1] < 2 || s[2] != 3 || s[3] != cfg.image_height || s[4] != cfg.image_width
+    {
         bail!(
             "{}: tensor {IMAGES} has shape {s:?}; the checkpoint needs [B, T+1 >= 2, 3, {}, {}]",
             input.display(),
@@ -52,15 +53,30 @@ pub fn run(checkpoint: &Path, input: &Path, output: &Path, grad: bool) -> Result
         None
     };
     if let Some(bad) = images.data.iter().position(|v| !v.is_finite()) {
-        bail!("{}: tensor {IMAGES} holds a non-finite value at flat index {bad}", input.display());
+        bail!(
+            "{}: tensor {IMAGES} holds a non-finite value at flat index {bad}",
+            input.display()
+        );
     }
     let gpu = Gpu::shared()?;
-    let net = Network::new(&gpu, cfg, batch, steps, NetworkOptions { backward: grad, ..Default::default() })?;
+    let net = Network::new(
+        &gpu,
+        cfg,
+        batch,
+        steps,
+        NetworkOptions {
+            backward: grad,
+            ..Default::default()
+        },
+    )?;
     net.set_parameters(&ck.params)?;
     net.write_images(&images.data)?;
     net.forward()?;
     let mut y = TensorFile::default();
-    y.insert_f32(OUTPUTS, HostTensor::new(vec![batch, steps, OUTPUT_WIDTH], net.outputs()?));
+    y.insert_f32(
+        OUTPUTS,
+        HostTensor::new(vec![batch, steps, OUTPUT_WIDTH], net.outputs()?),
+    );
     if let Some(g) = grad_outputs {
         net.write_grad_outputs(&g.data)?;
         net.backward()?;

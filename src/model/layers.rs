@@ -31,7 +31,9 @@ impl Op for FramePairs {
 
     fn output_shapes(&self, inputs: &[Shape]) -> Result<Vec<Shape>> {
         match inputs {
-            [s] if s.len() == 5 && s[1] >= 2 && s[2] == 3 => Ok(vec![vec![s[0] * (s[1] - 1), 6, s[3], s[4]]]),
+            [s] if s.len() == 5 && s[1] >= 2 && s[2] == 3 => {
+                Ok(vec![vec![s[0] * (s[1] - 1), 6, s[3], s[4]]])
+            }
             _ => bail!("frame_pairs: images must be [B, T+1 >= 2, 3, H, W], got {inputs:?}"),
         }
     }
@@ -45,8 +47,18 @@ impl Op for FramePairs {
         let (batch, steps, plane) = (s[0], s[1] - 1, s[3] * s[4]);
         let (grid, row_threads) = grid_for(ctx.gpu, batch * steps * 6 * plane, 256)?;
         let spec = KernelSpec::new("network_pairs", PAIRS, "frame_pairs").with("WG", 256.0);
-        let words = [word(batch, "batch")?, word(steps, "steps")?, word(plane, "plane")?, row_threads];
-        Ok(vec![ctx.gpu.dispatch(&spec, &words, &[ctx.inputs[0].buffer, ctx.outputs[0].buffer], grid)?])
+        let words = [
+            word(batch, "batch")?,
+            word(steps, "steps")?,
+            word(plane, "plane")?,
+            row_threads,
+        ];
+        Ok(vec![ctx.gpu.dispatch(
+            &spec,
+            &words,
+            &[ctx.inputs[0].buffer, ctx.outputs[0].buffer],
+            grid,
+        )?])
     }
 
     fn backward(&self, _ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
@@ -64,7 +76,9 @@ pub struct ConvLeaky {
 impl ConvLeaky {
     fn shape(&self, inputs: &[&[usize]]) -> Result<Conv2dShape> {
         match inputs {
-            [x, w, b] if x.len() == 4 && w.len() == 4 && b.len() == 1 && x[1] == w[1] && b[0] == w[0] => {
+            [x, w, b]
+                if x.len() == 4 && w.len() == 4 && b.len() == 1 && x[1] == w[1] && b[0] == w[0] =>
+            {
                 let s = Conv2dShape {
                     batch: x[0],
                     in_channels: x[1],
@@ -102,22 +116,64 @@ impl Op for ConvLeaky {
     }
 
     fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
-        let s = self.shape(&[ctx.inputs[0].shape, ctx.inputs[1].shape, ctx.inputs[2].shape])?;
-        conv2d::forward(ctx.gpu, &s, ctx.inputs[0].buffer, ctx.inputs[1].buffer, ctx.inputs[2].buffer, ctx.outputs[0].buffer, true)
+        let s = self.shape(&[
+            ctx.inputs[0].shape,
+            ctx.inputs[1].shape,
+            ctx.inputs[2].shape,
+        ])?;
+        conv2d::forward(
+            ctx.gpu,
+            &s,
+            ctx.inputs[0].buffer,
+            ctx.inputs[1].buffer,
+            ctx.inputs[2].buffer,
+            ctx.outputs[0].buffer,
+            true,
+        )
     }
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let s = self.shape(&[ctx.inputs[0].shape, ctx.inputs[1].shape, ctx.inputs[2].shape])?;
+        let s = self.shape(&[
+            ctx.inputs[0].shape,
+            ctx.inputs[1].shape,
+            ctx.inputs[2].shape,
+        ])?;
         let dz = ctx.scratch[0].buffer;
         // LeakyReLU keeps the sign, so y > 0 exactly where z > 0.
-        let mut out = vec![elementwise::binary(ctx.gpu, Binary::LeakyReluBwd(LEAKY_SLOPE), s.output_len(), ctx.outputs[0].buffer, ctx.grad_outputs[0].buffer, dz)?];
+        let mut out = vec![elementwise::binary(
+            ctx.gpu,
+            Binary::LeakyReluBwd(LEAKY_SLOPE),
+            s.output_len(),
+            ctx.outputs[0].buffer,
+            ctx.grad_outputs[0].buffer,
+            dz,
+        )?];
         if let Some(dx) = &ctx.grad_inputs[0] {
-            out.extend(conv2d::backward_data(ctx.gpu, &s, dz, ctx.inputs[1].buffer, dx.buffer)?);
+            out.extend(conv2d::backward_data(
+                ctx.gpu,
+                &s,
+                dz,
+                ctx.inputs[1].buffer,
+                dx.buffer,
+            )?);
         }
-        let dw = ctx.grad_inputs[1].as_ref().map(|t| t.buffer).unwrap_or(ctx.scratch[1].buffer);
-        let db = ctx.grad_inputs[2].as_ref().map(|t| t.buffer).unwrap_or(ctx.scratch[2].buffer);
+        let dw = ctx.grad_inputs[1]
+            .as_ref()
+            .map(|t| t.buffer)
+            .unwrap_or(ctx.scratch[1].buffer);
+        let db = ctx.grad_inputs[2]
+            .as_ref()
+            .map(|t| t.buffer)
+            .unwrap_or(ctx.scratch[2].buffer);
         if ctx.grad_inputs[1].is_some() || ctx.grad_inputs[2].is_some() {
-            out.extend(conv2d::backward_weight(ctx.gpu, &s, ctx.inputs[0].buffer, dz, dw, db)?);
+            out.extend(conv2d::backward_weight(
+                ctx.gpu,
+                &s,
+                ctx.inputs[0].buffer,
+                dz,
+                dw,
+                db,
+            )?);
         }
         Ok(out)
     }
@@ -135,17 +191,32 @@ impl Op for Reshape {
     fn output_shapes(&self, inputs: &[Shape]) -> Result<Vec<Shape>> {
         match inputs {
             [s] if numel(s) == numel(&self.0) => Ok(vec![self.0.clone()]),
-            _ => bail!("reshape to {:?}: input {inputs:?} has another number of elements", self.0),
+            _ => bail!(
+                "reshape to {:?}: input {inputs:?} has another number of elements",
+                self.0
+            ),
         }
     }
 
     fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
-        Ok(vec![elementwise::unary(ctx.gpu, Unary::Scale(1.0), numel(&self.0), ctx.inputs[0].buffer, ctx.outputs[0].buffer)?])
+        Ok(vec![elementwise::unary(
+            ctx.gpu,
+            Unary::Scale(1.0),
+            numel(&self.0),
+            ctx.inputs[0].buffer,
+            ctx.outputs[0].buffer,
+        )?])
     }
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
         match &ctx.grad_inputs[0] {
-            Some(dx) => Ok(vec![elementwise::unary(ctx.gpu, Unary::Scale(1.0), numel(&self.0), ctx.grad_outputs[0].buffer, dx.buffer)?]),
+            Some(dx) => Ok(vec![elementwise::unary(
+                ctx.gpu,
+                Unary::Scale(1.0),
+                numel(&self.0),
+                ctx.grad_outputs[0].buffer,
+                dx.buffer,
+            )?]),
             None => Ok(Vec::new()),
         }
     }
@@ -177,7 +248,9 @@ impl ConvNoBias {
                 s.validate()?;
                 Ok(s)
             }
-            _ => bail!("conv without bias: wants x [N, Ci, H, W], w [Co, Ci, kh, kw]; got {inputs:?}"),
+            _ => bail!(
+                "conv without bias: wants x [N, Ci, H, W], w [Co, Ci, kh, kw]; got {inputs:?}"
+            ),
         }
     }
 }
@@ -205,8 +278,18 @@ impl Op for ConvNoBias {
     fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let s = self.shape(&[ctx.inputs[0].shape, ctx.inputs[1].shape])?;
         // A constant zero bias, made once while recording.
-        let zero = ctx.gpu.upload_f32("uvo.conv_no_bias.zero", &vec![0.0; s.out_channels]);
-        conv2d::forward(ctx.gpu, &s, ctx.inputs[0].buffer, ctx.inputs[1].buffer, &zero, ctx.outputs[0].buffer, false)
+        let zero = ctx
+            .gpu
+            .upload_f32("uvo.conv_no_bias.zero", &vec![0.0; s.out_channels]);
+        conv2d::forward(
+            ctx.gpu,
+            &s,
+            ctx.inputs[0].buffer,
+            ctx.inputs[1].buffer,
+            &zero,
+            ctx.outputs[0].buffer,
+            false,
+        )
     }
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
@@ -214,11 +297,27 @@ impl Op for ConvNoBias {
         let dz = ctx.grad_outputs[0].buffer;
         let mut out = Vec::new();
         if let Some(dx) = &ctx.grad_inputs[0] {
-            out.extend(conv2d::backward_data(ctx.gpu, &s, dz, ctx.inputs[1].buffer, dx.buffer)?);
+            out.extend(conv2d::backward_data(
+                ctx.gpu,
+                &s,
+                dz,
+                ctx.inputs[1].buffer,
+                dx.buffer,
+            )?);
         }
         if ctx.grad_inputs[1].is_some() {
-            let dw = ctx.grad_inputs[1].as_ref().map(|t| t.buffer).unwrap_or(ctx.scratch[0].buffer);
-            out.extend(conv2d::backward_weight(ctx.gpu, &s, ctx.inputs[0].buffer, dz, dw, ctx.scratch[1].buffer)?);
+            let dw = ctx.grad_inputs[1]
+                .as_ref()
+                .map(|t| t.buffer)
+                .unwrap_or(ctx.scratch[0].buffer);
+            out.extend(conv2d::backward_weight(
+                ctx.gpu,
+                &s,
+                ctx.inputs[0].buffer,
+                dz,
+                dw,
+                ctx.scratch[1].buffer,
+            )?);
         }
         Ok(out)
     }
@@ -237,8 +336,14 @@ pub struct BatchNorm {
 impl BatchNorm {
     pub fn shape(inputs: &[&[usize]]) -> Result<BatchNormShape> {
         match inputs {
-            [x, g, b] if x.len() == 4 && g.len() == 1 && b.len() == 1 && g[0] == x[1] && b[0] == x[1] => {
-                let s = BatchNormShape { batch: x[0], channels: x[1], plane: x[2] * x[3] };
+            [x, g, b]
+                if x.len() == 4 && g.len() == 1 && b.len() == 1 && g[0] == x[1] && b[0] == x[1] =>
+            {
+                let s = BatchNormShape {
+                    batch: x[0],
+                    channels: x[1],
+                    plane: x[2] * x[3],
+                };
                 s.validate()?;
                 Ok(s)
             }
@@ -269,17 +374,38 @@ impl Op for BatchNorm {
     }
 
     fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
-        let s = Self::shape(&[ctx.inputs[0].shape, ctx.inputs[1].shape, ctx.inputs[2].shape])?;
-        batch_norm::forward(ctx.gpu, &s, self.leaky, ctx.inputs[0].buffer, ctx.inputs[1].buffer, ctx.inputs[2].buffer, ctx.outputs[1].buffer, ctx.outputs[0].buffer)
+        let s = Self::shape(&[
+            ctx.inputs[0].shape,
+            ctx.inputs[1].shape,
+            ctx.inputs[2].shape,
+        ])?;
+        batch_norm::forward(
+            ctx.gpu,
+            &s,
+            self.leaky,
+            ctx.inputs[0].buffer,
+            ctx.inputs[1].buffer,
+            ctx.inputs[2].buffer,
+            ctx.outputs[1].buffer,
+            ctx.outputs[0].buffer,
+        )
     }
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let s = Self::shape(&[ctx.inputs[0].shape, ctx.inputs[1].shape, ctx.inputs[2].shape])?;
+        let s = Self::shape(&[
+            ctx.inputs[0].shape,
+            ctx.inputs[1].shape,
+            ctx.inputs[2].shape,
+        ])?;
         if ctx.grad_inputs.iter().all(|g| g.is_none()) {
             return Ok(Vec::new());
         }
-        let dgamma = ctx.grad_inputs[1].as_ref().map_or(ctx.scratch[1].buffer, |t| t.buffer);
-        let dbeta = ctx.grad_inputs[2].as_ref().map_or(ctx.scratch[2].buffer, |t| t.buffer);
+        let dgamma = ctx.grad_inputs[1]
+            .as_ref()
+            .map_or(ctx.scratch[1].buffer, |t| t.buffer);
+        let dbeta = ctx.grad_inputs[2]
+            .as_ref()
+            .map_or(ctx.scratch[2].buffer, |t| t.buffer);
         batch_norm::backward(
             ctx.gpu,
             &s,
@@ -310,7 +436,9 @@ impl Op for Destandardise {
 
     fn output_shapes(&self, inputs: &[Shape]) -> Result<Vec<Shape>> {
         match inputs {
-            [r, m, s] if r.len() == 2 && r[1] == 12 && m == &[6] && s == &[6] => Ok(vec![r.clone()]),
+            [r, m, s] if r.len() == 2 && r[1] == 12 && m == &[6] && s == &[6] => {
+                Ok(vec![r.clone()])
+            }
             _ => bail!("destandardise: wants raw [R, 12], mean [6], std [6]; got {inputs:?}"),
         }
     }
@@ -329,12 +457,27 @@ impl Op for Destandardise {
 
     fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let rows = ctx.inputs[0].shape[0];
-        Ok(vec![batch_norm::destandardise(ctx.gpu, rows, ctx.inputs[0].buffer, ctx.inputs[1].buffer, ctx.inputs[2].buffer, ctx.outputs[0].buffer)?])
+        Ok(vec![batch_norm::destandardise(
+            ctx.gpu,
+            rows,
+            ctx.inputs[0].buffer,
+            ctx.inputs[1].buffer,
+            ctx.inputs[2].buffer,
+            ctx.outputs[0].buffer,
+        )?])
     }
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let Some(draw) = &ctx.grad_inputs[0] else { return Ok(Vec::new()) };
+        let Some(draw) = &ctx.grad_inputs[0] else {
+            return Ok(Vec::new());
+        };
         let rows = ctx.inputs[0].shape[0];
-        Ok(vec![batch_norm::destandardise_backward(ctx.gpu, rows, ctx.grad_outputs[0].buffer, ctx.inputs[2].buffer, draw.buffer)?])
+        Ok(vec![batch_norm::destandardise_backward(
+            ctx.gpu,
+            rows,
+            ctx.grad_outputs[0].buffer,
+            ctx.inputs[2].buffer,
+            draw.buffer,
+        )?])
     }
 }

@@ -10,13 +10,13 @@ pub mod tensor_file;
 
 pub use checkpoint::Checkpoint;
 pub use params::{HostTensor, Parameters};
-pub mod flownets;
-pub mod layers;
 pub mod encoder;
+pub mod executor;
+pub mod flow_checkpoint;
 pub mod flow_decoder;
 pub mod flow_network;
-pub mod flow_checkpoint;
-pub mod executor;
-pub mod network;
+pub mod flownets;
 pub mod forward_file;
+pub mod layers;
+pub mod network;
 pub mod timing;

@@ -19,22 +19,22 @@
 //! [`NetworkConfig::folded`] and `set_parameters` folds the running and
 //! target statistics into the convs and fc2 ([`Parameters::folded`]).
 
+use super::checkpoint::Checkpoint;
 use super::config::{NetworkConfig, OUTPUT_WIDTH};
 use super::encoder::build_encoder_with_stats;
 use super::executor::Executor;
 use super::layers::{BatchNorm, Destandardise, FramePairs, Reshape};
 use super::params::{buffer_specs, param_specs, HostTensor, Parameters, TARGET_MEAN, TARGET_STD};
-use super::checkpoint::Checkpoint;
 use crate::gpu::{Dispatch, Gpu};
 use crate::graph::{Graph, TensorId};
 use crate::ops::batch_norm::{self, BatchNormShape};
-use crate::tensor::Tensor;
-use std::cell::Cell;
 use crate::ops::dropout::Dropout;
 use crate::ops::lstm::Lstm;
 use crate::ops::optim::{Optimizer, OptimizerSettings};
 use crate::ops::uvo_loss::{LossConfig, UvoLoss};
+use crate::tensor::Tensor;
 use anyhow::{bail, Context, Result};
+use std::cell::Cell;
 use std::sync::Arc;
 
 /// The tape of the network for a fixed batch and sequence length.
@@ -73,15 +73,33 @@ pub struct LossTensors {
 impl NetworkGraph {
     /// `dropout`: record the dropout ops (training, or MC dropout at inference).
     /// `loss`: append the training loss (`ops::uvo_loss`) on the outputs.
-    pub fn build(cfg: &NetworkConfig, batch: usize, steps: usize, dropout: bool, loss: Option<LossConfig>) -> Result<Self> {
+    pub fn build(
+        cfg: &NetworkConfig,
+        batch: usize,
+        steps: usize,
+        dropout: bool,
+        loss: Option<LossConfig>,
+    ) -> Result<Self> {
         cfg.validate()?;
         if batch == 0 || steps == 0 {
             bail!("network needs batch >= 1 and steps >= 1, got batch {batch}, steps {steps}");
         }
         let mut g = Graph::new();
-        let params: Vec<(String, TensorId)> = param_specs(cfg).into_iter().map(|s| (s.name.clone(), g.parameter(&s.name, &s.shape))).collect();
-        let p = |name: &str| params.iter().find(|(n, _)| n == name).map(|(_, t)| *t).expect("parameter of the config");
-        let images = g.input("images", &[batch, steps + 1, 3, cfg.image_height, cfg.image_width]);
+        let params: Vec<(String, TensorId)> = param_specs(cfg)
+            .into_iter()
+            .map(|s| (s.name.clone(), g.parameter(&s.name, &s.shape)))
+            .collect();
+        let p = |name: &str| {
+            params
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, t)| *t)
+                .expect("parameter of the config")
+        };
+        let images = g.input(
+            "images",
+            &[batch, steps + 1, 3, cfg.image_height, cfg.image_width],
+        );
         let use_dropout = dropout && cfg.dropout > 0.0;
         let dropout_seed = use_dropout.then(|| g.input("dropout_seed", &[1]));
         let drop = |g: &mut Graph, x: TensorId| -> Result<TensorId> {
@@ -100,7 +118,8 @@ impl NetworkGraph {
             seq = drop(&mut g, seq)?;
             let hi = g.input(&format!("h0_l{l}"), &[batch, h]);
             let ci = g.input(&format!("c0_l{l}"), &[batch, h]);
-            let names = ["weight_ih", "weight_hh", "bias_ih", "bias_hh"].map(|n| p(&format!("lstm.{n}_l{l}")));
+            let names = ["weight_ih", "weight_hh", "bias_ih", "bias_hh"]
+                .map(|n| p(&format!("lstm.{n}_l{l}")));
             let outs = g.apply(Lstm, &[seq, names[0], names[1], names[2], names[3], hi, ci])?;
             seq = outs[0];
             h0.push(hi);
@@ -113,7 +132,9 @@ impl NetworkGraph {
         let fc1 = g.linear(flat, p("head.fc1.weight"), p("head.fc1.bias"))?;
         let act = g.leaky_relu(fc1)?;
         let mut fc2 = g.linear(act, p("head.fc2.weight"), p("head.fc2.bias"))?;
-        let target_stats = cfg.standardised_targets.then(|| (g.input(TARGET_MEAN, &[6]), g.input(TARGET_STD, &[6])));
+        let target_stats = cfg
+            .standardised_targets
+            .then(|| (g.input(TARGET_MEAN, &[6]), g.input(TARGET_STD, &[6])));
         if let Some((mean, std)) = target_stats {
             fc2 = g.apply1(Destandardise, &[fc2, mean, std])?;
         }
@@ -122,11 +143,28 @@ impl NetworkGraph {
             Some(cfg) => {
                 let gt_rel = g.input("gt_rel", &[batch, steps, 4, 4]);
                 let outs = g.apply(UvoLoss::new(cfg, batch, steps)?, &[outputs, gt_rel])?;
-                Some(LossTensors { gt_rel, loss: outs[0], stats: outs[1] })
+                Some(LossTensors {
+                    gt_rel,
+                    loss: outs[0],
+                    stats: outs[1],
+                })
             }
             None => None,
         };
-        Ok(Self { graph: g, images, outputs, h0, c0, h_last, c_last, dropout_seed, params, bn_stats: encoder.batch_stats, target_stats, loss })
+        Ok(Self {
+            graph: g,
+            images,
+            outputs,
+            h0,
+            c0,
+            h_last,
+            c_last,
+            dropout_seed,
+            params,
+            bn_stats: encoder.batch_stats,
+            target_stats,
+            loss,
+        })
     }
 }
 
@@ -165,10 +203,21 @@ pub struct Network {
 }
 
 impl Network {
-    pub fn new(gpu: &Arc<Gpu>, config: &NetworkConfig, batch: usize, steps: usize, options: NetworkOptions) -> Result<Self> {
+    pub fn new(
+        gpu: &Arc<Gpu>,
+        config: &NetworkConfig,
+        batch: usize,
+        steps: usize,
+        options: NetworkOptions,
+    ) -> Result<Self> {
         config.validate()?;
-        let graph_config = if options.backward { config.clone() } else { config.folded() };
-        let graph = NetworkGraph::build(&graph_config, batch, steps, options.dropout, options.loss)?;
+        let graph_config = if options.backward {
+            config.clone()
+        } else {
+            config.folded()
+        };
+        let graph =
+            NetworkGraph::build(&graph_config, batch, steps, options.dropout, options.loss)?;
         let seeds = match (options.backward, &graph.loss) {
             (false, _) => vec![],
             (true, Some(l)) => vec![l.loss, l.stats],
@@ -183,7 +232,12 @@ impl Network {
         for t in &graph.bn_stats {
             // stats [2, C]; the op that wrote them reads the conv output [N, C, H, W].
             let c = [graph.graph.shape(*t)[1]];
-            let node = graph.graph.nodes().iter().find(|n| n.outputs.contains(t)).context("batch norm stats without their op")?;
+            let node = graph
+                .graph
+                .nodes()
+                .iter()
+                .find(|n| n.outputs.contains(t))
+                .context("batch norm stats without their op")?;
             let input = graph.graph.shape(node.inputs[0]);
             let shape = BatchNorm::shape(&[input, c.as_slice(), c.as_slice()])?;
             let c = c[0];
@@ -225,35 +279,62 @@ impl Network {
         };
         params.validate_buffers()?;
         for ((name, t), host) in self.graph.params.iter().zip(&params.tensors) {
-            self.exec.value(*t).write(&self.gpu, &host.data).with_context(|| format!("parameter {name}"))?;
+            self.exec
+                .value(*t)
+                .write(&self.gpu, &host.data)
+                .with_context(|| format!("parameter {name}"))?;
         }
-        let layers = params.buffer_names.iter().zip(&params.buffers).filter(|(n, _)| n.ends_with(".running_mean")).count();
+        let layers = params
+            .buffer_names
+            .iter()
+            .zip(&params.buffers)
+            .filter(|(n, _)| n.ends_with(".running_mean"))
+            .count();
         if layers != self.running.len() {
-            bail!("parameters hold running statistics of {layers} layers, the network has {}", self.running.len());
+            bail!(
+                "parameters hold running statistics of {layers} layers, the network has {}",
+                self.running.len()
+            );
         }
         for (i, (running, _)) in self.running.iter().enumerate() {
             // Buffers come in buffer_specs order: mean then variance per layer.
             let mut data = params.buffers[2 * i].data.clone();
             data.extend_from_slice(&params.buffers[2 * i + 1].data);
-            running.write(&self.gpu, &data).with_context(|| format!("buffer {}", params.buffer_names[2 * i]))?;
+            running
+                .write(&self.gpu, &data)
+                .with_context(|| format!("buffer {}", params.buffer_names[2 * i]))?;
         }
         if let Some((mean, std)) = self.graph.target_stats {
             for (t, name) in [(mean, TARGET_MEAN), (std, TARGET_STD)] {
-                let host = params.buffer(name).with_context(|| format!("parameters lack buffer {name}"))?;
-                self.exec.value(t).write(&self.gpu, &host.data).with_context(|| format!("buffer {name}"))?;
+                let host = params
+                    .buffer(name)
+                    .with_context(|| format!("parameters lack buffer {name}"))?;
+                self.exec
+                    .value(t)
+                    .write(&self.gpu, &host.data)
+                    .with_context(|| format!("buffer {name}"))?;
             }
         }
         self.batches_tracked.set(params.batches_tracked);
         Ok(())
     }
 
-    fn read_named(&self, pick: impl Fn(TensorId) -> Result<Vec<f32>>) -> Result<(Vec<String>, Vec<HostTensor>)> {
+    fn read_named(
+        &self,
+        pick: impl Fn(TensorId) -> Result<Vec<f32>>,
+    ) -> Result<(Vec<String>, Vec<HostTensor>)> {
         let mut tensors = Vec::new();
         for (name, t) in &self.graph.params {
             let shape = self.graph.graph.shape(*t).to_vec();
-            tensors.push(HostTensor::new(shape, pick(*t).with_context(|| format!("reading {name}"))?));
+            tensors.push(HostTensor::new(
+                shape,
+                pick(*t).with_context(|| format!("reading {name}"))?,
+            ));
         }
-        Ok((self.graph.params.iter().map(|(n, _)| n.clone()).collect(), tensors))
+        Ok((
+            self.graph.params.iter().map(|(n, _)| n.clone()).collect(),
+            tensors,
+        ))
     }
 
     /// Parameters and buffers as on the GPU now (an inference network's are
@@ -270,28 +351,60 @@ impl Network {
         }
         if let Some((mean, std)) = self.graph.target_stats {
             for t in [mean, std] {
-                buffers.push(HostTensor::new(vec![6], self.exec.value(t).download(&self.gpu)?));
+                buffers.push(HostTensor::new(
+                    vec![6],
+                    self.exec.value(t).download(&self.gpu)?,
+                ));
             }
         }
-        let batches_tracked = if self.graph_config.batch_norm { self.batches_tracked.get() } else { 0 };
-        Ok(Parameters { config: self.graph_config.clone(), names, tensors, buffer_names: specs.into_iter().map(|s| s.name).collect(), buffers, batches_tracked })
+        let batches_tracked = if self.graph_config.batch_norm {
+            self.batches_tracked.get()
+        } else {
+            0
+        };
+        Ok(Parameters {
+            config: self.graph_config.clone(),
+            names,
+            tensors,
+            buffer_names: specs.into_iter().map(|s| s.name).collect(),
+            buffers,
+            batches_tracked,
+        })
     }
 
     /// Gradients of the last backward, one per parameter, under the
     /// parameter names (no buffers: they get none).
     pub fn gradients(&self) -> Result<Parameters> {
-        let (names, tensors) = self.read_named(|t| self.exec.grad(t).context("network built without backward")?.download(&self.gpu))?;
-        Ok(Parameters { config: self.graph_config.clone(), names, tensors, buffer_names: vec![], buffers: vec![], batches_tracked: 0 })
+        let (names, tensors) = self.read_named(|t| {
+            self.exec
+                .grad(t)
+                .context("network built without backward")?
+                .download(&self.gpu)
+        })?;
+        Ok(Parameters {
+            config: self.graph_config.clone(),
+            names,
+            tensors,
+            buffer_names: vec![],
+            buffers: vec![],
+            batches_tracked: 0,
+        })
     }
 
     pub fn write_images(&self, images: &[f32]) -> Result<()> {
-        self.exec.value(self.graph.images).write(&self.gpu, images).context("images")
+        self.exec
+            .value(self.graph.images)
+            .write(&self.gpu, images)
+            .context("images")
     }
 
     /// Sets the seed of the dropout masks (a new one per step or MC sample).
     pub fn set_dropout_seed(&self, seed: u32) -> Result<()> {
         match self.graph.dropout_seed {
-            Some(t) => self.exec.value(t).write(&self.gpu, &[(seed % (1 << 24)) as f32]),
+            Some(t) => self
+                .exec
+                .value(t)
+                .write(&self.gpu, &[(seed % (1 << 24)) as f32]),
             None => Ok(()),
         }
     }
@@ -303,7 +416,14 @@ impl Network {
     }
 
     pub fn final_state(&self, layer: usize) -> Result<(Vec<f32>, Vec<f32>)> {
-        Ok((self.exec.value(self.graph.h_last[layer]).download(&self.gpu)?, self.exec.value(self.graph.c_last[layer]).download(&self.gpu)?))
+        Ok((
+            self.exec
+                .value(self.graph.h_last[layer])
+                .download(&self.gpu)?,
+            self.exec
+                .value(self.graph.c_last[layer])
+                .download(&self.gpu)?,
+        ))
     }
 
     pub fn forward_dispatches(&self) -> &[Dispatch] {
@@ -326,7 +446,10 @@ impl Network {
 
     /// Writes dL/d(outputs) `[B, T, 12]`, the seed of the backward.
     pub fn write_grad_outputs(&self, grad: &[f32]) -> Result<()> {
-        self.exec.grad(self.graph.outputs).context("network built without backward")?.write(&self.gpu, grad)
+        self.exec
+            .grad(self.graph.outputs)
+            .context("network built without backward")?
+            .write(&self.gpu, grad)
     }
 
     pub fn backward(&self) -> Result<()> {
@@ -335,17 +458,48 @@ impl Network {
 
     /// Binds an optimizer to the parameters and their gradients (state at zero).
     pub fn attach_optimizer(&mut self, settings: OptimizerSettings) -> Result<()> {
-        let params: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.value(*t)).collect();
-        let grads: Vec<_> = self.graph.params.iter().map(|(_, t)| self.exec.grad(*t).context("network built without backward")).collect::<Result<_>>()?;
+        let params: Vec<_> = self
+            .graph
+            .params
+            .iter()
+            .map(|(_, t)| self.exec.value(*t))
+            .collect();
+        let grads: Vec<_> = self
+            .graph
+            .params
+            .iter()
+            .map(|(_, t)| self.exec.grad(*t).context("network built without backward"))
+            .collect::<Result<_>>()?;
         let opt = Optimizer::new(&self.gpu, settings, &params, &grads)?;
         // The running statistics follow every applied step, after the
         // update, from the batch statistics of that step's forward.
         let mut running_updates = Vec::new();
         for ((running, shape), stats) in self.running.iter().zip(&self.graph.bn_stats) {
-            running_updates.push(batch_norm::running_update(&self.gpu, shape, &self.exec.value(*stats).buffer, &running.buffer).context("batch norm in training")?);
+            running_updates.push(
+                batch_norm::running_update(
+                    &self.gpu,
+                    shape,
+                    &self.exec.value(*stats).buffer,
+                    &running.buffer,
+                )
+                .context("batch norm in training")?,
+            );
         }
-        self.update_list = self.exec.backward_dispatches().iter().chain(opt.step_dispatches()).chain(&running_updates).cloned().collect();
-        self.train_list = self.exec.forward_dispatches().iter().chain(&self.update_list).cloned().collect();
+        self.update_list = self
+            .exec
+            .backward_dispatches()
+            .iter()
+            .chain(opt.step_dispatches())
+            .chain(&running_updates)
+            .cloned()
+            .collect();
+        self.train_list = self
+            .exec
+            .forward_dispatches()
+            .iter()
+            .chain(&self.update_list)
+            .cloned()
+            .collect();
         self.optimizer = Some(opt);
         Ok(())
     }
@@ -377,14 +531,28 @@ impl Network {
 
     /// Ground-truth relative poses `[B, T, 4, 4]` for the loss.
     pub fn write_targets(&self, gt_rel: &[f32]) -> Result<()> {
-        let l = self.graph.loss.as_ref().context("network built without a loss")?;
-        self.exec.value(l.gt_rel).write(&self.gpu, gt_rel).context("gt_rel")
+        let l = self
+            .graph
+            .loss
+            .as_ref()
+            .context("network built without a loss")?;
+        self.exec
+            .value(l.gt_rel)
+            .write(&self.gpu, gt_rel)
+            .context("gt_rel")
     }
 
     /// The loss of the last forward and its stats `[l_inc, l_comp, nonpd, failed]`.
     pub fn loss(&self) -> Result<(f32, Vec<f32>)> {
-        let l = self.graph.loss.as_ref().context("network built without a loss")?;
-        Ok((self.exec.value(l.loss).download(&self.gpu)?[0], self.exec.value(l.stats).download(&self.gpu)?))
+        let l = self
+            .graph
+            .loss
+            .as_ref()
+            .context("network built without a loss")?;
+        Ok((
+            self.exec.value(l.loss).download(&self.gpu)?[0],
+            self.exec.value(l.stats).download(&self.gpu)?,
+        ))
     }
 
     /// One training step in one submit: forward, loss, backward, optimizer update.
@@ -404,7 +572,10 @@ impl Network {
             Some(o) => Some(o.state(&self.gpu)?),
             None => None,
         };
-        Ok(Checkpoint { params: self.parameters()?, optimizer })
+        Ok(Checkpoint {
+            params: self.parameters()?,
+            optimizer,
+        })
     }
 
     /// Loads a checkpoint's parameters and, if an optimizer is attached, its state.

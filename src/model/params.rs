@@ -16,13 +16,21 @@ pub struct HostTensor {
 
 impl HostTensor {
     pub fn new(shape: Vec<usize>, data: Vec<f32>) -> Self {
-        assert_eq!(shape.iter().product::<usize>(), data.len(), "shape {shape:?} vs {} values", data.len());
+        assert_eq!(
+            shape.iter().product::<usize>(),
+            data.len(),
+            "shape {shape:?} vs {} values",
+            data.len()
+        );
         Self { shape, data }
     }
 
     pub fn zeros(shape: Vec<usize>) -> Self {
         let n = shape.iter().product();
-        Self { shape, data: vec![0.0; n] }
+        Self {
+            shape,
+            data: vec![0.0; n],
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -51,7 +59,11 @@ pub struct ParamSpec {
 }
 
 fn uniform(name: String, shape: Vec<usize>, fan_in: usize) -> ParamSpec {
-    ParamSpec { name, shape, init: ParamInit::Uniform(1.0 / (fan_in as f32).sqrt()) }
+    ParamSpec {
+        name,
+        shape,
+        init: ParamInit::Uniform(1.0 / (fan_in as f32).sqrt()),
+    }
 }
 
 /// Every parameter of the network, in a fixed order (encoder, LSTM, head).
@@ -67,26 +79,54 @@ pub fn param_specs(cfg: &NetworkConfig) -> Vec<ParamSpec> {
     let ins = cfg.conv_input_channels();
     for (i, &(layer, k, _)) in CONV_LAYERS.iter().enumerate() {
         let (cin, cout) = (ins[i], cfg.conv_widths[i]);
-        specs.push(uniform(format!("encoder.{layer}.weight"), vec![cout, cin, k, k], cin * k * k));
+        specs.push(uniform(
+            format!("encoder.{layer}.weight"),
+            vec![cout, cin, k, k],
+            cin * k * k,
+        ));
         if cfg.batch_norm {
-            specs.push(ParamSpec { name: format!("encoder.{layer}.bn.weight"), shape: vec![cout], init: ParamInit::Constant(1.0) });
-            specs.push(ParamSpec { name: format!("encoder.{layer}.bn.bias"), shape: vec![cout], init: ParamInit::Constant(0.0) });
+            specs.push(ParamSpec {
+                name: format!("encoder.{layer}.bn.weight"),
+                shape: vec![cout],
+                init: ParamInit::Constant(1.0),
+            });
+            specs.push(ParamSpec {
+                name: format!("encoder.{layer}.bn.bias"),
+                shape: vec![cout],
+                init: ParamInit::Constant(0.0),
+            });
         } else {
-            specs.push(uniform(format!("encoder.{layer}.bias"), vec![cout], cin * k * k));
+            specs.push(uniform(
+                format!("encoder.{layer}.bias"),
+                vec![cout],
+                cin * k * k,
+            ));
         }
     }
     let h = cfg.lstm_hidden;
     for l in 0..cfg.lstm_layers {
         let input = if l == 0 { cfg.feature_width() } else { h };
-        specs.push(uniform(format!("lstm.weight_ih_l{l}"), vec![4 * h, input], h));
+        specs.push(uniform(
+            format!("lstm.weight_ih_l{l}"),
+            vec![4 * h, input],
+            h,
+        ));
         specs.push(uniform(format!("lstm.weight_hh_l{l}"), vec![4 * h, h], h));
         specs.push(uniform(format!("lstm.bias_ih_l{l}"), vec![4 * h], h));
         specs.push(uniform(format!("lstm.bias_hh_l{l}"), vec![4 * h], h));
     }
     specs.push(uniform("head.fc1.weight".into(), vec![cfg.fc_width, h], h));
     specs.push(uniform("head.fc1.bias".into(), vec![cfg.fc_width], h));
-    specs.push(uniform("head.fc2.weight".into(), vec![OUTPUT_WIDTH, cfg.fc_width], cfg.fc_width));
-    specs.push(uniform("head.fc2.bias".into(), vec![OUTPUT_WIDTH], cfg.fc_width));
+    specs.push(uniform(
+        "head.fc2.weight".into(),
+        vec![OUTPUT_WIDTH, cfg.fc_width],
+        cfg.fc_width,
+    ));
+    specs.push(uniform(
+        "head.fc2.bias".into(),
+        vec![OUTPUT_WIDTH],
+        cfg.fc_width,
+    ));
     specs
 }
 
@@ -114,13 +154,29 @@ pub fn buffer_specs(cfg: &NetworkConfig) -> Vec<BufferSpec> {
     if cfg.batch_norm {
         for (i, &(layer, _, _)) in CONV_LAYERS.iter().enumerate() {
             let c = cfg.conv_widths[i];
-            specs.push(BufferSpec { name: format!("encoder.{layer}.bn.running_mean"), shape: vec![c], init: 0.0 });
-            specs.push(BufferSpec { name: format!("encoder.{layer}.bn.running_var"), shape: vec![c], init: 1.0 });
+            specs.push(BufferSpec {
+                name: format!("encoder.{layer}.bn.running_mean"),
+                shape: vec![c],
+                init: 0.0,
+            });
+            specs.push(BufferSpec {
+                name: format!("encoder.{layer}.bn.running_var"),
+                shape: vec![c],
+                init: 1.0,
+            });
         }
     }
     if cfg.standardised_targets {
-        specs.push(BufferSpec { name: TARGET_MEAN.into(), shape: vec![6], init: 0.0 });
-        specs.push(BufferSpec { name: TARGET_STD.into(), shape: vec![6], init: 1.0 });
+        specs.push(BufferSpec {
+            name: TARGET_MEAN.into(),
+            shape: vec![6],
+            init: 0.0,
+        });
+        specs.push(BufferSpec {
+            name: TARGET_STD.into(),
+            shape: vec![6],
+            init: 1.0,
+        });
     }
     specs
 }
@@ -130,7 +186,10 @@ pub fn batches_tracked_names(cfg: &NetworkConfig) -> Vec<String> {
     if !cfg.batch_norm {
         return Vec::new();
     }
-    CONV_LAYERS.iter().map(|(layer, _, _)| format!("encoder.{layer}.bn.num_batches_tracked")).collect()
+    CONV_LAYERS
+        .iter()
+        .map(|(layer, _, _)| format!("encoder.{layer}.bn.num_batches_tracked"))
+        .collect()
 }
 
 /// The network's parameters with the config they belong to.
@@ -154,19 +213,31 @@ impl Parameters {
     /// Seeded PyTorch-style initialisation (same seed, same numbers).
     pub fn init(cfg: &NetworkConfig, seed: u64) -> Result<Self> {
         cfg.validate()?;
-        Ok(Self::from_specs(cfg, &param_specs(cfg), &buffer_specs(cfg), &mut ChaCha8Rng::seed_from_u64(seed)))
+        Ok(Self::from_specs(
+            cfg,
+            &param_specs(cfg),
+            &buffer_specs(cfg),
+            &mut ChaCha8Rng::seed_from_u64(seed),
+        ))
     }
 
     /// The tensors of `specs` drawn in order from `rng` (constants draw
     /// nothing, so the other tensors keep their numbers) and the buffers at
     /// their initial values.
-    pub fn from_specs(cfg: &NetworkConfig, specs: &[ParamSpec], buffers: &[BufferSpec], rng: &mut ChaCha8Rng) -> Self {
+    pub fn from_specs(
+        cfg: &NetworkConfig,
+        specs: &[ParamSpec],
+        buffers: &[BufferSpec],
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
         let tensors = specs
             .iter()
             .map(|s| {
                 let n = s.shape.iter().product();
                 let data = match s.init {
-                    ParamInit::Uniform(bound) => (0..n).map(|_| rng.random_range(-bound..=bound)).collect(),
+                    ParamInit::Uniform(bound) => {
+                        (0..n).map(|_| rng.random_range(-bound..=bound)).collect()
+                    }
                     ParamInit::Constant(v) => vec![v; n],
                 };
                 HostTensor::new(s.shape.clone(), data)
@@ -177,7 +248,10 @@ impl Parameters {
             names: specs.iter().map(|s| s.name.clone()).collect(),
             tensors,
             buffer_names: buffers.iter().map(|b| b.name.clone()).collect(),
-            buffers: buffers.iter().map(|b| HostTensor::new(b.shape.clone(), vec![b.init; b.shape.iter().product()])).collect(),
+            buffers: buffers
+                .iter()
+                .map(|b| HostTensor::new(b.shape.clone(), vec![b.init; b.shape.iter().product()]))
+                .collect(),
             batches_tracked: 0,
         }
     }
@@ -186,23 +260,40 @@ impl Parameters {
         Self {
             config: self.config.clone(),
             names: self.names.clone(),
-            tensors: self.tensors.iter().map(|t| HostTensor::zeros(t.shape.clone())).collect(),
+            tensors: self
+                .tensors
+                .iter()
+                .map(|t| HostTensor::zeros(t.shape.clone()))
+                .collect(),
             buffer_names: self.buffer_names.clone(),
-            buffers: self.buffers.iter().map(|t| HostTensor::zeros(t.shape.clone())).collect(),
+            buffers: self
+                .buffers
+                .iter()
+                .map(|t| HostTensor::zeros(t.shape.clone()))
+                .collect(),
             batches_tracked: 0,
         }
     }
 
     /// The buffer `name` (running or target statistics).
     pub fn buffer(&self, name: &str) -> Option<&HostTensor> {
-        self.buffer_names.iter().position(|n| n == name).map(|i| &self.buffers[i])
+        self.buffer_names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| &self.buffers[i])
     }
 
     /// Replaces the buffer `name`, refusing a shape that differs.
     pub fn set_buffer(&mut self, name: &str, tensor: HostTensor) -> Result<()> {
-        let Some(i) = self.buffer_names.iter().position(|n| n == name) else { bail!("unknown buffer {name:?}") };
+        let Some(i) = self.buffer_names.iter().position(|n| n == name) else {
+            bail!("unknown buffer {name:?}")
+        };
         if self.buffers[i].shape != tensor.shape {
-            bail!("buffer {name}: shape {:?} does not match the network's {:?}", tensor.shape, self.buffers[i].shape);
+            bail!(
+                "buffer {name}: shape {:?} does not match the network's {:?}",
+                tensor.shape,
+                self.buffers[i].shape
+            );
         }
         self.buffers[i] = tensor;
         Ok(())
@@ -217,8 +308,16 @@ impl Parameters {
             }
             let positive = name == TARGET_STD;
             if name.ends_with(".running_var") || positive {
-                if let Some(i) = t.data.iter().position(|&v| v < 0.0 || (positive && v <= 0.0)) {
-                    bail!("buffer {name}[{i}] = {} must be {}", t.data[i], if positive { "positive" } else { "non-negative" });
+                if let Some(i) = t
+                    .data
+                    .iter()
+                    .position(|&v| v < 0.0 || (positive && v <= 0.0))
+                {
+                    bail!(
+                        "buffer {name}[{i}] = {} must be {}",
+                        t.data[i],
+                        if positive { "positive" } else { "non-negative" }
+                    );
                 }
             }
         }
@@ -240,8 +339,14 @@ impl Parameters {
         let plain_cfg = cfg.folded();
         let mut out = Parameters::init(&plain_cfg, 0)?;
         let f64s = |t: &HostTensor| t.data.iter().map(|&v| v as f64).collect::<Vec<f64>>();
-        let need = |name: &str| self.get(name).ok_or_else(|| anyhow::anyhow!("parameter {name} missing"));
-        let need_buf = |name: &str| self.buffer(name).ok_or_else(|| anyhow::anyhow!("buffer {name} missing"));
+        let need = |name: &str| {
+            self.get(name)
+                .ok_or_else(|| anyhow::anyhow!("parameter {name} missing"))
+        };
+        let need_buf = |name: &str| {
+            self.buffer(name)
+                .ok_or_else(|| anyhow::anyhow!("buffer {name} missing"))
+        };
         for name in out.names.clone() {
             if let Some(t) = self.get(&name) {
                 out.set(&name, t.clone())?;
@@ -257,8 +362,14 @@ impl Parameters {
                     &f64s(need_buf(&format!("encoder.{layer}.bn.running_mean"))?),
                     &f64s(need_buf(&format!("encoder.{layer}.bn.running_var"))?),
                 );
-                out.set(&format!("encoder.{layer}.weight"), HostTensor::new(w.shape.clone(), wf.iter().map(|&v| v as f32).collect()))?;
-                out.set(&format!("encoder.{layer}.bias"), HostTensor::new(vec![bf.len()], bf.iter().map(|&v| v as f32).collect()))?;
+                out.set(
+                    &format!("encoder.{layer}.weight"),
+                    HostTensor::new(w.shape.clone(), wf.iter().map(|&v| v as f32).collect()),
+                )?;
+                out.set(
+                    &format!("encoder.{layer}.bias"),
+                    HostTensor::new(vec![bf.len()], bf.iter().map(|&v| v as f32).collect()),
+                )?;
             }
         }
         if cfg.standardised_targets {
@@ -285,11 +396,17 @@ impl Parameters {
     }
 
     pub fn get(&self, name: &str) -> Option<&HostTensor> {
-        self.names.iter().position(|n| n == name).map(|i| &self.tensors[i])
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| &self.tensors[i])
     }
 
     pub fn get_mut(&mut self, name: &str) -> Option<&mut HostTensor> {
-        self.names.iter().position(|n| n == name).map(move |i| &mut self.tensors[i])
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(move |i| &mut self.tensors[i])
     }
 
     pub fn count(&self) -> usize {
@@ -298,9 +415,15 @@ impl Parameters {
 
     /// Replaces the tensor `name`, refusing a shape that differs.
     pub fn set(&mut self, name: &str, tensor: HostTensor) -> Result<()> {
-        let Some(slot) = self.get_mut(name) else { bail!("unknown parameter {name:?}") };
+        let Some(slot) = self.get_mut(name) else {
+            bail!("unknown parameter {name:?}")
+        };
         if slot.shape != tensor.shape {
-            bail!("parameter {name}: shape {:?} does not match the network's {:?}", tensor.shape, slot.shape);
+            bail!(
+                "parameter {name}: shape {:?} does not match the network's {:?}",
+                tensor.shape,
+                slot.shape
+            );
         }
         *slot = tensor;
         Ok(())
@@ -318,7 +441,9 @@ mod tests {
         assert_eq!(a, Parameters::init(&cfg, 7).unwrap());
         assert_ne!(a, Parameters::init(&cfg, 8).unwrap());
         for (s, t) in param_specs(&cfg).iter().zip(&a.tensors) {
-            let ParamInit::Uniform(bound) = s.init else { panic!("{}: the plain network has no constant init", s.name) };
+            let ParamInit::Uniform(bound) = s.init else {
+                panic!("{}: the plain network has no constant init", s.name)
+            };
             let max = t.data.iter().fold(0f32, |m, v| m.max(v.abs()));
             assert!(max <= bound, "{}", s.name);
             // A uniform sample of this size reaches beyond half its bound.
@@ -337,25 +462,42 @@ mod tests {
     #[test]
     fn recipe_options_add_bn_parameters_and_buffers_and_keep_the_other_numbers() {
         let plain = Parameters::init(&NetworkConfig::micro(), 7).unwrap();
-        let cfg = NetworkConfig { batch_norm: true, standardised_targets: true, ..NetworkConfig::micro() };
+        let cfg = NetworkConfig {
+            batch_norm: true,
+            standardised_targets: true,
+            ..NetworkConfig::micro()
+        };
         let p = Parameters::init(&cfg, 7).unwrap();
         assert!(p.get("encoder.conv1.bias").is_none());
         assert_eq!(p.get("encoder.conv2.bn.weight").unwrap().data, vec![1.0; 6]);
         assert_eq!(p.get("encoder.conv2.bn.bias").unwrap().data, vec![0.0; 6]);
-        assert_eq!(p.buffer("encoder.conv6.bn.running_var").unwrap().data, vec![1.0; 11]);
-        assert_eq!(p.buffer("encoder.conv6.bn.running_mean").unwrap().data, vec![0.0; 11]);
+        assert_eq!(
+            p.buffer("encoder.conv6.bn.running_var").unwrap().data,
+            vec![1.0; 11]
+        );
+        assert_eq!(
+            p.buffer("encoder.conv6.bn.running_mean").unwrap().data,
+            vec![0.0; 11]
+        );
         assert_eq!(p.buffer(TARGET_MEAN).unwrap().data, vec![0.0; 6]);
         assert_eq!(p.buffer(TARGET_STD).unwrap().data, vec![1.0; 6]);
         assert_eq!(p.buffer_names.len(), 2 * 9 + 2);
         // The conv weights draw the same numbers as without the options.
-        assert_eq!(p.get("encoder.conv1.weight"), plain.get("encoder.conv1.weight"));
+        assert_eq!(
+            p.get("encoder.conv1.weight"),
+            plain.get("encoder.conv1.weight")
+        );
         // Identity statistics fold to the same LSTM/head and a plain config.
         let f = p.folded().unwrap();
         assert_eq!(f.config, NetworkConfig::micro());
         assert_eq!(f.get("head.fc2.weight"), p.get("head.fc2.weight"));
         assert_eq!(f.get("encoder.conv1.bias").unwrap().data, vec![0.0; 5]);
         let mut bad = p.clone();
-        bad.set_buffer(TARGET_STD, HostTensor::new(vec![6], vec![1.0, 1.0, 0.0, 1.0, 1.0, 1.0])).unwrap();
+        bad.set_buffer(
+            TARGET_STD,
+            HostTensor::new(vec![6], vec![1.0, 1.0, 0.0, 1.0, 1.0, 1.0]),
+        )
+        .unwrap();
         assert!(format!("{:#}", bad.folded().unwrap_err()).contains(TARGET_STD));
     }
 }

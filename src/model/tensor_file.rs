@@ -37,10 +37,21 @@ impl TensorFile {
     }
 
     /// The f32 tensor `name`, which must have `shape` (`needed_by` names what needs it in errors).
-    pub fn f32_shaped(&self, name: &str, shape: &[usize], file: &Path, needed_by: &str) -> Result<&HostTensor> {
+    pub fn f32_shaped(
+        &self,
+        name: &str,
+        shape: &[usize],
+        file: &Path,
+        needed_by: &str,
+    ) -> Result<&HostTensor> {
         let t = self.f32(name, file)?;
         if t.shape != shape {
-            bail!("{}: tensor {name} has shape {:?} but {needed_by} needs {:?}", file.display(), t.shape, shape);
+            bail!(
+                "{}: tensor {name} has shape {:?} but {needed_by} needs {:?}",
+                file.display(),
+                t.shape,
+                shape
+            );
         }
         Ok(t)
     }
@@ -64,15 +75,30 @@ impl TensorFile {
             .tensors
             .iter()
             .map(|(name, t)| match t {
-                StoredTensor::F32(t) => (name.clone(), Dtype::F32, t.shape.clone(), bytemuck::cast_slice(&t.data).to_vec()),
-                StoredTensor::I64 { shape, data } => (name.clone(), Dtype::I64, shape.clone(), bytemuck::cast_slice(data).to_vec()),
+                StoredTensor::F32(t) => (
+                    name.clone(),
+                    Dtype::F32,
+                    t.shape.clone(),
+                    bytemuck::cast_slice(&t.data).to_vec(),
+                ),
+                StoredTensor::I64 { shape, data } => (
+                    name.clone(),
+                    Dtype::I64,
+                    shape.clone(),
+                    bytemuck::cast_slice(data).to_vec(),
+                ),
             })
             .collect();
         for (name, dtype, shape, data) in &bytes {
-            views.push((name.clone(), TensorView::new(*dtype, shape.clone(), data).with_context(|| format!("tensor {name}"))?));
+            views.push((
+                name.clone(),
+                TensorView::new(*dtype, shape.clone(), data)
+                    .with_context(|| format!("tensor {name}"))?,
+            ));
         }
         let meta: HashMap<String, String> = self.metadata.clone().into_iter().collect();
-        let bytes = safetensors::serialize(views, if meta.is_empty() { None } else { Some(meta) }).context("cannot serialise safetensors")?;
+        let bytes = safetensors::serialize(views, if meta.is_empty() { None } else { Some(meta) })
+            .context("cannot serialise safetensors")?;
         sorted_header(bytes)
     }
 
@@ -82,9 +108,14 @@ impl TensorFile {
     }
 
     pub fn from_bytes(bytes: &[u8], file: &Path) -> Result<Self> {
-        let st = SafeTensors::deserialize(bytes)
-            .map_err(|e| anyhow::anyhow!("{}: not a valid safetensors file (truncated or corrupt?): {e}", file.display()))?;
-        let (_, meta) = SafeTensors::read_metadata(bytes).map_err(|e| anyhow::anyhow!("{}: bad header: {e}", file.display()))?;
+        let st = SafeTensors::deserialize(bytes).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: not a valid safetensors file (truncated or corrupt?): {e}",
+                file.display()
+            )
+        })?;
+        let (_, meta) = SafeTensors::read_metadata(bytes)
+            .map_err(|e| anyhow::anyhow!("{}: bad header: {e}", file.display()))?;
         let mut out = TensorFile::default();
         if let Some(m) = meta.metadata() {
             out.metadata = m.clone().into_iter().collect();
@@ -102,25 +133,34 @@ impl TensorFile {
     }
 
     pub fn read(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
         Self::from_bytes(&bytes, path)
     }
 }
 
 /// Copies little-endian bytes into values (the data may be unaligned).
 fn bytes_to<T: bytemuck::Pod>(bytes: &[u8]) -> Vec<T> {
-    bytes.chunks_exact(std::mem::size_of::<T>()).map(bytemuck::pod_read_unaligned).collect()
+    bytes
+        .chunks_exact(std::mem::size_of::<T>())
+        .map(bytemuck::pod_read_unaligned)
+        .collect()
 }
 
 /// The same file with its JSON header's keys sorted (the serialiser writes
 /// them in hash order), so that equal contents give equal bytes. The data
 /// offsets do not change, and neither does the header's padded length.
 fn sorted_header(bytes: Vec<u8>) -> Result<Vec<u8>> {
-    let n = u64::from_le_bytes(bytes[..8].try_into().context("safetensors header length")?) as usize;
-    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).context("safetensors header")?;
+    let n =
+        u64::from_le_bytes(bytes[..8].try_into().context("safetensors header length")?) as usize;
+    let header: serde_json::Value =
+        serde_json::from_slice(&bytes[8..8 + n]).context("safetensors header")?;
     let mut text = serde_json::to_vec(&header)?;
     if text.len() > n {
-        bail!("sorting the safetensors header lengthened it ({} > {n} bytes)", text.len());
+        bail!(
+            "sorting the safetensors header lengthened it ({} > {n} bytes)",
+            text.len()
+        );
     }
     // Space padding, as the format allows, up to the original (aligned) length.
     text.resize(n, b' ');
@@ -138,10 +178,19 @@ mod tests {
     fn sample() -> TensorFile {
         let mut f = TensorFile::default();
         for i in 0..12 {
-            f.insert_f32(format!("layer{i}.weight"), HostTensor::new(vec![2, 3], (0..6).map(|v| (v + i) as f32).collect()));
+            f.insert_f32(
+                format!("layer{i}.weight"),
+                HostTensor::new(vec![2, 3], (0..6).map(|v| (v + i) as f32).collect()),
+            );
             f.metadata.insert(format!("key{i}"), format!("value {i}"));
         }
-        f.tensors.insert("counter".into(), StoredTensor::I64 { shape: vec![], data: vec![7] });
+        f.tensors.insert(
+            "counter".into(),
+            StoredTensor::I64 {
+                shape: vec![],
+                data: vec![7],
+            },
+        );
         f
     }
 
@@ -155,20 +204,37 @@ mod tests {
         assert_eq!(back, sample());
         let n = u64::from_le_bytes(first[..8].try_into().unwrap()) as usize;
         let header = std::str::from_utf8(&first[8..8 + n]).unwrap();
-        let keys: Vec<usize> = (0..12).map(|i| header.find(&format!("\"key{i}\"")).unwrap()).collect();
+        let keys: Vec<usize> = (0..12)
+            .map(|i| header.find(&format!("\"key{i}\"")).unwrap())
+            .collect();
         // key0 < key1 < key10 < key11 < key2 ... in byte order.
         let mut names: Vec<String> = (0..12).map(|i| format!("key{i}")).collect();
         names.sort();
-        let order: Vec<usize> = names.iter().map(|k| keys[k[3..].parse::<usize>().unwrap()]).collect();
-        assert!(order.windows(2).all(|w| w[0] < w[1]), "metadata keys not sorted: {header}");
+        let order: Vec<usize> = names
+            .iter()
+            .map(|k| keys[k[3..].parse::<usize>().unwrap()])
+            .collect();
+        assert!(
+            order.windows(2).all(|w| w[0] < w[1]),
+            "metadata keys not sorted: {header}"
+        );
     }
 
     #[test]
     fn non_finite_values_are_named() {
         let mut f = sample();
-        f.insert_f32("layer3.bias", HostTensor::new(vec![3], vec![0.0, f32::NAN, 1.0]));
-        let e = f.check_finite(Path::new("m.safetensors")).unwrap_err().to_string();
-        assert!(e.contains("m.safetensors") && e.contains("layer3.bias") && e.contains("element 1"), "{e}");
+        f.insert_f32(
+            "layer3.bias",
+            HostTensor::new(vec![3], vec![0.0, f32::NAN, 1.0]),
+        );
+        let e = f
+            .check_finite(Path::new("m.safetensors"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("m.safetensors") && e.contains("layer3.bias") && e.contains("element 1"),
+            "{e}"
+        );
         assert!(sample().check_finite(Path::new("m.safetensors")).is_ok());
     }
 }

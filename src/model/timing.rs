@@ -40,7 +40,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// pair): the kernels' time does not depend on the values.
 fn fill_inputs(net: &Network, cfg: &NetworkConfig, batch: usize, steps: usize) -> Result<()> {
     let n = batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width;
-    net.write_images(&(0..n).map(|i| ((i * 7919) % 255) as f32 / 128.0 - 1.0).collect::<Vec<_>>())
+    net.write_images(
+        &(0..n)
+            .map(|i| ((i * 7919) % 255) as f32 / 128.0 - 1.0)
+            .collect::<Vec<_>>(),
+    )
 }
 
 /// Runs `f` once to warm up (pipelines compiled, memory touched), then
@@ -56,7 +60,13 @@ fn time_per_pair(reps: usize, pairs: f64, f: impl Fn() -> Result<()>) -> Result<
     Ok(median(ms))
 }
 
-pub fn time_network(gpu: &Arc<Gpu>, cfg: &NetworkConfig, batch: usize, steps: usize, reps: usize) -> Result<NetworkTiming> {
+pub fn time_network(
+    gpu: &Arc<Gpu>,
+    cfg: &NetworkConfig,
+    batch: usize,
+    steps: usize,
+    reps: usize,
+) -> Result<NetworkTiming> {
     if batch == 0 || steps == 0 || reps == 0 {
         bail!("network timing needs batch, steps and reps of at least 1 (got {batch}, {steps}, {reps})");
     }
@@ -65,7 +75,17 @@ pub fn time_network(gpu: &Arc<Gpu>, cfg: &NetworkConfig, batch: usize, steps: us
 
     let loss = LossConfig::new(LossKind::Uvo, 5.min(steps.max(2)));
     let (train, train_memory_bytes) = allocated::counting(|| -> Result<Network> {
-        let mut train = Network::new(gpu, cfg, batch, steps, NetworkOptions { backward: true, dropout: cfg.dropout > 0.0, loss: Some(loss) })?;
+        let mut train = Network::new(
+            gpu,
+            cfg,
+            batch,
+            steps,
+            NetworkOptions {
+                backward: true,
+                dropout: cfg.dropout > 0.0,
+                loss: Some(loss),
+            },
+        )?;
         train.attach_optimizer(OptimizerSettings::adam(1e-4))?;
         Ok(train)
     });
@@ -74,14 +94,28 @@ pub fn time_network(gpu: &Arc<Gpu>, cfg: &NetworkConfig, batch: usize, steps: us
     fill_inputs(&train, cfg, batch, steps)?;
     let mut gt = Vec::with_capacity(batch * steps * 16);
     for _ in 0..batch * steps {
-        gt.extend([1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.8, 0.0, 0.0, 0.0, 1.0]);
+        gt.extend([
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.8, 0.0, 0.0, 0.0, 1.0,
+        ]);
     }
     train.write_targets(&gt)?;
     let train_ms_per_pair = time_per_pair(reps, pairs, || train.train_step())?;
     // Free the training plan's buffers before building the inference one.
     drop(train);
 
-    let (infer, infer_memory_bytes) = allocated::counting(|| Network::new(gpu, cfg, batch, steps, NetworkOptions { backward: false, dropout: false, loss: None }));
+    let (infer, infer_memory_bytes) = allocated::counting(|| {
+        Network::new(
+            gpu,
+            cfg,
+            batch,
+            steps,
+            NetworkOptions {
+                backward: false,
+                dropout: false,
+                loss: None,
+            },
+        )
+    });
     let infer = infer?;
     infer.set_parameters(&params)?;
     fill_inputs(&infer, cfg, batch, steps)?;

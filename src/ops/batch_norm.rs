@@ -58,7 +58,16 @@ impl BatchNormShape {
     }
 
     fn words(&self, row_threads: u32, unbias: f32) -> Result<[u32; 8]> {
-        Ok([word(self.batch, "batch")?, word(self.channels, "channels")?, word(self.plane, "plane")?, row_threads, unbias.to_bits(), MOMENTUM.to_bits(), 0, 0])
+        Ok([
+            word(self.batch, "batch")?,
+            word(self.channels, "channels")?,
+            word(self.plane, "plane")?,
+            row_threads,
+            unbias.to_bits(),
+            MOMENTUM.to_bits(),
+            0,
+            0,
+        ])
     }
 }
 
@@ -67,13 +76,18 @@ impl BatchNormShape {
 fn spec(entry: &'static str, leaky: Option<bool>) -> KernelSpec {
     let s = KernelSpec::new("batch_norm", SHADER, entry);
     match leaky {
-        Some(l) => s.with("LEAKY", l as u32 as f64).with("SLOPE", super::elementwise::LEAKY_SLOPE as f64),
+        Some(l) => s
+            .with("LEAKY", l as u32 as f64)
+            .with("SLOPE", super::elementwise::LEAKY_SLOPE as f64),
         None => s,
     }
 }
 
 fn per_channel_grid(gpu: &Gpu, s: &BatchNormShape) -> Result<[u32; 3]> {
-    Ok(grid_1d(word(s.channels, "channels")?, gpu.limits.max_compute_workgroups_per_dimension))
+    Ok(grid_1d(
+        word(s.channels, "channels")?,
+        gpu.limits.max_compute_workgroups_per_dimension,
+    ))
 }
 
 /// Values of one (n, c) plane per invocation of the element-wise kernels
@@ -88,7 +102,16 @@ fn elementwise_threads(s: &BatchNormShape) -> usize {
 
 /// Records the training forward: `stats` from `x`, then
 /// `y = act(gamma * (x - mean) / sqrt(var + eps) + beta)`.
-pub fn forward(gpu: &Gpu, s: &BatchNormShape, leaky: bool, x: &Buffer, gamma: &Buffer, beta: &Buffer, stats: &Buffer, y: &Buffer) -> Result<Vec<Dispatch>> {
+pub fn forward(
+    gpu: &Gpu,
+    s: &BatchNormShape,
+    leaky: bool,
+    x: &Buffer,
+    gamma: &Buffer,
+    beta: &Buffer,
+    stats: &Buffer,
+    y: &Buffer,
+) -> Result<Vec<Dispatch>> {
     s.validate()?;
     check_len(x, s.len(), "batch norm x")?;
     check_len(y, s.len(), "batch norm y")?;
@@ -98,8 +121,18 @@ pub fn forward(gpu: &Gpu, s: &BatchNormShape, leaky: bool, x: &Buffer, gamma: &B
     let (grid, row_threads) = grid_for(gpu, elementwise_threads(s), WG)?;
     let words = s.words(row_threads, 1.0)?;
     Ok(vec![
-        gpu.dispatch(&spec("stats", None), &words, &[x, stats], per_channel_grid(gpu, s)?)?,
-        gpu.dispatch(&spec("normalise", Some(leaky)), &words, &[x, gamma, beta, stats, y], grid)?,
+        gpu.dispatch(
+            &spec("stats", None),
+            &words,
+            &[x, stats],
+            per_channel_grid(gpu, s)?,
+        )?,
+        gpu.dispatch(
+            &spec("normalise", Some(leaky)),
+            &words,
+            &[x, gamma, beta, stats, y],
+            grid,
+        )?,
     ])
 }
 
@@ -121,15 +154,34 @@ pub fn backward(
     dx: Option<&Buffer>,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
-    for (b, n, what) in [(x, s.len(), "x"), (y, s.len(), "y"), (dy, s.len(), "dy"), (gamma, s.channels, "gamma"), (stats, 2 * s.channels, "stats"), (gsum, 2 * s.channels, "gsum"), (dgamma, s.channels, "dgamma"), (dbeta, s.channels, "dbeta")] {
+    for (b, n, what) in [
+        (x, s.len(), "x"),
+        (y, s.len(), "y"),
+        (dy, s.len(), "dy"),
+        (gamma, s.channels, "gamma"),
+        (stats, 2 * s.channels, "stats"),
+        (gsum, 2 * s.channels, "gsum"),
+        (dgamma, s.channels, "dgamma"),
+        (dbeta, s.channels, "dbeta"),
+    ] {
         check_len(b, n, &format!("batch norm backward {what}"))?;
     }
     let (grid, row_threads) = grid_for(gpu, elementwise_threads(s), WG)?;
     let words = s.words(row_threads, 1.0)?;
-    let mut out = vec![gpu.dispatch(&spec("backward_reduce", Some(leaky)), &words, &[x, y, dy, stats, gsum, dgamma, dbeta], per_channel_grid(gpu, s)?)?];
+    let mut out = vec![gpu.dispatch(
+        &spec("backward_reduce", Some(leaky)),
+        &words,
+        &[x, y, dy, stats, gsum, dgamma, dbeta],
+        per_channel_grid(gpu, s)?,
+    )?];
     if let Some(dx) = dx {
         check_len(dx, s.len(), "batch norm backward dx")?;
-        out.push(gpu.dispatch(&spec("backward_data", Some(leaky)), &words, &[x, y, dy, gamma, stats, gsum, dx], grid)?);
+        out.push(gpu.dispatch(
+            &spec("backward_data", Some(leaky)),
+            &words,
+            &[x, y, dy, gamma, stats, gsum, dx],
+            grid,
+        )?);
     }
     Ok(out)
 }
@@ -137,7 +189,12 @@ pub fn backward(
 /// Records PyTorch's running update of `running [2, C]` from the batch
 /// `stats [2, C]`. Needs more than one value per channel (the unbiased
 /// variance divides by count - 1).
-pub fn running_update(gpu: &Gpu, s: &BatchNormShape, stats: &Buffer, running: &Buffer) -> Result<Dispatch> {
+pub fn running_update(
+    gpu: &Gpu,
+    s: &BatchNormShape,
+    stats: &Buffer,
+    running: &Buffer,
+) -> Result<Dispatch> {
     s.validate()?;
     if s.count() < 2 {
         bail!("batch norm running statistics need at least 2 values per channel, the batch gives {} ({s:?})", s.count());
@@ -146,26 +203,54 @@ pub fn running_update(gpu: &Gpu, s: &BatchNormShape, stats: &Buffer, running: &B
     check_len(running, 2 * s.channels, "running update running")?;
     let unbias = (s.count() as f64 / (s.count() as f64 - 1.0)) as f32;
     let (grid, _) = grid_for(gpu, s.channels, 64)?;
-    gpu.dispatch(&spec("running_update", None), &s.words(0, unbias)?, &[stats, running], grid)
+    gpu.dispatch(
+        &spec("running_update", None),
+        &s.words(0, unbias)?,
+        &[stats, running],
+        grid,
+    )
 }
 
 /// Records `out = destandardise(raw)` on `rows` rows of 12 (`mean`, `std` `[6]`).
-pub fn destandardise(gpu: &Gpu, rows: usize, raw: &Buffer, mean: &Buffer, std: &Buffer, out: &Buffer) -> Result<Dispatch> {
+pub fn destandardise(
+    gpu: &Gpu,
+    rows: usize,
+    raw: &Buffer,
+    mean: &Buffer,
+    std: &Buffer,
+    out: &Buffer,
+) -> Result<Dispatch> {
     let n = rows * 12;
     check_len(raw, n, "destandardise raw")?;
     check_len(out, n, "destandardise out")?;
     check_len(mean, 6, "destandardise mean")?;
     check_len(std, 6, "destandardise std")?;
     let (grid, row_threads) = grid_for(gpu, n, WG)?;
-    gpu.dispatch(&KernelSpec::new("target_scale", TARGET_SHADER, "destandardise"), &[word(n, "destandardise n")?, row_threads, 0, 0], &[raw, mean, std, out], grid)
+    gpu.dispatch(
+        &KernelSpec::new("target_scale", TARGET_SHADER, "destandardise"),
+        &[word(n, "destandardise n")?, row_threads, 0, 0],
+        &[raw, mean, std, out],
+        grid,
+    )
 }
 
 /// Records the backward of [`destandardise`] to the raw outputs.
-pub fn destandardise_backward(gpu: &Gpu, rows: usize, grad: &Buffer, std: &Buffer, draw: &Buffer) -> Result<Dispatch> {
+pub fn destandardise_backward(
+    gpu: &Gpu,
+    rows: usize,
+    grad: &Buffer,
+    std: &Buffer,
+    draw: &Buffer,
+) -> Result<Dispatch> {
     let n = rows * 12;
     check_len(grad, n, "destandardise grad")?;
     check_len(draw, n, "destandardise draw")?;
     check_len(std, 6, "destandardise std")?;
     let (grid, row_threads) = grid_for(gpu, n, WG)?;
-    gpu.dispatch(&KernelSpec::new("target_scale", TARGET_SHADER, "destandardise_backward"), &[word(n, "destandardise n")?, row_threads, 0, 0], &[grad, std, draw], grid)
+    gpu.dispatch(
+        &KernelSpec::new("target_scale", TARGET_SHADER, "destandardise_backward"),
+        &[word(n, "destandardise n")?, row_threads, 0, 0],
+        &[grad, std, draw],
+        grid,
+    )
 }

@@ -21,13 +21,35 @@ pub struct BlockSide {
 
 /// Records `dst[n, dst.first + c, h, w] = src[n, src.first + c, h, w]` for
 /// `c < channels` and every (h, w) of dst, zero where (h, w) is outside src.
-pub fn place_block(gpu: &Gpu, batch: usize, channels: usize, src: (&wgpu::Buffer, BlockSide), dst: (&wgpu::Buffer, BlockSide)) -> Result<Dispatch> {
+pub fn place_block(
+    gpu: &Gpu,
+    batch: usize,
+    channels: usize,
+    src: (&wgpu::Buffer, BlockSide),
+    dst: (&wgpu::Buffer, BlockSide),
+) -> Result<Dispatch> {
     let (sb, s) = src;
     let (db, d) = dst;
-    ensure!(s.first_channel + channels <= s.channels, "channel block: source channels {}..{} beyond its {}", s.first_channel, s.first_channel + channels, s.channels);
-    ensure!(d.first_channel + channels <= d.channels, "channel block: destination channels {}..{} beyond its {}", d.first_channel, d.first_channel + channels, d.channels);
+    ensure!(
+        s.first_channel + channels <= s.channels,
+        "channel block: source channels {}..{} beyond its {}",
+        s.first_channel,
+        s.first_channel + channels,
+        s.channels
+    );
+    ensure!(
+        d.first_channel + channels <= d.channels,
+        "channel block: destination channels {}..{} beyond its {}",
+        d.first_channel,
+        d.first_channel + channels,
+        d.channels
+    );
     check_len(sb, batch * s.channels * s.h * s.w, "channel block source")?;
-    check_len(db, batch * d.channels * d.h * d.w, "channel block destination")?;
+    check_len(
+        db,
+        batch * d.channels * d.h * d.w,
+        "channel block destination",
+    )?;
     let total = batch * channels * d.h * d.w;
     let (grid, row_threads) = grid_for(gpu, total, WG)?;
     let words = [

@@ -106,7 +106,10 @@ impl Conv2dShape {
         );
         let biggest = s.input_len().max(s.output_len()).max(s.weight_len()) as u64;
         // Kernels form signed offsets in i32.
-        ensure!(biggest < i32::MAX as u64 / 2, "conv2d {s:?}: tensors too large for 32-bit indexing");
+        ensure!(
+            biggest < i32::MAX as u64 / 2,
+            "conv2d {s:?}: tensors too large for 32-bit indexing"
+        );
         Ok(())
     }
 
@@ -148,19 +151,38 @@ pub struct Tiles {
 
 impl Tiles {
     pub fn validate(&self, kernel: Kernel) -> Result<()> {
-        ensure!(self.tm4 >= 1 && self.tm4 <= MAX_TM4, "conv2d tile tm4={} outside 1..={MAX_TM4}", self.tm4);
+        ensure!(
+            self.tm4 >= 1 && self.tm4 <= MAX_TM4,
+            "conv2d tile tm4={} outside 1..={MAX_TM4}",
+            self.tm4
+        );
         let max = max_tn(kernel);
-        ensure!(self.tn >= 1 && self.tn <= max, "conv2d {kernel:?} tile tn={} outside 1..={max}", self.tn);
-        ensure!(self.wg >= 1 && self.wg <= 1024, "conv2d workgroup size {} outside 1..=1024", self.wg);
+        ensure!(
+            self.tn >= 1 && self.tn <= max,
+            "conv2d {kernel:?} tile tn={} outside 1..={max}",
+            self.tn
+        );
+        ensure!(
+            self.wg >= 1 && self.wg <= 1024,
+            "conv2d workgroup size {} outside 1..=1024",
+            self.wg
+        );
         Ok(())
     }
 
     /// The kernel specialised to these tiles, after checking the workgroup
     /// against the adapter's limits.
-    fn spec(&self, gpu: &Gpu, name: &'static str, source: &'static str, entry: &'static str) -> Result<KernelSpec> {
+    fn spec(
+        &self,
+        gpu: &Gpu,
+        name: &'static str,
+        source: &'static str,
+        entry: &'static str,
+    ) -> Result<KernelSpec> {
         let l = &gpu.limits;
         ensure!(
-            self.wg <= l.max_compute_workgroup_size_x && self.wg <= l.max_compute_invocations_per_workgroup,
+            self.wg <= l.max_compute_workgroup_size_x
+                && self.wg <= l.max_compute_invocations_per_workgroup,
             "conv2d workgroup size {} exceeds the adapter's limit ({} x, {} invocations)",
             self.wg,
             l.max_compute_workgroup_size_x,
@@ -193,13 +215,26 @@ pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
     };
     let columns = match kernel {
         Kernel::Forward => s.batch * s.out_h() * s.out_w(),
-        Kernel::BackwardData => s.batch * s.in_h.div_ceil(s.stride.max(1)) * s.in_w.div_ceil(s.stride.max(1)),
+        Kernel::BackwardData => {
+            s.batch * s.in_h.div_ceil(s.stride.max(1)) * s.in_w.div_ceil(s.stride.max(1))
+        }
         Kernel::BackwardWeight => s.kernel_h * s.kernel_w * quads(s.in_channels),
     };
-    let max_wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
-    let min_wg = if gpu.info.device_type == wgpu::DeviceType::Cpu { 8 } else { 64 };
+    let max_wg = 64
+        .min(gpu.limits.max_compute_invocations_per_workgroup)
+        .min(gpu.limits.max_compute_workgroup_size_x);
+    let min_wg = if gpu.info.device_type == wgpu::DeviceType::Cpu {
+        8
+    } else {
+        64
+    };
     let wg = fit_workgroup(columns, tn as usize, min_wg.min(max_wg), max_wg);
-    Tiles { wg, tm4, tn, splits: 0 }
+    Tiles {
+        wg,
+        tm4,
+        tn,
+        splits: 0,
+    }
 }
 
 /// The largest power-of-two workgroup in `min..=max` whose padded columns
@@ -223,7 +258,10 @@ pub fn fit_workgroup(columns: usize, tn: usize, min: u32, max: u32) -> u32 {
     if let Some(&wg) = candidates.iter().find(|&&wg| waste(wg) <= 0.25) {
         return wg;
     }
-    *candidates.iter().min_by(|a, b| waste(**a).total_cmp(&waste(**b))).expect("non-empty")
+    *candidates
+        .iter()
+        .min_by(|a, b| waste(**a).total_cmp(&waste(**b)))
+        .expect("non-empty")
 }
 
 /// The three conv2d kernels, for tile choice and benchmarks.
@@ -237,7 +275,10 @@ pub enum Kernel {
 fn check_len(what: &str, buf: &Buffer, floats: usize) -> Result<()> {
     let need = (floats * 4) as u64;
     if buf.size() < need {
-        bail!("conv2d: {what} buffer holds {} bytes, the shape needs {need}", buf.size());
+        bail!(
+            "conv2d: {what} buffer holds {} bytes, the shape needs {need}",
+            buf.size()
+        );
     }
     Ok(())
 }
@@ -246,8 +287,14 @@ fn check_len(what: &str, buf: &Buffer, floats: usize) -> Result<()> {
 /// adapter's per-dimension limit); `z` must fit as is.
 fn grid(gpu: &Gpu, blocks: usize, z: usize) -> Result<[u32; 3]> {
     let max = gpu.limits.max_compute_workgroups_per_dimension;
-    ensure!(z as u64 <= max as u64, "conv2d: {z} workgroups in z exceed the adapter's {max}");
-    ensure!((blocks as u64) < (max as u64) * (max as u64), "conv2d: {blocks} workgroups exceed the adapter's grid");
+    ensure!(
+        z as u64 <= max as u64,
+        "conv2d: {z} workgroups in z exceed the adapter's {max}"
+    );
+    ensure!(
+        (blocks as u64) < (max as u64) * (max as u64),
+        "conv2d: {blocks} workgroups exceed the adapter's grid"
+    );
     let g = grid_1d(blocks as u32, max);
     Ok([g[0], g[1], z as u32])
 }
@@ -267,12 +314,23 @@ fn pack_spec(store: Store, entry: &'static str) -> KernelSpec {
     KernelSpec::new(name, source, entry).with("WG", PACK_WG as f64)
 }
 
-fn activation_quads(batch: usize, channels: usize, h: usize, w: usize, pad_h: usize, pad_w: usize) -> usize {
+fn activation_quads(
+    batch: usize,
+    channels: usize,
+    h: usize,
+    w: usize,
+    pad_h: usize,
+    pad_w: usize,
+) -> usize {
     batch * (h + 2 * pad_h) * (w + 2 * pad_w) * quads(channels)
 }
 
 fn weight_quads(s: &Conv2dShape, swap: bool) -> usize {
-    let (rows, cols) = if swap { (s.out_channels, s.in_channels) } else { (s.in_channels, s.out_channels) };
+    let (rows, cols) = if swap {
+        (s.out_channels, s.in_channels)
+    } else {
+        (s.in_channels, s.out_channels)
+    };
     s.kernel_h * s.kernel_w * 4 * quads(rows) * quads(cols)
 }
 
@@ -292,8 +350,16 @@ fn pack_activation(
 ) -> Result<PackedOperand> {
     let (hp, wp, c4) = (h + 2 * pad_h, w + 2 * pad_w, quads(channels));
     let total = activation_quads(batch, channels, h, w, pad_h, pad_w);
-    ensure!(total < (u32::MAX / 16) as usize, "conv2d: packed activation of {total} quads too large");
-    let packed = Packed::allocate(gpu, store, &format!("conv2d: the packed activation [{batch}, {hp}, {wp}, {c4} quads]"), total)?;
+    ensure!(
+        total < (u32::MAX / 16) as usize,
+        "conv2d: packed activation of {total} quads too large"
+    );
+    let packed = Packed::allocate(
+        gpu,
+        store,
+        &format!("conv2d: the packed activation [{batch}, {hp}, {wp}, {c4} quads]"),
+        total,
+    )?;
     let max = gpu.limits.max_compute_workgroups_per_dimension as usize;
     let row_groups = (wp * c4).div_ceil(PACK_WG as usize);
     ensure!(
@@ -302,21 +368,53 @@ fn pack_activation(
     );
     let g = [row_groups as u32, hp as u32, batch as u32];
     let words = [batch, channels, h, w, pad_h, pad_w, hp, wp, c4, total, 0].map(|v| v as u32);
-    let dispatch = gpu.dispatch_bindings(&pack_spec(store, "pack_activation"), &words, &[Binding::Buffer(src), packed.binding()], g)?;
+    let dispatch = gpu.dispatch_bindings(
+        &pack_spec(store, "pack_activation"),
+        &words,
+        &[Binding::Buffer(src), packed.binding()],
+        g,
+    )?;
     Ok(PackedOperand { packed, dispatch })
 }
 
 /// Weights `[Co, Ci, Kh, Kw]` as `[column quad][tap][rows padded to quads]`
 /// vec4s, rows = Ci and columns = Co (forward), or swapped (backward data).
-fn pack_weight(gpu: &Gpu, store: Store, s: &Conv2dShape, w: &Buffer, swap: bool) -> Result<PackedOperand> {
-    let (rows, cols) = if swap { (s.out_channels, s.in_channels) } else { (s.in_channels, s.out_channels) };
+fn pack_weight(
+    gpu: &Gpu,
+    store: Store,
+    s: &Conv2dShape,
+    w: &Buffer,
+    swap: bool,
+) -> Result<PackedOperand> {
+    let (rows, cols) = if swap {
+        (s.out_channels, s.in_channels)
+    } else {
+        (s.in_channels, s.out_channels)
+    };
     let (rows_p, c4) = (4 * quads(rows), quads(cols));
     let total = weight_quads(s, swap);
     let packed = Packed::allocate(gpu, store, "conv2d: the packed weights", total)?;
     let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
-    let words = [s.out_channels, s.in_channels, s.kernel_h, s.kernel_w, rows_p, c4, swap as usize, 0, 0, total, g[0] as usize]
-        .map(|v| v as u32);
-    let dispatch = gpu.dispatch_bindings(&pack_spec(store, "pack_weight"), &words, &[Binding::Buffer(w), packed.binding()], g)?;
+    let words = [
+        s.out_channels,
+        s.in_channels,
+        s.kernel_h,
+        s.kernel_w,
+        rows_p,
+        c4,
+        swap as usize,
+        0,
+        0,
+        total,
+        g[0] as usize,
+    ]
+    .map(|v| v as u32);
+    let dispatch = gpu.dispatch_bindings(
+        &pack_spec(store, "pack_weight"),
+        &words,
+        &[Binding::Buffer(w), packed.binding()],
+        g,
+    )?;
     Ok(PackedOperand { packed, dispatch })
 }
 
@@ -327,7 +425,11 @@ fn pack_weight(gpu: &Gpu, store: Store, s: &Conv2dShape, w: &Buffer, swap: bool)
 /// faster in a probe loop). Needs subgroups of at least 8 lanes;
 /// `UVO_SUBGROUPS=off` turns it off (for side-by-side timing).
 pub fn subgroup_weights(gpu: &Gpu) -> bool {
-    has_subgroups_of_eight(gpu) && !matches!(std::env::var("UVO_SUBGROUPS").as_deref(), Ok("off") | Ok("0"))
+    has_subgroups_of_eight(gpu)
+        && !matches!(
+            std::env::var("UVO_SUBGROUPS").as_deref(),
+            Ok("off") | Ok("0")
+        )
 }
 
 /// `src` (the forward or backward-data kernel) with its eight weight loads,
@@ -336,21 +438,50 @@ pub fn subgroup_weights(gpu: &Gpu) -> bool {
 /// stay one kernel.
 fn shared_weight_loads(src: &str, q0: &str, q1: &str) -> String {
     let loads = |v: &str, q: &str, indent: &str| {
-        (0..4).map(|k| format!("{indent}let {v}{k} = load_wp({q} + wrow{});", if k == 0 { String::new() } else { format!(" + {k}u") })).collect::<Vec<_>>().join("\n")
+        (0..4)
+            .map(|k| {
+                format!(
+                    "{indent}let {v}{k} = load_wp({q} + wrow{});",
+                    if k == 0 {
+                        String::new()
+                    } else {
+                        format!(" + {k}u")
+                    }
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
     };
     let broadcasts = |v: &str, first: u32, indent: &str| {
-        (0..4).map(|k| format!("{indent}let {v}{k} = subgroupBroadcast(mine, {}u);", first + k)).collect::<Vec<_>>().join("\n")
+        (0..4)
+            .map(|k| {
+                format!(
+                    "{indent}let {v}{k} = subgroupBroadcast(mine, {}u);",
+                    first + k
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
     };
     let (i4, i5) = (" ".repeat(16), " ".repeat(20));
-    let own = format!("{i4}let mine = load_wp(select({q0}, {q1}, (sl & 7u) >= 4u) + wrow + (sl & 3u));\n");
+    let own = format!(
+        "{i4}let mine = load_wp(select({q0}, {q1}, (sl & 7u) >= 4u) + wrow + (sl & 3u));\n"
+    );
     let swaps = [
-        ("@builtin(local_invocation_index) lid: u32)".to_string(), "@builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32)".to_string()),
+        (
+            "@builtin(local_invocation_index) lid: u32)".to_string(),
+            "@builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32)"
+                .to_string(),
+        ),
         (loads("w", q0, &i4), own + &broadcasts("w", 0, &i4)),
         (loads("u", q1, &i5), broadcasts("u", 4, &i5)),
     ];
     let mut out = src.to_string();
     for (from, to) in swaps {
-        assert!(out.contains(&from), "conv2d kernel text changed: {from:?} not found");
+        assert!(
+            out.contains(&from),
+            "conv2d kernel text changed: {from:?} not found"
+        );
         out = out.replace(&from, &to);
     }
     out
@@ -381,8 +512,25 @@ fn check_shared_loads(gpu: &Gpu, t: &Tiles) -> Result<()> {
 }
 
 /// y = act(conv(x, w) + b); act = LeakyReLU(0.1) when `leaky`.
-pub fn forward(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, w: &Buffer, b: &Buffer, y: &Buffer, leaky: bool) -> Result<Vec<Dispatch>> {
-    forward_with(gpu, s, x, w, b, y, leaky, &super::conv2d_tune::tiles(gpu, s, Kernel::Forward)?)
+pub fn forward(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    w: &Buffer,
+    b: &Buffer,
+    y: &Buffer,
+    leaky: bool,
+) -> Result<Vec<Dispatch>> {
+    forward_with(
+        gpu,
+        s,
+        x,
+        w,
+        b,
+        y,
+        leaky,
+        &super::conv2d_tune::tiles(gpu, s, Kernel::Forward)?,
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -396,7 +544,18 @@ pub fn forward_with(
     leaky: bool,
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
-    forward_with_loads(gpu, s, x, w, b, y, leaky, t, subgroup_weights(gpu) && t.wg % 8 == 0, Store::default_for(gpu))
+    forward_with_loads(
+        gpu,
+        s,
+        x,
+        w,
+        b,
+        y,
+        leaky,
+        t,
+        subgroup_weights(gpu) && t.wg % 8 == 0,
+        Store::default_for(gpu),
+    )
 }
 
 /// [`forward_with`] with the weight loads shared across the subgroup or not
@@ -423,8 +582,24 @@ pub fn forward_with_loads(
     check_len("w", w, s.weight_len())?;
     check_len("b", b, s.out_channels)?;
     check_len("y", y, s.output_len())?;
-    let store = store.fitting(gpu, &[activation_quads(s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding), weight_quads(s, false)]);
-    let xp = pack_activation(gpu, store, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
+    let store = store.fitting(
+        gpu,
+        &[
+            activation_quads(s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding),
+            weight_quads(s, false),
+        ],
+    );
+    let xp = pack_activation(
+        gpu,
+        store,
+        x,
+        s.batch,
+        s.in_channels,
+        s.in_h,
+        s.in_w,
+        s.padding,
+        s.padding,
+    )?;
     let wp = pack_weight(gpu, store, s, w, false)?;
     let positions = s.batch * s.out_h() * s.out_w();
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
@@ -440,19 +615,55 @@ pub fn forward_with_loads(
     };
     let (name, source) = kernel_for(store, name, source, &["xp", "wp"], &[]);
     let spec = t.spec(gpu, name, source, "conv2d_fwd")?;
-    let bindings = [xp.packed.binding(), wp.packed.binding(), Binding::Buffer(b), Binding::Buffer(y)];
-    let conv = gpu.dispatch_bindings(&spec, &words, &bindings, g)?.with_flops(s.flops_forward());
+    let bindings = [
+        xp.packed.binding(),
+        wp.packed.binding(),
+        Binding::Buffer(b),
+        Binding::Buffer(y),
+    ];
+    let conv = gpu
+        .dispatch_bindings(&spec, &words, &bindings, g)?
+        .with_flops(s.flops_forward());
     Ok(vec![xp.dispatch, wp.dispatch, conv])
 }
 
 /// dx = conv2d's input gradient from dz, the gradient of the
 /// pre-activation. Overwrites dx.
-pub fn backward_data(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer) -> Result<Vec<Dispatch>> {
-    backward_data_with(gpu, s, dz, w, dx, &super::conv2d_tune::tiles(gpu, s, Kernel::BackwardData)?)
+pub fn backward_data(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    dz: &Buffer,
+    w: &Buffer,
+    dx: &Buffer,
+) -> Result<Vec<Dispatch>> {
+    backward_data_with(
+        gpu,
+        s,
+        dz,
+        w,
+        dx,
+        &super::conv2d_tune::tiles(gpu, s, Kernel::BackwardData)?,
+    )
 }
 
-pub fn backward_data_with(gpu: &Gpu, s: &Conv2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer, t: &Tiles) -> Result<Vec<Dispatch>> {
-    backward_data_with_loads(gpu, s, dz, w, dx, t, subgroup_weights(gpu) && t.wg % 8 == 0, Store::default_for(gpu))
+pub fn backward_data_with(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    dz: &Buffer,
+    w: &Buffer,
+    dx: &Buffer,
+    t: &Tiles,
+) -> Result<Vec<Dispatch>> {
+    backward_data_with_loads(
+        gpu,
+        s,
+        dz,
+        w,
+        dx,
+        t,
+        subgroup_weights(gpu) && t.wg % 8 == 0,
+        Store::default_for(gpu),
+    )
 }
 
 /// [`backward_data_with`] with the weight loads shared across the subgroup
@@ -474,9 +685,26 @@ pub fn backward_data_with_loads(
     check_len("w", w, s.weight_len())?;
     check_len("dx", dx, s.input_len())?;
     // A zero border of Kh rows / Kw columns covers every tap (see the kernel).
-    let dz_quads = activation_quads(s.batch, s.out_channels, s.out_h(), s.out_w(), s.kernel_h, s.kernel_w);
+    let dz_quads = activation_quads(
+        s.batch,
+        s.out_channels,
+        s.out_h(),
+        s.out_w(),
+        s.kernel_h,
+        s.kernel_w,
+    );
     let store = store.fitting(gpu, &[dz_quads, weight_quads(s, true)]);
-    let dzp = pack_activation(gpu, store, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), s.kernel_h, s.kernel_w)?;
+    let dzp = pack_activation(
+        gpu,
+        store,
+        dz,
+        s.batch,
+        s.out_channels,
+        s.out_h(),
+        s.out_w(),
+        s.kernel_h,
+        s.kernel_w,
+    )?;
     let wp = pack_weight(gpu, store, s, w, true)?;
     // The largest phase (0, 0) has ceil(H/s) x ceil(W/s) positions.
     let positions = s.batch * s.in_h.div_ceil(s.stride) * s.in_w.div_ceil(s.stride);
@@ -494,13 +722,39 @@ pub fn backward_data_with_loads(
     };
     let (name, source) = kernel_for(store, name, source, &["dzp", "wp"], &[]);
     let spec = t.spec(gpu, name, source, "conv2d_bwd_data")?;
-    let conv = gpu.dispatch_bindings(&spec, &words, &[dzp.packed.binding(), wp.packed.binding(), Binding::Buffer(dx)], g)?.with_flops(s.flops_forward());
+    let conv = gpu
+        .dispatch_bindings(
+            &spec,
+            &words,
+            &[
+                dzp.packed.binding(),
+                wp.packed.binding(),
+                Binding::Buffer(dx),
+            ],
+            g,
+        )?
+        .with_flops(s.flops_forward());
     Ok(vec![dzp.dispatch, wp.dispatch, conv])
 }
 
 /// dw, db = conv2d's weight and bias gradients from x and dz. Overwrites both.
-pub fn backward_weight(gpu: &Gpu, s: &Conv2dShape, x: &Buffer, dz: &Buffer, dw: &Buffer, db: &Buffer) -> Result<Vec<Dispatch>> {
-    backward_weight_with(gpu, s, x, dz, dw, db, &super::conv2d_tune::tiles(gpu, s, Kernel::BackwardWeight)?)
+pub fn backward_weight(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    dz: &Buffer,
+    dw: &Buffer,
+    db: &Buffer,
+) -> Result<Vec<Dispatch>> {
+    backward_weight_with(
+        gpu,
+        s,
+        x,
+        dz,
+        dw,
+        db,
+        &super::conv2d_tune::tiles(gpu, s, Kernel::BackwardWeight)?,
+    )
 }
 
 /// Split-K factor: enough workgroups to keep every core busy, while each
@@ -510,7 +764,9 @@ pub fn choose_splits(s: &Conv2dShape, base_workgroups: usize) -> usize {
     const MIN_POSITIONS_PER_SPLIT: usize = 256;
     let rows = s.batch * s.out_h();
     let max_by_length = (rows * s.out_w() / MIN_POSITIONS_PER_SPLIT).max(1);
-    TARGET_WORKGROUPS.div_ceil(base_workgroups.max(1)).clamp(1, max_by_length.min(rows))
+    TARGET_WORKGROUPS
+        .div_ceil(base_workgroups.max(1))
+        .clamp(1, max_by_length.min(rows))
 }
 
 pub fn backward_weight_with(
@@ -545,48 +801,130 @@ pub fn backward_weight_with_store(
     check_len("dw", dw, s.weight_len())?;
     check_len("db", db, s.out_channels)?;
     let x_quads = activation_quads(s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding);
-    let store = store.fitting(gpu, &[x_quads, activation_quads(s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0)]);
-    let xp = pack_activation(gpu, store, x, s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding)?;
-    let dzp = pack_activation(gpu, store, dz, s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0)?;
+    let store = store.fitting(
+        gpu,
+        &[
+            x_quads,
+            activation_quads(s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0),
+        ],
+    );
+    let xp = pack_activation(
+        gpu,
+        store,
+        x,
+        s.batch,
+        s.in_channels,
+        s.in_h,
+        s.in_w,
+        s.padding,
+        s.padding,
+    )?;
+    let dzp = pack_activation(
+        gpu,
+        store,
+        dz,
+        s.batch,
+        s.out_channels,
+        s.out_h(),
+        s.out_w(),
+        0,
+        0,
+    )?;
     let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
     let cols = s.kernel_h * s.kernel_w * ci4;
     let blocks = cols.div_ceil((t.wg * t.tn) as usize);
     let co_blocks = co4.div_ceil(t.tm4 as usize);
     let rows = s.batch * s.out_h();
-    let wanted = if t.splits == 0 { choose_splits(s, blocks * co_blocks) } else { (t.splits as usize).min(rows) };
+    let wanted = if t.splits == 0 {
+        choose_splits(s, blocks * co_blocks)
+    } else {
+        (t.splits as usize).min(rows)
+    };
     let rows_per_split = rows.div_ceil(wanted);
     let splits = rows.div_ceil(rows_per_split);
     let g = grid(gpu, blocks, co_blocks * splits)?;
     let mut words = s.words().to_vec();
-    words.extend([g[0], co_blocks as u32, rows_per_split as u32, ci4 as u32, co4 as u32]);
-    let (name, source) = kernel_for(store, "conv2d_bwd_weight", BWD_WEIGHT_WGSL, &["xp", "dzp"], &[]);
+    words.extend([
+        g[0],
+        co_blocks as u32,
+        rows_per_split as u32,
+        ci4 as u32,
+        co4 as u32,
+    ]);
+    let (name, source) = kernel_for(
+        store,
+        "conv2d_bwd_weight",
+        BWD_WEIGHT_WGSL,
+        &["xp", "dzp"],
+        &[],
+    );
     let spec = t.spec(gpu, name, source, "conv2d_bwd_weight")?;
     let (xq, dzq) = (xp.packed.binding(), dzp.packed.binding());
     let mut out = vec![xp.dispatch, dzp.dispatch];
     if splits == 1 {
-        out.push(gpu.dispatch_bindings(&spec, &words, &[xq, dzq, Binding::Buffer(dw)], g)?.with_flops(s.flops_forward()));
+        out.push(
+            gpu.dispatch_bindings(&spec, &words, &[xq, dzq, Binding::Buffer(dw)], g)?
+                .with_flops(s.flops_forward()),
+        );
     } else {
         let len = s.weight_len();
-        gpu.check_buffer_bytes((splits * len * 4) as u64, "conv2d: the split-K partial weight gradients")?;
+        gpu.check_buffer_bytes(
+            (splits * len * 4) as u64,
+            "conv2d: the split-K partial weight gradients",
+        )?;
         let partials = gpu.storage_buffer("uvo.conv2d.split_k", (splits * len * 4) as u64);
-        out.push(gpu.dispatch_bindings(&spec, &words, &[xq, dzq, Binding::Buffer(&partials)], g)?.with_flops(s.flops_forward()));
-        let rspec = KernelSpec::new("conv2d_bwd_weight_reduce", BWD_WEIGHT_REDUCE_WGSL, "conv2d_bwd_weight_reduce")
-            .with("WG", t.wg as f64);
+        out.push(
+            gpu.dispatch_bindings(&spec, &words, &[xq, dzq, Binding::Buffer(&partials)], g)?
+                .with_flops(s.flops_forward()),
+        );
+        let rspec = KernelSpec::new(
+            "conv2d_bwd_weight_reduce",
+            BWD_WEIGHT_REDUCE_WGSL,
+            "conv2d_bwd_weight_reduce",
+        )
+        .with("WG", t.wg as f64);
         let rg = grid(gpu, len.div_ceil(t.wg as usize), 1)?;
-        out.push(gpu.dispatch(&rspec, &[len as u32, splits as u32, rg[0]], &[&partials, dw], rg)?);
+        out.push(gpu.dispatch(
+            &rspec,
+            &[len as u32, splits as u32, rg[0]],
+            &[&partials, dw],
+            rg,
+        )?);
     }
-    out.push(bias_gradient(gpu, s.batch, s.out_channels, s.out_h() * s.out_w(), dz, db)?);
+    out.push(bias_gradient(
+        gpu,
+        s.batch,
+        s.out_channels,
+        s.out_h() * s.out_w(),
+        dz,
+        db,
+    )?);
     Ok(out)
 }
 
 /// `db[c] = sum over (n, position) of dz[n, c, position]` for dz `[batch,
 /// channels, plane]`: the bias gradient of conv2d, and of the transposed
 /// convolution built on it. Overwrites db.
-pub fn bias_gradient(gpu: &Gpu, batch: usize, channels: usize, plane: usize, dz: &Buffer, db: &Buffer) -> Result<Dispatch> {
+pub fn bias_gradient(
+    gpu: &Gpu,
+    batch: usize,
+    channels: usize,
+    plane: usize,
+    dz: &Buffer,
+    db: &Buffer,
+) -> Result<Dispatch> {
     check_len("dz", dz, batch * channels * plane)?;
     check_len("db", db, channels)?;
     let bg = grid(gpu, channels, 1)?;
-    ensure!(bg[1] == 1, "conv2d: {channels} output channels exceed the adapter's grid");
+    ensure!(
+        bg[1] == 1,
+        "conv2d: {channels} output channels exceed the adapter's grid"
+    );
     let bspec = KernelSpec::new("conv2d_bwd_bias", BWD_BIAS_WGSL, "conv2d_bwd_bias");
-    gpu.dispatch(&bspec, &[batch as u32, channels as u32, plane as u32], &[dz, db], bg)
+    gpu.dispatch(
+        &bspec,
+        &[batch as u32, channels as u32, plane as u32],
+        &[dz, db],
+        bg,
+    )
 }

@@ -79,7 +79,10 @@ impl Packed {
                     "{label}: {quads} quads need {rows} texture rows, more than the adapter's {}",
                     gpu.limits.max_texture_dimension_2d
                 );
-                Ok(Packed::Texture(gpu.texture_rgba32f(label, ROW_TEXELS as u32, rows as u32).create_view(&Default::default())))
+                Ok(Packed::Texture(
+                    gpu.texture_rgba32f(label, ROW_TEXELS as u32, rows as u32)
+                        .create_view(&Default::default()),
+                ))
             }
         }
     }
@@ -96,15 +99,25 @@ impl Packed {
 /// textures the operands named in `read` become sampled textures and those
 /// in `written` write-only storage textures (name and text made once per
 /// process).
-pub fn kernel_for(store: Store, name: &'static str, source: &'static str, read: &[&str], written: &[&str]) -> (&'static str, &'static str) {
+pub fn kernel_for(
+    store: Store,
+    name: &'static str,
+    source: &'static str,
+    read: &[&str],
+    written: &[&str],
+) -> (&'static str, &'static str) {
     if store == Store::Buffers {
         return (name, source);
     }
-    static VARIANTS: Mutex<BTreeMap<&'static str, (&'static str, &'static str)>> = Mutex::new(BTreeMap::new());
+    static VARIANTS: Mutex<BTreeMap<&'static str, (&'static str, &'static str)>> =
+        Mutex::new(BTreeMap::new());
     let mut variants = VARIANTS.lock().unwrap_or_else(|e| e.into_inner());
     *variants.entry(name).or_insert_with(|| {
         let text = texture_variant(source, read, written);
-        (Box::leak(format!("{name}.textures").into_boxed_str()), Box::leak(text.into_boxed_str()))
+        (
+            Box::leak(format!("{name}.textures").into_boxed_str()),
+            Box::leak(text.into_boxed_str()),
+        )
     })
 }
 
@@ -114,19 +127,31 @@ pub fn texture_variant(source: &str, read: &[&str], written: &[&str]) -> String 
     let coords = format!("vec2<u32>(i & {}u, i >> {ROW_SHIFT}u)", ROW_TEXELS - 1);
     let mut swaps = Vec::new();
     for name in read {
-        swaps.push((format!("var<storage, read> {name}: array<vec4<f32>>;"), format!("var {name}: texture_2d<f32>;")));
-        swaps.push((format!("return {name}[i];"), format!("return textureLoad({name}, {coords}, 0);")));
+        swaps.push((
+            format!("var<storage, read> {name}: array<vec4<f32>>;"),
+            format!("var {name}: texture_2d<f32>;"),
+        ));
+        swaps.push((
+            format!("return {name}[i];"),
+            format!("return textureLoad({name}, {coords}, 0);"),
+        ));
     }
     for name in written {
         swaps.push((
             format!("var<storage, read_write> {name}: array<vec4<f32>>;"),
             format!("var {name}: texture_storage_2d<rgba32float, write>;"),
         ));
-        swaps.push((format!("{{ {name}[i] = v; }}"), format!("{{ textureStore({name}, {coords}, v); }}")));
+        swaps.push((
+            format!("{{ {name}[i] = v; }}"),
+            format!("{{ textureStore({name}, {coords}, v); }}"),
+        ));
     }
     let mut out = source.to_string();
     for (from, to) in swaps {
-        assert!(out.matches(&from).count() == 1, "conv2d kernel text changed: {from:?} not found once");
+        assert!(
+            out.matches(&from).count() == 1,
+            "conv2d kernel text changed: {from:?} not found once"
+        );
         out = out.replace(&from, &to);
     }
     out

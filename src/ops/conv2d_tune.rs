@@ -31,7 +31,9 @@ impl Mode {
         let v = std::env::var("UVO_AUTOTUNE").unwrap_or_default();
         match v.trim() {
             "" | "off" | "0" => Ok(Mode::Rules),
-            "on" | "1" => Ok(Mode::Tune { cache: cache_path(&gpu.info.name)? }),
+            "on" | "1" => Ok(Mode::Tune {
+                cache: cache_path(&gpu.info.name)?,
+            }),
             other => anyhow::bail!("UVO_AUTOTUNE={other:?}: expected on or off"),
         }
     }
@@ -43,9 +45,22 @@ fn cache_path(adapter: &str) -> Result<PathBuf> {
     }
     let base = match std::env::var("XDG_CACHE_HOME") {
         Ok(d) if !d.is_empty() => PathBuf::from(d),
-        _ => PathBuf::from(std::env::var("HOME").context("UVO_AUTOTUNE=on: neither XDG_CACHE_HOME nor HOME is set")?).join(".cache"),
+        _ => PathBuf::from(
+            std::env::var("HOME")
+                .context("UVO_AUTOTUNE=on: neither XDG_CACHE_HOME nor HOME is set")?,
+        )
+        .join(".cache"),
     };
-    let name: String = adapter.chars().map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '-' }).collect();
+    let name: String = adapter
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect();
     Ok(base.join("uvo").join(format!("autotune-{name}.json")))
 }
 
@@ -54,7 +69,9 @@ fn cache_path(adapter: &str) -> Result<PathBuf> {
 /// positions), workgroup size and, for the weight gradient, split-K factor.
 pub fn candidates(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Vec<Tiles> {
     let d = default_tiles(gpu, s, kernel);
-    let max_wg = 64.min(gpu.limits.max_compute_invocations_per_workgroup).min(gpu.limits.max_compute_workgroup_size_x);
+    let max_wg = 64
+        .min(gpu.limits.max_compute_invocations_per_workgroup)
+        .min(gpu.limits.max_compute_workgroup_size_x);
     let mut out = vec![d];
     let mut push = |t: Tiles| {
         if t.wg >= 1 && t.wg <= max_wg && t.tn <= max_tn(kernel) && !out.contains(&t) {
@@ -65,7 +82,11 @@ pub fn candidates(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Vec<Tiles> {
         Kernel::Forward | Kernel::BackwardData => {
             push(Tiles { tm4: 1, ..d });
             push(Tiles { tn: 4, ..d });
-            push(Tiles { tm4: 1, tn: 16, ..d });
+            push(Tiles {
+                tm4: 1,
+                tn: 16,
+                ..d
+            });
         }
         Kernel::BackwardWeight => {
             push(Tiles { tm4: 1, ..d });
@@ -77,7 +98,10 @@ pub fn candidates(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Vec<Tiles> {
         }
     }
     push(Tiles { wg: d.wg * 2, ..d });
-    push(Tiles { wg: (d.wg / 2).max(1), ..d });
+    push(Tiles {
+        wg: (d.wg / 2).max(1),
+        ..d
+    });
     out
 }
 
@@ -94,11 +118,21 @@ pub struct Bound<'a> {
 }
 
 impl Bound<'_> {
-    pub fn record(&self, gpu: &Gpu, s: &Conv2dShape, kernel: Kernel, t: &Tiles) -> Result<Vec<Dispatch>> {
+    pub fn record(
+        &self,
+        gpu: &Gpu,
+        s: &Conv2dShape,
+        kernel: Kernel,
+        t: &Tiles,
+    ) -> Result<Vec<Dispatch>> {
         match kernel {
-            Kernel::Forward => conv2d::forward_with(gpu, s, self.x, self.w, self.b, self.y, true, t),
+            Kernel::Forward => {
+                conv2d::forward_with(gpu, s, self.x, self.w, self.b, self.y, true, t)
+            }
             Kernel::BackwardData => conv2d::backward_data_with(gpu, s, self.dz, self.w, self.dx, t),
-            Kernel::BackwardWeight => conv2d::backward_weight_with(gpu, s, self.x, self.dz, self.dw, self.db, t),
+            Kernel::BackwardWeight => {
+                conv2d::backward_weight_with(gpu, s, self.x, self.dz, self.dw, self.db, t)
+            }
         }
     }
 }
@@ -121,7 +155,15 @@ struct CacheFile {
 fn key(kernel: Kernel, s: &Conv2dShape) -> String {
     format!(
         "{kernel:?} N={} Ci={} {}x{} Co={} k={}x{} s={} p={}",
-        s.batch, s.in_channels, s.in_h, s.in_w, s.out_channels, s.kernel_h, s.kernel_w, s.stride, s.padding
+        s.batch,
+        s.in_channels,
+        s.in_h,
+        s.in_w,
+        s.out_channels,
+        s.kernel_h,
+        s.kernel_w,
+        s.stride,
+        s.padding
     )
 }
 
@@ -148,20 +190,31 @@ pub struct Tuner {
 
 impl Tuner {
     pub fn new(path: &Path, adapter: &str) -> Tuner {
-        Tuner { path: path.to_path_buf(), adapter: adapter.to_string(), entries: Mutex::new(None) }
+        Tuner {
+            path: path.to_path_buf(),
+            adapter: adapter.to_string(),
+            entries: Mutex::new(None),
+        }
     }
 
     /// The cached choice for this kernel and shape, if any.
     pub fn cached(&self, kernel: Kernel, s: &Conv2dShape) -> Option<Tiles> {
         let mut g = self.entries.lock().expect("tuner poisoned");
         let entries = g.get_or_insert_with(|| self.read());
-        entries.get(&key(kernel, s)).map(|e| Tiles { wg: e.wg, tm4: e.tm4, tn: e.tn, splits: e.splits })
+        entries.get(&key(kernel, s)).map(|e| Tiles {
+            wg: e.wg,
+            tm4: e.tm4,
+            tn: e.tn,
+            splits: e.splits,
+        })
     }
 
     /// An unreadable or foreign cache is ignored (and rewritten): it only
     /// ever saves time.
     fn read(&self) -> BTreeMap<String, Entry> {
-        let Ok(text) = std::fs::read_to_string(&self.path) else { return BTreeMap::new() };
+        let Ok(text) = std::fs::read_to_string(&self.path) else {
+            return BTreeMap::new();
+        };
         match serde_json::from_str::<CacheFile>(&text) {
             Ok(f) if f.adapter == self.adapter => f.entries,
             _ => BTreeMap::new(),
@@ -171,19 +224,47 @@ impl Tuner {
     /// Times every candidate on scratch buffers and keeps the fastest.
     /// The scratch is freed on return and not counted in
     /// [`allocated`]'s figures (it is not part of what is being recorded).
-    pub fn tune(&self, gpu: &Gpu, s: &Conv2dShape, kernel: Kernel, replays: usize) -> Result<Tiles> {
+    pub fn tune(
+        &self,
+        gpu: &Gpu,
+        s: &Conv2dShape,
+        kernel: Kernel,
+        replays: usize,
+    ) -> Result<Tiles> {
         if let Some(t) = self.cached(kernel, s) {
             return Ok(t);
         }
         let (best, ms) = allocated::uncounted(|| -> Result<(Tiles, f64)> {
             let buf = |label: &str, n: usize| gpu.storage_buffer(label, (n * 4) as u64);
-            let (x, w, b) = (buf("tune.x", s.input_len()), buf("tune.w", s.weight_len()), buf("tune.b", s.out_channels));
-            let (y, dz, dx) = (buf("tune.y", s.output_len()), buf("tune.dz", s.output_len()), buf("tune.dx", s.input_len()));
-            let (dw, db) = (buf("tune.dw", s.weight_len()), buf("tune.db", s.out_channels));
-            let bound = Bound { x: &x, w: &w, b: &b, y: &y, dz: &dz, dx: &dx, dw: &dw, db: &db };
+            let (x, w, b) = (
+                buf("tune.x", s.input_len()),
+                buf("tune.w", s.weight_len()),
+                buf("tune.b", s.out_channels),
+            );
+            let (y, dz, dx) = (
+                buf("tune.y", s.output_len()),
+                buf("tune.dz", s.output_len()),
+                buf("tune.dx", s.input_len()),
+            );
+            let (dw, db) = (
+                buf("tune.dw", s.weight_len()),
+                buf("tune.db", s.out_channels),
+            );
+            let bound = Bound {
+                x: &x,
+                w: &w,
+                b: &b,
+                y: &y,
+                dz: &dz,
+                dx: &dx,
+                dw: &dw,
+                db: &db,
+            };
             let mut best: Option<(Tiles, f64)> = None;
             for t in candidates(gpu, s, kernel) {
-                let d = bound.record(gpu, s, kernel, &t).with_context(|| format!("autotune: recording {kernel:?} with {t:?}"))?;
+                let d = bound
+                    .record(gpu, s, kernel, &t)
+                    .with_context(|| format!("autotune: recording {kernel:?} with {t:?}"))?;
                 let ms = time_ms(gpu, &d, replays)?;
                 if best.is_none_or(|(_, b)| ms < b) {
                     best = Some((t, ms));
@@ -193,8 +274,20 @@ impl Tuner {
         })?;
         let mut g = self.entries.lock().expect("tuner poisoned");
         let entries = g.get_or_insert_with(|| self.read());
-        entries.insert(key(kernel, s), Entry { wg: best.wg, tm4: best.tm4, tn: best.tn, splits: best.splits, median_ms: ms });
-        let file = CacheFile { adapter: self.adapter.clone(), entries: entries.clone() };
+        entries.insert(
+            key(kernel, s),
+            Entry {
+                wg: best.wg,
+                tm4: best.tm4,
+                tn: best.tn,
+                splits: best.splits,
+                median_ms: ms,
+            },
+        );
+        let file = CacheFile {
+            adapter: self.adapter.clone(),
+            entries: entries.clone(),
+        };
         drop(g);
         write_atomically(&self.path, &serde_json::to_string_pretty(&file)?)?;
         Ok(best)
@@ -213,7 +306,8 @@ fn write_atomically(path: &Path, text: &str) -> Result<()> {
 
 /// The process's tuner, opened on first use when `UVO_AUTOTUNE=on`.
 fn process_tuner(gpu: &Gpu) -> Result<Option<&'static Tuner>> {
-    static TUNER: std::sync::OnceLock<std::result::Result<Option<Tuner>, String>> = std::sync::OnceLock::new();
+    static TUNER: std::sync::OnceLock<std::result::Result<Option<Tuner>, String>> =
+        std::sync::OnceLock::new();
     let t = TUNER.get_or_init(|| match Mode::from_env(gpu) {
         Ok(Mode::Rules) => Ok(None),
         Ok(Mode::Tune { cache }) => Ok(Some(Tuner::new(&cache, &gpu.info.name))),

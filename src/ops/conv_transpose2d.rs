@@ -72,12 +72,18 @@ impl ConvTranspose2dShape {
     }
 
     pub fn validate(&self) -> Result<()> {
-        ensure!(self.stride >= 1 && self.kernel >= 1, "conv_transpose2d {self:?}: kernel and stride must be at least 1");
+        ensure!(
+            self.stride >= 1 && self.kernel >= 1,
+            "conv_transpose2d {self:?}: kernel and stride must be at least 1"
+        );
         ensure!(self.out_h() >= 1 && self.out_w() >= 1, "conv_transpose2d {self:?}: the output would be empty (padding too large for the kernel)");
         let c = self.as_conv();
         c.validate()?;
         // Holds for every positive output size; checked because the reuse depends on it.
-        ensure!(c.out_h() == self.in_h && c.out_w() == self.in_w, "conv_transpose2d {self:?}: no convolution maps the output back to the input size");
+        ensure!(
+            c.out_h() == self.in_h && c.out_w() == self.in_w,
+            "conv_transpose2d {self:?}: no convolution maps the output back to the input size"
+        );
         Ok(())
     }
 }
@@ -91,7 +97,16 @@ fn out_extent(input: usize, kernel: usize, stride: usize, padding: usize) -> usi
 
 /// `y = act(conv_transpose(x, w) + b)`; act = LeakyReLU(`slope`) when `leaky`.
 #[allow(clippy::too_many_arguments)]
-pub fn forward(gpu: &Gpu, s: &ConvTranspose2dShape, x: &Buffer, w: &Buffer, b: Option<&Buffer>, y: &Buffer, leaky: bool, slope: f32) -> Result<Vec<Dispatch>> {
+pub fn forward(
+    gpu: &Gpu,
+    s: &ConvTranspose2dShape,
+    x: &Buffer,
+    w: &Buffer,
+    b: Option<&Buffer>,
+    y: &Buffer,
+    leaky: bool,
+    slope: f32,
+) -> Result<Vec<Dispatch>> {
     s.validate()?;
     let mut out = conv2d::backward_data(gpu, &s.as_conv(), x, w, y)?;
     if b.is_some() || leaky {
@@ -119,14 +134,21 @@ pub fn forward(gpu: &Gpu, s: &ConvTranspose2dShape, x: &Buffer, w: &Buffer, b: O
             slope.to_bits(),
             0,
         ];
-        let spec = KernelSpec::new("conv_transpose_epilogue", EPILOGUE, "bias_leaky").with("WG", WG as f64);
+        let spec = KernelSpec::new("conv_transpose_epilogue", EPILOGUE, "bias_leaky")
+            .with("WG", WG as f64);
         out.push(gpu.dispatch(&spec, &words, &[y, bias], grid)?);
     }
     Ok(out)
 }
 
 /// dx from dz (the gradient of the output before the activation). Overwrites dx.
-pub fn backward_input(gpu: &Gpu, s: &ConvTranspose2dShape, dz: &Buffer, w: &Buffer, dx: &Buffer) -> Result<Vec<Dispatch>> {
+pub fn backward_input(
+    gpu: &Gpu,
+    s: &ConvTranspose2dShape,
+    dz: &Buffer,
+    w: &Buffer,
+    dx: &Buffer,
+) -> Result<Vec<Dispatch>> {
     s.validate()?;
     // conv2d's forward always adds a bias: a constant zero one, made once here.
     let zero_bias = gpu.storage_buffer("uvo.conv_transpose.zero_bias", (s.in_channels * 4) as u64);
@@ -134,13 +156,27 @@ pub fn backward_input(gpu: &Gpu, s: &ConvTranspose2dShape, dz: &Buffer, w: &Buff
 }
 
 /// dw (and db when given) from x and dz. Overwrites both.
-pub fn backward_weight(gpu: &Gpu, s: &ConvTranspose2dShape, x: &Buffer, dz: &Buffer, dw: &Buffer, db: Option<&Buffer>) -> Result<Vec<Dispatch>> {
+pub fn backward_weight(
+    gpu: &Gpu,
+    s: &ConvTranspose2dShape,
+    x: &Buffer,
+    dz: &Buffer,
+    dw: &Buffer,
+    db: Option<&Buffer>,
+) -> Result<Vec<Dispatch>> {
     s.validate()?;
     // The swapped convolution's own bias gradient (a sum of x) is not wanted.
     let unused = gpu.storage_buffer("uvo.conv_transpose.unused_db", (s.in_channels * 4) as u64);
     let mut out = conv2d::backward_weight(gpu, &s.as_conv(), dz, x, dw, &unused)?;
     if let Some(db) = db {
-        out.push(conv2d::bias_gradient(gpu, s.batch, s.out_channels, s.out_h() * s.out_w(), dz, db)?);
+        out.push(conv2d::bias_gradient(
+            gpu,
+            s.batch,
+            s.out_channels,
+            s.out_h() * s.out_w(),
+            dz,
+            db,
+        )?);
     }
     Ok(out)
 }

@@ -55,15 +55,33 @@ impl Op for Dropout {
         let n = ctx.inputs[0].numel();
         let (grid, row_threads) = grid_for(ctx.gpu, n, WG)?;
         let spec = KernelSpec::new("dropout", FORWARD, "dropout_forward").with("WG", WG as f64);
-        let bufs = [ctx.inputs[0].buffer, ctx.inputs[1].buffer, ctx.outputs[0].buffer, ctx.saved[0].buffer];
-        Ok(vec![ctx.gpu.dispatch(&spec, &[word(n, "dropout n")?, row_threads, self.p.to_bits()], &bufs, grid)?])
+        let bufs = [
+            ctx.inputs[0].buffer,
+            ctx.inputs[1].buffer,
+            ctx.outputs[0].buffer,
+            ctx.saved[0].buffer,
+        ];
+        Ok(vec![ctx.gpu.dispatch(
+            &spec,
+            &[word(n, "dropout n")?, row_threads, self.p.to_bits()],
+            &bufs,
+            grid,
+        )?])
     }
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let Some(dx) = ctx.grad_inputs.first().and_then(|g| g.as_ref()) else { return Ok(Vec::new()) };
+        let Some(dx) = ctx.grad_inputs.first().and_then(|g| g.as_ref()) else {
+            return Ok(Vec::new());
+        };
         let n = ctx.inputs[0].numel();
         let (grid, row_threads) = grid_for(ctx.gpu, n, WG)?;
-        let spec = KernelSpec::new("dropout_backward", BACKWARD, "dropout_backward").with("WG", WG as f64);
-        Ok(vec![ctx.gpu.dispatch(&spec, &[word(n, "dropout n")?, row_threads], &[ctx.grad_outputs[0].buffer, ctx.saved[0].buffer, dx.buffer], grid)?])
+        let spec =
+            KernelSpec::new("dropout_backward", BACKWARD, "dropout_backward").with("WG", WG as f64);
+        Ok(vec![ctx.gpu.dispatch(
+            &spec,
+            &[word(n, "dropout n")?, row_threads],
+            &[ctx.grad_outputs[0].buffer, ctx.saved[0].buffer, dx.buffer],
+            grid,
+        )?])
     }
 }

@@ -41,17 +41,34 @@ pub enum Binary {
     ScaleByScalar(f32),
 }
 
-fn launch(gpu: &Gpu, entry: &'static str, alpha: f32, n: usize, buffers: &[&wgpu::Buffer]) -> Result<Dispatch> {
+fn launch(
+    gpu: &Gpu,
+    entry: &'static str,
+    alpha: f32,
+    n: usize,
+    buffers: &[&wgpu::Buffer],
+) -> Result<Dispatch> {
     for (i, b) in buffers.iter().enumerate() {
         check_len(b, n, &format!("elementwise {entry} operand {i}"))?;
     }
     let (grid, row_threads) = grid_for(gpu, n, WG)?;
     let spec = KernelSpec::new("elementwise", SHADER, entry).with("WG", WG as f64);
-    gpu.dispatch(&spec, &[word(n, "elementwise n")?, row_threads, alpha.to_bits(), 0], buffers, grid)
+    gpu.dispatch(
+        &spec,
+        &[word(n, "elementwise n")?, row_threads, alpha.to_bits(), 0],
+        buffers,
+        grid,
+    )
 }
 
 /// Records `out = op(x)` over `n` elements (`x` and `out` distinct).
-pub fn unary(gpu: &Gpu, op: Unary, n: usize, x: &wgpu::Buffer, out: &wgpu::Buffer) -> Result<Dispatch> {
+pub fn unary(
+    gpu: &Gpu,
+    op: Unary,
+    n: usize,
+    x: &wgpu::Buffer,
+    out: &wgpu::Buffer,
+) -> Result<Dispatch> {
     let (entry, alpha) = match op {
         Unary::Scale(a) => ("scale", a),
         Unary::Accumulate(a) => ("accumulate", a),
@@ -65,13 +82,25 @@ pub fn unary(gpu: &Gpu, op: Unary, n: usize, x: &wgpu::Buffer, out: &wgpu::Buffe
         check_len(out, n, "broadcast_scalar output")?;
         let (grid, row_threads) = grid_for(gpu, n, WG)?;
         let spec = KernelSpec::new("elementwise", SHADER, entry).with("WG", WG as f64);
-        return gpu.dispatch(&spec, &[word(n, "elementwise n")?, row_threads, alpha.to_bits(), 0], &[x, out], grid);
+        return gpu.dispatch(
+            &spec,
+            &[word(n, "elementwise n")?, row_threads, alpha.to_bits(), 0],
+            &[x, out],
+            grid,
+        );
     }
     launch(gpu, entry, alpha, n, &[x, out])
 }
 
 /// Records `out = op(x, y)` over `n` elements (all three distinct).
-pub fn binary(gpu: &Gpu, op: Binary, n: usize, x: &wgpu::Buffer, y: &wgpu::Buffer, out: &wgpu::Buffer) -> Result<Dispatch> {
+pub fn binary(
+    gpu: &Gpu,
+    op: Binary,
+    n: usize,
+    x: &wgpu::Buffer,
+    y: &wgpu::Buffer,
+    out: &wgpu::Buffer,
+) -> Result<Dispatch> {
     let (entry, alpha) = match op {
         Binary::Add(a) => ("add", a),
         Binary::LeakyReluBwd(s) => ("leaky_relu_bwd", s),
@@ -82,8 +111,14 @@ pub fn binary(gpu: &Gpu, op: Binary, n: usize, x: &wgpu::Buffer, y: &wgpu::Buffe
             check_len(x, n, "scale_by_scalar x")?;
             check_len(out, n, "scale_by_scalar out")?;
             let (grid, row_threads) = grid_for(gpu, n, WG)?;
-            let spec = KernelSpec::new("elementwise", SHADER, "scale_by_scalar").with("WG", WG as f64);
-            return gpu.dispatch(&spec, &[word(n, "elementwise n")?, row_threads, a.to_bits(), 0], &[x, y, out], grid);
+            let spec =
+                KernelSpec::new("elementwise", SHADER, "scale_by_scalar").with("WG", WG as f64);
+            return gpu.dispatch(
+                &spec,
+                &[word(n, "elementwise n")?, row_threads, a.to_bits(), 0],
+                &[x, y, out],
+                grid,
+            );
         }
     };
     launch(gpu, entry, alpha, n, &[x, y, out])

@@ -37,7 +37,12 @@ fn pixels(shape: &[usize]) -> usize {
 }
 
 fn words(n: usize, plane: usize, row_threads: u32, eps: f32) -> Result<[u32; 4]> {
-    Ok([word(n, "epe pixels")?, row_threads, word(plane, "epe plane")?, eps.to_bits()])
+    Ok([
+        word(n, "epe pixels")?,
+        row_threads,
+        word(plane, "epe plane")?,
+        eps.to_bits(),
+    ])
 }
 
 impl Op for WeightedEpe {
@@ -54,7 +59,9 @@ impl Op for WeightedEpe {
 
     fn forward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
         let n = pixels(&inputs[0]);
-        std::iter::once(vec![n]).chain(scratch_lens(n).into_iter().map(|l| vec![l])).collect()
+        std::iter::once(vec![n])
+            .chain(scratch_lens(n).into_iter().map(|l| vec![l]))
+            .collect()
     }
 
     fn differentiable_input(&self, i: usize) -> bool {
@@ -74,19 +81,49 @@ impl Op for WeightedEpe {
         let terms = c.scratch[0].buffer;
         let (grid, row_threads) = grid_for(c.gpu, n, WG)?;
         let spec = KernelSpec::new("epe_loss", SHADER, "epe_terms").with("WG", WG as f64);
-        let mut d = vec![c.gpu.dispatch(&spec, &words(n, plane, row_threads, self.eps)?, &[c.inputs[0].buffer, c.inputs[1].buffer, c.inputs[2].buffer, terms], grid)?];
+        let mut d = vec![c.gpu.dispatch(
+            &spec,
+            &words(n, plane, row_threads, self.eps)?,
+            &[
+                c.inputs[0].buffer,
+                c.inputs[1].buffer,
+                c.inputs[2].buffer,
+                terms,
+            ],
+            grid,
+        )?];
         let partials: Vec<&wgpu::Buffer> = c.scratch[1..].iter().map(|t| t.buffer).collect();
-        d.extend(reduce(c.gpu, Reduction::Sum, n, terms, &partials, c.outputs[0].buffer)?);
+        d.extend(reduce(
+            c.gpu,
+            Reduction::Sum,
+            n,
+            terms,
+            &partials,
+            c.outputs[0].buffer,
+        )?);
         Ok(d)
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let Some(dp) = c.grad_inputs[0] else { return Ok(Vec::new()) };
+        let Some(dp) = c.grad_inputs[0] else {
+            return Ok(Vec::new());
+        };
         let s = c.inputs[0].shape;
         let (n, plane) = (pixels(s), s[2] * s[3]);
         let (grid, row_threads) = grid_for(c.gpu, n, WG)?;
         let spec = KernelSpec::new("epe_loss", SHADER, "epe_grad").with("WG", WG as f64);
-        let bufs = [c.inputs[0].buffer, c.inputs[1].buffer, c.inputs[2].buffer, c.grad_outputs[0].buffer, dp.buffer];
-        Ok(vec![c.gpu.dispatch(&spec, &words(n, plane, row_threads, self.eps)?, &bufs, grid)?])
+        let bufs = [
+            c.inputs[0].buffer,
+            c.inputs[1].buffer,
+            c.inputs[2].buffer,
+            c.grad_outputs[0].buffer,
+            dp.buffer,
+        ];
+        Ok(vec![c.gpu.dispatch(
+            &spec,
+            &words(n, plane, row_threads, self.eps)?,
+            &bufs,
+            grid,
+        )?])
     }
 }

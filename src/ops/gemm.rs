@@ -32,7 +32,14 @@ pub struct GemmShape {
 
 impl GemmShape {
     pub fn new(m: usize, n: usize, k: usize) -> Self {
-        Self { m, n, k, trans_a: false, trans_b: false, accumulate: false }
+        Self {
+            m,
+            n,
+            k,
+            trans_a: false,
+            trans_b: false,
+            accumulate: false,
+        }
     }
 
     pub fn trans_a(mut self) -> Self {
@@ -75,13 +82,28 @@ pub struct GemmOffsets {
 
 /// Records `C = op(A) op(B) (+ bias[n]) (+ C)`. All buffers must be
 /// distinct. `bias` is broadcast over rows.
-pub fn gemm(gpu: &Gpu, s: &GemmShape, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: Option<&wgpu::Buffer>, c: &wgpu::Buffer) -> Result<Dispatch> {
+pub fn gemm(
+    gpu: &Gpu,
+    s: &GemmShape,
+    a: &wgpu::Buffer,
+    b: &wgpu::Buffer,
+    bias: Option<&wgpu::Buffer>,
+    c: &wgpu::Buffer,
+) -> Result<Dispatch> {
     gemm_at(gpu, s, GemmOffsets::default(), a, b, bias, c)
 }
 
 /// [`gemm`] on sub-matrices starting at `off` in their buffers. Offsets
 /// that are multiples of 4 keep the vec4 kernel for aligned shapes.
-pub fn gemm_at(gpu: &Gpu, s: &GemmShape, off: GemmOffsets, a: &wgpu::Buffer, b: &wgpu::Buffer, bias: Option<&wgpu::Buffer>, c: &wgpu::Buffer) -> Result<Dispatch> {
+pub fn gemm_at(
+    gpu: &Gpu,
+    s: &GemmShape,
+    off: GemmOffsets,
+    a: &wgpu::Buffer,
+    b: &wgpu::Buffer,
+    bias: Option<&wgpu::Buffer>,
+    c: &wgpu::Buffer,
+) -> Result<Dispatch> {
     check_len(a, off.a + s.m * s.k, "gemm A")?;
     check_len(b, off.b + s.k * s.n, "gemm B")?;
     check_len(c, off.c + s.m * s.n, "gemm C")?;
@@ -98,10 +120,24 @@ pub fn gemm_at(gpu: &Gpu, s: &GemmShape, off: GemmOffsets, a: &wgpu::Buffer, b: 
             &dummy
         }
     };
-    let dims = [word(s.m, "gemm m")?, word(s.n, "gemm n")?, word(s.k, "gemm k")?, 0];
+    let dims = [
+        word(s.m, "gemm m")?,
+        word(s.n, "gemm n")?,
+        word(s.k, "gemm k")?,
+        0,
+    ];
     let c_off = word(off.c, "gemm C offset")?;
     if s.vec4_aligned() && off.a % 4 == 0 && off.b % 4 == 0 && s.m > 0 && s.n > 0 {
-        let params = [dims[0], dims[1], dims[2], 0, word(off.a / 4, "gemm A offset")?, word(off.b / 4, "gemm B offset")?, c_off, 0];
+        let params = [
+            dims[0],
+            dims[1],
+            dims[2],
+            0,
+            word(off.a / 4, "gemm A offset")?,
+            word(off.b / 4, "gemm B offset")?,
+            c_off,
+            0,
+        ];
         let entry = match (s.trans_a, s.trans_b) {
             (false, false) => "gemm_nn",
             (false, true) => "gemm_nt",
@@ -115,9 +151,20 @@ pub fn gemm_at(gpu: &Gpu, s: &GemmShape, off: GemmOffsets, a: &wgpu::Buffer, b: 
             .with("WG_Y", WG_Y as f64);
         let gx = s.n.div_ceil(BLOCK_VEC4).div_ceil(WG_X as usize) as u32;
         let gy = s.m.div_ceil(BLOCK_VEC4).div_ceil(WG_Y as usize) as u32;
-        return Ok(gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?.with_flops(s.flops()));
+        return Ok(gpu
+            .dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?
+            .with_flops(s.flops()));
     }
-    let params = [dims[0], dims[1], dims[2], 0, word(off.a, "gemm A offset")?, word(off.b, "gemm B offset")?, c_off, 0];
+    let params = [
+        dims[0],
+        dims[1],
+        dims[2],
+        0,
+        word(off.a, "gemm A offset")?,
+        word(off.b, "gemm B offset")?,
+        c_off,
+        0,
+    ];
     let spec = KernelSpec::new("gemm", SHADER, "gemm")
         .with("TRANS_A", s.trans_a as u32 as f64)
         .with("TRANS_B", s.trans_b as u32 as f64)
@@ -127,5 +174,7 @@ pub fn gemm_at(gpu: &Gpu, s: &GemmShape, off: GemmOffsets, a: &wgpu::Buffer, b: 
         .with("WG_Y", WG_Y as f64);
     let gx = s.n.div_ceil(TN).div_ceil(WG_X as usize) as u32;
     let gy = s.m.div_ceil(TM).div_ceil(WG_Y as usize) as u32;
-    Ok(gpu.dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?.with_flops(s.flops()))
+    Ok(gpu
+        .dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?
+        .with_flops(s.flops()))
 }

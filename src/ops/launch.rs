@@ -12,7 +12,10 @@ pub fn grid_for(gpu: &Gpu, threads: usize, wg: u32) -> Result<([u32; 3], u32)> {
     if groups > u32::MAX as usize {
         bail!("{threads} invocations do not fit a dispatch grid");
     }
-    let grid = grid_1d(groups as u32, gpu.limits.max_compute_workgroups_per_dimension);
+    let grid = grid_1d(
+        groups as u32,
+        gpu.limits.max_compute_workgroups_per_dimension,
+    );
     Ok((grid, grid[0] * wg))
 }
 
@@ -27,5 +30,6 @@ pub fn check_len(buffer: &wgpu::Buffer, elems: usize, what: &str) -> Result<()> 
 
 /// u32 parameter word from a size, with an error instead of truncation.
 pub fn word(v: usize, what: &str) -> Result<u32> {
-    u32::try_from(v).map_err(|_| anyhow::anyhow!("{what} = {v} exceeds the 32-bit range of kernel parameters"))
+    u32::try_from(v)
+        .map_err(|_| anyhow::anyhow!("{what} = {v} exceeds the 32-bit range of kernel parameters"))
 }

@@ -23,25 +23,49 @@ fn spec(name: &'static str, source: &'static str, entry: &'static str) -> Kernel
 }
 
 fn forward_spec() -> KernelSpec {
-    spec("lstm_forward", include_str!("../../shaders/lstm_forward.wgsl"), "lstm_step")
+    spec(
+        "lstm_forward",
+        include_str!("../../shaders/lstm_forward.wgsl"),
+        "lstm_step",
+    )
 }
 
 fn backward_spec() -> KernelSpec {
-    spec("lstm_backward", include_str!("../../shaders/lstm_backward.wgsl"), "lstm_step_backward")
+    spec(
+        "lstm_backward",
+        include_str!("../../shaders/lstm_backward.wgsl"),
+        "lstm_step_backward",
+    )
 }
 
 fn state_spec(in_sequence: bool) -> KernelSpec {
-    spec("lstm_state", include_str!("../../shaders/lstm_state.wgsl"), "lstm_copy_state")
-        .with("IN_SEQUENCE", if in_sequence { 1.0 } else { 0.0 })
+    spec(
+        "lstm_state",
+        include_str!("../../shaders/lstm_state.wgsl"),
+        "lstm_copy_state",
+    )
+    .with("IN_SEQUENCE", if in_sequence { 1.0 } else { 0.0 })
 }
 
 fn grad_state_spec() -> KernelSpec {
-    spec("lstm_grad_state", include_str!("../../shaders/lstm_grad_state.wgsl"), "lstm_grad_h0")
+    spec(
+        "lstm_grad_state",
+        include_str!("../../shaders/lstm_grad_state.wgsl"),
+        "lstm_grad_h0",
+    )
 }
 
 /// Every WGSL source of this op with its name (for the naga validation test).
 pub fn shader_sources() -> Vec<(&'static str, &'static str)> {
-    [forward_spec(), backward_spec(), state_spec(true), grad_state_spec()].into_iter().map(|s| (s.shader, s.source)).collect()
+    [
+        forward_spec(),
+        backward_spec(),
+        state_spec(true),
+        grad_state_spec(),
+    ]
+    .into_iter()
+    .map(|s| (s.shader, s.source))
+    .collect()
 }
 
 /// Sizes of one layer.
@@ -56,7 +80,10 @@ pub struct LstmShape {
 impl LstmShape {
     pub fn from_inputs(inputs: &[Shape]) -> Result<Self> {
         if inputs.len() != 7 {
-            bail!("lstm: expected 7 inputs (x, w_ih, w_hh, b_ih, b_hh, h0, c0), got {}", inputs.len());
+            bail!(
+                "lstm: expected 7 inputs (x, w_ih, w_hh, b_ih, b_hh, h0, c0), got {}",
+                inputs.len()
+            );
         }
         let x = &inputs[0];
         if x.len() != 3 {
@@ -84,15 +111,28 @@ impl LstmShape {
         if batch == 0 || steps == 0 || input == 0 || hidden == 0 {
             bail!("lstm: empty shape {x:?} / hidden {hidden}");
         }
-        Ok(Self { batch, steps, input, hidden })
+        Ok(Self {
+            batch,
+            steps,
+            input,
+            hidden,
+        })
     }
 
     fn params(&self, t: usize) -> [u32; 4] {
-        [self.batch as u32, self.steps as u32, self.hidden as u32, t as u32]
+        [
+            self.batch as u32,
+            self.steps as u32,
+            self.hidden as u32,
+            t as u32,
+        ]
     }
 
     fn state_grid(&self, gpu: &Gpu) -> [u32; 3] {
-        grid_1d(((self.batch * self.hidden) as u32).div_ceil(WG), gpu.limits.max_compute_workgroups_per_dimension)
+        grid_1d(
+            ((self.batch * self.hidden) as u32).div_ceil(WG),
+            gpu.limits.max_compute_workgroups_per_dimension,
+        )
     }
 }
 
@@ -107,13 +147,21 @@ impl Op for Lstm {
 
     fn output_shapes(&self, inputs: &[Shape]) -> Result<Vec<Shape>> {
         let s = LstmShape::from_inputs(inputs)?;
-        Ok(vec![vec![s.batch, s.steps, s.hidden], vec![s.batch, s.hidden], vec![s.batch, s.hidden]])
+        Ok(vec![
+            vec![s.batch, s.steps, s.hidden],
+            vec![s.batch, s.hidden],
+            vec![s.batch, s.hidden],
+        ])
     }
 
     /// Activated gates `[B,T,4H]`, `h_{t-1}` and `c_{t-1}` per step `[B,T,H]`.
     fn saved_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
         let s = LstmShape::from_inputs(inputs).expect("validated by output_shapes");
-        vec![vec![s.batch, s.steps, 4 * s.hidden], vec![s.batch, s.steps, s.hidden], vec![s.batch, s.steps, s.hidden]]
+        vec![
+            vec![s.batch, s.steps, 4 * s.hidden],
+            vec![s.batch, s.steps, s.hidden],
+            vec![s.batch, s.steps, s.hidden],
+        ]
     }
 
     /// The input projection of all steps `[B,T,4H]` and `b_ih + b_hh`.
@@ -127,25 +175,55 @@ impl Op for Lstm {
     fn backward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
         let s = LstmShape::from_inputs(inputs).expect("validated by output_shapes");
         let state = vec![s.batch, s.hidden];
-        vec![vec![s.batch, s.steps, 4 * s.hidden], state.clone(), state.clone(), state]
+        vec![
+            vec![s.batch, s.steps, 4 * s.hidden],
+            state.clone(),
+            state.clone(),
+            state,
+        ]
     }
 
     fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let shapes: Vec<Shape> = ctx.inputs.iter().map(|t| t.shape.to_vec()).collect();
         let s = LstmShape::from_inputs(&shapes)?;
         let gpu = ctx.gpu;
-        let [x, w_ih, w_hh, b_ih, b_hh, h0, c0] = [0, 1, 2, 3, 4, 5, 6].map(|i| ctx.inputs[i].buffer);
+        let [x, w_ih, w_hh, b_ih, b_hh, h0, c0] =
+            [0, 1, 2, 3, 4, 5, 6].map(|i| ctx.inputs[i].buffer);
         let [y, h_last, c_last] = [0, 1, 2].map(|i| ctx.outputs[i].buffer);
         let [gates, h_prev, c_prev] = [0, 1, 2].map(|i| ctx.saved[i].buffer);
         let (xproj, bias) = (ctx.scratch[0].buffer, ctx.scratch[1].buffer);
         let g4 = 4 * s.hidden;
         let mut out = Vec::with_capacity(s.steps + 3);
-        out.push(elementwise::binary(gpu, Binary::Add(1.0), g4, b_ih, b_hh, bias)?);
-        out.push(gemm(gpu, &GemmShape::new(s.batch * s.steps, g4, s.input).trans_b(), x, w_ih, Some(bias), xproj)?);
-        out.push(gpu.dispatch(&state_spec(true), &s.params(0), &[h0, c0, h_prev, c_prev], s.state_grid(gpu))?);
+        out.push(elementwise::binary(
+            gpu,
+            Binary::Add(1.0),
+            g4,
+            b_ih,
+            b_hh,
+            bias,
+        )?);
+        out.push(gemm(
+            gpu,
+            &GemmShape::new(s.batch * s.steps, g4, s.input).trans_b(),
+            x,
+            w_ih,
+            Some(bias),
+            xproj,
+        )?);
+        out.push(gpu.dispatch(
+            &state_spec(true),
+            &s.params(0),
+            &[h0, c0, h_prev, c_prev],
+            s.state_grid(gpu),
+        )?);
         let step = forward_spec();
         for t in 0..s.steps {
-            out.push(gpu.dispatch(&step, &s.params(t), &[xproj, w_hh, h_prev, c_prev, gates, y, h_last, c_last], s.state_grid(gpu))?);
+            out.push(gpu.dispatch(
+                &step,
+                &s.params(t),
+                &[xproj, w_hh, h_prev, c_prev, gates, y, h_last, c_last],
+                s.state_grid(gpu),
+            )?);
         }
         Ok(out)
     }
@@ -158,27 +236,66 @@ impl Op for Lstm {
         let [dy, dh_last, dc_last] = [0, 1, 2].map(|i| ctx.grad_outputs[i].buffer);
         let [gates, h_prev, c_prev] = [0, 1, 2].map(|i| ctx.saved[i].buffer);
         let [dgates, dh_carry, dc_carry, sink_h] = [0, 1, 2, 3].map(|i| ctx.scratch[i].buffer);
-        let grad = |i: usize| ctx.grad_inputs.get(i).and_then(|g| g.as_ref()).map(|t| t.buffer);
+        let grad = |i: usize| {
+            ctx.grad_inputs
+                .get(i)
+                .and_then(|g| g.as_ref())
+                .map(|t| t.buffer)
+        };
         let rows = s.batch * s.steps;
         let g4 = 4 * s.hidden;
         let mut out = Vec::with_capacity(s.steps + 8);
-        out.push(gpu.dispatch(&state_spec(false), &s.params(0), &[dh_last, dc_last, dh_carry, dc_carry], s.state_grid(gpu))?);
+        out.push(gpu.dispatch(
+            &state_spec(false),
+            &s.params(0),
+            &[dh_last, dc_last, dh_carry, dc_carry],
+            s.state_grid(gpu),
+        )?);
         let step = backward_spec();
         for t in (0..s.steps).rev() {
-            out.push(gpu.dispatch(&step, &s.params(t), &[dy, w_hh, gates, c_prev, dgates, dh_carry, dc_carry], s.state_grid(gpu))?);
+            out.push(gpu.dispatch(
+                &step,
+                &s.params(t),
+                &[dy, w_hh, gates, c_prev, dgates, dh_carry, dc_carry],
+                s.state_grid(gpu),
+            )?);
         }
         if let Some(dh0) = grad(5) {
-            out.push(gpu.dispatch(&grad_state_spec(), &s.params(0), &[w_hh, dgates, dh0], s.state_grid(gpu))?);
+            out.push(gpu.dispatch(
+                &grad_state_spec(),
+                &s.params(0),
+                &[w_hh, dgates, dh0],
+                s.state_grid(gpu),
+            )?);
         }
         if let Some(dc0) = grad(6) {
             // dc_carry now holds dL/dc0; copy it (the pair kernel copies h too, into a sink).
-            out.push(gpu.dispatch(&state_spec(false), &s.params(0), &[dh_carry, dc_carry, sink_h, dc0], s.state_grid(gpu))?);
+            out.push(gpu.dispatch(
+                &state_spec(false),
+                &s.params(0),
+                &[dh_carry, dc_carry, sink_h, dc0],
+                s.state_grid(gpu),
+            )?);
         }
         if let Some(dw_ih) = grad(1) {
-            out.push(gemm(gpu, &GemmShape::new(g4, s.input, rows).trans_a(), dgates, x, None, dw_ih)?);
+            out.push(gemm(
+                gpu,
+                &GemmShape::new(g4, s.input, rows).trans_a(),
+                dgates,
+                x,
+                None,
+                dw_ih,
+            )?);
         }
         if let Some(dw_hh) = grad(2) {
-            out.push(gemm(gpu, &GemmShape::new(g4, s.hidden, rows).trans_a(), dgates, h_prev, None, dw_hh)?);
+            out.push(gemm(
+                gpu,
+                &GemmShape::new(g4, s.hidden, rows).trans_a(),
+                dgates,
+                h_prev,
+                None,
+                dw_hh,
+            )?);
         }
         for i in [3, 4] {
             if let Some(db) = grad(i) {
@@ -186,7 +303,14 @@ impl Op for Lstm {
             }
         }
         if let Some(dx) = grad(0) {
-            out.push(gemm(gpu, &GemmShape::new(rows, s.input, g4), dgates, w_ih, None, dx)?);
+            out.push(gemm(
+                gpu,
+                &GemmShape::new(rows, s.input, g4),
+                dgates,
+                w_ih,
+                None,
+                dx,
+            )?);
         }
         Ok(out)
     }

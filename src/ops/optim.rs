@@ -61,17 +61,28 @@ impl OptimizerSettings {
     /// Adam with PyTorch's default betas and eps, constant rate, no clipping.
     pub fn adam(lr: f32) -> Self {
         Self {
-            method: Method::Adam { beta1: 0.9, beta2: 0.999, eps: 1e-8 },
+            method: Method::Adam {
+                beta1: 0.9,
+                beta2: 0.999,
+                eps: 1e-8,
+            },
             lr,
             weight_decay: 0.0,
             decoupled_weight_decay: false,
             clip_norm: 0.0,
-            schedule: Schedule { warmup_steps: 0, total_steps: 0, final_fraction: 1.0 },
+            schedule: Schedule {
+                warmup_steps: 0,
+                total_steps: 0,
+                final_fraction: 1.0,
+            },
         }
     }
 
     pub fn sgd(lr: f32, momentum: f32) -> Self {
-        Self { method: Method::Sgd { momentum }, ..Self::adam(lr) }
+        Self {
+            method: Method::Sgd { momentum },
+            ..Self::adam(lr)
+        }
     }
 
     pub fn validate(&self) -> Result<()> {
@@ -137,26 +148,50 @@ pub struct Optimizer {
 impl Optimizer {
     /// Records the update of `params` (updated in place) from `grads`; the
     /// state starts at zero, step 0.
-    pub fn new(gpu: &Gpu, settings: OptimizerSettings, params: &[&Tensor], grads: &[&Tensor]) -> Result<Self> {
+    pub fn new(
+        gpu: &Gpu,
+        settings: OptimizerSettings,
+        params: &[&Tensor],
+        grads: &[&Tensor],
+    ) -> Result<Self> {
         settings.validate()?;
         if params.len() != grads.len() || params.is_empty() {
-            bail!("optimizer: {} parameters but {} gradients", params.len(), grads.len());
+            bail!(
+                "optimizer: {} parameters but {} gradients",
+                params.len(),
+                grads.len()
+            );
         }
         for (i, (p, g)) in params.iter().zip(grads).enumerate() {
             if p.shape != g.shape {
-                bail!("optimizer: parameter {i} has shape {:?}, its gradient {:?}", p.shape, g.shape);
+                bail!(
+                    "optimizer: parameter {i} has shape {:?}, its gradient {:?}",
+                    p.shape,
+                    g.shape
+                );
             }
         }
         let slot_count = settings.slot_names().len();
-        let slots: Vec<Vec<Tensor>> =
-            (0..slot_count).map(|_| params.iter().map(|p| Tensor::zeros(gpu, "optim.slot", &p.shape)).collect()).collect();
+        let slots: Vec<Vec<Tensor>> = (0..slot_count)
+            .map(|_| {
+                params
+                    .iter()
+                    .map(|p| Tensor::zeros(gpu, "optim.slot", &p.shape))
+                    .collect()
+            })
+            .collect();
         let scalars = Tensor::zeros(gpu, "optim.scalars", &[SCALARS]);
         let partials = Tensor::zeros(gpu, "optim.partials", &[params.len()]);
 
         let mut dispatches = Vec::new();
         let norm = KernelSpec::new("optim_norm", NORM, "sum_squares_slot");
         for (i, g) in grads.iter().enumerate() {
-            dispatches.push(gpu.dispatch(&norm, &[word(g.numel(), "gradient size")?, i as u32], &[&g.buffer, &partials.buffer], [1, 1, 1])?);
+            dispatches.push(gpu.dispatch(
+                &norm,
+                &[word(g.numel(), "gradient size")?, i as u32],
+                &[&g.buffer, &partials.buffer],
+                [1, 1, 1],
+            )?);
         }
         let (beta1, beta2, eps) = match settings.method {
             Method::Adam { beta1, beta2, eps } => (beta1, beta2, eps),
@@ -174,7 +209,12 @@ impl Optimizer {
             beta1.to_bits(),
             beta2.to_bits(),
         ];
-        dispatches.push(gpu.dispatch(&KernelSpec::new("optim_step", STEP, "begin_step"), &step_words, &[&partials.buffer, &scalars.buffer], [1, 1, 1])?);
+        dispatches.push(gpu.dispatch(
+            &KernelSpec::new("optim_step", STEP, "begin_step"),
+            &step_words,
+            &[&partials.buffer, &scalars.buffer],
+            [1, 1, 1],
+        )?);
         let entry = match settings.method {
             Method::Adam { .. } => "adam",
             Method::Sgd { .. } => "sgd_momentum",
@@ -186,18 +226,35 @@ impl Optimizer {
             let n = p.numel();
             check_len(&p.buffer, n, "optimizer parameter")?;
             let (grid, row_threads) = grid_for(gpu, n, WG)?;
-            let words = [word(n, "parameter size")?, row_threads, settings.weight_decay.to_bits(), beta1.to_bits(), beta2.to_bits(), eps.to_bits()];
+            let words = [
+                word(n, "parameter size")?,
+                row_threads,
+                settings.weight_decay.to_bits(),
+                beta1.to_bits(),
+                beta2.to_bits(),
+                eps.to_bits(),
+            ];
             let mut bufs = vec![&p.buffer, &g.buffer, &scalars.buffer];
             bufs.extend(slots.iter().map(|s| &s[i].buffer));
             dispatches.push(gpu.dispatch(&update, &words, &bufs, grid)?);
         }
-        Ok(Self { settings, slots, scalars, _partials: partials, dispatches })
+        Ok(Self {
+            settings,
+            slots,
+            scalars,
+            _partials: partials,
+            dispatches,
+        })
     }
 
     /// The dispatches of one step (norms, scalars, updates), in order;
     /// append them after the backward in a plan.
     pub fn shader_sources() -> [(&'static str, &'static str); 3] {
-        [("optim_norm", NORM), ("optim_step", STEP), ("optim_update", UPDATE)]
+        [
+            ("optim_norm", NORM),
+            ("optim_step", STEP),
+            ("optim_update", UPDATE),
+        ]
     }
 
     pub fn step_dispatches(&self) -> &[Dispatch] {
@@ -222,29 +279,51 @@ impl Optimizer {
     pub fn state(&self, gpu: &Gpu) -> Result<OptimizerState> {
         let mut slots = BTreeMap::new();
         for (name, tensors) in self.settings.slot_names().iter().zip(&self.slots) {
-            let host = tensors.iter().map(|t| Ok(HostTensor::new(t.shape.clone(), t.download(gpu)?))).collect::<Result<Vec<_>>>()?;
+            let host = tensors
+                .iter()
+                .map(|t| Ok(HostTensor::new(t.shape.clone(), t.download(gpu)?)))
+                .collect::<Result<Vec<_>>>()?;
             slots.insert(name.to_string(), host);
         }
-        Ok(OptimizerState { settings_json: serde_json::to_string(&self.settings)?, step: self.step_count(gpu)?, slots })
+        Ok(OptimizerState {
+            settings_json: serde_json::to_string(&self.settings)?,
+            step: self.step_count(gpu)?,
+            slots,
+        })
     }
 
     /// Restores a checkpoint's state (moments and step count); the settings
     /// stay those this optimizer was built with, but the method must match.
     pub fn load_state(&self, gpu: &Gpu, state: &OptimizerState) -> Result<()> {
         for (name, tensors) in self.settings.slot_names().iter().zip(&self.slots) {
-            let host = state.slots.get(*name).with_context(|| format!("checkpoint optimizer state has no slot {name:?} (saved by another optimizer?)"))?;
+            let host = state.slots.get(*name).with_context(|| {
+                format!(
+                    "checkpoint optimizer state has no slot {name:?} (saved by another optimizer?)"
+                )
+            })?;
             if host.len() != tensors.len() {
-                bail!("checkpoint optimizer slot {name}: {} tensors, optimizer has {}", host.len(), tensors.len());
+                bail!(
+                    "checkpoint optimizer slot {name}: {} tensors, optimizer has {}",
+                    host.len(),
+                    tensors.len()
+                );
             }
             for (i, (h, t)) in host.iter().zip(tensors).enumerate() {
                 if h.shape != t.shape {
-                    bail!("checkpoint optimizer slot {name} tensor {i}: shape {:?}, parameter {:?}", h.shape, t.shape);
+                    bail!(
+                        "checkpoint optimizer slot {name} tensor {i}: shape {:?}, parameter {:?}",
+                        h.shape,
+                        t.shape
+                    );
                 }
                 t.write(gpu, &h.data)?;
             }
         }
         if state.step > (1 << 24) {
-            bail!("checkpoint optimizer step {} exceeds the exactly countable 2^24", state.step);
+            bail!(
+                "checkpoint optimizer step {} exceeds the exactly countable 2^24",
+                state.step
+            );
         }
         let mut scalars = vec![0.0f32; SCALARS];
         scalars[SCALAR_STEP] = state.step as f32;

@@ -32,7 +32,14 @@ pub fn scratch_lens(n: usize) -> Vec<usize> {
 
 /// Records the passes that reduce `x[..n]` into `out[0]`. `scratch` holds
 /// buffers of at least [`scratch_lens`]`(n)` values. An empty input gives 0.
-pub fn reduce(gpu: &Gpu, kind: Reduction, n: usize, x: &wgpu::Buffer, scratch: &[&wgpu::Buffer], out: &wgpu::Buffer) -> Result<Vec<Dispatch>> {
+pub fn reduce(
+    gpu: &Gpu,
+    kind: Reduction,
+    n: usize,
+    x: &wgpu::Buffer,
+    scratch: &[&wgpu::Buffer],
+    out: &wgpu::Buffer,
+) -> Result<Vec<Dispatch>> {
     check_len(x, n, "reduce input")?;
     check_len(out, 1, "reduce output")?;
     if n == 0 {
@@ -40,7 +47,11 @@ pub fn reduce(gpu: &Gpu, kind: Reduction, n: usize, x: &wgpu::Buffer, scratch: &
     }
     let lens = scratch_lens(n);
     if scratch.len() < lens.len() {
-        anyhow::bail!("reduce of {n} values needs {} scratch buffers, got {}", lens.len(), scratch.len());
+        anyhow::bail!(
+            "reduce of {n} values needs {} scratch buffers, got {}",
+            lens.len(),
+            scratch.len()
+        );
     }
     let mut dispatches = Vec::new();
     let mut src = x;
@@ -52,11 +63,24 @@ pub fn reduce(gpu: &Gpu, kind: Reduction, n: usize, x: &wgpu::Buffer, scratch: &
         if !last {
             check_len(dst, groups, "reduce scratch")?;
         }
-        let scale = if last && kind == Reduction::Mean { 1.0 / n as f32 } else { 1.0 };
+        let scale = if last && kind == Reduction::Mean {
+            1.0 / n as f32
+        } else {
+            1.0
+        };
         let square = pass == 0 && kind == Reduction::SumSquares;
-        let spec = KernelSpec::new("reduce", SHADER, "reduce_pass").with("SQUARE", square as u32 as f64);
-        let grid = grid_1d(word(groups, "reduce workgroups")?, gpu.limits.max_compute_workgroups_per_dimension);
-        dispatches.push(gpu.dispatch(&spec, &[word(len, "reduce n")?, 0, scale.to_bits(), 0], &[src, dst], grid)?);
+        let spec =
+            KernelSpec::new("reduce", SHADER, "reduce_pass").with("SQUARE", square as u32 as f64);
+        let grid = grid_1d(
+            word(groups, "reduce workgroups")?,
+            gpu.limits.max_compute_workgroups_per_dimension,
+        );
+        dispatches.push(gpu.dispatch(
+            &spec,
+            &[word(len, "reduce n")?, 0, scale.to_bits(), 0],
+            &[src, dst],
+            grid,
+        )?);
         src = dst;
         len = groups;
     }
@@ -64,7 +88,14 @@ pub fn reduce(gpu: &Gpu, kind: Reduction, n: usize, x: &wgpu::Buffer, scratch: &
 }
 
 /// Records `out[c] = scale * sum_r x[r, c]` for `x` of shape `[rows, cols]`.
-pub fn column_sum(gpu: &Gpu, rows: usize, cols: usize, scale: f32, x: &wgpu::Buffer, out: &wgpu::Buffer) -> Result<Dispatch> {
+pub fn column_sum(
+    gpu: &Gpu,
+    rows: usize,
+    cols: usize,
+    scale: f32,
+    x: &wgpu::Buffer,
+    out: &wgpu::Buffer,
+) -> Result<Dispatch> {
     check_len(x, rows * cols, "column_sum input")?;
     check_len(out, cols, "column_sum output")?;
     let (grid, _) = grid_for(gpu, cols, 64)?;
@@ -72,5 +103,15 @@ pub fn column_sum(gpu: &Gpu, rows: usize, cols: usize, scale: f32, x: &wgpu::Buf
         anyhow::bail!("column_sum over {cols} columns exceeds one grid row");
     }
     let spec = KernelSpec::new("reduce", SHADER, "column_sum");
-    gpu.dispatch(&spec, &[word(cols, "columns")?, word(rows, "rows")?, scale.to_bits(), 0], &[x, out], grid)
+    gpu.dispatch(
+        &spec,
+        &[
+            word(cols, "columns")?,
+            word(rows, "rows")?,
+            scale.to_bits(),
+            0,
+        ],
+        &[x, out],
+        grid,
+    )
 }

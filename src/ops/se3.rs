@@ -13,30 +13,58 @@ pub const ACCUMULATE_SHADER: &str = concat!(
     include_str!("../../shaders/se3_compound.wgsl"),
     include_str!("../../shaders/se3_kernels.wgsl")
 );
-pub const EXP_LOG_SHADER: &str = concat!(include_str!("../../shaders/se3.wgsl"), include_str!("../../shaders/se3_exp_log.wgsl"));
+pub const EXP_LOG_SHADER: &str = concat!(
+    include_str!("../../shaders/se3.wgsl"),
+    include_str!("../../shaders/se3_exp_log.wgsl")
+);
 const WG: u32 = 64;
 
 /// `poses_out[i] = poses[i] exp(xi_i)`, `covs_out[i] = compound(covs[i],
 /// diag(exp s_i), poses[i])` for `n` problems: poses `[n, 4, 4]`, covs
 /// `[n, 6, 6]` (row-major), outputs `[n, 12]` (`[xi, s]`).
-pub fn accumulate(gpu: &Gpu, n: usize, poses: &wgpu::Buffer, covs: &wgpu::Buffer, outputs: &wgpu::Buffer, poses_out: &wgpu::Buffer, covs_out: &wgpu::Buffer) -> Result<Dispatch> {
+pub fn accumulate(
+    gpu: &Gpu,
+    n: usize,
+    poses: &wgpu::Buffer,
+    covs: &wgpu::Buffer,
+    outputs: &wgpu::Buffer,
+    poses_out: &wgpu::Buffer,
+    covs_out: &wgpu::Buffer,
+) -> Result<Dispatch> {
     check_len(poses, n * 16, "accumulate poses")?;
     check_len(covs, n * 36, "accumulate covariances")?;
     check_len(outputs, n * 12, "accumulate outputs")?;
     check_len(poses_out, n * 16, "accumulate poses out")?;
     check_len(covs_out, n * 36, "accumulate covariances out")?;
     let (grid, row) = grid_for(gpu, n, WG)?;
-    let spec = KernelSpec::new("se3_accumulate", ACCUMULATE_SHADER, "accumulate").with("WG", WG as f64);
-    gpu.dispatch(&spec, &[word(n, "n")?, row, 0, 0], &[poses, covs, outputs, poses_out, covs_out], grid)
+    let spec =
+        KernelSpec::new("se3_accumulate", ACCUMULATE_SHADER, "accumulate").with("WG", WG as f64);
+    gpu.dispatch(
+        &spec,
+        &[word(n, "n")?, row, 0, 0],
+        &[poses, covs, outputs, poses_out, covs_out],
+        grid,
+    )
 }
 
 /// `poses_out[i] = exp(xi_i)` (`[n, 4, 4]`) and `logs[i] = log(exp(xi_i))`
 /// (`[n, 6]`) for tangents `[n, 6]`.
-pub fn exp_log(gpu: &Gpu, n: usize, tangents: &wgpu::Buffer, poses_out: &wgpu::Buffer, logs: &wgpu::Buffer) -> Result<Dispatch> {
+pub fn exp_log(
+    gpu: &Gpu,
+    n: usize,
+    tangents: &wgpu::Buffer,
+    poses_out: &wgpu::Buffer,
+    logs: &wgpu::Buffer,
+) -> Result<Dispatch> {
     check_len(tangents, n * 6, "exp_log tangents")?;
     check_len(poses_out, n * 16, "exp_log poses")?;
     check_len(logs, n * 6, "exp_log logs")?;
     let (grid, row) = grid_for(gpu, n, WG)?;
     let spec = KernelSpec::new("se3_exp_log", EXP_LOG_SHADER, "exp_log").with("WG", WG as f64);
-    gpu.dispatch(&spec, &[word(n, "n")?, row, 0, 0], &[tangents, poses_out, logs], grid)
+    gpu.dispatch(
+        &spec,
+        &[word(n, "n")?, row, 0, 0],
+        &[tangents, poses_out, logs],
+        grid,
+    )
 }

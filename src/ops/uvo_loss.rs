@@ -50,17 +50,44 @@ pub struct UvoLoss {
 impl UvoLoss {
     pub fn new(cfg: LossConfig, batch: usize, steps: usize) -> Result<UvoLoss> {
         if batch == 0 || steps == 0 {
-            bail!("loss {}: batch ({batch}) and steps ({steps}) must be at least 1", cfg.kind.name());
+            bail!(
+                "loss {}: batch ({batch}) and steps ({steps}) must be at least 1",
+                cfg.kind.name()
+            );
         }
         if cfg.kind.composes() && !(2..=MAX_WINDOW).contains(&cfg.window) {
-            bail!("loss {}: window {} must be in 2..={MAX_WINDOW}", cfg.kind.name(), cfg.window);
+            bail!(
+                "loss {}: window {} must be in 2..={MAX_WINDOW}",
+                cfg.kind.name(),
+                cfg.window
+            );
         }
-        if !(cfg.axis_weights.iter().all(|w| w.is_finite() && *w >= 0.0) && cfg.composed_weight.is_finite()) {
-            bail!("loss {}: weights must be finite and not negative", cfg.kind.name());
+        if !(cfg.axis_weights.iter().all(|w| w.is_finite() && *w >= 0.0)
+            && cfg.composed_weight.is_finite())
+        {
+            bail!(
+                "loss {}: weights must be finite and not negative",
+                cfg.kind.name()
+            );
         }
-        let wins = if cfg.kind.composes() { windows(steps, cfg.window).len() } else { 0 };
-        let window = if cfg.kind.composes() { cfg.window.min(steps) } else { 1 };
-        Ok(UvoLoss { cfg, batch, steps, window, n_windows: wins, n_terms: steps + wins })
+        let wins = if cfg.kind.composes() {
+            windows(steps, cfg.window).len()
+        } else {
+            0
+        };
+        let window = if cfg.kind.composes() {
+            cfg.window.min(steps)
+        } else {
+            1
+        };
+        Ok(UvoLoss {
+            cfg,
+            batch,
+            steps,
+            window,
+            n_windows: wins,
+            n_terms: steps + wins,
+        })
     }
 
     pub fn outputs_len(&self) -> usize {
@@ -82,10 +109,18 @@ impl UvoLoss {
         1.0 / (self.batch * self.steps) as f32
     }
     fn comp_mean_weight(&self) -> f32 {
-        if self.n_windows == 0 { 0.0 } else { 1.0 / (self.batch * self.n_windows) as f32 }
+        if self.n_windows == 0 {
+            0.0
+        } else {
+            1.0 / (self.batch * self.n_windows) as f32
+        }
     }
     fn composed_weight(&self) -> f32 {
-        if self.cfg.kind == LossKind::MseComposed { self.cfg.composed_weight as f32 } else { 1.0 }
+        if self.cfg.kind == LossKind::MseComposed {
+            self.cfg.composed_weight as f32
+        } else {
+            1.0
+        }
     }
 
     /// Dispatches of the forward: reads `outputs` `[B,L,12]` and `gt`
@@ -111,7 +146,9 @@ impl UvoLoss {
         check_len(loss, 1, "loss value")?;
         check_len(stats, STATS_LEN, "loss stats")?;
         let (grid, row) = grid_for(gpu, self.values_len(), WG)?;
-        let spec = KernelSpec::new("uvo_loss", TERMS_SHADER, "terms").with("KIND", self.cfg.kind.id() as f64).with("WG", WG as f64);
+        let spec = KernelSpec::new("uvo_loss", TERMS_SHADER, "terms")
+            .with("KIND", self.cfg.kind.id() as f64)
+            .with("WG", WG as f64);
         let p = [
             word(self.batch, "batch")?,
             word(self.steps, "steps")?,
@@ -123,7 +160,13 @@ impl UvoLoss {
             0,
         ];
         let w = self.cfg.axis_weights.map(|v| (v as f32).to_bits());
-        let p: Vec<u32> = p.into_iter().chain(w[..3].iter().copied()).chain([0]).chain(w[3..].iter().copied()).chain([0]).collect();
+        let p: Vec<u32> = p
+            .into_iter()
+            .chain(w[..3].iter().copied())
+            .chain([0])
+            .chain(w[3..].iter().copied())
+            .chain([0])
+            .collect();
         let terms = gpu.dispatch(&spec, &p, &[outputs, gt, values, flags, slab], grid)?;
         let spec = KernelSpec::new("uvo_loss_scalars", SCALARS_SHADER, "reduce_scalars");
         let p = [
@@ -144,13 +187,21 @@ impl UvoLoss {
     /// forward and the upstream gradients of the two outputs, `up_loss`
     /// `[1]` and `up_stats` `[4]` (stats 0 and 1 are `l_inc`, `l_comp`, so
     /// their gradient is exact too; the counts have none).
-    pub fn record_backward(&self, gpu: &Gpu, slab: &wgpu::Buffer, up_loss: &wgpu::Buffer, up_stats: &wgpu::Buffer, grad: &wgpu::Buffer) -> Result<Vec<Dispatch>> {
+    pub fn record_backward(
+        &self,
+        gpu: &Gpu,
+        slab: &wgpu::Buffer,
+        up_loss: &wgpu::Buffer,
+        up_stats: &wgpu::Buffer,
+        grad: &wgpu::Buffer,
+    ) -> Result<Vec<Dispatch>> {
         check_len(slab, self.slab_len(), "loss gradient slabs")?;
         check_len(up_loss, 1, "loss upstream gradient")?;
         check_len(up_stats, STATS_LEN, "loss stats upstream gradient")?;
         check_len(grad, self.outputs_len(), "loss gradient")?;
         let (grid, row) = grid_for(gpu, self.outputs_len(), WG)?;
-        let spec = KernelSpec::new("uvo_loss_grad", GRAD_SHADER, "reduce_grad").with("WG", WG as f64);
+        let spec =
+            KernelSpec::new("uvo_loss_grad", GRAD_SHADER, "reduce_grad").with("WG", WG as f64);
         let p = [
             word(self.batch, "batch")?,
             word(self.steps, "steps")?,
@@ -165,7 +216,12 @@ impl UvoLoss {
             0,
             0,
         ];
-        Ok(vec![gpu.dispatch(&spec, &p, &[slab, up_loss, up_stats, grad], grid)?])
+        Ok(vec![gpu.dispatch(
+            &spec,
+            &p,
+            &[slab, up_loss, up_stats, grad],
+            grid,
+        )?])
     }
 }
 
@@ -210,9 +266,29 @@ impl LossPlan {
         let upstream = gpu.upload_f32("loss.upstream", &[1.0]);
         let stats_upstream = gpu.upload_f32("loss.stats_upstream", &[0.0; STATS_LEN]);
         let grad = buf("loss.grad", loss_op.outputs_len());
-        let mut dispatches = loss_op.record_forward(gpu, &outputs, &gt, &values, &flags, &slab, &loss, &stats)?;
-        dispatches.extend(loss_op.record_backward(gpu, &slab, &upstream, &stats_upstream, &grad)?);
-        Ok(LossPlan { loss_op, outputs, gt, values, flags, slab, loss, stats, upstream, stats_upstream, grad, dispatches })
+        let mut dispatches =
+            loss_op.record_forward(gpu, &outputs, &gt, &values, &flags, &slab, &loss, &stats)?;
+        dispatches.extend(loss_op.record_backward(
+            gpu,
+            &slab,
+            &upstream,
+            &stats_upstream,
+            &grad,
+        )?);
+        Ok(LossPlan {
+            loss_op,
+            outputs,
+            gt,
+            values,
+            flags,
+            slab,
+            loss,
+            stats,
+            upstream,
+            stats_upstream,
+            grad,
+            dispatches,
+        })
     }
 
     /// Uploads the inputs, runs forward and backward, reads the results.
@@ -226,13 +302,22 @@ impl LossPlan {
                 gt_rel.len()
             );
         }
-        gpu.queue.write_buffer(&self.outputs, 0, bytemuck::cast_slice(outputs));
-        gpu.queue.write_buffer(&self.gt, 0, bytemuck::cast_slice(gt_rel));
+        gpu.queue
+            .write_buffer(&self.outputs, 0, bytemuck::cast_slice(outputs));
+        gpu.queue
+            .write_buffer(&self.gt, 0, bytemuck::cast_slice(gt_rel));
         gpu.run(&self.dispatches)?;
         let loss = gpu.read_f32(&self.loss, 1)?[0];
         let stats = gpu.read_f32(&self.stats, STATS_LEN)?;
         let grad = gpu.read_f32(&self.grad, self.loss_op.outputs_len())?;
-        Ok(LossValues { loss, l_inc: stats[0], l_comp: stats[1], nonpd: stats[2] as u32, failed: stats[3] as u32, grad })
+        Ok(LossValues {
+            loss,
+            l_inc: stats[0],
+            l_comp: stats[1],
+            nonpd: stats[2] as u32,
+            failed: stats[3] as u32,
+            grad,
+        })
     }
 }
 
@@ -254,7 +339,11 @@ impl Op for UvoLoss {
     }
 
     fn saved_shapes(&self, _inputs: &[Shape]) -> Vec<Shape> {
-        vec![vec![self.values_len()], vec![self.values_len()], vec![self.slab_len()]]
+        vec![
+            vec![self.values_len()],
+            vec![self.values_len()],
+            vec![self.slab_len()],
+        ]
     }
 
     fn differentiable_input(&self, i: usize) -> bool {
@@ -271,12 +360,27 @@ impl Op for UvoLoss {
 
     fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let (i, o, s) = (ctx.inputs, ctx.outputs, ctx.saved);
-        self.record_forward(ctx.gpu, i[0].buffer, i[1].buffer, s[0].buffer, s[1].buffer, s[2].buffer, o[0].buffer, o[1].buffer)
+        self.record_forward(
+            ctx.gpu,
+            i[0].buffer,
+            i[1].buffer,
+            s[0].buffer,
+            s[1].buffer,
+            s[2].buffer,
+            o[0].buffer,
+            o[1].buffer,
+        )
     }
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
         match &ctx.grad_inputs[0] {
-            Some(g) => self.record_backward(ctx.gpu, ctx.saved[2].buffer, ctx.grad_outputs[0].buffer, ctx.grad_outputs[1].buffer, g.buffer),
+            Some(g) => self.record_backward(
+                ctx.gpu,
+                ctx.saved[2].buffer,
+                ctx.grad_outputs[0].buffer,
+                ctx.grad_outputs[1].buffer,
+                g.buffer,
+            ),
             None => Ok(Vec::new()),
         }
     }

@@ -18,23 +18,45 @@ pub struct LossInputs {
 }
 
 fn f32_tensor(st: &SafeTensors, path: &Path, name: &str) -> Result<(Vec<usize>, Vec<f32>)> {
-    let t = st.tensor(name).map_err(|_| anyhow::anyhow!("{}: no tensor {name:?} (found {:?})", path.display(), st.names()))?;
+    let t = st.tensor(name).map_err(|_| {
+        anyhow::anyhow!(
+            "{}: no tensor {name:?} (found {:?})",
+            path.display(),
+            st.names()
+        )
+    })?;
     if t.dtype() != Dtype::F32 {
-        bail!("{}: tensor {name:?} is {:?}, expected F32", path.display(), t.dtype());
+        bail!(
+            "{}: tensor {name:?} is {:?}, expected F32",
+            path.display(),
+            t.dtype()
+        );
     }
-    let data: Vec<f32> = t.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let data: Vec<f32> = t
+        .data()
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
     if let Some(k) = data.iter().position(|v| !v.is_finite()) {
-        bail!("{}: tensor {name:?} element {k} is not finite ({})", path.display(), data[k]);
+        bail!(
+            "{}: tensor {name:?} element {k} is not finite ({})",
+            path.display(),
+            data[k]
+        );
     }
     Ok((t.shape().to_vec(), data))
 }
 
 pub fn read_loss_inputs(path: &Path) -> Result<LossInputs> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let st = SafeTensors::deserialize(&bytes).map_err(|e| anyhow::anyhow!("{}: not a safetensors file: {e}", path.display()))?;
+    let st = SafeTensors::deserialize(&bytes)
+        .map_err(|e| anyhow::anyhow!("{}: not a safetensors file: {e}", path.display()))?;
     let (shape, outputs) = f32_tensor(&st, path, "outputs")?;
     if shape.len() != 3 || shape[2] != 12 || shape[0] == 0 || shape[1] == 0 {
-        bail!("{}: tensor \"outputs\" has shape {shape:?}, expected [B, L, 12] with B, L >= 1", path.display());
+        bail!(
+            "{}: tensor \"outputs\" has shape {shape:?}, expected [B, L, 12] with B, L >= 1",
+            path.display()
+        );
     }
     let (batch, steps) = (shape[0], shape[1]);
     let (gshape, gt_rel) = f32_tensor(&st, path, "gt_rel")?;
@@ -43,18 +65,30 @@ pub fn read_loss_inputs(path: &Path) -> Result<LossInputs> {
     }
     for b in 0..batch {
         for i in 0..steps {
-            let m: Vec<f64> = gt_rel[(b * steps + i) * 16..][..16].iter().map(|&v| v as f64).collect();
+            let m: Vec<f64> = gt_rel[(b * steps + i) * 16..][..16]
+                .iter()
+                .map(|&v| v as f64)
+                .collect();
             let err = pose_from_row_major(&m).orthonormality_error();
             // Same tolerance as pose files (f32 rounding is far below it).
             if err > ORTHONORMAL_TOLERANCE {
                 bail!("{}: gt_rel[{b}, {i}]: rotation block is not a rotation (orthonormality error {err:.3e})", path.display());
             }
             if m[12] != 0.0 || m[13] != 0.0 || m[14] != 0.0 || m[15] != 1.0 {
-                bail!("{}: gt_rel[{b}, {i}]: last row is {:?}, expected [0, 0, 0, 1]", path.display(), &m[12..]);
+                bail!(
+                    "{}: gt_rel[{b}, {i}]: last row is {:?}, expected [0, 0, 0, 1]",
+                    path.display(),
+                    &m[12..]
+                );
             }
         }
     }
-    Ok(LossInputs { batch, steps, outputs, gt_rel })
+    Ok(LossInputs {
+        batch,
+        steps,
+        outputs,
+        gt_rel,
+    })
 }
 
 fn view(shape: Vec<usize>, data: &[u8]) -> Result<TensorView<'_>> {
@@ -66,7 +100,15 @@ fn le_bytes(v: &[f32]) -> Vec<u8> {
 }
 
 /// Writes the results atomically.
-pub fn write_loss_outputs(path: &Path, batch: usize, steps: usize, loss: f32, l_inc: f32, l_comp: f32, grad: &[f32]) -> Result<()> {
+pub fn write_loss_outputs(
+    path: &Path,
+    batch: usize,
+    steps: usize,
+    loss: f32,
+    l_inc: f32,
+    l_comp: f32,
+    grad: &[f32],
+) -> Result<()> {
     let scalars = [le_bytes(&[loss]), le_bytes(&[l_inc]), le_bytes(&[l_comp])];
     let g = le_bytes(grad);
     let tensors = vec![
@@ -75,6 +117,7 @@ pub fn write_loss_outputs(path: &Path, batch: usize, steps: usize, loss: f32, l_
         ("l_inc", view(vec![1], &scalars[1])?),
         ("loss", view(vec![1], &scalars[0])?),
     ];
-    let bytes = safetensors::serialize(tensors, None).map_err(|e| anyhow::anyhow!("{}: cannot encode: {e}", path.display()))?;
+    let bytes = safetensors::serialize(tensors, None)
+        .map_err(|e| anyhow::anyhow!("{}: cannot encode: {e}", path.display()))?;
     write_atomic(path, &bytes)
 }

@@ -20,7 +20,11 @@ pub fn rigid_alignment(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Pose {
     let v_t = svd.v_t.expect("svd with v");
     // Guard against a reflection when the points are nearly planar.
     let sign = (u * v_t).determinant().signum();
-    let s = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, if sign == 0.0 { 1.0 } else { sign }));
+    let s = Matrix3::from_diagonal(&Vector3::new(
+        1.0,
+        1.0,
+        if sign == 0.0 { 1.0 } else { sign },
+    ));
     let r = u * s * v_t;
     Pose::new(r, cb - r * ca)
 }
@@ -28,7 +32,11 @@ pub fn rigid_alignment(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Pose {
 /// RMSE of positions after rigidly aligning `estimate` onto `truth`.
 pub fn aligned_ate(estimate: &[Pose], truth: &[Pose]) -> Result<f64> {
     if estimate.len() != truth.len() {
-        bail!("trajectory lengths differ: {} estimated poses, {} true poses", estimate.len(), truth.len());
+        bail!(
+            "trajectory lengths differ: {} estimated poses, {} true poses",
+            estimate.len(),
+            truth.len()
+        );
     }
     if estimate.is_empty() {
         bail!("empty trajectories");
@@ -36,6 +44,10 @@ pub fn aligned_ate(estimate: &[Pose], truth: &[Pose]) -> Result<f64> {
     let a: Vec<Vector3<f64>> = estimate.iter().map(|p| p.t).collect();
     let b: Vec<Vector3<f64>> = truth.iter().map(|p| p.t).collect();
     let align = rigid_alignment(&a, &b);
-    let sq: f64 = a.iter().zip(&b).map(|(x, y)| (align.transform_point(x) - y).norm_squared()).sum();
+    let sq: f64 = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (align.transform_point(x) - y).norm_squared())
+        .sum();
     Ok((sq / a.len() as f64).sqrt())
 }

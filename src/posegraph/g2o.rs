@@ -63,21 +63,47 @@ pub fn upper_triangle_index(r: usize, c: usize) -> usize {
 }
 
 fn parse_id(tok: &str, path: &Path, line: usize, what: &str) -> Result<i64> {
-    tok.parse::<i64>()
-        .map_err(|_| anyhow::anyhow!("{}:{}: {} is not an integer id: {:?}", path.display(), line, what, tok))
+    tok.parse::<i64>().map_err(|_| {
+        anyhow::anyhow!(
+            "{}:{}: {} is not an integer id: {:?}",
+            path.display(),
+            line,
+            what,
+            tok
+        )
+    })
 }
 
 fn parse_f64(tok: &str, path: &Path, line: usize, field: usize) -> Result<f64> {
-    let v: f64 = tok
-        .parse()
-        .map_err(|_| anyhow::anyhow!("{}:{}: field {} is not a number: {:?}", path.display(), line, field, tok))?;
+    let v: f64 = tok.parse().map_err(|_| {
+        anyhow::anyhow!(
+            "{}:{}: field {} is not a number: {:?}",
+            path.display(),
+            line,
+            field,
+            tok
+        )
+    })?;
     if !v.is_finite() {
-        bail!("{}:{}: field {} is not finite ({})", path.display(), line, field, tok);
+        bail!(
+            "{}:{}: field {} is not finite ({})",
+            path.display(),
+            line,
+            field,
+            tok
+        );
     }
     Ok(v)
 }
 
-fn expect_fields(fields: &[&str], n: usize, tag: &str, layout: &str, path: &Path, line: usize) -> Result<()> {
+fn expect_fields(
+    fields: &[&str],
+    n: usize,
+    tag: &str,
+    layout: &str,
+    path: &Path,
+    line: usize,
+) -> Result<()> {
     if fields.len() != n {
         bail!(
             "{}:{}: {} needs {} fields after the tag ({}), found {}",
@@ -116,7 +142,14 @@ pub fn parse_g2o(text: &str, path: &Path) -> Result<G2oFile> {
                 file.vertices.push(VertexRecord { id, pose, line });
             }
             EDGE_TAG => {
-                expect_fields(&fields, 30, tag, "i j x y z qx qy qz qw and 21 information numbers", path, line)?;
+                expect_fields(
+                    &fields,
+                    30,
+                    tag,
+                    "i j x y z qx qy qz qw and 21 information numbers",
+                    path,
+                    line,
+                )?;
                 let from = parse_id(fields[0], path, line, "first vertex id")?;
                 let to = parse_id(fields[1], path, line, "second vertex id")?;
                 let mut measurement = [0.0; 7];
@@ -127,11 +160,21 @@ pub fn parse_g2o(text: &str, path: &Path) -> Result<G2oFile> {
                 for (n, v) in information.iter_mut().enumerate() {
                     *v = parse_f64(fields[9 + n], path, line, 11 + n)?;
                 }
-                file.edges.push(EdgeRecord { from, to, measurement, information, line });
+                file.edges.push(EdgeRecord {
+                    from,
+                    to,
+                    measurement,
+                    information,
+                    line,
+                });
             }
             FIX_TAG => {
                 if fields.is_empty() {
-                    bail!("{}:{}: FIX needs at least one vertex id", path.display(), line);
+                    bail!(
+                        "{}:{}: FIX needs at least one vertex id",
+                        path.display(),
+                        line
+                    );
                 }
                 for f in fields {
                     let id = parse_id(f, path, line, "fixed vertex id")?;
@@ -156,7 +199,8 @@ pub fn parse_g2o(text: &str, path: &Path) -> Result<G2oFile> {
 }
 
 pub fn read_g2o(path: &Path) -> Result<G2oFile> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read g2o file", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read g2o file", path.display()))?;
     parse_g2o(&text, path)
 }
 

@@ -9,8 +9,8 @@ use std::path::Path;
 use super::connectivity::unanchored_component;
 use super::g2o::{EdgeRecord, FixRecord, G2oFile, VertexRecord, VERTEX_TAG};
 use super::information::{
-    g2o_information, g2o_information_matrix, numbers_from_pose, pose_from_numbers, tangent_information, upper_triangle,
-    InfoConvention,
+    g2o_information, g2o_information_matrix, numbers_from_pose, pose_from_numbers,
+    tangent_information, upper_triangle, InfoConvention,
 };
 use crate::lie::Pose;
 
@@ -45,7 +45,10 @@ pub fn information_problem(m: &Matrix6<f64>) -> Option<String> {
     let min = eig.min();
     let max = eig.max();
     if max <= 0.0 || min <= MIN_RELATIVE_EIGENVALUE * max {
-        Some(format!("information matrix is not positive definite (eigenvalues from {:.3e} to {:.3e})", min, max))
+        Some(format!(
+            "information matrix is not positive definite (eigenvalues from {:.3e} to {:.3e})",
+            min, max
+        ))
     } else {
         None
     }
@@ -60,10 +63,21 @@ impl PoseGraph {
         let mut vertex_line = Vec::with_capacity(file.vertices.len());
         for v in &file.vertices {
             if let Some(&k) = index_of.get(&v.id) {
-                bail!("{}:{}: vertex id {} is already defined at line {}", p, v.line, v.id, vertex_line[k]);
+                bail!(
+                    "{}:{}: vertex id {} is already defined at line {}",
+                    p,
+                    v.line,
+                    v.id,
+                    vertex_line[k]
+                );
             }
             let Some(pose) = pose_from_numbers(&v.pose) else {
-                bail!("{}:{}: vertex {} has a zero (or overflowing) quaternion", p, v.line, v.id);
+                bail!(
+                    "{}:{}: vertex {} has a zero (or overflowing) quaternion",
+                    p,
+                    v.line,
+                    v.id
+                );
             };
             index_of.insert(v.id, graph.ids.len());
             graph.ids.push(v.id);
@@ -73,7 +87,13 @@ impl PoseGraph {
         graph.fixed = vec![false; graph.ids.len()];
         for f in &file.fixed {
             let Some(&k) = index_of.get(&f.id) else {
-                bail!("{}:{}: FIX names vertex {}, which no {} line defines", p, f.line, f.id, VERTEX_TAG);
+                bail!(
+                    "{}:{}: FIX names vertex {}, which no {} line defines",
+                    p,
+                    f.line,
+                    f.id,
+                    VERTEX_TAG
+                );
             };
             graph.fixed[k] = true;
         }
@@ -83,7 +103,13 @@ impl PoseGraph {
         for e in &file.edges {
             let lookup = |id: i64| {
                 index_of.get(&id).copied().ok_or_else(|| {
-                    anyhow::anyhow!("{}:{}: edge refers to vertex {}, which no {} line defines", p, e.line, id, VERTEX_TAG)
+                    anyhow::anyhow!(
+                        "{}:{}: edge refers to vertex {}, which no {} line defines",
+                        p,
+                        e.line,
+                        id,
+                        VERTEX_TAG
+                    )
                 })
             };
             let from = lookup(e.from)?;
@@ -92,14 +118,26 @@ impl PoseGraph {
                 bail!("{}:{}: edge joins vertex {} to itself", p, e.line, e.from);
             }
             let Some(measurement) = pose_from_numbers(&e.measurement) else {
-                bail!("{}:{}: edge {} -> {} has a zero (or overflowing) quaternion", p, e.line, e.from, e.to);
+                bail!(
+                    "{}:{}: edge {} -> {} has a zero (or overflowing) quaternion",
+                    p,
+                    e.line,
+                    e.from,
+                    e.to
+                );
             };
             let omega = g2o_information_matrix(&e.information);
             if let Some(why) = information_problem(&omega) {
                 bail!("{}:{}: edge {} -> {}: {}", p, e.line, e.from, e.to, why);
             }
             let information = tangent_information(&omega, convention);
-            graph.edges.push(Edge { from, to, measurement, information, line: e.line });
+            graph.edges.push(Edge {
+                from,
+                to,
+                measurement,
+                information,
+                line: e.line,
+            });
         }
         if let Some(k) = unanchored_component(&graph) {
             bail!(
@@ -119,7 +157,11 @@ impl PoseGraph {
             .ids
             .iter()
             .zip(&self.poses)
-            .map(|(&id, pose)| VertexRecord { id, pose: numbers_from_pose(pose), line: 0 })
+            .map(|(&id, pose)| VertexRecord {
+                id,
+                pose: numbers_from_pose(pose),
+                line: 0,
+            })
             .collect();
         let fixed = self
             .ids
@@ -139,7 +181,11 @@ impl PoseGraph {
                 line: 0,
             })
             .collect();
-        G2oFile { vertices, edges, fixed }
+        G2oFile {
+            vertices,
+            edges,
+            fixed,
+        }
     }
 
     /// The file's records with the vertices replaced by this graph's poses.

@@ -56,7 +56,8 @@ pub fn tangent_information(omega: &Matrix6<f64>, convention: InfoConvention) -> 
 pub fn g2o_information(lambda: &Matrix6<f64>, convention: InfoConvention) -> Matrix6<f64> {
     match convention {
         InfoConvention::G2o => {
-            let d_inv = Matrix6::from_diagonal(&nalgebra::Vector6::new(1.0, 1.0, 1.0, 2.0, 2.0, 2.0));
+            let d_inv =
+                Matrix6::from_diagonal(&nalgebra::Vector6::new(1.0, 1.0, 1.0, 2.0, 2.0, 2.0));
             d_inv * lambda * d_inv
         }
         InfoConvention::Gtsam => *lambda,
@@ -82,7 +83,9 @@ pub fn pose_from_numbers(n: &PoseNumbers) -> Option<Pose> {
     if !(norm > 1e-12 && norm.is_finite()) {
         return None;
     }
-    let r: Matrix3<f64> = UnitQuaternion::from_quaternion(q).to_rotation_matrix().into_inner();
+    let r: Matrix3<f64> = UnitQuaternion::from_quaternion(q)
+        .to_rotation_matrix()
+        .into_inner();
     Some(Pose::new(r, Vector3::new(n[0], n[1], n[2])))
 }
 

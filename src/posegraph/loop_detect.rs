@@ -105,7 +105,14 @@ pub fn detect(thumbs: &[Thumbnail], opts: &LoopDetectorOptions) -> Vec<LoopCandi
     let d = enhanced_differences(thumbs, opts.enhance_radius.max(1));
     let steps = opts.speed_steps.max(1);
     let speeds: Vec<f32> = (0..steps)
-        .map(|s| if steps == 1 { opts.min_speed_ratio } else { opts.min_speed_ratio + (opts.max_speed_ratio - opts.min_speed_ratio) * s as f32 / (steps - 1) as f32 })
+        .map(|s| {
+            if steps == 1 {
+                opts.min_speed_ratio
+            } else {
+                opts.min_speed_ratio
+                    + (opts.max_speed_ratio - opts.min_speed_ratio) * s as f32 / (steps - 1) as f32
+            }
+        })
         .collect();
     let mut out = Vec::new();
     for j in (trail - 1)..n {
@@ -129,7 +136,12 @@ pub fn detect(thumbs: &[Thumbnail], opts: &LoopDetectorOptions) -> Vec<LoopCandi
                 *slot = slot.min(sum / trail as f32);
             }
         }
-        let Some((best_i, &best)) = scores.iter().enumerate().filter(|(_, s)| s.is_finite()).min_by(|a, b| a.1.total_cmp(b.1)) else {
+        let Some((best_i, &best)) = scores
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.is_finite())
+            .min_by(|a, b| a.1.total_cmp(b.1))
+        else {
             continue;
         };
         let other = scores
@@ -144,7 +156,12 @@ pub fn detect(thumbs: &[Thumbnail], opts: &LoopDetectorOptions) -> Vec<LoopCandi
         }
         let margin = other - best;
         if margin >= opts.min_margin {
-            out.push(LoopCandidate { query: j, matched: best_i, score: best, margin });
+            out.push(LoopCandidate {
+                query: j,
+                matched: best_i,
+                score: best,
+                margin,
+            });
         }
     }
     out

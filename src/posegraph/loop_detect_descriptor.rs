@@ -22,7 +22,11 @@ pub struct ThumbnailShape {
 
 impl Default for ThumbnailShape {
     fn default() -> Self {
-        ThumbnailShape { width: 96, height: 32, patch: 8 }
+        ThumbnailShape {
+            width: 96,
+            height: 32,
+            patch: 8,
+        }
     }
 }
 
@@ -48,9 +52,17 @@ pub fn describe(image: &image::RgbImage, shape: ThumbnailShape) -> Thumbnail {
             count[ty * tw + tx] += 1.0;
         }
     }
-    let mut values: Vec<f32> = sum.iter().zip(&count).map(|(s, c)| s / c.max(1.0)).collect();
+    let mut values: Vec<f32> = sum
+        .iter()
+        .zip(&count)
+        .map(|(s, c)| s / c.max(1.0))
+        .collect();
     patch_normalise(&mut values, tw, th, shape.patch.max(1));
-    Thumbnail { width: tw, height: th, values }
+    Thumbnail {
+        width: tw,
+        height: th,
+        values,
+    }
 }
 
 /// Each `patch x patch` block (the last ones possibly smaller) to zero mean
@@ -89,5 +101,10 @@ fn patch_normalise(values: &mut [f32], width: usize, height: usize, patch: usize
 /// Mean absolute difference of two thumbnails of one shape.
 pub fn difference(a: &Thumbnail, b: &Thumbnail) -> f32 {
     let n = a.values.len().max(1) as f32;
-    a.values.iter().zip(&b.values).map(|(x, y)| (x - y).abs()).sum::<f32>() / n
+    a.values
+        .iter()
+        .zip(&b.values)
+        .map(|(x, y)| (x - y).abs())
+        .sum::<f32>()
+        / n
 }

@@ -7,7 +7,9 @@ use anyhow::{anyhow, Result};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::perm::PermRef;
 use faer::sparse::linalg::amd;
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use faer::{Conj, Mat, Side};
 use nalgebra::{Matrix6, Vector6};
@@ -60,10 +62,18 @@ fn block_ordering(n_blocks: usize, below: &[Vec<usize>]) -> Result<(Vec<usize>, 
     let mut perm_inv = vec![0usize; n_blocks];
     let mut buf = MemBuffer::try_new(amd::order_scratch::<usize>(n_blocks, nnz))
         .map_err(|_| anyhow!("out of memory for the ordering"))?;
-    amd::order(&mut perm, &mut perm_inv, pattern.as_ref(), Default::default(), MemStack::new(&mut buf))
-        .map_err(|e| anyhow!("fill-reducing ordering failed: {:?}", e))?;
+    amd::order(
+        &mut perm,
+        &mut perm_inv,
+        pattern.as_ref(),
+        Default::default(),
+        MemStack::new(&mut buf),
+    )
+    .map_err(|e| anyhow!("fill-reducing ordering failed: {:?}", e))?;
     let fwd = (0..6 * n_blocks).map(|i| 6 * perm[i / 6] + i % 6).collect();
-    let inv = (0..6 * n_blocks).map(|i| 6 * perm_inv[i / 6] + i % 6).collect();
+    let inv = (0..6 * n_blocks)
+        .map(|i| 6 * perm_inv[i / 6] + i % 6)
+        .collect();
     Ok((fwd, inv))
 }
 
@@ -117,23 +127,36 @@ impl NormalEquations {
                 let off_diagonal = match (from, to) {
                     (Some(a), Some(b)) => {
                         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-                        let m = below[lo].binary_search(&hi).expect("pattern holds every edge");
+                        let m = below[lo]
+                            .binary_search(&hi)
+                            .expect("pattern holds every edge");
                         Some((lo, hi, m))
                     }
                     _ => None,
                 };
-                EdgeSlots { from, to, off_diagonal }
+                EdgeSlots {
+                    from,
+                    to,
+                    off_diagonal,
+                }
             })
             .collect();
         let nnz = row_idx.len();
         let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
         let (fwd, inv) = block_ordering(n_free, &below)?;
         let ordering = SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, n));
-        let symbolic = factorize_symbolic_cholesky(pattern.as_ref(), Side::Lower, ordering, Default::default())
-            .map_err(|e| anyhow!("sparse symbolic factorisation failed: {:?}", e))?;
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.as_ref(),
+            Side::Lower,
+            ordering,
+            Default::default(),
+        )
+        .map_err(|e| anyhow!("sparse symbolic factorisation failed: {:?}", e))?;
         let par = faer::get_global_parallelism();
-        let factor_workspace = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
-            .map_err(|_| anyhow!("out of memory for the factorisation workspace"))?;
+        let factor_workspace = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        )
+        .map_err(|_| anyhow!("out of memory for the factorisation workspace"))?;
         let solve_workspace = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(1, par))
             .map_err(|_| anyhow!("out of memory for the solve workspace"))?;
         let factor = vec![0.0; symbolic.len_val()];
@@ -165,7 +188,14 @@ impl NormalEquations {
 
     /// Adds one edge whose residual `e` (weight `W`) has Jacobians `j_from`
     /// and `j_to`: `J^T W J` into the blocks and `J^T W e` into the gradient.
-    pub fn add_edge(&mut self, edge: usize, w: &Matrix6<f64>, e: &Vector6<f64>, j_from: &Matrix6<f64>, j_to: &Matrix6<f64>) {
+    pub fn add_edge(
+        &mut self,
+        edge: usize,
+        w: &Matrix6<f64>,
+        e: &Vector6<f64>,
+        j_from: &Matrix6<f64>,
+        j_to: &Matrix6<f64>,
+    ) {
         let slots = self.edge_slots[edge];
         let wt_from = j_from.transpose() * w;
         let wt_to = j_to.transpose() * w;
@@ -185,7 +215,11 @@ impl NormalEquations {
         }
         if let Some((lo, hi, m)) = slots.off_diagonal {
             // Block (row hi, column lo) = J_hi^T W J_lo.
-            let block = if Some(hi) == slots.to { wt_to * j_from } else { wt_from * j_to };
+            let block = if Some(hi) == slots.to {
+                wt_to * j_from
+            } else {
+                wt_from * j_to
+            };
             let vals = self.matrix.val_mut();
             for k in 0..6 {
                 let base = self.col_ptr[6 * lo + k] + (6 - k) + 6 * m;

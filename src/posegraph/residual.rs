@@ -26,7 +26,11 @@ pub fn edge_residual(t_i: &Pose, t_j: &Pose, z_inv: &Pose) -> Vector6<f64> {
 }
 
 /// The residual with its Jacobians for `T_i` and for `T_j`.
-pub fn edge_residual_and_jacobians(t_i: &Pose, t_j: &Pose, z_inv: &Pose) -> (Vector6<f64>, Matrix6<f64>, Matrix6<f64>) {
+pub fn edge_residual_and_jacobians(
+    t_i: &Pose,
+    t_j: &Pose,
+    z_inv: &Pose,
+) -> (Vector6<f64>, Matrix6<f64>, Matrix6<f64>) {
     let e = edge_residual(t_i, t_j, z_inv);
     let jr_inv = se3::left_jacobian_inv(&(-e));
     let j_i = -(jr_inv * (t_j.inverse() * *t_i).adjoint());

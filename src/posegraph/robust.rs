@@ -22,7 +22,10 @@ pub struct RobustKernel {
 
 impl Default for RobustKernel {
     fn default() -> Self {
-        Self { kind: RobustKind::None, width: DEFAULT_WIDTH }
+        Self {
+            kind: RobustKind::None,
+            width: DEFAULT_WIDTH,
+        }
     }
 }
 

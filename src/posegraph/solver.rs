@@ -26,7 +26,12 @@ pub struct SolverOptions {
 
 impl Default for SolverOptions {
     fn default() -> Self {
-        Self { max_iterations: 100, relative_tolerance: 1e-10, robust: RobustKernel::default(), initial_lambda: 1e-5 }
+        Self {
+            max_iterations: 100,
+            relative_tolerance: 1e-10,
+            robust: RobustKernel::default(),
+            initial_lambda: 1e-5,
+        }
     }
 }
 
@@ -65,13 +70,19 @@ pub fn graph_cost(graph: &PoseGraph, poses: &[Pose], z_inv: &[Pose], robust: &Ro
 }
 
 /// Fills `system` with `H = sum J^T W J` and `g = sum J^T W e` at the current poses.
-pub fn linearize(graph: &PoseGraph, z_inv: &[Pose], robust: &RobustKernel, system: &mut NormalEquations) {
+pub fn linearize(
+    graph: &PoseGraph,
+    z_inv: &[Pose],
+    robust: &RobustKernel,
+    system: &mut NormalEquations,
+) {
     system.clear();
     for (k, (e, zi)) in graph.edges.iter().zip(z_inv).enumerate() {
         if system.free_index[e.from].is_none() && system.free_index[e.to].is_none() {
             continue;
         }
-        let (r, j_from, j_to) = edge_residual_and_jacobians(&graph.poses[e.from], &graph.poses[e.to], zi);
+        let (r, j_from, j_to) =
+            edge_residual_and_jacobians(&graph.poses[e.from], &graph.poses[e.to], zi);
         let s = (e.information * r).dot(&r);
         let w = e.information * robust.weight(s);
         system.add_edge(k, &w, &r, &j_from, &j_to);
@@ -95,7 +106,11 @@ fn updated_poses(poses: &[Pose], free_index: &[Option<usize>], delta: &[f64]) ->
 /// Solves the graph in place and reports what happened.
 pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveReport> {
     let start = Instant::now();
-    let z_inv: Vec<Pose> = graph.edges.iter().map(|e| e.measurement.inverse()).collect();
+    let z_inv: Vec<Pose> = graph
+        .edges
+        .iter()
+        .map(|e| e.measurement.inverse())
+        .collect();
     let robust = options.robust;
     let initial_cost = graph_cost(graph, &graph.poses, &z_inv, &robust);
     let mut report = SolveReport {
@@ -131,7 +146,8 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
                 nu *= 2.0;
                 report.rejected_steps += 1;
                 if lambda > 1e20 {
-                    report.stop_reason = "damping grew without bound (the system stays singular)".into();
+                    report.stop_reason =
+                        "damping grew without bound (the system stays singular)".into();
                     report.diverged = true;
                     break 'outer;
                 }
@@ -150,7 +166,11 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
             let actual = cost - new_cost;
             let max_step = delta.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             if actual > 0.0 && new_cost.is_finite() {
-                let ratio = if predicted > 0.0 { actual / predicted } else { 1.0 };
+                let ratio = if predicted > 0.0 {
+                    actual / predicted
+                } else {
+                    1.0
+                };
                 graph.poses = candidate;
                 let relative = actual / cost;
                 cost = new_cost;
@@ -158,7 +178,8 @@ pub fn optimize(graph: &mut PoseGraph, options: &SolverOptions) -> Result<SolveR
                 nu = 2.0;
                 if relative < options.relative_tolerance {
                     report.converged = true;
-                    report.stop_reason = format!("relative cost decrease {:.2e} below tolerance", relative);
+                    report.stop_reason =
+                        format!("relative cost decrease {:.2e} below tolerance", relative);
                     break 'outer;
                 }
                 if max_step < 1e-12 {

@@ -56,7 +56,10 @@ fn helix_path(n: usize) -> Vec<Pose> {
 
 /// `spec.poses` must be at least 2.
 pub fn synthetic_graph(spec: &SyntheticSpec) -> SyntheticGraph {
-    assert!(spec.poses >= 2, "a synthetic graph needs at least two poses");
+    assert!(
+        spec.poses >= 2,
+        "a synthetic graph needs at least two poses"
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let truth = helix_path(spec.poses);
     let cov_diag = Vector6::new(
@@ -77,7 +80,13 @@ pub fn synthetic_graph(spec: &SyntheticSpec) -> SyntheticGraph {
     let mut edges = Vec::new();
     for k in 1..spec.poses {
         let z = measure(&mut rng, k - 1, k);
-        edges.push(Edge { from: k - 1, to: k, measurement: z, information, line: 0 });
+        edges.push(Edge {
+            from: k - 1,
+            to: k,
+            measurement: z,
+            information,
+            line: 0,
+        });
     }
     // Loop candidates: pose pairs one turn apart (within 3 m).
     let mut candidates = Vec::new();
@@ -92,9 +101,18 @@ pub fn synthetic_graph(spec: &SyntheticSpec) -> SyntheticGraph {
         let pick = rng.random_range(0..candidates.len());
         let (i, j) = candidates.swap_remove(pick);
         let z = measure(&mut rng, i, j);
-        edges.push(Edge { from: i, to: j, measurement: z, information, line: 0 });
+        edges.push(Edge {
+            from: i,
+            to: j,
+            measurement: z,
+            information,
+            line: 0,
+        });
     }
-    let odometry: Vec<Pose> = edges[..spec.poses.saturating_sub(1)].iter().map(|e| e.measurement).collect();
+    let odometry: Vec<Pose> = edges[..spec.poses.saturating_sub(1)]
+        .iter()
+        .map(|e| e.measurement)
+        .collect();
     let mut poses = crate::lie::pose_file::chain(&odometry);
     // Anchor the chain where the truth starts (vertex 0 is the fixed one).
     let start = truth[0];
@@ -104,6 +122,11 @@ pub fn synthetic_graph(spec: &SyntheticSpec) -> SyntheticGraph {
     poses.truncate(spec.poses);
     let mut fixed = vec![false; spec.poses];
     fixed[0] = true;
-    let graph = PoseGraph { ids: (0..spec.poses as i64).collect(), poses, fixed, edges };
+    let graph = PoseGraph {
+        ids: (0..spec.poses as i64).collect(),
+        poses,
+        fixed,
+        edges,
+    };
     SyntheticGraph { truth, graph }
 }

@@ -67,7 +67,11 @@ pub fn forward(s: BnShape, x: &[f64], gamma: &[f64], beta: &[f64], leaky: bool) 
             z[i] = gamma[c] * (x[i] - mean[c]) * inv + beta[c];
         }
     }
-    let y = if leaky { z.iter().map(|&v| leaky_relu(v)).collect() } else { z.clone() };
+    let y = if leaky {
+        z.iter().map(|&v| leaky_relu(v)).collect()
+    } else {
+        z.clone()
+    };
     BnForward { y, z, mean, var }
 }
 
@@ -78,10 +82,29 @@ pub struct BnGrads {
 }
 
 /// Backward of [`forward`] through the batch statistics, from `dy`.
-pub fn backward(s: BnShape, x: &[f64], gamma: &[f64], fwd: &BnForward, dy: &[f64], leaky: bool) -> BnGrads {
+pub fn backward(
+    s: BnShape,
+    x: &[f64],
+    gamma: &[f64],
+    fwd: &BnForward,
+    dy: &[f64],
+    leaky: bool,
+) -> BnGrads {
     let m = s.count() as f64;
-    let dz: Vec<f64> = if leaky { fwd.z.iter().zip(dy).map(|(&z, &g)| g * super::conv2d::leaky_relu_grad(z)).collect() } else { dy.to_vec() };
-    let mut g = BnGrads { x: vec![0.0; s.len()], gamma: vec![0.0; s.channels], beta: vec![0.0; s.channels] };
+    let dz: Vec<f64> = if leaky {
+        fwd.z
+            .iter()
+            .zip(dy)
+            .map(|(&z, &g)| g * super::conv2d::leaky_relu_grad(z))
+            .collect()
+    } else {
+        dy.to_vec()
+    };
+    let mut g = BnGrads {
+        x: vec![0.0; s.len()],
+        gamma: vec![0.0; s.channels],
+        beta: vec![0.0; s.channels],
+    };
     for c in 0..s.channels {
         let inv = 1.0 / (fwd.var[c] + EPS).sqrt();
         let xhat = |i: usize| (x[i] - fwd.mean[c]) * inv;
@@ -96,7 +119,13 @@ pub fn backward(s: BnShape, x: &[f64], gamma: &[f64], fwd: &BnForward, dy: &[f64
 
 /// PyTorch's running update after one training step: `r = (1 - m) r + m b`,
 /// with the unbiased batch variance (`count / (count - 1)` times the biased one).
-pub fn update_running(count: usize, mean: &[f64], var: &[f64], running_mean: &mut [f64], running_var: &mut [f64]) {
+pub fn update_running(
+    count: usize,
+    mean: &[f64],
+    var: &[f64],
+    running_mean: &mut [f64],
+    running_var: &mut [f64],
+) {
     let unbias = count as f64 / (count as f64 - 1.0);
     for c in 0..mean.len() {
         running_mean[c] = (1.0 - MOMENTUM) * running_mean[c] + MOMENTUM * mean[c];
@@ -105,7 +134,14 @@ pub fn update_running(count: usize, mean: &[f64], var: &[f64], running_mean: &mu
 }
 
 /// Inference forward with the running statistics (no activation).
-pub fn inference(s: BnShape, x: &[f64], gamma: &[f64], beta: &[f64], running_mean: &[f64], running_var: &[f64]) -> Vec<f64> {
+pub fn inference(
+    s: BnShape,
+    x: &[f64],
+    gamma: &[f64],
+    beta: &[f64],
+    running_mean: &[f64],
+    running_var: &[f64],
+) -> Vec<f64> {
     let mut z = vec![0.0; s.len()];
     for c in 0..s.channels {
         let inv = 1.0 / (running_var[c] + EPS).sqrt();
@@ -118,12 +154,26 @@ pub fn inference(s: BnShape, x: &[f64], gamma: &[f64], beta: &[f64], running_mea
 
 /// Folds inference batch norm into the conv before it (weights `[Co, ...]`,
 /// no bias): `w' = w g / sqrt(v + eps)`, `b' = beta - mean g / sqrt(v + eps)`.
-pub fn fold(weight: &[f64], gamma: &[f64], beta: &[f64], running_mean: &[f64], running_var: &[f64]) -> (Vec<f64>, Vec<f64>) {
+pub fn fold(
+    weight: &[f64],
+    gamma: &[f64],
+    beta: &[f64],
+    running_mean: &[f64],
+    running_var: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
     let co = gamma.len();
     let per = weight.len() / co;
-    let scale: Vec<f64> = (0..co).map(|c| gamma[c] / (running_var[c] + EPS).sqrt()).collect();
-    let w = weight.iter().enumerate().map(|(i, &v)| v * scale[i / per]).collect();
-    let b = (0..co).map(|c| beta[c] - running_mean[c] * scale[c]).collect();
+    let scale: Vec<f64> = (0..co)
+        .map(|c| gamma[c] / (running_var[c] + EPS).sqrt())
+        .collect();
+    let w = weight
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| v * scale[i / per])
+        .collect();
+    let b = (0..co)
+        .map(|c| beta[c] - running_mean[c] * scale[c])
+        .collect();
     (w, b)
 }
 
@@ -131,13 +181,23 @@ pub fn fold(weight: &[f64], gamma: &[f64], beta: &[f64], running_mean: &[f64], r
 /// `s = s_z + 2 ln std`.
 pub fn destandardise(raw: &[f64], mean: &[f64], std: &[f64]) -> Vec<f64> {
     raw.chunks(12)
-        .flat_map(|r| (0..12).map(move |j| if j < 6 { mean[j] + std[j] * r[j] } else { r[j] + 2.0 * std[j - 6].ln() }))
+        .flat_map(|r| {
+            (0..12).map(move |j| {
+                if j < 6 {
+                    mean[j] + std[j] * r[j]
+                } else {
+                    r[j] + 2.0 * std[j - 6].ln()
+                }
+            })
+        })
         .collect()
 }
 
 /// Backward of [`destandardise`] to the raw outputs (mean and std are fixed).
 pub fn destandardise_backward(grad: &[f64], std: &[f64]) -> Vec<f64> {
-    grad.chunks(12).flat_map(|r| (0..12).map(move |j| if j < 6 { std[j] * r[j] } else { r[j] })).collect()
+    grad.chunks(12)
+        .flat_map(|r| (0..12).map(move |j| if j < 6 { std[j] * r[j] } else { r[j] }))
+        .collect()
 }
 
 #[cfg(test)]
@@ -151,24 +211,50 @@ mod tests {
 
     #[test]
     fn backward_matches_finite_differences_with_and_without_leaky() {
-        let s = BnShape { batch: 3, channels: 5, plane: 7 * 9 };
+        let s = BnShape {
+            batch: 3,
+            channels: 5,
+            plane: 7 * 9,
+        };
         let x: Vec<f64> = rand_vec(s.len(), 1).iter().map(|v| 2.0 * v + 0.3).collect();
-        let gamma: Vec<f64> = rand_vec(s.channels, 2).iter().map(|v| 1.0 + 0.5 * v).collect();
+        let gamma: Vec<f64> = rand_vec(s.channels, 2)
+            .iter()
+            .map(|v| 1.0 + 0.5 * v)
+            .collect();
         let beta = rand_vec(s.channels, 3);
         let dy = rand_vec(s.len(), 4);
         for leaky in [false, true] {
             let fwd = forward(s, &x, &gamma, &beta, leaky);
             let g = backward(s, &x, &gamma, &fwd, &dy, leaky);
             let loss = |x: &[f64], gm: &[f64], b: &[f64]| dot(&forward(s, x, gm, b, leaky).y, &dy);
-            assert_grad_close(&g.x, &numeric_grad(&x, |v| loss(v, &gamma, &beta)), 1e-6, "dx");
-            assert_grad_close(&g.gamma, &numeric_grad(&gamma, |v| loss(&x, v, &beta)), 1e-6, "dgamma");
-            assert_grad_close(&g.beta, &numeric_grad(&beta, |v| loss(&x, &gamma, v)), 1e-6, "dbeta");
+            assert_grad_close(
+                &g.x,
+                &numeric_grad(&x, |v| loss(v, &gamma, &beta)),
+                1e-6,
+                "dx",
+            );
+            assert_grad_close(
+                &g.gamma,
+                &numeric_grad(&gamma, |v| loss(&x, v, &beta)),
+                1e-6,
+                "dgamma",
+            );
+            assert_grad_close(
+                &g.beta,
+                &numeric_grad(&beta, |v| loss(&x, &gamma, v)),
+                1e-6,
+                "dbeta",
+            );
         }
     }
 
     #[test]
     fn batch_output_is_normalised_and_folding_equals_inference() {
-        let s = BnShape { batch: 2, channels: 3, plane: 11 };
+        let s = BnShape {
+            batch: 2,
+            channels: 3,
+            plane: 11,
+        };
         let x = rand_vec(s.len(), 5);
         let fwd = forward(s, &x, &[1.0; 3], &[0.0; 3], false);
         for c in 0..3 {
@@ -179,12 +265,32 @@ mod tests {
         }
         // A 1x1 conv with identity-like weights: folding must give inference BN.
         let w: Vec<f64> = rand_vec(3 * 4, 6);
-        let (gamma, beta, rm, rv) = (rand_vec(3, 7), rand_vec(3, 8), rand_vec(3, 9), vec![0.5, 1.5, 2.0]);
+        let (gamma, beta, rm, rv) = (
+            rand_vec(3, 7),
+            rand_vec(3, 8),
+            rand_vec(3, 9),
+            vec![0.5, 1.5, 2.0],
+        );
         let (wf, bf) = fold(&w, &gamma, &beta, &rm, &rv);
         let input = rand_vec(4, 10);
-        let conv = |w: &[f64], b: Option<&[f64]>| -> Vec<f64> { (0..3).map(|c| dot(&w[c * 4..c * 4 + 4], &input) + b.map_or(0.0, |b| b[c])).collect() };
+        let conv = |w: &[f64], b: Option<&[f64]>| -> Vec<f64> {
+            (0..3)
+                .map(|c| dot(&w[c * 4..c * 4 + 4], &input) + b.map_or(0.0, |b| b[c]))
+                .collect()
+        };
         let plain = conv(&w, None);
-        let want = inference(BnShape { batch: 1, channels: 3, plane: 1 }, &plain, &gamma, &beta, &rm, &rv);
+        let want = inference(
+            BnShape {
+                batch: 1,
+                channels: 3,
+                plane: 1,
+            },
+            &plain,
+            &gamma,
+            &beta,
+            &rm,
+            &rv,
+        );
         assert_grad_close(&conv(&wf, Some(&bf)), &want, 1e-12, "folded");
     }
 
@@ -193,7 +299,12 @@ mod tests {
         let (mut rm, mut rv) = (vec![0.0, 1.0], vec![1.0, 2.0]);
         update_running(5, &[2.0, -1.0], &[4.0, 0.8], &mut rm, &mut rv);
         assert_grad_close(&rm, &[0.2, 0.8], 1e-15, "mean");
-        assert_grad_close(&rv, &[0.9 + 0.1 * 4.0 * 1.25, 1.8 + 0.1 * 0.8 * 1.25], 1e-15, "var");
+        assert_grad_close(
+            &rv,
+            &[0.9 + 0.1 * 4.0 * 1.25, 1.8 + 0.1 * 0.8 * 1.25],
+            1e-15,
+            "var",
+        );
     }
 
     #[test]
@@ -203,6 +314,11 @@ mod tests {
         let std: Vec<f64> = rand_vec(6, 13).iter().map(|v| 0.5 + v.abs()).collect();
         let g = rand_vec(24, 14);
         let num = numeric_grad(&raw, |r| dot(&destandardise(r, &mean, &std), &g));
-        assert_grad_close(&destandardise_backward(&g, &std), &num, 1e-7, "destandardise");
+        assert_grad_close(
+            &destandardise_backward(&g, &std),
+            &num,
+            1e-7,
+            "destandardise",
+        );
     }
 }

@@ -21,7 +21,11 @@ pub fn curly_wedge_adjoint(m: &Matrix6<f64>) -> Vector6<f64> {
 }
 
 /// Gradients of `<G, <<X, Y>>>` with respect to X and Y.
-pub fn dbl2_backward(x: &Matrix3<f64>, y: &Matrix3<f64>, g: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+pub fn dbl2_backward(
+    x: &Matrix3<f64>,
+    y: &Matrix3<f64>,
+    g: &Matrix3<f64>,
+) -> (Matrix3<f64>, Matrix3<f64>) {
     let dg = dbl(g);
     let gx = dbl(&(g * dbl(y).transpose())) + y.transpose() * dg;
     let gy = dbl(&(dbl(x).transpose() * g)) + dg * x.transpose();
@@ -37,7 +41,13 @@ fn a_matrix_backward(ga: &Matrix6<f64>, gs: &mut Matrix6<f64>) {
 }
 
 /// Adds the gradients of `<gB, B(S1, S2)>` into `g1`, `g2`.
-fn b_matrix_backward(s1: &Matrix6<f64>, s2: &Matrix6<f64>, gb: &Matrix6<f64>, g1: &mut Matrix6<f64>, g2: &mut Matrix6<f64>) {
+fn b_matrix_backward(
+    s1: &Matrix6<f64>,
+    s2: &Matrix6<f64>,
+    gb: &Matrix6<f64>,
+    g1: &mut Matrix6<f64>,
+    g2: &mut Matrix6<f64>,
+) {
     let (s1rr, s1rp, s1pp) = (block(s1, 0, 0), block(s1, 0, 1), block(s1, 1, 1));
     let (s2rr, s2rp, s2pp) = (block(s2, 0, 0), block(s2, 0, 1), block(s2, 1, 1));
     let g_rr = block(gb, 0, 0);
@@ -77,7 +87,12 @@ fn b_matrix_backward(s1: &Matrix6<f64>, s2: &Matrix6<f64>, gb: &Matrix6<f64>, g1
 }
 
 /// Reverse of `compound_moved(s1, s2, order)`: gradients w.r.t. `s1`, `s2`.
-pub fn compound_moved_backward(s1: &Matrix6<f64>, s2: &Matrix6<f64>, g: &Matrix6<f64>, order: Order) -> (Matrix6<f64>, Matrix6<f64>) {
+pub fn compound_moved_backward(
+    s1: &Matrix6<f64>,
+    s2: &Matrix6<f64>,
+    g: &Matrix6<f64>,
+    order: Order,
+) -> (Matrix6<f64>, Matrix6<f64>) {
     let mut g1 = *g;
     let mut g2 = *g;
     if order == Order::Fourth {

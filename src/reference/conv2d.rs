@@ -57,7 +57,8 @@ pub fn forward_linear(s: &Conv2dShape, x: &[f64], w: &[f64], b: &[f64]) -> Vec<f
                         for kh in 0..s.kernel_h {
                             for kw in 0..s.kernel_w {
                                 if let Some((ih, iw)) = tap(s, oh, ow, kh, kw) {
-                                    acc += w[w_index(s, co, ci, kh, kw)] * x[x_index(s, n, ci, ih, iw)];
+                                    acc += w[w_index(s, co, ci, kh, kw)]
+                                        * x[x_index(s, n, ci, ih, iw)];
                                 }
                             }
                         }
@@ -92,7 +93,8 @@ pub fn backward_data(s: &Conv2dShape, dz: &[f64], w: &[f64]) -> Vec<f64> {
                         for kh in 0..s.kernel_h {
                             for kw in 0..s.kernel_w {
                                 if let Some((ih, iw)) = tap(s, oh, ow, kh, kw) {
-                                    dx[x_index(s, n, ci, ih, iw)] += w[w_index(s, co, ci, kh, kw)] * g;
+                                    dx[x_index(s, n, ci, ih, iw)] +=
+                                        w[w_index(s, co, ci, kh, kw)] * g;
                                 }
                             }
                         }
@@ -118,7 +120,8 @@ pub fn backward_weight(s: &Conv2dShape, x: &[f64], dz: &[f64]) -> (Vec<f64>, Vec
                         for kh in 0..s.kernel_h {
                             for kw in 0..s.kernel_w {
                                 if let Some((ih, iw)) = tap(s, oh, ow, kh, kw) {
-                                    dw[w_index(s, co, ci, kh, kw)] += x[x_index(s, n, ci, ih, iw)] * g;
+                                    dw[w_index(s, co, ci, kh, kw)] +=
+                                        x[x_index(s, n, ci, ih, iw)] * g;
                                 }
                             }
                         }
@@ -132,5 +135,8 @@ pub fn backward_weight(s: &Conv2dShape, x: &[f64], dz: &[f64]) -> (Vec<f64>, Vec
 
 /// dz = dy * act'(z) for a LeakyReLU output (identity when not `leaky`).
 pub fn activation_backward(z: &[f64], dy: &[f64], leaky: bool) -> Vec<f64> {
-    z.iter().zip(dy).map(|(&z, &g)| if leaky { g * leaky_relu_grad(z) } else { g }).collect()
+    z.iter()
+        .zip(dy)
+        .map(|(&z, &g)| if leaky { g * leaky_relu_grad(z) } else { g })
+        .collect()
 }

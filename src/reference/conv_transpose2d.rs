@@ -19,13 +19,20 @@ fn w_index(s: &ConvTranspose2dShape, ci: usize, co: usize, kh: usize, kw: usize)
 }
 
 /// Every (input position, tap, output position) the scatter touches.
-fn for_each_tap(s: &ConvTranspose2dShape, mut f: impl FnMut(usize, usize, usize, usize, usize, usize)) {
+fn for_each_tap(
+    s: &ConvTranspose2dShape,
+    mut f: impl FnMut(usize, usize, usize, usize, usize, usize),
+) {
     for ih in 0..s.in_h {
         for iw in 0..s.in_w {
             for kh in 0..s.kernel {
                 for kw in 0..s.kernel {
-                    let Some(oh) = (ih * s.stride + kh).checked_sub(s.padding) else { continue };
-                    let Some(ow) = (iw * s.stride + kw).checked_sub(s.padding) else { continue };
+                    let Some(oh) = (ih * s.stride + kh).checked_sub(s.padding) else {
+                        continue;
+                    };
+                    let Some(ow) = (iw * s.stride + kw).checked_sub(s.padding) else {
+                        continue;
+                    };
                     if oh < s.out_h() && ow < s.out_w() {
                         f(ih, iw, kh, kw, oh, ow);
                     }
@@ -50,7 +57,8 @@ pub fn forward_linear(s: &ConvTranspose2dShape, x: &[f64], w: &[f64], b: &[f64])
         for ci in 0..s.in_channels {
             for co in 0..s.out_channels {
                 for_each_tap(s, |ih, iw, kh, kw, oh, ow| {
-                    y[y_index(s, n, co, oh, ow)] += x[x_index(s, n, ci, ih, iw)] * w[w_index(s, ci, co, kh, kw)];
+                    y[y_index(s, n, co, oh, ow)] +=
+                        x[x_index(s, n, ci, ih, iw)] * w[w_index(s, ci, co, kh, kw)];
                 });
             }
         }
@@ -69,7 +77,12 @@ pub fn forward(s: &ConvTranspose2dShape, x: &[f64], w: &[f64], b: &[f64], leaky:
 }
 
 /// (dx, dw, db) from x, w and dz, the gradient of the pre-activation.
-pub fn backward(s: &ConvTranspose2dShape, x: &[f64], w: &[f64], dz: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+pub fn backward(
+    s: &ConvTranspose2dShape,
+    x: &[f64],
+    w: &[f64],
+    dz: &[f64],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mut dx = vec![0.0; s.input_len()];
     let mut dw = vec![0.0; s.weight_len()];
     let mut db = vec![0.0; s.out_channels];

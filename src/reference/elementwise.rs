@@ -1,12 +1,17 @@
 //! f64 elementwise ops and their backwards.
 
 pub fn leaky_relu(x: &[f64], slope: f64) -> Vec<f64> {
-    x.iter().map(|&v| if v > 0.0 { v } else { slope * v }).collect()
+    x.iter()
+        .map(|&v| if v > 0.0 { v } else { slope * v })
+        .collect()
 }
 
 /// Gradient w.r.t. the input `x` for output gradient `dy` (slope 1 at 0).
 pub fn leaky_relu_backward(x: &[f64], dy: &[f64], slope: f64) -> Vec<f64> {
-    x.iter().zip(dy).map(|(&v, &g)| if v < 0.0 { slope * g } else { g }).collect()
+    x.iter()
+        .zip(dy)
+        .map(|(&v, &g)| if v < 0.0 { slope * g } else { g })
+        .collect()
 }
 
 pub fn tanh(x: &[f64]) -> Vec<f64> {
@@ -48,7 +53,10 @@ mod tests {
     #[test]
     fn backwards_match_finite_differences() {
         // Keep LeakyReLU inputs away from its kink, where FD is meaningless.
-        let x: Vec<f64> = rand_vec(17, 7).iter().map(|v| if v.abs() < 0.05 { v + 0.1 } else { *v } * 3.0).collect();
+        let x: Vec<f64> = rand_vec(17, 7)
+            .iter()
+            .map(|v| if v.abs() < 0.05 { v + 0.1 } else { *v } * 3.0)
+            .collect();
         let g = rand_vec(17, 8);
         let num = numeric_grad(&x, |v| dot(&leaky_relu(v, 0.1), &g));
         assert_grad_close(&leaky_relu_backward(&x, &g, 0.1), &num, 1e-7, "leaky_relu");

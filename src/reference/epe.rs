@@ -2,7 +2,14 @@
 //! `ops::epe_loss`): pred and target `[n, 2, plane]`, weight `[n, plane]`,
 //! `sum weight * sqrt(du^2 + dv^2 + eps)` over pixels of non-zero weight.
 
-pub fn weighted_epe(n: usize, plane: usize, pred: &[f64], target: &[f64], weight: &[f64], eps: f64) -> f64 {
+pub fn weighted_epe(
+    n: usize,
+    plane: usize,
+    pred: &[f64],
+    target: &[f64],
+    weight: &[f64],
+    eps: f64,
+) -> f64 {
     let mut sum = 0.0;
     for b in 0..n {
         for i in 0..plane {
@@ -18,7 +25,15 @@ pub fn weighted_epe(n: usize, plane: usize, pred: &[f64], target: &[f64], weight
 }
 
 /// d [`weighted_epe`] / d pred, times `dloss`.
-pub fn weighted_epe_backward(n: usize, plane: usize, pred: &[f64], target: &[f64], weight: &[f64], eps: f64, dloss: f64) -> Vec<f64> {
+pub fn weighted_epe_backward(
+    n: usize,
+    plane: usize,
+    pred: &[f64],
+    target: &[f64],
+    weight: &[f64],
+    eps: f64,
+    dloss: f64,
+) -> Vec<f64> {
     let mut d = vec![0.0; pred.len()];
     for b in 0..n {
         for i in 0..plane {

@@ -9,8 +9,16 @@ pub fn gemm(s: &GemmShape, a: &[f64], b: &[f64], bias: Option<&[f64]>, c_in: &[f
         for j in 0..s.n {
             let mut acc = 0.0;
             for kk in 0..s.k {
-                let av = if s.trans_a { a[kk * s.m + i] } else { a[i * s.k + kk] };
-                let bv = if s.trans_b { b[j * s.k + kk] } else { b[kk * s.n + j] };
+                let av = if s.trans_a {
+                    a[kk * s.m + i]
+                } else {
+                    a[i * s.k + kk]
+                };
+                let bv = if s.trans_b {
+                    b[j * s.k + kk]
+                } else {
+                    b[kk * s.n + j]
+                };
                 acc += av * bv;
             }
             if let Some(bias) = bias {
@@ -26,12 +34,32 @@ pub fn gemm(s: &GemmShape, a: &[f64], b: &[f64], bias: Option<&[f64]>, c_in: &[f
 }
 
 /// `Y[b, o] = sum_i X[b, i] W[o, i] + bias[o]`; X is `[batch, inp]`, W is `[out, inp]`.
-pub fn linear(batch: usize, inp: usize, out: usize, x: &[f64], w: &[f64], bias: &[f64]) -> Vec<f64> {
-    gemm(&GemmShape::new(batch, out, inp).trans_b(), x, w, Some(bias), &[])
+pub fn linear(
+    batch: usize,
+    inp: usize,
+    out: usize,
+    x: &[f64],
+    w: &[f64],
+    bias: &[f64],
+) -> Vec<f64> {
+    gemm(
+        &GemmShape::new(batch, out, inp).trans_b(),
+        x,
+        w,
+        Some(bias),
+        &[],
+    )
 }
 
 /// Gradients `(dX, dW, db)` of the linear layer for output gradient `dy`.
-pub fn linear_backward(batch: usize, inp: usize, out: usize, x: &[f64], w: &[f64], dy: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+pub fn linear_backward(
+    batch: usize,
+    inp: usize,
+    out: usize,
+    x: &[f64],
+    w: &[f64],
+    dy: &[f64],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let dx = gemm(&GemmShape::new(batch, inp, out), dy, w, None, &[]);
     let dw = gemm(&GemmShape::new(out, inp, batch).trans_a(), dy, x, None, &[]);
     let mut db = vec![0.0; out];
@@ -56,7 +84,13 @@ mod tests {
         let b = rand_vec(out, 3);
         let g = rand_vec(batch * out, 4);
         // Loss = <g, Y>, so dY = g.
-        let loss = |x: &[f64], w: &[f64], b: &[f64]| linear(batch, inp, out, x, w, b).iter().zip(&g).map(|(y, g)| y * g).sum::<f64>();
+        let loss = |x: &[f64], w: &[f64], b: &[f64]| {
+            linear(batch, inp, out, x, w, b)
+                .iter()
+                .zip(&g)
+                .map(|(y, g)| y * g)
+                .sum::<f64>()
+        };
         let (dx, dw, db) = linear_backward(batch, inp, out, &x, &w, &g);
         assert_grad_close(&dx, &numeric_grad(&x, |v| loss(v, &w, &b)), 1e-7, "dX");
         assert_grad_close(&dw, &numeric_grad(&w, |v| loss(&x, v, &b)), 1e-7, "dW");
@@ -81,7 +115,13 @@ mod tests {
             }
         }
         let plain = gemm(&GemmShape::new(m, n, k), &a, &b, None, &[]);
-        let both = gemm(&GemmShape::new(m, n, k).trans_a().trans_b(), &at, &bt, None, &[]);
+        let both = gemm(
+            &GemmShape::new(m, n, k).trans_a().trans_b(),
+            &at,
+            &bt,
+            None,
+            &[],
+        );
         assert_grad_close(&both, &plain, 1e-14, "A^T B^T vs A B");
     }
 }

@@ -16,7 +16,10 @@ pub fn concat(n: usize, channels: &[usize], plane: usize, xs: &[&[f64]]) -> Vec<
 /// The gradient of each input of [`concat`].
 pub fn concat_backward(n: usize, channels: &[usize], plane: usize, dy: &[f64]) -> Vec<Vec<f64>> {
     let total: usize = channels.iter().sum();
-    let mut out: Vec<Vec<f64>> = channels.iter().map(|&c| Vec::with_capacity(n * c * plane)).collect();
+    let mut out: Vec<Vec<f64>> = channels
+        .iter()
+        .map(|&c| Vec::with_capacity(n * c * plane))
+        .collect();
     for b in 0..n {
         let mut first = 0;
         for (o, &c) in out.iter_mut().zip(channels) {
@@ -28,7 +31,15 @@ pub fn concat_backward(n: usize, channels: &[usize], plane: usize, dy: &[f64]) -
 }
 
 /// `x[:, :, :h, :w]` of `x [n, c, big_h, big_w]`.
-pub fn crop(n: usize, c: usize, big_h: usize, big_w: usize, x: &[f64], h: usize, w: usize) -> Vec<f64> {
+pub fn crop(
+    n: usize,
+    c: usize,
+    big_h: usize,
+    big_w: usize,
+    x: &[f64],
+    h: usize,
+    w: usize,
+) -> Vec<f64> {
     let mut y = Vec::with_capacity(n * c * h * w);
     for nc in 0..n * c {
         for r in 0..h {
@@ -40,7 +51,15 @@ pub fn crop(n: usize, c: usize, big_h: usize, big_w: usize, x: &[f64], h: usize,
 }
 
 /// The gradient of [`crop`]'s input: `dy` in the window, zero elsewhere.
-pub fn crop_backward(n: usize, c: usize, big_h: usize, big_w: usize, dy: &[f64], h: usize, w: usize) -> Vec<f64> {
+pub fn crop_backward(
+    n: usize,
+    c: usize,
+    big_h: usize,
+    big_w: usize,
+    dy: &[f64],
+    h: usize,
+    w: usize,
+) -> Vec<f64> {
     let mut dx = vec![0.0; n * c * big_h * big_w];
     for nc in 0..n * c {
         for r in 0..h {

@@ -81,14 +81,22 @@ pub struct LossConfig {
 impl LossConfig {
     pub fn new(kind: LossKind, window: usize) -> Self {
         let k = DEEPVO_ROTATION_WEIGHT;
-        Self { kind, window, axis_weights: [1.0, 1.0, 1.0, k, k, k], composed_weight: 1.0 }
+        Self {
+            kind,
+            window,
+            axis_weights: [1.0, 1.0, 1.0, k, k, k],
+            composed_weight: 1.0,
+        }
     }
 
     /// The squared losses with every axis' error divided by the spread of
     /// the training targets on that axis (`std`, per step), so that each axis
     /// weighs alike: predicting the mean costs 6 per step.
     pub fn standardised(kind: LossKind, window: usize, std: &[f64; 6]) -> Self {
-        Self { axis_weights: std.map(|s| 1.0 / (s * s)), ..Self::new(kind, window) }
+        Self {
+            axis_weights: std.map(|s| 1.0 / (s * s)),
+            ..Self::new(kind, window)
+        }
     }
 }
 
@@ -127,7 +135,10 @@ pub struct Step {
 
 impl Step {
     pub fn from_slice(v: &[f64]) -> Step {
-        Step { xi: Vector6::from_column_slice(&v[0..6]), s: Vector6::from_column_slice(&v[6..12]) }
+        Step {
+            xi: Vector6::from_column_slice(&v[0..6]),
+            s: Vector6::from_column_slice(&v[6..12]),
+        }
     }
 }
 
@@ -168,11 +179,21 @@ pub fn step_term(cfg: &LossConfig, step: &Step, gt: &Pose) -> Term {
         let g_s = Vector6::from_fn(|i, _| 1.0 - r[i] * r[i] * inv_var[i]);
         let g_that = se3::left_jacobian_inv(&r).transpose() * g_r;
         let g_xi = se3::left_jacobian(&step.xi).transpose() * g_that;
-        Term { value, grad: vec![pack(&g_xi, &g_s)], nonpd: false, failed: false }
+        Term {
+            value,
+            grad: vec![pack(&g_xi, &g_s)],
+            nonpd: false,
+            failed: false,
+        }
     } else {
         let e = step.xi - se3::log(gt);
         let (value, g_xi) = weighted_square(&e, &cfg.axis_weights);
-        Term { value, grad: vec![pack(&g_xi, &Vector6::zeros())], nonpd: false, failed: false }
+        Term {
+            value,
+            grad: vec![pack(&g_xi, &Vector6::zeros())],
+            nonpd: false,
+            failed: false,
+        }
     }
 }
 
@@ -182,7 +203,10 @@ pub fn step_term(cfg: &LossConfig, step: &Step, gt: &Pose) -> Term {
 pub fn window_term(cfg: &LossConfig, steps: &[Step], gts: &[Pose]) -> Term {
     let w = steps.len();
     let poses: Vec<Pose> = steps.iter().map(|s| se3::exp(&s.xi)).collect();
-    let sigmas: Vec<Matrix6<f64>> = steps.iter().map(|s| Matrix6::from_diagonal(&s.s.map(f64::exp))).collect();
+    let sigmas: Vec<Matrix6<f64>> = steps
+        .iter()
+        .map(|s| Matrix6::from_diagonal(&s.s.map(f64::exp)))
+        .collect();
     let nll = cfg.kind.is_nll();
     // Forward fold, keeping (T, Sigma) before each step for the backward.
     let mut before: Vec<(Pose, Matrix6<f64>)> = Vec::with_capacity(w);
@@ -205,7 +229,12 @@ pub fn window_term(cfg: &LossConfig, steps: &[Step], gts: &[Pose]) -> Term {
         let r = se3::log(&(t * t_gt.inverse()));
         match cholesky::factor(&sigma) {
             None => {
-                return Term { value: f64::NAN, grad, nonpd: true, failed: true };
+                return Term {
+                    value: f64::NAN,
+                    grad,
+                    nonpd: true,
+                    failed: true,
+                };
             }
             Some(f) => {
                 let y = cholesky::solve(&f.l, &r);
@@ -239,7 +268,8 @@ pub fn window_term(cfg: &LossConfig, steps: &[Step], gts: &[Pose]) -> Term {
         let (t_b, sigma_b) = &before[j - 1];
         g_that[j] = t_b.adjoint().transpose() * g_t;
         if nll {
-            let (g1, g2, g_tb) = compound_backward(sigma_b, &sigmas[j], t_b, &g_sigma, Order::Fourth);
+            let (g1, g2, g_tb) =
+                compound_backward(sigma_b, &sigmas[j], t_b, &g_sigma, Order::Fourth);
             g_sig[j] = g2;
             g_sigma = g1;
             g_t += g_tb;
@@ -252,24 +282,47 @@ pub fn window_term(cfg: &LossConfig, steps: &[Step], gts: &[Pose]) -> Term {
         let g_s = Vector6::from_fn(|i, _| g_sig[j][(i, i)] * sigmas[j][(i, i)]);
         grad[j] = pack(&g_xi, &g_s);
     }
-    Term { value, grad, nonpd, failed }
+    Term {
+        value,
+        grad,
+        nonpd,
+        failed,
+    }
 }
 
 /// The whole loss over a batch: `outputs` is `[B, L, 12]`, `gt_rel` is
 /// `[B, L, 4, 4]` (row-major), both flattened.
-pub fn loss(cfg: &LossConfig, outputs: &[f64], gt_rel: &[f64], batch: usize, steps: usize) -> LossResult {
+pub fn loss(
+    cfg: &LossConfig,
+    outputs: &[f64],
+    gt_rel: &[f64],
+    batch: usize,
+    steps: usize,
+) -> LossResult {
     assert_eq!(outputs.len(), batch * steps * 12);
     assert_eq!(gt_rel.len(), batch * steps * 16);
-    let wins = if cfg.kind.composes() { windows(steps, cfg.window) } else { Vec::new() };
+    let wins = if cfg.kind.composes() {
+        windows(steps, cfg.window)
+    } else {
+        Vec::new()
+    };
     let n_inc = (batch * steps) as f64;
     let n_comp = (batch * wins.len()) as f64;
     let mut grad = vec![0.0; outputs.len()];
     let (mut sum_inc, mut sum_comp) = (0.0, 0.0);
     let (mut nonpd, mut failed) = (0, 0);
-    let comp_scale = if cfg.kind == LossKind::MseComposed { cfg.composed_weight } else { 1.0 };
+    let comp_scale = if cfg.kind == LossKind::MseComposed {
+        cfg.composed_weight
+    } else {
+        1.0
+    };
     for b in 0..batch {
-        let st: Vec<Step> = (0..steps).map(|i| Step::from_slice(&outputs[(b * steps + i) * 12..][..12])).collect();
-        let gts: Vec<Pose> = (0..steps).map(|i| pose_from_row_major(&gt_rel[(b * steps + i) * 16..][..16])).collect();
+        let st: Vec<Step> = (0..steps)
+            .map(|i| Step::from_slice(&outputs[(b * steps + i) * 12..][..12]))
+            .collect();
+        let gts: Vec<Pose> = (0..steps)
+            .map(|i| pose_from_row_major(&gt_rel[(b * steps + i) * 16..][..16]))
+            .collect();
         for i in 0..steps {
             let term = step_term(cfg, &st[i], &gts[i]);
             sum_inc += term.value;
@@ -290,8 +343,19 @@ pub fn loss(cfg: &LossConfig, outputs: &[f64], gt_rel: &[f64], batch: usize, ste
         }
     }
     let l_inc = sum_inc / n_inc;
-    let l_comp = if wins.is_empty() { 0.0 } else { sum_comp / n_comp };
-    LossResult { loss: l_inc + comp_scale * l_comp, l_inc, l_comp, nonpd, failed, grad }
+    let l_comp = if wins.is_empty() {
+        0.0
+    } else {
+        sum_comp / n_comp
+    };
+    LossResult {
+        loss: l_inc + comp_scale * l_comp,
+        l_inc,
+        l_comp,
+        nonpd,
+        failed,
+        grad,
+    }
 }
 
 /// Random network outputs `[B, L, 12]` (rho in +-1, phi in +-0.3, s in
@@ -301,10 +365,17 @@ pub fn random_inputs(rng: &mut impl rand::Rng, batch: usize, steps: usize) -> (V
     let mut out = Vec::with_capacity(batch * steps * 12);
     let mut gt = Vec::with_capacity(batch * steps * 16);
     for _ in 0..batch * steps {
-        let xi = Vector6::from_fn(|i, _| if i < 3 { rng.random_range(-1.0..1.0) } else { rng.random_range(-0.3..0.3) });
+        let xi = Vector6::from_fn(|i, _| {
+            if i < 3 {
+                rng.random_range(-1.0..1.0)
+            } else {
+                rng.random_range(-0.3..0.3)
+            }
+        });
         out.extend(xi.iter());
         out.extend((0..6).map(|_| rng.random_range(-3.0..0.5)));
-        let noise = Vector6::from_fn(|i, _| rng.random_range(-0.1..0.1) * if i < 3 { 1.0 } else { 0.3 });
+        let noise =
+            Vector6::from_fn(|i, _| rng.random_range(-0.1..0.1) * if i < 3 { 1.0 } else { 0.3 });
         let m = (se3::exp(&noise) * se3::exp(&xi)).to_matrix();
         for r in 0..4 {
             for c in 0..4 {

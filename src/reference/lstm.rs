@@ -51,7 +51,12 @@ fn sigmoid(v: f64) -> f64 {
 }
 
 pub fn forward(d: LstmDims, x: &[f64], w: &LstmWeights, h0: &[f64], c0: &[f64]) -> LstmForward {
-    let LstmDims { batch, steps, input, hidden: h } = d;
+    let LstmDims {
+        batch,
+        steps,
+        input,
+        hidden: h,
+    } = d;
     assert_eq!(x.len(), batch * steps * input);
     let mut out = LstmForward {
         y: vec![0.0; batch * steps * h],
@@ -81,7 +86,12 @@ pub fn forward(d: LstmDims, x: &[f64], w: &LstmWeights, h0: &[f64], c0: &[f64]) 
             out.h_prev[row * h..(row + 1) * h].copy_from_slice(&hs);
             out.c_prev[row * h..(row + 1) * h].copy_from_slice(&cs);
             for j in 0..h {
-                let (i, f, g, o) = (sigmoid(pre[j]), sigmoid(pre[h + j]), pre[2 * h + j].tanh(), sigmoid(pre[3 * h + j]));
+                let (i, f, g, o) = (
+                    sigmoid(pre[j]),
+                    sigmoid(pre[h + j]),
+                    pre[2 * h + j].tanh(),
+                    sigmoid(pre[3 * h + j]),
+                );
                 let gate = &mut out.gates[row * 4 * h..(row + 1) * 4 * h];
                 gate[j] = i;
                 gate[h + j] = f;
@@ -99,8 +109,21 @@ pub fn forward(d: LstmDims, x: &[f64], w: &LstmWeights, h0: &[f64], c0: &[f64]) 
 }
 
 /// Gradients of `sum(y·dy) + sum(h_last·dh_last) + sum(c_last·dc_last)`.
-pub fn backward(d: LstmDims, x: &[f64], w: &LstmWeights, fwd: &LstmForward, dy: &[f64], dh_last: &[f64], dc_last: &[f64]) -> LstmGrads {
-    let LstmDims { batch, steps, input, hidden: h } = d;
+pub fn backward(
+    d: LstmDims,
+    x: &[f64],
+    w: &LstmWeights,
+    fwd: &LstmForward,
+    dy: &[f64],
+    dh_last: &[f64],
+    dc_last: &[f64],
+) -> LstmGrads {
+    let LstmDims {
+        batch,
+        steps,
+        input,
+        hidden: h,
+    } = d;
     let mut g = LstmGrads {
         x: vec![0.0; batch * steps * input],
         w_ih: vec![0.0; 4 * h * input],
@@ -165,11 +188,21 @@ mod tests {
     /// The analytic BPTT equals central differences of the forward.
     #[test]
     fn backward_matches_finite_differences() {
-        let d = LstmDims { batch: 2, steps: 3, input: 3, hidden: 4 };
+        let d = LstmDims {
+            batch: 2,
+            steps: 3,
+            input: 3,
+            hidden: 4,
+        };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let h = d.hidden;
         let x = random(&mut rng, d.batch * d.steps * d.input);
-        let w = LstmWeights { w_ih: random(&mut rng, 4 * h * d.input), w_hh: random(&mut rng, 4 * h * h), b_ih: random(&mut rng, 4 * h), b_hh: random(&mut rng, 4 * h) };
+        let w = LstmWeights {
+            w_ih: random(&mut rng, 4 * h * d.input),
+            w_hh: random(&mut rng, 4 * h * h),
+            b_ih: random(&mut rng, 4 * h),
+            b_hh: random(&mut rng, 4 * h),
+        };
         let h0 = random(&mut rng, d.batch * h);
         let c0 = random(&mut rng, d.batch * h);
         let dy = random(&mut rng, d.batch * d.steps * h);
@@ -186,15 +219,74 @@ mod tests {
         let check = |analytic: &[f64], perturb: &dyn Fn(usize, f64) -> f64, what: &str| {
             for (i, &a) in analytic.iter().enumerate() {
                 let num = (perturb(i, eps) - perturb(i, -eps)) / (2.0 * eps);
-                assert!((num - a).abs() < 1e-7 * (1.0 + a.abs()), "{what}[{i}]: fd {num} vs analytic {a}");
+                assert!(
+                    (num - a).abs() < 1e-7 * (1.0 + a.abs()),
+                    "{what}[{i}]: fd {num} vs analytic {a}"
+                );
             }
         };
-        check(&g.x, &|i, e| { let mut x2 = x.clone(); x2[i] += e; objective(&x2, &w, &h0, &c0) }, "x");
-        check(&g.h0, &|i, e| { let mut v = h0.clone(); v[i] += e; objective(&x, &w, &v, &c0) }, "h0");
-        check(&g.c0, &|i, e| { let mut v = c0.clone(); v[i] += e; objective(&x, &w, &h0, &v) }, "c0");
-        check(&g.w_ih, &|i, e| { let mut w2 = w.clone(); w2.w_ih[i] += e; objective(&x, &w2, &h0, &c0) }, "w_ih");
-        check(&g.w_hh, &|i, e| { let mut w2 = w.clone(); w2.w_hh[i] += e; objective(&x, &w2, &h0, &c0) }, "w_hh");
-        check(&g.b_ih, &|i, e| { let mut w2 = w.clone(); w2.b_ih[i] += e; objective(&x, &w2, &h0, &c0) }, "b_ih");
-        check(&g.b_hh, &|i, e| { let mut w2 = w.clone(); w2.b_hh[i] += e; objective(&x, &w2, &h0, &c0) }, "b_hh");
+        check(
+            &g.x,
+            &|i, e| {
+                let mut x2 = x.clone();
+                x2[i] += e;
+                objective(&x2, &w, &h0, &c0)
+            },
+            "x",
+        );
+        check(
+            &g.h0,
+            &|i, e| {
+                let mut v = h0.clone();
+                v[i] += e;
+                objective(&x, &w, &v, &c0)
+            },
+            "h0",
+        );
+        check(
+            &g.c0,
+            &|i, e| {
+                let mut v = c0.clone();
+                v[i] += e;
+                objective(&x, &w, &h0, &v)
+            },
+            "c0",
+        );
+        check(
+            &g.w_ih,
+            &|i, e| {
+                let mut w2 = w.clone();
+                w2.w_ih[i] += e;
+                objective(&x, &w2, &h0, &c0)
+            },
+            "w_ih",
+        );
+        check(
+            &g.w_hh,
+            &|i, e| {
+                let mut w2 = w.clone();
+                w2.w_hh[i] += e;
+                objective(&x, &w2, &h0, &c0)
+            },
+            "w_hh",
+        );
+        check(
+            &g.b_ih,
+            &|i, e| {
+                let mut w2 = w.clone();
+                w2.b_ih[i] += e;
+                objective(&x, &w2, &h0, &c0)
+            },
+            "b_ih",
+        );
+        check(
+            &g.b_hh,
+            &|i, e| {
+                let mut w2 = w.clone();
+                w2.b_hh[i] += e;
+                objective(&x, &w2, &h0, &c0)
+            },
+            "b_hh",
+        );
     }
 }

@@ -11,8 +11,8 @@
 
 use super::batch_norm::{self as bn, BnForward, BnShape};
 use super::{conv2d, elementwise, gemm, lstm, pool};
-use crate::model::params::{TARGET_MEAN, TARGET_STD};
 use crate::model::config::{CONV_LAYERS, LEAKY_SLOPE, OUTPUT_WIDTH};
+use crate::model::params::{TARGET_MEAN, TARGET_STD};
 use crate::model::Parameters;
 use crate::ops::conv2d::Conv2dShape;
 
@@ -32,11 +32,21 @@ pub struct Cache {
 }
 
 fn param(p: &Parameters, name: &str) -> Vec<f64> {
-    p.get(name).unwrap_or_else(|| panic!("parameter {name}")).data.iter().map(|&v| v as f64).collect()
+    p.get(name)
+        .unwrap_or_else(|| panic!("parameter {name}"))
+        .data
+        .iter()
+        .map(|&v| v as f64)
+        .collect()
 }
 
 fn buffer(p: &Parameters, name: &str) -> Vec<f64> {
-    p.buffer(name).unwrap_or_else(|| panic!("buffer {name}")).data.iter().map(|&v| v as f64).collect()
+    p.buffer(name)
+        .unwrap_or_else(|| panic!("buffer {name}"))
+        .data
+        .iter()
+        .map(|&v| v as f64)
+        .collect()
 }
 
 impl Cache {
@@ -46,7 +56,15 @@ impl Cache {
         self.bn
             .iter()
             .zip(&self.conv_shapes)
-            .filter_map(|(f, s)| f.as_ref().map(|f| (f.mean.clone(), f.var.clone(), s.batch * s.out_h() * s.out_w())))
+            .filter_map(|(f, s)| {
+                f.as_ref().map(|f| {
+                    (
+                        f.mean.clone(),
+                        f.var.clone(),
+                        s.batch * s.out_h() * s.out_w(),
+                    )
+                })
+            })
             .collect()
     }
 }
@@ -70,7 +88,13 @@ fn lstm_weights(p: &Parameters, l: usize) -> lstm::LstmWeights {
     }
 }
 
-fn run(p: &Parameters, images: &[f64], batch: usize, steps: usize, training: bool) -> (Vec<f64>, Cache) {
+fn run(
+    p: &Parameters,
+    images: &[f64],
+    batch: usize,
+    steps: usize,
+    training: bool,
+) -> (Vec<f64>, Cache) {
     let cfg = &p.config;
     let (h, w) = (cfg.image_height, cfg.image_width);
     let plane = h * w;
@@ -99,25 +123,50 @@ fn run(p: &Parameters, images: &[f64], batch: usize, steps: usize, training: boo
         fc1_act: vec![],
     };
     for (i, &(layer, k, stride)) in CONV_LAYERS.iter().enumerate() {
-        let s = Conv2dShape { batch: batch * steps, in_channels: ic, in_h: ih, in_w: iw, out_channels: cfg.conv_widths[i], kernel_h: k, kernel_w: k, stride, padding: k / 2 };
+        let s = Conv2dShape {
+            batch: batch * steps,
+            in_channels: ic,
+            in_h: ih,
+            in_w: iw,
+            out_channels: cfg.conv_widths[i],
+            kernel_h: k,
+            kernel_w: k,
+            stride,
+            padding: k / 2,
+        };
         let weight = param(p, &format!("encoder.{layer}.weight"));
         let (z, y) = if cfg.batch_norm {
             let z = conv2d::forward_linear(&s, &x, &weight, &vec![0.0; s.out_channels]);
-            let bs = BnShape { batch: s.batch, channels: s.out_channels, plane: s.out_h() * s.out_w() };
-            let (gamma, beta) = (param(p, &format!("encoder.{layer}.bn.weight")), param(p, &format!("encoder.{layer}.bn.bias")));
+            let bs = BnShape {
+                batch: s.batch,
+                channels: s.out_channels,
+                plane: s.out_h() * s.out_w(),
+            };
+            let (gamma, beta) = (
+                param(p, &format!("encoder.{layer}.bn.weight")),
+                param(p, &format!("encoder.{layer}.bn.bias")),
+            );
             if training {
                 let f = bn::forward(bs, &z, &gamma, &beta, true);
                 let y = f.y.clone();
                 cache.bn.push(Some(f));
                 (z, y)
             } else {
-                let (rm, rv) = (buffer(p, &format!("encoder.{layer}.bn.running_mean")), buffer(p, &format!("encoder.{layer}.bn.running_var")));
+                let (rm, rv) = (
+                    buffer(p, &format!("encoder.{layer}.bn.running_mean")),
+                    buffer(p, &format!("encoder.{layer}.bn.running_var")),
+                );
                 let n = bn::inference(bs, &z, &gamma, &beta, &rm, &rv);
                 cache.bn.push(None);
                 (z, n.iter().map(|&v| conv2d::leaky_relu(v)).collect())
             }
         } else {
-            let z = conv2d::forward_linear(&s, &x, &weight, &param(p, &format!("encoder.{layer}.bias")));
+            let z = conv2d::forward_linear(
+                &s,
+                &x,
+                &weight,
+                &param(p, &format!("encoder.{layer}.bias")),
+            );
             let y: Vec<f64> = z.iter().map(|&v| conv2d::leaky_relu(v)).collect();
             cache.bn.push(None);
             (z, y)
@@ -131,17 +180,38 @@ fn run(p: &Parameters, images: &[f64], batch: usize, steps: usize, training: boo
     let hid = cfg.lstm_hidden;
     let mut input = ic;
     for l in 0..cfg.lstm_layers {
-        let d = lstm::LstmDims { batch, steps, input, hidden: hid };
+        let d = lstm::LstmDims {
+            batch,
+            steps,
+            input,
+            hidden: hid,
+        };
         let zeros = vec![0.0; batch * hid];
         let f = lstm::forward(d, &seq, &lstm_weights(p, l), &zeros, &zeros);
-        cache.lstm_inputs.push(std::mem::replace(&mut seq, f.y.clone()));
+        cache
+            .lstm_inputs
+            .push(std::mem::replace(&mut seq, f.y.clone()));
         cache.lstm_fwd.push(f);
         input = hid;
     }
     let rows = batch * steps;
-    let z1 = gemm::linear(rows, hid, cfg.fc_width, &seq, &param(p, "head.fc1.weight"), &param(p, "head.fc1.bias"));
+    let z1 = gemm::linear(
+        rows,
+        hid,
+        cfg.fc_width,
+        &seq,
+        &param(p, "head.fc1.weight"),
+        &param(p, "head.fc1.bias"),
+    );
     let a1 = elementwise::leaky_relu(&z1, LEAKY_SLOPE as f64);
-    let mut out = gemm::linear(rows, cfg.fc_width, OUTPUT_WIDTH, &a1, &param(p, "head.fc2.weight"), &param(p, "head.fc2.bias"));
+    let mut out = gemm::linear(
+        rows,
+        cfg.fc_width,
+        OUTPUT_WIDTH,
+        &a1,
+        &param(p, "head.fc2.weight"),
+        &param(p, "head.fc2.bias"),
+    );
     if cfg.standardised_targets {
         out = bn::destandardise(&out, &buffer(p, TARGET_MEAN), &buffer(p, TARGET_STD));
     }
@@ -158,19 +228,50 @@ pub fn backward(p: &Parameters, cache: &Cache, grad_outputs: &[f64]) -> Vec<Vec<
     let rows = batch * steps;
     let hid = cfg.lstm_hidden;
     let mut grads: Vec<(String, Vec<f64>)> = Vec::new();
-    let grad_raw = if cfg.standardised_targets { bn::destandardise_backward(grad_outputs, &buffer(p, TARGET_STD)) } else { grad_outputs.to_vec() };
-    let (da1, dw2, db2) = gemm::linear_backward(rows, cfg.fc_width, OUTPUT_WIDTH, &cache.fc1_act, &param(p, "head.fc2.weight"), &grad_raw);
+    let grad_raw = if cfg.standardised_targets {
+        bn::destandardise_backward(grad_outputs, &buffer(p, TARGET_STD))
+    } else {
+        grad_outputs.to_vec()
+    };
+    let (da1, dw2, db2) = gemm::linear_backward(
+        rows,
+        cfg.fc_width,
+        OUTPUT_WIDTH,
+        &cache.fc1_act,
+        &param(p, "head.fc2.weight"),
+        &grad_raw,
+    );
     let dz1 = elementwise::leaky_relu_backward(&cache.fc1_pre, &da1, LEAKY_SLOPE as f64);
-    let (mut dseq, dw1, db1) = gemm::linear_backward(rows, hid, cfg.fc_width, &cache.head_in, &param(p, "head.fc1.weight"), &dz1);
+    let (mut dseq, dw1, db1) = gemm::linear_backward(
+        rows,
+        hid,
+        cfg.fc_width,
+        &cache.head_in,
+        &param(p, "head.fc1.weight"),
+        &dz1,
+    );
     grads.push(("head.fc1.weight".into(), dw1));
     grads.push(("head.fc1.bias".into(), db1));
     grads.push(("head.fc2.weight".into(), dw2));
     grads.push(("head.fc2.bias".into(), db2));
     for l in (0..cfg.lstm_layers).rev() {
         let input = if l == 0 { cfg.feature_width() } else { hid };
-        let d = lstm::LstmDims { batch, steps, input, hidden: hid };
+        let d = lstm::LstmDims {
+            batch,
+            steps,
+            input,
+            hidden: hid,
+        };
         let zeros = vec![0.0; batch * hid];
-        let g = lstm::backward(d, &cache.lstm_inputs[l], &lstm_weights(p, l), &cache.lstm_fwd[l], &dseq, &zeros, &zeros);
+        let g = lstm::backward(
+            d,
+            &cache.lstm_inputs[l],
+            &lstm_weights(p, l),
+            &cache.lstm_fwd[l],
+            &dseq,
+            &zeros,
+            &zeros,
+        );
         grads.push((format!("lstm.weight_ih_l{l}"), g.w_ih));
         grads.push((format!("lstm.weight_hh_l{l}"), g.w_hh));
         grads.push((format!("lstm.bias_ih_l{l}"), g.b_ih));
@@ -183,8 +284,19 @@ pub fn backward(p: &Parameters, cache: &Cache, grad_outputs: &[f64]) -> Vec<Vec<
         let s = &cache.conv_shapes[i];
         let dz = match &cache.bn[i] {
             Some(f) => {
-                let bs = BnShape { batch: s.batch, channels: s.out_channels, plane: s.out_h() * s.out_w() };
-                let g = bn::backward(bs, &cache.conv_pre[i], &param(p, &format!("encoder.{layer}.bn.weight")), f, &dy, true);
+                let bs = BnShape {
+                    batch: s.batch,
+                    channels: s.out_channels,
+                    plane: s.out_h() * s.out_w(),
+                };
+                let g = bn::backward(
+                    bs,
+                    &cache.conv_pre[i],
+                    &param(p, &format!("encoder.{layer}.bn.weight")),
+                    f,
+                    &dy,
+                    true,
+                );
                 grads.push((format!("encoder.{layer}.bn.weight"), g.gamma));
                 grads.push((format!("encoder.{layer}.bn.bias"), g.beta));
                 g.x
@@ -200,5 +312,14 @@ pub fn backward(p: &Parameters, cache: &Cache, grad_outputs: &[f64]) -> Vec<Vec<
             dy = conv2d::backward_data(s, &dz, &param(p, &format!("encoder.{layer}.weight")));
         }
     }
-    p.names.iter().map(|n| grads.iter().find(|(g, _)| g == n).map(|(_, v)| v.clone()).unwrap_or_else(|| panic!("no gradient for {n}"))).collect()
+    p.names
+        .iter()
+        .map(|n| {
+            grads
+                .iter()
+                .find(|(g, _)| g == n)
+                .map(|(_, v)| v.clone())
+                .unwrap_or_else(|| panic!("no gradient for {n}"))
+        })
+        .collect()
 }

@@ -31,7 +31,12 @@ pub struct ReferenceOptimizer {
 impl ReferenceOptimizer {
     pub fn new(settings: OptimizerSettings, sizes: &[usize]) -> Self {
         let zeros = || sizes.iter().map(|&n| vec![0.0; n]).collect::<Vec<_>>();
-        Self { settings, step: 0, slot0: zeros(), slot1: zeros() }
+        Self {
+            settings,
+            step: 0,
+            slot0: zeros(),
+            slot1: zeros(),
+        }
     }
 
     /// One update of `params` from `grads`; returns the gradient norm before clipping.
@@ -41,7 +46,11 @@ impl ReferenceOptimizer {
         let lr = scheduled_lr(&s, self.step);
         let norm = grads.iter().flatten().map(|g| g * g).sum::<f64>().sqrt();
         let clip = s.clip_norm as f64;
-        let scale = if clip > 0.0 && norm > clip { clip / (norm + 1e-6) } else { 1.0 };
+        let scale = if clip > 0.0 && norm > clip {
+            clip / (norm + 1e-6)
+        } else {
+            1.0
+        };
         let wd = s.weight_decay as f64;
         for (pi, (p, g)) in params.iter_mut().zip(grads).enumerate() {
             for i in 0..p.len() {

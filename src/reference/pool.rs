@@ -1,11 +1,15 @@
 //! f64 global average pooling over planes of `plane_size` values.
 
 pub fn global_avg_pool(x: &[f64], planes: usize, plane_size: usize) -> Vec<f64> {
-    (0..planes).map(|p| x[p * plane_size..(p + 1) * plane_size].iter().sum::<f64>() / plane_size as f64).collect()
+    (0..planes)
+        .map(|p| x[p * plane_size..(p + 1) * plane_size].iter().sum::<f64>() / plane_size as f64)
+        .collect()
 }
 
 pub fn global_avg_pool_backward(dy: &[f64], plane_size: usize) -> Vec<f64> {
-    dy.iter().flat_map(|&g| std::iter::repeat_n(g / plane_size as f64, plane_size)).collect()
+    dy.iter()
+        .flat_map(|&g| std::iter::repeat_n(g / plane_size as f64, plane_size))
+        .collect()
 }
 
 #[cfg(test)]
@@ -18,7 +22,13 @@ mod tests {
         let (planes, size) = (6, 7 * 13);
         let x = rand_vec(planes * size, 9);
         let g = rand_vec(planes, 10);
-        let num = numeric_grad(&x, |v| global_avg_pool(v, planes, size).iter().zip(&g).map(|(a, b)| a * b).sum());
+        let num = numeric_grad(&x, |v| {
+            global_avg_pool(v, planes, size)
+                .iter()
+                .zip(&g)
+                .map(|(a, b)| a * b)
+                .sum()
+        });
         assert_grad_close(&global_avg_pool_backward(&g, size), &num, 1e-7, "pool");
     }
 }

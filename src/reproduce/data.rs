@@ -50,8 +50,18 @@ pub fn kitti_split(root: &Path) -> Result<DataSplit> {
         bail!("--kitti {}: no sequences/ folder (expected the KITTI odometry layout ROOT/sequences/NN/image_2, ROOT/poses/NN.txt)", root.display());
     }
     let known = list_sequences(&root)?;
-    let all: Vec<&str> = KITTI_TRAIN.iter().chain(&KITTI_VAL).chain(&KITTI_TEST).chain(&KITTI_LOOPS).copied().collect();
-    let missing: Vec<&str> = all.iter().copied().filter(|n| !known.iter().any(|k| k == n)).collect();
+    let all: Vec<&str> = KITTI_TRAIN
+        .iter()
+        .chain(&KITTI_VAL)
+        .chain(&KITTI_TEST)
+        .chain(&KITTI_LOOPS)
+        .copied()
+        .collect();
+    let missing: Vec<&str> = all
+        .iter()
+        .copied()
+        .filter(|n| !known.iter().any(|k| k == n))
+        .collect();
     if !missing.is_empty() {
         bail!("--kitti {}: sequences {} are missing under sequences/ (reproduce needs 00-10, 13 and 15)", root.display(), missing.join(", "));
     }
@@ -64,7 +74,11 @@ pub fn kitti_split(root: &Path) -> Result<DataSplit> {
         .map(|p| p.display().to_string())
         .collect();
     if !without_poses.is_empty() {
-        bail!("--kitti {}: ground-truth poses missing: {}", root.display(), without_poses.join(", "));
+        bail!(
+            "--kitti {}: ground-truth poses missing: {}",
+            root.display(),
+            without_poses.join(", ")
+        );
     }
     Ok(DataSplit {
         source: "kitti".into(),
@@ -114,7 +128,8 @@ fn already_generated(cfg: &SynthConfig) -> bool {
     let Ok(wanted) = serde_json::to_value(cfg) else {
         return false;
     };
-    let complete = (0..cfg.sequences).all(|i| pose_path(&cfg.out, &synth::sequence_name(cfg.first_sequence + i)).is_file());
+    let complete = (0..cfg.sequences)
+        .all(|i| pose_path(&cfg.out, &synth::sequence_name(cfg.first_sequence + i)).is_file());
     saved.get("config") == Some(&wanted) && complete
 }
 
@@ -124,18 +139,32 @@ fn generate_world(gpu: &Gpu, cfg: &SynthConfig) -> Result<f64> {
         eprintln!("uvo reproduce: reusing the world in {}", cfg.out.display());
         return Ok(0.0);
     }
-    eprintln!("uvo reproduce: rendering {} sequences of {} frames into {}", cfg.sequences, cfg.frames.unwrap_or(0), cfg.out.display());
+    eprintln!(
+        "uvo reproduce: rendering {} sequences of {} frames into {}",
+        cfg.sequences,
+        cfg.frames.unwrap_or(0),
+        cfg.out.display()
+    );
     let t = std::time::Instant::now();
     // The reproduction's folder is its own: a world left incomplete or from other settings is re-rendered.
-    let cfg = SynthConfig { overwrite: true, ..cfg.clone() };
-    synth::generate(gpu, &cfg, |_| {}).with_context(|| format!("generating the world in {}", cfg.out.display()))?;
+    let cfg = SynthConfig {
+        overwrite: true,
+        ..cfg.clone()
+    };
+    synth::generate(gpu, &cfg, |_| {})
+        .with_context(|| format!("generating the world in {}", cfg.out.display()))?;
     Ok(t.elapsed().as_secs_f64())
 }
 
 /// Sequences 00.. of the world: train, then validation, then test; the loop
 /// world's sequences are separate. Every sequence has its own route and
 /// street layout (drawn from its own seed), so no test route was trained on.
-pub fn synthetic_split(gpu: &Gpu, dir: &Path, plan: &WorldPlan, net: &NetworkConfig) -> Result<DataSplit> {
+pub fn synthetic_split(
+    gpu: &Gpu,
+    dir: &Path,
+    plan: &WorldPlan,
+    net: &NetworkConfig,
+) -> Result<DataSplit> {
     let root = dir.join("world");
     let mut cfg = SynthConfig::new(&root);
     cfg.sequences = plan.train_sequences + plan.val_sequences + plan.test_sequences;

@@ -66,7 +66,8 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     if o.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    std::fs::create_dir_all(&o.out).with_context(|| format!("{}: cannot create", o.out.display()))?;
+    std::fs::create_dir_all(&o.out)
+        .with_context(|| format!("{}: cannot create", o.out.display()))?;
     let out = std::path::absolute(&o.out)?;
     let plan = ScalePlan::new(o.scale);
     let gpu = Gpu::new()?;
@@ -93,13 +94,22 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     timing.training_seconds = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let test = load_sequences(&split.root, &split.test, &plan.network, split.resize).context("test sequences")?;
-    let val = load_sequences(&split.root, &split.val, &plan.network, split.resize).context("validation sequences")?;
+    let test = load_sequences(&split.root, &split.test, &plan.network, split.resize)
+        .context("test sequences")?;
+    let val = load_sequences(&split.root, &split.val, &plan.network, split.resize)
+        .context("validation sequences")?;
     let mut preds: Vec<ModelPredictions> = Vec::with_capacity(models.len());
     for m in &models {
         eprintln!("uvo reproduce: inference with {}", m.checkpoint.display());
         let needs_val: &[_] = if m.loss == "uvo" { &val } else { &[] };
-        preds.push(predict_model(&gpu, m, &test, needs_val, &out.join("predictions").join(format!("{}-seed{}", m.loss, m.seed)))?);
+        preds.push(predict_model(
+            &gpu,
+            m,
+            &test,
+            needs_val,
+            &out.join("predictions")
+                .join(format!("{}-seed{}", m.loss, m.seed)),
+        )?);
     }
     timing.inference_seconds = t.elapsed().as_secs_f64();
 
@@ -111,28 +121,73 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
             .iter()
             .zip(&preds)
             .filter(|(m, _)| m.loss == loss)
-            .map(|(m, p)| table_odometry::score(&test, &p.test.iter().map(|s| s.global_poses()).collect::<Vec<_>>(), &out.join("predictions").join(format!("{}-seed{}", m.loss, m.seed))))
+            .map(|(m, p)| {
+                table_odometry::score(
+                    &test,
+                    &p.test.iter().map(|s| s.global_poses()).collect::<Vec<_>>(),
+                    &out.join("predictions")
+                        .join(format!("{}-seed{}", m.loss, m.seed)),
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
-        rows.push(table_odometry::row(table_odometry::loss_label(loss), loss, &figs));
+        rows.push(table_odometry::row(
+            table_odometry::loss_label(loss),
+            loss,
+            &figs,
+        ));
     }
     let train_gt = load_train_poses(&split)?;
     let base = table_odometry::baseline_figures(&train_gt, &test, &out.join("baseline"))?;
     let segments = base.sequences.iter().map(|s| s.segments).collect();
-    rows.push(table_odometry::row("mean-motion baseline (reference)", "baseline", std::slice::from_ref(&base)));
+    rows.push(table_odometry::row(
+        "mean-motion baseline (reference)",
+        "baseline",
+        std::slice::from_ref(&base),
+    ));
     let table1 = table_odometry::table(split.test.clone(), segments, rows);
 
-    let uvo: Vec<(&TrainedModel, &ModelPredictions)> = models.iter().zip(&preds).filter(|(m, _)| m.loss == "uvo").collect();
-    let per_seed: Vec<_> = uvo.iter().map(|(m, p)| (m.seed, table_calibration::calibrate_model(&test, &p.test, &val, &p.val))).collect();
+    let uvo: Vec<(&TrainedModel, &ModelPredictions)> = models
+        .iter()
+        .zip(&preds)
+        .filter(|(m, _)| m.loss == "uvo")
+        .collect();
+    let per_seed: Vec<_> = uvo
+        .iter()
+        .map(|(m, p)| {
+            (
+                m.seed,
+                table_calibration::calibrate_model(&test, &p.test, &val, &p.val),
+            )
+        })
+        .collect();
     let table2 = table_calibration::table(&per_seed, &figures)?;
 
     let uvo_test: Vec<&[_]> = uvo.iter().map(|(_, p)| p.test.as_slice()).collect();
-    let mse_composed_test: Vec<&[_]> = models.iter().zip(&preds).filter(|(m, _)| m.loss == "mse-composed").map(|(_, p)| p.test.as_slice()).collect();
-    let weighting = weighting_figure::weighting(&test, &uvo_test, &mse_composed_test, plan.weighting_max_steps, &figures)?;
+    let mse_composed_test: Vec<&[_]> = models
+        .iter()
+        .zip(&preds)
+        .filter(|(m, _)| m.loss == "mse-composed")
+        .map(|(_, p)| p.test.as_slice())
+        .collect();
+    let weighting = weighting_figure::weighting(
+        &test,
+        &uvo_test,
+        &mse_composed_test,
+        plan.weighting_max_steps,
+        &figures,
+    )?;
     timing.tables_seconds = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
     let checkpoint = &uvo.first().context("no uvo model")?.0.checkpoint;
-    let table3 = table_loopclose::loop_table(&gpu, checkpoint, &split.loop_root, &split.loops, split.resize, &out.join("loopclose"));
+    let table3 = table_loopclose::loop_table(
+        &gpu,
+        checkpoint,
+        &split.loop_root,
+        &split.loops,
+        split.resize,
+        &out.join("loopclose"),
+    );
     timing.loopclose_seconds = t.elapsed().as_secs_f64();
     timing.wall_seconds = started.elapsed().as_secs_f64();
 
@@ -140,7 +195,10 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         scale: plan.clone(),
         seeds: (0..o.seeds as u64).collect(),
         command_line: o.command_line.clone(),
-        adapter: format!("{} ({}, driver {} {})", gpu.info.name, gpu.info.backend, gpu.info.driver, gpu.info.driver_info),
+        adapter: format!(
+            "{} ({}, driver {} {})",
+            gpu.info.name, gpu.info.backend, gpu.info.driver, gpu.info.driver_info
+        ),
         git_revision,
         split,
         preset,
@@ -152,9 +210,17 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         timing,
     };
     let (report, json) = report::write(&r, &out)?;
-    Ok(ReproduceOutcome { report, json, wall_seconds: started.elapsed().as_secs_f64() })
+    Ok(ReproduceOutcome {
+        report,
+        json,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    })
 }
 
 fn load_train_poses(split: &data::DataSplit) -> Result<Vec<Vec<crate::lie::Pose>>> {
-    split.train.iter().map(|n| crate::lie::pose_file::read_poses(&crate::data::kitti::pose_path(&split.root, n))).collect()
+    split
+        .train
+        .iter()
+        .map(|n| crate::lie::pose_file::read_poses(&crate::data::kitti::pose_path(&split.root, n)))
+        .collect()
 }

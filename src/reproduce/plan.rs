@@ -84,7 +84,11 @@ pub struct ScalePlan {
 /// PyTorch prototype of issue 7 also left the predict-the-mean plateau at
 /// 104x32 and not at 208x64.
 pub fn quick_network() -> NetworkConfig {
-    NetworkConfig { image_height: 32, image_width: 104, ..NetworkConfig::tiny() }
+    NetworkConfig {
+        image_height: 32,
+        image_width: 104,
+        ..NetworkConfig::tiny()
+    }
 }
 
 impl ScalePlan {

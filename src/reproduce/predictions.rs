@@ -24,13 +24,22 @@ pub struct LoadedSequence {
     pub gt: Vec<Pose>,
 }
 
-pub fn load_sequences(root: &Path, names: &[String], cfg: &NetworkConfig, resize: bool) -> Result<Vec<LoadedSequence>> {
+pub fn load_sequences(
+    root: &Path,
+    names: &[String],
+    cfg: &NetworkConfig,
+    resize: bool,
+) -> Result<Vec<LoadedSequence>> {
     names
         .iter()
         .map(|name| {
             let seq = open_sequence(root, name, cfg, resize)?;
             let gt = seq.poses_required()?.to_vec();
-            Ok(LoadedSequence { name: name.clone(), frames: sequence_frames(&seq, cfg)?, gt })
+            Ok(LoadedSequence {
+                name: name.clone(),
+                frames: sequence_frames(&seq, cfg)?,
+                gt,
+            })
         })
         .collect()
 }
@@ -55,7 +64,9 @@ pub fn predict_model(
     let mut run = |seqs: &[LoadedSequence], dir: &Path| -> Result<Vec<SequencePrediction>> {
         seqs.iter()
             .map(|s| {
-                let p = predictor.predict(&s.frames).with_context(|| format!("{}: sequence {}", model.checkpoint.display(), s.name))?;
+                let p = predictor.predict(&s.frames).with_context(|| {
+                    format!("{}: sequence {}", model.checkpoint.display(), s.name)
+                })?;
                 write_prediction(dir, &s.name, &p)?;
                 Ok(p)
             })

@@ -47,7 +47,12 @@ fn rel(path: &Path, dir: &Path) -> String {
 }
 
 fn figure(s: &mut String, title: &str, files: &(PathBuf, PathBuf), dir: &Path) {
-    let _ = writeln!(s, "![{title}]({}) ([SVG]({}))\n", rel(&files.0, dir), rel(&files.1, dir));
+    let _ = writeln!(
+        s,
+        "![{title}]({}) ([SVG]({}))\n",
+        rel(&files.0, dir),
+        rel(&files.1, dir)
+    );
 }
 
 /// Table I in words: which loss is best, where UVO ranks, and the baseline.
@@ -58,7 +63,9 @@ fn odometry_summary(t: &OdometryTable) -> String {
     let uvo = learned.iter().find(|r| r.loss == "uvo");
     let (best_t, best_r) = t.best_learned();
     if let (Some(u), Some(bt), Some(br)) = (uvo, best_t, best_r) {
-        let rank = |f: fn(&super::table_odometry::OdometryRow) -> f64| 1 + learned.iter().filter(|r| f(r) < f(u)).count();
+        let rank = |f: fn(&super::table_odometry::OdometryRow) -> f64| {
+            1 + learned.iter().filter(|r| f(r) < f(u)).count()
+        };
         let rt = rank(|r| r.average.t_rel_pct.mean);
         let rr = rank(|r| r.average.r_deg_per_100m.mean);
         let _ = write!(
@@ -73,9 +80,23 @@ fn odometry_summary(t: &OdometryTable) -> String {
             learned.len(),
             u.average.r_deg_per_100m.mean
         );
-        let _ = write!(s, "{}", if rt == 1 && rr == 1 { "Here UVO wins on both, as the paper claims. " } else { "Here UVO does **not** win on both, unlike the paper's claim. " });
+        let _ = write!(
+            s,
+            "{}",
+            if rt == 1 && rr == 1 {
+                "Here UVO wins on both, as the paper claims. "
+            } else {
+                "Here UVO does **not** win on both, unlike the paper's claim. "
+            }
+        );
         if let Some(b) = base {
-            let beat = learned.iter().filter(|r| r.average.t_rel_pct.mean < b.average.t_rel_pct.mean && r.average.r_deg_per_100m.mean < b.average.r_deg_per_100m.mean).count();
+            let beat = learned
+                .iter()
+                .filter(|r| {
+                    r.average.t_rel_pct.mean < b.average.t_rel_pct.mean
+                        && r.average.r_deg_per_100m.mean < b.average.r_deg_per_100m.mean
+                })
+                .count();
             let _ = write!(
                 s,
                 "The mean-motion baseline scores {:.2} % / {:.2} deg/100 m; {beat} of the {} trained models beat it on both.",
@@ -99,8 +120,17 @@ fn calibration_summary(t: &CalibrationTable) -> String {
     let _ = write!(s, "- **Table II:** mean over the six axes of |observed - expected| out-of-range share, uvo vs fixed interval:");
     let mut uvo_better = 0;
     for r in &t.rows {
-        let dev = |f: &dyn Fn(&super::table_calibration::AxisCell) -> f64| r.axes.iter().map(|a| (f(a) - r.expected_out_of_range_pct).abs()).sum::<f64>() / r.axes.len() as f64;
-        let (u, f) = (dev(&|a| a.uvo_out_of_range_pct.mean), dev(&|a| a.fixed_out_of_range_pct.mean));
+        let dev = |f: &dyn Fn(&super::table_calibration::AxisCell) -> f64| {
+            r.axes
+                .iter()
+                .map(|a| (f(a) - r.expected_out_of_range_pct).abs())
+                .sum::<f64>()
+                / r.axes.len() as f64
+        };
+        let (u, f) = (
+            dev(&|a| a.uvo_out_of_range_pct.mean),
+            dev(&|a| a.fixed_out_of_range_pct.mean),
+        );
         uvo_better += usize::from(u < f);
         let _ = write!(s, " +-{} sigma: {u:.1} vs {f:.1} points;", r.k);
     }
@@ -108,7 +138,11 @@ fn calibration_summary(t: &CalibrationTable) -> String {
         s,
         " the uvo intervals are closer to nominal at {uvo_better} of {} levels{}.",
         t.rows.len(),
-        if uvo_better == t.rows.len() { " (the paper's claim holds here)" } else { " (the paper's claim does **not** fully hold here)" }
+        if uvo_better == t.rows.len() {
+            " (the paper's claim holds here)"
+        } else {
+            " (the paper's claim does **not** fully hold here)"
+        }
     );
     s
 }
@@ -117,7 +151,11 @@ fn loop_summary(t: &LoopTable) -> String {
     let mut s = String::new();
     for q in &t.sequences {
         let row = |label: &str| q.rows.iter().find(|r| r.label == label);
-        match (row("no loops"), row("loops, fixed covariance"), row("loops, network covariance")) {
+        match (
+            row("no loops"),
+            row("loops, fixed covariance"),
+            row("loops, network covariance"),
+        ) {
             (Some(n), Some(f), Some(w)) => {
                 let _ = writeln!(
                     s,
@@ -132,7 +170,11 @@ fn loop_summary(t: &LoopTable) -> String {
             }
             _ => {
                 let why = q.error.clone().unwrap_or_else(|| "no ground truth".into());
-                let _ = writeln!(s, "- **Table III, sequence {}:** no table ({why}).", q.sequence);
+                let _ = writeln!(
+                    s,
+                    "- **Table III, sequence {}:** no table ({why}).",
+                    q.sequence
+                );
             }
         }
     }
@@ -142,8 +184,20 @@ fn loop_summary(t: &LoopTable) -> String {
 pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let mut s = String::new();
     let p = &r.scale;
-    let _ = writeln!(s, "# Reproduction of the paper's experiments (scale `{}`)\n", p.scale.name());
-    let _ = writeln!(s, "Written by `{}` on {}, git revision `{}`. Wall time **{:.1} min** ({:.0} s).\n", r.command_line, r.adapter, r.git_revision, r.timing.wall_seconds / 60.0, r.timing.wall_seconds);
+    let _ = writeln!(
+        s,
+        "# Reproduction of the paper's experiments (scale `{}`)\n",
+        p.scale.name()
+    );
+    let _ = writeln!(
+        s,
+        "Written by `{}` on {}, git revision `{}`. Wall time **{:.1} min** ({:.0} s).\n",
+        r.command_line,
+        r.adapter,
+        r.git_revision,
+        r.timing.wall_seconds / 60.0,
+        r.timing.wall_seconds
+    );
 
     let _ = writeln!(s, "## Summary\n");
     if p.scale.name() != "full" {
@@ -171,7 +225,18 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
         );
     }
     let n = &p.network;
-    let _ = writeln!(s, "- Network: `{}`: {}x{} input, conv widths {:?}, LSTM {} x {}, FC {}. Why: {}.", r.preset, n.image_width, n.image_height, n.conv_widths, n.lstm_hidden, n.lstm_layers, n.fc_width, p.rationale);
+    let _ = writeln!(
+        s,
+        "- Network: `{}`: {}x{} input, conv widths {:?}, LSTM {} x {}, FC {}. Why: {}.",
+        r.preset,
+        n.image_width,
+        n.image_height,
+        n.conv_widths,
+        n.lstm_hidden,
+        n.lstm_layers,
+        n.fc_width,
+        p.rationale
+    );
     let t = &p.train;
     let _ = writeln!(
         s,
@@ -183,7 +248,17 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let _ = writeln!(s, "| loss | seed | steps | best step | training (s) | reused | checkpoint |\n| --- | --- | --- | --- | --- | --- | --- |");
     for m in &r.models {
         let best = m.best_step.map_or("-".to_string(), |b| b.to_string());
-        let _ = writeln!(s, "| {} | {} | {} | {} | {:.0} | {} | `{}` |", m.loss, m.seed, m.steps, best, m.train_seconds, if m.reused { "yes" } else { "no" }, rel(&m.checkpoint, dir));
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.0} | {} | `{}` |",
+            m.loss,
+            m.seed,
+            m.steps,
+            best,
+            m.train_seconds,
+            if m.reused { "yes" } else { "no" },
+            rel(&m.checkpoint, dir)
+        );
     }
     let _ = writeln!(s);
 
@@ -197,7 +272,11 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let _ = writeln!(s, "Per-step errors of the {} test steps against the `uvo` model's `+-k sigma` interval and against a fixed per-axis interval with the same nominal coverage fitted on the validation split (same model). Mean interval: full width (m for rho, rad for phi). Seeds {:?}{}.\n", t2.steps, t2.seeds, if t2.unusable_seeds.is_empty() { String::new() } else { format!("; left out (covariances not finite): {:?}", t2.unusable_seeds) });
     s += &t2.markdown();
     if let Some(nll) = &t2.gaussian_nll {
-        let _ = writeln!(s, "Gaussian NLL of the test steps: {} nats per step.\n", nll.show(2));
+        let _ = writeln!(
+            s,
+            "Gaussian NLL of the test steps: {} nats per step.\n",
+            nll.show(2)
+        );
     }
     if let Some(f) = &t2.figure {
         figure(&mut s, "coverage curve", f, dir);
@@ -212,18 +291,35 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let _ = writeln!(s);
 
     let _ = writeln!(s, "## Table III: loop closure\n");
-    let _ = writeln!(s, "With the `uvo` model of seed {} (`{}`).\n", r.seeds.first().copied().unwrap_or(0), rel(&r.table3.checkpoint, dir));
+    let _ = writeln!(
+        s,
+        "With the `uvo` model of seed {} (`{}`).\n",
+        r.seeds.first().copied().unwrap_or(0),
+        rel(&r.table3.checkpoint, dir)
+    );
     s += &r.table3.markdown();
 
     let _ = writeln!(s, "## Commands\n\nEverything above, step by step (`uvo reproduce` runs these itself):\n\n```sh");
-    for c in sp.commands.iter().chain(r.models.iter().map(|m| &m.command)).chain(&r.table3.commands) {
+    for c in sp
+        .commands
+        .iter()
+        .chain(r.models.iter().map(|m| &m.command))
+        .chain(&r.table3.commands)
+    {
         let _ = writeln!(s, "{c}");
     }
     let _ = writeln!(s, "```\n");
 
     let tm = &r.timing;
     let _ = writeln!(s, "## Timing\n\n| phase | seconds |\n| --- | --- |");
-    for (name, v) in [("data (rendering or checks)", tm.data_seconds), ("training (all runs)", tm.training_seconds), ("inference", tm.inference_seconds), ("Tables I, II and weighting", tm.tables_seconds), ("loop closure", tm.loopclose_seconds), ("total wall time", tm.wall_seconds)] {
+    for (name, v) in [
+        ("data (rendering or checks)", tm.data_seconds),
+        ("training (all runs)", tm.training_seconds),
+        ("inference", tm.inference_seconds),
+        ("Tables I, II and weighting", tm.tables_seconds),
+        ("loop closure", tm.loopclose_seconds),
+        ("total wall time", tm.wall_seconds),
+    ] {
         let _ = writeln!(s, "| {name} | {v:.1} |");
     }
     let _ = writeln!(s, "\nNumbers: `reproduction.json`.");

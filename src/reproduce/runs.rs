@@ -33,8 +33,20 @@ pub struct TrainedModel {
     pub command: String,
 }
 
-pub fn train_options(split: &DataSplit, plan: &TrainPlan, preset: &str, loss: &str, seed: u64, runs_dir: &Path) -> TrainOptions {
-    let mut o = TrainOptions::new(&split.root, split.train.clone(), split.val.clone(), runs_dir.join(format!("{loss}-seed{seed}")));
+pub fn train_options(
+    split: &DataSplit,
+    plan: &TrainPlan,
+    preset: &str,
+    loss: &str,
+    seed: u64,
+    runs_dir: &Path,
+) -> TrainOptions {
+    let mut o = TrainOptions::new(
+        &split.root,
+        split.train.clone(),
+        split.val.clone(),
+        runs_dir.join(format!("{loss}-seed{seed}")),
+    );
     o.preset = preset.to_string();
     o.loss = loss.to_string();
     o.steps = Some(plan.steps);
@@ -90,12 +102,17 @@ fn recorded(run: &Path, opts: &TrainOptions) -> Result<Recorded> {
     if !path.is_file() {
         return Ok(Recorded::None);
     }
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let saved: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let saved: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     if saved.get("options") != Some(&decisive(opts)) {
         return Ok(Recorded::Other);
     }
-    let total_steps = saved.get("total_steps").and_then(|v| v.as_u64()).with_context(|| format!("{}: no total_steps", path.display()))?;
+    let total_steps = saved
+        .get("total_steps")
+        .and_then(|v| v.as_u64())
+        .with_context(|| format!("{}: no total_steps", path.display()))?;
     Ok(Recorded::Same { total_steps })
 }
 
@@ -103,7 +120,11 @@ fn finished_model(opts: &TrainOptions, reused: bool) -> Result<TrainedModel> {
     let run = &opts.out;
     let state = TrainState::load(&run.join("last.json"))?;
     let best = best_checkpoint_path(run);
-    let checkpoint = if best.is_file() { best } else { last_checkpoint_path(run) };
+    let checkpoint = if best.is_file() {
+        best
+    } else {
+        last_checkpoint_path(run)
+    };
     if !checkpoint.is_file() {
         bail!("{}: the run has no checkpoint", run.display());
     }
@@ -134,16 +155,28 @@ pub fn train_or_reuse(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainedMode
             o.resume = last_checkpoint_path(run).is_file() && state.is_some();
         }
         Recorded::Other => {
-            eprintln!("uvo reproduce: {} was trained with other options; training it afresh", run.display());
-            std::fs::remove_dir_all(run).with_context(|| format!("{}: cannot remove the outdated run", run.display()))?;
+            eprintln!(
+                "uvo reproduce: {} was trained with other options; training it afresh",
+                run.display()
+            );
+            std::fs::remove_dir_all(run)
+                .with_context(|| format!("{}: cannot remove the outdated run", run.display()))?;
         }
         Recorded::None => {}
     }
     if !o.resume && run.exists() {
         // A run that never wrote a checkpoint: nothing to continue.
-        std::fs::remove_dir_all(run).with_context(|| format!("{}: cannot remove the unfinished run", run.display()))?;
+        std::fs::remove_dir_all(run)
+            .with_context(|| format!("{}: cannot remove the unfinished run", run.display()))?;
     }
-    eprintln!("uvo reproduce: training {} (loss {}, seed {}, {} steps){}", run.display(), o.loss, o.seed, o.steps.unwrap_or(0), if o.resume { ", resumed" } else { "" });
+    eprintln!(
+        "uvo reproduce: training {} (loss {}, seed {}, {} steps){}",
+        run.display(),
+        o.loss,
+        o.seed,
+        o.steps.unwrap_or(0),
+        if o.resume { ", resumed" } else { "" }
+    );
     let outcome = train(gpu, &o).with_context(|| format!("training {}", run.display()))?;
     if outcome.interrupted {
         bail!("training {} was interrupted at step {} of {}; run the same `uvo reproduce` again to continue", run.display(), outcome.step, outcome.total_steps);

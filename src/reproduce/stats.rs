@@ -14,8 +14,14 @@ impl SeedStat {
     pub fn of(values: &[f64]) -> SeedStat {
         let n = values.len();
         let mean = values.iter().sum::<f64>() / n.max(1) as f64;
-        let spread = (n > 1).then(|| (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
-        SeedStat { mean, spread, seeds: n }
+        let spread = (n > 1).then(|| {
+            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        });
+        SeedStat {
+            mean,
+            spread,
+            seeds: n,
+        }
     }
 
     /// `mean ± spread` with `decimals` decimals.

@@ -6,8 +6,8 @@
 use super::line_chart::{write_chart, LineChart, Series};
 use super::predictions::LoadedSequence;
 use super::stats::SeedStat;
-use crate::eval::markdown_report::table as markdown_table;
 use crate::eval::calibration::{calibrate, step_residuals, Calibration, FixedInterval, AXIS_NAMES};
+use crate::eval::markdown_report::table as markdown_table;
 use crate::infer::SequencePrediction;
 use anyhow::Result;
 use nalgebra::{Matrix6, Vector6};
@@ -15,7 +15,10 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-fn residuals_and_covariances(seqs: &[LoadedSequence], preds: &[SequencePrediction]) -> (Vec<Vector6<f64>>, Vec<Matrix6<f64>>) {
+fn residuals_and_covariances(
+    seqs: &[LoadedSequence],
+    preds: &[SequencePrediction],
+) -> (Vec<Vector6<f64>>, Vec<Matrix6<f64>>) {
     let mut r = Vec::new();
     let mut c = Vec::new();
     for (s, p) in seqs.iter().zip(preds) {
@@ -28,13 +31,19 @@ fn residuals_and_covariances(seqs: &[LoadedSequence], preds: &[SequencePredictio
 /// `calibrate` needs finite, positive-definite covariances: a diverged
 /// model's are not, and its seed is left out of the table (and said so).
 fn usable(c: &[Matrix6<f64>]) -> bool {
-    c.iter().all(|m| m.iter().all(|v| v.is_finite()) && (0..6).all(|i| m[(i, i)] > 0.0))
+    c.iter()
+        .all(|m| m.iter().all(|v| v.is_finite()) && (0..6).all(|i| m[(i, i)] > 0.0))
 }
 
 /// The calibration of one `uvo` model: test steps against its covariances,
 /// the fixed interval fitted on its validation steps. `None` when its
 /// covariances are not usable.
-pub fn calibrate_model(test: &[LoadedSequence], test_pred: &[SequencePrediction], val: &[LoadedSequence], val_pred: &[SequencePrediction]) -> Option<Calibration> {
+pub fn calibrate_model(
+    test: &[LoadedSequence],
+    test_pred: &[SequencePrediction],
+    val: &[LoadedSequence],
+    val_pred: &[SequencePrediction],
+) -> Option<Calibration> {
     let (res, cov) = residuals_and_covariances(test, test_pred);
     let (val_res, _) = residuals_and_covariances(val, val_pred);
     if !usable(&cov) || res.iter().any(|r| !r.iter().all(|v| v.is_finite())) {
@@ -74,12 +83,28 @@ pub struct CalibrationTable {
 }
 
 pub fn table(per_seed: &[(u64, Option<Calibration>)], figures: &Path) -> Result<CalibrationTable> {
-    let ok: Vec<(u64, &Calibration)> = per_seed.iter().filter_map(|(s, c)| c.as_ref().map(|c| (*s, c))).collect();
-    let unusable_seeds = per_seed.iter().filter(|(_, c)| c.is_none()).map(|(s, _)| *s).collect();
+    let ok: Vec<(u64, &Calibration)> = per_seed
+        .iter()
+        .filter_map(|(s, c)| c.as_ref().map(|c| (*s, c)))
+        .collect();
+    let unusable_seeds = per_seed
+        .iter()
+        .filter(|(_, c)| c.is_none())
+        .map(|(s, _)| *s)
+        .collect();
     let Some((_, first)) = ok.first() else {
-        return Ok(CalibrationTable { seeds: vec![], unusable_seeds, steps: 0, rows: vec![], gaussian_nll: None, figure: None });
+        return Ok(CalibrationTable {
+            seeds: vec![],
+            unusable_seeds,
+            steps: 0,
+            rows: vec![],
+            gaussian_nll: None,
+            figure: None,
+        });
     };
-    let stat = |f: &dyn Fn(&Calibration) -> f64| SeedStat::of(&ok.iter().map(|(_, c)| f(c)).collect::<Vec<_>>());
+    let stat = |f: &dyn Fn(&Calibration) -> f64| {
+        SeedStat::of(&ok.iter().map(|(_, c)| f(c)).collect::<Vec<_>>())
+    };
     let rows = (0..first.table.len())
         .map(|ki| CalibrationRow {
             k: first.table[ki].k,
@@ -89,28 +114,61 @@ pub fn table(per_seed: &[(u64, Option<Calibration>)], figures: &Path) -> Result<
                     axis: AXIS_NAMES[a],
                     uvo_out_of_range_pct: stat(&|c| c.table[ki].predicted[a].out_of_range_pct),
                     uvo_mean_width: stat(&|c| c.table[ki].predicted[a].mean_width),
-                    fixed_out_of_range_pct: stat(&|c| c.table[ki].fixed.as_ref().map_or(f64::NAN, |f| f[a].out_of_range_pct)),
-                    fixed_mean_width: stat(&|c| c.table[ki].fixed.as_ref().map_or(f64::NAN, |f| f[a].mean_width)),
+                    fixed_out_of_range_pct: stat(&|c| {
+                        c.table[ki]
+                            .fixed
+                            .as_ref()
+                            .map_or(f64::NAN, |f| f[a].out_of_range_pct)
+                    }),
+                    fixed_mean_width: stat(&|c| {
+                        c.table[ki]
+                            .fixed
+                            .as_ref()
+                            .map_or(f64::NAN, |f| f[a].mean_width)
+                    }),
                 })
                 .collect(),
         })
         .collect();
     // The curve averaged over the seeds, per axis and nominal level.
     let nominal = &first.coverage.nominal;
-    let mean_curve = |get: &dyn Fn(&Calibration) -> Option<&Vec<Vec<f64>>>, a: usize| -> Vec<(f64, f64)> {
-        nominal
-            .iter()
-            .enumerate()
-            .map(|(l, &p)| (p, ok.iter().filter_map(|(_, c)| get(c).map(|v| v[a][l])).sum::<f64>() / ok.len() as f64))
-            .collect()
-    };
+    let mean_curve =
+        |get: &dyn Fn(&Calibration) -> Option<&Vec<Vec<f64>>>, a: usize| -> Vec<(f64, f64)> {
+            nominal
+                .iter()
+                .enumerate()
+                .map(|(l, &p)| {
+                    (
+                        p,
+                        ok.iter()
+                            .filter_map(|(_, c)| get(c).map(|v| v[a][l]))
+                            .sum::<f64>()
+                            / ok.len() as f64,
+                    )
+                })
+                .collect()
+        };
     let mut series = Vec::new();
     for a in 0..6 {
-        series.push(Series { label: format!("{} uvo", AXIS_NAMES[a]), points: mean_curve(&|c| Some(&c.coverage.predicted), a), color: a, dashed: false });
+        series.push(Series {
+            label: format!("{} uvo", AXIS_NAMES[a]),
+            points: mean_curve(&|c| Some(&c.coverage.predicted), a),
+            color: a,
+            dashed: false,
+        });
     }
     for a in 0..6 {
-        let label = if a == 0 { "fixed interval (dashed)".to_string() } else { String::new() };
-        series.push(Series { label, points: mean_curve(&|c| c.coverage.fixed.as_ref(), a), color: a, dashed: true });
+        let label = if a == 0 {
+            "fixed interval (dashed)".to_string()
+        } else {
+            String::new()
+        };
+        series.push(Series {
+            label,
+            points: mean_curve(&|c| c.coverage.fixed.as_ref(), a),
+            color: a,
+            dashed: true,
+        });
     }
     let chart = LineChart {
         title: "Coverage of the uvo intervals vs a fixed interval (test steps)".into(),
@@ -137,12 +195,28 @@ impl CalibrationTable {
     pub fn markdown(&self) -> String {
         let mut s = String::new();
         if self.rows.is_empty() {
-            let _ = writeln!(s, "No `uvo` model gave usable covariances (seeds {:?}); no Table II.", self.unusable_seeds);
+            let _ = writeln!(
+                s,
+                "No `uvo` model gave usable covariances (seeds {:?}); no Table II.",
+                self.unusable_seeds
+            );
             return s;
         }
         for r in &self.rows {
-            let _ = writeln!(s, "**+-{} sigma** (a calibrated Gaussian leaves {:.1} % outside):\n", r.k, r.expected_out_of_range_pct);
-            let mut rows = vec![["axis", "uvo out of range (%)", "fixed out of range (%)", "uvo mean interval", "fixed interval"].map(String::from).to_vec()];
+            let _ = writeln!(
+                s,
+                "**+-{} sigma** (a calibrated Gaussian leaves {:.1} % outside):\n",
+                r.k, r.expected_out_of_range_pct
+            );
+            let mut rows = vec![[
+                "axis",
+                "uvo out of range (%)",
+                "fixed out of range (%)",
+                "uvo mean interval",
+                "fixed interval",
+            ]
+            .map(String::from)
+            .to_vec()];
             rows.extend(r.axes.iter().map(|a| {
                 vec![
                     a.axis.to_string(),

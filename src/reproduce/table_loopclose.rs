@@ -49,7 +49,14 @@ pub struct LoopTable {
 
 /// Runs loop closure on every sequence; a failure is recorded for the
 /// report rather than ending the reproduction (the other tables stand).
-pub fn loop_table(gpu: &Arc<Gpu>, checkpoint: &Path, root: &Path, sequences: &[String], resize: bool, out: &Path) -> LoopTable {
+pub fn loop_table(
+    gpu: &Arc<Gpu>,
+    checkpoint: &Path,
+    root: &Path,
+    sequences: &[String],
+    resize: bool,
+    out: &Path,
+) -> LoopTable {
     let mut result = Vec::new();
     let mut commands = Vec::new();
     for name in sequences {
@@ -57,7 +64,13 @@ pub fn loop_table(gpu: &Arc<Gpu>, checkpoint: &Path, root: &Path, sequences: &[S
         let mut opts = LoopCloseOptions::new(checkpoint, root, name.as_str(), &dir);
         opts.cov = CovarianceMode::Network;
         opts.resize = resize;
-        commands.push(format!("uvo loopclose --checkpoint {} --data {} --sequence {name} --out {} --cov network{}", checkpoint.display(), root.display(), dir.display(), if resize { " --resize" } else { "" }));
+        commands.push(format!(
+            "uvo loopclose --checkpoint {} --data {} --sequence {name} --out {} --cov network{}",
+            checkpoint.display(),
+            root.display(),
+            dir.display(),
+            if resize { " --resize" } else { "" }
+        ));
         eprintln!("uvo reproduce: loop closure on sequence {name}");
         let t = std::time::Instant::now();
         let r = run(gpu, &opts);
@@ -87,10 +100,21 @@ pub fn loop_table(gpu: &Arc<Gpu>, checkpoint: &Path, root: &Path, sequences: &[S
                 seconds,
                 error: None,
             },
-            Err(e) => LoopSequence { sequence: name.clone(), rows: vec![], detector: None, trajectory: None, seconds, error: Some(format!("{e:#}")) },
+            Err(e) => LoopSequence {
+                sequence: name.clone(),
+                rows: vec![],
+                detector: None,
+                trajectory: None,
+                seconds,
+                error: Some(format!("{e:#}")),
+            },
         });
     }
-    LoopTable { checkpoint: checkpoint.to_path_buf(), sequences: result, commands }
+    LoopTable {
+        checkpoint: checkpoint.to_path_buf(),
+        sequences: result,
+        commands,
+    }
 }
 
 fn show(v: f64) -> String {
@@ -116,7 +140,15 @@ impl LoopTable {
                 let _ = writeln!(s, "| | unaligned t (%) | unaligned r (deg/100 m) | aligned t (%) | aligned r (deg/100 m) |");
                 let _ = writeln!(s, "| --- | --- | --- | --- | --- |");
                 for r in &q.rows {
-                    let _ = writeln!(s, "| {} | {} | {} | {} | {} |", r.label, show(r.unaligned_t_pct), show(r.unaligned_r_deg_per_100m), show(r.aligned_t_pct), show(r.aligned_r_deg_per_100m));
+                    let _ = writeln!(
+                        s,
+                        "| {} | {} | {} | {} | {} |",
+                        r.label,
+                        show(r.unaligned_t_pct),
+                        show(r.unaligned_r_deg_per_100m),
+                        show(r.aligned_t_pct),
+                        show(r.aligned_r_deg_per_100m)
+                    );
                 }
                 let _ = writeln!(s);
             }

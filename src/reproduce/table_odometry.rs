@@ -26,7 +26,11 @@ pub fn loss_label(loss: &str) -> &'static str {
 }
 
 /// The KITTI figures of one estimate of every test sequence.
-pub fn score(test: &[LoadedSequence], estimates: &[Vec<Pose>], est_dir: &std::path::Path) -> Result<EvalFigures> {
+pub fn score(
+    test: &[LoadedSequence],
+    estimates: &[Vec<Pose>],
+    est_dir: &std::path::Path,
+) -> Result<EvalFigures> {
     let inputs: Vec<SequenceInput> = test
         .iter()
         .zip(estimates)
@@ -72,7 +76,10 @@ pub struct OdometryTable {
 
 fn cell(figs: &[&EvalFigures], pick: impl Fn(&EvalFigures) -> (f64, f64)) -> OdometryCell {
     let (t, r): (Vec<f64>, Vec<f64>) = figs.iter().map(|f| pick(f)).unzip();
-    OdometryCell { t_rel_pct: SeedStat::of(&t), r_deg_per_100m: SeedStat::of(&r) }
+    OdometryCell {
+        t_rel_pct: SeedStat::of(&t),
+        r_deg_per_100m: SeedStat::of(&r),
+    }
 }
 
 /// One row from the figures of the seeds of one method.
@@ -82,21 +89,47 @@ pub fn row(label: &str, loss: &str, seeds: &[EvalFigures]) -> OdometryRow {
     OdometryRow {
         label: label.to_string(),
         loss: loss.to_string(),
-        sequences: (0..n).map(|i| cell(&figs, |f| (f.sequences[i].t_rel_pct, f.sequences[i].r_deg_per_100m))).collect(),
-        average: cell(&figs, |f| (f.mean_of_sequences.t_rel_pct, f.mean_of_sequences.r_deg_per_100m)),
+        sequences: (0..n)
+            .map(|i| {
+                cell(&figs, |f| {
+                    (f.sequences[i].t_rel_pct, f.sequences[i].r_deg_per_100m)
+                })
+            })
+            .collect(),
+        average: cell(&figs, |f| {
+            (
+                f.mean_of_sequences.t_rel_pct,
+                f.mean_of_sequences.r_deg_per_100m,
+            )
+        }),
         pooled: cell(&figs, |f| (f.pooled.t_rel_pct, f.pooled.r_deg_per_100m)),
     }
 }
 
 /// The mean-motion baseline's figures: every step the training set's mean relative pose.
-pub fn baseline_figures(train_gt: &[Vec<Pose>], test: &[LoadedSequence], dir: &std::path::Path) -> Result<EvalFigures> {
+pub fn baseline_figures(
+    train_gt: &[Vec<Pose>],
+    test: &[LoadedSequence],
+    dir: &std::path::Path,
+) -> Result<EvalFigures> {
     let step = mean_relative_pose(train_gt)?;
-    let est: Vec<Vec<Pose>> = test.iter().map(|s| constant_motion_trajectory(&step, s.gt.len())).collect();
+    let est: Vec<Vec<Pose>> = test
+        .iter()
+        .map(|s| constant_motion_trajectory(&step, s.gt.len()))
+        .collect();
     score(test, &est, dir)
 }
 
-pub fn table(sequences: Vec<String>, segments: Vec<usize>, rows: Vec<OdometryRow>) -> OdometryTable {
-    OdometryTable { sequences, segments, rows }
+pub fn table(
+    sequences: Vec<String>,
+    segments: Vec<usize>,
+    rows: Vec<OdometryRow>,
+) -> OdometryTable {
+    OdometryTable {
+        sequences,
+        segments,
+        rows,
+    }
 }
 
 impl OdometryTable {
@@ -111,7 +144,12 @@ impl OdometryTable {
         for r in &self.rows {
             let _ = write!(s, "| {} |", r.label);
             for c in r.sequences.iter().chain([&r.average, &r.pooled]) {
-                let _ = write!(s, " {} | {} |", c.t_rel_pct.show(2), c.r_deg_per_100m.show(2));
+                let _ = write!(
+                    s,
+                    " {} | {} |",
+                    c.t_rel_pct.show(2),
+                    c.r_deg_per_100m.show(2)
+                );
             }
             let _ = writeln!(s);
         }
@@ -121,7 +159,14 @@ impl OdometryTable {
     /// The learned row with the lowest average t_rel and the one with the lowest r_rel.
     pub fn best_learned(&self) -> (Option<&OdometryRow>, Option<&OdometryRow>) {
         let learned = || self.rows.iter().filter(|r| r.loss != "baseline");
-        let by = |f: fn(&OdometryRow) -> f64| learned().filter(|r| f(r).is_finite()).min_by(|a, b| f(a).total_cmp(&f(b)));
-        (by(|r| r.average.t_rel_pct.mean), by(|r| r.average.r_deg_per_100m.mean))
+        let by = |f: fn(&OdometryRow) -> f64| {
+            learned()
+                .filter(|r| f(r).is_finite())
+                .min_by(|a, b| f(a).total_cmp(&f(b)))
+        };
+        (
+            by(|r| r.average.t_rel_pct.mean),
+            by(|r| r.average.r_deg_per_100m.mean),
+        )
     }
 }

@@ -79,7 +79,12 @@ pub fn demo_world_seed(seed: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn evaluate_dir(gt: &Path, est: &Path, cov: Option<&Path>, report: &Path) -> Result<crate::eval::run::EvalOutcome> {
+fn evaluate_dir(
+    gt: &Path,
+    est: &Path,
+    cov: Option<&Path>,
+    report: &Path,
+) -> Result<crate::eval::run::EvalOutcome> {
     run_eval(&EvalOptions {
         gt: gt.to_path_buf(),
         est: est.to_path_buf(),
@@ -93,11 +98,16 @@ fn evaluate_dir(gt: &Path, est: &Path, cov: Option<&Path>, report: &Path) -> Res
 }
 
 pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
-    std::fs::create_dir_all(&o.out).with_context(|| format!("{}: cannot create", o.out.display()))?;
+    std::fs::create_dir_all(&o.out)
+        .with_context(|| format!("{}: cannot create", o.out.display()))?;
     let out = std::path::absolute(&o.out)?;
     let gpu = Gpu::new()?;
     let bundled = o.model.is_file() && !o.from_scratch;
-    let cfg = if bundled { Checkpoint::load(&o.model)?.params.config } else { NetworkConfig::from_preset_or_file(&o.preset)? };
+    let cfg = if bundled {
+        Checkpoint::load(&o.model)?.params.config
+    } else {
+        NetworkConfig::from_preset_or_file(&o.preset)?
+    };
     let mut notes: Vec<String> = Vec::new();
 
     // 1. The world: short training sequences and long held-out ones, each
@@ -105,7 +115,12 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     let data = out.join("world");
     let test_data = out.join("world_test");
     let world_seed = demo_world_seed(o.seed);
-    let render = |root: &Path, sequences: usize, frames: usize, seed: u64, first: usize| -> Result<Vec<String>> {
+    let render = |root: &Path,
+                  sequences: usize,
+                  frames: usize,
+                  seed: u64,
+                  first: usize|
+     -> Result<Vec<String>> {
         let mut sc = SynthConfig::new(root);
         sc.sequences = sequences;
         sc.frames = Some(frames);
@@ -120,7 +135,13 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     };
     let t = Instant::now();
     let train_names = render(&data, o.train_sequences, o.frames, world_seed, 0)?;
-    let test_names = render(&test_data, o.test_sequences, o.test_frames, world_seed.wrapping_add(1), o.train_sequences)?;
+    let test_names = render(
+        &test_data,
+        o.test_sequences,
+        o.test_frames,
+        world_seed.wrapping_add(1),
+        o.train_sequences,
+    )?;
     let render_s = t.elapsed().as_secs_f64();
     let (render_w, render_h) = (2 * cfg.image_width, 2 * cfg.image_height);
 
@@ -144,13 +165,26 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     opts.progress = true;
     opts.seed = o.seed;
     let _ = std::fs::remove_dir_all(&opts.out); // a previous demo's run: this one starts afresh
-    eprintln!("uvo demo: training {} for up to {:.0} s ({} steps of {}x{} frame pairs at most)", format!("the {}x{} network", cfg.image_width, cfg.image_height), o.train_seconds, opts.steps.unwrap_or(0), opts.batch, opts.seq_len);
+    eprintln!(
+        "uvo demo: training {} for up to {:.0} s ({} steps of {}x{} frame pairs at most)",
+        format!("the {}x{} network", cfg.image_width, cfg.image_height),
+        o.train_seconds,
+        opts.steps.unwrap_or(0),
+        opts.batch,
+        opts.seq_len
+    );
     let run: TrainOutcome = train(&gpu, &opts)?;
     let (model_path, model_kind) = if bundled {
-        (o.model.clone(), format!("bundled model {}", o.model.display()))
+        (
+            o.model.clone(),
+            format!("bundled model {}", o.model.display()),
+        )
     } else {
         let note = if o.from_scratch {
-            format!("--from-scratch: the model was trained here for {:.0} s ({} steps)", run.seconds, run.step)
+            format!(
+                "--from-scratch: the model was trained here for {:.0} s ({} steps)",
+                run.seconds, run.step
+            )
         } else {
             format!(
                 "THE BUNDLED MODEL {} IS MISSING: the model evaluated below is the one trained here for only {:.0} s ({} steps, {} frame pairs), not the pretrained model, so its figures say nothing about what the network can do when trained",
@@ -163,21 +197,34 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         eprintln!("uvo demo: {note}");
         notes.push(note);
         let best = best_checkpoint_path(&run.run_dir);
-        (if best.is_file() { best } else { last_checkpoint_path(&run.run_dir) }, "model trained by this demo".to_string())
+        (
+            if best.is_file() {
+                best
+            } else {
+                last_checkpoint_path(&run.run_dir)
+            },
+            "model trained by this demo".to_string(),
+        )
     };
 
     // 3. Inference and baseline on the held-out sequences.
     let ck = Checkpoint::load(&model_path)?;
     let mcfg = ck.params.config.clone();
     if mcfg != cfg {
-        anyhow::bail!("{}: the evaluated model's network differs from the one the world was rendered for", model_path.display());
+        anyhow::bail!(
+            "{}: the evaluated model's network differs from the one the world was rendered for",
+            model_path.display()
+        );
     }
     let mut predictor = Predictor::new(&gpu, &mcfg, 32, None, 0)?;
     predictor.set_parameters(&ck.params)?;
     let pred_dir = out.join("predictions");
     let base_dir = out.join("baseline");
     let gt_dir = out.join("gt");
-    let train_traj: Vec<_> = train_names.iter().map(|n| read_poses(&crate::data::kitti::pose_path(&data, n))).collect::<Result<_>>()?;
+    let train_traj: Vec<_> = train_names
+        .iter()
+        .map(|n| read_poses(&crate::data::kitti::pose_path(&data, n)))
+        .collect::<Result<_>>()?;
     let mean_step = mean_relative_pose(&train_traj)?;
     std::fs::create_dir_all(&base_dir)?;
     std::fs::create_dir_all(&gt_dir)?;
@@ -186,16 +233,36 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         let pred = predictor.predict(&sequence_frames(&seq, &mcfg)?)?;
         write_prediction(&pred_dir, name, &pred)?;
         let gt = seq.poses_required()?;
-        write_atomic(&gt_dir.join(format!("{name}.txt")), format_poses(gt).as_bytes())?;
-        write_atomic(&base_dir.join(format!("{name}.txt")), format_poses(&constant_motion_trajectory(&mean_step, gt.len())).as_bytes())?;
+        write_atomic(
+            &gt_dir.join(format!("{name}.txt")),
+            format_poses(gt).as_bytes(),
+        )?;
+        write_atomic(
+            &base_dir.join(format!("{name}.txt")),
+            format_poses(&constant_motion_trajectory(&mean_step, gt.len())).as_bytes(),
+        )?;
     }
     let model_report = out.join("model_eval").join("report.md");
     let model_eval = evaluate_dir(&gt_dir, &pred_dir, Some(&pred_dir), &model_report)?;
-    let base_eval = evaluate_dir(&gt_dir, &base_dir, None, &out.join("baseline_eval").join("report.md"))?;
-    let (m, b) = (&model_eval.evaluation.figures.pooled, &base_eval.evaluation.figures.pooled);
+    let base_eval = evaluate_dir(
+        &gt_dir,
+        &base_dir,
+        None,
+        &out.join("baseline_eval").join("report.md"),
+    )?;
+    let (m, b) = (
+        &model_eval.evaluation.figures.pooled,
+        &base_eval.evaluation.figures.pooled,
+    );
 
     // 4. Report and summary.
-    let ratio = |x: f64, y: f64| if y > 0.0 { format!("{:.2}x", x / y) } else { "-".into() };
+    let ratio = |x: f64, y: f64| {
+        if y > 0.0 {
+            format!("{:.2}x", x / y)
+        } else {
+            "-".into()
+        }
+    };
     let mut r = String::new();
     writeln!(r, "# uvo demo\n")?;
     writeln!(
@@ -221,25 +288,58 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     for n in &notes {
         writeln!(r, "**Note:** {n}\n")?;
     }
-    writeln!(r, "## Held-out sequences (KITTI metric, pooled over all segments)\n")?;
-    writeln!(r, "| predictor | segments | t_rel (%) | r_rel (deg/100 m) |\n| --- | --- | --- | --- |")?;
-    writeln!(r, "| {model_kind} (`{}`) | {} | {:.3} | {:.3} |", model_path.display(), m.segments, m.t_rel_pct, m.r_deg_per_100m)?;
-    writeln!(r, "| mean-motion baseline | {} | {:.3} | {:.3} |", b.segments, b.t_rel_pct, b.r_deg_per_100m)?;
-    writeln!(r, "| model / baseline | | {} | {} |\n", ratio(m.t_rel_pct, b.t_rel_pct), ratio(m.r_deg_per_100m, b.r_deg_per_100m))?;
+    writeln!(
+        r,
+        "## Held-out sequences (KITTI metric, pooled over all segments)\n"
+    )?;
+    writeln!(
+        r,
+        "| predictor | segments | t_rel (%) | r_rel (deg/100 m) |\n| --- | --- | --- | --- |"
+    )?;
+    writeln!(
+        r,
+        "| {model_kind} (`{}`) | {} | {:.3} | {:.3} |",
+        model_path.display(),
+        m.segments,
+        m.t_rel_pct,
+        m.r_deg_per_100m
+    )?;
+    writeln!(
+        r,
+        "| mean-motion baseline | {} | {:.3} | {:.3} |",
+        b.segments, b.t_rel_pct, b.r_deg_per_100m
+    )?;
+    writeln!(
+        r,
+        "| model / baseline | | {} | {} |\n",
+        ratio(m.t_rel_pct, b.t_rel_pct),
+        ratio(m.r_deg_per_100m, b.r_deg_per_100m)
+    )?;
     writeln!(r, "The baseline predicts every step as the mean relative pose of the training sequences' ground truth. Target: the model at most 0.5x the baseline on both.\n")?;
     writeln!(r, "Full evaluations with plots: [model](model_eval/report.md), [baseline](baseline_eval/report.md).\n")?;
-    for f in model_eval.written.iter().filter(|p| p.extension().is_some_and(|e| e == "png")) {
+    for f in model_eval
+        .written
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+    {
         if let Ok(rel) = f.strip_prefix(&out) {
             writeln!(r, "![{}]({})\n", rel.display(), rel.display())?;
         }
     }
     writeln!(r, "## Training here\n")?;
     writeln!(r, "The evaluated model's network ({}x{}) from scratch, batch {} x {} steps, Adam lr {} with {} warm-up steps, loss {}: {} steps in {:.1} s ({:.2} frame pairs/s) on {} ({:?}).\n", cfg.image_width, cfg.image_height, opts.batch, opts.seq_len, opts.lr, opts.warmup_steps, opts.loss, run.step, run.seconds, run.frames_per_second, gpu.info.name, gpu.info.backend)?;
-    writeln!(r, "| step | loss (mean of the steps up to it since the previous row) |\n| --- | --- |")?;
+    writeln!(
+        r,
+        "| step | loss (mean of the steps up to it since the previous row) |\n| --- | --- |"
+    )?;
     for (step, l) in loss_table(&run.losses, 12) {
         writeln!(r, "| {step} | {l:.4} |")?;
     }
-    writeln!(r, "\nPer-step log: `{}`.", run.run_dir.join("metrics.jsonl").display())?;
+    writeln!(
+        r,
+        "\nPer-step log: `{}`.",
+        run.run_dir.join("metrics.jsonl").display()
+    )?;
     let report = out.join("report.md");
     write_atomic(&report, r.as_bytes())?;
     let summary = json!({
@@ -255,10 +355,15 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         "ratio": { "t_rel": m.t_rel_pct / b.t_rel_pct, "r_rel": m.r_deg_per_100m / b.r_deg_per_100m },
     });
     let summary_path = out.join("summary.json");
-    write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    Ok(DemoSummary { report, summary: summary_path })
+    write_atomic(
+        &summary_path,
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    Ok(DemoSummary {
+        report,
+        summary: summary_path,
+    })
 }
-
 
 /// About `rows` rows: the mean loss of consecutive blocks of steps.
 pub fn loss_table(losses: &[(u64, f32)], rows: usize) -> Vec<(u64, f64)> {
@@ -266,5 +371,13 @@ pub fn loss_table(losses: &[(u64, f32)], rows: usize) -> Vec<(u64, f64)> {
         return vec![];
     }
     let block = losses.len().div_ceil(rows.max(1));
-    losses.chunks(block).map(|c| (c.last().expect("non-empty").0, c.iter().map(|x| x.1 as f64).sum::<f64>() / c.len() as f64)).collect()
+    losses
+        .chunks(block)
+        .map(|c| {
+            (
+                c.last().expect("non-empty").0,
+                c.iter().map(|x| x.1 as f64).sum::<f64>() / c.len() as f64,
+            )
+        })
+        .collect()
 }

@@ -13,7 +13,10 @@ impl Diverged {
         let kept = if last.exists() {
             format!("the last good checkpoint {} is kept", last.display())
         } else {
-            format!("no checkpoint had been written yet ({} does not exist)", last.display())
+            format!(
+                "no checkpoint had been written yet ({} does not exist)",
+                last.display()
+            )
         };
         Diverged(format!("stopping: {bad} steps in a row (up to step {step}) had a NaN/Inf loss or gradient; {kept} (try a lower --lr or a --clip-norm)"))
     }

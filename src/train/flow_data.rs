@@ -50,17 +50,27 @@ impl FlowPairs {
     /// Reads the named sequences of a KITTI-format root; `flag` names the
     /// option in errors. Images and flow of another size than the network's
     /// are refused unless `resize` (then both are scaled, the vectors too).
-    pub fn load(root: &Path, names: &[String], cfg: &NetworkConfig, resize: bool, flag: &str) -> Result<FlowPairs> {
+    pub fn load(
+        root: &Path,
+        names: &[String],
+        cfg: &NetworkConfig,
+        resize: bool,
+        flag: &str,
+    ) -> Result<FlowPairs> {
         let (w, h) = (cfg.image_width, cfg.image_height);
         let mut sequences = Vec::new();
         let mut pairs = Vec::new();
         for name in names {
-            let seq = KittiSequence::open(root, name, Camera::LeftColour).with_context(|| format!("{flag} {name}"))?;
+            let seq = KittiSequence::open(root, name, Camera::LeftColour)
+                .with_context(|| format!("{flag} {name}"))?;
             if !resize && (seq.width as usize != w || seq.height as usize != h) {
                 bail!("{flag} {name}: images in {} are {}x{} but the network takes {w}x{h} (pass --resize to scale images and flow)", root.display(), seq.width, seq.height);
             }
             if seq.images.len() < 2 {
-                bail!("{flag} {name}: {} frame(s); a frame pair needs 2", seq.images.len());
+                bail!(
+                    "{flag} {name}: {} frame(s); a frame pair needs 2",
+                    seq.images.len()
+                );
             }
             // No flow folder at all: the world was rendered without --flow
             // (a missing file inside one is named by the loop below).
@@ -78,29 +88,59 @@ impl FlowPairs {
                 }
                 let f = flow::read_flow_png(&path).with_context(|| format!("{flag} {name}"))?;
                 if (f.width, f.height) != (seq.width as usize, seq.height as usize) {
-                    bail!("{}: flow is {}x{} but the frames of sequence {name} are {}x{}", path.display(), f.width, f.height, seq.width, seq.height);
+                    bail!(
+                        "{}: flow is {}x{} but the frames of sequence {name} are {}x{}",
+                        path.display(),
+                        f.width,
+                        f.height,
+                        seq.width,
+                        seq.height
+                    );
                 }
-                flows.push(if (f.width, f.height) == (w, h) { f } else { f.resize(w, h) });
+                flows.push(if (f.width, f.height) == (w, h) {
+                    f
+                } else {
+                    f.resize(w, h)
+                });
                 pairs.push((sequences.len() as u32, i as u32));
             }
-            let frames = load_frames(&seq, w as u32, h as u32, &CachePolicy::Off).with_context(|| format!("{flag} {name}: preprocessing frames"))?;
-            sequences.push(FlowSequence { name: name.clone(), frames, flows });
+            let frames = load_frames(&seq, w as u32, h as u32, &CachePolicy::Off)
+                .with_context(|| format!("{flag} {name}: preprocessing frames"))?;
+            sequences.push(FlowSequence {
+                name: name.clone(),
+                frames,
+                flows,
+            });
         }
         if pairs.is_empty() {
             bail!("{flag}: no frame pairs");
         }
-        Ok(FlowPairs { sequences, pairs, width: w, height: h })
+        Ok(FlowPairs {
+            sequences,
+            pairs,
+            width: w,
+            height: h,
+        })
     }
 
     /// Pair order of one epoch.
     fn epoch_order(&self, seed: u64, epoch: u64) -> Vec<u32> {
         let mut order: Vec<u32> = (0..self.pairs.len() as u32).collect();
-        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ epoch.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0xf1_0e5a));
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(
+            seed ^ epoch.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0xf1_0e5a,
+        ));
         order
     }
 
     /// Training batch `index` of `batch` pairs.
-    pub fn batch_at(&self, cfg: &NetworkConfig, index: u64, batch: usize, seed: u64, mirror_probability: f64) -> FlowBatch {
+    pub fn batch_at(
+        &self,
+        cfg: &NetworkConfig,
+        index: u64,
+        batch: usize,
+        seed: u64,
+        mirror_probability: f64,
+    ) -> FlowBatch {
         let total = self.pairs.len() as u64;
         let mut order: Option<(u64, Vec<u32>)> = None;
         let items = (0..batch)
@@ -110,9 +150,13 @@ impl FlowPairs {
                 if order.as_ref().is_none_or(|(e, _)| *e != epoch) {
                     order = Some((epoch, self.epoch_order(seed, epoch)));
                 }
-                let (s, p) = self.pairs[order.as_ref().expect("set").1[(pos % total) as usize] as usize];
-                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x3a1_7707 ^ pos.wrapping_mul(0xbf58_476d_1ce4_e5b9));
-                let mirrored = mirror_probability > 0.0 && rng.random_bool(mirror_probability.min(1.0));
+                let (s, p) =
+                    self.pairs[order.as_ref().expect("set").1[(pos % total) as usize] as usize];
+                let mut rng = ChaCha8Rng::seed_from_u64(
+                    seed ^ 0x3a1_7707 ^ pos.wrapping_mul(0xbf58_476d_1ce4_e5b9),
+                );
+                let mirrored =
+                    mirror_probability > 0.0 && rng.random_bool(mirror_probability.min(1.0));
                 (s as usize, p as usize, mirrored)
             })
             .collect();
@@ -150,8 +194,20 @@ impl FlowPairs {
         for (item, &(s, p, mirrored)) in items.iter().enumerate() {
             let seq = &self.sequences[s];
             let at = item * 2 * frame;
-            normalise_jittered_into(seq.frames.frame(p - 1), w, &mut pairs[at..at + frame], &Photometric::IDENTITY, mirrored);
-            normalise_jittered_into(seq.frames.frame(p), w, &mut pairs[at + frame..at + 2 * frame], &Photometric::IDENTITY, mirrored);
+            normalise_jittered_into(
+                seq.frames.frame(p - 1),
+                w,
+                &mut pairs[at..at + frame],
+                &Photometric::IDENTITY,
+                mirrored,
+            );
+            normalise_jittered_into(
+                seq.frames.frame(p),
+                w,
+                &mut pairs[at + frame..at + 2 * frame],
+                &Photometric::IDENTITY,
+                mirrored,
+            );
             let f = self.flow_of(s, p, mirrored);
             for (k, &(sh, sw)) in sizes.iter().enumerate() {
                 let (uv, ok) = area_target(&f, sh, sw);
@@ -162,8 +218,15 @@ impl FlowPairs {
         let weights = valid.map(|v| {
             let count = v.iter().filter(|&&x| x).count();
             let w = if count == 0 { 0.0 } else { 1.0 / count as f32 };
-            v.iter().map(|&x| if x { w } else { 0.0 }).collect::<Vec<f32>>()
+            v.iter()
+                .map(|&x| if x { w } else { 0.0 })
+                .collect::<Vec<f32>>()
         });
-        FlowBatch { pairs, targets, weights, items }
+        FlowBatch {
+            pairs,
+            targets,
+            weights,
+            items,
+        }
     }
 }

@@ -25,7 +25,9 @@ use super::run_folder;
 use super::state::TrainState;
 use crate::gpu::Gpu;
 use crate::infer::frames::check_sequences;
-use crate::model::flow_checkpoint::{flow_checkpoint_file, flow_checkpoint_from_file, save_encoder};
+use crate::model::flow_checkpoint::{
+    flow_checkpoint_file, flow_checkpoint_from_file, save_encoder,
+};
 use crate::model::flow_decoder::{flow_sizes, DIV_FLOW, SCALE_NAMES};
 use crate::model::flow_network::{init_flow_parameters, FlowBatchData, FlowNet};
 use crate::model::{Checkpoint, NetworkConfig};
@@ -68,7 +70,12 @@ pub struct FlowPretrainOptions {
 }
 
 impl FlowPretrainOptions {
-    pub fn new(data: impl Into<PathBuf>, train: Vec<String>, val: Vec<String>, out: impl Into<PathBuf>) -> Self {
+    pub fn new(
+        data: impl Into<PathBuf>,
+        train: Vec<String>,
+        val: Vec<String>,
+        out: impl Into<PathBuf>,
+    ) -> Self {
         Self {
             data: data.into(),
             train,
@@ -105,10 +112,16 @@ impl FlowPretrainOptions {
             bail!("--lr must be positive, got {}", self.lr);
         }
         if !(self.clip_norm.is_finite() && self.clip_norm >= 0.0) {
-            bail!("--clip-norm must be 0 (off) or positive, got {}", self.clip_norm);
+            bail!(
+                "--clip-norm must be 0 (off) or positive, got {}",
+                self.clip_norm
+            );
         }
         if !(0.0..=1.0).contains(&self.final_lr_fraction) {
-            bail!("--final-lr-fraction must lie in [0, 1], got {}", self.final_lr_fraction);
+            bail!(
+                "--final-lr-fraction must lie in [0, 1], got {}",
+                self.final_lr_fraction
+            );
         }
         super::options::check_probability("--mirror", self.mirror_probability)?;
         super::options::check_split(&self.train, &self.val)?;
@@ -118,7 +131,10 @@ impl FlowPretrainOptions {
         if self.max_bad_steps == 0 {
             bail!("--max-bad-steps must be at least 1");
         }
-        if self.max_seconds.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
+        if self
+            .max_seconds
+            .is_some_and(|s| !(s.is_finite() && s >= 0.0))
+        {
             bail!("--max-seconds must be a non-negative number of seconds");
         }
         Ok(())
@@ -175,7 +191,11 @@ fn save_last(run: &Path, net: &FlowNet, state: &TrainState) -> Result<Checkpoint
 }
 
 /// Held-out EPE of the upsampled flow2 and of zero flow, pooled over pixels.
-pub fn validate_flow(net: &FlowNet, cfg: &NetworkConfig, val: &FlowPairs) -> Result<FlowValidation> {
+pub fn validate_flow(
+    net: &FlowNet,
+    cfg: &NetworkConfig,
+    val: &FlowPairs,
+) -> Result<FlowValidation> {
     let (h2, w2) = flow_sizes(cfg)[4];
     let (h, w) = (cfg.image_height, cfg.image_width);
     let (mut model, mut zero, mut pixels) = (0.0, 0.0, 0usize);
@@ -186,7 +206,14 @@ pub fn validate_flow(net: &FlowNet, cfg: &NetworkConfig, val: &FlowPairs) -> Res
         net.forward()?;
         let flow2 = net.finest_flow()?;
         for (k, &(s, p, _)) in batch.items.iter().take(real).enumerate() {
-            let mut up = upsample_bilinear(&flow2[k * 2 * h2 * w2..(k + 1) * 2 * h2 * w2], 2, h2, w2, h, w);
+            let mut up = upsample_bilinear(
+                &flow2[k * 2 * h2 * w2..(k + 1) * 2 * h2 * w2],
+                2,
+                h2,
+                w2,
+                h,
+                w,
+            );
             up.iter_mut().for_each(|v| *v *= DIV_FLOW);
             let (m, z, n) = epe_sums(&up, &val.flow_of(s, p, false));
             model += m;
@@ -195,8 +222,19 @@ pub fn validate_flow(net: &FlowNet, cfg: &NetworkConfig, val: &FlowPairs) -> Res
         }
         first += real;
     }
-    let mean = |s: f64| if pixels == 0 { f64::NAN } else { s / pixels as f64 };
-    Ok(FlowValidation { pairs: val.pairs.len(), pixels, epe: mean(model), zero_flow_epe: mean(zero) })
+    let mean = |s: f64| {
+        if pixels == 0 {
+            f64::NAN
+        } else {
+            s / pixels as f64
+        }
+    };
+    Ok(FlowValidation {
+        pairs: val.pairs.len(),
+        pixels,
+        epe: mean(model),
+        zero_flow_epe: mean(zero),
+    })
 }
 
 pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowPretrainOutcome> {
@@ -205,7 +243,8 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
     if !opts.val.is_empty() {
         check_sequences(&opts.data, &opts.val, "--val")?;
     }
-    let cfg = NetworkConfig::from_preset_or_file(&opts.preset).with_context(|| format!("--preset {}", opts.preset))?;
+    let cfg = NetworkConfig::from_preset_or_file(&opts.preset)
+        .with_context(|| format!("--preset {}", opts.preset))?;
     let run = opts.out.clone();
     let last = last_path(&run);
     let fingerprint = run_folder::data_fingerprint(&opts.data, &opts.train);
@@ -216,20 +255,39 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         Some((ck, state))
     } else {
         if last.exists() {
-            bail!("{} already holds a run ({}); pass --resume to continue it or choose another --out", run.display(), last.display());
+            bail!(
+                "{} already holds a run ({}); pass --resume to continue it or choose another --out",
+                run.display(),
+                last.display()
+            );
         }
         None
     };
 
     let train = FlowPairs::load(&opts.data, &opts.train, &cfg, opts.resize, "--train")?;
-    let val = if opts.val.is_empty() { None } else { Some(FlowPairs::load(&opts.data, &opts.val, &cfg, opts.resize, "--val")?) };
-    std::fs::create_dir_all(&run).with_context(|| format!("{}: cannot create the run folder", run.display()))?;
+    let val = if opts.val.is_empty() {
+        None
+    } else {
+        Some(FlowPairs::load(
+            &opts.data,
+            &opts.val,
+            &cfg,
+            opts.resize,
+            "--val",
+        )?)
+    };
+    std::fs::create_dir_all(&run)
+        .with_context(|| format!("{}: cannot create the run folder", run.display()))?;
     crate::files::remove_stale_temporaries(&run);
 
     let mut net = FlowNet::new(gpu, &cfg, opts.batch, true)?;
     let settings = OptimizerSettings {
         clip_norm: opts.clip_norm,
-        schedule: Schedule { warmup_steps: opts.warmup_steps.min(opts.steps as u32), total_steps: opts.steps.min(u32::MAX as u64) as u32, final_fraction: opts.final_lr_fraction },
+        schedule: Schedule {
+            warmup_steps: opts.warmup_steps.min(opts.steps as u32),
+            total_steps: opts.steps.min(u32::MAX as u64) as u32,
+            final_fraction: opts.final_lr_fraction,
+        },
         ..OptimizerSettings::adam(opts.lr)
     };
     net.attach_optimizer(settings)?;
@@ -240,7 +298,16 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         }
         None => {
             net.set_parameters(&init_flow_parameters(&cfg, opts.seed)?)?;
-            TrainState { step: 0, applied: 0, sampler_position: 0, skipped: 0, seed: opts.seed, best_score: None, best_step: None, seconds: 0.0 }
+            TrainState {
+                step: 0,
+                applied: 0,
+                sampler_position: 0,
+                skipped: 0,
+                seed: opts.seed,
+                best_score: None,
+                best_step: None,
+                seconds: 0.0,
+            }
         }
     };
     if resumed.is_none() {
@@ -255,12 +322,27 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             "uvo_version": env!("CARGO_PKG_VERSION"),
         });
         config[run_folder::DATA_FINGERPRINT_KEY] = json!(fingerprint);
-        crate::lie::pose_file::write_atomic(&run.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
+        crate::lie::pose_file::write_atomic(
+            &run.join("config.json"),
+            serde_json::to_string_pretty(&config)?.as_bytes(),
+        )?;
     }
-    let mut log = MetricsLog::open(&run.join("metrics.jsonl"), resumed.as_ref().map(|(_, s)| s.step))?;
+    let mut log = MetricsLog::open(
+        &run.join("metrics.jsonl"),
+        resumed.as_ref().map(|(_, s)| s.step),
+    )?;
     interrupt::install();
-    let bar = if opts.progress { indicatif::ProgressBar::new(opts.steps) } else { indicatif::ProgressBar::hidden() };
-    bar.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg} ETA {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(opts.steps)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} {msg} ETA {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     bar.set_position(state.step);
 
     let mut last_good = match &resumed {
@@ -270,19 +352,38 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
     let started = Instant::now();
     let seconds_before = state.seconds;
     let (start_step, mut steps_here) = (state.step, 0u64);
-    let (mut losses, mut bad_in_row, mut interrupted, mut last_validation) = (Vec::new(), 0u32, false, None);
+    let (mut losses, mut bad_in_row, mut interrupted, mut last_validation) =
+        (Vec::new(), 0u32, false, None);
     while state.step < opts.steps {
-        if interrupt::requested() || opts.stop_after.is_some_and(|s| state.step >= s) || opts.max_seconds.is_some_and(|m| started.elapsed().as_secs_f64() >= m) {
+        if interrupt::requested()
+            || opts.stop_after.is_some_and(|s| state.step >= s)
+            || opts
+                .max_seconds
+                .is_some_and(|m| started.elapsed().as_secs_f64() >= m)
+        {
             interrupted = true;
             break;
         }
         let step = state.step + 1;
         let t0 = Instant::now();
-        let b = train.batch_at(&cfg, state.sampler_position, opts.batch, opts.seed, opts.mirror_probability);
-        net.write_batch(&FlowBatchData { pairs: &b.pairs, targets: b.targets.each_ref().map(|v| v.as_slice()), weights: b.weights.each_ref().map(|v| v.as_slice()) })?;
+        let b = train.batch_at(
+            &cfg,
+            state.sampler_position,
+            opts.batch,
+            opts.seed,
+            opts.mirror_probability,
+        );
+        net.write_batch(&FlowBatchData {
+            pairs: &b.pairs,
+            targets: b.targets.each_ref().map(|v| v.as_slice()),
+            weights: b.weights.each_ref().map(|v| v.as_slice()),
+        })?;
         net.train_step()?;
         let (loss, epe) = net.loss()?;
-        let sc = net.optimizer().context("optimizer attached")?.scalars(gpu)?;
+        let sc = net
+            .optimizer()
+            .context("optimizer attached")?
+            .scalars(gpu)?;
         let (lr, grad_norm) = (sc[SCALAR_LR], sc[SCALAR_GRAD_NORM]);
         let ok = loss.is_finite() && grad_norm.is_finite();
         if ok {
@@ -296,7 +397,11 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         state.sampler_position += 1;
         steps_here += 1;
         let secs = t0.elapsed().as_secs_f64();
-        let per_scale: serde_json::Map<String, serde_json::Value> = SCALE_NAMES.iter().zip(epe).map(|(n, e)| (n.to_string(), json!(e * DIV_FLOW))).collect();
+        let per_scale: serde_json::Map<String, serde_json::Value> = SCALE_NAMES
+            .iter()
+            .zip(epe)
+            .map(|(n, e)| (n.to_string(), json!(e * DIV_FLOW)))
+            .collect();
         log.write(&json!({
             "step": step, "loss": loss, "epe_px": per_scale, "pairs_seen": step * opts.batch as u64, "lr": lr, "grad_norm": grad_norm,
             "applied": ok, "seconds": secs, "pairs_per_s": opts.batch as f64 / secs.max(1e-9),
@@ -313,9 +418,16 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             }
         }
         bar.set_position(step);
-        bar.set_message(format!("loss {loss:.4}, flow2 EPE {:.3} px, {:.1} pairs/s", epe[4] * DIV_FLOW, opts.batch as f64 / secs.max(1e-9)));
+        bar.set_message(format!(
+            "loss {loss:.4}, flow2 EPE {:.3} px, {:.1} pairs/s",
+            epe[4] * DIV_FLOW,
+            opts.batch as f64 / secs.max(1e-9)
+        ));
         let at_end = step == opts.steps;
-        if let Some(v) = val.as_ref().filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0)) {
+        if let Some(v) = val
+            .as_ref()
+            .filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0))
+        {
             let r = validate_flow(&net, &cfg, v)?;
             log.write(&json!({ "step": step, "validation": r, "sequences": opts.val }))?;
             last_validation = Some(r);

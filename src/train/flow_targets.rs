@@ -64,7 +64,14 @@ pub fn mirror(f: &FlowField) -> FlowField {
 
 /// Bilinear resampling of `channels` planes `h x w` to `out_h x out_w`
 /// (half-pixel centres, edges clamped: PyTorch's `align_corners=False`).
-pub fn upsample_bilinear(src: &[f32], channels: usize, h: usize, w: usize, out_h: usize, out_w: usize) -> Vec<f32> {
+pub fn upsample_bilinear(
+    src: &[f32],
+    channels: usize,
+    h: usize,
+    w: usize,
+    out_h: usize,
+    out_w: usize,
+) -> Vec<f32> {
     let taps = |o: usize, out: usize, inp: usize| {
         let s = ((o as f64 + 0.5) * inp as f64 / out as f64 - 0.5).max(0.0);
         let i0 = (s.floor() as usize).min(inp - 1);
@@ -106,7 +113,13 @@ mod tests {
     use super::*;
 
     fn field(w: usize, h: usize, f: impl Fn(usize, usize) -> (f32, f32, bool)) -> FlowField {
-        let mut out = FlowField { width: w, height: h, u: vec![], v: vec![], valid: vec![] };
+        let mut out = FlowField {
+            width: w,
+            height: h,
+            u: vec![],
+            v: vec![],
+            valid: vec![],
+        };
         for y in 0..h {
             for x in 0..w {
                 let (u, v, ok) = f(x, y);
@@ -121,7 +134,9 @@ mod tests {
     #[test]
     fn area_target_averages_only_valid_vectors_and_keeps_pixel_units() {
         // 4x2 -> 2x1: cells of 2x2; in the right cell only x = 3 is valid.
-        let f = field(4, 2, |x, y| (x as f32 * 20.0, 40.0, x < 2 || (x == 3 && y == 0)));
+        let f = field(4, 2, |x, y| {
+            (x as f32 * 20.0, 40.0, x < 2 || (x == 3 && y == 0))
+        });
         let (uv, valid) = area_target(&f, 1, 2);
         assert_eq!(valid, vec![true, true]);
         assert_eq!(uv, vec![0.5, 3.0, 2.0, 2.0]);
@@ -131,7 +146,10 @@ mod tests {
         let g = field(5, 3, |_, _| (10.0, -20.0, true));
         let (uv, valid) = area_target(&g, 2, 3);
         assert!(valid.iter().all(|&v| v));
-        assert!(uv[..6].iter().all(|&u| (u - 0.5).abs() < 1e-7) && uv[6..].iter().all(|&v| (v + 1.0).abs() < 1e-7));
+        assert!(
+            uv[..6].iter().all(|&u| (u - 0.5).abs() < 1e-7)
+                && uv[6..].iter().all(|&v| (v + 1.0).abs() < 1e-7)
+        );
     }
 
     #[test]

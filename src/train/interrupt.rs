@@ -54,7 +54,11 @@ mod platform {
     pub fn install() -> bool {
         let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
         // SAFETY: the handler only performs an atomic store.
-        unsafe { [libc::SIGINT, libc::SIGTERM].iter().all(|&s| libc::signal(s, handler) != libc::SIG_ERR) }
+        unsafe {
+            [libc::SIGINT, libc::SIGTERM]
+                .iter()
+                .all(|&s| libc::signal(s, handler) != libc::SIG_ERR)
+        }
     }
 }
 

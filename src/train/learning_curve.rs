@@ -31,20 +31,34 @@ pub struct CurvePoint {
 /// The validation points of a run's log, in step order.
 pub fn read_points(run: &CurveRun) -> Result<Vec<CurvePoint>> {
     let path = run.dir.join("metrics.jsonl");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read the run's metrics", path.display()))?;
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read the run's metrics", path.display()))?;
     let mut points = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
             continue; // a line cut by a kill
         };
-        let Some(val) = v.get("validation") else { continue };
-        let (Some(step), Some(pairs)) = (v.get("step").and_then(|s| s.as_u64()), v.get("pairs_seen").and_then(|p| p.as_f64())) else {
+        let Some(val) = v.get("validation") else {
+            continue;
+        };
+        let (Some(step), Some(pairs)) = (
+            v.get("step").and_then(|s| s.as_u64()),
+            v.get("pairs_seen").and_then(|p| p.as_f64()),
+        ) else {
             bail!("{} line {}: a validation line without step or pairs_seen (a run older than the learning-curve fields)", path.display(), i + 1);
         };
-        let (Some(t), Some(r)) = (val.get("t_ratio").and_then(|x| x.as_f64()), val.get("r_ratio").and_then(|x| x.as_f64())) else {
+        let (Some(t), Some(r)) = (
+            val.get("t_ratio").and_then(|x| x.as_f64()),
+            val.get("r_ratio").and_then(|x| x.as_f64()),
+        ) else {
             bail!("{} line {}: validation without baseline ratios (no KITTI segment in the validation sequences?)", path.display(), i + 1);
         };
-        points.push(CurvePoint { pairs: pairs + run.offset_pairs, step, t_ratio: t, r_ratio: r });
+        points.push(CurvePoint {
+            pairs: pairs + run.offset_pairs,
+            step,
+            t_ratio: t,
+            r_ratio: r,
+        });
     }
     if points.is_empty() {
         bail!("{}: no validation lines yet", path.display());
@@ -57,11 +71,24 @@ pub fn write_curve(runs: &[CurveRun], out: &Path, stem: &str) -> Result<Vec<Path
     if runs.is_empty() {
         bail!("give at least one --run LABEL=DIR");
     }
-    let all: Vec<(CurveRun, Vec<CurvePoint>)> = runs.iter().map(|r| Ok((r.clone(), read_points(r)?))).collect::<Result<_>>()?;
+    let all: Vec<(CurveRun, Vec<CurvePoint>)> = runs
+        .iter()
+        .map(|r| Ok((r.clone(), read_points(r)?)))
+        .collect::<Result<_>>()?;
     let mut series = Vec::new();
     for (i, (run, pts)) in all.iter().enumerate() {
-        series.push(Series { label: format!("{}: t_rel", run.label), points: pts.iter().map(|p| (p.pairs / 1000.0, p.t_ratio)).collect(), color: i, dashed: false });
-        series.push(Series { label: format!("{}: r_rel", run.label), points: pts.iter().map(|p| (p.pairs / 1000.0, p.r_ratio)).collect(), color: i, dashed: true });
+        series.push(Series {
+            label: format!("{}: t_rel", run.label),
+            points: pts.iter().map(|p| (p.pairs / 1000.0, p.t_ratio)).collect(),
+            color: i,
+            dashed: false,
+        });
+        series.push(Series {
+            label: format!("{}: r_rel", run.label),
+            points: pts.iter().map(|p| (p.pairs / 1000.0, p.r_ratio)).collect(),
+            color: i,
+            dashed: true,
+        });
     }
     let chart = LineChart {
         title: "Held-out error / mean-motion baseline".into(),
@@ -78,7 +105,11 @@ pub fn write_curve(runs: &[CurveRun], out: &Path, stem: &str) -> Result<Vec<Path
     writeln!(md, "| run | step | frame pairs seen | t_rel / baseline | r_rel / baseline |\n| --- | --- | --- | --- | --- |")?;
     for (run, pts) in &all {
         for p in pts {
-            writeln!(md, "| {} | {} | {:.0} | {:.3} | {:.3} |", run.label, p.step, p.pairs, p.t_ratio, p.r_ratio)?;
+            writeln!(
+                md,
+                "| {} | {} | {:.0} | {:.3} | {:.3} |",
+                run.label, p.step, p.pairs, p.t_ratio, p.r_ratio
+            )?;
         }
     }
     let table = out.join(format!("{stem}.md"));
@@ -88,7 +119,9 @@ pub fn write_curve(runs: &[CurveRun], out: &Path, stem: &str) -> Result<Vec<Path
 
 /// Parses `LABEL=DIR` or `LABEL=DIR+PAIRS` (PAIRS counted before the run).
 pub fn parse_run(spec: &str) -> Result<CurveRun> {
-    let (label, rest) = spec.split_once('=').with_context(|| format!("--run {spec:?}: expected LABEL=DIR or LABEL=DIR+PAIRS"))?;
+    let (label, rest) = spec
+        .split_once('=')
+        .with_context(|| format!("--run {spec:?}: expected LABEL=DIR or LABEL=DIR+PAIRS"))?;
     let (dir, offset) = match rest.rsplit_once('+') {
         Some((d, n)) if n.parse::<f64>().is_ok() => (d, n.parse::<f64>().expect("checked")),
         _ => (rest, 0.0),
@@ -96,7 +129,11 @@ pub fn parse_run(spec: &str) -> Result<CurveRun> {
     if label.is_empty() || dir.is_empty() || !offset.is_finite() || offset < 0.0 {
         bail!("--run {spec:?}: expected LABEL=DIR or LABEL=DIR+PAIRS with a non-negative PAIRS");
     }
-    Ok(CurveRun { label: label.to_string(), dir: dir.into(), offset_pairs: offset })
+    Ok(CurveRun {
+        label: label.to_string(),
+        dir: dir.into(),
+        offset_pairs: offset,
+    })
 }
 
 #[cfg(test)]
@@ -106,9 +143,15 @@ mod tests {
     #[test]
     fn run_specs_parse_and_bad_ones_are_refused() {
         let r = parse_run("b: bn=runs/b").unwrap();
-        assert_eq!((r.label.as_str(), r.dir.to_str().unwrap(), r.offset_pairs), ("b: bn", "runs/b", 0.0));
+        assert_eq!(
+            (r.label.as_str(), r.dir.to_str().unwrap(), r.offset_pairs),
+            ("b: bn", "runs/b", 0.0)
+        );
         let r = parse_run("c=runs/c+30000").unwrap();
-        assert_eq!((r.dir.to_str().unwrap(), r.offset_pairs), ("runs/c", 30000.0));
+        assert_eq!(
+            (r.dir.to_str().unwrap(), r.offset_pairs),
+            ("runs/c", 30000.0)
+        );
         assert!(parse_run("runs/c").is_err());
         assert!(parse_run("=runs/c").is_err());
     }
@@ -123,11 +166,32 @@ mod tests {
             "{\"step\":20,\"pairs_se", // cut by a kill
         );
         std::fs::write(dir.join("metrics.jsonl"), log).unwrap();
-        let pts = read_points(&CurveRun { label: "x".into(), dir: dir.clone(), offset_pairs: 100.0 }).unwrap();
-        assert_eq!(pts, vec![CurvePoint { pairs: 740.0, step: 10, t_ratio: 1.2, r_ratio: 0.9 }]);
+        let pts = read_points(&CurveRun {
+            label: "x".into(),
+            dir: dir.clone(),
+            offset_pairs: 100.0,
+        })
+        .unwrap();
+        assert_eq!(
+            pts,
+            vec![CurvePoint {
+                pairs: 740.0,
+                step: 10,
+                t_ratio: 1.2,
+                r_ratio: 0.9
+            }]
+        );
         std::fs::write(dir.join("metrics.jsonl"), "{\"step\":1,\"loss\":3.0}\n").unwrap();
-        let err = read_points(&CurveRun { label: "x".into(), dir: dir.clone(), offset_pairs: 0.0 }).unwrap_err();
-        assert!(format!("{err:#}").contains("no validation lines"), "{err:#}");
+        let err = read_points(&CurveRun {
+            label: "x".into(),
+            dir: dir.clone(),
+            offset_pairs: 0.0,
+        })
+        .unwrap_err();
+        assert!(
+            format!("{err:#}").contains("no validation lines"),
+            "{err:#}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -25,7 +25,10 @@ impl MetricsLog {
                         Ok(v) => v,
                         Err(_) => continue, // a line cut by a crash
                     };
-                    if v.get("step").and_then(|s| s.as_u64()).is_some_and(|s| s <= step) {
+                    if v.get("step")
+                        .and_then(|s| s.as_u64())
+                        .is_some_and(|s| s <= step)
+                    {
                         kept.push_str(line);
                         kept.push('\n');
                     }
@@ -35,11 +38,18 @@ impl MetricsLog {
             None => String::new(),
         };
         crate::lie::pose_file::write_atomic(path, kept.as_bytes())?;
-        let file = OpenOptions::new().append(true).open(path).with_context(|| format!("{}: cannot open the metrics log", path.display()))?;
-        Ok(Self { path: path.to_path_buf(), file })
+        let file = OpenOptions::new()
+            .append(true)
+            .open(path)
+            .with_context(|| format!("{}: cannot open the metrics log", path.display()))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+        })
     }
 
     pub fn write(&mut self, value: &serde_json::Value) -> Result<()> {
-        writeln!(self.file, "{value}").with_context(|| format!("{}: cannot write", self.path.display()))
+        writeln!(self.file, "{value}")
+            .with_context(|| format!("{}: cannot write", self.path.display()))
     }
 }

@@ -2,6 +2,11 @@
 //! lists, metrics log, validation with the evaluation code, checkpoints
 //! (last and best, atomic), resume, interruption and bad-step handling.
 
+pub mod demo;
+pub mod diverged;
+pub mod flow_data;
+pub mod flow_pretrain;
+pub mod flow_targets;
 pub mod interrupt;
 pub mod learning_curve;
 pub mod metrics;
@@ -12,11 +17,6 @@ pub mod state;
 pub mod targets;
 pub mod trainer;
 pub mod validation;
-pub mod demo;
-pub mod diverged;
-pub mod flow_data;
-pub mod flow_pretrain;
-pub mod flow_targets;
 
 pub use diverged::Diverged;
 pub use options::TrainOptions;

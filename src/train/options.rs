@@ -59,7 +59,12 @@ pub struct TrainOptions {
 }
 
 impl TrainOptions {
-    pub fn new(data: impl Into<PathBuf>, train: Vec<String>, val: Vec<String>, out: impl Into<PathBuf>) -> Self {
+    pub fn new(
+        data: impl Into<PathBuf>,
+        train: Vec<String>,
+        val: Vec<String>,
+        out: impl Into<PathBuf>,
+    ) -> Self {
         Self {
             data: data.into(),
             train,
@@ -95,7 +100,12 @@ impl TrainOptions {
     }
 
     pub fn loss_kind(&self) -> Result<LossKind> {
-        LossKind::parse(&self.loss).ok_or_else(|| anyhow::anyhow!("--loss {:?}: expected uvo, mse, nll or mse-composed", self.loss))
+        LossKind::parse(&self.loss).ok_or_else(|| {
+            anyhow::anyhow!(
+                "--loss {:?}: expected uvo, mse, nll or mse-composed",
+                self.loss
+            )
+        })
     }
 
     /// Whether the squared losses weigh each axis by the inverse variance of
@@ -114,8 +124,12 @@ impl TrainOptions {
             (Some(_), Some(_)) => bail!("give --steps or --epochs, not both"),
             (Some(0), _) => bail!("--steps must be at least 1"),
             (Some(s), None) => Ok(s),
-            (None, Some(e)) if !(e.is_finite() && e > 0.0) => bail!("--epochs must be positive, got {e}"),
-            (None, Some(e)) => Ok(((e * windows_per_epoch as f64) / self.batch as f64).ceil().max(1.0) as u64),
+            (None, Some(e)) if !(e.is_finite() && e > 0.0) => {
+                bail!("--epochs must be positive, got {e}")
+            }
+            (None, Some(e)) => Ok(((e * windows_per_epoch as f64) / self.batch as f64)
+                .ceil()
+                .max(1.0) as u64),
             (None, None) => bail!("give --steps N or --epochs E"),
         }
     }
@@ -127,7 +141,9 @@ impl TrainOptions {
             bail!("--axis-weights standardised weighs the squared losses (mse, mse-composed); --loss {} has none", kind.name());
         }
         if self.init_model.is_some() && self.init_encoder.is_some() {
-            bail!("give --init-model or --init-encoder, not both (a model already holds its encoder)");
+            bail!(
+                "give --init-model or --init-encoder, not both (a model already holds its encoder)"
+            );
         }
         check_split(&self.train, &self.val)?;
         if self.batch == 0 || self.seq_len == 0 {
@@ -143,17 +159,26 @@ impl TrainOptions {
             bail!("--lr must be positive, got {}", self.lr);
         }
         if !(self.clip_norm.is_finite() && self.clip_norm >= 0.0) {
-            bail!("--clip-norm must be 0 (off) or positive, got {}", self.clip_norm);
+            bail!(
+                "--clip-norm must be 0 (off) or positive, got {}",
+                self.clip_norm
+            );
         }
         if !(0.0..=1.0).contains(&self.final_lr_fraction) {
-            bail!("--final-lr-fraction must lie in [0, 1], got {}", self.final_lr_fraction);
+            bail!(
+                "--final-lr-fraction must lie in [0, 1], got {}",
+                self.final_lr_fraction
+            );
         }
         if !(self.jitter.is_finite() && self.jitter >= 0.0) {
             bail!("--jitter must be 0 (off) or positive, got {}", self.jitter);
         }
         check_probability("--mirror", self.mirror_probability)?;
         check_probability("--reverse", self.reverse_probability)?;
-        if self.max_seconds.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
+        if self
+            .max_seconds
+            .is_some_and(|s| !(s.is_finite() && s >= 0.0))
+        {
             bail!("--max-seconds must be a non-negative number of seconds");
         }
         if self.checkpoint_every == 0 {
@@ -179,8 +204,16 @@ pub fn check_probability(flag: &str, p: f64) -> Result<()> {
 /// checkpoint on training data.
 pub fn check_split(train: &[String], val: &[String]) -> Result<()> {
     for (flag, list) in [("--train", train), ("--val", val)] {
-        if let Some((i, n)) = list.iter().enumerate().find(|(i, n)| list[..*i].contains(n)) {
-            bail!("{flag}: sequence {n:?} is listed twice (positions {} and {})", list.iter().position(|m| m == n).unwrap_or(0) + 1, i + 1);
+        if let Some((i, n)) = list
+            .iter()
+            .enumerate()
+            .find(|(i, n)| list[..*i].contains(n))
+        {
+            bail!(
+                "{flag}: sequence {n:?} is listed twice (positions {} and {})",
+                list.iter().position(|m| m == n).unwrap_or(0) + 1,
+                i + 1
+            );
         }
     }
     if let Some(n) = val.iter().find(|n| train.contains(n)) {

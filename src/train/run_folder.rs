@@ -29,9 +29,11 @@ pub fn state_copy_path(run: &Path) -> PathBuf {
 
 /// Writes `file` with `state` in its metadata as `last.safetensors`, then the readable copy.
 pub fn write_last(run: &Path, mut file: TensorFile, state: &TrainState) -> Result<()> {
-    file.metadata.insert(TRAIN_STATE_KEY.into(), serde_json::to_string(state)?);
+    file.metadata
+        .insert(TRAIN_STATE_KEY.into(), serde_json::to_string(state)?);
     let last = last_checkpoint_path(run);
-    file.write(&last).with_context(|| format!("cannot write checkpoint {}", last.display()))?;
+    file.write(&last)
+        .with_context(|| format!("cannot write checkpoint {}", last.display()))?;
     state.save(&state_copy_path(run))
 }
 
@@ -40,7 +42,11 @@ pub fn write_last(run: &Path, mut file: TensorFile, state: &TrainState) -> Resul
 pub fn read_last(run: &Path) -> Result<(TensorFile, TrainState)> {
     let last = last_checkpoint_path(run);
     if !last.exists() {
-        bail!("--resume: {} does not exist (nothing to resume in {})", last.display(), run.display());
+        bail!(
+            "--resume: {} does not exist (nothing to resume in {})",
+            last.display(),
+            run.display()
+        );
     }
     let file = TensorFile::read(&last).context("--resume")?;
     if !file.tensors.contains_key(OPTIM_STEP) {
@@ -48,7 +54,12 @@ pub fn read_last(run: &Path) -> Result<(TensorFile, TrainState)> {
     }
     let step = read_counter(&file, OPTIM_STEP, &last).context("--resume")?;
     let state = match file.metadata.get(TRAIN_STATE_KEY) {
-        Some(json) => serde_json::from_str::<TrainState>(json).with_context(|| format!("--resume: {}: metadata {TRAIN_STATE_KEY} is not a training state", last.display()))?,
+        Some(json) => serde_json::from_str::<TrainState>(json).with_context(|| {
+            format!(
+                "--resume: {}: metadata {TRAIN_STATE_KEY} is not a training state",
+                last.display()
+            )
+        })?,
         None => {
             let copy = state_copy_path(run);
             let state = TrainState::load(&copy)?;
@@ -59,7 +70,11 @@ pub fn read_last(run: &Path) -> Result<(TensorFile, TrainState)> {
         }
     };
     if state.applied != step {
-        bail!("--resume: {}: its optimizer holds {step} steps but its run state says {}", last.display(), state.applied);
+        bail!(
+            "--resume: {}: its optimizer holds {step} steps but its run state says {}",
+            last.display(),
+            state.applied
+        );
     }
     Ok((file, state))
 }
@@ -70,7 +85,13 @@ pub fn read_last(run: &Path) -> Result<(TensorFile, TrainState)> {
 /// often the run validates (validation only reads the parameters; the
 /// checkpoint interval is compared, as a step with a non-finite gradient
 /// goes back to the last checkpoint).
-const NOT_COMPARED: [&str; 5] = ["out", "init_encoder", "init_model", "preset", "validate_every"];
+const NOT_COMPARED: [&str; 5] = [
+    "out",
+    "init_encoder",
+    "init_model",
+    "preset",
+    "validate_every",
+];
 
 /// A fingerprint of the training data: each sequence's name, image count and pose file.
 pub fn data_fingerprint(root: &Path, sequences: &[String]) -> String {
@@ -84,7 +105,10 @@ pub fn data_fingerprint(root: &Path, sequences: &[String]) -> String {
     };
     for name in sequences {
         eat(name.as_bytes());
-        let images = std::fs::read_dir(crate::data::kitti::sequence_dir(root, name).join("image_2")).map(|d| d.count()).unwrap_or(0);
+        let images =
+            std::fs::read_dir(crate::data::kitti::sequence_dir(root, name).join("image_2"))
+                .map(|d| d.count())
+                .unwrap_or(0);
         eat(&(images as u64).to_le_bytes());
         eat(&std::fs::read(crate::data::kitti::pose_path(root, name)).unwrap_or_default());
     }
@@ -92,7 +116,8 @@ pub fn data_fingerprint(root: &Path, sequences: &[String]) -> String {
 }
 
 fn same_folder(saved: &str, given: &str) -> bool {
-    saved == given || matches!((std::fs::canonicalize(saved), std::fs::canonicalize(given)), (Ok(a), Ok(b)) if a == b)
+    saved == given
+        || matches!((std::fs::canonicalize(saved), std::fs::canonicalize(given)), (Ok(a), Ok(b)) if a == b)
 }
 
 /// Refuses a resume whose decisive options differ from those in `config.json`.
@@ -100,10 +125,16 @@ fn same_folder(saved: &str, given: &str) -> bool {
 /// link) or holds the same data (the fingerprint), e.g. after a move.
 pub fn check_resume_options(run: &Path, new: &Value, fingerprint: Option<&str>) -> Result<()> {
     let path = run.join("config.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("--resume: cannot read {}", path.display()))?;
-    let saved: Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    let Some(old) = saved.get("options").and_then(|o| o.as_object()) else { bail!("{}: no \"options\" object", path.display()) };
-    let Some(new) = new.as_object() else { bail!("options must be a JSON object") };
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("--resume: cannot read {}", path.display()))?;
+    let saved: Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let Some(old) = saved.get("options").and_then(|o| o.as_object()) else {
+        bail!("{}: no \"options\" object", path.display())
+    };
+    let Some(new) = new.as_object() else {
+        bail!("options must be a JSON object")
+    };
     let saved_fingerprint = saved.get(DATA_FINGERPRINT_KEY).and_then(Value::as_str);
     let mut differing = Vec::new();
     for (key, value) in new {
@@ -111,8 +142,15 @@ pub fn check_resume_options(run: &Path, new: &Value, fingerprint: Option<&str>) 
             continue;
         }
         let old_value = old.get(key);
-        let same = match (key.as_str(), old_value.and_then(Value::as_str), value.as_str()) {
-            ("data", Some(a), Some(b)) => same_folder(a, b) || (saved_fingerprint.is_some() && saved_fingerprint == fingerprint),
+        let same = match (
+            key.as_str(),
+            old_value.and_then(Value::as_str),
+            value.as_str(),
+        ) {
+            ("data", Some(a), Some(b)) => {
+                same_folder(a, b)
+                    || (saved_fingerprint.is_some() && saved_fingerprint == fingerprint)
+            }
             _ => old_value == Some(value),
         };
         if !same {

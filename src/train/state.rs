@@ -30,8 +30,14 @@ impl TrainState {
     }
 
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read the training state (needed by --resume)", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{}: not a training state", path.display()))
+        let text = std::fs::read_to_string(path).with_context(|| {
+            format!(
+                "{}: cannot read the training state (needed by --resume)",
+                path.display()
+            )
+        })?;
+        serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a training state", path.display()))
     }
 }
 

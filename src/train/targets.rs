@@ -28,17 +28,30 @@ use anyhow::{bail, Result};
 
 /// `(mean, std)` per axis, translation first, then rotation (spec order);
 /// each std at least [`TARGET_STD_FLOOR`].
-pub fn target_statistics(source: &WindowSource, reverse: f64, mirror: f64) -> Result<([f64; 6], [f64; 6])> {
+pub fn target_statistics(
+    source: &WindowSource,
+    reverse: f64,
+    mirror: f64,
+) -> Result<([f64; 6], [f64; 6])> {
     let (reverse, mirror) = (reverse.clamp(0.0, 1.0), mirror.clamp(0.0, 1.0));
     let steps = source.config.seq_len;
     // coverage[s][i]: windows of sequence s holding step i (frame i -> i + 1).
-    let mut coverage: Vec<Vec<f64>> = source.sequences.iter().map(|s| vec![0.0; s.poses.len().saturating_sub(1)]).collect();
+    let mut coverage: Vec<Vec<f64>> = source
+        .sequences
+        .iter()
+        .map(|s| vec![0.0; s.poses.len().saturating_sub(1)])
+        .collect();
     for &(s, start) in &source.windows {
         for c in &mut coverage[s as usize][start as usize..start as usize + steps] {
             *c += 1.0;
         }
     }
-    let variants = [(false, false, (1.0 - reverse) * (1.0 - mirror)), (true, false, reverse * (1.0 - mirror)), (false, true, (1.0 - reverse) * mirror), (true, true, reverse * mirror)];
+    let variants = [
+        (false, false, (1.0 - reverse) * (1.0 - mirror)),
+        (true, false, reverse * (1.0 - mirror)),
+        (false, true, (1.0 - reverse) * mirror),
+        (true, true, reverse * mirror),
+    ];
     let (mut weight, mut sum, mut sum_sq) = (0.0, [0.0; 6], [0.0; 6]);
     let mut samples = Vec::new();
     let mut poses = Vec::new();
@@ -79,7 +92,10 @@ pub fn target_statistics(source: &WindowSource, reverse: f64, mirror: f64) -> Re
     }
     let mut std = [0.0; 6];
     for k in 0..6 {
-        std[k] = (sum_sq[k] / weight).sqrt().max((residual_sq[k] / weight).sqrt()).max(TARGET_STD_FLOOR);
+        std[k] = (sum_sq[k] / weight)
+            .sqrt()
+            .max((residual_sq[k] / weight).sqrt())
+            .max(TARGET_STD_FLOOR);
     }
     if mean.iter().chain(&std).any(|v| !v.is_finite()) {
         bail!("target statistics are not finite (mean {mean:?}, std {std:?}): check the ground-truth poses");
@@ -101,9 +117,26 @@ mod tests {
             let next = poses.last().expect("one").compose(&exp(xi));
             poses.push(next);
         }
-        let frames = FrameStack { width: 2, height: 2, frames: poses.len(), rgb: vec![0; 12 * poses.len()] };
-        let cfg = SamplerConfig { seq_len, batch: 1, ..SamplerConfig::default() };
-        WindowSource::from_sequences(vec![TrainSequence { name: "t".into(), frames, poses }], cfg).unwrap()
+        let frames = FrameStack {
+            width: 2,
+            height: 2,
+            frames: poses.len(),
+            rgb: vec![0; 12 * poses.len()],
+        };
+        let cfg = SamplerConfig {
+            seq_len,
+            batch: 1,
+            ..SamplerConfig::default()
+        };
+        WindowSource::from_sequences(
+            vec![TrainSequence {
+                name: "t".into(),
+                frames,
+                poses,
+            }],
+            cfg,
+        )
+        .unwrap()
     }
 
     #[test]
@@ -120,7 +153,11 @@ mod tests {
             let res = [a, b].map(|x| log(&mean_step.compose(&exp(&x).inverse()))[k]);
             let rms = ((res[0].powi(2) + res[1].powi(2)) / 2.0).sqrt();
             let want = ((a[k] - b[k]) / 2.0).abs().max(rms).max(TARGET_STD_FLOOR);
-            assert!((std[k] - want).abs() < 1e-12, "std {k}: {} vs {want}", std[k]);
+            assert!(
+                (std[k] - want).abs() < 1e-12,
+                "std {k}: {} vs {want}",
+                std[k]
+            );
             assert!(std[k] >= ((a[k] - b[k]) / 2.0).abs() - 1e-12);
         }
         // Three steps, windows of two: the middle step is in both windows.

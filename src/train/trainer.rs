@@ -10,21 +10,21 @@ use super::options::TrainOptions;
 use super::revision::git_revision;
 use super::run_folder;
 use super::state::{dropout_seed, TrainState};
+use super::targets::target_statistics;
 use super::validation::{validate, ValSequence, ValidationResult};
 use crate::data::cache::CachePolicy;
-use crate::data::kitti::Camera;
-use crate::data::sampler::{SamplerConfig, Sampler, WindowSource};
-use crate::gpu::Gpu;
-use crate::infer::frames::{check_sequences, open_sequence, sequence_frames};
-use crate::infer::baseline::mean_relative_pose;
-use crate::infer::Predictor;
 use crate::data::kitti::pose_path;
+use crate::data::kitti::Camera;
+use crate::data::sampler::{Sampler, SamplerConfig, WindowSource};
+use crate::gpu::Gpu;
+use crate::infer::baseline::mean_relative_pose;
+use crate::infer::frames::{check_sequences, open_sequence, sequence_frames};
+use crate::infer::Predictor;
 use crate::lie::pose_file::read_poses;
 use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::params::{TARGET_MEAN, TARGET_STD};
 use crate::model::{Checkpoint, HostTensor, NetworkConfig, Parameters};
-use super::targets::target_statistics;
 use crate::ops::optim::{OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR};
 use crate::ops::uvo_loss::{LossPlan, UvoLoss};
 use crate::reference::losses::LossConfig;
@@ -72,7 +72,13 @@ pub fn decisive(o: &TrainOptions) -> serde_json::Value {
 
 /// Refuses a checkpoint (`what` names the option it came from) of another
 /// network than the preset's.
-fn check_same_network(saved: &NetworkConfig, cfg: &NetworkConfig, preset: &str, path: &Path, what: &str) -> Result<()> {
+fn check_same_network(
+    saved: &NetworkConfig,
+    cfg: &NetworkConfig,
+    preset: &str,
+    path: &Path,
+    what: &str,
+) -> Result<()> {
     if saved != cfg {
         bail!(
             "{what}: {} was written for another network config than --preset {preset} (checkpoint: {}x{} input, conv widths {:?}, LSTM {}x{}; preset: {}x{}, {:?}, {}x{})",
@@ -105,7 +111,8 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     if !opts.val.is_empty() {
         check_sequences(&opts.data, &opts.val, "--val")?;
     }
-    let cfg = NetworkConfig::from_preset_or_file(&opts.preset).with_context(|| format!("--preset {}", opts.preset))?;
+    let cfg = NetworkConfig::from_preset_or_file(&opts.preset)
+        .with_context(|| format!("--preset {}", opts.preset))?;
     for name in opts.train.iter().chain(&opts.val) {
         open_sequence(&opts.data, name, &cfg, opts.resize)?;
     }
@@ -117,24 +124,36 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
         let (file, state) = run_folder::read_last(&run)?;
         let ck = Checkpoint::from_file(&file, &last_path)?;
-        check_same_network(&ck.params.config, &cfg, &opts.preset, &last_path, "--resume")?;
+        check_same_network(
+            &ck.params.config,
+            &cfg,
+            &opts.preset,
+            &last_path,
+            "--resume",
+        )?;
         run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
         Some((ck, state))
     } else {
         if last_path.exists() {
-            bail!("{} already holds a run ({}); pass --resume to continue it or choose another --out", run.display(), last_path.display());
+            bail!(
+                "{} already holds a run ({}); pass --resume to continue it or choose another --out",
+                run.display(),
+                last_path.display()
+            );
         }
         None
     };
     let init_model = match (&resumed, &opts.init_model) {
         (None, Some(path)) => {
-            let ck = Checkpoint::load(path).with_context(|| format!("--init-model {}", path.display()))?;
+            let ck = Checkpoint::load(path)
+                .with_context(|| format!("--init-model {}", path.display()))?;
             check_same_network(&ck.params.config, &cfg, &opts.preset, path, "--init-model")?;
             Some(ck)
         }
         _ => None,
     };
-    std::fs::create_dir_all(&run).with_context(|| format!("{}: cannot create the run folder", run.display()))?;
+    std::fs::create_dir_all(&run)
+        .with_context(|| format!("{}: cannot create the run folder", run.display()))?;
     crate::files::remove_stale_temporaries(&run);
 
     let sampler_cfg = SamplerConfig {
@@ -148,20 +167,47 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
         prefetch: 2,
     };
     let (w, h) = (cfg.image_width as u32, cfg.image_height as u32);
-    let source = WindowSource::load(&opts.data, &opts.train, Camera::LeftColour, w, h, &CachePolicy::Off, sampler_cfg).context("--train")?;
+    let source = WindowSource::load(
+        &opts.data,
+        &opts.train,
+        Camera::LeftColour,
+        w,
+        h,
+        &CachePolicy::Off,
+        sampler_cfg,
+    )
+    .context("--train")?;
     let total = opts.total_steps(source.windows_per_epoch())?;
 
-    let mut network = Network::new(gpu, &cfg, opts.batch, opts.seq_len, NetworkOptions { backward: true, loss: None, dropout: cfg.dropout > 0.0 })?;
+    let mut network = Network::new(
+        gpu,
+        &cfg,
+        opts.batch,
+        opts.seq_len,
+        NetworkOptions {
+            backward: true,
+            loss: None,
+            dropout: cfg.dropout > 0.0,
+        },
+    )?;
     let settings = OptimizerSettings {
         clip_norm: opts.clip_norm,
-        schedule: Schedule { warmup_steps: opts.warmup_steps.min(total as u32), total_steps: total.min(u32::MAX as u64) as u32, final_fraction: opts.final_lr_fraction },
+        schedule: Schedule {
+            warmup_steps: opts.warmup_steps.min(total as u32),
+            total_steps: total.min(u32::MAX as u64) as u32,
+            final_fraction: opts.final_lr_fraction,
+        },
         ..OptimizerSettings::adam(opts.lr)
     };
     network.attach_optimizer(settings)?;
     let loss_cfg = if opts.standardised_weights()? {
-        let (_, std) = target_statistics(&source, opts.reverse_probability, opts.mirror_probability).context("--train")?;
+        let (_, std) =
+            target_statistics(&source, opts.reverse_probability, opts.mirror_probability)
+                .context("--train")?;
         // The statistics floor an axis that never moves at TARGET_STD_FLOOR.
-        if let Some(axis) = (0..6).find(|&i| !(std[i].is_finite() && std[i] > crate::model::params::TARGET_STD_FLOOR)) {
+        if let Some(axis) = (0..6)
+            .find(|&i| !(std[i].is_finite() && std[i] > crate::model::params::TARGET_STD_FLOOR))
+        {
             const AXES: [&str; 6] = ["rho_x", "rho_y", "rho_z", "phi_x", "phi_y", "phi_z"];
             bail!("--axis-weights standardised: the training targets do not spread on {} (standard deviation {:e}), so it has no weight; use --axis-weights deepvo", AXES[axis], std[axis]);
         }
@@ -183,32 +229,68 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
                 None => {
                     let mut params = Parameters::init(&cfg, opts.seed)?;
                     if let Some(enc) = &opts.init_encoder {
-                        crate::model::flownets::load_encoder(&mut params, enc).with_context(|| format!("--init-encoder {}", enc.display()))?;
+                        crate::model::flownets::load_encoder(&mut params, enc)
+                            .with_context(|| format!("--init-encoder {}", enc.display()))?;
                     }
                     if cfg.standardised_targets {
-                        let (mean, std) = target_statistics(&source, opts.reverse_probability, opts.mirror_probability).context("--train")?;
-                        params.set_buffer(TARGET_MEAN, HostTensor::new(vec![6], mean.map(|v| v as f32).to_vec()))?;
-                        params.set_buffer(TARGET_STD, HostTensor::new(vec![6], std.map(|v| v as f32).to_vec()))?;
+                        let (mean, std) = target_statistics(
+                            &source,
+                            opts.reverse_probability,
+                            opts.mirror_probability,
+                        )
+                        .context("--train")?;
+                        params.set_buffer(
+                            TARGET_MEAN,
+                            HostTensor::new(vec![6], mean.map(|v| v as f32).to_vec()),
+                        )?;
+                        params.set_buffer(
+                            TARGET_STD,
+                            HostTensor::new(vec![6], std.map(|v| v as f32).to_vec()),
+                        )?;
                     }
                     params
                 }
             };
             network.set_parameters(&params)?;
-            TrainState { step: 0, applied: 0, sampler_position: 0, skipped: 0, seed: opts.seed, best_score: None, best_step: None, seconds: 0.0 }
+            TrainState {
+                step: 0,
+                applied: 0,
+                sampler_position: 0,
+                skipped: 0,
+                seed: opts.seed,
+                best_score: None,
+                best_step: None,
+                seconds: 0.0,
+            }
         }
     };
 
     let mut val = Vec::new();
     for name in &opts.val {
         let seq = open_sequence(&opts.data, name, &cfg, opts.resize)?;
-        let poses = seq.poses_required().with_context(|| format!("--val {name}"))?.to_vec();
-        val.push(ValSequence { name: name.clone(), frames: sequence_frames(&seq, &cfg)?, poses });
+        let poses = seq
+            .poses_required()
+            .with_context(|| format!("--val {name}"))?
+            .to_vec();
+        val.push(ValSequence {
+            name: name.clone(),
+            frames: sequence_frames(&seq, &cfg)?,
+            poses,
+        });
     }
-    let mut predictor = if val.is_empty() { None } else { Some(Predictor::new(gpu, &cfg, VALIDATION_CHUNK, None, 0)?) };
+    let mut predictor = if val.is_empty() {
+        None
+    } else {
+        Some(Predictor::new(gpu, &cfg, VALIDATION_CHUNK, None, 0)?)
+    };
     let mean_step = if val.is_empty() {
         None
     } else {
-        let train_poses: Vec<Vec<Pose>> = opts.train.iter().map(|n| read_poses(&pose_path(&opts.data, n))).collect::<Result<_>>()?;
+        let train_poses: Vec<Vec<Pose>> = opts
+            .train
+            .iter()
+            .map(|n| read_poses(&pose_path(&opts.data, n)))
+            .collect::<Result<_>>()?;
         Some(mean_relative_pose(&train_poses)?)
     };
 
@@ -225,14 +307,27 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             "uvo_version": env!("CARGO_PKG_VERSION"),
         });
         config[run_folder::DATA_FINGERPRINT_KEY] = json!(fingerprint);
-        crate::lie::pose_file::write_atomic(&run.join("config.json"), serde_json::to_string_pretty(&config)?.as_bytes())?;
+        crate::lie::pose_file::write_atomic(
+            &run.join("config.json"),
+            serde_json::to_string_pretty(&config)?.as_bytes(),
+        )?;
     }
-    let mut log = MetricsLog::open(&run.join("metrics.jsonl"), resumed.as_ref().map(|(_, s)| s.step))?;
+    let mut log = MetricsLog::open(
+        &run.join("metrics.jsonl"),
+        resumed.as_ref().map(|(_, s)| s.step),
+    )?;
     interrupt::install();
 
-    let bar = if opts.progress { indicatif::ProgressBar::new(total) } else { indicatif::ProgressBar::hidden() };
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(total)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg} ETA {eta}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} {msg} ETA {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_position(state.step);
 
@@ -253,7 +348,12 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     let mut steps_here = 0u64;
 
     while state.step < total {
-        if interrupt::requested() || opts.stop_after.is_some_and(|s| state.step >= s) || opts.max_seconds.is_some_and(|m| started.elapsed().as_secs_f64() >= m) {
+        if interrupt::requested()
+            || opts.stop_after.is_some_and(|s| state.step >= s)
+            || opts
+                .max_seconds
+                .is_some_and(|m| started.elapsed().as_secs_f64() >= m)
+        {
             interrupted = true;
             break;
         }
@@ -273,13 +373,18 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
         network.forward()?;
         let outputs = network.outputs()?;
         let lv = loss.run(gpu, &outputs, &gt)?;
-        let mut ok = lv.loss.is_finite() && outputs.iter().all(|v| v.is_finite()) && lv.grad.iter().all(|g| g.is_finite());
+        let mut ok = lv.loss.is_finite()
+            && outputs.iter().all(|v| v.is_finite())
+            && lv.grad.iter().all(|g| g.is_finite());
         let (mut lr, mut grad_norm) = (f32::NAN, f32::NAN);
         let mut restored = false;
         if ok {
             network.write_grad_outputs(&lv.grad)?;
             network.backward_and_update()?;
-            let sc = network.optimizer().context("optimizer attached")?.scalars(gpu)?;
+            let sc = network
+                .optimizer()
+                .context("optimizer attached")?
+                .scalars(gpu)?;
             (lr, grad_norm) = (sc[SCALAR_LR], sc[SCALAR_GRAD_NORM]);
             if !grad_norm.is_finite() {
                 // The update already ran with a non-finite gradient: go back to the last good state.
@@ -312,10 +417,19 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             }
         }
         bar.set_position(step);
-        bar.set_message(format!("loss {:.4} (inc {:.4}, comp {:.4}) {:.1} frames/s", lv.loss, lv.l_inc, lv.l_comp, frames_per_step / secs.max(1e-9)));
+        bar.set_message(format!(
+            "loss {:.4} (inc {:.4}, comp {:.4}) {:.1} frames/s",
+            lv.loss,
+            lv.l_inc,
+            lv.l_comp,
+            frames_per_step / secs.max(1e-9)
+        ));
 
         let at_end = step == total;
-        if let Some(pred) = predictor.as_mut().filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0)) {
+        if let Some(pred) = predictor
+            .as_mut()
+            .filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0))
+        {
             let params = network.parameters()?;
             let v = validate(pred, &params, &val, mean_step.as_ref())?;
             let better = state.best_score.is_none_or(|b| v.score() < b);

@@ -51,7 +51,12 @@ impl ValidationResult {
 
 /// `mean_step`: the mean relative pose of the training sequences, for the
 /// baseline ratios.
-pub fn validate(predictor: &mut Predictor, params: &Parameters, sequences: &[ValSequence], mean_step: Option<&Pose>) -> Result<ValidationResult> {
+pub fn validate(
+    predictor: &mut Predictor,
+    params: &Parameters,
+    sequences: &[ValSequence],
+    mean_step: Option<&Pose>,
+) -> Result<ValidationResult> {
     predictor.set_parameters(params)?;
     let mut segments = Vec::new();
     let mut baseline_segments = Vec::new();
@@ -61,7 +66,10 @@ pub fn validate(predictor: &mut Predictor, params: &Parameters, sequences: &[Val
         let est = pred.global_poses();
         segments.extend(sequence_errors(&s.poses, &est));
         if let Some(step) = mean_step {
-            baseline_segments.extend(sequence_errors(&s.poses, &constant_motion_trajectory(step, s.poses.len())));
+            baseline_segments.extend(sequence_errors(
+                &s.poses,
+                &constant_motion_trajectory(step, s.poses.len()),
+            ));
         }
         for (k, step) in pred.steps.iter().enumerate() {
             let gt = s.poses[k].inverse().compose(&s.poses[k + 1]);
@@ -78,10 +86,16 @@ pub fn validate(predictor: &mut Predictor, params: &Parameters, sequences: &[Val
         t_rel_pct: has.then_some(m.t_rel_pct),
         r_deg_per_100m: has.then_some(m.r_deg_per_100m),
         step_translation_error_m: err_sum / err_n.max(1) as f64,
-        criterion: if has { "t_rel" } else { "step_translation_error" },
+        criterion: if has {
+            "t_rel"
+        } else {
+            "step_translation_error"
+        },
         baseline_t_rel_pct: b.as_ref().map(|b| b.t_rel_pct),
         baseline_r_deg_per_100m: b.as_ref().map(|b| b.r_deg_per_100m),
         t_ratio: b.as_ref().and_then(|b| ratio(m.t_rel_pct, b.t_rel_pct)),
-        r_ratio: b.as_ref().and_then(|b| ratio(m.r_deg_per_100m, b.r_deg_per_100m)),
+        r_ratio: b
+            .as_ref()
+            .and_then(|b| ratio(m.r_deg_per_100m, b.r_deg_per_100m)),
     })
 }

@@ -21,8 +21,16 @@ pub fn random_poses(n: usize, seed: u64) -> Vec<Pose> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let rel: Vec<Pose> = (1..n)
         .map(|_| {
-            let rho = Vector3::new(rng.random_range(-0.1..0.1), rng.random_range(-0.05..0.05), rng.random_range(0.5..1.5));
-            let phi = Vector3::new(rng.random_range(-0.01..0.01), rng.random_range(-0.05..0.05), rng.random_range(-0.01..0.01));
+            let rho = Vector3::new(
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(0.5..1.5),
+            );
+            let phi = Vector3::new(
+                rng.random_range(-0.01..0.01),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.01..0.01),
+            );
             se3::exp(&se3::join(&rho, &phi))
         })
         .collect();
@@ -36,13 +44,22 @@ pub fn write_sequence(root: &Path, name: &str, n: usize, w: u32, h: u32, seed: u
     std::fs::create_dir_all(root.join("poses")).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for k in 0..n {
-        let img = image::RgbImage::from_fn(w, h, |_, _| image::Rgb([rng.random(), rng.random(), rng.random()]));
-        img.save(dir.join("image_2").join(format!("{k:06}.png"))).unwrap();
+        let img = image::RgbImage::from_fn(w, h, |_, _| {
+            image::Rgb([rng.random(), rng.random(), rng.random()])
+        });
+        img.save(dir.join("image_2").join(format!("{k:06}.png")))
+            .unwrap();
     }
     let poses = random_poses(n, seed);
     write_poses(&root.join("poses").join(format!("{name}.txt")), &poses).unwrap();
-    let times: String = (0..n).map(|k| format!("{:.6e}\n", k as f64 * 0.1)).collect();
+    let times: String = (0..n)
+        .map(|k| format!("{:.6e}\n", k as f64 * 0.1))
+        .collect();
     std::fs::write(dir.join("times.txt"), times).unwrap();
-    std::fs::write(dir.join("calib.txt"), Calib::stereo_rig(Intrinsics::kitti_scaled(w, h)).format()).unwrap();
+    std::fs::write(
+        dir.join("calib.txt"),
+        Calib::stereo_rig(Intrinsics::kitti_scaled(w, h)).format(),
+    )
+    .unwrap();
     poses
 }

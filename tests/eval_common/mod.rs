@@ -10,12 +10,15 @@ use std::path::PathBuf;
 use uvo::lie::{pose_file::chain, se3, so3, Pose};
 
 pub fn kitti00(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti00").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/kitti00")
+        .join(name)
 }
 
 /// A fresh, empty scratch folder under the target dir (unique per test).
 pub fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("eval-{name}-{}", std::process::id()));
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("eval-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -26,7 +29,10 @@ pub fn car_steps(n: usize) -> Vec<Pose> {
     (0..n)
         .map(|i| {
             let yaw = 0.02 * (i as f64 * 0.01).sin();
-            Pose::new(so3::exp(&Vector3::new(0.0, yaw, 0.0)), Vector3::new(0.0, 0.0, 1.0))
+            Pose::new(
+                so3::exp(&Vector3::new(0.0, yaw, 0.0)),
+                Vector3::new(0.0, 0.0, 1.0),
+            )
         })
         .collect()
 }
@@ -54,8 +60,16 @@ pub fn noisy_trajectory(steps: usize, sigma: &[f64; 6], seed: u64) -> Noisy {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let gt_steps = car_steps(steps);
     let eps: Vec<Vector6<f64>> = (0..steps).map(|_| draw(&mut rng, sigma)).collect();
-    let est_steps: Vec<Pose> = gt_steps.iter().zip(&eps).map(|(t, e)| se3::exp(e) * *t).collect();
-    Noisy { gt: chain(&gt_steps), est: chain(&est_steps), eps }
+    let est_steps: Vec<Pose> = gt_steps
+        .iter()
+        .zip(&eps)
+        .map(|(t, e)| se3::exp(e) * *t)
+        .collect();
+    Noisy {
+        gt: chain(&gt_steps),
+        est: chain(&est_steps),
+        eps,
+    }
 }
 
 pub fn diag_cov(sigma: &[f64; 6]) -> Matrix6<f64> {
@@ -64,5 +78,9 @@ pub fn diag_cov(sigma: &[f64; 6]) -> Matrix6<f64> {
 
 /// A covariance file line: 21 numbers, upper triangle, row-major.
 pub fn cov_line(m: &Matrix6<f64>) -> String {
-    uvo::eval::covariance_file::upper_triangle(m).iter().map(|v| format!("{v:.12e}")).collect::<Vec<_>>().join(" ")
+    uvo::eval::covariance_file::upper_triangle(m)
+        .iter()
+        .map(|v| format!("{v:.12e}"))
+        .collect::<Vec<_>>()
+        .join(" ")
 }

@@ -19,7 +19,15 @@ pub fn temp_dir(name: &str) -> PathBuf {
 
 /// A texture of blurred random colours (features a few pixels wide).
 fn texture(w: usize, h: usize, rng: &mut ChaCha8Rng) -> Vec<[f32; 3]> {
-    let mut t: Vec<[f32; 3]> = (0..w * h).map(|_| [rng.random::<f32>(), rng.random::<f32>(), rng.random::<f32>()]).collect();
+    let mut t: Vec<[f32; 3]> = (0..w * h)
+        .map(|_| {
+            [
+                rng.random::<f32>(),
+                rng.random::<f32>(),
+                rng.random::<f32>(),
+            ]
+        })
+        .collect();
     for _ in 0..2 {
         let src = t.clone();
         for y in 0..h {
@@ -39,12 +47,22 @@ fn texture(w: usize, h: usize, rng: &mut ChaCha8Rng) -> Vec<[f32; 3]> {
         }
     }
     // Stretch the contrast back after blurring.
-    t.iter().map(|p| p.map(|v| ((v - 0.5) * 2.5 + 0.5).clamp(0.0, 1.0))).collect()
+    t.iter()
+        .map(|p| p.map(|v| ((v - 0.5) * 2.5 + 0.5).clamp(0.0, 1.0)))
+        .collect()
 }
 
 /// Sequence `name` of `frames` frames `width x height`, the content moving
 /// by `(dx, dy)` pixels per frame, with its flow files.
-pub fn translating_sequence(root: &Path, name: &str, frames: usize, width: usize, height: usize, step: (i64, i64), seed: u64) {
+pub fn translating_sequence(
+    root: &Path,
+    name: &str,
+    frames: usize,
+    width: usize,
+    height: usize,
+    step: (i64, i64),
+    seed: u64,
+) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let margin = (frames as i64) * step.0.abs().max(step.1.abs()) + 2;
     let (tw, th) = (width + 2 * margin as usize, height + 2 * margin as usize);
@@ -62,13 +80,20 @@ pub fn translating_sequence(root: &Path, name: &str, frames: usize, width: usize
         img.save(dir.join(format!("{k:06}.png"))).unwrap();
     }
     for pair in 1..frames {
-        let mut f = FlowField { width, height, u: vec![], v: vec![], valid: vec![] };
+        let mut f = FlowField {
+            width,
+            height,
+            u: vec![],
+            v: vec![],
+            valid: vec![],
+        };
         for y in 0..height as i64 {
             for x in 0..width as i64 {
                 f.u.push(step.0 as f32);
                 f.v.push(step.1 as f32);
                 let (nx, ny) = (x + step.0, y + step.1);
-                f.valid.push(nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64);
+                f.valid
+                    .push(nx >= 0 && ny >= 0 && nx < width as i64 && ny < height as i64);
             }
         }
         let path = flow_path(root, name, pair);

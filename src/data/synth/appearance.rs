@@ -44,15 +44,39 @@ impl Appearance {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xa99e_a7a2);
         let elevation: f64 = rng.random_range(15.0f64..65.0).to_radians();
         let azimuth: f64 = rng.random_range(0.0..std::f64::consts::TAU);
-        let sun_dir = [elevation.cos() * azimuth.sin(), -elevation.sin(), elevation.cos() * azimuth.cos()];
+        let sun_dir = [
+            elevation.cos() * azimuth.sin(),
+            -elevation.sin(),
+            elevation.cos() * azimuth.cos(),
+        ];
         let overcast: f64 = rng.random_range(0.0..1.0);
         let warm = rng.random_range(0.0..0.25);
         let sun_strength = 1.6 - 1.1 * overcast;
-        let sun_colour = [sun_strength * (1.0 + warm * 0.3), sun_strength, sun_strength * (1.0 - warm * 0.5)];
+        let sun_colour = [
+            sun_strength * (1.0 + warm * 0.3),
+            sun_strength,
+            sun_strength * (1.0 - warm * 0.5),
+        ];
         let ambient_strength = 0.3 + 0.4 * overcast;
-        let sky_zenith = jitter(&mut rng, [0.25 + 0.4 * overcast, 0.42 + 0.3 * overcast, 0.75 + 0.05 * overcast], 0.1);
-        let sky_horizon = jitter(&mut rng, [0.7 + 0.15 * overcast, 0.75 + 0.1 * overcast, 0.82], 0.06);
-        let ambient = [ambient_strength * sky_zenith[0].max(0.5), ambient_strength * sky_zenith[1].max(0.55), ambient_strength * sky_zenith[2]];
+        let sky_zenith = jitter(
+            &mut rng,
+            [
+                0.25 + 0.4 * overcast,
+                0.42 + 0.3 * overcast,
+                0.75 + 0.05 * overcast,
+            ],
+            0.1,
+        );
+        let sky_horizon = jitter(
+            &mut rng,
+            [0.7 + 0.15 * overcast, 0.75 + 0.1 * overcast, 0.82],
+            0.06,
+        );
+        let ambient = [
+            ambient_strength * sky_zenith[0].max(0.5),
+            ambient_strength * sky_zenith[1].max(0.55),
+            ambient_strength * sky_zenith[2],
+        ];
         let grey = rng.random_range(0.18..0.38);
         let asphalt = jitter(&mut rng, [grey, grey, grey * 1.04], 0.05);
         let buildings = (0..16)
@@ -115,7 +139,12 @@ pub const MAX_MARKERS: usize = 8;
 
 /// Packs the grid description, the layout and the appearance. `markers`
 /// are (x, z, radius) discs in the map frame painted on the ground.
-pub fn scene_buffer(world: &WorldMap, layout: &StreetLayout, look: &Appearance, markers: &[[f64; 3]]) -> Vec<f32> {
+pub fn scene_buffer(
+    world: &WorldMap,
+    layout: &StreetLayout,
+    look: &Appearance,
+    markers: &[[f64; 3]],
+) -> Vec<f32> {
     let mut v = vec![0f32; SCENE_FLOATS];
     let mut put = |i: usize, x: f64| v[i] = x as f32;
     put(0, world.origin_x);

@@ -39,14 +39,23 @@ pub const NEAR_PLANE: f64 = 1e-3;
 /// a camera `offset_x` metres along camera 0's x axis (image_2: -0.06), from
 /// the KITTI poses of camera 0 at frames a and b.
 pub fn camera_b_from_a(pose_a: &Pose, pose_b: &Pose, offset_x: f64) -> Pose {
-    let offset = Pose::new(nalgebra::Matrix3::identity(), Vector3::new(offset_x, 0.0, 0.0));
+    let offset = Pose::new(
+        nalgebra::Matrix3::identity(),
+        Vector3::new(offset_x, 0.0, 0.0),
+    );
     // Camera k's pose is P_k * offset; b_from_a = (P_b offset)^-1 (P_a offset).
     &(&offset.inverse() * &pose_b.inverse()) * &(pose_a * &offset)
 }
 
 /// Frame b's depth at (xb, yb) by bilinear interpolation of inverse depth;
 /// None unless all four pixels around it hit a surface.
-fn inverse_depth_bilinear(depth: &[f32], width: usize, height: usize, xb: f64, yb: f64) -> Option<f64> {
+fn inverse_depth_bilinear(
+    depth: &[f32],
+    width: usize,
+    height: usize,
+    xb: f64,
+    yb: f64,
+) -> Option<f64> {
     let x0 = xb.floor().clamp(0.0, (width - 1) as f64) as usize;
     let y0 = yb.floor().clamp(0.0, (height - 1) as f64) as usize;
     let x1 = (x0 + 1).min(width - 1);
@@ -81,7 +90,14 @@ fn visible_in_b(depth: &[f32], width: usize, height: usize, xb: f64, yb: f64, z:
 /// height`, depth <= 0 or non-finite = no hit), `b_from_a` as from
 /// [`camera_b_from_a`]. Depth maps of the wrong length give an all-invalid
 /// field.
-pub fn flow_from_depth(depth_a: &[f32], depth_b: &[f32], width: usize, height: usize, k: &Intrinsics, b_from_a: &Pose) -> FlowField {
+pub fn flow_from_depth(
+    depth_a: &[f32],
+    depth_b: &[f32],
+    width: usize,
+    height: usize,
+    k: &Intrinsics,
+    b_from_a: &Pose,
+) -> FlowField {
     let mut f = FlowField::invalid(width, height);
     let n = width * height;
     if n == 0 || depth_a.len() != n || depth_b.len() != n {
@@ -94,7 +110,11 @@ pub fn flow_from_depth(depth_a: &[f32], depth_b: &[f32], width: usize, height: u
             if !(z > 0.0 && z.is_finite()) {
                 continue;
             }
-            let pa = Vector3::new((x as f64 - k.cx) / k.fx * z, (y as f64 - k.cy) / k.fy * z, z);
+            let pa = Vector3::new(
+                (x as f64 - k.cx) / k.fx * z,
+                (y as f64 - k.cy) / k.fy * z,
+                z,
+            );
             let pb = b_from_a.transform_point(&pa);
             if pb.z <= NEAR_PLANE {
                 continue;
@@ -120,7 +140,12 @@ pub fn flow_from_depth(depth_a: &[f32], depth_b: &[f32], width: usize, height: u
 mod tests {
     use super::*;
 
-    const K: Intrinsics = Intrinsics { fx: 50.0, fy: 40.0, cx: 15.5, cy: 9.0 };
+    const K: Intrinsics = Intrinsics {
+        fx: 50.0,
+        fy: 40.0,
+        cx: 15.5,
+        cy: 9.0,
+    };
     const W: usize = 32;
     const H: usize = 20;
 
@@ -161,7 +186,7 @@ mod tests {
         let b_from_a = Pose::new(nalgebra::Matrix3::identity(), Vector3::new(-0.2, 0.0, 0.0));
         let mut a = wall(5.0, None);
         a[3 * W + 20] = 0.0; // sky in frame a
-        // In frame b a box at 2 m covers x 10..16, y 5..11: the wall behind is hidden there.
+                             // In frame b a box at 2 m covers x 10..16, y 5..11: the wall behind is hidden there.
         let b = wall(5.0, Some((10, 5, 6, 2.0)));
         let f = flow_from_depth(&a, &b, W, H, &K, &b_from_a);
         assert!(!f.valid[3 * W + 20]);
@@ -171,9 +196,15 @@ mod tests {
         assert!(f.valid[8 * W + 20]);
         // Everything behind camera b.
         let behind = Pose::new(nalgebra::Matrix3::identity(), Vector3::new(0.0, 0.0, -6.0));
-        assert!(flow_from_depth(&a, &a, W, H, &K, &behind).valid.iter().all(|&v| !v));
+        assert!(flow_from_depth(&a, &a, W, H, &K, &behind)
+            .valid
+            .iter()
+            .all(|&v| !v));
         // Wrong lengths: all invalid, no panic.
-        assert!(flow_from_depth(&a[1..], &b, W, H, &K, &b_from_a).valid.iter().all(|&v| !v));
+        assert!(flow_from_depth(&a[1..], &b, W, H, &K, &b_from_a)
+            .valid
+            .iter()
+            .all(|&v| !v));
     }
 
     #[test]

@@ -112,15 +112,27 @@ pub fn sequence_name(index: usize) -> String {
 }
 
 /// Plans sequence `index` (0-based within this run).
-pub fn plan_sequence(cfg: &SynthConfig, index: usize, file_poses: Option<&[Pose]>) -> Result<SequencePlan> {
+pub fn plan_sequence(
+    cfg: &SynthConfig,
+    index: usize,
+    file_poses: Option<&[Pose]>,
+) -> Result<SequencePlan> {
     let seed = sequence_seed(cfg.seed, index);
     let trajectory = match file_poses {
         Some(all) => {
             let n = cfg.frames.unwrap_or(all.len());
             if n < 2 || n > all.len() {
-                bail!("--frames {n}: the trajectory file has {} poses (need 2..={})", all.len(), all.len());
+                bail!(
+                    "--frames {n}: the trajectory file has {} poses (need 2..={})",
+                    all.len(),
+                    all.len()
+                );
             }
-            let source = cfg.trajectory.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+            let source = cfg
+                .trajectory
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default();
             trajectory::from_poses(&all[..n], &source)
         }
         None => {
@@ -128,27 +140,52 @@ pub fn plan_sequence(cfg: &SynthConfig, index: usize, file_poses: Option<&[Pose]
             if n < 2 {
                 bail!("--frames {n}: a sequence needs at least 2 frames");
             }
-            let model = DrivingModel { loops: cfg.loops, ..DrivingModel::default() };
+            let model = DrivingModel {
+                loops: cfg.loops,
+                ..DrivingModel::default()
+            };
             trajectory::procedural(n, &model, seed)
         }
     };
     let layout = world::layout_for(seed);
     let look = Appearance::random(seed);
-    let world = WorldMap::build(&trajectory.path, &layout, cfg.cell_size, trajectory.terrain.as_ref())?;
+    let world = WorldMap::build(
+        &trajectory.path,
+        &layout,
+        cfg.cell_size,
+        trajectory.terrain.as_ref(),
+    )?;
     let poses = trajectory.kitti_poses();
     let revisits = trajectory::revisits(&poses, LOOP_MIN_GAP, LOOP_RADIUS);
     let calib = Calib::stereo_rig(Intrinsics::kitti_scaled(cfg.width, cfg.height));
-    Ok(SequencePlan { name: sequence_name(cfg.first_sequence + index), seed, trajectory, layout, look, world, poses, revisits, calib })
+    Ok(SequencePlan {
+        name: sequence_name(cfg.first_sequence + index),
+        seed,
+        trajectory,
+        layout,
+        look,
+        world,
+        poses,
+        revisits,
+        calib,
+    })
 }
 
 /// Encodes RGBA8 pixels as an RGB PNG (deterministic: fixed settings).
 pub fn encode_png(rgba: &[u8], width: u32, height: u32) -> Result<Vec<u8>> {
     use image::ImageEncoder;
-    let rgb: Vec<u8> = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let rgb: Vec<u8> = rgba
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect();
     let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new_with_quality(&mut bytes, image::codecs::png::CompressionType::Fast, image::codecs::png::FilterType::Sub)
-        .write_image(&rgb, width, height, image::ExtendedColorType::Rgb8)
-        .context("PNG encoding failed")?;
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Sub,
+    )
+    .write_image(&rgb, width, height, image::ExtendedColorType::Rgb8)
+    .context("PNG encoding failed")?;
     Ok(bytes)
 }
 
@@ -242,24 +279,36 @@ struct SequenceOutcome {
 pub fn generate(gpu: &Gpu, cfg: &SynthConfig, progress: impl FnMut(usize)) -> Result<SynthSummary> {
     check_config(gpu, cfg)?;
     let target = &cfg.out;
-    let non_empty = std::fs::read_dir(target).map(|mut d| d.next().is_some()).unwrap_or(false);
+    let non_empty = std::fs::read_dir(target)
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(false);
     if target.exists() && !target.is_dir() {
         bail!("--out {}: exists and is not a folder", target.display());
     }
     if non_empty && !cfg.overwrite {
-        let what = if target.join("synth.json").is_file() { "a world" } else { "files" };
+        let what = if target.join("synth.json").is_file() {
+            "a world"
+        } else {
+            "files"
+        };
         bail!("--out {}: the folder is not empty (it holds {what}); pass --overwrite to replace it, or choose another --out", target.display());
     }
-    let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create", parent.display()))?;
+    let parent = target
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent)
+        .with_context(|| format!("{}: cannot create", parent.display()))?;
     crate::files::remove_stale_temporaries(parent);
     let staged = crate::files::temporary_for(target)?;
     if staged.exists() {
-        std::fs::remove_dir_all(&staged).with_context(|| format!("{}: cannot remove", staged.display()))?;
+        std::fs::remove_dir_all(&staged)
+            .with_context(|| format!("{}: cannot remove", staged.display()))?;
     }
     let mut staged_cfg = cfg.clone();
     staged_cfg.out = staged.clone();
-    let summary = generate_into(gpu, &staged_cfg, progress).and_then(|s| crate::files::replace_folder(&staged, target).map(|_| s));
+    let summary = generate_into(gpu, &staged_cfg, progress)
+        .and_then(|s| crate::files::replace_folder(&staged, target).map(|_| s));
     if summary.is_err() {
         std::fs::remove_dir_all(&staged).ok();
     }
@@ -278,10 +327,17 @@ pub fn check_options(cfg: &SynthConfig) -> Result<()> {
         bail!("--sequences must be at least 1");
     }
     if cfg.width < 8 || cfg.height < 8 {
-        bail!("--size {}x{}: images must be at least 8x8", cfg.width, cfg.height);
+        bail!(
+            "--size {}x{}: images must be at least 8x8",
+            cfg.width,
+            cfg.height
+        );
     }
     if cfg.samples == 0 || cfg.samples > 4 {
-        bail!("--samples {}: use 1..=4 rays per pixel and axis", cfg.samples);
+        bail!(
+            "--samples {}: use 1..=4 rays per pixel and axis",
+            cfg.samples
+        );
     }
     if cfg.frames == Some(0) {
         bail!("--frames must be at least 1");
@@ -289,23 +345,34 @@ pub fn check_options(cfg: &SynthConfig) -> Result<()> {
     Ok(())
 }
 
-fn generate_into(gpu: &Gpu, cfg: &SynthConfig, mut progress: impl FnMut(usize)) -> Result<SynthSummary> {
+fn generate_into(
+    gpu: &Gpu,
+    cfg: &SynthConfig,
+    mut progress: impl FnMut(usize),
+) -> Result<SynthSummary> {
     let file_poses = match &cfg.trajectory {
         Some(p) => Some(crate::lie::pose_file::read_poses(p)?),
         None => None,
     };
     let root = &cfg.out;
-    std::fs::create_dir_all(root.join("poses")).with_context(|| format!("{}: cannot create", root.join("poses").display()))?;
+    std::fs::create_dir_all(root.join("poses"))
+        .with_context(|| format!("{}: cannot create", root.join("poses").display()))?;
     let mut plans = Vec::new();
     let mut total = 0usize;
     let mut render_seconds = 0.0;
     let mut outcomes = Vec::new();
     for index in 0..cfg.sequences {
         let plan = plan_sequence(cfg, index, file_poses.as_deref())?;
-        let outcome = write_sequence(gpu, cfg, &plan, &mut |_| {
-            total += 1;
-            progress(total);
-        }, &mut render_seconds)?;
+        let outcome = write_sequence(
+            gpu,
+            cfg,
+            &plan,
+            &mut |_| {
+                total += 1;
+                progress(total);
+            },
+            &mut render_seconds,
+        )?;
         plans.push(plan);
         outcomes.push(outcome);
     }
@@ -359,7 +426,9 @@ fn generate_into(gpu: &Gpu, cfg: &SynthConfig, mut progress: impl FnMut(usize)) 
         render_seconds,
         sequences: plans.iter().map(|p| p.name.clone()).collect(),
         flow_pairs: outcomes.iter().map(|o| o.flow_pairs).sum(),
-        flow_valid_share: cfg.flow.then(|| flow_valid as f64 / flow_pixels.max(1) as f64),
+        flow_valid_share: cfg
+            .flow
+            .then(|| flow_valid as f64 / flow_pixels.max(1) as f64),
         flow_seconds: outcomes.iter().map(|o| o.flow_seconds).sum(),
     })
 }
@@ -370,17 +439,33 @@ enum Output {
     Flow(PathBuf, FlowField),
 }
 
-fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &mut dyn FnMut(usize), render_seconds: &mut f64) -> Result<SequenceOutcome> {
+fn write_sequence(
+    gpu: &Gpu,
+    cfg: &SynthConfig,
+    plan: &SequencePlan,
+    progress: &mut dyn FnMut(usize),
+    render_seconds: &mut f64,
+) -> Result<SequenceOutcome> {
     let seq_dir = cfg.out.join("sequences").join(&plan.name);
     let image_dir = seq_dir.join("image_2");
-    std::fs::create_dir_all(&image_dir).with_context(|| format!("{}: cannot create", image_dir.display()))?;
+    std::fs::create_dir_all(&image_dir)
+        .with_context(|| format!("{}: cannot create", image_dir.display()))?;
     if cfg.flow {
-        let flow_dir = flow_path(&cfg.out, &plan.name, 1).parent().map(Path::to_path_buf).unwrap_or_default();
-        std::fs::create_dir_all(&flow_dir).with_context(|| format!("{}: cannot create", flow_dir.display()))?;
+        let flow_dir = flow_path(&cfg.out, &plan.name, 1)
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        std::fs::create_dir_all(&flow_dir)
+            .with_context(|| format!("{}: cannot create", flow_dir.display()))?;
     }
     let scene = appearance::scene_buffer(&plan.world, &plan.layout, &plan.look, &cfg.markers);
     // image_2 is camera 2, offset from camera 0 (whose poses are written).
-    let cameras: Vec<Pose> = plan.trajectory.map_poses.iter().map(|p| render::offset_camera(p, CAMERA_OFFSETS[2])).collect();
+    let cameras: Vec<Pose> = plan
+        .trajectory
+        .map_poses
+        .iter()
+        .map(|p| render::offset_camera(p, CAMERA_OFFSETS[2]))
+        .collect();
     let intrinsics = Intrinsics::kitti_scaled(cfg.width, cfg.height);
     let job = render::RenderJob {
         world: &plan.world,
@@ -403,9 +488,18 @@ fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &
         }
         Ok(())
     });
-    let mut outcome = SequenceOutcome { flow_pairs: 0, flow_valid: 0, flow_pixels: 0, flow_seconds: 0.0 };
+    let mut outcome = SequenceOutcome {
+        flow_pairs: 0,
+        flow_valid: 0,
+        flow_pixels: 0,
+        flow_seconds: 0.0,
+    };
     let mut send_image = |k: usize, rgba: &[u8]| -> Result<()> {
-        tx.send(Output::Image(image_dir.join(format!("{k:06}.png")), rgba.to_vec())).map_err(|_| anyhow::anyhow!("image writer stopped"))?;
+        tx.send(Output::Image(
+            image_dir.join(format!("{k:06}.png")),
+            rgba.to_vec(),
+        ))
+        .map_err(|_| anyhow::anyhow!("image writer stopped"))?;
         progress(k);
         Ok(())
     };
@@ -417,13 +511,25 @@ fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &
             if let Some(prev) = &previous {
                 let flow_start = std::time::Instant::now();
                 // Pair k: frame k-1 to frame k, both seen by camera 2.
-                let b_from_a = depth_flow::camera_b_from_a(&plan.poses[k - 1], &plan.poses[k], CAMERA_OFFSETS[2]);
-                let field = depth_flow::flow_from_depth(prev, depth, w as usize, h as usize, &intrinsics, &b_from_a);
+                let b_from_a = depth_flow::camera_b_from_a(
+                    &plan.poses[k - 1],
+                    &plan.poses[k],
+                    CAMERA_OFFSETS[2],
+                );
+                let field = depth_flow::flow_from_depth(
+                    prev,
+                    depth,
+                    w as usize,
+                    h as usize,
+                    &intrinsics,
+                    &b_from_a,
+                );
                 outcome.flow_seconds += flow_start.elapsed().as_secs_f64();
                 outcome.flow_pairs += 1;
                 outcome.flow_valid += field.valid.iter().filter(|&&b| b).count();
                 outcome.flow_pixels += field.valid.len();
-                tx.send(Output::Flow(flow_path(&cfg.out, &plan.name, k), field)).map_err(|_| anyhow::anyhow!("flow writer stopped"))?;
+                tx.send(Output::Flow(flow_path(&cfg.out, &plan.name, k), field))
+                    .map_err(|_| anyhow::anyhow!("flow writer stopped"))?;
             }
             previous = Some(depth.to_vec());
             Ok(())
@@ -433,21 +539,35 @@ fn write_sequence(gpu: &Gpu, cfg: &SynthConfig, plan: &SequencePlan, progress: &
     };
     drop(send_image);
     drop(tx);
-    let written = writer.join().map_err(|_| anyhow::anyhow!("image writer panicked"))?;
+    let written = writer
+        .join()
+        .map_err(|_| anyhow::anyhow!("image writer panicked"))?;
     *render_seconds += start.elapsed().as_secs_f64();
     // The writer's own error first: "writer stopped" on the render side is its consequence.
     written?;
     rendered?;
     write_atomic(&seq_dir.join("calib.txt"), plan.calib.format().as_bytes())?;
-    let times: String = (0..plan.poses.len()).map(|k| format!("{}\n", format_c_exp(k as f64 / trajectory::FRAME_HZ, 6))).collect();
+    let times: String = (0..plan.poses.len())
+        .map(|k| format!("{}\n", format_c_exp(k as f64 / trajectory::FRAME_HZ, 6)))
+        .collect();
     write_atomic(&seq_dir.join("times.txt"), times.as_bytes())?;
-    let loops: String = plan.revisits.iter().map(|(j, i, d)| format!("{j} {i} {d:.3}\n")).collect();
+    let loops: String = plan
+        .revisits
+        .iter()
+        .map(|(j, i, d)| format!("{j} {i} {d:.3}\n"))
+        .collect();
     write_atomic(&seq_dir.join("loops.txt"), loops.as_bytes())?;
-    write_atomic(&cfg.out.join("poses").join(format!("{}.txt", plan.name)), format_poses(&plan.poses).as_bytes())?;
+    write_atomic(
+        &cfg.out.join("poses").join(format!("{}.txt", plan.name)),
+        format_poses(&plan.poses).as_bytes(),
+    )?;
     Ok(outcome)
 }
 
 /// Where `uvo synth` put sequence `name`'s frames.
 pub fn image_path(root: &Path, name: &str, frame: usize) -> PathBuf {
-    root.join("sequences").join(name).join("image_2").join(format!("{frame:06}.png"))
+    root.join("sequences")
+        .join(name)
+        .join("image_2")
+        .join(format!("{frame:06}.png"))
 }

@@ -69,15 +69,25 @@ pub struct RenderJob<'a> {
 
 /// Renders every camera of `job`; `sink(frame, rgba)` gets each frame's
 /// pixels (row-major RGBA8) in order.
-pub fn render(gpu: &Gpu, job: &RenderJob, mut sink: impl FnMut(usize, &[u8]) -> Result<()>) -> Result<()> {
+pub fn render(
+    gpu: &Gpu,
+    job: &RenderJob,
+    mut sink: impl FnMut(usize, &[u8]) -> Result<()>,
+) -> Result<()> {
     render_frames(gpu, job, false, &mut |k, rgba, _| sink(k, rgba))
 }
 
 /// As [`render`], and `sink(frame, rgba, depth)` also gets each pixel's
 /// camera-frame depth (z along the optical axis, metres) of the pixel-centre
 /// ray, [`NO_HIT`] where it meets no surface.
-pub fn render_with_depth(gpu: &Gpu, job: &RenderJob, mut sink: impl FnMut(usize, &[u8], &[f32]) -> Result<()>) -> Result<()> {
-    render_frames(gpu, job, true, &mut |k, rgba, depth| sink(k, rgba, depth.unwrap_or(&[])))
+pub fn render_with_depth(
+    gpu: &Gpu,
+    job: &RenderJob,
+    mut sink: impl FnMut(usize, &[u8], &[f32]) -> Result<()>,
+) -> Result<()> {
+    render_frames(gpu, job, true, &mut |k, rgba, depth| {
+        sink(k, rgba, depth.unwrap_or(&[]))
+    })
 }
 
 /// Refuses an image size this adapter cannot render in one dispatch (the
@@ -111,15 +121,23 @@ fn render_frames(gpu: &Gpu, job: &RenderJob, with_depth: bool, sink: &mut FrameS
     let pixels = w as u64 * h as u64;
     // Frames per dispatch: enough to keep the device busy, bounded by the
     // output binding and by the grid limit on z.
-    let per_batch = ((1u64 << 22) / pixels).clamp(1, 64).min(gpu.limits.max_compute_workgroups_per_dimension as u64) as usize;
+    let per_batch = ((1u64 << 22) / pixels)
+        .clamp(1, 64)
+        .min(gpu.limits.max_compute_workgroups_per_dimension as u64) as usize;
     let cells = gpu.storage_buffer("synth.cells", grid_bytes);
-    gpu.queue.write_buffer(&cells, 0, bytemuck::cast_slice(&job.world.cells));
+    gpu.queue
+        .write_buffer(&cells, 0, bytemuck::cast_slice(&job.world.cells));
     let blocks = gpu.upload_f32("synth.blocks", &job.world.blocks);
-    let cam_words: Vec<f32> = job.cameras.iter().flat_map(|p| camera_words(p, &job.intrinsics)).collect();
+    let cam_words: Vec<f32> = job
+        .cameras
+        .iter()
+        .flat_map(|p| camera_words(p, &job.intrinsics))
+        .collect();
     let cams = gpu.upload_f32("synth.cams", &cam_words);
     let scene = gpu.upload_f32("synth.scene", job.scene);
     let out = gpu.storage_buffer("synth.out", pixels * 4 * per_batch as u64);
-    let depth_out = with_depth.then(|| gpu.storage_buffer("synth.depth", pixels * 4 * per_batch as u64));
+    let depth_out =
+        with_depth.then(|| gpu.storage_buffer("synth.depth", pixels * 4 * per_batch as u64));
     let spec = kernel(job.samples.max(1));
     let n = job.cameras.len();
     let mut frame = 0usize;
@@ -127,9 +145,19 @@ fn render_frames(gpu: &Gpu, job: &RenderJob, with_depth: bool, sink: &mut FrameS
         let count = per_batch.min(n - frame);
         let params = [w, h, frame as u32, count as u32];
         let grid = [w.div_ceil(8), h.div_ceil(8), count as u32];
-        let mut dispatches = vec![gpu.dispatch(&spec, &params, &[&cells, &blocks, &cams, &scene, &out], grid)?];
+        let mut dispatches = vec![gpu.dispatch(
+            &spec,
+            &params,
+            &[&cells, &blocks, &cams, &scene, &out],
+            grid,
+        )?];
         if let Some(d) = &depth_out {
-            dispatches.push(gpu.dispatch(&depth_kernel(), &params, &[&cells, &blocks, &cams, &scene, d], grid)?);
+            dispatches.push(gpu.dispatch(
+                &depth_kernel(),
+                &params,
+                &[&cells, &blocks, &cams, &scene, d],
+                grid,
+            )?);
         }
         gpu.submit(&dispatches);
         let bytes = gpu.read_bytes(&out, 0, pixels * 4 * count as u64)?;

@@ -67,7 +67,14 @@ pub struct DrivingModel {
 
 impl Default for DrivingModel {
     fn default() -> Self {
-        DrivingModel { max_speed: 15.0, max_accel: 2.0, max_brake: 3.5, lateral_accel: 2.5, stop_probability: 0.12, loops: false }
+        DrivingModel {
+            max_speed: 15.0,
+            max_accel: 2.0,
+            max_brake: 3.5,
+            lateral_accel: 2.5,
+            stop_probability: 0.12,
+            loops: false,
+        }
     }
 }
 
@@ -83,11 +90,18 @@ fn route(rng: &mut ChaCha8Rng, min_length: f64, loops: bool) -> Vec<Piece> {
     let mut total = 0.0;
     let mut since_loop = 0.0;
     let mut loops_made = 0;
-    pieces.push(Piece { length: rng.random_range(20.0..60.0), curvature: 0.0 });
+    pieces.push(Piece {
+        length: rng.random_range(20.0..60.0),
+        curvature: 0.0,
+    });
     while total < min_length {
         let before = pieces.len();
         // The first loop starts early so that short sequences revisit too.
-        let loop_gap = if loops_made == 0 { rng.random_range(30.0..80.0) } else { rng.random_range(150.0..300.0) };
+        let loop_gap = if loops_made == 0 {
+            rng.random_range(30.0..80.0)
+        } else {
+            rng.random_range(150.0..300.0)
+        };
         if loops && since_loop > loop_gap {
             // A block loop: four equal-radius turns the same way with equal
             // opposite sides comes back exactly onto the first side, which
@@ -98,27 +112,45 @@ fn route(rng: &mut ChaCha8Rng, min_length: f64, loops: bool) -> Vec<Piece> {
             let b = rng.random_range(30.0..70.0);
             let quarter = std::f64::consts::FRAC_PI_2 * radius;
             for side in [a, b, a, b] {
-                pieces.push(Piece { length: side, curvature: 0.0 });
-                pieces.push(Piece { length: quarter, curvature: sign / radius });
+                pieces.push(Piece {
+                    length: side,
+                    curvature: 0.0,
+                });
+                pieces.push(Piece {
+                    length: quarter,
+                    curvature: sign / radius,
+                });
             }
-            pieces.push(Piece { length: a * rng.random_range(0.6..1.0), curvature: 0.0 });
+            pieces.push(Piece {
+                length: a * rng.random_range(0.6..1.0),
+                curvature: 0.0,
+            });
             since_loop = 0.0;
             loops_made += 1;
         } else {
             match rng.random_range(0..10) {
-                0..=3 => pieces.push(Piece { length: rng.random_range(30.0..180.0), curvature: 0.0 }),
+                0..=3 => pieces.push(Piece {
+                    length: rng.random_range(30.0..180.0),
+                    curvature: 0.0,
+                }),
                 4..=6 => {
                     // A junction turn, left or right, tight or wide.
                     let radius: f64 = rng.random_range(8.0..45.0);
                     let angle: f64 = rng.random_range(30.0f64..100.0).to_radians();
                     let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-                    pieces.push(Piece { length: radius * angle, curvature: sign / radius });
+                    pieces.push(Piece {
+                        length: radius * angle,
+                        curvature: sign / radius,
+                    });
                 }
                 _ => {
                     // A long gentle bend.
                     let radius: f64 = rng.random_range(120.0..400.0);
                     let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-                    pieces.push(Piece { length: rng.random_range(40.0..140.0), curvature: sign / radius });
+                    pieces.push(Piece {
+                        length: rng.random_range(40.0..140.0),
+                        curvature: sign / radius,
+                    });
                 }
             }
         }
@@ -177,13 +209,20 @@ impl Wiggle {
         let terms = (0..3)
             .map(|_| {
                 let period: f64 = rng.random_range(min_period..max_period);
-                (amplitude / 3.0, std::f64::consts::TAU / period, rng.random_range(0.0..std::f64::consts::TAU))
+                (
+                    amplitude / 3.0,
+                    std::f64::consts::TAU / period,
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                )
             })
             .collect();
         Wiggle { terms }
     }
     fn at(&self, u: f64) -> f64 {
-        self.terms.iter().map(|(a, w, p)| a * (w * u + p).sin()).sum()
+        self.terms
+            .iter()
+            .map(|(a, w, p)| a * (w * u + p).sin())
+            .sum()
     }
 }
 
@@ -202,18 +241,29 @@ impl Terrain {
                 let period: f64 = rng.random_range(min_period..max_period);
                 let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
                 let k = std::f64::consts::TAU / period;
-                (amplitude / 3.0, k * angle.cos(), k * angle.sin(), rng.random_range(0.0..std::f64::consts::TAU))
+                (
+                    amplitude / 3.0,
+                    k * angle.cos(),
+                    k * angle.sin(),
+                    rng.random_range(0.0..std::f64::consts::TAU),
+                )
             })
             .collect();
         Terrain { waves }
     }
     /// Height offset (map y, down) of the road surface at (x, z).
     pub fn at(&self, x: f64, z: f64) -> f64 {
-        self.waves.iter().map(|(a, kx, kz, p)| a * (kx * x + kz * z + p).sin()).sum()
+        self.waves
+            .iter()
+            .map(|(a, kx, kz, p)| a * (kx * x + kz * z + p).sin())
+            .sum()
     }
     /// Slope along the unit direction (fx, fz).
     fn slope(&self, x: f64, z: f64, fx: f64, fz: f64) -> f64 {
-        self.waves.iter().map(|(a, kx, kz, p)| a * (kx * fx + kz * fz) * (kx * x + kz * z + p).cos()).sum()
+        self.waves
+            .iter()
+            .map(|(a, kx, kz, p)| a * (kx * fx + kz * fz) * (kx * x + kz * z + p).cos())
+            .sum()
     }
 }
 
@@ -231,7 +281,11 @@ fn sample_at(samples: &[(f64, f64, f64, f64)], s: f64) -> (f64, f64, f64) {
     }
     let (a, b) = (samples[i], samples[i + 1]);
     let f = ((s - a.3) / (b.3 - a.3)).clamp(0.0, 1.0);
-    (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1), a.2 + f * (b.2 - a.2))
+    (
+        a.0 + f * (b.0 - a.0),
+        a.1 + f * (b.1 - a.1),
+        a.2 + f * (b.2 - a.2),
+    )
 }
 
 /// The procedural driving model: `frames` poses at 10 Hz.
@@ -311,11 +365,21 @@ pub fn procedural(frames: usize, model: &DrivingModel, seed: u64) -> Trajectory 
     let mut next = 0.0;
     for &(x, z, _, s) in &samples {
         if s + 1e-9 >= next && s <= end {
-            path.push(PathPoint { x, z, ground_y: CAMERA_HEIGHT + elevation.at(x, z), s });
+            path.push(PathPoint {
+                x,
+                z,
+                ground_y: CAMERA_HEIGHT + elevation.at(x, z),
+                s,
+            });
             next = s + PATH_SPACING;
         }
     }
-    Trajectory { map_poses, path, source: "procedural".into(), terrain: Some(elevation) }
+    Trajectory {
+        map_poses,
+        path,
+        source: "procedural".into(),
+        terrain: Some(elevation),
+    }
 }
 
 /// The poses of a KITTI pose file; the map frame is its frame-0 frame.
@@ -328,7 +392,12 @@ pub fn from_poses(poses: &[Pose], source: &str) -> Trajectory {
             Some(p) => p.s + ((x - p.x).powi(2) + (z - p.z).powi(2)).sqrt(),
             None => 0.0,
         };
-        path.push(PathPoint { x, z, ground_y: gy, s });
+        path.push(PathPoint {
+            x,
+            z,
+            ground_y: gy,
+            s,
+        });
     };
     // The ground is below the camera along its own down axis.
     let ground_of = |p: &Pose| p.t + p.r * Vector3::new(0.0, CAMERA_HEIGHT, 0.0);
@@ -351,7 +420,12 @@ pub fn from_poses(poses: &[Pose], source: &str) -> Trajectory {
             push(&mut path, g.x + fwd.x / n * d, g.z + fwd.z / n * d, g.y);
         }
     }
-    Trajectory { map_poses: poses.to_vec(), path, source: source.to_string(), terrain: None }
+    Trajectory {
+        map_poses: poses.to_vec(),
+        path,
+        source: source.to_string(),
+        terrain: None,
+    }
 }
 
 /// Revisits: for every frame j, the earliest-best frame i at least
@@ -359,7 +433,12 @@ pub fn from_poses(poses: &[Pose], source: &str) -> Trajectory {
 /// (horizontal). Returns (j, i, distance).
 pub fn revisits(poses: &[Pose], min_gap: usize, radius: f64) -> Vec<(usize, usize, f64)> {
     use std::collections::BTreeMap;
-    let key = |p: &Pose| ((p.t.x / radius).floor() as i64, (p.t.z / radius).floor() as i64);
+    let key = |p: &Pose| {
+        (
+            (p.t.x / radius).floor() as i64,
+            (p.t.z / radius).floor() as i64,
+        )
+    };
     let mut buckets: BTreeMap<(i64, i64), Vec<usize>> = BTreeMap::new();
     for (i, p) in poses.iter().enumerate() {
         buckets.entry(key(p)).or_default().push(i);
@@ -375,7 +454,8 @@ pub fn revisits(poses: &[Pose], min_gap: usize, radius: f64) -> Vec<(usize, usiz
                         if i + min_gap > j {
                             continue;
                         }
-                        let d = ((pj.t.x - poses[i].t.x).powi(2) + (pj.t.z - poses[i].t.z).powi(2)).sqrt();
+                        let d = ((pj.t.x - poses[i].t.x).powi(2) + (pj.t.z - poses[i].t.z).powi(2))
+                            .sqrt();
                         if d <= radius && best.is_none_or(|(_, bd)| d < bd) {
                             best = Some((i, d));
                         }

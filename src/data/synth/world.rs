@@ -80,7 +80,10 @@ impl StreetLayout {
     }
     /// Right and left kerb lines (offsets of the road edge).
     pub fn kerbs(&self) -> (f64, f64) {
-        (0.5 * self.lane_width + self.parking_width, -1.5 * self.lane_width - self.parking_width)
+        (
+            0.5 * self.lane_width + self.parking_width,
+            -1.5 * self.lane_width - self.parking_width,
+        )
     }
     /// Farthest offset at which anything is built.
     pub fn reach(&self) -> f64 {
@@ -117,7 +120,13 @@ impl StreetLayout {
         let side: i64 = if d >= 0.0 { 1 } else { 0 };
         // Distance beyond the kerb on this side (negative = on the road).
         let out = if d >= 0.0 { d - rk } else { lk - d };
-        let mut c = CellContent { ground: GROUND_ROAD, raise: 0.0, object: OBJ_NONE, variant: 0, top: 0.0 };
+        let mut c = CellContent {
+            ground: GROUND_ROAD,
+            raise: 0.0,
+            object: OBJ_NONE,
+            variant: 0,
+            top: 0.0,
+        };
         let hit_r = |r: f64| r.max(0.6 * cell);
         if out < 0.0 {
             // Parked cars in the parking strip.
@@ -144,7 +153,9 @@ impl StreetLayout {
         // Street lights near the kerb.
         let kp = (s / self.pole_spacing).floor() as i64;
         let sp = (kp as f64 + 0.5) * self.pole_spacing;
-        if hash01(self.salt, kp, side, 5) < 0.8 && ((s - sp).powi(2) + (walk - 0.5).powi(2)).sqrt() <= hit_r(0.14) {
+        if hash01(self.salt, kp, side, 5) < 0.8
+            && ((s - sp).powi(2) + (walk - 0.5).powi(2)).sqrt() <= hit_r(0.14)
+        {
             c.object = OBJ_POLE;
             c.top = 6.5 + hash01(self.salt, kp, side, 6);
             return c;
@@ -165,11 +176,21 @@ impl StreetLayout {
             }
             // A ragged ellipsoid crown: half-thickness shrinks towards the
             // rim; the underside offset goes in the variant (0.2 m units).
-            let ragged = crown * (0.85 + 0.3 * hash01(self.salt, (s * 2.0).floor() as i64, (walk * 2.0).floor() as i64, 12));
+            let ragged = crown
+                * (0.85
+                    + 0.3
+                        * hash01(
+                            self.salt,
+                            (s * 2.0).floor() as i64,
+                            (walk * 2.0).floor() as i64,
+                            12,
+                        ));
             if r2 <= ragged {
                 let half = 0.5 * crown_height * (1.0 - (r2 / ragged).powi(2)).max(0.0).sqrt();
                 let centre = CANOPY_BOTTOM + 0.5 * crown_height;
-                let under = ((centre - half - CANOPY_BOTTOM) / 0.2).round().clamp(0.0, 15.0);
+                let under = ((centre - half - CANOPY_BOTTOM) / 0.2)
+                    .round()
+                    .clamp(0.0, 15.0);
                 if half > 0.2 {
                     c.object = OBJ_CANOPY;
                     c.top = centre + half;
@@ -198,7 +219,8 @@ impl StreetLayout {
         if s_in >= gap && beyond >= setback && beyond <= setback + depth {
             c.object = OBJ_BUILDING;
             c.ground = GROUND_SIDEWALK;
-            c.top = self.building_min_height + (self.building_max_height - self.building_min_height) * h(6);
+            c.top = self.building_min_height
+                + (self.building_max_height - self.building_min_height) * h(6);
             c.variant = (h(7) * 16.0) as u32;
         }
         c
@@ -233,7 +255,12 @@ impl WorldMap {
     /// Builds the grid around `path` (at least two points). With a
     /// `terrain`, the road height of a cell is the terrain's at the cell
     /// (so revisits and crossings agree); else that of the nearest path point.
-    pub fn build(path: &[PathPoint], layout: &StreetLayout, preferred_cell: f64, terrain: Option<&Terrain>) -> Result<WorldMap> {
+    pub fn build(
+        path: &[PathPoint],
+        layout: &StreetLayout,
+        preferred_cell: f64,
+        terrain: Option<&Terrain>,
+    ) -> Result<WorldMap> {
         if path.len() < 2 {
             bail!("the road centreline needs at least two points");
         }
@@ -256,7 +283,12 @@ impl WorldMap {
         // Nearest centreline segment of every cell within the band. A later
         // pass along the same street (a revisit) takes over a cell only if
         // clearly nearer, so the first pass's street is kept intact.
-        let mut nearest: Vec<Nearest> = (0..n).map(|_| Nearest { dist: f32::INFINITY, seg: u32::MAX }).collect();
+        let mut nearest: Vec<Nearest> = (0..n)
+            .map(|_| Nearest {
+                dist: f32::INFINITY,
+                seg: u32::MAX,
+            })
+            .collect();
         let segs = path.len() - 1;
         let dir = |i: usize| {
             let (a, b) = (path[i], path[i + 1]);
@@ -286,11 +318,15 @@ impl WorldMap {
                     } else {
                         let j = cur.seg as usize;
                         let (vx, vz, _) = dir(j);
-                        let revisit = (path[i].s - path[j].s).abs() > 40.0 && (ux * vx + uz * vz).abs() > 0.8;
+                        let revisit =
+                            (path[i].s - path[j].s).abs() > 40.0 && (ux * vx + uz * vz).abs() > 0.8;
                         (dist as f32) < cur.dist - if revisit { 2.5 } else { 0.0 }
                     };
                     if wins {
-                        *cur = Nearest { dist: dist as f32, seg: i as u32 };
+                        *cur = Nearest {
+                            dist: dist as f32,
+                            seg: i as u32,
+                        };
                     }
                 }
             }
@@ -317,7 +353,11 @@ impl WorldMap {
                 let (qx, qz) = (a.x + u * len * ux, a.z + u * len * uz);
                 // Right of the driving direction is (uz, -ux) in (x, z).
                 let side = (px - qx) * uz - (pz - qz) * ux;
-                let d = if side >= 0.0 { near.dist as f64 } else { -(near.dist as f64) };
+                let d = if side >= 0.0 {
+                    near.dist as f64
+                } else {
+                    -(near.dist as f64)
+                };
                 let road_y = match terrain {
                     Some(t) => CAMERA_HEIGHT + t.at(px, pz),
                     None => a.ground_y + u * (b.ground_y - a.ground_y),
@@ -405,10 +445,15 @@ impl WorldMap {
 }
 
 fn pack_cell(s: f64, d: f64, ground_rel: f64, c: &CellContent) -> Result<[u32; 3]> {
-    let d_fix = (d * D_UNITS_PER_M).round().clamp(i16::MIN as f64, i16::MAX as f64) as i16;
+    let d_fix = (d * D_UNITS_PER_M)
+        .round()
+        .clamp(i16::MIN as f64, i16::MAX as f64) as i16;
     let g = (ground_rel / GROUND_M_PER_UNIT).round();
     if g < i16::MIN as f64 || g > i16::MAX as f64 {
-        bail!("road height varies by more than {:.0} m: too steep for the synthetic world", i16::MAX as f64 * GROUND_M_PER_UNIT);
+        bail!(
+            "road height varies by more than {:.0} m: too steep for the synthetic world",
+            i16::MAX as f64 * GROUND_M_PER_UNIT
+        );
     }
     let g_fix = g as i16;
     let top_cm = (c.top * 100.0).round().clamp(0.0, 65535.0) as u32;

@@ -1,7 +1,7 @@
 //! Pointwise activations: LeakyReLU, tanh, sigmoid.
 
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::gpu::Dispatch;
+use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::elementwise::{binary, unary, Binary, Unary};
 use anyhow::{bail, Result};
 
@@ -42,17 +42,32 @@ impl Op for Activation {
             Activation::Tanh => Unary::Tanh,
             Activation::Sigmoid => Unary::Sigmoid,
         };
-        Ok(vec![unary(c.gpu, op, c.inputs[0].numel(), c.inputs[0].buffer, c.outputs[0].buffer)?])
+        Ok(vec![unary(
+            c.gpu,
+            op,
+            c.inputs[0].numel(),
+            c.inputs[0].buffer,
+            c.outputs[0].buffer,
+        )?])
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let Some(dx) = c.grad_inputs[0] else { return Ok(Vec::new()) };
+        let Some(dx) = c.grad_inputs[0] else {
+            return Ok(Vec::new());
+        };
         // LeakyReLU needs the input; tanh and sigmoid their output.
         let (op, x) = match *self {
             Activation::LeakyRelu(s) => (Binary::LeakyReluBwd(s), c.inputs[0].buffer),
             Activation::Tanh => (Binary::TanhBwd, c.outputs[0].buffer),
             Activation::Sigmoid => (Binary::SigmoidBwd, c.outputs[0].buffer),
         };
-        Ok(vec![binary(c.gpu, op, dx.numel(), x, c.grad_outputs[0].buffer, dx.buffer)?])
+        Ok(vec![binary(
+            c.gpu,
+            op,
+            dx.numel(),
+            x,
+            c.grad_outputs[0].buffer,
+            dx.buffer,
+        )?])
     }
 }

@@ -1,7 +1,7 @@
 //! `a + alpha * b` (add, subtract) and `alpha * x` (scale).
 
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::gpu::Dispatch;
+use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::elementwise::{binary, unary, Binary, Unary};
 use anyhow::{bail, Result};
 
@@ -29,17 +29,36 @@ impl Op for AddScaled {
     }
 
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
-        Ok(vec![binary(c.gpu, Binary::Add(self.0), c.inputs[0].numel(), c.inputs[0].buffer, c.inputs[1].buffer, c.outputs[0].buffer)?])
+        Ok(vec![binary(
+            c.gpu,
+            Binary::Add(self.0),
+            c.inputs[0].numel(),
+            c.inputs[0].buffer,
+            c.inputs[1].buffer,
+            c.outputs[0].buffer,
+        )?])
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {
         let dy = c.grad_outputs[0];
         let mut d = Vec::new();
         if let Some(da) = c.grad_inputs[0] {
-            d.push(unary(c.gpu, Unary::Scale(1.0), dy.numel(), dy.buffer, da.buffer)?);
+            d.push(unary(
+                c.gpu,
+                Unary::Scale(1.0),
+                dy.numel(),
+                dy.buffer,
+                da.buffer,
+            )?);
         }
         if let Some(db) = c.grad_inputs[1] {
-            d.push(unary(c.gpu, Unary::Scale(self.0), dy.numel(), dy.buffer, db.buffer)?);
+            d.push(unary(
+                c.gpu,
+                Unary::Scale(self.0),
+                dy.numel(),
+                dy.buffer,
+                db.buffer,
+            )?);
         }
         Ok(d)
     }
@@ -69,11 +88,25 @@ impl Op for Scale {
     }
 
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
-        Ok(vec![unary(c.gpu, Unary::Scale(self.0), c.inputs[0].numel(), c.inputs[0].buffer, c.outputs[0].buffer)?])
+        Ok(vec![unary(
+            c.gpu,
+            Unary::Scale(self.0),
+            c.inputs[0].numel(),
+            c.inputs[0].buffer,
+            c.outputs[0].buffer,
+        )?])
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let Some(dx) = c.grad_inputs[0] else { return Ok(Vec::new()) };
-        Ok(vec![unary(c.gpu, Unary::Scale(self.0), dx.numel(), c.grad_outputs[0].buffer, dx.buffer)?])
+        let Some(dx) = c.grad_inputs[0] else {
+            return Ok(Vec::new());
+        };
+        Ok(vec![unary(
+            c.gpu,
+            Unary::Scale(self.0),
+            dx.numel(),
+            c.grad_outputs[0].buffer,
+            dx.buffer,
+        )?])
     }
 }

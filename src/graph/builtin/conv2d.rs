@@ -4,8 +4,8 @@
 //! slope > 0 the sign of the output equals the sign of the pre-activation,
 //! so the output alone decides the slope and no pre-activation is saved.
 
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::gpu::Dispatch;
+use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::conv2d::{self, Conv2dShape};
 use crate::ops::elementwise::{binary, Binary, LEAKY_SLOPE};
 use anyhow::{bail, Result};
@@ -21,11 +21,23 @@ impl Conv2d {
     fn shape(&self, x: &[usize], w: &[usize], b: &[usize]) -> Result<Conv2dShape> {
         match (x, w, b) {
             ([n, ci, h, wd], [co, wci, kh, kw], [bco]) if ci == wci && co == bco => {
-                let s = Conv2dShape { batch: *n, in_channels: *ci, in_h: *h, in_w: *wd, out_channels: *co, kernel_h: *kh, kernel_w: *kw, stride: self.stride, padding: self.padding };
+                let s = Conv2dShape {
+                    batch: *n,
+                    in_channels: *ci,
+                    in_h: *h,
+                    in_w: *wd,
+                    out_channels: *co,
+                    kernel_h: *kh,
+                    kernel_w: *kw,
+                    stride: self.stride,
+                    padding: self.padding,
+                };
                 s.validate()?;
                 Ok(s)
             }
-            _ => bail!("conv2d wants x [N, Ci, H, W], w [Co, Ci, Kh, Kw], b [Co]; got {x:?}, {w:?}, {b:?}"),
+            _ => bail!(
+                "conv2d wants x [N, Ci, H, W], w [Co, Ci, Kh, Kw], b [Co]; got {x:?}, {w:?}, {b:?}"
+            ),
         }
     }
 }
@@ -36,14 +48,19 @@ impl Op for Conv2d {
     }
 
     fn output_shapes(&self, inputs: &[Shape]) -> Result<Vec<Shape>> {
-        let [x, w, b] = inputs else { bail!("conv2d takes x, w, b; got {} inputs", inputs.len()) };
+        let [x, w, b] = inputs else {
+            bail!("conv2d takes x, w, b; got {} inputs", inputs.len())
+        };
         let s = self.shape(x, w, b)?;
         Ok(vec![vec![s.batch, s.out_channels, s.out_h(), s.out_w()]])
     }
 
     fn backward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
         // dz, and stand-ins for dw / db when only one of them is wanted.
-        let y = self.output_shapes(inputs).map(|o| o[0].clone()).unwrap_or_default();
+        let y = self
+            .output_shapes(inputs)
+            .map(|o| o[0].clone())
+            .unwrap_or_default();
         vec![y, inputs[1].clone(), inputs[2].clone()]
     }
 
@@ -58,7 +75,15 @@ impl Op for Conv2d {
 
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let s = self.shape(c.inputs[0].shape, c.inputs[1].shape, c.inputs[2].shape)?;
-        conv2d::forward(c.gpu, &s, c.inputs[0].buffer, c.inputs[1].buffer, c.inputs[2].buffer, c.outputs[0].buffer, self.leaky)
+        conv2d::forward(
+            c.gpu,
+            &s,
+            c.inputs[0].buffer,
+            c.inputs[1].buffer,
+            c.inputs[2].buffer,
+            c.outputs[0].buffer,
+            self.leaky,
+        )
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {
@@ -66,18 +91,38 @@ impl Op for Conv2d {
         let mut d = Vec::new();
         let dz = if self.leaky {
             let dz = c.scratch[0].buffer;
-            d.push(binary(c.gpu, Binary::LeakyReluBwd(LEAKY_SLOPE), s.output_len(), c.outputs[0].buffer, c.grad_outputs[0].buffer, dz)?);
+            d.push(binary(
+                c.gpu,
+                Binary::LeakyReluBwd(LEAKY_SLOPE),
+                s.output_len(),
+                c.outputs[0].buffer,
+                c.grad_outputs[0].buffer,
+                dz,
+            )?);
             dz
         } else {
             c.grad_outputs[0].buffer
         };
         if let Some(dx) = c.grad_inputs[0] {
-            d.extend(conv2d::backward_data(c.gpu, &s, dz, c.inputs[1].buffer, dx.buffer)?);
+            d.extend(conv2d::backward_data(
+                c.gpu,
+                &s,
+                dz,
+                c.inputs[1].buffer,
+                dx.buffer,
+            )?);
         }
         if c.grad_inputs[1].is_some() || c.grad_inputs[2].is_some() {
             let dw = c.grad_inputs[1].map_or(c.scratch[1].buffer, |g| g.buffer);
             let db = c.grad_inputs[2].map_or(c.scratch[2].buffer, |g| g.buffer);
-            d.extend(conv2d::backward_weight(c.gpu, &s, c.inputs[0].buffer, dz, dw, db)?);
+            d.extend(conv2d::backward_weight(
+                c.gpu,
+                &s,
+                c.inputs[0].buffer,
+                dz,
+                dw,
+                db,
+            )?);
         }
         Ok(d)
     }

@@ -4,8 +4,8 @@
 //! `conv2d`, the sign of the output equals that of the pre-activation, so the
 //! backward takes the slope from the output and saves nothing.
 
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::gpu::Dispatch;
+use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::conv_transpose2d::{self, ConvTranspose2dShape};
 use crate::ops::elementwise::{binary, Binary, LEAKY_SLOPE};
 use anyhow::{bail, Result};
@@ -22,7 +22,10 @@ impl ConvTranspose2d {
         let (x, w, b) = match inputs {
             [x, w] => (*x, *w, None),
             [x, w, b] => (*x, *w, Some(*b)),
-            _ => bail!("conv_transpose2d takes x, w and optionally b; got {} inputs", inputs.len()),
+            _ => bail!(
+                "conv_transpose2d takes x, w and optionally b; got {} inputs",
+                inputs.len()
+            ),
         };
         match (x, w) {
             ([n, ci, h, wd], [wci, co, kh, kw]) if ci == wci && kh == kw && b.is_none_or(|b| b == [*co]) => {
@@ -53,7 +56,10 @@ impl Op for ConvTranspose2d {
 
     /// dz, and stand-ins for dw / db when only one of them is wanted.
     fn backward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
-        let y = self.output_shapes(inputs).map(|o| o[0].clone()).unwrap_or_default();
+        let y = self
+            .output_shapes(inputs)
+            .map(|o| o[0].clone())
+            .unwrap_or_default();
         let mut v = vec![y, inputs[1].clone()];
         if let Some(b) = inputs.get(2) {
             v.push(b.clone());
@@ -73,7 +79,16 @@ impl Op for ConvTranspose2d {
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let s = self.shape_of(c.inputs)?;
         let b = c.inputs.get(2).map(|t| t.buffer);
-        conv_transpose2d::forward(c.gpu, &s, c.inputs[0].buffer, c.inputs[1].buffer, b, c.outputs[0].buffer, self.leaky, LEAKY_SLOPE)
+        conv_transpose2d::forward(
+            c.gpu,
+            &s,
+            c.inputs[0].buffer,
+            c.inputs[1].buffer,
+            b,
+            c.outputs[0].buffer,
+            self.leaky,
+            LEAKY_SLOPE,
+        )
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {
@@ -81,19 +96,43 @@ impl Op for ConvTranspose2d {
         let mut d = Vec::new();
         let dz = if self.leaky {
             let dz = c.scratch[0].buffer;
-            d.push(binary(c.gpu, Binary::LeakyReluBwd(LEAKY_SLOPE), s.output_len(), c.outputs[0].buffer, c.grad_outputs[0].buffer, dz)?);
+            d.push(binary(
+                c.gpu,
+                Binary::LeakyReluBwd(LEAKY_SLOPE),
+                s.output_len(),
+                c.outputs[0].buffer,
+                c.grad_outputs[0].buffer,
+                dz,
+            )?);
             dz
         } else {
             c.grad_outputs[0].buffer
         };
         if let Some(dx) = c.grad_inputs[0] {
-            d.extend(conv_transpose2d::backward_input(c.gpu, &s, dz, c.inputs[1].buffer, dx.buffer)?);
+            d.extend(conv_transpose2d::backward_input(
+                c.gpu,
+                &s,
+                dz,
+                c.inputs[1].buffer,
+                dx.buffer,
+            )?);
         }
         let want_b = c.grad_inputs.get(2).copied().flatten();
         if c.grad_inputs[1].is_some() || want_b.is_some() {
             let dw = c.grad_inputs[1].map_or(c.scratch[1].buffer, |g| g.buffer);
-            let db = if c.inputs.len() == 3 { Some(want_b.map_or(c.scratch[2].buffer, |g| g.buffer)) } else { None };
-            d.extend(conv_transpose2d::backward_weight(c.gpu, &s, c.inputs[0].buffer, dz, dw, db)?);
+            let db = if c.inputs.len() == 3 {
+                Some(want_b.map_or(c.scratch[2].buffer, |g| g.buffer))
+            } else {
+                None
+            };
+            d.extend(conv_transpose2d::backward_weight(
+                c.gpu,
+                &s,
+                c.inputs[0].buffer,
+                dz,
+                dw,
+                db,
+            )?);
         }
         Ok(d)
     }

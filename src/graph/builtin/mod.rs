@@ -24,15 +24,42 @@ impl Graph {
 
     /// conv2d of x `[N, Ci, H, W]` with w `[Co, Ci, Kh, Kw]` and b `[Co]`,
     /// followed by LeakyReLU(0.1) when `leaky`.
-    pub fn conv2d(&mut self, x: TensorId, w: TensorId, b: TensorId, stride: usize, padding: usize, leaky: bool) -> Result<TensorId> {
-        self.apply1(conv2d::Conv2d { stride, padding, leaky }, &[x, w, b])
+    pub fn conv2d(
+        &mut self,
+        x: TensorId,
+        w: TensorId,
+        b: TensorId,
+        stride: usize,
+        padding: usize,
+        leaky: bool,
+    ) -> Result<TensorId> {
+        self.apply1(
+            conv2d::Conv2d {
+                stride,
+                padding,
+                leaky,
+            },
+            &[x, w, b],
+        )
     }
 
     /// Transposed convolution of x `[N, Ci, H, W]` with w `[Ci, Co, k, k]`
     /// (PyTorch layout) and an optional bias `[Co]`, followed by
     /// LeakyReLU(0.1) when `leaky`.
-    pub fn conv_transpose2d(&mut self, x: TensorId, w: TensorId, b: Option<TensorId>, stride: usize, padding: usize, leaky: bool) -> Result<TensorId> {
-        let op = conv_transpose2d::ConvTranspose2d { stride, padding, leaky };
+    pub fn conv_transpose2d(
+        &mut self,
+        x: TensorId,
+        w: TensorId,
+        b: Option<TensorId>,
+        stride: usize,
+        padding: usize,
+        leaky: bool,
+    ) -> Result<TensorId> {
+        let op = conv_transpose2d::ConvTranspose2d {
+            stride,
+            padding,
+            leaky,
+        };
         match b {
             Some(b) => self.apply1(op, &[x, w, b]),
             None => self.apply1(op, &[x, w]),
@@ -50,7 +77,10 @@ impl Graph {
     }
 
     pub fn leaky_relu(&mut self, x: TensorId) -> Result<TensorId> {
-        self.apply1(Activation::LeakyRelu(crate::ops::elementwise::LEAKY_SLOPE), &[x])
+        self.apply1(
+            Activation::LeakyRelu(crate::ops::elementwise::LEAKY_SLOPE),
+            &[x],
+        )
     }
 
     pub fn tanh(&mut self, x: TensorId) -> Result<TensorId> {

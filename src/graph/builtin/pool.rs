@@ -1,7 +1,7 @@
 //! Global average pooling `[N, C, H, W] -> [N, C]`.
 
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::gpu::Dispatch;
+use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::pool;
 use anyhow::{bail, Result};
 
@@ -39,12 +39,26 @@ impl Op for GlobalAvgPool {
 
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let (p, size) = planes(c.inputs[0].shape)?;
-        Ok(vec![pool::forward(c.gpu, p, size, c.inputs[0].buffer, c.outputs[0].buffer)?])
+        Ok(vec![pool::forward(
+            c.gpu,
+            p,
+            size,
+            c.inputs[0].buffer,
+            c.outputs[0].buffer,
+        )?])
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let Some(dx) = c.grad_inputs[0] else { return Ok(Vec::new()) };
+        let Some(dx) = c.grad_inputs[0] else {
+            return Ok(Vec::new());
+        };
         let (p, size) = planes(c.inputs[0].shape)?;
-        Ok(vec![pool::backward(c.gpu, p, size, c.grad_outputs[0].buffer, dx.buffer)?])
+        Ok(vec![pool::backward(
+            c.gpu,
+            p,
+            size,
+            c.grad_outputs[0].buffer,
+            dx.buffer,
+        )?])
     }
 }
