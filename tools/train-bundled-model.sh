@@ -36,8 +36,8 @@ LIMIT=${1:-540}
 WORLD=$DATA/uvo-train-world
 FLOW_WORLD=$DATA/uvo-flow-world
 FLOW_RUN=$RUNS/flow-small
-MEAN_RUN=$RUNS/curve-g
-RUN=$RUNS/uvo-small-tune-g
+MEAN_RUN=$RUNS/curve-g3
+RUN=$RUNS/uvo-small-tune-g3
 FLOW_STEPS=${FLOW_STEPS:-4000}
 STEPS=${STEPS:-1600}
 TUNE_STEPS=${TUNE_STEPS:-320}
@@ -77,7 +77,7 @@ if [ "$(last_step "$MEAN_RUN")" != "$STEPS" ]; then
   "$UVO" train "${TRAIN_ARGS[@]}" --init-encoder "$FLOW_RUN/encoder.safetensors" \
     --loss mse --axis-weights standardised \
     --lr 1e-3 --warmup 50 --final-lr-fraction 0.1 --steps "$STEPS" \
-    --validate-every 80 --checkpoint-every 40 --seed 1 \
+    --validate-every 80 --checkpoint-every 40 --seed 3 \
     --max-seconds "$(left)" --out "$MEAN_RUN" "${resume[@]}"
   echo "train-bundled-model: odometry training at step $(last_step "$MEAN_RUN") of $STEPS"
   [ "$(last_step "$MEAN_RUN")" = "$STEPS" ] || exit 0
