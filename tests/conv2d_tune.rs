@@ -162,7 +162,7 @@ fn every_load_path_matches_the_reference() {
     // The last shape's packed operands span several texture rows.
     let mut shapes = odd_shapes();
     shapes.push(shape(2, 9, 33, 41, 10, 3, 1));
-    assert!(2 * 35 * 43 * 3 > 2 * ROW_TEXELS);
+    const { assert!(2 * 35 * 43 * 3 > 2 * ROW_TEXELS) };
     for s in shapes {
         let (x, w, b) = (
             random(&mut rng, s.input_len()),

@@ -96,7 +96,7 @@ fn relative_poses_are_written_poses_composed() {
         for (b, w) in batch.windows.iter().enumerate() {
             let p = &written[w.sequence];
             for step in 1..=4 {
-                let expect = &p[w.start + step - 1].inverse() * &p[w.start + step];
+                let expect = p[w.start + step - 1].inverse() * p[w.start + step];
                 assert!(
                     close(&batch.relative[b * 4 + step - 1], &expect),
                     "batch {i} window {b} step {step}"

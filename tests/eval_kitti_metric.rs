@@ -99,7 +99,7 @@ fn segment_ends_at_the_first_frame_beyond_its_length() {
         .map(|&l| {
             (0..1000)
                 .step_by(10)
-                .filter(|&f| f + l as usize + 1 <= 999)
+                .filter(|&f| f + (l as usize) < 999)
                 .count()
         })
         .sum();

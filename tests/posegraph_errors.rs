@@ -22,10 +22,7 @@ fn load(text: &str) -> anyhow::Result<PoseGraph> {
 }
 
 fn error_of(text: &str) -> String {
-    format!(
-        "{:#}",
-        load(text).err().expect("this input must be refused")
-    )
+    format!("{:#}", load(text).expect_err("this input must be refused"))
 }
 
 fn assert_error(text: &str, location: &str, words: &str) {

@@ -123,7 +123,7 @@ fn road_plane_flow_matches_its_homography() {
         let (ca, cb) = (&cams[pair - 1], &cams[pair]);
         // Independent of the flow code: the renderer's own camera poses
         // (map frame) and the plane-induced homography H = K (R + t n^T / d) K^-1.
-        let b_from_a = cb.inverse() * ca.clone();
+        let b_from_a = cb.inverse() * *ca;
         let n = ca.r.transpose() * Vector3::new(0.0, 1.0, 0.0);
         let d = g - ca.t.y;
         let hom = kmat * (b_from_a.r + b_from_a.t * n.transpose() / d) * kinv;

@@ -89,7 +89,7 @@ pub const MAX_REPLAYS: usize = 1024;
 /// Runs `dispatches` `warmup` times untimed, then `replays` times timed.
 pub fn time(gpu: &Gpu, dispatches: &[Dispatch], warmup: usize, replays: usize) -> Result<Timing> {
     ensure!(
-        replays >= 1 && replays <= MAX_REPLAYS,
+        (1..=MAX_REPLAYS).contains(&replays),
         "timed replays must be 1..={MAX_REPLAYS}, got {replays}"
     );
     for _ in 0..warmup {
@@ -122,7 +122,7 @@ pub fn time(gpu: &Gpu, dispatches: &[Dispatch], warmup: usize, replays: usize) -
                 timestamp_writes,
             });
             for d in dispatches {
-                if d.workgroups.iter().any(|&w| w == 0) {
+                if d.workgroups.contains(&0) {
                     continue;
                 }
                 pass.set_pipeline(&d.pipeline);

@@ -139,8 +139,7 @@ fn decode_all(seq: &KittiSequence, width: u32, height: u32) -> Result<FrameStack
     let workers = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
-        .min(8)
-        .max(1);
+        .clamp(1, 8);
     let per = n.div_ceil(workers).max(1);
     std::thread::scope(|scope| -> Result<()> {
         let handles: Vec<_> = rgb

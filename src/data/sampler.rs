@@ -251,7 +251,7 @@ impl WindowSource {
                 );
             }
             for k in 1..=l {
-                let t = &seq.poses[frames[k - 1]].inverse() * &seq.poses[frames[k]];
+                let t = seq.poses[frames[k - 1]].inverse() * seq.poses[frames[k]];
                 relative.push(if mirrored { mirror_pose(&t) } else { t });
             }
             windows.push(WindowInfo {

@@ -367,7 +367,7 @@ impl SegmentErrorFigure {
         let y_max = self
             .lines
             .iter()
-            .flat_map(|l| pick(l))
+            .flat_map(&pick)
             .map(|p| p.1)
             .fold(0.0f64, f64::max)
             .max(1e-6)

@@ -77,7 +77,9 @@ impl Gpu {
     /// The most bytes one storage buffer may hold here (the buffer and the
     /// storage-binding limits): every buffer is bound whole.
     pub fn max_buffer_bytes(&self) -> u64 {
-        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+        self.limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size)
     }
 
     /// Refuses a buffer of `bytes` over [`Self::max_buffer_bytes`], naming

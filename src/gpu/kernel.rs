@@ -116,7 +116,7 @@ impl Gpu {
         );
         // Uniform blocks are 16-byte aligned; pad the words.
         let mut words = params.to_vec();
-        while words.is_empty() || words.len() % 4 != 0 {
+        while words.is_empty() || !words.len().is_multiple_of(4) {
             words.push(0);
         }
         super::allocated::note((words.len() * 4) as u64);
@@ -184,7 +184,7 @@ pub fn encode(enc: &mut wgpu::CommandEncoder, dispatches: &[Dispatch]) {
         timestamp_writes: None,
     });
     for d in dispatches {
-        if d.workgroups.iter().any(|&w| w == 0) {
+        if d.workgroups.contains(&0) {
             continue;
         }
         pass.set_pipeline(&d.pipeline);

@@ -76,7 +76,8 @@ pub fn check_op(
     let mut terms = Vec::new();
     let mut offset_ids = Vec::new();
     for (j, &o) in outs.iter().enumerate() {
-        let r = g.input(&format!("r{j}"), &g.shape(o).to_vec());
+        let shape = g.shape(o).to_vec();
+        let r = g.input(&format!("r{j}"), &shape);
         offset_ids.push(r);
         let shifted = g.add(o, r)?;
         terms.push(g.sum_squares(shifted)?);

@@ -23,5 +23,5 @@ pub fn mean_relative_pose(training_trajectories: &[Vec<Pose>]) -> Result<Pose> {
 
 /// A trajectory of `frames` poses, frame 0 identity, every step `step`.
 pub fn constant_motion_trajectory(step: &Pose, frames: usize) -> Vec<Pose> {
-    chain(&vec![step.clone(); frames.saturating_sub(1)])
+    chain(&vec![*step; frames.saturating_sub(1)])
 }

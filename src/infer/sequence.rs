@@ -22,7 +22,7 @@ pub struct SequencePrediction {
 
 impl SequencePrediction {
     pub fn relative_poses(&self) -> Vec<Pose> {
-        self.steps.iter().map(|s| s.pose.clone()).collect()
+        self.steps.iter().map(|s| s.pose).collect()
     }
     /// Global poses, frame 0 identity.
     pub fn global_poses(&self) -> Vec<Pose> {

@@ -26,6 +26,8 @@ pub struct LoopEdge {
 
 /// How the edges are weighted.
 #[derive(Clone, Copy, Debug, PartialEq)]
+// Copy matters more than size here: a solve passes its weighting a few times.
+#[allow(clippy::large_enum_variant)]
 pub enum EdgeWeights {
     /// Each edge by its own network covariance.
     Network,

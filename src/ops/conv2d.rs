@@ -504,7 +504,7 @@ fn has_subgroups_of_eight(gpu: &Gpu) -> bool {
 
 fn check_shared_loads(gpu: &Gpu, t: &Tiles) -> Result<()> {
     ensure!(
-        has_subgroups_of_eight(gpu) && t.wg % 8 == 0,
+        has_subgroups_of_eight(gpu) && t.wg.is_multiple_of(8),
         "conv2d: shared weight loads need subgroups of at least 8 lanes and a workgroup of a multiple of 8 (got {})",
         t.wg
     );
@@ -553,7 +553,7 @@ pub fn forward_with(
         y,
         leaky,
         t,
-        subgroup_weights(gpu) && t.wg % 8 == 0,
+        subgroup_weights(gpu) && t.wg.is_multiple_of(8),
         Store::default_for(gpu),
     )
 }
@@ -661,7 +661,7 @@ pub fn backward_data_with(
         w,
         dx,
         t,
-        subgroup_weights(gpu) && t.wg % 8 == 0,
+        subgroup_weights(gpu) && t.wg.is_multiple_of(8),
         Store::default_for(gpu),
     )
 }

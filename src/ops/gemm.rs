@@ -60,9 +60,17 @@ impl GemmShape {
     /// Whether the vec4 kernel applies: K and each operand's contiguous
     /// dimension are multiples of 4.
     pub fn vec4_aligned(&self) -> bool {
-        let a_ok = if self.trans_a { self.m % 4 == 0 } else { true };
-        let b_ok = if self.trans_b { true } else { self.n % 4 == 0 };
-        self.k % 4 == 0 && a_ok && b_ok
+        let a_ok = if self.trans_a {
+            self.m.is_multiple_of(4)
+        } else {
+            true
+        };
+        let b_ok = if self.trans_b {
+            true
+        } else {
+            self.n.is_multiple_of(4)
+        };
+        self.k.is_multiple_of(4) && a_ok && b_ok
     }
 
     /// Multiply-adds count twice.
@@ -127,7 +135,8 @@ pub fn gemm_at(
         0,
     ];
     let c_off = word(off.c, "gemm C offset")?;
-    if s.vec4_aligned() && off.a % 4 == 0 && off.b % 4 == 0 && s.m > 0 && s.n > 0 {
+    if s.vec4_aligned() && off.a.is_multiple_of(4) && off.b.is_multiple_of(4) && s.m > 0 && s.n > 0
+    {
         let params = [
             dims[0],
             dims[1],

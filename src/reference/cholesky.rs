@@ -18,6 +18,11 @@ pub struct Factor {
     pub jitter: f64,
 }
 
+/// `x > floor`, false when either is NaN (a NaN pivot fails the test).
+fn is_above(x: f64, floor: f64) -> bool {
+    x.partial_cmp(&floor) == Some(std::cmp::Ordering::Greater)
+}
+
 /// Plain Cholesky with the relative pivot test; `None` when it fails.
 pub fn cholesky_strict(m: &Matrix6<f64>) -> Option<Matrix6<f64>> {
     let mut l = Matrix6::zeros();
@@ -26,7 +31,7 @@ pub fn cholesky_strict(m: &Matrix6<f64>) -> Option<Matrix6<f64>> {
         for k in 0..j {
             d -= l[(j, k)] * l[(j, k)];
         }
-        if !(d > PD_REL_EPS * m[(j, j)]) || !d.is_finite() {
+        if !d.is_finite() || !is_above(d, PD_REL_EPS * m[(j, j)]) {
             return None;
         }
         let ljj = d.sqrt();
@@ -44,7 +49,7 @@ pub fn cholesky_strict(m: &Matrix6<f64>) -> Option<Matrix6<f64>> {
 
 /// Cholesky with the jitter policy; `None` only when every try fails.
 pub fn factor(m: &Matrix6<f64>) -> Option<Factor> {
-    if (0..6).any(|i| !(m[(i, i)] > 0.0) || !m[(i, i)].is_finite()) {
+    if (0..6).any(|i| !m[(i, i)].is_finite() || !is_above(m[(i, i)], 0.0)) {
         return None;
     }
     if let Some(l) = cholesky_strict(m) {

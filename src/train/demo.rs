@@ -166,8 +166,9 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     opts.seed = o.seed;
     let _ = std::fs::remove_dir_all(&opts.out); // a previous demo's run: this one starts afresh
     eprintln!(
-        "uvo demo: training {} for up to {:.0} s ({} steps of {}x{} frame pairs at most)",
-        format!("the {}x{} network", cfg.image_width, cfg.image_height),
+        "uvo demo: training the {}x{} network for up to {:.0} s ({} steps of {}x{} frame pairs at most)",
+        cfg.image_width,
+        cfg.image_height,
         o.train_seconds,
         opts.steps.unwrap_or(0),
         opts.batch,

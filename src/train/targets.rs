@@ -59,7 +59,7 @@ pub fn target_statistics(
         for (i, &count) in cov.iter().enumerate().filter(|(_, c)| **c > 0.0) {
             let t = seq.poses[i].inverse().compose(&seq.poses[i + 1]);
             for &(rev, mir, p) in variants.iter().filter(|v| v.2 > 0.0) {
-                let t = if rev { t.inverse() } else { t.clone() };
+                let t = if rev { t.inverse() } else { t };
                 let t = if mir { mirror_pose(&t) } else { t };
                 samples.push((log(&t), count * p));
                 poses.push((t, count * p));

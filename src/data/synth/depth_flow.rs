@@ -44,7 +44,7 @@ pub fn camera_b_from_a(pose_a: &Pose, pose_b: &Pose, offset_x: f64) -> Pose {
         Vector3::new(offset_x, 0.0, 0.0),
     );
     // Camera k's pose is P_k * offset; b_from_a = (P_b offset)^-1 (P_a offset).
-    &(&offset.inverse() * &pose_b.inverse()) * &(pose_a * &offset)
+    (offset.inverse() * pose_b.inverse()) * (*pose_a * offset)
 }
 
 /// Frame b's depth at (xb, yb) by bilinear interpolation of inverse depth;

@@ -537,7 +537,6 @@ fn write_sequence(
     } else {
         render::render(gpu, &job, |k, rgba| send_image(k, rgba))
     };
-    drop(send_image);
     drop(tx);
     let written = writer
         .join()

@@ -101,7 +101,10 @@ pub fn check_image_size(gpu: &Gpu, w: u32, h: u32) -> Result<()> {
         bail!("--size {w}x{h}: over this adapter's limit of {} pixels a side ({groups} workgroups of 8)", groups as u64 * 8);
     }
     let frame_bytes = w as u64 * h as u64 * 4;
-    let limit = (gpu.limits.max_storage_buffer_binding_size as u64).min(gpu.limits.max_buffer_size);
+    let limit = gpu
+        .limits
+        .max_storage_buffer_binding_size
+        .min(gpu.limits.max_buffer_size);
     if frame_bytes > limit {
         bail!("--size {w}x{h}: one frame needs {frame_bytes} bytes on the device, over this adapter's buffer limit of {limit} bytes; choose a smaller size");
     }
@@ -113,7 +116,7 @@ type FrameSink<'s> = dyn FnMut(usize, &[u8], Option<&[f32]>) -> Result<()> + 's;
 fn render_frames(gpu: &Gpu, job: &RenderJob, with_depth: bool, sink: &mut FrameSink) -> Result<()> {
     let (w, h) = (job.width, job.height);
     check_image_size(gpu, w, h)?;
-    let max_binding = gpu.limits.max_storage_buffer_binding_size as u64;
+    let max_binding = gpu.limits.max_storage_buffer_binding_size;
     let grid_bytes = (job.world.cells.len() * 4) as u64;
     if grid_bytes > max_binding {
         bail!("synthetic world grid needs {grid_bytes} bytes, over this adapter's storage binding limit of {max_binding}");
