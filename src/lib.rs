@@ -1,10 +1,10 @@
 //! uvo: a GPU compute engine on wgpu that trains and runs deep visual
 //! odometry with calibrated uncertainty (the UVO method).
 //!
-//! Layers, bottom-up (see `DESIGN.md` of the project): `gpu` (device),
-//! `tensor`, `ops` (WGSL kernels), `graph` (tape, autodiff, plans),
-//! `reference` (f64 CPU oracle), `lie` (CPU SE(3)), and the application
-//! layers above them.
+//! Layers, bottom-up: `gpu` (device), `tensor`, `ops` (WGSL kernels),
+//! `graph` (tape, autodiff, plans), `model`, `data`, `train` / `infer`,
+//! `eval`, `lie` (CPU SE(3)), `posegraph`, `loopclose`, `reproduce`,
+//! `bench`; `reference` is the f64 CPU oracle the tests compare against.
 
 pub mod bench;
 pub mod data;
@@ -23,3 +23,9 @@ pub mod reference;
 pub mod reproduce;
 pub mod tensor;
 pub mod train;
+
+// The README's Rust blocks are compiled and run as doc tests, so its quick
+// start cannot go stale.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
