@@ -19,6 +19,8 @@ pub mod model;
 pub mod ops;
 pub mod output_manifest;
 pub mod posegraph;
+/// The f64 CPU oracle of the kernels and losses, for tests and tools only:
+/// no product module uses it (`tests/reference_is_test_only.rs`).
 pub mod reference;
 pub mod reproduce;
 pub mod tensor;

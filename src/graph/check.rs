@@ -11,9 +11,10 @@ use super::op::{Op, Shape};
 use super::plan::PlanOptions;
 use super::tape::{Graph, TensorId};
 use crate::gpu::Gpu;
-use crate::reference::finite_diff::rand_vec;
 use crate::tensor::numel;
 use anyhow::{bail, ensure, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
 /// Runs `op` on `inputs` (shape, values; values are rounded to f32 first)
@@ -145,4 +146,10 @@ fn compare(got: &[f32], want: &[f64], tol: f64, what: &str) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Uniform values in [-1, 1) from a seed.
+pub fn rand_vec(n: usize, seed: u64) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
 }

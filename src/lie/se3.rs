@@ -55,6 +55,11 @@ impl Pose {
         m
     }
 
+    /// A pose from the 16 numbers of its 4x4 matrix, row-major.
+    pub fn from_row_major(v: &[f64]) -> Self {
+        Self::from_matrix(&Matrix4::from_row_slice(&v[..16]))
+    }
+
     pub fn from_matrix(m: &Matrix4<f64>) -> Self {
         Self {
             r: m.fixed_view::<3, 3>(0, 0).into_owned(),

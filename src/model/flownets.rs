@@ -108,7 +108,7 @@ pub fn load_encoder(params: &mut Parameters, path: &Path) -> Result<usize> {
                 rv.data[j]
             );
         }
-        let (wf, bf) = crate::reference::batch_norm::fold(
+        let (wf, bf) = crate::ops::batch_norm::fold_into_conv(
             &f64s(&w),
             &f64s(&bn("weight")?),
             &f64s(&bn("bias")?),

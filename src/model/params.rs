@@ -355,7 +355,7 @@ impl Parameters {
         if cfg.batch_norm {
             for (layer, _, _) in CONV_LAYERS {
                 let w = need(&format!("encoder.{layer}.weight"))?;
-                let (wf, bf) = crate::reference::batch_norm::fold(
+                let (wf, bf) = crate::ops::batch_norm::fold_into_conv(
                     &f64s(w),
                     &f64s(need(&format!("encoder.{layer}.bn.weight"))?),
                     &f64s(need(&format!("encoder.{layer}.bn.bias"))?),

@@ -254,3 +254,28 @@ pub fn destandardise_backward(
         grid,
     )
 }
+
+/// Folds inference batch norm into the conv before it (weights `[Co, ...]`,
+/// no bias): `w' = w g / sqrt(v + eps)`, `b' = beta - mean g / sqrt(v + eps)`.
+pub fn fold_into_conv(
+    weight: &[f64],
+    gamma: &[f64],
+    beta: &[f64],
+    running_mean: &[f64],
+    running_var: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    let co = gamma.len();
+    let per = weight.len() / co;
+    let scale: Vec<f64> = (0..co)
+        .map(|c| gamma[c] / (running_var[c] + EPS as f64).sqrt())
+        .collect();
+    let w = weight
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| v * scale[i / per])
+        .collect();
+    let b = (0..co)
+        .map(|c| beta[c] - running_mean[c] * scale[c])
+        .collect();
+    (w, b)
+}

@@ -12,6 +12,7 @@ pub mod elementwise;
 pub mod epe_loss;
 pub mod gemm;
 pub mod launch;
+pub mod loss_config;
 pub mod lstm;
 pub mod optim;
 pub mod pool;

@@ -3,7 +3,7 @@
 //! cosine learning-rate schedule. The state (moments, step counter, learning
 //! rate) lives in GPU buffers, so a step is a fixed list of dispatches with
 //! nothing read back; [`Optimizer::state`] / [`Optimizer::load_state`] move it
-//! to and from checkpoints. Reference: [`crate::reference::optim`].
+//! to and from checkpoints. The tests check it against `reference::optim`.
 
 use super::launch::{check_len, grid_for, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
@@ -128,9 +128,21 @@ impl OptimizerSettings {
         }
     }
 
-    /// Learning rate at `step` (1-based), as the GPU computes it.
+    /// Learning rate at `step` (1-based), as the GPU computes it: linear
+    /// warm-up, then cosine to `final_fraction * lr`.
     pub fn lr_at(&self, step: u64) -> f64 {
-        crate::reference::optim::scheduled_lr(self, step)
+        let lr = self.lr as f64;
+        let sc = &self.schedule;
+        let (step, warm) = (step as f64, sc.warmup_steps as f64);
+        if sc.warmup_steps > 0 && step < warm {
+            return lr * step / warm;
+        }
+        if sc.total_steps > sc.warmup_steps {
+            let progress = ((step - warm) / (sc.total_steps - sc.warmup_steps) as f64).min(1.0);
+            let lo = lr * sc.final_fraction as f64;
+            return lo + (lr - lo) * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos());
+        }
+        lr
     }
 }
 

@@ -2,7 +2,7 @@
 //! `nll`, `mse-composed` and `uvo` over a batch of network outputs
 //! `[B, L, 12]` and ground-truth relative poses `[B, L, 4, 4]`, with the
 //! parts `L_inc`, `L_comp`, the non-PD counts, and the analytic reverse-mode
-//! gradient w.r.t. the outputs. The f64 oracle is `reference::losses`.
+//! gradient w.r.t. the outputs. The f64 oracle the tests compare with is `reference::losses`.
 //!
 //! Forward = `terms` (one invocation per step term and per composed window,
 //! each writing its value, non-PD flag and gradient slab) + `reduce_scalars`.
@@ -14,7 +14,7 @@
 use super::launch::{check_len, grid_for, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
-pub use crate::reference::losses::{windows, LossConfig, LossKind};
+pub use crate::ops::loss_config::{windows, LossConfig, LossKind};
 use anyhow::{bail, Result};
 
 /// `shaders/uvo_loss.wgsl` after the SE(3) and compounding helpers it uses.

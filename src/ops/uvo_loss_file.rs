@@ -4,7 +4,7 @@
 //! (and the batch element and step for a bad pose).
 
 use crate::lie::pose_file::{write_atomic, ORTHONORMAL_TOLERANCE};
-use crate::reference::losses::pose_from_row_major;
+use crate::lie::Pose;
 use anyhow::{bail, Context, Result};
 use safetensors::{tensor::TensorView, Dtype, SafeTensors};
 use std::path::Path;
@@ -69,7 +69,7 @@ pub fn read_loss_inputs(path: &Path) -> Result<LossInputs> {
                 .iter()
                 .map(|&v| v as f64)
                 .collect();
-            let err = pose_from_row_major(&m).orthonormality_error();
+            let err = Pose::from_row_major(&m).orthonormality_error();
             // Same tolerance as pose files (f32 rounding is far below it).
             if err > ORTHONORMAL_TOLERANCE {
                 bail!("{}: gt_rel[{b}, {i}]: rotation block is not a rotation (orthonormality error {err:.3e})", path.display());

@@ -152,30 +152,9 @@ pub fn inference(
     z
 }
 
-/// Folds inference batch norm into the conv before it (weights `[Co, ...]`,
-/// no bias): `w' = w g / sqrt(v + eps)`, `b' = beta - mean g / sqrt(v + eps)`.
-pub fn fold(
-    weight: &[f64],
-    gamma: &[f64],
-    beta: &[f64],
-    running_mean: &[f64],
-    running_var: &[f64],
-) -> (Vec<f64>, Vec<f64>) {
-    let co = gamma.len();
-    let per = weight.len() / co;
-    let scale: Vec<f64> = (0..co)
-        .map(|c| gamma[c] / (running_var[c] + EPS).sqrt())
-        .collect();
-    let w = weight
-        .iter()
-        .enumerate()
-        .map(|(i, &v)| v * scale[i / per])
-        .collect();
-    let b = (0..co)
-        .map(|c| beta[c] - running_mean[c] * scale[c])
-        .collect();
-    (w, b)
-}
+/// Folds inference batch norm into the conv before it: the host code that
+/// loading a checkpoint runs (`ops::batch_norm::fold_into_conv`).
+pub use crate::ops::batch_norm::fold_into_conv as fold;
 
 /// The output layer of standardised targets on rows of 12: `xi = mean + std z`,
 /// `s = s_z + 2 ln std`.

@@ -1,14 +1,7 @@
 //! Central finite differences in f64, for checking reference backwards,
 //! and small helpers for random test data.
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
-/// Uniform values in [-1, 1) from a seed.
-pub fn rand_vec(n: usize, seed: u64) -> Vec<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
-}
+pub use crate::graph::check::rand_vec;
 
 /// d f / d x by central differences with step 1e-6.
 pub fn numeric_grad(x: &[f64], f: impl Fn(&[f64]) -> f64) -> Vec<f64> {

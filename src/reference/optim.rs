@@ -3,20 +3,10 @@
 
 use crate::ops::optim::{Method, OptimizerSettings};
 
-/// Learning rate at 1-based `step`: linear warm-up, then cosine to `final_fraction * lr`.
+/// Learning rate at 1-based `step`: the host's schedule, which the GPU's
+/// optimizer kernels must match.
 pub fn scheduled_lr(s: &OptimizerSettings, step: u64) -> f64 {
-    let lr = s.lr as f64;
-    let sc = &s.schedule;
-    let (step, warm) = (step as f64, sc.warmup_steps as f64);
-    if sc.warmup_steps > 0 && step < warm {
-        return lr * step / warm;
-    }
-    if sc.total_steps > sc.warmup_steps {
-        let progress = ((step - warm) / (sc.total_steps - sc.warmup_steps) as f64).min(1.0);
-        let lo = lr * sc.final_fraction as f64;
-        return lo + (lr - lo) * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos());
-    }
-    lr
+    s.lr_at(step)
 }
 
 /// Host state of the reference optimizer.

@@ -15,7 +15,7 @@ use crate::infer::SequencePrediction;
 use crate::lie::compound::{compound, Order};
 use crate::lie::pose_file::relative_poses;
 use crate::lie::se3;
-use crate::reference::losses::DEEPVO_ROTATION_WEIGHT;
+use crate::ops::loss_config::DEEPVO_ROTATION_WEIGHT;
 use anyhow::Result;
 use serde::Serialize;
 use std::path::{Path, PathBuf};

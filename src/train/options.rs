@@ -1,6 +1,6 @@
 //! Everything that decides a training run; written to `RUN_DIR/config.json`.
 
-use crate::reference::losses::LossKind;
+use crate::ops::loss_config::LossKind;
 use anyhow::{bail, Result};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
