@@ -297,7 +297,7 @@ fn bad_shapes_and_short_buffers_are_errors() {
         .err()
         .expect("must fail")
         .to_string();
-    assert!(e.contains("x buffer"), "{e}");
+    assert!(e.contains("conv2d x:") && e.contains("smaller"), "{e}");
     let zero = Conv2dShape { stride: 0, ..s };
     assert!(conv2d::backward_data(&gpu, &zero, &b, &b, &b).is_err());
 }

@@ -5,9 +5,10 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::io::Write;
 use std::path::PathBuf;
+use uvo::files::write_atomic;
 use uvo::lie::compound::{propagate, Order};
 use uvo::lie::covariance_file::{format_covariances, parse_covariances};
-use uvo::lie::pose_file::{read_poses, write_atomic};
+use uvo::lie::pose_file::read_poses;
 
 #[derive(Args, Debug)]
 pub struct PropagateArgs {

@@ -10,7 +10,7 @@
 
 use super::frames::resize_rgb;
 use super::kitti::KittiSequence;
-use crate::lie::pose_file::write_atomic;
+use crate::files::write_atomic;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 

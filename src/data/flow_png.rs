@@ -6,7 +6,7 @@
 //! valid (KITTI's reader does the same).
 
 use super::flow::FlowField;
-use crate::lie::pose_file::write_atomic;
+use crate::files::write_atomic;
 use anyhow::{bail, Context, Result};
 use image::ImageDecoder;
 use std::path::Path;

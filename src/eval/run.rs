@@ -10,7 +10,7 @@ use super::inputs::{pair_files, read_pose_pair, read_sequences};
 use super::markdown_report::{markdown_report, FigureLink, ReportContext};
 use super::plots::render_all;
 use super::text_table::format_text;
-use crate::lie::pose_file::write_atomic;
+use crate::files::write_atomic;
 use anyhow::{Context, Result};
 use std::path::{Component, Path, PathBuf};
 

@@ -1,9 +1,8 @@
 //! The GPU context: one device and queue, the shader/pipeline cache, the
-//! buffer pool, uploads and staging readback.
+//! uploads and staging readback.
 
 use super::adapter;
 use super::pipeline_cache::PipelineCache;
-use super::pool::BufferPool;
 use anyhow::{Context as _, Result};
 use std::sync::{Arc, OnceLock};
 
@@ -15,7 +14,6 @@ pub struct Gpu {
     pub limits: wgpu::Limits,
     pub features: wgpu::Features,
     pub pipelines: PipelineCache,
-    pub pool: BufferPool,
 }
 
 impl Gpu {
@@ -53,7 +51,6 @@ impl Gpu {
             limits,
             features,
             pipelines: PipelineCache::default(),
-            pool: BufferPool::default(),
         }))
     }
 

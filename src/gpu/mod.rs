@@ -1,5 +1,5 @@
 //! The device layer: adapter choice, device and limits, pipeline cache,
-//! buffer pool, readback.
+//! readback.
 
 pub mod adapter;
 pub mod allocated;
@@ -7,7 +7,6 @@ pub mod context;
 pub mod info;
 pub mod kernel;
 pub mod pipeline_cache;
-pub mod pool;
 pub mod runtime_dir;
 
 pub use context::Gpu;

@@ -96,7 +96,7 @@ pub fn format_poses(poses: &[Pose]) -> String {
     s
 }
 
-pub use crate::files::write_atomic;
+use crate::files::write_atomic;
 
 pub fn write_poses(path: &Path, poses: &[Pose]) -> Result<()> {
     write_atomic(path, format_poses(poses).as_bytes())

@@ -6,9 +6,10 @@
 //! the gate. Lines starting with `#` are comments.
 
 use super::edges::LoopEdge;
+use crate::files::write_atomic;
 use crate::lie::c_format::format_c_exp;
 use crate::lie::covariance_file::{from_upper_triangle, upper_triangle};
-use crate::lie::pose_file::{parse_numbers, write_atomic, POSE_DIGITS};
+use crate::lie::pose_file::{parse_numbers, POSE_DIGITS};
 use crate::lie::Pose;
 use anyhow::{bail, Context, Result};
 use std::path::Path;

@@ -15,10 +15,11 @@ use super::table::{
 };
 use crate::data::cache::FrameStack;
 use crate::eval::kitti_metric::{trajectory_distances, SEGMENT_LENGTHS_M};
+use crate::files::write_atomic;
 use crate::gpu::Gpu;
 use crate::infer::frames::{check_sequences, open_sequence, sequence_frames};
 use crate::infer::Predictor;
-use crate::lie::pose_file::{write_atomic, write_poses};
+use crate::lie::pose_file::write_poses;
 use crate::lie::Pose;
 use crate::model::Checkpoint;
 use crate::posegraph::loop_detect::{detect, LoopCandidate};

@@ -104,7 +104,7 @@ impl TensorFile {
 
     /// Writes atomically (temp file + rename): an existing file is never left half-written.
     pub fn write(&self, path: &Path) -> Result<()> {
-        crate::lie::pose_file::write_atomic(path, &self.to_bytes()?)
+        crate::files::write_atomic(path, &self.to_bytes()?)
     }
 
     pub fn from_bytes(bytes: &[u8], file: &Path) -> Result<Self> {

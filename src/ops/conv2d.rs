@@ -11,9 +11,10 @@
 //! is allocated here, at record time, never per replay.
 
 use super::conv2d_operands::{kernel_for, Packed, Store};
+use super::launch::check_len;
 use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
-use anyhow::{bail, ensure, Result};
+use anyhow::{ensure, Result};
 use wgpu::Buffer;
 
 const FWD_WGSL: &str = include_str!("../../shaders/conv2d_fwd.wgsl");
@@ -270,17 +271,6 @@ pub enum Kernel {
     Forward,
     BackwardData,
     BackwardWeight,
-}
-
-fn check_len(what: &str, buf: &Buffer, floats: usize) -> Result<()> {
-    let need = (floats * 4) as u64;
-    if buf.size() < need {
-        bail!(
-            "conv2d: {what} buffer holds {} bytes, the shape needs {need}",
-            buf.size()
-        );
-    }
-    Ok(())
 }
 
 /// Spreads `blocks` workgroups over x (and y when x would exceed the
@@ -578,10 +568,10 @@ pub fn forward_with_loads(
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::Forward)?;
-    check_len("x", x, s.input_len())?;
-    check_len("w", w, s.weight_len())?;
-    check_len("b", b, s.out_channels)?;
-    check_len("y", y, s.output_len())?;
+    check_len(x, s.input_len(), "conv2d x")?;
+    check_len(w, s.weight_len(), "conv2d w")?;
+    check_len(b, s.out_channels, "conv2d b")?;
+    check_len(y, s.output_len(), "conv2d y")?;
     let store = store.fitting(
         gpu,
         &[
@@ -681,9 +671,9 @@ pub fn backward_data_with_loads(
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::BackwardData)?;
-    check_len("dz", dz, s.output_len())?;
-    check_len("w", w, s.weight_len())?;
-    check_len("dx", dx, s.input_len())?;
+    check_len(dz, s.output_len(), "conv2d dz")?;
+    check_len(w, s.weight_len(), "conv2d w")?;
+    check_len(dx, s.input_len(), "conv2d dx")?;
     // A zero border of Kh rows / Kw columns covers every tap (see the kernel).
     let dz_quads = activation_quads(
         s.batch,
@@ -796,10 +786,10 @@ pub fn backward_weight_with_store(
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::BackwardWeight)?;
-    check_len("x", x, s.input_len())?;
-    check_len("dz", dz, s.output_len())?;
-    check_len("dw", dw, s.weight_len())?;
-    check_len("db", db, s.out_channels)?;
+    check_len(x, s.input_len(), "conv2d x")?;
+    check_len(dz, s.output_len(), "conv2d dz")?;
+    check_len(dw, s.weight_len(), "conv2d dw")?;
+    check_len(db, s.out_channels, "conv2d db")?;
     let x_quads = activation_quads(s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding);
     let store = store.fitting(
         gpu,
@@ -913,8 +903,8 @@ pub fn bias_gradient(
     dz: &Buffer,
     db: &Buffer,
 ) -> Result<Dispatch> {
-    check_len("dz", dz, batch * channels * plane)?;
-    check_len("db", db, channels)?;
+    check_len(dz, batch * channels * plane, "conv2d dz")?;
+    check_len(db, channels, "conv2d db")?;
     let bg = grid(gpu, channels, 1)?;
     ensure!(
         bg[1] == 1,

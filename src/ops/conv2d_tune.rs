@@ -289,19 +289,14 @@ impl Tuner {
             entries: entries.clone(),
         };
         drop(g);
-        write_atomically(&self.path, &serde_json::to_string_pretty(&file)?)?;
+        // The cache's folder (under the user's cache directory) may not exist yet.
+        if let Some(dir) = self.path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        // A rename over the old file, so a reader never sees half a cache.
+        crate::files::write_atomic(&self.path, serde_json::to_string_pretty(&file)?.as_bytes())?;
         Ok(best)
     }
-}
-
-/// A rename over the old file, so a reader never sees half a cache.
-fn write_atomically(path: &Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let tmp = path.with_extension(format!("json.tmp{}", std::process::id()));
-    std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("replacing {}", path.display()))
 }
 
 /// The process's tuner, opened on first use when `UVO_AUTOTUNE=on`.

@@ -3,7 +3,8 @@
 //! each) and `grad_outputs` [B, L, 12]. Errors name the file and the tensor
 //! (and the batch element and step for a bad pose).
 
-use crate::lie::pose_file::{write_atomic, ORTHONORMAL_TOLERANCE};
+use crate::files::write_atomic;
+use crate::lie::pose_file::ORTHONORMAL_TOLERANCE;
 use crate::lie::Pose;
 use anyhow::{bail, Context, Result};
 use safetensors::{tensor::TensorView, Dtype, SafeTensors};

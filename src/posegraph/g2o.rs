@@ -234,5 +234,5 @@ pub fn format_g2o(file: &G2oFile) -> String {
 }
 
 pub fn write_g2o(path: &Path, file: &G2oFile) -> Result<()> {
-    crate::lie::pose_file::write_atomic(path, format_g2o(file).as_bytes())
+    crate::files::write_atomic(path, format_g2o(file).as_bytes())
 }

@@ -198,7 +198,7 @@ pub fn write_chart(chart: &LineChart, dir: &Path, stem: &str) -> Result<(PathBuf
         dir.join(format!("{stem}.png")),
         dir.join(format!("{stem}.svg")),
     );
-    crate::lie::pose_file::write_atomic(&p, &png)?;
-    crate::lie::pose_file::write_atomic(&s, svg.as_bytes())?;
+    crate::files::write_atomic(&p, &png)?;
+    crate::files::write_atomic(&s, svg.as_bytes())?;
     Ok((p, s))
 }

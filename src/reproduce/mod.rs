@@ -19,8 +19,8 @@ pub mod table_loopclose;
 pub mod table_odometry;
 pub mod weighting_figure;
 
+use crate::files::write_atomic;
 use crate::gpu::Gpu;
-use crate::lie::pose_file::write_atomic;
 use anyhow::{bail, Context, Result};
 use plan::{Scale, ScalePlan};
 use predictions::{load_sequences, predict_model, ModelPredictions};

@@ -9,7 +9,7 @@ use super::table_calibration::CalibrationTable;
 use super::table_loopclose::LoopTable;
 use super::table_odometry::OdometryTable;
 use super::weighting_figure::WeightingResult;
-use crate::lie::pose_file::write_atomic;
+use crate::files::write_atomic;
 use anyhow::Result;
 use serde::Serialize;
 use std::fmt::Write as _;

@@ -322,7 +322,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             "uvo_version": env!("CARGO_PKG_VERSION"),
         });
         config[run_folder::DATA_FINGERPRINT_KEY] = json!(fingerprint);
-        crate::lie::pose_file::write_atomic(
+        crate::files::write_atomic(
             &run.join("config.json"),
             serde_json::to_string_pretty(&config)?.as_bytes(),
         )?;

@@ -113,7 +113,7 @@ pub fn write_curve(runs: &[CurveRun], out: &Path, stem: &str) -> Result<Vec<Path
         }
     }
     let table = out.join(format!("{stem}.md"));
-    crate::lie::pose_file::write_atomic(&table, md.as_bytes())?;
+    crate::files::write_atomic(&table, md.as_bytes())?;
     Ok(vec![png, svg, table])
 }
 

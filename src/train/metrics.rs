@@ -37,7 +37,7 @@ impl MetricsLog {
             }
             None => String::new(),
         };
-        crate::lie::pose_file::write_atomic(path, kept.as_bytes())?;
+        crate::files::write_atomic(path, kept.as_bytes())?;
         let file = OpenOptions::new()
             .append(true)
             .open(path)

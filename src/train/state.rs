@@ -26,7 +26,7 @@ pub struct TrainState {
 
 impl TrainState {
     pub fn save(&self, path: &Path) -> Result<()> {
-        crate::lie::pose_file::write_atomic(path, serde_json::to_string_pretty(self)?.as_bytes())
+        crate::files::write_atomic(path, serde_json::to_string_pretty(self)?.as_bytes())
     }
 
     pub fn load(path: &Path) -> Result<Self> {

@@ -307,7 +307,7 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
             "uvo_version": env!("CARGO_PKG_VERSION"),
         });
         config[run_folder::DATA_FINGERPRINT_KEY] = json!(fingerprint);
-        crate::lie::pose_file::write_atomic(
+        crate::files::write_atomic(
             &run.join("config.json"),
             serde_json::to_string_pretty(&config)?.as_bytes(),
         )?;

@@ -17,9 +17,10 @@ pub mod world;
 
 use crate::data::calib::{Calib, Intrinsics, CAMERA_OFFSETS};
 use crate::data::flow::{flow_path, write_flow_png, FlowField};
+use crate::files::write_atomic;
 use crate::gpu::Gpu;
 use crate::lie::c_format::format_c_exp;
-use crate::lie::pose_file::{format_poses, write_atomic};
+use crate::lie::pose_file::format_poses;
 use crate::lie::Pose;
 use anyhow::{bail, Context, Result};
 use appearance::Appearance;
