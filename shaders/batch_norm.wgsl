@@ -16,7 +16,7 @@ const EPS: f32 = 1e-5;
 // 1: the output is LeakyReLU(z) and the backward recovers the slope from
 // the output's sign (LeakyReLU with a positive slope keeps it).
 override LEAKY: u32 = 0u;
-override SLOPE: f32 = 0.1;
+override SLOPE: f32;
 
 var<workgroup> part_a: array<f32, WG>;
 var<workgroup> part_b: array<f32, WG>;

@@ -48,6 +48,8 @@ override TM4: u32 = 2u;
 override TN: u32 = 8u;
 // Input-channel quads per reduction chunk.
 override CHUNK: u32 = 8u;
+// The LeakyReLU slope of the fused activation, set from `ops::elementwise::LEAKY_SLOPE`.
+override SLOPE: f32;
 
 // Private arrays need constant sizes; loops run to TM4 / TN only, so after
 // specialisation the unused slots are dead.
@@ -137,7 +139,7 @@ fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
                         let r = q - n * plane;
                         var o = select(acc[j][k], acc1[j][k], i == 1u) + b;
                         if (p.leaky != 0u) {
-                            o = select(o, 0.1 * o, o < 0.0);
+                            o = select(o, SLOPE * o, o < 0.0);
                         }
                         y[(n * p.cout + co) * plane + r] = o;
                     }

@@ -23,8 +23,8 @@ pub const CONV_LAYERS: [(&str, usize, usize); 9] = [
 pub const INPUT_CHANNELS: usize = 6;
 /// `[xi (6), s (6)]` per step.
 pub const OUTPUT_WIDTH: usize = 12;
-/// Slope of every LeakyReLU in the network.
-pub const LEAKY_SLOPE: f32 = 0.1;
+/// Slope of every LeakyReLU in the network (one constant for the kernels too).
+pub use crate::ops::elementwise::LEAKY_SLOPE;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -71,14 +71,13 @@ impl BatchNormShape {
     }
 }
 
-/// The entries that apply or undo the activation take its overrides; the
-/// reductions and the running update declare none.
+/// Every entry gets the slope (an override without a default must be set);
+/// the entries that apply or undo the activation also say whether to.
 fn spec(entry: &'static str, leaky: Option<bool>) -> KernelSpec {
-    let s = KernelSpec::new("batch_norm", SHADER, entry);
+    let s = KernelSpec::new("batch_norm", SHADER, entry)
+        .with("SLOPE", super::elementwise::LEAKY_SLOPE as f64);
     match leaky {
-        Some(l) => s
-            .with("LEAKY", l as u32 as f64)
-            .with("SLOPE", super::elementwise::LEAKY_SLOPE as f64),
+        Some(l) => s.with("LEAKY", l as u32 as f64),
         None => s,
     }
 }

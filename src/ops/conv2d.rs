@@ -604,7 +604,9 @@ pub fn forward_with_loads(
         ("conv2d_fwd", FWD_WGSL)
     };
     let (name, source) = kernel_for(store, name, source, &["xp", "wp"], &[]);
-    let spec = t.spec(gpu, name, source, "conv2d_fwd")?;
+    let spec = t
+        .spec(gpu, name, source, "conv2d_fwd")?
+        .with("SLOPE", super::elementwise::LEAKY_SLOPE as f64);
     let bindings = [
         xp.packed.binding(),
         wp.packed.binding(),

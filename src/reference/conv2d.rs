@@ -4,8 +4,8 @@
 
 use crate::ops::conv2d::Conv2dShape;
 
-/// LeakyReLU slope for negative inputs, as in the network spec.
-pub const LEAKY_SLOPE: f64 = 0.1;
+/// LeakyReLU slope for negative inputs: the network's one constant.
+pub const LEAKY_SLOPE: f64 = crate::ops::elementwise::LEAKY_SLOPE as f64;
 
 pub fn leaky_relu(v: f64) -> f64 {
     if v < 0.0 {
