@@ -2,8 +2,8 @@
 
 use anyhow::Context;
 use std::path::PathBuf;
+use uvo::data::sequences::{check_sequences, open_sequence, parse_list, sequence_frames};
 use uvo::gpu::Gpu;
-use uvo::infer::frames::{check_sequences, open_sequence, parse_list, sequence_frames};
 use uvo::infer::write::write_prediction;
 use uvo::infer::Predictor;
 use uvo::model::Checkpoint;

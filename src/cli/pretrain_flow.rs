@@ -3,8 +3,8 @@
 //! (library: `uvo::train::flow_pretrain`).
 
 use std::path::PathBuf;
+use uvo::data::sequences::parse_list;
 use uvo::gpu::Gpu;
-use uvo::infer::frames::parse_list;
 use uvo::train::flow_pretrain::{encoder_path, pretrain_flow, FlowPretrainOptions};
 
 #[derive(clap::Args)]

@@ -1,8 +1,8 @@
 //! `uvo train`: headless batch training (library: `uvo::train`).
 
 use std::path::PathBuf;
+use uvo::data::sequences::parse_list;
 use uvo::gpu::Gpu;
-use uvo::infer::frames::parse_list;
 use uvo::train::{train, TrainOptions};
 
 #[derive(clap::Args)]

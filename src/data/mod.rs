@@ -1,13 +1,14 @@
 //! Data: the KITTI odometry reader, preprocessing (resize, FlowNetS
 //! normalisation, binary cache), optical-flow files, the synthetic world
-//! (`uvo synth`) and the training-window sampler.
+//! (`uvo synth`), the training-window sampler and the frames of whole
+//! sequences at the network's size (`sequences`).
 
 pub mod cache;
 pub mod calib;
 pub mod flow;
 pub mod flow_png;
 pub mod frames;
-/// Until `data::flow` lands: see the file.
 pub mod kitti;
 pub mod sampler;
+pub mod sequences;
 pub mod synth;

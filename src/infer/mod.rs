@@ -5,7 +5,6 @@
 
 pub mod baseline;
 pub mod decode;
-pub mod frames;
 pub mod sequence;
 pub mod stream;
 pub mod write;

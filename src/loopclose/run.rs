@@ -14,10 +14,10 @@ use super::table::{
     score_row, table_markdown, TableRow, FIXED_COVARIANCE, NETWORK_COVARIANCE, NO_LOOPS,
 };
 use crate::data::cache::FrameStack;
+use crate::data::sequences::{check_sequences, open_sequence, sequence_frames};
 use crate::eval::kitti_metric::{trajectory_distances, SEGMENT_LENGTHS_M};
 use crate::files::write_atomic;
 use crate::gpu::Gpu;
-use crate::infer::frames::{check_sequences, open_sequence, sequence_frames};
 use crate::infer::Predictor;
 use crate::lie::pose_file::write_poses;
 use crate::lie::Pose;

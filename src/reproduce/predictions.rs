@@ -4,8 +4,8 @@
 
 use super::runs::TrainedModel;
 use crate::data::cache::FrameStack;
+use crate::data::sequences::{open_sequence, sequence_frames};
 use crate::gpu::Gpu;
-use crate::infer::frames::{open_sequence, sequence_frames};
 use crate::infer::write::write_prediction;
 use crate::infer::{Predictor, SequencePrediction};
 use crate::lie::Pose;

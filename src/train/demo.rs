@@ -12,13 +12,13 @@
 
 use super::options::TrainOptions;
 use super::trainer::{best_checkpoint_path, last_checkpoint_path, train, TrainOutcome};
+use crate::data::sequences::{open_sequence, sequence_frames};
 use crate::data::synth::{self, SynthConfig};
 use crate::eval::ate::Alignment;
 use crate::eval::run::{run_eval, EvalOptions};
 use crate::files::write_atomic;
 use crate::gpu::Gpu;
 use crate::infer::baseline::{constant_motion_trajectory, mean_relative_pose};
-use crate::infer::frames::{open_sequence, sequence_frames};
 use crate::infer::write::write_prediction;
 use crate::infer::Predictor;
 use crate::lie::pose_file::{format_poses, read_poses};

@@ -23,8 +23,8 @@ use super::metrics::MetricsLog;
 use super::revision::git_revision;
 use super::run_folder;
 use super::state::TrainState;
+use crate::data::sequences::check_sequences;
 use crate::gpu::Gpu;
-use crate::infer::frames::check_sequences;
 use crate::model::flow_checkpoint::{
     flow_checkpoint_file, flow_checkpoint_from_file, save_encoder,
 };
