@@ -13,6 +13,7 @@ pub mod metrics;
 pub mod options;
 pub mod revision;
 pub mod run_folder;
+pub mod setup;
 pub mod state;
 pub mod targets;
 pub mod trainer;

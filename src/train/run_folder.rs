@@ -9,7 +9,9 @@
 
 use super::state::TrainState;
 use crate::model::checkpoint::{read_counter, OPTIM_STEP};
+use crate::model::network::Network;
 use crate::model::tensor_file::TensorFile;
+use crate::model::Checkpoint;
 use anyhow::{bail, Context, Result};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -21,6 +23,19 @@ pub const DATA_FINGERPRINT_KEY: &str = "data_fingerprint";
 
 pub fn last_checkpoint_path(run: &Path) -> PathBuf {
     run.join("last.safetensors")
+}
+
+/// The parameters of the best validation so far.
+pub fn best_checkpoint_path(run: &Path) -> PathBuf {
+    run.join("best.safetensors")
+}
+
+/// Writes the network's state as `last.safetensors` and returns it (the
+/// last good state a non-finite update goes back to).
+pub fn save_last(run: &Path, network: &Network, state: &TrainState) -> Result<Checkpoint> {
+    let ck = network.checkpoint()?;
+    write_last(run, ck.to_file()?, state)?;
+    Ok(ck)
 }
 
 pub fn state_copy_path(run: &Path) -> PathBuf {

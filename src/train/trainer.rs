@@ -1,4 +1,5 @@
-//! The step loop. Per step: the sampler's batch is written, the network's
+//! `uvo train`: the run prepared (`setup`), the validator loaded
+//! (`validation`), then the step loop here. Per step: the sampler's batch is written, the network's
 //! recorded forward runs, the loss kernels give the loss and its gradient
 //! with respect to the 12 outputs per step (read back: the few scalars and
 //! `B x L x 12` gradients the NaN/Inf check needs), then the recorded
@@ -7,35 +8,18 @@
 use super::interrupt;
 use super::metrics::MetricsLog;
 use super::options::TrainOptions;
-use super::revision::git_revision;
 use super::run_folder;
-use super::state::{dropout_seed, TrainState};
-use super::targets::target_statistics;
-use super::validation::{validate, ValSequence, ValidationResult};
-use crate::data::cache::CachePolicy;
-use crate::data::kitti::pose_path;
-use crate::data::kitti::Camera;
-use crate::data::sampler::{Sampler, SamplerConfig, WindowSource};
-use crate::data::sequences::{check_sequences, open_sequence, sequence_frames};
+use super::setup::{self, Setup};
+use super::state::dropout_seed;
+use super::validation::{ValidationResult, Validator};
+use crate::data::sampler::Sampler;
 use crate::gpu::Gpu;
-use crate::infer::baseline::mean_relative_pose;
-use crate::infer::Predictor;
-use crate::lie::pose_file::read_poses;
-use crate::lie::Pose;
-use crate::model::network::{Network, NetworkOptions};
-use crate::model::params::{TARGET_MEAN, TARGET_STD};
-use crate::model::{Checkpoint, HostTensor, NetworkConfig, Parameters};
-use crate::ops::loss_config::LossConfig;
-use crate::ops::optim::{OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR};
-use crate::ops::uvo_loss::{LossPlan, UvoLoss};
-use anyhow::{bail, Context, Result};
+use crate::ops::optim::{SCALAR_GRAD_NORM, SCALAR_LR};
+use anyhow::{Context, Result};
 use serde_json::json;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
-
-/// Steps of validation-sequence inference per network call.
-const VALIDATION_CHUNK: usize = 32;
 
 #[derive(Clone, Debug)]
 pub struct TrainOutcome {
@@ -56,265 +40,40 @@ pub struct TrainOutcome {
     pub best_step: Option<u64>,
 }
 
-pub use super::run_folder::last_checkpoint_path;
-pub fn best_checkpoint_path(run: &Path) -> PathBuf {
-    run.join("best.safetensors")
-}
-
-/// The options that decide the numbers of a run (what --resume must keep).
-pub fn decisive(o: &TrainOptions) -> serde_json::Value {
-    let mut v = serde_json::to_value(o).expect("options serialise");
-    for k in ["resume", "progress", "stop_after", "max_seconds"] {
-        v.as_object_mut().expect("object").remove(k);
-    }
-    v
-}
-
-/// Refuses a checkpoint (`what` names the option it came from) of another
-/// network than the preset's.
-fn check_same_network(
-    saved: &NetworkConfig,
-    cfg: &NetworkConfig,
-    preset: &str,
-    path: &Path,
-    what: &str,
-) -> Result<()> {
-    if saved != cfg {
-        bail!(
-            "{what}: {} was written for another network config than --preset {preset} (checkpoint: {}x{} input, conv widths {:?}, LSTM {}x{}; preset: {}x{}, {:?}, {}x{})",
-            path.display(),
-            saved.image_width,
-            saved.image_height,
-            saved.conv_widths,
-            saved.lstm_hidden,
-            saved.lstm_layers,
-            cfg.image_width,
-            cfg.image_height,
-            cfg.conv_widths,
-            cfg.lstm_hidden,
-            cfg.lstm_layers
-        );
-    }
-    Ok(())
-}
-
-fn save_last(run: &Path, network: &Network, state: &TrainState) -> Result<Checkpoint> {
-    let ck = network.checkpoint()?;
-    run_folder::write_last(run, ck.to_file()?, state)?;
-    Ok(ck)
-}
+pub use super::run_folder::{best_checkpoint_path, last_checkpoint_path};
+pub use super::setup::decisive;
 
 pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
-    opts.validate()?;
-    let kind = opts.loss_kind()?;
-    check_sequences(&opts.data, &opts.train, "--train")?;
-    if !opts.val.is_empty() {
-        check_sequences(&opts.data, &opts.val, "--val")?;
+    let setup = setup::prepare(gpu, opts)?;
+    let validator = Validator::prepare(gpu, opts, &setup.cfg)?;
+    if setup.resumed.is_none() {
+        setup.write_config(gpu, opts)?;
     }
-    let cfg = NetworkConfig::from_preset_or_file(&opts.preset)
-        .with_context(|| format!("--preset {}", opts.preset))?;
-    for name in opts.train.iter().chain(&opts.val) {
-        open_sequence(&opts.data, name, &cfg, opts.resize)?;
-    }
-    let run = opts.out.clone();
+    step_loop(gpu, opts, setup, validator)
+}
+
+/// The steps from the run state's to the last (or to an interruption),
+/// with validation and checkpoints on their schedules.
+fn step_loop(
+    gpu: &Arc<Gpu>,
+    opts: &TrainOptions,
+    setup: Setup,
+    mut validator: Option<Validator>,
+) -> Result<TrainOutcome> {
+    let Setup {
+        run,
+        source,
+        total,
+        network,
+        loss,
+        mut state,
+        resumed,
+        ..
+    } = setup;
     let last_path = last_checkpoint_path(&run);
-    let fingerprint = run_folder::data_fingerprint(&opts.data, &opts.train);
-
-    // Resume state first: a wrong checkpoint fails before any data is read.
-    let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
-        let (file, state) = run_folder::read_last(&run)?;
-        let ck = Checkpoint::from_file(&file, &last_path)?;
-        check_same_network(
-            &ck.params.config,
-            &cfg,
-            &opts.preset,
-            &last_path,
-            "--resume",
-        )?;
-        run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
-        Some((ck, state))
-    } else {
-        if last_path.exists() {
-            bail!(
-                "{} already holds a run ({}); pass --resume to continue it or choose another --out",
-                run.display(),
-                last_path.display()
-            );
-        }
-        None
-    };
-    let init_model = match (&resumed, &opts.init_model) {
-        (None, Some(path)) => {
-            let ck = Checkpoint::load(path)
-                .with_context(|| format!("--init-model {}", path.display()))?;
-            check_same_network(&ck.params.config, &cfg, &opts.preset, path, "--init-model")?;
-            Some(ck)
-        }
-        _ => None,
-    };
-    std::fs::create_dir_all(&run)
-        .with_context(|| format!("{}: cannot create the run folder", run.display()))?;
-    crate::files::remove_stale_temporaries(&run);
-
-    let sampler_cfg = SamplerConfig {
-        seq_len: opts.seq_len,
-        batch: opts.batch,
-        seed: opts.seed,
-        stride: 1,
-        jitter: opts.jitter,
-        reverse_probability: opts.reverse_probability,
-        mirror_probability: opts.mirror_probability,
-        prefetch: 2,
-    };
-    let (w, h) = (cfg.image_width as u32, cfg.image_height as u32);
-    let source = WindowSource::load(
-        &opts.data,
-        &opts.train,
-        Camera::LeftColour,
-        w,
-        h,
-        &CachePolicy::Off,
-        sampler_cfg,
-    )
-    .context("--train")?;
-    let total = opts.total_steps(source.windows_per_epoch())?;
-
-    let mut network = Network::new(
-        gpu,
-        &cfg,
-        opts.batch,
-        opts.seq_len,
-        NetworkOptions {
-            backward: true,
-            loss: None,
-            dropout: cfg.dropout > 0.0,
-        },
-    )?;
-    let settings = OptimizerSettings {
-        clip_norm: opts.clip_norm,
-        schedule: Schedule {
-            warmup_steps: opts.warmup_steps.min(total as u32),
-            total_steps: total.min(u32::MAX as u64) as u32,
-            final_fraction: opts.final_lr_fraction,
-        },
-        ..OptimizerSettings::adam(opts.lr)
-    };
-    network.attach_optimizer(settings)?;
-    let loss_cfg = if opts.standardised_weights()? {
-        let (_, std) =
-            target_statistics(&source, opts.reverse_probability, opts.mirror_probability)
-                .context("--train")?;
-        // The statistics floor an axis that never moves at TARGET_STD_FLOOR.
-        if let Some(axis) = (0..6)
-            .find(|&i| !(std[i].is_finite() && std[i] > crate::model::params::TARGET_STD_FLOOR))
-        {
-            const AXES: [&str; 6] = ["rho_x", "rho_y", "rho_z", "phi_x", "phi_y", "phi_z"];
-            bail!("--axis-weights standardised: the training targets do not spread on {} (standard deviation {:e}), so it has no weight; use --axis-weights deepvo", AXES[axis], std[axis]);
-        }
-        LossConfig::standardised(kind, opts.window, &std)
-    } else {
-        LossConfig::new(kind, opts.window)
-    };
-    let loss = LossPlan::new(gpu, UvoLoss::new(loss_cfg, opts.batch, opts.seq_len)?)?;
-
-    let mut state = match &resumed {
-        Some((ck, st)) => {
-            network.load_checkpoint(ck)?;
-            st.clone()
-        }
-        None => {
-            let params = match &init_model {
-                // A trained network keeps its own target statistics.
-                Some(ck) => ck.params.clone(),
-                None => {
-                    let mut params = Parameters::init(&cfg, opts.seed)?;
-                    if let Some(enc) = &opts.init_encoder {
-                        crate::model::flownets::load_encoder(&mut params, enc)
-                            .with_context(|| format!("--init-encoder {}", enc.display()))?;
-                    }
-                    if cfg.standardised_targets {
-                        let (mean, std) = target_statistics(
-                            &source,
-                            opts.reverse_probability,
-                            opts.mirror_probability,
-                        )
-                        .context("--train")?;
-                        params.set_buffer(
-                            TARGET_MEAN,
-                            HostTensor::new(vec![6], mean.map(|v| v as f32).to_vec()),
-                        )?;
-                        params.set_buffer(
-                            TARGET_STD,
-                            HostTensor::new(vec![6], std.map(|v| v as f32).to_vec()),
-                        )?;
-                    }
-                    params
-                }
-            };
-            network.set_parameters(&params)?;
-            TrainState {
-                step: 0,
-                applied: 0,
-                sampler_position: 0,
-                skipped: 0,
-                seed: opts.seed,
-                best_score: None,
-                best_step: None,
-                seconds: 0.0,
-            }
-        }
-    };
-
-    let mut val = Vec::new();
-    for name in &opts.val {
-        let seq = open_sequence(&opts.data, name, &cfg, opts.resize)?;
-        let poses = seq
-            .poses_required()
-            .with_context(|| format!("--val {name}"))?
-            .to_vec();
-        val.push(ValSequence {
-            name: name.clone(),
-            frames: sequence_frames(&seq, &cfg)?,
-            poses,
-        });
-    }
-    let mut predictor = if val.is_empty() {
-        None
-    } else {
-        Some(Predictor::new(gpu, &cfg, VALIDATION_CHUNK, None, 0)?)
-    };
-    let mean_step = if val.is_empty() {
-        None
-    } else {
-        let train_poses: Vec<Vec<Pose>> = opts
-            .train
-            .iter()
-            .map(|n| read_poses(&pose_path(&opts.data, n)))
-            .collect::<Result<_>>()?;
-        Some(mean_relative_pose(&train_poses)?)
-    };
-
-    if resumed.is_none() {
-        let mut config = json!({
-            "options": decisive(opts),
-            "network": cfg,
-            "optimizer": settings,
-            "loss_axis_weights": loss_cfg.axis_weights,
-            "total_steps": total,
-            "frames_per_step": opts.batch * opts.seq_len,
-            "git_revision": git_revision(),
-            "adapter": { "name": gpu.info.name, "backend": format!("{:?}", gpu.info.backend), "driver": gpu.info.driver, "driver_info": gpu.info.driver_info },
-            "uvo_version": env!("CARGO_PKG_VERSION"),
-        });
-        config[run_folder::DATA_FINGERPRINT_KEY] = json!(fingerprint);
-        crate::files::write_atomic(
-            &run.join("config.json"),
-            serde_json::to_string_pretty(&config)?.as_bytes(),
-        )?;
-    }
     let mut log = MetricsLog::open(
         &run.join("metrics.jsonl"),
-        resumed.as_ref().map(|(_, s)| s.step),
+        resumed.as_ref().map(|_| state.step),
     )?;
     interrupt::install();
 
@@ -332,8 +91,8 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     bar.set_position(state.step);
 
     let mut sampler = Sampler::spawn(Arc::new(source), state.sampler_position);
-    let mut last_good = match &resumed {
-        Some((ck, _)) => ck.clone(),
+    let mut last_good = match resumed {
+        Some(ck) => ck,
         None => network.checkpoint()?,
     };
     let frames_per_step = (opts.batch * opts.seq_len) as f64;
@@ -426,29 +185,23 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
         ));
 
         let at_end = step == total;
-        if let Some(pred) = predictor
+        if let Some(validator) = validator
             .as_mut()
             .filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0))
         {
-            let params = network.parameters()?;
-            let v = validate(pred, &params, &val, mean_step.as_ref())?;
-            let better = state.best_score.is_none_or(|b| v.score() < b);
-            log.write(&json!({ "step": step, "pairs_seen": step as f64 * frames_per_step, "validation": v, "sequences": opts.val, "best": better }))?;
-            if better {
-                state.best_score = Some(v.score());
-                state.best_step = Some(step);
-                Checkpoint::new(params).save(&best_checkpoint_path(&run))?;
-            }
+            let pairs_seen = step as f64 * frames_per_step;
+            let v =
+                validator.keep_if_best(&network, step, pairs_seen, &mut state, &run, &mut log)?;
             last_validation = Some(v);
         }
         if at_end || step % opts.checkpoint_every == 0 {
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
-            last_good = save_last(&run, &network, &state)?;
+            last_good = run_folder::save_last(&run, &network, &state)?;
         }
     }
     if interrupted || state.step == start_step {
         state.seconds = seconds_before + started.elapsed().as_secs_f64();
-        save_last(&run, &network, &state)?;
+        run_folder::save_last(&run, &network, &state)?;
     }
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();

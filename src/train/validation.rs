@@ -9,14 +9,103 @@
 //! measure of whether a network has learned odometry at all: a ratio of 1
 //! is what predicting the mean step gets.
 
+use super::metrics::MetricsLog;
+use super::options::TrainOptions;
+use super::run_folder::best_checkpoint_path;
+use super::state::TrainState;
 use crate::data::cache::FrameStack;
+use crate::data::kitti::pose_path;
+use crate::data::sequences::{open_sequence, sequence_frames};
 use crate::eval::kitti_metric::{mean_error, sequence_errors};
-use crate::infer::baseline::constant_motion_trajectory;
+use crate::gpu::Gpu;
+use crate::infer::baseline::{constant_motion_trajectory, mean_relative_pose};
 use crate::infer::Predictor;
+use crate::lie::pose_file::read_poses;
 use crate::lie::Pose;
-use crate::model::Parameters;
-use anyhow::Result;
+use crate::model::network::Network;
+use crate::model::{Checkpoint, NetworkConfig, Parameters};
+use anyhow::{Context, Result};
 use serde::Serialize;
+use serde_json::json;
+use std::path::Path;
+use std::sync::Arc;
+
+/// Steps of validation-sequence inference per network call.
+const VALIDATION_CHUNK: usize = 32;
+
+/// The validation sequences of a run, loaded once, with their own
+/// inference network and the training sequences' mean step.
+pub struct Validator {
+    sequences: Vec<ValSequence>,
+    predictor: Predictor,
+    mean_step: Pose,
+}
+
+impl Validator {
+    /// `None` when the run has no `--val` sequences.
+    pub fn prepare(
+        gpu: &Arc<Gpu>,
+        opts: &TrainOptions,
+        cfg: &NetworkConfig,
+    ) -> Result<Option<Validator>> {
+        if opts.val.is_empty() {
+            return Ok(None);
+        }
+        let mut sequences = Vec::new();
+        for name in &opts.val {
+            let seq = open_sequence(&opts.data, name, cfg, opts.resize)?;
+            let poses = seq
+                .poses_required()
+                .with_context(|| format!("--val {name}"))?
+                .to_vec();
+            sequences.push(ValSequence {
+                name: name.clone(),
+                frames: sequence_frames(&seq, cfg)?,
+                poses,
+            });
+        }
+        let predictor = Predictor::new(gpu, cfg, VALIDATION_CHUNK, None, 0)?;
+        let train_poses: Vec<Vec<Pose>> = opts
+            .train
+            .iter()
+            .map(|n| read_poses(&pose_path(&opts.data, n)))
+            .collect::<Result<_>>()?;
+        Ok(Some(Validator {
+            sequences,
+            predictor,
+            mean_step: mean_relative_pose(&train_poses)?,
+        }))
+    }
+
+    /// Validates the network at `step`, logs the result, and keeps its
+    /// parameters as `best.safetensors` when they score best so far.
+    pub fn keep_if_best(
+        &mut self,
+        network: &Network,
+        step: u64,
+        pairs_seen: f64,
+        state: &mut TrainState,
+        run: &Path,
+        log: &mut MetricsLog,
+    ) -> Result<ValidationResult> {
+        let params = network.parameters()?;
+        let v = validate(
+            &mut self.predictor,
+            &params,
+            &self.sequences,
+            Some(&self.mean_step),
+        )?;
+        let better = state.best_score.is_none_or(|b| v.score() < b);
+        let names: Vec<&str> = self.sequences.iter().map(|s| s.name.as_str()).collect();
+        log.write(&json!({ "step": step, "pairs_seen": pairs_seen, "validation": v, "sequences": names, "best": better }))?;
+        if better {
+            state.best_score = Some(v.score());
+            state.best_step = Some(step);
+            Checkpoint::new(params).save(&best_checkpoint_path(run))?;
+        }
+        Ok(v)
+    }
+}
 
 pub struct ValSequence {
     pub name: String,

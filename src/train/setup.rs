@@ -1,0 +1,285 @@
+//! Everything a training run needs before its first step, in the order that
+//! lets bad input fail before anything is written: the options and the data
+//! checked, the run folder's resume state (or the model to start from), the
+//! sampler's windows, the network with its optimizer, the loss and the run
+//! state; and, for a fresh run, `config.json`.
+
+use super::options::TrainOptions;
+use super::revision::git_revision;
+use super::run_folder::{self, last_checkpoint_path};
+use super::state::TrainState;
+use super::targets::target_statistics;
+use crate::data::cache::CachePolicy;
+use crate::data::kitti::Camera;
+use crate::data::sampler::{SamplerConfig, WindowSource};
+use crate::data::sequences::{check_sequences, open_sequence};
+use crate::gpu::Gpu;
+use crate::model::network::{Network, NetworkOptions};
+use crate::model::params::{TARGET_MEAN, TARGET_STD, TARGET_STD_FLOOR};
+use crate::model::{Checkpoint, HostTensor, NetworkConfig, Parameters};
+use crate::ops::loss_config::LossConfig;
+use crate::ops::optim::{OptimizerSettings, Schedule};
+use crate::ops::uvo_loss::{LossPlan, UvoLoss};
+use anyhow::{bail, Context, Result};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// A run ready for its first (or next) step.
+pub(super) struct Setup {
+    pub cfg: NetworkConfig,
+    pub run: PathBuf,
+    pub source: WindowSource,
+    pub total: u64,
+    pub network: Network,
+    pub settings: OptimizerSettings,
+    pub loss_cfg: LossConfig,
+    pub loss: LossPlan,
+    pub state: TrainState,
+    /// The checkpoint resumed from, or `None` for a fresh run.
+    pub resumed: Option<Checkpoint>,
+    pub fingerprint: String,
+}
+
+/// The options that decide the numbers of a run (what --resume must keep).
+pub fn decisive(o: &TrainOptions) -> serde_json::Value {
+    let mut v = serde_json::to_value(o).expect("options serialise");
+    for k in ["resume", "progress", "stop_after", "max_seconds"] {
+        v.as_object_mut().expect("object").remove(k);
+    }
+    v
+}
+
+/// Refuses a checkpoint (`what` names the option it came from) of another
+/// network than the preset's.
+fn check_same_network(
+    saved: &NetworkConfig,
+    cfg: &NetworkConfig,
+    preset: &str,
+    path: &Path,
+    what: &str,
+) -> Result<()> {
+    if saved != cfg {
+        bail!(
+            "{what}: {} was written for another network config than --preset {preset} (checkpoint: {}x{} input, conv widths {:?}, LSTM {}x{}; preset: {}x{}, {:?}, {}x{})",
+            path.display(),
+            saved.image_width,
+            saved.image_height,
+            saved.conv_widths,
+            saved.lstm_hidden,
+            saved.lstm_layers,
+            cfg.image_width,
+            cfg.image_height,
+            cfg.conv_widths,
+            cfg.lstm_hidden,
+            cfg.lstm_layers
+        );
+    }
+    Ok(())
+}
+
+pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
+    opts.validate()?;
+    opts.loss_kind()?;
+    check_sequences(&opts.data, &opts.train, "--train")?;
+    if !opts.val.is_empty() {
+        check_sequences(&opts.data, &opts.val, "--val")?;
+    }
+    let cfg = NetworkConfig::from_preset_or_file(&opts.preset)
+        .with_context(|| format!("--preset {}", opts.preset))?;
+    for name in opts.train.iter().chain(&opts.val) {
+        open_sequence(&opts.data, name, &cfg, opts.resize)?;
+    }
+    let run = opts.out.clone();
+    let last_path = last_checkpoint_path(&run);
+    let fingerprint = run_folder::data_fingerprint(&opts.data, &opts.train);
+
+    // Resume state first: a wrong checkpoint fails before any data is read.
+    let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
+        let (file, state) = run_folder::read_last(&run)?;
+        let ck = Checkpoint::from_file(&file, &last_path)?;
+        check_same_network(
+            &ck.params.config,
+            &cfg,
+            &opts.preset,
+            &last_path,
+            "--resume",
+        )?;
+        run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
+        Some((ck, state))
+    } else {
+        if last_path.exists() {
+            bail!(
+                "{} already holds a run ({}); pass --resume to continue it or choose another --out",
+                run.display(),
+                last_path.display()
+            );
+        }
+        None
+    };
+    let init_model = match (&resumed, &opts.init_model) {
+        (None, Some(path)) => {
+            let ck = Checkpoint::load(path)
+                .with_context(|| format!("--init-model {}", path.display()))?;
+            check_same_network(&ck.params.config, &cfg, &opts.preset, path, "--init-model")?;
+            Some(ck)
+        }
+        _ => None,
+    };
+    std::fs::create_dir_all(&run)
+        .with_context(|| format!("{}: cannot create the run folder", run.display()))?;
+    crate::files::remove_stale_temporaries(&run);
+
+    let source = window_source(opts, &cfg)?;
+    let total = opts.total_steps(source.windows_per_epoch())?;
+    let mut network = Network::new(
+        gpu,
+        &cfg,
+        opts.batch,
+        opts.seq_len,
+        NetworkOptions {
+            backward: true,
+            loss: None,
+            dropout: cfg.dropout > 0.0,
+        },
+    )?;
+    let settings = OptimizerSettings {
+        clip_norm: opts.clip_norm,
+        schedule: Schedule {
+            warmup_steps: opts.warmup_steps.min(total as u32),
+            total_steps: total.min(u32::MAX as u64) as u32,
+            final_fraction: opts.final_lr_fraction,
+        },
+        ..OptimizerSettings::adam(opts.lr)
+    };
+    network.attach_optimizer(settings)?;
+    let loss_cfg = loss_config(opts, &source)?;
+    let loss = LossPlan::new(gpu, UvoLoss::new(loss_cfg, opts.batch, opts.seq_len)?)?;
+
+    let state = match &resumed {
+        Some((ck, st)) => {
+            network.load_checkpoint(ck)?;
+            st.clone()
+        }
+        None => {
+            let params = match &init_model {
+                // A trained network keeps its own target statistics.
+                Some(ck) => ck.params.clone(),
+                None => fresh_parameters(opts, &cfg, &source)?,
+            };
+            network.set_parameters(&params)?;
+            TrainState {
+                step: 0,
+                applied: 0,
+                sampler_position: 0,
+                skipped: 0,
+                seed: opts.seed,
+                best_score: None,
+                best_step: None,
+                seconds: 0.0,
+            }
+        }
+    };
+    Ok(Setup {
+        cfg,
+        run,
+        source,
+        total,
+        network,
+        settings,
+        loss_cfg,
+        loss,
+        state,
+        resumed: resumed.map(|(ck, _)| ck),
+        fingerprint,
+    })
+}
+
+fn window_source(opts: &TrainOptions, cfg: &NetworkConfig) -> Result<WindowSource> {
+    let sampler_cfg = SamplerConfig {
+        seq_len: opts.seq_len,
+        batch: opts.batch,
+        seed: opts.seed,
+        stride: 1,
+        jitter: opts.jitter,
+        reverse_probability: opts.reverse_probability,
+        mirror_probability: opts.mirror_probability,
+        prefetch: 2,
+    };
+    WindowSource::load(
+        &opts.data,
+        &opts.train,
+        Camera::LeftColour,
+        cfg.image_width as u32,
+        cfg.image_height as u32,
+        &CachePolicy::Off,
+        sampler_cfg,
+    )
+    .context("--train")
+}
+
+fn loss_config(opts: &TrainOptions, source: &WindowSource) -> Result<LossConfig> {
+    let kind = opts.loss_kind()?;
+    if !opts.standardised_weights()? {
+        return Ok(LossConfig::new(kind, opts.window));
+    }
+    let (_, std) = target_statistics(source, opts.reverse_probability, opts.mirror_probability)
+        .context("--train")?;
+    // The statistics floor an axis that never moves at TARGET_STD_FLOOR.
+    if let Some(axis) = (0..6).find(|&i| !(std[i].is_finite() && std[i] > TARGET_STD_FLOOR)) {
+        const AXES: [&str; 6] = ["rho_x", "rho_y", "rho_z", "phi_x", "phi_y", "phi_z"];
+        bail!("--axis-weights standardised: the training targets do not spread on {} (standard deviation {:e}), so it has no weight; use --axis-weights deepvo", AXES[axis], std[axis]);
+    }
+    Ok(LossConfig::standardised(kind, opts.window, &std))
+}
+
+/// A fresh run's parameters: seeded initialisation, the pretrained encoder
+/// if one is given, and the training targets' statistics.
+fn fresh_parameters(
+    opts: &TrainOptions,
+    cfg: &NetworkConfig,
+    source: &WindowSource,
+) -> Result<Parameters> {
+    let mut params = Parameters::init(cfg, opts.seed)?;
+    if let Some(enc) = &opts.init_encoder {
+        crate::model::flownets::load_encoder(&mut params, enc)
+            .with_context(|| format!("--init-encoder {}", enc.display()))?;
+    }
+    if cfg.standardised_targets {
+        let (mean, std) =
+            target_statistics(source, opts.reverse_probability, opts.mirror_probability)
+                .context("--train")?;
+        params.set_buffer(
+            TARGET_MEAN,
+            HostTensor::new(vec![6], mean.map(|v| v as f32).to_vec()),
+        )?;
+        params.set_buffer(
+            TARGET_STD,
+            HostTensor::new(vec![6], std.map(|v| v as f32).to_vec()),
+        )?;
+    }
+    Ok(params)
+}
+
+impl Setup {
+    /// `config.json` of a fresh run: every option, the network, the
+    /// optimizer, the loss weights, the source revision and the adapter.
+    pub fn write_config(&self, gpu: &Gpu, opts: &TrainOptions) -> Result<()> {
+        let mut config = json!({
+            "options": decisive(opts),
+            "network": self.cfg,
+            "optimizer": self.settings,
+            "loss_axis_weights": self.loss_cfg.axis_weights,
+            "total_steps": self.total,
+            "frames_per_step": opts.batch * opts.seq_len,
+            "git_revision": git_revision(),
+            "adapter": { "name": gpu.info.name, "backend": format!("{:?}", gpu.info.backend), "driver": gpu.info.driver, "driver_info": gpu.info.driver_info },
+            "uvo_version": env!("CARGO_PKG_VERSION"),
+        });
+        config[run_folder::DATA_FINGERPRINT_KEY] = json!(self.fingerprint);
+        crate::files::write_atomic(
+            &self.run.join("config.json"),
+            serde_json::to_string_pretty(&config)?.as_bytes(),
+        )
+    }
+}
