@@ -6,8 +6,8 @@ mod train_support;
 
 use train_support::{micro_world, temp_dir};
 use uvo::data::kitti::{Camera, KittiSequence};
+use uvo::data::sequences::sequence_frames;
 use uvo::gpu::Gpu;
-use uvo::infer::frames::sequence_frames;
 use uvo::infer::write::write_prediction;
 use uvo::infer::{Odometry, Predictor};
 use uvo::lie::se3;

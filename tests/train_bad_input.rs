@@ -49,11 +49,6 @@ fn bad_inputs_are_named() {
     let e = err_of(&o);
     assert!(e.contains("40x24") && e.contains("208x64"), "{e}");
 
-    let mut o = micro_options(&data, root.join("r3"));
-    o.loss = "l2".into();
-    assert!(err_of(&o).contains("--loss"));
-    assert!(!root.join("r3").exists(), "a refused run writes nothing");
-
     // A run of micro, resumed with a config of the same input size but another LSTM.
     let gpu = Gpu::shared().unwrap();
     train(&gpu, &micro_options(&data, root.join("run"))).unwrap();
@@ -74,4 +69,40 @@ fn bad_inputs_are_named() {
     let mut o = micro_options(&data, root.join("empty"));
     o.resume = true;
     assert!(err_of(&o).contains("nothing to resume"));
+}
+
+/// The command line refuses what the options cannot hold (an unknown loss or
+/// weighting, an empty sequence name) with clap's exit code 2, naming the
+/// flag and what it accepts, before anything is written.
+#[test]
+fn the_command_line_names_bad_values() {
+    let root = temp_dir("train-bad-cli");
+    let out = root.join("run");
+    let cases: [(&[&str], &[&str]); 3] = [
+        (&["--loss", "l2"], &["--loss", "mse-composed"]),
+        (
+            &["--axis-weights", "flat"],
+            &["--axis-weights", "standardised"],
+        ),
+        (&["--val", "01,,02"], &["--val", "empty sequence name"]),
+    ];
+    for (extra, expected) in cases {
+        let mut args = vec!["train", "--data"];
+        let data = root.display().to_string();
+        let out_s = out.display().to_string();
+        args.push(&data);
+        args.extend(["--train", "00", "--steps", "1", "--out"]);
+        args.push(&out_s);
+        args.extend(extra);
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_uvo"))
+            .args(&args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+        for e in expected {
+            assert!(stderr.contains(e), "{args:?}: {e:?} not in {stderr}");
+        }
+        assert!(!out.exists(), "a refused command line writes nothing");
+    }
 }

@@ -7,7 +7,8 @@ mod train_support;
 use train_support::{micro_world, temp_dir};
 use uvo::gpu::Gpu;
 use uvo::model::{Checkpoint, NetworkConfig};
-use uvo::train::{train, TrainOptions};
+use uvo::ops::loss_config::LossKind;
+use uvo::train::{train, AxisWeights, TrainOptions};
 
 fn options(data: &std::path::Path, out: std::path::PathBuf, preset: &str) -> TrainOptions {
     let mut o = TrainOptions::new(data, vec!["00".into(), "01".into()], vec![], out);
@@ -45,8 +46,8 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
     let toml = root.join("micro-standardised.toml");
     std::fs::write(&toml, cfg.to_toml_string()).unwrap();
     let mut o = options(&data, root.join("run"), &toml.display().to_string());
-    o.loss = "mse".into();
-    o.axis_weights = "standardised".into();
+    o.loss = LossKind::Mse;
+    o.axis_weights = AxisWeights::Standardised;
     let out = train(&gpu, &o).unwrap();
     assert_eq!(out.applied, 3);
     assert!(out.losses.iter().all(|(_, l)| l.is_finite() && *l > 0.0));
@@ -72,7 +73,7 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
 
     // The DeepVO default is left out of config.json, so older runs resume.
     let mut d = options(&data, root.join("deepvo"), "micro");
-    d.loss = "mse".into();
+    d.loss = LossKind::Mse;
     train(&gpu, &d).unwrap();
     let c = config_of(&root.join("deepvo"));
     assert!(
@@ -86,8 +87,8 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
     );
     // Resuming with other weights is refused by name.
     let mut again = options(&data, root.join("deepvo"), "micro");
-    again.loss = "mse".into();
-    again.axis_weights = "standardised".into();
+    again.loss = LossKind::Mse;
+    again.axis_weights = AxisWeights::Standardised;
     again.resume = true;
     again.steps = Some(4);
     let e = err_of(&again);
@@ -103,8 +104,8 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
         std::fs::write(straight.join("poses").join(format!("{name}.txt")), lines).unwrap();
     }
     let mut s = options(&straight, root.join("straight-run"), "micro");
-    s.loss = "mse".into();
-    s.axis_weights = "standardised".into();
+    s.loss = LossKind::Mse;
+    s.axis_weights = AxisWeights::Standardised;
     let e = err_of(&s);
     assert!(
         e.contains("do not spread on rho_x") && e.contains("--axis-weights deepvo"),
@@ -124,7 +125,7 @@ fn init_model_starts_from_the_model_with_a_fresh_optimiser() {
     // One step at a vanishing learning rate: the parameters are the model's.
     let mut o = options(&data, root.join("tuned"), "micro");
     o.init_model = Some(root.join("first/last.safetensors"));
-    o.loss = "nll".into();
+    o.loss = LossKind::Nll;
     o.steps = Some(1);
     o.lr = 1e-12;
     train(&gpu, &o).unwrap();
@@ -176,9 +177,7 @@ fn init_model_starts_from_the_model_with_a_fresh_optimiser() {
     o.init_encoder = Some(root.join("first/last.safetensors"));
     assert!(err_of(&o).contains("not both"));
     let mut o = options(&data, root.join("nll-weights"), "micro");
-    o.loss = "uvo".into();
-    o.axis_weights = "standardised".into();
+    o.loss = LossKind::Uvo;
+    o.axis_weights = AxisWeights::Standardised;
     assert!(err_of(&o).contains("--axis-weights"));
-    o.axis_weights = "flat".into();
-    assert!(err_of(&o).contains("expected deepvo or standardised"));
 }

@@ -7,12 +7,13 @@ mod train_support;
 use train_support::{micro_world, temp_dir};
 use uvo::gpu::Gpu;
 use uvo::model::Checkpoint;
+use uvo::ops::loss_config::LossKind;
 use uvo::train::{train, TrainOptions};
 
 fn options(data: &std::path::Path, out: std::path::PathBuf) -> TrainOptions {
     let mut o = TrainOptions::new(data, vec!["00".into(), "01".into()], vec!["02".into()], out);
     o.preset = "micro".into();
-    o.loss = "uvo".into();
+    o.loss = LossKind::Uvo;
     o.steps = Some(6);
     o.batch = 2;
     o.seq_len = 4;

@@ -54,7 +54,7 @@ pub enum Command {
     /// Evaluate a training loss and its gradient on the GPU (safetensors in/out).
     Loss(loss::LossArgs),
     /// Train the network on a KITTI-format dataset (checkpoints, metrics, resume).
-    Train(train::TrainArgs),
+    Train(uvo::train::TrainOptions),
     /// Pretrain the encoder on ground-truth optical flow (FlowNetS decoder, multi-scale EPE) for `uvo train --init-encoder`.
     PretrainFlow(pretrain_flow::PretrainFlowArgs),
     /// Poses and covariances of whole sequences from a checkpoint.

@@ -5,13 +5,27 @@
 /// The spec's weight k of the rotation part of the DeepVO squared loss.
 pub const DEEPVO_ROTATION_WEIGHT: f64 = 100.0;
 
-/// Which loss.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which loss; named on the command line and in `config.json` as `mse`,
+/// `nll`, `mse-composed` and `uvo`.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
 pub enum LossKind {
+    /// DeepVO's squared error per step.
     Mse,
+    /// The incremental negative log-likelihood per step.
     Nll,
+    /// Squared errors per step and on every composed window.
     MseComposed,
+    /// The paper's: incremental NLL plus the NLL of composed windows.
     Uvo,
+}
+
+impl std::fmt::Display for LossKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl LossKind {

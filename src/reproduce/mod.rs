@@ -116,7 +116,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     let t = Instant::now();
     let figures = out.join("figures");
     let mut rows = Vec::new();
-    for loss in LOSSES {
+    for loss in LOSSES.map(|l| l.name()) {
         let figs = models
             .iter()
             .zip(&preds)

@@ -6,6 +6,7 @@
 use super::data::DataSplit;
 use super::plan::TrainPlan;
 use crate::gpu::Gpu;
+use crate::ops::loss_config::LossKind;
 use crate::train::state::TrainState;
 use crate::train::trainer::{best_checkpoint_path, decisive, last_checkpoint_path};
 use crate::train::{train, TrainOptions};
@@ -15,7 +16,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// The four losses of Table I, in the paper's order of the methods they stand for.
-pub const LOSSES: [&str; 4] = ["mse", "nll", "mse-composed", "uvo"];
+pub const LOSSES: [LossKind; 4] = [
+    LossKind::Mse,
+    LossKind::Nll,
+    LossKind::MseComposed,
+    LossKind::Uvo,
+];
 
 #[derive(Clone, Debug, Serialize)]
 pub struct TrainedModel {
@@ -37,7 +43,7 @@ pub fn train_options(
     split: &DataSplit,
     plan: &TrainPlan,
     preset: &str,
-    loss: &str,
+    loss: LossKind,
     seed: u64,
     runs_dir: &Path,
 ) -> TrainOptions {
@@ -48,7 +54,7 @@ pub fn train_options(
         runs_dir.join(format!("{loss}-seed{seed}")),
     );
     o.preset = preset.to_string();
-    o.loss = loss.to_string();
+    o.loss = loss;
     o.steps = Some(plan.steps);
     o.batch = plan.batch;
     o.seq_len = plan.seq_len;
@@ -129,7 +135,7 @@ fn finished_model(opts: &TrainOptions, reused: bool) -> Result<TrainedModel> {
         bail!("{}: the run has no checkpoint", run.display());
     }
     Ok(TrainedModel {
-        loss: opts.loss.clone(),
+        loss: opts.loss.to_string(),
         seed: opts.seed,
         run_dir: run.clone(),
         checkpoint,

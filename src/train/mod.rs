@@ -20,5 +20,5 @@ pub mod trainer;
 pub mod validation;
 
 pub use diverged::Diverged;
-pub use options::TrainOptions;
+pub use options::{AxisWeights, TrainOptions};
 pub use trainer::{train, TrainOutcome};

@@ -2,120 +2,159 @@
 
 use crate::ops::loss_config::LossKind;
 use anyhow::{bail, Result};
+use clap::{Args, FromArgMatches};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+/// The per-axis weights of the squared losses (`mse`, `mse-composed`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum AxisWeights {
+    /// The spec's DeepVO weights: 1 for translation, 100 for rotation.
+    #[default]
+    Deepvo,
+    /// Every axis by the inverse variance of the training targets.
+    Standardised,
+}
+
+/// The options of `uvo train`, which are also its command line: each field's
+/// flag, help and default are declared here once (`uvo train --help`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct TrainOptions {
+    /// KITTI-format dataset root (sequences/NN/image_2, poses/NN.txt).
+    #[arg(long)]
     pub data: PathBuf,
+    /// Training sequences, comma separated (e.g. 00,01,02).
+    #[arg(long, required = true, value_delimiter = ',', value_parser = sequence_name)]
     pub train: Vec<String>,
+    /// Validation sequences, comma separated (none: no validation, no best.safetensors).
+    #[arg(long, value_delimiter = ',', value_parser = sequence_name)]
     pub val: Vec<String>,
-    /// `tiny`, `paper`, `micro` or a TOML file.
+    /// Network preset (tiny, small, paper, micro) or a TOML file.
+    #[arg(long, default_value = "tiny")]
     pub preset: String,
-    /// `uvo`, `mse`, `nll` or `mse-composed`.
-    pub loss: String,
-    /// Per-axis weights of the squared losses (`mse`, `mse-composed`):
-    /// `deepvo` (the spec's, rotation x100) or `standardised` (every axis by
-    /// the inverse variance of the training targets). Left out of
-    /// `config.json` when `deepvo`, so runs from before the option resume.
-    #[serde(default = "deepvo_weights", skip_serializing_if = "is_deepvo_weights")]
-    pub axis_weights: String,
+    /// The training loss.
+    #[arg(long, value_enum, default_value_t = LossKind::Uvo)]
+    pub loss: LossKind,
+    /// Per-axis weights of the squared losses.
+    // Left out of `config.json` when `deepvo`, so runs from before the option resume.
+    #[arg(long, value_enum, default_value_t = AxisWeights::Deepvo)]
+    #[serde(default, skip_serializing_if = "is_deepvo_weights")]
+    pub axis_weights: AxisWeights,
+    /// Steps to train (or give --epochs).
+    #[arg(long)]
     pub steps: Option<u64>,
+    /// Epochs to train: passes over every training window.
+    #[arg(long)]
     pub epochs: Option<f64>,
+    /// Windows per step.
+    #[arg(long, default_value_t = 16)]
     pub batch: usize,
+    /// Frame pairs per window.
+    #[arg(long, default_value_t = 32)]
     pub seq_len: usize,
+    /// Longest composed window of the uvo / mse-composed losses.
+    #[arg(long, default_value_t = 5)]
     pub window: usize,
+    /// Peak learning rate (Adam).
+    #[arg(long, default_value_t = 3e-4)]
     pub lr: f32,
+    /// Seed of the initialisation, the window order, augmentation and dropout.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// FlowNetS-layout encoder weights (safetensors), e.g. from `uvo pretrain-flow`.
+    #[arg(long)]
     pub init_encoder: Option<PathBuf>,
     /// A whole trained network (a `uvo train` checkpoint or model) to start
     /// from, with a fresh optimiser: fine-tuning, e.g. with another loss.
+    #[arg(long)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_model: Option<PathBuf>,
+    /// Run folder: config.json, metrics.jsonl, last/best checkpoints.
+    #[arg(long)]
     pub out: PathBuf,
+    /// Continue the run in --out from last.safetensors.
+    #[arg(long)]
     pub resume: bool,
     /// Write `last.safetensors` every this many steps (and at the end).
+    #[arg(long, default_value_t = 100)]
     pub checkpoint_every: u64,
     /// Validate every this many steps (and at the end); 0: only at the end.
+    #[arg(long, default_value_t = 500)]
     pub validate_every: u64,
     /// Global gradient-norm clip (0: off).
+    #[arg(long, default_value_t = 5.0)]
     pub clip_norm: f32,
-    /// Linear learning-rate warm-up steps; cosine decay to `final_lr_fraction` follows.
+    /// Linear learning-rate warm-up steps; cosine decay to --final-lr-fraction follows.
+    #[arg(long = "warmup", default_value_t = 100)]
     pub warmup_steps: u32,
+    /// Learning rate at the end of the cosine decay, as a fraction of --lr.
+    #[arg(long, default_value_t = 0.1)]
     pub final_lr_fraction: f32,
-    /// Sampler augmentation.
+    /// Photometric jitter strength (0: off).
+    #[arg(long, default_value_t = 0.1)]
     pub jitter: f32,
+    /// Probability of mirroring a window left-right.
+    #[arg(long = "mirror", default_value_t = 0.5)]
     pub mirror_probability: f64,
+    /// Probability of playing a window backwards.
+    #[arg(long = "reverse", default_value_t = 0.0)]
     pub reverse_probability: f64,
     /// Stop after this many NaN/Inf steps in a row.
+    #[arg(long, default_value_t = 20)]
     pub max_bad_steps: u32,
-    /// Scale images of another size to the network's.
+    /// Scale images of another size to the network's input size.
+    #[arg(long)]
     pub resize: bool,
+    /// A progress bar on stderr (`--quiet`: none).
+    #[arg(long = "quiet", action = clap::ArgAction::SetFalse)]
     pub progress: bool,
     /// Behave as if interrupted after this step (tests of --resume).
+    #[arg(long, hide = true)]
     pub stop_after: Option<u64>,
     /// Stop (checkpoint and exit, as on Ctrl-C) once this many seconds have passed.
+    #[arg(long)]
     pub max_seconds: Option<f64>,
 }
 
+/// A sequence name of a comma-separated list, trimmed.
+fn sequence_name(text: &str) -> std::result::Result<String, String> {
+    let name = text.trim();
+    if name.is_empty() {
+        return Err("an empty sequence name (list them as 00,01,02)".into());
+    }
+    Ok(name.to_string())
+}
+
 impl TrainOptions {
+    /// The command line's defaults for a run of `train` (and `val`) in
+    /// `data`, written to `out`, without a progress bar.
     pub fn new(
         data: impl Into<PathBuf>,
         train: Vec<String>,
         val: Vec<String>,
         out: impl Into<PathBuf>,
     ) -> Self {
+        let command = Self::augment_args(clap::Command::new("train"));
+        let matches = command
+            .try_get_matches_from(["train", "--data", ".", "--train", "00", "--out", "."])
+            .expect("the required options alone parse");
+        let defaults = Self::from_arg_matches(&matches).expect("the defaults are options");
         Self {
             data: data.into(),
             train,
             val,
-            preset: "tiny".into(),
-            loss: "uvo".into(),
-            axis_weights: deepvo_weights(),
-            steps: None,
-            epochs: None,
-            batch: 16,
-            seq_len: 32,
-            window: 5,
-            lr: 3e-4,
-            seed: 0,
-            init_encoder: None,
-            init_model: None,
             out: out.into(),
-            resume: false,
-            checkpoint_every: 100,
-            validate_every: 500,
-            clip_norm: 5.0,
-            warmup_steps: 100,
-            final_lr_fraction: 0.1,
-            jitter: 0.1,
-            mirror_probability: 0.5,
-            reverse_probability: 0.0,
-            max_bad_steps: 20,
-            resize: false,
             progress: false,
-            stop_after: None,
-            max_seconds: None,
+            ..defaults
         }
-    }
-
-    pub fn loss_kind(&self) -> Result<LossKind> {
-        LossKind::parse(&self.loss).ok_or_else(|| {
-            anyhow::anyhow!(
-                "--loss {:?}: expected uvo, mse, nll or mse-composed",
-                self.loss
-            )
-        })
     }
 
     /// Whether the squared losses weigh each axis by the inverse variance of
     /// the training targets (else the spec's DeepVO weights).
-    pub fn standardised_weights(&self) -> Result<bool> {
-        match self.axis_weights.as_str() {
-            "deepvo" => Ok(false),
-            "standardised" => Ok(true),
-            other => bail!("--axis-weights {other:?}: expected deepvo or standardised"),
-        }
+    pub fn standardised_weights(&self) -> bool {
+        self.axis_weights == AxisWeights::Standardised
     }
 
     /// Total steps from `--steps` or `--epochs` (windows per epoch / batch).
@@ -136,9 +175,8 @@ impl TrainOptions {
 
     /// Checks every option that needs no file or adapter (run before either is opened).
     pub fn validate(&self) -> Result<()> {
-        let kind = self.loss_kind()?;
-        if self.standardised_weights()? && kind.is_nll() {
-            bail!("--axis-weights standardised weighs the squared losses (mse, mse-composed); --loss {} has none", kind.name());
+        if self.standardised_weights() && self.loss.is_nll() {
+            bail!("--axis-weights standardised weighs the squared losses (mse, mse-composed); --loss {} has none", self.loss);
         }
         if self.init_model.is_some() && self.init_encoder.is_some() {
             bail!(
@@ -222,10 +260,6 @@ pub fn check_split(train: &[String], val: &[String]) -> Result<()> {
     Ok(())
 }
 
-fn deepvo_weights() -> String {
-    "deepvo".into()
-}
-
-fn is_deepvo_weights(w: &String) -> bool {
-    w == "deepvo"
+fn is_deepvo_weights(w: &AxisWeights) -> bool {
+    *w == AxisWeights::Deepvo
 }

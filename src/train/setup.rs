@@ -80,7 +80,6 @@ fn check_same_network(
 
 pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
     opts.validate()?;
-    opts.loss_kind()?;
     check_sequences(&opts.data, &opts.train, "--train")?;
     if !opts.val.is_empty() {
         check_sequences(&opts.data, &opts.val, "--val")?;
@@ -219,8 +218,8 @@ fn window_source(opts: &TrainOptions, cfg: &NetworkConfig) -> Result<WindowSourc
 }
 
 fn loss_config(opts: &TrainOptions, source: &WindowSource) -> Result<LossConfig> {
-    let kind = opts.loss_kind()?;
-    if !opts.standardised_weights()? {
+    let kind = opts.loss;
+    if !opts.standardised_weights() {
         return Ok(LossConfig::new(kind, opts.window));
     }
     let (_, std) = target_statistics(source, opts.reverse_probability, opts.mirror_probability)
