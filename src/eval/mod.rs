@@ -10,6 +10,7 @@ pub mod font;
 pub mod gaussian;
 pub mod inputs;
 pub mod kitti_metric;
+pub mod line_chart;
 pub mod markdown_report;
 pub mod plots;
 pub mod position_covariance;

@@ -6,6 +6,7 @@
 use super::calibration::AXIS_NAMES;
 use super::evaluate::{EvalFigures, SequenceDetail};
 use super::font::FAMILY;
+use super::line_chart::{LineChart, Series};
 use super::position_covariance::{position_covariance, xz_block};
 use anyhow::{anyhow, Result};
 use plotters::coord::Shift;
@@ -425,147 +426,83 @@ impl Figure for SegmentErrorFigure {
     }
 }
 
-// ------------------------------------------------------------- coverage curve
+// ------------------------------------------------- coverage and weighting
 
-struct CoverageFigure {
-    name: String,
-    nominal: Vec<f64>,
-    predicted: Vec<Vec<f64>>,
-    fixed: Option<Vec<Vec<f64>>>,
-}
-
-impl Figure for CoverageFigure {
-    fn size(&self) -> (u32, u32) {
-        (800, 800)
+/// Observed against nominal coverage per axis, the fixed interval dashed.
+fn coverage_chart(
+    name: &str,
+    nominal: &[f64],
+    predicted: &[Vec<f64>],
+    fixed: Option<&Vec<Vec<f64>>>,
+) -> LineChart {
+    let with_ends = |v: &Vec<f64>| -> Vec<(f64, f64)> {
+        std::iter::once((0.0, 0.0))
+            .chain(nominal.iter().copied().zip(v.iter().copied()))
+            .collect()
+    };
+    let mut series: Vec<Series> = predicted
+        .iter()
+        .enumerate()
+        .map(|(a, curve)| Series {
+            label: format!("{} predicted", AXIS_NAMES[a]),
+            points: with_ends(curve),
+            color: a,
+            dashed: false,
+        })
+        .collect();
+    for (a, curve) in fixed.into_iter().flatten().enumerate() {
+        series.push(Series {
+            label: if a == 0 {
+                "fixed interval (dashed)".into()
+            } else {
+                String::new()
+            },
+            points: with_ends(curve),
+            color: a,
+            dashed: true,
+        });
     }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
-        let mut chart = chart_builder(
-            root,
-            &format!("sequence {}: coverage of +-k sigma intervals", self.name),
-            text,
-        )
-        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
-        .map_err(plot_err)?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("nominal coverage (Gaussian)")
-                .y_desc("observed coverage")
-                .label_style((FAMILY, 14));
-        } else {
-            mesh.x_labels(0).y_labels(0);
-        }
-        mesh.draw().map_err(plot_err)?;
-        let ideal = chart
-            .draw_series(LineSeries::new(
-                [(0.0, 0.0), (1.0, 1.0)],
-                BLACK.stroke_width(1),
-            ))
-            .map_err(plot_err)?;
-        if text {
-            ideal
-                .label("calibrated")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-        }
-        let with_ends = |v: &Vec<f64>| -> Vec<(f64, f64)> {
-            std::iter::once((0.0, 0.0))
-                .chain(self.nominal.iter().copied().zip(v.iter().copied()))
-                .collect()
-        };
-        for (a, curve) in self.predicted.iter().enumerate() {
-            let color = palette(a);
-            let s = chart
-                .draw_series(LineSeries::new(with_ends(curve), color.stroke_width(2)))
-                .map_err(plot_err)?;
-            if text {
-                s.label(format!("{} predicted", AXIS_NAMES[a]))
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
-            }
-        }
-        if let Some(fixed) = &self.fixed {
-            for (a, curve) in fixed.iter().enumerate() {
-                let color = palette(a);
-                let style = color.stroke_width(1);
-                let s = chart
-                    .draw_series(DashedLineSeries::new(with_ends(curve), 6, 4, style))
-                    .map_err(plot_err)?;
-                if text && a == 0 {
-                    s.label("fixed interval (dashed)")
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 8, y)], style));
-                }
-            }
-        }
-        if text {
-            draw_legend(&mut chart, 14, SeriesLabelPosition::UpperLeft)?;
-        }
-        Ok(())
+    LineChart {
+        title: format!("sequence {name}: coverage of +-k sigma intervals"),
+        x_label: "nominal coverage (Gaussian)".into(),
+        y_label: "observed coverage".into(),
+        log_y: false,
+        diagonal: true,
+        reference_y: None,
+        legend: SeriesLabelPosition::UpperLeft,
+        series,
     }
 }
 
-// ---------------------------------------------------------------- weighting
-
-struct WeightingFigure {
-    name: String,
+/// The normalised precision of the translation and rotation blocks of
+/// compounded windows against their length.
+fn weighting_chart(
+    name: &str,
     translation: Vec<(f64, f64)>,
     rotation: Vec<(f64, f64)>,
-}
-
-impl Figure for WeightingFigure {
-    fn size(&self) -> (u32, u32) {
-        (800, 560)
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, text: bool) -> Result<()> {
-        let ys = self.translation.iter().chain(&self.rotation).map(|p| p.1);
-        let (lo, hi) = ys.fold((1.0f64, 1.0f64), |(lo, hi), y| (lo.min(y), hi.max(y)));
-        // The points are within `WEIGHTING_RANGE`, see `drawable`.
-        let (lo, hi) = (lo * 0.8, hi * 1.25);
-        let x_max = self.translation.last().map(|p| p.0).unwrap_or(1.0).max(2.0);
-        let mut chart = chart_builder(
-            root,
-            &format!("sequence {}: weight of compounded windows", self.name),
-            text,
-        )
-        .build_cartesian_2d(1.0..x_max, (lo..hi).log_scale())
-        .map_err(plot_err)?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("compounded steps")
-                .y_desc("normalised |Sigma^-1|^(1/3)")
-                .label_style((FAMILY, 14))
-                .x_label_formatter(&|v| format!("{v:.0}"))
-                .y_label_formatter(&|v| significant(*v))
-                .y_labels(8);
-        } else {
-            mesh.x_labels(0).y_labels(0);
-        }
-        mesh.draw().map_err(plot_err)?;
-        for (i, (label, pts)) in [
-            ("translation block", &self.translation),
-            ("rotation block", &self.rotation),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let color = palette(i);
-            let s = chart
-                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-                .map_err(plot_err)?;
-            if text {
-                s.label(label).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-            }
-            chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                .map_err(plot_err)?;
-        }
-        if text {
-            draw_legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
-        }
-        Ok(())
+) -> LineChart {
+    let series = [
+        ("translation block", translation),
+        ("rotation block", rotation),
+    ]
+    .into_iter()
+    .enumerate()
+    .map(|(i, (label, points))| Series {
+        label: label.into(),
+        points,
+        color: i,
+        dashed: false,
+    })
+    .collect();
+    LineChart {
+        title: format!("sequence {name}: weight of compounded windows"),
+        x_label: "compounded steps".into(),
+        y_label: "normalised |Sigma^-1|^(1/3)".into(),
+        log_y: true,
+        diagonal: false,
+        reference_y: None,
+        legend: SeriesLabelPosition::MiddleRight,
+        series,
     }
 }
 
@@ -633,12 +570,12 @@ pub fn render_all(
     )?;
     for s in &f.sequences {
         if let Some(c) = &s.calibration {
-            let fig = CoverageFigure {
-                name: s.name.clone(),
-                nominal: c.coverage.nominal.clone(),
-                predicted: c.coverage.predicted.clone(),
-                fixed: c.coverage.fixed.clone(),
-            };
+            let fig = coverage_chart(
+                &s.name,
+                &c.coverage.nominal,
+                &c.coverage.predicted,
+                c.coverage.fixed.as_ref(),
+            );
             push(
                 format!("coverage_{}", s.name),
                 format!("Sequence {}: coverage curve per axis", s.name),
@@ -646,11 +583,11 @@ pub fn render_all(
             )?;
         }
         if let Some(w) = &s.weighting {
-            let fig = WeightingFigure {
-                name: s.name.clone(),
-                translation: drawable(w.iter().map(|p| (p.steps as f64, p.translation))),
-                rotation: drawable(w.iter().map(|p| (p.steps as f64, p.rotation))),
-            };
+            let fig = weighting_chart(
+                &s.name,
+                drawable(w.iter().map(|p| (p.steps as f64, p.translation))),
+                drawable(w.iter().map(|p| (p.steps as f64, p.rotation))),
+            );
             push(
                 format!("weighting_{}", s.name),
                 format!(

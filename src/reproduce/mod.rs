@@ -8,7 +8,6 @@
 //! so an interrupted reproduction continues where it stopped.
 
 pub mod data;
-pub mod line_chart;
 pub mod plan;
 pub mod predictions;
 pub mod report;

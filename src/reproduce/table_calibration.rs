@@ -3,10 +3,10 @@
 //! same nominal coverage fitted on the validation split (pooled over the
 //! test sequences; mean and spread over seeds), and the coverage curve.
 
-use super::line_chart::{write_chart, LineChart, Series};
 use super::predictions::LoadedSequence;
 use super::stats::SeedStat;
 use crate::eval::calibration::{calibrate, step_residuals, Calibration, FixedInterval, AXIS_NAMES};
+use crate::eval::line_chart::{write_chart, LineChart, Series};
 use crate::eval::markdown_report::table as markdown_table;
 use crate::infer::SequencePrediction;
 use anyhow::Result;

@@ -6,9 +6,9 @@
 //! (the weighted square of the composed tangent error), each on the test
 //! steps of the trained models.
 
-use super::line_chart::{write_chart, LineChart, Series};
 use super::predictions::LoadedSequence;
 use super::stats::SeedStat;
+use crate::eval::line_chart::{write_chart, LineChart, Series};
 use crate::eval::markdown_report::table as markdown_table;
 use crate::eval::weighting::weighting_curve;
 use crate::infer::SequencePrediction;

@@ -5,7 +5,7 @@
 //! compared at equal cost. Written as a figure (`.png` + `.svg`) and a
 //! Markdown table.
 
-use crate::reproduce::line_chart::{write_chart, LineChart, Series};
+use crate::eval::line_chart::{write_chart, LineChart, Series};
 use anyhow::{bail, Context, Result};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

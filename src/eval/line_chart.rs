@@ -1,6 +1,6 @@
 //! A line chart of a few labelled series (solid or dashed, linear or log y),
-//! drawn with the evaluation's plotting helpers; the reproduction's figures
-//! (coverage curve, weighting) are all of this kind.
+//! drawn with the evaluation's plotting helpers: the coverage and weighting
+//! figures of `uvo eval` and `uvo reproduce` and the learning curves.
 
 use crate::eval::font::{ensure_font, FAMILY};
 use crate::eval::plots::{
