@@ -34,8 +34,11 @@ pub fn run(opts: TrainOptions) -> anyhow::Result<()> {
                     (Some(a), Some(b)) => format!("; {a:.2}x / {b:.2}x the mean-motion baseline's"),
                     _ => String::new(),
                 };
+                let forward = v.step_correlation[2].map_or(String::new(), |c| {
+                    format!("; forward-step correlation {c:.2}")
+                });
                 println!(
-                    "validation: t_rel {t:.2} %, r_rel {r:.2} deg/100 m ({} segments){ratios}",
+                    "validation: t_rel {t:.2} %, r_rel {r:.2} deg/100 m ({} segments){ratios}{forward}",
                     v.segments
                 )
             }

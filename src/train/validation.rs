@@ -21,10 +21,11 @@ use crate::gpu::Gpu;
 use crate::infer::baseline::{constant_motion_trajectory, mean_relative_pose};
 use crate::infer::Predictor;
 use crate::lie::pose_file::read_poses;
-use crate::lie::Pose;
+use crate::lie::{se3, Pose};
 use crate::model::network::Network;
 use crate::model::{Checkpoint, NetworkConfig, Parameters};
 use anyhow::{Context, Result};
+use nalgebra::Vector6;
 use serde::Serialize;
 use serde_json::json;
 use std::path::Path;
@@ -129,6 +130,12 @@ pub struct ValidationResult {
     pub baseline_r_deg_per_100m: Option<f64>,
     pub t_ratio: Option<f64>,
     pub r_ratio: Option<f64>,
+    /// Per axis of the step tangent `[rho; phi]`, the correlation of the
+    /// predicted with the true steps over every validation step: near 0 on
+    /// an axis the network has not learned (a network that predicts the mean
+    /// forward step whatever the motion has about 0 on `rho_z`), 1 when it
+    /// follows the truth. None on an axis where either side does not vary.
+    pub step_correlation: [Option<f64>; 6],
 }
 
 impl ValidationResult {
@@ -150,6 +157,7 @@ pub fn validate(
     let mut segments = Vec::new();
     let mut baseline_segments = Vec::new();
     let (mut err_sum, mut err_n) = (0.0, 0usize);
+    let (mut predicted_logs, mut true_logs) = (Vec::new(), Vec::new());
     for s in sequences {
         let pred = predictor.predict(&s.frames)?;
         let est = pred.global_poses();
@@ -164,6 +172,8 @@ pub fn validate(
             let gt = s.poses[k].inverse().compose(&s.poses[k + 1]);
             err_sum += (step.pose.t - gt.t).norm();
             err_n += 1;
+            predicted_logs.push(se3::log(&step.pose));
+            true_logs.push(se3::log(&gt));
         }
     }
     let m = mean_error(&segments);
@@ -186,5 +196,28 @@ pub fn validate(
         r_ratio: b
             .as_ref()
             .and_then(|b| ratio(m.r_deg_per_100m, b.r_deg_per_100m)),
+        step_correlation: std::array::from_fn(|axis| {
+            let pick = |logs: &[Vector6<f64>]| logs.iter().map(|l| l[axis]).collect::<Vec<_>>();
+            correlation(&pick(&predicted_logs), &pick(&true_logs))
+        }),
     })
+}
+
+/// Pearson's correlation of two equally long series; None when either is
+/// constant (or shorter than two).
+pub fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return None;
+    }
+    let mean = |v: &[f64]| v[..n].iter().sum::<f64>() / n as f64;
+    let (ma, mb) = (mean(a), mean(b));
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (da, db) = (a[i] - ma, b[i] - mb);
+        sab += da * db;
+        saa += da * da;
+        sbb += db * db;
+    }
+    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
 }
