@@ -12,7 +12,8 @@
 //! ([`super::params::Parameters::folded`]).
 
 use super::config::{NetworkConfig, CONV_LAYERS};
-use super::layers::{BatchNorm, ConvLeaky, ConvNoBias};
+use super::layers::{BatchNorm, ConvNoBias};
+use crate::graph::builtin::conv2d::Conv2d;
 use crate::graph::{Graph, TensorId};
 use anyhow::Result;
 
@@ -74,9 +75,10 @@ pub fn build_encoder_with_stats(
             batch_stats.push(outs[1]);
         } else {
             x = g.apply1(
-                ConvLeaky {
+                Conv2d {
                     stride,
                     padding: k / 2,
+                    leaky: true,
                 },
                 &[x, w, param(&format!("encoder.{layer}.bias"))],
             )?;

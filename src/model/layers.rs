@@ -1,13 +1,13 @@
-//! The network's own graph ops: frame pairing, convolution with fused
-//! LeakyReLU (wrapping `ops::conv2d`), convolution without bias and batch
-//! normalisation (`ops::batch_norm`), the output layer of standardised
-//! targets, and reshape.
+//! The network's own graph ops: frame pairing, convolution without bias
+//! and batch normalisation (`ops::batch_norm`), the output layer of
+//! standardised targets, and reshape. The plain convolutions with fused
+//! LeakyReLU are the builtin `graph::builtin::conv2d::Conv2d`.
 
 use crate::gpu::{Dispatch, KernelSpec};
 use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::batch_norm::{self, BatchNormShape};
 use crate::ops::conv2d::{self, Conv2dShape};
-use crate::ops::elementwise::{self, Binary, Unary, LEAKY_SLOPE};
+use crate::ops::elementwise::{self, Unary};
 use crate::ops::launch::{grid_for, word};
 use crate::tensor::numel;
 use anyhow::{bail, Result};
@@ -63,119 +63,6 @@ impl Op for FramePairs {
 
     fn backward(&self, _ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
         Ok(Vec::new())
-    }
-}
-
-/// `y = LeakyReLU(conv2d(x, w) + b)`; inputs x `[N, Ci, H, W]`, w `[Co, Ci, k, k]`, b `[Co]`.
-#[derive(Clone, Copy, Debug)]
-pub struct ConvLeaky {
-    pub stride: usize,
-    pub padding: usize,
-}
-
-impl ConvLeaky {
-    fn shape(&self, inputs: &[&[usize]]) -> Result<Conv2dShape> {
-        match inputs {
-            [x, w, b]
-                if x.len() == 4 && w.len() == 4 && b.len() == 1 && x[1] == w[1] && b[0] == w[0] =>
-            {
-                let s = Conv2dShape {
-                    batch: x[0],
-                    in_channels: x[1],
-                    in_h: x[2],
-                    in_w: x[3],
-                    out_channels: w[0],
-                    kernel_h: w[2],
-                    kernel_w: w[3],
-                    stride: self.stride,
-                    padding: self.padding,
-                };
-                s.validate()?;
-                Ok(s)
-            }
-            _ => bail!("conv: wants x [N, Ci, H, W], w [Co, Ci, kh, kw], b [Co]; got {inputs:?}"),
-        }
-    }
-}
-
-impl Op for ConvLeaky {
-    fn name(&self) -> &'static str {
-        "conv_leaky"
-    }
-
-    fn output_shapes(&self, inputs: &[Shape]) -> Result<Vec<Shape>> {
-        let refs: Vec<&[usize]> = inputs.iter().map(|s| s.as_slice()).collect();
-        let s = self.shape(&refs)?;
-        Ok(vec![vec![s.batch, s.out_channels, s.out_h(), s.out_w()]])
-    }
-
-    /// The gradient of the pre-activation.
-    fn backward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
-        let out = self.output_shapes(inputs).expect("validated");
-        vec![out[0].clone(), inputs[1].clone(), inputs[2].clone()]
-    }
-
-    fn forward(&self, ctx: &ForwardCtx) -> Result<Vec<Dispatch>> {
-        let s = self.shape(&[
-            ctx.inputs[0].shape,
-            ctx.inputs[1].shape,
-            ctx.inputs[2].shape,
-        ])?;
-        conv2d::forward(
-            ctx.gpu,
-            &s,
-            ctx.inputs[0].buffer,
-            ctx.inputs[1].buffer,
-            ctx.inputs[2].buffer,
-            ctx.outputs[0].buffer,
-            true,
-        )
-    }
-
-    fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
-        let s = self.shape(&[
-            ctx.inputs[0].shape,
-            ctx.inputs[1].shape,
-            ctx.inputs[2].shape,
-        ])?;
-        let dz = ctx.scratch[0].buffer;
-        // LeakyReLU keeps the sign, so y > 0 exactly where z > 0.
-        let mut out = vec![elementwise::binary(
-            ctx.gpu,
-            Binary::LeakyReluBwd(LEAKY_SLOPE),
-            s.output_len(),
-            ctx.outputs[0].buffer,
-            ctx.grad_outputs[0].buffer,
-            dz,
-        )?];
-        if let Some(dx) = &ctx.grad_inputs[0] {
-            out.extend(conv2d::backward_data(
-                ctx.gpu,
-                &s,
-                dz,
-                ctx.inputs[1].buffer,
-                dx.buffer,
-            )?);
-        }
-        let dw = ctx.grad_inputs[1]
-            .as_ref()
-            .map(|t| t.buffer)
-            .unwrap_or(ctx.scratch[1].buffer);
-        let db = ctx.grad_inputs[2]
-            .as_ref()
-            .map(|t| t.buffer)
-            .unwrap_or(ctx.scratch[2].buffer);
-        if ctx.grad_inputs[1].is_some() || ctx.grad_inputs[2].is_some() {
-            out.extend(conv2d::backward_weight(
-                ctx.gpu,
-                &s,
-                ctx.inputs[0].buffer,
-                dz,
-                dw,
-                db,
-            )?);
-        }
-        Ok(out)
     }
 }
 
