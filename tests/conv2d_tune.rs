@@ -12,6 +12,7 @@ use uvo::graph::{Graph, PlanOptions};
 use uvo::ops::conv2d::{self, Conv2dShape, Kernel};
 use uvo::ops::conv2d_operands::{Store, ROW_TEXELS};
 use uvo::ops::conv2d_tune::{candidates, Bound, Tuner};
+use uvo::ops::optim::OptimizerSettings;
 use uvo::reference::conv2d as reference;
 
 fn random(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
@@ -317,7 +318,7 @@ fn a_training_plan_counts_the_conv_scratch() {
     let train = g
         .compile(
             &gpu,
-            PlanOptions::training(loss, uvo::graph::Sgd { lr: 0.1 }),
+            PlanOptions::training(loss, OptimizerSettings::sgd(0.1, 0.0)),
         )
         .unwrap()
         .memory();

@@ -3,10 +3,12 @@
 //! bit-identical replays, and liveness reuse.
 
 use uvo::gpu::Gpu;
-use uvo::graph::{Graph, PlanOptions, Sgd, TensorId};
+use uvo::graph::{Graph, PlanOptions, TensorId};
+use uvo::ops::optim::{Optimizer, OptimizerSettings, SCALAR_GRAD_NORM};
 use uvo::reference::elementwise as ew;
 use uvo::reference::finite_diff::rand_vec;
 use uvo::reference::gemm::{linear, linear_backward};
+use uvo::reference::optim::ReferenceOptimizer;
 
 fn f32s(v: &[f64]) -> Vec<f32> {
     v.iter().map(|&x| x as f32).collect()
@@ -80,8 +82,8 @@ fn mlp() -> Mlp {
     }
 }
 
-/// One f64 SGD step of the same network; returns the loss and updates `p`.
-fn reference_step(p: &mut [Vec<f64>; 4], x: &[f64], t: &[f64], lr: f64) -> f64 {
+/// The loss of the same network in f64 and its gradient per parameter.
+fn reference_gradients(p: &[Vec<f64>; 4], x: &[f64], t: &[f64]) -> (f64, [Vec<f64>; 4]) {
     let h = linear(B, IN, HID, x, &p[0], &p[1]);
     let a = ew::tanh(&h);
     let y = linear(B, HID, OUT, &a, &p[2], &p[3]);
@@ -91,7 +93,13 @@ fn reference_step(p: &mut [Vec<f64>; 4], x: &[f64], t: &[f64], lr: f64) -> f64 {
     let (da, dw2, db2) = linear_backward(B, HID, OUT, &a, &p[2], &dy);
     let dh = ew::tanh_backward(&a, &da);
     let (_, dw1, db1) = linear_backward(B, IN, HID, x, &p[0], &dh);
-    for (param, grad) in p.iter_mut().zip([dw1, db1, dw2, db2]) {
+    (loss, [dw1, db1, dw2, db2])
+}
+
+/// One f64 SGD step of the same network; returns the loss and updates `p`.
+fn reference_step(p: &mut [Vec<f64>; 4], x: &[f64], t: &[f64], lr: f64) -> f64 {
+    let (loss, grads) = reference_gradients(p, x, t);
+    for (param, grad) in p.iter_mut().zip(grads) {
         for (w, g) in param.iter_mut().zip(grad) {
             *w -= lr * g;
         }
@@ -114,8 +122,11 @@ fn mlp_sgd_steps_match_the_f64_reference() {
     let m = mlp();
     let lr = 0.2;
     let plan =
-        m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: lr as f32 }))
-            .unwrap();
+        m.g.compile(
+            &gpu,
+            PlanOptions::training(m.loss, OptimizerSettings::sgd(lr as f32, 0.0)),
+        )
+        .unwrap();
     let mut p = init_params(100);
     for (id, v) in m.params.iter().zip(&p) {
         plan.write(*id, &f32s(v)).unwrap();
@@ -137,6 +148,64 @@ fn mlp_sgd_steps_match_the_f64_reference() {
             );
         }
     }
+}
+
+/// The plan's optimizer hook sees the whole parameter set: Adam with
+/// global-norm clipping (which needs every gradient before any update) and
+/// a warm-up schedule, against the f64 reference optimizer.
+#[test]
+fn mlp_adam_steps_with_clipping_match_the_f64_reference() {
+    let gpu = Gpu::shared().unwrap();
+    let m = mlp();
+    let mut settings = OptimizerSettings::adam(0.05);
+    settings.clip_norm = 0.3;
+    settings.schedule.warmup_steps = 2;
+    let plan =
+        m.g.compile(&gpu, PlanOptions::training(m.loss, settings))
+            .unwrap();
+    let mut p = init_params(110);
+    for (id, v) in m.params.iter().zip(&p) {
+        plan.write(*id, &f32s(v)).unwrap();
+    }
+    let sizes: Vec<usize> = p.iter().map(|v| v.len()).collect();
+    let mut reference = ReferenceOptimizer::new(settings, &sizes);
+    let recorded = plan.optimizer().expect("a training plan has an optimizer");
+    assert_eq!(
+        recorded.dispatches.len(),
+        4 + 1 + 4,
+        "norms, scalars, updates"
+    );
+    let optimizer = recorded
+        .get::<Optimizer>()
+        .expect("an ops::optim optimizer");
+    let mut clipped = 0;
+    for step in 0..5 {
+        let x = rounded(B * IN, 400 + step, 1.0);
+        let t = rounded(B * OUT, 500 + step, 1.0);
+        let got = plan
+            .step(&[(m.x, &f32s(&x)), (m.t, &f32s(&t))], &[m.loss])
+            .unwrap();
+        let (want, grads) = reference_gradients(&p, &x, &t);
+        let norm = reference.step(&mut p, &grads);
+        clipped += (norm > settings.clip_norm as f64) as usize;
+        assert_rel(&got[0], &[want], 1e-4, &format!("loss at step {step}"));
+        let scalars = optimizer.scalars(&gpu).unwrap();
+        assert_rel(
+            &[scalars[SCALAR_GRAD_NORM]],
+            &[norm],
+            1e-4,
+            &format!("gradient norm at step {step}"),
+        );
+        for (i, (id, v)) in m.params.iter().zip(&p).enumerate() {
+            assert_rel(
+                &plan.read(*id).unwrap(),
+                v,
+                1e-4,
+                &format!("param {i} after step {step}"),
+            );
+        }
+    }
+    assert!(clipped >= 2, "the clip was active at only {clipped} steps");
 }
 
 #[test]
@@ -276,7 +345,10 @@ fn liveness_reuse_reduces_buffer_bytes_and_keeps_results_right() {
     // of activations still share.
     let loss = g.sum(h).unwrap();
     let train = g
-        .compile(&gpu, PlanOptions::training(loss, Sgd { lr: 0.1 }))
+        .compile(
+            &gpu,
+            PlanOptions::training(loss, OptimizerSettings::sgd(0.1, 0.0)),
+        )
         .unwrap();
     let tm = train.memory();
     assert!(
@@ -401,7 +473,10 @@ mod convnet {
         let loss = g.mse(y, t).unwrap();
         let lr = 0.5;
         let plan = g
-            .compile(&gpu, PlanOptions::training(loss, Sgd { lr: lr as f32 }))
+            .compile(
+                &gpu,
+                PlanOptions::training(loss, OptimizerSettings::sgd(lr as f32, 0.0)),
+            )
             .unwrap();
         let ids = [w1, b1, w2, b2, w3, b3];
         let mut p = [
@@ -664,8 +739,11 @@ fn pipelined_steps_give_the_same_losses_as_sequential_ones() {
     let m = mlp();
     let make = || {
         let plan =
-            m.g.compile(&gpu, PlanOptions::training(m.loss, Sgd { lr: 0.2 }))
-                .unwrap();
+            m.g.compile(
+                &gpu,
+                PlanOptions::training(m.loss, OptimizerSettings::sgd(0.2, 0.0)),
+            )
+            .unwrap();
         for (id, v) in m.params.iter().zip(&init_params(70)) {
             plan.write(*id, &f32s(v)).unwrap();
         }

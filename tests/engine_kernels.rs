@@ -4,8 +4,8 @@
 use uvo::gpu::Gpu;
 use uvo::ops::elementwise::{self, Binary, Unary};
 use uvo::ops::gemm::{gemm, GemmShape};
+use uvo::ops::pool;
 use uvo::ops::reduce::{self, Reduction};
-use uvo::ops::{pool, sgd};
 use uvo::reference;
 use uvo::reference::finite_diff::rand_vec;
 
@@ -340,19 +340,4 @@ fn global_avg_pool_forward_and_backward_match_reference() {
             "pool bwd",
         );
     }
-}
-
-#[test]
-fn sgd_step_matches_reference() {
-    let gpu = Gpu::shared().unwrap();
-    let n = 777;
-    let p = rounded(n, 61);
-    let g = rounded(n, 62);
-    let bp = gpu.upload_f32("p", &f32s(&p));
-    let bg = gpu.upload_f32("g", &f32s(&g));
-    let lr = gpu.upload_f32("lr", &[0.125]);
-    gpu.run(&[sgd::sgd(&gpu, n, &bp, &bg, &lr).unwrap()])
-        .unwrap();
-    let want: Vec<f64> = p.iter().zip(&g).map(|(p, g)| p - 0.125 * g).collect();
-    assert_close(&gpu.read_f32(&bp, n).unwrap(), &want, 1e-6, "sgd");
 }

@@ -34,8 +34,8 @@ fn compare(settings: OptimizerSettings, steps: usize, seed: u64) {
     let opt = Optimizer::new(
         &gpu,
         settings,
-        &params.iter().collect::<Vec<_>>(),
-        &grads.iter().collect::<Vec<_>>(),
+        &params.iter().map(|t| t.view()).collect::<Vec<_>>(),
+        &grads.iter().map(|t| t.view()).collect::<Vec<_>>(),
     )
     .unwrap();
     let mut reference = ReferenceOptimizer::new(settings, &sizes);
@@ -152,8 +152,8 @@ fn restored_state_continues_exactly_like_no_interruption() {
         let opt = Optimizer::new(
             &gpu,
             settings,
-            &params.iter().collect::<Vec<_>>(),
-            &grads.iter().collect::<Vec<_>>(),
+            &params.iter().map(|t| t.view()).collect::<Vec<_>>(),
+            &grads.iter().map(|t| t.view()).collect::<Vec<_>>(),
         )
         .unwrap();
         (params, grads, opt)
@@ -184,8 +184,8 @@ fn restored_state_continues_exactly_like_no_interruption() {
     let sgd = Optimizer::new(
         &gpu,
         OptimizerSettings::sgd(0.1, 0.5),
-        &p3.iter().collect::<Vec<_>>(),
-        &g3.iter().collect::<Vec<_>>(),
+        &p3.iter().map(|t| t.view()).collect::<Vec<_>>(),
+        &g3.iter().map(|t| t.view()).collect::<Vec<_>>(),
     )
     .unwrap();
     let err = format!("{:#}", sgd.load_state(&gpu, &state).unwrap_err());

@@ -9,7 +9,7 @@
 //! let w = g.parameter("w", &[4, 8]);  let b = g.parameter("b", &[4]);
 //! let y = g.linear(x, w, b)?;  let t = g.input("target", &[batch, 4]);
 //! let loss = g.mse(y, t)?;
-//! let plan = g.compile(&gpu, PlanOptions::training(loss, Sgd { lr: 0.1 }))?;
+//! let plan = g.compile(&gpu, PlanOptions::training(loss, OptimizerSettings::sgd(0.1, 0.0)))?;
 //! plan.write(w, &w0)?; ...
 //! let l = plan.step(&[(x, &xs), (t, &ts)], &[loss])?;
 //! ```
@@ -24,6 +24,6 @@ pub mod schedule;
 pub mod tape;
 
 pub use op::{BackwardCtx, ForwardCtx, Op, Shape};
-pub use optimizer::{Optimizer, Sgd};
+pub use optimizer::{Optimizer, RecordedOptimizer};
 pub use plan::{MemoryReport, PendingStep, Plan, PlanOptions};
 pub use tape::{Graph, TensorId, TensorKind};

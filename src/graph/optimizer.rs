@@ -1,66 +1,66 @@
-//! Optimizers as plan steps. An optimizer records, once per parameter, the
-//! dispatches that update it from its gradient; its per-parameter state
-//! (e.g. Adam moments) lives in persistent zero-initialised buffers, and its
-//! hyper-parameters (learning rate, step counter, ...) in one small storage
-//! buffer the host may rewrite between steps ([`crate::graph::Plan::set_hyper`]).
+//! The plan's optimizer hook. After the backward, an optimizer records one
+//! update of the whole parameter set from its gradients (so that
+//! global-norm clipping and Adam's fused update fit), with its state in
+//! buffers of its own; the plan appends those dispatches to every step and
+//! keeps the recorded optimizer for the host ([`crate::graph::Plan::optimizer`]).
+//!
+//! [`OptimizerSettings`] (Adam or SGD with momentum, weight decay, clipping,
+//! warm-up and cosine schedule, on the kernels of `ops::optim`) is the
+//! optimizer the network trains with; `OptimizerSettings::sgd(lr, 0.0)` is
+//! plain `p -= lr * g`.
 
-use super::op::Shape;
 use crate::gpu::{Dispatch, Gpu};
-use crate::ops::sgd;
+use crate::ops::optim::{self, Method, OptimizerSettings};
 use crate::tensor::TensorRef;
 use anyhow::Result;
+use std::any::Any;
 
 pub trait Optimizer {
     fn name(&self) -> &'static str;
 
-    /// Initial contents of the hyper-parameter buffer.
-    fn hyper(&self) -> Vec<f32>;
-
-    /// Shapes of the state buffers of a parameter of shape `param`.
-    fn state_shapes(&self, _param: &[usize]) -> Vec<Shape> {
-        Vec::new()
-    }
-
-    /// Records the in-place update of `param` (read-write) from `grad`.
-    fn update(
+    /// Records the in-place update of every parameter from its gradient
+    /// (`grads[i]` belongs to `params[i]`).
+    fn record(
         &self,
         gpu: &Gpu,
-        param: TensorRef,
-        grad: TensorRef,
-        state: &[TensorRef],
-        hyper: &wgpu::Buffer,
-    ) -> Result<Vec<Dispatch>>;
+        params: &[TensorRef],
+        grads: &[TensorRef],
+    ) -> Result<RecordedOptimizer>;
 }
 
-/// `param -= lr * grad`; hyper = `[lr]`.
-#[derive(Clone, Copy, Debug)]
-pub struct Sgd {
-    pub lr: f32,
+/// What an optimizer recorded: the dispatches of one update and the
+/// object that owns its state (read through [`RecordedOptimizer::get`]).
+pub struct RecordedOptimizer {
+    pub dispatches: Vec<Dispatch>,
+    pub state: Box<dyn Any>,
 }
 
-impl Optimizer for Sgd {
+impl RecordedOptimizer {
+    /// The recorded optimizer as its own type, e.g. [`optim::Optimizer`]
+    /// (step counter, learning rate, gradient norm, moments).
+    pub fn get<T: 'static>(&self) -> Option<&T> {
+        self.state.downcast_ref()
+    }
+}
+
+impl Optimizer for OptimizerSettings {
     fn name(&self) -> &'static str {
-        "sgd"
+        match self.method {
+            Method::Adam { .. } => "adam",
+            Method::Sgd { .. } => "sgd",
+        }
     }
 
-    fn hyper(&self) -> Vec<f32> {
-        vec![self.lr]
-    }
-
-    fn update(
+    fn record(
         &self,
         gpu: &Gpu,
-        param: TensorRef,
-        grad: TensorRef,
-        _state: &[TensorRef],
-        hyper: &wgpu::Buffer,
-    ) -> Result<Vec<Dispatch>> {
-        Ok(vec![sgd::sgd(
-            gpu,
-            param.numel(),
-            param.buffer,
-            grad.buffer,
-            hyper,
-        )?])
+        params: &[TensorRef],
+        grads: &[TensorRef],
+    ) -> Result<RecordedOptimizer> {
+        let recorded = optim::Optimizer::new(gpu, *self, params, grads)?;
+        Ok(RecordedOptimizer {
+            dispatches: recorded.step_dispatches().to_vec(),
+            state: Box::new(recorded),
+        })
     }
 }

@@ -6,7 +6,7 @@
 
 use super::liveness::{self, Lifetime};
 use super::op::{BackwardCtx, ForwardCtx};
-use super::optimizer::Optimizer;
+use super::optimizer::{Optimizer, RecordedOptimizer};
 use super::schedule::{self, Schedule, Step};
 use super::tape::{Graph, TensorId};
 use crate::gpu::{allocated, kernel, Dispatch, Gpu};
@@ -19,7 +19,7 @@ use std::sync::Arc;
 
 /// What to compile. Build it with the methods (new fields may come):
 /// `PlanOptions::inference().keep(&[y])`,
-/// `PlanOptions::training(loss, Sgd { lr: 0.1 })`.
+/// `PlanOptions::training(loss, OptimizerSettings::sgd(0.1, 0.0))`.
 #[derive(Default)]
 pub struct PlanOptions {
     /// A one-element tensor; with it, the plan also computes the gradient of
@@ -78,7 +78,8 @@ pub struct MemoryReport {
     pub naive_bytes: u64,
     /// Transient buffers as placed by liveness.
     pub planned_bytes: u64,
-    /// Inputs, parameters, gradients, kept tensors, optimizer state.
+    /// Inputs, parameters, gradients, kept tensors, optimizer state (with
+    /// its kernels' uniform blocks).
     pub persistent_bytes: u64,
     /// Number of physical transient buffers.
     pub transient_buffers: usize,
@@ -106,7 +107,7 @@ pub struct Plan {
     staging: HashMap<TensorId, [wgpu::Buffer; 2]>,
     next_set: Cell<usize>,
     set_busy: [Cell<bool>; 2],
-    hyper: Option<(wgpu::Buffer, usize)>,
+    optimizer: Option<RecordedOptimizer>,
     memory: MemoryReport,
     loss: Option<TensorId>,
     carry: Vec<(wgpu::Buffer, wgpu::Buffer, u64)>,
@@ -145,16 +146,7 @@ impl Graph {
         }
         let mut keep = options.keep.clone();
         keep.extend(options.carry.iter().map(|c| c.0));
-        let state_fn = options
-            .optimizer
-            .as_ref()
-            .map(|o| move |shape: &[usize]| o.state_shapes(shape));
-        let sched = schedule::build(
-            self,
-            options.loss,
-            &keep,
-            state_fn.as_ref().map(|f| f as &dyn Fn(&[usize]) -> Vec<_>),
-        )?;
+        let sched = schedule::build(self, options.loss, &keep)?;
 
         // Lifetimes of the transient buffers.
         let mut first = vec![usize::MAX; sched.buffers.len()];
@@ -195,21 +187,34 @@ impl Graph {
                 buffer_of[b] = Some(gpu.storage_buffer(&vb.label, bytes_of(&vb.shape)));
             }
         }
-        let hyper = options.optimizer.as_ref().map(|o| {
-            let h = o.hyper();
-            (gpu.upload_f32("uvo.plan.hyper", &h), h.len())
+        let (dispatches, op_scratch_bytes) =
+            allocated::counting(|| record(gpu, self, &sched, &buffer_of));
+        let mut dispatches = dispatches?;
+        // The optimizer's update of every parameter, after the backward.
+        let (optimizer, optimizer_bytes) = allocated::counting(|| -> Result<_> {
+            let Some(opt) = &options.optimizer else {
+                return Ok(None);
+            };
+            let view = |b: usize| TensorRef {
+                buffer: buffer_of[b].as_ref().expect("placed"),
+                shape: &sched.buffers[b].shape,
+            };
+            let params: Vec<_> = sched
+                .grad
+                .iter()
+                .map(|(p, _)| view(sched.value[p.0]))
+                .collect();
+            let grads: Vec<_> = sched.grad.iter().map(|&(_, g)| view(g)).collect();
+            let recorded = opt
+                .record(gpu, &params, &grads)
+                .with_context(|| format!("recording the {} update", opt.name()))?;
+            Ok(Some(recorded))
         });
-        let (dispatches, op_scratch_bytes) = allocated::counting(|| {
-            record(
-                gpu,
-                self,
-                &sched,
-                &buffer_of,
-                options.optimizer.as_deref(),
-                hyper.as_ref().map(|h| &h.0),
-            )
-        });
-        let dispatches = dispatches?;
+        let optimizer = optimizer?;
+        if let Some(o) = &optimizer {
+            dispatches.extend(o.dispatches.iter().cloned());
+        }
+        persistent_bytes += optimizer_bytes;
         let memory = MemoryReport {
             naive_bytes: lifetimes.iter().map(|l| l.bytes).sum(),
             planned_bytes: assignment.planned_bytes(),
@@ -265,7 +270,7 @@ impl Graph {
             staging,
             next_set: Cell::new(0),
             set_busy: [Cell::new(false), Cell::new(false)],
-            hyper,
+            optimizer,
             memory,
             loss: options.loss,
             carry,
@@ -279,8 +284,6 @@ fn record(
     graph: &Graph,
     sched: &Schedule,
     buffer_of: &[Option<wgpu::Buffer>],
-    optimizer: Option<&dyn Optimizer>,
-    hyper: Option<&wgpu::Buffer>,
 ) -> Result<Vec<Dispatch>> {
     let view = |b: usize| TensorRef {
         buffer: buffer_of[b].as_ref().expect("placed"),
@@ -354,22 +357,6 @@ fn record(
                     d.buffer,
                 )?);
             }
-            Step::Update { param, grad, state } => {
-                let (opt, hyper) = optimizer
-                    .zip(hyper)
-                    .ok_or_else(|| anyhow!("update step without an optimizer"))?;
-                let state: Vec<_> = state.iter().map(|&b| view(b)).collect();
-                out.extend(
-                    opt.update(gpu, view(*param), view(*grad), &state, hyper)
-                        .with_context(|| {
-                            format!(
-                                "recording {} update of {}",
-                                opt.name(),
-                                sched.buffers[*param].label
-                            )
-                        })?,
-                );
-            }
         }
     }
     Ok(out)
@@ -417,22 +404,11 @@ impl Plan {
         self.gpu.read_f32(g, n)
     }
 
-    /// Rewrites the optimizer's hyper-parameter buffer (e.g. a new learning rate).
-    pub fn set_hyper(&self, values: &[f32]) -> Result<()> {
-        let (buf, len) = self
-            .hyper
-            .as_ref()
-            .ok_or_else(|| anyhow!("this plan has no optimizer"))?;
-        if values.len() != *len {
-            bail!(
-                "optimizer takes {len} hyper-parameters, got {}",
-                values.len()
-            );
-        }
-        self.gpu
-            .queue
-            .write_buffer(buf, 0, bytemuck::cast_slice(values));
-        Ok(())
+    /// The optimizer recorded at compile time, for its state and scalars:
+    /// `plan.optimizer()?.get::<ops::optim::Optimizer>()` for
+    /// [`crate::ops::optim::OptimizerSettings`].
+    pub fn optimizer(&self) -> Option<&RecordedOptimizer> {
+        self.optimizer.as_ref()
     }
 
     /// One step: writes `inputs`, submits every dispatch in one pass and one

@@ -36,11 +36,6 @@ pub enum Step {
     },
     /// `dst += src`
     Accumulate { dst: usize, src: usize },
-    Update {
-        param: usize,
-        grad: usize,
-        state: Vec<usize>,
-    },
 }
 
 pub struct Schedule {
@@ -105,20 +100,15 @@ impl Schedule {
                 v
             }
             Step::Accumulate { dst, src } => vec![*dst, *src],
-            Step::Update { param, grad, state } => [vec![*param, *grad], state.clone()].concat(),
         }
     }
 }
 
 /// Builds the steps. `loss` (a one-element tensor) turns on the backward;
-/// `keep` are tensors the host reads after a step; `state_shapes` gives the
-/// optimizer state per parameter shape, `None` for no optimizer.
-pub fn build(
-    graph: &Graph,
-    loss: Option<TensorId>,
-    keep: &[TensorId],
-    state_shapes: Option<&dyn Fn(&[usize]) -> Vec<Shape>>,
-) -> Result<Schedule> {
+/// `keep` are tensors the host reads after a step. Every parameter's
+/// gradient is persistent, so an optimizer recorded after these steps
+/// (`Plan`) can read it.
+pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId]) -> Result<Schedule> {
     let nt = graph.tensors.len();
     let mut s = Schedule {
         buffers: Vec::new(),
@@ -304,21 +294,6 @@ pub fn build(
             }
         };
         s.grad.push((p, g));
-    }
-    if let Some(state_shapes) = state_shapes {
-        for (p, g) in s.grad.clone() {
-            let shape = graph.tensors[p.0].shape.clone();
-            let state = state_shapes(&shape)
-                .into_iter()
-                .enumerate()
-                .map(|(i, sh)| s.add(format!("state{i}({})", graph.tensors[p.0].name), sh, true))
-                .collect();
-            s.steps.push(Step::Update {
-                param: s.value[p.0],
-                grad: g,
-                state,
-            });
-        }
     }
     Ok(s)
 }

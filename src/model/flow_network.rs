@@ -369,7 +369,9 @@ impl FlowNet {
                     .context("flow network built without backward")
             })
             .collect::<Result<_>>()?;
-        let opt = Optimizer::new(&self.gpu, settings, &params, &grads)?;
+        let param_views: Vec<_> = params.iter().map(|t| t.view()).collect();
+        let grad_views: Vec<_> = grads.iter().map(|t| t.view()).collect();
+        let opt = Optimizer::new(&self.gpu, settings, &param_views, &grad_views)?;
         // The running statistics follow each step, from that step's batch statistics.
         let mut running_updates = Vec::new();
         for ((running, shape), stats) in self.running.iter().zip(&self.graph.bn_stats) {

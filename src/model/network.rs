@@ -470,7 +470,9 @@ impl Network {
             .iter()
             .map(|(_, t)| self.exec.grad(*t).context("network built without backward"))
             .collect::<Result<_>>()?;
-        let opt = Optimizer::new(&self.gpu, settings, &params, &grads)?;
+        let param_views: Vec<_> = params.iter().map(|t| t.view()).collect();
+        let grad_views: Vec<_> = grads.iter().map(|t| t.view()).collect();
+        let opt = Optimizer::new(&self.gpu, settings, &param_views, &grad_views)?;
         // The running statistics follow every applied step, after the
         // update, from the batch statistics of that step's forward.
         let mut running_updates = Vec::new();

@@ -18,6 +18,5 @@ pub mod optim;
 pub mod pool;
 pub mod reduce;
 pub mod se3;
-pub mod sgd;
 pub mod uvo_loss;
 pub mod uvo_loss_file;

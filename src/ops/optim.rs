@@ -9,7 +9,7 @@ use super::launch::{check_len, grid_for, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use crate::model::checkpoint::OptimizerState;
 use crate::model::HostTensor;
-use crate::tensor::Tensor;
+use crate::tensor::{Tensor, TensorRef};
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -163,8 +163,8 @@ impl Optimizer {
     pub fn new(
         gpu: &Gpu,
         settings: OptimizerSettings,
-        params: &[&Tensor],
-        grads: &[&Tensor],
+        params: &[TensorRef],
+        grads: &[TensorRef],
     ) -> Result<Self> {
         settings.validate()?;
         if params.len() != grads.len() || params.is_empty() {
@@ -188,7 +188,7 @@ impl Optimizer {
             .map(|_| {
                 params
                     .iter()
-                    .map(|p| Tensor::zeros(gpu, "optim.slot", &p.shape))
+                    .map(|p| Tensor::zeros(gpu, "optim.slot", p.shape))
                     .collect()
             })
             .collect();
@@ -201,7 +201,7 @@ impl Optimizer {
             dispatches.push(gpu.dispatch(
                 &norm,
                 &[word(g.numel(), "gradient size")?, i as u32],
-                &[&g.buffer, &partials.buffer],
+                &[g.buffer, &partials.buffer],
                 [1, 1, 1],
             )?);
         }
@@ -236,7 +236,7 @@ impl Optimizer {
             .with("DECOUPLED", settings.decoupled_weight_decay as u8 as f64);
         for (i, (p, g)) in params.iter().zip(grads).enumerate() {
             let n = p.numel();
-            check_len(&p.buffer, n, "optimizer parameter")?;
+            check_len(p.buffer, n, "optimizer parameter")?;
             let (grid, row_threads) = grid_for(gpu, n, WG)?;
             let words = [
                 word(n, "parameter size")?,
@@ -246,7 +246,7 @@ impl Optimizer {
                 beta2.to_bits(),
                 eps.to_bits(),
             ];
-            let mut bufs = vec![&p.buffer, &g.buffer, &scalars.buffer];
+            let mut bufs = vec![p.buffer, g.buffer, &scalars.buffer];
             bufs.extend(slots.iter().map(|s| &s[i].buffer));
             dispatches.push(gpu.dispatch(&update, &words, &bufs, grid)?);
         }
