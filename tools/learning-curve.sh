@@ -38,6 +38,7 @@ curves=()
 [ -f runs/curve-d/metrics.jsonl ] && curves+=(--run "d: (c) with --loss nll=runs/curve-d+32000")
 [ -f runs/curve-e/metrics.jsonl ] && curves+=(--run "e: (c)'s encoder, standardised MSE=runs/curve-e+32000")
 [ -f runs/curve-g/metrics.jsonl ] && curves+=(--run "g: (e) without jitter=runs/curve-g+32000")
+[ -f runs/curve-g3/metrics.jsonl ] && curves+=(--run "g3: (g) with window seed 3=runs/curve-g3+32000")
 # Not trained by uvo: the PyTorch study script on the same world from the same encoder.
 [ -f runs/pytorch-e/metrics.jsonl ] && curves+=(--run "PyTorch CPU, recipe (e), seed 1=runs/pytorch-e+32000")
 [ -f runs/pytorch-e-s2/metrics.jsonl ] && curves+=(--run "PyTorch CPU, recipe (e), seed 2=runs/pytorch-e-s2+32000")
