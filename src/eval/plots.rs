@@ -80,7 +80,7 @@ pub fn significant(v: f64) -> String {
 }
 
 pub fn palette(i: usize) -> RGBColor {
-    const COLORS: [RGBColor; 8] = [
+    const COLORS: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
         RGBColor(44, 160, 44),
@@ -89,6 +89,8 @@ pub fn palette(i: usize) -> RGBColor {
         RGBColor(23, 190, 207),
         RGBColor(140, 86, 75),
         RGBColor(127, 127, 127),
+        RGBColor(227, 119, 194),
+        RGBColor(188, 189, 34),
     ];
     COLORS[i % COLORS.len()]
 }
