@@ -195,10 +195,7 @@ impl Graph {
             let Some(opt) = &options.optimizer else {
                 return Ok(None);
             };
-            let view = |b: usize| TensorRef {
-                buffer: buffer_of[b].as_ref().expect("placed"),
-                shape: &sched.buffers[b].shape,
-            };
+            let view = |b: usize| placed(&sched, &buffer_of, b);
             let params: Vec<_> = sched
                 .grad
                 .iter()
@@ -279,16 +276,25 @@ impl Graph {
     }
 }
 
+/// Virtual buffer `b` as the tensor it was placed in.
+fn placed<'a>(
+    sched: &'a Schedule,
+    buffer_of: &'a [Option<wgpu::Buffer>],
+    b: usize,
+) -> TensorRef<'a> {
+    TensorRef {
+        buffer: buffer_of[b].as_ref().expect("placed"),
+        shape: &sched.buffers[b].shape,
+    }
+}
+
 fn record(
     gpu: &Gpu,
     graph: &Graph,
     sched: &Schedule,
     buffer_of: &[Option<wgpu::Buffer>],
 ) -> Result<Vec<Dispatch>> {
-    let view = |b: usize| TensorRef {
-        buffer: buffer_of[b].as_ref().expect("placed"),
-        shape: &sched.buffers[b].shape,
-    };
+    let view = |b: usize| placed(sched, buffer_of, b);
     let values = |ts: &[TensorId]| {
         ts.iter()
             .map(|t| view(sched.value[t.0]))

@@ -20,6 +20,7 @@ use super::flow_data::FlowPairs;
 use super::flow_targets::{epe_sums, upsample_bilinear};
 use super::interrupt;
 use super::metrics::MetricsLog;
+use super::progress;
 use super::revision::git_revision;
 use super::run_folder;
 use super::state::TrainState;
@@ -174,9 +175,8 @@ pub struct FlowPretrainOutcome {
     pub last_validation: Option<FlowValidation>,
 }
 
-pub fn last_path(run: &Path) -> PathBuf {
-    run.join("last.safetensors")
-}
+/// `last.safetensors` of a run folder, as for `uvo train`.
+pub use super::run_folder::last_checkpoint_path as last_path;
 
 pub fn encoder_path(run: &Path) -> PathBuf {
     run.join("encoder.safetensors")
@@ -254,13 +254,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
         Some((ck, state))
     } else {
-        if last.exists() {
-            bail!(
-                "{} already holds a run ({}); pass --resume to continue it or choose another --out",
-                run.display(),
-                last.display()
-            );
-        }
+        run_folder::refuse_existing_run(&run)?;
         None
     };
 
@@ -298,16 +292,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         }
         None => {
             net.set_parameters(&init_flow_parameters(&cfg, opts.seed)?)?;
-            TrainState {
-                step: 0,
-                applied: 0,
-                sampler_position: 0,
-                skipped: 0,
-                seed: opts.seed,
-                best_score: None,
-                best_step: None,
-                seconds: 0.0,
-            }
+            TrainState::fresh(opts.seed)
         }
     };
     if resumed.is_none() {
@@ -332,18 +317,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         resumed.as_ref().map(|(_, s)| s.step),
     )?;
     interrupt::install();
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(opts.steps)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} {msg} ETA {eta}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    bar.set_position(state.step);
+    let bar = progress::progress_bar(opts.progress, opts.steps, state.step);
 
     let mut last_good = match &resumed {
         Some((ck, _)) => ck.clone(),

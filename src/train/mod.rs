@@ -11,6 +11,7 @@ pub mod interrupt;
 pub mod learning_curve;
 pub mod metrics;
 pub mod options;
+pub mod progress;
 pub mod revision;
 pub mod run_folder;
 pub mod setup;

@@ -25,6 +25,19 @@ pub fn last_checkpoint_path(run: &Path) -> PathBuf {
     run.join("last.safetensors")
 }
 
+/// Without `--resume`, a folder that already holds a run is not overwritten.
+pub fn refuse_existing_run(run: &Path) -> Result<()> {
+    let last = last_checkpoint_path(run);
+    if last.exists() {
+        bail!(
+            "{} already holds a run ({}); pass --resume to continue it or choose another --out",
+            run.display(),
+            last.display()
+        );
+    }
+    Ok(())
+}
+
 /// The parameters of the best validation so far.
 pub fn best_checkpoint_path(run: &Path) -> PathBuf {
     run.join("best.safetensors")

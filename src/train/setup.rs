@@ -107,13 +107,7 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
         Some((ck, state))
     } else {
-        if last_path.exists() {
-            bail!(
-                "{} already holds a run ({}); pass --resume to continue it or choose another --out",
-                run.display(),
-                last_path.display()
-            );
-        }
+        run_folder::refuse_existing_run(&run)?;
         None
     };
     let init_model = match (&resumed, &opts.init_model) {
@@ -152,7 +146,18 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         ..OptimizerSettings::adam(opts.lr)
     };
     network.attach_optimizer(settings)?;
-    let loss_cfg = loss_config(opts, &source)?;
+    // The training targets' spread: the standardised loss weights and a
+    // fresh network's output layer both need it; computed once.
+    let fresh_network = resumed.is_none() && init_model.is_none();
+    let stats = if opts.standardised_weights() || (fresh_network && cfg.standardised_targets) {
+        Some(
+            target_statistics(&source, opts.reverse_probability, opts.mirror_probability)
+                .context("--train")?,
+        )
+    } else {
+        None
+    };
+    let loss_cfg = loss_config(opts, stats.as_ref())?;
     let loss = LossPlan::new(gpu, UvoLoss::new(loss_cfg, opts.batch, opts.seq_len)?)?;
 
     let state = match &resumed {
@@ -164,19 +169,10 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
             let params = match &init_model {
                 // A trained network keeps its own target statistics.
                 Some(ck) => ck.params.clone(),
-                None => fresh_parameters(opts, &cfg, &source)?,
+                None => fresh_parameters(opts, &cfg, stats.as_ref())?,
             };
             network.set_parameters(&params)?;
-            TrainState {
-                step: 0,
-                applied: 0,
-                sampler_position: 0,
-                skipped: 0,
-                seed: opts.seed,
-                best_score: None,
-                best_step: None,
-                seconds: 0.0,
-            }
+            TrainState::fresh(opts.seed)
         }
     };
     Ok(Setup {
@@ -217,27 +213,27 @@ fn window_source(opts: &TrainOptions, cfg: &NetworkConfig) -> Result<WindowSourc
     .context("--train")
 }
 
-fn loss_config(opts: &TrainOptions, source: &WindowSource) -> Result<LossConfig> {
+/// `stats`: the training targets' `(mean, std)`, given when the weights are standardised.
+fn loss_config(opts: &TrainOptions, stats: Option<&([f64; 6], [f64; 6])>) -> Result<LossConfig> {
     let kind = opts.loss;
-    if !opts.standardised_weights() {
+    let Some((_, std)) = stats.filter(|_| opts.standardised_weights()) else {
         return Ok(LossConfig::new(kind, opts.window));
-    }
-    let (_, std) = target_statistics(source, opts.reverse_probability, opts.mirror_probability)
-        .context("--train")?;
+    };
     // The statistics floor an axis that never moves at TARGET_STD_FLOOR.
     if let Some(axis) = (0..6).find(|&i| !(std[i].is_finite() && std[i] > TARGET_STD_FLOOR)) {
         const AXES: [&str; 6] = ["rho_x", "rho_y", "rho_z", "phi_x", "phi_y", "phi_z"];
         bail!("--axis-weights standardised: the training targets do not spread on {} (standard deviation {:e}), so it has no weight; use --axis-weights deepvo", AXES[axis], std[axis]);
     }
-    Ok(LossConfig::standardised(kind, opts.window, &std))
+    Ok(LossConfig::standardised(kind, opts.window, std))
 }
 
 /// A fresh run's parameters: seeded initialisation, the pretrained encoder
-/// if one is given, and the training targets' statistics.
+/// if one is given, and the training targets' statistics (`stats`, given
+/// whenever the config has standardised targets).
 fn fresh_parameters(
     opts: &TrainOptions,
     cfg: &NetworkConfig,
-    source: &WindowSource,
+    stats: Option<&([f64; 6], [f64; 6])>,
 ) -> Result<Parameters> {
     let mut params = Parameters::init(cfg, opts.seed)?;
     if let Some(enc) = &opts.init_encoder {
@@ -245,9 +241,7 @@ fn fresh_parameters(
             .with_context(|| format!("--init-encoder {}", enc.display()))?;
     }
     if cfg.standardised_targets {
-        let (mean, std) =
-            target_statistics(source, opts.reverse_probability, opts.mirror_probability)
-                .context("--train")?;
+        let (mean, std) = stats.expect("computed for a config with standardised targets");
         params.set_buffer(
             TARGET_MEAN,
             HostTensor::new(vec![6], mean.map(|v| v as f32).to_vec()),

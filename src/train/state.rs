@@ -25,6 +25,20 @@ pub struct TrainState {
 }
 
 impl TrainState {
+    /// The state of a run before its first step.
+    pub fn fresh(seed: u64) -> Self {
+        Self {
+            step: 0,
+            applied: 0,
+            sampler_position: 0,
+            skipped: 0,
+            seed,
+            best_score: None,
+            best_step: None,
+            seconds: 0.0,
+        }
+    }
+
     pub fn save(&self, path: &Path) -> Result<()> {
         crate::files::write_atomic(path, serde_json::to_string_pretty(self)?.as_bytes())
     }

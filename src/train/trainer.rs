@@ -8,6 +8,7 @@
 use super::interrupt;
 use super::metrics::MetricsLog;
 use super::options::TrainOptions;
+use super::progress;
 use super::run_folder;
 use super::setup::{self, Setup};
 use super::state::dropout_seed;
@@ -77,18 +78,7 @@ fn step_loop(
     )?;
     interrupt::install();
 
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(total)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} {msg} ETA {eta}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    bar.set_position(state.step);
+    let bar = progress::progress_bar(opts.progress, total, state.step);
 
     let mut sampler = Sampler::spawn(Arc::new(source), state.sampler_position);
     let mut last_good = match resumed {
