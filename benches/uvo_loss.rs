@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 use uvo::gpu::Gpu;
-use uvo::ops::uvo_loss::{LossConfig, LossKind, LossPlan, UvoLoss};
+use uvo::ops::uvo_loss::{LossConfig, LossEvaluator, LossKind, UvoLoss};
 use uvo::reference::losses;
 
 fn main() -> anyhow::Result<()> {
@@ -26,12 +26,12 @@ fn main() -> anyhow::Result<()> {
             out.iter().map(|&v| v as f32).collect(),
             gt.iter().map(|&v| v as f32).collect(),
         );
-        let plan = LossPlan::new(&gpu, UvoLoss::new(cfg, batch, steps)?)?;
-        plan.run(&gpu, &o32, &g32)?; // compiles pipelines, uploads
+        let plan = LossEvaluator::new(&gpu, UvoLoss::new(cfg, batch, steps)?)?;
+        plan.run(&o32, &g32)?; // compiles pipelines, uploads
         let iters = 20;
         let t = Instant::now();
         for _ in 0..iters {
-            gpu.run(&plan.dispatches)?;
+            gpu.run(plan.plan().dispatches())?;
         }
         let gpu_ms = t.elapsed().as_secs_f64() * 1e3 / iters as f64;
         let t = Instant::now();

@@ -206,13 +206,17 @@ fn backward_data(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // PyTorch's running update: r = (1 - momentum) r + momentum * batch, the
 // variance unbiased (times count / (count - 1)). running: [2, C] like stats.
+// It follows the optimizer's update and, like it, changes nothing on a step
+// the optimizer skipped (its scalar SKIPPED set: a non-finite gradient).
 @group(0) @binding(1) var<storage, read> ru_stats: array<f32>;
 @group(0) @binding(2) var<storage, read_write> ru_running: array<f32>;
+@group(0) @binding(3) var<storage, read> ru_optimizer: array<f32>;
+override SKIPPED: u32;
 
 @compute @workgroup_size(64)
 fn running_update(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = gid.x;
-    if (c >= p.channels) { return; }
+    if (c >= p.channels || ru_optimizer[SKIPPED] != 0.0) { return; }
     let m = p.momentum;
     ru_running[c] = (1.0 - m) * ru_running[c] + m * ru_stats[c];
     let v = p.channels + c;

@@ -5,7 +5,13 @@
 //
 // scalars: [0] step (an integer held exactly as f32 up to 2^24), [1] lr,
 // [2] clip scale, [3] global gradient norm (before clipping),
-// [4] 1 - beta1^step, [5] 1 - beta2^step.
+// [4] 1 - beta1^step, [5] 1 - beta2^step, [6] 1 when this step is skipped.
+//
+// A gradient whose global norm is not finite (NaN or infinite anywhere) skips
+// the step: the counter stays, [6] = 1, and the update kernels (and the batch
+// norm running statistics) leave every parameter and moment as it was. So a
+// training step can run forward, loss, backward and update in one submit and
+// still never apply a non-finite gradient.
 
 struct Params {
     count: u32,          // gradient tensors (partials)
@@ -27,6 +33,18 @@ const PI: f32 = 3.14159265358979;
 
 @compute @workgroup_size(1)
 fn begin_step() {
+    var total = 0.0;
+    for (var i = 0u; i < params.count; i = i + 1u) {
+        total = total + partials[i];
+    }
+    let norm = sqrt(total);
+    scalars[3] = norm;
+    // All exponent bits set: infinite or NaN (a bit test, which fast-math cannot fold away).
+    if ((bitcast<u32>(norm) & 0x7f800000u) == 0x7f800000u) {
+        scalars[6] = 1.0;
+        return;
+    }
+    scalars[6] = 0.0;
     let step = scalars[0] + 1.0;
     scalars[0] = step;
     var lr = params.lr;
@@ -40,17 +58,11 @@ fn begin_step() {
         lr = lo + (params.lr - lo) * 0.5 * (1.0 + cos(PI * progress));
     }
     scalars[1] = lr;
-    var total = 0.0;
-    for (var i = 0u; i < params.count; i = i + 1u) {
-        total = total + partials[i];
-    }
-    let norm = sqrt(total);
     var scale = 1.0;
     if (params.clip_norm > 0.0 && norm > params.clip_norm) {
         scale = params.clip_norm / (norm + 1e-6);
     }
     scalars[2] = scale;
-    scalars[3] = norm;
     scalars[4] = 1.0 - pow(params.beta1, step);
     scalars[5] = 1.0 - pow(params.beta2, step);
 }

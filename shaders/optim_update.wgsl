@@ -1,6 +1,7 @@
 // Parameter updates, one invocation per element, reading the per-step
 // scalars written by `begin_step` (optim_step.wgsl): [1] lr, [2] clip scale,
-// [4]/[5] Adam bias corrections. The gradient is scaled by the clip scale
+// [4]/[5] Adam bias corrections, [6] skip (a non-finite gradient: nothing
+// changes). The gradient is scaled by the clip scale
 // first; weight decay is L2 (added to the gradient, as torch.optim.Adam/SGD)
 // or, with DECOUPLED, AdamW's `p -= lr * wd * p`.
 
@@ -39,7 +40,7 @@ fn decayed(i: u32, lr: f32) -> vec2<f32> {
 @compute @workgroup_size(WG)
 fn adam(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x + gid.y * params.row_threads;
-    if (i >= params.n) { return; }
+    if (i >= params.n || scalars[6] != 0.0) { return; }
     let lr = scalars[1];
     let pg = decayed(i, lr);
     let p = pg.x;
@@ -56,7 +57,7 @@ fn adam(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(WG)
 fn sgd_momentum(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x + gid.y * params.row_threads;
-    if (i >= params.n) { return; }
+    if (i >= params.n || scalars[6] != 0.0) { return; }
     let lr = scalars[1];
     let pg = decayed(i, lr);
     let p = pg.x;

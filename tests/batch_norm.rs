@@ -183,10 +183,12 @@ fn running_update_matches_pytorchs_rule() {
     start.extend(f32s(&rv));
     let running = gpu.upload_f32("running", &start);
     let mut d = batch_norm::forward(&gpu, &s, true, &x, &gamma, &beta, &stats, &y).unwrap();
-    let update = batch_norm::running_update(&gpu, &s, &stats, &running).unwrap();
+    let mut scalars = vec![0.0f32; uvo::ops::optim::SCALARS];
+    let optimizer = gpu.upload_f32("optimizer scalars", &scalars);
+    let update = batch_norm::running_update(&gpu, &s, &stats, &running, &optimizer).unwrap();
     // Two steps on the same batch: the update compounds.
     d.push(update.clone());
-    d.push(update);
+    d.push(update.clone());
     gpu.run(&d).unwrap();
     let f = reference::forward(ref_shape(s), &c.x, &c.gamma, &c.beta, true);
     for _ in 0..2 {
@@ -195,13 +197,19 @@ fn running_update_matches_pytorchs_rule() {
     let got = gpu.read_f32(&running, 10).unwrap();
     assert_close(&got[..5], &rm, 1e-6, "running mean");
     assert_close(&got[5..], &rv, 1e-5, "running var");
+    // A step the optimizer skipped (a non-finite gradient) leaves them as they were.
+    scalars[uvo::ops::optim::SCALAR_SKIPPED] = 1.0;
+    gpu.queue
+        .write_buffer(&optimizer, 0, bytemuck::cast_slice(&scalars));
+    gpu.run(&[update]).unwrap();
+    assert_eq!(gpu.read_f32(&running, 10).unwrap(), got, "skipped step");
     // One value per channel has no unbiased variance: refused, not NaN.
     let one = BatchNormShape {
         batch: 1,
         channels: 5,
         plane: 1,
     };
-    let err = batch_norm::running_update(&gpu, &one, &stats, &running)
+    let err = batch_norm::running_update(&gpu, &one, &stats, &running, &optimizer)
         .err()
         .expect("refused");
     assert!(format!("{err:#}").contains("at least 2 values"), "{err:#}");

@@ -92,7 +92,9 @@ fn profile_rows_add_up_and_the_trace_parses() {
     assert!(events
         .iter()
         .all(|e| e["ph"] == "X" && e["dur"].as_f64().unwrap() >= 0.0 && e["name"].is_string()));
-    assert!(events.iter().any(|e| e["name"] == "upload images"));
+    assert!(events
+        .iter()
+        .any(|e| e["name"] == "upload images and targets"));
     assert!(events.iter().any(|e| e["name"]
         .as_str()
         .unwrap()

@@ -104,7 +104,7 @@ fn micro_gradients_match_finite_differences_of_the_f64_reference() {
                 .collect::<Vec<f32>>(),
         );
     }
-    let net = FlowNet::new(&gpu, &cfg, n, true).unwrap();
+    let net = FlowNet::new(&gpu, &cfg, n, true, None).unwrap();
     net.set_parameters(&params).unwrap();
     let data = FlowBatchData {
         pairs: &pairs,

@@ -176,13 +176,16 @@ fn micro_with_batch_norm_and_standardised_targets_matches_reference_in_training(
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
 
-    let mut net = Network::new(
+    // With an optimizer: the backward's submit also updates the parameters
+    // and, as PyTorch does, the running statistics from this batch.
+    let net = Network::new(
         &gpu,
         &cfg,
         batch,
         steps,
         NetworkOptions {
             backward: true,
+            optimizer: Some(uvo::ops::optim::OptimizerSettings::adam(1e-3)),
             ..Default::default()
         },
     )
@@ -214,11 +217,7 @@ fn micro_with_batch_norm_and_standardised_targets_matches_reference_in_training(
         close(&g.data, w, 2e-3, name);
     }
 
-    // One optimizer step updates the running statistics from this batch, as PyTorch does.
-    net.attach_optimizer(uvo::ops::optim::OptimizerSettings::adam(1e-3))
-        .unwrap();
-    net.write_grad_outputs(&grad_out).unwrap();
-    net.backward_and_update().unwrap();
+    // The step's update moved the running statistics from this batch, as PyTorch does.
     let after = net.parameters().unwrap();
     assert_eq!(after.batches_tracked, 1);
     for ((mean, var, count), (layer, _, _)) in cache

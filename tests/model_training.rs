@@ -66,7 +66,7 @@ fn training_network(
     lr: f32,
 ) -> Network {
     let loss = LossConfig::new(LossKind::Uvo, 3);
-    let mut net = Network::new(
+    Network::new(
         gpu,
         cfg,
         batch,
@@ -75,11 +75,11 @@ fn training_network(
             backward: true,
             dropout: false,
             loss: Some(loss),
+            optimizer: Some(OptimizerSettings::adam(lr)),
+            carry_state: false,
         },
     )
-    .unwrap();
-    net.attach_optimizer(OptimizerSettings::adam(lr)).unwrap();
-    net
+    .unwrap()
 }
 
 /// PyTorch's default init shrinks the signal about 2.4x per LeakyReLU conv
@@ -128,7 +128,7 @@ fn overfit(kind: LossKind, lr: f32, max_steps: usize, done: impl Fn(&Fit) -> boo
     let cfg = NetworkConfig::micro();
     let (batch, steps) = (2, 3);
     let d = data(&cfg, batch, steps, 21);
-    let mut net = Network::new(
+    let net = Network::new(
         &gpu,
         &cfg,
         batch,
@@ -137,10 +137,11 @@ fn overfit(kind: LossKind, lr: f32, max_steps: usize, done: impl Fn(&Fit) -> boo
             backward: true,
             dropout: false,
             loss: Some(LossConfig::new(kind, 3)),
+            optimizer: Some(OptimizerSettings::adam(lr)),
+            carry_state: false,
         },
     )
     .unwrap();
-    net.attach_optimizer(OptimizerSettings::adam(lr)).unwrap();
     net.set_parameters(&signal_preserving_init(&cfg, 1))
         .unwrap();
     net.write_images(&d.images).unwrap();

@@ -4,7 +4,8 @@
 use rand::{Rng, SeedableRng};
 use uvo::gpu::Gpu;
 use uvo::ops::optim::{
-    Method, Optimizer, OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR, SCALAR_STEP,
+    Method, Optimizer, OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR, SCALAR_SKIPPED,
+    SCALAR_STEP,
 };
 use uvo::reference::optim::{scheduled_lr, ReferenceOptimizer};
 use uvo::tensor::Tensor;
@@ -21,6 +22,12 @@ fn f32s(v: &[f64]) -> Vec<f32> {
 
 /// Runs `steps` updates on the GPU and the reference with fresh gradients each step.
 fn compare(settings: OptimizerSettings, steps: usize, seed: u64) {
+    compare_with_bad_steps(settings, steps, seed, &[])
+}
+
+/// Like `compare`, with the gradient of the steps in `bad` poisoned (a NaN
+/// in one tensor, an infinity in another): those steps must change nothing.
+fn compare_with_bad_steps(settings: OptimizerSettings, steps: usize, seed: u64, bad: &[usize]) {
     let gpu = Gpu::shared().unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let sizes: Vec<usize> = SHAPES.iter().map(|s| s.iter().product()).collect();
@@ -39,11 +46,19 @@ fn compare(settings: OptimizerSettings, steps: usize, seed: u64) {
     )
     .unwrap();
     let mut reference = ReferenceOptimizer::new(settings, &sizes);
+    let mut applied = 0;
     for step in 1..=steps {
-        let g: Vec<Vec<f64>> = sizes
+        let mut g: Vec<Vec<f64>> = sizes
             .iter()
             .map(|&n| random(&mut rng, n).iter().map(|v| v * 0.3).collect())
             .collect();
+        let poisoned = bad.contains(&step);
+        if poisoned {
+            g[0][5] = f64::NAN;
+            g[2][17] = f64::INFINITY;
+        } else {
+            applied += 1;
+        }
         for (t, v) in grads.iter().zip(&g) {
             t.write(&gpu, &f32s(v)).unwrap();
         }
@@ -55,7 +70,20 @@ fn compare(settings: OptimizerSettings, steps: usize, seed: u64) {
             .collect();
         let norm = reference.step(&mut ref_params, &g32);
         let sc = opt.scalars(&gpu).unwrap();
-        assert_eq!(sc[SCALAR_STEP] as usize, step);
+        assert_eq!(
+            sc[SCALAR_STEP] as usize, applied,
+            "step counter at step {step}"
+        );
+        assert_eq!(
+            sc[SCALAR_SKIPPED] != 0.0,
+            poisoned,
+            "skip flag at step {step}"
+        );
+        if poisoned {
+            assert!(!sc[SCALAR_GRAD_NORM].is_finite(), "norm of a poisoned step");
+            continue;
+        }
+        let step = applied;
         assert!(
             (sc[SCALAR_LR] as f64 - scheduled_lr(&settings, step as u64)).abs()
                 < 1e-6 * settings.lr as f64 + 1e-9,
@@ -115,6 +143,16 @@ fn adamw_without_clipping_matches_reference() {
     s.weight_decay = 0.1;
     s.decoupled_weight_decay = true;
     compare(s, 6, 2);
+}
+
+#[test]
+fn non_finite_gradients_skip_the_step_and_leave_the_state_as_it_was() {
+    let s = scheduled(OptimizerSettings {
+        clip_norm: 2.0,
+        ..OptimizerSettings::adam(3e-3)
+    });
+    compare_with_bad_steps(s, 6, 31, &[2, 5]);
+    compare_with_bad_steps(OptimizerSettings::sgd(0.05, 0.9), 4, 32, &[1]);
 }
 
 #[test]

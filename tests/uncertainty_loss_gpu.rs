@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use uvo::gpu::Gpu;
 use uvo::graph::check::check_op;
 use uvo::graph::Op;
-use uvo::ops::uvo_loss::{self, LossConfig, LossKind, LossPlan, UvoLoss};
+use uvo::ops::uvo_loss::{self, LossConfig, LossEvaluator, LossKind, UvoLoss};
 use uvo::reference::losses;
 
 fn f32s(v: &[f64]) -> Vec<f32> {
@@ -66,7 +66,13 @@ fn assembled_shaders_follow_their_requires_lines() {
 
 /// Runs kernel and reference on the same (f32-rounded) inputs; returns the
 /// relative errors of the loss and the gradient.
-fn compare(gpu: &Gpu, cfg: LossConfig, batch: usize, steps: usize, seed: u64) -> (f64, f64) {
+fn compare(
+    gpu: &std::sync::Arc<Gpu>,
+    cfg: LossConfig,
+    batch: usize,
+    steps: usize,
+    seed: u64,
+) -> (f64, f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (out, gt) = losses::random_inputs(&mut rng, batch, steps);
     let (out32, gt32) = (f32s(&out), f32s(&gt));
@@ -74,8 +80,8 @@ fn compare(gpu: &Gpu, cfg: LossConfig, batch: usize, steps: usize, seed: u64) ->
     let out64: Vec<f64> = out32.iter().map(|&x| x as f64).collect();
     let gt64: Vec<f64> = gt32.iter().map(|&x| x as f64).collect();
     let want = losses::loss(&cfg, &out64, &gt64, batch, steps);
-    let plan = LossPlan::new(gpu, UvoLoss::new(cfg, batch, steps).unwrap()).unwrap();
-    let got = plan.run(gpu, &out32, &gt32).unwrap();
+    let plan = LossEvaluator::new(gpu, UvoLoss::new(cfg, batch, steps).unwrap()).unwrap();
+    let got = plan.run(&out32, &gt32).unwrap();
     let scale = want
         .loss
         .abs()
@@ -171,8 +177,8 @@ fn gpu_counts_and_survives_non_pd_windows_like_the_reference() {
     let gt64: Vec<f64> = f32s(&gt).iter().map(|&x| x as f64).collect();
     let want = losses::loss(&cfg, &out64, &gt64, batch, steps);
     assert!(want.nonpd > 0, "input must produce non-PD windows");
-    let plan = LossPlan::new(&gpu, UvoLoss::new(cfg, batch, steps).unwrap()).unwrap();
-    let got = plan.run(&gpu, &f32s(&out), &f32s(&gt)).unwrap();
+    let plan = LossEvaluator::new(&gpu, UvoLoss::new(cfg, batch, steps).unwrap()).unwrap();
+    let got = plan.run(&f32s(&out), &f32s(&gt)).unwrap();
     assert_eq!(got.nonpd, want.nonpd);
     assert_eq!(got.failed, want.failed);
     assert!(got.grad.iter().all(|g| g.is_finite()));
@@ -185,13 +191,13 @@ fn gpu_loss_is_deterministic() {
     let mut rng = ChaCha8Rng::seed_from_u64(40);
     let (batch, steps) = (5, 9);
     let (out, gt) = losses::random_inputs(&mut rng, batch, steps);
-    let plan = LossPlan::new(
+    let plan = LossEvaluator::new(
         &gpu,
         UvoLoss::new(LossConfig::new(LossKind::Uvo, 5), batch, steps).unwrap(),
     )
     .unwrap();
-    let a = plan.run(&gpu, &f32s(&out), &f32s(&gt)).unwrap();
-    let b = plan.run(&gpu, &f32s(&out), &f32s(&gt)).unwrap();
+    let a = plan.run(&f32s(&out), &f32s(&gt)).unwrap();
+    let b = plan.run(&f32s(&out), &f32s(&gt)).unwrap();
     assert_eq!(a.loss.to_bits(), b.loss.to_bits());
     assert!(a
         .grad

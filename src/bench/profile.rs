@@ -1,7 +1,7 @@
 //! `uvo bench --profile`: where the time of a training step goes, dispatch
-//! by dispatch. The step is the one `uvo train` runs (forward submit, outputs
-//! read back, the loss plan, the output gradient uploaded, backward + Adam +
-//! running statistics in a second submit, the optimizer's scalars read back);
+//! by dispatch. The step is the one `uvo train` runs (images and targets
+//! uploaded, one plan of forward, loss, backward, Adam and running
+//! statistics, then one readback of the loss and the optimizer's scalars);
 //! each of its dispatches gets a compute pass of its own with GPU timestamps
 //! around it where the adapter has them and they can be trusted (else one
 //! submit per dispatch, timed by the host clock; see
@@ -12,10 +12,11 @@
 
 use super::timer::{median, profile_clock_of, Clock};
 use crate::gpu::{Dispatch, Gpu};
+use crate::graph::{Part, Phase};
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::{NetworkConfig, Parameters};
 use crate::ops::optim::{OptimizerSettings, Schedule};
-use crate::ops::uvo_loss::{LossConfig, LossKind, LossPlan, UvoLoss};
+use crate::ops::uvo_loss::{LossConfig, LossKind};
 use anyhow::{ensure, Context as _, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -221,34 +222,6 @@ impl Accumulator {
         });
         self.cursor_us += ms * 1e3;
     }
-
-    fn kernels(
-        &mut self,
-        phase: &str,
-        dispatches: &[Dispatch],
-        layers: &[String],
-        ms: &[f64],
-        wall: f64,
-    ) {
-        for (i, (d, &t)) in dispatches.iter().zip(ms).enumerate() {
-            let g = d.workgroups;
-            self.add_op(
-                phase,
-                layers.get(i).map_or("", |l| l.as_str()),
-                d.label,
-                format!("{}x{}x{}", g[0], g[1], g[2]),
-                t,
-                d.flops,
-            );
-        }
-        let overhead = wall - ms.iter().sum::<f64>();
-        self.add(
-            phase,
-            "submit + wait overhead (host and driver, beyond the kernels)",
-            String::new(),
-            overhead.max(0.0),
-        );
-    }
 }
 
 fn ms_since(t: Instant) -> f64 {
@@ -259,17 +232,6 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
     ensure!(o.batch >= 1 && o.seq_len >= 2 && o.steps >= 1, "--batch must be at least 1, --seq-len at least 2 (the consistency loss needs a window), --profile-steps at least 1");
     let cfg = NetworkConfig::from_preset_or_file(&o.preset)
         .with_context(|| format!("--preset {}", o.preset))?;
-    let mut network = Network::new(
-        gpu,
-        &cfg,
-        o.batch,
-        o.seq_len,
-        NetworkOptions {
-            backward: true,
-            loss: None,
-            dropout: cfg.dropout > 0.0,
-        },
-    )?;
     let settings = OptimizerSettings {
         clip_norm: 5.0,
         schedule: Schedule {
@@ -279,38 +241,45 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         },
         ..OptimizerSettings::adam(1e-4)
     };
-    network.attach_optimizer(settings)?;
-    network.set_parameters(&Parameters::init(&cfg, 1)?)?;
-    let loss = LossPlan::new(
+    let network = Network::new(
         gpu,
-        UvoLoss::new(
-            LossConfig::new(LossKind::Uvo, 5.min(o.seq_len)),
-            o.batch,
-            o.seq_len,
-        )?,
+        &cfg,
+        o.batch,
+        o.seq_len,
+        NetworkOptions {
+            backward: true,
+            loss: Some(LossConfig::new(LossKind::Uvo, 5.min(o.seq_len))),
+            dropout: cfg.dropout > 0.0,
+            optimizer: Some(settings),
+            carry_state: false,
+        },
     )?;
+    network.set_parameters(&Parameters::init(&cfg, 1)?)?;
     let (images, gt) = synthetic_batch(&cfg, o.batch, o.seq_len);
     let ceiling = super::ceiling::measure(gpu, 5)?.gflops;
-    let backward_len = network.executor().backward_dispatches().len();
-    let optimizer_len = network
-        .optimizer()
-        .context("optimizer attached")?
-        .step_dispatches()
-        .len();
+    let compiled = network.compiled();
+    let plan = &compiled.plan;
+    let nodes = network.graph.graph.nodes();
+    let phases: Vec<&str> = plan
+        .dispatch_origins()
+        .iter()
+        .map(|origin| match (origin.phase, origin.node) {
+            (Phase::Forward | Phase::Backward, Some(n)) if nodes[n].op.name() == "uvo_loss" => {
+                "loss"
+            }
+            (Phase::Forward, _) => "forward",
+            (Phase::Backward, _) => "backward",
+            (Phase::Optimizer, _) => "optimizer",
+            (Phase::AfterUpdate, _) => "batch-norm running statistics",
+        })
+        .collect();
 
     // The plain step, as the trainer runs it (warm-up first).
     let plain_step = |network: &Network| -> Result<f64> {
         let t = Instant::now();
         network.write_images(&images)?;
-        network.forward()?;
-        let outputs = network.outputs()?;
-        let lv = loss.run(gpu, &outputs, &gt)?;
-        network.write_grad_outputs(&lv.grad)?;
-        network.backward_and_update()?;
-        network
-            .optimizer()
-            .context("optimizer attached")?
-            .scalars(gpu)?;
+        network.write_targets(&gt)?;
+        network.train_step()?;
         Ok(ms_since(t))
     };
     plain_step(&network)?;
@@ -322,60 +291,24 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         trace: Vec::new(),
         cursor_us: 0.0,
     };
-    let update = network
-        .update_dispatches()
-        .context("optimizer attached")?
-        .to_vec();
-    let backward_layers = network.executor().backward_layers().to_vec();
-    let phase_of = |i: usize| {
-        if i < backward_len {
-            "backward"
-        } else if i < backward_len + optimizer_len {
-            "optimizer"
-        } else {
-            "batch-norm running statistics"
-        }
-    };
     for _ in 0..o.steps {
         plain.push(plain_step(&network)?);
         let step = Instant::now();
         let t = Instant::now();
         network.write_images(&images)?;
-        acc.add("host", "upload images", String::new(), ms_since(t));
-        let (ms, wall) = time_each(gpu, network.forward_dispatches())?;
-        acc.kernels(
-            "forward",
-            network.forward_dispatches(),
-            network.executor().forward_layers(),
-            &ms,
-            wall,
-        );
-        let t = Instant::now();
-        let outputs = network.outputs()?;
-        acc.add("host", "read back the outputs", String::new(), ms_since(t));
-        let t = Instant::now();
-        let lv = loss.run(gpu, &outputs, &gt)?;
-        acc.add(
-            "loss",
-            "loss plan (2 uploads, its kernels, 3 readbacks)",
-            String::new(),
-            ms_since(t),
-        );
-        let t = Instant::now();
-        network.write_grad_outputs(&lv.grad)?;
+        network.write_targets(&gt)?;
         acc.add(
             "host",
-            "upload the output gradient",
+            "upload images and targets",
             String::new(),
             ms_since(t),
         );
-        let (ms, wall) = time_each(gpu, &update)?;
-        for (i, (d, &t)) in update.iter().zip(&ms).enumerate() {
+        let (ms, wall) = time_each(gpu, plan.dispatches())?;
+        for (i, (d, &t)) in plan.dispatches().iter().zip(&ms).enumerate() {
             let g = d.workgroups;
-            let layer = backward_layers.get(i).map_or("", |l| l.as_str());
             acc.add_op(
-                phase_of(i),
-                layer,
+                phases[i],
+                &compiled.dispatch_layers()[i],
                 d.label,
                 format!("{}x{}x{}", g[0], g[1], g[2]),
                 t,
@@ -389,13 +322,11 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
             (wall - ms.iter().sum::<f64>()).max(0.0),
         );
         let t = Instant::now();
-        network
-            .optimizer()
-            .context("optimizer attached")?
-            .scalars(gpu)?;
+        let l = network.graph.loss.as_ref().context("a loss")?;
+        plan.step_part(Part::ReadBack, &[], &[l.loss, l.stats])?;
         acc.add(
             "host",
-            "read back the optimizer scalars",
+            "read back the loss, its parts and the optimizer scalars",
             String::new(),
             ms_since(t),
         );
@@ -436,7 +367,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         batch: o.batch,
         seq_len: o.seq_len,
         steps: o.steps,
-        dispatches_per_step: network.forward_dispatches().len() + update.len(),
+        dispatches_per_step: plan.dispatch_count(),
         profiled_step_ms: mean_profiled,
         profiled_step_median_ms: median(&profiled),
         rows_sum_ms,

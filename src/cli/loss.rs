@@ -5,7 +5,7 @@ use anyhow::{bail, Result};
 use clap::Args;
 use std::path::PathBuf;
 use uvo::gpu::Gpu;
-use uvo::ops::uvo_loss::{LossConfig, LossKind, LossPlan, UvoLoss};
+use uvo::ops::uvo_loss::{LossConfig, LossEvaluator, LossKind, UvoLoss};
 use uvo::ops::uvo_loss_file::{read_loss_inputs, write_loss_outputs};
 
 #[derive(Args, Debug)]
@@ -37,9 +37,8 @@ pub fn run(args: LossArgs) -> Result<()> {
         inputs.batch,
         inputs.steps,
     )?;
-    let gpu = Gpu::new()?;
-    let plan = LossPlan::new(&gpu, op)?;
-    let r = plan.run(&gpu, &inputs.outputs, &inputs.gt_rel)?;
+    let gpu = std::sync::Arc::new(Gpu::new()?);
+    let r = LossEvaluator::new(&gpu, op)?.run(&inputs.outputs, &inputs.gt_rel)?;
     write_loss_outputs(
         &args.output,
         inputs.batch,

@@ -25,5 +25,7 @@ pub mod tape;
 
 pub use op::{BackwardCtx, ForwardCtx, Op, Shape};
 pub use optimizer::{Optimizer, RecordedOptimizer};
-pub use plan::{MemoryReport, PendingStep, Plan, PlanOptions};
+pub use plan::{
+    DispatchOrigin, MemoryReport, Part, PendingStep, Phase, Plan, PlanOptions, StepResults,
+};
 pub use tape::{Graph, TensorId, TensorKind};

@@ -28,11 +28,14 @@ pub trait Optimizer {
     ) -> Result<RecordedOptimizer>;
 }
 
-/// What an optimizer recorded: the dispatches of one update and the
-/// object that owns its state (read through [`RecordedOptimizer::get`]).
+/// What an optimizer recorded: the dispatches of one update, the object
+/// that owns its state (read through [`RecordedOptimizer::get`]) and the
+/// buffer of per-step scalars (with their count) that the plan reads back
+/// with every step's results ([`crate::graph::StepResults::optimizer`]).
 pub struct RecordedOptimizer {
     pub dispatches: Vec<Dispatch>,
     pub state: Box<dyn Any>,
+    pub scalars: Option<(wgpu::Buffer, usize)>,
 }
 
 impl RecordedOptimizer {
@@ -60,6 +63,7 @@ impl Optimizer for OptimizerSettings {
         let recorded = optim::Optimizer::new(gpu, *self, params, grads)?;
         Ok(RecordedOptimizer {
             dispatches: recorded.step_dispatches().to_vec(),
+            scalars: Some((recorded.scalars_buffer().clone(), optim::SCALARS)),
             state: Box::new(recorded),
         })
     }

@@ -7,7 +7,7 @@
 use super::liveness::{self, Lifetime};
 use super::op::{BackwardCtx, ForwardCtx};
 use super::optimizer::{Optimizer, RecordedOptimizer};
-use super::schedule::{self, Schedule, Step};
+use super::schedule::{self, Root, Schedule, Step};
 use super::tape::{Graph, TensorId};
 use crate::gpu::{allocated, kernel, Dispatch, Gpu};
 use crate::ops::elementwise::{self, Unary};
@@ -19,13 +19,20 @@ use std::sync::Arc;
 
 /// What to compile. Build it with the methods (new fields may come):
 /// `PlanOptions::inference().keep(&[y])`,
-/// `PlanOptions::training(loss, OptimizerSettings::sgd(0.1, 0.0))`.
+/// `PlanOptions::training(loss, OptimizerSettings::sgd(0.1, 0.0))`,
+/// `PlanOptions::seeded(y)` (the gradient of `y` written before each step).
 #[derive(Default)]
 pub struct PlanOptions {
     /// A one-element tensor; with it, the plan also computes the gradient of
     /// it w.r.t. every parameter.
     pub loss: Option<TensorId>,
-    /// Applied after the backward (needs `loss`).
+    /// Instead of a loss: a computed tensor that no op reads, whose gradient
+    /// the host writes ([`Plan::write_gradient`]) before each step; the
+    /// backward starts from it.
+    pub seed: Option<TensorId>,
+    /// Inputs whose gradients are wanted too ([`Plan::gradient`]).
+    pub input_gradients: Vec<TensorId>,
+    /// Applied after the backward (needs a loss or a seed).
     pub optimizer: Option<Box<dyn Optimizer>>,
     /// Tensors the host reads after a step (the loss is always kept).
     pub keep: Vec<TensorId>,
@@ -51,11 +58,28 @@ impl PlanOptions {
 
     /// Forward, backward of `loss` and the `optimizer` update.
     pub fn training(loss: TensorId, optimizer: impl Optimizer + 'static) -> Self {
+        Self::gradients(loss).with_optimizer(optimizer)
+    }
+
+    /// Forward, then the backward from the gradient of `output` that the
+    /// host writes before each step ([`Plan::write_gradient`]).
+    pub fn seeded(output: TensorId) -> Self {
         Self {
-            loss: Some(loss),
-            optimizer: Some(Box::new(optimizer)),
+            seed: Some(output),
             ..Self::default()
         }
+    }
+
+    /// Apply `optimizer` after the backward.
+    pub fn with_optimizer(mut self, optimizer: impl Optimizer + 'static) -> Self {
+        self.optimizer = Some(Box::new(optimizer));
+        self
+    }
+
+    /// Also compute the gradients of these inputs.
+    pub fn input_gradients(mut self, inputs: &[TensorId]) -> Self {
+        self.input_gradients.extend_from_slice(inputs);
+        self
     }
 
     /// Also keep these tensors readable after a step.
@@ -96,9 +120,45 @@ impl MemoryReport {
     }
 }
 
+/// What part of a step a dispatch belongs to (for profiles).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Forward,
+    /// Node backwards, gradient seeds and accumulations.
+    Backward,
+    Optimizer,
+    /// Dispatches a caller appended ([`Plan::append_after_update`]).
+    AfterUpdate,
+}
+
+/// Where a dispatch of the step comes from: its phase and, for forward and
+/// backward dispatches, the graph node (an index into `Graph::nodes`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DispatchOrigin {
+    pub phase: Phase,
+    pub node: Option<usize>,
+}
+
+/// Which dispatches of the step a submit runs: all of them, or the step
+/// split in two submits (the forward, then the rest: backward, update and
+/// what follows it), e.g. to evaluate a training plan's loss without
+/// updating, or to compute a gradient to seed from the forward's outputs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    Whole,
+    Forward,
+    AfterForward,
+    /// No dispatch: only the readback of the tensors asked for and the
+    /// optimizer's scalars.
+    ReadBack,
+}
+
 pub struct Plan {
     gpu: Arc<Gpu>,
     dispatches: Vec<Dispatch>,
+    origins: Vec<DispatchOrigin>,
+    /// The forward's dispatches come first: this many.
+    forward_len: usize,
     /// Persistent tensors (inputs, parameters, kept): buffer and shape.
     persistent: HashMap<TensorId, (wgpu::Buffer, Vec<usize>)>,
     grads: HashMap<TensorId, wgpu::Buffer>,
@@ -108,8 +168,12 @@ pub struct Plan {
     next_set: Cell<usize>,
     set_busy: [Cell<bool>; 2],
     optimizer: Option<RecordedOptimizer>,
+    /// The optimizer's scalars and their count, with two staging buffers.
+    optimizer_readback: Option<(wgpu::Buffer, usize, [wgpu::Buffer; 2])>,
     memory: MemoryReport,
     loss: Option<TensorId>,
+    /// With a seeded backward: the seed's gradient buffer (host written).
+    seed_grad: Option<(TensorId, wgpu::Buffer)>,
     carry: Vec<(wgpu::Buffer, wgpu::Buffer, u64)>,
     /// Keeps the transient buffers alive (the dispatches bind them).
     _transient: Vec<wgpu::Buffer>,
@@ -122,8 +186,14 @@ fn bytes_of(shape: &[usize]) -> u64 {
 impl Graph {
     /// Compiles the tape into a [`Plan`].
     pub fn compile(&self, gpu: &Arc<Gpu>, options: PlanOptions) -> Result<Plan> {
-        if options.optimizer.is_some() && options.loss.is_none() {
-            bail!("an optimizer needs a loss to differentiate");
+        let root = match (options.loss, options.seed) {
+            (Some(_), Some(_)) => bail!("a plan has a loss or a seeded tensor, not both"),
+            (Some(l), None) => Some(Root::Loss(l)),
+            (None, Some(s)) => Some(Root::Seeded(s)),
+            (None, None) => None,
+        };
+        if options.optimizer.is_some() && root.is_none() {
+            bail!("an optimizer needs a loss (or a seeded tensor) to differentiate");
         }
         for &(from, to) in &options.carry {
             for t in [from, to] {
@@ -146,7 +216,7 @@ impl Graph {
         }
         let mut keep = options.keep.clone();
         keep.extend(options.carry.iter().map(|c| c.0));
-        let sched = schedule::build(self, options.loss, &keep)?;
+        let sched = schedule::build(self, root, &keep, &options.input_gradients)?;
 
         // Lifetimes of the transient buffers.
         let mut first = vec![usize::MAX; sched.buffers.len()];
@@ -187,9 +257,9 @@ impl Graph {
                 buffer_of[b] = Some(gpu.storage_buffer(&vb.label, bytes_of(&vb.shape)));
             }
         }
-        let (dispatches, op_scratch_bytes) =
+        let (recorded, op_scratch_bytes) =
             allocated::counting(|| record(gpu, self, &sched, &buffer_of));
-        let mut dispatches = dispatches?;
+        let (mut dispatches, mut origins) = recorded?;
         // The optimizer's update of every parameter, after the backward.
         let (optimizer, optimizer_bytes) = allocated::counting(|| -> Result<_> {
             let Some(opt) = &options.optimizer else {
@@ -210,6 +280,13 @@ impl Graph {
         let optimizer = optimizer?;
         if let Some(o) = &optimizer {
             dispatches.extend(o.dispatches.iter().cloned());
+            origins.resize(
+                dispatches.len(),
+                DispatchOrigin {
+                    phase: Phase::Optimizer,
+                    node: None,
+                },
+            );
         }
         persistent_bytes += optimizer_bytes;
         let memory = MemoryReport {
@@ -231,23 +308,34 @@ impl Graph {
                 persistent.insert(TensorId(i), (buf(sched.value[i]), t.shape.clone()));
             }
         }
-        let grads = sched.grad.iter().map(|&(p, g)| (p, buf(g))).collect();
+        let grads = sched
+            .grad
+            .iter()
+            .chain(&sched.input_grad)
+            .map(|&(p, g)| (p, buf(g)))
+            .collect();
         let mut readable: Vec<TensorId> = keep.clone();
         readable.extend(options.loss);
+        let staging_pair = |bytes: u64| {
+            let make = || {
+                gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("uvo.plan.staging"),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            };
+            [make(), make()]
+        };
         let staging = readable
             .into_iter()
-            .map(|t| {
-                let make = || {
-                    gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some("uvo.plan.staging"),
-                        size: bytes_of(self.shape(t)),
-                        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                        mapped_at_creation: false,
-                    })
-                };
-                (t, [make(), make()])
-            })
+            .map(|t| (t, staging_pair(bytes_of(self.shape(t)))))
             .collect();
+        let optimizer_readback = optimizer
+            .as_ref()
+            .and_then(|o| o.scalars.clone())
+            .map(|(b, n)| (b, n, staging_pair((n * 4) as u64)));
+        let seed_grad = sched.seed_grad.map(|(t, g)| (t, buf(g)));
         let carry = options
             .carry
             .iter()
@@ -259,17 +347,25 @@ impl Graph {
                 )
             })
             .collect();
+        let forward_len = origins
+            .iter()
+            .take_while(|o| o.phase == Phase::Forward)
+            .count();
         Ok(Plan {
             gpu: gpu.clone(),
             dispatches,
+            origins,
+            forward_len,
             persistent,
             grads,
             staging,
             next_set: Cell::new(0),
             set_busy: [Cell::new(false), Cell::new(false)],
             optimizer,
+            optimizer_readback,
             memory,
             loss: options.loss,
+            seed_grad,
             carry,
             _transient: physical,
         })
@@ -293,7 +389,7 @@ fn record(
     graph: &Graph,
     sched: &Schedule,
     buffer_of: &[Option<wgpu::Buffer>],
-) -> Result<Vec<Dispatch>> {
+) -> Result<(Vec<Dispatch>, Vec<DispatchOrigin>)> {
     let view = |b: usize| placed(sched, buffer_of, b);
     let values = |ts: &[TensorId]| {
         ts.iter()
@@ -301,7 +397,27 @@ fn record(
             .collect::<Vec<_>>()
     };
     let mut out = Vec::new();
+    let mut origins = Vec::new();
+    // Seeds and accumulations count as part of the node whose backward they follow.
+    let mut backward_node = None;
     for step in &sched.steps {
+        let origin = match step {
+            Step::Forward { node, .. } => DispatchOrigin {
+                phase: Phase::Forward,
+                node: Some(*node),
+            },
+            Step::Backward { node, .. } => {
+                backward_node = Some(*node);
+                DispatchOrigin {
+                    phase: Phase::Backward,
+                    node: Some(*node),
+                }
+            }
+            Step::Fill { .. } | Step::Accumulate { .. } => DispatchOrigin {
+                phase: Phase::Backward,
+                node: backward_node,
+            },
+        };
         match step {
             Step::Forward {
                 node,
@@ -364,8 +480,9 @@ fn record(
                 )?);
             }
         }
+        origins.resize(out.len(), origin);
     }
-    Ok(out)
+    Ok((out, origins))
 }
 
 impl Plan {
@@ -396,18 +513,49 @@ impl Plan {
         self.gpu.read_f32(buffer, numel(shape))
     }
 
-    /// The gradient of the loss w.r.t. `param` after the last step.
-    pub fn gradient(&self, param: TensorId) -> Result<Vec<f32>> {
-        let g = self
-            .grads
-            .get(&param)
-            .ok_or_else(|| anyhow!("{param:?} is not a parameter of a plan with a loss"))?;
-        let n = self
-            .persistent
-            .get(&param)
-            .map(|(_, s)| numel(s))
-            .unwrap_or(0);
+    /// The gradient of the loss (or the seeded tensor) w.r.t. `t` after the
+    /// last step: a parameter, or an input named in
+    /// [`PlanOptions::input_gradients`].
+    pub fn gradient(&self, t: TensorId) -> Result<Vec<f32>> {
+        let g = self.gradient_buffer(t).ok_or_else(|| {
+            anyhow!("{t:?} is neither a parameter of a plan with a backward nor an input whose gradient was asked for")
+        })?;
+        let n = self.persistent.get(&t).map(|(_, s)| numel(s)).unwrap_or(0);
         self.gpu.read_f32(g, n)
+    }
+
+    /// The gradient buffer of a parameter or of an input asked for.
+    pub fn gradient_buffer(&self, t: TensorId) -> Option<&wgpu::Buffer> {
+        self.grads.get(&t)
+    }
+
+    /// Writes the gradient of the seeded tensor ([`PlanOptions::seeded`]),
+    /// from which the next step's backward starts.
+    pub fn write_gradient(&self, t: TensorId, data: &[f32]) -> Result<()> {
+        let Some((seed, buffer)) = self.seed_grad.as_ref().filter(|(s, _)| *s == t) else {
+            bail!("{t:?} is not the seeded tensor of this plan (PlanOptions::seeded)");
+        };
+        let n = numel(&self.persistent[seed].1);
+        if data.len() != n {
+            bail!("the gradient of {t:?} needs {n} values, got {}", data.len());
+        }
+        self.gpu
+            .queue
+            .write_buffer(buffer, 0, bytemuck::cast_slice(data));
+        Ok(())
+    }
+
+    /// Appends dispatches to every step, after the optimizer's update (such
+    /// as the batch-norm running statistics, which follow each update).
+    pub fn append_after_update(&mut self, dispatches: Vec<Dispatch>) {
+        self.origins.resize(
+            self.origins.len() + dispatches.len(),
+            DispatchOrigin {
+                phase: Phase::AfterUpdate,
+                node: None,
+            },
+        );
+        self.dispatches.extend(dispatches);
     }
 
     /// The optimizer recorded at compile time, for its state and scalars:
@@ -424,12 +572,34 @@ impl Plan {
         self.submit(inputs, read)?.wait()
     }
 
+    /// Like [`Plan::step`] for a part of the step, with the optimizer's scalars.
+    pub fn step_part(
+        &self,
+        part: Part,
+        inputs: &[(TensorId, &[f32])],
+        read: &[TensorId],
+    ) -> Result<StepResults> {
+        self.submit_part(part, inputs, read)?.finish()
+    }
+
     /// Like [`Plan::step`] but returns once the work is submitted; the
     /// results come from [`PendingStep::wait`]. At most two steps may be
     /// pending (their readbacks use alternate staging buffers), so a loop can
     /// submit step n + 1 before it waits for the loss of step n.
     pub fn submit(
         &self,
+        inputs: &[(TensorId, &[f32])],
+        read: &[TensorId],
+    ) -> Result<PendingStep<'_>> {
+        self.submit_part(Part::Whole, inputs, read)
+    }
+
+    /// Like [`Plan::submit`] for a part of the step. The carry copies follow
+    /// the forward; the optimizer's scalars are read after a part that holds
+    /// the update.
+    pub fn submit_part(
+        &self,
+        part: Part,
         inputs: &[(TensorId, &[f32])],
         read: &[TensorId],
     ) -> Result<PendingStep<'_>> {
@@ -453,9 +623,17 @@ impl Plan {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("uvo.plan.step"),
             });
-        kernel::encode(&mut enc, &self.dispatches);
-        for (from, to, bytes) in &self.carry {
-            enc.copy_buffer_to_buffer(from, 0, to, 0, *bytes);
+        let dispatches = match part {
+            Part::Whole => &self.dispatches[..],
+            Part::Forward => &self.dispatches[..self.forward_len],
+            Part::AfterForward => &self.dispatches[self.forward_len..],
+            Part::ReadBack => &[],
+        };
+        kernel::encode(&mut enc, dispatches);
+        if matches!(part, Part::Whole | Part::Forward) {
+            for (from, to, bytes) in &self.carry {
+                enc.copy_buffer_to_buffer(from, 0, to, 0, *bytes);
+            }
         }
         let mut reads = Vec::new();
         for t in read {
@@ -463,6 +641,15 @@ impl Plan {
             let (buffer, shape) = &self.persistent[t];
             enc.copy_buffer_to_buffer(buffer, 0, staging, 0, (numel(shape) * 4) as u64);
             reads.push((staging, numel(shape)));
+        }
+        // The optimizer's scalars come back last, with the same map and wait.
+        let optimizer_read = self
+            .optimizer_readback
+            .as_ref()
+            .filter(|_| part != Part::Forward);
+        if let Some((buffer, n, staging)) = optimizer_read {
+            enc.copy_buffer_to_buffer(buffer, 0, &staging[set], 0, (*n * 4) as u64);
+            reads.push((&staging[set], *n));
         }
         let index = self.gpu.queue.submit([enc.finish()]);
         let mut pending = Vec::new();
@@ -480,7 +667,13 @@ impl Plan {
             set,
             index: Some(index),
             reads: pending,
+            optimizer: optimizer_read.is_some(),
         })
+    }
+
+    /// Where each dispatch of [`Plan::dispatches`] comes from.
+    pub fn dispatch_origins(&self) -> &[DispatchOrigin] {
+        &self.origins
     }
 
     /// The buffer of a persistent tensor (input, parameter, kept), e.g. to
@@ -517,11 +710,61 @@ pub struct PendingStep<'p> {
         usize,
         std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>,
     )>,
+    /// Whether the last read is the optimizer's scalars.
+    optimizer: bool,
+}
+
+/// The results of one step: the tensors asked for, in order, and the
+/// optimizer's per-step scalars (empty without an optimizer), e.g.
+/// `ops::optim::SCALAR_GRAD_NORM`.
+#[derive(Clone, Debug, Default)]
+pub struct StepResults {
+    pub tensors: Vec<Vec<f32>>,
+    pub optimizer: Vec<f32>,
 }
 
 impl PendingStep<'_> {
     /// Blocks until this step is done and returns the requested tensors.
-    pub fn wait(mut self) -> Result<Vec<Vec<f32>>> {
+    pub fn wait(self) -> Result<Vec<Vec<f32>>> {
+        Ok(self.finish()?.tensors)
+    }
+
+    /// Blocks until this step is done and returns the tensors and the
+    /// optimizer's scalars.
+    pub fn finish(self) -> Result<StepResults> {
+        let mut out = StepResults::default();
+        let optimizer = self.optimizer;
+        let count = self.reads.len();
+        self.collect(|i, data| {
+            if optimizer && i + 1 == count {
+                out.optimizer = data.to_vec();
+            } else {
+                out.tensors.push(data.to_vec());
+            }
+        })?;
+        Ok(out)
+    }
+
+    /// Blocks until this step is done and copies the requested tensors into
+    /// `outs` (one slice per tensor, of its length), allocating nothing.
+    pub fn wait_into(self, outs: &mut [&mut [f32]]) -> Result<()> {
+        let wanted = self.reads.len() - self.optimizer as usize;
+        if outs.len() != wanted {
+            bail!("{} output slices for {wanted} read tensors", outs.len());
+        }
+        for (o, (_, n, _)) in outs.iter().zip(&self.reads) {
+            if o.len() != *n {
+                bail!("an output slice of {} values for a tensor of {n}", o.len());
+            }
+        }
+        self.collect(|i, data| {
+            if i < wanted {
+                outs[i].copy_from_slice(data);
+            }
+        })
+    }
+
+    fn collect(mut self, mut sink: impl FnMut(usize, &[f32])) -> Result<()> {
         let index = self.index.take();
         self.plan
             .gpu
@@ -531,22 +774,20 @@ impl PendingStep<'_> {
                 timeout: None,
             })
             .context("device poll failed")?;
-        let mut out = Vec::new();
-        for (staging, n, rx) in self.reads.drain(..) {
+        for (i, (staging, n, rx)) in self.reads.drain(..).enumerate() {
             rx.recv()
                 .context("readback callback dropped")?
                 .context("staging map failed")?;
-            let data = {
+            {
                 let range = staging
                     .slice(..)
                     .get_mapped_range()
                     .context("mapped range unavailable")?;
-                bytemuck::cast_slice::<u8, f32>(&range)[..n].to_vec()
-            };
+                sink(i, &bytemuck::cast_slice::<u8, f32>(&range)[..n]);
+            }
             staging.unmap();
-            out.push(data);
         }
-        Ok(out)
+        Ok(())
     }
 }
 

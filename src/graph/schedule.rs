@@ -43,8 +43,31 @@ pub struct Schedule {
     pub steps: Vec<Step>,
     /// Value buffer of every tensor.
     pub value: Vec<usize>,
-    /// Gradient buffer of every parameter (when there is a loss).
+    /// Gradient buffer of every parameter (when there is a backward).
     pub grad: Vec<(TensorId, usize)>,
+    /// Gradient buffer of every input asked for (persistent).
+    pub input_grad: Vec<(TensorId, usize)>,
+    /// With [`Root::Seeded`]: the root and its gradient buffer, which the host writes.
+    pub seed_grad: Option<(TensorId, usize)>,
+}
+
+/// Where the reverse sweep starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Root {
+    /// A one-element loss; its gradient is 1.
+    Loss(TensorId),
+    /// A computed tensor of any shape that no op reads; its gradient is
+    /// written from outside before each step (a loss computed elsewhere, or
+    /// a vector-Jacobian product).
+    Seeded(TensorId),
+}
+
+impl Root {
+    pub fn tensor(self) -> TensorId {
+        match self {
+            Root::Loss(t) | Root::Seeded(t) => t,
+        }
+    }
 }
 
 impl Schedule {
@@ -104,29 +127,53 @@ impl Schedule {
     }
 }
 
-/// Builds the steps. `loss` (a one-element tensor) turns on the backward;
-/// `keep` are tensors the host reads after a step. Every parameter's
-/// gradient is persistent, so an optimizer recorded after these steps
-/// (`Plan`) can read it.
-pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId]) -> Result<Schedule> {
+/// Builds the steps. `root` turns on the backward; `keep` are tensors the
+/// host reads after a step; `input_grads` are inputs whose gradients are
+/// wanted besides the parameters'. Every parameter's gradient is
+/// persistent, so an optimizer recorded after these steps (`Plan`) can read
+/// it.
+pub fn build(
+    graph: &Graph,
+    root: Option<Root>,
+    keep: &[TensorId],
+    input_grads: &[TensorId],
+) -> Result<Schedule> {
     let nt = graph.tensors.len();
     let mut s = Schedule {
         buffers: Vec::new(),
         steps: Vec::new(),
         value: Vec::with_capacity(nt),
         grad: Vec::new(),
+        input_grad: Vec::new(),
+        seed_grad: None,
     };
+    for &k in keep.iter().chain(input_grads) {
+        if k.0 >= nt {
+            bail!("tensor {k:?} is not in the graph");
+        }
+    }
+    if let Some(r) = root {
+        if r.tensor().0 >= nt {
+            bail!("the backward's root {:?} is not in the graph", r.tensor());
+        }
+    }
+    for &t in input_grads {
+        if graph.tensors[t.0].kind != TensorKind::Input {
+            bail!(
+                "a gradient was asked for {}, which is not an input",
+                graph.tensors[t.0].name
+            );
+        }
+        if root.is_none() {
+            bail!("input gradients need a loss or a seeded tensor to differentiate");
+        }
+    }
     for (i, t) in graph.tensors.iter().enumerate() {
         let persistent = !matches!(t.kind, TensorKind::Computed { .. })
             || keep.contains(&TensorId(i))
-            || loss == Some(TensorId(i));
+            || root.map(Root::tensor) == Some(TensorId(i));
         let v = s.add(t.name.clone(), t.shape.clone(), persistent);
         s.value.push(v);
-    }
-    for &k in keep {
-        if k.0 >= nt {
-            bail!("kept tensor {k:?} is not in the graph");
-        }
     }
 
     for (ni, node) in graph.nodes.iter().enumerate() {
@@ -156,22 +203,25 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId]) -> Result
         });
     }
 
-    let Some(loss) = loss else { return Ok(s) };
-    if loss.0 >= nt {
-        bail!("loss {loss:?} is not in the graph");
-    }
-    if numel(&graph.tensors[loss.0].shape) != 1 {
-        bail!(
+    let Some(root) = root else { return Ok(s) };
+    let loss = root.tensor();
+    match root {
+        Root::Loss(_) if numel(&graph.tensors[loss.0].shape) != 1 => bail!(
             "loss {} has shape {:?}; a loss must hold one value",
             graph.tensors[loss.0].name,
             graph.tensors[loss.0].shape
-        );
+        ),
+        Root::Seeded(_) if graph.nodes.iter().any(|n| n.inputs.contains(&loss)) => bail!(
+            "seeded tensor {} feeds another op; seed only a final output",
+            graph.tensors[loss.0].name
+        ),
+        _ => {}
     }
 
-    // needs_grad: depends on a parameter through differentiable inputs.
+    // needs_grad: depends on a parameter (or an input asked for) through differentiable inputs.
     let mut needs = vec![false; nt];
     for (i, t) in graph.tensors.iter().enumerate() {
-        needs[i] = t.kind == TensorKind::Parameter;
+        needs[i] = t.kind == TensorKind::Parameter || input_grads.contains(&TensorId(i));
     }
     for node in &graph.nodes {
         let any = node
@@ -199,10 +249,21 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId]) -> Result
 
     let mut grad: Vec<Option<usize>> = vec![None; nt];
     let grad_label = |t: TensorId| format!("grad({})", graph.tensors[t.0].name);
-    let is_param = |t: TensorId| graph.tensors[t.0].kind == TensorKind::Parameter;
+    let grad_is_persistent =
+        |t: TensorId| graph.tensors[t.0].kind == TensorKind::Parameter || input_grads.contains(&t);
     if wanted(loss) {
-        let g = s.add(grad_label(loss), vec![1], false);
-        s.steps.push(Step::Fill { buf: g, value: 1.0 });
+        let g = match root {
+            Root::Loss(_) => {
+                let g = s.add(grad_label(loss), vec![1], false);
+                s.steps.push(Step::Fill { buf: g, value: 1.0 });
+                g
+            }
+            Root::Seeded(_) => {
+                let g = s.add(grad_label(loss), graph.tensors[loss.0].shape.clone(), true);
+                s.seed_grad = Some((loss, g));
+                g
+            }
+        };
         grad[loss.0] = Some(g);
     }
     for (ni, node) in graph.nodes.iter().enumerate().rev() {
@@ -241,7 +302,11 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId]) -> Result
             }
             match grad[t.0] {
                 None => {
-                    let g = s.add(grad_label(t), graph.tensors[t.0].shape.clone(), is_param(t));
+                    let g = s.add(
+                        grad_label(t),
+                        graph.tensors[t.0].shape.clone(),
+                        grad_is_persistent(t),
+                    );
                     grad[t.0] = Some(g);
                     grad_inputs.push(Some(g));
                 }
@@ -283,17 +348,23 @@ pub fn build(graph: &Graph, loss: Option<TensorId>, keep: &[TensorId]) -> Result
         s.steps.extend(accumulate);
     }
 
+    let mut grad_of = |t: TensorId, s: &mut Schedule| match grad[t.0] {
+        Some(g) => g,
+        None => {
+            // The root does not depend on this tensor: zero gradient.
+            let g = s.add(grad_label(t), graph.tensors[t.0].shape.clone(), true);
+            s.steps.push(Step::Fill { buf: g, value: 0.0 });
+            grad[t.0] = Some(g);
+            g
+        }
+    };
     for p in graph.parameters() {
-        let g = match grad[p.0] {
-            Some(g) => g,
-            None => {
-                // The loss does not depend on this parameter: zero gradient.
-                let g = s.add(grad_label(p), graph.tensors[p.0].shape.clone(), true);
-                s.steps.push(Step::Fill { buf: g, value: 0.0 });
-                g
-            }
-        };
+        let g = grad_of(p, &mut s);
         s.grad.push((p, g));
+    }
+    for &t in input_grads {
+        let g = grad_of(t, &mut s);
+        s.input_grad.push((t, g));
     }
     Ok(s)
 }

@@ -129,6 +129,11 @@ impl Graph {
             .collect()
     }
 
+    /// Number of tensors (inputs, parameters and computed ones).
+    pub fn tensor_count(&self) -> usize {
+        self.tensors.len()
+    }
+
     pub fn nodes(&self) -> &[Node] {
         &self.nodes
     }

@@ -12,7 +12,7 @@ use crate::lie::pose_file::chain;
 use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::{NetworkConfig, Parameters};
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use nalgebra::Matrix6;
 use std::sync::Arc;
 
@@ -76,9 +76,8 @@ impl Predictor {
             1,
             chunk,
             NetworkOptions {
-                backward: false,
                 dropout: mc_samples > 0,
-                loss: None,
+                ..NetworkOptions::default()
             },
         )?;
         let frame = 3 * cfg.image_width * cfg.image_height;
@@ -151,11 +150,19 @@ impl Predictor {
                         .wrapping_mul(7919)
                         .wrapping_add(s as u32 * 104729 + 1),
                 )?;
-                self.network.forward()?;
-                per_sample.push(self.network.outputs()?);
+                // The outputs and the final states in one readback.
+                let g = &self.network.graph;
+                let mut read = vec![g.outputs];
+                for l in 0..layers {
+                    read.extend([g.h_last[l], g.c_last[l]]);
+                }
+                let mut got = self.network.forward_and_read(&read)?.into_iter();
+                per_sample.push(got.next().context("outputs read back")?);
                 if real == self.chunk {
-                    for (l, st) in state.iter_mut().enumerate().take(layers) {
-                        *st = self.network.final_state(l)?;
+                    for st in state.iter_mut().take(layers) {
+                        let h = got.next().context("final h read back")?;
+                        let c = got.next().context("final c read back")?;
+                        *st = (h, c);
                     }
                 }
             }

@@ -1,20 +1,19 @@
 //! The streaming API for robots: one frame in, the relative pose and its
 //! covariance out, the global pose and its covariance (4th-order
-//! compounding) updated. The network runs as batch 1, one step; its LSTM
-//! state is copied from the final into the initial state buffers on the GPU
-//! in the same submit as the forward, and the 12 outputs come back through
-//! a staging buffer made once, so a frame creates no buffers and no
-//! host vectors.
+//! compounding) updated. The network runs as batch 1, one step, on a plan
+//! that carries its LSTM state from the final into the initial state
+//! buffers on the GPU in the same submit as the forward; the 12 outputs come
+//! back through the plan's staging buffers, made once, so a frame creates
+//! no buffers and no host vectors.
 
 use super::decode::decode_step;
 use crate::data::frames::normalise_into;
-use crate::gpu::kernel::encode;
 use crate::gpu::Gpu;
 use crate::lie::compound::{compound, Order};
 use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::{Checkpoint, NetworkConfig};
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use nalgebra::Matrix6;
 use std::path::Path;
 use std::sync::Arc;
@@ -50,17 +49,12 @@ pub struct OdometryStep {
 /// }
 /// ```
 pub struct Odometry {
-    gpu: Arc<Gpu>,
     network: Network,
     /// The previous and the current frame, normalised: `[2, 3, H, W]`.
     images: Vec<f32>,
     frames_seen: u64,
     global: Pose,
     global_covariance: Matrix6<f64>,
-    /// (final state, initial state, bytes) per LSTM layer, h and c.
-    carries: Vec<(wgpu::Buffer, wgpu::Buffer, u64)>,
-    outputs: wgpu::Buffer,
-    staging: wgpu::Buffer,
     out: [f32; 12],
 }
 
@@ -68,42 +62,24 @@ impl Odometry {
     /// The network of a checkpoint (its parameters; any optimizer state is ignored).
     pub fn new(gpu: &Arc<Gpu>, checkpoint: &Checkpoint) -> Result<Self> {
         let cfg: &NetworkConfig = &checkpoint.params.config;
-        let network = Network::new(gpu, cfg, 1, 1, NetworkOptions::default())?;
+        let network = Network::new(
+            gpu,
+            cfg,
+            1,
+            1,
+            NetworkOptions {
+                carry_state: true,
+                ..NetworkOptions::default()
+            },
+        )?;
         network.set_parameters(&checkpoint.params)?;
-        let exec = network.executor();
-        let g = &network.graph;
-        let bytes = (cfg.lstm_hidden * 4) as u64;
-        let mut carries = Vec::new();
-        for l in 0..cfg.lstm_layers {
-            carries.push((
-                exec.value(g.h_last[l]).buffer.clone(),
-                exec.value(g.h0[l]).buffer.clone(),
-                bytes,
-            ));
-            carries.push((
-                exec.value(g.c_last[l]).buffer.clone(),
-                exec.value(g.c0[l]).buffer.clone(),
-                bytes,
-            ));
-        }
-        let outputs = exec.value(g.outputs).buffer.clone();
-        let staging = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("odometry.staging"),
-            size: 48,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let images = vec![0.0; 2 * 3 * cfg.image_width * cfg.image_height];
         Ok(Self {
-            gpu: gpu.clone(),
             network,
             images,
             frames_seen: 0,
             global: Pose::identity(),
             global_covariance: Matrix6::zeros(),
-            carries,
-            outputs,
-            staging,
             out: [0.0; 12],
         })
     }
@@ -138,34 +114,7 @@ impl Odometry {
             return Ok(None);
         }
         self.network.write_images(&self.images)?;
-        let mut enc = self
-            .gpu
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("odometry.step"),
-            });
-        encode(&mut enc, self.network.forward_dispatches());
-        for (from, to, bytes) in &self.carries {
-            enc.copy_buffer_to_buffer(from, 0, to, 0, *bytes);
-        }
-        enc.copy_buffer_to_buffer(&self.outputs, 0, &self.staging, 0, 48);
-        self.gpu.queue.submit([enc.finish()]);
-        let slice = self.staging.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.gpu.wait()?;
-        rx.recv()
-            .context("odometry readback callback dropped")?
-            .context("odometry readback mapping failed")?;
-        {
-            let view = slice
-                .get_mapped_range()
-                .context("odometry mapped range unavailable")?;
-            self.out.copy_from_slice(bytemuck::cast_slice(&view[..48]));
-        }
-        self.staging.unmap();
+        self.network.forward_into(&mut self.out)?;
         let est = decode_step(&self.out);
         self.global_covariance = compound(
             &self.global_covariance,

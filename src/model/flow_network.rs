@@ -4,31 +4,29 @@
 //! `sum_s SCALE_WEIGHTS[s] * EPE_s` out, where `EPE_s` is the masked mean
 //! endpoint error at scale s in `DIV_FLOW` units (`ops::epe_loss`).
 //!
-//! [`FlowNet`] runs it on an [`Executor`] with the engine's Adam
-//! (`ops::optim`) bound to every parameter: one submit per training step
-//! (forward, backward, update), then only the loss and the five per-scale
-//! EPEs are read back. With `batch_norm` the encoder normalises with each
+//! [`FlowNet`] compiles it into one [`graph::Plan`](crate::graph::Plan)
+//! with the engine's Adam (`ops::optim`) as the plan's optimizer: one
+//! submit per training step (forward, backward, update), then one readback
+//! of the loss, the five per-scale EPEs and the optimizer's scalars. With `batch_norm` the encoder normalises with each
 //! batch's statistics and the running statistics follow every step on the
 //! GPU (PyTorch's update), so the encoder file carries what inference and
 //! `uvo train --init-encoder` need.
 
 use super::checkpoint::Checkpoint;
+use super::compiled::CompiledModel;
 use super::config::NetworkConfig;
 use super::encoder::build_encoder_with_stats;
-use super::executor::Executor;
 use super::flow_decoder::{build_decoder, decoder_param_specs, flow_sizes, SCALE_WEIGHTS};
-use super::layers::BatchNorm;
-use super::params::{buffer_specs, param_specs, BufferSpec, HostTensor, ParamSpec, Parameters};
-use crate::gpu::{Dispatch, Gpu};
-use crate::graph::{Graph, TensorId};
-use crate::ops::batch_norm::{self, BatchNormShape};
+use super::params::{buffer_specs, param_specs, BufferSpec, ParamSpec, Parameters};
+use crate::gpu::Gpu;
+use crate::graph::{Graph, Part, PlanOptions, TensorId};
 use crate::ops::epe_loss::WeightedEpe;
-use crate::ops::optim::{Optimizer, OptimizerSettings};
-use crate::tensor::Tensor;
+use crate::ops::optim::{
+    Optimizer, OptimizerSettings, SCALAR_GRAD_NORM, SCALAR_LR, SCALAR_SKIPPED,
+};
 use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::cell::Cell;
 use std::sync::Arc;
 
 /// Prefix of the encoder's tensors (what `--init-encoder` reads).
@@ -144,60 +142,66 @@ pub struct FlowBatchData<'a> {
     pub weights: [&'a [f32]; 5],
 }
 
+/// What one flow training step gives back (one readback).
+#[derive(Clone, Copy, Debug)]
+pub struct FlowStep {
+    pub loss: f32,
+    /// Weighted EPE per scale (flow6..flow2), DIV_FLOW units.
+    pub epe: [f32; 5],
+    pub lr: f32,
+    pub grad_norm: f32,
+    /// The gradient was not finite: nothing was updated.
+    pub skipped: bool,
+}
+
 /// The flow network on the GPU for a fixed batch.
 pub struct FlowNet {
     pub config: NetworkConfig,
     pub batch: usize,
-    gpu: Arc<Gpu>,
     pub graph: FlowGraph,
-    exec: Executor,
-    /// Running statistics `[2, C]` (mean, variance) per batch-normalised layer.
-    running: Vec<(Tensor, BatchNormShape)>,
-    batches_tracked: Cell<u64>,
-    optimizer: Option<Optimizer>,
-    train_list: Vec<Dispatch>,
+    model: CompiledModel,
+    backward: bool,
 }
 
 impl FlowNet {
-    /// With `backward`, the backward from the loss is recorded (for training).
-    pub fn new(gpu: &Arc<Gpu>, cfg: &NetworkConfig, batch: usize, backward: bool) -> Result<Self> {
+    /// With `backward`, the backward from the loss is recorded (for
+    /// training), and with `optimizer` too, its update after it.
+    pub fn new(
+        gpu: &Arc<Gpu>,
+        cfg: &NetworkConfig,
+        batch: usize,
+        backward: bool,
+        optimizer: Option<OptimizerSettings>,
+    ) -> Result<Self> {
+        if optimizer.is_some() && !backward {
+            bail!("an optimizer needs a flow network with a backward");
+        }
         let graph = FlowGraph::build(cfg, batch)?;
-        let seeds = if backward { vec![graph.loss] } else { vec![] };
-        let exec = Executor::new(gpu, &graph.graph, &seeds)?;
-        if backward {
-            exec.grad(graph.loss).expect("seeded").write(gpu, &[1.0])?;
-        }
-        let mut running = Vec::new();
-        for t in &graph.bn_stats {
-            let c = [graph.graph.shape(*t)[1]];
-            let node = graph
-                .graph
-                .nodes()
-                .iter()
-                .find(|n| n.outputs.contains(t))
-                .context("batch norm stats without their op")?;
-            let shape = BatchNorm::shape(&[
-                graph.graph.shape(node.inputs[0]),
-                c.as_slice(),
-                c.as_slice(),
-            ])?;
-            running.push((Tensor::zeros(gpu, "bn.running", &[2, c[0]]), shape));
-        }
+        let plan = if backward {
+            PlanOptions::gradients(graph.loss)
+        } else {
+            PlanOptions::inference().keep(&[graph.loss])
+        };
+        let plan = plan.keep(&graph.flows).keep(&graph.epe);
+        let model = CompiledModel::compile(
+            gpu,
+            &graph.graph,
+            graph.params.clone(),
+            &graph.bn_stats,
+            plan,
+            optimizer,
+        )?;
         Ok(Self {
             config: cfg.clone(),
             batch,
-            gpu: gpu.clone(),
             graph,
-            exec,
-            running,
-            batches_tracked: Cell::new(0),
-            optimizer: None,
-            train_list: vec![],
+            model,
+            backward,
         })
     }
 
     pub fn param_names(&self) -> Vec<String> {
-        self.graph.params.iter().map(|(n, _)| n.clone()).collect()
+        self.model.param_names()
     }
 
     /// Uploads parameters with exactly this network's names and shapes.
@@ -208,19 +212,7 @@ impl FlowNet {
         if params.names != self.param_names() {
             bail!("flow parameters do not name this network's tensors");
         }
-        for ((name, t), host) in self.graph.params.iter().zip(&params.tensors) {
-            if host.shape != self.graph.graph.shape(*t) {
-                bail!(
-                    "parameter {name}: shape {:?}, the network's {:?}",
-                    host.shape,
-                    self.graph.graph.shape(*t)
-                );
-            }
-            self.exec
-                .value(*t)
-                .write(&self.gpu, &host.data)
-                .with_context(|| format!("parameter {name}"))?;
-        }
+        self.model.write_params(&params.tensors)?;
         let want: Vec<String> = flow_buffer_specs(&self.config)
             .into_iter()
             .map(|s| s.name)
@@ -233,39 +225,15 @@ impl FlowNet {
             );
         }
         params.validate_buffers()?;
-        for (i, (running, _)) in self.running.iter().enumerate() {
-            // flow_buffer_specs order: mean then variance per layer.
-            let mut data = params.buffers[2 * i].data.clone();
-            data.extend_from_slice(&params.buffers[2 * i + 1].data);
-            running
-                .write(&self.gpu, &data)
-                .with_context(|| format!("buffer {}", params.buffer_names[2 * i]))?;
-        }
-        self.batches_tracked.set(params.batches_tracked);
+        // flow_buffer_specs order: mean then variance per layer.
+        self.model
+            .write_running(&params.buffer_names, &params.buffers)?;
+        self.model.set_batches_tracked(params.batches_tracked);
         Ok(())
-    }
-
-    fn read_named(&self, pick: impl Fn(TensorId) -> Result<Vec<f32>>) -> Result<Vec<HostTensor>> {
-        let mut tensors = Vec::new();
-        for (name, t) in &self.graph.params {
-            tensors.push(HostTensor::new(
-                self.graph.graph.shape(*t).to_vec(),
-                pick(*t).with_context(|| format!("reading {name}"))?,
-            ));
-        }
-        Ok(tensors)
     }
 
     /// Parameters and the running statistics as on the GPU now.
     pub fn parameters(&self) -> Result<Parameters> {
-        let tensors = self.read_named(|t| self.exec.value(t).download(&self.gpu))?;
-        let mut buffers = Vec::new();
-        for (running, shape) in &self.running {
-            let data = running.download(&self.gpu)?;
-            let (mean, var) = data.split_at(shape.channels);
-            buffers.push(HostTensor::new(vec![shape.channels], mean.to_vec()));
-            buffers.push(HostTensor::new(vec![shape.channels], var.to_vec()));
-        }
         let buffer_names = flow_buffer_specs(&self.config)
             .into_iter()
             .map(|s| s.name)
@@ -273,25 +241,22 @@ impl FlowNet {
         Ok(Parameters {
             config: self.config.clone(),
             names: self.param_names(),
-            tensors,
+            tensors: self.model.read_params()?,
             buffer_names,
-            buffers,
-            batches_tracked: self.batches_tracked.get(),
+            buffers: self.model.read_running()?,
+            batches_tracked: self.model.batches_tracked(),
         })
     }
 
     /// Gradients of the last backward, under the parameter names (no buffers).
     pub fn gradients(&self) -> Result<Parameters> {
-        let tensors = self.read_named(|t| {
-            self.exec
-                .grad(t)
-                .context("flow network built without backward")?
-                .download(&self.gpu)
-        })?;
+        if !self.backward {
+            bail!("flow network built without backward");
+        }
         Ok(Parameters {
             config: self.config.clone(),
             names: self.param_names(),
-            tensors,
+            tensors: self.model.read_gradients()?,
             buffer_names: vec![],
             buffers: vec![],
             batches_tracked: 0,
@@ -299,135 +264,97 @@ impl FlowNet {
     }
 
     pub fn write_batch(&self, data: &FlowBatchData) -> Result<()> {
-        self.exec
-            .value(self.graph.pairs)
-            .write(&self.gpu, data.pairs)
+        let plan = &self.model.plan;
+        plan.write(self.graph.pairs, data.pairs)
             .context("frame pairs")?;
         for s in 0..5 {
-            self.exec
-                .value(self.graph.targets[s])
-                .write(&self.gpu, data.targets[s])
+            plan.write(self.graph.targets[s], data.targets[s])
                 .with_context(|| format!("flow target of scale {s}"))?;
-            self.exec
-                .value(self.graph.weights[s])
-                .write(&self.gpu, data.weights[s])
+            plan.write(self.graph.weights[s], data.weights[s])
                 .with_context(|| format!("flow weights of scale {s}"))?;
         }
         Ok(())
     }
 
     pub fn write_pairs(&self, pairs: &[f32]) -> Result<()> {
-        self.exec
-            .value(self.graph.pairs)
-            .write(&self.gpu, pairs)
+        self.model
+            .plan
+            .write(self.graph.pairs, pairs)
             .context("frame pairs")
     }
 
+    /// Runs the forward only (no gradient, no update).
     pub fn forward(&self) -> Result<()> {
-        self.gpu.run(self.exec.forward_dispatches())
+        self.model.run(Part::Forward, &[]).map(|_| ())
     }
 
+    /// After [`FlowNet::forward`]: the backward (and the update, with an optimizer).
     pub fn backward(&self) -> Result<()> {
-        self.gpu.run(self.exec.backward_dispatches())
+        if !self.backward {
+            bail!("flow network built without backward");
+        }
+        self.model.run(Part::AfterForward, &[]).map(|_| ())
     }
 
     /// flow2 of the last forward, `[N, 2, H/4, W/4]` in DIV_FLOW units.
     pub fn finest_flow(&self) -> Result<Vec<f32>> {
-        self.exec.value(self.graph.flows[4]).download(&self.gpu)
+        self.flow(4)
     }
 
     /// A prediction of the last forward (scale 0 = flow6 ... 4 = flow2).
     pub fn flow(&self, scale: usize) -> Result<Vec<f32>> {
-        self.exec.value(self.graph.flows[scale]).download(&self.gpu)
+        self.model.plan.read(self.graph.flows[scale])
     }
 
     /// The loss and the five per-scale EPEs (DIV_FLOW units) of the last forward.
     pub fn loss(&self) -> Result<(f32, [f32; 5])> {
-        let l = self.exec.value(self.graph.loss).download(&self.gpu)?[0];
+        let plan = &self.model.plan;
+        let l = plan.read(self.graph.loss)?[0];
         let mut e = [0f32; 5];
         for (s, v) in e.iter_mut().enumerate() {
-            *v = self.exec.value(self.graph.epe[s]).download(&self.gpu)?[0];
+            *v = plan.read(self.graph.epe[s])?[0];
         }
         Ok((l, e))
     }
 
-    /// Binds the optimizer to every parameter and its gradient (state at zero).
-    pub fn attach_optimizer(&mut self, settings: OptimizerSettings) -> Result<()> {
-        let params: Vec<_> = self
-            .graph
-            .params
-            .iter()
-            .map(|(_, t)| self.exec.value(*t))
-            .collect();
-        let grads: Vec<_> = self
-            .graph
-            .params
-            .iter()
-            .map(|(_, t)| {
-                self.exec
-                    .grad(*t)
-                    .context("flow network built without backward")
-            })
-            .collect::<Result<_>>()?;
-        let param_views: Vec<_> = params.iter().map(|t| t.view()).collect();
-        let grad_views: Vec<_> = grads.iter().map(|t| t.view()).collect();
-        let opt = Optimizer::new(&self.gpu, settings, &param_views, &grad_views)?;
-        // The running statistics follow each step, from that step's batch statistics.
-        let mut running_updates = Vec::new();
-        for ((running, shape), stats) in self.running.iter().zip(&self.graph.bn_stats) {
-            running_updates.push(
-                batch_norm::running_update(
-                    &self.gpu,
-                    shape,
-                    &self.exec.value(*stats).buffer,
-                    &running.buffer,
-                )
-                .context("batch norm in flow training")?,
-            );
-        }
-        self.train_list = self
-            .exec
-            .forward_dispatches()
-            .iter()
-            .chain(self.exec.backward_dispatches())
-            .chain(opt.step_dispatches())
-            .chain(&running_updates)
-            .cloned()
-            .collect();
-        self.optimizer = Some(opt);
-        Ok(())
-    }
-
     pub fn optimizer(&self) -> Option<&Optimizer> {
-        self.optimizer.as_ref()
+        self.model.optimizer()
     }
 
-    /// Forward, backward and optimizer update in one submit.
-    pub fn train_step(&self) -> Result<()> {
-        self.optimizer.as_ref().context("no optimizer attached")?;
-        self.gpu.run(&self.train_list)?;
-        if !self.running.is_empty() {
-            self.batches_tracked.set(self.batches_tracked.get() + 1);
+    /// Forward, backward and optimizer update in one submit, then one
+    /// readback of the loss, the EPEs and the optimizer's scalars.
+    pub fn train_step(&self) -> Result<FlowStep> {
+        if self.optimizer().is_none() {
+            bail!("train_step needs a flow network built with an optimizer");
         }
-        Ok(())
+        let mut read = vec![self.graph.loss];
+        read.extend_from_slice(&self.graph.epe);
+        let r = self.model.run(Part::Whole, &read)?;
+        let mut epe = [0f32; 5];
+        for (s, e) in epe.iter_mut().enumerate() {
+            *e = r.tensors[1 + s][0];
+        }
+        Ok(FlowStep {
+            loss: r.tensors[0][0],
+            epe,
+            lr: r.optimizer[SCALAR_LR],
+            grad_norm: r.optimizer[SCALAR_GRAD_NORM],
+            skipped: r.optimizer[SCALAR_SKIPPED] != 0.0,
+        })
     }
 
     /// Parameters and optimizer state.
     pub fn checkpoint(&self) -> Result<Checkpoint> {
-        let optimizer = match &self.optimizer {
-            Some(o) => Some(o.state(&self.gpu)?),
-            None => None,
-        };
         Ok(Checkpoint {
             params: self.parameters()?,
-            optimizer,
+            optimizer: self.model.optimizer_state()?,
         })
     }
 
     pub fn load_checkpoint(&self, ck: &Checkpoint) -> Result<()> {
         self.set_parameters(&ck.params)?;
-        if let (Some(opt), Some(state)) = (&self.optimizer, &ck.optimizer) {
-            opt.load_state(&self.gpu, state)?;
+        if let Some(state) = &ck.optimizer {
+            self.model.load_optimizer_state(state)?;
         }
         Ok(())
     }

@@ -10,8 +10,8 @@ pub mod tensor_file;
 
 pub use checkpoint::Checkpoint;
 pub use params::{HostTensor, Parameters};
+pub mod compiled;
 pub mod encoder;
-pub mod executor;
 pub mod flow_checkpoint;
 pub mod flow_decoder;
 pub mod flow_network;

@@ -4,10 +4,13 @@
 //! per step. Dropout (when the config enables it) acts on the input of each
 //! LSTM layer and of fc1.
 //!
-//! [`Network`] binds the recorded graph to GPU buffers ([`Executor`]): write
-//! images, run the forward, read the `[B, T, 12]` outputs; write the
-//! gradient of the outputs, run the backward (and an optimizer step in the
-//! same submit). The LSTM state starts at zero unless carried in.
+//! [`Network`] compiles the tape into one [`graph::Plan`](crate::graph::Plan)
+//! (buffers shared by liveness): write images, run the forward, read the
+//! `[B, T, 12]` outputs; with a loss, one submit runs forward, loss,
+//! backward and the optimizer's update and reads back the loss, its parts
+//! and the optimizer's scalars; without one, the backward starts from a
+//! gradient of the outputs written from outside. The LSTM state starts at
+//! zero unless written or carried from step to step.
 //!
 //! Batch norm and standardised targets (config `batch_norm`,
 //! `standardised_targets`): a network with a backward is the training
@@ -20,21 +23,20 @@
 //! target statistics into the convs and fc2 ([`Parameters::folded`]).
 
 use super::checkpoint::Checkpoint;
+use super::compiled::CompiledModel;
 use super::config::{NetworkConfig, OUTPUT_WIDTH};
 use super::encoder::build_encoder_with_stats;
-use super::executor::Executor;
-use super::layers::{BatchNorm, Destandardise, FramePairs, Reshape};
+use super::layers::{Destandardise, FramePairs, Reshape};
 use super::params::{buffer_specs, param_specs, HostTensor, Parameters, TARGET_MEAN, TARGET_STD};
-use crate::gpu::{Dispatch, Gpu};
-use crate::graph::{Graph, TensorId};
-use crate::ops::batch_norm::{self, BatchNormShape};
+use crate::gpu::Gpu;
+use crate::graph::{Graph, MemoryReport, Part, Plan, PlanOptions, TensorId};
 use crate::ops::dropout::Dropout;
 use crate::ops::lstm::Lstm;
-use crate::ops::optim::{Optimizer, OptimizerSettings};
+use crate::ops::optim::{
+    Optimizer, OptimizerSettings, SCALAR_GRAD_NORM, SCALAR_LR, SCALAR_SKIPPED,
+};
 use crate::ops::uvo_loss::{LossConfig, UvoLoss};
-use crate::tensor::Tensor;
 use anyhow::{bail, Context, Result};
-use std::cell::Cell;
 use std::sync::Arc;
 
 /// The tape of the network for a fixed batch and sequence length.
@@ -178,6 +180,30 @@ pub struct NetworkOptions {
     pub dropout: bool,
     /// Append this loss; with `backward`, the backward starts from it.
     pub loss: Option<LossConfig>,
+    /// With `backward`: the optimizer's update of every parameter after it
+    /// (and the batch-norm running statistics after that), in the same submit.
+    pub optimizer: Option<OptimizerSettings>,
+    /// Copy the final LSTM state into the initial one after every forward,
+    /// on the GPU (streaming inference).
+    pub carry_state: bool,
+}
+
+/// What one training step gives back (one readback).
+#[derive(Clone, Debug)]
+pub struct TrainStep {
+    pub loss: f32,
+    pub l_inc: f32,
+    pub l_comp: f32,
+    /// Windows whose composed covariance was not positive definite, and
+    /// those that failed outright.
+    pub nonpd: u32,
+    pub failed: u32,
+    /// Learning rate and gradient norm (before clipping) of the step.
+    pub lr: f32,
+    pub grad_norm: f32,
+    /// The gradient was not finite: the optimizer left every parameter,
+    /// moment and running statistic as it was.
+    pub skipped: bool,
 }
 
 /// The network on the GPU for a fixed batch and sequence length.
@@ -186,20 +212,11 @@ pub struct Network {
     pub config: NetworkConfig,
     /// The config recorded: `config`, or its folded form for inference.
     graph_config: NetworkConfig,
-    /// Running statistics `[2, C]` (mean, variance) per batch-normalised
-    /// layer with the shape of its batch; training networks only.
-    running: Vec<(Tensor, BatchNormShape)>,
-    batches_tracked: Cell<u64>,
     pub batch: usize,
     pub steps: usize,
-    gpu: Arc<Gpu>,
     pub graph: NetworkGraph,
-    exec: Executor,
-    optimizer: Option<Optimizer>,
-    /// Backward + update, and forward + backward + update, recorded when the
-    /// optimizer is attached (so a step allocates nothing).
-    update_list: Vec<Dispatch>,
-    train_list: Vec<Dispatch>,
+    model: CompiledModel,
+    backward: bool,
 }
 
 impl Network {
@@ -211,6 +228,9 @@ impl Network {
         options: NetworkOptions,
     ) -> Result<Self> {
         config.validate()?;
+        if options.optimizer.is_some() && !options.backward {
+            bail!("an optimizer needs a network with a backward");
+        }
         let graph_config = if options.backward {
             config.clone()
         } else {
@@ -218,50 +238,49 @@ impl Network {
         };
         let graph =
             NetworkGraph::build(&graph_config, batch, steps, options.dropout, options.loss)?;
-        let seeds = match (options.backward, &graph.loss) {
-            (false, _) => vec![],
-            (true, Some(l)) => vec![l.loss, l.stats],
-            (true, None) => vec![graph.outputs],
+        let mut plan = match (options.backward, &graph.loss) {
+            (false, _) => PlanOptions::inference(),
+            (true, Some(l)) => PlanOptions::gradients(l.loss),
+            (true, None) => PlanOptions::seeded(graph.outputs),
         };
-        let exec = Executor::new(gpu, &graph.graph, &seeds)?;
-        if let (true, Some(l)) = (options.backward, &graph.loss) {
-            // d loss / d loss; the stats are for logging and get no gradient.
-            exec.grad(l.loss).expect("seeded").write(gpu, &[1.0])?;
+        plan = plan.keep(&[graph.outputs]);
+        plan = plan.keep(&graph.h_last).keep(&graph.c_last);
+        if let Some(l) = &graph.loss {
+            plan = plan.keep(&[l.stats]);
         }
-        let mut running = Vec::new();
-        for t in &graph.bn_stats {
-            // stats [2, C]; the op that wrote them reads the conv output [N, C, H, W].
-            let c = [graph.graph.shape(*t)[1]];
-            let node = graph
-                .graph
-                .nodes()
-                .iter()
-                .find(|n| n.outputs.contains(t))
-                .context("batch norm stats without their op")?;
-            let input = graph.graph.shape(node.inputs[0]);
-            let shape = BatchNorm::shape(&[input, c.as_slice(), c.as_slice()])?;
-            let c = c[0];
-            running.push((Tensor::zeros(gpu, "bn.running", &[2, c]), shape));
+        if options.carry_state {
+            for l in 0..graph.h0.len() {
+                plan = plan
+                    .carry(graph.h_last[l], graph.h0[l])
+                    .carry(graph.c_last[l], graph.c0[l]);
+            }
         }
+        let model = CompiledModel::compile(
+            gpu,
+            &graph.graph,
+            graph.params.clone(),
+            &graph.bn_stats,
+            plan,
+            options.optimizer,
+        )?;
         Ok(Self {
             config: config.clone(),
             graph_config,
-            running,
-            batches_tracked: Cell::new(0),
             batch,
             steps,
-            gpu: gpu.clone(),
             graph,
-            exec,
-            optimizer: None,
-            update_list: vec![],
-            train_list: vec![],
+            model,
+            backward: options.backward,
         })
     }
 
     /// Whether this network runs the folded inference form of its config.
     pub fn is_folded(&self) -> bool {
         self.graph_config != self.config
+    }
+
+    fn plan(&self) -> &Plan {
+        &self.model.plan
     }
 
     /// Uploads parameters and buffers. Their config must equal the
@@ -278,94 +297,54 @@ impl Network {
             bail!("parameters belong to another network config");
         };
         params.validate_buffers()?;
-        for ((name, t), host) in self.graph.params.iter().zip(&params.tensors) {
-            self.exec
-                .value(*t)
-                .write(&self.gpu, &host.data)
-                .with_context(|| format!("parameter {name}"))?;
-        }
+        self.model.write_params(&params.tensors)?;
         let layers = params
             .buffer_names
             .iter()
-            .zip(&params.buffers)
-            .filter(|(n, _)| n.ends_with(".running_mean"))
+            .filter(|n| n.ends_with(".running_mean"))
             .count();
-        if layers != self.running.len() {
+        if layers != self.model.running_layers() {
             bail!(
                 "parameters hold running statistics of {layers} layers, the network has {}",
-                self.running.len()
+                self.model.running_layers()
             );
         }
-        for (i, (running, _)) in self.running.iter().enumerate() {
-            // Buffers come in buffer_specs order: mean then variance per layer.
-            let mut data = params.buffers[2 * i].data.clone();
-            data.extend_from_slice(&params.buffers[2 * i + 1].data);
-            running
-                .write(&self.gpu, &data)
-                .with_context(|| format!("buffer {}", params.buffer_names[2 * i]))?;
-        }
+        // Buffers come in buffer_specs order: mean then variance per layer, then the target statistics.
+        self.model
+            .write_running(&params.buffer_names, &params.buffers)?;
         if let Some((mean, std)) = self.graph.target_stats {
             for (t, name) in [(mean, TARGET_MEAN), (std, TARGET_STD)] {
                 let host = params
                     .buffer(name)
                     .with_context(|| format!("parameters lack buffer {name}"))?;
-                self.exec
-                    .value(t)
-                    .write(&self.gpu, &host.data)
+                self.plan()
+                    .write(t, &host.data)
                     .with_context(|| format!("buffer {name}"))?;
             }
         }
-        self.batches_tracked.set(params.batches_tracked);
+        self.model.set_batches_tracked(params.batches_tracked);
         Ok(())
-    }
-
-    fn read_named(
-        &self,
-        pick: impl Fn(TensorId) -> Result<Vec<f32>>,
-    ) -> Result<(Vec<String>, Vec<HostTensor>)> {
-        let mut tensors = Vec::new();
-        for (name, t) in &self.graph.params {
-            let shape = self.graph.graph.shape(*t).to_vec();
-            tensors.push(HostTensor::new(
-                shape,
-                pick(*t).with_context(|| format!("reading {name}"))?,
-            ));
-        }
-        Ok((
-            self.graph.params.iter().map(|(n, _)| n.clone()).collect(),
-            tensors,
-        ))
     }
 
     /// Parameters and buffers as on the GPU now (an inference network's are
     /// the folded ones, of [`NetworkConfig::folded`]).
     pub fn parameters(&self) -> Result<Parameters> {
-        let (names, tensors) = self.read_named(|t| self.exec.value(t).download(&self.gpu))?;
         let specs = buffer_specs(&self.graph_config);
-        let mut buffers = Vec::with_capacity(specs.len());
-        for (running, shape) in &self.running {
-            let data = running.download(&self.gpu)?;
-            let (mean, var) = data.split_at(shape.channels);
-            buffers.push(HostTensor::new(vec![shape.channels], mean.to_vec()));
-            buffers.push(HostTensor::new(vec![shape.channels], var.to_vec()));
-        }
+        let mut buffers = self.model.read_running()?;
         if let Some((mean, std)) = self.graph.target_stats {
             for t in [mean, std] {
-                buffers.push(HostTensor::new(
-                    vec![6],
-                    self.exec.value(t).download(&self.gpu)?,
-                ));
+                buffers.push(HostTensor::new(vec![6], self.plan().read(t)?));
             }
         }
         let batches_tracked = if self.graph_config.batch_norm {
-            self.batches_tracked.get()
+            self.model.batches_tracked()
         } else {
             0
         };
         Ok(Parameters {
             config: self.graph_config.clone(),
-            names,
-            tensors,
+            names: self.model.param_names(),
+            tensors: self.model.read_params()?,
             buffer_names: specs.into_iter().map(|s| s.name).collect(),
             buffers,
             batches_tracked,
@@ -375,16 +354,13 @@ impl Network {
     /// Gradients of the last backward, one per parameter, under the
     /// parameter names (no buffers: they get none).
     pub fn gradients(&self) -> Result<Parameters> {
-        let (names, tensors) = self.read_named(|t| {
-            self.exec
-                .grad(t)
-                .context("network built without backward")?
-                .download(&self.gpu)
-        })?;
+        if !self.backward {
+            bail!("network built without backward");
+        }
         Ok(Parameters {
             config: self.graph_config.clone(),
-            names,
-            tensors,
+            names: self.model.param_names(),
+            tensors: self.model.read_gradients()?,
             buffer_names: vec![],
             buffers: vec![],
             batches_tracked: 0,
@@ -392,143 +368,77 @@ impl Network {
     }
 
     pub fn write_images(&self, images: &[f32]) -> Result<()> {
-        self.exec
-            .value(self.graph.images)
-            .write(&self.gpu, images)
+        self.plan()
+            .write(self.graph.images, images)
             .context("images")
     }
 
     /// Sets the seed of the dropout masks (a new one per step or MC sample).
     pub fn set_dropout_seed(&self, seed: u32) -> Result<()> {
         match self.graph.dropout_seed {
-            Some(t) => self
-                .exec
-                .value(t)
-                .write(&self.gpu, &[(seed % (1 << 24)) as f32]),
+            Some(t) => self.plan().write(t, &[(seed % (1 << 24)) as f32]),
             None => Ok(()),
         }
     }
 
-    /// Initial LSTM state per layer (zeros unless written).
+    /// Initial LSTM state per layer (zeros unless written or carried).
     pub fn write_initial_state(&self, layer: usize, h: &[f32], c: &[f32]) -> Result<()> {
-        self.exec.value(self.graph.h0[layer]).write(&self.gpu, h)?;
-        self.exec.value(self.graph.c0[layer]).write(&self.gpu, c)
+        self.plan().write(self.graph.h0[layer], h)?;
+        self.plan().write(self.graph.c0[layer], c)
     }
 
     pub fn final_state(&self, layer: usize) -> Result<(Vec<f32>, Vec<f32>)> {
         Ok((
-            self.exec
-                .value(self.graph.h_last[layer])
-                .download(&self.gpu)?,
-            self.exec
-                .value(self.graph.c_last[layer])
-                .download(&self.gpu)?,
+            self.plan().read(self.graph.h_last[layer])?,
+            self.plan().read(self.graph.c_last[layer])?,
         ))
     }
 
-    pub fn forward_dispatches(&self) -> &[Dispatch] {
-        self.exec.forward_dispatches()
-    }
-
-    /// The value and gradient buffers (streaming inference copies the LSTM
-    /// state between them on the GPU).
-    pub fn executor(&self) -> &Executor {
-        &self.exec
-    }
-
+    /// Runs the forward (of a network with a backward, only the forward:
+    /// no gradient, no update).
     pub fn forward(&self) -> Result<()> {
-        self.gpu.run(self.exec.forward_dispatches())
+        self.model.run(Part::Forward, &[]).map(|_| ())
     }
 
+    /// Runs the forward and reads back `tensors` (kept ones: the outputs,
+    /// the final LSTM states, the loss and its stats) in one readback.
+    pub fn forward_and_read(&self, tensors: &[TensorId]) -> Result<Vec<Vec<f32>>> {
+        Ok(self.model.run(Part::Forward, tensors)?.tensors)
+    }
+
+    /// Runs the forward and copies the outputs `[B, T, 12]` into `out`,
+    /// allocating nothing (streaming inference).
+    pub fn forward_into(&self, out: &mut [f32]) -> Result<()> {
+        self.plan()
+            .submit_part(Part::Forward, &[], &[self.graph.outputs])?
+            .wait_into(&mut [out])
+    }
+
+    /// The outputs `[B, T, 12]` of the last forward.
     pub fn outputs(&self) -> Result<Vec<f32>> {
-        self.exec.value(self.graph.outputs).download(&self.gpu)
+        self.plan().read(self.graph.outputs)
     }
 
-    /// Writes dL/d(outputs) `[B, T, 12]`, the seed of the backward.
+    /// Writes dL/d(outputs) `[B, T, 12]`, the seed of the backward of a
+    /// network without a loss.
     pub fn write_grad_outputs(&self, grad: &[f32]) -> Result<()> {
-        self.exec
-            .grad(self.graph.outputs)
-            .context("network built without backward")?
-            .write(&self.gpu, grad)
-    }
-
-    pub fn backward(&self) -> Result<()> {
-        self.gpu.run(self.exec.backward_dispatches())
-    }
-
-    /// Binds an optimizer to the parameters and their gradients (state at zero).
-    pub fn attach_optimizer(&mut self, settings: OptimizerSettings) -> Result<()> {
-        let params: Vec<_> = self
-            .graph
-            .params
-            .iter()
-            .map(|(_, t)| self.exec.value(*t))
-            .collect();
-        let grads: Vec<_> = self
-            .graph
-            .params
-            .iter()
-            .map(|(_, t)| self.exec.grad(*t).context("network built without backward"))
-            .collect::<Result<_>>()?;
-        let param_views: Vec<_> = params.iter().map(|t| t.view()).collect();
-        let grad_views: Vec<_> = grads.iter().map(|t| t.view()).collect();
-        let opt = Optimizer::new(&self.gpu, settings, &param_views, &grad_views)?;
-        // The running statistics follow every applied step, after the
-        // update, from the batch statistics of that step's forward.
-        let mut running_updates = Vec::new();
-        for ((running, shape), stats) in self.running.iter().zip(&self.graph.bn_stats) {
-            running_updates.push(
-                batch_norm::running_update(
-                    &self.gpu,
-                    shape,
-                    &self.exec.value(*stats).buffer,
-                    &running.buffer,
-                )
-                .context("batch norm in training")?,
-            );
+        if !self.backward || self.graph.loss.is_some() {
+            bail!("only a network with a backward and no loss takes the gradient of its outputs");
         }
-        self.update_list = self
-            .exec
-            .backward_dispatches()
-            .iter()
-            .chain(opt.step_dispatches())
-            .chain(&running_updates)
-            .cloned()
-            .collect();
-        self.train_list = self
-            .exec
-            .forward_dispatches()
-            .iter()
-            .chain(&self.update_list)
-            .cloned()
-            .collect();
-        self.optimizer = Some(opt);
-        Ok(())
+        self.plan().write_gradient(self.graph.outputs, grad)
     }
 
-    /// Backward, optimizer update and running statistics, as one submit runs
-    /// them (None before `attach_optimizer`).
-    pub fn update_dispatches(&self) -> Option<&[Dispatch]> {
-        self.optimizer.as_ref().map(|_| self.update_list.as_slice())
+    /// After [`Network::forward`]: the backward and, with an optimizer, its
+    /// update (and the running statistics), in one submit.
+    pub fn backward(&self) -> Result<()> {
+        if !self.backward {
+            bail!("network built without backward");
+        }
+        self.model.run(Part::AfterForward, &[]).map(|_| ())
     }
 
     pub fn optimizer(&self) -> Option<&Optimizer> {
-        self.optimizer.as_ref()
-    }
-
-    /// Backward and optimizer update in one submit (after `forward` and
-    /// `write_grad_outputs`).
-    pub fn backward_and_update(&self) -> Result<()> {
-        self.optimizer.as_ref().context("no optimizer attached")?;
-        self.gpu.run(&self.update_list)?;
-        self.count_batch();
-        Ok(())
-    }
-
-    fn count_batch(&self) {
-        if !self.running.is_empty() {
-            self.batches_tracked.set(self.batches_tracked.get() + 1);
-        }
+        self.model.optimizer()
     }
 
     /// Ground-truth relative poses `[B, T, 4, 4]` for the loss.
@@ -538,10 +448,7 @@ impl Network {
             .loss
             .as_ref()
             .context("network built without a loss")?;
-        self.exec
-            .value(l.gt_rel)
-            .write(&self.gpu, gt_rel)
-            .context("gt_rel")
+        self.plan().write(l.gt_rel, gt_rel).context("gt_rel")
     }
 
     /// The loss of the last forward and its stats `[l_inc, l_comp, nonpd, failed]`.
@@ -551,41 +458,59 @@ impl Network {
             .loss
             .as_ref()
             .context("network built without a loss")?;
-        Ok((
-            self.exec.value(l.loss).download(&self.gpu)?[0],
-            self.exec.value(l.stats).download(&self.gpu)?,
-        ))
+        Ok((self.plan().read(l.loss)?[0], self.plan().read(l.stats)?))
     }
 
-    /// One training step in one submit: forward, loss, backward, optimizer update.
-    pub fn train_step(&self) -> Result<()> {
-        self.optimizer.as_ref().context("no optimizer attached")?;
-        if self.graph.loss.is_none() {
-            bail!("train_step needs a network built with a loss");
+    /// One training step in one submit: forward, loss, backward, optimizer
+    /// update, running statistics; then one readback of the loss, its parts
+    /// and the optimizer's scalars.
+    pub fn train_step(&self) -> Result<TrainStep> {
+        let l = self
+            .graph
+            .loss
+            .as_ref()
+            .context("train_step needs a network built with a loss")?;
+        if self.optimizer().is_none() {
+            bail!("train_step needs a network built with an optimizer");
         }
-        self.gpu.run(&self.train_list)?;
-        self.count_batch();
-        Ok(())
+        let r = self.model.run(Part::Whole, &[l.loss, l.stats])?;
+        let (loss, stats, sc) = (r.tensors[0][0], &r.tensors[1], &r.optimizer);
+        Ok(TrainStep {
+            loss,
+            l_inc: stats[0],
+            l_comp: stats[1],
+            nonpd: stats[2] as u32,
+            failed: stats[3] as u32,
+            lr: sc[SCALAR_LR],
+            grad_norm: sc[SCALAR_GRAD_NORM],
+            skipped: sc[SCALAR_SKIPPED] != 0.0,
+        })
     }
 
     /// Parameters and optimizer state as a checkpoint.
     pub fn checkpoint(&self) -> Result<Checkpoint> {
-        let optimizer = match &self.optimizer {
-            Some(o) => Some(o.state(&self.gpu)?),
-            None => None,
-        };
         Ok(Checkpoint {
             params: self.parameters()?,
-            optimizer,
+            optimizer: self.model.optimizer_state()?,
         })
     }
 
-    /// Loads a checkpoint's parameters and, if an optimizer is attached, its state.
+    /// Loads a checkpoint's parameters and, if the network has an optimizer, its state.
     pub fn load_checkpoint(&self, ck: &Checkpoint) -> Result<()> {
         self.set_parameters(&ck.params)?;
-        if let (Some(opt), Some(state)) = (&self.optimizer, &ck.optimizer) {
-            opt.load_state(&self.gpu, state)?;
+        if let Some(state) = &ck.optimizer {
+            self.model.load_optimizer_state(state)?;
         }
         Ok(())
+    }
+
+    /// The compiled step (its dispatches, their origins, memory).
+    pub fn compiled(&self) -> &CompiledModel {
+        &self.model
+    }
+
+    /// Device bytes of the compiled step.
+    pub fn memory(&self) -> MemoryReport {
+        self.plan().memory()
     }
 }

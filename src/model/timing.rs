@@ -75,7 +75,7 @@ pub fn time_network(
 
     let loss = LossConfig::new(LossKind::Uvo, 5.min(steps.max(2)));
     let (train, train_memory_bytes) = allocated::counting(|| -> Result<Network> {
-        let mut train = Network::new(
+        Network::new(
             gpu,
             cfg,
             batch,
@@ -84,10 +84,10 @@ pub fn time_network(
                 backward: true,
                 dropout: cfg.dropout > 0.0,
                 loss: Some(loss),
+                optimizer: Some(OptimizerSettings::adam(1e-4)),
+                carry_state: false,
             },
-        )?;
-        train.attach_optimizer(OptimizerSettings::adam(1e-4))?;
-        Ok(train)
+        )
     });
     let train = train?;
     train.set_parameters(&params)?;
@@ -99,23 +99,12 @@ pub fn time_network(
         ]);
     }
     train.write_targets(&gt)?;
-    let train_ms_per_pair = time_per_pair(reps, pairs, || train.train_step())?;
+    let train_ms_per_pair = time_per_pair(reps, pairs, || train.train_step().map(|_| ()))?;
     // Free the training plan's buffers before building the inference one.
     drop(train);
 
-    let (infer, infer_memory_bytes) = allocated::counting(|| {
-        Network::new(
-            gpu,
-            cfg,
-            batch,
-            steps,
-            NetworkOptions {
-                backward: false,
-                dropout: false,
-                loss: None,
-            },
-        )
-    });
+    let (infer, infer_memory_bytes) =
+        allocated::counting(|| Network::new(gpu, cfg, batch, steps, NetworkOptions::default()));
     let infer = infer?;
     infer.set_parameters(&params)?;
     fill_inputs(&infer, cfg, batch, steps)?;

@@ -75,7 +75,8 @@ impl BatchNormShape {
 /// the entries that apply or undo the activation also say whether to.
 fn spec(entry: &'static str, leaky: Option<bool>) -> KernelSpec {
     let s = KernelSpec::new("batch_norm", SHADER, entry)
-        .with("SLOPE", super::elementwise::LEAKY_SLOPE as f64);
+        .with("SLOPE", super::elementwise::LEAKY_SLOPE as f64)
+        .with("SKIPPED", super::optim::SCALAR_SKIPPED as f64);
     match leaky {
         Some(l) => s.with("LEAKY", l as u32 as f64),
         None => s,
@@ -186,13 +187,16 @@ pub fn backward(
 }
 
 /// Records PyTorch's running update of `running [2, C]` from the batch
-/// `stats [2, C]`. Needs more than one value per channel (the unbiased
-/// variance divides by count - 1).
+/// `stats [2, C]`, after the optimizer's update: a step the optimizer
+/// skipped (`ops::optim::SCALAR_SKIPPED` set in `optimizer_scalars`) leaves
+/// the running statistics as they were. Needs more than one value per
+/// channel (the unbiased variance divides by count - 1).
 pub fn running_update(
     gpu: &Gpu,
     s: &BatchNormShape,
     stats: &Buffer,
     running: &Buffer,
+    optimizer_scalars: &Buffer,
 ) -> Result<Dispatch> {
     s.validate()?;
     if s.count() < 2 {
@@ -205,7 +209,7 @@ pub fn running_update(
     gpu.dispatch(
         &spec("running_update", None),
         &s.words(0, unbias)?,
-        &[stats, running],
+        &[stats, running, optimizer_scalars],
         grid,
     )
 }

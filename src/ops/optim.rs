@@ -24,7 +24,10 @@ pub const SCALAR_STEP: usize = 0;
 pub const SCALAR_LR: usize = 1;
 pub const SCALAR_CLIP_SCALE: usize = 2;
 pub const SCALAR_GRAD_NORM: usize = 3;
-const SCALARS: usize = 6;
+/// 1 when the last step was skipped because its gradient was not finite.
+pub const SCALAR_SKIPPED: usize = 6;
+/// Length of the per-step scalars buffer.
+pub const SCALARS: usize = 7;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
@@ -276,6 +279,13 @@ impl Optimizer {
     /// Runs one step now (submit + wait).
     pub fn step(&self, gpu: &Gpu) -> Result<()> {
         gpu.run(&self.dispatches)
+    }
+
+    /// The buffer of the per-step scalars ([`SCALAR_STEP`], [`SCALAR_LR`],
+    /// [`SCALAR_GRAD_NORM`], [`SCALAR_SKIPPED`], ...), for kernels that follow
+    /// the update (the batch-norm running statistics) and readbacks.
+    pub fn scalars_buffer(&self) -> &wgpu::Buffer {
+        &self.scalars.buffer
     }
 
     /// Reads the per-step scalars (step, lr, clip scale, grad norm, ...).

@@ -8,14 +8,16 @@
 //! each writing its value, non-PD flag and gradient slab) + `reduce_scalars`.
 //! Backward = `reduce_grad` (slabs summed per output entry in a fixed
 //! order), scaled by the upstream gradient of the loss. Nothing is atomic.
-//! Usable standalone ([`UvoLoss::record_forward`] / [`UvoLoss::record_backward`],
-//! or [`LossPlan`]) and as a graph [`Op`].
+//! A graph [`Op`] (in the network's plan, or alone in a [`LossEvaluator`]);
+//! [`UvoLoss::record_forward`] / [`UvoLoss::record_backward`] record the
+//! kernels on given buffers.
 
 use super::launch::{check_len, grid_for, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
-use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::graph::{BackwardCtx, ForwardCtx, Graph, Op, Plan, PlanOptions, Shape, TensorId};
 pub use crate::ops::loss_config::{windows, LossConfig, LossKind};
 use anyhow::{bail, Result};
+use std::sync::Arc;
 
 /// `shaders/uvo_loss.wgsl` after the SE(3) and compounding helpers it uses.
 pub const TERMS_SHADER: &str = concat!(
@@ -225,24 +227,20 @@ impl UvoLoss {
     }
 }
 
-/// The loss with its own buffers: write `outputs` and `gt`, run `dispatches`
-/// (forward then backward with upstream 1), read `loss`, `stats`, `grad`.
-pub struct LossPlan {
+/// The loss op alone on a compiled [`Plan`]: `outputs` and `gt_rel` are
+/// the graph's inputs, and one step gives the loss, its parts and the
+/// gradient w.r.t. the outputs (what `uvo loss` and the loss tests run;
+/// training runs the same op inside the network's plan).
+pub struct LossEvaluator {
     pub loss_op: UvoLoss,
-    pub outputs: wgpu::Buffer,
-    pub gt: wgpu::Buffer,
-    pub values: wgpu::Buffer,
-    pub flags: wgpu::Buffer,
-    pub slab: wgpu::Buffer,
-    pub loss: wgpu::Buffer,
-    pub stats: wgpu::Buffer,
-    pub upstream: wgpu::Buffer,
-    pub stats_upstream: wgpu::Buffer,
-    pub grad: wgpu::Buffer,
-    pub dispatches: Vec<Dispatch>,
+    plan: Plan,
+    outputs: TensorId,
+    gt_rel: TensorId,
+    loss: TensorId,
+    stats: TensorId,
 }
 
-/// What one run of a [`LossPlan`] gives back.
+/// What one run of a [`LossEvaluator`] gives back.
 #[derive(Clone, Debug)]
 pub struct LossValues {
     pub loss: f32,
@@ -253,46 +251,37 @@ pub struct LossValues {
     pub grad: Vec<f32>,
 }
 
-impl LossPlan {
-    pub fn new(gpu: &Gpu, loss_op: UvoLoss) -> Result<LossPlan> {
-        let buf = |label: &str, n: usize| gpu.storage_buffer(label, (n * 4) as u64);
-        let outputs = buf("loss.outputs", loss_op.outputs_len());
-        let gt = buf("loss.gt_rel", loss_op.gt_len());
-        let values = buf("loss.values", loss_op.values_len());
-        let flags = buf("loss.flags", loss_op.values_len());
-        let slab = buf("loss.slab", loss_op.slab_len());
-        let loss = buf("loss.loss", 1);
-        let stats = buf("loss.stats", STATS_LEN);
-        let upstream = gpu.upload_f32("loss.upstream", &[1.0]);
-        let stats_upstream = gpu.upload_f32("loss.stats_upstream", &[0.0; STATS_LEN]);
-        let grad = buf("loss.grad", loss_op.outputs_len());
-        let mut dispatches =
-            loss_op.record_forward(gpu, &outputs, &gt, &values, &flags, &slab, &loss, &stats)?;
-        dispatches.extend(loss_op.record_backward(
+impl LossEvaluator {
+    pub fn new(gpu: &Arc<Gpu>, loss_op: UvoLoss) -> Result<Self> {
+        let (b, l) = (loss_op.batch, loss_op.steps);
+        let mut g = Graph::new();
+        let outputs = g.input("outputs", &[b, l, 12]);
+        let gt_rel = g.input("gt_rel", &[b, l, 4, 4]);
+        let parts = g.apply(loss_op.clone(), &[outputs, gt_rel])?;
+        let (loss, stats) = (parts[0], parts[1]);
+        let plan = g.compile(
             gpu,
-            &slab,
-            &upstream,
-            &stats_upstream,
-            &grad,
-        )?);
-        Ok(LossPlan {
+            PlanOptions::gradients(loss)
+                .input_gradients(&[outputs])
+                .keep(&[stats]),
+        )?;
+        Ok(Self {
             loss_op,
+            plan,
             outputs,
-            gt,
-            values,
-            flags,
-            slab,
+            gt_rel,
             loss,
             stats,
-            upstream,
-            stats_upstream,
-            grad,
-            dispatches,
         })
     }
 
-    /// Uploads the inputs, runs forward and backward, reads the results.
-    pub fn run(&self, gpu: &Gpu, outputs: &[f32], gt_rel: &[f32]) -> Result<LossValues> {
+    /// The compiled plan (its dispatches, for benchmarks).
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// Writes the inputs, runs forward and backward in one submit, reads the results.
+    pub fn run(&self, outputs: &[f32], gt_rel: &[f32]) -> Result<LossValues> {
         if outputs.len() != self.loss_op.outputs_len() || gt_rel.len() != self.loss_op.gt_len() {
             bail!(
                 "loss inputs: expected {} outputs and {} gt values, got {} and {}",
@@ -302,21 +291,18 @@ impl LossPlan {
                 gt_rel.len()
             );
         }
-        gpu.queue
-            .write_buffer(&self.outputs, 0, bytemuck::cast_slice(outputs));
-        gpu.queue
-            .write_buffer(&self.gt, 0, bytemuck::cast_slice(gt_rel));
-        gpu.run(&self.dispatches)?;
-        let loss = gpu.read_f32(&self.loss, 1)?[0];
-        let stats = gpu.read_f32(&self.stats, STATS_LEN)?;
-        let grad = gpu.read_f32(&self.grad, self.loss_op.outputs_len())?;
+        let r = self.plan.step(
+            &[(self.outputs, outputs), (self.gt_rel, gt_rel)],
+            &[self.loss, self.stats],
+        )?;
+        let stats = &r[1];
         Ok(LossValues {
-            loss,
+            loss: r[0][0],
             l_inc: stats[0],
             l_comp: stats[1],
             nonpd: stats[2] as u32,
             failed: stats[3] as u32,
-            grad,
+            grad: self.plan.gradient(self.outputs)?,
         })
     }
 }

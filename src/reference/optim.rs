@@ -29,12 +29,17 @@ impl ReferenceOptimizer {
         }
     }
 
-    /// One update of `params` from `grads`; returns the gradient norm before clipping.
+    /// One update of `params` from `grads`; returns the gradient norm before
+    /// clipping. A non-finite norm skips the step (nothing changes, the
+    /// counter included), as the engine's kernels do.
     pub fn step(&mut self, params: &mut [Vec<f64>], grads: &[Vec<f64>]) -> f64 {
         let s = self.settings;
+        let norm = grads.iter().flatten().map(|g| g * g).sum::<f64>().sqrt();
+        if !norm.is_finite() {
+            return norm;
+        }
         self.step += 1;
         let lr = scheduled_lr(&s, self.step);
-        let norm = grads.iter().flatten().map(|g| g * g).sum::<f64>().sqrt();
         let clip = s.clip_norm as f64;
         let scale = if clip > 0.0 && norm > clip {
             clip / (norm + 1e-6)

@@ -30,9 +30,9 @@ use crate::model::flow_checkpoint::{
     flow_checkpoint_file, flow_checkpoint_from_file, save_encoder,
 };
 use crate::model::flow_decoder::{flow_sizes, DIV_FLOW, SCALE_NAMES};
-use crate::model::flow_network::{init_flow_parameters, FlowBatchData, FlowNet};
+use crate::model::flow_network::{init_flow_parameters, FlowBatchData, FlowNet, FlowStep};
 use crate::model::{Checkpoint, NetworkConfig};
-use crate::ops::optim::{OptimizerSettings, Schedule, SCALAR_GRAD_NORM, SCALAR_LR};
+use crate::ops::optim::{OptimizerSettings, Schedule};
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -274,7 +274,6 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         .with_context(|| format!("{}: cannot create the run folder", run.display()))?;
     crate::files::remove_stale_temporaries(&run);
 
-    let mut net = FlowNet::new(gpu, &cfg, opts.batch, true)?;
     let settings = OptimizerSettings {
         clip_norm: opts.clip_norm,
         schedule: Schedule {
@@ -284,7 +283,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         },
         ..OptimizerSettings::adam(opts.lr)
     };
-    net.attach_optimizer(settings)?;
+    let net = FlowNet::new(gpu, &cfg, opts.batch, true, Some(settings))?;
     let mut state = match &resumed {
         Some((ck, st)) => {
             net.load_checkpoint(ck)?;
@@ -319,10 +318,6 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
     interrupt::install();
     let bar = progress::progress_bar(opts.progress, opts.steps, state.step);
 
-    let mut last_good = match &resumed {
-        Some((ck, _)) => ck.clone(),
-        None => net.checkpoint()?,
-    };
     let started = Instant::now();
     let seconds_before = state.seconds;
     let (start_step, mut steps_here) = (state.step, 0u64);
@@ -352,20 +347,17 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             targets: b.targets.each_ref().map(|v| v.as_slice()),
             weights: b.weights.each_ref().map(|v| v.as_slice()),
         })?;
-        net.train_step()?;
-        let (loss, epe) = net.loss()?;
-        let sc = net
-            .optimizer()
-            .context("optimizer attached")?
-            .scalars(gpu)?;
-        let (lr, grad_norm) = (sc[SCALAR_LR], sc[SCALAR_GRAD_NORM]);
-        let ok = loss.is_finite() && grad_norm.is_finite();
+        let FlowStep {
+            loss,
+            epe,
+            lr,
+            grad_norm,
+            skipped,
+        } = net.train_step()?;
+        // A non-finite gradient was skipped by the optimizer on the GPU: nothing changed.
+        let ok = loss.is_finite() && !skipped;
         if ok {
             state.applied += 1;
-        } else {
-            // The update already ran on a non-finite gradient: back to the last good state.
-            net.load_checkpoint(&last_good)?;
-            state.applied = last_good.optimizer.as_ref().map_or(0, |o| o.step);
         }
         state.step = step;
         state.sampler_position += 1;
@@ -408,7 +400,7 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         }
         if at_end || step % opts.checkpoint_every == 0 {
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
-            last_good = save_last(&run, &net, &state)?;
+            save_last(&run, &net, &state)?;
         }
     }
     if interrupted || state.step == start_step {

@@ -19,7 +19,6 @@ use crate::model::params::{TARGET_MEAN, TARGET_STD, TARGET_STD_FLOOR};
 use crate::model::{Checkpoint, HostTensor, NetworkConfig, Parameters};
 use crate::ops::loss_config::LossConfig;
 use crate::ops::optim::{OptimizerSettings, Schedule};
-use crate::ops::uvo_loss::{LossPlan, UvoLoss};
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -34,7 +33,6 @@ pub(super) struct Setup {
     pub network: Network,
     pub settings: OptimizerSettings,
     pub loss_cfg: LossConfig,
-    pub loss: LossPlan,
     pub state: TrainState,
     /// The checkpoint resumed from, or `None` for a fresh run.
     pub resumed: Option<Checkpoint>,
@@ -125,27 +123,6 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
 
     let source = window_source(opts, &cfg)?;
     let total = opts.total_steps(source.windows_per_epoch())?;
-    let mut network = Network::new(
-        gpu,
-        &cfg,
-        opts.batch,
-        opts.seq_len,
-        NetworkOptions {
-            backward: true,
-            loss: None,
-            dropout: cfg.dropout > 0.0,
-        },
-    )?;
-    let settings = OptimizerSettings {
-        clip_norm: opts.clip_norm,
-        schedule: Schedule {
-            warmup_steps: opts.warmup_steps.min(total as u32),
-            total_steps: total.min(u32::MAX as u64) as u32,
-            final_fraction: opts.final_lr_fraction,
-        },
-        ..OptimizerSettings::adam(opts.lr)
-    };
-    network.attach_optimizer(settings)?;
     // The training targets' spread: the standardised loss weights and a
     // fresh network's output layer both need it; computed once.
     let fresh_network = resumed.is_none() && init_model.is_none();
@@ -158,7 +135,29 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         None
     };
     let loss_cfg = loss_config(opts, stats.as_ref())?;
-    let loss = LossPlan::new(gpu, UvoLoss::new(loss_cfg, opts.batch, opts.seq_len)?)?;
+    let settings = OptimizerSettings {
+        clip_norm: opts.clip_norm,
+        schedule: Schedule {
+            warmup_steps: opts.warmup_steps.min(total as u32),
+            total_steps: total.min(u32::MAX as u64) as u32,
+            final_fraction: opts.final_lr_fraction,
+        },
+        ..OptimizerSettings::adam(opts.lr)
+    };
+    // One plan: forward, loss, backward, update and running statistics in one submit.
+    let network = Network::new(
+        gpu,
+        &cfg,
+        opts.batch,
+        opts.seq_len,
+        NetworkOptions {
+            backward: true,
+            loss: Some(loss_cfg),
+            dropout: cfg.dropout > 0.0,
+            optimizer: Some(settings),
+            carry_state: false,
+        },
+    )?;
 
     let state = match &resumed {
         Some((ck, st)) => {
@@ -183,7 +182,6 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         network,
         settings,
         loss_cfg,
-        loss,
         state,
         resumed: resumed.map(|(ck, _)| ck),
         fingerprint,

@@ -1,9 +1,11 @@
 //! `uvo train`: the run prepared (`setup`), the validator loaded
-//! (`validation`), then the step loop here. Per step: the sampler's batch is written, the network's
-//! recorded forward runs, the loss kernels give the loss and its gradient
-//! with respect to the 12 outputs per step (read back: the few scalars and
-//! `B x L x 12` gradients the NaN/Inf check needs), then the recorded
-//! backward and optimizer update run in one submit.
+//! (`validation`), then the step loop here. Per step: the sampler's batch
+//! (decoded and normalised on its own thread while the device works on the
+//! previous step) is written, and one submit of the network's plan runs
+//! forward, loss, backward, the optimizer's update and the running
+//! statistics; one readback brings the loss, its parts, the learning rate,
+//! the gradient norm and the skip flag (a non-finite gradient, which the
+//! optimizer does not apply).
 
 use super::interrupt;
 use super::metrics::MetricsLog;
@@ -15,8 +17,7 @@ use super::state::dropout_seed;
 use super::validation::{ValidationResult, Validator};
 use crate::data::sampler::Sampler;
 use crate::gpu::Gpu;
-use crate::ops::optim::{SCALAR_GRAD_NORM, SCALAR_LR};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde_json::json;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -50,13 +51,12 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     if setup.resumed.is_none() {
         setup.write_config(gpu, opts)?;
     }
-    step_loop(gpu, opts, setup, validator)
+    step_loop(opts, setup, validator)
 }
 
 /// The steps from the run state's to the last (or to an interruption),
 /// with validation and checkpoints on their schedules.
 fn step_loop(
-    gpu: &Arc<Gpu>,
     opts: &TrainOptions,
     setup: Setup,
     mut validator: Option<Validator>,
@@ -66,7 +66,6 @@ fn step_loop(
         source,
         total,
         network,
-        loss,
         mut state,
         resumed,
         ..
@@ -81,10 +80,6 @@ fn step_loop(
     let bar = progress::progress_bar(opts.progress, total, state.step);
 
     let mut sampler = Sampler::spawn(Arc::new(source), state.sampler_position);
-    let mut last_good = match resumed {
-        Some(ck) => ck,
-        None => network.checkpoint()?,
-    };
     let frames_per_step = (opts.batch * opts.seq_len) as f64;
     let mut gt = vec![0f32; opts.batch * opts.seq_len * 16];
     let started = Instant::now();
@@ -118,40 +113,22 @@ fn step_loop(
             }
         }
         network.write_images(&batch.images)?;
+        network.write_targets(&gt)?;
         network.set_dropout_seed(dropout_seed(opts.seed, step))?;
-        network.forward()?;
-        let outputs = network.outputs()?;
-        let lv = loss.run(gpu, &outputs, &gt)?;
-        let mut ok = lv.loss.is_finite()
-            && outputs.iter().all(|v| v.is_finite())
-            && lv.grad.iter().all(|g| g.is_finite());
-        let (mut lr, mut grad_norm) = (f32::NAN, f32::NAN);
-        let mut restored = false;
+        let lv = network.train_step()?;
+        // A non-finite gradient (NaN or Inf in the outputs, the loss or the
+        // backward) makes the optimizer skip the step on the GPU.
+        let ok = lv.loss.is_finite() && !lv.skipped;
         if ok {
-            network.write_grad_outputs(&lv.grad)?;
-            network.backward_and_update()?;
-            let sc = network
-                .optimizer()
-                .context("optimizer attached")?
-                .scalars(gpu)?;
-            (lr, grad_norm) = (sc[SCALAR_LR], sc[SCALAR_GRAD_NORM]);
-            if !grad_norm.is_finite() {
-                // The update already ran with a non-finite gradient: go back to the last good state.
-                network.load_checkpoint(&last_good)?;
-                state.applied = last_good.optimizer.as_ref().map_or(0, |o| o.step);
-                ok = false;
-                restored = true;
-            } else {
-                state.applied += 1;
-            }
+            state.applied += 1;
         }
         state.step = step;
         state.sampler_position = sampler.position();
         steps_here += 1;
         let secs = t0.elapsed().as_secs_f64();
         log.write(&json!({
-            "step": step, "loss": lv.loss, "l_inc": lv.l_inc, "l_comp": lv.l_comp, "lr": lr, "grad_norm": grad_norm,
-            "nonpd": lv.nonpd, "failed": lv.failed, "applied": ok, "restored_last_good": restored,
+            "step": step, "loss": lv.loss, "l_inc": lv.l_inc, "l_comp": lv.l_comp, "lr": lv.lr, "grad_norm": lv.grad_norm,
+            "nonpd": lv.nonpd, "failed": lv.failed, "applied": ok,
             "seconds": secs, "frames_per_s": frames_per_step / secs.max(1e-9),
         }))?;
         if ok {
@@ -186,7 +163,7 @@ fn step_loop(
         }
         if at_end || step % opts.checkpoint_every == 0 {
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
-            last_good = run_folder::save_last(&run, &network, &state)?;
+            run_folder::save_last(&run, &network, &state)?;
         }
     }
     if interrupted || state.step == start_step {
