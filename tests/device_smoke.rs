@@ -3,6 +3,16 @@
 
 use uvo::gpu::{Gpu, KernelSpec};
 
+uvo::kernel_params! {
+    /// The SAXPY shader's `Params`.
+    struct SaxpyParams { n: u32, a: f32, _pad: [u32; 2] }
+}
+
+uvo::kernel_params! {
+    /// Half of it: what a host struct that no longer mirrors its shader looks like.
+    struct TooShort { n: u32, a: f32 }
+}
+
 const SAXPY: &str = r#"
 struct Params { n: u32, a: f32, _p0: u32, _p1: u32 }
 @group(0) @binding(0) var<uniform> params: Params;
@@ -28,7 +38,11 @@ fn saxpy_dispatch_reads_back_expected_values() {
     let d = gpu
         .dispatch(
             &spec,
-            &[n as u32, 2.0f32.to_bits()],
+            &SaxpyParams {
+                n: n as u32,
+                a: 2.0,
+                _pad: [0; 2],
+            },
             &[&bx, &by],
             [(n as u32).div_ceil(64), 1, 1],
         )
@@ -39,4 +53,20 @@ fn saxpy_dispatch_reads_back_expected_values() {
         assert_eq!(out[i], y[i] + 4.0 * x[i], "element {i}");
     }
     assert_eq!(gpu.pipelines.len(), 1, "pipeline compiled once and cached");
+}
+
+#[test]
+fn parameters_that_do_not_mirror_the_shader_are_refused_by_size() {
+    let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
+    let b = gpu.upload_f32("x", &[0.0; 4]);
+    let spec = KernelSpec::new("saxpy_test", SAXPY, "saxpy").with("WG", 64.0);
+    let err = gpu
+        .dispatch(&spec, &TooShort { n: 4, a: 1.0 }, &[&b, &b], [1, 1, 1])
+        .err()
+        .expect("a host struct of 8 bytes for a 16-byte uniform block");
+    let msg = format!("{err:#}");
+    assert!(
+        msg.contains("saxpy_test::saxpy") && msg.contains("8 bytes") && msg.contains("16"),
+        "{msg}"
+    );
 }

@@ -3,7 +3,9 @@
 //! The folder is globbed: new shaders are covered without editing this test.
 //! WGSL has no includes: a shader whose first line is `// requires: a.wgsl
 //! b.wgsl` is validated with those files of `shaders/` prepended in that
-//! order (as its Rust side assembles it with `concat!`).
+//! order (as its Rust side assembles it with `concat!`); files under
+//! `shaders/parts/` are only such parts, validated inside the files that
+//! require them.
 
 use std::path::{Path, PathBuf};
 
@@ -89,4 +91,19 @@ fn a_broken_shader_is_reported_with_its_line() {
         msg.contains("broken.wgsl:3"),
         "error should point at line 3: {msg}"
     );
+}
+
+#[test]
+fn conv2d_variants_are_assembled_as_their_files_say() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let variants = uvo::ops::conv2d_kernels::all();
+    assert_eq!(variants.len(), 12);
+    for v in variants {
+        let from_file = assembled(&dir.join(v.file)).unwrap();
+        assert!(
+            from_file == v.source,
+            "{}: ops::conv2d_kernels assembles other parts than its `// requires:` line names",
+            v.file
+        );
+    }
 }

@@ -11,6 +11,11 @@ const PROBE_WGSL: &str = include_str!("../../shaders/fma_probe.wgsl");
 const FMAS_PER_ITERATION: f64 = 32.0;
 const WG: u32 = 64;
 
+crate::kernel_params! {
+    /// `shaders/fma_probe.wgsl`
+    struct ProbeParams { iterations: u32, grid_x: u32, m: f32, c: f32 }
+}
+
 pub struct Ceiling {
     pub gflops: f64,
     pub median_ms: f64,
@@ -37,7 +42,12 @@ pub fn measure(gpu: &Gpu, replays: usize) -> Result<Ceiling> {
     let spec = KernelSpec::new("fma_probe", PROBE_WGSL, "fma_probe").with("WG", WG as f64);
     let d = gpu.dispatch(
         &spec,
-        &[iterations, grid[0], 0.999f32.to_bits(), 0.001f32.to_bits()],
+        &ProbeParams {
+            iterations,
+            grid_x: grid[0],
+            m: 0.999,
+            c: 0.001,
+        },
         &[&sink],
         grid,
     )?;

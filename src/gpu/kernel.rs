@@ -4,7 +4,9 @@
 //! submitted at once ([`Gpu::submit`]). Compiled plans are such lists.
 //!
 //! Binding convention for every kernel in `shaders/`: `@group(0)
-//! @binding(0)` is a uniform block of parameters (u32/i32/f32 words), and
+//! @binding(0)` is a uniform block of parameters, mirrored on the host by one
+//! `#[repr(C)]` [`KernelParams`] struct per kernel (its size is checked
+//! against the shader's declaration when a dispatch is recorded), and
 //! `@binding(1..)` are the storage buffers (or, through
 //! [`Gpu::dispatch_bindings`], textures) in the order passed. At most 8 of
 //! them (the portable storage-buffer limit).
@@ -57,6 +59,13 @@ impl Dispatch {
     }
 }
 
+/// A kernel's uniform block: a `#[repr(C)]` plain-old-data struct that
+/// mirrors, field for field, the WGSL struct its shader reads at
+/// `@group(0) @binding(0)` (u32, i32 and f32 fields; the shader's explicit
+/// padding fields too). [`Gpu::dispatch`] refuses one whose size differs
+/// from the shader's.
+pub trait KernelParams: bytemuck::Pod {}
+
 /// Maximum number of storage buffers per kernel.
 pub const MAX_STORAGE_BINDINGS: usize = 8;
 
@@ -74,7 +83,7 @@ impl Gpu {
     pub fn dispatch(
         &self,
         spec: &KernelSpec,
-        params: &[u32],
+        params: &impl KernelParams,
         buffers: &[&wgpu::Buffer],
         workgroups: [u32; 3],
     ) -> Result<Dispatch> {
@@ -86,10 +95,23 @@ impl Gpu {
     pub fn dispatch_bindings(
         &self,
         spec: &KernelSpec,
-        params: &[u32],
+        params: &impl KernelParams,
         bindings: &[Binding],
         workgroups: [u32; 3],
     ) -> Result<Dispatch> {
+        let bytes = bytemuck::bytes_of(params);
+        let want = self
+            .pipelines
+            .uniform_bytes(spec.shader, spec.source, spec.entry)
+            .map_err(|e| anyhow::anyhow!("kernel {}::{}: {e}", spec.shader, spec.entry))?;
+        if bytes.len() as u64 != want {
+            bail!(
+                "kernel {}::{}: the host's parameters are {} bytes, the shader's uniform block {want}",
+                spec.shader,
+                spec.entry,
+                bytes.len()
+            );
+        }
         if bindings.len() > MAX_STORAGE_BINDINGS {
             bail!(
                 "kernel {}::{} binds {} resources (max {MAX_STORAGE_BINDINGS})",
@@ -114,20 +136,17 @@ impl Gpu {
             spec.entry,
             &spec.constants,
         );
-        // Uniform blocks are 16-byte aligned; pad the words.
-        let mut words = params.to_vec();
-        while words.is_empty() || !words.len().is_multiple_of(4) {
-            words.push(0);
-        }
-        super::allocated::note((words.len() * 4) as u64);
+        // Uniform buffers are allocated in 16-byte blocks; pad.
+        let mut block = bytes.to_vec();
+        block.resize(bytes.len().max(1).next_multiple_of(16), 0);
+        super::allocated::note(block.len() as u64);
         let uniform = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uvo.params"),
-            size: (words.len() * 4) as u64,
+            size: block.len() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        self.queue
-            .write_buffer(&uniform, 0, bytemuck::cast_slice(&words));
+        self.queue.write_buffer(&uniform, 0, &block);
         let mut entries = vec![wgpu::BindGroupEntry {
             binding: 0,
             resource: uniform.as_entire_binding(),
@@ -202,4 +221,18 @@ pub fn grid_1d(workgroups: u32, max_per_dim: u32) -> [u32; 3] {
         let y = workgroups.div_ceil(max_per_dim);
         [workgroups.div_ceil(y), y, 1]
     }
+}
+
+/// Declares a kernel's parameter struct: `#[repr(C)]`, plain old data,
+/// [`KernelParams`]. Fields in the order (and with the padding) of the
+/// shader's WGSL struct.
+#[macro_export]
+macro_rules! kernel_params {
+    ($(#[$m:meta])* $vis:vis struct $name:ident { $($(#[$fm:meta])* $field:ident : $ty:ty),* $(,)? }) => {
+        $(#[$m])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+        $vis struct $name { $($(#[$fm])* pub $field: $ty),* }
+        impl $crate::gpu::KernelParams for $name {}
+    };
 }

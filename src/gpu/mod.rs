@@ -10,4 +10,4 @@ pub mod pipeline_cache;
 pub mod runtime_dir;
 
 pub use context::Gpu;
-pub use kernel::{Dispatch, KernelSpec};
+pub use kernel::{Dispatch, KernelParams, KernelSpec};

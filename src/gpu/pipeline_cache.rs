@@ -15,6 +15,8 @@ struct Key {
 pub struct PipelineCache {
     modules: Mutex<HashMap<&'static str, wgpu::ShaderModule>>,
     pipelines: Mutex<HashMap<Key, wgpu::ComputePipeline>>,
+    /// Bytes of the uniform block (binding 0) each entry point reads.
+    uniform_sizes: Mutex<HashMap<(&'static str, &'static str), Result<u64, String>>>,
 }
 
 impl PipelineCache {
@@ -76,6 +78,26 @@ impl PipelineCache {
         pipeline
     }
 
+    /// The size in bytes of the uniform block at `@group(0) @binding(0)`
+    /// that `entry` of `source` reads (from the shader's own declaration,
+    /// parsed once), so that the host's parameter struct can be checked
+    /// against it.
+    pub fn uniform_bytes(
+        &self,
+        shader: &'static str,
+        source: &'static str,
+        entry: &'static str,
+    ) -> Result<u64, String> {
+        let mut sizes = self
+            .uniform_sizes
+            .lock()
+            .expect("uniform size cache poisoned");
+        sizes
+            .entry((shader, entry))
+            .or_insert_with(|| uniform_block_bytes(source, entry))
+            .clone()
+    }
+
     pub fn len(&self) -> usize {
         self.pipelines.lock().map(|p| p.len()).unwrap_or(0)
     }
@@ -83,4 +105,32 @@ impl PipelineCache {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+}
+
+fn uniform_block_bytes(source: &str, entry: &str) -> Result<u64, String> {
+    let module = naga::front::wgsl::parse_str(source).map_err(|e| e.emit_to_string(source))?;
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .map_err(|e| format!("{e:?}"))?;
+    let index = module
+        .entry_points
+        .iter()
+        .position(|e| e.name == entry)
+        .ok_or_else(|| format!("no entry point {entry}"))?;
+    let used = info.get_entry_point(index);
+    for (handle, var) in module.global_variables.iter() {
+        let at_zero = var
+            .binding
+            .as_ref()
+            .is_some_and(|b| b.group == 0 && b.binding == 0);
+        if at_zero && var.space == naga::AddressSpace::Uniform && !used[handle].is_empty() {
+            return Ok(module.types[var.ty].inner.size(module.to_ctx()) as u64);
+        }
+    }
+    Err(format!(
+        "entry point {entry} reads no uniform block at binding 0"
+    ))
 }

@@ -14,6 +14,11 @@ use anyhow::{bail, Result};
 
 const PAIRS: &str = include_str!("../../shaders/network_pairs.wgsl");
 
+crate::kernel_params! {
+    /// `shaders/network_pairs.wgsl`
+    struct PairsParams { batch: u32, steps: u32, plane: u32, row_threads: u32 }
+}
+
 pub fn shader_sources() -> [(&'static str, &'static str); 3] {
     let [bn, targets] = batch_norm::shader_sources();
     [("network_pairs", PAIRS), bn, targets]
@@ -47,15 +52,15 @@ impl Op for FramePairs {
         let (batch, steps, plane) = (s[0], s[1] - 1, s[3] * s[4]);
         let (grid, row_threads) = grid_for(ctx.gpu, batch * steps * 6 * plane, 256)?;
         let spec = KernelSpec::new("network_pairs", PAIRS, "frame_pairs").with("WG", 256.0);
-        let words = [
-            word(batch, "batch")?,
-            word(steps, "steps")?,
-            word(plane, "plane")?,
+        let params = PairsParams {
+            batch: word(batch, "batch")?,
+            steps: word(steps, "steps")?,
+            plane: word(plane, "plane")?,
             row_threads,
-        ];
+        };
         Ok(vec![ctx.gpu.dispatch(
             &spec,
-            &words,
+            &params,
             &[ctx.inputs[0].buffer, ctx.outputs[0].buffer],
             grid,
         )?])

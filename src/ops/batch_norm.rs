@@ -57,17 +57,16 @@ impl BatchNormShape {
         Ok(())
     }
 
-    fn words(&self, row_threads: u32, unbias: f32) -> Result<[u32; 8]> {
-        Ok([
-            word(self.batch, "batch")?,
-            word(self.channels, "channels")?,
-            word(self.plane, "plane")?,
+    fn words(&self, row_threads: u32, unbias: f32) -> Result<BatchNormParams> {
+        Ok(BatchNormParams {
+            batch: word(self.batch, "batch")?,
+            channels: word(self.channels, "channels")?,
+            plane: word(self.plane, "plane")?,
             row_threads,
-            unbias.to_bits(),
-            MOMENTUM.to_bits(),
-            0,
-            0,
-        ])
+            unbias,
+            momentum: MOMENTUM,
+            _pad: [0; 2],
+        })
     }
 }
 
@@ -93,6 +92,24 @@ fn per_channel_grid(gpu: &Gpu, s: &BatchNormShape) -> Result<[u32; 3]> {
 /// Values of one (n, c) plane per invocation of the element-wise kernels
 /// (`PER` in the WGSL).
 const PER_INVOCATION: usize = 8;
+
+crate::kernel_params! {
+    /// `shaders/batch_norm.wgsl` (every entry point)
+    struct BatchNormParams {
+        batch: u32,
+        channels: u32,
+        plane: u32,
+        row_threads: u32,
+        unbias: f32,
+        momentum: f32,
+        _pad: [u32; 2],
+    }
+}
+
+crate::kernel_params! {
+    /// `shaders/target_scale.wgsl`
+    struct TargetParams { n: u32, row_threads: u32, _pad: [u32; 2] }
+}
 
 /// Invocations of `normalise` and `backward_data`: one per run of up to
 /// [`PER_INVOCATION`] values of a plane.
@@ -231,7 +248,11 @@ pub fn destandardise(
     let (grid, row_threads) = grid_for(gpu, n, WG)?;
     gpu.dispatch(
         &KernelSpec::new("target_scale", TARGET_SHADER, "destandardise"),
-        &[word(n, "destandardise n")?, row_threads, 0, 0],
+        &TargetParams {
+            n: word(n, "destandardise n")?,
+            row_threads,
+            _pad: [0; 2],
+        },
         &[raw, mean, std, out],
         grid,
     )
@@ -252,7 +273,11 @@ pub fn destandardise_backward(
     let (grid, row_threads) = grid_for(gpu, n, WG)?;
     gpu.dispatch(
         &KernelSpec::new("target_scale", TARGET_SHADER, "destandardise_backward"),
-        &[word(n, "destandardise n")?, row_threads, 0, 0],
+        &TargetParams {
+            n: word(n, "destandardise n")?,
+            row_threads,
+            _pad: [0; 2],
+        },
         &[grad, std, draw],
         grid,
     )

@@ -9,6 +9,24 @@ use anyhow::{ensure, Result};
 const SHADER: &str = include_str!("../../shaders/channel_block.wgsl");
 const WG: u32 = 256;
 
+crate::kernel_params! {
+    /// `shaders/channel_block.wgsl`
+    struct BlockParams {
+        total: u32,
+        row_threads: u32,
+        channels: u32,
+        _pad: u32,
+        dst_c: u32,
+        dst_c0: u32,
+        dst_h: u32,
+        dst_w: u32,
+        src_c: u32,
+        src_c0: u32,
+        src_h: u32,
+        src_w: u32,
+    }
+}
+
 /// One side of a block copy: a tensor `[batch, channels, h, w]` and the
 /// first channel of the block in it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -52,20 +70,20 @@ pub fn place_block(
     )?;
     let total = batch * channels * d.h * d.w;
     let (grid, row_threads) = grid_for(gpu, total, WG)?;
-    let words = [
-        word(total, "channel block size")?,
+    let params = BlockParams {
+        total: word(total, "channel block size")?,
         row_threads,
-        word(channels, "channels")?,
-        0,
-        word(d.channels, "channels")?,
-        word(d.first_channel, "channel")?,
-        word(d.h, "height")?,
-        word(d.w, "width")?,
-        word(s.channels, "channels")?,
-        word(s.first_channel, "channel")?,
-        word(s.h, "height")?,
-        word(s.w, "width")?,
-    ];
+        channels: word(channels, "channels")?,
+        _pad: 0,
+        dst_c: word(d.channels, "channels")?,
+        dst_c0: word(d.first_channel, "channel")?,
+        dst_h: word(d.h, "height")?,
+        dst_w: word(d.w, "width")?,
+        src_c: word(s.channels, "channels")?,
+        src_c0: word(s.first_channel, "channel")?,
+        src_h: word(s.h, "height")?,
+        src_w: word(s.w, "width")?,
+    };
     let spec = KernelSpec::new("channel_block", SHADER, "place_block").with("WG", WG as f64);
-    gpu.dispatch(&spec, &words, &[sb, db], grid)
+    gpu.dispatch(&spec, &params, &[sb, db], grid)
 }

@@ -10,24 +10,82 @@
 //! of the operands that each list starts by writing, and split-K partials)
 //! is allocated here, at record time, never per replay.
 
-use super::conv2d_operands::{kernel_for, Packed, Store};
+use super::conv2d_kernels::{self, Variant};
+use super::conv2d_operands::{Packed, Store};
 use super::launch::check_len;
 use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::{ensure, Result};
 use wgpu::Buffer;
 
-const FWD_WGSL: &str = include_str!("../../shaders/conv2d_fwd.wgsl");
-const BWD_DATA_WGSL: &str = include_str!("../../shaders/conv2d_bwd_data.wgsl");
-const BWD_WEIGHT_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight.wgsl");
 const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight_reduce.wgsl");
 const BWD_BIAS_WGSL: &str = include_str!("../../shaders/conv2d_bwd_bias.wgsl");
-const PACK_WGSL: &str = include_str!("../../shaders/conv2d_pack.wgsl");
 const PACK_WG: u32 = 64;
 
 /// Largest register tile the kernels declare: channel quads per invocation
 /// (blocks written out in WGSL) and columns (`MAX_TN` in WGSL).
 pub const MAX_TM4: u32 = 2;
+
+/// The shape words every conv2d kernel's parameters start with.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+struct ConvDims {
+    batch: u32,
+    cin: u32,
+    h: u32,
+    w: u32,
+    cout: u32,
+    kh: u32,
+    kw: u32,
+    stride: u32,
+    pad: u32,
+    oh: u32,
+    ow: u32,
+}
+
+crate::kernel_params! {
+    /// `shaders/conv2d_fwd.wgsl`
+    struct ConvFwdParams { dims: ConvDims, grid_x: u32, leaky: u32, ci4: u32, co4: u32, _p0: u32 }
+}
+
+crate::kernel_params! {
+    /// `shaders/conv2d_bwd_data.wgsl`
+    struct ConvBwdDataParams {
+        dims: ConvDims,
+        grid_x: u32,
+        ci_blocks: u32,
+        ci4: u32,
+        co4: u32,
+        _p0: u32,
+    }
+}
+
+crate::kernel_params! {
+    /// `shaders/conv2d_bwd_weight.wgsl`
+    struct ConvBwdWeightParams {
+        dims: ConvDims,
+        grid_x: u32,
+        co_blocks: u32,
+        rows_per_split: u32,
+        ci4: u32,
+        co4: u32,
+    }
+}
+
+crate::kernel_params! {
+    /// `shaders/conv2d_pack.wgsl`: the nine `fields` mean what its two entry points say.
+    struct PackParams { fields: [u32; 9], total: u32, grid_x: u32, _p0: u32 }
+}
+
+crate::kernel_params! {
+    /// `shaders/conv2d_bwd_weight_reduce.wgsl`
+    struct WeightReduceParams { len: u32, splits: u32, grid_x: u32, _p0: u32 }
+}
+
+crate::kernel_params! {
+    /// `shaders/conv2d_bwd_bias.wgsl`
+    struct BiasParams { batch: u32, cout: u32, plane: u32, _p0: u32 }
+}
 
 pub fn max_tn(kernel: Kernel) -> u32 {
     match kernel {
@@ -114,20 +172,20 @@ impl Conv2dShape {
         Ok(())
     }
 
-    fn words(&self) -> [u32; 11] {
-        [
-            self.batch as u32,
-            self.in_channels as u32,
-            self.in_h as u32,
-            self.in_w as u32,
-            self.out_channels as u32,
-            self.kernel_h as u32,
-            self.kernel_w as u32,
-            self.stride as u32,
-            self.padding as u32,
-            self.out_h() as u32,
-            self.out_w() as u32,
-        ]
+    fn dims(&self) -> ConvDims {
+        ConvDims {
+            batch: self.batch as u32,
+            cin: self.in_channels as u32,
+            h: self.in_h as u32,
+            w: self.in_w as u32,
+            cout: self.out_channels as u32,
+            kh: self.kernel_h as u32,
+            kw: self.kernel_w as u32,
+            stride: self.stride as u32,
+            pad: self.padding as u32,
+            oh: self.out_h() as u32,
+            ow: self.out_w() as u32,
+        }
     }
 }
 
@@ -176,9 +234,9 @@ impl Tiles {
     fn spec(
         &self,
         gpu: &Gpu,
-        name: &'static str,
-        source: &'static str,
+        variant: Variant,
         entry: &'static str,
+        store: Store,
     ) -> Result<KernelSpec> {
         let l = &gpu.limits;
         ensure!(
@@ -189,7 +247,8 @@ impl Tiles {
             l.max_compute_workgroup_size_x,
             l.max_compute_invocations_per_workgroup
         );
-        Ok(KernelSpec::new(name, source, entry)
+        Ok(variant
+            .spec(entry, store)
             .with("WG", self.wg as f64)
             .with("TM4", self.tm4 as f64)
             .with("TN", self.tn as f64))
@@ -300,8 +359,9 @@ struct PackedOperand {
 }
 
 fn pack_spec(store: Store, entry: &'static str) -> KernelSpec {
-    let (name, source) = kernel_for(store, "conv2d_pack", PACK_WGSL, &[], &["dst"]);
-    KernelSpec::new(name, source, entry).with("WG", PACK_WG as f64)
+    conv2d_kernels::pack(store)
+        .spec(entry, store)
+        .with("WG", PACK_WG as f64)
 }
 
 fn activation_quads(
@@ -357,7 +417,12 @@ fn pack_activation(
         "conv2d: packing [{batch}, {hp}, {wp}, {c4} quads] needs a grid of {row_groups} x {hp} x {batch}, beyond the adapter's {max} per dimension"
     );
     let g = [row_groups as u32, hp as u32, batch as u32];
-    let words = [batch, channels, h, w, pad_h, pad_w, hp, wp, c4, total, 0].map(|v| v as u32);
+    let words = PackParams {
+        fields: [batch, channels, h, w, pad_h, pad_w, hp, wp, c4].map(|v| v as u32),
+        total: total as u32,
+        grid_x: 0,
+        _p0: 0,
+    };
     let dispatch = gpu.dispatch_bindings(
         &pack_spec(store, "pack_activation"),
         &words,
@@ -385,20 +450,23 @@ fn pack_weight(
     let total = weight_quads(s, swap);
     let packed = Packed::allocate(gpu, store, "conv2d: the packed weights", total)?;
     let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
-    let words = [
-        s.out_channels,
-        s.in_channels,
-        s.kernel_h,
-        s.kernel_w,
-        rows_p,
-        c4,
-        swap as usize,
-        0,
-        0,
-        total,
-        g[0] as usize,
-    ]
-    .map(|v| v as u32);
+    let words = PackParams {
+        fields: [
+            s.out_channels,
+            s.in_channels,
+            s.kernel_h,
+            s.kernel_w,
+            rows_p,
+            c4,
+            swap as usize,
+            0,
+            0,
+        ]
+        .map(|v| v as u32),
+        total: total as u32,
+        grid_x: g[0],
+        _p0: 0,
+    };
     let dispatch = gpu.dispatch_bindings(
         &pack_spec(store, "pack_weight"),
         &words,
@@ -420,71 +488,6 @@ pub fn subgroup_weights(gpu: &Gpu) -> bool {
             std::env::var("UVO_SUBGROUPS").as_deref(),
             Ok("off") | Ok("0")
         )
-}
-
-/// `src` (the forward or backward-data kernel) with its eight weight loads,
-/// from the channel-quad bases `q0` and `q1`, shared across the subgroup
-/// (see [`subgroup_weights`]): derived from the plain text so that both
-/// stay one kernel.
-fn shared_weight_loads(src: &str, q0: &str, q1: &str) -> String {
-    let loads = |v: &str, q: &str, indent: &str| {
-        (0..4)
-            .map(|k| {
-                format!(
-                    "{indent}let {v}{k} = load_wp({q} + wrow{});",
-                    if k == 0 {
-                        String::new()
-                    } else {
-                        format!(" + {k}u")
-                    }
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("\n")
-    };
-    let broadcasts = |v: &str, first: u32, indent: &str| {
-        (0..4)
-            .map(|k| {
-                format!(
-                    "{indent}let {v}{k} = subgroupBroadcast(mine, {}u);",
-                    first + k
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("\n")
-    };
-    let (i4, i5) = (" ".repeat(16), " ".repeat(20));
-    let own = format!(
-        "{i4}let mine = load_wp(select({q0}, {q1}, (sl & 7u) >= 4u) + wrow + (sl & 3u));\n"
-    );
-    let swaps = [
-        (
-            "@builtin(local_invocation_index) lid: u32)".to_string(),
-            "@builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32)"
-                .to_string(),
-        ),
-        (loads("w", q0, &i4), own + &broadcasts("w", 0, &i4)),
-        (loads("u", q1, &i5), broadcasts("u", 4, &i5)),
-    ];
-    let mut out = src.to_string();
-    for (from, to) in swaps {
-        assert!(
-            out.contains(&from),
-            "conv2d kernel text changed: {from:?} not found"
-        );
-        out = out.replace(&from, &to);
-    }
-    out
-}
-
-fn forward_subgroup_source() -> &'static str {
-    static SRC: std::sync::OnceLock<String> = std::sync::OnceLock::new();
-    SRC.get_or_init(|| shared_weight_loads(FWD_WGSL, "wq0", "wq1"))
-}
-
-fn backward_data_subgroup_source() -> &'static str {
-    static SRC: std::sync::OnceLock<String> = std::sync::OnceLock::new();
-    SRC.get_or_init(|| shared_weight_loads(BWD_DATA_WGSL, "c0", "c1"))
 }
 
 /// The adapter guarantees subgroups of at least the 8 lanes a shared weight load spans.
@@ -595,17 +598,20 @@ pub fn forward_with_loads(
     let blocks = positions.div_ceil((t.wg * t.tn) as usize);
     let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
     let g = grid(gpu, blocks, co4.div_ceil(t.tm4 as usize))?;
-    let mut words = s.words().to_vec();
-    words.extend([g[0], leaky as u32, ci4 as u32, co4 as u32]);
-    let (name, source) = if subgroups {
-        check_shared_loads(gpu, t)?;
-        ("conv2d_fwd_subgroup", forward_subgroup_source())
-    } else {
-        ("conv2d_fwd", FWD_WGSL)
+    let words = ConvFwdParams {
+        dims: s.dims(),
+        grid_x: g[0],
+        leaky: leaky as u32,
+        ci4: ci4 as u32,
+        co4: co4 as u32,
+        _p0: 0,
     };
-    let (name, source) = kernel_for(store, name, source, &["xp", "wp"], &[]);
+    if subgroups {
+        check_shared_loads(gpu, t)?;
+    }
+    let variant = conv2d_kernels::forward(store, subgroups);
     let spec = t
-        .spec(gpu, name, source, "conv2d_fwd")?
+        .spec(gpu, variant, "conv2d_fwd", store)?
         .with("SLOPE", super::elementwise::LEAKY_SLOPE as f64);
     let bindings = [
         xp.packed.binding(),
@@ -704,16 +710,19 @@ pub fn backward_data_with_loads(
     let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
     let ci_blocks = ci4.div_ceil(t.tm4 as usize);
     let g = grid(gpu, blocks, ci_blocks * s.stride * s.stride)?;
-    let mut words = s.words().to_vec();
-    words.extend([g[0], ci_blocks as u32, ci4 as u32, co4 as u32]);
-    let (name, source) = if subgroups {
-        check_shared_loads(gpu, t)?;
-        ("conv2d_bwd_data_subgroup", backward_data_subgroup_source())
-    } else {
-        ("conv2d_bwd_data", BWD_DATA_WGSL)
+    let words = ConvBwdDataParams {
+        dims: s.dims(),
+        grid_x: g[0],
+        ci_blocks: ci_blocks as u32,
+        ci4: ci4 as u32,
+        co4: co4 as u32,
+        _p0: 0,
     };
-    let (name, source) = kernel_for(store, name, source, &["dzp", "wp"], &[]);
-    let spec = t.spec(gpu, name, source, "conv2d_bwd_data")?;
+    if subgroups {
+        check_shared_loads(gpu, t)?;
+    }
+    let variant = conv2d_kernels::backward_data(store, subgroups);
+    let spec = t.spec(gpu, variant, "conv2d_bwd_data", store)?;
     let conv = gpu
         .dispatch_bindings(
             &spec,
@@ -835,22 +844,16 @@ pub fn backward_weight_with_store(
     let rows_per_split = rows.div_ceil(wanted);
     let splits = rows.div_ceil(rows_per_split);
     let g = grid(gpu, blocks, co_blocks * splits)?;
-    let mut words = s.words().to_vec();
-    words.extend([
-        g[0],
-        co_blocks as u32,
-        rows_per_split as u32,
-        ci4 as u32,
-        co4 as u32,
-    ]);
-    let (name, source) = kernel_for(
-        store,
-        "conv2d_bwd_weight",
-        BWD_WEIGHT_WGSL,
-        &["xp", "dzp"],
-        &[],
-    );
-    let spec = t.spec(gpu, name, source, "conv2d_bwd_weight")?;
+    let words = ConvBwdWeightParams {
+        dims: s.dims(),
+        grid_x: g[0],
+        co_blocks: co_blocks as u32,
+        rows_per_split: rows_per_split as u32,
+        ci4: ci4 as u32,
+        co4: co4 as u32,
+    };
+    let variant = conv2d_kernels::backward_weight(store);
+    let spec = t.spec(gpu, variant, "conv2d_bwd_weight", store)?;
     let (xq, dzq) = (xp.packed.binding(), dzp.packed.binding());
     let mut out = vec![xp.dispatch, dzp.dispatch];
     if splits == 1 {
@@ -878,7 +881,12 @@ pub fn backward_weight_with_store(
         let rg = grid(gpu, len.div_ceil(t.wg as usize), 1)?;
         out.push(gpu.dispatch(
             &rspec,
-            &[len as u32, splits as u32, rg[0]],
+            &WeightReduceParams {
+                len: len as u32,
+                splits: splits as u32,
+                grid_x: rg[0],
+                _p0: 0,
+            },
             &[&partials, dw],
             rg,
         )?);
@@ -915,7 +923,12 @@ pub fn bias_gradient(
     let bspec = KernelSpec::new("conv2d_bwd_bias", BWD_BIAS_WGSL, "conv2d_bwd_bias");
     gpu.dispatch(
         &bspec,
-        &[batch as u32, channels as u32, plane as u32],
+        &BiasParams {
+            batch: batch as u32,
+            cout: channels as u32,
+            plane: plane as u32,
+            _p0: 0,
+        },
         &[dz, db],
         bg,
     )

@@ -11,21 +11,18 @@
 //! textures. GPUs have no such gap, so buffers stay their path.
 //!
 //! The kernels read every packed operand through a one-line accessor
-//! (`fn load_xp(i: u32) -> vec4<f32> { return xp[i]; }`) and the packing
-//! kernels write through `store_dst`; the texture variant of a kernel is its
-//! text with those declarations and accessors swapped, so both stay one
-//! kernel.
+//! (`load_xp`) and the packing kernels write through `store_dst`, declared
+//! by each kernel variant's own file over buffers or textures
+//! (`ops::conv2d_kernels`), so that both stay one kernel body.
 
 use crate::gpu::kernel::Binding;
 use crate::gpu::Gpu;
 use anyhow::{ensure, Result};
-use std::collections::BTreeMap;
-use std::sync::Mutex;
 
 /// Texels per texture row: a power of two, so that the kernels split a
 /// linear quad index with a mask and a shift.
 pub const ROW_TEXELS: usize = 1 << ROW_SHIFT;
-const ROW_SHIFT: u32 = 12;
+pub const ROW_SHIFT: u32 = 12;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Store {
@@ -93,66 +90,4 @@ impl Packed {
             Packed::Texture(v) => Binding::Texture(v),
         }
     }
-}
-
-/// The kernel `name`/`source` for `store`: unchanged for buffers; for
-/// textures the operands named in `read` become sampled textures and those
-/// in `written` write-only storage textures (name and text made once per
-/// process).
-pub fn kernel_for(
-    store: Store,
-    name: &'static str,
-    source: &'static str,
-    read: &[&str],
-    written: &[&str],
-) -> (&'static str, &'static str) {
-    if store == Store::Buffers {
-        return (name, source);
-    }
-    static VARIANTS: Mutex<BTreeMap<&'static str, (&'static str, &'static str)>> =
-        Mutex::new(BTreeMap::new());
-    let mut variants = VARIANTS.lock().unwrap_or_else(|e| e.into_inner());
-    *variants.entry(name).or_insert_with(|| {
-        let text = texture_variant(source, read, written);
-        (
-            Box::leak(format!("{name}.textures").into_boxed_str()),
-            Box::leak(text.into_boxed_str()),
-        )
-    })
-}
-
-/// `source` with its packed operands moved from storage buffers to textures
-/// (see the module doc for the accessors it expects).
-pub fn texture_variant(source: &str, read: &[&str], written: &[&str]) -> String {
-    let coords = format!("vec2<u32>(i & {}u, i >> {ROW_SHIFT}u)", ROW_TEXELS - 1);
-    let mut swaps = Vec::new();
-    for name in read {
-        swaps.push((
-            format!("var<storage, read> {name}: array<vec4<f32>>;"),
-            format!("var {name}: texture_2d<f32>;"),
-        ));
-        swaps.push((
-            format!("return {name}[i];"),
-            format!("return textureLoad({name}, {coords}, 0);"),
-        ));
-    }
-    for name in written {
-        swaps.push((
-            format!("var<storage, read_write> {name}: array<vec4<f32>>;"),
-            format!("var {name}: texture_storage_2d<rgba32float, write>;"),
-        ));
-        swaps.push((
-            format!("{{ {name}[i] = v; }}"),
-            format!("{{ textureStore({name}, {coords}, v); }}"),
-        ));
-    }
-    let mut out = source.to_string();
-    for (from, to) in swaps {
-        assert!(
-            out.matches(&from).count() == 1,
-            "conv2d kernel text changed: {from:?} not found once"
-        );
-        out = out.replace(&from, &to);
-    }
-    out
 }

@@ -20,6 +20,20 @@ use wgpu::Buffer;
 const EPILOGUE: &str = include_str!("../../shaders/conv_transpose_epilogue.wgsl");
 const WG: u32 = 256;
 
+crate::kernel_params! {
+    /// `shaders/conv_transpose_epilogue.wgsl`
+    struct EpilogueParams {
+        n: u32,
+        row_threads: u32,
+        plane: u32,
+        channels: u32,
+        has_bias: u32,
+        leaky: u32,
+        slope: f32,
+        _pad: u32,
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct ConvTranspose2dShape {
     pub batch: usize,
@@ -124,19 +138,19 @@ pub fn forward(
             }
         };
         let (grid, row_threads) = grid_for(gpu, n, WG)?;
-        let words = [
-            word(n, "conv_transpose2d output size")?,
+        let params = EpilogueParams {
+            n: word(n, "conv_transpose2d output size")?,
             row_threads,
-            word(s.out_h() * s.out_w(), "plane")?,
-            s.out_channels as u32,
-            b.is_some() as u32,
-            leaky as u32,
-            slope.to_bits(),
-            0,
-        ];
+            plane: word(s.out_h() * s.out_w(), "plane")?,
+            channels: s.out_channels as u32,
+            has_bias: b.is_some() as u32,
+            leaky: leaky as u32,
+            slope,
+            _pad: 0,
+        };
         let spec = KernelSpec::new("conv_transpose_epilogue", EPILOGUE, "bias_leaky")
             .with("WG", WG as f64);
-        out.push(gpu.dispatch(&spec, &words, &[y, bias], grid)?);
+        out.push(gpu.dispatch(&spec, &params, &[y, bias], grid)?);
     }
     Ok(out)
 }

@@ -12,6 +12,16 @@ const FORWARD: &str = include_str!("../../shaders/dropout.wgsl");
 const BACKWARD: &str = include_str!("../../shaders/dropout_backward.wgsl");
 const WG: u32 = 256;
 
+crate::kernel_params! {
+    /// `shaders/dropout.wgsl`
+    struct DropoutParams { n: u32, row_threads: u32, p: f32, _pad: u32 }
+}
+
+crate::kernel_params! {
+    /// `shaders/dropout_backward.wgsl`
+    struct DropoutBackwardParams { n: u32, row_threads: u32, _pad: [u32; 2] }
+}
+
 pub fn shader_sources() -> [(&'static str, &'static str); 2] {
     [("dropout", FORWARD), ("dropout_backward", BACKWARD)]
 }
@@ -63,7 +73,12 @@ impl Op for Dropout {
         ];
         Ok(vec![ctx.gpu.dispatch(
             &spec,
-            &[word(n, "dropout n")?, row_threads, self.p.to_bits()],
+            &DropoutParams {
+                n: word(n, "dropout n")?,
+                row_threads,
+                p: self.p,
+                _pad: 0,
+            },
             &bufs,
             grid,
         )?])
@@ -79,7 +94,11 @@ impl Op for Dropout {
             KernelSpec::new("dropout_backward", BACKWARD, "dropout_backward").with("WG", WG as f64);
         Ok(vec![ctx.gpu.dispatch(
             &spec,
-            &[word(n, "dropout n")?, row_threads],
+            &DropoutBackwardParams {
+                n: word(n, "dropout n")?,
+                row_threads,
+                _pad: [0; 2],
+            },
             &[ctx.grad_outputs[0].buffer, ctx.saved[0].buffer, dx.buffer],
             grid,
         )?])

@@ -7,6 +7,22 @@ use anyhow::Result;
 const SHADER: &str = include_str!("../../shaders/elementwise.wgsl");
 const WG: u32 = 256;
 
+crate::kernel_params! {
+    /// `shaders/elementwise.wgsl`
+    struct ElementwiseParams { n: u32, row_threads: u32, alpha: f32, _pad: u32 }
+}
+
+impl ElementwiseParams {
+    fn new(n: usize, row_threads: u32, alpha: f32) -> Result<Self> {
+        Ok(Self {
+            n: word(n, "elementwise n")?,
+            row_threads,
+            alpha,
+            _pad: 0,
+        })
+    }
+}
+
 /// The slope of LeakyReLU on negative inputs used throughout UVO.
 pub const LEAKY_SLOPE: f32 = 0.1;
 
@@ -55,7 +71,7 @@ fn launch(
     let spec = KernelSpec::new("elementwise", SHADER, entry).with("WG", WG as f64);
     gpu.dispatch(
         &spec,
-        &[word(n, "elementwise n")?, row_threads, alpha.to_bits(), 0],
+        &ElementwiseParams::new(n, row_threads, alpha)?,
         buffers,
         grid,
     )
@@ -84,7 +100,7 @@ pub fn unary(
         let spec = KernelSpec::new("elementwise", SHADER, entry).with("WG", WG as f64);
         return gpu.dispatch(
             &spec,
-            &[word(n, "elementwise n")?, row_threads, alpha.to_bits(), 0],
+            &ElementwiseParams::new(n, row_threads, alpha)?,
             &[x, out],
             grid,
         );
@@ -115,7 +131,7 @@ pub fn binary(
                 KernelSpec::new("elementwise", SHADER, "scale_by_scalar").with("WG", WG as f64);
             return gpu.dispatch(
                 &spec,
-                &[word(n, "elementwise n")?, row_threads, a.to_bits(), 0],
+                &ElementwiseParams::new(n, row_threads, a)?,
                 &[x, y, out],
                 grid,
             );

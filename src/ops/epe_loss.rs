@@ -36,13 +36,18 @@ fn pixels(shape: &[usize]) -> usize {
     shape[0] * shape[2] * shape[3]
 }
 
-fn words(n: usize, plane: usize, row_threads: u32, eps: f32) -> Result<[u32; 4]> {
-    Ok([
-        word(n, "epe pixels")?,
+crate::kernel_params! {
+    /// `shaders/epe_loss.wgsl`
+    struct EpeParams { pixels: u32, row_threads: u32, plane: u32, eps: f32 }
+}
+
+fn params(n: usize, plane: usize, row_threads: u32, eps: f32) -> Result<EpeParams> {
+    Ok(EpeParams {
+        pixels: word(n, "epe pixels")?,
         row_threads,
-        word(plane, "epe plane")?,
-        eps.to_bits(),
-    ])
+        plane: word(plane, "epe plane")?,
+        eps,
+    })
 }
 
 impl Op for WeightedEpe {
@@ -83,7 +88,7 @@ impl Op for WeightedEpe {
         let spec = KernelSpec::new("epe_loss", SHADER, "epe_terms").with("WG", WG as f64);
         let mut d = vec![c.gpu.dispatch(
             &spec,
-            &words(n, plane, row_threads, self.eps)?,
+            &params(n, plane, row_threads, self.eps)?,
             &[
                 c.inputs[0].buffer,
                 c.inputs[1].buffer,
@@ -121,7 +126,7 @@ impl Op for WeightedEpe {
         ];
         Ok(vec![c.gpu.dispatch(
             &spec,
-            &words(n, plane, row_threads, self.eps)?,
+            &params(n, plane, row_threads, self.eps)?,
             &bufs,
             grid,
         )?])

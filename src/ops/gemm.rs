@@ -16,6 +16,21 @@ const TN: usize = 8;
 const WG_X: u32 = 8;
 const WG_Y: u32 = 8;
 
+crate::kernel_params! {
+    /// `shaders/gemm.wgsl` and `shaders/gemm_vec4.wgsl` (whose offsets of A
+    /// and B count vec4s).
+    struct GemmParams {
+        m: u32,
+        n: u32,
+        k: u32,
+        _pad: u32,
+        a_off: u32,
+        b_off: u32,
+        c_off: u32,
+        _pad2: u32,
+    }
+}
+
 /// Sizes and modes of one GEMM: C is `m x n`, the reduction is over `k`.
 /// `trans_a`: A is stored `[k, m]` (use A^T); `trans_b`: B is stored
 /// `[n, k]` (use B^T). `accumulate`: C += result (beta = 1), e.g. for
@@ -128,25 +143,24 @@ pub fn gemm_at(
             &dummy
         }
     };
-    let dims = [
+    let (m, n, k) = (
         word(s.m, "gemm m")?,
         word(s.n, "gemm n")?,
         word(s.k, "gemm k")?,
-        0,
-    ];
+    );
     let c_off = word(off.c, "gemm C offset")?;
     if s.vec4_aligned() && off.a.is_multiple_of(4) && off.b.is_multiple_of(4) && s.m > 0 && s.n > 0
     {
-        let params = [
-            dims[0],
-            dims[1],
-            dims[2],
-            0,
-            word(off.a / 4, "gemm A offset")?,
-            word(off.b / 4, "gemm B offset")?,
+        let params = GemmParams {
+            m,
+            n,
+            k,
+            _pad: 0,
+            a_off: word(off.a / 4, "gemm A offset")?,
+            b_off: word(off.b / 4, "gemm B offset")?,
             c_off,
-            0,
-        ];
+            _pad2: 0,
+        };
         let entry = match (s.trans_a, s.trans_b) {
             (false, false) => "gemm_nn",
             (false, true) => "gemm_nt",
@@ -164,16 +178,16 @@ pub fn gemm_at(
             .dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?
             .with_flops(s.flops()));
     }
-    let params = [
-        dims[0],
-        dims[1],
-        dims[2],
-        0,
-        word(off.a, "gemm A offset")?,
-        word(off.b, "gemm B offset")?,
+    let params = GemmParams {
+        m,
+        n,
+        k,
+        _pad: 0,
+        a_off: word(off.a, "gemm A offset")?,
+        b_off: word(off.b, "gemm B offset")?,
         c_off,
-        0,
-    ];
+        _pad2: 0,
+    };
     let spec = KernelSpec::new("gemm", SHADER, "gemm")
         .with("TRANS_A", s.trans_a as u32 as f64)
         .with("TRANS_B", s.trans_b as u32 as f64)

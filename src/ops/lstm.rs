@@ -18,6 +18,11 @@ use anyhow::{bail, Result};
 
 const WG: u32 = 64;
 
+crate::kernel_params! {
+    /// `shaders/lstm_*.wgsl` (all four share it): `t` is the time step.
+    struct LstmParams { batch: u32, steps: u32, hidden: u32, t: u32 }
+}
+
 fn spec(name: &'static str, source: &'static str, entry: &'static str) -> KernelSpec {
     KernelSpec::new(name, source, entry).with("WG", WG as f64)
 }
@@ -119,13 +124,13 @@ impl LstmShape {
         })
     }
 
-    fn params(&self, t: usize) -> [u32; 4] {
-        [
-            self.batch as u32,
-            self.steps as u32,
-            self.hidden as u32,
-            t as u32,
-        ]
+    fn params(&self, t: usize) -> LstmParams {
+        LstmParams {
+            batch: self.batch as u32,
+            steps: self.steps as u32,
+            hidden: self.hidden as u32,
+            t: t as u32,
+        }
     }
 
     fn state_grid(&self, gpu: &Gpu) -> [u32; 3] {

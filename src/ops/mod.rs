@@ -4,6 +4,7 @@
 pub mod batch_norm;
 pub mod channel_block;
 pub mod conv2d;
+pub mod conv2d_kernels;
 pub mod conv2d_operands;
 pub mod conv2d_tune;
 pub mod conv_transpose2d;

@@ -19,6 +19,40 @@ const STEP: &str = include_str!("../../shaders/optim_step.wgsl");
 const UPDATE: &str = include_str!("../../shaders/optim_update.wgsl");
 const WG: u32 = 256;
 
+crate::kernel_params! {
+    /// `shaders/optim_norm.wgsl`
+    struct NormParams { n: u32, slot: u32, _pad: [u32; 2] }
+}
+
+crate::kernel_params! {
+    /// `shaders/optim_step.wgsl`
+    struct StepParams {
+        count: u32,
+        warmup_steps: u32,
+        total_steps: u32,
+        _p0: u32,
+        lr: f32,
+        final_fraction: f32,
+        clip_norm: f32,
+        beta1: f32,
+        beta2: f32,
+        _p1: [u32; 3],
+    }
+}
+
+crate::kernel_params! {
+    /// `shaders/optim_update.wgsl`
+    struct UpdateParams {
+        n: u32,
+        row_threads: u32,
+        weight_decay: f32,
+        beta1: f32,
+        beta2: f32,
+        eps: f32,
+        _pad: [u32; 2],
+    }
+}
+
 /// Slots of the per-step scalars buffer (see `shaders/optim_step.wgsl`).
 pub const SCALAR_STEP: usize = 0;
 pub const SCALAR_LR: usize = 1;
@@ -201,32 +235,33 @@ impl Optimizer {
         let mut dispatches = Vec::new();
         let norm = KernelSpec::new("optim_norm", NORM, "sum_squares_slot");
         for (i, g) in grads.iter().enumerate() {
-            dispatches.push(gpu.dispatch(
-                &norm,
-                &[word(g.numel(), "gradient size")?, i as u32],
-                &[g.buffer, &partials.buffer],
-                [1, 1, 1],
-            )?);
+            let p = NormParams {
+                n: word(g.numel(), "gradient size")?,
+                slot: i as u32,
+                _pad: [0; 2],
+            };
+            dispatches.push(gpu.dispatch(&norm, &p, &[g.buffer, &partials.buffer], [1, 1, 1])?);
         }
         let (beta1, beta2, eps) = match settings.method {
             Method::Adam { beta1, beta2, eps } => (beta1, beta2, eps),
             Method::Sgd { momentum } => (momentum, 0.0, 0.0),
         };
         let s = &settings.schedule;
-        let step_words = [
-            params.len() as u32,
-            s.warmup_steps,
-            s.total_steps,
-            0,
-            settings.lr.to_bits(),
-            s.final_fraction.to_bits(),
-            settings.clip_norm.to_bits(),
-            beta1.to_bits(),
-            beta2.to_bits(),
-        ];
+        let step_params = StepParams {
+            count: params.len() as u32,
+            warmup_steps: s.warmup_steps,
+            total_steps: s.total_steps,
+            _p0: 0,
+            lr: settings.lr,
+            final_fraction: s.final_fraction,
+            clip_norm: settings.clip_norm,
+            beta1,
+            beta2,
+            _p1: [0; 3],
+        };
         dispatches.push(gpu.dispatch(
             &KernelSpec::new("optim_step", STEP, "begin_step"),
-            &step_words,
+            &step_params,
             &[&partials.buffer, &scalars.buffer],
             [1, 1, 1],
         )?);
@@ -241,17 +276,18 @@ impl Optimizer {
             let n = p.numel();
             check_len(p.buffer, n, "optimizer parameter")?;
             let (grid, row_threads) = grid_for(gpu, n, WG)?;
-            let words = [
-                word(n, "parameter size")?,
+            let update_params = UpdateParams {
+                n: word(n, "parameter size")?,
                 row_threads,
-                settings.weight_decay.to_bits(),
-                beta1.to_bits(),
-                beta2.to_bits(),
-                eps.to_bits(),
-            ];
+                weight_decay: settings.weight_decay,
+                beta1,
+                beta2,
+                eps,
+                _pad: [0; 2],
+            };
             let mut bufs = vec![p.buffer, g.buffer, &scalars.buffer];
             bufs.extend(slots.iter().map(|s| &s[i].buffer));
-            dispatches.push(gpu.dispatch(&update, &words, &bufs, grid)?);
+            dispatches.push(gpu.dispatch(&update, &update_params, &bufs, grid)?);
         }
         Ok(Self {
             settings,

@@ -8,6 +8,11 @@ use anyhow::Result;
 const SHADER: &str = include_str!("../../shaders/pool.wgsl");
 const WG: u32 = 64;
 
+crate::kernel_params! {
+    /// `shaders/pool.wgsl`
+    struct PoolParams { planes: u32, plane_size: u32, row_threads: u32, _pad: u32 }
+}
+
 /// Records `y[p] = mean(x[p, ..plane_size])` for `planes` = N * C planes.
 pub fn forward(
     gpu: &Gpu,
@@ -22,12 +27,12 @@ pub fn forward(
     let spec = KernelSpec::new("pool", SHADER, "global_avg_pool").with("WG", WG as f64);
     gpu.dispatch(
         &spec,
-        &[
-            word(planes, "planes")?,
-            word(plane_size, "plane size")?,
+        &PoolParams {
+            planes: word(planes, "planes")?,
+            plane_size: word(plane_size, "plane size")?,
             row_threads,
-            0,
-        ],
+            _pad: 0,
+        },
         &[x, y],
         grid,
     )
@@ -47,12 +52,12 @@ pub fn backward(
     let spec = KernelSpec::new("pool", SHADER, "global_avg_pool_bwd").with("WG", WG as f64);
     gpu.dispatch(
         &spec,
-        &[
-            word(planes, "planes")?,
-            word(plane_size, "plane size")?,
+        &PoolParams {
+            planes: word(planes, "planes")?,
+            plane_size: word(plane_size, "plane size")?,
             row_threads,
-            0,
-        ],
+            _pad: 0,
+        },
         &[dy, dx],
         grid,
     )

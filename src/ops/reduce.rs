@@ -8,6 +8,11 @@ use crate::gpu::{kernel::grid_1d, Dispatch, Gpu, KernelSpec};
 use anyhow::Result;
 
 const SHADER: &str = include_str!("../../shaders/reduce.wgsl");
+
+crate::kernel_params! {
+    /// `shaders/reduce.wgsl`
+    struct ReduceParams { n: u32, rows: u32, scale: f32, _pad: u32 }
+}
 /// Values one workgroup reduces per pass (WG * ITEMS in the shader).
 pub const CHUNK: usize = 256 * 4;
 
@@ -77,7 +82,12 @@ pub fn reduce(
         );
         dispatches.push(gpu.dispatch(
             &spec,
-            &[word(len, "reduce n")?, 0, scale.to_bits(), 0],
+            &ReduceParams {
+                n: word(len, "reduce n")?,
+                rows: 0,
+                scale,
+                _pad: 0,
+            },
             &[src, dst],
             grid,
         )?);
@@ -105,12 +115,12 @@ pub fn column_sum(
     let spec = KernelSpec::new("reduce", SHADER, "column_sum");
     gpu.dispatch(
         &spec,
-        &[
-            word(cols, "columns")?,
-            word(rows, "rows")?,
-            scale.to_bits(),
-            0,
-        ],
+        &ReduceParams {
+            n: word(cols, "columns")?,
+            rows: word(rows, "rows")?,
+            scale,
+            _pad: 0,
+        },
         &[x, out],
         grid,
     )

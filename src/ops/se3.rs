@@ -19,6 +19,11 @@ pub const EXP_LOG_SHADER: &str = concat!(
 );
 const WG: u32 = 64;
 
+crate::kernel_params! {
+    /// `shaders/se3_kernels.wgsl` and `shaders/se3_exp_log.wgsl`
+    struct Se3Params { n: u32, row_threads: u32, _pad: [u32; 2] }
+}
+
 /// `poses_out[i] = poses[i] exp(xi_i)`, `covs_out[i] = compound(covs[i],
 /// diag(exp s_i), poses[i])` for `n` problems: poses `[n, 4, 4]`, covs
 /// `[n, 6, 6]` (row-major), outputs `[n, 12]` (`[xi, s]`).
@@ -41,7 +46,11 @@ pub fn accumulate(
         KernelSpec::new("se3_accumulate", ACCUMULATE_SHADER, "accumulate").with("WG", WG as f64);
     gpu.dispatch(
         &spec,
-        &[word(n, "n")?, row, 0, 0],
+        &Se3Params {
+            n: word(n, "n")?,
+            row_threads: row,
+            _pad: [0; 2],
+        },
         &[poses, covs, outputs, poses_out, covs_out],
         grid,
     )
@@ -63,7 +72,11 @@ pub fn exp_log(
     let spec = KernelSpec::new("se3_exp_log", EXP_LOG_SHADER, "exp_log").with("WG", WG as f64);
     gpu.dispatch(
         &spec,
-        &[word(n, "n")?, row, 0, 0],
+        &Se3Params {
+            n: word(n, "n")?,
+            row_threads: row,
+            _pad: [0; 2],
+        },
         &[tangents, poses_out, logs],
         grid,
     )

@@ -35,6 +35,51 @@ const WG: u32 = 64;
 /// Length of the `stats` output: `[l_inc, l_comp, nonpd, failed]`.
 pub const STATS_LEN: usize = 4;
 
+crate::kernel_params! {
+    /// `shaders/uvo_loss.wgsl` (the weights' vec4s: xyz used).
+    struct TermsParams {
+        batch: u32,
+        steps: u32,
+        window: u32,
+        n_terms: u32,
+        slab_w: u32,
+        row_threads: u32,
+        _pad: [u32; 2],
+        weight_rho: [f32; 4],
+        weight_phi: [f32; 4],
+    }
+}
+
+crate::kernel_params! {
+    /// `shaders/uvo_loss_scalars.wgsl`
+    struct ScalarsParams {
+        batch: u32,
+        steps: u32,
+        n_terms: u32,
+        n_windows: u32,
+        inc_weight: f32,
+        comp_weight: f32,
+        composed_weight: f32,
+        _pad: u32,
+    }
+}
+
+crate::kernel_params! {
+    /// `shaders/uvo_loss_grad.wgsl`
+    struct GradParams {
+        batch: u32,
+        steps: u32,
+        window: u32,
+        n_terms: u32,
+        slab_w: u32,
+        row_threads: u32,
+        inc_weight: f32,
+        comp_weight: f32,
+        composed_weight: f32,
+        _pad: [u32; 3],
+    }
+}
+
 /// A loss of fixed kind and shapes.
 #[derive(Clone, Debug)]
 pub struct UvoLoss {
@@ -151,36 +196,30 @@ impl UvoLoss {
         let spec = KernelSpec::new("uvo_loss", TERMS_SHADER, "terms")
             .with("KIND", self.cfg.kind.id() as f64)
             .with("WG", WG as f64);
-        let p = [
-            word(self.batch, "batch")?,
-            word(self.steps, "steps")?,
-            word(self.window, "window")?,
-            word(self.n_terms, "terms")?,
-            word(self.window, "slab width")?,
-            row,
-            0,
-            0,
-        ];
-        let w = self.cfg.axis_weights.map(|v| (v as f32).to_bits());
-        let p: Vec<u32> = p
-            .into_iter()
-            .chain(w[..3].iter().copied())
-            .chain([0])
-            .chain(w[3..].iter().copied())
-            .chain([0])
-            .collect();
+        let w = self.cfg.axis_weights.map(|v| v as f32);
+        let p = TermsParams {
+            batch: word(self.batch, "batch")?,
+            steps: word(self.steps, "steps")?,
+            window: word(self.window, "window")?,
+            n_terms: word(self.n_terms, "terms")?,
+            slab_w: word(self.window, "slab width")?,
+            row_threads: row,
+            _pad: [0; 2],
+            weight_rho: [w[0], w[1], w[2], 0.0],
+            weight_phi: [w[3], w[4], w[5], 0.0],
+        };
         let terms = gpu.dispatch(&spec, &p, &[outputs, gt, values, flags, slab], grid)?;
         let spec = KernelSpec::new("uvo_loss_scalars", SCALARS_SHADER, "reduce_scalars");
-        let p = [
-            word(self.batch, "batch")?,
-            word(self.steps, "steps")?,
-            word(self.n_terms, "terms")?,
-            word(self.n_windows, "windows")?,
-            self.inc_weight().to_bits(),
-            self.comp_mean_weight().to_bits(),
-            self.composed_weight().to_bits(),
-            0,
-        ];
+        let p = ScalarsParams {
+            batch: word(self.batch, "batch")?,
+            steps: word(self.steps, "steps")?,
+            n_terms: word(self.n_terms, "terms")?,
+            n_windows: word(self.n_windows, "windows")?,
+            inc_weight: self.inc_weight(),
+            comp_weight: self.comp_mean_weight(),
+            composed_weight: self.composed_weight(),
+            _pad: 0,
+        };
         let scalars = gpu.dispatch(&spec, &p, &[values, flags, loss, stats], [1, 1, 1])?;
         Ok(vec![terms, scalars])
     }
@@ -204,20 +243,18 @@ impl UvoLoss {
         let (grid, row) = grid_for(gpu, self.outputs_len(), WG)?;
         let spec =
             KernelSpec::new("uvo_loss_grad", GRAD_SHADER, "reduce_grad").with("WG", WG as f64);
-        let p = [
-            word(self.batch, "batch")?,
-            word(self.steps, "steps")?,
-            word(if self.n_windows == 0 { 1 } else { self.window }, "window")?,
-            word(self.n_terms, "terms")?,
-            word(self.window, "slab width")?,
-            row,
-            self.inc_weight().to_bits(),
-            self.comp_mean_weight().to_bits(),
-            self.composed_weight().to_bits(),
-            0,
-            0,
-            0,
-        ];
+        let p = GradParams {
+            batch: word(self.batch, "batch")?,
+            steps: word(self.steps, "steps")?,
+            window: word(if self.n_windows == 0 { 1 } else { self.window }, "window")?,
+            n_terms: word(self.n_terms, "terms")?,
+            slab_w: word(self.window, "slab width")?,
+            row_threads: row,
+            inc_weight: self.inc_weight(),
+            comp_weight: self.comp_mean_weight(),
+            composed_weight: self.composed_weight(),
+            _pad: [0; 3],
+        };
         Ok(vec![gpu.dispatch(
             &spec,
             &p,

@@ -14,6 +14,11 @@ use nalgebra::Vector3;
 
 const SHADER: &str = include_str!("../../../shaders/synth_render.wgsl");
 
+crate::kernel_params! {
+    /// `shaders/synth_render.wgsl`
+    struct RenderParams { width: u32, height: u32, frame0: u32, nframes: u32 }
+}
+
 /// The renderer's kernel with its supersampling factor.
 pub fn kernel(samples: u32) -> KernelSpec {
     KernelSpec::new("synth_render", SHADER, "render").with("SS", samples as f64)
@@ -146,7 +151,12 @@ fn render_frames(gpu: &Gpu, job: &RenderJob, with_depth: bool, sink: &mut FrameS
     let mut frame = 0usize;
     while frame < n {
         let count = per_batch.min(n - frame);
-        let params = [w, h, frame as u32, count as u32];
+        let params = RenderParams {
+            width: w,
+            height: h,
+            frame0: frame as u32,
+            nframes: count as u32,
+        };
         let grid = [w.div_ceil(8), h.div_ceil(8), count as u32];
         let mut dispatches = vec![gpu.dispatch(
             &spec,

@@ -1,0 +1,12 @@
+// requires: parts/conv2d_bwd_data_body.wgsl parts/conv2d_weights_shared.wgsl
+// conv2d backward to the input: packed operands in storage buffers, weight quads shared across the subgroup.
+
+@group(0) @binding(1) var<storage, read> dzp: array<vec4<f32>>;
+fn load_dzp(i: u32) -> vec4<f32> { return dzp[i]; }
+@group(0) @binding(2) var<storage, read> wp: array<vec4<f32>>;
+fn load_wp(i: u32) -> vec4<f32> { return wp[i]; }
+
+@compute @workgroup_size(WG)
+fn conv2d_bwd_data(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32) {
+    conv2d_bwd_data_body(wid, lid, sl);
+}

@@ -1,0 +1,12 @@
+// requires: parts/conv2d_fwd_body.wgsl parts/conv2d_weights_shared.wgsl
+// conv2d forward: packed operands in storage buffers, weight quads shared across the subgroup.
+
+@group(0) @binding(1) var<storage, read> xp: array<vec4<f32>>;
+fn load_xp(i: u32) -> vec4<f32> { return xp[i]; }
+@group(0) @binding(2) var<storage, read> wp: array<vec4<f32>>;
+fn load_wp(i: u32) -> vec4<f32> { return wp[i]; }
+
+@compute @workgroup_size(WG)
+fn conv2d_fwd(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(subgroup_invocation_id) sl: u32) {
+    conv2d_fwd_body(wid, lid, sl);
+}
