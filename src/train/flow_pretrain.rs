@@ -354,11 +354,13 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             grad_norm,
             skipped,
         } = net.train_step()?;
-        // A non-finite gradient was skipped by the optimizer on the GPU: nothing changed.
-        let ok = loss.is_finite() && !skipped;
-        if ok {
+        // A non-finite gradient was skipped by the optimizer on the GPU:
+        // nothing changed. A non-finite loss still counts as a bad step.
+        let applied = !skipped;
+        if applied {
             state.applied += 1;
         }
+        let ok = applied && loss.is_finite();
         state.step = step;
         state.sampler_position += 1;
         steps_here += 1;
@@ -370,14 +372,14 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             .collect();
         log.write(&json!({
             "step": step, "loss": loss, "epe_px": per_scale, "pairs_seen": step * opts.batch as u64, "lr": lr, "grad_norm": grad_norm,
-            "applied": ok, "seconds": secs, "pairs_per_s": opts.batch as f64 / secs.max(1e-9),
+            "applied": applied, "seconds": secs, "pairs_per_s": opts.batch as f64 / secs.max(1e-9),
         }))?;
         if ok {
             bad_in_row = 0;
             losses.push((step, loss));
         } else {
             bad_in_row += 1;
-            state.skipped += 1;
+            state.skipped += !applied as u64;
             if bad_in_row >= opts.max_bad_steps {
                 bar.abandon();
                 return Err(super::Diverged::after_bad_steps(bad_in_row, step, &last).into());

@@ -116,19 +116,22 @@ fn step_loop(
         network.write_targets(&gt)?;
         network.set_dropout_seed(dropout_seed(opts.seed, step))?;
         let lv = network.train_step()?;
-        // A non-finite gradient (NaN or Inf in the outputs, the loss or the
-        // backward) makes the optimizer skip the step on the GPU.
-        let ok = lv.loss.is_finite() && !lv.skipped;
-        if ok {
+        // A non-finite gradient (NaN or Inf in the outputs or the backward)
+        // makes the optimizer skip the step on the GPU. A non-finite loss
+        // with a finite gradient (windows that failed add none) is applied
+        // but still counts as a bad step.
+        let applied = !lv.skipped;
+        if applied {
             state.applied += 1;
         }
+        let ok = applied && lv.loss.is_finite();
         state.step = step;
         state.sampler_position = sampler.position();
         steps_here += 1;
         let secs = t0.elapsed().as_secs_f64();
         log.write(&json!({
             "step": step, "loss": lv.loss, "l_inc": lv.l_inc, "l_comp": lv.l_comp, "lr": lv.lr, "grad_norm": lv.grad_norm,
-            "nonpd": lv.nonpd, "failed": lv.failed, "applied": ok,
+            "nonpd": lv.nonpd, "failed": lv.failed, "applied": applied,
             "seconds": secs, "frames_per_s": frames_per_step / secs.max(1e-9),
         }))?;
         if ok {
@@ -136,7 +139,7 @@ fn step_loop(
             losses.push((step, lv.loss));
         } else {
             bad_in_row += 1;
-            state.skipped += 1;
+            state.skipped += !applied as u64;
             if bad_in_row >= opts.max_bad_steps {
                 bar.abandon();
                 return Err(super::Diverged::after_bad_steps(bad_in_row, step, &last_path).into());
