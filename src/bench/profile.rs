@@ -274,6 +274,13 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         })
         .collect();
 
+    let loss = network
+        .graph
+        .loss
+        .as_ref()
+        .context("a network with a loss")?;
+    let loss_reads = [loss.loss, loss.stats];
+
     // The plain step, as the trainer runs it (warm-up first).
     let plain_step = |network: &Network| -> Result<f64> {
         let t = Instant::now();
@@ -315,15 +322,15 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
                 d.flops,
             );
         }
+        // One instrumented run of the whole step: its overhead is no phase's own.
         acc.add(
-            "backward",
+            "host",
             "submit + wait overhead (host and driver, beyond the kernels)",
             String::new(),
             (wall - ms.iter().sum::<f64>()).max(0.0),
         );
         let t = Instant::now();
-        let l = network.graph.loss.as_ref().context("a loss")?;
-        plan.step_part(Part::ReadBack, &[], &[l.loss, l.stats])?;
+        plan.step_part(Part::ReadBack, &[], &loss_reads)?;
         acc.add(
             "host",
             "read back the loss, its parts and the optimizer scalars",

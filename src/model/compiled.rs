@@ -59,11 +59,9 @@ impl CompiledModel {
             let shape = BatchNorm::shape(&[graph.shape(node.inputs[0]), &c, &c])?;
             running.push((Tensor::zeros(gpu, "bn.running", &[2, c[0]]), shape));
         }
-        if optimizer.is_some() {
-            options.keep.extend_from_slice(bn_stats);
-        }
         if let Some(settings) = optimizer {
-            options = options.with_optimizer(settings);
+            // The running statistics' update reads the batch statistics after the step.
+            options = options.keep(bn_stats).with_optimizer(settings);
         }
         let mut plan = graph.compile(gpu, options)?;
         if let Some(opt) = plan.optimizer().and_then(|o| o.get::<Optimizer>()) {
@@ -217,14 +215,16 @@ impl CompiledModel {
     }
 
     /// Runs `part` of the step in one submit and reads `read` back with the
-    /// optimizer's scalars in one readback; a step whose update ran (and
-    /// was not skipped) counts a batch for the running statistics.
+    /// optimizer's scalars in one readback; a part that holds the update,
+    /// where the update was not skipped, counts a batch for the running
+    /// statistics.
     pub fn run(&self, part: Part, read: &[TensorId]) -> Result<StepResults> {
         let results = self.plan.step_part(part, &[], read)?;
-        let applied = results
-            .optimizer
-            .get(SCALAR_SKIPPED)
-            .is_some_and(|&s| s == 0.0);
+        let applied = matches!(part, Part::Whole | Part::AfterForward)
+            && results
+                .optimizer
+                .get(SCALAR_SKIPPED)
+                .is_some_and(|&s| s == 0.0);
         if applied && !self.running.is_empty() {
             self.batches_tracked.set(self.batches_tracked.get() + 1);
         }

@@ -308,13 +308,15 @@ impl FlowNet {
 
     /// The loss and the five per-scale EPEs (DIV_FLOW units) of the last forward.
     pub fn loss(&self) -> Result<(f32, [f32; 5])> {
-        let plan = &self.model.plan;
-        let l = plan.read(self.graph.loss)?[0];
-        let mut e = [0f32; 5];
-        for (s, v) in e.iter_mut().enumerate() {
-            *v = plan.read(self.graph.epe[s])?[0];
-        }
-        Ok((l, e))
+        let r = self.model.run(Part::ReadBack, &self.loss_and_epe())?;
+        Ok(loss_and_epe_of(&r.tensors))
+    }
+
+    /// The loss, then the five EPEs: what a step reads back.
+    fn loss_and_epe(&self) -> Vec<TensorId> {
+        let mut read = vec![self.graph.loss];
+        read.extend_from_slice(&self.graph.epe);
+        read
     }
 
     pub fn optimizer(&self) -> Option<&Optimizer> {
@@ -327,15 +329,10 @@ impl FlowNet {
         if self.optimizer().is_none() {
             bail!("train_step needs a flow network built with an optimizer");
         }
-        let mut read = vec![self.graph.loss];
-        read.extend_from_slice(&self.graph.epe);
-        let r = self.model.run(Part::Whole, &read)?;
-        let mut epe = [0f32; 5];
-        for (s, e) in epe.iter_mut().enumerate() {
-            *e = r.tensors[1 + s][0];
-        }
+        let r = self.model.run(Part::Whole, &self.loss_and_epe())?;
+        let (loss, epe) = loss_and_epe_of(&r.tensors);
         Ok(FlowStep {
-            loss: r.tensors[0][0],
+            loss,
             epe,
             lr: r.optimizer[SCALAR_LR],
             grad_norm: r.optimizer[SCALAR_GRAD_NORM],
@@ -358,4 +355,13 @@ impl FlowNet {
         }
         Ok(())
     }
+}
+
+/// The loss and the five EPEs from the tensors [`FlowNet`] reads back, in that order.
+fn loss_and_epe_of(tensors: &[Vec<f32>]) -> (f32, [f32; 5]) {
+    let mut epe = [0f32; 5];
+    for (s, e) in epe.iter_mut().enumerate() {
+        *e = tensors[1 + s][0];
+    }
+    (tensors[0][0], epe)
 }

@@ -458,7 +458,9 @@ impl Network {
             .loss
             .as_ref()
             .context("network built without a loss")?;
-        Ok((self.plan().read(l.loss)?[0], self.plan().read(l.stats)?))
+        let mut r = self.model.run(Part::ReadBack, &[l.loss, l.stats])?.tensors;
+        let stats = r.pop().context("loss stats read back")?;
+        Ok((r[0][0], stats))
     }
 
     /// One training step in one submit: forward, loss, backward, optimizer
