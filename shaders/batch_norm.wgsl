@@ -11,15 +11,19 @@ struct Params { batch: u32, channels: u32, plane: u32, row_threads: u32, unbias:
 
 @group(0) @binding(0) var<uniform> p: Params;
 
-const WG: u32 = 256u;
+// Invocations per workgroup: of the element-wise passes, and of the
+// per-channel reductions (a power of two <= MAX_WG, chosen per shape by
+// ops::batch_norm).
+override WG: u32 = 256u;
+const MAX_WG: u32 = 256u;
 const EPS: f32 = 1e-5;
 // 1: the output is LeakyReLU(z) and the backward recovers the slope from
 // the output's sign (LeakyReLU with a positive slope keeps it).
 override LEAKY: u32 = 0u;
 override SLOPE: f32;
 
-var<workgroup> part_a: array<f32, WG>;
-var<workgroup> part_b: array<f32, WG>;
+var<workgroup> part_a: array<f32, MAX_WG>;
+var<workgroup> part_b: array<f32, MAX_WG>;
 
 // The per-channel reductions visit k = lid, lid + WG, ... of a channel's
 // batch * plane values; Walk follows k as (n, q) = (k / plane, k % plane)

@@ -1,4 +1,4 @@
-// requires: parts/conv2d_bwd_data_body.wgsl parts/conv2d_weights_lane.wgsl
+// requires: parts/conv2d_bwd_data_body.wgsl parts/conv2d_weights_lane.wgsl parts/conv2d_blocks.wgsl
 // conv2d backward to the input: packed operands in storage buffers, weight quads loaded by every lane.
 
 @group(0) @binding(1) var<storage, read> dzp: array<vec4<f32>>;

@@ -1,4 +1,4 @@
-// requires: parts/conv2d_fwd_body.wgsl parts/conv2d_weights_shared.wgsl
+// requires: parts/conv2d_fwd_body.wgsl parts/conv2d_weights_shared.wgsl parts/conv2d_blocks.wgsl
 // conv2d forward: packed operands in storage buffers, weight quads shared across the subgroup.
 
 @group(0) @binding(1) var<storage, read> xp: array<vec4<f32>>;

@@ -1,4 +1,4 @@
-// requires: parts/conv2d_fwd_body.wgsl parts/conv2d_weights_shared.wgsl parts/conv2d_texel.wgsl
+// requires: parts/conv2d_fwd_body.wgsl parts/conv2d_weights_shared.wgsl parts/conv2d_texel.wgsl parts/conv2d_blocks.wgsl
 // conv2d forward: packed operands in textures, weight quads shared across the subgroup.
 
 @group(0) @binding(1) var xp: texture_2d<f32>;

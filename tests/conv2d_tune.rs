@@ -188,15 +188,18 @@ fn every_load_path_matches_the_reference() {
             gpu.upload_f32("dw", &vec![7.0; s.weight_len()]),
             gpu.upload_f32("db", &vec![7.0; s.out_channels]),
         );
-        for store in [Store::Buffers, Store::Textures] {
+        for &(shared, store) in &modes {
             for t in candidates(&gpu, &s, Kernel::BackwardWeight) {
-                gpu.run(
-                    &conv2d::backward_weight_with_store(&gpu, &s, &bx, &bdz, &bdw, &bdb, &t, store)
-                        .unwrap(),
-                )
-                .unwrap();
+                let d = conv2d::backward_weight_with_loads(
+                    &gpu, &s, &bx, &bdz, &bdw, &bdb, &t, shared, store,
+                );
+                if shared && t.wg % 8 != 0 {
+                    assert!(d.is_err(), "partial subgroups refused");
+                    continue;
+                }
+                gpu.run(&d.unwrap()).unwrap();
                 let terms = s.batch * s.out_h() * s.out_w();
-                let what = format!("backward_weight {store:?} {s:?} {t:?}");
+                let what = format!("backward_weight shared={shared} {store:?} {s:?} {t:?}");
                 assert_close(
                     &what,
                     &gpu.read_f32(&bdw, s.weight_len()).unwrap(),

@@ -97,7 +97,24 @@ fn a_broken_shader_is_reported_with_its_line() {
 fn conv2d_variants_are_assembled_as_their_files_say() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
     let variants = uvo::ops::conv2d_kernels::all();
-    assert_eq!(variants.len(), 12);
+    // Every conv2d file that names parts is one of the variants.
+    let mut named: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| f.starts_with("conv2d_") && f.ends_with(".wgsl"))
+        .filter(|f| {
+            std::fs::read_to_string(dir.join(f))
+                .unwrap()
+                .starts_with("// requires:")
+        })
+        .collect();
+    named.sort();
+    let mut files: Vec<String> = variants.iter().map(|v| v.file.to_string()).collect();
+    files.sort();
+    assert_eq!(
+        files, named,
+        "conv2d variant files against ops::conv2d_kernels::all()"
+    );
     for v in variants {
         let from_file = assembled(&dir.join(v.file)).unwrap();
         assert!(

@@ -12,9 +12,9 @@
 // has no bounds checks.
 //
 // Register blocking as in the forward: 4*TM4 input channels (weights, one
-// address per workgroup) x TN positions (gradients, per lane), the two
-// channel-quad blocks written out because a loop over them kept the
-// accumulators out of registers on lavapipe.
+// address per workgroup) x TN positions (gradients, per lane), one array per
+// channel-quad block because a loop over them kept the accumulators out of
+// registers on lavapipe.
 //
 // This is the body; the kernels are its variants
 // (shaders/conv2d_bwd_data*.wgsl), assembled as the forward's are (see
@@ -33,7 +33,7 @@ struct Params {
 @group(0) @binding(3) var<storage, read_write> dx: array<f32>;
 
 override WG: u32 = 64u;
-// Input-channel quads per invocation: 1 or 2.
+// Input-channel quads per invocation: 1 to 4.
 override TM4: u32 = 2u;
 // Input positions per invocation (<= MAX_TN), WG apart.
 override TN: u32 = 8u;
@@ -85,11 +85,15 @@ fn conv2d_bwd_data_body(wid: vec3<u32>, lid: u32, sl: u32) {
     // valid memory and stores nothing).
     let taps = p.kh * p.kw;
     let rows_p = 4u * p.co4;
-    let c0 = min(q40, p.ci4 - 1u) * taps * rows_p;
-    let c1 = min(q40 + 1u, p.ci4 - 1u) * taps * rows_p;
+    let last = p.ci4 - 1u;
+    let wb = vec4<u32>(
+        min(q40, last), min(q40 + 1u, last), min(q40 + 2u, last), min(q40 + 3u, last)
+    ) * (taps * rows_p);
 
     var acc: array<vec4<f32>, MAX_TN>;
     var acc1: array<vec4<f32>, MAX_TN>;
+    var acc2: array<vec4<f32>, MAX_TN>;
+    var acc3: array<vec4<f32>, MAX_TN>;
     var dv: array<vec4<f32>, MAX_TN>;
     // Chunks of CHUNK output-channel quads, all taps of a chunk before the
     // next, so the gradient pixels a workgroup reads stay in cache.
@@ -106,30 +110,16 @@ fn conv2d_bwd_data_body(wid: vec3<u32>, lid: u32, sl: u32) {
                     dv[j] = load_dzp(base[j] - back + c4);
                 }
                 let wrow = tap + 4u * c4;
-                let mine = own_weight_quad(c0, c1, wrow, sl);
-                let wa = first_weight_quads(c0, wrow, mine);
-                let w0 = wa.q0;
-                let w1 = wa.q1;
-                let w2 = wa.q2;
-                let w3 = wa.q3;
-                for (var j = 0u; j < TN; j++) {
-                    acc[j] = fma(w0, vec4<f32>(dv[j].x), acc[j]);
-                    acc[j] = fma(w1, vec4<f32>(dv[j].y), acc[j]);
-                    acc[j] = fma(w2, vec4<f32>(dv[j].z), acc[j]);
-                    acc[j] = fma(w3, vec4<f32>(dv[j].w), acc[j]);
-                }
+                let own = own_weight_quads(wb, wrow, sl);
+                fma_block(&acc, weight_quads_0(wb, wrow, own), &dv);
                 if (TM4 > 1u) {
-                    let ua = second_weight_quads(c1, wrow, mine);
-                    let u0 = ua.q0;
-                    let u1 = ua.q1;
-                    let u2 = ua.q2;
-                    let u3 = ua.q3;
-                    for (var j = 0u; j < TN; j++) {
-                        acc1[j] = fma(u0, vec4<f32>(dv[j].x), acc1[j]);
-                        acc1[j] = fma(u1, vec4<f32>(dv[j].y), acc1[j]);
-                        acc1[j] = fma(u2, vec4<f32>(dv[j].z), acc1[j]);
-                        acc1[j] = fma(u3, vec4<f32>(dv[j].w), acc1[j]);
-                    }
+                    fma_block(&acc1, weight_quads_1(wb, wrow, own), &dv);
+                }
+                if (TM4 > 2u) {
+                    fma_block(&acc2, weight_quads_2(wb, wrow, own), &dv);
+                }
+                if (TM4 > 3u) {
+                    fma_block(&acc3, weight_quads_3(wb, wrow, own), &dv);
                 }
             }
             l++;
@@ -145,7 +135,7 @@ fn conv2d_bwd_data_body(wid: vec3<u32>, lid: u32, sl: u32) {
             if (ci < p.cin) {
                 for (var j = 0u; j < TN; j++) {
                     if (live[j]) {
-                        dx[pos[j] + ci * hw] = select(acc[j][k], acc1[j][k], i == 1u);
+                        dx[pos[j] + ci * hw] = pick_block(i, acc[j], acc1[j], acc2[j], acc3[j])[k];
                     }
                 }
             }

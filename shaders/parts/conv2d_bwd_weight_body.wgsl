@@ -10,14 +10,21 @@
 // fixed order (deterministic, no float atomics). With one split this kernel
 // writes dw directly.
 //
-// Per position an invocation makes TM4 vec4 loads of the packed gradient
-// (4*TM4 output channels, one address per workgroup) and TN vec4 loads of the
-// padded packed input (4 input channels of one tap each, per lane, no bounds
-// checks) and does 16*TM4*TN FMAs into 4*TM4*TN vec4 accumulators; the two
-// channel-quad blocks are written out, as in the forward.
+// Per position an invocation needs TM4 quads of the packed gradient (4*TM4
+// output channels, the same for the whole workgroup) and makes TN vec4 loads
+// of the padded packed input (4 input channels of one tap each, per lane, no
+// bounds checks), and does 16*TM4*TN FMAs into 4*TM4*TN vec4 accumulators,
+// one array per output channel (a loop over channel blocks kept them out of
+// registers on lavapipe, as in the forward).
+//
+// The gradient quads come through parts/conv2d_gradients_*.wgsl: loaded by
+// every lane, or, on subgroups of 8 lanes, once per lane for a group of
+// 8 / TM4 positions and handed round with subgroupShuffle (same values in
+// the same order, so the same sums).
 //
 // This is the body; the kernels are its variants
-// (shaders/conv2d_bwd_weight*.wgsl), which say where the packed operands live.
+// (shaders/conv2d_bwd_weight*.wgsl), which say where the packed operands live
+// and how the gradient quads are loaded.
 
 struct Params {
     batch: u32, cin: u32, h: u32, w: u32,
@@ -32,15 +39,34 @@ struct Params {
 @group(0) @binding(3) var<storage, read_write> out: array<f32>;
 
 override WG: u32 = 64u;
-// Output-channel quads per invocation: 1 or 2.
+// Output-channel quads per invocation: 1 to 4.
 override TM4: u32 = 2u;
 // Columns (tap, input-channel quad) per invocation (<= MAX_TN), WG apart.
 override TN: u32 = 2u;
 
 const MAX_TN: u32 = 4u;
 
-@compute @workgroup_size(WG)
-fn conv2d_bwd_weight(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+// acc0..acc3[j] += g.x * x[j], ..., g.w * x[j]: one gradient quad (4
+// output channels) times the TN input quads of one position.
+fn fma_gradient_quad(
+    acc0: ptr<function, array<vec4<f32>, MAX_TN>>,
+    acc1: ptr<function, array<vec4<f32>, MAX_TN>>,
+    acc2: ptr<function, array<vec4<f32>, MAX_TN>>,
+    acc3: ptr<function, array<vec4<f32>, MAX_TN>>,
+    g: vec4<f32>,
+    xv: ptr<function, array<vec4<f32>, MAX_TN>>,
+) {
+    for (var j = 0u; j < TN; j++) {
+        let x = (*xv)[j];
+        (*acc0)[j] = fma(vec4<f32>(g.x), x, (*acc0)[j]);
+        (*acc1)[j] = fma(vec4<f32>(g.y), x, (*acc1)[j]);
+        (*acc2)[j] = fma(vec4<f32>(g.z), x, (*acc2)[j]);
+        (*acc3)[j] = fma(vec4<f32>(g.w), x, (*acc3)[j]);
+    }
+}
+
+// sl: the lane's index in its subgroup (0 where subgroups are not used).
+fn conv2d_bwd_weight_body(wid: vec3<u32>, lid: u32, sl: u32) {
     let kk = p.kh * p.kw;
     let cols = kk * p.ci4;
     let hpad = p.h + 2u * p.pad;
@@ -64,12 +90,11 @@ fn conv2d_bwd_weight(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invoc
         let kx = tap - ky * p.kw;
         xoff[j] = (ky * wpad + kx) * p.ci4 + q;
     }
-    let d0 = min(q40, p.co4 - 1u);
-    let d1 = min(q40 + 1u, p.co4 - 1u);
+    let last = p.co4 - 1u;
+    let dq = vec4<u32>(min(q40, last), min(q40 + 1u, last), min(q40 + 2u, last), min(q40 + 3u, last));
 
-    // aC[j]: output channel 4 * q40 + C of column j, over its 4 input
-    // channels; bC[j] the same for the second channel quad. (One array per
-    // channel, indexed by the column only, keeps them in registers.)
+    // aC[j]: output channel 4 * q40 + C of column j over its 4 input
+    // channels; bC, cC, dC the same for the second to fourth channel quads.
     var a0: array<vec4<f32>, MAX_TN>;
     var a1: array<vec4<f32>, MAX_TN>;
     var a2: array<vec4<f32>, MAX_TN>;
@@ -78,32 +103,41 @@ fn conv2d_bwd_weight(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invoc
     var b1: array<vec4<f32>, MAX_TN>;
     var b2: array<vec4<f32>, MAX_TN>;
     var b3: array<vec4<f32>, MAX_TN>;
+    var c0: array<vec4<f32>, MAX_TN>;
+    var c1: array<vec4<f32>, MAX_TN>;
+    var c2: array<vec4<f32>, MAX_TN>;
+    var c3: array<vec4<f32>, MAX_TN>;
+    var d0: array<vec4<f32>, MAX_TN>;
+    var d1: array<vec4<f32>, MAX_TN>;
+    var d2: array<vec4<f32>, MAX_TN>;
+    var d3: array<vec4<f32>, MAX_TN>;
     var xv: array<vec4<f32>, MAX_TN>;
     for (var row = r0; row < r1; row++) {
         let n = row / p.oh;
         let oy = row - n * p.oh;
         let xrow = (n * hpad + oy * p.stride) * wpad * p.ci4;
         let dzrow = (n * p.oh + oy) * p.ow * p.co4;
-        for (var ox = 0u; ox < p.ow; ox++) {
-            let xpix = xrow + ox * p.stride * p.ci4;
-            for (var j = 0u; j < TN; j++) {
-                xv[j] = load_xp(xpix + xoff[j]);
-            }
-            let dpix = dzrow + ox * p.co4;
-            let g = load_dzp(dpix + d0);
-            for (var j = 0u; j < TN; j++) {
-                a0[j] = fma(vec4<f32>(g.x), xv[j], a0[j]);
-                a1[j] = fma(vec4<f32>(g.y), xv[j], a1[j]);
-                a2[j] = fma(vec4<f32>(g.z), xv[j], a2[j]);
-                a3[j] = fma(vec4<f32>(g.w), xv[j], a3[j]);
-            }
-            if (TM4 > 1u) {
-                let h = load_dzp(dpix + d1);
-                for (var j = 0u; j < TN; j++) {
-                    b0[j] = fma(vec4<f32>(h.x), xv[j], b0[j]);
-                    b1[j] = fma(vec4<f32>(h.y), xv[j], b1[j]);
-                    b2[j] = fma(vec4<f32>(h.z), xv[j], b2[j]);
-                    b3[j] = fma(vec4<f32>(h.w), xv[j], b3[j]);
+        let group = gradient_group();
+        for (var ox0 = 0u; ox0 < p.ow; ox0 += group) {
+            let own = own_gradient_quad(dzrow, ox0, dq, sl);
+            for (var u = 0u; u < group; u++) {
+                let ox = ox0 + u;
+                if (ox < p.ow) {
+                    let xpix = xrow + ox * p.stride * p.ci4;
+                    for (var j = 0u; j < TN; j++) {
+                        xv[j] = load_xp(xpix + xoff[j]);
+                    }
+                    let dpix = dzrow + ox * p.co4;
+                    fma_gradient_quad(&a0, &a1, &a2, &a3, gradient_quad(dpix, dq.x, u, 0u, own), &xv);
+                    if (TM4 > 1u) {
+                        fma_gradient_quad(&b0, &b1, &b2, &b3, gradient_quad(dpix, dq.y, u, 1u, own), &xv);
+                    }
+                    if (TM4 > 2u) {
+                        fma_gradient_quad(&c0, &c1, &c2, &c3, gradient_quad(dpix, dq.z, u, 2u, own), &xv);
+                    }
+                    if (TM4 > 3u) {
+                        fma_gradient_quad(&d0, &d1, &d2, &d3, gradient_quad(dpix, dq.w, u, 3u, own), &xv);
+                    }
                 }
             }
         }
@@ -118,10 +152,10 @@ fn conv2d_bwd_weight(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invoc
                     if (col[j] < cols) {
                         let tap = col[j] / p.ci4;
                         let q = col[j] - tap * p.ci4;
-                        var v = select(a0[j], b0[j], i == 1u);
-                        if (c == 1u) { v = select(a1[j], b1[j], i == 1u); }
-                        if (c == 2u) { v = select(a2[j], b2[j], i == 1u); }
-                        if (c == 3u) { v = select(a3[j], b3[j], i == 1u); }
+                        var v = pick_block(i, a0[j], b0[j], c0[j], d0[j]);
+                        if (c == 1u) { v = pick_block(i, a1[j], b1[j], c1[j], d1[j]); }
+                        if (c == 2u) { v = pick_block(i, a2[j], b2[j], c2[j], d2[j]); }
+                        if (c == 3u) { v = pick_block(i, a3[j], b3[j], c3[j], d3[j]); }
                         for (var e = 0u; e < 4u; e++) {
                             let ci = 4u * q + e;
                             if (ci < p.cin) {

@@ -8,14 +8,15 @@
 // packed input (per lane) and 4*TM4 vec4 loads of the packed weights (the
 // same address for the whole workgroup) and does 16*TM4*TN FMAs: on lavapipe
 // loads, not FMAs, are the cost, so the tile is as large as the registers
-// allow (TM4 = 2, TN = 8 measured best there). The padded input needs no
-// bounds checks in the loop. No workgroup memory, no barriers (on lavapipe
-// they cost more than they save).
+// allow (see conv2d::default_tiles). The padded input needs no bounds checks
+// in the loop. No workgroup memory, no barriers (on lavapipe they cost more
+// than they save).
 //
-// The channel-quad blocks are written out (acc, acc1) rather than looped:
-// a loop over them kept the accumulators out of registers on lavapipe
-// (measured 10x slower); `TM4 > 1` is a constant, so the second block
-// vanishes when TM4 = 1.
+// The channel-quad blocks are separate arrays (acc .. acc3), each with its
+// own call of fma_block (parts/conv2d_blocks.wgsl), rather than one array
+// looped over: a loop over them kept the accumulators out of registers on
+// lavapipe (measured 10x slower); `TM4 > k` is a constant, so the unused
+// blocks vanish.
 //
 // This is the body; the kernels are its variants (shaders/conv2d_fwd*.wgsl),
 // each naming its parts on its first line: where the packed operands live
@@ -37,7 +38,7 @@ struct Params {
 @group(0) @binding(4) var<storage, read_write> y: array<f32>;
 
 override WG: u32 = 64u;
-// Output-channel quads per invocation: 1 or 2.
+// Output-channel quads per invocation: 1 to 4.
 override TM4: u32 = 2u;
 // Output positions per invocation (<= MAX_TN), WG apart.
 override TN: u32 = 8u;
@@ -75,11 +76,15 @@ fn conv2d_fwd_body(wid: vec3<u32>, lid: u32, sl: u32) {
     // valid memory and stores nothing).
     let taps = p.kh * p.kw;
     let rows_p = 4u * p.ci4;
-    let wq0 = min(q40, p.co4 - 1u) * taps * rows_p;
-    let wq1 = min(q40 + 1u, p.co4 - 1u) * taps * rows_p;
+    let last = p.co4 - 1u;
+    let wq = vec4<u32>(
+        min(q40, last), min(q40 + 1u, last), min(q40 + 2u, last), min(q40 + 3u, last)
+    ) * (taps * rows_p);
 
     var acc: array<vec4<f32>, MAX_TN>;
     var acc1: array<vec4<f32>, MAX_TN>;
+    var acc2: array<vec4<f32>, MAX_TN>;
+    var acc3: array<vec4<f32>, MAX_TN>;
     var xv: array<vec4<f32>, MAX_TN>;
     // The reduction runs over chunks of CHUNK channel quads, all taps of a
     // chunk before the next, so the input pixels a workgroup reads stay in
@@ -95,30 +100,16 @@ fn conv2d_fwd_body(wid: vec3<u32>, lid: u32, sl: u32) {
                     xv[j] = load_xp(xbase[j] + xoff + c4);
                 }
                 let wrow = tap + 4u * c4;
-                let mine = own_weight_quad(wq0, wq1, wrow, sl);
-                let wa = first_weight_quads(wq0, wrow, mine);
-                let w0 = wa.q0;
-                let w1 = wa.q1;
-                let w2 = wa.q2;
-                let w3 = wa.q3;
-                for (var j = 0u; j < TN; j++) {
-                    acc[j] = fma(w0, vec4<f32>(xv[j].x), acc[j]);
-                    acc[j] = fma(w1, vec4<f32>(xv[j].y), acc[j]);
-                    acc[j] = fma(w2, vec4<f32>(xv[j].z), acc[j]);
-                    acc[j] = fma(w3, vec4<f32>(xv[j].w), acc[j]);
-                }
+                let own = own_weight_quads(wq, wrow, sl);
+                fma_block(&acc, weight_quads_0(wq, wrow, own), &xv);
                 if (TM4 > 1u) {
-                    let ua = second_weight_quads(wq1, wrow, mine);
-                    let u0 = ua.q0;
-                    let u1 = ua.q1;
-                    let u2 = ua.q2;
-                    let u3 = ua.q3;
-                    for (var j = 0u; j < TN; j++) {
-                        acc1[j] = fma(u0, vec4<f32>(xv[j].x), acc1[j]);
-                        acc1[j] = fma(u1, vec4<f32>(xv[j].y), acc1[j]);
-                        acc1[j] = fma(u2, vec4<f32>(xv[j].z), acc1[j]);
-                        acc1[j] = fma(u3, vec4<f32>(xv[j].w), acc1[j]);
-                    }
+                    fma_block(&acc1, weight_quads_1(wq, wrow, own), &xv);
+                }
+                if (TM4 > 2u) {
+                    fma_block(&acc2, weight_quads_2(wq, wrow, own), &xv);
+                }
+                if (TM4 > 3u) {
+                    fma_block(&acc3, weight_quads_3(wq, wrow, own), &xv);
                 }
             }
         }
@@ -135,7 +126,7 @@ fn conv2d_fwd_body(wid: vec3<u32>, lid: u32, sl: u32) {
                     if (q < positions) {
                         let n = q / plane;
                         let r = q - n * plane;
-                        var o = select(acc[j][k], acc1[j][k], i == 1u) + b;
+                        var o = pick_block(i, acc[j], acc1[j], acc2[j], acc3[j])[k] + b;
                         if (p.leaky != 0u) {
                             o = select(o, SLOPE * o, o < 0.0);
                         }

@@ -1,14 +1,12 @@
-// Weight quads as every lane loads them: four consecutive quads from
-// `base + wrow` (the same address for the whole workgroup).
-
-struct WeightQuads { q0: vec4<f32>, q1: vec4<f32>, q2: vec4<f32>, q3: vec4<f32> }
+// Weight quads as every lane loads them: four consecutive quads of channel
+// block k from `bases[k] + wrow` (the same address for the whole workgroup).
 
 // Nothing to share: the lane loads all it uses itself.
-fn own_weight_quad(base0: u32, base1: u32, wrow: u32, sl: u32) -> vec4<f32> {
-    return vec4<f32>(0.0);
+fn own_weight_quads(bases: vec4<u32>, wrow: u32, sl: u32) -> OwnQuads {
+    return OwnQuads(vec4<f32>(0.0), vec4<f32>(0.0));
 }
 
-fn first_weight_quads(base: u32, wrow: u32, mine: vec4<f32>) -> WeightQuads {
+fn lane_weight_quads(base: u32, wrow: u32) -> WeightQuads {
     return WeightQuads(
         load_wp(base + wrow),
         load_wp(base + wrow + 1u),
@@ -17,6 +15,18 @@ fn first_weight_quads(base: u32, wrow: u32, mine: vec4<f32>) -> WeightQuads {
     );
 }
 
-fn second_weight_quads(base: u32, wrow: u32, mine: vec4<f32>) -> WeightQuads {
-    return first_weight_quads(base, wrow, mine);
+fn weight_quads_0(bases: vec4<u32>, wrow: u32, own: OwnQuads) -> WeightQuads {
+    return lane_weight_quads(bases.x, wrow);
+}
+
+fn weight_quads_1(bases: vec4<u32>, wrow: u32, own: OwnQuads) -> WeightQuads {
+    return lane_weight_quads(bases.y, wrow);
+}
+
+fn weight_quads_2(bases: vec4<u32>, wrow: u32, own: OwnQuads) -> WeightQuads {
+    return lane_weight_quads(bases.z, wrow);
+}
+
+fn weight_quads_3(bases: vec4<u32>, wrow: u32, own: OwnQuads) -> WeightQuads {
+    return lane_weight_quads(bases.w, wrow);
 }

@@ -1,28 +1,52 @@
 // Weight quads shared across a subgroup of at least 8 lanes: lane l loads
-// quad (l & 3) of the first block (l & 7 < 4) or of the second, once, and
-// every lane takes the eight from the lanes that hold them. On lavapipe a
-// storage load is a loop over the SIMD lanes, a broadcast a register shuffle.
+// quad (l & 3) of block (l & 7) / 4 (`lo`) and, with more than two blocks,
+// of block 2 + (l & 7) / 4 (`hi`), once, and every lane takes the quads
+// from the lanes that hold them. On lavapipe a storage load is a loop over
+// the SIMD lanes, a broadcast a register shuffle. (The broadcast lane must
+// be a constant, hence one function per block.)
 
-struct WeightQuads { q0: vec4<f32>, q1: vec4<f32>, q2: vec4<f32>, q3: vec4<f32> }
-
-fn own_weight_quad(base0: u32, base1: u32, wrow: u32, sl: u32) -> vec4<f32> {
-    return load_wp(select(base0, base1, (sl & 7u) >= 4u) + wrow + (sl & 3u));
+fn own_weight_quads(bases: vec4<u32>, wrow: u32, sl: u32) -> OwnQuads {
+    let second = (sl & 7u) >= 4u;
+    let quad = wrow + (sl & 3u);
+    var own = OwnQuads(load_wp(select(bases.x, bases.y, second) + quad), vec4<f32>(0.0));
+    if (TM4 > 2u) {
+        own.hi = load_wp(select(bases.z, bases.w, second) + quad);
+    }
+    return own;
 }
 
-fn first_weight_quads(base: u32, wrow: u32, mine: vec4<f32>) -> WeightQuads {
+fn weight_quads_0(bases: vec4<u32>, wrow: u32, own: OwnQuads) -> WeightQuads {
     return WeightQuads(
-        subgroupBroadcast(mine, 0u),
-        subgroupBroadcast(mine, 1u),
-        subgroupBroadcast(mine, 2u),
-        subgroupBroadcast(mine, 3u),
+        subgroupBroadcast(own.lo, 0u),
+        subgroupBroadcast(own.lo, 1u),
+        subgroupBroadcast(own.lo, 2u),
+        subgroupBroadcast(own.lo, 3u),
     );
 }
 
-fn second_weight_quads(base: u32, wrow: u32, mine: vec4<f32>) -> WeightQuads {
+fn weight_quads_1(bases: vec4<u32>, wrow: u32, own: OwnQuads) -> WeightQuads {
     return WeightQuads(
-        subgroupBroadcast(mine, 4u),
-        subgroupBroadcast(mine, 5u),
-        subgroupBroadcast(mine, 6u),
-        subgroupBroadcast(mine, 7u),
+        subgroupBroadcast(own.lo, 4u),
+        subgroupBroadcast(own.lo, 5u),
+        subgroupBroadcast(own.lo, 6u),
+        subgroupBroadcast(own.lo, 7u),
+    );
+}
+
+fn weight_quads_2(bases: vec4<u32>, wrow: u32, own: OwnQuads) -> WeightQuads {
+    return WeightQuads(
+        subgroupBroadcast(own.hi, 0u),
+        subgroupBroadcast(own.hi, 1u),
+        subgroupBroadcast(own.hi, 2u),
+        subgroupBroadcast(own.hi, 3u),
+    );
+}
+
+fn weight_quads_3(bases: vec4<u32>, wrow: u32, own: OwnQuads) -> WeightQuads {
+    return WeightQuads(
+        subgroupBroadcast(own.hi, 4u),
+        subgroupBroadcast(own.hi, 5u),
+        subgroupBroadcast(own.hi, 6u),
+        subgroupBroadcast(own.hi, 7u),
     );
 }

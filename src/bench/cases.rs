@@ -19,10 +19,15 @@ pub struct ConvCase {
 
 /// The encoder of `tiny` at 64x208, two stacked RGB frames in (6 channels).
 pub fn tiny_encoder(batch: usize) -> Vec<ConvCase> {
-    let tiny = NetworkConfig::tiny();
-    let (mut c, mut h, mut w) = (INPUT_CHANNELS, tiny.image_height, tiny.image_width);
+    encoder(&NetworkConfig::tiny(), "tiny", batch)
+}
+
+/// The encoder layers of a network, labelled `"{preset} {layer}"`; `batch`
+/// counts frame pairs (a training step's batch x pairs per sequence).
+pub fn encoder(config: &NetworkConfig, preset: &str, batch: usize) -> Vec<ConvCase> {
+    let (mut c, mut h, mut w) = (INPUT_CHANNELS, config.image_height, config.image_width);
     let mut out = Vec::new();
-    for (&(name, k, stride), &co) in CONV_LAYERS.iter().zip(&tiny.conv_widths) {
+    for (&(name, k, stride), &co) in CONV_LAYERS.iter().zip(&config.conv_widths) {
         let shape = Conv2dShape {
             batch,
             in_channels: c,
@@ -35,7 +40,7 @@ pub fn tiny_encoder(batch: usize) -> Vec<ConvCase> {
             padding: k / 2,
         };
         out.push(ConvCase {
-            label: format!("tiny {name}"),
+            label: format!("{preset} {name}"),
             shape,
         });
         (c, h, w) = (co, shape.out_h(), shape.out_w());

@@ -22,10 +22,6 @@ const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weig
 const BWD_BIAS_WGSL: &str = include_str!("../../shaders/conv2d_bwd_bias.wgsl");
 const PACK_WG: u32 = 64;
 
-/// Largest register tile the kernels declare: channel quads per invocation
-/// (blocks written out in WGSL) and columns (`MAX_TN` in WGSL).
-pub const MAX_TM4: u32 = 2;
-
 /// The shape words every conv2d kernel's parameters start with.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
@@ -85,6 +81,14 @@ crate::kernel_params! {
 crate::kernel_params! {
     /// `shaders/conv2d_bwd_bias.wgsl`
     struct BiasParams { batch: u32, cout: u32, plane: u32, _p0: u32 }
+}
+
+/// Largest register tile each kernel declares: channel quads per invocation
+/// (one accumulator array per quad in WGSL) and columns (`MAX_TN` in WGSL).
+pub fn max_tm4(kernel: Kernel) -> u32 {
+    match kernel {
+        Kernel::Forward | Kernel::BackwardData | Kernel::BackwardWeight => 4,
+    }
 }
 
 pub fn max_tn(kernel: Kernel) -> u32 {
@@ -210,9 +214,10 @@ pub struct Tiles {
 
 impl Tiles {
     pub fn validate(&self, kernel: Kernel) -> Result<()> {
+        let max_tm4 = max_tm4(kernel);
         ensure!(
-            self.tm4 >= 1 && self.tm4 <= MAX_TM4,
-            "conv2d tile tm4={} outside 1..={MAX_TM4}",
+            self.tm4 >= 1 && self.tm4 <= max_tm4,
+            "conv2d {kernel:?} tile tm4={} outside 1..={max_tm4}",
             self.tm4
         );
         let max = max_tn(kernel);
@@ -265,13 +270,14 @@ pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
         Kernel::Forward | Kernel::BackwardWeight => s.out_channels,
         Kernel::BackwardData => s.in_channels,
     };
-    let tm4 = (quads(rows) as u32).clamp(1, MAX_TM4);
-    // Measured on lavapipe (2 cores, LLVM 15, 256-bit): 2 channel quads x 8
-    // positions for the forward and backward-data, 2 quads x 4 columns for
-    // the weight gradient; larger tiles fall off a cliff (registers spill).
+    let tm4 = (quads(rows) as u32).clamp(1, max_tm4(kernel));
+    // Measured on lavapipe (2 cores, LLVM 15, 256-bit; `cargo run --release
+    // --example conv_tiles`): 4 channel quads x 8 positions for the forward
+    // and backward-data (0.74-0.87 of the time of 2 x 8 on `small`'s layers),
+    // 4 quads x 2 columns for the weight gradient (0.60-0.82 of 2 x 4).
     let tn = match kernel {
         Kernel::Forward | Kernel::BackwardData => 8,
-        Kernel::BackwardWeight => 4,
+        Kernel::BackwardWeight => 2,
     };
     let columns = match kernel {
         Kernel::Forward => s.batch * s.out_h() * s.out_w(),
@@ -476,9 +482,11 @@ fn pack_weight(
     Ok(PackedOperand { packed, dispatch })
 }
 
-/// Whether the forward and backward-data kernels share their weight loads across a subgroup: one vec4
-/// load per lane and eight `subgroupBroadcast`s instead of eight loads of the
-/// same address by every lane. On lavapipe a storage load costs a loop over
+/// Whether the conv2d kernels share the loads that are the same for a whole
+/// workgroup across a subgroup (the forward and backward-data kernels' weight
+/// quads, the weight gradient's output-gradient quads): one vec4 load per
+/// lane and `subgroupBroadcast`s or `subgroupShuffle`s instead of the same
+/// load by every lane. On lavapipe a storage load costs a loop over
 /// the SIMD lanes while a broadcast is a register shuffle (measured 2.4x
 /// faster in a probe loop). Needs subgroups of at least 8 lanes;
 /// `UVO_SUBGROUPS=off` turns it off (for side-by-side timing).
@@ -490,7 +498,7 @@ pub fn subgroup_weights(gpu: &Gpu) -> bool {
         )
 }
 
-/// The adapter guarantees subgroups of at least the 8 lanes a shared weight load spans.
+/// The adapter guarantees subgroups of at least the 8 lanes a shared load spans.
 fn has_subgroups_of_eight(gpu: &Gpu) -> bool {
     gpu.features.contains(wgpu::Features::SUBGROUP) && gpu.info.subgroup_min_size >= 8
 }
@@ -498,7 +506,7 @@ fn has_subgroups_of_eight(gpu: &Gpu) -> bool {
 fn check_shared_loads(gpu: &Gpu, t: &Tiles) -> Result<()> {
     ensure!(
         has_subgroups_of_eight(gpu) && t.wg.is_multiple_of(8),
-        "conv2d: shared weight loads need subgroups of at least 8 lanes and a workgroup of a multiple of 8 (got {})",
+        "conv2d: shared loads need subgroups of at least 8 lanes and a workgroup of a multiple of 8 (got {})",
         t.wg
     );
     Ok(())
@@ -779,13 +787,24 @@ pub fn backward_weight_with(
     db: &Buffer,
     t: &Tiles,
 ) -> Result<Vec<Dispatch>> {
-    backward_weight_with_store(gpu, s, x, dz, dw, db, t, Store::default_for(gpu))
+    backward_weight_with_loads(
+        gpu,
+        s,
+        x,
+        dz,
+        dw,
+        db,
+        t,
+        subgroup_weights(gpu) && t.wg.is_multiple_of(8),
+        Store::default_for(gpu),
+    )
 }
 
-/// [`backward_weight_with`] with the packed operands in `store` (buffers
-/// where a texture would not hold them).
+/// [`backward_weight_with`] with the output-gradient quads shared across the
+/// subgroup or not (`subgroups`: as for [`forward_with_loads`]), and the
+/// packed operands in `store` (buffers where a texture would not hold them).
 #[allow(clippy::too_many_arguments)]
-pub fn backward_weight_with_store(
+pub fn backward_weight_with_loads(
     gpu: &Gpu,
     s: &Conv2dShape,
     x: &Buffer,
@@ -793,6 +812,7 @@ pub fn backward_weight_with_store(
     dw: &Buffer,
     db: &Buffer,
     t: &Tiles,
+    subgroups: bool,
     store: Store,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
@@ -852,7 +872,10 @@ pub fn backward_weight_with_store(
         ci4: ci4 as u32,
         co4: co4 as u32,
     };
-    let variant = conv2d_kernels::backward_weight(store);
+    if subgroups {
+        check_shared_loads(gpu, t)?;
+    }
+    let variant = conv2d_kernels::backward_weight(store, subgroups);
     let spec = t.spec(gpu, variant, "conv2d_bwd_weight", store)?;
     let (xq, dzq) = (xp.packed.binding(), dzp.packed.binding());
     let mut out = vec![xp.dispatch, dzp.dispatch];

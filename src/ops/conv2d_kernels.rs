@@ -2,9 +2,12 @@
 //! first line names (`// requires: parts/... parts/...`, then the file
 //! itself, as `tests/shaders_validate.rs` assembles and checks them): a body
 //! (`shaders/parts/conv2d_*_body.wgsl`), where the packed operands live
-//! (storage buffers or textures, declared by the variant file) and, for the
-//! forward and backward-data kernels, how the weight quads are loaded
-//! (`parts/conv2d_weights_lane.wgsl` or `_shared.wgsl`, subgroup broadcasts).
+//! (storage buffers or textures, declared by the variant file) and how the
+//! operand that is the same for the whole workgroup is loaded: the weight
+//! quads of the forward and backward-data kernels
+//! (`parts/conv2d_weights_lane.wgsl` or `_shared.wgsl`, subgroup
+//! broadcasts), the output-gradient quads of the weight gradient
+//! (`parts/conv2d_gradients_lane.wgsl` or `_shared.wgsl`, subgroup shuffles).
 
 use super::conv2d_operands::{Store, ROW_SHIFT};
 use crate::gpu::KernelSpec;
@@ -47,18 +50,27 @@ impl Variant {
 const FWD: [Variant; 4] = [
     variant!(
         "conv2d_fwd",
-        ["conv2d_fwd_body.wgsl", "conv2d_weights_lane.wgsl"]
+        [
+            "conv2d_fwd_body.wgsl",
+            "conv2d_weights_lane.wgsl",
+            "conv2d_blocks.wgsl"
+        ]
     ),
     variant!(
         "conv2d_fwd_subgroup",
-        ["conv2d_fwd_body.wgsl", "conv2d_weights_shared.wgsl"]
+        [
+            "conv2d_fwd_body.wgsl",
+            "conv2d_weights_shared.wgsl",
+            "conv2d_blocks.wgsl"
+        ]
     ),
     variant!(
         "conv2d_fwd_textures",
         [
             "conv2d_fwd_body.wgsl",
             "conv2d_weights_lane.wgsl",
-            "conv2d_texel.wgsl"
+            "conv2d_texel.wgsl",
+            "conv2d_blocks.wgsl"
         ]
     ),
     variant!(
@@ -66,7 +78,8 @@ const FWD: [Variant; 4] = [
         [
             "conv2d_fwd_body.wgsl",
             "conv2d_weights_shared.wgsl",
-            "conv2d_texel.wgsl"
+            "conv2d_texel.wgsl",
+            "conv2d_blocks.wgsl"
         ]
     ),
 ];
@@ -74,18 +87,27 @@ const FWD: [Variant; 4] = [
 const BWD_DATA: [Variant; 4] = [
     variant!(
         "conv2d_bwd_data",
-        ["conv2d_bwd_data_body.wgsl", "conv2d_weights_lane.wgsl"]
+        [
+            "conv2d_bwd_data_body.wgsl",
+            "conv2d_weights_lane.wgsl",
+            "conv2d_blocks.wgsl"
+        ]
     ),
     variant!(
         "conv2d_bwd_data_subgroup",
-        ["conv2d_bwd_data_body.wgsl", "conv2d_weights_shared.wgsl"]
+        [
+            "conv2d_bwd_data_body.wgsl",
+            "conv2d_weights_shared.wgsl",
+            "conv2d_blocks.wgsl"
+        ]
     ),
     variant!(
         "conv2d_bwd_data_textures",
         [
             "conv2d_bwd_data_body.wgsl",
             "conv2d_weights_lane.wgsl",
-            "conv2d_texel.wgsl"
+            "conv2d_texel.wgsl",
+            "conv2d_blocks.wgsl"
         ]
     ),
     variant!(
@@ -93,16 +115,46 @@ const BWD_DATA: [Variant; 4] = [
         [
             "conv2d_bwd_data_body.wgsl",
             "conv2d_weights_shared.wgsl",
-            "conv2d_texel.wgsl"
+            "conv2d_texel.wgsl",
+            "conv2d_blocks.wgsl"
         ]
     ),
 ];
 
-const BWD_WEIGHT: [Variant; 2] = [
-    variant!("conv2d_bwd_weight", ["conv2d_bwd_weight_body.wgsl"]),
+const BWD_WEIGHT: [Variant; 4] = [
+    variant!(
+        "conv2d_bwd_weight",
+        [
+            "conv2d_bwd_weight_body.wgsl",
+            "conv2d_gradients_lane.wgsl",
+            "conv2d_blocks.wgsl"
+        ]
+    ),
+    variant!(
+        "conv2d_bwd_weight_subgroup",
+        [
+            "conv2d_bwd_weight_body.wgsl",
+            "conv2d_gradients_shared.wgsl",
+            "conv2d_blocks.wgsl"
+        ]
+    ),
     variant!(
         "conv2d_bwd_weight_textures",
-        ["conv2d_bwd_weight_body.wgsl", "conv2d_texel.wgsl"]
+        [
+            "conv2d_bwd_weight_body.wgsl",
+            "conv2d_gradients_lane.wgsl",
+            "conv2d_texel.wgsl",
+            "conv2d_blocks.wgsl"
+        ]
+    ),
+    variant!(
+        "conv2d_bwd_weight_textures_subgroup",
+        [
+            "conv2d_bwd_weight_body.wgsl",
+            "conv2d_gradients_shared.wgsl",
+            "conv2d_texel.wgsl",
+            "conv2d_blocks.wgsl"
+        ]
     ),
 ];
 
@@ -129,8 +181,8 @@ pub fn backward_data(store: Store, shared_weights: bool) -> Variant {
 }
 
 /// The backward-weight kernel (entry `conv2d_bwd_weight`).
-pub fn backward_weight(store: Store) -> Variant {
-    BWD_WEIGHT[index(store, false) / 2]
+pub fn backward_weight(store: Store, shared_gradients: bool) -> Variant {
+    BWD_WEIGHT[index(store, shared_gradients)]
 }
 
 /// The packing kernels (entries `pack_activation`, `pack_weight`).

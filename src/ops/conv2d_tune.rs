@@ -87,10 +87,14 @@ pub fn candidates(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Vec<Tiles> {
                 tn: 16,
                 ..d
             });
+            push(Tiles { tm4: 4, tn: 4, ..d });
+            push(Tiles { tm4: 3, tn: 8, ..d });
         }
         Kernel::BackwardWeight => {
             push(Tiles { tm4: 1, ..d });
             push(Tiles { tn: 2, ..d });
+            push(Tiles { tm4: 4, tn: 1, ..d });
+            push(Tiles { tm4: 3, tn: 2, ..d });
             let auto = conv2d::choose_splits(s, 1) as u32;
             for splits in [1, (auto / 2).max(1), auto * 2] {
                 push(Tiles { splits, ..d });
