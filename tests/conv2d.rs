@@ -361,3 +361,78 @@ fn reference_backward_matches_finite_differences() {
         }
     }
 }
+
+/// The layer backward that reads the forward's packed input and the
+/// backward-data kernel's packed (bordered) output gradient gives the very
+/// bits of the separate kernels that pack their own, and both the reference.
+#[test]
+fn the_layer_backward_on_reused_packed_operands_matches_the_separate_kernels() {
+    let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    for s in odd_shapes() {
+        let (x, w) = (
+            random(&mut rng, s.input_len()),
+            random(&mut rng, s.weight_len()),
+        );
+        let dz = random(&mut rng, s.output_len());
+        let (bx, bw, bdz) = (
+            gpu.upload_f32("x", &to_f32(&x)),
+            gpu.upload_f32("w", &to_f32(&w)),
+            gpu.upload_f32("dz", &to_f32(&dz)),
+        );
+        let bb = gpu.upload_f32("b", &vec![0.0; s.out_channels]);
+        let by = gpu.upload_f32("y", &vec![0.0; s.output_len()]);
+        let seven = |n: usize| gpu.upload_f32("out", &vec![7.0; n]);
+        let (dx1, dw1, db1) = (
+            seven(s.input_len()),
+            seven(s.weight_len()),
+            seven(s.out_channels),
+        );
+        let (dx2, dw2, db2) = (
+            seven(s.input_len()),
+            seven(s.weight_len()),
+            seven(s.out_channels),
+        );
+        let (fwd, packed_x) =
+            conv2d::forward_keeping_input(&gpu, &s, &bx, &bw, &bb, &by, false).unwrap();
+        run(&gpu, fwd);
+        run(
+            &gpu,
+            conv2d::backward(
+                &gpu,
+                &s,
+                &bx,
+                Some(&packed_x),
+                &bw,
+                &bdz,
+                Some(&dx1),
+                &dw1,
+                &db1,
+            )
+            .unwrap(),
+        );
+        run(
+            &gpu,
+            conv2d::backward_data(&gpu, &s, &bdz, &bw, &dx2).unwrap(),
+        );
+        run(
+            &gpu,
+            conv2d::backward_weight(&gpu, &s, &bx, &bdz, &dw2, &db2).unwrap(),
+        );
+        let read = |b: &wgpu::Buffer, n: usize| gpu.read_f32(b, n).unwrap();
+        let (got_dx, got_dw) = (read(&dx1, s.input_len()), read(&dw1, s.weight_len()));
+        assert_eq!(got_dx, read(&dx2, s.input_len()), "dx {s:?}");
+        assert_eq!(got_dw, read(&dw2, s.weight_len()), "dw {s:?}");
+        assert_eq!(
+            read(&db1, s.out_channels),
+            read(&db2, s.out_channels),
+            "db {s:?}"
+        );
+        let (want_dw, _) = reference::backward_weight(&s, &x, &dz);
+        let terms = s.batch * s.out_h() * s.out_w();
+        assert_close("reused dw", &s, &got_dw, &want_dw, terms);
+        let want_dx = reference::backward_data(&s, &dz, &w);
+        let taps = s.out_channels * s.kernel_h * s.kernel_w;
+        assert_close("reused dx", &s, &got_dx, &want_dx, taps);
+    }
+}

@@ -118,6 +118,7 @@ fn run_case(d: LstmDims, seed: u64, carried_state: bool) {
             outputs: &ov,
             saved: &sv,
             scratch: &fv,
+            kept: &Default::default(),
         })
         .unwrap();
     let bwd = op
@@ -127,6 +128,7 @@ fn run_case(d: LstmDims, seed: u64, carried_state: bool) {
             outputs: &ov,
             saved: &sv,
             scratch: &bv,
+            kept: &Default::default(),
             grad_outputs: &gv,
             grad_inputs: &giv,
         })

@@ -41,6 +41,7 @@ fn dropout_drops_at_rate_scales_survivors_and_follows_the_seed() {
             outputs: &ov,
             saved: &sv,
             scratch: &[],
+            kept: &Default::default(),
         })
         .unwrap();
     let gin = [Some(dx.view()), None];
@@ -51,6 +52,7 @@ fn dropout_drops_at_rate_scales_survivors_and_follows_the_seed() {
             outputs: &ov,
             saved: &sv,
             scratch: &[],
+            kept: &Default::default(),
             grad_outputs: &[dy.view()],
             grad_inputs: &gin,
         })

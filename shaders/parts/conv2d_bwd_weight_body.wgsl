@@ -31,11 +31,14 @@ struct Params {
     cout: u32, kh: u32, kw: u32, stride: u32,
     pad: u32, oh: u32, ow: u32, grid_x: u32,
     co_blocks: u32, rows_per_split: u32, ci4: u32, co4: u32,
+    // The zero border of the packed gradient: none where this kernel packs
+    // it, Kh / Kw where it reads the backward-data kernel's copy.
+    dz_pad_h: u32, dz_pad_w: u32, _p0: u32, _p1: u32,
 }
 
 @group(0) @binding(0) var<uniform> p: Params;
 // Binding 1: xp, [N][H + 2 pad][W + 2 pad][ci4] channel quads (load_xp);
-// binding 2: dzp, [N][Ho][Wo][co4] channel quads (load_dzp).
+// binding 2: dzp, [N][Ho + 2 dz_pad_h][Wo + 2 dz_pad_w][co4] channel quads (load_dzp).
 @group(0) @binding(3) var<storage, read_write> out: array<f32>;
 
 override WG: u32 = 64u;
@@ -71,6 +74,8 @@ fn conv2d_bwd_weight_body(wid: vec3<u32>, lid: u32, sl: u32) {
     let cols = kk * p.ci4;
     let hpad = p.h + 2u * p.pad;
     let wpad = p.w + 2u * p.pad;
+    let hq = p.oh + 2u * p.dz_pad_h;
+    let wq = p.ow + 2u * p.dz_pad_w;
     let q40 = (wid.z % p.co_blocks) * TM4;
     let split = wid.z / p.co_blocks;
     let block = wid.x + wid.y * p.grid_x;
@@ -116,7 +121,7 @@ fn conv2d_bwd_weight_body(wid: vec3<u32>, lid: u32, sl: u32) {
         let n = row / p.oh;
         let oy = row - n * p.oh;
         let xrow = (n * hpad + oy * p.stride) * wpad * p.ci4;
-        let dzrow = (n * p.oh + oy) * p.ow * p.co4;
+        let dzrow = ((n * hq + oy + p.dz_pad_h) * wq + p.dz_pad_w) * p.co4;
         let group = gradient_group();
         for (var ox0 = 0u; ox0 < p.ow; ox0 += group) {
             let own = own_gradient_quad(dzrow, ox0, dq, sl);

@@ -28,12 +28,22 @@
 //!   that varies per step in buffers, not in the uniform parameters.
 //! - Nothing here may read back to the CPU or allocate per step; allocating
 //!   small constant buffers while recording (e.g. a dummy binding) is fine.
+//! - `kept` is this node's slot in the plan being recorded: what its
+//!   `forward` leaves there (e.g. the conv2d's packed input, op scratch its
+//!   own dispatches write) its `backward`, recorded later in the same plan,
+//!   may take up. Each plan has its own slots, so a plan never reads what
+//!   another plan's forward recorded.
 
 use crate::gpu::{Dispatch, Gpu};
 use crate::tensor::TensorRef;
 use anyhow::Result;
+use std::any::Any;
+use std::cell::RefCell;
 
 pub type Shape = Vec<usize>;
+
+/// A node's slot for what its forward hands to its backward within one plan.
+pub type Kept = RefCell<Option<Box<dyn Any>>>;
 
 /// Buffers handed to [`Op::forward`].
 pub struct ForwardCtx<'a> {
@@ -42,6 +52,7 @@ pub struct ForwardCtx<'a> {
     pub outputs: &'a [TensorRef<'a>],
     pub saved: &'a [TensorRef<'a>],
     pub scratch: &'a [TensorRef<'a>],
+    pub kept: &'a Kept,
 }
 
 /// Buffers handed to [`Op::backward`].
@@ -53,6 +64,7 @@ pub struct BackwardCtx<'a> {
     pub scratch: &'a [TensorRef<'a>],
     pub grad_outputs: &'a [TensorRef<'a>],
     pub grad_inputs: &'a [Option<TensorRef<'a>>],
+    pub kept: &'a Kept,
 }
 
 /// One differentiable operation with fixed shapes.

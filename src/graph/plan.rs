@@ -5,7 +5,7 @@
 //! were also allocated at compile time.
 
 use super::liveness::{self, Lifetime};
-use super::op::{BackwardCtx, ForwardCtx};
+use super::op::{BackwardCtx, ForwardCtx, Kept};
 use super::optimizer::{Optimizer, RecordedOptimizer};
 use super::schedule::{self, Root, Schedule, Step};
 use super::tape::{Graph, TensorId};
@@ -398,6 +398,7 @@ fn record(
     };
     let mut out = Vec::new();
     let mut origins = Vec::new();
+    let kept: Vec<Kept> = graph.nodes.iter().map(|_| Kept::default()).collect();
     // Seeds and accumulations count as part of the node whose backward they follow.
     let mut backward_node = None;
     for step in &sched.steps {
@@ -434,6 +435,7 @@ fn record(
                     outputs: &outputs,
                     saved: &saved,
                     scratch: &scratch,
+                    kept: &kept[*node],
                 };
                 out.extend(n.op.forward(&ctx).with_context(|| {
                     format!("recording forward of op {} (node {node})", n.op.name())
@@ -460,6 +462,7 @@ fn record(
                     scratch: &scratch,
                     grad_outputs: &grad_outputs,
                     grad_inputs: &grad_inputs,
+                    kept: &kept[*node],
                 };
                 out.extend(n.op.backward(&ctx).with_context(|| {
                     format!("recording backward of op {} (node {node})", n.op.name())

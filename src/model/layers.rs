@@ -173,7 +173,7 @@ impl Op for ConvNoBias {
         let zero = ctx
             .gpu
             .upload_f32("uvo.conv_no_bias.zero", &vec![0.0; s.out_channels]);
-        conv2d::forward(
+        let (d, packed_input) = conv2d::forward_keeping_input(
             ctx.gpu,
             &s,
             ctx.inputs[0].buffer,
@@ -181,37 +181,39 @@ impl Op for ConvNoBias {
             &zero,
             ctx.outputs[0].buffer,
             false,
-        )
+        )?;
+        *ctx.kept.borrow_mut() = Some(Box::new(packed_input));
+        Ok(d)
     }
 
     fn backward(&self, ctx: &BackwardCtx) -> Result<Vec<Dispatch>> {
         let s = self.shape(&[ctx.inputs[0].shape, ctx.inputs[1].shape])?;
         let dz = ctx.grad_outputs[0].buffer;
-        let mut out = Vec::new();
-        if let Some(dx) = &ctx.grad_inputs[0] {
-            out.extend(conv2d::backward_data(
-                ctx.gpu,
-                &s,
-                dz,
-                ctx.inputs[1].buffer,
-                dx.buffer,
-            )?);
+        let dx = ctx.grad_inputs[0].as_ref().map(|t| t.buffer);
+        if ctx.grad_inputs[1].is_none() {
+            return match dx {
+                Some(dx) => conv2d::backward_data(ctx.gpu, &s, dz, ctx.inputs[1].buffer, dx),
+                None => Ok(Vec::new()),
+            };
         }
-        if ctx.grad_inputs[1].is_some() {
-            let dw = ctx.grad_inputs[1]
-                .as_ref()
-                .map(|t| t.buffer)
-                .unwrap_or(ctx.scratch[0].buffer);
-            out.extend(conv2d::backward_weight(
-                ctx.gpu,
-                &s,
-                ctx.inputs[0].buffer,
-                dz,
-                dw,
-                ctx.scratch[1].buffer,
-            )?);
-        }
-        Ok(out)
+        let kept = ctx.kept.borrow();
+        let packed_input = kept
+            .as_ref()
+            .and_then(|k| k.downcast_ref::<conv2d::PackedActivation>());
+        let dw = ctx.grad_inputs[1]
+            .as_ref()
+            .map_or(ctx.scratch[0].buffer, |t| t.buffer);
+        conv2d::backward(
+            ctx.gpu,
+            &s,
+            ctx.inputs[0].buffer,
+            packed_input,
+            ctx.inputs[1].buffer,
+            dz,
+            dx,
+            dw,
+            ctx.scratch[1].buffer,
+        )
     }
 }
 

@@ -65,6 +65,9 @@ crate::kernel_params! {
         rows_per_split: u32,
         ci4: u32,
         co4: u32,
+        dz_pad_h: u32,
+        dz_pad_w: u32,
+        _p0: [u32; 2],
     }
 }
 
@@ -364,6 +367,31 @@ struct PackedOperand {
     dispatch: Dispatch,
 }
 
+/// A packed activation that one kernel of a layer writes and a later one of
+/// the same layer reads instead of packing its own copy: the forward's
+/// padded input (the weight gradient's x), the backward-data kernel's
+/// bordered output gradient (the weight gradient's dz). Valid while nothing
+/// but its packing dispatch writes it, which holds for these: each is the
+/// op's own scratch, rewritten only when that dispatch runs again.
+#[derive(Clone)]
+pub struct PackedActivation {
+    packed: Packed,
+    store: Store,
+    pad_h: usize,
+    pad_w: usize,
+}
+
+impl PackedActivation {
+    fn of(p: &PackedOperand, store: Store, pad_h: usize, pad_w: usize) -> PackedActivation {
+        PackedActivation {
+            packed: p.packed.clone(),
+            store,
+            pad_h,
+            pad_w,
+        }
+    }
+}
+
 fn pack_spec(store: Store, entry: &'static str) -> KernelSpec {
     conv2d_kernels::pack(store)
         .spec(entry, store)
@@ -498,6 +526,12 @@ pub fn subgroup_weights(gpu: &Gpu) -> bool {
         )
 }
 
+/// Whether kernels with tiles `t` share their loads: where the adapter
+/// allows it and the workgroup is whole subgroups.
+fn shared_loads(gpu: &Gpu, t: &Tiles) -> bool {
+    subgroup_weights(gpu) && t.wg.is_multiple_of(8)
+}
+
 /// The adapter guarantees subgroups of at least the 8 lanes a shared load spans.
 fn has_subgroups_of_eight(gpu: &Gpu) -> bool {
     gpu.features.contains(wgpu::Features::SUBGROUP) && gpu.info.subgroup_min_size >= 8
@@ -554,7 +588,7 @@ pub fn forward_with(
         y,
         leaky,
         t,
-        subgroup_weights(gpu) && t.wg.is_multiple_of(8),
+        shared_loads(gpu, &t),
         Store::default_for(gpu),
     )
 }
@@ -577,6 +611,49 @@ pub fn forward_with_loads(
     subgroups: bool,
     store: Store,
 ) -> Result<Vec<Dispatch>> {
+    forward_recorded(gpu, s, x, w, b, y, leaky, t, subgroups, store).map(|(d, _)| d)
+}
+
+/// [`forward`], also handing out its packed input for the layer's weight
+/// gradient ([`backward`]).
+pub fn forward_keeping_input(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    w: &Buffer,
+    b: &Buffer,
+    y: &Buffer,
+    leaky: bool,
+) -> Result<(Vec<Dispatch>, PackedActivation)> {
+    let t = super::conv2d_tune::tiles(gpu, s, Kernel::Forward)?;
+    let subgroups = shared_loads(gpu, &t);
+    forward_recorded(
+        gpu,
+        s,
+        x,
+        w,
+        b,
+        y,
+        leaky,
+        &t,
+        subgroups,
+        Store::default_for(gpu),
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn forward_recorded(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    w: &Buffer,
+    b: &Buffer,
+    y: &Buffer,
+    leaky: bool,
+    t: &Tiles,
+    subgroups: bool,
+    store: Store,
+) -> Result<(Vec<Dispatch>, PackedActivation)> {
     s.validate()?;
     t.validate(Kernel::Forward)?;
     check_len(x, s.input_len(), "conv2d x")?;
@@ -630,7 +707,8 @@ pub fn forward_with_loads(
     let conv = gpu
         .dispatch_bindings(&spec, &words, &bindings, g)?
         .with_flops(s.flops_forward());
-    Ok(vec![xp.dispatch, wp.dispatch, conv])
+    let kept = PackedActivation::of(&xp, store, s.padding, s.padding);
+    Ok((vec![xp.dispatch, wp.dispatch, conv], kept))
 }
 
 /// dx = conv2d's input gradient from dz, the gradient of the
@@ -667,7 +745,7 @@ pub fn backward_data_with(
         w,
         dx,
         t,
-        subgroup_weights(gpu) && t.wg.is_multiple_of(8),
+        shared_loads(gpu, &t),
         Store::default_for(gpu),
     )
 }
@@ -685,6 +763,20 @@ pub fn backward_data_with_loads(
     subgroups: bool,
     store: Store,
 ) -> Result<Vec<Dispatch>> {
+    backward_data_recorded(gpu, s, dz, w, dx, t, subgroups, store).map(|(d, _)| d)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn backward_data_recorded(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    dz: &Buffer,
+    w: &Buffer,
+    dx: &Buffer,
+    t: &Tiles,
+    subgroups: bool,
+    store: Store,
+) -> Result<(Vec<Dispatch>, PackedActivation)> {
     s.validate()?;
     t.validate(Kernel::BackwardData)?;
     check_len(dz, s.output_len(), "conv2d dz")?;
@@ -743,7 +835,52 @@ pub fn backward_data_with_loads(
             g,
         )?
         .with_flops(s.flops_forward());
-    Ok(vec![dzp.dispatch, wp.dispatch, conv])
+    let kept = PackedActivation::of(&dzp, store, s.kernel_h, s.kernel_w);
+    Ok((vec![dzp.dispatch, wp.dispatch, conv], kept))
+}
+
+/// A layer's whole backward from dz: dx where wanted, then dw and db
+/// (overwritten; pass scratch for an unwanted one). The weight gradient reads
+/// the backward-data kernel's packed dz and, where given, the forward's
+/// packed input ([`forward_keeping_input`]) instead of packing its own.
+#[allow(clippy::too_many_arguments)]
+pub fn backward(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    x_packed: Option<&PackedActivation>,
+    w: &Buffer,
+    dz: &Buffer,
+    dx: Option<&Buffer>,
+    dw: &Buffer,
+    db: &Buffer,
+) -> Result<Vec<Dispatch>> {
+    let store = Store::default_for(gpu);
+    let mut out = Vec::new();
+    let mut dz_packed = None;
+    if let Some(dx) = dx {
+        let t = super::conv2d_tune::tiles(gpu, s, Kernel::BackwardData)?;
+        let subgroups = shared_loads(gpu, &t);
+        let (d, p) = backward_data_recorded(gpu, s, dz, w, dx, &t, subgroups, store)?;
+        out.extend(d);
+        dz_packed = Some(p);
+    }
+    let t = super::conv2d_tune::tiles(gpu, s, Kernel::BackwardWeight)?;
+    let subgroups = shared_loads(gpu, &t);
+    out.extend(backward_weight_recorded(
+        gpu,
+        s,
+        x,
+        dz,
+        dw,
+        db,
+        &t,
+        subgroups,
+        store,
+        x_packed,
+        dz_packed.as_ref(),
+    )?);
+    Ok(out)
 }
 
 /// dw, db = conv2d's weight and bias gradients from x and dz. Overwrites both.
@@ -795,7 +932,7 @@ pub fn backward_weight_with(
         dw,
         db,
         t,
-        subgroup_weights(gpu) && t.wg.is_multiple_of(8),
+        shared_loads(gpu, &t),
         Store::default_for(gpu),
     )
 }
@@ -815,6 +952,25 @@ pub fn backward_weight_with_loads(
     subgroups: bool,
     store: Store,
 ) -> Result<Vec<Dispatch>> {
+    backward_weight_recorded(gpu, s, x, dz, dw, db, t, subgroups, store, None, None)
+}
+
+/// The weight gradient, reading `x_packed` and `dz_packed` where given (and
+/// in the store this kernel chooses) instead of packing its own copies.
+#[allow(clippy::too_many_arguments)]
+fn backward_weight_recorded(
+    gpu: &Gpu,
+    s: &Conv2dShape,
+    x: &Buffer,
+    dz: &Buffer,
+    dw: &Buffer,
+    db: &Buffer,
+    t: &Tiles,
+    subgroups: bool,
+    store: Store,
+    x_packed: Option<&PackedActivation>,
+    dz_packed: Option<&PackedActivation>,
+) -> Result<Vec<Dispatch>> {
     s.validate()?;
     t.validate(Kernel::BackwardWeight)?;
     check_len(x, s.input_len(), "conv2d x")?;
@@ -829,28 +985,46 @@ pub fn backward_weight_with_loads(
             activation_quads(s.batch, s.out_channels, s.out_h(), s.out_w(), 0, 0),
         ],
     );
-    let xp = pack_activation(
-        gpu,
-        store,
-        x,
-        s.batch,
-        s.in_channels,
-        s.in_h,
-        s.in_w,
-        s.padding,
-        s.padding,
-    )?;
-    let dzp = pack_activation(
-        gpu,
-        store,
-        dz,
-        s.batch,
-        s.out_channels,
-        s.out_h(),
-        s.out_w(),
-        0,
-        0,
-    )?;
+    let mut out = Vec::new();
+    let reuse = |p: Option<&PackedActivation>| p.filter(|p| p.store == store).cloned();
+    let xp = match reuse(x_packed).filter(|p| (p.pad_h, p.pad_w) == (s.padding, s.padding)) {
+        Some(p) => p,
+        None => {
+            let p = pack_activation(
+                gpu,
+                store,
+                x,
+                s.batch,
+                s.in_channels,
+                s.in_h,
+                s.in_w,
+                s.padding,
+                s.padding,
+            )?;
+            let kept = PackedActivation::of(&p, store, s.padding, s.padding);
+            out.push(p.dispatch);
+            kept
+        }
+    };
+    let dzp = match reuse(dz_packed) {
+        Some(p) => p,
+        None => {
+            let p = pack_activation(
+                gpu,
+                store,
+                dz,
+                s.batch,
+                s.out_channels,
+                s.out_h(),
+                s.out_w(),
+                0,
+                0,
+            )?;
+            let kept = PackedActivation::of(&p, store, 0, 0);
+            out.push(p.dispatch);
+            kept
+        }
+    };
     let (ci4, co4) = (quads(s.in_channels), quads(s.out_channels));
     let cols = s.kernel_h * s.kernel_w * ci4;
     let blocks = cols.div_ceil((t.wg * t.tn) as usize);
@@ -871,6 +1045,9 @@ pub fn backward_weight_with_loads(
         rows_per_split: rows_per_split as u32,
         ci4: ci4 as u32,
         co4: co4 as u32,
+        dz_pad_h: dzp.pad_h as u32,
+        dz_pad_w: dzp.pad_w as u32,
+        _p0: [0; 2],
     };
     if subgroups {
         check_shared_loads(gpu, t)?;
@@ -878,7 +1055,6 @@ pub fn backward_weight_with_loads(
     let variant = conv2d_kernels::backward_weight(store, subgroups);
     let spec = t.spec(gpu, variant, "conv2d_bwd_weight", store)?;
     let (xq, dzq) = (xp.packed.binding(), dzp.packed.binding());
-    let mut out = vec![xp.dispatch, dzp.dispatch];
     if splits == 1 {
         out.push(
             gpu.dispatch_bindings(&spec, &words, &[xq, dzq, Binding::Buffer(dw)], g)?

@@ -55,7 +55,9 @@ impl Store {
     }
 }
 
-/// One packed operand, `quads` vec4s long.
+/// One packed operand, `quads` vec4s long (a clone is another handle to
+/// the same memory).
+#[derive(Clone)]
 pub enum Packed {
     Buffer(wgpu::Buffer),
     Texture(wgpu::TextureView),

@@ -75,7 +75,7 @@ impl Op for Conv2d {
 
     fn forward(&self, c: &ForwardCtx) -> Result<Vec<Dispatch>> {
         let s = self.shape(c.inputs[0].shape, c.inputs[1].shape, c.inputs[2].shape)?;
-        conv2d::forward(
+        let (d, packed_input) = conv2d::forward_keeping_input(
             c.gpu,
             &s,
             c.inputs[0].buffer,
@@ -83,7 +83,9 @@ impl Op for Conv2d {
             c.inputs[2].buffer,
             c.outputs[0].buffer,
             self.leaky,
-        )
+        )?;
+        *c.kept.borrow_mut() = Some(Box::new(packed_input));
+        Ok(d)
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {
@@ -103,25 +105,31 @@ impl Op for Conv2d {
         } else {
             c.grad_outputs[0].buffer
         };
-        if let Some(dx) = c.grad_inputs[0] {
+        let kept = c.kept.borrow();
+        let packed_input = kept
+            .as_ref()
+            .and_then(|k| k.downcast_ref::<conv2d::PackedActivation>());
+        if c.grad_inputs[1].is_some() || c.grad_inputs[2].is_some() {
+            let dw = c.grad_inputs[1].map_or(c.scratch[1].buffer, |g| g.buffer);
+            let db = c.grad_inputs[2].map_or(c.scratch[2].buffer, |g| g.buffer);
+            d.extend(conv2d::backward(
+                c.gpu,
+                &s,
+                c.inputs[0].buffer,
+                packed_input,
+                c.inputs[1].buffer,
+                dz,
+                c.grad_inputs[0].map(|g| g.buffer),
+                dw,
+                db,
+            )?);
+        } else if let Some(dx) = c.grad_inputs[0] {
             d.extend(conv2d::backward_data(
                 c.gpu,
                 &s,
                 dz,
                 c.inputs[1].buffer,
                 dx.buffer,
-            )?);
-        }
-        if c.grad_inputs[1].is_some() || c.grad_inputs[2].is_some() {
-            let dw = c.grad_inputs[1].map_or(c.scratch[1].buffer, |g| g.buffer);
-            let db = c.grad_inputs[2].map_or(c.scratch[2].buffer, |g| g.buffer);
-            d.extend(conv2d::backward_weight(
-                c.gpu,
-                &s,
-                c.inputs[0].buffer,
-                dz,
-                dw,
-                db,
             )?);
         }
         Ok(d)
