@@ -10,8 +10,10 @@ struct Params { n: u32, slot: u32, _p0: u32, _p1: u32 }
 @group(0) @binding(1) var<storage, read> grad: array<f32>;
 @group(0) @binding(2) var<storage, read_write> partials: array<f32>;
 
-const WG: u32 = 256u;
-var<workgroup> acc: array<f32, WG>;
+// A power of two <= MAX_WG (ops::optim chooses it per adapter).
+override WG: u32 = 256u;
+const MAX_WG: u32 = 256u;
+var<workgroup> acc: array<f32, MAX_WG>;
 
 @compute @workgroup_size(WG)
 fn sum_squares_slot(@builtin(local_invocation_index) lid: u32) {

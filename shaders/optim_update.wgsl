@@ -1,8 +1,10 @@
-// Parameter updates, one invocation per element, reading the per-step
-// scalars written by `begin_step` (optim_step.wgsl): [1] lr, [2] clip scale,
-// [4]/[5] Adam bias corrections, [6] skip (a non-finite gradient: nothing
-// changes). The gradient is scaled by the clip scale
-// first; weight decay is L2 (added to the gradient, as torch.optim.Adam/SGD)
+// Parameter updates, PER consecutive elements per invocation, reading the
+// per-step scalars written by `begin_step` (optim_step.wgsl): [1] lr, [2]
+// clip scale, [4]/[5] Adam bias corrections, [6] skip (a non-finite
+// gradient: nothing changes). The scalars are loaded once per PER elements:
+// on lavapipe a storage load costs the same whether or not every lane reads
+// the same address, and one per element made them over half the loads.
+// The gradient is scaled by the clip scale first; weight decay is L2 (added to the gradient, as torch.optim.Adam/SGD)
 // or, with DECOUPLED, AdamW's `p -= lr * wd * p`.
 
 struct Params {
@@ -23,12 +25,14 @@ struct Params {
 
 override WG: u32 = 256u;
 override DECOUPLED: bool = false;
+// Elements per invocation (ops::optim::PER_INVOCATION).
+const PER: u32 = 8u;
 
 // The parameter and its clipped gradient after weight decay: decoupled
 // (AdamW-style, applied to the parameter) or L2 (added to the gradient).
-fn decayed(i: u32, lr: f32) -> vec2<f32> {
+fn decayed(i: u32, lr: f32, clip: f32) -> vec2<f32> {
     var p = param[i];
-    var g = grad[i] * scalars[2];
+    var g = grad[i] * clip;
     if (DECOUPLED) {
         p = p - lr * params.weight_decay * p;
     } else {
@@ -39,31 +43,39 @@ fn decayed(i: u32, lr: f32) -> vec2<f32> {
 
 @compute @workgroup_size(WG)
 fn adam(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x + gid.y * params.row_threads;
-    if (i >= params.n || scalars[6] != 0.0) { return; }
+    let first = (gid.x + gid.y * params.row_threads) * PER;
+    if (first >= params.n || scalars[6] != 0.0) { return; }
     let lr = scalars[1];
-    let pg = decayed(i, lr);
-    let p = pg.x;
-    let g = pg.y;
-    let m = params.beta1 * slot0[i] + (1.0 - params.beta1) * g;
-    let v = params.beta2 * slot1[i] + (1.0 - params.beta2) * g * g;
-    slot0[i] = m;
-    slot1[i] = v;
-    let m_hat = m / scalars[4];
-    let v_hat = v / scalars[5];
-    param[i] = p - lr * m_hat / (sqrt(v_hat) + params.eps);
+    let clip = scalars[2];
+    let c1 = scalars[4];
+    let c2 = scalars[5];
+    for (var i = first; i < min(first + PER, params.n); i++) {
+        let pg = decayed(i, lr, clip);
+        let p = pg.x;
+        let g = pg.y;
+        let m = params.beta1 * slot0[i] + (1.0 - params.beta1) * g;
+        let v = params.beta2 * slot1[i] + (1.0 - params.beta2) * g * g;
+        slot0[i] = m;
+        slot1[i] = v;
+        let m_hat = m / c1;
+        let v_hat = v / c2;
+        param[i] = p - lr * m_hat / (sqrt(v_hat) + params.eps);
+    }
 }
 
 @compute @workgroup_size(WG)
 fn sgd_momentum(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x + gid.y * params.row_threads;
-    if (i >= params.n || scalars[6] != 0.0) { return; }
+    let first = (gid.x + gid.y * params.row_threads) * PER;
+    if (first >= params.n || scalars[6] != 0.0) { return; }
     let lr = scalars[1];
-    let pg = decayed(i, lr);
-    let p = pg.x;
-    let g = pg.y;
-    // torch.optim.SGD without dampening: the buffer starts at zero, so its first value is g.
-    let b = params.beta1 * slot0[i] + g;
-    slot0[i] = b;
-    param[i] = p - lr * b;
+    let clip = scalars[2];
+    for (var i = first; i < min(first + PER, params.n); i++) {
+        let pg = decayed(i, lr, clip);
+        let p = pg.x;
+        let g = pg.y;
+        // torch.optim.SGD without dampening: the buffer starts at zero, so its first value is g.
+        let b = params.beta1 * slot0[i] + g;
+        slot0[i] = b;
+        param[i] = p - lr * b;
+    }
 }

@@ -10,7 +10,8 @@ use uvo::ops::optim::{
 use uvo::reference::optim::{scheduled_lr, ReferenceOptimizer};
 use uvo::tensor::Tensor;
 
-const SHAPES: [&[usize]; 3] = [&[37, 29], &[7], &[3, 5, 71]];
+// The last spans two workgroups of the update kernels (256 invocations x 8 elements).
+const SHAPES: [&[usize]; 3] = [&[37, 29], &[7], &[3, 5, 171]];
 
 fn random(rng: &mut impl Rng, n: usize) -> Vec<f64> {
     (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()

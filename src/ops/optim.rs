@@ -18,6 +18,19 @@ const NORM: &str = include_str!("../../shaders/optim_norm.wgsl");
 const STEP: &str = include_str!("../../shaders/optim_step.wgsl");
 const UPDATE: &str = include_str!("../../shaders/optim_update.wgsl");
 const WG: u32 = 256;
+/// Elements per invocation of the update kernels (`PER` in the WGSL).
+const PER_INVOCATION: usize = 8;
+
+/// Invocations of the one workgroup that sums a gradient's squares: on a
+/// CPU adapter one SIMD row (8 lanes on lavapipe), so that its tree's
+/// barriers switch no coroutines (as the batch-norm reductions).
+fn norm_workgroup(gpu: &Gpu) -> u32 {
+    if gpu.info.device_type == wgpu::DeviceType::Cpu {
+        8
+    } else {
+        WG
+    }
+}
 
 crate::kernel_params! {
     /// `shaders/optim_norm.wgsl`
@@ -233,7 +246,8 @@ impl Optimizer {
         let partials = Tensor::zeros(gpu, "optim.partials", &[params.len()]);
 
         let mut dispatches = Vec::new();
-        let norm = KernelSpec::new("optim_norm", NORM, "sum_squares_slot");
+        let norm = KernelSpec::new("optim_norm", NORM, "sum_squares_slot")
+            .with("WG", norm_workgroup(gpu) as f64);
         for (i, g) in grads.iter().enumerate() {
             let p = NormParams {
                 n: word(g.numel(), "gradient size")?,
@@ -275,7 +289,7 @@ impl Optimizer {
         for (i, (p, g)) in params.iter().zip(grads).enumerate() {
             let n = p.numel();
             check_len(p.buffer, n, "optimizer parameter")?;
-            let (grid, row_threads) = grid_for(gpu, n, WG)?;
+            let (grid, row_threads) = grid_for(gpu, n.div_ceil(PER_INVOCATION), WG)?;
             let update_params = UpdateParams {
                 n: word(n, "parameter size")?,
                 row_threads,
