@@ -7,8 +7,10 @@ struct BiasParams { batch: u32, cout: u32, plane: u32, _p0: u32 }
 @group(0) @binding(1) var<storage, read> gz: array<f32>;
 @group(0) @binding(2) var<storage, read_write> db: array<f32>;
 
-const BIAS_WG: u32 = 64u;
-var<workgroup> bias_part: array<f32, BIAS_WG>;
+// A power of two <= MAX_BIAS_WG (ops::conv2d::bias_gradient chooses it).
+override BIAS_WG: u32 = 64u;
+const MAX_BIAS_WG: u32 = 64u;
+var<workgroup> bias_part: array<f32, MAX_BIAS_WG>;
 
 @compute @workgroup_size(BIAS_WG)
 fn conv2d_bwd_bias(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {

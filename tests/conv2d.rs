@@ -407,7 +407,7 @@ fn the_layer_backward_on_reused_packed_operands_matches_the_separate_kernels() {
                 &bdz,
                 Some(&dx1),
                 &dw1,
-                &db1,
+                Some(&db1),
             )
             .unwrap(),
         );

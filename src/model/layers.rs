@@ -158,9 +158,9 @@ impl Op for ConvNoBias {
         Ok(vec![vec![s.batch, s.out_channels, s.out_h(), s.out_w()]])
     }
 
-    /// Stand-ins for dw (when unwanted) and the bias gradient the kernel writes.
+    /// A stand-in for dw (when unwanted).
     fn backward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
-        vec![inputs[1].clone(), vec![inputs[1][0]]]
+        vec![inputs[1].clone()]
     }
 
     fn backward_uses_output(&self, _i: usize) -> bool {
@@ -212,7 +212,7 @@ impl Op for ConvNoBias {
             dz,
             dx,
             dw,
-            ctx.scratch[1].buffer,
+            None,
         )
     }
 }

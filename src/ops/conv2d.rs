@@ -839,8 +839,9 @@ fn backward_data_recorded(
     Ok((vec![dzp.dispatch, wp.dispatch, conv], kept))
 }
 
-/// A layer's whole backward from dz: dx where wanted, then dw and db
-/// (overwritten; pass scratch for an unwanted one). The weight gradient reads
+/// A layer's whole backward from dz: dx where wanted, then dw (overwritten;
+/// pass scratch when unwanted) and db where wanted (a layer without a bias
+/// has none to compute). The weight gradient reads
 /// the backward-data kernel's packed dz and, where given, the forward's
 /// packed input ([`forward_keeping_input`]) instead of packing its own.
 #[allow(clippy::too_many_arguments)]
@@ -853,7 +854,7 @@ pub fn backward(
     dz: &Buffer,
     dx: Option<&Buffer>,
     dw: &Buffer,
-    db: &Buffer,
+    db: Option<&Buffer>,
 ) -> Result<Vec<Dispatch>> {
     let store = Store::default_for(gpu);
     let mut out = Vec::new();
@@ -952,11 +953,12 @@ pub fn backward_weight_with_loads(
     subgroups: bool,
     store: Store,
 ) -> Result<Vec<Dispatch>> {
-    backward_weight_recorded(gpu, s, x, dz, dw, db, t, subgroups, store, None, None)
+    backward_weight_recorded(gpu, s, x, dz, dw, Some(db), t, subgroups, store, None, None)
 }
 
-/// The weight gradient, reading `x_packed` and `dz_packed` where given (and
-/// in the store this kernel chooses) instead of packing its own copies.
+/// The weight gradient (and the bias gradient where `db` is given), reading
+/// `x_packed` and `dz_packed` where given (and in the store this kernel
+/// chooses) instead of packing its own copies.
 #[allow(clippy::too_many_arguments)]
 fn backward_weight_recorded(
     gpu: &Gpu,
@@ -964,7 +966,7 @@ fn backward_weight_recorded(
     x: &Buffer,
     dz: &Buffer,
     dw: &Buffer,
-    db: &Buffer,
+    db: Option<&Buffer>,
     t: &Tiles,
     subgroups: bool,
     store: Store,
@@ -976,7 +978,6 @@ fn backward_weight_recorded(
     check_len(x, s.input_len(), "conv2d x")?;
     check_len(dz, s.output_len(), "conv2d dz")?;
     check_len(dw, s.weight_len(), "conv2d dw")?;
-    check_len(db, s.out_channels, "conv2d db")?;
     let x_quads = activation_quads(s.batch, s.in_channels, s.in_h, s.in_w, s.padding, s.padding);
     let store = store.fitting(
         gpu,
@@ -1090,14 +1091,16 @@ fn backward_weight_recorded(
             rg,
         )?);
     }
-    out.push(bias_gradient(
-        gpu,
-        s.batch,
-        s.out_channels,
-        s.out_h() * s.out_w(),
-        dz,
-        db,
-    )?);
+    if let Some(db) = db {
+        out.push(bias_gradient(
+            gpu,
+            s.batch,
+            s.out_channels,
+            s.out_h() * s.out_w(),
+            dz,
+            db,
+        )?);
+    }
     Ok(out)
 }
 
@@ -1119,7 +1122,15 @@ pub fn bias_gradient(
         bg[1] == 1,
         "conv2d: {channels} output channels exceed the adapter's grid"
     );
-    let bspec = KernelSpec::new("conv2d_bwd_bias", BWD_BIAS_WGSL, "conv2d_bwd_bias");
+    // One SIMD row on CPU adapters: a wider workgroup runs as coroutines
+    // that switch at each barrier of the tree (see ops::batch_norm).
+    let wg = if gpu.info.device_type == wgpu::DeviceType::Cpu {
+        8
+    } else {
+        64
+    };
+    let bspec = KernelSpec::new("conv2d_bwd_bias", BWD_BIAS_WGSL, "conv2d_bwd_bias")
+        .with("BIAS_WG", wg as f64);
     gpu.dispatch(
         &bspec,
         &BiasParams {

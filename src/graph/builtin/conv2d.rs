@@ -56,12 +56,12 @@ impl Op for Conv2d {
     }
 
     fn backward_scratch_shapes(&self, inputs: &[Shape]) -> Vec<Shape> {
-        // dz, and stand-ins for dw / db when only one of them is wanted.
+        // dz, and a stand-in for dw when only db is wanted.
         let y = self
             .output_shapes(inputs)
             .map(|o| o[0].clone())
             .unwrap_or_default();
-        vec![y, inputs[1].clone(), inputs[2].clone()]
+        vec![y, inputs[1].clone()]
     }
 
     // x for dw, w for dx, the output's sign for the LeakyReLU slope.
@@ -111,7 +111,6 @@ impl Op for Conv2d {
             .and_then(|k| k.downcast_ref::<conv2d::PackedActivation>());
         if c.grad_inputs[1].is_some() || c.grad_inputs[2].is_some() {
             let dw = c.grad_inputs[1].map_or(c.scratch[1].buffer, |g| g.buffer);
-            let db = c.grad_inputs[2].map_or(c.scratch[2].buffer, |g| g.buffer);
             d.extend(conv2d::backward(
                 c.gpu,
                 &s,
@@ -121,7 +120,7 @@ impl Op for Conv2d {
                 dz,
                 c.grad_inputs[0].map(|g| g.buffer),
                 dw,
-                db,
+                c.grad_inputs[2].map(|g| g.buffer),
             )?);
         } else if let Some(dx) = c.grad_inputs[0] {
             d.extend(conv2d::backward_data(
