@@ -1,23 +1,9 @@
-// LSTM backprop through time, one dispatch per step, t = T-1 down to 0
-//. Writes the pre-activation gate
-// gradients of step t; the gradient reaching h_t from step t+1 is
-// W_hh^T dgates_{t+1}, computed here for (b, j) from the row just written.
-
-struct Params { batch: u32, steps: u32, hidden: u32, t: u32 }
-@group(0) @binding(0) var<uniform> params: Params;
-
-override WG: u32 = 64u;
-
-// tanh without exp overflow for large |v| (e^{2v} / e^{2v} would be inf/inf).
-fn tanh_stable(v: f32) -> f32 {
-    let e = exp(-2.0 * abs(v));
-    return sign(v) * (1.0 - e) / (1.0 + e);
-}
-
-// The linear invocation index over a grid split into rows (kernel::grid_1d).
-fn linear_id(wid: vec3<u32>, nwg: vec3<u32>, lid: vec3<u32>) -> u32 {
-    return (wid.x + wid.y * nwg.x) * WG + lid.x;
-}
+// requires: parts/lstm_cell.wgsl
+// LSTM backprop through time, one dispatch per step, t = T-1 down to 0.
+// Writes the pre-activation gate gradients of step t; the gradient reaching
+// h_t from step t+1 is W_hh^T dgates_{t+1}, computed here for (b, j) from
+// the row just written. This variant reads W_hh and dgates_{t+1} from
+// storage buffers (GPUs); lstm_backward_textures.wgsl from textures.
 
 @group(0) @binding(1) var<storage, read> dy: array<f32>;              // [B, T, H]
 @group(0) @binding(2) var<storage, read> w_hh: array<f32>;            // [4H, H]
@@ -47,16 +33,11 @@ fn lstm_step_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgr
         dh = dh + acc;
     }
     let gb = row * 4u * h;
-    let i = gates[gb + j];
-    let f = gates[gb + h + j];
-    let g = gates[gb + 2u * h + j];
-    let o = gates[gb + 3u * h + j];
-    let cp = c_prev[row * h + j];
-    let tc = tanh_stable(f * cp + i * g);
-    let dc = dc_carry[idx] + dh * o * (1.0 - tc * tc);
-    dgates[gb + j] = dc * g * i * (1.0 - i);
-    dgates[gb + h + j] = dc * cp * f * (1.0 - f);
-    dgates[gb + 2u * h + j] = dc * i * (1.0 - g * g);
-    dgates[gb + 3u * h + j] = dh * tc * o * (1.0 - o);
-    dc_carry[idx] = dc * f;
+    let saved = vec4<f32>(gates[gb + j], gates[gb + h + j], gates[gb + 2u * h + j], gates[gb + 3u * h + j]);
+    let grad = cell_backward(dh, dc_carry[idx], saved, c_prev[row * h + j]);
+    dgates[gb + j] = grad.dgates.x;
+    dgates[gb + h + j] = grad.dgates.y;
+    dgates[gb + 2u * h + j] = grad.dgates.z;
+    dgates[gb + 3u * h + j] = grad.dgates.w;
+    dc_carry[idx] = grad.dc_prev;
 }

@@ -4,6 +4,7 @@
 use rand::{Rng, SeedableRng};
 use uvo::gpu::Gpu;
 use uvo::graph::{BackwardCtx, ForwardCtx, Op};
+use uvo::ops::conv2d_operands::Store;
 use uvo::ops::lstm::{shader_sources, Lstm};
 use uvo::reference::lstm::{self as reference, LstmDims, LstmWeights};
 use uvo::tensor::{Tensor, TensorRef};
@@ -45,7 +46,16 @@ fn lstm_shaders_validate_with_naga() {
     }
 }
 
+/// Both step-kernel variants: W_hh and the state in storage buffers (GPUs)
+/// and in textures (CPU adapters).
 fn run_case(d: LstmDims, seed: u64, carried_state: bool) {
+    for store in [Store::Buffers, Store::Textures] {
+        run_case_with(d, seed, carried_state, store);
+    }
+}
+
+fn run_case_with(d: LstmDims, seed: u64, carried_state: bool, store: Store) {
+    eprintln!("step kernels on {store:?} ({d:?})");
     let gpu = Gpu::shared().unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let h = d.hidden;
@@ -84,7 +94,7 @@ fn run_case(d: LstmDims, seed: u64, carried_state: bool) {
         .zip(data)
         .map(|(s, v)| Tensor::upload(&gpu, "in", s, &f32s(v)).unwrap())
         .collect();
-    let op = Lstm;
+    let op = Lstm { store: Some(store) };
     let out_shapes = op.output_shapes(&shapes).unwrap();
     let alloc = |ss: &[Vec<usize>]| {
         ss.iter()
@@ -195,7 +205,7 @@ fn lstm_matches_reference_with_carried_state_and_wide_hidden() {
 
 #[test]
 fn lstm_refuses_bad_shapes() {
-    let op = Lstm;
+    let op = Lstm::default();
     let mut shapes = vec![
         vec![2, 3, 5],
         vec![28, 5],
@@ -209,4 +219,19 @@ fn lstm_refuses_bad_shapes() {
     shapes[1] = vec![28, 6];
     let err = format!("{:#}", op.output_shapes(&shapes).unwrap_err());
     assert!(err.contains("w_ih"), "{err}");
+}
+
+/// W_hh's textures span two rows of texels (H x H > 4096).
+#[test]
+fn lstm_matches_reference_with_weights_over_several_texture_rows() {
+    run_case(
+        LstmDims {
+            batch: 2,
+            steps: 3,
+            input: 5,
+            hidden: 70,
+        },
+        3,
+        true,
+    );
 }

@@ -94,18 +94,18 @@ fn a_broken_shader_is_reported_with_its_line() {
 }
 
 #[test]
-fn conv2d_variants_are_assembled_as_their_files_say() {
+fn variants_are_assembled_as_their_files_say() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
-    let variants = uvo::ops::conv2d_kernels::all();
-    // Every conv2d file that names parts is one of the variants.
+    let variants = uvo::ops::shader_variant::all();
+    // Every file made of parts (`shaders/parts/`) is one of the variants.
     let mut named: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|f| f.starts_with("conv2d_") && f.ends_with(".wgsl"))
+        .filter(|f| f.ends_with(".wgsl"))
         .filter(|f| {
             std::fs::read_to_string(dir.join(f))
                 .unwrap()
-                .starts_with("// requires:")
+                .starts_with("// requires: parts/")
         })
         .collect();
     named.sort();
@@ -113,13 +113,13 @@ fn conv2d_variants_are_assembled_as_their_files_say() {
     files.sort();
     assert_eq!(
         files, named,
-        "conv2d variant files against ops::conv2d_kernels::all()"
+        "variant files against ops::shader_variant::all()"
     );
     for v in variants {
         let from_file = assembled(&dir.join(v.file)).unwrap();
         assert!(
             from_file == v.source,
-            "{}: ops::conv2d_kernels assembles other parts than its `// requires:` line names",
+            "{}: its Rust side assembles other parts than its `// requires:` line names",
             v.file
         );
     }

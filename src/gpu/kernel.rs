@@ -66,8 +66,12 @@ impl Dispatch {
 /// from the shader's.
 pub trait KernelParams: bytemuck::Pod {}
 
-/// Maximum number of storage buffers per kernel.
+/// Maximum number of storage buffers per kernel (WebGPU's default limit,
+/// which every adapter meets).
 pub const MAX_STORAGE_BINDINGS: usize = 8;
+/// Maximum number of texture views per kernel: WebGPU's default limit of
+/// storage textures (the smaller of the two kinds a view may be bound as).
+pub const MAX_TEXTURE_BINDINGS: usize = 4;
 
 /// A resource bound at `@binding(1..)`: a storage buffer, or a texture view
 /// (sampled `texture_2d` or a write-only storage texture).
@@ -112,12 +116,16 @@ impl Gpu {
                 bytes.len()
             );
         }
-        if bindings.len() > MAX_STORAGE_BINDINGS {
+        let textures = bindings
+            .iter()
+            .filter(|b| matches!(b, Binding::Texture(_)))
+            .count();
+        let buffers = bindings.len() - textures;
+        if buffers > MAX_STORAGE_BINDINGS || textures > MAX_TEXTURE_BINDINGS {
             bail!(
-                "kernel {}::{} binds {} resources (max {MAX_STORAGE_BINDINGS})",
+                "kernel {}::{} binds {buffers} storage buffers and {textures} textures (max {MAX_STORAGE_BINDINGS} and {MAX_TEXTURE_BINDINGS})",
                 spec.shader,
                 spec.entry,
-                bindings.len()
             );
         }
         let max = self.limits.max_compute_workgroups_per_dimension;

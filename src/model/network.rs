@@ -122,7 +122,10 @@ impl NetworkGraph {
             let ci = g.input(&format!("c0_l{l}"), &[batch, h]);
             let names = ["weight_ih", "weight_hh", "bias_ih", "bias_hh"]
                 .map(|n| p(&format!("lstm.{n}_l{l}")));
-            let outs = g.apply(Lstm, &[seq, names[0], names[1], names[2], names[3], hi, ci])?;
+            let outs = g.apply(
+                Lstm::default(),
+                &[seq, names[0], names[1], names[2], names[3], hi, ci],
+            )?;
             seq = outs[0];
             h0.push(hi);
             c0.push(ci);

@@ -9,43 +9,8 @@
 //! broadcasts), the output-gradient quads of the weight gradient
 //! (`parts/conv2d_gradients_lane.wgsl` or `_shared.wgsl`, subgroup shuffles).
 
-use super::conv2d_operands::{Store, ROW_SHIFT};
-use crate::gpu::KernelSpec;
-
-/// The files of one variant, in assembly order (for the shader test).
-macro_rules! variant {
-    ($name:literal, [$($part:literal),*]) => {
-        Variant {
-            name: $name,
-            file: concat!($name, ".wgsl"),
-            source: concat!(
-                $(include_str!(concat!("../../shaders/parts/", $part)),)*
-                include_str!(concat!("../../shaders/", $name, ".wgsl"))
-            ),
-        }
-    };
-}
-
-/// One assembled kernel source.
-#[derive(Clone, Copy, Debug)]
-pub struct Variant {
-    /// The pipeline cache's name for it (unique per source).
-    pub name: &'static str,
-    /// Its file under `shaders/`.
-    pub file: &'static str,
-    pub source: &'static str,
-}
-
-impl Variant {
-    /// A spec of `entry`, with the texel layout constant where the operands are textures.
-    pub fn spec(&self, entry: &'static str, store: Store) -> KernelSpec {
-        let spec = KernelSpec::new(self.name, self.source, entry);
-        match store {
-            Store::Textures => spec.with("ROW_SHIFT", ROW_SHIFT as f64),
-            Store::Buffers => spec,
-        }
-    }
-}
+use super::conv2d_operands::Store;
+pub use super::shader_variant::Variant;
 
 const FWD: [Variant; 4] = [
     variant!(

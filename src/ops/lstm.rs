@@ -8,10 +8,12 @@
 //! `h0 [B,H]`, `c0 [B,H]` (zeros or a carried state). Outputs: `y [B,T,H]`,
 //! `h_last [B,H]`, `c_last [B,H]`. Reference: [`crate::reference::lstm`].
 
+use super::conv2d_operands::{Packed, Store};
 use super::elementwise::{self, Binary};
 use super::gemm::{gemm, GemmShape};
 use super::reduce::column_sum;
-use crate::gpu::kernel::grid_1d;
+use super::shader_variant::Variant;
+use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
 use anyhow::{bail, Result};
@@ -27,20 +29,70 @@ fn spec(name: &'static str, source: &'static str, entry: &'static str) -> Kernel
     KernelSpec::new(name, source, entry).with("WG", WG as f64)
 }
 
-fn forward_spec() -> KernelSpec {
-    spec(
-        "lstm_forward",
-        include_str!("../../shaders/lstm_forward.wgsl"),
+/// The step kernels: with W_hh and the carried state in storage buffers
+/// (GPUs) or in textures (CPU adapters, where a per-lane storage load is a
+/// loop over the SIMD lanes and a texel fetch is not; see
+/// `ops::conv2d_operands`), and the texture variants' packing kernels.
+const FORWARD: [Variant; 2] = [
+    variant!("lstm_forward", ["lstm_cell.wgsl"]),
+    variant!(
+        "lstm_forward_textures",
+        ["lstm_cell.wgsl", "conv2d_texel.wgsl"]
+    ),
+];
+const BACKWARD: [Variant; 2] = [
+    variant!("lstm_backward", ["lstm_cell.wgsl"]),
+    variant!(
+        "lstm_backward_textures",
+        ["lstm_cell.wgsl", "conv2d_texel.wgsl"]
+    ),
+];
+const PACK: Variant = variant!(
+    "lstm_pack_textures",
+    ["lstm_cell.wgsl", "conv2d_texel.wgsl"]
+);
+
+/// Every assembled variant (for the test that checks them against their files).
+pub fn variants() -> Vec<Variant> {
+    FORWARD
+        .iter()
+        .chain(&BACKWARD)
+        .copied()
+        .chain([PACK])
+        .collect()
+}
+
+fn variant_spec(v: Variant, entry: &'static str, store: Store) -> KernelSpec {
+    v.spec(entry, store).with("WG", WG as f64)
+}
+
+fn forward_spec(store: Store) -> KernelSpec {
+    variant_spec(
+        FORWARD[(store == Store::Textures) as usize],
         "lstm_step",
+        store,
     )
 }
 
-fn backward_spec() -> KernelSpec {
-    spec(
-        "lstm_backward",
-        include_str!("../../shaders/lstm_backward.wgsl"),
+fn backward_spec(store: Store) -> KernelSpec {
+    variant_spec(
+        BACKWARD[(store == Store::Textures) as usize],
         "lstm_step_backward",
+        store,
     )
+}
+
+fn pack_spec(entry: &'static str) -> KernelSpec {
+    variant_spec(PACK, entry, Store::Textures)
+}
+
+/// Where a layer's step kernels read W_hh and the state they multiply:
+/// `wanted`, else textures where conv2d keeps its operands in textures;
+/// buffers where the textures (H x H and B x H texels) would not fit.
+fn store(gpu: &Gpu, s: &LstmShape, wanted: Option<Store>) -> Store {
+    wanted
+        .unwrap_or_else(|| Store::default_for(gpu))
+        .fitting(gpu, &[s.hidden * s.hidden, s.batch * s.hidden])
 }
 
 fn state_spec(in_sequence: bool) -> KernelSpec {
@@ -63,8 +115,11 @@ fn grad_state_spec() -> KernelSpec {
 /// Every WGSL source of this op with its name (for the naga validation test).
 pub fn shader_sources() -> Vec<(&'static str, &'static str)> {
     [
-        forward_spec(),
-        backward_spec(),
+        forward_spec(Store::Buffers),
+        forward_spec(Store::Textures),
+        backward_spec(Store::Buffers),
+        backward_spec(Store::Textures),
+        pack_spec("pack_state"),
         state_spec(true),
         grad_state_spec(),
     ]
@@ -133,6 +188,31 @@ impl LstmShape {
         }
     }
 
+    /// A texture of `texels` rgba32float texels for the texture step kernels.
+    fn texture(&self, gpu: &Gpu, label: &str, texels: usize) -> Result<Packed> {
+        Packed::allocate(gpu, Store::Textures, label, texels)
+    }
+
+    /// One of `lstm_pack_textures.wgsl`'s copies from `src` into `dst`.
+    fn pack(
+        &self,
+        gpu: &Gpu,
+        entry: &'static str,
+        src: &wgpu::Buffer,
+        dst: &Packed,
+        texels: usize,
+    ) -> Result<Dispatch> {
+        gpu.dispatch_bindings(
+            &pack_spec(entry),
+            &self.params(0),
+            &[Binding::Buffer(src), dst.binding()],
+            grid_1d(
+                (texels as u32).div_ceil(WG),
+                gpu.limits.max_compute_workgroups_per_dimension,
+            ),
+        )
+    }
+
     fn state_grid(&self, gpu: &Gpu) -> [u32; 3] {
         grid_1d(
             ((self.batch * self.hidden) as u32).div_ceil(WG),
@@ -143,7 +223,11 @@ impl LstmShape {
 
 /// The LSTM layer op (shapes come from its inputs).
 #[derive(Clone, Copy, Debug, Default)]
-pub struct Lstm;
+pub struct Lstm {
+    /// Where the step kernels read W_hh and the state they multiply; `None`:
+    /// as conv2d keeps its operands on this adapter (see [`store`]).
+    pub store: Option<Store>,
+}
 
 impl Op for Lstm {
     fn name(&self) -> &'static str {
@@ -221,12 +305,49 @@ impl Op for Lstm {
             &[h0, c0, h_prev, c_prev],
             s.state_grid(gpu),
         )?);
-        let step = forward_spec();
+        let store = store(gpu, &s, self.store);
+        let step = forward_spec(store);
+        if store == Store::Buffers {
+            for t in 0..s.steps {
+                out.push(gpu.dispatch(
+                    &step,
+                    &s.params(t),
+                    &[xproj, w_hh, h_prev, c_prev, gates, y, h_last, c_last],
+                    s.state_grid(gpu),
+                )?);
+            }
+            return Ok(out);
+        }
+        let w_in = s.texture(gpu, "lstm: W_hh for the forward", s.hidden * s.hidden)?;
+        out.push(s.pack(
+            gpu,
+            "pack_forward_weights",
+            w_hh,
+            &w_in,
+            s.hidden * s.hidden,
+        )?);
+        // h_{t-1} alternates between two textures: step t reads state[t % 2].
+        let state = [
+            s.texture(gpu, "lstm: h", s.batch * s.hidden)?,
+            s.texture(gpu, "lstm: h", s.batch * s.hidden)?,
+        ];
+        out.push(s.pack(gpu, "pack_state", h0, &state[0], s.batch * s.hidden)?);
         for t in 0..s.steps {
-            out.push(gpu.dispatch(
+            out.push(gpu.dispatch_bindings(
                 &step,
                 &s.params(t),
-                &[xproj, w_hh, h_prev, c_prev, gates, y, h_last, c_last],
+                &[
+                    Binding::Buffer(xproj),
+                    w_in.binding(),
+                    state[t % 2].binding(),
+                    state[(t + 1) % 2].binding(),
+                    Binding::Buffer(h_prev),
+                    Binding::Buffer(c_prev),
+                    Binding::Buffer(gates),
+                    Binding::Buffer(y),
+                    Binding::Buffer(h_last),
+                    Binding::Buffer(c_last),
+                ],
                 s.state_grid(gpu),
             )?);
         }
@@ -256,14 +377,49 @@ impl Op for Lstm {
             &[dh_last, dc_last, dh_carry, dc_carry],
             s.state_grid(gpu),
         )?);
-        let step = backward_spec();
-        for t in (0..s.steps).rev() {
-            out.push(gpu.dispatch(
-                &step,
-                &s.params(t),
-                &[dy, w_hh, gates, c_prev, dgates, dh_carry, dc_carry],
-                s.state_grid(gpu),
+        let store = store(gpu, &s, self.store);
+        let step = backward_spec(store);
+        if store == Store::Buffers {
+            for t in (0..s.steps).rev() {
+                out.push(gpu.dispatch(
+                    &step,
+                    &s.params(t),
+                    &[dy, w_hh, gates, c_prev, dgates, dh_carry, dc_carry],
+                    s.state_grid(gpu),
+                )?);
+            }
+        } else {
+            let w_in = s.texture(gpu, "lstm: W_hh for the backward", s.hidden * s.hidden)?;
+            out.push(s.pack(
+                gpu,
+                "pack_backward_weights",
+                w_hh,
+                &w_in,
+                s.hidden * s.hidden,
             )?);
+            // dgates_{t+1} alternates between two textures: step t writes dg[t % 2].
+            let dg = [
+                s.texture(gpu, "lstm: dgates", s.batch * s.hidden)?,
+                s.texture(gpu, "lstm: dgates", s.batch * s.hidden)?,
+            ];
+            for t in (0..s.steps).rev() {
+                out.push(gpu.dispatch_bindings(
+                    &step,
+                    &s.params(t),
+                    &[
+                        Binding::Buffer(dy),
+                        w_in.binding(),
+                        Binding::Buffer(gates),
+                        Binding::Buffer(c_prev),
+                        Binding::Buffer(dgates),
+                        Binding::Buffer(dh_carry),
+                        Binding::Buffer(dc_carry),
+                        dg[(t + 1) % 2].binding(),
+                        dg[t % 2].binding(),
+                    ],
+                    s.state_grid(gpu),
+                )?);
+            }
         }
         if let Some(dh0) = grad(5) {
             out.push(gpu.dispatch(
