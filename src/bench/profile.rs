@@ -5,12 +5,12 @@
 //! each of its dispatches gets a compute pass of its own with GPU timestamps
 //! around it where the adapter has them and they can be trusted (else one
 //! submit per dispatch, timed by the host clock; see
-//! [`super::timer::profile_clock_of`]). Host phases are rows of their own, and a submit's wall
+//! [`super::timer::clock_of`]). Host phases are rows of their own, and a submit's wall
 //! time beyond its kernels ("submit + wait overhead") too, so the rows add up
 //! to the profiled step. The same step without the instrumentation is timed
 //! in the same run, for the cost of the instrumentation itself.
 
-use super::timer::{median, profile_clock_of, Clock};
+use super::timer::{clock_of, median, Clock};
 use crate::gpu::{Dispatch, Gpu};
 use crate::graph::{Part, Phase};
 use crate::model::network::{Network, NetworkOptions};
@@ -98,7 +98,7 @@ fn time_each(gpu: &Gpu, dispatches: &[Dispatch]) -> Result<(Vec<f64>, f64)> {
         .collect();
     let t0 = Instant::now();
     let mut ms = Vec::with_capacity(live.len());
-    match profile_clock_of(gpu) {
+    match clock_of(gpu) {
         Clock::GpuTimestamps => {
             // Two timestamps a dispatch; a query set holds at most 4096.
             for chunk in live.chunks(2048) {
@@ -369,7 +369,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
     let plain_step_ms = median(&plain);
     Ok(TrainingProfile {
         adapter: gpu.info.name.clone(),
-        clock: profile_clock_of(gpu),
+        clock: clock_of(gpu),
         preset: o.preset.clone(),
         batch: o.batch,
         seq_len: o.seq_len,

@@ -54,31 +54,21 @@ pub fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// The clock [`time`] will use on this adapter: its timestamps where it has
-/// them, unless `UVO_CLOCK=host` asks for the host clock.
+/// The clock of [`time`] and of the per-dispatch profile: the adapter's
+/// timestamps where it has them, except on CPU adapters, where the host
+/// clock (one submit and wait per replay, or per dispatch in the profile) is
+/// the default. Measured on lavapipe (Mesa 22.3): a pass's timestamps read
+/// about 0 ms around kernels that take tens of milliseconds (a 1024^3 GEMM
+/// read 0.03 ms against 25 ms of wall time, the FMA probe 16 TFLOP/s), the
+/// work landing in the submit's wait. `UVO_CLOCK=host` or `gpu` chooses.
 pub fn clock_of(gpu: &Gpu) -> Clock {
-    let host = matches!(std::env::var("UVO_CLOCK").as_deref(), Ok("host"));
-    if gpu.features.contains(wgpu::Features::TIMESTAMP_QUERY) && !host {
-        Clock::GpuTimestamps
-    } else {
-        Clock::WallClock
-    }
-}
-
-/// The clock of the per-dispatch profile, which gives every dispatch a pass
-/// of its own: as [`clock_of`], except on CPU adapters, where the host clock
-/// (one submit per dispatch) is the default. Measured on lavapipe: a pass
-/// holding one dispatch that reads or writes textures (the conv2d operands,
-/// see `ops::conv2d_operands`) reads about 0 ms between its timestamps and
-/// its time lands in the submit's wait instead, so per-dispatch timestamps
-/// would credit the convolutions to the driver. `UVO_CLOCK=gpu` asks for the
-/// timestamps anyway.
-pub fn profile_clock_of(gpu: &Gpu) -> Clock {
-    let gpu_asked = matches!(std::env::var("UVO_CLOCK").as_deref(), Ok("gpu"));
-    if gpu.info.device_type == wgpu::DeviceType::Cpu && !gpu_asked {
-        Clock::WallClock
-    } else {
-        clock_of(gpu)
+    let has_timestamps = gpu.features.contains(wgpu::Features::TIMESTAMP_QUERY);
+    let cpu = gpu.info.device_type == wgpu::DeviceType::Cpu;
+    match std::env::var("UVO_CLOCK").as_deref() {
+        Ok("host") => Clock::WallClock,
+        Ok("gpu") if has_timestamps => Clock::GpuTimestamps,
+        _ if has_timestamps && !cpu => Clock::GpuTimestamps,
+        _ => Clock::WallClock,
     }
 }
 
