@@ -588,7 +588,7 @@ pub fn forward_with(
         y,
         leaky,
         t,
-        shared_loads(gpu, &t),
+        shared_loads(gpu, t),
         Store::default_for(gpu),
     )
 }
@@ -745,7 +745,7 @@ pub fn backward_data_with(
         w,
         dx,
         t,
-        shared_loads(gpu, &t),
+        shared_loads(gpu, t),
         Store::default_for(gpu),
     )
 }
@@ -933,7 +933,7 @@ pub fn backward_weight_with(
         dw,
         db,
         t,
-        shared_loads(gpu, &t),
+        shared_loads(gpu, t),
         Store::default_for(gpu),
     )
 }
