@@ -11,27 +11,15 @@
 //! packing dispatches included). `rule` marks the tile the rules pick.
 
 use anyhow::Result;
-use std::time::Instant;
 use uvo::bench::cases::encoder;
 use uvo::gpu::{Dispatch, Gpu};
 use uvo::model::config::NetworkConfig;
 use uvo::ops::conv2d::{default_tiles, max_tm4, max_tn, Kernel, Tiles};
-use uvo::ops::conv2d_tune::Bound;
+use uvo::ops::conv2d_tune::{time_ms, Scratch};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
-}
-
-fn time_ms(gpu: &Gpu, d: &[Dispatch], replays: usize) -> Result<f64> {
-    gpu.run(d)?;
-    let mut ms = Vec::with_capacity(replays);
-    for _ in 0..replays {
-        let t = Instant::now();
-        gpu.run(d)?;
-        ms.push(t.elapsed().as_secs_f64() * 1e3);
-    }
-    Ok(median(ms))
 }
 
 /// The rule's tile and register tiles around it (same workgroup).
@@ -64,28 +52,8 @@ fn main() -> Result<()> {
     println!("layer\tkernel\twg\ttm4\ttn\tmedian_ms\tvs_rule");
     for case in encoder(&config, preset, pairs) {
         let s = case.shape;
-        let buf = |label: &str, n: usize| gpu.storage_buffer(label, (n * 4) as u64);
-        let (x, w, b) = (
-            buf("x", s.input_len()),
-            buf("w", s.weight_len()),
-            buf("b", s.out_channels),
-        );
-        let (y, dz, dx) = (
-            buf("y", s.output_len()),
-            buf("dz", s.output_len()),
-            buf("dx", s.input_len()),
-        );
-        let (dw, db) = (buf("dw", s.weight_len()), buf("db", s.out_channels));
-        let bound = Bound {
-            x: &x,
-            w: &w,
-            b: &b,
-            y: &y,
-            dz: &dz,
-            dx: &dx,
-            dw: &dw,
-            db: &db,
-        };
+        let scratch = Scratch::new(&gpu, &s);
+        let bound = scratch.bound();
         for kernel in [
             Kernel::Forward,
             Kernel::BackwardData,

@@ -556,16 +556,7 @@ pub fn forward(
     y: &Buffer,
     leaky: bool,
 ) -> Result<Vec<Dispatch>> {
-    forward_with(
-        gpu,
-        s,
-        x,
-        w,
-        b,
-        y,
-        leaky,
-        &super::conv2d_tune::tiles(gpu, s, Kernel::Forward)?,
-    )
+    forward_keeping_input(gpu, s, x, w, b, y, leaky).map(|(d, _)| d)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -626,19 +617,8 @@ pub fn forward_keeping_input(
     leaky: bool,
 ) -> Result<(Vec<Dispatch>, PackedActivation)> {
     let t = super::conv2d_tune::tiles(gpu, s, Kernel::Forward)?;
-    let subgroups = shared_loads(gpu, &t);
-    forward_recorded(
-        gpu,
-        s,
-        x,
-        w,
-        b,
-        y,
-        leaky,
-        &t,
-        subgroups,
-        Store::default_for(gpu),
-    )
+    let (subgroups, store) = (shared_loads(gpu, &t), Store::default_for(gpu));
+    forward_recorded(gpu, s, x, w, b, y, leaky, &t, subgroups, store)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -141,6 +141,48 @@ impl Bound<'_> {
     }
 }
 
+/// Buffers of one shape's operands to time its kernels on (contents
+/// unset: the timing does not depend on them).
+pub struct Scratch {
+    x: wgpu::Buffer,
+    w: wgpu::Buffer,
+    b: wgpu::Buffer,
+    y: wgpu::Buffer,
+    dz: wgpu::Buffer,
+    dx: wgpu::Buffer,
+    dw: wgpu::Buffer,
+    db: wgpu::Buffer,
+}
+
+impl Scratch {
+    pub fn new(gpu: &Gpu, s: &Conv2dShape) -> Scratch {
+        let buf = |label: &str, n: usize| gpu.storage_buffer(label, (n * 4) as u64);
+        Scratch {
+            x: buf("tune.x", s.input_len()),
+            w: buf("tune.w", s.weight_len()),
+            b: buf("tune.b", s.out_channels),
+            y: buf("tune.y", s.output_len()),
+            dz: buf("tune.dz", s.output_len()),
+            dx: buf("tune.dx", s.input_len()),
+            dw: buf("tune.dw", s.weight_len()),
+            db: buf("tune.db", s.out_channels),
+        }
+    }
+
+    pub fn bound(&self) -> Bound<'_> {
+        Bound {
+            x: &self.x,
+            w: &self.w,
+            b: &self.b,
+            y: &self.y,
+            dz: &self.dz,
+            dx: &self.dx,
+            dw: &self.dw,
+            db: &self.db,
+        }
+    }
+}
+
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
 struct Entry {
     wg: u32,
@@ -173,7 +215,7 @@ fn key(kernel: Kernel, s: &Conv2dShape) -> String {
 
 /// Median wall time of `d` over a few replays after one warm-up run (the
 /// pipelines were compiled when recorded).
-fn time_ms(gpu: &Gpu, d: &[Dispatch], replays: usize) -> Result<f64> {
+pub fn time_ms(gpu: &Gpu, d: &[Dispatch], replays: usize) -> Result<f64> {
     gpu.run(d)?;
     let mut ms = Vec::with_capacity(replays);
     for _ in 0..replays {
@@ -239,31 +281,8 @@ impl Tuner {
             return Ok(t);
         }
         let (best, ms) = allocated::uncounted(|| -> Result<(Tiles, f64)> {
-            let buf = |label: &str, n: usize| gpu.storage_buffer(label, (n * 4) as u64);
-            let (x, w, b) = (
-                buf("tune.x", s.input_len()),
-                buf("tune.w", s.weight_len()),
-                buf("tune.b", s.out_channels),
-            );
-            let (y, dz, dx) = (
-                buf("tune.y", s.output_len()),
-                buf("tune.dz", s.output_len()),
-                buf("tune.dx", s.input_len()),
-            );
-            let (dw, db) = (
-                buf("tune.dw", s.weight_len()),
-                buf("tune.db", s.out_channels),
-            );
-            let bound = Bound {
-                x: &x,
-                w: &w,
-                b: &b,
-                y: &y,
-                dz: &dz,
-                dx: &dx,
-                dw: &dw,
-                db: &db,
-            };
+            let scratch = Scratch::new(gpu, s);
+            let bound = scratch.bound();
             let mut best: Option<(Tiles, f64)> = None;
             for t in candidates(gpu, s, kernel) {
                 let d = bound

@@ -34,17 +34,28 @@ fn spec(name: &'static str, source: &'static str, entry: &'static str) -> Kernel
 /// loop over the SIMD lanes and a texel fetch is not; see
 /// `ops::conv2d_operands`), and the texture variants' packing kernels.
 const FORWARD: [Variant; 2] = [
-    variant!("lstm_forward", ["lstm_cell.wgsl"]),
+    variant!("lstm_forward", ["lstm_cell.wgsl", "lstm_forward_body.wgsl"]),
     variant!(
         "lstm_forward_textures",
-        ["lstm_cell.wgsl", "conv2d_texel.wgsl"]
+        [
+            "lstm_cell.wgsl",
+            "lstm_forward_body.wgsl",
+            "conv2d_texel.wgsl"
+        ]
     ),
 ];
 const BACKWARD: [Variant; 2] = [
-    variant!("lstm_backward", ["lstm_cell.wgsl"]),
+    variant!(
+        "lstm_backward",
+        ["lstm_cell.wgsl", "lstm_backward_body.wgsl"]
+    ),
     variant!(
         "lstm_backward_textures",
-        ["lstm_cell.wgsl", "conv2d_texel.wgsl"]
+        [
+            "lstm_cell.wgsl",
+            "lstm_backward_body.wgsl",
+            "conv2d_texel.wgsl"
+        ]
     ),
 ];
 const PACK: Variant = variant!(
