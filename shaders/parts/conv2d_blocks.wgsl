@@ -29,3 +29,10 @@ fn fma_block(
 fn pick_block(i: u32, a0: vec4<f32>, a1: vec4<f32>, a2: vec4<f32>, a3: vec4<f32>) -> vec4<f32> {
     return select(select(a0, a1, i == 1u), select(a2, a3, i == 3u), i >= 2u);
 }
+
+// The first quad of each of up to four blocks from quad q40, clamped to the
+// last of `quads` (a partial tile reads valid memory and stores nothing).
+fn block_quads(q40: u32, quads: u32) -> vec4<u32> {
+    let last = quads - 1u;
+    return vec4<u32>(min(q40, last), min(q40 + 1u, last), min(q40 + 2u, last), min(q40 + 3u, last));
+}

@@ -85,10 +85,7 @@ fn conv2d_bwd_data_body(wid: vec3<u32>, lid: u32, sl: u32) {
     // valid memory and stores nothing).
     let taps = p.kh * p.kw;
     let rows_p = 4u * p.co4;
-    let last = p.ci4 - 1u;
-    let wb = vec4<u32>(
-        min(q40, last), min(q40 + 1u, last), min(q40 + 2u, last), min(q40 + 3u, last)
-    ) * (taps * rows_p);
+    let wb = block_quads(q40, p.ci4) * (taps * rows_p);
 
     var acc: array<vec4<f32>, MAX_TN>;
     var acc1: array<vec4<f32>, MAX_TN>;

@@ -95,8 +95,7 @@ fn conv2d_bwd_weight_body(wid: vec3<u32>, lid: u32, sl: u32) {
         let kx = tap - ky * p.kw;
         xoff[j] = (ky * wpad + kx) * p.ci4 + q;
     }
-    let last = p.co4 - 1u;
-    let dq = vec4<u32>(min(q40, last), min(q40 + 1u, last), min(q40 + 2u, last), min(q40 + 3u, last));
+    let dq = block_quads(q40, p.co4);
 
     // aC[j]: output channel 4 * q40 + C of column j over its 4 input
     // channels; bC, cC, dC the same for the second to fourth channel quads.

@@ -76,10 +76,7 @@ fn conv2d_fwd_body(wid: vec3<u32>, lid: u32, sl: u32) {
     // valid memory and stores nothing).
     let taps = p.kh * p.kw;
     let rows_p = 4u * p.ci4;
-    let last = p.co4 - 1u;
-    let wq = vec4<u32>(
-        min(q40, last), min(q40 + 1u, last), min(q40 + 2u, last), min(q40 + 3u, last)
-    ) * (taps * rows_p);
+    let wq = block_quads(q40, p.co4) * (taps * rows_p);
 
     var acc: array<vec4<f32>, MAX_TN>;
     var acc1: array<vec4<f32>, MAX_TN>;
