@@ -23,7 +23,7 @@ pub mod plan;
 pub mod schedule;
 pub mod tape;
 
-pub use op::{BackwardCtx, ForwardCtx, Op, Shape};
+pub use op::{BackwardCtx, ForwardCtx, Kept, Op, Shape};
 pub use optimizer::{Optimizer, RecordedOptimizer};
 pub use plan::{
     DispatchOrigin, MemoryReport, Part, PendingStep, Phase, Plan, PlanOptions, StepResults,

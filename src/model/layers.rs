@@ -182,7 +182,7 @@ impl Op for ConvNoBias {
             ctx.outputs[0].buffer,
             false,
         )?;
-        *ctx.kept.borrow_mut() = Some(Box::new(packed_input));
+        packed_input.keep(ctx.kept);
         Ok(d)
     }
 
@@ -196,10 +196,7 @@ impl Op for ConvNoBias {
                 None => Ok(Vec::new()),
             };
         }
-        let kept = ctx.kept.borrow();
-        let packed_input = kept
-            .as_ref()
-            .and_then(|k| k.downcast_ref::<conv2d::PackedActivation>());
+        let packed_input = conv2d::PackedActivation::kept(ctx.kept);
         let dw = ctx.grad_inputs[1]
             .as_ref()
             .map_or(ctx.scratch[0].buffer, |t| t.buffer);
@@ -207,7 +204,7 @@ impl Op for ConvNoBias {
             ctx.gpu,
             &s,
             ctx.inputs[0].buffer,
-            packed_input,
+            packed_input.as_deref(),
             ctx.inputs[1].buffer,
             dz,
             dx,

@@ -8,7 +8,7 @@
 //! [2, C]` = (running mean, running variance); `gsum [2, C]` is backward
 //! scratch.
 
-use super::launch::{check_len, grid_for, word};
+use super::launch::{check_len, grid_for, tree_workgroup, word};
 use crate::gpu::kernel::grid_1d;
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::{bail, Result};
@@ -82,22 +82,6 @@ fn spec(entry: &'static str, leaky: Option<bool>) -> KernelSpec {
     }
 }
 
-/// Invocations per workgroup of the per-channel reductions (`stats`,
-/// `backward_reduce`: one workgroup per channel). On a CPU adapter one SIMD
-/// row (8 lanes on lavapipe): a wider workgroup there runs as coroutines
-/// that switch at every barrier of the tree. Measured on lavapipe with
-/// `uvo bench --profile --presets small`: 8 lanes took the nine layers'
-/// reductions from 196 to 88 ms a step (32 lanes 96, 64 lanes 110), most in
-/// the late layers, whose 128 to 900 values a channel left a 256-lane
-/// workgroup mostly idle.
-fn reduction_workgroup(gpu: &Gpu) -> u32 {
-    if gpu.info.device_type == wgpu::DeviceType::Cpu {
-        8
-    } else {
-        WG
-    }
-}
-
 fn per_channel_grid(gpu: &Gpu, s: &BatchNormShape) -> Result<[u32; 3]> {
     Ok(grid_1d(
         word(s.channels, "channels")?,
@@ -155,7 +139,7 @@ pub fn forward(
     let words = s.words(row_threads, 1.0)?;
     Ok(vec![
         gpu.dispatch(
-            &spec("stats", None).with("WG", reduction_workgroup(gpu) as f64),
+            &spec("stats", None).with("WG", tree_workgroup(gpu, WG) as f64),
             &words,
             &[x, stats],
             per_channel_grid(gpu, s)?,
@@ -202,7 +186,7 @@ pub fn backward(
     let (grid, row_threads) = grid_for(gpu, elementwise_threads(s), WG)?;
     let words = s.words(row_threads, 1.0)?;
     let mut out = vec![gpu.dispatch(
-        &spec("backward_reduce", Some(leaky)).with("WG", reduction_workgroup(gpu) as f64),
+        &spec("backward_reduce", Some(leaky)).with("WG", tree_workgroup(gpu, WG) as f64),
         &words,
         &[x, y, dy, stats, gsum, dgamma, dbeta],
         per_channel_grid(gpu, s)?,

@@ -12,10 +12,12 @@
 
 use super::conv2d_kernels::{self, Variant};
 use super::conv2d_operands::{Packed, Store};
-use super::launch::check_len;
+use super::launch::{check_len, tree_workgroup};
 use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
+use crate::graph::Kept;
 use anyhow::{ensure, Result};
+use std::cell::Ref;
 use wgpu::Buffer;
 
 const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight_reduce.wgsl");
@@ -382,6 +384,16 @@ pub struct PackedActivation {
 }
 
 impl PackedActivation {
+    /// Leaves this packed input in a conv op's plan slot for its backward.
+    pub fn keep(self, slot: &Kept) {
+        *slot.borrow_mut() = Some(Box::new(self));
+    }
+
+    /// What [`PackedActivation::keep`] left in the slot, if anything.
+    pub fn kept(slot: &Kept) -> Option<Ref<'_, PackedActivation>> {
+        Ref::filter_map(slot.borrow(), |k| k.as_ref()?.downcast_ref()).ok()
+    }
+
     fn of(p: &PackedOperand, store: Store, pad_h: usize, pad_w: usize) -> PackedActivation {
         PackedActivation {
             packed: p.packed.clone(),
@@ -1102,15 +1114,8 @@ pub fn bias_gradient(
         bg[1] == 1,
         "conv2d: {channels} output channels exceed the adapter's grid"
     );
-    // One SIMD row on CPU adapters: a wider workgroup runs as coroutines
-    // that switch at each barrier of the tree (see ops::batch_norm).
-    let wg = if gpu.info.device_type == wgpu::DeviceType::Cpu {
-        8
-    } else {
-        64
-    };
     let bspec = KernelSpec::new("conv2d_bwd_bias", BWD_BIAS_WGSL, "conv2d_bwd_bias")
-        .with("BIAS_WG", wg as f64);
+        .with("BIAS_WG", tree_workgroup(gpu, 64) as f64);
     gpu.dispatch(
         &bspec,
         &BiasParams {

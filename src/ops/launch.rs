@@ -1,5 +1,6 @@
-//! Small helpers shared by the op launchers: grids for 1-D kernels and
-//! buffer size checks (a clear error at record time instead of a GPU fault).
+//! Small helpers shared by the op launchers: grids for 1-D kernels, the
+//! workgroup of tree reductions, and buffer size checks (a clear error at
+//! record time instead of a GPU fault).
 
 use crate::gpu::{kernel::grid_1d, Gpu};
 use anyhow::{bail, Result};
@@ -17,6 +18,21 @@ pub fn grid_for(gpu: &Gpu, threads: usize, wg: u32) -> Result<([u32; 3], u32)> {
         gpu.limits.max_compute_workgroups_per_dimension,
     );
     Ok((grid, grid[0] * wg))
+}
+
+/// Invocations per workgroup of a kernel that reduces in a workgroup-memory
+/// tree with a barrier per level (batch-norm statistics, gradient norms,
+/// bias gradients): `wide` on GPUs, one SIMD row (8 lanes on lavapipe) on CPU
+/// adapters, where a wider workgroup runs as coroutines that switch at every
+/// barrier. Measured on lavapipe with `uvo bench --profile --presets small`:
+/// the nine batch-norm layers' reductions took 196 ms a step at 256 lanes,
+/// 110 at 64, 96 at 32 and 88 at 8.
+pub fn tree_workgroup(gpu: &Gpu, wide: u32) -> u32 {
+    if gpu.info.device_type == wgpu::DeviceType::Cpu {
+        8
+    } else {
+        wide
+    }
 }
 
 /// Fails unless `buffer` holds at least `elems` f32 values.

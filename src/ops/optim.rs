@@ -5,7 +5,7 @@
 //! nothing read back; [`Optimizer::state`] / [`Optimizer::load_state`] move it
 //! to and from checkpoints. The tests check it against `reference::optim`.
 
-use super::launch::{check_len, grid_for, word};
+use super::launch::{check_len, grid_for, tree_workgroup, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use crate::model::checkpoint::OptimizerState;
 use crate::model::HostTensor;
@@ -20,17 +20,6 @@ const UPDATE: &str = include_str!("../../shaders/optim_update.wgsl");
 const WG: u32 = 256;
 /// Elements per invocation of the update kernels (`PER` in the WGSL).
 const PER_INVOCATION: usize = 8;
-
-/// Invocations of the one workgroup that sums a gradient's squares: on a
-/// CPU adapter one SIMD row (8 lanes on lavapipe), so that its tree's
-/// barriers switch no coroutines (as the batch-norm reductions).
-fn norm_workgroup(gpu: &Gpu) -> u32 {
-    if gpu.info.device_type == wgpu::DeviceType::Cpu {
-        8
-    } else {
-        WG
-    }
-}
 
 crate::kernel_params! {
     /// `shaders/optim_norm.wgsl`
@@ -247,7 +236,7 @@ impl Optimizer {
 
         let mut dispatches = Vec::new();
         let norm = KernelSpec::new("optim_norm", NORM, "sum_squares_slot")
-            .with("WG", norm_workgroup(gpu) as f64);
+            .with("WG", tree_workgroup(gpu, WG) as f64);
         for (i, g) in grads.iter().enumerate() {
             let p = NormParams {
                 n: word(g.numel(), "gradient size")?,

@@ -84,7 +84,7 @@ impl Op for Conv2d {
             c.outputs[0].buffer,
             self.leaky,
         )?;
-        *c.kept.borrow_mut() = Some(Box::new(packed_input));
+        packed_input.keep(c.kept);
         Ok(d)
     }
 
@@ -105,17 +105,14 @@ impl Op for Conv2d {
         } else {
             c.grad_outputs[0].buffer
         };
-        let kept = c.kept.borrow();
-        let packed_input = kept
-            .as_ref()
-            .and_then(|k| k.downcast_ref::<conv2d::PackedActivation>());
+        let packed_input = conv2d::PackedActivation::kept(c.kept);
         if c.grad_inputs[1].is_some() || c.grad_inputs[2].is_some() {
             let dw = c.grad_inputs[1].map_or(c.scratch[1].buffer, |g| g.buffer);
             d.extend(conv2d::backward(
                 c.gpu,
                 &s,
                 c.inputs[0].buffer,
-                packed_input,
+                packed_input.as_deref(),
                 c.inputs[1].buffer,
                 dz,
                 c.grad_inputs[0].map(|g| g.buffer),
