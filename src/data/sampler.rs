@@ -31,6 +31,12 @@ pub struct SamplerConfig {
     pub seed: u64,
     /// Frames between the starts of consecutive windows of a sequence.
     pub stride: usize,
+    /// Largest frame skip: each window takes every s-th frame, s drawn
+    /// uniformly from 1..=max_frame_skip (1: consecutive frames). Skips
+    /// widen the spread of the speeds a batch shows, so that a network
+    /// cannot fit the targets by predicting the mean speed.
+    #[serde(default = "one")]
+    pub max_frame_skip: usize,
     /// Photometric jitter strength (0 = off): gains within 1 +- j, contrast
     /// within 1 +- j, brightness within +- j/2.
     pub jitter: f32,
@@ -51,6 +57,7 @@ impl Default for SamplerConfig {
             batch: 16,
             seed: 0,
             stride: 1,
+            max_frame_skip: 1,
             jitter: 0.0,
             reverse_probability: 0.0,
             mirror_probability: 0.0,
@@ -73,6 +80,8 @@ pub struct WindowInfo {
     pub start: usize,
     pub reversed: bool,
     pub mirrored: bool,
+    /// Frames between consecutive frames of the window.
+    pub skip: usize,
 }
 
 /// One batch. `images`: `[B, L+1, 3, H, W]` normalised (see `frames`);
@@ -125,14 +134,21 @@ impl WindowSource {
         sequences: Vec<TrainSequence>,
         config: SamplerConfig,
     ) -> Result<WindowSource> {
-        if config.seq_len == 0 || config.batch == 0 || config.stride == 0 {
+        if config.seq_len == 0
+            || config.batch == 0
+            || config.stride == 0
+            || config.max_frame_skip == 0
+        {
             bail!(
-                "sampler: seq_len, batch and stride must be at least 1 (got {}, {}, {})",
+                "sampler: seq_len, batch, stride and max_frame_skip must be at least 1 (got {}, {}, {}, {})",
                 config.seq_len,
                 config.batch,
-                config.stride
+                config.stride,
+                config.max_frame_skip
             );
         }
+        // Every window start leaves room for the largest skip, so any drawn skip fits.
+        let span = config.seq_len * config.max_frame_skip;
         let Some(first) = sequences.first() else {
             bail!("sampler: no training sequences");
         };
@@ -156,16 +172,17 @@ impl WindowSource {
                 );
             }
             let mut k = 0;
-            while k + config.seq_len < s.frames.frames {
+            while k + span < s.frames.frames {
                 windows.push((si as u32, k as u32));
                 k += config.stride;
             }
         }
         if windows.is_empty() {
             bail!(
-                "sampler: no sequence has the {} frames a window of {} steps needs",
-                config.seq_len + 1,
-                config.seq_len
+                "sampler: no sequence has the {} frames a window of {} steps (frame skip up to {}) needs",
+                span + 1,
+                config.seq_len,
+                config.max_frame_skip
             );
         }
         Ok(WindowSource {
@@ -231,12 +248,18 @@ impl WindowSource {
             } else {
                 Photometric::IDENTITY
             };
+            // Drawn last, and only when skips are on, so runs without them see what they saw before.
+            let skip = if cfg.max_frame_skip > 1 {
+                rng.random_range(1..=cfg.max_frame_skip)
+            } else {
+                1
+            };
             let frames: Vec<usize> = (0..=l)
                 .map(|k| {
                     if reversed {
-                        start as usize + l - k
+                        start as usize + (l - k) * skip
                     } else {
-                        start as usize + k
+                        start as usize + k * skip
                     }
                 })
                 .collect();
@@ -259,6 +282,7 @@ impl WindowSource {
                 start: start as usize,
                 reversed,
                 mirrored,
+                skip,
             });
         }
         Batch {
@@ -272,6 +296,10 @@ impl WindowSource {
             windows,
         }
     }
+}
+
+fn one() -> usize {
+    1
 }
 
 /// The motion seen in a left-right mirrored video: `S T S`, S = diag(-1, 1, 1).

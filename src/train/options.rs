@@ -101,6 +101,12 @@ pub struct TrainOptions {
     /// Probability of playing a window backwards.
     #[arg(long = "reverse", default_value_t = 0.0)]
     pub reverse_probability: f64,
+    /// Largest frame skip: each window takes every s-th frame, s drawn
+    /// uniformly from 1..=N (1: consecutive frames only).
+    // Left out of `config.json` when 1, so runs from before the option resume.
+    #[arg(long, default_value_t = 1)]
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub max_frame_skip: usize,
     /// Stop after this many NaN/Inf steps in a row.
     #[arg(long, default_value_t = 20)]
     pub max_bad_steps: u32,
@@ -211,6 +217,9 @@ impl TrainOptions {
         if !(self.jitter.is_finite() && self.jitter >= 0.0) {
             bail!("--jitter must be 0 (off) or positive, got {}", self.jitter);
         }
+        if self.max_frame_skip == 0 {
+            bail!("--max-frame-skip must be at least 1 (1: consecutive frames)");
+        }
         check_probability("--mirror", self.mirror_probability)?;
         check_probability("--reverse", self.reverse_probability)?;
         if self
@@ -258,6 +267,14 @@ pub fn check_split(train: &[String], val: &[String]) -> Result<()> {
         bail!("--val: sequence {n:?} is also in --train; validation must be held out (choose other --val sequences)");
     }
     Ok(())
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 fn is_deepvo_weights(w: &AxisWeights) -> bool {

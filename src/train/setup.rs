@@ -194,6 +194,7 @@ fn window_source(opts: &TrainOptions, cfg: &NetworkConfig) -> Result<WindowSourc
         batch: opts.batch,
         seed: opts.seed,
         stride: 1,
+        max_frame_skip: opts.max_frame_skip,
         jitter: opts.jitter,
         reverse_probability: opts.reverse_probability,
         mirror_probability: opts.mirror_probability,

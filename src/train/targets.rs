@@ -9,7 +9,8 @@
 //! it (steps near a sequence's ends fall in fewer windows), and each window
 //! is played backwards with probability `reverse` (its poses inverted) and
 //! mirrored with probability `mirror` (poses conjugated by diag(-1, 1, 1)),
-//! independently. The statistics are the exact expectation over those four
+//! independently, and takes every s-th frame with s uniform in
+//! 1..=max_frame_skip. The statistics are the exact expectation over those
 //! variants, not a sample of them, so they do not depend on the seed.
 //!
 //! The spread of an axis is the larger of two: the standard deviation of
@@ -35,15 +36,24 @@ pub fn target_statistics(
 ) -> Result<([f64; 6], [f64; 6])> {
     let (reverse, mirror) = (reverse.clamp(0.0, 1.0), mirror.clamp(0.0, 1.0));
     let steps = source.config.seq_len;
-    // coverage[s][i]: windows of sequence s holding step i (frame i -> i + 1).
-    let mut coverage: Vec<Vec<f64>> = source
+    let skips = source.config.max_frame_skip.max(1);
+    // coverage[s][k - 1][i]: windows of sequence s, drawn with skip k (each
+    // skip with probability 1 / skips), holding the step from frame i to i + k.
+    let mut coverage: Vec<Vec<Vec<f64>>> = source
         .sequences
         .iter()
-        .map(|s| vec![0.0; s.poses.len().saturating_sub(1)])
+        .map(|s| {
+            (1..=skips)
+                .map(|k| vec![0.0; s.poses.len().saturating_sub(k)])
+                .collect()
+        })
         .collect();
+    let per_skip = 1.0 / skips as f64;
     for &(s, start) in &source.windows {
-        for c in &mut coverage[s as usize][start as usize..start as usize + steps] {
-            *c += 1.0;
+        for (k, cov) in (1..=skips).zip(&mut coverage[s as usize]) {
+            for j in 0..steps {
+                cov[start as usize + j * k] += per_skip;
+            }
         }
     }
     let variants = [
@@ -55,14 +65,16 @@ pub fn target_statistics(
     let (mut weight, mut sum, mut sum_sq) = (0.0, [0.0; 6], [0.0; 6]);
     let mut samples = Vec::new();
     let mut poses = Vec::new();
-    for (seq, cov) in source.sequences.iter().zip(&coverage) {
-        for (i, &count) in cov.iter().enumerate().filter(|(_, c)| **c > 0.0) {
-            let t = seq.poses[i].inverse().compose(&seq.poses[i + 1]);
-            for &(rev, mir, p) in variants.iter().filter(|v| v.2 > 0.0) {
-                let t = if rev { t.inverse() } else { t };
-                let t = if mir { mirror_pose(&t) } else { t };
-                samples.push((log(&t), count * p));
-                poses.push((t, count * p));
+    for (seq, by_skip) in source.sequences.iter().zip(&coverage) {
+        for (k, cov) in (1..=skips).zip(by_skip) {
+            for (i, &count) in cov.iter().enumerate().filter(|(_, c)| **c > 0.0) {
+                let t = seq.poses[i].inverse().compose(&seq.poses[i + k]);
+                for &(rev, mir, p) in variants.iter().filter(|v| v.2 > 0.0) {
+                    let t = if rev { t.inverse() } else { t };
+                    let t = if mir { mirror_pose(&t) } else { t };
+                    samples.push((log(&t), count * p));
+                    poses.push((t, count * p));
+                }
             }
         }
     }
@@ -112,6 +124,14 @@ mod tests {
     use nalgebra::Vector6;
 
     fn source(steps: &[Vector6<f64>], seq_len: usize) -> WindowSource {
+        source_skipping(steps, seq_len, 1)
+    }
+
+    fn source_skipping(
+        steps: &[Vector6<f64>],
+        seq_len: usize,
+        max_frame_skip: usize,
+    ) -> WindowSource {
         let mut poses = vec![Pose::identity()];
         for xi in steps {
             let next = poses.last().expect("one").compose(&exp(xi));
@@ -126,6 +146,7 @@ mod tests {
         let cfg = SamplerConfig {
             seq_len,
             batch: 1,
+            max_frame_skip,
             ..SamplerConfig::default()
         };
         WindowSource::from_sequences(
@@ -173,5 +194,22 @@ mod tests {
         // Always reversed: every xi negated (log T^-1 = -log T).
         let (rev, _) = target_statistics(&source(&[a, b], 2), 1.0, 0.0).unwrap();
         assert!((rev[2] + 1.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn statistics_count_every_skip_of_a_window_alike() {
+        let a = Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+        let b = Vector6::new(0.0, 0.0, 2.0, 0.0, 0.0, 0.0);
+        // Three steps, windows of one step, skips 1 or 2: only start 0 leaves
+        // room for a skip of 2 (frame 2 <= 3), start 1 too (frame 3).
+        let src = source_skipping(&[a, b, a], 1, 2);
+        assert_eq!(src.windows, vec![(0, 0), (0, 1)]);
+        // Skip 1: steps a (1 m) and b (2 m); skip 2: a+b (3 m) and b+a (3 m).
+        let (mean, _) = target_statistics(&src, 0.0, 0.0).unwrap();
+        assert!(
+            (mean[2] - (1.0 + 2.0 + 3.0 + 3.0) / 4.0).abs() < 1e-12,
+            "{}",
+            mean[2]
+        );
     }
 }
