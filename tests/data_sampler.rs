@@ -113,6 +113,51 @@ fn relative_poses_are_written_poses_composed() {
 }
 
 #[test]
+fn skipped_windows_step_over_frames_and_compose_their_poses() {
+    let root = dataset("sampler-skip");
+    let cfg = SamplerConfig {
+        seq_len: 2,
+        batch: 4,
+        seed: 3,
+        max_frame_skip: 3,
+        ..SamplerConfig::default()
+    };
+    let src = source(&root, cfg);
+    // Every start leaves room for 2 steps of 3 frames: 12 and 9 frames give 6 and 3 starts.
+    assert_eq!(src.windows.len(), 6 + 3);
+    let written = [
+        read_poses(&root.join("poses/00.txt")).unwrap(),
+        read_poses(&root.join("poses/01.txt")).unwrap(),
+    ];
+    let mut order = None;
+    let mut seen = [false; 3];
+    for i in 0..12 {
+        let batch = src.batch_at(i, &mut order);
+        for (b, w) in batch.windows.iter().enumerate() {
+            assert!((1..=3).contains(&w.skip), "skip {}", w.skip);
+            seen[w.skip - 1] = true;
+            let p = &written[w.sequence];
+            for step in 1..=2 {
+                let (from, to) = (w.start + (step - 1) * w.skip, w.start + step * w.skip);
+                let expect = p[from].inverse() * p[to];
+                assert!(
+                    close(&batch.relative[b * 2 + step - 1], &expect),
+                    "batch {i} window {b} step {step} skip {}",
+                    w.skip
+                );
+            }
+            // The last frame of the window is frame start + 2 * skip.
+            let frame = &src.sequences[w.sequence].frames;
+            let mut expect = vec![0f32; 3 * (W * H) as usize];
+            uvo::data::frames::normalise_into(frame.frame(w.start + 2 * w.skip), &mut expect);
+            let at = (b * 3 + 2) * expect.len();
+            assert_eq!(&batch.images[at..at + expect.len()], &expect[..]);
+        }
+    }
+    assert_eq!(seen, [true; 3], "every skip of 1..=3 drawn in 48 windows");
+}
+
+#[test]
 fn reversed_windows_invert_poses_and_mirrored_conjugate() {
     let root = dataset("sampler-rev");
     let l = 3;
