@@ -5,8 +5,8 @@ use anyhow::{bail, Result};
 use clap::Args;
 use std::path::PathBuf;
 use uvo::gpu::Gpu;
+use uvo::loss_file::{read_loss_inputs, write_loss_outputs};
 use uvo::ops::uvo_loss::{LossConfig, LossEvaluator, LossKind, UvoLoss};
-use uvo::ops::uvo_loss_file::{read_loss_inputs, write_loss_outputs};
 
 #[derive(Args, Debug)]
 pub struct LossArgs {

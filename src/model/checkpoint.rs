@@ -13,7 +13,7 @@
 //! `standardised_targets`, `head.target_mean` / `head.target_std` (F32 `[6]`).
 
 use super::config::NetworkConfig;
-use super::params::{batches_tracked_names, buffer_specs, param_specs, HostTensor, Parameters};
+use super::params::{batches_tracked_names, buffer_specs, param_specs, Parameters};
 use super::tensor_file::{StoredTensor, TensorFile};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -26,15 +26,7 @@ pub const OPTIM_PREFIX: &str = "optim.";
 pub const OPTIM_STEP: &str = "optim.step";
 pub const OPTIM_SETTINGS_KEY: &str = "optim";
 
-/// The optimizer part of a checkpoint.
-#[derive(Clone, Debug, PartialEq)]
-pub struct OptimizerState {
-    /// Settings as JSON (the optimizer module defines them).
-    pub settings_json: String,
-    pub step: u64,
-    /// slot name -> one tensor per parameter, in parameter order.
-    pub slots: BTreeMap<String, Vec<HostTensor>>,
-}
+pub use uvo_engine::ops::optimizer_state::OptimizerState;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {

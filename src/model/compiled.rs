@@ -263,8 +263,8 @@ fn layer_of(graph: &Graph, parameters: &HashSet<TensorId>, inputs: &[TensorId]) 
 fn check_sizes(gpu: &Gpu, graph: &Graph) -> Result<()> {
     let bytes = |shape: &[usize]| 4 * shape.iter().product::<usize>() as u64;
     let hint = "use a smaller --batch or --seq-len";
-    for t in 0..graph.tensor_count() {
-        let info = graph.info(TensorId(t));
+    for t in graph.tensor_ids() {
+        let info = graph.info(t);
         gpu.check_buffer_bytes(
             bytes(&info.shape),
             &format!("tensor {} {:?} ({hint})", info.name, info.shape),

@@ -35,7 +35,7 @@ pub struct TrainOptions {
     #[arg(long, default_value = "tiny")]
     pub preset: String,
     /// The training loss.
-    #[arg(long, value_enum, default_value_t = LossKind::Uvo)]
+    #[arg(long, value_parser = loss_kind_parser(), default_value_t = LossKind::Uvo)]
     pub loss: LossKind,
     /// Per-axis weights of the squared losses.
     // Left out of `config.json` when `deepvo`, so runs from before the option resume.
@@ -122,6 +122,21 @@ pub struct TrainOptions {
     /// Stop (checkpoint and exit, as on Ctrl-C) once this many seconds have passed.
     #[arg(long)]
     pub max_seconds: Option<f64>,
+}
+
+/// `--loss`: the engine's four losses by name, each with its `--help` line
+/// (the engine's `LossKind` knows no command line).
+fn loss_kind_parser() -> impl clap::builder::TypedValueParser<Value = LossKind> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new([
+        PossibleValue::new("mse").help("DeepVO's squared error per step"),
+        PossibleValue::new("nll").help("The incremental negative log-likelihood per step"),
+        PossibleValue::new("mse-composed")
+            .help("Squared errors per step and on every composed window"),
+        PossibleValue::new("uvo")
+            .help("The paper's: incremental NLL plus the NLL of composed windows"),
+    ])
+    .map(|name| LossKind::parse(&name).expect("a possible value is a loss"))
 }
 
 /// A sequence name of a comma-separated list, trimmed.

@@ -6,10 +6,10 @@
 //! to and from checkpoints. The tests check it against `reference::optim`.
 
 use super::launch::{check_len, grid_for, tree_workgroup, word};
+use super::optimizer_state::OptimizerState;
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
-use crate::model::checkpoint::OptimizerState;
-use crate::model::HostTensor;
 use crate::tensor::{Tensor, TensorRef};
+use crate::HostTensor;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

@@ -7,9 +7,7 @@ pub const DEEPVO_ROTATION_WEIGHT: f64 = 100.0;
 
 /// Which loss; named on the command line and in `config.json` as `mse`,
 /// `nll`, `mse-composed` and `uvo`.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LossKind {
     /// DeepVO's squared error per step.

@@ -134,6 +134,11 @@ impl Graph {
         self.tensors.len()
     }
 
+    /// Every tensor of the graph, in the order they were added.
+    pub fn tensor_ids(&self) -> impl Iterator<Item = TensorId> {
+        (0..self.tensors.len()).map(TensorId)
+    }
+
     pub fn nodes(&self) -> &[Node] {
         &self.nodes
     }

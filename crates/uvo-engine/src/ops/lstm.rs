@@ -6,7 +6,7 @@
 //!
 //! Inputs: `x [B,T,In]`, `w_ih [4H,In]`, `w_hh [4H,H]`, `b_ih [4H]`, `b_hh [4H]`,
 //! `h0 [B,H]`, `c0 [B,H]` (zeros or a carried state). Outputs: `y [B,T,H]`,
-//! `h_last [B,H]`, `c_last [B,H]`. Reference: [`crate::reference::lstm`].
+//! `h_last [B,H]`, `c_last [B,H]`. Reference: `uvo::reference::lstm`.
 
 use super::conv2d_operands::{Packed, Store};
 use super::elementwise::{self, Binary};
