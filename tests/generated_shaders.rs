@@ -25,7 +25,7 @@ fn generator_is_read_from_the_first_line() {
 fn generated_shaders_match_their_generators() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut checked = 0;
-    let mut entries: Vec<_> = std::fs::read_dir(root.join("crates/uvo-engine/shaders"))
+    let mut entries: Vec<_> = std::fs::read_dir(root.join("shaders"))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "wgsl"))
@@ -49,7 +49,7 @@ fn generated_shaders_match_their_generators() {
         let fresh = String::from_utf8(out.stdout).unwrap();
         assert!(
             fresh == text,
-            "{} is stale: rerun `python3 {generator} > crates/uvo-engine/shaders/{}`",
+            "{} is stale: rerun `python3 {generator} > shaders/{}`",
             shader.display(),
             shader.file_name().unwrap().to_string_lossy()
         );

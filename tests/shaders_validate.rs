@@ -1,5 +1,4 @@
-//! Every WGSL file under `shaders/` (the odometry layers' kernels) and
-//! `crates/uvo-engine/shaders/` (the engine's) parses and validates with naga, so a
+//! Every WGSL file under `shaders/` parses and validates with naga, so a
 //! shader mistake fails `cargo test` with the file and line, not at run time.
 //! The folder is globbed: new shaders are covered without editing this test.
 //! WGSL has no includes: a shader whose first line is `// requires: a.wgsl
@@ -10,20 +9,13 @@
 
 use std::path::{Path, PathBuf};
 
-/// The folders of WGSL files: the layers above the engine, and the engine's.
-const SHADER_DIRS: [&str; 2] = ["shaders", "crates/uvo-engine/shaders"];
-
 fn wgsl_files() -> Vec<PathBuf> {
-    let mut files = Vec::new();
-    for dir in SHADER_DIRS {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
-        files.extend(
-            std::fs::read_dir(&dir)
-                .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()))
-                .map(|e| e.expect("directory entry").path())
-                .filter(|p| p.extension().is_some_and(|x| x == "wgsl")),
-        );
-    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "wgsl"))
+        .collect();
     files.sort();
     files
 }
@@ -103,7 +95,7 @@ fn a_broken_shader_is_reported_with_its_line() {
 
 #[test]
 fn variants_are_assembled_as_their_files_say() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/uvo-engine/shaders");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
     let variants = uvo::ops::shader_variant::all();
     // Every file made of parts (`shaders/parts/`) is one of the variants.
     let mut named: Vec<String> = std::fs::read_dir(&dir)

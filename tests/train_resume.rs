@@ -83,9 +83,22 @@ fn resumed_run_equals_uninterrupted_run() {
     let config: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(root.join("whole/config.json")).unwrap())
             .unwrap();
-    assert!(config["git_revision"]
-        .as_str()
-        .is_some_and(|s| !s.is_empty()));
+    let revision = config["git_revision"].as_str().unwrap_or_default();
+    assert!(!revision.is_empty());
+    // Recorded when the library was built, from the checkout it was built in.
+    let head = std::process::Command::new("git")
+        .args(["-C", env!("CARGO_MANIFEST_DIR"), "rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    match head {
+        Some(head) => assert!(
+            revision.starts_with(&head),
+            "recorded {revision}, the checkout is at {head}"
+        ),
+        None => assert_eq!(revision, "unknown"),
+    }
     assert_eq!(config["network"]["lstm_hidden"], 13);
 
     // Resuming a finished run with other options is refused.

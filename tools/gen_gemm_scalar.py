@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
-"""Writes crates/uvo-engine/shaders/gemm.wgsl: the GEMM for any shape (scalar loads).
+"""Writes shaders/gemm.wgsl: the GEMM for any shape (scalar loads).
 
 Each invocation computes an R x C block of C (default 8x8) in R * C / 4 vec4
 accumulators. The code is spelled out (no local arrays indexed in loops)
 because CPU Vulkan drivers spill such arrays to memory: the spelled-out
 form measured 2.5-6x faster than a loop-and-array kernel on lavapipe.
 Run:
-    python3 tools/gen_gemm_scalar.py > crates/uvo-engine/shaders/gemm.wgsl
+    python3 tools/gen_gemm_scalar.py > shaders/gemm.wgsl
 """
 
 import sys

@@ -1,30 +1,8 @@
-//! The git revision of the source tree the binary was built from (read at
-//! run time from the crate folder; "unknown" outside a git checkout).
-
-use std::process::Command;
+//! The git revision of the source tree the binary was built from, recorded
+//! by `build.rs` at build time ("unknown" when built outside a git checkout;
+//! "-dirty" when tracked files differed from it). Nothing runs `git` at run
+//! time: a `git` planted on PATH cannot change what a run records.
 
 pub fn git_revision() -> String {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let run = |args: &[&str]| {
-        Command::new("git")
-            .arg("-C")
-            .arg(dir)
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match run(&["rev-parse", "HEAD"]) {
-        Some(rev) => {
-            let dirty = run(&["status", "--porcelain", "--untracked-files=no"])
-                .is_some_and(|s| !s.is_empty());
-            if dirty {
-                format!("{rev}-dirty")
-            } else {
-                rev
-            }
-        }
-        None => "unknown".into(),
-    }
+    env!("UVO_GIT_REVISION").to_string()
 }
