@@ -181,3 +181,64 @@ fn init_model_starts_from_the_model_with_a_fresh_optimiser() {
     o.axis_weights = AxisWeights::Standardised;
     assert!(err_of(&o).contains("--axis-weights"));
 }
+
+#[test]
+fn mean_warmup_trains_the_standardised_squared_error_then_the_chosen_loss() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("train-mean-warmup");
+    let data = root.join("data");
+    micro_world(&data, 2, 12, 3);
+    let cfg = NetworkConfig {
+        standardised_targets: true,
+        ..NetworkConfig::micro()
+    };
+    let toml = root.join("micro-standardised.toml");
+    std::fs::write(&toml, cfg.to_toml_string()).unwrap();
+    let preset = toml.display().to_string();
+    let steps = |run: &str| -> Vec<(f64, f64)> {
+        std::fs::read_to_string(root.join(run).join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .filter(|v| v.get("loss").is_some())
+            .map(|v| (v["loss"].as_f64().unwrap(), v["l_comp"].as_f64().unwrap()))
+            .collect()
+    };
+
+    // The warm-up is the standardised squared loss, step for step.
+    let mut mse = options(&data, root.join("mse"), &preset);
+    mse.loss = LossKind::Mse;
+    mse.axis_weights = AxisWeights::Standardised;
+    mse.steps = Some(4);
+    train(&gpu, &mse).unwrap();
+    let mut warm = options(&data, root.join("warm"), &preset);
+    warm.loss = LossKind::Uvo;
+    warm.mean_warmup = 2;
+    warm.steps = Some(4);
+    warm.checkpoint_every = 1;
+    train(&gpu, &warm).unwrap();
+    let (a, b) = (steps("mse"), steps("warm"));
+    assert_eq!(a[..2], b[..2], "the first two steps are the warm-up's");
+    // Then the uvo loss: an NLL with a composed-window part.
+    assert!(b[2..].iter().all(|(_, comp)| *comp != 0.0), "{b:?}");
+    assert!(a.iter().all(|(_, comp)| *comp == 0.0));
+    let c = config_of(&root.join("warm"));
+    assert_eq!(c["options"]["mean_warmup"], 2);
+    assert!(c["mean_warmup_axis_weights"].is_array());
+
+    // Interrupted in the warm-up and resumed across its end: the same bits.
+    let mut split = options(&data, root.join("split"), &preset);
+    split.loss = LossKind::Uvo;
+    split.mean_warmup = 2;
+    split.steps = Some(4);
+    split.checkpoint_every = 1;
+    split.stop_after = Some(1);
+    train(&gpu, &split).unwrap();
+    split.stop_after = None;
+    split.resume = true;
+    train(&gpu, &split).unwrap();
+    assert_eq!(steps("split"), b);
+    let whole = Checkpoint::load(&root.join("warm/last.safetensors")).unwrap();
+    let resumed = Checkpoint::load(&root.join("split/last.safetensors")).unwrap();
+    assert_eq!(whole, resumed);
+}

@@ -72,7 +72,7 @@ pub fn train_options(
 pub fn train_command(o: &TrainOptions) -> String {
     format!(
         "uvo train --data {} --train {} --val {} --preset {} --loss {} --steps {} --batch {} --seq-len {} --window {} --lr {} --seed {} \
-         --checkpoint-every {} --validate-every {} --clip-norm {} --warmup {} --final-lr-fraction {} --jitter {} --mirror {} --reverse {}{}{} --out {}",
+         --checkpoint-every {} --validate-every {} --clip-norm {} --warmup {} --final-lr-fraction {} --jitter {} --mirror {} --reverse {}{}{}{} --out {}",
         o.data.display(),
         o.train.join(","),
         o.val.join(","),
@@ -92,6 +92,11 @@ pub fn train_command(o: &TrainOptions) -> String {
         o.jitter,
         o.mirror_probability,
         o.reverse_probability,
+        if o.mean_warmup > 0 {
+            format!(" --mean-warmup {}", o.mean_warmup)
+        } else {
+            String::new()
+        },
         if o.max_frame_skip > 1 {
             format!(" --max-frame-skip {}", o.max_frame_skip)
         } else {

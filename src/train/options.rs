@@ -101,6 +101,13 @@ pub struct TrainOptions {
     /// Probability of playing a window backwards.
     #[arg(long = "reverse", default_value_t = 0.0)]
     pub reverse_probability: f64,
+    /// Train the means alone for the first N steps, with every axis's
+    /// squared error in units of its training spread (as `--loss mse
+    /// --axis-weights standardised`), whatever `--loss` is; then `--loss`.
+    // Left out of `config.json` when 0, so runs from before the option resume.
+    #[arg(long, default_value_t = 0)]
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub mean_warmup: u64,
     /// Largest frame skip: each window takes every s-th frame, s drawn
     /// uniformly from 1..=N (1: consecutive frames only).
     // Left out of `config.json` when 1, so runs from before the option resume.
@@ -286,6 +293,10 @@ pub fn check_split(train: &[String], val: &[String]) -> Result<()> {
 
 fn one() -> usize {
     1
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 fn is_one(n: &usize) -> bool {

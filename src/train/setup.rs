@@ -32,7 +32,10 @@ pub(super) struct Setup {
     pub total: u64,
     pub network: Network,
     pub settings: OptimizerSettings,
+    /// The loss of the run (`--loss`, `--axis-weights`).
     pub loss_cfg: LossConfig,
+    /// The loss of the first `--mean-warmup` steps, when there are any.
+    pub warmup_loss: Option<LossConfig>,
     pub state: TrainState,
     /// The checkpoint resumed from, or `None` for a fresh run.
     pub resumed: Option<Checkpoint>,
@@ -126,7 +129,10 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
     // The training targets' spread: the standardised loss weights and a
     // fresh network's output layer both need it; computed once.
     let fresh_network = resumed.is_none() && init_model.is_none();
-    let stats = if opts.standardised_weights() || (fresh_network && cfg.standardised_targets) {
+    let stats = if opts.standardised_weights()
+        || opts.mean_warmup > 0
+        || (fresh_network && cfg.standardised_targets)
+    {
         Some(
             target_statistics(&source, opts.reverse_probability, opts.mirror_probability)
                 .context("--train")?,
@@ -135,6 +141,10 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         None
     };
     let loss_cfg = loss_config(opts, stats.as_ref())?;
+    let warmup_loss = match stats.as_ref().filter(|_| opts.mean_warmup > 0) {
+        Some((_, std)) => Some(mean_warmup_loss(opts, std)?),
+        None => None,
+    };
     let settings = OptimizerSettings {
         clip_norm: opts.clip_norm,
         schedule: Schedule {
@@ -144,19 +154,14 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         },
         ..OptimizerSettings::adam(opts.lr)
     };
-    // One plan: forward, loss, backward, update and running statistics in one submit.
-    let network = Network::new(
+    // A resumed run past its warm-up goes on with the run's loss.
+    let step = resumed.as_ref().map_or(0, |(_, st)| st.step);
+    let network = training_network(
         gpu,
         &cfg,
-        opts.batch,
-        opts.seq_len,
-        NetworkOptions {
-            backward: true,
-            loss: Some(loss_cfg),
-            dropout: cfg.dropout > 0.0,
-            optimizer: Some(settings),
-            carry_state: false,
-        },
+        opts,
+        settings,
+        loss_at(step, opts, loss_cfg, warmup_loss),
     )?;
 
     let state = match &resumed {
@@ -182,6 +187,7 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         network,
         settings,
         loss_cfg,
+        warmup_loss,
         state,
         resumed: resumed.map(|(ck, _)| ck),
         fingerprint,
@@ -210,6 +216,60 @@ fn window_source(opts: &TrainOptions, cfg: &NetworkConfig) -> Result<WindowSourc
         sampler_cfg,
     )
     .context("--train")
+}
+
+/// The training network: one plan of forward, `loss`, backward, update and
+/// running statistics in one submit.
+pub(super) fn training_network(
+    gpu: &Arc<Gpu>,
+    cfg: &NetworkConfig,
+    opts: &TrainOptions,
+    settings: OptimizerSettings,
+    loss: LossConfig,
+) -> Result<Network> {
+    Network::new(
+        gpu,
+        cfg,
+        opts.batch,
+        opts.seq_len,
+        NetworkOptions {
+            backward: true,
+            loss: Some(loss),
+            dropout: cfg.dropout > 0.0,
+            optimizer: Some(settings),
+            carry_state: false,
+        },
+    )
+}
+
+/// The loss that trains step `done + 1`: the warm-up's for the first
+/// `--mean-warmup` steps, then the run's.
+pub(super) fn loss_at(
+    done: u64,
+    opts: &TrainOptions,
+    loss: LossConfig,
+    warmup: Option<LossConfig>,
+) -> LossConfig {
+    match warmup {
+        Some(w) if done < opts.mean_warmup => w,
+        _ => loss,
+    }
+}
+
+/// `--mean-warmup`'s loss: the means alone, every axis's squared error in
+/// units of its training spread (`mse --axis-weights standardised`), the
+/// same for every `--loss`; the covariance half of the outputs is not
+/// trained by it.
+fn mean_warmup_loss(opts: &TrainOptions, std: &[f64; 6]) -> Result<LossConfig> {
+    if let Some(axis) = (0..6).find(|&i| !(std[i].is_finite() && std[i] > TARGET_STD_FLOOR)) {
+        const AXES: [&str; 6] = ["rho_x", "rho_y", "rho_z", "phi_x", "phi_y", "phi_z"];
+        bail!("--mean-warmup: the training targets do not spread on {} (standard deviation {:e}), so the warm-up's standardised squared error has no weight there", AXES[axis], std[axis]);
+    }
+    Ok(LossConfig::standardised(
+        crate::ops::loss_config::LossKind::Mse,
+        opts.window,
+        std,
+    ))
 }
 
 /// `stats`: the training targets' `(mean, std)`, given when the weights are standardised.
@@ -268,6 +328,9 @@ impl Setup {
             "adapter": { "name": gpu.info.name, "backend": format!("{:?}", gpu.info.backend), "driver": gpu.info.driver, "driver_info": gpu.info.driver_info },
             "uvo_version": env!("CARGO_PKG_VERSION"),
         });
+        if let Some(w) = self.warmup_loss {
+            config["mean_warmup_axis_weights"] = json!(w.axis_weights);
+        }
         config[run_folder::DATA_FINGERPRINT_KEY] = json!(self.fingerprint);
         crate::files::write_atomic(
             &self.run.join("config.json"),

@@ -51,21 +51,26 @@ pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     if setup.resumed.is_none() {
         setup.write_config(gpu, opts)?;
     }
-    step_loop(opts, setup, validator)
+    step_loop(gpu, opts, setup, validator)
 }
 
 /// The steps from the run state's to the last (or to an interruption),
 /// with validation and checkpoints on their schedules.
 fn step_loop(
+    gpu: &Arc<Gpu>,
     opts: &TrainOptions,
     setup: Setup,
     mut validator: Option<Validator>,
 ) -> Result<TrainOutcome> {
     let Setup {
+        cfg,
         run,
         source,
         total,
-        network,
+        mut network,
+        settings,
+        loss_cfg,
+        warmup_loss,
         mut state,
         resumed,
         ..
@@ -100,6 +105,13 @@ fn step_loop(
         {
             interrupted = true;
             break;
+        }
+        if warmup_loss.is_some() && state.step == opts.mean_warmup && state.step > start_step {
+            // The warm-up is over: the same parameters, optimizer state and
+            // running statistics, now trained by --loss.
+            let ck = network.checkpoint()?;
+            network = setup::training_network(gpu, &cfg, opts, settings, loss_cfg)?;
+            network.load_checkpoint(&ck)?;
         }
         let step = state.step + 1;
         let t0 = Instant::now();
