@@ -10,20 +10,34 @@
 // what they named before the engine became a crate of its own.
 pub use uvo_engine::{files, gpu, graph, kernel_params, ops, tensor};
 
-pub mod bench;
+// What a robot runs: the model, its data and the streaming `Odometry`
+// (`cargo build --no-default-features` builds these alone).
 pub mod data;
-pub mod eval;
 pub mod infer;
 pub mod lie;
-pub mod loopclose;
-pub mod loss_file;
 pub mod model;
 pub mod output_manifest;
+
+// Everything above it, behind the default feature `full`: training,
+// evaluation and its figures, pose graphs, loop closure, the reproduction,
+// benchmarks and the f64 oracle (with clap, plotters, faer and indicatif).
+#[cfg(feature = "full")]
+pub mod bench;
+#[cfg(feature = "full")]
+pub mod eval;
+#[cfg(feature = "full")]
+pub mod loopclose;
+#[cfg(feature = "full")]
+pub mod loss_file;
+#[cfg(feature = "full")]
 pub mod posegraph;
 /// The f64 CPU oracle of the kernels and losses, for tests and tools only:
 /// no product module uses it (`tests/reference_is_test_only.rs`).
+#[cfg(feature = "full")]
 pub mod reference;
+#[cfg(feature = "full")]
 pub mod reproduce;
+#[cfg(feature = "full")]
 pub mod train;
 
 // The README's Rust blocks are compiled and run as doc tests, so its quick

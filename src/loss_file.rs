@@ -1,5 +1,5 @@
 //! The safetensors files of `uvo loss`: input `outputs` [B, L, 12] and
-//! `gt_rel` [B, L, 4, 4] (float32), output `loss`, `l_inc`, `l_comp` ([1]
+//! `gt_rel` [B, L, 4, 4] (float32), output `loss`, `l_inc`, `l_comp` (`[1]`
 //! each) and `grad_outputs` [B, L, 12]. Errors name the file and the tensor
 //! (and the batch element and step for a bad pose).
 

@@ -2,7 +2,7 @@
 //! PyTorch names and layouts, the config as JSON in the metadata under
 //! `uvo_config`, and (optionally) the optimizer's state under `optim.`.
 //!
-//! Layout of the optimizer part: `optim.step` (I64, shape [1]) counts the
+//! Layout of the optimizer part: `optim.step` (I64, shape `[1]`) counts the
 //! updates done; `optim.<slot>.<parameter name>` holds each per-parameter
 //! state tensor (Adam: slots `m` and `v`; SGD with momentum: `momentum`); the
 //! metadata key `optim` holds the optimizer's settings as JSON.

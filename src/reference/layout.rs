@@ -13,7 +13,7 @@ pub fn concat(n: usize, channels: &[usize], plane: usize, xs: &[&[f64]]) -> Vec<
     y
 }
 
-/// The gradient of each input of [`concat`].
+/// The gradient of each input of [`concat()`].
 pub fn concat_backward(n: usize, channels: &[usize], plane: usize, dy: &[f64]) -> Vec<Vec<f64>> {
     let total: usize = channels.iter().sum();
     let mut out: Vec<Vec<f64>> = channels

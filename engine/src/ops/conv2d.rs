@@ -20,8 +20,8 @@ use anyhow::{ensure, Result};
 use std::cell::Ref;
 use wgpu::Buffer;
 
-const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../shaders/conv2d_bwd_weight_reduce.wgsl");
-const BWD_BIAS_WGSL: &str = include_str!("../../shaders/conv2d_bwd_bias.wgsl");
+const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../../shaders/conv2d_bwd_weight_reduce.wgsl");
+const BWD_BIAS_WGSL: &str = include_str!("../../../shaders/conv2d_bwd_bias.wgsl");
 const PACK_WG: u32 = 64;
 
 /// The shape words every conv2d kernel's parameters start with.

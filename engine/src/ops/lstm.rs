@@ -109,7 +109,7 @@ fn store(gpu: &Gpu, s: &LstmShape, wanted: Option<Store>) -> Store {
 fn state_spec(in_sequence: bool) -> KernelSpec {
     spec(
         "lstm_state",
-        include_str!("../../shaders/lstm_state.wgsl"),
+        include_str!("../../../shaders/lstm_state.wgsl"),
         "lstm_copy_state",
     )
     .with("IN_SEQUENCE", if in_sequence { 1.0 } else { 0.0 })
@@ -118,7 +118,7 @@ fn state_spec(in_sequence: bool) -> KernelSpec {
 fn grad_state_spec() -> KernelSpec {
     spec(
         "lstm_grad_state",
-        include_str!("../../shaders/lstm_grad_state.wgsl"),
+        include_str!("../../../shaders/lstm_grad_state.wgsl"),
         "lstm_grad_h0",
     )
 }
@@ -236,7 +236,7 @@ impl LstmShape {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Lstm {
     /// Where the step kernels read W_hh and the state they multiply; `None`:
-    /// as conv2d keeps its operands on this adapter (see [`store`]).
+    /// as conv2d keeps its operands on this adapter (see `store`).
     pub store: Option<Store>,
 }
 

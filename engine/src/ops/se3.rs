@@ -9,13 +9,13 @@ use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::Result;
 
 pub const ACCUMULATE_SHADER: &str = concat!(
-    include_str!("../../shaders/se3.wgsl"),
-    include_str!("../../shaders/se3_compound.wgsl"),
-    include_str!("../../shaders/se3_kernels.wgsl")
+    include_str!("../../../shaders/se3.wgsl"),
+    include_str!("../../../shaders/se3_compound.wgsl"),
+    include_str!("../../../shaders/se3_kernels.wgsl")
 );
 pub const EXP_LOG_SHADER: &str = concat!(
-    include_str!("../../shaders/se3.wgsl"),
-    include_str!("../../shaders/se3_exp_log.wgsl")
+    include_str!("../../../shaders/se3.wgsl"),
+    include_str!("../../../shaders/se3_exp_log.wgsl")
 );
 const WG: u32 = 64;
 

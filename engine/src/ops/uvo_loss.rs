@@ -21,12 +21,12 @@ use std::sync::Arc;
 
 /// `shaders/uvo_loss.wgsl` after the SE(3) and compounding helpers it uses.
 pub const TERMS_SHADER: &str = concat!(
-    include_str!("../../shaders/se3.wgsl"),
-    include_str!("../../shaders/se3_compound.wgsl"),
-    include_str!("../../shaders/uvo_loss.wgsl")
+    include_str!("../../../shaders/se3.wgsl"),
+    include_str!("../../../shaders/se3_compound.wgsl"),
+    include_str!("../../../shaders/uvo_loss.wgsl")
 );
-pub const GRAD_SHADER: &str = include_str!("../../shaders/uvo_loss_grad.wgsl");
-pub const SCALARS_SHADER: &str = include_str!("../../shaders/uvo_loss_scalars.wgsl");
+pub const GRAD_SHADER: &str = include_str!("../../../shaders/uvo_loss_grad.wgsl");
+pub const SCALARS_SHADER: &str = include_str!("../../../shaders/uvo_loss_scalars.wgsl");
 
 /// Longest composed window the kernel keeps intermediates for.
 pub const MAX_WINDOW: usize = 8;
