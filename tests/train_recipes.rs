@@ -28,6 +28,17 @@ fn config_of(run: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap()
 }
 
+/// The micro network with standardised targets, as a preset file in `root`.
+fn standardised_micro(root: &std::path::Path) -> String {
+    let cfg = NetworkConfig {
+        standardised_targets: true,
+        ..NetworkConfig::micro()
+    };
+    let toml = root.join("micro-standardised.toml");
+    std::fs::write(&toml, cfg.to_toml_string()).unwrap();
+    toml.display().to_string()
+}
+
 fn err_of(opts: &TrainOptions) -> String {
     format!("{:#}", train(&Gpu::shared().unwrap(), opts).unwrap_err())
 }
@@ -39,13 +50,7 @@ fn standardised_weights_are_the_inverse_variances_of_the_training_targets() {
     let data = root.join("data");
     micro_world(&data, 2, 12, 3);
     // A network with standardised targets stores the same spread it is trained against.
-    let cfg = NetworkConfig {
-        standardised_targets: true,
-        ..NetworkConfig::micro()
-    };
-    let toml = root.join("micro-standardised.toml");
-    std::fs::write(&toml, cfg.to_toml_string()).unwrap();
-    let mut o = options(&data, root.join("run"), &toml.display().to_string());
+    let mut o = options(&data, root.join("run"), &standardised_micro(&root));
     o.loss = LossKind::Mse;
     o.axis_weights = AxisWeights::Standardised;
     let out = train(&gpu, &o).unwrap();
@@ -188,13 +193,7 @@ fn mean_warmup_trains_the_standardised_squared_error_then_the_chosen_loss() {
     let root = temp_dir("train-mean-warmup");
     let data = root.join("data");
     micro_world(&data, 2, 12, 3);
-    let cfg = NetworkConfig {
-        standardised_targets: true,
-        ..NetworkConfig::micro()
-    };
-    let toml = root.join("micro-standardised.toml");
-    std::fs::write(&toml, cfg.to_toml_string()).unwrap();
-    let preset = toml.display().to_string();
+    let preset = standardised_micro(&root);
     let steps = |run: &str| -> Vec<(f64, f64)> {
         std::fs::read_to_string(root.join(run).join("metrics.jsonl"))
             .unwrap()

@@ -17,7 +17,7 @@ use crate::gpu::Gpu;
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::params::{TARGET_MEAN, TARGET_STD, TARGET_STD_FLOOR};
 use crate::model::{Checkpoint, HostTensor, NetworkConfig, Parameters};
-use crate::ops::loss_config::LossConfig;
+use crate::ops::loss_config::{LossConfig, LossKind};
 use crate::ops::optim::{OptimizerSettings, Schedule};
 use anyhow::{bail, Context, Result};
 use serde_json::json;
@@ -261,15 +261,13 @@ pub(super) fn loss_at(
 /// same for every `--loss`; the covariance half of the outputs is not
 /// trained by it.
 fn mean_warmup_loss(opts: &TrainOptions, std: &[f64; 6]) -> Result<LossConfig> {
-    if let Some(axis) = (0..6).find(|&i| !(std[i].is_finite() && std[i] > TARGET_STD_FLOOR)) {
-        const AXES: [&str; 6] = ["rho_x", "rho_y", "rho_z", "phi_x", "phi_y", "phi_z"];
-        bail!("--mean-warmup: the training targets do not spread on {} (standard deviation {:e}), so the warm-up's standardised squared error has no weight there", AXES[axis], std[axis]);
-    }
-    Ok(LossConfig::standardised(
-        crate::ops::loss_config::LossKind::Mse,
+    standardised_loss(
+        LossKind::Mse,
         opts.window,
         std,
-    ))
+        "--mean-warmup",
+        "so the warm-up's standardised squared error has no weight there",
+    )
 }
 
 /// `stats`: the training targets' `(mean, std)`, given when the weights are standardised.
@@ -278,12 +276,34 @@ fn loss_config(opts: &TrainOptions, stats: Option<&([f64; 6], [f64; 6])>) -> Res
     let Some((_, std)) = stats.filter(|_| opts.standardised_weights()) else {
         return Ok(LossConfig::new(kind, opts.window));
     };
+    standardised_loss(
+        kind,
+        opts.window,
+        std,
+        "--axis-weights standardised",
+        "so it has no weight; use --axis-weights deepvo",
+    )
+}
+
+/// `kind` with every axis weighted by the inverse variance of the training
+/// targets; refused (naming `option` and the axis) where an axis never moves.
+fn standardised_loss(
+    kind: LossKind,
+    window: usize,
+    std: &[f64; 6],
+    option: &str,
+    consequence: &str,
+) -> Result<LossConfig> {
     // The statistics floor an axis that never moves at TARGET_STD_FLOOR.
     if let Some(axis) = (0..6).find(|&i| !(std[i].is_finite() && std[i] > TARGET_STD_FLOOR)) {
         const AXES: [&str; 6] = ["rho_x", "rho_y", "rho_z", "phi_x", "phi_y", "phi_z"];
-        bail!("--axis-weights standardised: the training targets do not spread on {} (standard deviation {:e}), so it has no weight; use --axis-weights deepvo", AXES[axis], std[axis]);
+        bail!(
+            "{option}: the training targets do not spread on {} (standard deviation {:e}), {consequence}",
+            AXES[axis],
+            std[axis]
+        );
     }
-    Ok(LossConfig::standardised(kind, opts.window, std))
+    Ok(LossConfig::standardised(kind, window, std))
 }
 
 /// A fresh run's parameters: seeded initialisation, the pretrained encoder
