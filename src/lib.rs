@@ -4,7 +4,7 @@
 //! Layers, bottom-up: `gpu` (device), `tensor`, `ops` (WGSL kernels),
 //! `graph` (tape, autodiff, plans), `model`, `data`, `train` / `infer`,
 //! `eval`, `lie` (CPU SE(3)), `posegraph`, `loopclose`, `reproduce`,
-//! `bench`; `reference` is the f64 CPU oracle the tests compare against.
+//! `robot` (ROS 2 outputs of `uvo odometry`), `bench`; `reference` is the f64 CPU oracle the tests compare against.
 
 pub mod bench;
 pub mod data;
@@ -23,6 +23,7 @@ pub mod posegraph;
 /// no product module uses it (`tests/reference_is_test_only.rs`).
 pub mod reference;
 pub mod reproduce;
+pub mod robot;
 pub mod tensor;
 pub mod train;
 
