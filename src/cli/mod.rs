@@ -11,6 +11,7 @@ pub mod info;
 pub mod init;
 pub mod loopclose;
 pub mod loss;
+pub mod odometry;
 pub mod posegraph;
 pub mod pretrain_flow;
 pub mod propagate;
@@ -59,6 +60,8 @@ pub enum Command {
     PretrainFlow(pretrain_flow::PretrainFlowArgs),
     /// Poses and covariances of whole sequences from a checkpoint.
     Infer(infer::InferArgs),
+    /// A folder of frames from any camera, one at a time, into ROS-ready files (KITTI, TUM, ov_eval, MCAP).
+    Odometry(odometry::OdometryArgs),
     /// The main job: fresh synthetic world, bundled model vs mean-motion baseline, short training, report.
     Demo(demo::DemoArgs),
     /// The paper's three experiments (Tables I-III and the weighting figure) in one report.
@@ -82,6 +85,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(a) => train::run(a),
         Command::PretrainFlow(a) => pretrain_flow::run(a),
         Command::Infer(a) => infer::run(a),
+        Command::Odometry(a) => odometry::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Reproduce(a) => reproduce::run(a),
         Command::Curve(a) => curve::run(a),
