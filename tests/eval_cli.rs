@@ -1,4 +1,4 @@
-//! `uvo eval` end to end: the JSON object on the shared KITTI 00 files, folder
+//! `uvo eval` end to end: the JSON object on the KITTI 00 files in tests/data, folder
 //! pairs with pooled and per-sequence means, and a full report with
 //! covariances, plots and a fixed interval.
 
@@ -90,7 +90,7 @@ fn folder_pairs_pool_segments_and_average_sequences() {
     std::fs::create_dir_all(&est_dir).unwrap();
     let gt = read_poses(&kitti00("00_gt.txt")).unwrap();
     let orb = read_poses(&kitti00("00_orbslam2_stereo.txt")).unwrap();
-    let sptam = read_poses(&kitti00("00_sptam_stereo.txt")).unwrap();
+    let sptam = read_poses(&kitti00("00_sptam_stereo_first2000.txt")).unwrap();
     // Sequence "00" in full, sequence "01" = S-PTAM on the first 2000 frames.
     std::fs::write(gt_dir.join("00.txt"), format_poses(&gt)).unwrap();
     std::fs::write(est_dir.join("00.txt"), format_poses(&orb)).unwrap();

@@ -11,7 +11,7 @@ use uvo::lie::{pose_file::read_poses, so3, Pose};
 
 fn kitti00(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/kitti00")
+        .join("tests/data/kitti00")
         .join(name)
 }
 

@@ -36,8 +36,7 @@ fn upper_triangle_index_walks_rows_of_the_upper_triangle() {
 
 #[test]
 fn round_trip_is_exact_on_a_real_file_and_on_a_solved_graph() {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/posegraph/sphere2500.g2o");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/posegraph/sphere2500.g2o");
     let a = read_g2o(&path).unwrap();
     assert_eq!((a.vertices.len(), a.edges.len()), (2500, 4949));
     let text = format_g2o(&a);

@@ -266,7 +266,7 @@ const GTSAM_SPHERE2500_FINAL_ERROR: f64 = 364.494_868_5;
 
 #[test]
 fn sphere2500_reaches_gtsams_optimum() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/posegraph");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/posegraph");
     let path = dir.join("sphere2500.g2o");
     let file = g2o::read_g2o(&path).unwrap();
     let mut graph = PoseGraph::from_g2o(&file, &path, InfoConvention::Gtsam).unwrap();

@@ -89,7 +89,7 @@ def main():
     here = os.path.dirname(os.path.abspath(__file__))
     root = os.path.dirname(here)
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default=os.path.join(root, "..", "shared", "data", "posegraph"))
+    ap.add_argument("--data", default=os.path.join(root, "tests", "data", "posegraph"))
     ap.add_argument("--uvo", default=os.path.join(root, "target", "release", "uvo"))
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()

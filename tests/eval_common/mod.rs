@@ -11,7 +11,7 @@ use uvo::lie::{pose_file::chain, se3, so3, Pose};
 
 pub fn kitti00(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/kitti00")
+        .join("tests/data/kitti00")
         .join(name)
 }
 
