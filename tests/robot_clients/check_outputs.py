@@ -52,23 +52,38 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 
 TOL = 1e-9
 failures = []
+# Per check, the largest error as a share of its allowed bound (<= 1 passes).
 worst = {}
 
 
-def check(what, got, want, scale=None):
-    """|got - want| <= TOL * max(1, |want|) elementwise, or TOL * scale."""
+def check(what, got, want, scale=None, bound=None):
+    """|got - want| <= TOL * max(1, |want|) elementwise; or <= TOL * scale; or
+    <= bound (absolute, elementwise)."""
     got = np.asarray(got, dtype=float)
     want = np.asarray(want, dtype=float)
-    if scale is None:
+    if bound is not None:
+        bound = np.maximum(np.asarray(bound, dtype=float), 1e-300)
+    elif scale is None:
         bound = TOL * np.maximum(1.0, np.abs(want))
     else:
         bound = TOL * max(scale, 1e-300)
     err = np.abs(got - want)
     ratio = float(np.max(err / bound)) if err.size else 0.0
     key = re.sub(r"\[\d+\]", "", what)
-    worst[key] = max(worst.get(key, 0.0), ratio * TOL)
+    worst[key] = max(worst.get(key, 0.0), ratio)
     if not np.all(err <= bound):
         failures.append(f"{what}: got {got.tolist()}, expected {want.tolist()}")
+
+
+def covariance_bound(m, s, want):
+    """What `m S m^T` may differ by, entry (i, j): the error that reading S from a
+    file printed with 10 significant digits carries (relative 5e-10 per entry, so
+    TOL * |m| |S| |m|^T with absolute values, TOL = 1e-9 twice the rounding), plus
+    TOL * sqrt(C_ii C_jj) for rounding in the arithmetic (the two sides evaluate
+    the Jacobians' series differently): every entry to 1e-9 of its own scale."""
+    a = np.abs(m)
+    d = np.sqrt(np.abs(np.diag(want)))
+    return TOL * (a @ np.abs(s) @ a.T) + TOL * np.outer(d, d) + 1e-300
 
 
 def hat(v):
@@ -287,7 +302,7 @@ def main():
             m = a_p @ adjoint(E)
             want_cov = m @ global_cov[i] @ m.T
             check(f"{topic}[{i}] pose covariance vs global_cov.txt", cov, want_cov,
-                  scale=max(np.abs(want_cov).max(), 1e-300))
+                  bound=covariance_bound(m, global_cov[i], want_cov))
             # ov_eval's blocks: orientation (in base_link's axes) first, then position.
             r = got[:3, :3]
             ori = r.T @ cov[3:, 3:] @ r
@@ -315,7 +330,7 @@ def main():
             m = se3_left_jacobian_inv(xi) @ adjoint(E) / dt
             want_tcov = m @ step_cov[i - 1] @ m.T
             check(f"/uvo/odometry[{i}] twist covariance vs step_cov.txt", tcov, want_tcov,
-                  scale=max(np.abs(want_tcov).max(), 1e-300))
+                  bound=covariance_bound(m, step_cov[i - 1], want_tcov))
     want_counts = {"/uvo/odometry": n, "/uvo/pose": n, "/tf": n, "/tf_static": 1}
     if counts != want_counts:
         failures.append(f"message counts {counts}, expected {want_counts}")
