@@ -768,6 +768,46 @@ fn odometry_on_another_camera_is_read_back_by_evo_and_the_ros2_bag_readers() {
         (evo - ours).abs() <= 1e-6 * ours.max(1e-3),
         "evo {evo} vs uvo {ours}"
     );
+
+    // A refused run into the same folder leaves every file of the last one as it was.
+    let contents = |dir: &Path| -> Vec<(PathBuf, Vec<u8>)> {
+        let mut v: Vec<(PathBuf, Vec<u8>)> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| {
+                let p = e.unwrap().path();
+                let bytes = std::fs::read(&p).unwrap();
+                (p, bytes)
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let before = contents(&out_dir);
+    let narrow = format!(
+        "{},{},{},{}",
+        2.0 * k.fx,
+        2.0 * k.fy,
+        k.cx + 9.0,
+        k.cy + 5.0
+    );
+    let (ok, _, err) = uvo(&[
+        "odometry",
+        "--frames",
+        s(&frames),
+        "--checkpoint",
+        s(&ck),
+        "--out",
+        s(&out_dir),
+        "--intrinsics",
+        &narrow,
+        "--times",
+        s(&times),
+    ]);
+    assert!(!ok && err.contains("cannot cover"), "{err}");
+    assert!(
+        before == contents(&out_dir),
+        "a refused run changed the output folder"
+    );
 }
 
 #[test]
