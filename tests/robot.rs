@@ -2,9 +2,9 @@
 //! Monte Carlo samples, the CDR bytes against hand-computed ones, the TUM and
 //! ov_eval column layouts, the field-of-view rule and its refusal, and an end
 //! to end run on frames of another size with their own intrinsics, read back
-//! by the robotics tools themselves (evo, mcap + mcap-ros2-support:
+//! by the robotics tools themselves (evo, mcap + mcap-ros2-support, rosbags:
 //! tests/robot_clients/check_outputs.py, which needs
-//! `pip install evo mcap mcap-ros2-support`; without them this test FAILS).
+//! `pip install evo mcap mcap-ros2-support rosbags`; without them this test FAILS).
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use rand::SeedableRng;

@@ -10,6 +10,13 @@ checks it against uvo's text files (run by tests/robot.rs).
   with the schemas in the file, and compared with poses.tum, poses_cov.tum,
   poses.txt, step_cov.txt and global_cov.txt through this file's own numpy
   version of the conversions (docs/ROBOT.md).
+- rosbags: every message decoded again with ROS 2's own definitions of the
+  types (its Humble and Jazzy type stores, not the schemas in the file): the
+  same values as mcap-ros2-support's, and serialised back by rosbags' CDR
+  encoder to the same bytes.
+
+It takes uvo odometry's defaults: frames odom, base_link, camera_optical_frame
+and the extrinsic that only turns the optical axes.
 
 Prints one JSON object as its last line. Exit 0: all agree; 1: a
 disagreement (said on stderr); 3: a Python package is missing.
@@ -28,8 +35,8 @@ import zipfile
 from pathlib import Path
 
 PACKAGES = [("numpy", "numpy"), ("scipy", "scipy"), ("evo", "evo"), ("mcap", "mcap"),
-            ("mcap_ros2", "mcap-ros2-support")]
-INSTALL = "pip install evo mcap mcap-ros2-support"
+            ("mcap_ros2", "mcap-ros2-support"), ("rosbags", "rosbags")]
+INSTALL = "pip install evo mcap mcap-ros2-support rosbags"
 
 
 def need_packages():
@@ -84,6 +91,24 @@ def covariance_bound(m, s, want):
     a = np.abs(m)
     d = np.sqrt(np.abs(np.diag(want)))
     return TOL * (a @ np.abs(s) @ a.T) + TOL * np.outer(d, d) + 1e-300
+
+
+def same_values(a, b, path=""):
+    """Pairs of leaves of a rosbags message `a` and an mcap-ros2 one `b` that differ."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(a):
+        for f in dataclasses.fields(a):
+            if not f.name.startswith("__"):
+                yield from same_values(getattr(a, f.name), getattr(b, f.name), f"{path}.{f.name}")
+    elif isinstance(a, (list, tuple)):
+        if len(a) != len(b):
+            yield path, len(a), len(b)
+            return
+        for i, (x, y) in enumerate(zip(a, b)):
+            yield from same_values(x, y, f"{path}[{i}]")
+    elif not np.array_equal(np.asarray(a), np.asarray(b)):
+        yield path, a, b
 
 
 def hat(v):
@@ -215,6 +240,10 @@ def main():
 
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+    from rosbags.typesys import Stores, get_typestore
+
+    typestores = {name: get_typestore(store) for name, store in
+                  [("humble", Stores.ROS2_HUMBLE), ("jazzy", Stores.ROS2_JAZZY)]}
 
     # uvo's text files.
     tum_rows = numbers(a.out / "poses.tum")
@@ -258,6 +287,14 @@ def main():
         for schema, channel, message, ros in reader.iter_decoded_messages():
             topic = channel.topic
             counts[topic] = counts.get(topic, 0) + 1
+            for store, ts in typestores.items():
+                theirs = ts.deserialize_cdr(message.data, schema.name)
+                for path, x, y in same_values(theirs, ros):
+                    failures.append(f"{topic} #{counts[topic]}: rosbags ({store}) reads "
+                                    f"{path} = {x}, mcap-ros2-support {y}")
+                if bytes(ts.serialize_cdr(theirs, schema.name)) != message.data:
+                    failures.append(f"{topic} #{counts[topic]}: rosbags ({store}) writes "
+                                    "other bytes for the same message")
             if topic == "/tf_static":
                 (t,) = ros.transforms
                 if (t.header.frame_id, t.child_frame_id) != ("base_link", "camera_optical_frame"):
@@ -340,7 +377,8 @@ def main():
     with tempfile.TemporaryDirectory() as work:
         ape = evo_ape(a.gt, a.times, a.out / "poses.tum", Path(work))
 
-    print(json.dumps({"evo_ape_rmse": ape, "messages": counts, "worst_error": worst,
+    print(json.dumps({"evo_ape_rmse": ape, "messages": counts,
+                      "rosbags_stores": list(typestores), "worst_error": worst,
                       "failures": len(failures)}))
     if failures:
         for f in failures[:20]:
