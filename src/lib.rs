@@ -4,19 +4,20 @@
 //! Layers, bottom-up: the engine crate `uvo-engine` (`gpu`, `tensor`, `ops`:
 //! WGSL kernels, `graph`: tape, autodiff, plans), then `model`, `data`, `train` / `infer`,
 //! `eval`, `lie` (CPU SE(3)), `posegraph`, `loopclose`, `reproduce`,
-//! `bench`; `reference` is the f64 CPU oracle the tests compare against.
+//! `robot` (ROS 2 outputs of `uvo odometry`), `bench`; `reference` is the f64 CPU oracle the tests compare against.
 
 // The engine's layers, re-exported so that `uvo::gpu`, `uvo::ops`, ... name
 // what they named before the engine became a crate of its own.
 pub use uvo_engine::{files, gpu, graph, kernel_params, ops, tensor};
 
-// What a robot runs: the model, its data and the streaming `Odometry`
-// (`cargo build --no-default-features` builds these alone).
+// What a robot runs: the model, its data, the streaming `Odometry` and its
+// ROS 2 outputs (`cargo build --no-default-features` builds these alone).
 pub mod data;
 pub mod infer;
 pub mod lie;
 pub mod model;
 pub mod output_manifest;
+pub mod robot;
 
 // Everything above it, behind the default feature `full`: training,
 // evaluation and its figures, pose graphs, loop closure, the reproduction,
