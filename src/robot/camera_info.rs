@@ -6,7 +6,7 @@
 //! (`width`, `height`, `k`, `d`, `p`).
 //!
 //! uvo takes rectified frames, so it reads the projection matrix P (the
-//! camera of `image_rect`: fx = P[0], cx = P[2], fy = P[5], cy = P[6]),
+//! camera of `image_rect`: `fx = P[0]`, `cx = P[2]`, `fy = P[5]`, `cy = P[6]`),
 //! and K only where P is missing or zero; K with non-zero distortion and no
 //! P is refused (the frames would need undistorting first).
 
