@@ -124,6 +124,26 @@ fn nan_is_refused() {
 }
 
 #[test]
+fn a_position_beyond_ten_thousand_km_is_refused() {
+    let d = scratch("far");
+    let mut lines = good_lines(30);
+    // Once: inf metrics with --json, and plots whose axis ticks never end.
+    lines[7] = "1 0 0 1e200 0 1 0 0 0 0 1 7".into();
+    let gt = write(&d, "gt.txt", &good_lines(30));
+    let est = write(&d, "est.txt", &lines);
+    expect_error(
+        &d,
+        options(&d, gt, est, None),
+        &["est.txt:8", "field 4", "beyond 1e7 m"],
+    );
+    // 1e308 on z, the last field.
+    lines[7] = "1 0 0 0 0 1 0 0 0 0 1 1e308".into();
+    let est = write(&d, "est.txt", &lines);
+    let gt = d.join("gt.txt");
+    expect_error(&d, options(&d, gt, est, None), &["est.txt:8", "field 12"]);
+}
+
+#[test]
 fn a_rotation_far_from_orthonormal_is_refused() {
     let d = scratch("rotation");
     let mut lines = good_lines(30);

@@ -9,6 +9,11 @@ use std::path::Path;
 /// Rotation blocks further than this from orthonormal are refused.
 pub const ORTHONORMAL_TOLERANCE: f64 = 1e-3;
 
+/// Positions further than this from the origin on any axis (metres) are
+/// refused: no trajectory spans 10 000 km, and coordinates of 1e200 made the
+/// metrics overflow to inf and the plots' axis ticks never end.
+pub const MAX_COORDINATE_M: f64 = 1e7;
+
 /// Parses whitespace-separated numbers of one line; names file and line on error.
 pub fn parse_numbers(text: &str, path: &Path, line_no: usize) -> Result<Vec<f64>> {
     text.split_whitespace()
@@ -67,6 +72,16 @@ pub fn parse_poses(text: &str, path: &Path) -> Result<Vec<Pose>> {
                 line_no,
                 err,
                 ORTHONORMAL_TOLERANCE
+            );
+        }
+        if let Some(k) = (0..3).find(|&k| pose.t[k].abs() > MAX_COORDINATE_M) {
+            bail!(
+                "{}:{}: field {} ({} m) puts the position beyond {:.0e} m of the origin (a unit or a parsing slip?)",
+                path.display(),
+                line_no,
+                4 * k + 4,
+                pose.t[k],
+                MAX_COORDINATE_M
             );
         }
         poses.push(pose);
