@@ -178,6 +178,13 @@ fn bad_inputs_are_refused_naming_file_and_line() {
         COV_DIAG,
         "P.txt:3: expected 12 numbers",
     );
+    // Finite, but their products overflow f64: no NaN lines written.
+    expect_refused(
+        "overflow",
+        POSES,
+        "1e300 1e300 1e300 1e300 1e300 1e300\n1e300 1e300 1e300 1e300 1e300 1e300\n1 1 1 1 1 1\n",
+        "C.txt: the compounded covariance overflows f64",
+    );
     expect_refused(
         "pose-nan",
         &POSES.replace("0.5", "nan"),

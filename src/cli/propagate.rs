@@ -36,6 +36,13 @@ pub fn run(args: PropagateArgs) -> Result<()> {
         .with_context(|| format!("{}: cannot read covariance file", args.cov.display()))?;
     let covs = parse_covariances(&text, &args.cov, poses.len() - 1)?;
     let global = propagate(&poses, &covs, order);
+    // Variances near f64's range (1e300) overflow in the compounding: refuse rather than write NaN.
+    if let Some(k) = global.iter().position(|m| m.iter().any(|v| !v.is_finite())) {
+        bail!(
+            "{}: the compounded covariance overflows f64 at frame {k} (after step {k}, line {k} of the file): its variances are too large to propagate",
+            args.cov.display()
+        );
+    }
     let out = format_covariances(&global);
     match &args.out {
         Some(path) => write_atomic(path, out.as_bytes()),
