@@ -65,6 +65,22 @@ fn bad_inputs_are_named() {
         "{e}"
     );
 
+    // The same path, the data rendered again: other poses, so other data.
+    let mut o = micro_options(&data, root.join("run"));
+    o.resume = true;
+    let poses = data.join("poses/00.txt");
+    let text = std::fs::read_to_string(&poses).unwrap();
+    // Other bytes (a space at the end of the first line), the same numbers.
+    std::fs::write(&poses, text.replacen('\n', " \n", 1)).unwrap();
+    let e = err_of(&o);
+    assert!(
+        e.contains("--resume") && e.contains("fingerprint differs"),
+        "{e}"
+    );
+    std::fs::write(&poses, &text).unwrap();
+    // Put back, it resumes (the run is finished: nothing more to train).
+    assert_eq!(train(&gpu, &o).unwrap().step, 1);
+
     // Resuming where there is no run.
     let mut o = micro_options(&data, root.join("empty"));
     o.resume = true;

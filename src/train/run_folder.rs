@@ -149,8 +149,9 @@ fn same_folder(saved: &str, given: &str) -> bool {
 }
 
 /// Refuses a resume whose decisive options differ from those in `config.json`.
-/// `--data` passes when it names the same folder (through any path or
-/// link) or holds the same data (the fingerprint), e.g. after a move.
+/// `--data` passes when it holds the same data (the fingerprint of its
+/// pose files and image counts), wherever it lies, e.g. after a move; for a
+/// run written before the fingerprint, when it names the same folder.
 pub fn check_resume_options(run: &Path, new: &Value, fingerprint: Option<&str>) -> Result<()> {
     let path = run.join("config.json");
     let text = std::fs::read_to_string(&path)
@@ -175,13 +176,21 @@ pub fn check_resume_options(run: &Path, new: &Value, fingerprint: Option<&str>) 
             old_value.and_then(Value::as_str),
             value.as_str(),
         ) {
-            ("data", Some(a), Some(b)) => {
-                same_folder(a, b)
-                    || (saved_fingerprint.is_some() && saved_fingerprint == fingerprint)
-            }
+            // Where both fingerprints are known the data decides, wherever it
+            // lies: a world rendered again at the same path is other data.
+            // Runs from before the fingerprint resume from the same folder.
+            ("data", Some(a), Some(b)) => match (saved_fingerprint, fingerprint) {
+                (Some(saved), Some(now)) => saved == now,
+                _ => same_folder(a, b),
+            },
             _ => old_value == Some(value),
         };
-        if !same {
+        if !same && key == "data" && saved_fingerprint.is_some() {
+            differing.push(format!(
+                "data (run: {}, now: {value}; the data's fingerprint differs: its pose files or image counts changed)",
+                old_value.unwrap_or(&Value::Null)
+            ));
+        } else if !same {
             differing.push(match old_value {
                 Some(o) => format!("{key} (run: {o}, now: {value})"),
                 None => format!("{key} (not in the run's options)"),
