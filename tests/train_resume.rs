@@ -6,6 +6,7 @@ mod train_support;
 
 use train_support::{micro_world, temp_dir};
 use uvo::gpu::Gpu;
+use uvo::model::tensor_file::TensorFile;
 use uvo::model::Checkpoint;
 use uvo::ops::loss_config::LossKind;
 use uvo::train::{train, TrainOptions};
@@ -187,4 +188,64 @@ fn resumed_run_with_batch_norm_and_standardised_targets_equals_uninterrupted_run
         p.buffer("head.target_std"),
         "kept through training"
     );
+}
+
+#[test]
+fn resumed_run_with_a_weight_average_equals_uninterrupted_run() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("train-resume-ema");
+    let data = root.join("data");
+    micro_world(&data, 3, 12, 5);
+    let with_average = |out: &str| {
+        let mut o = options(&data, root.join(out));
+        o.ema_decay = 0.9;
+        o
+    };
+
+    let whole = train(&gpu, &with_average("whole")).unwrap();
+    assert_eq!((whole.step, whole.interrupted), (6, false));
+    let mut first = with_average("split");
+    first.stop_after = Some(3);
+    assert!(train(&gpu, &first).unwrap().interrupted);
+    assert!(
+        !root.join("split/average.safetensors").exists(),
+        "the average is written once the run is finished"
+    );
+    let mut again = with_average("split");
+    again.resume = true;
+    assert_eq!(train(&gpu, &again).unwrap().step, 6);
+
+    // Every tensor, the average's included (the metadata differs: it holds the seconds run).
+    for file in [
+        "last.safetensors",
+        "average.safetensors",
+        "best.safetensors",
+    ] {
+        let a = TensorFile::read(&root.join("whole").join(file)).unwrap();
+        let b = TensorFile::read(&root.join("split").join(file)).unwrap();
+        assert!(a.tensors == b.tensors, "{file} of the resumed run differs");
+    }
+    let last_file = TensorFile::read(&root.join("whole/last.safetensors")).unwrap();
+    assert!(last_file.tensors.contains_key("ema.updates"));
+    assert_eq!(
+        step_lines(&root.join("whole")),
+        step_lines(&root.join("split"))
+    );
+    // The average is not the last weights, and readers of the checkpoint
+    // pass over the average it carries.
+    let last = Checkpoint::load(&root.join("whole/last.safetensors")).unwrap();
+    let average = Checkpoint::load(&root.join("whole/average.safetensors")).unwrap();
+    assert!(average.optimizer.is_none());
+    assert_eq!(last.params.names, average.params.names);
+    assert_ne!(last.params.tensors, average.params.tensors);
+    assert_eq!(last.params.buffers, average.params.buffers);
+
+    // A run without the average cannot be resumed with one.
+    let mut plain = options(&data, root.join("plain"));
+    plain.stop_after = Some(2);
+    train(&gpu, &plain).unwrap();
+    let mut switched = with_average("plain");
+    switched.resume = true;
+    let err = format!("{:#}", train(&gpu, &switched).unwrap_err());
+    assert!(err.contains("ema_decay"), "{err}");
 }

@@ -5,7 +5,9 @@
 //! Layout of the optimizer part: `optim.step` (I64, shape `[1]`) counts the
 //! updates done; `optim.<slot>.<parameter name>` holds each per-parameter
 //! state tensor (Adam: slots `m` and `v`; SGD with momentum: `momentum`); the
-//! metadata key `optim` holds the optimizer's settings as JSON.
+//! metadata key `optim` holds the optimizer's settings as JSON. A run with
+//! a weight average adds `ema.<parameter name>` and `ema.updates` (see
+//! `train::weight_average`), which loading passes over.
 //!
 //! Buffers (not trained, PyTorch's names): with `batch_norm`,
 //! `encoder.<layer>.bn.running_mean` / `.running_var` (F32 `[C]`) and
@@ -25,6 +27,10 @@ pub const FORMAT_VERSION: &str = "uvo-checkpoint-1";
 pub const OPTIM_PREFIX: &str = "optim.";
 pub const OPTIM_STEP: &str = "optim.step";
 pub const OPTIM_SETTINGS_KEY: &str = "optim";
+/// Prefix of the training run's weight average (`uvo train --ema-decay`) in
+/// `last.safetensors`: run state, like the optimizer's, that readers of the
+/// parameters pass over.
+pub const AVERAGE_PREFIX: &str = "ema.";
 
 pub use uvo_engine::ops::optimizer_state::OptimizerState;
 
@@ -138,6 +144,7 @@ impl Checkpoint {
         }
         for key in f.tensors.keys() {
             if !key.starts_with(OPTIM_PREFIX)
+                && !key.starts_with(AVERAGE_PREFIX)
                 && !names.contains(key)
                 && !buffer_names.contains(key)
                 && !counters.contains(key)

@@ -19,6 +19,7 @@ pub mod state;
 pub mod targets;
 pub mod trainer;
 pub mod validation;
+pub mod weight_average;
 
 pub use diverged::Diverged;
 pub use options::{AxisWeights, TrainOptions};

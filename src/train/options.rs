@@ -114,6 +114,13 @@ pub struct TrainOptions {
     #[arg(long, default_value_t = 1)]
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub max_frame_skip: usize,
+    /// Validate and keep as best an exponential moving average of the
+    /// weights with this decay per step (e.g. 0.995; 0: the raw weights).
+    /// The average at the end is also written as `average.safetensors`.
+    // Left out of `config.json` when 0, so runs from before the option resume.
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub ema_decay: f64,
     /// Stop after this many NaN/Inf steps in a row.
     #[arg(long, default_value_t = 20)]
     pub max_bad_steps: u32,
@@ -239,6 +246,12 @@ impl TrainOptions {
         if !(self.jitter.is_finite() && self.jitter >= 0.0) {
             bail!("--jitter must be 0 (off) or positive, got {}", self.jitter);
         }
+        if !(0.0..1.0).contains(&self.ema_decay) {
+            bail!(
+                "--ema-decay must lie in [0, 1) (0: no average), got {}",
+                self.ema_decay
+            );
+        }
         if self.max_frame_skip == 0 {
             bail!("--max-frame-skip must be at least 1 (1: consecutive frames)");
         }
@@ -297,6 +310,10 @@ fn one() -> usize {
 
 fn is_zero(n: &u64) -> bool {
     *n == 0
+}
+
+fn is_zero_f64(x: &f64) -> bool {
+    *x == 0.0
 }
 
 fn is_one(n: &usize) -> bool {

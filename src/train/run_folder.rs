@@ -8,10 +8,10 @@
 //! compared as what they name, not as strings.
 
 use super::state::TrainState;
+use super::weight_average::WeightAverage;
 use crate::model::checkpoint::{read_counter, OPTIM_STEP};
 use crate::model::network::Network;
 use crate::model::tensor_file::TensorFile;
-use crate::model::Checkpoint;
 use anyhow::{bail, Context, Result};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -38,17 +38,29 @@ pub fn refuse_existing_run(run: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The weight average at the last step (`--ema-decay`).
+pub fn average_checkpoint_path(run: &Path) -> PathBuf {
+    run.join("average.safetensors")
+}
+
 /// The parameters of the best validation so far.
 pub fn best_checkpoint_path(run: &Path) -> PathBuf {
     run.join("best.safetensors")
 }
 
-/// Writes the network's state as `last.safetensors` and returns it (the
-/// last good state a non-finite update goes back to).
-pub fn save_last(run: &Path, network: &Network, state: &TrainState) -> Result<Checkpoint> {
-    let ck = network.checkpoint()?;
-    write_last(run, ck.to_file()?, state)?;
-    Ok(ck)
+/// Writes the network's state (and the weight average, if the run keeps
+/// one) as `last.safetensors`.
+pub fn save_last(
+    run: &Path,
+    network: &Network,
+    average: Option<&WeightAverage>,
+    state: &TrainState,
+) -> Result<()> {
+    let mut file = network.checkpoint()?.to_file()?;
+    if let Some(a) = average {
+        a.insert_into(&mut file);
+    }
+    write_last(run, file, state)
 }
 
 pub fn state_copy_path(run: &Path) -> PathBuf {

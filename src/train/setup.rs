@@ -9,13 +9,14 @@ use super::revision::git_revision;
 use super::run_folder::{self, last_checkpoint_path};
 use super::state::TrainState;
 use super::targets::target_statistics;
+use super::weight_average::WeightAverage;
 use crate::data::cache::CachePolicy;
 use crate::data::kitti::Camera;
 use crate::data::sampler::{SamplerConfig, WindowSource};
 use crate::data::sequences::{check_sequences, open_sequence};
 use crate::gpu::Gpu;
 use crate::model::network::{Network, NetworkOptions};
-use crate::model::params::{TARGET_MEAN, TARGET_STD, TARGET_STD_FLOOR};
+use crate::model::params::{param_specs, TARGET_MEAN, TARGET_STD, TARGET_STD_FLOOR};
 use crate::model::{Checkpoint, HostTensor, NetworkConfig, Parameters};
 use crate::ops::loss_config::{LossConfig, LossKind};
 use crate::ops::optim::{OptimizerSettings, Schedule};
@@ -37,6 +38,8 @@ pub(super) struct Setup {
     /// The loss of the first `--mean-warmup` steps, when there are any.
     pub warmup_loss: Option<LossConfig>,
     pub state: TrainState,
+    /// The moving average of the weights (`--ema-decay`), when the run keeps one.
+    pub average: Option<WeightAverage>,
     /// The checkpoint resumed from, or `None` for a fresh run.
     pub resumed: Option<Checkpoint>,
     pub fingerprint: String,
@@ -49,6 +52,11 @@ pub fn decisive(o: &TrainOptions) -> serde_json::Value {
         v.as_object_mut().expect("object").remove(k);
     }
     v
+}
+
+/// The trained parameters' names, in the network's order.
+fn param_names(cfg: &NetworkConfig) -> Vec<String> {
+    param_specs(cfg).into_iter().map(|s| s.name).collect()
 }
 
 /// Refuses a checkpoint (`what` names the option it came from) of another
@@ -95,8 +103,11 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
     let fingerprint = run_folder::data_fingerprint(&opts.data, &opts.train);
 
     // Resume state first: a wrong checkpoint fails before any data is read.
+    let mut resumed_average = None;
     let resumed: Option<(Checkpoint, TrainState)> = if opts.resume {
-        let (file, state) = run_folder::read_last(&run)?;
+        let (mut file, state) = run_folder::read_last(&run)?;
+        resumed_average =
+            WeightAverage::take_from(&mut file, opts.ema_decay, &param_names(&cfg), &last_path)?;
         let ck = Checkpoint::from_file(&file, &last_path)?;
         check_same_network(
             &ck.params.config,
@@ -179,6 +190,18 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
             TrainState::fresh(opts.seed)
         }
     };
+    let average = match (opts.ema_decay > 0.0, resumed_average) {
+        (false, _) => None,
+        (true, Some(a)) => Some(a),
+        (true, None) if resumed.is_none() => {
+            Some(WeightAverage::start(opts.ema_decay, &network.parameters()?))
+        }
+        (true, None) => bail!(
+            "--resume: {} holds no weight average, but the run keeps one (--ema-decay {})",
+            last_path.display(),
+            opts.ema_decay
+        ),
+    };
     Ok(Setup {
         cfg,
         run,
@@ -189,6 +212,7 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         loss_cfg,
         warmup_loss,
         state,
+        average,
         resumed: resumed.map(|(ck, _)| ck),
         fingerprint,
     })

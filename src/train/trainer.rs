@@ -15,8 +15,11 @@ use super::run_folder;
 use super::setup::{self, Setup};
 use super::state::dropout_seed;
 use super::validation::{ValidationResult, Validator};
+use super::weight_average::WeightAverage;
 use crate::data::sampler::Sampler;
 use crate::gpu::Gpu;
+use crate::model::network::Network;
+use crate::model::{Checkpoint, Parameters};
 use anyhow::Result;
 use serde_json::json;
 use std::path::PathBuf;
@@ -42,7 +45,16 @@ pub struct TrainOutcome {
     pub best_step: Option<u64>,
 }
 
-pub use super::run_folder::{best_checkpoint_path, last_checkpoint_path};
+pub use super::run_folder::{average_checkpoint_path, best_checkpoint_path, last_checkpoint_path};
+
+/// What validation scores: the weight average when the run keeps one.
+fn validated_parameters(network: &Network, average: Option<&WeightAverage>) -> Result<Parameters> {
+    let params = network.parameters()?;
+    match average {
+        Some(a) => a.applied_to(params),
+        None => Ok(params),
+    }
+}
 pub use super::setup::decisive;
 
 pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
@@ -72,6 +84,7 @@ fn step_loop(
         loss_cfg,
         warmup_loss,
         mut state,
+        mut average,
         resumed,
         ..
     } = setup;
@@ -135,6 +148,9 @@ fn step_loop(
         let applied = !lv.skipped;
         if applied {
             state.applied += 1;
+            if let Some(a) = average.as_mut() {
+                a.update(&network.compiled().read_params()?)?;
+            }
         }
         let ok = applied && lv.loss.is_finite();
         state.step = step;
@@ -172,18 +188,22 @@ fn step_loop(
             .filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0))
         {
             let pairs_seen = step as f64 * frames_per_step;
-            let v =
-                validator.keep_if_best(&network, step, pairs_seen, &mut state, &run, &mut log)?;
+            let params = validated_parameters(&network, average.as_ref())?;
+            let v = validator.keep_if_best(params, step, pairs_seen, &mut state, &run, &mut log)?;
             last_validation = Some(v);
         }
         if at_end || step % opts.checkpoint_every == 0 {
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
-            run_folder::save_last(&run, &network, &state)?;
+            run_folder::save_last(&run, &network, average.as_ref(), &state)?;
         }
     }
     if interrupted || state.step == start_step {
         state.seconds = seconds_before + started.elapsed().as_secs_f64();
-        run_folder::save_last(&run, &network, &state)?;
+        run_folder::save_last(&run, &network, average.as_ref(), &state)?;
+    }
+    if let Some(a) = average.as_ref().filter(|_| state.step == total) {
+        Checkpoint::new(a.applied_to(network.parameters()?)?)
+            .save(&average_checkpoint_path(&run))?;
     }
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();

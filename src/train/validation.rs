@@ -22,7 +22,6 @@ use crate::infer::baseline::{constant_motion_trajectory, mean_relative_pose};
 use crate::infer::Predictor;
 use crate::lie::pose_file::read_poses;
 use crate::lie::{se3, Pose};
-use crate::model::network::Network;
 use crate::model::{Checkpoint, NetworkConfig, Parameters};
 use anyhow::{Context, Result};
 use nalgebra::Vector6;
@@ -78,18 +77,17 @@ impl Validator {
         }))
     }
 
-    /// Validates the network at `step`, logs the result, and keeps its
-    /// parameters as `best.safetensors` when they score best so far.
+    /// Validates `params` (the network's at `step`, or their average), logs
+    /// the result, and keeps them as `best.safetensors` when they score best so far.
     pub fn keep_if_best(
         &mut self,
-        network: &Network,
+        params: Parameters,
         step: u64,
         pairs_seen: f64,
         state: &mut TrainState,
         run: &Path,
         log: &mut MetricsLog,
     ) -> Result<ValidationResult> {
-        let params = network.parameters()?;
         let v = validate(
             &mut self.predictor,
             &params,
