@@ -227,10 +227,22 @@ fn resumed_run_with_a_weight_average_equals_uninterrupted_run() {
     }
     let last_file = TensorFile::read(&root.join("whole/last.safetensors")).unwrap();
     assert!(last_file.tensors.contains_key("ema.updates"));
-    assert_eq!(
-        step_lines(&root.join("whole")),
-        step_lines(&root.join("split"))
-    );
+    let lines = step_lines(&root.join("whole"));
+    assert_eq!(lines, step_lines(&root.join("split")));
+    // Each validation scores the average and, beside it, the raw weights.
+    let validations: Vec<_> = lines
+        .iter()
+        .filter(|l| l.get("validation").is_some())
+        .collect();
+    assert_eq!(validations.len(), 2);
+    for v in validations {
+        let (avg, raw) = (&v["validation"], &v["validation_raw"]);
+        assert!(raw.is_object(), "no validation_raw in {v}");
+        assert_ne!(
+            avg["step_translation_error_m"],
+            raw["step_translation_error_m"]
+        );
+    }
     // The average is not the last weights, and readers of the checkpoint
     // pass over the average it carries.
     let last = Checkpoint::load(&root.join("whole/last.safetensors")).unwrap();

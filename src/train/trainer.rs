@@ -15,11 +15,9 @@ use super::run_folder;
 use super::setup::{self, Setup};
 use super::state::dropout_seed;
 use super::validation::{ValidationResult, Validator};
-use super::weight_average::WeightAverage;
 use crate::data::sampler::Sampler;
 use crate::gpu::Gpu;
-use crate::model::network::Network;
-use crate::model::{Checkpoint, Parameters};
+use crate::model::Checkpoint;
 use anyhow::Result;
 use serde_json::json;
 use std::path::PathBuf;
@@ -47,14 +45,6 @@ pub struct TrainOutcome {
 
 pub use super::run_folder::{average_checkpoint_path, best_checkpoint_path, last_checkpoint_path};
 
-/// What validation scores: the weight average when the run keeps one.
-fn validated_parameters(network: &Network, average: Option<&WeightAverage>) -> Result<Parameters> {
-    let params = network.parameters()?;
-    match average {
-        Some(a) => a.applied_to(params),
-        None => Ok(params),
-    }
-}
 pub use super::setup::decisive;
 
 pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
@@ -188,8 +178,13 @@ fn step_loop(
             .filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0))
         {
             let pairs_seen = step as f64 * frames_per_step;
-            let params = validated_parameters(&network, average.as_ref())?;
-            let v = validator.keep_if_best(params, step, pairs_seen, &mut state, &run, &mut log)?;
+            let raw = network.parameters()?;
+            let (params, raw) = match average.as_ref() {
+                Some(a) => (a.applied_to(raw.clone())?, Some(raw)),
+                None => (raw, None),
+            };
+            let v = validator
+                .keep_if_best(params, raw, step, pairs_seen, &mut state, &run, &mut log)?;
             last_validation = Some(v);
         }
         if at_end || step % opts.checkpoint_every == 0 {

@@ -79,9 +79,13 @@ impl Validator {
 
     /// Validates `params` (the network's at `step`, or their average), logs
     /// the result, and keeps them as `best.safetensors` when they score best so far.
+    /// `raw`: the network's own weights when `params` are their average,
+    /// validated too and logged beside as `validation_raw` (what the average changed).
+    #[allow(clippy::too_many_arguments)]
     pub fn keep_if_best(
         &mut self,
         params: Parameters,
+        raw: Option<Parameters>,
         step: u64,
         pairs_seen: f64,
         state: &mut TrainState,
@@ -96,7 +100,17 @@ impl Validator {
         )?;
         let better = state.best_score.is_none_or(|b| v.score() < b);
         let names: Vec<&str> = self.sequences.iter().map(|s| s.name.as_str()).collect();
-        log.write(&json!({ "step": step, "pairs_seen": pairs_seen, "validation": v, "sequences": names, "best": better }))?;
+        let mut line = json!({ "step": step, "pairs_seen": pairs_seen, "validation": v, "sequences": names, "best": better });
+        if let Some(raw) = raw {
+            let vr = validate(
+                &mut self.predictor,
+                &raw,
+                &self.sequences,
+                Some(&self.mean_step),
+            )?;
+            line["validation_raw"] = serde_json::to_value(&vr)?;
+        }
+        log.write(&line)?;
         if better {
             state.best_score = Some(v.score());
             state.best_step = Some(step);
