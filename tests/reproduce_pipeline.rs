@@ -23,6 +23,7 @@ fn options(out: &Path) -> ReproduceOptions {
     ReproduceOptions {
         out: out.to_path_buf(),
         kitti: None,
+        encoder: None,
         scale: Scale::Micro,
         seeds: 2,
         command_line: "uvo reproduce --scale micro --seeds 2".into(),

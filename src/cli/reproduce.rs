@@ -9,12 +9,18 @@ pub struct ReproduceArgs {
     /// A KITTI odometry root (00-07 train/val, 08-10 test, 13 and 15 loop closure); default: a synthetic world.
     #[arg(long)]
     pub kitti: Option<PathBuf>,
-    /// quick (lavapipe, two cores, under an hour) or full (a real GPU, paper-sized budgets).
+    /// quick (lavapipe, two cores, under an hour: nothing learns), small (the
+    /// project's world and the recipe chosen in docs/LEARNING.md: about 100
+    /// thousand frame pairs per run, hours on lavapipe) or full (a real GPU,
+    /// paper-sized budgets).
     #[arg(long, default_value = "quick")]
     pub scale: String,
     /// Seeds per loss (mean and spread over them).
     #[arg(long, default_value_t = 3)]
     pub seeds: usize,
+    /// The flow-pretrained encoder of --scale small (default: runs/flow-small/encoder.safetensors).
+    #[arg(long)]
+    pub init_encoder: Option<PathBuf>,
     /// Output folder: REPRODUCTION.md, reproduction.json, figures, runs (reused when resumed).
     #[arg(long)]
     pub out: PathBuf,
@@ -28,6 +34,7 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     let o = ReproduceOptions {
         out: args.out,
         kitti: args.kitti,
+        encoder: args.init_encoder,
         scale: Scale::parse(&args.scale)?,
         seeds: args.seeds,
         command_line,

@@ -169,8 +169,9 @@ pub fn synthetic_split(
     let mut cfg = SynthConfig::new(&root);
     cfg.sequences = plan.train_sequences + plan.val_sequences + plan.test_sequences;
     cfg.frames = Some(plan.frames);
-    cfg.width = net.image_width as u32;
-    cfg.height = net.image_height as u32;
+    (cfg.width, cfg.height) = plan
+        .render_size
+        .unwrap_or((net.image_width as u32, net.image_height as u32));
     cfg.seed = plan.seed;
     let mut render_seconds = generate_world(gpu, &cfg)?;
     let all: Vec<String> = (0..cfg.sequences).map(synth::sequence_name).collect();
@@ -193,7 +194,7 @@ pub fn synthetic_split(
         test: test.to_vec(),
         loop_root,
         loops: (0..plan.loop_sequences).map(synth::sequence_name).collect(),
-        resize: false,
+        resize: plan.render_size.is_some(),
         commands: vec![synth_command(&cfg), synth_command(&lcfg)],
         render_seconds,
     })

@@ -30,6 +30,9 @@ use std::time::Instant;
 
 pub struct ReproduceOptions {
     pub out: PathBuf,
+    /// The flow-pretrained encoder of scales that start from one (default:
+    /// [`DEFAULT_ENCODER`]).
+    pub encoder: Option<PathBuf>,
     pub kitti: Option<PathBuf>,
     pub scale: Scale,
     pub seeds: usize,
@@ -58,6 +61,34 @@ fn preset_for(plan: &ScalePlan, out: &std::path::Path) -> Result<String> {
     Ok(path.display().to_string())
 }
 
+/// The encoder the `small` scale starts from: the one committed with the
+/// project, pretrained by `uvo pretrain-flow` (runs/flow-small/config.json
+/// records how; docs/LEARNING.md, "Flow pretraining").
+pub const DEFAULT_ENCODER: &str = "runs/flow-small/encoder.safetensors";
+
+/// The encoder every run of the plan starts from, checked before any work.
+fn encoder_for(plan: &ScalePlan, given: Option<&std::path::Path>) -> Result<Option<PathBuf>> {
+    if !plan.train.needs_encoder {
+        if let Some(e) = given {
+            bail!(
+                "--init-encoder {}: scale {} trains from a fresh network; only --scale small starts from an encoder",
+                e.display(),
+                plan.scale.name()
+            );
+        }
+        return Ok(None);
+    }
+    let path = given.map_or_else(|| PathBuf::from(DEFAULT_ENCODER), PathBuf::from);
+    if !path.is_file() {
+        bail!(
+            "--init-encoder {}: no such file; scale {} starts every run from a flow-pretrained encoder (the project's is {DEFAULT_ENCODER}, run from the repository's root, or make one with `uvo pretrain-flow`)",
+            path.display(),
+            plan.scale.name()
+        );
+    }
+    Ok(Some(std::path::absolute(&path)?))
+}
+
 pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     let started = Instant::now();
     // Read now: the tree may change while a long reproduction runs.
@@ -84,9 +115,19 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     let t = Instant::now();
     let runs_dir = out.join("runs");
     let mut models: Vec<TrainedModel> = Vec::new();
-    for seed in 0..o.seeds as u64 {
+    let encoder = encoder_for(&plan, o.encoder.as_deref())?;
+    let seeds: Vec<u64> = (plan.first_seed..plan.first_seed + o.seeds as u64).collect();
+    for &seed in &seeds {
         for loss in LOSSES {
-            let opts = train_options(&split, &plan.train, &preset, loss, seed, &runs_dir);
+            let opts = train_options(
+                &split,
+                &plan.train,
+                &preset,
+                encoder.as_deref(),
+                loss,
+                seed,
+                &runs_dir,
+            );
             models.push(train_or_reuse(&gpu, &opts)?);
         }
     }
@@ -192,7 +233,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
 
     let r = Reproduction {
         scale: plan.clone(),
-        seeds: (0..o.seeds as u64).collect(),
+        seeds,
         command_line: o.command_line.clone(),
         adapter: format!(
             "{} ({}, driver {} {})",

@@ -13,6 +13,11 @@ pub enum Scale {
     Micro,
     /// Lavapipe on two cores in well under an hour.
     Quick,
+    /// The project's training world (18 sequences of 600 frames at 208x64,
+    /// read at the `small` network's 104x32) and the recipe chosen in
+    /// docs/LEARNING.md: about 100 thousand frame pairs per run, hours on
+    /// lavapipe.
+    Small,
     /// A real GPU: the paper's network and budgets.
     Full,
 }
@@ -22,8 +27,11 @@ impl Scale {
         match name {
             "micro" => Ok(Scale::Micro),
             "quick" => Ok(Scale::Quick),
+            "small" => Ok(Scale::Small),
             "full" => Ok(Scale::Full),
-            other => bail!("--scale {other:?}: expected quick or full (or micro, for tests)"),
+            other => {
+                bail!("--scale {other:?}: expected quick, small or full (or micro, for tests)")
+            }
         }
     }
 
@@ -31,6 +39,7 @@ impl Scale {
         match self {
             Scale::Micro => "micro",
             Scale::Quick => "quick",
+            Scale::Small => "small",
             Scale::Full => "full",
         }
     }
@@ -48,6 +57,9 @@ pub struct WorldPlan {
     pub loop_sequences: usize,
     /// Long enough for revisits at least `LOOP_MIN_GAP` frames apart.
     pub loop_frames: usize,
+    /// Rendered at this size (width, height) and scaled to the network's
+    /// input when read; `None`: rendered at the network's size.
+    pub render_size: Option<(u32, u32)>,
 }
 
 /// The training budget and hyper-parameters, the same for every loss and seed.
@@ -61,6 +73,53 @@ pub struct TrainPlan {
     pub warmup_steps: u32,
     pub validate_every: u64,
     pub checkpoint_every: u64,
+    pub clip_norm: f32,
+    pub final_lr_fraction: f32,
+    pub jitter: f32,
+    pub mirror_probability: f64,
+    /// Steps of the standardised squared error before each loss (`--mean-warmup`).
+    pub mean_warmup: u64,
+    /// Decay of the weight average that validation scores (`--ema-decay`; 0: none).
+    pub ema_decay: f64,
+    /// The squared losses weigh each axis by its inverse training variance
+    /// (`--axis-weights standardised`) instead of the spec's DeepVO weights.
+    pub standardised_squared_losses: bool,
+    /// Every run starts from a flow-pretrained encoder (`--init-encoder`).
+    pub needs_encoder: bool,
+}
+
+impl TrainPlan {
+    /// `uvo train`'s defaults for the options the earlier scales did not set
+    /// (so that their finished runs are still reused).
+    fn with_defaults(
+        steps: u64,
+        batch: usize,
+        seq_len: usize,
+        window: usize,
+        lr: f32,
+        warmup_steps: u32,
+        validate_every: u64,
+        checkpoint_every: u64,
+    ) -> TrainPlan {
+        TrainPlan {
+            steps,
+            batch,
+            seq_len,
+            window,
+            lr,
+            warmup_steps,
+            validate_every,
+            checkpoint_every,
+            clip_norm: 5.0,
+            final_lr_fraction: 0.1,
+            jitter: 0.1,
+            mirror_probability: 0.5,
+            mean_warmup: 0,
+            ema_decay: 0.0,
+            standardised_squared_losses: false,
+            needs_encoder: false,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -76,6 +135,8 @@ pub struct ScalePlan {
     pub train: TrainPlan,
     /// Longest window of the weighting figure.
     pub weighting_max_steps: usize,
+    /// The seeds are `first_seed`, `first_seed + 1`, ...
+    pub first_seed: u64,
 }
 
 /// The `quick` network: `tiny`'s widths at half its input size (104x32).
@@ -99,9 +160,10 @@ impl ScalePlan {
                 network: NetworkConfig::micro(),
                 preset: Some("micro"),
                 rationale: "CI-sized end-to-end check of the pipeline; the numbers mean nothing",
-                world: WorldPlan { seed: 7, train_sequences: 2, val_sequences: 1, test_sequences: 2, frames: 240, loop_sequences: 1, loop_frames: 400 },
-                train: TrainPlan { steps: 3, batch: 1, seq_len: 4, window: 3, lr: 1e-3, warmup_steps: 1, validate_every: 0, checkpoint_every: 10 },
+                world: WorldPlan { seed: 7, train_sequences: 2, val_sequences: 1, test_sequences: 2, frames: 240, loop_sequences: 1, loop_frames: 400, render_size: None },
+                train: TrainPlan::with_defaults(3, 1, 4, 3, 1e-3, 1, 0, 10),
                 weighting_max_steps: 6,
+                first_seed: 0,
             },
             Scale::Quick => ScalePlan {
                 scale,
@@ -111,18 +173,40 @@ impl ScalePlan {
                             the issue-7 prototype escaped the predict-the-mean plateau at 104x32 but not at 208x64); the budget fits \
                             4 losses x 3 seeds into about half an hour on lavapipe with two cores, far below the tens of thousands of \
                             frame pairs the prototype needed, so the models are barely trained",
-                world: WorldPlan { seed: 20260, train_sequences: 6, val_sequences: 1, test_sequences: 3, frames: 300, loop_sequences: 1, loop_frames: 900 },
-                train: TrainPlan { steps: 160, batch: 2, seq_len: 8, window: 5, lr: 1e-3, warmup_steps: 16, validate_every: 40, checkpoint_every: 40 },
+                world: WorldPlan { seed: 20260, train_sequences: 6, val_sequences: 1, test_sequences: 3, frames: 300, loop_sequences: 1, loop_frames: 900, render_size: None },
+                train: TrainPlan::with_defaults(160, 2, 8, 5, 1e-3, 16, 40, 40),
                 weighting_max_steps: 20,
+                first_seed: 0,
+            },
+            Scale::Small => ScalePlan {
+                scale,
+                network: NetworkConfig::small(),
+                preset: Some("small"),
+                rationale: "the bundled model's network (small, 104x32) on the project's training world, from the flow-pretrained \
+                            encoder, with the recipe chosen in docs/LEARNING.md: 800 steps of the standardised \
+                            squared error before every loss, then the loss; batch 8 x 8 pairs, 1600 steps (102 400 frame pairs), lr 1e-3 \
+                            with a cosine decay to a tenth, no jitter, validation of an exponential moving average of the weights",
+                world: WorldPlan { seed: 1, train_sequences: 12, val_sequences: 2, test_sequences: 4, frames: 600, loop_sequences: 2, loop_frames: 1200, render_size: Some((208, 64)) },
+                train: TrainPlan {
+                    jitter: 0.0,
+                    mean_warmup: 800,
+                    ema_decay: 0.995,
+                    standardised_squared_losses: true,
+                    needs_encoder: true,
+                    ..TrainPlan::with_defaults(1600, 8, 8, 5, 1e-3, 50, 80, 40)
+                },
+                weighting_max_steps: 20,
+                first_seed: 1,
             },
             Scale::Full => ScalePlan {
                 scale,
                 network: NetworkConfig::paper(),
                 preset: Some("paper"),
                 rationale: "the paper's network at 416x128, batch 16 x 32 frames, windows up to 5, for a real GPU",
-                world: WorldPlan { seed: 20260, train_sequences: 16, val_sequences: 2, test_sequences: 3, frames: 1000, loop_sequences: 2, loop_frames: 1500 },
-                train: TrainPlan { steps: 40_000, batch: 16, seq_len: 32, window: 5, lr: 3e-4, warmup_steps: 500, validate_every: 1000, checkpoint_every: 500 },
+                world: WorldPlan { seed: 20260, train_sequences: 16, val_sequences: 2, test_sequences: 3, frames: 1000, loop_sequences: 2, loop_frames: 1500, render_size: None },
+                train: TrainPlan::with_defaults(40_000, 16, 32, 5, 3e-4, 500, 1000, 500),
                 weighting_max_steps: 20,
+                first_seed: 0,
             },
         }
     }

@@ -1,15 +1,17 @@
 //! The training runs of a reproduction, one per loss and seed, each in
 //! `DIR/runs/LOSS-seedS`. A finished run whose recorded options match is
-//! reused; an unfinished one is resumed; one recorded with other options
-//! is started afresh (its folder belongs to this reproduction).
+//! reused (also one trained by `uvo train` outside the reproduction, with
+//! the same options); an unfinished one is resumed; one recorded with other
+//! options is refused, naming what differs (it is not deleted).
 
 use super::data::DataSplit;
 use super::plan::TrainPlan;
 use crate::gpu::Gpu;
 use crate::ops::loss_config::LossKind;
+use crate::train::run_folder::{check_resume_options, data_fingerprint};
 use crate::train::state::TrainState;
 use crate::train::trainer::{best_checkpoint_path, decisive, last_checkpoint_path};
-use crate::train::{train, TrainOptions};
+use crate::train::{train, AxisWeights, TrainOptions};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -43,6 +45,7 @@ pub fn train_options(
     split: &DataSplit,
     plan: &TrainPlan,
     preset: &str,
+    encoder: Option<&Path>,
     loss: LossKind,
     seed: u64,
     runs_dir: &Path,
@@ -65,14 +68,43 @@ pub fn train_options(
     o.checkpoint_every = plan.checkpoint_every;
     o.seed = seed;
     o.resize = split.resize;
+    o.clip_norm = plan.clip_norm;
+    o.final_lr_fraction = plan.final_lr_fraction;
+    o.jitter = plan.jitter;
+    o.mirror_probability = plan.mirror_probability;
+    o.mean_warmup = plan.mean_warmup;
+    o.ema_decay = plan.ema_decay;
+    if plan.standardised_squared_losses && matches!(loss, LossKind::Mse | LossKind::MseComposed) {
+        o.axis_weights = AxisWeights::Standardised;
+    }
+    o.init_encoder = encoder.map(Path::to_path_buf);
     o
 }
 
 /// The `uvo train` command line with the same options.
 pub fn train_command(o: &TrainOptions) -> String {
+    let mut optional = String::new();
+    if o.axis_weights == AxisWeights::Standardised {
+        optional.push_str(" --axis-weights standardised");
+    }
+    if let Some(e) = &o.init_encoder {
+        optional.push_str(&format!(" --init-encoder {}", e.display()));
+    }
+    if o.mean_warmup > 0 {
+        optional.push_str(&format!(" --mean-warmup {}", o.mean_warmup));
+    }
+    if o.max_frame_skip > 1 {
+        optional.push_str(&format!(" --max-frame-skip {}", o.max_frame_skip));
+    }
+    if o.ema_decay > 0.0 {
+        optional.push_str(&format!(" --ema-decay {}", o.ema_decay));
+    }
+    if o.resize {
+        optional.push_str(" --resize");
+    }
     format!(
         "uvo train --data {} --train {} --val {} --preset {} --loss {} --steps {} --batch {} --seq-len {} --window {} --lr {} --seed {} \
-         --checkpoint-every {} --validate-every {} --clip-norm {} --warmup {} --final-lr-fraction {} --jitter {} --mirror {} --reverse {}{}{}{} --out {}",
+         --checkpoint-every {} --validate-every {} --clip-norm {} --warmup {} --final-lr-fraction {} --jitter {} --mirror {} --reverse {}{optional} --out {}",
         o.data.display(),
         o.train.join(","),
         o.val.join(","),
@@ -92,27 +124,19 @@ pub fn train_command(o: &TrainOptions) -> String {
         o.jitter,
         o.mirror_probability,
         o.reverse_probability,
-        if o.mean_warmup > 0 {
-            format!(" --mean-warmup {}", o.mean_warmup)
-        } else {
-            String::new()
-        },
-        if o.max_frame_skip > 1 {
-            format!(" --max-frame-skip {}", o.max_frame_skip)
-        } else {
-            String::new()
-        },
-        if o.resize { " --resize" } else { "" },
         o.out.display()
     )
 }
 
 enum Recorded {
     None,
-    Other,
+    Other(String),
     Same { total_steps: u64 },
 }
 
+/// What `run` holds: nothing, a run of `opts` (compared as `--resume`
+/// compares them: the data by its fingerprint wherever it lies, the run
+/// folder and encoder path not at all), or a run of other options.
 fn recorded(run: &Path, opts: &TrainOptions) -> Result<Recorded> {
     let path = run.join("config.json");
     if !path.is_file() {
@@ -122,8 +146,9 @@ fn recorded(run: &Path, opts: &TrainOptions) -> Result<Recorded> {
         .with_context(|| format!("{}: cannot read", path.display()))?;
     let saved: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    if saved.get("options") != Some(&decisive(opts)) {
-        return Ok(Recorded::Other);
+    let fingerprint = data_fingerprint(&opts.data, &opts.train);
+    if let Err(e) = check_resume_options(run, &decisive(opts), Some(&fingerprint)) {
+        return Ok(Recorded::Other(format!("{e:#}")));
     }
     let total_steps = saved
         .get("total_steps")
@@ -170,13 +195,12 @@ pub fn train_or_reuse(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainedMode
             }
             o.resume = last_checkpoint_path(run).is_file() && state.is_some();
         }
-        Recorded::Other => {
-            eprintln!(
-                "uvo reproduce: {} was trained with other options; training it afresh",
+        Recorded::Other(why) => {
+            // Hours of training may be in it: the user decides, not reproduce.
+            bail!(
+                "{} holds a training run of other options than this reproduction's ({why}); move or remove it, or choose another --out",
                 run.display()
             );
-            std::fs::remove_dir_all(run)
-                .with_context(|| format!("{}: cannot remove the outdated run", run.display()))?;
         }
         Recorded::None => {}
     }
@@ -198,4 +222,82 @@ pub fn train_or_reuse(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainedMode
         bail!("training {} was interrupted at step {} of {}; run the same `uvo reproduce` again to continue", run.display(), outcome.step, outcome.total_steps);
     }
     finished_model(opts, false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reproduce::plan::{Scale, ScalePlan};
+    use clap::{Args, FromArgMatches};
+
+    fn parsed(command: &str) -> TrainOptions {
+        let words: Vec<&str> = command.split_whitespace().skip(1).collect();
+        let matches = TrainOptions::augment_args(clap::Command::new("train"))
+            .try_get_matches_from(words)
+            .unwrap_or_else(|e| panic!("{command}: {e}"));
+        let mut o = TrainOptions::from_arg_matches(&matches).unwrap();
+        o.progress = false;
+        o
+    }
+
+    /// The report's `uvo train` lines are what the reproduction ran: parsed
+    /// by `uvo train`'s own parser they give the same options, for every scale and loss.
+    #[test]
+    fn train_commands_parse_back_to_the_options_they_print() {
+        let split = DataSplit {
+            source: "synthetic".into(),
+            root: "/data/world".into(),
+            train: vec!["00".into(), "01".into()],
+            val: vec!["02".into()],
+            test: vec!["03".into()],
+            loop_root: "/data/loops".into(),
+            loops: vec!["00".into()],
+            resize: true,
+            commands: vec![],
+            render_seconds: 0.0,
+        };
+        for scale in [Scale::Micro, Scale::Quick, Scale::Small, Scale::Full] {
+            let plan = ScalePlan::new(scale);
+            let encoder = plan
+                .train
+                .needs_encoder
+                .then(|| Path::new("/enc.safetensors"));
+            for loss in LOSSES {
+                let o = train_options(
+                    &split,
+                    &plan.train,
+                    "small",
+                    encoder,
+                    loss,
+                    3,
+                    Path::new("/runs"),
+                );
+                assert_eq!(parsed(&train_command(&o)), o, "{scale:?} {loss}");
+            }
+        }
+        let small = ScalePlan::new(Scale::Small);
+        let o = train_options(
+            &split,
+            &small.train,
+            "small",
+            Some(Path::new("/e")),
+            LossKind::Mse,
+            1,
+            Path::new("/r"),
+        );
+        assert_eq!(o.axis_weights, AxisWeights::Standardised);
+        let o = train_options(
+            &split,
+            &small.train,
+            "small",
+            Some(Path::new("/e")),
+            LossKind::Uvo,
+            1,
+            Path::new("/r"),
+        );
+        assert_eq!(
+            (o.axis_weights, o.mean_warmup, o.ema_decay),
+            (AxisWeights::Deepvo, 800, 0.995)
+        );
+    }
 }
