@@ -24,6 +24,7 @@ fn options(out: &Path) -> ReproduceOptions {
         out: out.to_path_buf(),
         kitti: None,
         encoder: None,
+        runs: None,
         scale: Scale::Micro,
         seeds: 2,
         command_line: "uvo reproduce --scale micro --seeds 2".into(),
@@ -113,7 +114,12 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
         assert!(out.join("figures").join(f).is_file(), "{f}");
     }
 
-    let loops = j["table3"]["sequences"].as_array().unwrap();
+    let tables3 = j["table3"].as_array().unwrap();
+    assert_eq!(tables3.len(), 2, "one loop-closure table per uvo seed");
+    let loops: Vec<&serde_json::Value> = tables3
+        .iter()
+        .flat_map(|t| t["sequences"].as_array().unwrap())
+        .collect();
     assert!(!loops.is_empty());
     for q in loops {
         assert!(q["error"].is_null(), "loop closure failed: {}", q["error"]);
@@ -136,6 +142,61 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
         .unwrap()
         .iter()
         .all(|m| m["reused"] == false));
+
+    // The unseen world's Table I and the paired differences.
+    let unseen_rows = j["table1_unseen"]["rows"].as_array().unwrap();
+    assert_eq!(unseen_rows.len(), 5);
+    finite(
+        &unseen_rows[3]["pooled"]["t_rel_pct"]["mean"],
+        "unseen uvo t_rel",
+    );
+    for paired in [&j["paired_test"], &j["paired_unseen"]] {
+        let against: Vec<&str> = paired
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["against"].as_str().unwrap())
+            .collect();
+        assert_eq!(against, ["mse", "nll", "mse-composed"]);
+        for r in paired.as_array().unwrap() {
+            assert_eq!(r["seeds"].as_array().unwrap().len(), 2);
+            check_stat(&r["t_rel_pct"], "paired t_rel");
+        }
+    }
+
+    // summary.json: one record per run, whose predictions and ground truth are on disk.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 8);
+    for r in runs {
+        let predictions = Path::new(r["predictions"].as_str().unwrap());
+        for seq in j["table1"]["sequences"].as_array().unwrap() {
+            let seq = seq.as_str().unwrap();
+            assert!(
+                predictions.join(format!("{seq}.txt")).is_file(),
+                "{seq} of {r}"
+            );
+            assert!(predictions.join(format!("{seq}_cov.txt")).is_file());
+            assert!(predictions.join(format!("{seq}_global_cov.txt")).is_file());
+        }
+        finite(&r["test"]["t_rel_pct"], "summary t_rel");
+        finite(&r["test"]["baseline_t_rel_pct"], "summary baseline");
+        assert_eq!(
+            r["pairs"].as_u64(),
+            Some(12),
+            "3 steps of batch 1 x 4 pairs"
+        );
+        let is_uvo = r["loss"] == "uvo";
+        assert_eq!(r["checkpoint"].is_string(), is_uvo, "{r}");
+        assert!(r["learned"].is_boolean());
+    }
+    let gt = Path::new(summary["gt"].as_str().unwrap());
+    assert_eq!(
+        std::fs::read_dir(gt).unwrap().count(),
+        5,
+        "every sequence's ground truth"
+    );
 
     // Run again: the world and every training run are reused, the numbers agree.
     let again = reproduce(&options(&out)).unwrap();

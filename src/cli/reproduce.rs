@@ -21,6 +21,11 @@ pub struct ReproduceArgs {
     /// The flow-pretrained encoder of --scale small (default: runs/flow-small/encoder.safetensors).
     #[arg(long)]
     pub init_encoder: Option<PathBuf>,
+    /// Where the training runs live (default OUT/runs); elsewhere, OUT/runs
+    /// keeps only each run's config.json and metrics.jsonl and the uvo runs'
+    /// chosen parameters, small enough to commit.
+    #[arg(long)]
+    pub runs: Option<PathBuf>,
     /// Output folder: REPRODUCTION.md, reproduction.json, figures, runs (reused when resumed).
     #[arg(long)]
     pub out: PathBuf,
@@ -35,6 +40,7 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
         out: args.out,
         kitti: args.kitti,
         encoder: args.init_encoder,
+        runs: args.runs,
         scale: Scale::parse(&args.scale)?,
         seeds: args.seeds,
         command_line,

@@ -24,12 +24,21 @@ pub struct DataSplit {
     /// Root and sequences of the loop-closure experiment.
     pub loop_root: PathBuf,
     pub loops: Vec<String>,
+    /// A world of another seed the same models are scored on (synthetic only).
+    pub unseen: Option<UnseenWorld>,
     /// Images of another size than the network's are scaled (KITTI).
     pub resize: bool,
     /// Equivalent `uvo synth` commands (synthetic only).
     pub commands: Vec<String>,
     /// Seconds spent rendering here (0 when an earlier run's world was reused).
     pub render_seconds: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct UnseenWorld {
+    pub root: PathBuf,
+    pub sequences: Vec<String>,
+    pub seed: u64,
 }
 
 pub const KITTI_TRAIN: [&str; 7] = ["00", "01", "02", "03", "04", "05", "06"];
@@ -88,10 +97,17 @@ pub fn kitti_split(root: &Path) -> Result<DataSplit> {
         test: names(&KITTI_TEST),
         loop_root: root,
         loops: names(&KITTI_LOOPS),
+        unseen: None,
         resize: true,
         commands: vec![],
         render_seconds: 0.0,
     })
+}
+
+/// The seed of the unseen world: another hash of the plan's seed, as
+/// `uvo demo` draws a fresh world.
+fn unseen_world_seed(seed: u64) -> u64 {
+    loop_world_seed(seed ^ 0x0005_eed0_fa11_ce11)
 }
 
 /// The seed of the loop world: a different hash of the plan's seed, so its
@@ -178,6 +194,15 @@ pub fn synthetic_split(
     let (train, rest) = all.split_at(plan.train_sequences);
     let (val, test) = rest.split_at(plan.val_sequences);
 
+    // The same models on a world of another seed (as `uvo demo` scores its
+    // model): the test sequences' count and length, routes drawn afresh.
+    let unseen_root = dir.join("world-unseen");
+    let mut ucfg = cfg.clone();
+    ucfg.out = unseen_root.clone();
+    ucfg.sequences = plan.test_sequences;
+    ucfg.seed = unseen_world_seed(plan.seed);
+    render_seconds += generate_world(gpu, &ucfg)?;
+
     let loop_root = dir.join("world-loops");
     let mut lcfg = cfg.clone();
     lcfg.out = loop_root.clone();
@@ -194,8 +219,17 @@ pub fn synthetic_split(
         test: test.to_vec(),
         loop_root,
         loops: (0..plan.loop_sequences).map(synth::sequence_name).collect(),
+        unseen: Some(UnseenWorld {
+            root: unseen_root,
+            sequences: (0..plan.test_sequences).map(synth::sequence_name).collect(),
+            seed: ucfg.seed,
+        }),
         resize: plan.render_size.is_some(),
-        commands: vec![synth_command(&cfg), synth_command(&lcfg)],
+        commands: vec![
+            synth_command(&cfg),
+            synth_command(&ucfg),
+            synth_command(&lcfg),
+        ],
         render_seconds,
     })
 }

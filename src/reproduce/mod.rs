@@ -8,11 +8,14 @@
 //! so an interrupted reproduction continues where it stopped.
 
 pub mod data;
+pub mod paired;
 pub mod plan;
 pub mod predictions;
+pub mod records;
 pub mod report;
 pub mod runs;
 pub mod stats;
+pub mod summary;
 pub mod table_calibration;
 pub mod table_loopclose;
 pub mod table_odometry;
@@ -30,6 +33,9 @@ use std::time::Instant;
 
 pub struct ReproduceOptions {
     pub out: PathBuf,
+    /// Where the training runs live (default `OUT/runs`); elsewhere, `OUT/runs`
+    /// keeps only each run's config, metrics and, for the uvo loss, best parameters.
+    pub runs: Option<PathBuf>,
     /// The flow-pretrained encoder of scales that start from one (default:
     /// [`DEFAULT_ENCODER`]).
     pub encoder: Option<PathBuf>,
@@ -102,6 +108,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     let plan = ScalePlan::new(o.scale);
     let gpu = Gpu::new()?;
     let preset = preset_for(&plan, &out)?;
+    let encoder = encoder_for(&plan, o.encoder.as_deref())?;
     let mut timing = Timing::default();
 
     let t = Instant::now();
@@ -113,9 +120,12 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
 
     // Seed by seed, so that an interrupted reproduction has whole seeds.
     let t = Instant::now();
-    let runs_dir = out.join("runs");
+    let records_dir = out.join("runs");
+    let runs_dir = match &o.runs {
+        Some(r) => std::path::absolute(r)?,
+        None => records_dir.clone(),
+    };
     let mut models: Vec<TrainedModel> = Vec::new();
-    let encoder = encoder_for(&plan, o.encoder.as_deref())?;
     let seeds: Vec<u64> = (plan.first_seed..plan.first_seed + o.seeds as u64).collect();
     for &seed in &seeds {
         for loss in LOSSES {
@@ -132,12 +142,24 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         }
     }
     timing.training_seconds = t.elapsed().as_secs_f64();
+    for m in &mut models {
+        m.checkpoint = records::keep_record(m, &records_dir)?;
+    }
 
     let t = Instant::now();
     let test = load_sequences(&split.root, &split.test, &plan.network, split.resize)
         .context("test sequences")?;
     let val = load_sequences(&split.root, &split.val, &plan.network, split.resize)
         .context("validation sequences")?;
+    let unseen = match &split.unseen {
+        Some(u) => load_sequences(&u.root, &u.sequences, &plan.network, split.resize)
+            .context("the unseen world's sequences")?,
+        None => vec![],
+    };
+    records::copy_ground_truth(&split.root, &all_sequences(&split), &out.join("gt"))?;
+    if let Some(u) = &split.unseen {
+        records::copy_ground_truth(&u.root, &u.sequences, &out.join("gt-unseen"))?;
+    }
     let mut preds: Vec<ModelPredictions> = Vec::with_capacity(models.len());
     for m in &models {
         eprintln!("uvo reproduce: inference with {}", m.checkpoint.display());
@@ -147,44 +169,48 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
             m,
             &test,
             needs_val,
-            &out.join("predictions")
-                .join(format!("{}-seed{}", m.loss, m.seed)),
+            &unseen,
+            &predictions_dir(&out, m),
         )?);
     }
     timing.inference_seconds = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
     let figures = out.join("figures");
-    let mut rows = Vec::new();
-    for loss in LOSSES.map(|l| l.name()) {
-        let figs = models
+    let train_gt = load_train_poses(&split)?;
+    let test_scores = models
+        .iter()
+        .zip(&preds)
+        .map(|(m, p)| score_predictions(&test, &p.test, &predictions_dir(&out, m).join("test")))
+        .collect::<Result<Vec<_>>>()?;
+    let base = table_odometry::baseline_figures(&train_gt, &test, &out.join("baseline"))?;
+    let table1 = odometry_table(&models, &test_scores, &base, &split.test);
+    let paired_test = paired::paired_differences(
+        &model_scores(&models, &test_scores),
+        &LOSSES.map(|l| l.name()),
+    );
+    let unseen_tables = if unseen.is_empty() {
+        None
+    } else {
+        let scores = models
             .iter()
             .zip(&preds)
-            .filter(|(m, _)| m.loss == loss)
             .map(|(m, p)| {
-                table_odometry::score(
-                    &test,
-                    &p.test.iter().map(|s| s.global_poses()).collect::<Vec<_>>(),
-                    &out.join("predictions")
-                        .join(format!("{}-seed{}", m.loss, m.seed)),
-                )
+                score_predictions(&unseen, &p.unseen, &predictions_dir(&out, m).join("unseen"))
             })
             .collect::<Result<Vec<_>>>()?;
-        rows.push(table_odometry::row(
-            table_odometry::loss_label(loss),
-            loss,
-            &figs,
-        ));
-    }
-    let train_gt = load_train_poses(&split)?;
-    let base = table_odometry::baseline_figures(&train_gt, &test, &out.join("baseline"))?;
-    let segments = base.sequences.iter().map(|s| s.segments).collect();
-    rows.push(table_odometry::row(
-        "mean-motion baseline (reference)",
-        "baseline",
-        std::slice::from_ref(&base),
-    ));
-    let table1 = table_odometry::table(split.test.clone(), segments, rows);
+        let ubase =
+            table_odometry::baseline_figures(&train_gt, &unseen, &out.join("baseline-unseen"))?;
+        let names: Vec<String> = unseen.iter().map(|s| s.name.clone()).collect();
+        let paired =
+            paired::paired_differences(&model_scores(&models, &scores), &LOSSES.map(|l| l.name()));
+        Some((
+            odometry_table(&models, &scores, &ubase, &names),
+            paired,
+            scores,
+            ubase,
+        ))
+    };
 
     let uvo: Vec<(&TrainedModel, &ModelPredictions)> = models
         .iter()
@@ -218,19 +244,73 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     )?;
     timing.tables_seconds = t.elapsed().as_secs_f64();
 
+    // Table III for every seed's uvo model.
     let t = Instant::now();
-    let checkpoint = &uvo.first().context("no uvo model")?.0.checkpoint;
-    let table3 = table_loopclose::loop_table(
-        &gpu,
-        checkpoint,
-        &split.loop_root,
-        &split.loops,
-        split.resize,
-        &out.join("loopclose"),
-    );
+    if uvo.is_empty() {
+        bail!("no uvo model");
+    }
+    let table3: Vec<table_loopclose::LoopTable> = uvo
+        .iter()
+        .map(|(m, _)| {
+            table_loopclose::loop_table(
+                &gpu,
+                &m.checkpoint,
+                &split.loop_root,
+                &split.loops,
+                split.resize,
+                &out.join("loopclose").join(format!("seed{}", m.seed)),
+            )
+        })
+        .collect();
     timing.loopclose_seconds = t.elapsed().as_secs_f64();
+
+    let shown = |p: &std::path::Path| -> String {
+        o.out
+            .join(p.strip_prefix(&out).unwrap_or(p))
+            .display()
+            .to_string()
+    };
+    let pairs_per_step = (plan.train.batch * plan.train.seq_len) as u64;
+    let test_correlations: Vec<[Option<f64>; 6]> = preds
+        .iter()
+        .map(|p| {
+            let gt: Vec<&[crate::lie::Pose]> = test.iter().map(|s| s.gt.as_slice()).collect();
+            summary::step_correlation(&p.test, &gt)
+        })
+        .collect();
+    let records = models
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            summary::record(summary::RunInputs {
+                model: m,
+                pairs_per_step,
+                predictions: shown(&predictions_dir(&out, m).join("test")),
+                checkpoint: (m.loss == "uvo").then(|| shown(&m.checkpoint)),
+                run_record_dir: shown(&records_dir.join(m.run_name())),
+                test: summary::HeldOut::of(&test_scores[i], &base),
+                test_correlation: test_correlations[i],
+                unseen: unseen_tables
+                    .as_ref()
+                    .map(|(_, _, scores, ubase)| summary::HeldOut::of(&scores[i], ubase)),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let summary = summary::summary(
+        records,
+        shown(&out.join("gt")),
+        split.unseen.as_ref().map(|_| shown(&out.join("gt-unseen"))),
+    );
+    write_atomic(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
     timing.wall_seconds = started.elapsed().as_secs_f64();
 
+    let (table1_unseen, paired_unseen) = match unseen_tables {
+        Some((t, p, _, _)) => (Some(t), Some(p)),
+        None => (None, None),
+    };
     let r = Reproduction {
         scale: plan.clone(),
         seeds,
@@ -244,6 +324,10 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         preset,
         models,
         table1,
+        paired_test,
+        table1_unseen,
+        paired_unseen,
+        summary,
         table2,
         weighting,
         table3,
@@ -255,6 +339,79 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         json,
         wall_seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Where a model's predictions go: `DIR/predictions/LOSS-seedS/{test,val,unseen}`.
+fn predictions_dir(out: &std::path::Path, m: &TrainedModel) -> PathBuf {
+    out.join("predictions").join(m.run_name())
+}
+
+fn score_predictions(
+    seqs: &[predictions::LoadedSequence],
+    preds: &[crate::infer::SequencePrediction],
+    dir: &std::path::Path,
+) -> Result<crate::eval::evaluate::EvalFigures> {
+    table_odometry::score(
+        seqs,
+        &preds.iter().map(|s| s.global_poses()).collect::<Vec<_>>(),
+        dir,
+    )
+}
+
+/// Table I (on one set of sequences) from every model's figures and the baseline's.
+fn odometry_table(
+    models: &[TrainedModel],
+    scores: &[crate::eval::evaluate::EvalFigures],
+    base: &crate::eval::evaluate::EvalFigures,
+    names: &[String],
+) -> table_odometry::OdometryTable {
+    let mut rows = Vec::new();
+    for loss in LOSSES.map(|l| l.name()) {
+        let figs: Vec<_> = models
+            .iter()
+            .zip(scores)
+            .filter(|(m, _)| m.loss == loss)
+            .map(|(_, f)| f.clone())
+            .collect();
+        rows.push(table_odometry::row(
+            table_odometry::loss_label(loss),
+            loss,
+            &figs,
+        ));
+    }
+    let segments = base.sequences.iter().map(|s| s.segments).collect();
+    rows.push(table_odometry::row(
+        "mean-motion baseline (reference)",
+        "baseline",
+        std::slice::from_ref(base),
+    ));
+    table_odometry::table(names.to_vec(), segments, rows)
+}
+
+fn model_scores(
+    models: &[TrainedModel],
+    scores: &[crate::eval::evaluate::EvalFigures],
+) -> Vec<paired::ModelScore> {
+    models
+        .iter()
+        .zip(scores)
+        .map(|(m, f)| paired::ModelScore {
+            loss: m.loss.clone(),
+            seed: m.seed,
+            t_rel_pct: f.pooled.t_rel_pct,
+            r_deg_per_100m: f.pooled.r_deg_per_100m,
+        })
+        .collect()
+}
+
+fn all_sequences(split: &data::DataSplit) -> Vec<String> {
+    split
+        .train
+        .iter()
+        .chain(&split.val)
+        .chain(&split.test)
+        .cloned()
+        .collect()
 }
 
 fn load_train_poses(split: &data::DataSplit) -> Result<Vec<Vec<crate::lie::Pose>>> {

@@ -1,6 +1,7 @@
-//! Every trained model run on the test (and validation) sequences once; the
-//! poses and covariances are written to `DIR/predictions/LOSS-seedS/` (the
-//! layout of `uvo infer`) and kept for the tables.
+//! Every trained model run on the test (and validation, and unseen-world)
+//! sequences once; the poses and covariances are written to
+//! `DIR/predictions/LOSS-seedS/{test,val,unseen}/` (the layout of `uvo
+//! infer`) and kept for the tables.
 
 use super::runs::TrainedModel;
 use crate::data::cache::FrameStack;
@@ -47,8 +48,10 @@ pub fn load_sequences(
 pub struct ModelPredictions {
     /// One per test sequence, in the split's order.
     pub test: Vec<SequencePrediction>,
-    /// One per validation sequence.
+    /// One per validation sequence (the uvo models' only, for Table II's fixed interval).
     pub val: Vec<SequencePrediction>,
+    /// One per sequence of the unseen world.
+    pub unseen: Vec<SequencePrediction>,
 }
 
 pub fn predict_model(
@@ -56,6 +59,7 @@ pub fn predict_model(
     model: &TrainedModel,
     test: &[LoadedSequence],
     val: &[LoadedSequence],
+    unseen: &[LoadedSequence],
     out: &Path,
 ) -> Result<ModelPredictions> {
     let ck = Checkpoint::load(&model.checkpoint)?;
@@ -72,7 +76,8 @@ pub fn predict_model(
             })
             .collect()
     };
-    let test = run(test, out)?;
+    let test = run(test, &out.join("test"))?;
     let val = run(val, &out.join("val"))?;
-    Ok(ModelPredictions { test, val })
+    let unseen = run(unseen, &out.join("unseen"))?;
+    Ok(ModelPredictions { test, val, unseen })
 }

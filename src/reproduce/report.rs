@@ -1,10 +1,13 @@
-//! `DIR/REPRODUCTION.md` and `DIR/reproduction.json`: every table and
+//! `DIR/REPRODUCTION.md` and `DIR/reproduction.json` (`DIR/summary.json` is
+//! written by `summary`): every table and
 //! figure, the data, network, budget, seeds, commands and timings, and a
 //! summary computed from the numbers (it says so when UVO does not win).
 
 use super::data::DataSplit;
+use super::paired::{self, PairedRow};
 use super::plan::ScalePlan;
 use super::runs::TrainedModel;
+use super::summary::{Summary, LEARNED_RATIO};
 use super::table_calibration::CalibrationTable;
 use super::table_loopclose::LoopTable;
 use super::table_odometry::OdometryTable;
@@ -36,9 +39,17 @@ pub struct Reproduction {
     pub preset: String,
     pub models: Vec<TrainedModel>,
     pub table1: OdometryTable,
+    /// `uvo` minus each other loss, seed by seed, on the test sequences.
+    pub paired_test: Vec<PairedRow>,
+    /// The same models on the world of an unseen seed (synthetic data only).
+    pub table1_unseen: Option<OdometryTable>,
+    pub paired_unseen: Option<Vec<PairedRow>>,
+    /// `summary.json`: one record per run.
+    pub summary: Summary,
     pub table2: CalibrationTable,
     pub weighting: WeightingResult,
-    pub table3: LoopTable,
+    /// One per `uvo` seed.
+    pub table3: Vec<LoopTable>,
     pub timing: Timing,
 }
 
@@ -110,6 +121,26 @@ fn odometry_summary(t: &OdometryTable) -> String {
     s
 }
 
+/// The paired differences in words: on how many seeds uvo is the lower.
+fn paired_summary(rows: &[PairedRow], what: &str) -> String {
+    let mut s = format!("- **Paired by seed ({what}):**");
+    for r in rows {
+        let n = r.seeds.len();
+        let _ = write!(
+            s,
+            " against `{}`, uvo is lower on t_rel on {} of {n} seeds (Δ {} %) and on r_rel on {} of {n} (Δ {} deg/100 m);",
+            r.against,
+            r.uvo_wins_t,
+            r.t_rel_pct.show(2),
+            r.uvo_wins_r,
+            r.r_deg_per_100m.show(2)
+        );
+    }
+    s.pop();
+    s.push_str(".\n");
+    s
+}
+
 /// Table II in words: mean |observed - expected| out-of-range share over axes.
 fn calibration_summary(t: &CalibrationTable) -> String {
     let mut s = String::new();
@@ -147,7 +178,7 @@ fn calibration_summary(t: &CalibrationTable) -> String {
     s
 }
 
-fn loop_summary(t: &LoopTable) -> String {
+fn loop_summary(t: &LoopTable, seed: u64) -> String {
     let mut s = String::new();
     for q in &t.sequences {
         let row = |label: &str| q.rows.iter().find(|r| r.label == label);
@@ -159,7 +190,7 @@ fn loop_summary(t: &LoopTable) -> String {
             (Some(n), Some(f), Some(w)) => {
                 let _ = writeln!(
                     s,
-                    "- **Table III, sequence {}:** unaligned t: no loops {:.2} %, fixed covariance {:.2} %, network covariance {:.2} %; the network covariance is {} no loops and {} the fixed covariance.",
+                    "- **Table III, seed {seed}, sequence {}:** unaligned t: no loops {:.2} %, fixed covariance {:.2} %, network covariance {:.2} %; the network covariance is {} no loops and {} the fixed covariance.",
                     q.sequence,
                     n.unaligned_t_pct,
                     f.unaligned_t_pct,
@@ -172,7 +203,7 @@ fn loop_summary(t: &LoopTable) -> String {
                 let why = q.error.clone().unwrap_or_else(|| "no ground truth".into());
                 let _ = writeln!(
                     s,
-                    "- **Table III, sequence {}:** no table ({why}).",
+                    "- **Table III, seed {seed}, sequence {}:** no table ({why}).",
                     q.sequence
                 );
             }
@@ -200,17 +231,37 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     );
 
     let _ = writeln!(s, "## Summary\n");
-    if p.scale.name() != "full" {
-        let frames = p.train.steps as usize * p.train.batch * p.train.seq_len;
-        let _ = writeln!(
-            s,
-            "- **Budget:** every model saw {} frame pairs ({} steps of {} x {}); the issue-7 prototype needed tens of thousands before leaving the predict-the-mean plateau. These figures check the pipeline; they are not a test of the paper's claims.",
-            frames, p.train.steps, p.train.batch, p.train.seq_len
-        );
-    }
+    let frames = p.train.steps as usize * p.train.batch * p.train.seq_len;
+    let learned = r.summary.runs.iter().filter(|x| x.learned).count();
+    let _ = writeln!(
+        s,
+        "- **Budget:** every model saw {} frame pairs ({} steps of {} x {}). {learned} of the {} runs learned odometry (held-out pooled t_rel and r_rel both at most {LEARNED_RATIO}x the mean-motion baseline's). {}",
+        frames,
+        p.train.steps,
+        p.train.batch,
+        p.train.seq_len,
+        r.summary.runs.len(),
+        if r.summary.every_run_learned {
+            "The comparison below is between models that learned."
+        } else {
+            "**Not every run learned: the comparison below is not a test of the paper's claims** where a run did not."
+        }
+    );
     s += &odometry_summary(&r.table1);
+    s += &paired_summary(&r.paired_test, "test sequences");
+    if let Some(p) = &r.paired_unseen {
+        s += &paired_summary(p, "unseen world");
+    }
     s += &calibration_summary(&r.table2);
-    s += &loop_summary(&r.table3);
+    for (t, seed) in r.table3.iter().zip(
+        r.summary
+            .runs
+            .iter()
+            .filter(|x| x.loss == "uvo")
+            .map(|x| x.seed),
+    ) {
+        s += &loop_summary(t, seed);
+    }
     let _ = writeln!(s);
 
     let _ = writeln!(s, "## Setup\n");
@@ -238,25 +289,48 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
         p.rationale
     );
     let t = &p.train;
+    let mut extras = Vec::new();
+    if t.needs_encoder {
+        extras.push("every run from the same flow-pretrained encoder".to_string());
+    }
+    if t.mean_warmup > 0 {
+        extras.push(format!("the first {} steps of every run train the means alone with the standardised squared error (`--mean-warmup`), then the run's loss", t.mean_warmup));
+    }
+    if t.standardised_squared_losses {
+        extras.push("the squared losses weigh each axis by its inverse training variance".into());
+    }
+    if t.ema_decay > 0.0 {
+        extras.push(format!(
+            "validation scores an exponential moving average of the weights (decay {})",
+            t.ema_decay
+        ));
+    }
     let _ = writeln!(
         s,
-        "- Training, the same for every loss and seed: {} steps, batch {} x {} frames, windows up to {}, Adam lr {} with {} warm-up steps and cosine decay to 0.1 lr, gradient clip 5, jitter 0.1, mirror 0.5; {}. Seeds: {:?}.\n",
-        t.steps, t.batch, t.seq_len, t.window, t.lr, t.warmup_steps,
+        "- Training, the same for every loss and seed: {} steps, batch {} x {} frames, windows up to {}, Adam lr {} with {} warm-up steps and cosine decay to {} lr, gradient clip {}, jitter {}, mirror {}{}; {}. Seeds: {:?}.\n",
+        t.steps, t.batch, t.seq_len, t.window, t.lr, t.warmup_steps, t.final_lr_fraction, t.clip_norm, t.jitter, t.mirror_probability,
+        extras.iter().map(|e| format!("; {e}")).collect::<String>(),
         if t.validate_every == 0 { "validation at the end only (the evaluated checkpoint is the last)".to_string() } else { format!("validation every {} steps, the evaluated checkpoint the best by validation t_rel", t.validate_every) },
         r.seeds
     );
-    let _ = writeln!(s, "| loss | seed | steps | best step | training (s) | reused | checkpoint |\n| --- | --- | --- | --- | --- | --- | --- |");
-    for m in &r.models {
+    let _ = writeln!(s, "| loss | seed | steps | best step | training (s) | reused | test t / r vs baseline | forward / yaw step correlation (test) | learned | checkpoint |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let corr = |c: Option<f64>| c.map_or("-".to_string(), |c| format!("{c:.2}"));
+    for (m, x) in r.models.iter().zip(&r.summary.runs) {
         let best = m.best_step.map_or("-".to_string(), |b| b.to_string());
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.0} | {} | `{}` |",
+            "| {} | {} | {} | {} | {:.0} | {} | {:.2}x / {:.2}x | {} / {} | {} | `{}` |",
             m.loss,
             m.seed,
             m.steps,
             best,
             m.train_seconds,
             if m.reused { "yes" } else { "no" },
+            x.test.t_ratio,
+            x.test.r_ratio,
+            corr(x.step_correlation.forward),
+            corr(x.step_correlation.yaw),
+            if x.learned { "yes" } else { "**no**" },
             rel(&m.checkpoint, dir)
         );
     }
@@ -265,7 +339,17 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let _ = writeln!(s, "## Table I: odometry on the held-out test sequences\n");
     let _ = writeln!(s, "KITTI metric (devkit-exact), mean ± sample standard deviation over {} seed(s). \"Avg.\" is the mean of the per-sequence figures (the paper's), \"pooled\" the benchmark's figure over all segments. Segments (100-800 m) per sequence: {}.\n", r.seeds.len(), r.table1.sequences.iter().zip(&r.table1.segments).map(|(n, k)| format!("{n}: {k}")).collect::<Vec<_>>().join(", "));
     s += &r.table1.markdown();
+    let _ = writeln!(s, "\nPaired by seed (same head initialisation and window draw), pooled over the test sequences:\n");
+    s += &paired::markdown(&r.paired_test);
     let _ = writeln!(s);
+    if let (Some(t), Some(pd), Some(u)) = (&r.table1_unseen, &r.paired_unseen, &r.split.unseen) {
+        let _ = writeln!(s, "### The same models on a world of an unseen seed\n");
+        let _ = writeln!(s, "`{}` (seed {}), rendered as the training world but from another seed, so every route and street layout is new (as `uvo demo` scores its model). Segments per sequence: {}.\n", rel(&u.root, dir), u.seed, t.sequences.iter().zip(&t.segments).map(|(n, k)| format!("{n}: {k}")).collect::<Vec<_>>().join(", "));
+        s += &t.markdown();
+        let _ = writeln!(s, "\nPaired by seed, pooled over the unseen world:\n");
+        s += &paired::markdown(pd);
+        let _ = writeln!(s);
+    }
 
     let _ = writeln!(s, "## Table II: calibration of the `uvo` intervals\n");
     let t2 = &r.table2;
@@ -291,20 +375,27 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let _ = writeln!(s);
 
     let _ = writeln!(s, "## Table III: loop closure\n");
-    let _ = writeln!(
-        s,
-        "With the `uvo` model of seed {} (`{}`).\n",
-        r.seeds.first().copied().unwrap_or(0),
-        rel(&r.table3.checkpoint, dir)
-    );
-    s += &r.table3.markdown();
+    for (t, seed) in r.table3.iter().zip(
+        r.summary
+            .runs
+            .iter()
+            .filter(|x| x.loss == "uvo")
+            .map(|x| x.seed),
+    ) {
+        let _ = writeln!(
+            s,
+            "### Seed {seed}\n\nWith the `uvo` model of seed {seed} (`{}`).\n",
+            rel(&t.checkpoint, dir)
+        );
+        s += &t.markdown();
+    }
 
     let _ = writeln!(s, "## Commands\n\nEverything above, step by step (`uvo reproduce` runs these itself):\n\n```sh");
     for c in sp
         .commands
         .iter()
         .chain(r.models.iter().map(|m| &m.command))
-        .chain(&r.table3.commands)
+        .chain(r.table3.iter().flat_map(|t| &t.commands))
     {
         let _ = writeln!(s, "{c}");
     }

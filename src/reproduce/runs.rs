@@ -17,6 +17,13 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+impl TrainedModel {
+    /// The run's folder name, `LOSS-seedS`.
+    pub fn run_name(&self) -> String {
+        format!("{}-seed{}", self.loss, self.seed)
+    }
+}
+
 /// The four losses of Table I, in the paper's order of the methods they stand for.
 pub const LOSSES: [LossKind; 4] = [
     LossKind::Mse,
@@ -252,6 +259,7 @@ mod tests {
             test: vec!["03".into()],
             loop_root: "/data/loops".into(),
             loops: vec!["00".into()],
+            unseen: None,
             resize: true,
             commands: vec![],
             render_seconds: 0.0,

@@ -51,6 +51,9 @@ pub fn score(
 pub struct OdometryCell {
     pub t_rel_pct: SeedStat,
     pub r_deg_per_100m: SeedStat,
+    /// RMSE of the unaligned positions (m); for "Avg." the mean over the
+    /// sequences; none for "pooled" (ATE has no pooled form).
+    pub ate_rmse_m: Option<SeedStat>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -74,12 +77,22 @@ pub struct OdometryTable {
     pub rows: Vec<OdometryRow>,
 }
 
-fn cell(figs: &[&EvalFigures], pick: impl Fn(&EvalFigures) -> (f64, f64)) -> OdometryCell {
+fn cell(
+    figs: &[&EvalFigures],
+    pick: impl Fn(&EvalFigures) -> (f64, f64),
+    ate: Option<&dyn Fn(&EvalFigures) -> f64>,
+) -> OdometryCell {
     let (t, r): (Vec<f64>, Vec<f64>) = figs.iter().map(|f| pick(f)).unzip();
     OdometryCell {
         t_rel_pct: SeedStat::of(&t),
         r_deg_per_100m: SeedStat::of(&r),
+        ate_rmse_m: ate.map(|a| SeedStat::of(&figs.iter().map(|f| a(f)).collect::<Vec<_>>())),
     }
+}
+
+/// The mean over sequences of the unaligned ATE.
+pub fn mean_ate(f: &EvalFigures) -> f64 {
+    f.sequences.iter().map(|s| s.ate_rmse_m).sum::<f64>() / f.sequences.len().max(1) as f64
 }
 
 /// One row from the figures of the seeds of one method.
@@ -91,18 +104,28 @@ pub fn row(label: &str, loss: &str, seeds: &[EvalFigures]) -> OdometryRow {
         loss: loss.to_string(),
         sequences: (0..n)
             .map(|i| {
-                cell(&figs, |f| {
-                    (f.sequences[i].t_rel_pct, f.sequences[i].r_deg_per_100m)
-                })
+                cell(
+                    &figs,
+                    |f| (f.sequences[i].t_rel_pct, f.sequences[i].r_deg_per_100m),
+                    Some(&|f: &EvalFigures| f.sequences[i].ate_rmse_m),
+                )
             })
             .collect(),
-        average: cell(&figs, |f| {
-            (
-                f.mean_of_sequences.t_rel_pct,
-                f.mean_of_sequences.r_deg_per_100m,
-            )
-        }),
-        pooled: cell(&figs, |f| (f.pooled.t_rel_pct, f.pooled.r_deg_per_100m)),
+        average: cell(
+            &figs,
+            |f| {
+                (
+                    f.mean_of_sequences.t_rel_pct,
+                    f.mean_of_sequences.r_deg_per_100m,
+                )
+            },
+            Some(&mean_ate),
+        ),
+        pooled: cell(
+            &figs,
+            |f| (f.pooled.t_rel_pct, f.pooled.r_deg_per_100m),
+            None,
+        ),
     }
 }
 
@@ -139,8 +162,8 @@ impl OdometryTable {
         for n in &self.sequences {
             let _ = write!(s, " {n} t_rel (%) | {n} r_rel (deg/100 m) |");
         }
-        let _ = writeln!(s, " Avg. t_rel (%) | Avg. r_rel (deg/100 m) | pooled t_rel (%) | pooled r_rel (deg/100 m) |");
-        let _ = writeln!(s, "|{}", " --- |".repeat(1 + 2 * self.sequences.len() + 4));
+        let _ = writeln!(s, " Avg. t_rel (%) | Avg. r_rel (deg/100 m) | pooled t_rel (%) | pooled r_rel (deg/100 m) | Avg. ATE (m) |");
+        let _ = writeln!(s, "|{}", " --- |".repeat(1 + 2 * self.sequences.len() + 5));
         for r in &self.rows {
             let _ = write!(s, "| {} |", r.label);
             for c in r.sequences.iter().chain([&r.average, &r.pooled]) {
@@ -151,7 +174,8 @@ impl OdometryTable {
                     c.r_deg_per_100m.show(2)
                 );
             }
-            let _ = writeln!(s);
+            let ate = r.average.ate_rmse_m.map_or("-".into(), |a| a.show(1));
+            let _ = writeln!(s, " {ate} |");
         }
         s
     }

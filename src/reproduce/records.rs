@@ -1,0 +1,48 @@
+//! What of a reproduction is kept beside its report, small enough for a
+//! repository: each run's `config.json` and `metrics.jsonl` in
+//! `DIR/runs/LOSS-seedS/` (with `--runs` elsewhere, the checkpoints stay
+//! there), the `uvo` runs' chosen parameters (no optimizer state), and the
+//! ground-truth poses every figure is scored against.
+
+use super::runs::TrainedModel;
+use crate::data::kitti::pose_path;
+use crate::files::write_atomic;
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+fn copy(from: &Path, to: &Path) -> Result<()> {
+    let bytes = std::fs::read(from).with_context(|| format!("{}: cannot read", from.display()))?;
+    write_atomic(to, &bytes)
+}
+
+/// Copies the run's record into `records/LOSS-seedS` (unless it is that
+/// folder) and returns the checkpoint the tables use: for the uvo loss the
+/// copy kept there, else the run's own.
+pub fn keep_record(m: &TrainedModel, records: &Path) -> Result<PathBuf> {
+    let dir = records.join(m.run_name());
+    if std::path::absolute(&m.run_dir)? == std::path::absolute(&dir)? {
+        return Ok(m.checkpoint.clone());
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    for f in ["config.json", "metrics.jsonl"] {
+        copy(&m.run_dir.join(f), &dir.join(f))?;
+    }
+    if m.loss != "uvo" {
+        return Ok(m.checkpoint.clone());
+    }
+    // The chosen parameters: best.safetensors holds no optimizer state; a
+    // run without validation has only last, whose parameters are kept alone.
+    let kept = dir.join("best.safetensors");
+    let ck = crate::model::Checkpoint::load(&m.checkpoint)?;
+    crate::model::Checkpoint::new(ck.params).save(&kept)?;
+    Ok(kept)
+}
+
+/// Copies the ground-truth poses of `sequences` into `to/NN.txt`.
+pub fn copy_ground_truth(root: &Path, sequences: &[String], to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to).with_context(|| format!("{}: cannot create", to.display()))?;
+    for name in sequences {
+        copy(&pose_path(root, name), &to.join(format!("{name}.txt")))?;
+    }
+    Ok(())
+}
