@@ -1,11 +1,13 @@
 //! Training recipes beyond the spec's defaults: the squared loss with every
 //! axis standardised by the training targets' spread, and fine-tuning from a
-//! whole trained network (`--init-model`) with a fresh optimiser.
+//! whole trained network (`--init-model`) with a fresh optimiser, the mean
+//! warm-up, and a run started from another loss's warm-up (`--from-warmup`).
 
 mod train_support;
 
 use train_support::{micro_world, temp_dir};
 use uvo::gpu::Gpu;
+use uvo::model::tensor_file::TensorFile;
 use uvo::model::{Checkpoint, NetworkConfig};
 use uvo::ops::loss_config::LossKind;
 use uvo::train::{train, AxisWeights, TrainOptions};
@@ -240,4 +242,87 @@ fn mean_warmup_trains_the_standardised_squared_error_then_the_chosen_loss() {
     let whole = Checkpoint::load(&root.join("warm/last.safetensors")).unwrap();
     let resumed = Checkpoint::load(&root.join("split/last.safetensors")).unwrap();
     assert_eq!(whole, resumed);
+}
+
+/// A run started from another loss's warm-up (`--from-warmup`) is the run
+/// trained from scratch: same parameters, optimizer state, best checkpoint
+/// and log; a source of other options is refused naming the option.
+#[test]
+fn a_run_from_another_runs_warmup_equals_the_run_from_scratch() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("train-from-warmup");
+    let data = root.join("data");
+    micro_world(&data, 3, 12, 5);
+    let preset = standardised_micro(&root);
+    let with = |out: &str, loss: LossKind| {
+        let mut o = options(&data, root.join(out), &preset);
+        o.val = vec!["02".into()];
+        o.validate_every = 1;
+        o.steps = Some(5);
+        o.mean_warmup = 2;
+        o.ema_decay = 0.9;
+        o.loss = loss;
+        o
+    };
+    let mut mse = with("mse", LossKind::Mse);
+    mse.axis_weights = AxisWeights::Standardised;
+    train(&gpu, &mse).unwrap();
+    assert!(root.join("mse/warmup.safetensors").is_file());
+    train(&gpu, &with("scratch", LossKind::Uvo)).unwrap();
+    let mut forked = with("forked", LossKind::Uvo);
+    forked.from_warmup = Some(root.join("mse"));
+    let outcome = train(&gpu, &forked).unwrap();
+    assert_eq!(outcome.step, 5);
+
+    for file in [
+        "last.safetensors",
+        "best.safetensors",
+        "average.safetensors",
+    ] {
+        let a = TensorFile::read(&root.join("scratch").join(file)).unwrap();
+        let b = TensorFile::read(&root.join("forked").join(file)).unwrap();
+        assert!(
+            a.tensors == b.tensors,
+            "{file} differs from the run trained from scratch"
+        );
+    }
+    let lines = |run: &str| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(root.join(run).join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                let o = v.as_object_mut().unwrap();
+                o.remove("seconds");
+                o.remove("frames_per_s");
+                v
+            })
+            .collect()
+    };
+    assert_eq!(lines("scratch"), lines("forked"));
+    assert_eq!(config_of(&root.join("scratch"))["options"]["loss"], "uvo");
+    let (a, b) = (
+        config_of(&root.join("scratch")),
+        config_of(&root.join("forked")),
+    );
+    assert_eq!(a["options"]["steps"], b["options"]["steps"]);
+    assert!(
+        b["options"].get("from_warmup").is_none(),
+        "not a decisive option"
+    );
+
+    // The forked run resumes like any other.
+    let mut more = with("forked", LossKind::Uvo);
+    more.resume = true;
+    assert_eq!(train(&gpu, &more).unwrap().step, 5);
+
+    let mut other_lr = with("other-lr", LossKind::Nll);
+    other_lr.lr = 5e-4;
+    other_lr.from_warmup = Some(root.join("mse"));
+    let err = err_of(&other_lr);
+    assert!(err.contains("lr") && err.contains("--from-warmup"), "{err}");
+    assert!(!root.join("other-lr/last.safetensors").exists());
+    let mut no_snapshot = with("none", LossKind::Nll);
+    no_snapshot.from_warmup = Some(root.join("scratch-missing"));
+    assert!(err_of(&no_snapshot).contains("warmup.safetensors"));
 }

@@ -8,7 +8,9 @@ use super::data::DataSplit;
 use super::plan::TrainPlan;
 use crate::gpu::Gpu;
 use crate::ops::loss_config::LossKind;
-use crate::train::run_folder::{check_resume_options, data_fingerprint};
+use crate::train::run_folder::{
+    check_resume_options, check_warmup_options, data_fingerprint, warmup_checkpoint_path,
+};
 use crate::train::state::TrainState;
 use crate::train::trainer::{best_checkpoint_path, decisive, last_checkpoint_path};
 use crate::train::{train, AxisWeights, TrainOptions};
@@ -189,6 +191,25 @@ fn finished_model(opts: &TrainOptions, reused: bool) -> Result<TrainedModel> {
     })
 }
 
+/// A run of the same seed and options but another loss that saved the end
+/// of its mean warm-up, which this run can start from (it is the same for
+/// every loss, so the result is the run trained from scratch).
+fn warmup_source(opts: &TrainOptions) -> Option<PathBuf> {
+    if opts.mean_warmup == 0 {
+        return None;
+    }
+    let runs = opts.out.parent()?;
+    let fingerprint = data_fingerprint(&opts.data, &opts.train);
+    LOSSES
+        .iter()
+        .filter(|l| **l != opts.loss)
+        .map(|l| runs.join(format!("{l}-seed{}", opts.seed)))
+        .find(|dir| {
+            warmup_checkpoint_path(dir).is_file()
+                && check_warmup_options(dir, &decisive(opts), Some(&fingerprint)).is_ok()
+        })
+}
+
 /// Trains the run of `opts`, or reuses / resumes what an earlier reproduction left.
 pub fn train_or_reuse(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainedModel> {
     let run = &opts.out;
@@ -216,13 +237,20 @@ pub fn train_or_reuse(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainedMode
         std::fs::remove_dir_all(run)
             .with_context(|| format!("{}: cannot remove the unfinished run", run.display()))?;
     }
+    if !o.resume {
+        o.from_warmup = warmup_source(&o);
+    }
     eprintln!(
         "uvo reproduce: training {} (loss {}, seed {}, {} steps){}",
         run.display(),
         o.loss,
         o.seed,
         o.steps.unwrap_or(0),
-        if o.resume { ", resumed" } else { "" }
+        match (&o.from_warmup, o.resume) {
+            (_, true) => ", resumed".to_string(),
+            (Some(w), _) => format!(", from the warm-up of {}", w.display()),
+            _ => String::new(),
+        }
     );
     let outcome = train(gpu, &o).with_context(|| format!("training {}", run.display()))?;
     if outcome.interrupted {

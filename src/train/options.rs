@@ -71,6 +71,14 @@ pub struct TrainOptions {
     #[arg(long)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_model: Option<PathBuf>,
+    /// Start from the state another run of the same options but another
+    /// `--loss` saved at the end of its `--mean-warmup` (its
+    /// `warmup.safetensors`): the warm-up is the same for every loss, so
+    /// the run is the one trained from scratch, bit for bit, without the
+    /// warm-up's cost.
+    #[arg(long, value_name = "RUN")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from_warmup: Option<PathBuf>,
     /// Run folder: config.json, metrics.jsonl, last/best checkpoints.
     #[arg(long)]
     pub out: PathBuf,
@@ -251,6 +259,12 @@ impl TrainOptions {
                 "--ema-decay must lie in [0, 1) (0: no average), got {}",
                 self.ema_decay
             );
+        }
+        if self.from_warmup.is_some() && self.mean_warmup == 0 {
+            bail!("--from-warmup needs --mean-warmup: it starts where the warm-up ends");
+        }
+        if self.from_warmup.is_some() && self.resume {
+            bail!("--from-warmup starts a run and --resume continues one; give one of them");
         }
         if self.max_frame_skip == 0 {
             bail!("--max-frame-skip must be at least 1 (1: consecutive frames)");

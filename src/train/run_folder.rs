@@ -68,13 +68,129 @@ pub fn state_copy_path(run: &Path) -> PathBuf {
 }
 
 /// Writes `file` with `state` in its metadata as `last.safetensors`, then the readable copy.
-pub fn write_last(run: &Path, mut file: TensorFile, state: &TrainState) -> Result<()> {
+pub fn write_last(run: &Path, file: TensorFile, state: &TrainState) -> Result<()> {
+    write_state_file(&last_checkpoint_path(run), file, state)?;
+    state.save(&state_copy_path(run))
+}
+
+fn write_state_file(path: &Path, mut file: TensorFile, state: &TrainState) -> Result<()> {
     file.metadata
         .insert(TRAIN_STATE_KEY.into(), serde_json::to_string(state)?);
-    let last = last_checkpoint_path(run);
-    file.write(&last)
-        .with_context(|| format!("cannot write checkpoint {}", last.display()))?;
-    state.save(&state_copy_path(run))
+    file.write(path)
+        .with_context(|| format!("cannot write checkpoint {}", path.display()))
+}
+
+/// The run's whole state at the end of its `--mean-warmup`.
+pub fn warmup_checkpoint_path(run: &Path) -> PathBuf {
+    run.join("warmup.safetensors")
+}
+
+/// Writes the state at the end of the warm-up, as `last.safetensors` holds
+/// it, to `warmup.safetensors`.
+pub fn save_warmup_end(
+    run: &Path,
+    network: &Network,
+    average: Option<&WeightAverage>,
+    state: &TrainState,
+) -> Result<()> {
+    let mut file = network.checkpoint()?.to_file()?;
+    if let Some(a) = average {
+        a.insert_into(&mut file);
+    }
+    // The best so far is the warm-up's: kept beside it, as the run's own
+    // best.safetensors may move on.
+    let best = best_checkpoint_path(run);
+    if best.is_file() {
+        let bytes =
+            std::fs::read(&best).with_context(|| format!("cannot read {}", best.display()))?;
+        crate::files::write_atomic(&warmup_best_path(run), &bytes)?;
+    }
+    write_state_file(&warmup_checkpoint_path(run), file, state)
+}
+
+/// `best.safetensors` as it was at the end of the warm-up.
+pub fn warmup_best_path(run: &Path) -> PathBuf {
+    run.join("warmup-best.safetensors")
+}
+
+/// A checkpoint with the run state in its metadata (`last.safetensors` of
+/// a current run, or `warmup.safetensors`); `what` names the option.
+pub fn read_state_file(path: &Path, what: &str) -> Result<(TensorFile, TrainState)> {
+    if !path.is_file() {
+        bail!("{what}: {} does not exist", path.display());
+    }
+    let file = TensorFile::read(path).with_context(|| what.to_string())?;
+    let json = file.metadata.get(TRAIN_STATE_KEY).with_context(|| {
+        format!(
+            "{what}: {} holds no run state ({TRAIN_STATE_KEY})",
+            path.display()
+        )
+    })?;
+    let state: TrainState = serde_json::from_str(json).with_context(|| {
+        format!(
+            "{what}: {}: metadata {TRAIN_STATE_KEY} is not a training state",
+            path.display()
+        )
+    })?;
+    let step = read_counter(&file, OPTIM_STEP, path).with_context(|| what.to_string())?;
+    if state.applied != step {
+        bail!(
+            "{what}: {}: its optimizer holds {step} steps but its run state says {}",
+            path.display(),
+            state.applied
+        );
+    }
+    Ok((file, state))
+}
+
+/// Options that may differ between a run and the one whose warm-up it
+/// starts from: what comes after the warm-up.
+const AFTER_WARMUP: [&str; 2] = ["loss", "axis_weights"];
+
+/// Refuses `--from-warmup SOURCE` when SOURCE's options differ from `new`
+/// in anything the warm-up depends on (the loss after it may differ).
+pub fn check_warmup_options(source: &Path, new: &Value, fingerprint: Option<&str>) -> Result<()> {
+    let path = source.join("config.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("--from-warmup: cannot read {}", path.display()))?;
+    let saved: Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let mut new = new.clone();
+    if let (Some(n), Some(old)) = (
+        new.as_object_mut(),
+        saved.get("options").and_then(Value::as_object),
+    ) {
+        for key in AFTER_WARMUP {
+            match old.get(key) {
+                Some(v) => n.insert(key.to_string(), v.clone()),
+                None => n.remove(key),
+            };
+        }
+    }
+    check_resume_options(source, &new, fingerprint).map_err(|e| {
+        anyhow::anyhow!(
+            "--from-warmup {}: {}",
+            source.display(),
+            format!("{e:#}").replacen("--resume: ", "", 1)
+        )
+    })
+}
+
+/// Copies the source run's log up to the warm-up's end and its best
+/// checkpoint (chosen among the warm-up's validations) into the new run,
+/// so that the new run's folder reads as if it had trained the warm-up itself.
+pub fn copy_warmup_records(source: &Path, run: &Path, state: &TrainState) -> Result<()> {
+    let log = source.join("metrics.jsonl");
+    let text = std::fs::read_to_string(&log)
+        .with_context(|| format!("--from-warmup: cannot read {}", log.display()))?;
+    crate::files::write_atomic(&run.join("metrics.jsonl"), text.as_bytes())?;
+    if state.best_step.is_some() {
+        let best = warmup_best_path(source);
+        let bytes = std::fs::read(&best)
+            .with_context(|| format!("--from-warmup: cannot read {}", best.display()))?;
+        crate::files::write_atomic(&best_checkpoint_path(run), &bytes)?;
+    }
+    Ok(())
 }
 
 /// `last.safetensors` and its run state (from its metadata, or for older

@@ -40,15 +40,23 @@ pub(super) struct Setup {
     pub state: TrainState,
     /// The moving average of the weights (`--ema-decay`), when the run keeps one.
     pub average: Option<WeightAverage>,
-    /// The checkpoint resumed from, or `None` for a fresh run.
+    /// The checkpoint resumed from (or started from, `--from-warmup`), or `None` for a fresh run.
     pub resumed: Option<Checkpoint>,
+    /// Started from another run's warm-up (`--from-warmup`): a new run folder.
+    pub forked: bool,
     pub fingerprint: String,
 }
 
 /// The options that decide the numbers of a run (what --resume must keep).
 pub fn decisive(o: &TrainOptions) -> serde_json::Value {
     let mut v = serde_json::to_value(o).expect("options serialise");
-    for k in ["resume", "progress", "stop_after", "max_seconds"] {
+    for k in [
+        "resume",
+        "progress",
+        "stop_after",
+        "max_seconds",
+        "from_warmup",
+    ] {
         v.as_object_mut().expect("object").remove(k);
     }
     v
@@ -118,6 +126,30 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         )?;
         run_folder::check_resume_options(&run, &decisive(opts), Some(&fingerprint))?;
         Some((ck, state))
+    } else if let Some(source) = &opts.from_warmup {
+        run_folder::refuse_existing_run(&run)?;
+        let path = run_folder::warmup_checkpoint_path(source);
+        let (mut file, state) = run_folder::read_state_file(&path, "--from-warmup")?;
+        if state.step != opts.mean_warmup {
+            bail!(
+                "--from-warmup: {} holds step {}, not the end of a {}-step warm-up",
+                path.display(),
+                state.step,
+                opts.mean_warmup
+            );
+        }
+        resumed_average =
+            WeightAverage::take_from(&mut file, opts.ema_decay, &param_names(&cfg), &path)?;
+        let ck = Checkpoint::from_file(&file, &path)?;
+        check_same_network(
+            &ck.params.config,
+            &cfg,
+            &opts.preset,
+            &path,
+            "--from-warmup",
+        )?;
+        run_folder::check_warmup_options(source, &decisive(opts), Some(&fingerprint))?;
+        Some((ck, state))
     } else {
         run_folder::refuse_existing_run(&run)?;
         None
@@ -134,6 +166,9 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
     std::fs::create_dir_all(&run)
         .with_context(|| format!("{}: cannot create the run folder", run.display()))?;
     crate::files::remove_stale_temporaries(&run);
+    if let (Some(source), Some((_, state))) = (&opts.from_warmup, &resumed) {
+        run_folder::copy_warmup_records(source, &run, state)?;
+    }
 
     let source = window_source(opts, &cfg)?;
     let total = opts.total_steps(source.windows_per_epoch())?;
@@ -214,6 +249,7 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
         state,
         average,
         resumed: resumed.map(|(ck, _)| ck),
+        forked: opts.from_warmup.is_some(),
         fingerprint,
     })
 }

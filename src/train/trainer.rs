@@ -50,7 +50,7 @@ pub use super::setup::decisive;
 pub fn train(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainOutcome> {
     let setup = setup::prepare(gpu, opts)?;
     let validator = Validator::prepare(gpu, opts, &setup.cfg)?;
-    if setup.resumed.is_none() {
+    if setup.resumed.is_none() || setup.forked {
         setup.write_config(gpu, opts)?;
     }
     step_loop(gpu, opts, setup, validator)
@@ -190,6 +190,11 @@ fn step_loop(
         if at_end || step % opts.checkpoint_every == 0 {
             state.seconds = seconds_before + started.elapsed().as_secs_f64();
             run_folder::save_last(&run, &network, average.as_ref(), &state)?;
+        }
+        if warmup_loss.is_some() && step == opts.mean_warmup && !at_end {
+            // Where every loss's run is the same: other losses start here (--from-warmup).
+            state.seconds = seconds_before + started.elapsed().as_secs_f64();
+            run_folder::save_warmup_end(&run, &network, average.as_ref(), &state)?;
         }
     }
     if interrupted || state.step == start_step {
