@@ -167,6 +167,7 @@ fn a_report_with_covariances_plots_and_a_fixed_interval() {
         "## Summary",
         "## Per segment length",
         "## Uncertainty calibration",
+        "## Uncertainty consistency, all sequences",
         "1 fixed",
         "4th-order compounding",
         "![",
@@ -179,6 +180,7 @@ fn a_report_with_covariances_plots_and_a_fixed_interval() {
         "segment_errors",
         "coverage_test_gt",
         "weighting_test_gt",
+        "calibration_curve",
     ] {
         let png = d.join("out/report_figures").join(format!("{stem}.png"));
         let img = image::open(&png)
@@ -194,6 +196,42 @@ fn a_report_with_covariances_plots_and_a_fixed_interval() {
             "{stem}.svg"
         );
         assert!(md.contains(&format!("report_figures/{stem}.png")));
+    }
+
+    // Errors drawn from the stated covariances, steps independent: single
+    // steps and compounded windows alike come out at the ideal figures.
+    let (code, out, err) = uvo(&[
+        "eval",
+        "--gt",
+        &s(&d.join("test_gt.txt")),
+        "--est",
+        &s(&d.join("test.txt")),
+        "--cov",
+        &s(&d.join("test_cov.txt")),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let windows = j["consistency"].as_array().unwrap();
+    assert_eq!(windows.len(), 5);
+    assert_eq!(
+        j["sequences"][0]["consistency"], j["consistency"],
+        "one sequence: pooled = its own"
+    );
+    for (k, w) in windows.iter().enumerate() {
+        assert_eq!(w["window"].as_u64(), Some(k as u64 + 1));
+        let nees = w["nees_6d"]["mean"].as_f64().unwrap();
+        // chi2(6) mean over ~1500 errors: sd 0.09 for independent ones; windows overlap.
+        assert!((nees - 6.0).abs() < 0.6, "window {}: NEES {nees}", k + 1);
+        for a in w["axes"].as_array().unwrap() {
+            let c1 = a["coverage_pct"][0].as_f64().unwrap();
+            assert!(
+                (c1 - 68.27).abs() < 5.0,
+                "window {} {}: {c1}",
+                k + 1,
+                a["axis"]
+            );
+        }
     }
 }
 

@@ -3,6 +3,7 @@
 
 use super::ate::{ate_rmse, fit_alignment, Alignment};
 use super::calibration::{calibrate, step_residuals, Calibration, FixedInterval};
+use super::consistency::{consistency_by_window, Consistency, Track, MAX_WINDOW};
 use super::inputs::SequenceInput;
 use super::kitti_metric::{
     mean_error, per_length_errors, sequence_errors, LengthError, MeanError, SegmentError,
@@ -41,6 +42,10 @@ pub struct SequenceFigures {
     pub calibration: Option<Calibration>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub weighting: Option<Vec<WeightingPoint>>,
+    /// Coverage, z^2, sharpness, NEES, NLL and the calibration curve of single
+    /// steps and of windows of 2..=5 compounded steps (`consistency`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub consistency: Option<Vec<Consistency>>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -58,6 +63,9 @@ pub struct EvalFigures {
     /// Mean of the per-sequence figures (the paper's "Avg." rows), over the
     /// sequences that have at least one segment.
     pub mean_of_sequences: MeanOfSequences,
+    /// The consistency figures over every sequence's steps and windows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub consistency: Option<Vec<Consistency>>,
 }
 
 /// Where the global covariances of the ellipses came from.
@@ -116,6 +124,10 @@ pub fn evaluate(
             .step_cov
             .as_ref()
             .map(|c| weighting_curve(&relative_poses(&s.est), c, WEIGHTING_MAX_STEPS));
+        let consistency = s
+            .step_cov
+            .as_ref()
+            .map(|c| consistency_by_window(&[(&s.gt, &s.est, c)], MAX_WINDOW));
         let global_cov = match (&s.global_cov, &s.step_cov) {
             (Some(g), _) => Some((g.clone(), GlobalCovSource::File)),
             (None, Some(c)) if !s.est.is_empty() => {
@@ -143,6 +155,7 @@ pub fn evaluate(
             per_length: per_length_errors(&segments),
             calibration,
             weighting,
+            consistency,
         });
         details.push(SequenceDetail {
             name: s.name.clone(),
@@ -162,11 +175,21 @@ pub fn evaluate(
         t_rel_pct: scored.iter().map(|s| s.t_rel_pct).sum::<f64>() * k,
         r_deg_per_100m: scored.iter().map(|s| s.r_deg_per_100m).sum::<f64>() * k,
     };
+    let tracks: Vec<Track> = inputs
+        .iter()
+        .filter_map(|s| {
+            s.step_cov
+                .as_ref()
+                .map(|c| (s.gt.as_slice(), s.est.as_slice(), c.as_slice()))
+        })
+        .collect();
+    let consistency = (!tracks.is_empty()).then(|| consistency_by_window(&tracks, MAX_WINDOW));
     Ok(Evaluation {
         figures: EvalFigures {
             sequences,
             pooled,
             mean_of_sequences,
+            consistency,
         },
         details,
     })

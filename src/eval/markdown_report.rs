@@ -83,6 +83,13 @@ pub fn markdown_report(
             );
         }
     }
+    if let Some(c) = &f.consistency {
+        let _ = writeln!(
+            s,
+            "## Uncertainty consistency, all sequences\n\n{}",
+            super::consistency::markdown(c)
+        );
+    }
     if details.iter().any(|d| d.global_cov.is_some()) {
         let _ = writeln!(s, "## Covariance ellipses\n");
         for d in details {

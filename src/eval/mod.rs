@@ -4,6 +4,8 @@
 
 pub mod ate;
 pub mod calibration;
+pub mod chi_square;
+pub mod consistency;
 pub mod covariance_file;
 pub mod evaluate;
 pub mod font;

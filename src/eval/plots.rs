@@ -476,6 +476,51 @@ fn coverage_chart(
     }
 }
 
+/// Observed against expected coverage of the pooled single steps: per axis
+/// from the normal CDF, jointly (dashed) from the chi-square-6 CDF of the NEES.
+fn consistency_chart(c: &super::consistency::Consistency) -> LineChart {
+    let with_ends = |v: &[f64]| -> Vec<(f64, f64)> {
+        std::iter::once((0.0, 0.0))
+            .chain(c.curve.levels.iter().copied().zip(v.iter().copied()))
+            .chain(std::iter::once((1.0, 1.0)))
+            .collect()
+    };
+    let mut series: Vec<Series> = c
+        .curve
+        .per_axis
+        .iter()
+        .enumerate()
+        .map(|(a, curve)| Series {
+            label: format!(
+                "{} (area {:.3})",
+                AXIS_NAMES[a], c.axes[a].miscalibration_area
+            ),
+            points: with_ends(curve),
+            color: a,
+            dashed: false,
+        })
+        .collect();
+    series.push(Series {
+        label: format!(
+            "joint, NEES chi2(6) (area {:.3})",
+            c.curve.joint_miscalibration_area
+        ),
+        points: with_ends(&c.curve.joint),
+        color: 6,
+        dashed: true,
+    });
+    LineChart {
+        title: format!("calibration of {} steps, all sequences", c.steps),
+        x_label: "expected coverage".into(),
+        y_label: "observed coverage".into(),
+        log_y: false,
+        diagonal: true,
+        reference_y: None,
+        legend: SeriesLabelPosition::UpperLeft,
+        series,
+    }
+}
+
 /// The normalised precision of the translation and rotation blocks of
 /// compounded windows against their length.
 fn weighting_chart(
@@ -570,6 +615,14 @@ pub fn render_all(
         "Translation and rotation error vs segment length".into(),
         &|t| render(&seg, t),
     )?;
+    if let Some(c) = f.consistency.as_ref().and_then(|w| w.first()) {
+        let fig = consistency_chart(c);
+        push(
+            "calibration_curve".into(),
+            "Calibration curve of the step covariances, all sequences".into(),
+            &|t| render(&fig, t),
+        )?;
+    }
     for s in &f.sequences {
         if let Some(c) = &s.calibration {
             let fig = coverage_chart(
