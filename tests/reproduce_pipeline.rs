@@ -143,6 +143,17 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
         .iter()
         .all(|m| m["reused"] == false));
 
+    // Table II for the nll models too, and the consistency of steps and windows.
+    assert_eq!(j["table2_nll"]["loss"], "nll");
+    let rows2 = j["table2_consistency"].as_array().unwrap();
+    assert_eq!(rows2.len(), 2 * 5, "nll and uvo, windows 1..5");
+    for r in rows2 {
+        let nees = finite(&r["nees_6d"]["mean"], "NEES");
+        assert!(nees > 0.0);
+        assert_eq!(r["coverage_1sigma_pct"].as_array().unwrap().len(), 6);
+    }
+    assert!(out.join("figures/coverage_nll.png").is_file());
+
     // The unseen world's Table I and the paired differences.
     let unseen_rows = j["table1_unseen"]["rows"].as_array().unwrap();
     assert_eq!(unseen_rows.len(), 5);

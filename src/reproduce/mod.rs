@@ -17,6 +17,7 @@ pub mod runs;
 pub mod stats;
 pub mod summary;
 pub mod table_calibration;
+pub mod table_consistency;
 pub mod table_loopclose;
 pub mod table_odometry;
 pub mod weighting_figure;
@@ -163,7 +164,12 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     let mut preds: Vec<ModelPredictions> = Vec::with_capacity(models.len());
     for m in &models {
         eprintln!("uvo reproduce: inference with {}", m.checkpoint.display());
-        let needs_val: &[_] = if m.loss == "uvo" { &val } else { &[] };
+        // The fixed interval of Table II is fitted on the validation errors of the models with covariances.
+        let needs_val: &[_] = if m.loss == "uvo" || m.loss == "nll" {
+            &val
+        } else {
+            &[]
+        };
         preds.push(predict_model(
             &gpu,
             m,
@@ -217,16 +223,35 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         .zip(&preds)
         .filter(|(m, _)| m.loss == "uvo")
         .collect();
-    let per_seed: Vec<_> = uvo
-        .iter()
-        .map(|(m, p)| {
-            (
-                m.seed,
-                table_calibration::calibrate_model(&test, &p.test, &val, &p.val),
-            )
-        })
-        .collect();
-    let table2 = table_calibration::table(&per_seed, &figures)?;
+    let of_loss = |loss: &str| -> Vec<(&TrainedModel, &ModelPredictions)> {
+        models
+            .iter()
+            .zip(&preds)
+            .filter(|(m, _)| m.loss == loss)
+            .collect()
+    };
+    let calibration_of = |loss: &str, stem: &str| {
+        let per_seed: Vec<_> = of_loss(loss)
+            .iter()
+            .map(|(m, p)| {
+                (
+                    m.seed,
+                    table_calibration::calibrate_model(&test, &p.test, &val, &p.val),
+                )
+            })
+            .collect();
+        table_calibration::table(loss, &per_seed, &figures, stem)
+    };
+    let table2 = calibration_of("uvo", "coverage")?;
+    let table2_nll = calibration_of("nll", "coverage_nll")?;
+    let mut table2_consistency = Vec::new();
+    for loss in ["nll", "uvo"] {
+        let per_seed: Vec<_> = of_loss(loss)
+            .iter()
+            .map(|(_, p)| table_consistency::model_consistency(&test, &p.test))
+            .collect();
+        table2_consistency.extend(table_consistency::rows(loss, &per_seed));
+    }
 
     let uvo_test: Vec<&[_]> = uvo.iter().map(|(_, p)| p.test.as_slice()).collect();
     let mse_composed_test: Vec<&[_]> = models
@@ -329,6 +354,8 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         paired_unseen,
         summary,
         table2,
+        table2_nll,
+        table2_consistency,
         weighting,
         table3,
         timing,

@@ -9,6 +9,7 @@ use super::plan::ScalePlan;
 use super::runs::TrainedModel;
 use super::summary::{Summary, LEARNED_RATIO};
 use super::table_calibration::CalibrationTable;
+use super::table_consistency::{self, ConsistencyRow};
 use super::table_loopclose::LoopTable;
 use super::table_odometry::OdometryTable;
 use super::weighting_figure::WeightingResult;
@@ -47,6 +48,10 @@ pub struct Reproduction {
     /// `summary.json`: one record per run.
     pub summary: Summary,
     pub table2: CalibrationTable,
+    /// The same for the `nll` models.
+    pub table2_nll: CalibrationTable,
+    /// NEES, NLL and coverage of single steps and compounded windows, `nll` and `uvo`.
+    pub table2_consistency: Vec<ConsistencyRow>,
     pub weighting: WeightingResult,
     /// One per `uvo` seed.
     pub table3: Vec<LoopTable>,
@@ -365,6 +370,22 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     if let Some(f) = &t2.figure {
         figure(&mut s, "coverage curve", f, dir);
     }
+    let t2n = &r.table2_nll;
+    let _ = writeln!(s, "### The `nll` intervals\n\nThe same for the `nll` models (the incremental NLL alone), seeds {:?}.\n", t2n.seeds);
+    s += &t2n.markdown();
+    if let Some(nll) = &t2n.gaussian_nll {
+        let _ = writeln!(
+            s,
+            "Gaussian NLL of the test steps: {} nats per step.\n",
+            nll.show(2)
+        );
+    }
+    if let Some(f) = &t2n.figure {
+        figure(&mut s, "coverage curve, nll", f, dir);
+    }
+    let _ = writeln!(s, "### Consistency of steps and compounded windows\n\nThe `uvo eval` consistency figures on the test sequences (error `log(T_est T_gt^-1)`, tangent `[rho; phi]`): windows of k steps compound the step covariances along the estimate with the 4th-order compounding and are scored against the composed ground truth (windows overlap). Mean over seeds (± spread in the first table).\n");
+    s += &table_consistency::markdown(&r.table2_consistency);
+    let _ = writeln!(s);
 
     let _ = writeln!(s, "## The weighting figure\n");
     let _ = writeln!(s, "(a) The `uvo` model's normalised precision `|Sigma^-1|^(1/3)` of compounded windows (4th-order compounding) against the number of steps; (b) the composed-loss term against the window length on the test steps: `uvo`'s `r^T Sigma_w^-1 r` (and its whole NLL term) against `mse-composed`'s weighted square (rotation weight 100), each divided by its one-step value in the figure. Mean ± spread over seeds.\n");

@@ -71,6 +71,8 @@ pub struct CalibrationRow {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct CalibrationTable {
+    /// The loss whose models' intervals are scored.
+    pub loss: String,
     /// Seeds whose calibration is in the table.
     pub seeds: Vec<u64>,
     /// Seeds left out (covariances not finite / not positive).
@@ -82,7 +84,13 @@ pub struct CalibrationTable {
     pub figure: Option<(PathBuf, PathBuf)>,
 }
 
-pub fn table(per_seed: &[(u64, Option<Calibration>)], figures: &Path) -> Result<CalibrationTable> {
+/// The table of the `loss` models of every seed; its coverage figure is `figures/STEM.{png,svg}`.
+pub fn table(
+    loss: &str,
+    per_seed: &[(u64, Option<Calibration>)],
+    figures: &Path,
+    stem: &str,
+) -> Result<CalibrationTable> {
     let ok: Vec<(u64, &Calibration)> = per_seed
         .iter()
         .filter_map(|(s, c)| c.as_ref().map(|c| (*s, c)))
@@ -94,6 +102,7 @@ pub fn table(per_seed: &[(u64, Option<Calibration>)], figures: &Path) -> Result<
         .collect();
     let Some((_, first)) = ok.first() else {
         return Ok(CalibrationTable {
+            loss: loss.to_string(),
             seeds: vec![],
             unusable_seeds,
             steps: 0,
@@ -151,7 +160,7 @@ pub fn table(per_seed: &[(u64, Option<Calibration>)], figures: &Path) -> Result<
     let mut series = Vec::new();
     for a in 0..6 {
         series.push(Series {
-            label: format!("{} uvo", AXIS_NAMES[a]),
+            label: format!("{} {loss}", AXIS_NAMES[a]),
             points: mean_curve(&|c| Some(&c.coverage.predicted), a),
             color: a,
             dashed: false,
@@ -171,7 +180,7 @@ pub fn table(per_seed: &[(u64, Option<Calibration>)], figures: &Path) -> Result<
         });
     }
     let chart = LineChart {
-        title: "Coverage of the uvo intervals vs a fixed interval (test steps)".into(),
+        title: format!("Coverage of the {loss} intervals vs a fixed interval (test steps)"),
         x_label: "nominal coverage (Gaussian)".into(),
         y_label: "observed coverage".into(),
         log_y: false,
@@ -180,8 +189,9 @@ pub fn table(per_seed: &[(u64, Option<Calibration>)], figures: &Path) -> Result<
         legend: plotters::prelude::SeriesLabelPosition::UpperLeft,
         series,
     };
-    let figure = Some(write_chart(&chart, figures, "coverage")?);
+    let figure = Some(write_chart(&chart, figures, stem)?);
     Ok(CalibrationTable {
+        loss: loss.to_string(),
         seeds: ok.iter().map(|(s, _)| *s).collect(),
         unusable_seeds,
         steps: first.steps,
@@ -197,8 +207,8 @@ impl CalibrationTable {
         if self.rows.is_empty() {
             let _ = writeln!(
                 s,
-                "No `uvo` model gave usable covariances (seeds {:?}); no Table II.",
-                self.unusable_seeds
+                "No `{}` model gave usable covariances (seeds {:?}); no table.",
+                self.loss, self.unusable_seeds
             );
             return s;
         }
@@ -208,15 +218,13 @@ impl CalibrationTable {
                 "**+-{} sigma** (a calibrated Gaussian leaves {:.1} % outside):\n",
                 r.k, r.expected_out_of_range_pct
             );
-            let mut rows = vec![[
-                "axis",
-                "uvo out of range (%)",
-                "fixed out of range (%)",
-                "uvo mean interval",
-                "fixed interval",
-            ]
-            .map(String::from)
-            .to_vec()];
+            let mut rows = vec![vec![
+                "axis".to_string(),
+                format!("{} out of range (%)", self.loss),
+                "fixed out of range (%)".into(),
+                format!("{} mean interval", self.loss),
+                "fixed interval".into(),
+            ]];
             rows.extend(r.axes.iter().map(|a| {
                 vec![
                     a.axis.to_string(),
