@@ -3,6 +3,14 @@ mod cli;
 use clap::Parser;
 
 fn main() {
+    // Over the file-size limit (`ulimit -f`) a write then fails with EFBIG
+    // and is reported like a full disk, instead of the signal ending uvo
+    // (exit 153) with a partial temporary behind.
+    #[cfg(unix)]
+    // SAFETY: setting a signal to be ignored, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
     let parsed = cli::Cli::parse();
     if let Err(e) = cli::run(parsed) {
         eprintln!("uvo: error: {e:#}");

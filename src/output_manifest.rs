@@ -47,9 +47,16 @@ fn write(dir: &Path, m: &Manifest) -> Result<()> {
 
 /// Takes `group` off the list before its files are (re)written.
 pub fn begin_group(dir: &Path, writer: &str, group: &str) -> Result<()> {
+    begin_groups(dir, writer, &[group])
+}
+
+/// Takes every one of `groups` off the list, in one write of the manifest.
+pub fn begin_groups(dir: &Path, writer: &str, groups: &[&str]) -> Result<()> {
     let mut m = read(dir)?.unwrap_or_default();
     m.writer = writer.to_string();
-    m.groups.remove(group);
+    for g in groups {
+        m.groups.remove(*g);
+    }
     write(dir, &m)
 }
 
@@ -61,23 +68,35 @@ pub fn finish_group(
     files: &[&Path],
     detail: serde_json::Value,
 ) -> Result<()> {
+    let files = files.iter().map(|f| f.to_path_buf()).collect();
+    finish_groups(dir, writer, &[(group.to_string(), files, detail)])
+}
+
+/// Lists every group (name, its files, a note) as complete, in one write.
+pub fn finish_groups(
+    dir: &Path,
+    writer: &str,
+    groups: &[(String, Vec<std::path::PathBuf>, serde_json::Value)],
+) -> Result<()> {
     let mut m = read(dir)?.unwrap_or_default();
     m.writer = writer.to_string();
-    let names = files
-        .iter()
-        .map(|f| {
-            f.file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .with_context(|| format!("{}: not a file", f.display()))
-        })
-        .collect::<Result<_>>()?;
-    m.groups.insert(
-        group.to_string(),
-        Group {
-            files: names,
-            detail,
-        },
-    );
+    for (group, files, detail) in groups {
+        let names = files
+            .iter()
+            .map(|f| {
+                f.file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .with_context(|| format!("{}: not a file", f.display()))
+            })
+            .collect::<Result<_>>()?;
+        m.groups.insert(
+            group.clone(),
+            Group {
+                files: names,
+                detail: detail.clone(),
+            },
+        );
+    }
     write(dir, &m)
 }
 

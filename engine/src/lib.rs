@@ -17,6 +17,7 @@
 pub mod files;
 pub mod gpu;
 pub mod graph;
+pub mod host_memory;
 mod host_tensor;
 pub mod ops;
 pub mod tensor;

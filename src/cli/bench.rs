@@ -98,6 +98,12 @@ pub fn progress_line(p: Progress) {
 }
 
 fn profile(args: &BenchArgs) -> anyhow::Result<()> {
+    let outputs: Vec<_> = args
+        .trace
+        .iter()
+        .map(|p| super::outputs::file("--trace", p))
+        .collect();
+    let _claim = super::outputs::claim(&outputs, &[])?;
     let o = uvo::bench::profile::ProfileOptions {
         preset: args
             .presets

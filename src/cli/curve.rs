@@ -17,6 +17,7 @@ pub struct CurveArgs {
 }
 
 pub fn run(args: CurveArgs) -> anyhow::Result<()> {
+    let _claim = super::outputs::claim(&[super::outputs::folder("--out", &args.out)], &[])?;
     let runs = args
         .runs
         .iter()

@@ -23,6 +23,10 @@ pub struct DemoArgs {
 }
 
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
+    let _claim = super::outputs::claim(
+        &[super::outputs::folder("--out", &args.out)],
+        &[("--model", &args.model)],
+    )?;
     let mut o = DemoOptions::new(args.out, args.seed);
     o.from_scratch = args.from_scratch;
     if let Some(s) = args.train_seconds {

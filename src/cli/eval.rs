@@ -4,7 +4,7 @@
 use clap::Args;
 use std::path::PathBuf;
 use uvo::eval::ate::Alignment;
-use uvo::eval::run::{run_eval, text_output, EvalOptions};
+use uvo::eval::run::{plots_dir, run_eval, text_output, EvalOptions};
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -40,6 +40,21 @@ pub struct EvalArgs {
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
+    let mut inputs = vec![("--gt", a.gt.as_path()), ("--est", a.est.as_path())];
+    inputs.extend(a.cov.iter().map(|p| ("--cov", p.as_path())));
+    for p in a.fixed_interval_from.iter().flatten() {
+        inputs.push(("--fixed-interval-from", p.as_path()));
+    }
+    let figures_dir = plots_dir(a.plots.as_deref(), a.report.as_deref());
+    let mut outputs = Vec::new();
+    if let Some(d) = &figures_dir {
+        let option = if a.plots.is_some() { "--plots" } else { "--report's figures" };
+        outputs.push(super::outputs::folder(option, d));
+    }
+    if let Some(r) = &a.report {
+        outputs.push(super::outputs::file("--report", r));
+    }
+    let _claim = super::outputs::claim(&outputs, &inputs)?;
     let opts = EvalOptions {
         gt: a.gt,
         est: a.est,
@@ -55,7 +70,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         eprintln!("uvo: note: no font found (install fonts-dejavu-core or set UVO_FONT): figures have no text");
     }
     if a.json {
-        println!("{}", serde_json::to_string(&outcome.evaluation.figures)?);
+        let figures = uvo::eval::figures_json::figures_json(&outcome.evaluation.figures)?;
+        println!("{}", serde_json::to_string(&figures)?);
     } else {
         print!("{}", text_output(&outcome));
         for p in &outcome.written {

@@ -19,6 +19,10 @@ pub struct ForwardArgs {
 }
 
 pub fn run(args: ForwardArgs) -> anyhow::Result<()> {
+    let _claim = super::outputs::claim(
+        &[super::outputs::file("--output", &args.output)],
+        &[("--checkpoint", &args.checkpoint), ("--input", &args.input)],
+    )?;
     uvo::model::forward_file::run(&args.checkpoint, &args.input, &args.output, args.grad)?;
     println!("wrote {}", args.output.display());
     Ok(())

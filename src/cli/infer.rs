@@ -4,7 +4,7 @@ use anyhow::Context;
 use std::path::PathBuf;
 use uvo::data::sequences::{check_sequences, open_sequence, parse_list, sequence_frames};
 use uvo::gpu::Gpu;
-use uvo::infer::write::write_prediction;
+use uvo::infer::write::{commit_predictions, provenance, stage_prediction};
 use uvo::infer::Predictor;
 use uvo::model::Checkpoint;
 
@@ -35,10 +35,15 @@ pub struct InferArgs {
 }
 
 pub fn run(args: InferArgs) -> anyhow::Result<()> {
+    let _claim = super::outputs::claim(
+        &[super::outputs::folder("--out", &args.out)],
+        &[("--checkpoint", &args.checkpoint), ("--data", &args.data)],
+    )?;
     let names = parse_list(&args.sequences);
     check_sequences(&args.data, &names, "--sequences")?;
     let ck = Checkpoint::load(&args.checkpoint)
         .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
+    let written_by = provenance(&args.checkpoint)?;
     let cfg = ck.params.config.clone();
     let seqs = names
         .iter()
@@ -48,13 +53,25 @@ pub fn run(args: InferArgs) -> anyhow::Result<()> {
     let mut predictor =
         Predictor::new(&gpu, &cfg, args.chunk, args.restart_every, args.mc_dropout)?;
     predictor.set_parameters(&ck.params)?;
+    uvo::files::remove_stale_temporaries(&args.out);
+    // Every sequence staged before any replaces an earlier file: an
+    // unreadable frame of the last one leaves the folder as it was.
+    let mut staged = Vec::new();
     for (name, seq) in names.iter().zip(&seqs) {
-        let frames = sequence_frames(seq, &cfg)?;
+        let frames = sequence_frames(seq, &cfg).with_context(|| format!("sequence {name}"))?;
         let pred = predictor
             .predict(&frames)
             .with_context(|| format!("sequence {name}"))?;
-        let files = write_prediction(&args.out, name, &pred)?;
-        println!("{name}: {} frames -> {}", frames.frames, files[0].display());
+        staged.push((frames.frames, stage_prediction(&args.out, name, &pred)?));
+    }
+    let report: Vec<(String, usize, std::path::PathBuf)> = names
+        .iter()
+        .zip(&staged)
+        .map(|(n, (f, s))| (n.clone(), *f, s.paths()[0].clone()))
+        .collect();
+    commit_predictions(&args.out, staged.into_iter().map(|(_, s)| s).collect(), &written_by)?;
+    for (name, frames, poses) in report {
+        println!("{name}: {frames} frames -> {}", poses.display());
     }
     Ok(())
 }

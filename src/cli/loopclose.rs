@@ -47,6 +47,10 @@ pub struct LoopcloseArgs {
 }
 
 pub fn run(args: LoopcloseArgs) -> anyhow::Result<()> {
+    let _claim = super::outputs::claim(
+        &[super::outputs::folder("--out", &args.out)],
+        &[("--checkpoint", &args.checkpoint), ("--data", &args.data)],
+    )?;
     let mut opts = LoopCloseOptions::new(args.checkpoint, args.data, args.sequence, args.out);
     opts.cov = args.cov;
     opts.no_loops = args.no_loops;

@@ -25,6 +25,10 @@ pub struct LossArgs {
 }
 
 pub fn run(args: LossArgs) -> Result<()> {
+    let _claim = super::outputs::claim(
+        &[super::outputs::file("--output", &args.output)],
+        &[("--input", &args.input)],
+    )?;
     let Some(kind) = LossKind::parse(&args.loss) else {
         bail!(
             "--loss must be one of uvo, nll, mse, mse-composed, not {:?}",

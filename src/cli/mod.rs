@@ -12,6 +12,7 @@ pub mod init;
 pub mod loopclose;
 pub mod loss;
 pub mod odometry;
+pub mod outputs;
 pub mod posegraph;
 pub mod pretrain_flow;
 pub mod propagate;

@@ -49,6 +49,12 @@ pub struct OdometryArgs {
 }
 
 pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
+    let mut inputs = vec![
+        ("--frames", args.frames.as_path()),
+        ("--checkpoint", args.checkpoint.as_path()),
+    ];
+    inputs.extend(args.times.iter().map(|p| ("--times", p.as_path())));
+    let _claim = super::outputs::claim(&[super::outputs::folder("--out", &args.out)], &inputs)?;
     let r = run_odometry(&OdometryOptions {
         frames: args.frames,
         out: args.out.clone(),

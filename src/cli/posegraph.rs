@@ -1,6 +1,7 @@
 use anyhow::{bail, Result};
 use std::path::PathBuf;
 use std::time::Instant;
+use uvo::files::Staged;
 use uvo::lie::pose_file;
 use uvo::posegraph::{
     alignment, g2o, optimize, InfoConvention, PoseGraph, RobustKernel, RobustKind, SolverOptions,
@@ -66,6 +67,16 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
             args.rel_tol
         );
     }
+    let mut outputs = Vec::new();
+    if let Some(p) = &args.out_g2o {
+        outputs.push(super::outputs::file("--out-g2o", p));
+    }
+    if let Some(p) = &args.out_poses {
+        outputs.push(super::outputs::file("--out-poses", p));
+    }
+    let mut inputs = vec![("--in", args.input.as_path())];
+    inputs.extend(args.gt.iter().map(|p| ("--gt", p.as_path())));
+    let _claim = super::outputs::claim(&outputs, &inputs)?;
     let read_start = Instant::now();
     let file = g2o::read_g2o(&args.input)?;
     let mut graph = PoseGraph::from_g2o(&file, &args.input, args.info_convention)?;
@@ -102,11 +113,17 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
         .transpose()?;
     // A diverged solve writes nothing: its poses are no answer, and an earlier output stays as it was.
     if !report.diverged {
+        // Both written in full before either replaces its file: a full
+        // disk leaves both as they were.
+        let mut staged = Vec::new();
         if let Some(p) = &args.out_poses {
-            pose_file::write_poses(p, &graph.poses)?;
+            staged.push(Staged::write(p, pose_file::format_poses(&graph.poses).as_bytes())?);
         }
         if let Some(p) = &args.out_g2o {
-            g2o::write_g2o(p, &graph.to_g2o(&file))?;
+            staged.push(Staged::write(p, g2o::format_g2o(&graph.to_g2o(&file)).as_bytes())?);
+        }
+        for s in staged {
+            s.commit()?;
         }
     }
     let diverged = report.diverged.then(|| {

@@ -104,6 +104,10 @@ pub fn run(args: PretrainFlowArgs) -> anyhow::Result<()> {
     let opts = args.options();
     // Options are checked before the adapter opens: a typo fails at once.
     opts.validate()?;
+    let _claim = super::outputs::claim(
+        &[super::outputs::folder("--out", &opts.out)],
+        &[("--data", &opts.data)],
+    )?;
     let gpu = Gpu::new()?;
     let out = pretrain_flow(&gpu, &opts)?;
     let first = out.losses.first().map(|l| l.1);

@@ -31,6 +31,15 @@ pub fn run(args: PropagateArgs) -> Result<()> {
     let Some(order) = Order::from_number(args.order) else {
         bail!("--order must be 2 or 4, not {}", args.order);
     };
+    let outputs: Vec<_> = args
+        .out
+        .iter()
+        .map(|p| super::outputs::file("--out", p))
+        .collect();
+    let _claim = super::outputs::claim(
+        &outputs,
+        &[("--poses", &args.poses), ("--cov", &args.cov)],
+    )?;
     let poses = read_poses(&args.poses)?;
     let text = std::fs::read_to_string(&args.cov)
         .with_context(|| format!("{}: cannot read covariance file", args.cov.display()))?;

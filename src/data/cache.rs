@@ -49,7 +49,7 @@ pub enum CachePolicy {
     Off,
 }
 
-fn fnv(h: &mut u64, bytes: &[u8]) {
+pub(crate) fn fnv(h: &mut u64, bytes: &[u8]) {
     for b in bytes {
         *h ^= *b as u64;
         *h = h.wrapping_mul(0x100000001b3);

@@ -45,6 +45,8 @@ pub struct SequenceFigures {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct MeanOfSequences {
+    /// How many sequences have a segment (the others have no figure to average).
+    pub scored_sequences: usize,
     pub t_rel_pct: f64,
     pub r_deg_per_100m: f64,
 }
@@ -159,6 +161,7 @@ pub fn evaluate(
     let scored: Vec<&SequenceFigures> = sequences.iter().filter(|s| s.segments > 0).collect();
     let k = 1.0 / scored.len().max(1) as f64;
     let mean_of_sequences = MeanOfSequences {
+        scored_sequences: scored.len(),
         t_rel_pct: scored.iter().map(|s| s.t_rel_pct).sum::<f64>() * k,
         r_deg_per_100m: scored.iter().map(|s| s.r_deg_per_100m).sum::<f64>() * k,
     };

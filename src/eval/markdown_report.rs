@@ -25,6 +25,20 @@ pub fn table(rows: &[Vec<String>]) -> String {
     out
 }
 
+/// A path as a Markdown link target: a space or a parenthesis would end
+/// the link early, so those (and `%` itself) are percent-encoded, which
+/// every renderer decodes back to the file's name.
+pub fn link_target(path: &str) -> String {
+    let mut out = String::with_capacity(path.len());
+    for c in path.chars() {
+        match c {
+            ' ' | '(' | ')' | '<' | '>' | '%' | '[' | ']' => out.push_str(&format!("%{:02X}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// A figure as the report links it: its path relative to the report, and a title.
 pub struct FigureLink {
     pub png_path: String,
@@ -67,6 +81,9 @@ pub fn markdown_report(
          RPE is over one-frame steps.\n"
     );
     let _ = writeln!(s, "## Summary\n\n{}", table(&summary_rows(f)));
+    if let Some(note) = super::text_table::no_segment_note(f) {
+        let _ = writeln!(s, "{note}.\n");
+    }
     let _ = writeln!(s, "## Per segment length\n\n{}", table(&per_length_rows(f)));
     for (i, seq) in f.sequences.iter().enumerate() {
         if let (Some(rows), Some(c)) = (calibration_rows(f, i), seq.calibration.as_ref()) {
@@ -106,7 +123,10 @@ pub fn markdown_report(
             let _ = writeln!(
                 s,
                 "### {}\n\n![{}]({})\n\n[SVG]({})\n",
-                fig.title, fig.title, fig.png_path, fig.svg_path
+                fig.title,
+                fig.title,
+                link_target(&fig.png_path),
+                link_target(&fig.svg_path)
             );
         }
     }

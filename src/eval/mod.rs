@@ -6,6 +6,7 @@ pub mod ate;
 pub mod calibration;
 pub mod covariance_file;
 pub mod evaluate;
+pub mod figures_json;
 pub mod font;
 pub mod gaussian;
 pub mod inputs;

@@ -10,7 +10,7 @@ use super::inputs::{pair_files, read_pose_pair, read_sequences};
 use super::markdown_report::{markdown_report, FigureLink, ReportContext};
 use super::plots::render_all;
 use super::text_table::format_text;
-use crate::files::write_atomic;
+use crate::files::Staged;
 use anyhow::{Context, Result};
 use std::path::{Component, Path, PathBuf};
 
@@ -64,11 +64,11 @@ fn relative_to(target: &Path, base: &Path) -> PathBuf {
 }
 
 /// Where the figures go: `--plots DIR`, else beside the report in `<stem>_figures/`.
-fn plots_dir(opts: &EvalOptions) -> Option<PathBuf> {
-    if let Some(p) = &opts.plots {
-        return Some(p.clone());
+pub fn plots_dir(plots: Option<&Path>, report: Option<&Path>) -> Option<PathBuf> {
+    if let Some(p) = plots {
+        return Some(p.to_path_buf());
     }
-    let r = opts.report.as_ref()?;
+    let r = report?;
     let stem = r
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -86,7 +86,7 @@ pub fn run_eval(opts: &EvalOptions) -> Result<EvalOutcome> {
 
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     let mut plot_text = true;
-    let dir = plots_dir(opts);
+    let dir = plots_dir(opts.plots.as_deref(), opts.report.as_deref());
     let mut links = Vec::new();
     if let Some(dir) = &dir {
         plot_text = ensure_font().is_some();
@@ -133,14 +133,20 @@ pub fn run_eval(opts: &EvalOptions) -> Result<EvalOutcome> {
         files.push((report.clone(), md.into_bytes()));
     }
 
-    let mut written = Vec::with_capacity(files.len());
-    for (path, bytes) in files {
+    // Every file written in full before any replaces an earlier one, the
+    // report last: a full disk leaves the old report and its figures as they were.
+    let mut staged = Vec::with_capacity(files.len());
+    for (path, bytes) in &files {
         if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent)
                 .with_context(|| format!("{}: cannot create folder", parent.display()))?;
         }
-        write_atomic(&path, &bytes)?;
-        written.push(path);
+        staged.push(Staged::write(path, bytes)?);
+    }
+    let mut written = Vec::with_capacity(staged.len());
+    for s in staged {
+        written.push(s.target().to_path_buf());
+        s.commit()?;
     }
     Ok(EvalOutcome {
         evaluation,

@@ -99,8 +99,14 @@ pub fn summary_rows(f: &EvalFigures) -> Vec<Vec<String>> {
         "mean of sequences".into(),
         String::new(),
         String::new(),
-        format!("{:.2}", f.mean_of_sequences.t_rel_pct),
-        format!("{:.2}", f.mean_of_sequences.r_deg_per_100m),
+        figure(
+            f.mean_of_sequences.t_rel_pct,
+            f.mean_of_sequences.scored_sequences,
+        ),
+        figure(
+            f.mean_of_sequences.r_deg_per_100m,
+            f.mean_of_sequences.scored_sequences,
+        ),
     ]);
     rows
 }
@@ -166,8 +172,35 @@ pub fn calibration_rows(f: &EvalFigures, seq: usize) -> Option<Vec<Vec<String>>>
     Some(rows)
 }
 
+/// What the tables show as "-": the sequences with no segment of 100 m or
+/// more of ground-truth path, whose KITTI figures do not exist (a 0.0 would
+/// read as a perfect score).
+pub fn no_segment_note(f: &EvalFigures) -> Option<String> {
+    let missing: Vec<&str> = f
+        .sequences
+        .iter()
+        .filter(|s| s.segments == 0)
+        .map(|s| s.name.as_str())
+        .collect();
+    if missing.is_empty() {
+        return None;
+    }
+    Some(format!(
+        "no segment: sequence {} has no segment of 100 m or more of ground-truth path, so its t_rel and r_rel are undefined{}",
+        missing.join(", "),
+        if f.mean_of_sequences.scored_sequences == 0 {
+            " (and so are the pooled and mean figures)"
+        } else {
+            ""
+        }
+    ))
+}
+
 pub fn format_text(f: &EvalFigures) -> String {
     let mut out = aligned(&summary_rows(f));
+    if let Some(note) = no_segment_note(f) {
+        out.push_str(&format!("{note}\n"));
+    }
     out.push_str("\nper segment length\n");
     out.push_str(&aligned(&per_length_rows(f)));
     for (i, s) in f.sequences.iter().enumerate() {

@@ -262,7 +262,9 @@ fn layer_of(graph: &Graph, parameters: &HashSet<TensorId>, inputs: &[TensorId]) 
 /// batch too large is an error naming the tensor, not a stop inside wgpu.
 fn check_sizes(gpu: &Gpu, graph: &Graph) -> Result<()> {
     let bytes = |shape: &[usize]| 4 * shape.iter().product::<usize>() as u64;
-    let hint = "use a smaller --batch or --seq-len";
+    // The batch, the window (--seq-len) and, at inference, --chunk set every
+    // shape but the parameters' (those are the config's, checked before).
+    let hint = "use a smaller --batch or --seq-len (training), or --chunk (uvo infer)";
     for t in graph.tensor_ids() {
         let info = graph.info(t);
         gpu.check_buffer_bytes(

@@ -205,7 +205,7 @@ impl NetworkConfig {
         if !(0.0..1.0).contains(&self.dropout) || !self.dropout.is_finite() {
             bail!("field dropout: {} must lie in [0, 1)", self.dropout);
         }
-        Ok(())
+        super::config_bounds::check_machine(self)
     }
 
     /// Spatial size after each of the nine convolutions, `(h, w)`.

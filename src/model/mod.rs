@@ -2,6 +2,7 @@
 //! initialisation, checkpoints, and the assembled network.
 
 pub mod config;
+pub mod config_bounds;
 
 pub use config::NetworkConfig;
 pub mod checkpoint;

@@ -231,6 +231,7 @@ impl Network {
         options: NetworkOptions,
     ) -> Result<Self> {
         config.validate()?;
+        super::config_bounds::check_adapter(config, gpu.max_buffer_bytes())?;
         if options.optimizer.is_some() && !options.backward {
             bail!("an optimizer needs a network with a backward");
         }

@@ -39,11 +39,24 @@ pub struct PoseGraph {
 /// largest before it counts as not positive definite.
 const MIN_RELATIVE_EIGENVALUE: f64 = 1e-12;
 
+/// The largest information eigenvalue accepted. Rounding alone leaves a
+/// residual near 1e-16 of a pose's size, whose cost under information 1e100
+/// is already 1e68; above it the cost reports rounding, not the graph
+/// ("at a minimum" at a cost of 1e268 with information 1e300).
+pub const MAX_INFORMATION: f64 = 1e100;
+
 /// Why a symmetric matrix is not usable as an information matrix, if it is not.
 pub fn information_problem(m: &Matrix6<f64>) -> Option<String> {
     let eig = m.symmetric_eigen().eigenvalues;
     let min = eig.min();
     let max = eig.max();
+    if max > MAX_INFORMATION {
+        return Some(format!(
+            "information up to {max:.3e} exceeds {MAX_INFORMATION:.0e}, the largest accepted: \
+             a standard deviation below 1e-50 that f64 poses cannot resolve, so the cost \
+             would stay at the rounding of the poses times it; scale the information down"
+        ));
+    }
     if max <= 0.0 || min <= MIN_RELATIVE_EIGENVALUE * max {
         Some(format!(
             "information matrix is not positive definite (eigenvalues from {:.3e} to {:.3e})",

@@ -23,7 +23,7 @@ use crate::infer::write::write_prediction;
 use crate::infer::Predictor;
 use crate::lie::pose_file::{format_poses, read_poses};
 use crate::model::{Checkpoint, NetworkConfig};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -99,6 +99,18 @@ fn evaluate_dir(
 }
 
 pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
+    // A demo folder holds its worlds in world/ and world_test/; a dataset's
+    // own layout at the top means --out names someone's data, which the
+    // demo's files would merge into.
+    if let Some(found) = ["synth.json", "sequences", "poses"]
+        .iter()
+        .find(|n| o.out.join(n).exists())
+    {
+        bail!(
+            "--out {}: holds a dataset ({found}); the demo writes its worlds, runs and report into --out: choose a new folder or an earlier demo's",
+            o.out.display()
+        );
+    }
     std::fs::create_dir_all(&o.out)
         .with_context(|| format!("{}: cannot create", o.out.display()))?;
     let out = std::path::absolute(&o.out)?;

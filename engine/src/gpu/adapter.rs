@@ -33,6 +33,16 @@ pub fn choose(adapters: Vec<wgpu::Adapter>, wanted: Option<&str>) -> Result<wgpu
         })
         .collect();
     if compute_capable.is_empty() {
+        // A driver that cannot map its memory under `ulimit -v` is not
+        // found at all: the limit, not a missing driver, is then the cause.
+        if let Some(limit) = crate::host_memory::address_space_limit() {
+            bail!(
+                "no GPU adapter could be opened under the address-space limit (ulimit -v) of {}: \
+                 GPU drivers (lavapipe included) map more than that; raise the limit \
+                 (ulimit -v unlimited) and run again.\n{NO_ADAPTER_HELP}",
+                crate::host_memory::format_bytes(limit as f64)
+            );
+        }
         bail!("{NO_ADAPTER_HELP}");
     }
     if let Some(w) = wanted.filter(|w| !w.is_empty()) {

@@ -300,16 +300,13 @@ pub fn generate(gpu: &Gpu, cfg: &SynthConfig, progress: impl FnMut(usize)) -> Re
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent)
         .with_context(|| format!("{}: cannot create", parent.display()))?;
+    let before = crate::files::FolderTarget::observe(target)?;
     crate::files::remove_stale_temporaries(parent);
-    let staged = crate::files::temporary_for(target)?;
-    if staged.exists() {
-        std::fs::remove_dir_all(&staged)
-            .with_context(|| format!("{}: cannot remove", staged.display()))?;
-    }
+    let staged = crate::files::create_temporary_folder(target)?;
     let mut staged_cfg = cfg.clone();
     staged_cfg.out = staged.clone();
     let summary = generate_into(gpu, &staged_cfg, progress)
-        .and_then(|s| crate::files::replace_folder(&staged, target).map(|_| s));
+        .and_then(|s| crate::files::replace_folder(&staged, target, before).map(|_| s));
     if summary.is_err() {
         std::fs::remove_dir_all(&staged).ok();
     }
