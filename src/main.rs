@@ -3,6 +3,8 @@ mod cli;
 use clap::Parser;
 
 fn main() {
+    // The sweep removes only temporaries older than this process.
+    uvo::files::sweep::process_start();
     // Over the file-size limit (`ulimit -f`) a write then fails with EFBIG
     // and is reported like a full disk, instead of the signal ending uvo
     // (exit 153) with a partial temporary behind.

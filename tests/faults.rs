@@ -1,136 +1,25 @@
 //! Fault injection on the real binary, on a `micro` world: kill -9 at seeded
 //! random moments of training, `uvo synth` and `uvo infer`; a full disk
-//! (RLIMIT_FSIZE with SIGXFSZ ignored, so that a write fails as it does on a
-//! full file system); and the bad inputs of a user's probes. Every case
+//! (RLIMIT_FSIZE: uvo ignores SIGXFSZ, so that a write fails as it does on
+//! a full file system); and the bad inputs of a user's probes. Every case
 //! asserts the exit code, the message naming the file or option, and that no
 //! earlier output changed (hashes of every file before and after). The counts
 //! (kills survived, bad inputs tried, bytes lost) are printed for the record.
 #![cfg(unix)]
 
+mod faults_support;
 mod train_support;
+
+use faults_support::*;
 
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 use train_support::{micro_world, temp_dir};
 use uvo::model::tensor_file::TensorFile;
 use uvo::model::Checkpoint;
-
-const UVO: &str = env!("CARGO_BIN_EXE_uvo");
-
-fn uvo(dir: &Path, args: &[&str]) -> Output {
-    Command::new(UVO)
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-/// `uvo` whose files may grow to `max_bytes` at most: writes beyond fail with EFBIG.
-fn uvo_on_full_disk(dir: &Path, max_bytes: u64, args: &[&str]) -> Output {
-    let mut cmd = Command::new(UVO);
-    cmd.current_dir(dir).args(args);
-    // SAFETY: only async-signal-safe calls between fork and exec.
-    unsafe {
-        cmd.pre_exec(move || {
-            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
-            let limit = libc::rlimit {
-                rlim_cur: max_bytes as libc::rlim_t,
-                rlim_max: max_bytes as libc::rlim_t,
-            };
-            if libc::setrlimit(libc::RLIMIT_FSIZE, &limit) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
-    }
-    cmd.output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-/// Every file under `dir` (recursively) with a hash of its bytes.
-fn hashes(dir: &Path) -> BTreeMap<PathBuf, (u64, u64)> {
-    fn walk(dir: &Path, out: &mut BTreeMap<PathBuf, (u64, u64)>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in entries.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                walk(&p, out);
-            } else if let Ok(bytes) = std::fs::read(&p) {
-                let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-                for b in &bytes {
-                    h = (h ^ *b as u64).wrapping_mul(0x0100_0000_01b3);
-                }
-                out.insert(p, (bytes.len() as u64, h));
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(dir, &mut out);
-    out
-}
-
-/// Bytes of `before` that are gone or different in `after`.
-fn bytes_lost(
-    before: &BTreeMap<PathBuf, (u64, u64)>,
-    after: &BTreeMap<PathBuf, (u64, u64)>,
-) -> u64 {
-    before
-        .iter()
-        .filter(|(p, v)| after.get(*p) != Some(v))
-        .map(|(_, v)| v.0)
-        .sum()
-}
-
-fn temporaries_in(dir: &Path) -> Vec<String> {
-    std::fs::read_dir(dir)
-        .map(|d| {
-            d.flatten()
-                .filter_map(|e| e.file_name().to_str().map(str::to_string))
-                .filter(|n| n.starts_with('.') && n.contains(".tmp"))
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-fn train_args<'a>(data: &'a str, out: &'a str, steps: &'a str) -> Vec<&'a str> {
-    vec![
-        "train",
-        "--data",
-        data,
-        "--train",
-        "00",
-        "--preset",
-        "micro",
-        "--batch",
-        "2",
-        "--seq-len",
-        "4",
-        "--steps",
-        steps,
-        "--checkpoint-every",
-        "1",
-        "--validate-every",
-        "0",
-        "--seed",
-        "5",
-        "--quiet",
-        "--out",
-        out,
-    ]
-}
 
 /// The last step line of a run's metrics log (0 without one).
 fn last_logged_step(run: &Path) -> u64 {
@@ -393,16 +282,6 @@ fn kill_9_during_synth_leaves_the_old_world_or_none() {
     );
     eprintln!("faults: synth survived {kills} kill -9s, 0 bytes of the old world lost");
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// A micro checkpoint and a world of `n` sequences of 30 frames in `dir`.
-fn checkpoint_and_world(dir: &Path, n: usize) {
-    micro_world(&dir.join("w"), n, 30, 4);
-    let o = uvo(
-        dir,
-        &["init", "--preset", "micro", "--out", "ck.safetensors"],
-    );
-    assert!(o.status.success(), "{}", text(&o));
 }
 
 fn eval(dir: &Path, seq: &str) -> Output {
@@ -715,8 +594,8 @@ fn bad_inputs_are_refused_by_name_and_change_nothing() {
         ),
         (
             s(&["posegraph", "--in", "diverging.g2o", "--out-poses", "p.txt"]),
-            3,
-            vec!["diverging.g2o", "diverged"],
+            1,
+            vec!["diverging.g2o:4", "information", "1e100"],
         ),
         (
             train(&[

@@ -48,7 +48,11 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let figures_dir = plots_dir(a.plots.as_deref(), a.report.as_deref());
     let mut outputs = Vec::new();
     if let Some(d) = &figures_dir {
-        let option = if a.plots.is_some() { "--plots" } else { "--report's figures" };
+        let option = if a.plots.is_some() {
+            "--plots"
+        } else {
+            "--report's figures"
+        };
         outputs.push(super::outputs::folder(option, d));
     }
     if let Some(r) = &a.report {

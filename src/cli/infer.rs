@@ -69,7 +69,11 @@ pub fn run(args: InferArgs) -> anyhow::Result<()> {
         .zip(&staged)
         .map(|(n, (f, s))| (n.clone(), *f, s.paths()[0].clone()))
         .collect();
-    commit_predictions(&args.out, staged.into_iter().map(|(_, s)| s).collect(), &written_by)?;
+    commit_predictions(
+        &args.out,
+        staged.into_iter().map(|(_, s)| s).collect(),
+        &written_by,
+    )?;
     for (name, frames, poses) in report {
         println!("{name}: {frames} frames -> {}", poses.display());
     }

@@ -20,7 +20,11 @@ pub struct InitArgs {
 
 pub fn run(args: InitArgs) -> anyhow::Result<()> {
     let mut inputs = vec![("--preset", std::path::Path::new(&args.preset))];
-    inputs.extend(args.init_encoder.iter().map(|p| ("--init-encoder", p.as_path())));
+    inputs.extend(
+        args.init_encoder
+            .iter()
+            .map(|p| ("--init-encoder", p.as_path())),
+    );
     let _claim = super::outputs::claim(&[super::outputs::file("--out", &args.out)], &inputs)?;
     let cfg = NetworkConfig::from_preset_or_file(&args.preset)?;
     let mut params = Parameters::init(&cfg, args.seed)?;

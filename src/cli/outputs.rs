@@ -94,8 +94,14 @@ pub fn claim(outputs: &[Output], inputs: &[(&str, &Path)]) -> Result<Claim> {
     for o in outputs {
         let parent = folder_of(o.path);
         if o.folder {
-            std::fs::create_dir_all(parent)
-                .with_context(|| format!("{} {}: cannot create its folder {}", o.option, o.path.display(), parent.display()))?;
+            std::fs::create_dir_all(parent).with_context(|| {
+                format!(
+                    "{} {}: cannot create its folder {}",
+                    o.option,
+                    o.path.display(),
+                    parent.display()
+                )
+            })?;
         } else if !parent.is_dir() {
             bail!(
                 "{} {}: the folder {} does not exist",

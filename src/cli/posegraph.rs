@@ -116,11 +116,17 @@ pub fn run(args: PosegraphArgs) -> Result<()> {
         // Both written in full before either replaces its file: a full
         // disk leaves both as they were.
         let mut staged = Vec::new();
-        if let Some(p) = &args.out_poses {
-            staged.push(Staged::write(p, pose_file::format_poses(&graph.poses).as_bytes())?);
-        }
         if let Some(p) = &args.out_g2o {
-            staged.push(Staged::write(p, g2o::format_g2o(&graph.to_g2o(&file)).as_bytes())?);
+            staged.push(Staged::write(
+                p,
+                g2o::format_g2o(&graph.to_g2o(&file)).as_bytes(),
+            )?);
+        }
+        if let Some(p) = &args.out_poses {
+            staged.push(Staged::write(
+                p,
+                pose_file::format_poses(&graph.poses).as_bytes(),
+            )?);
         }
         for s in staged {
             s.commit()?;

@@ -36,10 +36,8 @@ pub fn run(args: PropagateArgs) -> Result<()> {
         .iter()
         .map(|p| super::outputs::file("--out", p))
         .collect();
-    let _claim = super::outputs::claim(
-        &outputs,
-        &[("--poses", &args.poses), ("--cov", &args.cov)],
-    )?;
+    let _claim =
+        super::outputs::claim(&outputs, &[("--poses", &args.poses), ("--cov", &args.cov)])?;
     let poses = read_poses(&args.poses)?;
     let text = std::fs::read_to_string(&args.cov)
         .with_context(|| format!("{}: cannot read covariance file", args.cov.display()))?;

@@ -21,8 +21,11 @@ pub struct ReproduceArgs {
 }
 
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
-    let inputs: Vec<(&str, &std::path::Path)> =
-        args.kitti.iter().map(|p| ("--kitti", p.as_path())).collect();
+    let inputs: Vec<(&str, &std::path::Path)> = args
+        .kitti
+        .iter()
+        .map(|p| ("--kitti", p.as_path()))
+        .collect();
     let _claim = super::outputs::claim(&[super::outputs::folder("--out", &args.out)], &inputs)?;
     let command_line = std::iter::once("uvo".to_string())
         .chain(std::env::args().skip(1))

@@ -57,8 +57,11 @@ pub fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
 }
 
 pub fn run(args: SynthArgs) -> anyhow::Result<()> {
-    let inputs: Vec<(&str, &std::path::Path)> =
-        args.trajectory.iter().map(|p| ("--trajectory", p.as_path())).collect();
+    let inputs: Vec<(&str, &std::path::Path)> = args
+        .trajectory
+        .iter()
+        .map(|p| ("--trajectory", p.as_path()))
+        .collect();
     let _claim = super::outputs::claim(&[super::outputs::folder("--out", &args.out)], &inputs)?;
     let (width, height) = parse_size(&args.size)?;
     let mut cfg = SynthConfig::new(&args.out);

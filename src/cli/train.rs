@@ -8,8 +8,16 @@ pub fn run(opts: TrainOptions) -> anyhow::Result<()> {
     // Options are checked before the adapter opens: a typo fails at once.
     opts.validate()?;
     let mut inputs = vec![("--data", opts.data.as_path())];
-    inputs.extend(opts.init_encoder.iter().map(|p| ("--init-encoder", p.as_path())));
-    inputs.extend(opts.init_model.iter().map(|p| ("--init-model", p.as_path())));
+    inputs.extend(
+        opts.init_encoder
+            .iter()
+            .map(|p| ("--init-encoder", p.as_path())),
+    );
+    inputs.extend(
+        opts.init_model
+            .iter()
+            .map(|p| ("--init-model", p.as_path())),
+    );
     let _claim = super::outputs::claim(&[super::outputs::folder("--out", &opts.out)], &inputs)?;
     let gpu = Gpu::new()?;
     let out = train(&gpu, &opts)?;

@@ -32,7 +32,9 @@ pub fn link_target(path: &str) -> String {
     let mut out = String::with_capacity(path.len());
     for c in path.chars() {
         match c {
-            ' ' | '(' | ')' | '<' | '>' | '%' | '[' | ']' => out.push_str(&format!("%{:02X}", c as u32)),
+            ' ' | '(' | ')' | '<' | '>' | '%' | '[' | ']' => {
+                out.push_str(&format!("%{:02X}", c as u32))
+            }
             c => out.push(c),
         }
     }

@@ -25,7 +25,10 @@ pub struct StagedSequence {
 
 impl StagedSequence {
     pub fn paths(&self) -> Vec<PathBuf> {
-        self.files.iter().map(|s| s.target().to_path_buf()).collect()
+        self.files
+            .iter()
+            .map(|s| s.target().to_path_buf())
+            .collect()
     }
 }
 

@@ -34,9 +34,15 @@ fn tensor_sizes(cfg: &NetworkConfig) -> Vec<(&'static str, f64)> {
     let (h, layers) = (cfg.lstm_hidden as f64, cfg.lstm_layers as f64);
     let feature = *cfg.conv_widths.last().unwrap_or(&1) as f64;
     out.push(("lstm_hidden", 4.0 * h * (feature + h + 2.0)));
-    out.push(("lstm_layers", (layers - 1.0).max(0.0) * 4.0 * h * (2.0 * h + 2.0)));
+    out.push((
+        "lstm_layers",
+        (layers - 1.0).max(0.0) * 4.0 * h * (2.0 * h + 2.0),
+    ));
     let fc = cfg.fc_width as f64;
-    out.push(("fc_width", fc * (h + 1.0) + OUTPUT_WIDTH as f64 * (fc + 1.0)));
+    out.push((
+        "fc_width",
+        fc * (h + 1.0) + OUTPUT_WIDTH as f64 * (fc + 1.0),
+    ));
     out
 }
 
@@ -55,9 +61,21 @@ fn fields(cfg: &NetworkConfig) -> Vec<(String, usize, Box<dyn Fn(&mut NetworkCon
             Box::new(move |c, v| c.conv_widths[i] = v),
         ));
     }
-    out.push(("lstm_hidden".into(), cfg.lstm_hidden, Box::new(|c, v| c.lstm_hidden = v)));
-    out.push(("lstm_layers".into(), cfg.lstm_layers, Box::new(|c, v| c.lstm_layers = v)));
-    out.push(("fc_width".into(), cfg.fc_width, Box::new(|c, v| c.fc_width = v)));
+    out.push((
+        "lstm_hidden".into(),
+        cfg.lstm_hidden,
+        Box::new(|c, v| c.lstm_hidden = v),
+    ));
+    out.push((
+        "lstm_layers".into(),
+        cfg.lstm_layers,
+        Box::new(|c, v| c.lstm_layers = v),
+    ));
+    out.push((
+        "fc_width".into(),
+        cfg.fc_width,
+        Box::new(|c, v| c.fc_width = v),
+    ));
     out
 }
 
@@ -83,7 +101,10 @@ fn largest_fitting(
 }
 
 /// The field furthest over its own largest fitting value, for the message.
-fn worst_field(cfg: &NetworkConfig, fits: &dyn Fn(&NetworkConfig) -> bool) -> (String, usize, usize) {
+fn worst_field(
+    cfg: &NetworkConfig,
+    fits: &dyn Fn(&NetworkConfig) -> bool,
+) -> (String, usize, usize) {
     fields(cfg)
         .into_iter()
         .map(|(name, value, set)| {
@@ -160,9 +181,20 @@ mod tests {
         cfg.conv_widths[8] = 4_000_000_000;
         let e = check_memory(&cfg, Some((23_000_000_000, "this machine's memory"))).unwrap_err();
         let e = e.to_string();
-        assert!(e.contains("conv_widths[8] (conv6) (4000000000)") && e.contains("23.0 GB"), "{e}");
+        assert!(
+            e.contains("conv_widths[8] (conv6) (4000000000)") && e.contains("23.0 GB"),
+            "{e}"
+        );
         // The value the message names as the most that fits does fit, and one more does not.
-        let max: usize = e.rsplit("at most ").next().unwrap().split(' ').next().unwrap().parse().unwrap();
+        let max: usize = e
+            .rsplit("at most ")
+            .next()
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
         let mut at = cfg.clone();
         at.conv_widths[8] = max;
         assert!(check_memory(&at, Some((23_000_000_000, "m"))).is_ok());
@@ -171,10 +203,16 @@ mod tests {
         let mut cfg = NetworkConfig::micro();
         cfg.lstm_layers = 1_000_000;
         let e = check_memory(&cfg, None).unwrap_err().to_string();
-        assert!(e.contains("lstm_layers (1000000)") && e.contains("at most 64"), "{e}");
+        assert!(
+            e.contains("lstm_layers (1000000)") && e.contains("at most 64"),
+            "{e}"
+        );
         let mut cfg = NetworkConfig::micro();
         cfg.lstm_hidden = 100_000;
         let e = check_adapter(&cfg, 128 << 20).unwrap_err().to_string();
-        assert!(e.contains("lstm_hidden (100000)") && e.contains("134.2 MB"), "{e}");
+        assert!(
+            e.contains("lstm_hidden (100000)") && e.contains("134.2 MB"),
+            "{e}"
+        );
     }
 }

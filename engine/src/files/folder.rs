@@ -120,8 +120,12 @@ fn replace_by_two_renames(staged: &Path, target: &Path) -> Result<()> {
     std::fs::remove_dir(&aside).ok();
     std::fs::rename(target, &aside)
         .with_context(|| format!("{}: cannot move the old contents aside", target.display()))?;
-    std::fs::rename(staged, target)
-        .with_context(|| format!("{}: cannot move the finished folder into place", target.display()))?;
+    std::fs::rename(staged, target).with_context(|| {
+        format!(
+            "{}: cannot move the finished folder into place",
+            target.display()
+        )
+    })?;
     std::fs::remove_dir_all(&aside)
         .with_context(|| format!("{}: cannot remove the replaced contents", aside.display()))
 }
@@ -135,7 +139,15 @@ fn renameat2(a: &Path, b: &Path, flags: libc::c_uint) -> std::io::Result<()> {
     };
     let (ca, cb) = (c(a)?, c(b)?);
     // SAFETY: two valid NUL-terminated paths.
-    let rc = unsafe { libc::renameat2(libc::AT_FDCWD, ca.as_ptr(), libc::AT_FDCWD, cb.as_ptr(), flags) };
+    let rc = unsafe {
+        libc::renameat2(
+            libc::AT_FDCWD,
+            ca.as_ptr(),
+            libc::AT_FDCWD,
+            cb.as_ptr(),
+            flags,
+        )
+    };
     if rc == 0 {
         Ok(())
     } else {
@@ -207,10 +219,16 @@ mod tests {
         std::fs::rename(&target, dir.join("moved")).unwrap();
         world(&dir, "w", "someone else's");
         assert!(replace_folder(&staged, &target, before).is_err());
-        assert_eq!(std::fs::read_to_string(target.join("synth.json")).unwrap(), "someone else's");
+        assert_eq!(
+            std::fs::read_to_string(target.join("synth.json")).unwrap(),
+            "someone else's"
+        );
         let before = FolderTarget::observe(&target).unwrap();
         replace_folder(&staged, &target, before).unwrap();
-        assert_eq!(std::fs::read_to_string(target.join("synth.json")).unwrap(), "new");
+        assert_eq!(
+            std::fs::read_to_string(target.join("synth.json")).unwrap(),
+            "new"
+        );
         assert!(!staged.exists());
         std::fs::remove_dir_all(&dir).ok();
     }

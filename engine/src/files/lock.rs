@@ -165,7 +165,10 @@ mod tests {
             std::process::id().to_string()
         );
         // flock locks belong to the open file, so a second open in one process is refused too.
-        let e = format!("{:#}", OutputLock::take(&dir.join("./run"), "--out").unwrap_err());
+        let e = format!(
+            "{:#}",
+            OutputLock::take(&dir.join("./run"), "--out").unwrap_err()
+        );
         assert!(
             e.contains("--out") && e.contains(&format!("uvo process {}", std::process::id())),
             "{e}"

@@ -15,4 +15,6 @@ pub use folder::{replace_folder, FolderTarget};
 pub use lock::OutputLock;
 pub use staged::{write_atomic, write_error, Staged};
 pub use sweep::remove_stale_temporaries;
-pub use temporary::{create_file as create_temporary_file, create_folder as create_temporary_folder};
+pub use temporary::{
+    create_file as create_temporary_file, create_folder as create_temporary_folder,
+};

@@ -16,39 +16,14 @@ fn process_alive(pid: u32) -> bool {
     !proc.is_dir() || proc.join(pid.to_string()).exists()
 }
 
-/// When this process started: from `/proc` on Linux; elsewhere the first
-/// call (later than the start, so a temporary made between is kept).
+/// When this process started, as far as the sweep knows: the first call.
+/// The `uvo` binary calls it first thing in `main`, so that it is the start
+/// to within milliseconds (/proc's start time counts from a boot time kept
+/// in whole seconds, too coarse to tell a temporary of a process killed
+/// just before this one started).
 pub fn process_start() -> SystemTime {
     static START: std::sync::OnceLock<SystemTime> = std::sync::OnceLock::new();
-    *START.get_or_init(|| proc_start_time().unwrap_or_else(SystemTime::now))
-}
-
-#[cfg(target_os = "linux")]
-fn proc_start_time() -> Option<SystemTime> {
-    // Field 22 of /proc/self/stat: start in clock ticks after boot; the
-    // command name (field 2) may hold spaces, so count from its closing ')'.
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    let after_name = &stat[stat.rfind(')')? + 1..];
-    let ticks: u64 = after_name.split_whitespace().nth(19)?.parse().ok()?;
-    let boot: u64 = std::fs::read_to_string("/proc/stat")
-        .ok()?
-        .lines()
-        .find_map(|l| l.strip_prefix("btime "))?
-        .trim()
-        .parse()
-        .ok()?;
-    // SAFETY: sysconf has no preconditions.
-    let per_second = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
-    if per_second <= 0 {
-        return None;
-    }
-    let millis = boot * 1000 + ticks * 1000 / per_second as u64;
-    Some(SystemTime::UNIX_EPOCH + std::time::Duration::from_millis(millis))
-}
-
-#[cfg(not(target_os = "linux"))]
-fn proc_start_time() -> Option<SystemTime> {
-    None
+    *START.get_or_init(SystemTime::now)
 }
 
 /// Removes the stale temporaries in `dir`; returns them. A missing folder has none.
@@ -119,7 +94,10 @@ mod tests {
             set_mtime(p, long_ago);
         }
         // `fresh` is newer than this process: a writer that started after us.
-        set_mtime(&fresh, SystemTime::now() + std::time::Duration::from_secs(3600));
+        set_mtime(
+            &fresh,
+            SystemTime::now() + std::time::Duration::from_secs(3600),
+        );
         let removed = remove_stale_temporaries(&dir);
         assert_eq!(removed, vec![stale.clone()]);
         assert!(!stale.exists());

@@ -158,6 +158,9 @@ mod tests {
     fn a_missing_folder_is_named_not_the_temporary() {
         let e = create_file(Path::new("/nonexistent-uvo-folder/out.txt")).unwrap_err();
         let e = format!("{e:#}");
-        assert!(e.contains("/nonexistent-uvo-folder does not exist") && !e.contains(MARKER), "{e}");
+        assert!(
+            e.contains("/nonexistent-uvo-folder does not exist") && !e.contains(MARKER),
+            "{e}"
+        );
     }
 }

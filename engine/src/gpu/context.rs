@@ -42,7 +42,19 @@ impl Gpu {
             memory_hints: wgpu::MemoryHints::Performance,
             trace: wgpu::Trace::Off,
         }))
-        .with_context(|| format!("cannot open device on adapter {:?}", info.name))?;
+        .with_context(|| {
+            // Under `ulimit -v` the driver runs out of address space, not the
+            // machine of memory: say which limit to raise.
+            let limit = crate::host_memory::address_space_limit()
+                .map(|l| {
+                    format!(
+                        " under the address-space limit (ulimit -v) of {}; raise it (ulimit -v unlimited) and run again",
+                        crate::host_memory::format_bytes(l as f64)
+                    )
+                })
+                .unwrap_or_default();
+            format!("cannot open device on adapter {:?}{limit}", info.name)
+        })?;
         Ok(Arc::new(Gpu {
             adapter,
             device,
