@@ -199,6 +199,22 @@ fn small_trajectory(dir: &Path) {
     );
 }
 
+/// `uvo propagate` of [`small_trajectory`] into `out`.
+fn propagate_to(dir: &Path, out: &str) -> Output {
+    uvo(
+        dir,
+        &[
+            "propagate",
+            "--poses",
+            "p.txt",
+            "--cov",
+            "c.txt",
+            "--out",
+            out,
+        ],
+    )
+}
+
 #[test]
 fn planted_links_and_a_persons_temporaries_are_left_alone() {
     let dir = temp_dir("faults-links");
@@ -217,18 +233,7 @@ fn planted_links_and_a_persons_temporaries_are_left_alone() {
     assert!(o.status.success(), "{}", text(&o));
     // The output itself a link: the link is replaced, what it points at is not written.
     std::os::unix::fs::symlink("../victim.txt", dir.join("out/link.txt")).unwrap();
-    let o = uvo(
-        &dir,
-        &[
-            "propagate",
-            "--poses",
-            "p.txt",
-            "--cov",
-            "c.txt",
-            "--out",
-            "out/link.txt",
-        ],
-    );
+    let o = propagate_to(&dir, "out/link.txt");
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(
         std::fs::read_to_string(dir.join("victim.txt")).unwrap(),
@@ -461,6 +466,16 @@ fn bounds_overflows_and_outputs_that_are_inputs_are_refused_in_time() {
         probes += 1;
     }
 
+    // An adapter that cannot open under a small address space: the limit is
+    // named, not a missing driver (a driver that does open there passes).
+    let o = uvo_limited(&dir, libc::RLIMIT_AS, 300 << 20, &["info"]);
+    assert!(
+        o.status.success() || text(&o).contains("ulimit -v"),
+        "{}",
+        text(&o)
+    );
+    probes += 1;
+
     // Overflowing inputs, each under a time limit (a hang fails the test).
     small_trajectory(&dir);
     let far = "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 1e200 0 1 0 0 0 0 1 1\n1 0 0 2e200 0 1 0 0 0 0 1 2\n";
@@ -558,18 +573,7 @@ fn bounds_overflows_and_outputs_that_are_inputs_are_refused_in_time() {
     );
     let o = uvo(&dir, &["posegraph", "--in", "g.g2o", "--out-g2o", "g.g2o"]);
     refused(&o, &["--out-g2o g.g2o", "--in g.g2o"]);
-    let o = uvo(
-        &dir,
-        &[
-            "propagate",
-            "--poses",
-            "p.txt",
-            "--cov",
-            "c.txt",
-            "--out",
-            "nowhere/x.txt",
-        ],
-    );
+    let o = propagate_to(&dir, "nowhere/x.txt");
     refused(&o, &["--out nowhere/x.txt", "nowhere does not exist"]);
     assert!(!text(&o).contains("uvo-tmp"), "{}", text(&o));
     lost += bytes_lost(&before, &hashes(&dir));

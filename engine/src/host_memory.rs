@@ -14,6 +14,8 @@ pub fn address_space_limit() -> Option<u64> {
         if unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut l) } == 0
             && l.rlim_cur != libc::RLIM_INFINITY
         {
+            // rlim_t is 32 bits on some targets.
+            #[allow(clippy::unnecessary_cast)]
             return Some(l.rlim_cur as u64);
         }
     }

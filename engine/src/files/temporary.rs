@@ -64,13 +64,13 @@ fn open_new(tmp: &Path) -> std::io::Result<std::fs::File> {
     options.open(tmp)
 }
 
-/// Creates a new temporary file for `path` in its folder: never an existing
-/// name, never through a link. Returns its name and the open file.
-pub fn create_file(path: &Path) -> Result<(PathBuf, std::fs::File)> {
+/// Makes a fresh temporary for `path` with `make`, trying another name
+/// while one is taken (another writer's, or a planted link).
+fn create_with<T>(path: &Path, make: impl Fn(&Path) -> std::io::Result<T>) -> Result<(PathBuf, T)> {
     for _ in 0..16 {
         let tmp = candidate(path)?;
-        match open_new(&tmp) {
-            Ok(f) => return Ok((tmp, f)),
+        match make(&tmp) {
+            Ok(made) => return Ok((tmp, made)),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
             Err(e) => return Err(creation_error(path, e)),
         }
@@ -82,22 +82,16 @@ pub fn create_file(path: &Path) -> Result<(PathBuf, std::fs::File)> {
     )
 }
 
+/// Creates a new temporary file for `path` in its folder: never an existing
+/// name, never through a link. Returns its name and the open file.
+pub fn create_file(path: &Path) -> Result<(PathBuf, std::fs::File)> {
+    create_with(path, open_new)
+}
+
 /// Creates a new, empty temporary folder for `path` beside it (mkdir does
 /// not follow a link and fails on any existing name).
 pub fn create_folder(path: &Path) -> Result<PathBuf> {
-    for _ in 0..16 {
-        let tmp = candidate(path)?;
-        match std::fs::create_dir(&tmp) {
-            Ok(()) => return Ok(tmp),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(creation_error(path, e)),
-        }
-    }
-    bail!(
-        "{}: cannot find a free temporary name in {}",
-        path.display(),
-        folder_of(path).display()
-    )
+    create_with(path, |p: &Path| std::fs::create_dir(p)).map(|(tmp, ())| tmp)
 }
 
 /// The process id in a temporary's name, if the name is one uvo makes.
