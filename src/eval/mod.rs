@@ -8,6 +8,7 @@ pub mod chi_square;
 pub mod consistency;
 pub mod covariance_file;
 pub mod evaluate;
+pub mod figures_json;
 pub mod font;
 pub mod gaussian;
 pub mod inputs;
