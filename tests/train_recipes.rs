@@ -5,7 +5,7 @@
 
 mod train_support;
 
-use train_support::{micro_world, temp_dir};
+use train_support::{micro_world, step_lines, temp_dir};
 use uvo::gpu::Gpu;
 use uvo::model::tensor_file::TensorFile;
 use uvo::model::{Checkpoint, NetworkConfig};
@@ -286,20 +286,10 @@ fn a_run_from_another_runs_warmup_equals_the_run_from_scratch() {
             "{file} differs from the run trained from scratch"
         );
     }
-    let lines = |run: &str| -> Vec<serde_json::Value> {
-        std::fs::read_to_string(root.join(run).join("metrics.jsonl"))
-            .unwrap()
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                let o = v.as_object_mut().unwrap();
-                o.remove("seconds");
-                o.remove("frames_per_s");
-                v
-            })
-            .collect()
-    };
-    assert_eq!(lines("scratch"), lines("forked"));
+    assert_eq!(
+        step_lines(&root.join("scratch")),
+        step_lines(&root.join("forked"))
+    );
     assert_eq!(config_of(&root.join("scratch"))["options"]["loss"], "uvo");
     let (a, b) = (
         config_of(&root.join("scratch")),

@@ -4,7 +4,7 @@
 
 mod train_support;
 
-use train_support::{micro_world, temp_dir};
+use train_support::{micro_world, step_lines, temp_dir};
 use uvo::gpu::Gpu;
 use uvo::model::tensor_file::TensorFile;
 use uvo::model::Checkpoint;
@@ -25,20 +25,6 @@ fn options(data: &std::path::Path, out: std::path::PathBuf) -> TrainOptions {
     o.validate_every = 3;
     o.seed = 11;
     o
-}
-
-/// The step lines of a metrics log without the timing fields.
-fn step_lines(run: &std::path::Path) -> Vec<serde_json::Value> {
-    let text = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
-    text.lines()
-        .map(|l| {
-            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-            let o = v.as_object_mut().unwrap();
-            o.remove("seconds");
-            o.remove("frames_per_s");
-            v
-        })
-        .collect()
 }
 
 #[test]

@@ -359,30 +359,10 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let _ = writeln!(s, "## Table II: calibration of the `uvo` intervals\n");
     let t2 = &r.table2;
     let _ = writeln!(s, "Per-step errors of the {} test steps against the `uvo` model's `+-k sigma` interval and against a fixed per-axis interval with the same nominal coverage fitted on the validation split (same model). Mean interval: full width (m for rho, rad for phi). Seeds {:?}{}.\n", t2.steps, t2.seeds, if t2.unusable_seeds.is_empty() { String::new() } else { format!("; left out (covariances not finite): {:?}", t2.unusable_seeds) });
-    s += &t2.markdown();
-    if let Some(nll) = &t2.gaussian_nll {
-        let _ = writeln!(
-            s,
-            "Gaussian NLL of the test steps: {} nats per step.\n",
-            nll.show(2)
-        );
-    }
-    if let Some(f) = &t2.figure {
-        figure(&mut s, "coverage curve", f, dir);
-    }
+    calibration_section(&mut s, t2, dir);
     let t2n = &r.table2_nll;
     let _ = writeln!(s, "### The `nll` intervals\n\nThe same for the `nll` models (the incremental NLL alone), seeds {:?}.\n", t2n.seeds);
-    s += &t2n.markdown();
-    if let Some(nll) = &t2n.gaussian_nll {
-        let _ = writeln!(
-            s,
-            "Gaussian NLL of the test steps: {} nats per step.\n",
-            nll.show(2)
-        );
-    }
-    if let Some(f) = &t2n.figure {
-        figure(&mut s, "coverage curve, nll", f, dir);
-    }
+    calibration_section(&mut s, t2n, dir);
     let _ = writeln!(s, "### Consistency of steps and compounded windows\n\nThe `uvo eval` consistency figures on the test sequences (error `log(T_est T_gt^-1)`, tangent `[rho; phi]`): windows of k steps compound the step covariances along the estimate with the 4th-order compounding and are scored against the composed ground truth (windows overlap). Mean over seeds (± spread in the first table).\n");
     s += &table_consistency::markdown(&r.table2_consistency);
     let _ = writeln!(s);
@@ -436,6 +416,21 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     }
     let _ = writeln!(s, "\nNumbers: `reproduction.json`.");
     s
+}
+
+/// One loss's interval table, its NLL and its coverage figure.
+fn calibration_section(s: &mut String, t: &CalibrationTable, dir: &Path) {
+    s.push_str(&t.markdown());
+    if let Some(nll) = &t.gaussian_nll {
+        let _ = writeln!(
+            s,
+            "Gaussian NLL of the test steps: {} nats per step.\n",
+            nll.show(2)
+        );
+    }
+    if let Some(f) = &t.figure {
+        figure(s, &format!("coverage curve, {}", t.loss), f, dir);
+    }
 }
 
 /// Writes both files atomically; returns (report, json).

@@ -56,11 +56,16 @@ pub fn save_last(
     average: Option<&WeightAverage>,
     state: &TrainState,
 ) -> Result<()> {
+    write_last(run, state_tensors(network, average)?, state)
+}
+
+/// The network's checkpoint with the weight average, if any, beside it.
+fn state_tensors(network: &Network, average: Option<&WeightAverage>) -> Result<TensorFile> {
     let mut file = network.checkpoint()?.to_file()?;
     if let Some(a) = average {
         a.insert_into(&mut file);
     }
-    write_last(run, file, state)
+    Ok(file)
 }
 
 pub fn state_copy_path(run: &Path) -> PathBuf {
@@ -93,10 +98,7 @@ pub fn save_warmup_end(
     average: Option<&WeightAverage>,
     state: &TrainState,
 ) -> Result<()> {
-    let mut file = network.checkpoint()?.to_file()?;
-    if let Some(a) = average {
-        a.insert_into(&mut file);
-    }
+    let file = state_tensors(network, average)?;
     // The best so far is the warm-up's: kept beside it, as the run's own
     // best.safetensors may move on.
     let best = best_checkpoint_path(run);

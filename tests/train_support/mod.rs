@@ -25,3 +25,17 @@ pub fn micro_world(root: &Path, sequences: usize, frames: usize, seed: u64) {
     cfg.seed = seed;
     generate(&gpu, &cfg, |_| {}).unwrap();
 }
+
+/// The lines of a run's metrics log without the timing fields (which no two runs share).
+pub fn step_lines(run: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
+    text.lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            let o = v.as_object_mut().unwrap();
+            o.remove("seconds");
+            o.remove("frames_per_s");
+            v
+        })
+        .collect()
+}
