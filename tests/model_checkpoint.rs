@@ -32,6 +32,7 @@ fn with_optimizer(params: &Parameters) -> Checkpoint {
             step: 17,
             slots,
         }),
+        recalibration: None,
     }
 }
 

@@ -32,6 +32,9 @@ pub struct InferArgs {
     /// Scale images of another size to the network's input size.
     #[arg(long)]
     pub resize: bool,
+    /// The network's own covariances, without the checkpoint's recalibration (`uvo recalibrate`).
+    #[arg(long)]
+    pub no_recalibration: bool,
 }
 
 pub fn run(args: InferArgs) -> anyhow::Result<()> {
@@ -53,6 +56,9 @@ pub fn run(args: InferArgs) -> anyhow::Result<()> {
     let mut predictor =
         Predictor::new(&gpu, &cfg, args.chunk, args.restart_every, args.mc_dropout)?;
     predictor.set_parameters(&ck.params)?;
+    if !args.no_recalibration {
+        predictor.set_recalibration(ck.recalibration.clone());
+    }
     uvo::files::remove_stale_temporaries(&args.out);
     // Every sequence staged before any replaces an earlier file: an
     // unreadable frame of the last one leaves the folder as it was.

@@ -44,6 +44,9 @@ pub struct LoopcloseArgs {
     /// Scale images of another size to the network's input size.
     #[arg(long)]
     pub resize: bool,
+    /// The network's own covariances, without the checkpoint's recalibration (`uvo recalibrate`).
+    #[arg(long)]
+    pub no_recalibration: bool,
 }
 
 pub fn run(args: LoopcloseArgs) -> anyhow::Result<()> {
@@ -60,6 +63,7 @@ pub fn run(args: LoopcloseArgs) -> anyhow::Result<()> {
     opts.revisit_radius = args.revisit_radius;
     opts.revisit_min_gap = args.revisit_gap;
     opts.resize = args.resize;
+    opts.recalibration = !args.no_recalibration;
     opts.solver.max_iterations = args.iters;
     let gpu = Gpu::new()?;
     let outcome = run_loopclose(&gpu, &opts)?;

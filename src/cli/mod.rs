@@ -16,6 +16,7 @@ pub mod outputs;
 pub mod posegraph;
 pub mod pretrain_flow;
 pub mod propagate;
+pub mod recalibrate;
 pub mod reproduce;
 pub mod synth;
 pub mod train;
@@ -61,6 +62,8 @@ pub enum Command {
     PretrainFlow(pretrain_flow::PretrainFlowArgs),
     /// Poses and covariances of whole sequences from a checkpoint.
     Infer(infer::InferArgs),
+    /// Fit a per-axis scale of a model's covariances on held-out sequences; every reader applies it.
+    Recalibrate(recalibrate::RecalibrateArgs),
     /// A folder of frames from any camera, one at a time, into ROS-ready files (KITTI, TUM, ov_eval, MCAP).
     Odometry(odometry::OdometryArgs),
     /// The main job: fresh synthetic world, bundled model vs mean-motion baseline, short training, report.
@@ -86,6 +89,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(a) => train::run(a),
         Command::PretrainFlow(a) => pretrain_flow::run(a),
         Command::Infer(a) => infer::run(a),
+        Command::Recalibrate(a) => recalibrate::run(a),
         Command::Odometry(a) => odometry::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Reproduce(a) => reproduce::run(a),

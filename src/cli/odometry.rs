@@ -46,6 +46,9 @@ pub struct OdometryArgs {
     /// Frame id of the camera's optical frame (in /tf_static).
     #[arg(long, default_value = "camera_optical_frame")]
     pub camera_frame: String,
+    /// The network's own covariances, without the checkpoint's recalibration (`uvo recalibrate`).
+    #[arg(long)]
+    pub no_recalibration: bool,
 }
 
 pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
@@ -69,6 +72,7 @@ pub fn run(args: OdometryArgs) -> anyhow::Result<()> {
             base: args.base_frame,
             camera: args.camera_frame,
         },
+        recalibration: !args.no_recalibration,
     })?;
     println!(
         "{} frames of {}x{}: intrinsics from {}, times from {}",

@@ -11,6 +11,7 @@ use crate::lie::compound::{propagate, Order};
 use crate::lie::pose_file::chain;
 use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
+use crate::model::recalibration::Recalibration;
 use crate::model::{NetworkConfig, Parameters};
 use anyhow::{bail, Context, Result};
 use nalgebra::Matrix6;
@@ -47,6 +48,7 @@ pub struct Predictor {
     restart_every: Option<usize>,
     mc_samples: usize,
     images: Vec<f32>,
+    recalibration: Option<Recalibration>,
 }
 
 impl Predictor {
@@ -87,7 +89,14 @@ impl Predictor {
             restart_every,
             mc_samples,
             images: vec![0.0; (chunk + 1) * frame],
+            recalibration: None,
         })
+    }
+
+    /// The recalibration applied to every predicted covariance (a
+    /// checkpoint's, `Checkpoint::recalibration`; `None`: as the network gives them).
+    pub fn set_recalibration(&mut self, recalibration: Option<Recalibration>) {
+        self.recalibration = recalibration;
     }
 
     pub fn set_parameters(&self, params: &Parameters) -> Result<()> {
@@ -171,11 +180,15 @@ impl Predictor {
                     .iter()
                     .map(|o| decode_step(&o[k * 12..(k + 1) * 12]))
                     .collect();
-                steps.push(if self.mc_samples > 0 {
+                let mut step = if self.mc_samples > 0 {
                     combine_samples(&ests)
                 } else {
                     ests.into_iter().next().expect("one sample")
-                });
+                };
+                if let Some(r) = &self.recalibration {
+                    step.covariance = r.apply(&step.covariance);
+                }
+                steps.push(step);
             }
             done += real;
         }

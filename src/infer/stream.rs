@@ -12,6 +12,7 @@ use crate::gpu::Gpu;
 use crate::lie::compound::{compound, Order};
 use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
+use crate::model::recalibration::Recalibration;
 use crate::model::{Checkpoint, NetworkConfig};
 use anyhow::{bail, Result};
 use nalgebra::Matrix6;
@@ -56,10 +57,12 @@ pub struct Odometry {
     global: Pose,
     global_covariance: Matrix6<f64>,
     out: [f32; 12],
+    recalibration: Option<Recalibration>,
 }
 
 impl Odometry {
-    /// The network of a checkpoint (its parameters; any optimizer state is ignored).
+    /// The network of a checkpoint (its parameters and its recalibration of
+    /// the covariances, if any; any optimizer state is ignored).
     pub fn new(gpu: &Arc<Gpu>, checkpoint: &Checkpoint) -> Result<Self> {
         let cfg: &NetworkConfig = &checkpoint.params.config;
         let network = Network::new(
@@ -81,7 +84,14 @@ impl Odometry {
             global: Pose::identity(),
             global_covariance: Matrix6::zeros(),
             out: [0.0; 12],
+            recalibration: checkpoint.recalibration.clone(),
         })
+    }
+
+    /// Replaces the checkpoint's recalibration of the covariances (`None`:
+    /// the network's own, as `--no-recalibration` gives them).
+    pub fn set_recalibration(&mut self, recalibration: Option<Recalibration>) {
+        self.recalibration = recalibration;
     }
 
     pub fn from_file(gpu: &Arc<Gpu>, checkpoint: &Path) -> Result<Self> {
@@ -115,7 +125,10 @@ impl Odometry {
         }
         self.network.write_images(&self.images)?;
         self.network.forward_into(&mut self.out)?;
-        let est = decode_step(&self.out);
+        let mut est = decode_step(&self.out);
+        if let Some(r) = &self.recalibration {
+            est.covariance = r.apply(&est.covariance);
+        }
         self.global_covariance = compound(
             &self.global_covariance,
             &est.covariance,

@@ -58,6 +58,8 @@ pub struct LoopCloseOptions {
     pub chunk: usize,
     /// Scale images of another size to the network's input size.
     pub resize: bool,
+    /// Apply the checkpoint's recalibration of the covariances (`uvo recalibrate`).
+    pub recalibration: bool,
 }
 
 impl LoopCloseOptions {
@@ -88,6 +90,7 @@ impl LoopCloseOptions {
             revisit_min_gap: LOOP_MIN_GAP,
             chunk: 32,
             resize: false,
+            recalibration: true,
         }
     }
 }

@@ -116,6 +116,9 @@ pub fn run(gpu: &Arc<Gpu>, opts: &LoopCloseOptions) -> Result<LoopCloseOutcome> 
 
     let mut predictor = Predictor::new(gpu, &cfg, opts.chunk, None, 0)?;
     predictor.set_parameters(&ck.params)?;
+    if opts.recalibration {
+        predictor.set_recalibration(ck.recalibration.clone());
+    }
     let prediction = predictor
         .predict(&frames)
         .with_context(|| format!("sequence {name}: odometry"))?;

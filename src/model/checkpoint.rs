@@ -16,6 +16,7 @@
 
 use super::config::NetworkConfig;
 use super::params::{batches_tracked_names, buffer_specs, param_specs, Parameters};
+use super::recalibration::{Recalibration, RECALIBRATION_KEY};
 use super::tensor_file::{StoredTensor, TensorFile};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -38,6 +39,9 @@ pub use uvo_engine::ops::optimizer_state::OptimizerState;
 pub struct Checkpoint {
     pub params: Parameters,
     pub optimizer: Option<OptimizerState>,
+    /// A recalibration of the covariances (`uvo recalibrate`), in the
+    /// metadata under `uvo_recalibration`.
+    pub recalibration: Option<Recalibration>,
 }
 
 impl Checkpoint {
@@ -45,6 +49,7 @@ impl Checkpoint {
         Self {
             params,
             optimizer: None,
+            recalibration: None,
         }
     }
 
@@ -53,6 +58,9 @@ impl Checkpoint {
         f.metadata
             .insert(CONFIG_KEY.into(), self.params.config.to_json_string());
         f.metadata.insert(FORMAT_KEY.into(), FORMAT_VERSION.into());
+        if let Some(r) = &self.recalibration {
+            f.metadata.insert(RECALIBRATION_KEY.into(), r.to_json());
+        }
         for (name, t) in self
             .params
             .names
@@ -224,7 +232,16 @@ impl Checkpoint {
             }
             Some(_) => bail!("{file}: {OPTIM_STEP} must be one non-negative int64"),
         };
-        Ok(Self { params, optimizer })
+        let recalibration = f
+            .metadata
+            .get(RECALIBRATION_KEY)
+            .map(|text| Recalibration::from_json(text, path))
+            .transpose()?;
+        Ok(Self {
+            params,
+            optimizer,
+            recalibration,
+        })
     }
 }
 

@@ -142,7 +142,11 @@ pub fn flow_checkpoint_from_file(
     params
         .validate_buffers()
         .with_context(|| format!("{file}"))?;
-    Ok(Checkpoint { params, optimizer })
+    Ok(Checkpoint {
+        params,
+        optimizer,
+        recalibration: None,
+    })
 }
 
 /// Writes the `encoder.*` tensors of `params` (and the config, for the record).

@@ -345,6 +345,7 @@ impl FlowNet {
         Ok(Checkpoint {
             params: self.parameters()?,
             optimizer: self.model.optimizer_state()?,
+            recalibration: None,
         })
     }
 

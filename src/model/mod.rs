@@ -20,4 +20,5 @@ pub mod flownets;
 pub mod forward_file;
 pub mod layers;
 pub mod network;
+pub mod recalibration;
 pub mod timing;

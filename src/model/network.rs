@@ -498,6 +498,7 @@ impl Network {
         Ok(Checkpoint {
             params: self.parameters()?,
             optimizer: self.model.optimizer_state()?,
+            recalibration: None,
         })
     }
 

@@ -65,6 +65,7 @@ pub fn predict_model(
     let ck = Checkpoint::load(&model.checkpoint)?;
     let mut predictor = Predictor::new(gpu, &ck.params.config, CHUNK, None, 0)?;
     predictor.set_parameters(&ck.params)?;
+    predictor.set_recalibration(ck.recalibration.clone());
     let mut run = |seqs: &[LoadedSequence], dir: &Path| -> Result<Vec<SequencePrediction>> {
         seqs.iter()
             .map(|s| {

@@ -40,6 +40,8 @@ pub struct OdometryOptions {
     /// `x,y,z,qx,qy,qz,qw` ([`extrinsic`]).
     pub extrinsic: Option<String>,
     pub frame_ids: FrameIds,
+    /// Apply the checkpoint's recalibration of the covariances (`uvo recalibrate`).
+    pub recalibration: bool,
 }
 
 pub struct OdometryRun {
@@ -88,6 +90,9 @@ pub fn run(o: &OdometryOptions) -> Result<OdometryRun> {
 
     let gpu = Gpu::new()?;
     let mut odometry = Odometry::new(&gpu, &checkpoint)?;
+    if !o.recalibration {
+        odometry.set_recalibration(None);
+    }
     let (nw, nh) = (
         odometry.config().image_width,
         odometry.config().image_height,

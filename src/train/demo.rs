@@ -232,6 +232,7 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     }
     let mut predictor = Predictor::new(&gpu, &mcfg, 32, None, 0)?;
     predictor.set_parameters(&ck.params)?;
+    predictor.set_recalibration(ck.recalibration.clone());
     let pred_dir = out.join("predictions");
     let base_dir = out.join("baseline");
     let gt_dir = out.join("gt");

@@ -1,0 +1,103 @@
+//! `uvo recalibrate`: fits the per-axis scale of a model's covariances on
+//! held-out sequences (`model::recalibration`) and writes the model again
+//! with it in the metadata, where every reader applies it.
+
+use anyhow::Context;
+use std::path::PathBuf;
+use uvo::data::sequences::{check_sequences, open_sequence, sequence_frames};
+use uvo::eval::calibration::step_residuals;
+use uvo::eval::consistency::consistency;
+use uvo::gpu::Gpu;
+use uvo::infer::Predictor;
+use uvo::model::recalibration::Recalibration;
+use uvo::model::Checkpoint;
+
+#[derive(clap::Args)]
+pub struct RecalibrateArgs {
+    /// The model (a `uvo train` checkpoint or a model file).
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// KITTI-format root holding the held-out sequences (with ground truth).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Held-out sequences the scale is fitted on, comma separated (never
+    /// the ones the model will be scored on).
+    #[arg(long)]
+    pub sequences: String,
+    /// The recalibrated model (parameters and the recalibration; no optimizer state).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Scale images of another size to the network's input size.
+    #[arg(long)]
+    pub resize: bool,
+}
+
+pub fn run(args: RecalibrateArgs) -> anyhow::Result<()> {
+    let _claim = super::outputs::claim(
+        &[super::outputs::file("--out", &args.out)],
+        &[("--checkpoint", &args.checkpoint), ("--data", &args.data)],
+    )?;
+    let names: Vec<String> = args
+        .sequences
+        .split(',')
+        .filter(|s| !s.is_empty())
+        .map(str::to_string)
+        .collect();
+    check_sequences(&args.data, &names, "--sequences")?;
+    let ck = Checkpoint::load(&args.checkpoint)
+        .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
+    let cfg = ck.params.config.clone();
+    let gpu = Gpu::new()?;
+    let mut predictor = Predictor::new(&gpu, &cfg, 32, None, 0)?;
+    predictor.set_parameters(&ck.params)?;
+    let (mut errors, mut covariances) = (Vec::new(), Vec::new());
+    for name in &names {
+        let seq = open_sequence(&args.data, name, &cfg, args.resize)?;
+        let gt = seq
+            .poses_required()
+            .with_context(|| format!("--sequences {name}"))?
+            .to_vec();
+        let pred = predictor
+            .predict(&sequence_frames(&seq, &cfg)?)
+            .with_context(|| format!("sequence {name}"))?;
+        let e = step_residuals(&gt, &pred.global_poses());
+        covariances.extend(pred.step_covariances().into_iter().take(e.len()));
+        errors.extend(e);
+    }
+    let before = consistency(&errors, &covariances, 1);
+    let fitted_on = format!("{} sequences {}", args.data.display(), names.join(","));
+    let r = Recalibration::fit(&errors, &covariances, fitted_on)
+        .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
+    let after: Vec<_> = covariances.iter().map(|c| r.apply(c)).collect();
+    let after = consistency(&errors, &after, 1);
+    if let Some(old) = &ck.recalibration {
+        println!(
+            "replacing the checkpoint's recalibration (fitted on {}): the fit is to the network's own covariances",
+            old.fitted_on
+        );
+    }
+    let out = Checkpoint {
+        params: ck.params,
+        optimizer: None,
+        recalibration: Some(r.clone()),
+    };
+    out.save(&args.out)?;
+    println!("fitted on {} steps of {}", r.steps, names.join(", "));
+    println!("axis    sigma x   mean z^2 before -> after   within 1 sigma before -> after");
+    for (a, axis) in uvo::eval::calibration::AXIS_NAMES.iter().enumerate() {
+        println!(
+            "{axis:<6} {:>8.3}   {:>8.2} -> {:<8.2}        {:>5.1} % -> {:.1} %",
+            r.sigma_scale[a],
+            before.axes[a].mean_z2,
+            after.axes[a].mean_z2,
+            before.axes[a].coverage_pct[0],
+            after.axes[a].coverage_pct[0]
+        );
+    }
+    println!(
+        "NEES 6-D {:.2} -> {:.2} (ideal 6); NLL {:.2} -> {:.2} nats per step",
+        before.nees_6d.mean, after.nees_6d.mean, before.gaussian_nll, after.gaussian_nll
+    );
+    println!("recalibrated model: {}", args.out.display());
+    Ok(())
+}
