@@ -1,10 +1,12 @@
 //! An exponential moving average of the trained parameters (Polyak
 //! averaging, `--ema-decay`). The validated network, `best.safetensors` and
 //! `average.safetensors` use the averaged weights; the optimizer trains the
-//! raw ones. Measured on the reproduction's split (docs/LEARNING.md), a
+//! raw ones. Why: on the reproduction's split (docs/LEARNING.md) a
 //! validation 80 steps after another moved t_rel by up to 0.5x the baseline
-//! with the raw weights at the end of the cosine schedule: the noise of the
-//! last updates, not of the model, and the average removes it.
+//! with the raw weights even late in the cosine schedule, so the best
+//! checkpoint depended on which update a validation happened to fall after.
+//! Each validation also scores the raw weights (`validation_raw`), so a
+//! run's log shows what the average changed.
 //!
 //! The running statistics of batch norm and the target statistics are not
 //! averaged: they are taken from the raw network when the averaged weights
