@@ -290,6 +290,18 @@ fn a_run_from_another_runs_warmup_equals_the_run_from_scratch() {
         step_lines(&root.join("scratch")),
         step_lines(&root.join("forked"))
     );
+    // The best is a checkpoint of the run's own loss, never of the warm-up.
+    for line in step_lines(&root.join("scratch")) {
+        if line.get("validation").is_some() {
+            let step = line["step"].as_u64().unwrap();
+            if step <= 2 {
+                assert_eq!(line["best"], false, "step {step} is in the warm-up");
+            }
+            if step == 3 {
+                assert_eq!(line["best"], true, "the first validation after the warm-up");
+            }
+        }
+    }
     assert_eq!(config_of(&root.join("scratch"))["options"]["loss"], "uvo");
     let (a, b) = (
         config_of(&root.join("scratch")),

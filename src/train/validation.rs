@@ -39,6 +39,8 @@ pub struct Validator {
     sequences: Vec<ValSequence>,
     predictor: Predictor,
     mean_step: Pose,
+    /// Validations up to this step (the mean warm-up's) are logged but never kept as best.
+    select_after: u64,
 }
 
 impl Validator {
@@ -74,6 +76,7 @@ impl Validator {
             sequences,
             predictor,
             mean_step: mean_relative_pose(&train_poses)?,
+            select_after: opts.mean_warmup,
         }))
     }
 
@@ -98,7 +101,11 @@ impl Validator {
             &self.sequences,
             Some(&self.mean_step),
         )?;
-        let better = state.best_score.is_none_or(|b| v.score() < b);
+        // With a mean warm-up the best is chosen among the validations of the
+        // run's own loss: a warm-up checkpoint is a model of another loss.
+        let eligible = step > self.select_after;
+        let standing = state.best_step.is_some_and(|b| b > self.select_after);
+        let better = eligible && (!standing || state.best_score.is_none_or(|b| v.score() < b));
         let names: Vec<&str> = self.sequences.iter().map(|s| s.name.as_str()).collect();
         let mut line = json!({ "step": step, "pairs_seen": pairs_seen, "validation": v, "sequences": names, "best": better });
         if let Some(raw) = raw {

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# The twelve training runs of `uvo reproduce --scale small`, in two lanes of
+# `uvo train` processes at once (uvo reproduce itself trains one run at a
+# time), each run resumable: call this again to carry on. The runs are the
+# ones `uvo reproduce --scale small --runs RUNS` reuses: the same options
+# (seeds 1-3; each seed's mse run first, its other losses started from its
+# warm-up with --from-warmup). Then:
+#
+#   uvo reproduce --scale small --runs "$RUNS" --out docs/reproduction
+#
+# Environment: UVO (default target/release/uvo; train from a copy, so that
+# rebuilding does not change a running run), WORLD (default
+# data/uvo-train-world: `uvo synth --out data/uvo-train-world --sequences 18
+# --frames 600 --size 208x64 --seed 1`), RUNS (default runs/reproduction-small),
+# ENCODER (default runs/flow-small/encoder.safetensors), SECONDS_LIMIT (per
+# invocation of uvo train, default 30000).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+UVO=${UVO:-target/release/uvo}
+WORLD=${WORLD:-data/uvo-train-world}
+RUNS=${RUNS:-runs/reproduction-small}
+ENCODER=${ENCODER:-runs/flow-small/encoder.safetensors}
+mkdir -p "$RUNS"
+
+# run LOSS SEED [FROM_LOSS]: one run, resumed if it has a checkpoint, from
+# FROM_LOSS's warm-up of the same seed if it has none, skipped if finished.
+run() {
+  local loss=$1 seed=$2 from=${3:-} out="$RUNS/$1-seed$2"
+  if [ -f "$out/last.json" ] && grep -q '"step": 1600' "$out/last.json"; then return 0; fi
+  local start=()
+  if [ -f "$out/last.safetensors" ]; then start=(--resume)
+  elif [ -n "$from" ]; then start=(--from-warmup "$RUNS/$from-seed$seed")
+  fi
+  local weights=()
+  [ "${loss#mse}" != "$loss" ] && weights=(--axis-weights standardised)
+  nice -n 10 "$UVO" train --data "$WORLD" --resize \
+    --train 00,01,02,03,04,05,06,07,08,09,10,11 --val 12,13 \
+    --preset small --batch 8 --seq-len 8 --clip-norm 5 --jitter 0 --mirror 0.5 --quiet \
+    --init-encoder "$ENCODER" --loss "$loss" "${weights[@]}" --window 5 --lr 1e-3 --warmup 50 \
+    --final-lr-fraction 0.1 --steps 1600 --validate-every 80 --checkpoint-every 40 \
+    --seed "$seed" --mean-warmup 800 --ema-decay 0.995 \
+    --max-seconds "${SECONDS_LIMIT:-30000}" --out "$out" "${start[@]}" >> "$out.log" 2>&1
+}
+
+lane() {
+  for job in "$@"; do
+    # shellcheck disable=SC2086
+    run $job || { echo "run $job failed: see $RUNS/${job%% *}-seed*.log" >&2; return 1; }
+  done
+}
+
+lane "mse 2" "uvo 2 mse" "mse 3" "uvo 3 mse" "nll 3 mse" "mse-composed 3 mse" &
+lane "mse 1" "uvo 1 mse" "nll 2 mse" "mse-composed 2 mse" "nll 1 mse" "mse-composed 1 mse" &
+wait
