@@ -6,7 +6,7 @@ use clap::Args;
 use std::io::Write;
 use std::path::PathBuf;
 use uvo::files::write_atomic;
-use uvo::lie::compound::{propagate, Order};
+use uvo::lie::compound::{first_overflow, propagate, Order};
 use uvo::lie::covariance_file::{format_covariances, parse_covariances};
 use uvo::lie::pose_file::read_poses;
 
@@ -37,7 +37,7 @@ pub fn run(args: PropagateArgs) -> Result<()> {
     let covs = parse_covariances(&text, &args.cov, poses.len() - 1)?;
     let global = propagate(&poses, &covs, order);
     // Variances near f64's range (1e300) overflow in the compounding: refuse rather than write NaN.
-    if let Some(k) = global.iter().position(|m| m.iter().any(|v| !v.is_finite())) {
+    if let Some(k) = first_overflow(&global) {
         bail!(
             "{}: the compounded covariance overflows f64 at frame {k} (after step {k}, line {k} of the file): its variances are too large to propagate",
             args.cov.display()

@@ -121,3 +121,10 @@ pub fn propagate(global: &[Pose], covariances: &[Matrix6<f64>], order: Order) ->
     }
     out
 }
+
+/// The first frame whose propagated covariance is not finite: variances
+/// near f64's range (1e300) overflow in the compounding, and callers refuse
+/// such a result rather than hand on NaN.
+pub fn first_overflow(global: &[Matrix6<f64>]) -> Option<usize> {
+    global.iter().position(|m| m.iter().any(|v| !v.is_finite()))
+}

@@ -73,21 +73,28 @@ pub fn parse_covariance_line_as(
             line_no
         ),
     };
-    let eig = SymmetricEigen::new(m).eigenvalues;
+    if let Some(problem) = definiteness_problem(&m, need) {
+        bail!("{}:{}: {problem}", path.display(), line_no);
+    }
+    Ok(m)
+}
+
+/// Why a symmetric matrix is not a covariance as `need` asks (None when it
+/// is): the check of every covariance line, for callers with matrices from
+/// elsewhere (the Python package's arrays).
+pub fn definiteness_problem(m: &Matrix6<f64>, need: Definiteness) -> Option<String> {
+    let eig = SymmetricEigen::new(*m).eigenvalues;
     let scale = eig.iter().fold(0.0f64, |a, &e| a.max(e.abs()));
     let min = eig.min();
     let (bad, what) = match need {
         Definiteness::SemiDefinite => (min < -PSD_TOLERANCE * scale, "semi-definite"),
         Definiteness::Definite => (min <= DEFINITE_TOLERANCE * scale, "definite"),
     };
-    if bad {
-        bail!(
-            "{}:{}: covariance is not positive {what} (smallest eigenvalue {min:.3e}, largest |eigenvalue| {scale:.3e})",
-            path.display(),
-            line_no
-        );
-    }
-    Ok(m)
+    bad.then(|| {
+        format!(
+            "covariance is not positive {what} (smallest eigenvalue {min:.3e}, largest |eigenvalue| {scale:.3e})"
+        )
+    })
 }
 
 /// Parses every line of a non-empty covariance file (a trailing newline is

@@ -42,6 +42,32 @@ pub fn parse_numbers(text: &str, path: &Path, line_no: usize) -> Result<Vec<f64>
         .collect()
 }
 
+/// Why a pose read from outside (a file, an array) is refused.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PoseProblem {
+    /// The rotation block is further than [`ORTHONORMAL_TOLERANCE`] from a
+    /// rotation (the error of [`Pose::orthonormality_error`]).
+    NotARotation(f64),
+    /// Position coordinate `axis` lies beyond [`MAX_COORDINATE_M`].
+    TooFar { axis: usize, value: f64 },
+}
+
+/// The checks every pose file line passes, for callers with poses from
+/// elsewhere (the Python package's arrays), so both refuse the same poses.
+pub fn pose_problem(pose: &Pose) -> Option<PoseProblem> {
+    let err = pose.orthonormality_error();
+    // A NaN (from a non-finite entry) is refused too.
+    if err.is_nan() || err > ORTHONORMAL_TOLERANCE {
+        return Some(PoseProblem::NotARotation(err));
+    }
+    (0..3)
+        .find(|&k| pose.t[k].is_nan() || pose.t[k].abs() > MAX_COORDINATE_M)
+        .map(|axis| PoseProblem::TooFar {
+            axis,
+            value: pose.t[axis],
+        })
+}
+
 /// Parses the text of a KITTI pose file (blank lines are not allowed in the
 /// middle; a trailing newline is fine).
 pub fn parse_poses(text: &str, path: &Path) -> Result<Vec<Pose>> {
@@ -64,25 +90,23 @@ pub fn parse_poses(text: &str, path: &Path) -> Result<Vec<Pose>> {
         }
         let arr: [f64; 12] = v.try_into().expect("length checked");
         let pose = Pose::from_kitti_row(&arr);
-        let err = pose.orthonormality_error();
-        if err > ORTHONORMAL_TOLERANCE {
-            bail!(
+        match pose_problem(&pose) {
+            None => {}
+            Some(PoseProblem::NotARotation(err)) => bail!(
                 "{}:{}: rotation block is not a rotation (orthonormality error {:.3e} > {:.0e})",
                 path.display(),
                 line_no,
                 err,
                 ORTHONORMAL_TOLERANCE
-            );
-        }
-        if let Some(k) = (0..3).find(|&k| pose.t[k].abs() > MAX_COORDINATE_M) {
-            bail!(
+            ),
+            Some(PoseProblem::TooFar { axis, value }) => bail!(
                 "{}:{}: field {} ({} m) puts the position beyond {:.0e} m of the origin (a unit or a parsing slip?)",
                 path.display(),
                 line_no,
-                4 * k + 4,
-                pose.t[k],
+                4 * axis + 4,
+                value,
                 MAX_COORDINATE_M
-            );
+            ),
         }
         poses.push(pose);
     }

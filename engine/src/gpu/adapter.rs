@@ -22,7 +22,8 @@ fn rank(t: wgpu::DeviceType) -> u32 {
     }
 }
 
-/// Picks one adapter from the list, by `UVO_ADAPTER` when set.
+/// Picks one adapter from the list, by (part of) its name when one is wanted
+/// (`UVO_ADAPTER`).
 pub fn choose(adapters: Vec<wgpu::Adapter>, wanted: Option<&str>) -> Result<wgpu::Adapter> {
     let compute_capable: Vec<wgpu::Adapter> = adapters
         .into_iter()
@@ -43,7 +44,7 @@ pub fn choose(adapters: Vec<wgpu::Adapter>, wanted: Option<&str>) -> Result<wgpu
             .find(|a| a.get_info().name.to_lowercase().contains(&lw))
             .ok_or_else(|| {
                 anyhow::anyhow!(
-                    "UVO_ADAPTER={w:?} matches no adapter; available: {}",
+                    "adapter {w:?} (UVO_ADAPTER, or the name asked for) matches no adapter; available: {}",
                     names.join(", ")
                 )
             });

@@ -19,13 +19,19 @@ pub struct Gpu {
 impl Gpu {
     /// Opens the adapter chosen by [`adapter::choose`] with its own limits.
     pub fn new() -> Result<Arc<Gpu>> {
+        Self::with_adapter(std::env::var("UVO_ADAPTER").ok().as_deref())
+    }
+
+    /// Opens the adapter whose name contains `wanted` (any case), or the
+    /// default choice when `None`: what `UVO_ADAPTER` does, for callers
+    /// that name the adapter themselves (the Python package's `adapter=`).
+    pub fn with_adapter(wanted: Option<&str>) -> Result<Arc<Gpu>> {
         super::runtime_dir::ensure_runtime_dir();
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
         let instance = wgpu::Instance::new(desc);
         let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
-        let wanted = std::env::var("UVO_ADAPTER").ok();
-        let adapter = adapter::choose(adapters, wanted.as_deref())?;
+        let adapter = adapter::choose(adapters, wanted)?;
         let info = adapter.get_info();
         let limits = adapter.limits();
         // Only features that compute code can use; everything else stays off.
