@@ -1,0 +1,12 @@
+from ._native import Loss as Loss
+from ._native import Odometry as Odometry
+from ._native import OdometryStep as OdometryStep
+from ._native import __version__ as __version__
+from ._native import adapter_info as adapter_info
+from ._native import ate as ate
+from ._native import calibration as calibration
+from ._native import compound as compound
+from ._native import evaluate as evaluate
+from ._native import kitti_metric as kitti_metric
+from ._native import loss as loss
+from ._native import propagate as propagate
