@@ -5,10 +5,17 @@ uvo::infer::Odometry on the same frames, in one run, side by side.
     pip install ./python          # release, as users get it
     python3 python/bench/odometry_step.py [--checkpoint models/uvo-small.safetensors]
 
-The two alternate (Rust process, then Python, ALTERNATIONS times), each over
-the same FRAMES frames after WARMUP untimed steps, so that a change of the
-machine's load falls on both. Prints the median and mean per-frame time of
-each, the binding's overhead, and the load average before and after.
+Two figures:
+- side by side: a Rust process and the Python binding alternate
+  (ALTERNATIONS times), each over the same FRAMES frames after WARMUP
+  untimed steps, so that a change of the machine's load falls on both;
+- within each Python call: the call's wall time against the time the Rust
+  `Odometry::step` took inside it (the binding times it on its worker
+  thread, `Odometry._inner_step_seconds`). Their difference is the binding's
+  own cost (argument checks, the frame's copy, the hop to the worker thread,
+  the result arrays), measured on the same step, so a busy machine moves
+  both alike.
+Prints medians and means, the overheads, and the load average before and after.
 """
 
 import argparse
@@ -36,15 +43,17 @@ def frames(n, h, w, seed=4):
 
 
 def python_round(odometry, fs, warmup):
+    """(wall seconds of each call, seconds of the Rust step inside it)."""
     odometry.reset()
-    seconds = []
+    wall, inner = [], []
     for i, f in enumerate(fs):
         start = time.perf_counter()
         step = odometry.step(f)
         elapsed = time.perf_counter() - start
         if step is not None and i > warmup:
-            seconds.append(elapsed)
-    return seconds
+            wall.append(elapsed)
+            inner.append(odometry._inner_step_seconds)
+    return wall, inner
 
 
 def main():
@@ -64,7 +73,7 @@ def main():
     odometry = uvo.Odometry(args.checkpoint)
     cfg = odometry.config
     fs = frames(args.frames + args.warmup + 1, cfg["image_height"], cfg["image_width"])
-    rust, python = [], []
+    rust, python, inside = [], [], []
     with tempfile.TemporaryDirectory() as d:
         raw = Path(d) / "frames.rgb"
         raw.write_bytes(b"".join(f.tobytes() for f in fs))
@@ -72,7 +81,9 @@ def main():
             out = subprocess.run([str(rust_bin), args.checkpoint, str(raw), str(args.warmup)],
                                  check=True, capture_output=True, text=True).stdout
             rust += json.loads(out.strip().splitlines()[-1])
-            python += python_round(odometry, fs, args.warmup)
+            wall, inner = python_round(odometry, fs, args.warmup)
+            python += wall
+            inside += inner
     load_after = os.getloadavg()
 
     def row(name, s):
@@ -87,7 +98,12 @@ def main():
     print("| --- | --- | --- | --- | --- |")
     print(row("Rust `uvo::infer::Odometry::step`", rust))
     print(row("Python `uvo.Odometry.step`", python))
-    print(f"binding overhead: median {100 * (med_p / med_r - 1):+.2f} %, mean {100 * (mean_p / mean_r - 1):+.2f} %")
+    print(row("the Rust step inside each Python call", inside))
+    own = [w - i for w, i in zip(python, inside)]
+    print(row("the binding's own cost (call - Rust step)", own))
+    print(f"side by side (separate processes): Python/Rust - 1 = median {100 * (med_p / med_r - 1):+.2f} %, mean {100 * (mean_p / mean_r - 1):+.2f} %")
+    print(f"within the calls: binding's cost / Rust step = median {100 * statistics.median(own) / statistics.median(inside):.3f} %, "
+          f"mean {100 * statistics.mean(own) / statistics.mean(inside):.3f} %")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ use std::path::PathBuf;
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Mutex;
 use std::thread::JoinHandle;
+use std::time::Instant;
 use uvo::infer::Odometry as Stream;
 use uvo::lie::Pose;
 use uvo::model::NetworkConfig;
@@ -68,6 +69,8 @@ enum Request {
 /// A step's motion and covariance, and the global pose and covariance after it.
 struct Answer {
     step: Option<(Pose, Matrix6<f64>)>,
+    /// Seconds the Rust `Odometry::step` itself took (0 for a reset).
+    seconds: f64,
     global: Pose,
     global_covariance: Matrix6<f64>,
 }
@@ -110,6 +113,7 @@ impl Worker {
                 };
                 // Ends when the Python object is dropped (its sender with it).
                 for request in req_rx {
+                    let start = Instant::now();
                     let (result, frame) = match request {
                         Request::Step(frame) => {
                             let r = stream
@@ -119,8 +123,10 @@ impl Worker {
                         }
                         Request::Reset => (stream.reset().map(|()| None), None),
                     };
+                    let seconds = start.elapsed().as_secs_f64();
                     let answer = result.map(|step| Answer {
                         step,
+                        seconds,
                         global: *stream.global_pose(),
                         global_covariance: *stream.global_covariance(),
                     });
@@ -194,6 +200,8 @@ pub struct Odometry {
     config: NetworkConfig,
     global: Pose,
     global_covariance: Matrix6<f64>,
+    /// What the latest request took inside the worker.
+    inner_seconds: f64,
 }
 
 impl Odometry {
@@ -202,6 +210,7 @@ impl Odometry {
         let answer = py.detach(|| worker.ask(request)).map_err(errors::runtime)?;
         self.global = answer.global;
         self.global_covariance = answer.global_covariance;
+        self.inner_seconds = answer.seconds;
         Ok(answer)
     }
 }
@@ -219,6 +228,7 @@ impl Odometry {
             config,
             global: Pose::identity(),
             global_covariance: Matrix6::zeros(),
+            inner_seconds: 0.0,
         })
     }
 
@@ -294,6 +304,14 @@ impl Odometry {
     #[getter]
     fn global_covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         arrays::matrix6(py, &self.global_covariance)
+    }
+
+    /// Seconds the Rust ``Odometry::step`` took inside the latest ``step``
+    /// call (not part of the API: what ``python/bench/odometry_step.py``
+    /// subtracts from the call's time to give the binding's own cost).
+    #[getter(_inner_step_seconds)]
+    fn inner_step_seconds(&self) -> f64 {
+        self.inner_seconds
     }
 
     fn __repr__(&self) -> String {
