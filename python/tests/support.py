@@ -5,6 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
+# The repository's root (python/tests/ is two folders below it).
+REPO = Path(__file__).resolve().parents[2]
+
 
 def rotation(axis_angle):
     """Rodrigues: the rotation matrix of an axis-angle vector."""
