@@ -32,6 +32,7 @@ fn assert_figures_drawn(e: &uvo::eval::evaluate::Evaluation) {
         [
             "trajectory_09",
             "segment_errors",
+            "calibration_curve",
             "coverage_09",
             "weighting_09"
         ]

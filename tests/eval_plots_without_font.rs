@@ -29,6 +29,7 @@ fn figures_render_without_any_text_when_no_font_exists() {
         [
             "trajectory_07",
             "segment_errors",
+            "calibration_curve",
             "coverage_07",
             "weighting_07"
         ]

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use uvo::eval::ate::Alignment;
 use uvo::eval::calibration::{step_residuals, FixedInterval};
 use uvo::eval::evaluate::{evaluate as evaluate_all, SequenceFigures};
+use uvo::eval::figures_json::figures_json;
 use uvo::eval::inputs::SequenceInput;
 use uvo::lie::covariance_file::Definiteness;
 
@@ -91,19 +92,27 @@ fn figures(
 ///     dict: ``segments``, ``t_rel_pct`` (translation error, %),
 ///     ``r_deg_per_100m`` (rotation error, deg per 100 m) and
 ///     ``per_length`` (the same per segment length, 100..800 m): the
-///     figures of ``uvo eval --json`` for this sequence.
+///     figures of ``uvo eval --json`` for this sequence (``None`` where
+///     there is no segment of that length, never 0.0).
 #[pyfunction]
 pub fn kitti_metric<'py>(
     py: Python<'py>,
     gt: &Bound<'py, PyAny>,
     est: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let f = figures(sequence("sequence", gt, est, None)?, Alignment::None, None)?;
+    let e = evaluate_all(
+        &[sequence("sequence", gt, est, None)?],
+        Alignment::None,
+        None,
+    )
+    .map_err(errors::value)?;
+    // As `--json` prints them: a figure over no segment is None, not 0.0.
+    let v = figures_json(&e.figures).map_err(errors::value)?;
+    let seq = &v["sequences"][0];
     let out = PyDict::new(py);
-    out.set_item("segments", f.segments)?;
-    out.set_item("t_rel_pct", f.t_rel_pct)?;
-    out.set_item("r_deg_per_100m", f.r_deg_per_100m)?;
-    out.set_item("per_length", json::to_python(py, &f.per_length)?)?;
+    for key in ["segments", "t_rel_pct", "r_deg_per_100m", "per_length"] {
+        out.set_item(key, json::to_python(py, &seq[key])?)?;
+    }
     Ok(out)
 }
 
@@ -181,5 +190,5 @@ pub fn evaluate<'py>(
     let fixed = fixed_interval_from.map(fixed_interval).transpose()?;
     let input = sequence(name, gt, est, covariances)?;
     let e = evaluate_all(&[input], alignment, fixed.as_ref()).map_err(errors::value)?;
-    json::to_python(py, &e.figures)
+    json::to_python(py, &figures_json(&e.figures).map_err(errors::value)?)
 }

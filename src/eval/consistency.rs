@@ -95,30 +95,7 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// Ranks from 1, ties given their mean rank.
-fn ranks(v: &[f64]) -> Vec<f64> {
-    let mut idx: Vec<usize> = (0..v.len()).collect();
-    idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
-    let mut r = vec![0.0; v.len()];
-    let mut i = 0;
-    while i < idx.len() {
-        let mut j = i;
-        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
-            j += 1;
-        }
-        let rank = (i + j) as f64 / 2.0 + 1.0;
-        for k in &idx[i..=j] {
-            r[*k] = rank;
-        }
-        i = j + 1;
-    }
-    r
-}
-
-/// Spearman's rank correlation; none when either series is constant or shorter than two.
-pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
-    crate::train::validation::correlation(&ranks(a), &ranks(b))
-}
+pub use super::correlation::spearman;
 
 fn area(observed: &[f64], levels: &[f64]) -> f64 {
     mean(

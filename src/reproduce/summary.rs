@@ -8,10 +8,10 @@
 //! they hold from where it ran (the repository's root for docs/).
 
 use super::runs::TrainedModel;
+use crate::eval::correlation::pearson as correlation;
 use crate::eval::evaluate::EvalFigures;
 use crate::infer::SequencePrediction;
 use crate::lie::{se3, Pose};
-use crate::train::validation::correlation;
 use anyhow::{Context, Result};
 use nalgebra::Vector6;
 use serde::Serialize;

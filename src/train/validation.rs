@@ -222,21 +222,5 @@ pub fn validate(
     })
 }
 
-/// Pearson's correlation of two equally long series; None when either is
-/// constant (or shorter than two).
-pub fn correlation(a: &[f64], b: &[f64]) -> Option<f64> {
-    let n = a.len().min(b.len());
-    if n < 2 {
-        return None;
-    }
-    let mean = |v: &[f64]| v[..n].iter().sum::<f64>() / n as f64;
-    let (ma, mb) = (mean(a), mean(b));
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for i in 0..n {
-        let (da, db) = (a[i] - ma, b[i] - mb);
-        sab += da * db;
-        saa += da * da;
-        sbb += db * db;
-    }
-    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
-}
+/// Pearson's correlation (the evaluation's): the step correlation of a validation.
+pub use crate::eval::correlation::pearson as correlation;
