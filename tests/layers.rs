@@ -5,7 +5,10 @@
 //! `uvo` at all. The binary (`src/cli/`, `src/main.rs`) is above everything
 //! and names the library as `uvo::`.
 
-use std::path::{Path, PathBuf};
+mod source_tree;
+
+use source_tree::rust_files;
+use std::path::Path;
 
 /// The layers of the `uvo` library, bottom up; a module may name modules of
 /// lower layers only.
@@ -22,17 +25,6 @@ const LAYERS: [&[&str]; 7] = [
 
 fn layer_of(module: &str) -> Option<usize> {
     LAYERS.iter().position(|l| l.contains(&module))
-}
-
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
 }
 
 /// The modules a file's code names as `crate::NAME` (comments left out), with their line numbers.

@@ -2,18 +2,10 @@
 //! product must not depend on it, or an oracle bug could hide in both sides
 //! of a comparison. This fails when a non-test module of `src/` names it.
 
-use std::path::{Path, PathBuf};
+mod source_tree;
 
-fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            rust_files(&path, out);
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
-}
+use source_tree::rust_files;
+use std::path::Path;
 
 /// The lines of `text` that use the reference module, up to the file's
 /// `#[cfg(test)]` module (inline tests may use it), comments left out.

@@ -4,7 +4,7 @@
 
 use anyhow::Context;
 use std::path::PathBuf;
-use uvo::data::sequences::{check_sequences, open_sequence, sequence_frames};
+use uvo::data::sequences::{check_sequences, open_sequence, parse_list, sequence_frames};
 use uvo::eval::calibration::step_residuals;
 use uvo::eval::consistency::consistency;
 use uvo::gpu::Gpu;
@@ -37,12 +37,7 @@ pub fn run(args: RecalibrateArgs) -> anyhow::Result<()> {
         &[super::outputs::file("--out", &args.out)],
         &[("--checkpoint", &args.checkpoint), ("--data", &args.data)],
     )?;
-    let names: Vec<String> = args
-        .sequences
-        .split(',')
-        .filter(|s| !s.is_empty())
-        .map(str::to_string)
-        .collect();
+    let names = parse_list(&args.sequences);
     check_sequences(&args.data, &names, "--sequences")?;
     let ck = Checkpoint::load(&args.checkpoint)
         .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;

@@ -143,24 +143,34 @@ pub fn consistency(
     let (errors, covariances) = (&errors[..n], &covariances[..n]);
     let levels = curve_levels();
     let sigma = |i: usize, a: usize| covariances[i][(a, a)].max(0.0).sqrt();
+    // Per axis the z-scores and the observed share inside each level's
+    // interval: the curve, and from it each axis's miscalibration area.
+    let z: Vec<Vec<f64>> = (0..6)
+        .map(|a| (0..n).map(|i| errors[i][a] / sigma(i, a)).collect())
+        .collect();
+    let share_inside =
+        |a: usize, k: f64| z[a].iter().filter(|z| z.abs() <= k).count() as f64 / n.max(1) as f64;
+    let per_axis: Vec<Vec<f64>> = (0..6)
+        .map(|a| {
+            levels
+                .iter()
+                .map(|&p| share_inside(a, two_sided_k(p)))
+                .collect()
+        })
+        .collect();
     let axes = (0..6)
         .map(|a| {
-            let z: Vec<f64> = (0..n).map(|i| errors[i][a] / sigma(i, a)).collect();
-            let inside =
-                |k: f64| 100.0 * z.iter().filter(|z| z.abs() <= k).count() as f64 / n.max(1) as f64;
+            let inside = |k: f64| 100.0 * share_inside(a, k);
             let sigmas: Vec<f64> = (0..n).map(|i| sigma(i, a)).collect();
             let abs_err: Vec<f64> = errors.iter().map(|e| e[a].abs()).collect();
-            let observed: Vec<f64> = levels
-                .iter()
-                .map(|&p| inside(two_sided_k(p)) / 100.0)
-                .collect();
+            let observed = &per_axis[a];
             AxisConsistency {
                 axis: AXIS_NAMES[a],
                 coverage_pct: [inside(1.0), inside(2.0), inside(3.0)],
-                mean_z2: mean(&z.iter().map(|z| z * z).collect::<Vec<_>>()),
+                mean_z2: mean(&z[a].iter().map(|z| z * z).collect::<Vec<_>>()),
                 median_sigma: median(&sigmas),
                 spearman_sigma_error: spearman(&sigmas, &abs_err),
-                miscalibration_area: area(&observed, &levels),
+                miscalibration_area: area(observed, &levels),
             }
         })
         .collect();
@@ -198,20 +208,7 @@ pub fn consistency(
         nees_rotation: nees_figures(&rotation, 3),
         gaussian_nll: mean(&nll),
         curve: ConsistencyCurve {
-            per_axis: (0..6)
-                .map(|a| {
-                    levels
-                        .iter()
-                        .map(|&p| {
-                            let k = two_sided_k(p);
-                            (0..n)
-                                .filter(|&i| (errors[i][a] / sigma(i, a)).abs() <= k)
-                                .count() as f64
-                                / n.max(1) as f64
-                        })
-                        .collect()
-                })
-                .collect(),
+            per_axis,
             joint_miscalibration_area: area(&joint, &levels),
             joint,
             levels,

@@ -279,6 +279,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         .map(|(m, _)| {
             table_loopclose::loop_table(
                 &gpu,
+                m.seed,
                 &m.checkpoint,
                 &split.loop_root,
                 &split.loops,

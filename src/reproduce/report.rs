@@ -183,7 +183,8 @@ fn calibration_summary(t: &CalibrationTable) -> String {
     s
 }
 
-fn loop_summary(t: &LoopTable, seed: u64) -> String {
+fn loop_summary(t: &LoopTable) -> String {
+    let seed = t.seed;
     let mut s = String::new();
     for q in &t.sequences {
         let row = |label: &str| q.rows.iter().find(|r| r.label == label);
@@ -258,14 +259,8 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
         s += &paired_summary(p, "unseen world");
     }
     s += &calibration_summary(&r.table2);
-    for (t, seed) in r.table3.iter().zip(
-        r.summary
-            .runs
-            .iter()
-            .filter(|x| x.loss == "uvo")
-            .map(|x| x.seed),
-    ) {
-        s += &loop_summary(t, seed);
+    for t in &r.table3 {
+        s += &loop_summary(t);
     }
     let _ = writeln!(s);
 
@@ -376,16 +371,12 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
     let _ = writeln!(s);
 
     let _ = writeln!(s, "## Table III: loop closure\n");
-    for (t, seed) in r.table3.iter().zip(
-        r.summary
-            .runs
-            .iter()
-            .filter(|x| x.loss == "uvo")
-            .map(|x| x.seed),
-    ) {
+    for t in &r.table3 {
         let _ = writeln!(
             s,
-            "### Seed {seed}\n\nWith the `uvo` model of seed {seed} (`{}`).\n",
+            "### Seed {}\n\nWith the `uvo` model of seed {} (`{}`).\n",
+            t.seed,
+            t.seed,
             rel(&t.checkpoint, dir)
         );
         s += &t.markdown();

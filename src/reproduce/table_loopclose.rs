@@ -42,6 +42,8 @@ pub struct LoopSequence {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct LoopTable {
+    /// The seed of the `uvo` model whose covariances are used.
+    pub seed: u64,
     pub checkpoint: PathBuf,
     pub sequences: Vec<LoopSequence>,
     pub commands: Vec<String>,
@@ -51,6 +53,7 @@ pub struct LoopTable {
 /// report rather than ending the reproduction (the other tables stand).
 pub fn loop_table(
     gpu: &Arc<Gpu>,
+    seed: u64,
     checkpoint: &Path,
     root: &Path,
     sequences: &[String],
@@ -111,6 +114,7 @@ pub fn loop_table(
         });
     }
     LoopTable {
+        seed,
         checkpoint: checkpoint.to_path_buf(),
         sequences: result,
         commands,
