@@ -1,6 +1,7 @@
 mod cli;
 
 use clap::Parser;
+use std::io::Write;
 
 fn main() {
     // The sweep removes only temporaries older than this process.
@@ -15,7 +16,9 @@ fn main() {
     }
     let parsed = cli::Cli::parse();
     if let Err(e) = cli::run(parsed) {
-        eprintln!("uvo: error: {e:#}");
+        // Not eprintln!: with stderr piped into a reader that has gone
+        // (`2>&1 | head`), that would panic instead of exiting with the code.
+        let _ = writeln!(std::io::stderr(), "uvo: error: {e:#}");
         std::process::exit(cli::exit::code_of(&e));
     }
 }

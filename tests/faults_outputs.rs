@@ -467,13 +467,37 @@ fn bounds_overflows_and_outputs_that_are_inputs_are_refused_in_time() {
     }
 
     // An adapter that cannot open under a small address space: the limit is
-    // named, not a missing driver (a driver that does open there passes).
+    // named, not only a missing driver. No GPU driver maps its device in
+    // 64 MB; at 300 MB one may (then `info` succeeds), lavapipe does not.
+    let o = uvo_limited(&dir, libc::RLIMIT_AS, 64 << 20, &["info"]);
+    refused(&o, &["ulimit -v", "raise"]);
     let o = uvo_limited(&dir, libc::RLIMIT_AS, 300 << 20, &["info"]);
     assert!(
         o.status.success() || text(&o).contains("ulimit -v"),
         "{}",
         text(&o)
     );
+    probes += 2;
+
+    // The error told to a stderr whose reader has gone (`2>&1 | head`): the
+    // exit code still says what happened, no panic.
+    let mut fds = [0; 2];
+    // SAFETY: a fresh pipe; each end is owned below exactly once.
+    assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
+    let (reader, writer) = unsafe {
+        use std::os::fd::FromRawFd;
+        (
+            std::os::fd::OwnedFd::from_raw_fd(fds[0]),
+            std::os::fd::OwnedFd::from_raw_fd(fds[1]),
+        )
+    };
+    drop(reader);
+    let status = uvo_command(&dir, &["eval", "--gt", "absent.txt", "--est", "p.txt"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::from(writer))
+        .status()
+        .unwrap();
+    assert_eq!(status.code(), Some(1), "{status:?}");
     probes += 1;
 
     // Overflowing inputs, each under a time limit (a hang fails the test).
@@ -573,11 +597,36 @@ fn bounds_overflows_and_outputs_that_are_inputs_are_refused_in_time() {
     );
     let o = uvo(&dir, &["posegraph", "--in", "g.g2o", "--out-g2o", "g.g2o"]);
     refused(&o, &["--out-g2o g.g2o", "--in g.g2o"]);
-    let o = propagate_to(&dir, "nowhere/x.txt");
-    refused(&o, &["--out nowhere/x.txt", "nowhere does not exist"]);
-    assert!(!text(&o).contains("uvo-tmp"), "{}", text(&o));
+    // A missing parent folder is named with its option, not as a temporary.
+    for (o, option) in [
+        (propagate_to(&dir, "nowhere/x.txt"), "--out nowhere/x.txt"),
+        (
+            uvo(
+                &dir,
+                &["posegraph", "--in", "g.g2o", "--out-poses", "nowhere/p.txt"],
+            ),
+            "--out-poses nowhere/p.txt",
+        ),
+        (
+            uvo(
+                &dir,
+                &[
+                    "init",
+                    "--preset",
+                    "micro",
+                    "--out",
+                    "nowhere/ck.safetensors",
+                ],
+            ),
+            "--out nowhere/ck.safetensors",
+        ),
+    ] {
+        refused(&o, &[option, "nowhere does not exist"]);
+        assert!(!text(&o).contains("uvo-tmp"), "{}", text(&o));
+    }
+    assert!(!dir.join("nowhere").exists());
     lost += bytes_lost(&before, &hashes(&dir));
-    probes += 4;
+    probes += 6;
 
     // A report path with a space: its figure links still resolve.
     std::fs::create_dir_all(dir.join("my reports")).unwrap();
@@ -638,6 +687,30 @@ fn a_failing_infer_or_demo_changes_no_earlier_file() {
     };
     let o = infer("00,01");
     assert!(o.status.success(), "{}", text(&o));
+    // A --chunk over what the adapter can index: the option is named, with the steps it asked for.
+    let o = uvo(
+        &dir,
+        &[
+            "infer",
+            "--checkpoint",
+            "ck.safetensors",
+            "--data",
+            "w",
+            "--sequences",
+            "00",
+            "--out",
+            "o-chunk",
+            "--chunk",
+            "100000000",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("--chunk") && text(&o).contains("1 x 100000000 steps"),
+        "{}",
+        text(&o)
+    );
+    assert!(!text(&o).contains("panicked"), "{}", text(&o));
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("o/manifest.json")).unwrap()).unwrap();
     let detail = &manifest["groups"]["00"]["detail"];

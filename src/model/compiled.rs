@@ -257,19 +257,22 @@ fn layer_of(graph: &Graph, parameters: &HashSet<TensorId>, inputs: &[TensorId]) 
     }
 }
 
+/// What to change when a graph's shapes are too large: the batch, the window
+/// (--seq-len) and, at inference, --chunk set every shape but the
+/// parameters' (those are the config's, checked before).
+pub const SHAPE_HINT: &str =
+    "use a smaller --batch or --seq-len (training), or --chunk (uvo infer)";
+
 /// Every tensor of the graph and every saved or scratch buffer of its ops
 /// fits one buffer of this adapter: checked before any is made, so that a
 /// batch too large is an error naming the tensor, not a stop inside wgpu.
 fn check_sizes(gpu: &Gpu, graph: &Graph) -> Result<()> {
     let bytes = |shape: &[usize]| 4 * shape.iter().product::<usize>() as u64;
-    // The batch, the window (--seq-len) and, at inference, --chunk set every
-    // shape but the parameters' (those are the config's, checked before).
-    let hint = "use a smaller --batch or --seq-len (training), or --chunk (uvo infer)";
     for t in graph.tensor_ids() {
         let info = graph.info(t);
         gpu.check_buffer_bytes(
             bytes(&info.shape),
-            &format!("tensor {} {:?} ({hint})", info.name, info.shape),
+            &format!("tensor {} {:?} ({SHAPE_HINT})", info.name, info.shape),
         )?;
     }
     for node in graph.nodes() {
@@ -287,7 +290,7 @@ fn check_sizes(gpu: &Gpu, graph: &Graph) -> Result<()> {
         {
             gpu.check_buffer_bytes(
                 bytes(s),
-                &format!("a {} buffer {s:?} ({hint})", node.op.name()),
+                &format!("a {} buffer {s:?} ({SHAPE_HINT})", node.op.name()),
             )?;
         }
     }

@@ -23,7 +23,7 @@
 //! target statistics into the convs and fc2 ([`Parameters::folded`]).
 
 use super::checkpoint::Checkpoint;
-use super::compiled::CompiledModel;
+use super::compiled::{CompiledModel, SHAPE_HINT};
 use super::config::{NetworkConfig, OUTPUT_WIDTH};
 use super::encoder::build_encoder_with_stats;
 use super::layers::{Destandardise, FramePairs, Reshape};
@@ -240,8 +240,10 @@ impl Network {
         } else {
             config.folded()
         };
-        let graph =
-            NetworkGraph::build(&graph_config, batch, steps, options.dropout, options.loss)?;
+        let graph = NetworkGraph::build(&graph_config, batch, steps, options.dropout, options.loss)
+            .with_context(|| {
+                format!("the network for a batch of {batch} x {steps} steps ({SHAPE_HINT})")
+            })?;
         let mut plan = match (options.backward, &graph.loss) {
             (false, _) => PlanOptions::inference(),
             (true, Some(l)) => PlanOptions::gradients(l.loss),
