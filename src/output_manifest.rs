@@ -45,6 +45,11 @@ fn write(dir: &Path, m: &Manifest) -> Result<()> {
     )
 }
 
+/// The complete group `name` of the folder's manifest, if it lists it.
+pub fn group(dir: &Path, name: &str) -> Result<Option<Group>> {
+    Ok(read(dir)?.and_then(|mut m| m.groups.remove(name)))
+}
+
 /// Takes `group` off the list before its files are (re)written.
 pub fn begin_group(dir: &Path, writer: &str, group: &str) -> Result<()> {
     begin_groups(dir, writer, &[group])

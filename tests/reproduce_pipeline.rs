@@ -2,9 +2,9 @@
 //! four losses x two seeds of a few steps, every table, figure and the JSON;
 //! then a second run that must reuse every finished training run.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use uvo::reproduce::plan::Scale;
-use uvo::reproduce::{reproduce, ReproduceOptions};
+use uvo::reproduce::{reproduce, ReproduceOptions, ReproduceOutcome};
 
 fn finite(v: &serde_json::Value, what: &str) -> f64 {
     let x = v
@@ -19,15 +19,32 @@ fn check_stat(v: &serde_json::Value, what: &str) {
     finite(&v["spread"], &format!("{what} spread"));
 }
 
+/// The runs train in `RUNS` beside `out`, as `--runs` puts them outside the
+/// repository; `out/runs` keeps their records.
 fn options(out: &Path) -> ReproduceOptions {
     ReproduceOptions {
         out: out.to_path_buf(),
         kitti: None,
         encoder: None,
-        runs: None,
+        runs: Some(runs_of(out)),
         scale: Scale::Micro,
         seeds: 2,
+        no_training: false,
         command_line: "uvo reproduce --scale micro --seeds 2".into(),
+    }
+}
+
+fn runs_of(out: &Path) -> PathBuf {
+    out.with_extension("runs")
+}
+
+/// The report and the numbers of a reproduction whose runs all finished.
+fn written(o: ReproduceOutcome) -> (PathBuf, PathBuf) {
+    match o {
+        ReproduceOutcome::Written { report, json, .. } => (report, json),
+        ReproduceOutcome::Unfinished { not_finished, .. } => {
+            panic!("runs not finished: {not_finished:?}")
+        }
     }
 }
 
@@ -35,8 +52,9 @@ fn options(out: &Path) -> ReproduceOptions {
 fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
     let out = std::env::temp_dir().join(format!("uvo-test-reproduce-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let done = reproduce(&options(&out)).unwrap();
-    let md = std::fs::read_to_string(&done.report).unwrap();
+    let _ = std::fs::remove_dir_all(runs_of(&out));
+    let (report, json) = written(reproduce(&options(&out)).unwrap());
+    let md = std::fs::read_to_string(&report).unwrap();
     for heading in [
         "## Table I",
         "## Table II",
@@ -49,7 +67,7 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
         assert!(md.contains(heading), "report lacks {heading}");
     }
     let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&done.json).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
 
     let rows = j["table1"]["rows"].as_array().unwrap();
     let losses: Vec<&str> = rows.iter().map(|r| r["loss"].as_str().unwrap()).collect();
@@ -210,9 +228,9 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
     );
 
     // Run again: the world and every training run are reused, the numbers agree.
-    let again = reproduce(&options(&out)).unwrap();
+    let (_, json2) = written(reproduce(&options(&out)).unwrap());
     let j2: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&again.json).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(&json2).unwrap()).unwrap();
     assert!(j2["models"]
         .as_array()
         .unwrap()
@@ -220,6 +238,81 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
         .all(|m| m["reused"] == true));
     assert_eq!(j2["split"]["render_seconds"].as_f64(), Some(0.0));
     assert_eq!(j2["table1"]["rows"], j["table1"]["rows"]);
+
+    // A fresh clone: the runs' folder is gone, only the records and the
+    // predictions are kept. Nothing is trained; the same tables come back.
+    std::fs::remove_dir_all(runs_of(&out)).unwrap();
+    let mut from_records = options(&out);
+    from_records.no_training = true;
+    let (_, json3) = written(reproduce(&from_records).unwrap());
+    let j3: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json3).unwrap()).unwrap();
+    assert!(!runs_of(&out).join("mse-seed0").exists(), "nothing trained");
+    for key in [
+        "table1",
+        "table1_unseen",
+        "table2",
+        "table2_nll",
+        "table2_consistency",
+    ] {
+        assert_eq!(j3[key], j[key], "{key} from the records");
+    }
+    let kept: Vec<bool> = j3["summary"]["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["checkpoint"].is_string())
+        .collect();
+    assert_eq!(
+        kept.iter().filter(|k| **k).count(),
+        2,
+        "the uvo seeds' parameters: {kept:?}"
+    );
+
+    // A run neither in the runs' folder nor recorded: listed, no tables.
+    std::fs::remove_dir_all(out.join("runs/nll-seed1")).unwrap();
+    let report_before = std::fs::read(&report).unwrap();
+    match reproduce(&from_records).unwrap() {
+        ReproduceOutcome::Unfinished {
+            recorded,
+            not_finished,
+            ..
+        } => {
+            assert_eq!(not_finished, ["nll-seed1"]);
+            assert_eq!(recorded.len(), 7, "{recorded:?}");
+        }
+        ReproduceOutcome::Written { .. } => panic!("written without nll-seed1"),
+    }
+    assert_eq!(
+        std::fs::read(&report).unwrap(),
+        report_before,
+        "the report is kept as it was"
+    );
+    // Recorded predictions without their record's checkpoint cannot be made again: said so.
+    let predictions = out.join("predictions/mse-seed0/test");
+    let first = std::fs::read_dir(&predictions)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "txt"))
+        .unwrap();
+    std::fs::remove_file(&first).unwrap();
+    let mut manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(predictions.join("manifest.json")).unwrap()).unwrap();
+    let name = first
+        .file_stem()
+        .unwrap()
+        .to_string_lossy()
+        .split('_')
+        .next()
+        .unwrap()
+        .to_string();
+    manifest["groups"].as_object_mut().unwrap().remove(&name);
+    std::fs::write(predictions.join("manifest.json"), manifest.to_string()).unwrap();
+    let e = format!("{:#}", reproduce(&from_records).err().expect("refused"));
+    assert!(
+        e.contains("mse-seed0") && e.contains("not on this machine"),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 

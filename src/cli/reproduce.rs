@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 use uvo::reproduce::plan::Scale;
-use uvo::reproduce::{reproduce, ReproduceOptions};
+use uvo::reproduce::{reproduce, ReproduceOptions, ReproduceOutcome};
 
 #[derive(clap::Args)]
 pub struct ReproduceArgs {
@@ -26,6 +26,13 @@ pub struct ReproduceArgs {
     /// chosen parameters, small enough to commit.
     #[arg(long)]
     pub runs: Option<PathBuf>,
+    /// Train nothing: record the finished runs (config, metrics and
+    /// predictions, kept in OUT), list the others, and write the tables only
+    /// once every run has finished (runs trained elsewhere, e.g. by
+    /// tools/reproduce-small-lanes.sh). A run recorded in OUT/runs whose
+    /// --runs folder is gone (a fresh clone) is reused from its record.
+    #[arg(long)]
+    pub no_training: bool,
     /// Output folder: REPRODUCTION.md, reproduction.json, figures, runs (reused when resumed).
     #[arg(long)]
     pub out: PathBuf,
@@ -49,11 +56,34 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
         runs: args.runs,
         scale: Scale::parse(&args.scale)?,
         seeds: args.seeds,
+        no_training: args.no_training,
         command_line,
     };
-    let done = reproduce(&o)?;
-    println!("report: {}", done.report.display());
-    println!("numbers: {}", done.json.display());
-    println!("wall time: {:.1} s", done.wall_seconds);
+    match reproduce(&o)? {
+        ReproduceOutcome::Written {
+            report,
+            json,
+            wall_seconds,
+        } => {
+            println!("report: {}", report.display());
+            println!("numbers: {}", json.display());
+            println!("wall time: {wall_seconds:.1} s");
+        }
+        ReproduceOutcome::Unfinished {
+            recorded,
+            not_finished,
+            wall_seconds,
+        } => {
+            println!(
+                "recorded (config, metrics, predictions): {}",
+                recorded.join(", ")
+            );
+            println!(
+                "not finished: {}; no tables until every run has finished",
+                not_finished.join(", ")
+            );
+            println!("wall time: {wall_seconds:.1} s");
+        }
+    }
     Ok(())
 }

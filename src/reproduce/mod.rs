@@ -28,7 +28,7 @@ use anyhow::{bail, Context, Result};
 use plan::{Scale, ScalePlan};
 use predictions::{load_sequences, predict_model, ModelPredictions};
 use report::{Reproduction, Timing};
-use runs::{train_options, train_or_reuse, TrainedModel, LOSSES};
+use runs::{train_options, train_or_reuse, TrainedModel, Unfinished, LOSSES};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -43,14 +43,27 @@ pub struct ReproduceOptions {
     pub kitti: Option<PathBuf>,
     pub scale: Scale,
     pub seeds: usize,
+    /// Train nothing: record the finished runs and their predictions, list
+    /// the others, and write the tables only when every run has finished.
+    pub no_training: bool,
     /// The command line as typed, for the report.
     pub command_line: String,
 }
 
-pub struct ReproduceOutcome {
-    pub report: PathBuf,
-    pub json: PathBuf,
-    pub wall_seconds: f64,
+pub enum ReproduceOutcome {
+    /// Every run finished: the report and its numbers.
+    Written {
+        report: PathBuf,
+        json: PathBuf,
+        wall_seconds: f64,
+    },
+    /// `--no-training` with runs not finished: the finished ones recorded
+    /// (config, metrics, predictions), no tables.
+    Unfinished {
+        recorded: Vec<String>,
+        not_finished: Vec<String>,
+        wall_seconds: f64,
+    },
 }
 
 /// The preset string the trainer takes: a preset's name, or the network
@@ -127,7 +140,13 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         None => records_dir.clone(),
     };
     let mut models: Vec<TrainedModel> = Vec::new();
+    let mut not_finished: Vec<String> = Vec::new();
     let seeds: Vec<u64> = (plan.first_seed..plan.first_seed + o.seeds as u64).collect();
+    let unfinished = if o.no_training {
+        Unfinished::Skip
+    } else {
+        Unfinished::Train
+    };
     for &seed in &seeds {
         for loss in LOSSES {
             let opts = train_options(
@@ -139,7 +158,11 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
                 seed,
                 &runs_dir,
             );
-            models.push(train_or_reuse(&gpu, &opts)?);
+            let record = records_dir.join(format!("{loss}-seed{seed}"));
+            match train_or_reuse(&gpu, &opts, &record, unfinished)? {
+                Some(m) => models.push(m),
+                None => not_finished.push(format!("{loss}-seed{seed}")),
+            }
         }
     }
     timing.training_seconds = t.elapsed().as_secs_f64();
@@ -163,7 +186,17 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     }
     let mut preds: Vec<ModelPredictions> = Vec::with_capacity(models.len());
     for m in &models {
-        eprintln!("uvo reproduce: inference with {}", m.checkpoint.display());
+        match &m.checkpoint {
+            Some(c) => eprintln!(
+                "uvo reproduce: predictions of {} ({})",
+                m.run_name(),
+                c.display()
+            ),
+            None => eprintln!(
+                "uvo reproduce: the recorded predictions of {}",
+                m.run_name()
+            ),
+        }
         // The fixed interval of Table II is fitted on the validation errors of the models with covariances.
         let needs_val: &[_] = if m.loss == "uvo" || m.loss == "nll" {
             &val
@@ -180,6 +213,13 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         )?);
     }
     timing.inference_seconds = t.elapsed().as_secs_f64();
+    if !not_finished.is_empty() {
+        return Ok(ReproduceOutcome::Unfinished {
+            recorded: models.iter().map(TrainedModel::run_name).collect(),
+            not_finished,
+            wall_seconds: started.elapsed().as_secs_f64(),
+        });
+    }
 
     let t = Instant::now();
     let figures = out.join("figures");
@@ -274,20 +314,25 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     if uvo.is_empty() {
         bail!("no uvo model");
     }
-    let table3: Vec<table_loopclose::LoopTable> = uvo
-        .iter()
-        .map(|(m, _)| {
-            table_loopclose::loop_table(
-                &gpu,
-                m.seed,
-                &m.checkpoint,
-                &split.loop_root,
-                &split.loops,
-                split.resize,
-                &out.join("loopclose").join(format!("seed{}", m.seed)),
+    let mut table3: Vec<table_loopclose::LoopTable> = Vec::new();
+    for (m, _) in &uvo {
+        let checkpoint = m.checkpoint.as_deref().with_context(|| {
+            format!(
+                "{}: the uvo run's parameters are not kept ({} has no best.safetensors)",
+                m.run_name(),
+                m.run_dir.display()
             )
-        })
-        .collect();
+        })?;
+        table3.push(table_loopclose::loop_table(
+            &gpu,
+            m.seed,
+            checkpoint,
+            &split.loop_root,
+            &split.loops,
+            split.resize,
+            &out.join("loopclose").join(format!("seed{}", m.seed)),
+        ));
+    }
     timing.loopclose_seconds = t.elapsed().as_secs_f64();
 
     let shown = |p: &std::path::Path| -> String {
@@ -312,7 +357,11 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
                 model: m,
                 pairs_per_step,
                 predictions: shown(&predictions_dir(&out, m).join("test")),
-                checkpoint: (m.loss == "uvo").then(|| shown(&m.checkpoint)),
+                checkpoint: m
+                    .checkpoint
+                    .as_deref()
+                    .filter(|_| m.loss == "uvo")
+                    .map(shown),
                 run_record_dir: shown(&records_dir.join(m.run_name())),
                 test: summary::HeldOut::of(&test_scores[i], &base),
                 test_correlation: test_correlations[i],
@@ -362,7 +411,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
         timing,
     };
     let (report, json) = report::write(&r, &out)?;
-    Ok(ReproduceOutcome {
+    Ok(ReproduceOutcome::Written {
         report,
         json,
         wall_seconds: started.elapsed().as_secs_f64(),

@@ -1,17 +1,22 @@
 //! Every trained model run on the test (and validation, and unseen-world)
 //! sequences once; the poses and covariances are written to
 //! `DIR/predictions/LOSS-seedS/{test,val,unseen}/` (the layout of `uvo
-//! infer`) and kept for the tables.
+//! infer`, its manifest naming the run and checkpoint) and kept: the tables
+//! are scored from these files, which a later reproduction reuses.
 
 use super::runs::TrainedModel;
 use crate::data::cache::FrameStack;
 use crate::data::sequences::{open_sequence, sequence_frames};
+use crate::eval::covariance_file::read_covariances;
 use crate::gpu::Gpu;
-use crate::infer::write::write_prediction;
+use crate::infer::decode::StepEstimate;
+use crate::infer::write::{commit_predictions, provenance, stage_prediction};
 use crate::infer::{Predictor, SequencePrediction};
-use crate::lie::Pose;
+use crate::lie::pose_file::{read_poses, relative_poses};
+use crate::lie::{se3, Pose};
 use crate::model::{Checkpoint, NetworkConfig};
-use anyhow::{Context, Result};
+use crate::output_manifest;
+use anyhow::{bail, Context, Result};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -54,6 +59,68 @@ pub struct ModelPredictions {
     pub unseen: Vec<SequencePrediction>,
 }
 
+/// What a predictions folder's manifest records of the model that wrote a
+/// sequence: its run and a fingerprint of the checkpoint's bytes.
+fn made_by(model: &TrainedModel, checkpoint: &Path) -> Result<serde_json::Value> {
+    let p = provenance(checkpoint)?;
+    Ok(serde_json::json!({
+        "run": model.run_name(),
+        "checkpoint_fnv1a": p["checkpoint_fnv1a"],
+        "revision": p["revision"],
+    }))
+}
+
+/// Whether `dir` holds every one of `seqs`, complete and written by this
+/// run: by the checkpoint `fingerprint` when it is on this machine, by the
+/// run's name when it is not (a run recorded in an earlier session).
+fn recorded(
+    dir: &Path,
+    seqs: &[LoadedSequence],
+    run: &str,
+    fingerprint: Option<&serde_json::Value>,
+) -> bool {
+    seqs.iter().all(|s| {
+        let Ok(Some(group)) = output_manifest::group(dir, &s.name) else {
+            return false;
+        };
+        group.detail["run"] == run
+            && fingerprint.is_none_or(|f| group.detail["checkpoint_fnv1a"] == *f)
+    })
+}
+
+/// A sequence's prediction as its files hold it: the steps between the
+/// KITTI poses and the step covariances (what `uvo eval` scores).
+fn read_prediction(dir: &Path, name: &str) -> Result<SequencePrediction> {
+    let global = read_poses(&dir.join(format!("{name}.txt")))?;
+    let covariances = read_covariances(&dir.join(format!("{name}_cov.txt")), true)?;
+    let steps = relative_poses(&global);
+    if covariances.len() != steps.len() {
+        bail!(
+            "{}: {} covariances for {} steps",
+            dir.join(format!("{name}_cov.txt")).display(),
+            covariances.len(),
+            steps.len()
+        );
+    }
+    Ok(SequencePrediction {
+        steps: steps
+            .into_iter()
+            .zip(covariances)
+            .map(|(pose, covariance)| StepEstimate {
+                xi: se3::log(&pose),
+                pose,
+                covariance,
+            })
+            .collect(),
+    })
+}
+
+/// Every model's predictions on the test, validation and unseen sequences,
+/// scored as written: a folder this run already wrote completely is read
+/// again, not predicted (so a run recorded in an earlier session, whose
+/// checkpoint is not kept here, still gives its figures), and what is
+/// predicted is read back from its files, so that every table comes from the
+/// files the reproduction keeps.
 pub fn predict_model(
     gpu: &Arc<Gpu>,
     model: &TrainedModel,
@@ -62,23 +129,47 @@ pub fn predict_model(
     unseen: &[LoadedSequence],
     out: &Path,
 ) -> Result<ModelPredictions> {
-    let ck = Checkpoint::load(&model.checkpoint)?;
-    let mut predictor = Predictor::new(gpu, &ck.params.config, CHUNK, None, 0)?;
-    predictor.set_parameters(&ck.params)?;
-    predictor.set_recalibration(ck.recalibration.clone());
-    let mut run = |seqs: &[LoadedSequence], dir: &Path| -> Result<Vec<SequencePrediction>> {
-        seqs.iter()
-            .map(|s| {
-                let p = predictor.predict(&s.frames).with_context(|| {
-                    format!("{}: sequence {}", model.checkpoint.display(), s.name)
-                })?;
-                write_prediction(dir, &s.name, &p)?;
-                Ok(p)
-            })
-            .collect()
+    let run = model.run_name();
+    let fingerprint = match &model.checkpoint {
+        Some(ck) => Some(made_by(model, ck)?),
+        None => None,
     };
-    let test = run(test, &out.join("test"))?;
-    let val = run(val, &out.join("val"))?;
-    let unseen = run(unseen, &out.join("unseen"))?;
+    let mut predictor: Option<Predictor> = None;
+    let mut run_on = |seqs: &[LoadedSequence], dir: &Path| -> Result<Vec<SequencePrediction>> {
+        let id = fingerprint.as_ref().map(|f| &f["checkpoint_fnv1a"]);
+        if !recorded(dir, seqs, &run, id) {
+            let (Some(ck), Some(detail)) = (&model.checkpoint, &fingerprint) else {
+                bail!(
+                    "{run}: its checkpoint is not on this machine and {} does not hold its predictions of every sequence ({}); train the run again (its options are in {})",
+                    dir.display(),
+                    seqs.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+                    model.run_dir.join("config.json").display()
+                );
+            };
+            if predictor.is_none() {
+                let c = Checkpoint::load(ck)?;
+                let mut p = Predictor::new(gpu, &c.params.config, CHUNK, None, 0)?;
+                p.set_parameters(&c.params)?;
+                p.set_recalibration(c.recalibration.clone());
+                predictor = Some(p);
+            }
+            let p = predictor.as_mut().expect("made above");
+            crate::files::remove_stale_temporaries(dir);
+            let staged = seqs
+                .iter()
+                .map(|s| {
+                    let prediction = p
+                        .predict(&s.frames)
+                        .with_context(|| format!("{}: sequence {}", ck.display(), s.name))?;
+                    stage_prediction(dir, &s.name, &prediction)
+                })
+                .collect::<Result<Vec<_>>>()?;
+            commit_predictions(dir, staged, detail)?;
+        }
+        seqs.iter().map(|s| read_prediction(dir, &s.name)).collect()
+    };
+    let test = run_on(test, &out.join("test"))?;
+    let val = run_on(val, &out.join("val"))?;
+    let unseen = run_on(unseen, &out.join("unseen"))?;
     Ok(ModelPredictions { test, val, unseen })
 }

@@ -1,5 +1,5 @@
 //! What of a reproduction is kept beside its report, small enough for a
-//! repository: each run's `config.json` and `metrics.jsonl` in
+//! repository: each run's `config.json`, `metrics.jsonl` and `last.json` in
 //! `DIR/runs/LOSS-seedS/` (with `--runs` elsewhere, the checkpoints stay
 //! there), the `uvo` runs' chosen parameters (no optimizer state), and the
 //! ground-truth poses every figure is scored against.
@@ -15,27 +15,28 @@ fn copy(from: &Path, to: &Path) -> Result<()> {
     write_atomic(to, &bytes)
 }
 
-/// Copies the run's record into `records/LOSS-seedS` (unless it is that
-/// folder) and returns the checkpoint the tables use: for the uvo loss the
-/// copy kept there, else the run's own.
-pub fn keep_record(m: &TrainedModel, records: &Path) -> Result<PathBuf> {
+/// Copies the run's record (`config.json`, `metrics.jsonl`, `last.json`)
+/// into `records/LOSS-seedS` (unless it is that folder) and returns the
+/// checkpoint the tables use: for the uvo loss the copy of its parameters
+/// kept there, else the run's own (none for a run known only from its record).
+pub fn keep_record(m: &TrainedModel, records: &Path) -> Result<Option<PathBuf>> {
     let dir = records.join(m.run_name());
     if std::path::absolute(&m.run_dir)? == std::path::absolute(&dir)? {
         return Ok(m.checkpoint.clone());
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    for f in ["config.json", "metrics.jsonl"] {
+    for f in ["config.json", "metrics.jsonl", "last.json"] {
         copy(&m.run_dir.join(f), &dir.join(f))?;
     }
-    if m.loss != "uvo" {
+    let Some(checkpoint) = m.checkpoint.as_ref().filter(|_| m.loss == "uvo") else {
         return Ok(m.checkpoint.clone());
-    }
+    };
     // The chosen parameters: best.safetensors holds no optimizer state; a
     // run without validation has only last, whose parameters are kept alone.
     let kept = dir.join("best.safetensors");
-    let ck = crate::model::Checkpoint::load(&m.checkpoint)?;
+    let ck = crate::model::Checkpoint::load(checkpoint)?;
     crate::model::Checkpoint::new(ck.params).save(&kept)?;
-    Ok(kept)
+    Ok(Some(kept))
 }
 
 /// Copies the ground-truth poses of `sequences` into `to/NN.txt`.

@@ -331,7 +331,11 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
             corr(x.step_correlation.forward),
             corr(x.step_correlation.yaw),
             if x.learned { "yes" } else { "**no**" },
-            rel(&m.checkpoint, dir)
+            m.checkpoint
+                .as_ref()
+                .map_or("not kept (its predictions are)".to_string(), |c| rel(
+                    c, dir
+                ))
         );
     }
     let _ = writeln!(s);

@@ -39,8 +39,11 @@ pub struct TrainedModel {
     pub loss: String,
     pub seed: u64,
     pub run_dir: PathBuf,
-    /// `best.safetensors` (by validation t_rel) when there is one, else `last`.
-    pub checkpoint: PathBuf,
+    /// `best.safetensors` (by validation t_rel) when there is one, else
+    /// `last`; none for a run known only from its record (a finished run of
+    /// an earlier session whose checkpoint was not kept: its recorded
+    /// predictions stand for it).
+    pub checkpoint: Option<PathBuf>,
     pub steps: u64,
     pub best_step: Option<u64>,
     /// Training seconds over every invocation of the run.
@@ -166,22 +169,16 @@ fn recorded(run: &Path, opts: &TrainOptions) -> Result<Recorded> {
     Ok(Recorded::Same { total_steps })
 }
 
-fn finished_model(opts: &TrainOptions, reused: bool) -> Result<TrainedModel> {
-    let run = &opts.out;
+/// The finished run of `opts` in `run` (its folder, or its record).
+fn finished_model(run: &Path, opts: &TrainOptions, reused: bool) -> Result<TrainedModel> {
     let state = TrainState::load(&run.join("last.json"))?;
-    let best = best_checkpoint_path(run);
-    let checkpoint = if best.is_file() {
-        best
-    } else {
-        last_checkpoint_path(run)
-    };
-    if !checkpoint.is_file() {
-        bail!("{}: the run has no checkpoint", run.display());
-    }
+    let checkpoint = [best_checkpoint_path(run), last_checkpoint_path(run)]
+        .into_iter()
+        .find(|p| p.is_file());
     Ok(TrainedModel {
         loss: opts.loss.to_string(),
         seed: opts.seed,
-        run_dir: run.clone(),
+        run_dir: run.to_path_buf(),
         checkpoint,
         steps: state.step,
         best_step: state.best_step,
@@ -210,16 +207,50 @@ fn warmup_source(opts: &TrainOptions) -> Option<PathBuf> {
         })
 }
 
-/// Trains the run of `opts`, or reuses / resumes what an earlier reproduction left.
-pub fn train_or_reuse(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainedModel> {
+/// Whether `run` holds a finished run of `opts`.
+fn finished(run: &Path, opts: &TrainOptions) -> Result<bool> {
+    Ok(match recorded(run, opts)? {
+        Recorded::Same { total_steps } => {
+            TrainState::load(&run.join("last.json")).is_ok_and(|s| s.step >= total_steps)
+        }
+        _ => false,
+    })
+}
+
+/// What to do with a run that is not finished.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Unfinished {
+    Train,
+    /// Leave it (`--no-training`): `train_or_reuse` returns `None`.
+    Skip,
+}
+
+/// Trains the run of `opts`, or reuses / resumes what an earlier
+/// reproduction left: the run in its folder, or, where that folder has no
+/// run, the finished run's record in `record` (the reproduction's own
+/// `runs/LOSS-seedS`, kept in the repository with its predictions).
+pub fn train_or_reuse(
+    gpu: &Arc<Gpu>,
+    opts: &TrainOptions,
+    record: &Path,
+    unfinished: Unfinished,
+) -> Result<Option<TrainedModel>> {
     let run = &opts.out;
     let mut o = opts.clone();
+    if !run.join("config.json").is_file() && record != run.as_path() && finished(record, opts)? {
+        eprintln!(
+            "uvo reproduce: reusing the recorded run {} ({} is not here)",
+            record.display(),
+            run.display()
+        );
+        return finished_model(record, opts, true).map(Some);
+    }
     match recorded(run, opts)? {
         Recorded::Same { total_steps } => {
             let state = TrainState::load(&run.join("last.json")).ok();
             if state.as_ref().is_some_and(|s| s.step >= total_steps) {
                 eprintln!("uvo reproduce: reusing the finished run {}", run.display());
-                return finished_model(opts, true);
+                return finished_model(run, opts, true).map(Some);
             }
             o.resume = last_checkpoint_path(run).is_file() && state.is_some();
         }
@@ -231,6 +262,13 @@ pub fn train_or_reuse(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainedMode
             );
         }
         Recorded::None => {}
+    }
+    if unfinished == Unfinished::Skip {
+        eprintln!(
+            "uvo reproduce: {} is not finished; left as it is (--no-training)",
+            run.display()
+        );
+        return Ok(None);
     }
     if !o.resume && run.exists() {
         // A run that never wrote a checkpoint: nothing to continue.
@@ -256,7 +294,7 @@ pub fn train_or_reuse(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<TrainedMode
     if outcome.interrupted {
         bail!("training {} was interrupted at step {} of {}; run the same `uvo reproduce` again to continue", run.display(), outcome.step, outcome.total_steps);
     }
-    finished_model(opts, false)
+    finished_model(run, opts, false).map(Some)
 }
 
 #[cfg(test)]
