@@ -12,21 +12,26 @@
 # rebuilding does not change a running run), WORLD (default
 # data/uvo-train-world: `uvo synth --out data/uvo-train-world --sequences 18
 # --frames 600 --size 208x64 --seed 1`), RUNS (default runs/reproduction-small),
-# ENCODER (default runs/flow-small/encoder.safetensors), SECONDS_LIMIT (per
-# invocation of uvo train, default 30000).
+# ENCODER (default runs/flow-small/encoder.safetensors), RECORDS (default
+# docs/reproduction/runs: runs recorded there as finished, by `uvo reproduce
+# --no-training` in an earlier session, are not trained again), SECONDS_LIMIT
+# (per invocation of uvo train, default 30000).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 UVO=${UVO:-target/release/uvo}
 WORLD=${WORLD:-data/uvo-train-world}
 RUNS=${RUNS:-runs/reproduction-small}
 ENCODER=${ENCODER:-runs/flow-small/encoder.safetensors}
+RECORDS=${RECORDS:-docs/reproduction/runs}
 mkdir -p "$RUNS"
 
 # run LOSS SEED [FROM_LOSS]: one run, resumed if it has a checkpoint, from
 # FROM_LOSS's warm-up of the same seed if it has none, skipped if finished.
 run() {
-  local loss=$1 seed=$2 from=${3:-} out="$RUNS/$1-seed$2"
+  local loss=$1 seed=$2 from=${3:-} out="$RUNS/$1-seed$2" record="$RECORDS/$1-seed$2"
   if [ -f "$out/last.json" ] && grep -q '"step": 1600' "$out/last.json"; then return 0; fi
+  # Finished in an earlier session: its record and predictions are kept.
+  if [ -f "$record/last.json" ] && grep -q '"step": 1600' "$record/last.json"; then return 0; fi
   local start=()
   if [ -f "$out/last.safetensors" ]; then start=(--resume)
   elif [ -n "$from" ]; then start=(--from-warmup "$RUNS/$from-seed$seed")
@@ -49,6 +54,9 @@ lane() {
   done
 }
 
-lane "mse 2" "uvo 2 mse" "mse 3" "uvo 3 mse" "nll 3 mse" "mse-composed 3 mse" &
-lane "mse 1" "uvo 1 mse" "nll 2 mse" "mse-composed 2 mse" "nll 1 mse" "mse-composed 1 mse" &
+# The mse and uvo runs first (the recipe must teach both on every seed); the
+# last two are seed 3's, so that runs left unfinished when a session ends
+# need one warm-up (seed 3's) to go on from, not three.
+lane "mse 2" "mse 3" "uvo 3 mse" "uvo 2 mse" "nll 2 mse" "nll 3 mse" &
+lane "mse 1" "uvo 1 mse" "nll 1 mse" "mse-composed 1 mse" "mse-composed 2 mse" "mse-composed 3 mse" &
 wait
