@@ -13,8 +13,8 @@ pub struct DemoArgs {
     /// Train the whole model here instead of using the bundled one.
     #[arg(long)]
     pub from_scratch: bool,
-    /// Seconds of the short training run that shows the loss falling
-    /// (with --from-scratch: of the whole training).
+    /// Seconds of the short training run that measures this machine's
+    /// training speed (with --from-scratch: of the whole training).
     #[arg(long)]
     pub train_seconds: Option<f64>,
     /// The pretrained model.

@@ -6,6 +6,7 @@ pub mod ate;
 pub mod calibration;
 pub mod chi_square;
 pub mod consistency;
+pub mod constant_covariance;
 pub mod correlation;
 pub mod covariance_file;
 pub mod evaluate;

@@ -1,7 +1,9 @@
 //! `uvo demo`, the main job: a fresh synthetic world from the seed, the
 //! bundled model (or, without it, a model trained here) and the mean-motion
-//! baseline evaluated on its held-out sequences, a short training run to
-//! show the loss falling, then `report.md` and `summary.json`.
+//! baseline evaluated on its held-out sequences, the calibration of its
+//! covariances against a constant one, a short training run (this machine's
+//! training speed; with no bundled model, the model itself), then
+//! `report.md` and `summary.json`.
 //!
 //! The world is rendered at twice the network's input size and read
 //! downscaled, as the bundled model's training world is (the downscaling
@@ -10,11 +12,14 @@
 //! baseline its mean step, which shorter sequences would bias low (a
 //! procedural drive starts slowly).
 
+use super::learning_curve::{write_curve, CurveRun};
 use super::options::TrainOptions;
 use super::trainer::{best_checkpoint_path, last_checkpoint_path, train, TrainOutcome};
 use crate::data::sequences::{open_sequence, sequence_frames};
 use crate::data::synth::{self, SynthConfig};
 use crate::eval::ate::Alignment;
+use crate::eval::consistency::{Consistency, MAX_WINDOW};
+use crate::eval::constant_covariance::constant_covariance_consistency;
 use crate::eval::run::{run_eval, EvalOptions};
 use crate::files::write_atomic;
 use crate::gpu::Gpu;
@@ -166,9 +171,11 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     write_atomic(&network_toml, cfg.to_toml_string().as_bytes())?;
     opts.preset = network_toml.display().to_string();
     opts.resize = true;
-    // Small steps, so that a couple of minutes on a software GPU are tens of steps.
-    opts.batch = 2;
-    opts.seq_len = 6;
+    // With the bundled model the run measures this machine's training speed
+    // at the shape the bundled model was trained with (8 x 8 frame pairs);
+    // a model trained here takes small steps, so that a couple of minutes on
+    // a software GPU are tens of updates.
+    (opts.batch, opts.seq_len) = if bundled { (8, 8) } else { (2, 6) };
     opts.lr = 1e-3;
     opts.steps = Some(1_000_000);
     opts.warmup_steps = 5;
@@ -257,6 +264,29 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
             format_poses(&constant_motion_trajectory(&mean_step, gt.len())).as_bytes(),
         )?;
     }
+    // The same model on the demo's training sequences, which the bundled
+    // model never saw: the constant covariance its steps' errors fit is the
+    // fixed interval its covariances must beat on the held-out steps.
+    let mut track =
+        |root: &Path, name: &str| -> Result<(Vec<crate::lie::Pose>, Vec<crate::lie::Pose>)> {
+            let seq = open_sequence(root, name, &mcfg, true)?;
+            let pred = predictor.predict(&sequence_frames(&seq, &mcfg)?)?;
+            Ok((seq.poses_required()?.to_vec(), pred.global_poses()))
+        };
+    let fit_tracks = train_names
+        .iter()
+        .map(|n| track(&data, n))
+        .collect::<Result<Vec<_>>>()?;
+    let test_tracks = test_names
+        .iter()
+        .map(|n| {
+            Ok((
+                read_poses(&gt_dir.join(format!("{n}.txt")))?,
+                read_poses(&pred_dir.join(format!("{n}.txt")))?,
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let constant = constant_covariance_consistency(&fit_tracks, &test_tracks, MAX_WINDOW);
     let model_report = out.join("model_eval").join("report.md");
     let model_eval = evaluate_dir(&gt_dir, &pred_dir, Some(&pred_dir), &model_report)?;
     let base_eval = evaluate_dir(
@@ -341,20 +371,36 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
             writeln!(r, "![{}]({})\n", rel.display(), rel.display())?;
         }
     }
-    writeln!(r, "## Training here\n")?;
-    writeln!(r, "The evaluated model's network ({}x{}) from scratch, batch {} x {} steps, Adam lr {} with {} warm-up steps, loss {}: {} steps in {:.1} s ({:.2} frame pairs/s) on {} ({:?}).\n", cfg.image_width, cfg.image_height, opts.batch, opts.seq_len, opts.lr, opts.warmup_steps, opts.loss, run.step, run.seconds, run.frames_per_second, gpu.info.name, gpu.info.backend)?;
-    writeln!(
-        r,
-        "| step | loss (mean of the steps up to it since the previous row) |\n| --- | --- |"
+    let windows = model_eval
+        .evaluation
+        .figures
+        .consistency
+        .clone()
+        .unwrap_or_default();
+    uncertainty_section(
+        &mut r,
+        &windows,
+        constant.as_ref().map(|c| c.1.as_slice()),
+        bundled,
     )?;
-    for (step, l) in loss_table(&run.losses, 12) {
-        writeln!(r, "| {step} | {l:.4} |")?;
+    if bundled {
+        training_speed_section(&mut r, &out, &run, &opts, &gpu.info.name)?;
+    } else {
+        writeln!(r, "## Training here\n")?;
+        writeln!(r, "The evaluated model's network ({}x{}) from scratch, batch {} x {} steps, Adam lr {} with {} warm-up steps, loss {}: {} steps in {:.1} s ({:.2} frame pairs/s) on {} ({:?}).\n", cfg.image_width, cfg.image_height, opts.batch, opts.seq_len, opts.lr, opts.warmup_steps, opts.loss, run.step, run.seconds, run.frames_per_second, gpu.info.name, gpu.info.backend)?;
+        writeln!(
+            r,
+            "| step | loss (mean of the steps up to it since the previous row) |\n| --- | --- |"
+        )?;
+        for (step, l) in loss_table(&run.losses, 12) {
+            writeln!(r, "| {step} | {l:.4} |")?;
+        }
+        writeln!(
+            r,
+            "\nPer-step log: `{}`.",
+            run.run_dir.join("metrics.jsonl").display()
+        )?;
     }
-    writeln!(
-        r,
-        "\nPer-step log: `{}`.",
-        run.run_dir.join("metrics.jsonl").display()
-    )?;
     let report = out.join("report.md");
     write_atomic(&report, r.as_bytes())?;
     let summary = json!({
@@ -368,6 +414,13 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         "model": { "t_rel_pct": m.t_rel_pct, "r_deg_per_100m": m.r_deg_per_100m, "segments": m.segments },
         "baseline": { "t_rel_pct": b.t_rel_pct, "r_deg_per_100m": b.r_deg_per_100m, "segments": b.segments },
         "ratio": { "t_rel": m.t_rel_pct / b.t_rel_pct, "r_rel": m.r_deg_per_100m / b.r_deg_per_100m },
+        "consistency": windows,
+        "constant_covariance": constant.as_ref().map(|(sigma, c)| json!({
+            "fitted_on": train_names,
+            "variances": (0..6).map(|a| sigma[(a, a)]).collect::<Vec<f64>>(),
+            "consistency": c,
+        })),
+        "training_speed": { "steps": run.step, "seconds": run.seconds, "frame_pairs_per_s": run.frames_per_second, "batch": opts.batch, "seq_len": opts.seq_len },
     });
     let summary_path = out.join("summary.json");
     write_atomic(
@@ -378,6 +431,123 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
         report,
         summary: summary_path,
     })
+}
+
+/// The committed runs that made the bundled model (tools/train-bundled-model.sh,
+/// models/README.md), each with the frame pairs seen before its first step:
+/// flow pretraining's 32 000, and for the fine-tune stage 4 up to its best step.
+const BUNDLED_MODEL_RUNS: [(&str, &str, f64); 2] = [
+    (
+        "stage 4: standardised squared loss from the flow encoder",
+        "runs/curve-g3",
+        32_000.0,
+    ),
+    (
+        "stage 5: uvo-loss fine-tune of stage 4's best",
+        "runs/uvo-small-tune-g3",
+        108_800.0,
+    ),
+];
+
+/// Frame pairs of the bundled model's training after flow pretraining
+/// (stage 4 to its best step, and stage 5), for the time it would take here.
+const BUNDLED_MODEL_PAIRS: f64 = 76_800.0 + 20_480.0;
+
+/// The calibration at a glance: coverage, NEES and NLL of the held-out steps
+/// and windows (the full tables and the calibration curve are in the model's
+/// evaluation), beside a constant covariance fitted on the training sequences.
+fn uncertainty_section(
+    r: &mut String,
+    windows: &[Consistency],
+    constant: Option<&[Consistency]>,
+    bundled: bool,
+) -> Result<()> {
+    writeln!(r, "## Uncertainty on the held-out steps\n")?;
+    let Some(step) = windows.first() else {
+        writeln!(r, "No step covariances to score.\n")?;
+        return Ok(());
+    };
+    writeln!(r, "Whether the predicted covariances hold the errors as a Gaussian would: a calibrated model puts 68.3 / 95.4 / 99.7 % of the errors within 1 / 2 / 3 sigma on every axis, has a mean z^2 of 1 and a mean 6-D NEES of 6, and its sigma follows the error (Spearman correlation of sigma with the error's size above 0). Single steps:\n")?;
+    writeln!(
+        r,
+        "| axis | within 1 / 2 / 3 sigma | mean z^2 | median sigma | Spearman(sigma, abs e) |\n| --- | --- | --- | --- | --- |"
+    )?;
+    for a in &step.axes {
+        writeln!(
+            r,
+            "| {} | {:.1} / {:.1} / {:.1} % | {:.2} | {:.3e} | {} |",
+            a.axis,
+            a.coverage_pct[0],
+            a.coverage_pct[1],
+            a.coverage_pct[2],
+            a.mean_z2,
+            a.median_sigma,
+            a.spearman_sigma_error
+                .map_or("-".into(), |s| format!("{s:.2}"))
+        )?;
+    }
+    let fitted_on = if bundled {
+        "the demo's training sequences, which the model never saw"
+    } else {
+        "the demo's training sequences (the ones this model was trained on)"
+    };
+    writeln!(r, "\nOver windows of k steps (the step covariances compounded to 4th order against the composed motion), with the Gaussian NLL of a constant covariance fitted on {fitted_on}; lower NLL is better:\n")?;
+    writeln!(
+        r,
+        "| window (steps) | NEES 6-D mean (ideal 6) | in chi2(6) 95 % band | NLL, network (nats) | NLL, constant covariance |\n| --- | --- | --- | --- | --- |"
+    )?;
+    for w in windows {
+        let fixed = constant
+            .and_then(|c| c.iter().find(|c| c.window == w.window))
+            .map_or("-".to_string(), |c| format!("{:.2}", c.gaussian_nll));
+        writeln!(
+            r,
+            "| {} | {:.2} | {:.1} % | {:.2} | {fixed} |",
+            w.window, w.nees_6d.mean, w.nees_6d.inside_band_pct, w.gaussian_nll
+        )?;
+    }
+    writeln!(
+        r,
+        "\nEvery figure per window and axis, and the calibration curve: [model evaluation](model_eval/report.md).\n"
+    )?;
+    Ok(())
+}
+
+/// With the bundled model, the short run measures training speed here; how
+/// the bundled model learned is shown from its committed runs.
+fn training_speed_section(
+    r: &mut String,
+    out: &Path,
+    run: &TrainOutcome,
+    opts: &TrainOptions,
+    adapter: &str,
+) -> Result<()> {
+    writeln!(r, "## Training on this machine\n")?;
+    writeln!(r, "`uvo train` on the bundled model's network at the batch it was trained with ({} x {} frame pairs): {} steps in {:.1} s, {:.1} frame pairs/s on {adapter}. At that speed the bundled model's training after flow pretraining ({:.0} frame pairs) takes about {:.1} h here. A run this short is a speed check, not a lesson: learning the forward speed takes tens of thousands of pairs (docs/LEARNING.md). Per-step log: `{}`.\n", opts.batch, opts.seq_len, run.step, run.seconds, run.frames_per_second, BUNDLED_MODEL_PAIRS, if run.frames_per_second > 0.0 { BUNDLED_MODEL_PAIRS / run.frames_per_second / 3600.0 } else { f64::NAN }, run.run_dir.join("metrics.jsonl").display())?;
+    let runs: Vec<CurveRun> = BUNDLED_MODEL_RUNS
+        .iter()
+        .map(|(label, dir, offset)| CurveRun {
+            label: label.to_string(),
+            dir: PathBuf::from(dir),
+            offset_pairs: *offset,
+        })
+        .filter(|c| c.dir.join("metrics.jsonl").is_file())
+        .collect();
+    if runs.len() < BUNDLED_MODEL_RUNS.len() {
+        writeln!(r, "How the bundled model learned: its runs' logs ({}) are not here (run `uvo demo` from the repository's root); see docs/learning/learning-curve.png.\n", BUNDLED_MODEL_RUNS.map(|x| x.1).join(", "))?;
+        return Ok(());
+    }
+    let written = write_curve(&runs, &out.join("figures"), "bundled-model-learning")?;
+    writeln!(r, "How the bundled model learned (its committed runs' validation, held-out t_rel and r_rel over the mean-motion baseline's against frame pairs seen):\n")?;
+    for f in written
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+    {
+        if let Ok(rel) = f.strip_prefix(out) {
+            writeln!(r, "![{}]({})\n", rel.display(), rel.display())?;
+        }
+    }
+    Ok(())
 }
 
 /// About `rows` rows: the mean loss of consecutive blocks of steps.
