@@ -25,17 +25,10 @@ ENCODER=${ENCODER:-runs/flow-small/encoder.safetensors}
 RECORDS=${RECORDS:-docs/reproduction/runs}
 mkdir -p "$RUNS"
 
-# run LOSS SEED [FROM_LOSS]: one run, resumed if it has a checkpoint, from
-# FROM_LOSS's warm-up of the same seed if it has none, skipped if finished.
-run() {
-  local loss=$1 seed=$2 from=${3:-} out="$RUNS/$1-seed$2" record="$RECORDS/$1-seed$2"
-  if [ -f "$out/last.json" ] && grep -q '"step": 1600' "$out/last.json"; then return 0; fi
-  # Finished in an earlier session: its record and predictions are kept.
-  if [ -f "$record/last.json" ] && grep -q '"step": 1600' "$record/last.json"; then return 0; fi
-  local start=()
-  if [ -f "$out/last.safetensors" ]; then start=(--resume)
-  elif [ -n "$from" ]; then start=(--from-warmup "$RUNS/$from-seed$seed")
-  fi
+# train LOSS SEED OPTION...: uvo train with the reproduction's options.
+train() {
+  local loss=$1 seed=$2 out="$RUNS/$1-seed$2"
+  shift 2
   local weights=()
   [ "${loss#mse}" != "$loss" ] && weights=(--axis-weights standardised)
   nice -n 10 "$UVO" train --data "$WORLD" --resize \
@@ -44,7 +37,42 @@ run() {
     --init-encoder "$ENCODER" --loss "$loss" "${weights[@]}" --window 5 --lr 1e-3 --warmup 50 \
     --final-lr-fraction 0.1 --steps 1600 --validate-every 80 --checkpoint-every 40 \
     --seed "$seed" --mean-warmup 800 --ema-decay 0.995 \
-    --max-seconds "${SECONDS_LIMIT:-30000}" --out "$out" "${start[@]}" >> "$out.log" 2>&1
+    --max-seconds "${SECONDS_LIMIT:-30000}" --out "$out" "$@" >> "$out.log" 2>&1
+}
+
+finished() { [ -f "$1/last.json" ] && grep -q '"step": 1600' "$1/last.json"; }
+
+# ensure_warmup LOSS SEED: LOSS's run of SEED has saved the end of its mean
+# warm-up. A run finished in an earlier session is here only as its record:
+# it is trained again to step 800 (bit for bit what it was; training is
+# deterministic), once, while the other lane waits on the lock.
+ensure_warmup() {
+  local src="$RUNS/$1-seed$2"
+  [ -f "$src/warmup.safetensors" ] && return 0
+  (
+    flock 9
+    [ -f "$src/warmup.safetensors" ] && exit 0
+    resume=()
+    [ -f "$src/last.safetensors" ] && resume=(--resume)
+    train "$1" "$2" --stop-after 800 "${resume[@]}" || true
+    [ -f "$src/warmup.safetensors" ]
+  ) 9>"$RUNS/.warmup-$1-seed$2.lock"
+}
+
+# run LOSS SEED [FROM_LOSS]: one run, resumed if it has a checkpoint, from
+# FROM_LOSS's warm-up of the same seed if it has none, skipped if finished
+# here or recorded as finished in an earlier session.
+run() {
+  local loss=$1 seed=$2 from=${3:-} out="$RUNS/$1-seed$2"
+  finished "$out" && return 0
+  finished "$RECORDS/$loss-seed$seed" && return 0
+  local start=()
+  if [ -f "$out/last.safetensors" ]; then start=(--resume)
+  elif [ -n "$from" ]; then
+    ensure_warmup "$from" "$seed"
+    start=(--from-warmup "$RUNS/$from-seed$seed")
+  fi
+  train "$loss" "$seed" "${start[@]}"
 }
 
 lane() {

@@ -226,9 +226,9 @@ pub enum Unfinished {
 }
 
 /// Trains the run of `opts`, or reuses / resumes what an earlier
-/// reproduction left: the run in its folder, or, where that folder has no
-/// run, the finished run's record in `record` (the reproduction's own
-/// `runs/LOSS-seedS`, kept in the repository with its predictions).
+/// reproduction left: the finished run in its folder, else the finished
+/// run's record in `record` (the reproduction's own `runs/LOSS-seedS`, kept
+/// in the repository with its predictions), else the unfinished run resumed.
 pub fn train_or_reuse(
     gpu: &Arc<Gpu>,
     opts: &TrainOptions,
@@ -237,9 +237,12 @@ pub fn train_or_reuse(
 ) -> Result<Option<TrainedModel>> {
     let run = &opts.out;
     let mut o = opts.clone();
-    if !run.join("config.json").is_file() && record != run.as_path() && finished(record, opts)? {
+    // A run recorded as finished stands, whatever its folder holds now:
+    // nothing (a fresh clone), or a start trained again only for its
+    // warm-up (tools/reproduce-small-lanes.sh).
+    if record != run.as_path() && !finished(run, opts)? && finished(record, opts)? {
         eprintln!(
-            "uvo reproduce: reusing the recorded run {} ({} is not here)",
+            "uvo reproduce: reusing the recorded run {} ({} holds no finished run)",
             record.display(),
             run.display()
         );
