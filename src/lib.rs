@@ -33,7 +33,7 @@ pub mod loss_file;
 #[cfg(feature = "full")]
 pub mod posegraph;
 /// The f64 CPU oracle of the kernels and losses, for tests and tools only:
-/// no product module uses it (`tests/reference_is_test_only.rs`).
+/// no product module uses it (`tests/house/reference_is_test_only.rs`).
 #[cfg(feature = "full")]
 pub mod reference;
 #[cfg(feature = "full")]

@@ -47,7 +47,7 @@ def uvo_cli():
 
 @pytest.fixture(scope="session")
 def micro_checkpoint(tmp_path_factory, uvo_cli):
-    """An untrained micro network (40x24 frames), as tests/robot.rs makes one."""
+    """An untrained micro network (40x24 frames), as tests/applications/robot.rs makes one."""
     path = tmp_path_factory.mktemp("checkpoint") / "micro.safetensors"
     uvo_cli("init", "--preset", "micro", "--seed", "3", "--out", path)
     return path

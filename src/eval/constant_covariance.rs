@@ -84,7 +84,13 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let unit = Normal::new(0.0, 1.0).unwrap();
         let steps = 4000;
-        let scale = |i: usize| if (i / 200) % 2 == 0 { 0.002 } else { 0.02 };
+        let scale = |i: usize| {
+            if (i / 200).is_multiple_of(2) {
+                0.002
+            } else {
+                0.02
+            }
+        };
         let mut gt = vec![Pose::identity()];
         let mut est = vec![Pose::identity()];
         let mut covs = Vec::new();

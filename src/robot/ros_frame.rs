@@ -16,7 +16,7 @@
 //!   `xi = log(E T_step E^-1) / dt`, covariance
 //!   `J_l(xi dt)^-1 Ad(E) S_step Ad(E)^T J_l(xi dt)^-T / dt^2`.
 //!
-//! The derivation is in docs/ROBOT.md; tests/robot.rs checks both against
+//! The derivation is in docs/ROBOT.md; tests/applications/robot.rs checks both against
 //! Monte Carlo samples drawn in uvo's convention and measured in ROS's.
 
 use crate::lie::{se3, so3, Pose};

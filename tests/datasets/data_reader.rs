@@ -2,8 +2,7 @@
 //! never a panic; sequences without poses stay readable; the frame cache
 //! is used and rebuilt when the source or the size changes.
 
-mod data_support;
-
+use crate::data_support;
 use data_support::{temp_dir, write_sequence};
 use uvo::data::cache::{cache_path, load_frames, CachePolicy};
 use uvo::data::frames::{normalise_into, FLOWNET_MEAN};

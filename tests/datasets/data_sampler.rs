@@ -2,8 +2,7 @@
 //! `P_{i-1}^-1 P_i` of the written poses, reversal and mirroring invert /
 //! conjugate them, and the worker thread yields exactly `batch_at`.
 
-mod data_support;
-
+use crate::data_support;
 use data_support::{temp_dir, write_sequence};
 use std::sync::Arc;
 use uvo::data::cache::CachePolicy;

@@ -4,7 +4,7 @@
 
 #[test]
 fn synth_render_wgsl_validates() {
-    let src = include_str!("../shaders/synth_render.wgsl");
+    let src = include_str!("../../shaders/synth_render.wgsl");
     let module =
         naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)));
     let mut v = naga::valid::Validator::new(

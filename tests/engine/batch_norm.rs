@@ -4,6 +4,7 @@
 //! and against central finite differences of it), PyTorch's running update,
 //! and folding (a folded conv equals conv + inference batch norm).
 
+use crate::tolerance::{assert_close, Relative};
 use uvo::gpu::Gpu;
 use uvo::ops::batch_norm::{self, BatchNormShape};
 use uvo::ops::conv2d::{self, Conv2dShape};
@@ -21,21 +22,6 @@ fn rounded(n: usize, seed: u64, scale: f64, offset: f64) -> Vec<f64> {
         .iter()
         .map(|&x| (scale * x + offset) as f32 as f64)
         .collect()
-}
-
-fn assert_close(got: &[f32], want: &[f64], tol: f64, what: &str) {
-    assert_eq!(got.len(), want.len(), "{what}: lengths");
-    let scale = want.iter().fold(0f64, |m, v| m.max(v.abs())).max(1.0);
-    let worst = got
-        .iter()
-        .zip(want)
-        .map(|(&g, &w)| (g as f64 - w).abs())
-        .fold(0f64, f64::max);
-    eprintln!("{what}: max error {worst:.2e} (scale {scale:.2e})");
-    assert!(
-        worst <= tol * scale,
-        "{what}: max error {worst:e}, scale {scale:e}"
-    );
 }
 
 struct Case {
@@ -119,18 +105,49 @@ fn forward_and_backward_match_the_reference_on_odd_shapes() {
             let (y, stats, dx, dgamma, dbeta) = run_gpu(&c, leaky);
             let f = reference::forward(ref_shape(c.s), &c.x, &c.gamma, &c.beta, leaky);
             let g = reference::backward(ref_shape(c.s), &c.x, &c.gamma, &f, &c.dy, leaky);
-            assert_close(&y, &f.y, 1e-5, &format!("{what} y"));
-            assert_close(&stats[..channels], &f.mean, 1e-6, &format!("{what} mean"));
-            assert_close(&stats[channels..], &f.var, 1e-5, &format!("{what} var"));
+            assert_close(
+                &format!("{what} y"),
+                &y,
+                &f.y,
+                1e-5,
+                Relative::Largest { floor: 1.0 },
+            );
+            assert_close(
+                &format!("{what} mean"),
+                &stats[..channels],
+                &f.mean,
+                1e-6,
+                Relative::Largest { floor: 1.0 },
+            );
+            assert_close(
+                &format!("{what} var"),
+                &stats[channels..],
+                &f.var,
+                1e-5,
+                Relative::Largest { floor: 1.0 },
+            );
             let n = c.s.count() as f64;
             assert_close(
+                &format!("{what} dgamma"),
                 &dgamma,
                 &g.gamma,
                 1e-5 * n.sqrt(),
-                &format!("{what} dgamma"),
+                Relative::Largest { floor: 1.0 },
             );
-            assert_close(&dbeta, &g.beta, 1e-5 * n.sqrt(), &format!("{what} dbeta"));
-            assert_close(&dx, &g.x, 1e-4, &format!("{what} dx"));
+            assert_close(
+                &format!("{what} dbeta"),
+                &dbeta,
+                &g.beta,
+                1e-5 * n.sqrt(),
+                Relative::Largest { floor: 1.0 },
+            );
+            assert_close(
+                &format!("{what} dx"),
+                &dx,
+                &g.x,
+                1e-4,
+                Relative::Largest { floor: 1.0 },
+            );
         }
     }
 }
@@ -149,22 +166,25 @@ fn gpu_backward_matches_finite_differences_of_the_reference() {
             .sum::<f64>()
     };
     assert_close(
+        "dx vs finite differences",
         &dx,
         &numeric_grad(&c.x, |v| loss(v, &c.gamma, &c.beta)),
         1e-4,
-        "dx vs finite differences",
+        Relative::Largest { floor: 1.0 },
     );
     assert_close(
+        "dgamma vs finite differences",
         &dgamma,
         &numeric_grad(&c.gamma, |v| loss(&c.x, v, &c.beta)),
         1e-4,
-        "dgamma vs finite differences",
+        Relative::Largest { floor: 1.0 },
     );
     assert_close(
+        "dbeta vs finite differences",
         &dbeta,
         &numeric_grad(&c.beta, |v| loss(&c.x, &c.gamma, v)),
         1e-4,
-        "dbeta vs finite differences",
+        Relative::Largest { floor: 1.0 },
     );
 }
 
@@ -195,8 +215,20 @@ fn running_update_matches_pytorchs_rule() {
         reference::update_running(s.count(), &f.mean, &f.var, &mut rm, &mut rv);
     }
     let got = gpu.read_f32(&running, 10).unwrap();
-    assert_close(&got[..5], &rm, 1e-6, "running mean");
-    assert_close(&got[5..], &rv, 1e-5, "running var");
+    assert_close(
+        "running mean",
+        &got[..5],
+        &rm,
+        1e-6,
+        Relative::Largest { floor: 1.0 },
+    );
+    assert_close(
+        "running var",
+        &got[5..],
+        &rv,
+        1e-5,
+        Relative::Largest { floor: 1.0 },
+    );
     // A step the optimizer skipped (a non-finite gradient) leaves them as they were.
     scalars[uvo::ops::optim::SCALAR_SKIPPED] = 1.0;
     gpu.queue
@@ -258,7 +290,13 @@ fn folded_conv_equals_conv_then_inference_batch_norm() {
         .iter()
         .map(|&v| ref_conv::leaky_relu(v))
         .collect();
-    assert_close(&got, &want, 1e-5, "folded conv");
+    assert_close(
+        "folded conv",
+        &got,
+        &want,
+        1e-5,
+        Relative::Largest { floor: 1.0 },
+    );
 }
 
 #[test]
@@ -295,10 +333,11 @@ fn destandardise_forward_and_backward_match_the_reference() {
     ];
     gpu.run(&d).unwrap();
     assert_close(
+        "destandardise",
         &gpu.read_f32(&out, rows * 12).unwrap(),
         &reference::destandardise(&raw, &mean, &std),
         1e-6,
-        "destandardise",
+        Relative::Largest { floor: 1.0 },
     );
     let num = numeric_grad(&raw, |r| {
         reference::destandardise(r, &mean, &std)
@@ -308,9 +347,10 @@ fn destandardise_forward_and_backward_match_the_reference() {
             .sum()
     });
     assert_close(
+        "destandardise backward vs finite differences",
         &gpu.read_f32(&draw, rows * 12).unwrap(),
         &num,
         1e-6,
-        "destandardise backward vs finite differences",
+        Relative::Largest { floor: 1.0 },
     );
 }

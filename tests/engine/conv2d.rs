@@ -2,6 +2,7 @@
 //! shapes (not multiples of any tile), and the reference backward against
 //! central finite differences.
 
+use crate::tolerance::{assert_close, f32_sum_rounding, Relative};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::{Dispatch, Gpu};
@@ -14,20 +15,6 @@ fn random(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
 
 fn to_f32(v: &[f64]) -> Vec<f32> {
     v.iter().map(|&a| a as f32).collect()
-}
-
-/// f32 accumulation over `terms` products of magnitude <= 1: allow a few
-/// ulps per term relative to the result's scale.
-fn assert_close(what: &str, s: &Conv2dShape, gpu: &[f32], want: &[f64], terms: usize) {
-    assert_eq!(gpu.len(), want.len(), "{what} length");
-    let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    let tol = 4.0 * f32::EPSILON as f64 * terms as f64 * scale;
-    for (i, (&g, &r)) in gpu.iter().zip(want).enumerate() {
-        assert!(
-            (g as f64 - r).abs() <= tol,
-            "{what} {s:?}: element {i}: gpu {g} vs reference {r} (tol {tol:e})"
-        );
-    }
 }
 
 fn shape(
@@ -130,11 +117,11 @@ fn forward_matches_reference_on_odd_shapes() {
                 run(&gpu, d);
                 let got = gpu.read_f32(&by, s.output_len()).unwrap();
                 assert_close(
-                    &format!("forward leaky={leaky} tiles={t:?}"),
-                    &s,
+                    &format!("forward leaky={leaky} tiles={t:?} {s:?}"),
                     &got,
                     &want,
-                    s.in_channels * s.kernel_h * s.kernel_w + 1,
+                    f32_sum_rounding(s.in_channels * s.kernel_h * s.kernel_w + 1),
+                    Relative::Largest { floor: 1.0 },
                 );
             }
         }
@@ -164,11 +151,11 @@ fn backward_data_matches_reference_on_odd_shapes() {
             run(&gpu, d);
             let got = gpu.read_f32(&bdx, s.input_len()).unwrap();
             assert_close(
-                &format!("backward_data tiles={t:?}"),
-                &s,
+                &format!("backward_data tiles={t:?} {s:?}"),
                 &got,
                 &want,
-                s.out_channels * s.kernel_h * s.kernel_w,
+                f32_sum_rounding(s.out_channels * s.kernel_h * s.kernel_w),
+                Relative::Largest { floor: 1.0 },
             );
         }
     }
@@ -199,18 +186,18 @@ fn backward_weight_matches_reference_on_odd_shapes() {
             let got_w = gpu.read_f32(&bdw, s.weight_len()).unwrap();
             let got_b = gpu.read_f32(&bdb, s.out_channels).unwrap();
             assert_close(
-                &format!("backward_weight dw tiles={t:?}"),
-                &s,
+                &format!("backward_weight dw tiles={t:?} {s:?}"),
                 &got_w,
                 &want_w,
-                terms,
+                f32_sum_rounding(terms),
+                Relative::Largest { floor: 1.0 },
             );
             assert_close(
-                &format!("backward_weight db tiles={t:?}"),
-                &s,
+                &format!("backward_weight db tiles={t:?} {s:?}"),
                 &got_b,
                 &want_b,
-                terms,
+                f32_sum_rounding(terms),
+                Relative::Largest { floor: 1.0 },
             );
         }
     }
@@ -244,18 +231,18 @@ fn split_k_matches_reference_on_a_long_reduction() {
     run(&gpu, d);
     let terms = s.batch * s.out_h() * s.out_w();
     assert_close(
-        "split-K dw",
-        &s,
+        &format!("split-K dw {s:?}"),
         &gpu.read_f32(&bdw, s.weight_len()).unwrap(),
         &want_w,
-        terms,
+        f32_sum_rounding(terms),
+        Relative::Largest { floor: 1.0 },
     );
     assert_close(
-        "split-K db",
-        &s,
+        &format!("split-K db {s:?}"),
         &gpu.read_f32(&bdb, s.out_channels).unwrap(),
         &want_b,
-        terms,
+        f32_sum_rounding(terms),
+        Relative::Largest { floor: 1.0 },
     );
 }
 
@@ -430,9 +417,21 @@ fn the_layer_backward_on_reused_packed_operands_matches_the_separate_kernels() {
         );
         let (want_dw, _) = reference::backward_weight(&s, &x, &dz);
         let terms = s.batch * s.out_h() * s.out_w();
-        assert_close("reused dw", &s, &got_dw, &want_dw, terms);
+        assert_close(
+            &format!("reused dw {s:?}"),
+            &got_dw,
+            &want_dw,
+            f32_sum_rounding(terms),
+            Relative::Largest { floor: 1.0 },
+        );
         let want_dx = reference::backward_data(&s, &dz, &w);
         let taps = s.out_channels * s.kernel_h * s.kernel_w;
-        assert_close("reused dx", &s, &got_dx, &want_dx, taps);
+        assert_close(
+            &format!("reused dx {s:?}"),
+            &got_dx,
+            &want_dx,
+            f32_sum_rounding(taps),
+            Relative::Largest { floor: 1.0 },
+        );
     }
 }

@@ -5,6 +5,7 @@
 //! subgroup or not, operands in buffers or textures) matches the reference,
 //! and a plan counts conv2d's own scratch.
 
+use crate::tolerance::{assert_close, f32_sum_rounding, Relative};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::Gpu;
@@ -21,17 +22,6 @@ fn random(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
 
 fn f32s(v: &[f64]) -> Vec<f32> {
     v.iter().map(|&a| a as f32).collect()
-}
-
-fn assert_close(what: &str, got: &[f32], want: &[f64], terms: usize) {
-    let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    let tol = 4.0 * f32::EPSILON as f64 * terms as f64 * scale;
-    for (i, (&g, &r)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g as f64 - r).abs() <= tol,
-            "{what}: element {i}: gpu {g} vs reference {r} (tol {tol:e})"
-        );
-    }
 }
 
 fn shape(
@@ -118,13 +108,15 @@ fn every_candidate_tile_matches_the_reference() {
                         &what,
                         &gpu.read_f32(&by, s.output_len()).unwrap(),
                         &want_y,
-                        s.in_channels * s.kernel_h * s.kernel_w + 1,
+                        f32_sum_rounding(s.in_channels * s.kernel_h * s.kernel_w + 1),
+                        Relative::Largest { floor: 1.0 },
                     ),
                     Kernel::BackwardData => assert_close(
                         &what,
                         &gpu.read_f32(&bdx, s.input_len()).unwrap(),
                         &want_dx,
-                        s.out_channels * s.kernel_h * s.kernel_w,
+                        f32_sum_rounding(s.out_channels * s.kernel_h * s.kernel_w),
+                        Relative::Largest { floor: 1.0 },
                     ),
                     Kernel::BackwardWeight => {
                         let terms = s.batch * s.out_h() * s.out_w();
@@ -132,13 +124,15 @@ fn every_candidate_tile_matches_the_reference() {
                             &what,
                             &gpu.read_f32(&bdw, s.weight_len()).unwrap(),
                             &want_dw,
-                            terms,
+                            f32_sum_rounding(terms),
+                            Relative::Largest { floor: 1.0 },
                         );
                         assert_close(
                             &what,
                             &gpu.read_f32(&bdb, s.out_channels).unwrap(),
                             &want_db,
-                            terms,
+                            f32_sum_rounding(terms),
+                            Relative::Largest { floor: 1.0 },
                         );
                     }
                 }
@@ -204,13 +198,15 @@ fn every_load_path_matches_the_reference() {
                     &what,
                     &gpu.read_f32(&bdw, s.weight_len()).unwrap(),
                     &want_dw,
-                    terms,
+                    f32_sum_rounding(terms),
+                    Relative::Largest { floor: 1.0 },
                 );
                 assert_close(
                     &what,
                     &gpu.read_f32(&bdb, s.out_channels).unwrap(),
                     &want_db,
-                    terms,
+                    f32_sum_rounding(terms),
+                    Relative::Largest { floor: 1.0 },
                 );
             }
         }
@@ -228,7 +224,8 @@ fn every_load_path_matches_the_reference() {
                     &format!("backward_data shared={shared} {store:?} {s:?} {t:?}"),
                     &got,
                     &want_dx,
-                    s.out_channels * s.kernel_h * s.kernel_w,
+                    f32_sum_rounding(s.out_channels * s.kernel_h * s.kernel_w),
+                    Relative::Largest { floor: 1.0 },
                 );
             }
         }
@@ -256,7 +253,8 @@ fn every_load_path_matches_the_reference() {
                     &format!("forward shared={shared} {store:?} {s:?} {t:?}"),
                     &got,
                     &want,
-                    s.in_channels * s.kernel_h * s.kernel_w + 1,
+                    f32_sum_rounding(s.in_channels * s.kernel_h * s.kernel_w + 1),
+                    Relative::Largest { floor: 1.0 },
                 );
             }
         }

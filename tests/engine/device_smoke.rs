@@ -28,7 +28,8 @@ fn saxpy(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 #[test]
 fn saxpy_dispatch_reads_back_expected_values() {
-    let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
+    // Its own device: the shared one's pipeline cache holds the other tests' pipelines too.
+    let gpu = Gpu::new().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let n = 1000usize;
     let x: Vec<f32> = (0..n).map(|i| i as f32).collect();
     let y: Vec<f32> = (0..n).map(|i| 1.0 - i as f32 * 0.5).collect();

@@ -1,6 +1,7 @@
 //! GEMM, pooling, elementwise, reduction and SGD kernels against the f64
 //! reference (`uvo::reference`) on random inputs with odd shapes.
 
+use crate::tolerance::{assert_close, Relative};
 use uvo::gpu::Gpu;
 use uvo::ops::elementwise::{self, Binary, Unary};
 use uvo::ops::gemm::{gemm, GemmShape};
@@ -19,17 +20,6 @@ fn rounded(n: usize, seed: u64) -> Vec<f64> {
     rand_vec(n, seed).iter().map(|&x| x as f32 as f64).collect()
 }
 
-fn assert_close(got: &[f32], want: &[f64], tol: f64, what: &str) {
-    assert_eq!(got.len(), want.len(), "{what}: lengths");
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        let err = (*g as f64 - w).abs();
-        assert!(
-            err <= tol * w.abs().max(1.0),
-            "{what}[{i}]: got {g}, want {w} (err {err:e})"
-        );
-    }
-}
-
 fn check_gemm(s: GemmShape, with_bias: bool) {
     let gpu = Gpu::shared().unwrap();
     let a = rounded(s.m * s.k, 11);
@@ -45,10 +35,11 @@ fn check_gemm(s: GemmShape, with_bias: bool) {
     let got = gpu.read_f32(&bc, s.m * s.n).unwrap();
     let want = reference::gemm::gemm(&s, &a, &b, with_bias.then_some(&bias[..]), &c0);
     assert_close(
+        &format!("{s:?} bias={with_bias}"),
         &got,
         &want,
         1e-5 * (s.k as f64).sqrt().max(1.0),
-        &format!("{s:?} bias={with_bias}"),
+        Relative::Each,
     );
 }
 
@@ -129,7 +120,13 @@ fn gemm_on_sub_matrices_at_offsets_matches_reference() {
         let sub = reference::gemm::gemm(&s, &a[off.a..], &b[off.b..], None, &c0[off.c..]);
         let mut want = c0.clone();
         want[off.c..off.c + s.m * s.n].copy_from_slice(&sub);
-        assert_close(&got, &want, 1e-5 * 4.0, &format!("{s:?} {off:?}"));
+        assert_close(
+            &format!("{s:?} {off:?}"),
+            &got,
+            &want,
+            1e-5 * 4.0,
+            Relative::Each,
+        );
     }
 }
 
@@ -184,28 +181,32 @@ fn elementwise_forward_and_backward_match_reference() {
     };
     let s = elementwise::LEAKY_SLOPE as f64;
     assert_close(
+        "leaky_relu",
         &run_unary(Unary::LeakyRelu(0.1)),
         &reference::elementwise::leaky_relu(&x, s),
         1e-6,
-        "leaky_relu",
+        Relative::Each,
     );
     assert_close(
+        "tanh",
         &run_unary(Unary::Tanh),
         &reference::elementwise::tanh(&x),
         1e-6,
-        "tanh",
+        Relative::Each,
     );
     assert_close(
+        "sigmoid",
         &run_unary(Unary::Sigmoid),
         &reference::elementwise::sigmoid(&x),
         1e-6,
-        "sigmoid",
+        Relative::Each,
     );
     assert_close(
+        "scale",
         &run_unary(Unary::Scale(-2.5)),
         &reference::elementwise::scale(&x, -2.5),
         1e-6,
-        "scale",
+        Relative::Each,
     );
     let before = run_unary(Unary::Scale(1.0));
     let acc = run_unary(Unary::Accumulate(0.5));
@@ -214,7 +215,7 @@ fn elementwise_forward_and_backward_match_reference() {
         .zip(&x)
         .map(|(b, x)| *b as f64 + 0.5 * x)
         .collect();
-    assert_close(&acc, &want, 1e-6, "accumulate");
+    assert_close("accumulate", &acc, &want, 1e-6, Relative::Each);
 
     let run_binary = |op: Binary, first: &wgpu::Buffer| {
         let d = elementwise::binary(&gpu, op, n, first, &by, &out).unwrap();
@@ -222,32 +223,36 @@ fn elementwise_forward_and_backward_match_reference() {
         gpu.read_f32(&out, n).unwrap()
     };
     assert_close(
+        "add",
         &run_binary(Binary::Add(-0.5), &bx),
         &reference::elementwise::add(&x, &y, -0.5),
         1e-6,
-        "add",
+        Relative::Each,
     );
     assert_close(
+        "leaky_relu_bwd",
         &run_binary(Binary::LeakyReluBwd(0.1), &bx),
         &reference::elementwise::leaky_relu_backward(&x, &y, s),
         1e-6,
-        "leaky_relu_bwd",
+        Relative::Each,
     );
     let t = reference::elementwise::tanh(&x);
     let bt = gpu.upload_f32("t", &f32s(&t));
     assert_close(
+        "tanh_bwd",
         &run_binary(Binary::TanhBwd, &bt),
         &reference::elementwise::tanh_backward(&t, &y),
         1e-6,
-        "tanh_bwd",
+        Relative::Each,
     );
     let sg = reference::elementwise::sigmoid(&x);
     let bs = gpu.upload_f32("s", &f32s(&sg));
     assert_close(
+        "sigmoid_bwd",
         &run_binary(Binary::SigmoidBwd, &bs),
         &reference::elementwise::sigmoid_backward(&sg, &y),
         1e-6,
-        "sigmoid_bwd",
+        Relative::Each,
     );
 
     let d = elementwise::fill(&gpu, n, 3.25, &out).unwrap();
@@ -305,10 +310,11 @@ fn column_sum_matches_reference() {
         .map(|c| 2.0 * (0..rows).map(|r| x[r * cols + c]).sum::<f64>())
         .collect();
     assert_close(
+        "column_sum",
         &gpu.read_f32(&out, cols).unwrap(),
         &want,
         1e-5,
-        "column_sum",
+        Relative::Each,
     );
 }
 
@@ -328,16 +334,18 @@ fn global_avg_pool_forward_and_backward_match_reference() {
         let b = pool::backward(&gpu, planes, h * w, &bdy, &bdx).unwrap();
         gpu.run(&[f, b]).unwrap();
         assert_close(
+            "pool fwd",
             &gpu.read_f32(&by, planes).unwrap(),
             &reference::pool::global_avg_pool(&x, planes, h * w),
             1e-6,
-            "pool fwd",
+            Relative::Each,
         );
         assert_close(
+            "pool bwd",
             &gpu.read_f32(&bdx, planes * h * w).unwrap(),
             &reference::pool::global_avg_pool_backward(&dy, h * w),
             1e-6,
-            "pool bwd",
+            Relative::Each,
         );
     }
 }

@@ -4,6 +4,7 @@
 //! shapes (not multiples of any tile), and each reference backward against
 //! central finite differences.
 
+use crate::tolerance::{assert_close, f32_sum_rounding, Relative};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::Gpu;
@@ -25,20 +26,6 @@ fn random(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
 
 fn f32s(v: &[f64]) -> Vec<f32> {
     v.iter().map(|&a| a as f32).collect()
-}
-
-/// f32 accumulation over `terms` products of magnitude <= 1: a few ulps per
-/// term relative to the result's scale (as tests/conv2d.rs).
-fn assert_close(what: &str, got: &[f32], want: &[f64], terms: usize) {
-    assert_eq!(got.len(), want.len(), "{what}: length");
-    let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    let tol = 4.0 * f32::EPSILON as f64 * terms as f64 * scale;
-    for (i, (&g, &r)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g as f64 - r).abs() <= tol,
-            "{what}: element {i}: gpu {g} vs reference {r} (tol {tol:e})"
-        );
-    }
 }
 
 fn ct(
@@ -106,7 +93,8 @@ fn conv_transpose_kernels_match_the_reference_on_odd_shapes() {
                 &format!("forward {s:?} bias={bias} leaky={leaky}"),
                 &gpu.read_f32(&by, s.output_len()).unwrap(),
                 &want,
-                fwd_terms,
+                f32_sum_rounding(fwd_terms),
+                Relative::Largest { floor: 1.0 },
             );
         }
         let (want_dx, want_dw, want_db) = rct::backward(&s, &x, &w, &dz);
@@ -117,7 +105,8 @@ fn conv_transpose_kernels_match_the_reference_on_odd_shapes() {
             &format!("dx {s:?}"),
             &gpu.read_f32(&bdx, s.input_len()).unwrap(),
             &want_dx,
-            s.out_channels * s.kernel * s.kernel,
+            f32_sum_rounding(s.out_channels * s.kernel * s.kernel),
+            Relative::Largest { floor: 1.0 },
         );
         let bdw = gpu.upload_f32("dw", &vec![7.0; s.weight_len()]);
         let bdb = gpu.upload_f32("db", &vec![7.0; s.out_channels]);
@@ -128,13 +117,15 @@ fn conv_transpose_kernels_match_the_reference_on_odd_shapes() {
             &format!("dw {s:?}"),
             &gpu.read_f32(&bdw, s.weight_len()).unwrap(),
             &want_dw,
-            terms,
+            f32_sum_rounding(terms),
+            Relative::Largest { floor: 1.0 },
         );
         assert_close(
             &format!("db {s:?}"),
             &gpu.read_f32(&bdb, s.out_channels).unwrap(),
             &want_db,
-            s.batch * s.out_h() * s.out_w(),
+            f32_sum_rounding(s.batch * s.out_h() * s.out_w()),
+            Relative::Largest { floor: 1.0 },
         );
     }
 }

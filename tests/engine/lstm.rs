@@ -1,6 +1,7 @@
 //! The LSTM op on the GPU against the f64 reference (forward and BPTT), on
 //! sizes that fit no tile, with a carried-in initial state.
 
+use crate::tolerance::{assert_close, Relative};
 use rand::{Rng, SeedableRng};
 use uvo::gpu::Gpu;
 use uvo::graph::{BackwardCtx, ForwardCtx, Op};
@@ -15,17 +16,6 @@ fn random(rng: &mut impl Rng, n: usize, scale: f64) -> Vec<f64> {
 
 fn f32s(v: &[f64]) -> Vec<f32> {
     v.iter().map(|&x| x as f32).collect()
-}
-
-fn assert_close(gpu: &[f32], want: &[f64], tol: f64, what: &str) {
-    assert_eq!(gpu.len(), want.len(), "{what}: length");
-    let scale = want.iter().fold(1e-3f64, |m, v| m.max(v.abs()));
-    for (i, (&g, &w)) in gpu.iter().zip(want).enumerate() {
-        assert!(
-            ((g as f64) - w).abs() <= tol * scale,
-            "{what}[{i}]: gpu {g} vs reference {w} (scale {scale})"
-        );
-    }
 }
 
 fn views(ts: &[Tensor]) -> Vec<TensorRef<'_>> {
@@ -152,26 +142,46 @@ fn run_case_with(d: LstmDims, seed: u64, carried_state: bool, store: Store) {
     let rf = reference::forward(d, &x, &w, &h0, &c0);
     let rg = reference::backward(d, &x, &w, &rf, &dy, &dhl, &dcl);
     let tol = 2e-5;
-    assert_close(&outputs[0].download(&gpu).unwrap(), &rf.y, tol, "y");
     assert_close(
+        "y",
+        &outputs[0].download(&gpu).unwrap(),
+        &rf.y,
+        tol,
+        Relative::Largest { floor: 1e-3 },
+    );
+    assert_close(
+        "h_last",
         &outputs[1].download(&gpu).unwrap(),
         &rf.h_last,
         tol,
-        "h_last",
+        Relative::Largest { floor: 1e-3 },
     );
     assert_close(
+        "c_last",
         &outputs[2].download(&gpu).unwrap(),
         &rf.c_last,
         tol,
-        "c_last",
+        Relative::Largest { floor: 1e-3 },
     );
-    assert_close(&saved[0].download(&gpu).unwrap(), &rf.gates, tol, "gates");
+    assert_close(
+        "gates",
+        &saved[0].download(&gpu).unwrap(),
+        &rf.gates,
+        tol,
+        Relative::Largest { floor: 1e-3 },
+    );
     let names = ["dx", "dw_ih", "dw_hh", "db_ih", "db_hh", "dh0", "dc0"];
     let want = [
         &rg.x, &rg.w_ih, &rg.w_hh, &rg.b_ih, &rg.b_hh, &rg.h0, &rg.c0,
     ];
     for ((name, t), w) in names.iter().zip(&grad_ins).zip(want) {
-        assert_close(&t.download(&gpu).unwrap(), w, 1e-4, name);
+        assert_close(
+            name,
+            &t.download(&gpu).unwrap(),
+            w,
+            1e-4,
+            Relative::Largest { floor: 1e-3 },
+        );
     }
 }
 

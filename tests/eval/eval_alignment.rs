@@ -1,7 +1,6 @@
 //! Umeyama alignment and the ATE / RPE built on it.
 
-mod eval_common;
-
+use crate::eval_common;
 use eval_common::{car_steps, noisy_trajectory, SIGMA};
 use nalgebra::{Vector3, Vector6};
 use rand::{Rng, SeedableRng};

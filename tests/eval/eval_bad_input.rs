@@ -1,8 +1,7 @@
 //! Every kind of bad input gives a clear error naming the file and the line,
 //! and nothing is written.
 
-mod eval_common;
-
+use crate::eval_common;
 use eval_common::{cov_line, diag_cov, scratch, SIGMA};
 use std::path::{Path, PathBuf};
 use std::process::Command;

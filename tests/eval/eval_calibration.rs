@@ -3,8 +3,7 @@
 //! match their theoretical values; a mis-scaled covariance and a fixed
 //! interval behave as theory says.
 
-mod eval_common;
-
+use crate::eval_common;
 use eval_common::{diag_cov, noisy_trajectory, SIGMA};
 use nalgebra::{Matrix6, Vector6};
 use uvo::eval::calibration::{calibrate, curve_levels, step_residuals, FixedInterval};

@@ -2,8 +2,7 @@
 //! pairs with pooled and per-sequence means, and a full report with
 //! covariances, plots and a fixed interval.
 
-mod eval_common;
-
+use crate::eval_common;
 use eval_common::{cov_line, diag_cov, kitti00, noisy_trajectory, scratch, SIGMA};
 use serde_json::Value;
 use std::path::Path;

@@ -2,8 +2,7 @@
 //! not break the figures: plotters overflows its pixel arithmetic on such
 //! ellipses, so they are left out, and every figure is still drawn.
 
-mod eval_common;
-
+use crate::eval_common;
 use eval_common::{diag_cov, noisy_trajectory, SIGMA};
 use nalgebra::Matrix6;
 use uvo::eval::ate::Alignment;

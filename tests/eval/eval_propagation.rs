@@ -2,8 +2,7 @@
 //! 4th-order compounding of `lie::compound`): against Monte Carlo for small
 //! noise, and the weighting curve's exact value for isotropic rotation noise.
 
-mod eval_common;
-
+use crate::eval_common;
 use eval_common::{car_steps, diag_cov, draw};
 use nalgebra::{Matrix6, Vector3};
 use rand::SeedableRng;

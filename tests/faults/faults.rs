@@ -7,9 +7,8 @@
 //! (kills survived, bad inputs tried, bytes lost) are printed for the record.
 #![cfg(unix)]
 
-mod faults_support;
-mod train_support;
-
+use crate::faults_support;
+use crate::train_support;
 use faults_support::*;
 
 use rand::{Rng, SeedableRng};

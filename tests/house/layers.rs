@@ -5,8 +5,7 @@
 //! `uvo` at all. The binary (`src/cli/`, `src/main.rs`) is above everything
 //! and names the library as `uvo::`.
 
-mod source_tree;
-
+use crate::source_tree;
 use source_tree::rust_files;
 use std::path::Path;
 
@@ -82,7 +81,7 @@ fn every_module_names_only_lower_layers() {
         }
         let Some(own) = layer_of(&module) else {
             offences.push(format!(
-                "{}: module {module} is in no layer of tests/layers.rs",
+                "{}: module {module} is in no layer of tests/house/layers.rs",
                 relative.display()
             ));
             continue;

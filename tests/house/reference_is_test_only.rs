@@ -2,8 +2,7 @@
 //! product must not depend on it, or an oracle bug could hide in both sides
 //! of a comparison. This fails when a non-test module of `src/` names it.
 
-mod source_tree;
-
+use crate::source_tree;
 use source_tree::rust_files;
 use std::path::Path;
 

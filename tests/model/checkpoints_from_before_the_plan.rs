@@ -5,6 +5,7 @@
 //! `tests/data/pre_plan_outputs.json` holds what the old engine computed
 //! (its commit is named in the file).
 
+use crate::tolerance::{assert_close_f32, Relative};
 use serde_json::Value;
 use std::path::Path;
 use uvo::gpu::Gpu;
@@ -66,16 +67,6 @@ fn targets() -> Vec<f32> {
     gt
 }
 
-fn close(got: &[f32], want: &[f32], tol: f32, what: &str) {
-    assert_eq!(got.len(), want.len(), "{what}: length");
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() <= tol * w.abs().max(1.0),
-            "{what}[{i}]: now {g}, before the plan {w}"
-        );
-    }
-}
-
 fn tensor<'a>(p: &'a Parameters, name: &str) -> &'a [f32] {
     &p.tensors[p.names.iter().position(|n| n == name).unwrap()].data
 }
@@ -111,11 +102,12 @@ fn the_bundled_model_gives_the_outputs_and_the_update_it_gave_before() {
     inference.set_parameters(&ck.params).unwrap();
     inference.write_images(&images(&cfg)).unwrap();
     inference.forward().unwrap();
-    close(
+    assert_close_f32(
+        "inference outputs",
         &inference.outputs().unwrap(),
         &floats(&f["infer_outputs"]),
         1e-5,
-        "inference outputs",
+        Relative::Each,
     );
 
     let train = training_network(&cfg);
@@ -125,36 +117,41 @@ fn the_bundled_model_gives_the_outputs_and_the_update_it_gave_before() {
     let step = train.train_step().unwrap();
     let t = &f["train"];
     assert!(!step.skipped);
-    close(
+    assert_close_f32(
+        "loss",
         &[step.loss],
         &[t["loss_value"].as_f64().unwrap() as f32],
         1e-5,
-        "loss",
+        Relative::Each,
     );
-    close(
+    assert_close_f32(
+        "loss parts",
         &[step.l_inc, step.l_comp],
         &floats(&t["stats"])[..2],
         1e-5,
-        "loss parts",
+        Relative::Each,
     );
-    close(
+    assert_close_f32(
+        "training outputs",
         &train.outputs().unwrap(),
         &floats(&t["outputs"]),
         1e-5,
-        "training outputs",
+        Relative::Each,
     );
     let after = train.parameters().unwrap();
-    close(
+    assert_close_f32(
+        "fc2 after one step",
         tensor(&after, "head.fc2.weight"),
         &floats(&t["fc2_weight_after"]),
         1e-6,
-        "fc2 after one step",
+        Relative::Each,
     );
-    close(
+    assert_close_f32(
+        "conv1 after one step",
         &tensor(&after, "encoder.conv1.weight")[..64],
         &floats(&t["conv1_weight_after_first64"]),
         1e-6,
-        "conv1 after one step",
+        Relative::Each,
     );
     assert_eq!(
         train.optimizer().unwrap().step_count(&gpu).unwrap(),
@@ -177,24 +174,27 @@ fn a_checkpoint_with_adam_state_continues_as_it_did_before() {
     net.write_images(&images(&cfg)).unwrap();
     net.write_targets(&targets()).unwrap();
     let step = net.train_step().unwrap();
-    close(
+    assert_close_f32(
+        "loss of the third step",
         &[step.loss],
         &[m["loss_of_third_step"].as_f64().unwrap() as f32],
         1e-5,
-        "loss of the third step",
+        Relative::Each,
     );
     let after = net.parameters().unwrap();
-    close(
+    assert_close_f32(
+        "fc2 after the third step",
         tensor(&after, "head.fc2.weight"),
         &floats(&m["fc2_weight_after"]),
         1e-6,
-        "fc2 after the third step",
+        Relative::Each,
     );
-    close(
+    assert_close_f32(
+        "conv1 after the third step",
         &tensor(&after, "encoder.conv1.weight")[..64],
         &floats(&m["conv1_weight_after_first64"]),
         1e-6,
-        "conv1 after the third step",
+        Relative::Each,
     );
     assert_eq!(
         net.optimizer().unwrap().step_count(&gpu).unwrap(),

@@ -2,8 +2,7 @@
 //! equals whole-sequence inference in chunks with padding; the files of
 //! `uvo infer` have the documented shape.
 
-mod train_support;
-
+use crate::train_support;
 use train_support::{micro_world, temp_dir};
 use uvo::data::kitti::{Camera, KittiSequence};
 use uvo::data::sequences::sequence_frames;

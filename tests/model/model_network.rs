@@ -1,26 +1,12 @@
 //! The whole network (micro preset) on the GPU against the f64 reference:
 //! outputs and the gradient of every parameter.
 
+use crate::tolerance::{assert_close, Relative};
 use rand::{Rng, SeedableRng};
 use uvo::gpu::Gpu;
 use uvo::model::network::{Network, NetworkOptions};
 use uvo::model::{NetworkConfig, Parameters};
 use uvo::reference::network as reference;
-
-fn close(got: &[f32], want: &[f64], tol: f64, what: &str) {
-    assert_eq!(got.len(), want.len(), "{what}: length");
-    let scale = want.iter().fold(0f64, |m, v| m.max(v.abs())).max(1e-6);
-    let worst = got
-        .iter()
-        .zip(want)
-        .map(|(&g, &w)| (g as f64 - w).abs())
-        .fold(0f64, f64::max);
-    eprintln!("{what}: max error {worst:.2e}, scale {scale:.2e}");
-    assert!(
-        worst <= tol * scale,
-        "{what}: max error {worst:e} vs scale {scale:e}"
-    );
-}
 
 #[test]
 fn micro_network_forward_and_backward_match_reference() {
@@ -61,9 +47,15 @@ fn micro_network_forward_and_backward_match_reference() {
         &cache,
         &grad_out.iter().map(|&v| v as f64).collect::<Vec<_>>(),
     );
-    close(&outputs, &want, 1e-4, "outputs");
+    assert_close(
+        "outputs",
+        &outputs,
+        &want,
+        1e-4,
+        Relative::Largest { floor: 1e-6 },
+    );
     for ((name, g), w) in grads.names.iter().zip(&grads.tensors).zip(&want_grads) {
-        close(&g.data, w, 2e-3, name);
+        assert_close(name, &g.data, w, 2e-3, Relative::Largest { floor: 1e-6 });
     }
     // Parameters read back unchanged.
     assert_eq!(net.parameters().unwrap(), params);
@@ -212,9 +204,15 @@ fn micro_with_batch_norm_and_standardised_targets_matches_reference_in_training(
     let g64: Vec<f64> = grad_out.iter().map(|&v| v as f64).collect();
     let (want, cache) = reference::forward(&params, &img64, batch, steps);
     let want_grads = reference::backward(&params, &cache, &g64);
-    close(&outputs, &want, 1e-4, "outputs");
+    assert_close(
+        "outputs",
+        &outputs,
+        &want,
+        1e-4,
+        Relative::Largest { floor: 1e-6 },
+    );
     for ((name, g), w) in grads.names.iter().zip(&grads.tensors).zip(&want_grads) {
-        close(&g.data, w, 2e-3, name);
+        assert_close(name, &g.data, w, 2e-3, Relative::Largest { floor: 1e-6 });
     }
 
     // The step's update moved the running statistics from this batch, as PyTorch does.
@@ -236,23 +234,25 @@ fn micro_with_batch_norm_and_standardised_targets_matches_reference_in_training(
         };
         let (mut rm, mut rv) = (buf("running_mean"), buf("running_var"));
         uvo::reference::batch_norm::update_running(count, &mean, &var, &mut rm, &mut rv);
-        close(
+        assert_close(
+            &format!("{layer} running mean"),
             &after
                 .buffer(&format!("encoder.{layer}.bn.running_mean"))
                 .unwrap()
                 .data,
             &rm,
             1e-4,
-            &format!("{layer} running mean"),
+            Relative::Largest { floor: 1e-6 },
         );
-        close(
+        assert_close(
+            &format!("{layer} running var"),
             &after
                 .buffer(&format!("encoder.{layer}.bn.running_var"))
                 .unwrap()
                 .data,
             &rv,
             1e-4,
-            &format!("{layer} running var"),
+            Relative::Largest { floor: 1e-6 },
         );
     }
     // Adam moved the trained parameters but left the target statistics alone.
@@ -340,11 +340,12 @@ fn inference_network_folds_running_and_target_statistics() {
     let img64: Vec<f64> = images.iter().map(|&v| v as f64).collect();
     // The reference runs batch norm with the running statistics, unfolded.
     let want = reference::forward_inference(&params, &img64, batch, steps);
-    close(
+    assert_close(
+        "folded inference outputs",
         &net.outputs().unwrap(),
         &want,
         1e-4,
-        "folded inference outputs",
+        Relative::Largest { floor: 1e-6 },
     );
     // Without the options the inference network is the one it always was.
     let plain = Parameters::init(&NetworkConfig::micro(), 7).unwrap();

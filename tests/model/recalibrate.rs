@@ -3,8 +3,7 @@
 //! reader applies it unless told not to: `uvo infer` (and
 //! `--no-recalibration`), the streaming `Odometry`.
 
-mod train_support;
-
+use crate::train_support;
 use std::path::Path;
 use train_support::{micro_world, temp_dir};
 use uvo::data::kitti::{Camera, KittiSequence};

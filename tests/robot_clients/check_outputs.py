@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Reads what `uvo odometry` wrote with the robotics tools' own readers and
-checks it against uvo's text files (run by tests/robot.rs).
+checks it against uvo's text files (run by tests/applications/robot.rs).
 
 - evo: `evo_ape tum GT.tum OUT/poses.tum -a` (SE(3) Umeyama alignment,
   translation part, RMSE), GT.tum written by evo's own writer from the

@@ -1,5 +1,5 @@
 //! The project's own source files, for the tests that check how its
-//! modules name each other (`tests/layers.rs`, `tests/reference_is_test_only.rs`).
+//! modules name each other (`tests/house/layers.rs`, `tests/house/reference_is_test_only.rs`).
 
 use std::path::{Path, PathBuf};
 

@@ -4,8 +4,7 @@
 //! run bit-identical to an uninterrupted one, bad input refused naming the
 //! option or file, and a learning check that could fail.
 
-mod flow_support;
-
+use crate::flow_support;
 use flow_support::{temp_dir, translating_sequence};
 use uvo::gpu::Gpu;
 use uvo::model::flow_checkpoint::load_flow_checkpoint;

@@ -2,8 +2,7 @@
 //! problem: missing data folder, unknown sequence, checkpoint of another
 //! network config, images of another size.
 
-mod train_support;
-
+use crate::train_support;
 use train_support::{micro_world, temp_dir};
 use uvo::gpu::Gpu;
 use uvo::model::NetworkConfig;

@@ -3,8 +3,7 @@
 //! whole trained network (`--init-model`) with a fresh optimiser, the mean
 //! warm-up, and a run started from another loss's warm-up (`--from-warmup`).
 
-mod train_support;
-
+use crate::train_support;
 use train_support::{micro_world, step_lines, temp_dir};
 use uvo::gpu::Gpu;
 use uvo::model::tensor_file::TensorFile;

@@ -2,8 +2,7 @@
 //! the same parameters, optimizer state and per-step log as an
 //! uninterrupted run (same adapter, same seed).
 
-mod train_support;
-
+use crate::train_support;
 use train_support::{micro_world, step_lines, temp_dir};
 use uvo::gpu::Gpu;
 use uvo::model::tensor_file::TensorFile;

@@ -3,8 +3,7 @@
 //! the network follows the motion on an axis at all (a model stuck at the
 //! mean forward step has about 0 on rho_z).
 
-mod train_support;
-
+use crate::train_support;
 use train_support::{micro_world, temp_dir};
 use uvo::gpu::Gpu;
 use uvo::train::validation::correlation;

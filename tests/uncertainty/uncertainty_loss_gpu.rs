@@ -34,7 +34,7 @@ fn loss_shaders_validate_with_naga() {
 }
 
 /// The Rust side assembles each shader in the order its `// requires:` line
-/// names (the order `tests/shaders_validate.rs` validates).
+/// names (the order `tests/engine/shaders_validate.rs` validates).
 #[test]
 fn assembled_shaders_follow_their_requires_lines() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");

@@ -1,6 +1,6 @@
 //! The conv2d kernels' WGSL variants, each assembled from the files its
 //! first line names (`// requires: parts/... parts/...`, then the file
-//! itself, as `tests/shaders_validate.rs` assembles and checks them): a body
+//! itself, as `tests/engine/shaders_validate.rs` assembles and checks them): a body
 //! (`shaders/parts/conv2d_*_body.wgsl`), where the packed operands live
 //! (storage buffers or textures, declared by the variant file) and how the
 //! operand that is the same for the whole workgroup is loaded: the weight

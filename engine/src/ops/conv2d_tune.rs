@@ -1,7 +1,7 @@
 //! Tile choice of the conv2d kernels: the measured rules of
 //! [`conv2d::default_tiles`], or (with `UVO_AUTOTUNE=on`) a small autotune
 //! at first use per adapter, kernel and shape: every tile of [`candidates`]
-//! (each one tested against the f64 reference in tests/conv2d.rs) is timed
+//! (each one tested against the f64 reference in tests/engine/conv2d.rs) is timed
 //! on scratch buffers and the fastest kept, in memory and in a JSON file
 //! (`$UVO_AUTOTUNE_CACHE`, else `$XDG_CACHE_HOME/uvo/autotune-<adapter>.json`,
 //! else `~/.cache/uvo/...`), so later runs reuse it.

@@ -1,7 +1,7 @@
 //! Kernel sources assembled from parts: a variant file under `shaders/`
 //! whose first line names the files of `shaders/parts/` it needs
 //! (`// requires: parts/a.wgsl parts/b.wgsl`), assembled with `concat!` in
-//! that order by `variant!`; `tests/shaders_validate.rs` assembles each
+//! that order by `variant!`; `tests/engine/shaders_validate.rs` assembles each
 //! file as its first line says and checks that the Rust side agrees. Used by
 //! the conv2d kernels (`ops::conv2d_kernels`) and the LSTM steps
 //! (`ops::lstm`).
