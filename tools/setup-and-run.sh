@@ -24,13 +24,13 @@ if ! command -v cargo >/dev/null 2>&1; then
   exit 1
 fi
 
-# The robotics tools tests/robot.rs reads `uvo odometry`'s files with (PyPI);
+# The robotics tools tests/applications/robot.rs reads `uvo odometry`'s files with (PyPI);
 # without them that test fails, naming the package.
 if command -v python3 >/dev/null 2>&1; then
   python3 -m pip install -q evo mcap mcap-ros2-support rosbags \
-    || echo "setup: pip could not install evo mcap mcap-ros2-support rosbags (tests/robot.rs needs them)"
+    || echo "setup: pip could not install evo mcap mcap-ros2-support rosbags (tests/applications/robot.rs needs them)"
 else
-  echo "setup: no python3; tests/robot.rs needs it with evo mcap mcap-ros2-support rosbags"
+  echo "setup: no python3; tests/applications/robot.rs needs it with evo mcap mcap-ros2-support rosbags"
 fi
 
 cargo build --release
