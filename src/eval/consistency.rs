@@ -249,6 +249,21 @@ pub fn window_errors(
     (errors, covariances)
 }
 
+/// An axis's coverage, mean z^2, median sigma and Spearman correlation as
+/// table cells (`a / b / c % | z2 | sigma | rho`).
+pub fn axis_cells(a: &AxisConsistency) -> String {
+    format!(
+        "{:.1} / {:.1} / {:.1} % | {:.2} | {:.3e} | {}",
+        a.coverage_pct[0],
+        a.coverage_pct[1],
+        a.coverage_pct[2],
+        a.mean_z2,
+        a.median_sigma,
+        a.spearman_sigma_error
+            .map_or("-".into(), |r| format!("{r:.2}"))
+    )
+}
+
 /// The report's tables: per window the NEES, NLL and joint calibration;
 /// per axis, for single steps and the longest window, coverage, z^2,
 /// sharpness and how sigma follows the error.
@@ -283,16 +298,10 @@ pub fn markdown(windows: &[Consistency]) -> String {
         for a in &c.axes {
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.1} / {:.1} / {:.1} % | {:.2} | {:.3e} | {} | {:.3} |",
+                "| {} | {} | {} | {:.3} |",
                 c.window,
                 a.axis,
-                a.coverage_pct[0],
-                a.coverage_pct[1],
-                a.coverage_pct[2],
-                a.mean_z2,
-                a.median_sigma,
-                a.spearman_sigma_error
-                    .map_or("-".into(), |r| format!("{r:.2}")),
+                axis_cells(a),
                 a.miscalibration_area
             );
         }

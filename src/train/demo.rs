@@ -18,7 +18,7 @@ use super::trainer::{best_checkpoint_path, last_checkpoint_path, train, TrainOut
 use crate::data::sequences::{open_sequence, sequence_frames};
 use crate::data::synth::{self, SynthConfig};
 use crate::eval::ate::Alignment;
-use crate::eval::consistency::{Consistency, MAX_WINDOW};
+use crate::eval::consistency::{axis_cells, Consistency, MAX_WINDOW};
 use crate::eval::constant_covariance::constant_covariance_consistency;
 use crate::eval::run::{run_eval, EvalOptions};
 use crate::files::write_atomic;
@@ -473,18 +473,7 @@ fn uncertainty_section(
         "| axis | within 1 / 2 / 3 sigma | mean z^2 | median sigma | Spearman(sigma, abs e) |\n| --- | --- | --- | --- | --- |"
     )?;
     for a in &step.axes {
-        writeln!(
-            r,
-            "| {} | {:.1} / {:.1} / {:.1} % | {:.2} | {:.3e} | {} |",
-            a.axis,
-            a.coverage_pct[0],
-            a.coverage_pct[1],
-            a.coverage_pct[2],
-            a.mean_z2,
-            a.median_sigma,
-            a.spearman_sigma_error
-                .map_or("-".into(), |s| format!("{s:.2}"))
-        )?;
+        writeln!(r, "| {} | {} |", a.axis, axis_cells(a))?;
     }
     let fitted_on = if bundled {
         "the demo's training sequences, which the model never saw"
