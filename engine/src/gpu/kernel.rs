@@ -61,10 +61,12 @@ impl Dispatch {
 
 /// A kernel's uniform block: a `#[repr(C)]` plain-old-data struct that
 /// mirrors, field for field, the WGSL struct its shader reads at
-/// `@group(0) @binding(0)` (u32, i32 and f32 fields; the shader's explicit
-/// padding fields too). [`Gpu::dispatch`] refuses one whose size differs
-/// from the shader's.
-pub trait KernelParams: bytemuck::Pod {}
+/// `@group(0) @binding(0)` (u32, i32 and f32 fields and arrays of them;
+/// padding fields, named `_...`, where the shader's layout has gaps).
+/// [`Gpu::dispatch`] refuses one whose size differs from the shader's, or
+/// whose fields differ from the shader's in name, type or byte offset.
+/// Declare one with [`crate::kernel_params!`].
+pub trait KernelParams: bytemuck::Pod + super::ParamFields {}
 
 /// Maximum number of storage buffers per kernel (WebGPU's default limit,
 /// which every adapter meets).
@@ -104,16 +106,27 @@ impl Gpu {
         workgroups: [u32; 3],
     ) -> Result<Dispatch> {
         let bytes = bytemuck::bytes_of(params);
-        let want = self
+        let block = self
             .pipelines
-            .uniform_bytes(spec.shader, spec.source, spec.entry)
+            .uniform_block(spec.shader, spec.source, spec.entry)
             .map_err(|e| anyhow::anyhow!("kernel {}::{}: {e}", spec.shader, spec.entry))?;
-        if bytes.len() as u64 != want {
+        if bytes.len() as u64 != block.bytes {
             bail!(
-                "kernel {}::{}: the host's parameters are {} bytes, the shader's uniform block {want}",
+                "kernel {}::{}: the host's parameters are {} bytes, the shader's uniform block {}",
                 spec.shader,
                 spec.entry,
-                bytes.len()
+                bytes.len(),
+                block.bytes
+            );
+        }
+        let differ = mirror_mismatches(params, &block.words);
+        if !differ.is_empty() {
+            bail!(
+                "kernel {}::{}: the host's parameters ({}) do not mirror the shader's uniform block: {}",
+                spec.shader,
+                spec.entry,
+                std::any::type_name_of_val(params),
+                differ.join("; ")
             );
         }
         let textures = bindings
@@ -204,6 +217,10 @@ impl Gpu {
     }
 }
 
+fn mirror_mismatches<P: KernelParams>(_params: &P, shader: &[super::ParamWord]) -> Vec<String> {
+    super::param_layout::mismatches(&super::param_layout::host_words::<P>(), shader, 4)
+}
+
 /// Encodes dispatches into an existing encoder (one compute pass).
 pub fn encode(enc: &mut wgpu::CommandEncoder, dispatches: &[Dispatch]) {
     let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -232,8 +249,9 @@ pub fn grid_1d(workgroups: u32, max_per_dim: u32) -> [u32; 3] {
 }
 
 /// Declares a kernel's parameter struct: `#[repr(C)]`, plain old data,
-/// [`KernelParams`]. Fields in the order (and with the padding) of the
-/// shader's WGSL struct.
+/// [`KernelParams`]. Fields with the names, in the order and with the
+/// padding of the shader's WGSL struct; a field may be another struct
+/// declared with this macro, whose fields the shader then declares inline.
 #[macro_export]
 macro_rules! kernel_params {
     ($(#[$m:meta])* $vis:vis struct $name:ident { $($(#[$fm:meta])* $field:ident : $ty:ty),* $(,)? }) => {
@@ -241,6 +259,15 @@ macro_rules! kernel_params {
         #[repr(C)]
         #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
         $vis struct $name { $($(#[$fm])* pub $field: $ty),* }
+        impl $crate::gpu::ParamFields for $name {
+            fn words(_field: &'static str, offset: u32, out: &mut Vec<$crate::gpu::ParamWord>) {
+                $(<$ty as $crate::gpu::ParamFields>::words(
+                    stringify!($field),
+                    offset + ::core::mem::offset_of!($name, $field) as u32,
+                    out,
+                );)*
+            }
+        }
         impl $crate::gpu::KernelParams for $name {}
     };
 }

@@ -1,8 +1,16 @@
 //! Shader modules compiled once and compute pipelines cached by
 //! (shader name, entry point, override constants).
 
+use super::param_layout::{shader_words, ParamWord};
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
+
+/// The uniform block at `@group(0) @binding(0)` that one entry point reads.
+#[derive(Debug)]
+pub struct UniformBlock {
+    pub bytes: u64,
+    pub words: Vec<ParamWord>,
+}
 
 #[derive(Clone, PartialEq, Eq, Hash)]
 struct Key {
@@ -15,8 +23,8 @@ struct Key {
 pub struct PipelineCache {
     modules: Mutex<HashMap<&'static str, wgpu::ShaderModule>>,
     pipelines: Mutex<HashMap<Key, wgpu::ComputePipeline>>,
-    /// Bytes of the uniform block (binding 0) each entry point reads.
-    uniform_sizes: Mutex<HashMap<(&'static str, &'static str), Result<u64, String>>>,
+    /// The uniform block (binding 0) each entry point reads.
+    uniform_blocks: Mutex<HashMap<(&'static str, &'static str), Result<Arc<UniformBlock>, String>>>,
 }
 
 impl PipelineCache {
@@ -78,23 +86,23 @@ impl PipelineCache {
         pipeline
     }
 
-    /// The size in bytes of the uniform block at `@group(0) @binding(0)`
-    /// that `entry` of `source` reads (from the shader's own declaration,
-    /// parsed once), so that the host's parameter struct can be checked
-    /// against it.
-    pub fn uniform_bytes(
+    /// The uniform block at `@group(0) @binding(0)` that `entry` of
+    /// `source` reads, its size and its words (from the shader's own
+    /// declaration, parsed once), so that the host's parameter struct can be
+    /// checked against it.
+    pub fn uniform_block(
         &self,
         shader: &'static str,
         source: &'static str,
         entry: &'static str,
-    ) -> Result<u64, String> {
-        let mut sizes = self
-            .uniform_sizes
+    ) -> Result<Arc<UniformBlock>, String> {
+        let mut blocks = self
+            .uniform_blocks
             .lock()
-            .expect("uniform size cache poisoned");
-        sizes
+            .expect("uniform block cache poisoned");
+        blocks
             .entry((shader, entry))
-            .or_insert_with(|| uniform_block_bytes(source, entry))
+            .or_insert_with(|| read_uniform_block(source, entry).map(Arc::new))
             .clone()
     }
 
@@ -107,7 +115,7 @@ impl PipelineCache {
     }
 }
 
-fn uniform_block_bytes(source: &str, entry: &str) -> Result<u64, String> {
+fn read_uniform_block(source: &str, entry: &str) -> Result<UniformBlock, String> {
     let module = naga::front::wgsl::parse_str(source).map_err(|e| e.emit_to_string(source))?;
     let info = naga::valid::Validator::new(
         naga::valid::ValidationFlags::all(),
@@ -127,7 +135,12 @@ fn uniform_block_bytes(source: &str, entry: &str) -> Result<u64, String> {
             .as_ref()
             .is_some_and(|b| b.group == 0 && b.binding == 0);
         if at_zero && var.space == naga::AddressSpace::Uniform && !used[handle].is_empty() {
-            return Ok(module.types[var.ty].inner.size(module.to_ctx()) as u64);
+            let mut words = Vec::new();
+            shader_words(&module, var.ty, "", 0, &mut words)?;
+            return Ok(UniformBlock {
+                bytes: module.types[var.ty].inner.size(module.to_ctx()) as u64,
+                words,
+            });
         }
     }
     Err(format!(

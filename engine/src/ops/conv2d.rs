@@ -24,21 +24,22 @@ const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../../shaders/conv2d_bwd_w
 const BWD_BIAS_WGSL: &str = include_str!("../../../shaders/conv2d_bwd_bias.wgsl");
 const PACK_WG: u32 = 64;
 
-/// The shape words every conv2d kernel's parameters start with.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
-struct ConvDims {
-    batch: u32,
-    cin: u32,
-    h: u32,
-    w: u32,
-    cout: u32,
-    kh: u32,
-    kw: u32,
-    stride: u32,
-    pad: u32,
-    oh: u32,
-    ow: u32,
+crate::kernel_params! {
+    /// The shape words every conv2d kernel's parameters start with (flat in
+    /// the shaders' `Params`).
+    struct ConvDims {
+        batch: u32,
+        cin: u32,
+        h: u32,
+        w: u32,
+        cout: u32,
+        kh: u32,
+        kw: u32,
+        stride: u32,
+        pad: u32,
+        oh: u32,
+        ow: u32,
+    }
 }
 
 crate::kernel_params! {
@@ -74,8 +75,22 @@ crate::kernel_params! {
 }
 
 crate::kernel_params! {
-    /// `shaders/conv2d_pack.wgsl`: the nine `fields` mean what its two entry points say.
-    struct PackParams { fields: [u32; 9], total: u32, grid_x: u32, _p0: u32 }
+    /// `shaders/conv2d_pack*.wgsl`, `pack_activation` (`ActivationPack`).
+    struct PackActivationParams {
+        batch: u32, channels: u32, h: u32, w: u32,
+        pad_h: u32, pad_w: u32, hp: u32, wp: u32,
+        c4: u32, _pad: [u32; 3],
+    }
+}
+
+crate::kernel_params! {
+    /// `shaders/conv2d_pack*.wgsl`, `pack_weight` (`WeightPack`); `swap`:
+    /// rows are output channels (the backward-data kernel's weights).
+    struct PackWeightParams {
+        cout: u32, cin: u32, kh: u32, kw: u32,
+        rows_p: u32, c4: u32, swap: u32, total: u32,
+        grid_x: u32, _pad: [u32; 3],
+    }
 }
 
 crate::kernel_params! {
@@ -463,11 +478,17 @@ fn pack_activation(
         "conv2d: packing [{batch}, {hp}, {wp}, {c4} quads] needs a grid of {row_groups} x {hp} x {batch}, beyond the adapter's {max} per dimension"
     );
     let g = [row_groups as u32, hp as u32, batch as u32];
-    let words = PackParams {
-        fields: [batch, channels, h, w, pad_h, pad_w, hp, wp, c4].map(|v| v as u32),
-        total: total as u32,
-        grid_x: 0,
-        _p0: 0,
+    let words = PackActivationParams {
+        batch: batch as u32,
+        channels: channels as u32,
+        h: h as u32,
+        w: w as u32,
+        pad_h: pad_h as u32,
+        pad_w: pad_w as u32,
+        hp: hp as u32,
+        wp: wp as u32,
+        c4: c4 as u32,
+        _pad: [0; 3],
     };
     let dispatch = gpu.dispatch_bindings(
         &pack_spec(store, "pack_activation"),
@@ -496,22 +517,17 @@ fn pack_weight(
     let total = weight_quads(s, swap);
     let packed = Packed::allocate(gpu, store, "conv2d: the packed weights", total)?;
     let g = grid(gpu, total.div_ceil(PACK_WG as usize), 1)?;
-    let words = PackParams {
-        fields: [
-            s.out_channels,
-            s.in_channels,
-            s.kernel_h,
-            s.kernel_w,
-            rows_p,
-            c4,
-            swap as usize,
-            0,
-            0,
-        ]
-        .map(|v| v as u32),
+    let words = PackWeightParams {
+        cout: s.out_channels as u32,
+        cin: s.in_channels as u32,
+        kh: s.kernel_h as u32,
+        kw: s.kernel_w as u32,
+        rows_p: rows_p as u32,
+        c4: c4 as u32,
+        swap: swap as u32,
         total: total as u32,
         grid_x: g[0],
-        _p0: 0,
+        _pad: [0; 3],
     };
     let dispatch = gpu.dispatch_bindings(
         &pack_spec(store, "pack_weight"),

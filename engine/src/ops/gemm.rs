@@ -17,8 +17,21 @@ const WG_X: u32 = 8;
 const WG_Y: u32 = 8;
 
 crate::kernel_params! {
-    /// `shaders/gemm.wgsl` and `shaders/gemm_vec4.wgsl` (whose offsets of A
-    /// and B count vec4s).
+    /// `shaders/gemm_vec4.wgsl`: the offsets of A and B count vec4s.
+    struct GemmVec4Params {
+        m: u32,
+        n: u32,
+        k: u32,
+        _pad: u32,
+        a_off4: u32,
+        b_off4: u32,
+        c_off: u32,
+        _pad2: u32,
+    }
+}
+
+crate::kernel_params! {
+    /// `shaders/gemm.wgsl`
     struct GemmParams {
         m: u32,
         n: u32,
@@ -151,13 +164,13 @@ pub fn gemm_at(
     let c_off = word(off.c, "gemm C offset")?;
     if s.vec4_aligned() && off.a.is_multiple_of(4) && off.b.is_multiple_of(4) && s.m > 0 && s.n > 0
     {
-        let params = GemmParams {
+        let params = GemmVec4Params {
             m,
             n,
             k,
             _pad: 0,
-            a_off: word(off.a / 4, "gemm A offset")?,
-            b_off: word(off.b / 4, "gemm B offset")?,
+            a_off4: word(off.a / 4, "gemm A offset")?,
+            b_off4: word(off.b / 4, "gemm B offset")?,
             c_off,
             _pad2: 0,
         };
