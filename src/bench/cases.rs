@@ -4,7 +4,7 @@
 
 use crate::gpu::{Dispatch, Gpu};
 use crate::model::config::{NetworkConfig, CONV_LAYERS, INPUT_CHANNELS};
-use crate::ops::conv2d::{self, Conv2dShape, Kernel};
+use crate::ops::conv2d::{self, Conv2dShape, Kernel, Launch};
 use crate::ops::gemm::{gemm, GemmShape};
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
@@ -135,11 +135,28 @@ impl ConvBuffers {
     /// The recorded dispatches of `kernel` with the default tiles.
     pub fn record(&self, gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Result<Vec<Dispatch>> {
         match kernel {
-            Kernel::Forward => conv2d::forward(gpu, s, &self.x, &self.w, &self.b, &self.y, true),
-            Kernel::BackwardData => conv2d::backward_data(gpu, s, &self.dz, &self.w, &self.dx),
-            Kernel::BackwardWeight => {
-                conv2d::backward_weight(gpu, s, &self.x, &self.dz, &self.dw, &self.db)
+            Kernel::Forward => conv2d::forward(
+                gpu,
+                s,
+                &self.x,
+                &self.w,
+                &self.b,
+                &self.y,
+                true,
+                &Launch::TUNED,
+            ),
+            Kernel::BackwardData => {
+                conv2d::backward_data(gpu, s, &self.dz, &self.w, &self.dx, &Launch::TUNED)
             }
+            Kernel::BackwardWeight => conv2d::backward_weight(
+                gpu,
+                s,
+                &self.x,
+                &self.dz,
+                &self.dw,
+                &self.db,
+                &Launch::TUNED,
+            ),
         }
     }
 }

@@ -181,6 +181,7 @@ impl Op for ConvNoBias {
             &zero,
             ctx.outputs[0].buffer,
             false,
+            &conv2d::Launch::TUNED,
         )?;
         packed_input.keep(ctx.kept);
         Ok(d)
@@ -192,7 +193,14 @@ impl Op for ConvNoBias {
         let dx = ctx.grad_inputs[0].as_ref().map(|t| t.buffer);
         if ctx.grad_inputs[1].is_none() {
             return match dx {
-                Some(dx) => conv2d::backward_data(ctx.gpu, &s, dz, ctx.inputs[1].buffer, dx),
+                Some(dx) => conv2d::backward_data(
+                    ctx.gpu,
+                    &s,
+                    dz,
+                    ctx.inputs[1].buffer,
+                    dx,
+                    &conv2d::Launch::TUNED,
+                ),
                 None => Ok(Vec::new()),
             };
         }

@@ -32,7 +32,17 @@ fn timer_gives_one_positive_sample_per_replay() {
         padding: 1,
     };
     let b = uvo::bench::cases::ConvBuffers::new(&gpu, &s, 3);
-    let d = conv2d::forward(&gpu, &s, &b.x, &b.w, &b.b, &b.y, true).unwrap();
+    let d = conv2d::forward(
+        &gpu,
+        &s,
+        &b.x,
+        &b.w,
+        &b.b,
+        &b.y,
+        true,
+        &conv2d::Launch::TUNED,
+    )
+    .unwrap();
     let t = timer::time(&gpu, &d, 1, 4).unwrap();
     assert_eq!(t.samples_ms.len(), 4);
     assert_eq!(t.wall_ms.len(), 4);

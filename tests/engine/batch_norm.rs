@@ -276,6 +276,7 @@ fn folded_conv_equals_conv_then_inference_batch_norm() {
         &gpu.upload_f32("b", &f32s(&bf)),
         &out,
         true,
+        &conv2d::Launch::TUNED,
     )
     .unwrap();
     gpu.run(&d).unwrap();

@@ -6,7 +6,7 @@ use crate::tolerance::{assert_close, f32_sum_rounding, Relative};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::{Dispatch, Gpu};
-use uvo::ops::conv2d::{self, Conv2dShape, Tiles};
+use uvo::ops::conv2d::{self, Conv2dShape, Launch, Tiles};
 use uvo::reference::conv2d as reference;
 
 fn random(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
@@ -110,8 +110,10 @@ fn forward_matches_reference_on_odd_shapes() {
             let want = reference::forward(&s, &x, &w, &b, leaky);
             for t in tile_variants() {
                 let d = match t {
-                    None => conv2d::forward(&gpu, &s, &bx, &bw, &bb, &by, leaky),
-                    Some(t) => conv2d::forward_with(&gpu, &s, &bx, &bw, &bb, &by, leaky, &t),
+                    None => conv2d::forward(&gpu, &s, &bx, &bw, &bb, &by, leaky, &Launch::TUNED),
+                    Some(t) => {
+                        conv2d::forward(&gpu, &s, &bx, &bw, &bb, &by, leaky, &Launch::tiles(t))
+                    }
                 }
                 .unwrap();
                 run(&gpu, d);
@@ -144,8 +146,8 @@ fn backward_data_matches_reference_on_odd_shapes() {
         let bdx = gpu.upload_f32("dx", &vec![7.0; s.input_len()]);
         for t in tile_variants() {
             let d = match t {
-                None => conv2d::backward_data(&gpu, &s, &bdz, &bw, &bdx),
-                Some(t) => conv2d::backward_data_with(&gpu, &s, &bdz, &bw, &bdx, &t),
+                None => conv2d::backward_data(&gpu, &s, &bdz, &bw, &bdx, &Launch::TUNED),
+                Some(t) => conv2d::backward_data(&gpu, &s, &bdz, &bw, &bdx, &Launch::tiles(t)),
             }
             .unwrap();
             run(&gpu, d);
@@ -178,8 +180,10 @@ fn backward_weight_matches_reference_on_odd_shapes() {
         let terms = s.batch * s.out_h() * s.out_w();
         for t in tile_variants() {
             let d = match t {
-                None => conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb),
-                Some(t) => conv2d::backward_weight_with(&gpu, &s, &bx, &bdz, &bdw, &bdb, &t),
+                None => conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb, &Launch::TUNED),
+                Some(t) => {
+                    conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb, &Launch::tiles(t))
+                }
             }
             .unwrap();
             run(&gpu, d);
@@ -222,7 +226,7 @@ fn split_k_matches_reference_on_a_long_reduction() {
     );
     let bdw = gpu.storage_buffer("dw", (s.weight_len() * 4) as u64);
     let bdb = gpu.storage_buffer("db", (s.out_channels * 4) as u64);
-    let d = conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb).unwrap();
+    let d = conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb, &Launch::TUNED).unwrap();
     assert_eq!(
         d.len(),
         5,
@@ -261,7 +265,7 @@ fn replays_are_bit_identical() {
         tn: 1,
         splits: 4,
     };
-    let d = conv2d::backward_weight_with(&gpu, &s, &bx, &bdz, &bdw, &bdb, &t).unwrap();
+    let d = conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb, &Launch::tiles(t)).unwrap();
     gpu.run(&d).unwrap();
     let first = gpu.read_u32(&bdw, s.weight_len()).unwrap();
     gpu.run(&d).unwrap();
@@ -273,20 +277,20 @@ fn bad_shapes_and_short_buffers_are_errors() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let s = shape(1, 3, 4, 4, 2, 7, 1, 0); // kernel larger than the input
     let b = gpu.storage_buffer("b", 4096);
-    let e = conv2d::forward(&gpu, &s, &b, &b, &b, &b, false)
+    let e = conv2d::forward(&gpu, &s, &b, &b, &b, &b, false, &Launch::TUNED)
         .err()
         .expect("must fail")
         .to_string();
     assert!(e.contains("larger than the padded input"), "{e}");
     let s = shape(1, 3, 20, 20, 2, 3, 1, 1);
     let small = gpu.storage_buffer("small", 16);
-    let e = conv2d::forward(&gpu, &s, &small, &b, &b, &b, false)
+    let e = conv2d::forward(&gpu, &s, &small, &b, &b, &b, false, &Launch::TUNED)
         .err()
         .expect("must fail")
         .to_string();
     assert!(e.contains("conv2d x:") && e.contains("smaller"), "{e}");
     let zero = Conv2dShape { stride: 0, ..s };
-    assert!(conv2d::backward_data(&gpu, &zero, &b, &b, &b).is_err());
+    assert!(conv2d::backward_data(&gpu, &zero, &b, &b, &b, &Launch::TUNED).is_err());
 }
 
 /// Loss L = sum(c * act(conv(x, w) + b)); its gradients by the reference
@@ -381,7 +385,8 @@ fn the_layer_backward_on_reused_packed_operands_matches_the_separate_kernels() {
             seven(s.out_channels),
         );
         let (fwd, packed_x) =
-            conv2d::forward_keeping_input(&gpu, &s, &bx, &bw, &bb, &by, false).unwrap();
+            conv2d::forward_keeping_input(&gpu, &s, &bx, &bw, &bb, &by, false, &Launch::TUNED)
+                .unwrap();
         run(&gpu, fwd);
         run(
             &gpu,
@@ -400,11 +405,11 @@ fn the_layer_backward_on_reused_packed_operands_matches_the_separate_kernels() {
         );
         run(
             &gpu,
-            conv2d::backward_data(&gpu, &s, &bdz, &bw, &dx2).unwrap(),
+            conv2d::backward_data(&gpu, &s, &bdz, &bw, &dx2, &Launch::TUNED).unwrap(),
         );
         run(
             &gpu,
-            conv2d::backward_weight(&gpu, &s, &bx, &bdz, &dw2, &db2).unwrap(),
+            conv2d::backward_weight(&gpu, &s, &bx, &bdz, &dw2, &db2, &Launch::TUNED).unwrap(),
         );
         let read = |b: &wgpu::Buffer, n: usize| gpu.read_f32(b, n).unwrap();
         let (got_dx, got_dw) = (read(&dx1, s.input_len()), read(&dw1, s.weight_len()));

@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::Gpu;
 use uvo::graph::{Graph, PlanOptions};
-use uvo::ops::conv2d::{self, Conv2dShape, Kernel};
+use uvo::ops::conv2d::{self, Conv2dShape, Kernel, Launch};
 use uvo::ops::conv2d_operands::{Store, ROW_TEXELS};
 use uvo::ops::conv2d_tune::{candidates, Bound, Tuner};
 use uvo::ops::optim::OptimizerSettings;
@@ -184,9 +184,12 @@ fn every_load_path_matches_the_reference() {
         );
         for &(shared, store) in &modes {
             for t in candidates(&gpu, &s, Kernel::BackwardWeight) {
-                let d = conv2d::backward_weight_with_loads(
-                    &gpu, &s, &bx, &bdz, &bdw, &bdb, &t, shared, store,
-                );
+                let launch = Launch {
+                    tiles: Some(t),
+                    subgroups: Some(shared),
+                    store: Some(store),
+                };
+                let d = conv2d::backward_weight(&gpu, &s, &bx, &bdz, &bdw, &bdb, &launch);
                 if shared && t.wg % 8 != 0 {
                     assert!(d.is_err(), "partial subgroups refused");
                     continue;
@@ -212,8 +215,12 @@ fn every_load_path_matches_the_reference() {
         }
         for &(shared, store) in &modes {
             for t in candidates(&gpu, &s, Kernel::BackwardData) {
-                let d =
-                    conv2d::backward_data_with_loads(&gpu, &s, &bdz, &bw, &bdx, &t, shared, store);
+                let launch = Launch {
+                    tiles: Some(t),
+                    subgroups: Some(shared),
+                    store: Some(store),
+                };
+                let d = conv2d::backward_data(&gpu, &s, &bdz, &bw, &bdx, &launch);
                 if shared && t.wg % 8 != 0 {
                     assert!(d.is_err(), "partial subgroups refused");
                     continue;
@@ -231,23 +238,17 @@ fn every_load_path_matches_the_reference() {
         }
         for &(shared, store) in &modes {
             for t in candidates(&gpu, &s, Kernel::Forward) {
+                let launch = Launch {
+                    tiles: Some(t),
+                    subgroups: Some(shared),
+                    store: Some(store),
+                };
+                let d = conv2d::forward(&gpu, &s, &bx, &bw, &bb, &by, true, &launch);
                 if shared && t.wg % 8 != 0 {
-                    assert!(
-                        conv2d::forward_with_loads(
-                            &gpu, &s, &bx, &bw, &bb, &by, true, &t, true, store
-                        )
-                        .is_err(),
-                        "partial subgroups refused"
-                    );
+                    assert!(d.is_err(), "partial subgroups refused");
                     continue;
                 }
-                gpu.run(
-                    &conv2d::forward_with_loads(
-                        &gpu, &s, &bx, &bw, &bb, &by, true, &t, shared, store,
-                    )
-                    .unwrap(),
-                )
-                .unwrap();
+                gpu.run(&d.unwrap()).unwrap();
                 let got = gpu.read_f32(&by, s.output_len()).unwrap();
                 assert_close(
                     &format!("forward shared={shared} {store:?} {s:?} {t:?}"),
@@ -354,7 +355,7 @@ fn conv2d_splits(s: &Conv2dShape) -> usize {
         s,
         blocks * s.out_channels.div_ceil(4).div_ceil(d.tm4 as usize),
     );
-    // As backward_weight_with: whole rows per split.
+    // As backward_weight with its tiles given: whole rows per split.
     let rows = s.batch * s.out_h();
     rows.div_ceil(rows.div_ceil(wanted))
 }

@@ -574,7 +574,53 @@ fn check_shared_loads(gpu: &Gpu, t: &Tiles) -> Result<()> {
     Ok(())
 }
 
+/// How a conv2d kernel is launched. Each part left `None` is chosen for the
+/// shape and adapter: the tuned (or default) tiles, loads shared across a
+/// subgroup wherever the adapter and the tiles allow it, and the adapter's
+/// store of the packed operands (buffers where a texture would not hold
+/// them either way).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Launch {
+    pub tiles: Option<Tiles>,
+    /// Share the loads that are the same for the whole workgroup across a
+    /// subgroup (the weight quads of the forward and backward-data kernels,
+    /// the output-gradient quads of the weight gradient): needs
+    /// [`subgroup_weights`] and whole subgroups, a workgroup of a multiple
+    /// of 8 invocations, else lanes would broadcast from lanes that do not
+    /// exist.
+    pub subgroups: Option<bool>,
+    pub store: Option<Store>,
+}
+
+impl Launch {
+    /// Everything chosen for the shape and adapter.
+    pub const TUNED: Launch = Launch {
+        tiles: None,
+        subgroups: None,
+        store: None,
+    };
+
+    /// These tiles, the rest chosen.
+    pub fn tiles(tiles: Tiles) -> Self {
+        Launch {
+            tiles: Some(tiles),
+            ..Launch::TUNED
+        }
+    }
+
+    fn resolve(&self, gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Result<(Tiles, bool, Store)> {
+        let tiles = match self.tiles {
+            Some(t) => t,
+            None => super::conv2d_tune::tiles(gpu, s, kernel)?,
+        };
+        let subgroups = self.subgroups.unwrap_or_else(|| shared_loads(gpu, &tiles));
+        let store = self.store.unwrap_or_else(|| Store::default_for(gpu));
+        Ok((tiles, subgroups, store))
+    }
+}
+
 /// y = act(conv(x, w) + b); act = LeakyReLU(0.1) when `leaky`.
+#[allow(clippy::too_many_arguments)]
 pub fn forward(
     gpu: &Gpu,
     s: &Conv2dShape,
@@ -583,58 +629,14 @@ pub fn forward(
     b: &Buffer,
     y: &Buffer,
     leaky: bool,
+    launch: &Launch,
 ) -> Result<Vec<Dispatch>> {
-    forward_keeping_input(gpu, s, x, w, b, y, leaky).map(|(d, _)| d)
-}
-
-#[allow(clippy::too_many_arguments)]
-pub fn forward_with(
-    gpu: &Gpu,
-    s: &Conv2dShape,
-    x: &Buffer,
-    w: &Buffer,
-    b: &Buffer,
-    y: &Buffer,
-    leaky: bool,
-    t: &Tiles,
-) -> Result<Vec<Dispatch>> {
-    forward_with_loads(
-        gpu,
-        s,
-        x,
-        w,
-        b,
-        y,
-        leaky,
-        t,
-        shared_loads(gpu, t),
-        Store::default_for(gpu),
-    )
-}
-
-/// [`forward_with`] with the weight loads shared across the subgroup or not
-/// (`subgroups` needs [`subgroup_weights`] and whole subgroups: a workgroup
-/// of a multiple of 8 invocations, else lanes would broadcast from lanes that
-/// do not exist), and the packed operands in `store` (buffers where a
-/// texture would not hold them).
-#[allow(clippy::too_many_arguments)]
-pub fn forward_with_loads(
-    gpu: &Gpu,
-    s: &Conv2dShape,
-    x: &Buffer,
-    w: &Buffer,
-    b: &Buffer,
-    y: &Buffer,
-    leaky: bool,
-    t: &Tiles,
-    subgroups: bool,
-    store: Store,
-) -> Result<Vec<Dispatch>> {
-    forward_recorded(gpu, s, x, w, b, y, leaky, t, subgroups, store).map(|(d, _)| d)
+    forward_keeping_input(gpu, s, x, w, b, y, leaky, launch).map(|(d, _)| d)
 }
 
 /// [`forward`], also handing out its packed input for the layer's weight
 /// gradient ([`backward`]).
+#[allow(clippy::too_many_arguments)]
 pub fn forward_keeping_input(
     gpu: &Gpu,
     s: &Conv2dShape,
@@ -643,26 +645,11 @@ pub fn forward_keeping_input(
     b: &Buffer,
     y: &Buffer,
     leaky: bool,
-) -> Result<(Vec<Dispatch>, PackedActivation)> {
-    let t = super::conv2d_tune::tiles(gpu, s, Kernel::Forward)?;
-    let (subgroups, store) = (shared_loads(gpu, &t), Store::default_for(gpu));
-    forward_recorded(gpu, s, x, w, b, y, leaky, &t, subgroups, store)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn forward_recorded(
-    gpu: &Gpu,
-    s: &Conv2dShape,
-    x: &Buffer,
-    w: &Buffer,
-    b: &Buffer,
-    y: &Buffer,
-    leaky: bool,
-    t: &Tiles,
-    subgroups: bool,
-    store: Store,
+    launch: &Launch,
 ) -> Result<(Vec<Dispatch>, PackedActivation)> {
     s.validate()?;
+    let (t, subgroups, store) = launch.resolve(gpu, s, Kernel::Forward)?;
+    let t = &t;
     t.validate(Kernel::Forward)?;
     check_len(x, s.input_len(), "conv2d x")?;
     check_len(w, s.weight_len(), "conv2d w")?;
@@ -727,65 +714,23 @@ pub fn backward_data(
     dz: &Buffer,
     w: &Buffer,
     dx: &Buffer,
+    launch: &Launch,
 ) -> Result<Vec<Dispatch>> {
-    backward_data_with(
-        gpu,
-        s,
-        dz,
-        w,
-        dx,
-        &super::conv2d_tune::tiles(gpu, s, Kernel::BackwardData)?,
-    )
+    backward_data_keeping_gradient(gpu, s, dz, w, dx, launch).map(|(d, _)| d)
 }
 
-pub fn backward_data_with(
+/// [`backward_data`], also handing out its packed dz for the weight gradient.
+fn backward_data_keeping_gradient(
     gpu: &Gpu,
     s: &Conv2dShape,
     dz: &Buffer,
     w: &Buffer,
     dx: &Buffer,
-    t: &Tiles,
-) -> Result<Vec<Dispatch>> {
-    backward_data_with_loads(
-        gpu,
-        s,
-        dz,
-        w,
-        dx,
-        t,
-        shared_loads(gpu, t),
-        Store::default_for(gpu),
-    )
-}
-
-/// [`backward_data_with`] with the weight loads shared across the subgroup
-/// or not (as [`forward_with_loads`]).
-#[allow(clippy::too_many_arguments)]
-pub fn backward_data_with_loads(
-    gpu: &Gpu,
-    s: &Conv2dShape,
-    dz: &Buffer,
-    w: &Buffer,
-    dx: &Buffer,
-    t: &Tiles,
-    subgroups: bool,
-    store: Store,
-) -> Result<Vec<Dispatch>> {
-    backward_data_recorded(gpu, s, dz, w, dx, t, subgroups, store).map(|(d, _)| d)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn backward_data_recorded(
-    gpu: &Gpu,
-    s: &Conv2dShape,
-    dz: &Buffer,
-    w: &Buffer,
-    dx: &Buffer,
-    t: &Tiles,
-    subgroups: bool,
-    store: Store,
+    launch: &Launch,
 ) -> Result<(Vec<Dispatch>, PackedActivation)> {
     s.validate()?;
+    let (t, subgroups, store) = launch.resolve(gpu, s, Kernel::BackwardData)?;
+    let t = &t;
     t.validate(Kernel::BackwardData)?;
     check_len(dz, s.output_len(), "conv2d dz")?;
     check_len(w, s.weight_len(), "conv2d w")?;
@@ -864,28 +809,21 @@ pub fn backward(
     dw: &Buffer,
     db: Option<&Buffer>,
 ) -> Result<Vec<Dispatch>> {
-    let store = Store::default_for(gpu);
     let mut out = Vec::new();
     let mut dz_packed = None;
     if let Some(dx) = dx {
-        let t = super::conv2d_tune::tiles(gpu, s, Kernel::BackwardData)?;
-        let subgroups = shared_loads(gpu, &t);
-        let (d, p) = backward_data_recorded(gpu, s, dz, w, dx, &t, subgroups, store)?;
+        let (d, p) = backward_data_keeping_gradient(gpu, s, dz, w, dx, &Launch::TUNED)?;
         out.extend(d);
         dz_packed = Some(p);
     }
-    let t = super::conv2d_tune::tiles(gpu, s, Kernel::BackwardWeight)?;
-    let subgroups = shared_loads(gpu, &t);
-    out.extend(backward_weight_recorded(
+    out.extend(backward_weight_reusing(
         gpu,
         s,
         x,
         dz,
         dw,
         db,
-        &t,
-        subgroups,
-        store,
+        &Launch::TUNED,
         x_packed,
         dz_packed.as_ref(),
     )?);
@@ -893,6 +831,7 @@ pub fn backward(
 }
 
 /// dw, db = conv2d's weight and bias gradients from x and dz. Overwrites both.
+#[allow(clippy::too_many_arguments)]
 pub fn backward_weight(
     gpu: &Gpu,
     s: &Conv2dShape,
@@ -900,16 +839,9 @@ pub fn backward_weight(
     dz: &Buffer,
     dw: &Buffer,
     db: &Buffer,
+    launch: &Launch,
 ) -> Result<Vec<Dispatch>> {
-    backward_weight_with(
-        gpu,
-        s,
-        x,
-        dz,
-        dw,
-        db,
-        &super::conv2d_tune::tiles(gpu, s, Kernel::BackwardWeight)?,
-    )
+    backward_weight_reusing(gpu, s, x, dz, dw, Some(db), launch, None, None)
 }
 
 /// Split-K factor: enough workgroups to keep every core busy, while each
@@ -924,64 +856,24 @@ pub fn choose_splits(s: &Conv2dShape, base_workgroups: usize) -> usize {
         .clamp(1, max_by_length.min(rows))
 }
 
-pub fn backward_weight_with(
-    gpu: &Gpu,
-    s: &Conv2dShape,
-    x: &Buffer,
-    dz: &Buffer,
-    dw: &Buffer,
-    db: &Buffer,
-    t: &Tiles,
-) -> Result<Vec<Dispatch>> {
-    backward_weight_with_loads(
-        gpu,
-        s,
-        x,
-        dz,
-        dw,
-        db,
-        t,
-        shared_loads(gpu, t),
-        Store::default_for(gpu),
-    )
-}
-
-/// [`backward_weight_with`] with the output-gradient quads shared across the
-/// subgroup or not (`subgroups`: as for [`forward_with_loads`]), and the
-/// packed operands in `store` (buffers where a texture would not hold them).
-#[allow(clippy::too_many_arguments)]
-pub fn backward_weight_with_loads(
-    gpu: &Gpu,
-    s: &Conv2dShape,
-    x: &Buffer,
-    dz: &Buffer,
-    dw: &Buffer,
-    db: &Buffer,
-    t: &Tiles,
-    subgroups: bool,
-    store: Store,
-) -> Result<Vec<Dispatch>> {
-    backward_weight_recorded(gpu, s, x, dz, dw, Some(db), t, subgroups, store, None, None)
-}
-
 /// The weight gradient (and the bias gradient where `db` is given), reading
 /// `x_packed` and `dz_packed` where given (and in the store this kernel
 /// chooses) instead of packing its own copies.
 #[allow(clippy::too_many_arguments)]
-fn backward_weight_recorded(
+fn backward_weight_reusing(
     gpu: &Gpu,
     s: &Conv2dShape,
     x: &Buffer,
     dz: &Buffer,
     dw: &Buffer,
     db: Option<&Buffer>,
-    t: &Tiles,
-    subgroups: bool,
-    store: Store,
+    launch: &Launch,
     x_packed: Option<&PackedActivation>,
     dz_packed: Option<&PackedActivation>,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
+    let (t, subgroups, store) = launch.resolve(gpu, s, Kernel::BackwardWeight)?;
+    let t = &t;
     t.validate(Kernel::BackwardWeight)?;
     check_len(x, s.input_len(), "conv2d x")?;
     check_len(dz, s.output_len(), "conv2d dz")?;

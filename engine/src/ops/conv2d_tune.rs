@@ -10,7 +10,7 @@
 //! machines (or a first and a second run) would train to results that differ
 //! in the last bits, and CI would spend minutes tuning the tests' odd shapes.
 
-use super::conv2d::{self, default_tiles, max_tn, Conv2dShape, Kernel, Tiles};
+use super::conv2d::{self, default_tiles, max_tn, Conv2dShape, Kernel, Launch, Tiles};
 use crate::gpu::{allocated, Dispatch, Gpu};
 use anyhow::{Context as _, Result};
 use serde::{Deserialize, Serialize};
@@ -130,13 +130,28 @@ impl Bound<'_> {
         t: &Tiles,
     ) -> Result<Vec<Dispatch>> {
         match kernel {
-            Kernel::Forward => {
-                conv2d::forward_with(gpu, s, self.x, self.w, self.b, self.y, true, t)
+            Kernel::Forward => conv2d::forward(
+                gpu,
+                s,
+                self.x,
+                self.w,
+                self.b,
+                self.y,
+                true,
+                &Launch::tiles(*t),
+            ),
+            Kernel::BackwardData => {
+                conv2d::backward_data(gpu, s, self.dz, self.w, self.dx, &Launch::tiles(*t))
             }
-            Kernel::BackwardData => conv2d::backward_data_with(gpu, s, self.dz, self.w, self.dx, t),
-            Kernel::BackwardWeight => {
-                conv2d::backward_weight_with(gpu, s, self.x, self.dz, self.dw, self.db, t)
-            }
+            Kernel::BackwardWeight => conv2d::backward_weight(
+                gpu,
+                s,
+                self.x,
+                self.dz,
+                self.dw,
+                self.db,
+                &Launch::tiles(*t),
+            ),
         }
     }
 }

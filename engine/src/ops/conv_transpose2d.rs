@@ -122,7 +122,7 @@ pub fn forward(
     slope: f32,
 ) -> Result<Vec<Dispatch>> {
     s.validate()?;
-    let mut out = conv2d::backward_data(gpu, &s.as_conv(), x, w, y)?;
+    let mut out = conv2d::backward_data(gpu, &s.as_conv(), x, w, y, &conv2d::Launch::TUNED)?;
     if b.is_some() || leaky {
         let n = s.output_len();
         check_len(y, n, "conv_transpose2d output")?;
@@ -166,7 +166,16 @@ pub fn backward_input(
     s.validate()?;
     // conv2d's forward always adds a bias: a constant zero one, made once here.
     let zero_bias = gpu.storage_buffer("uvo.conv_transpose.zero_bias", (s.in_channels * 4) as u64);
-    conv2d::forward(gpu, &s.as_conv(), dz, w, &zero_bias, dx, false)
+    conv2d::forward(
+        gpu,
+        &s.as_conv(),
+        dz,
+        w,
+        &zero_bias,
+        dx,
+        false,
+        &conv2d::Launch::TUNED,
+    )
 }
 
 /// dw (and db when given) from x and dz. Overwrites both.
@@ -181,7 +190,15 @@ pub fn backward_weight(
     s.validate()?;
     // The swapped convolution's own bias gradient (a sum of x) is not wanted.
     let unused = gpu.storage_buffer("uvo.conv_transpose.unused_db", (s.in_channels * 4) as u64);
-    let mut out = conv2d::backward_weight(gpu, &s.as_conv(), dz, x, dw, &unused)?;
+    let mut out = conv2d::backward_weight(
+        gpu,
+        &s.as_conv(),
+        dz,
+        x,
+        dw,
+        &unused,
+        &conv2d::Launch::TUNED,
+    )?;
     if let Some(db) = db {
         out.push(conv2d::bias_gradient(
             gpu,

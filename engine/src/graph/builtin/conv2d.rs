@@ -83,6 +83,7 @@ impl Op for Conv2d {
             c.inputs[2].buffer,
             c.outputs[0].buffer,
             self.leaky,
+            &conv2d::Launch::TUNED,
         )?;
         packed_input.keep(c.kept);
         Ok(d)
@@ -126,6 +127,7 @@ impl Op for Conv2d {
                 dz,
                 c.inputs[1].buffer,
                 dx.buffer,
+                &conv2d::Launch::TUNED,
             )?);
         }
         Ok(d)
