@@ -14,7 +14,7 @@ use anyhow::Result;
 use std::time::Instant;
 use uvo::gpu::Gpu;
 
-const SOURCE: &str = include_str!("../shaders/load_paths.wgsl");
+const SOURCE: &str = uvo::shaders::LOAD_PATHS.source;
 const QUADS: usize = 65536;
 const WORKGROUPS: u32 = 256;
 const LOADS_PER_INVOCATION: u32 = 512;

@@ -8,7 +8,7 @@
 
 // The engine's layers, re-exported so that `uvo::gpu`, `uvo::ops`, ... name
 // what they named before the engine became a crate of its own.
-pub use uvo_engine::{files, gpu, graph, kernel_params, ops, tensor};
+pub use uvo_engine::{files, gpu, graph, kernel_params, ops, shaders, tensor};
 
 // What a robot runs: the model, its data, the streaming `Odometry` and its
 // ROS 2 outputs (`cargo build --no-default-features` builds these alone).

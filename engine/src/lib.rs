@@ -3,6 +3,9 @@
 //!
 //! - [`gpu`]: the device, kernels (WGSL embedded at build time, compiled
 //!   once per device), buffers and readbacks;
+//! - [`shaders`]: every kernel's WGSL (the files of `shaders/`, each after
+//!   the files its first line requires, and the generated GEMMs), embedded
+//!   at build time; the crates above take theirs from here too;
 //! - [`tensor`]: GPU tensors and their shapes;
 //! - [`ops`]: the kernels' launch code (convolution, LSTM, GEMM, batch norm,
 //!   SE(3) and the UVO losses, the optimizer), each beside its shader;
@@ -20,6 +23,7 @@ pub mod graph;
 pub mod host_memory;
 mod host_tensor;
 pub mod ops;
+pub mod shaders;
 pub mod tensor;
 
 pub use gpu::Gpu;

@@ -6,7 +6,7 @@ use crate::gpu::kernel::grid_1d;
 use crate::gpu::{Gpu, KernelSpec};
 use anyhow::Result;
 
-const PROBE_WGSL: &str = include_str!("../../shaders/fma_probe.wgsl");
+const PROBE_WGSL: &str = uvo_engine::shaders::FMA_PROBE.source;
 /// FMAs per loop iteration of the probe (2 vec4 chains x 4 steps).
 const FMAS_PER_ITERATION: f64 = 32.0;
 const WG: u32 = 64;

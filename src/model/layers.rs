@@ -12,7 +12,7 @@ use crate::ops::launch::{grid_for, word};
 use crate::tensor::numel;
 use anyhow::{bail, Result};
 
-const PAIRS: &str = include_str!("../../shaders/network_pairs.wgsl");
+const PAIRS: &str = uvo_engine::shaders::NETWORK_PAIRS.source;
 
 crate::kernel_params! {
     /// `shaders/network_pairs.wgsl`

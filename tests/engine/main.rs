@@ -1,4 +1,4 @@
-//! The engine: kernels against the f64 reference, the graph and its plans, the optimizer, shader validation and the kernel generators.
+//! The engine: kernels against the f64 reference, the graph and its plans, the optimizer, shader validation and the GEMM generator.
 //!
 //! One test binary per layer: each binary links the whole crate, which
 //! dominates the build on two cores.
@@ -10,7 +10,7 @@ mod device_smoke;
 mod engine_graph;
 mod engine_kernels;
 mod flow_ops;
-mod generated_shaders;
+mod generated_gemm;
 mod lstm;
 mod optim;
 mod optim_dropout;

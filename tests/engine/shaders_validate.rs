@@ -3,9 +3,9 @@
 //! The folder is globbed: new shaders are covered without editing this test.
 //! WGSL has no includes: a shader whose first line is `// requires: a.wgsl
 //! b.wgsl` is validated with those files of `shaders/` prepended in that
-//! order (as its Rust side assembles it with `concat!`); files under
-//! `shaders/parts/` are only such parts, validated inside the files that
-//! require them.
+//! order (as the engine's build script assembles it, `uvo::shaders`); files
+//! under `shaders/parts/` are only such parts, validated inside the files
+//! that require them. The generated GEMMs are validated as embedded.
 
 use std::path::{Path, PathBuf};
 
@@ -47,9 +47,14 @@ fn check(path: &Path) -> Option<String> {
         Ok(s) => s,
         Err(e) => return Some(e),
     };
-    let module = match naga::front::wgsl::parse_str(&source) {
+    check_source(&name, &source)
+}
+
+/// naga's verdict on one source: None when it parses and validates.
+fn check_source(name: &str, source: &str) -> Option<String> {
+    let module = match naga::front::wgsl::parse_str(source) {
         Ok(m) => m,
-        Err(e) => return Some(e.emit_to_string_with_path(&source, &name)),
+        Err(e) => return Some(e.emit_to_string_with_path(source, name)),
     };
     let mut validator = naga::valid::Validator::new(
         naga::valid::ValidationFlags::all(),
@@ -57,7 +62,7 @@ fn check(path: &Path) -> Option<String> {
     );
     match validator.validate(&module) {
         Ok(_) => None,
-        Err(e) => Some(e.emit_to_string_with_path(&source, &name)),
+        Err(e) => Some(e.emit_to_string_with_path(source, name)),
     }
 }
 
@@ -65,12 +70,22 @@ fn check(path: &Path) -> Option<String> {
 fn every_shader_parses_and_validates() {
     let files = wgsl_files();
     assert!(!files.is_empty(), "no .wgsl files found under shaders/");
-    let errors: Vec<String> = files.iter().filter_map(|p| check(p)).collect();
+    let mut errors: Vec<String> = files.iter().filter_map(|p| check(p)).collect();
+    let generated: Vec<_> = uvo::shaders::ALL
+        .iter()
+        .filter(|s| !s.origin.starts_with("shaders/"))
+        .collect();
+    assert!(generated.len() >= 2, "the generated GEMMs are embedded");
+    errors.extend(
+        generated
+            .iter()
+            .filter_map(|s| check_source(s.name, s.source)),
+    );
     assert!(
         errors.is_empty(),
         "{} of {} shaders are invalid:\n{}",
         errors.len(),
-        files.len(),
+        files.len() + generated.len(),
         errors.join("\n")
     );
 }
@@ -94,33 +109,45 @@ fn a_broken_shader_is_reported_with_its_line() {
 }
 
 #[test]
-fn variants_are_assembled_as_their_files_say() {
+fn every_file_is_embedded_as_its_first_line_says() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
-    let variants = uvo::ops::shader_variant::all();
-    // Every file made of parts (`shaders/parts/`) is one of the variants.
-    let mut named: Vec<String> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|f| f.ends_with(".wgsl"))
-        .filter(|f| {
-            std::fs::read_to_string(dir.join(f))
-                .unwrap()
-                .starts_with("// requires: parts/")
-        })
+    let mut files: Vec<String> = wgsl_files()
+        .iter()
+        .map(|p| format!("shaders/{}", p.file_name().unwrap().to_string_lossy()))
         .collect();
-    named.sort();
-    let mut files: Vec<String> = variants.iter().map(|v| v.file.to_string()).collect();
     files.sort();
+    let mut embedded: Vec<String> = uvo::shaders::ALL
+        .iter()
+        .filter(|s| s.origin.starts_with("shaders/"))
+        .map(|s| s.origin.to_string())
+        .collect();
+    embedded.sort();
     assert_eq!(
-        files, named,
-        "variant files against ops::shader_variant::all()"
+        embedded, files,
+        "files of shaders/ against uvo::shaders::ALL"
     );
-    for v in variants {
-        let from_file = assembled(&dir.join(v.file)).unwrap();
+    for s in uvo::shaders::ALL
+        .iter()
+        .filter(|s| s.origin.starts_with("shaders/"))
+    {
+        let path = dir.join(s.origin.trim_start_matches("shaders/"));
         assert!(
-            from_file == v.source,
-            "{}: its Rust side assembles other parts than its `// requires:` line names",
-            v.file
+            assembled(&path).unwrap() == s.source,
+            "{}: embedded with other parts than its `// requires:` line names",
+            s.origin
+        );
+        let first = std::fs::read_to_string(&path).unwrap();
+        let named: Vec<&str> = first
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("// requires:"))
+            .map(|l| l.split_whitespace().collect())
+            .unwrap_or_default();
+        assert_eq!(s.requires, named.as_slice(), "{}", s.origin);
+        assert_eq!(
+            uvo::shaders::Source::named(s.name).unwrap().origin,
+            s.origin
         );
     }
+    assert!(uvo::shaders::Source::named("no_such_kernel").is_none());
 }

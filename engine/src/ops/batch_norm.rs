@@ -14,8 +14,8 @@ use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::{bail, Result};
 use wgpu::Buffer;
 
-const SHADER: &str = include_str!("../../../shaders/batch_norm.wgsl");
-const TARGET_SHADER: &str = include_str!("../../../shaders/target_scale.wgsl");
+const SHADER: &str = crate::shaders::BATCH_NORM.source;
+const TARGET_SHADER: &str = crate::shaders::TARGET_SCALE.source;
 const WG: u32 = 256;
 
 /// PyTorch's defaults (`BatchNorm2d(eps=1e-5, momentum=0.1)`); the shader

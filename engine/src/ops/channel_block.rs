@@ -6,7 +6,7 @@ use super::launch::{check_len, grid_for, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::{ensure, Result};
 
-const SHADER: &str = include_str!("../../../shaders/channel_block.wgsl");
+const SHADER: &str = crate::shaders::CHANNEL_BLOCK.source;
 const WG: u32 = 256;
 
 crate::kernel_params! {

@@ -10,18 +10,19 @@
 //! of the operands that each list starts by writing, and split-K partials)
 //! is allocated here, at record time, never per replay.
 
-use super::conv2d_kernels::{self, Variant};
+use super::conv2d_kernels;
 use super::conv2d_operands::{Packed, Store};
 use super::launch::{check_len, tree_workgroup};
 use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use crate::graph::Kept;
+use crate::shaders::Source;
 use anyhow::{ensure, Result};
 use std::cell::Ref;
 use wgpu::Buffer;
 
-const BWD_WEIGHT_REDUCE_WGSL: &str = include_str!("../../../shaders/conv2d_bwd_weight_reduce.wgsl");
-const BWD_BIAS_WGSL: &str = include_str!("../../../shaders/conv2d_bwd_bias.wgsl");
+const BWD_WEIGHT_REDUCE_WGSL: &str = crate::shaders::CONV2D_BWD_WEIGHT_REDUCE.source;
+const BWD_BIAS_WGSL: &str = crate::shaders::CONV2D_BWD_BIAS.source;
 const PACK_WG: u32 = 64;
 
 crate::kernel_params! {
@@ -259,7 +260,7 @@ impl Tiles {
     fn spec(
         &self,
         gpu: &Gpu,
-        variant: Variant,
+        variant: Source,
         entry: &'static str,
         store: Store,
     ) -> Result<KernelSpec> {
@@ -272,8 +273,8 @@ impl Tiles {
             l.max_compute_workgroup_size_x,
             l.max_compute_invocations_per_workgroup
         );
-        Ok(variant
-            .spec(entry, store)
+        Ok(store
+            .kernel(&variant, entry)
             .with("WG", self.wg as f64)
             .with("TM4", self.tm4 as f64)
             .with("TN", self.tn as f64))
@@ -420,8 +421,8 @@ impl PackedActivation {
 }
 
 fn pack_spec(store: Store, entry: &'static str) -> KernelSpec {
-    conv2d_kernels::pack(store)
-        .spec(entry, store)
+    store
+        .kernel(&conv2d_kernels::pack(store), entry)
         .with("WG", PACK_WG as f64)
 }
 

@@ -16,7 +16,8 @@
 //! (`ops::conv2d_kernels`), so that both stay one kernel body.
 
 use crate::gpu::kernel::Binding;
-use crate::gpu::Gpu;
+use crate::gpu::{Gpu, KernelSpec};
+use crate::shaders::Source;
 use anyhow::{ensure, Result};
 
 /// Texels per texture row: a power of two, so that the kernels split a
@@ -31,6 +32,16 @@ pub enum Store {
 }
 
 impl Store {
+    /// A spec of `entry` of a kernel whose packed operands are in this
+    /// store, with the texel layout constant where they are textures.
+    pub fn kernel(self, source: &Source, entry: &'static str) -> KernelSpec {
+        let spec = source.kernel(entry);
+        match self {
+            Store::Textures => spec.with("ROW_SHIFT", ROW_SHIFT as f64),
+            Store::Buffers => spec,
+        }
+    }
+
     /// `UVO_CONV_OPERANDS=buffers|textures` where set, else textures on CPU
     /// adapters (where they are faster, see the module doc) and buffers on
     /// GPUs.

@@ -17,7 +17,7 @@ use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::{ensure, Result};
 use wgpu::Buffer;
 
-const EPILOGUE: &str = include_str!("../../../shaders/conv_transpose_epilogue.wgsl");
+const EPILOGUE: &str = crate::shaders::CONV_TRANSPOSE_EPILOGUE.source;
 const WG: u32 = 256;
 
 crate::kernel_params! {

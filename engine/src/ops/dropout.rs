@@ -8,8 +8,8 @@ use crate::gpu::{Dispatch, KernelSpec};
 use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
 use anyhow::{bail, Result};
 
-const FORWARD: &str = include_str!("../../../shaders/dropout.wgsl");
-const BACKWARD: &str = include_str!("../../../shaders/dropout_backward.wgsl");
+const FORWARD: &str = crate::shaders::DROPOUT.source;
+const BACKWARD: &str = crate::shaders::DROPOUT_BACKWARD.source;
 const WG: u32 = 256;
 
 crate::kernel_params! {

@@ -4,7 +4,7 @@ use super::launch::{check_len, grid_for, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::Result;
 
-const SHADER: &str = include_str!("../../../shaders/elementwise.wgsl");
+const SHADER: &str = crate::shaders::ELEMENTWISE.source;
 const WG: u32 = 256;
 
 crate::kernel_params! {

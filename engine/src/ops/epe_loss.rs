@@ -12,7 +12,7 @@ use crate::gpu::{Dispatch, KernelSpec};
 use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
 use anyhow::{bail, Result};
 
-const SHADER: &str = include_str!("../../../shaders/epe_loss.wgsl");
+const SHADER: &str = crate::shaders::EPE_LOSS.source;
 const WG: u32 = 256;
 
 /// Added under the square root: the gradient at zero error stays finite

@@ -6,8 +6,8 @@ use super::launch::{check_len, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::Result;
 
-const SHADER: &str = include_str!("../../../shaders/gemm.wgsl");
-const SHADER_VEC4: &str = include_str!("../../../shaders/gemm_vec4.wgsl");
+const SHADER: &str = crate::shaders::GEMM.source;
+const SHADER_VEC4: &str = crate::shaders::GEMM_VEC4.source;
 /// Outputs per invocation of the vec4 kernel (8 x 8).
 const BLOCK_VEC4: usize = 8;
 /// Outputs per invocation (rows x cols), fixed in the shader.

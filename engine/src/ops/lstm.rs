@@ -12,10 +12,10 @@ use super::conv2d_operands::{Packed, Store};
 use super::elementwise::{self, Binary};
 use super::gemm::{gemm, GemmShape};
 use super::reduce::column_sum;
-use super::shader_variant::Variant;
 use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::shaders::{self, Source};
 use anyhow::{bail, Result};
 
 const WG: u32 = 64;
@@ -33,48 +33,12 @@ fn spec(name: &'static str, source: &'static str, entry: &'static str) -> Kernel
 /// (GPUs) or in textures (CPU adapters, where a per-lane storage load is a
 /// loop over the SIMD lanes and a texel fetch is not; see
 /// `ops::conv2d_operands`), and the texture variants' packing kernels.
-const FORWARD: [Variant; 2] = [
-    variant!("lstm_forward", ["lstm_cell.wgsl", "lstm_forward_body.wgsl"]),
-    variant!(
-        "lstm_forward_textures",
-        [
-            "lstm_cell.wgsl",
-            "lstm_forward_body.wgsl",
-            "conv2d_texel.wgsl"
-        ]
-    ),
-];
-const BACKWARD: [Variant; 2] = [
-    variant!(
-        "lstm_backward",
-        ["lstm_cell.wgsl", "lstm_backward_body.wgsl"]
-    ),
-    variant!(
-        "lstm_backward_textures",
-        [
-            "lstm_cell.wgsl",
-            "lstm_backward_body.wgsl",
-            "conv2d_texel.wgsl"
-        ]
-    ),
-];
-const PACK: Variant = variant!(
-    "lstm_pack_textures",
-    ["lstm_cell.wgsl", "conv2d_texel.wgsl"]
-);
+const FORWARD: [Source; 2] = [shaders::LSTM_FORWARD, shaders::LSTM_FORWARD_TEXTURES];
+const BACKWARD: [Source; 2] = [shaders::LSTM_BACKWARD, shaders::LSTM_BACKWARD_TEXTURES];
+const PACK: Source = shaders::LSTM_PACK_TEXTURES;
 
-/// Every assembled variant (for the test that checks them against their files).
-pub fn variants() -> Vec<Variant> {
-    FORWARD
-        .iter()
-        .chain(&BACKWARD)
-        .copied()
-        .chain([PACK])
-        .collect()
-}
-
-fn variant_spec(v: Variant, entry: &'static str, store: Store) -> KernelSpec {
-    v.spec(entry, store).with("WG", WG as f64)
+fn variant_spec(v: Source, entry: &'static str, store: Store) -> KernelSpec {
+    store.kernel(&v, entry).with("WG", WG as f64)
 }
 
 fn forward_spec(store: Store) -> KernelSpec {
@@ -108,8 +72,8 @@ fn store(gpu: &Gpu, s: &LstmShape, wanted: Option<Store>) -> Store {
 
 fn state_spec(in_sequence: bool) -> KernelSpec {
     spec(
-        "lstm_state",
-        include_str!("../../../shaders/lstm_state.wgsl"),
+        shaders::LSTM_STATE.name,
+        shaders::LSTM_STATE.source,
         "lstm_copy_state",
     )
     .with("IN_SEQUENCE", if in_sequence { 1.0 } else { 0.0 })
@@ -117,8 +81,8 @@ fn state_spec(in_sequence: bool) -> KernelSpec {
 
 fn grad_state_spec() -> KernelSpec {
     spec(
-        "lstm_grad_state",
-        include_str!("../../../shaders/lstm_grad_state.wgsl"),
+        shaders::LSTM_GRAD_STATE.name,
+        shaders::LSTM_GRAD_STATE.source,
         "lstm_grad_h0",
     )
 }

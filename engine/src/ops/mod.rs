@@ -1,10 +1,6 @@
 //! WGSL kernels (`shaders/`), one op family per file: shape rules and the
 //! recording of forward and backward dispatches.
 
-// First: its `variant!` macro is used by the modules after it.
-#[macro_use]
-pub mod shader_variant;
-
 pub mod batch_norm;
 pub mod channel_block;
 pub mod conv2d;

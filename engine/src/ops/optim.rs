@@ -14,9 +14,9 @@ use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-const NORM: &str = include_str!("../../../shaders/optim_norm.wgsl");
-const STEP: &str = include_str!("../../../shaders/optim_step.wgsl");
-const UPDATE: &str = include_str!("../../../shaders/optim_update.wgsl");
+const NORM: &str = crate::shaders::OPTIM_NORM.source;
+const STEP: &str = crate::shaders::OPTIM_STEP.source;
+const UPDATE: &str = crate::shaders::OPTIM_UPDATE.source;
 const WG: u32 = 256;
 /// Elements per invocation of the update kernels (`PER` in the WGSL).
 const PER_INVOCATION: usize = 8;

@@ -5,7 +5,7 @@ use super::launch::{check_len, grid_for, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::Result;
 
-const SHADER: &str = include_str!("../../../shaders/pool.wgsl");
+const SHADER: &str = crate::shaders::POOL.source;
 const WG: u32 = 64;
 
 crate::kernel_params! {

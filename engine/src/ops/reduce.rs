@@ -7,7 +7,7 @@ use super::launch::{check_len, grid_for, word};
 use crate::gpu::{kernel::grid_1d, Dispatch, Gpu, KernelSpec};
 use anyhow::Result;
 
-const SHADER: &str = include_str!("../../../shaders/reduce.wgsl");
+const SHADER: &str = crate::shaders::REDUCE.source;
 
 crate::kernel_params! {
     /// `shaders/reduce.wgsl`

@@ -8,15 +8,10 @@ use super::launch::{check_len, grid_for, word};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
 use anyhow::Result;
 
-pub const ACCUMULATE_SHADER: &str = concat!(
-    include_str!("../../../shaders/se3.wgsl"),
-    include_str!("../../../shaders/se3_compound.wgsl"),
-    include_str!("../../../shaders/se3_kernels.wgsl")
-);
-pub const EXP_LOG_SHADER: &str = concat!(
-    include_str!("../../../shaders/se3.wgsl"),
-    include_str!("../../../shaders/se3_exp_log.wgsl")
-);
+/// `shaders/se3_kernels.wgsl` after the SE(3) and compounding helpers it requires.
+pub const ACCUMULATE_SHADER: &str = crate::shaders::SE3_KERNELS.source;
+/// `shaders/se3_exp_log.wgsl` after the SE(3) helpers.
+pub const EXP_LOG_SHADER: &str = crate::shaders::SE3_EXP_LOG.source;
 const WG: u32 = 64;
 
 crate::kernel_params! {

@@ -20,13 +20,9 @@ use anyhow::{bail, Result};
 use std::sync::Arc;
 
 /// `shaders/uvo_loss.wgsl` after the SE(3) and compounding helpers it uses.
-pub const TERMS_SHADER: &str = concat!(
-    include_str!("../../../shaders/se3.wgsl"),
-    include_str!("../../../shaders/se3_compound.wgsl"),
-    include_str!("../../../shaders/uvo_loss.wgsl")
-);
-pub const GRAD_SHADER: &str = include_str!("../../../shaders/uvo_loss_grad.wgsl");
-pub const SCALARS_SHADER: &str = include_str!("../../../shaders/uvo_loss_scalars.wgsl");
+pub const TERMS_SHADER: &str = crate::shaders::UVO_LOSS.source;
+pub const GRAD_SHADER: &str = crate::shaders::UVO_LOSS_GRAD.source;
+pub const SCALARS_SHADER: &str = crate::shaders::UVO_LOSS_SCALARS.source;
 
 /// Longest composed window the kernel keeps intermediates for.
 pub const MAX_WINDOW: usize = 8;

@@ -12,7 +12,7 @@ use crate::lie::Pose;
 use anyhow::{bail, Result};
 use nalgebra::Vector3;
 
-const SHADER: &str = include_str!("../../../shaders/synth_render.wgsl");
+const SHADER: &str = uvo_engine::shaders::SYNTH_RENDER.source;
 
 crate::kernel_params! {
     /// `shaders/synth_render.wgsl`
