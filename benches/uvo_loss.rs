@@ -7,7 +7,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
 use uvo::gpu::Gpu;
-use uvo::ops::uvo_loss::{LossConfig, LossEvaluator, LossKind, UvoLoss};
+use uvo::graph::LossEvaluator;
+use uvo::ops::uvo_loss::{LossConfig, LossKind, UvoLoss};
 use uvo::reference::losses;
 
 fn main() -> anyhow::Result<()> {

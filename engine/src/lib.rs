@@ -7,6 +7,7 @@
 //!   the files its first line requires, and the generated GEMMs), embedded
 //!   at build time; the crates above take theirs from here too;
 //! - [`tensor`]: GPU tensors and their shapes;
+//! - [`op`]: the `Op` trait every op implements, below both of the next two;
 //! - [`ops`]: the kernels' launch code (convolution, LSTM, GEMM, batch norm,
 //!   SE(3) and the UVO losses, the optimizer), each beside its shader;
 //! - [`graph`]: the tape, reverse-mode autodiff and the compiled plans that
@@ -22,6 +23,7 @@ pub mod gpu;
 pub mod graph;
 pub mod host_memory;
 mod host_tensor;
+pub mod op;
 pub mod ops;
 pub mod shaders;
 pub mod tensor;

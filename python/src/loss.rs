@@ -5,7 +5,8 @@ use crate::arrays::{self, value_error};
 use crate::{errors, gpu};
 use numpy::PyArrayDyn;
 use pyo3::prelude::*;
-use uvo::ops::uvo_loss::{LossConfig, LossEvaluator, LossKind, UvoLoss};
+use uvo::graph::LossEvaluator;
+use uvo::ops::uvo_loss::{LossConfig, LossKind, UvoLoss};
 
 /// What ``uvo.loss`` returns.
 #[pyclass(module = "uvo", name = "Loss", frozen)]

@@ -5,8 +5,9 @@ use anyhow::{bail, Result};
 use clap::Args;
 use std::path::PathBuf;
 use uvo::gpu::Gpu;
+use uvo::graph::LossEvaluator;
 use uvo::loss_file::{read_loss_inputs, write_loss_outputs};
-use uvo::ops::uvo_loss::{LossConfig, LossEvaluator, LossKind, UvoLoss};
+use uvo::ops::uvo_loss::{LossConfig, LossKind, UvoLoss};
 
 #[derive(Args, Debug)]
 pub struct LossArgs {

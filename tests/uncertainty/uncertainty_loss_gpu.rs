@@ -7,8 +7,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uvo::gpu::Gpu;
 use uvo::graph::check::check_op;
+use uvo::graph::LossEvaluator;
 use uvo::graph::Op;
-use uvo::ops::uvo_loss::{self, LossConfig, LossEvaluator, LossKind, UvoLoss};
+use uvo::ops::uvo_loss::{self, LossConfig, LossKind, UvoLoss};
 use uvo::reference::losses;
 
 fn f32s(v: &[f64]) -> Vec<f32> {

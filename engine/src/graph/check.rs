@@ -7,10 +7,10 @@
 //! random `r_j`, so every output element gets a distinct, non-trivial
 //! gradient.
 
-use super::op::{Op, Shape};
 use super::plan::PlanOptions;
 use super::tape::{Graph, TensorId};
 use crate::gpu::Gpu;
+use crate::op::{Op, Shape};
 use crate::tensor::numel;
 use anyhow::{bail, ensure, Result};
 use rand::{Rng, SeedableRng};

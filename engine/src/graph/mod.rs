@@ -17,13 +17,14 @@
 pub mod builtin;
 pub mod check;
 pub mod liveness;
-pub mod op;
+pub mod loss_evaluator;
 pub mod optimizer;
 pub mod plan;
 pub mod schedule;
 pub mod tape;
 
-pub use op::{BackwardCtx, ForwardCtx, Kept, Op, Shape};
+pub use crate::op::{BackwardCtx, ForwardCtx, Kept, Op, Shape};
+pub use loss_evaluator::{LossEvaluator, LossValues};
 pub use optimizer::{Optimizer, RecordedOptimizer};
 pub use plan::{
     DispatchOrigin, MemoryReport, Part, PendingStep, Phase, Plan, PlanOptions, StepResults,

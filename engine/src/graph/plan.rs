@@ -5,11 +5,11 @@
 //! were also allocated at compile time.
 
 use super::liveness::{self, Lifetime};
-use super::op::{BackwardCtx, ForwardCtx, Kept};
 use super::optimizer::{Optimizer, RecordedOptimizer};
 use super::schedule::{self, Root, Schedule, Step};
 use super::tape::{Graph, TensorId};
 use crate::gpu::{allocated, kernel, Dispatch, Gpu};
+use crate::op::{BackwardCtx, ForwardCtx, Kept};
 use crate::ops::elementwise::{self, Unary};
 use crate::tensor::{numel, TensorRef};
 use anyhow::{anyhow, bail, Context as _, Result};

@@ -3,8 +3,8 @@
 //! accumulation where a tensor feeds several ops), then the optimizer.
 //! Buffers are virtual here; `liveness` places them.
 
-use super::op::Shape;
 use super::tape::{Graph, TensorId, TensorKind};
+use crate::op::Shape;
 use crate::tensor::numel;
 use anyhow::{bail, Result};
 

@@ -2,7 +2,7 @@
 //! them, in execution order. Nothing runs while recording; a [`Graph`] is
 //! compiled into a [`crate::graph::Plan`] that owns the buffers.
 
-use super::op::{Op, Shape};
+use crate::op::{Op, Shape};
 use anyhow::{bail, Context as _, Result};
 use std::rc::Rc;
 

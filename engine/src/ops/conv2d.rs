@@ -15,7 +15,7 @@ use super::conv2d_operands::{Packed, Store};
 use super::launch::{check_len, tree_workgroup};
 use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
-use crate::graph::Kept;
+use crate::op::Kept;
 use crate::shaders::Source;
 use anyhow::{ensure, Result};
 use std::cell::Ref;

@@ -5,7 +5,7 @@
 
 use super::launch::{grid_for, word};
 use crate::gpu::{Dispatch, KernelSpec};
-use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use anyhow::{bail, Result};
 
 const FORWARD: &str = crate::shaders::DROPOUT.source;

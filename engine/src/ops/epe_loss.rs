@@ -9,7 +9,7 @@
 use super::launch::{check_len, grid_for, word};
 use super::reduce::{reduce, scratch_lens, Reduction};
 use crate::gpu::{Dispatch, KernelSpec};
-use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use anyhow::{bail, Result};
 
 const SHADER: &str = crate::shaders::EPE_LOSS.source;

@@ -14,7 +14,7 @@ use super::gemm::{gemm, GemmShape};
 use super::reduce::column_sum;
 use crate::gpu::kernel::{grid_1d, Binding};
 use crate::gpu::{Dispatch, Gpu, KernelSpec};
-use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::shaders::{self, Source};
 use anyhow::{bail, Result};
 

@@ -1,7 +1,7 @@
 //! `a + alpha * b` (add, subtract) and `alpha * x` (scale).
 
 use crate::gpu::Dispatch;
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::elementwise::{binary, unary, Binary, Unary};
 use anyhow::{bail, Result};
 

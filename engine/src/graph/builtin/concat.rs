@@ -3,7 +3,7 @@
 //! backward copies each range of the output gradient back out.
 
 use crate::gpu::Dispatch;
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::channel_block::{place_block, BlockSide};
 use anyhow::{bail, Result};
 

@@ -5,7 +5,7 @@
 //! so the output alone decides the slope and no pre-activation is saved.
 
 use crate::gpu::Dispatch;
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::conv2d::{self, Conv2dShape};
 use crate::ops::elementwise::{binary, Binary, LEAKY_SLOPE};
 use anyhow::{bail, Result};

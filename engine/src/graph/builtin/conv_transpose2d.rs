@@ -5,7 +5,7 @@
 //! backward takes the slope from the output and saves nothing.
 
 use crate::gpu::Dispatch;
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::conv_transpose2d::{self, ConvTranspose2dShape};
 use crate::ops::elementwise::{binary, Binary, LEAKY_SLOPE};
 use anyhow::{bail, Result};

@@ -3,7 +3,7 @@
 //! joins). The backward pads the window's gradient with zeros.
 
 use crate::gpu::Dispatch;
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::channel_block::{place_block, BlockSide};
 use anyhow::{bail, Result};
 

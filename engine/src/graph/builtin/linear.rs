@@ -2,7 +2,7 @@
 //! Inputs: X `[batch, in]`, W `[out, in]`, b `[out]`.
 
 use crate::gpu::Dispatch;
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::gemm::{gemm, GemmShape};
 use crate::ops::reduce::column_sum;
 use anyhow::{bail, Result};

@@ -1,7 +1,7 @@
 //! Global average pooling `[N, C, H, W] -> [N, C]`.
 
 use crate::gpu::Dispatch;
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::pool;
 use anyhow::{bail, Result};
 

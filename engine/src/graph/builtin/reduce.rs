@@ -1,7 +1,7 @@
 //! Whole-tensor reductions to a scalar `[1]`: sum, mean, sum of squares.
 
 use crate::gpu::Dispatch;
-use crate::graph::op::{BackwardCtx, ForwardCtx, Op, Shape};
+use crate::op::{BackwardCtx, ForwardCtx, Op, Shape};
 use crate::ops::elementwise::{binary, unary, Binary, Unary};
 use crate::ops::reduce::{reduce, scratch_lens, Reduction};
 use crate::tensor::numel;

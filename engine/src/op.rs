@@ -1,7 +1,8 @@
-//! The [`Op`] trait: how an operation takes part in a graph. Implement it
-//! outside `src/graph` (LSTM, dropout, the UVO loss, ...) and record it with
-//! [`crate::graph::Graph::apply`]; the graph does shapes, buffers, liveness,
-//! gradient accumulation and the plan.
+//! The [`Op`] trait: how an operation takes part in a graph. It sits below
+//! both `ops` (whose op families implement it beside their launch code:
+//! LSTM, dropout, the UVO loss, ...) and `graph` (which records them with
+//! `Graph::apply` and does shapes, buffers, liveness, gradient accumulation
+//! and the plan), so that neither names the other's layer upwards.
 //!
 //! Contract (the graph relies on it):
 //! - Shapes are fixed when the op is recorded: `output_shapes` validates the
