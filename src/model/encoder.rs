@@ -13,8 +13,8 @@
 
 use super::config::{NetworkConfig, CONV_LAYERS};
 use super::layers::{BatchNorm, ConvNoBias};
-use crate::graph::builtin::conv2d::Conv2d;
 use crate::graph::{Graph, TensorId};
+use crate::ops::conv2d_op::Conv2d;
 use anyhow::Result;
 
 /// The recorded encoder.

@@ -1,7 +1,7 @@
 //! The network's own graph ops: frame pairing, convolution without bias
 //! and batch normalisation (`ops::batch_norm`), the output layer of
 //! standardised targets, and reshape. The plain convolutions with fused
-//! LeakyReLU are the builtin `graph::builtin::conv2d::Conv2d`.
+//! LeakyReLU are the engine's `ops::conv2d_op::Conv2d`.
 
 use crate::gpu::{Dispatch, KernelSpec};
 use crate::graph::{BackwardCtx, ForwardCtx, Op, Shape};

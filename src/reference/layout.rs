@@ -1,5 +1,5 @@
 //! Channel concatenation and the top-left crop of NCHW tensors in f64, with
-//! their backwards: the oracle of `graph::builtin::{concat, crop}`.
+//! their backwards: the oracle of `ops::{concat, crop}`.
 
 /// `torch.cat(xs, dim=1)` for inputs `[n, c_i, h, w]`.
 pub fn concat(n: usize, channels: &[usize], plane: usize, xs: &[&[f64]]) -> Vec<f64> {

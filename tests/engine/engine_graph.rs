@@ -563,17 +563,17 @@ fn carried_state_stays_on_the_gpu_between_steps() {
 /// backward; it also covers builtin ops one by one.
 mod op_check {
     use uvo::gpu::{Dispatch, Gpu};
-    use uvo::graph::builtin::activation::Activation;
-    use uvo::graph::builtin::arith::AddScaled;
-    use uvo::graph::builtin::conv2d::Conv2d;
-    use uvo::graph::builtin::linear::Linear;
-    use uvo::graph::builtin::pool::GlobalAvgPool;
-    use uvo::graph::builtin::reduce::Reduce;
     use uvo::graph::check::check_op;
     use uvo::graph::{BackwardCtx, ForwardCtx, Op, Shape};
+    use uvo::ops::activation::Activation;
+    use uvo::ops::arith::AddScaled;
     use uvo::ops::conv2d::Conv2dShape;
+    use uvo::ops::conv2d_op::Conv2d;
     use uvo::ops::elementwise::{unary, Unary};
+    use uvo::ops::linear::Linear;
+    use uvo::ops::pool_op::GlobalAvgPool;
     use uvo::ops::reduce::Reduction;
+    use uvo::ops::reduce_op::Reduce;
     use uvo::reference;
     use uvo::reference::finite_diff::rand_vec;
 

@@ -14,13 +14,13 @@
 //! let l = plan.step(&[(x, &xs), (t, &ts)], &[loss])?;
 //! ```
 
-pub mod builtin;
 pub mod check;
 pub mod liveness;
 pub mod loss_evaluator;
 pub mod optimizer;
 pub mod plan;
 pub mod schedule;
+mod shorthands;
 pub mod tape;
 
 pub use crate::op::{BackwardCtx, ForwardCtx, Kept, Op, Shape};

@@ -1,19 +1,9 @@
-//! The engine's own ops as [`crate::graph::Op`]s, and shorthands on
-//! [`Graph`] to record them.
-
-pub mod activation;
-pub mod arith;
-pub mod concat;
-pub mod conv2d;
-pub mod conv_transpose2d;
-pub mod crop;
-pub mod linear;
-pub mod pool;
-pub mod reduce;
+//! Shorthands on [`Graph`] to record the engine's own ops (`crate::ops`).
 
 use super::tape::{Graph, TensorId};
+use crate::ops::activation::Activation;
 use crate::ops::reduce::Reduction;
-use activation::Activation;
+use crate::ops::{arith, concat, conv2d_op, conv_transpose2d_op, crop, linear, pool_op, reduce_op};
 use anyhow::Result;
 
 impl Graph {
@@ -34,7 +24,7 @@ impl Graph {
         leaky: bool,
     ) -> Result<TensorId> {
         self.apply1(
-            conv2d::Conv2d {
+            conv2d_op::Conv2d {
                 stride,
                 padding,
                 leaky,
@@ -55,7 +45,7 @@ impl Graph {
         padding: usize,
         leaky: bool,
     ) -> Result<TensorId> {
-        let op = conv_transpose2d::ConvTranspose2d {
+        let op = conv_transpose2d_op::ConvTranspose2d {
             stride,
             padding,
             leaky,
@@ -104,19 +94,19 @@ impl Graph {
     }
 
     pub fn global_avg_pool(&mut self, x: TensorId) -> Result<TensorId> {
-        self.apply1(pool::GlobalAvgPool, &[x])
+        self.apply1(pool_op::GlobalAvgPool, &[x])
     }
 
     pub fn sum(&mut self, x: TensorId) -> Result<TensorId> {
-        self.apply1(reduce::Reduce(Reduction::Sum), &[x])
+        self.apply1(reduce_op::Reduce(Reduction::Sum), &[x])
     }
 
     pub fn mean(&mut self, x: TensorId) -> Result<TensorId> {
-        self.apply1(reduce::Reduce(Reduction::Mean), &[x])
+        self.apply1(reduce_op::Reduce(Reduction::Mean), &[x])
     }
 
     pub fn sum_squares(&mut self, x: TensorId) -> Result<TensorId> {
-        self.apply1(reduce::Reduce(Reduction::SumSquares), &[x])
+        self.apply1(reduce_op::Reduce(Reduction::SumSquares), &[x])
     }
 
     /// Mean squared error `mean((a - b)^2)`, a scalar.
