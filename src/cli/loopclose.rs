@@ -26,6 +26,11 @@ pub struct LoopcloseArgs {
     /// Chi-square(6) probability of the consistency gate.
     #[arg(long, default_value_t = 0.99)]
     pub gate: f64,
+    /// Accept every loop candidate within --max-loop-translation, however far
+    /// its pose lies from the odometry (the paper's protocol); the distance is
+    /// still reported.
+    #[arg(long)]
+    pub no_odometry_gate: bool,
     /// Longest translation of an accepted loop pose (m).
     #[arg(long, default_value_t = uvo::data::synth::LOOP_RADIUS)]
     pub max_loop_translation: f64,
@@ -58,6 +63,7 @@ pub fn run(args: LoopcloseArgs) -> anyhow::Result<()> {
     opts.cov = args.cov;
     opts.no_loops = args.no_loops;
     opts.gate_probability = args.gate;
+    opts.odometry_gate = !args.no_odometry_gate;
     opts.max_loop_translation = args.max_loop_translation;
     opts.detector.exclusion = args.exclusion;
     opts.revisit_radius = args.revisit_radius;

@@ -5,7 +5,10 @@
 //! Both poses estimate `P_i^-1 P_j` with left perturbations, `Z = exp(e1^) T`
 //! and `O = exp(e2^) T`, so `log(Z O^-1) ~ e1 - e2` has covariance
 //! `Sigma_Z + Sigma_O` to first order; its squared Mahalanobis distance is
-//! chi-square(6) distributed when both covariances are right.
+//! chi-square(6) distributed when both covariances are right. The paper adds
+//! its detector's loops without this test; [`LoopGate::without_consistency`]
+//! does the same (the distance is still computed and reported), for
+//! odometry whose compounded covariance does not hold its drift.
 
 use super::chi_square::quantile6;
 use crate::lie::compound::{propagate, Order};
@@ -42,6 +45,8 @@ pub struct LoopGate {
     pub threshold: f64,
     /// Largest accepted translation of the loop pose (m).
     pub max_translation: f64,
+    /// Whether a candidate beyond `threshold` is rejected as inconsistent.
+    pub consistency: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -61,6 +66,9 @@ pub struct GateResult {
     /// `r^T (Sigma_Z + Sigma_O)^-1 r`, `r = log(Z O^-1)` (NaN when unusable).
     pub mahalanobis_sq: f64,
     pub translation: f64,
+    /// Whether `mahalanobis_sq` is within the threshold, whether or not the
+    /// gate rejects by it.
+    pub consistent: bool,
 }
 
 impl LoopGate {
@@ -75,7 +83,17 @@ impl LoopGate {
         Ok(LoopGate {
             threshold,
             max_translation,
+            consistency: true,
         })
+    }
+
+    /// The same gate accepting a loop however far it lies from the odometry
+    /// (still within the largest translation, with a usable covariance).
+    pub fn without_consistency(self) -> Self {
+        LoopGate {
+            consistency: false,
+            ..self
+        }
     }
 
     pub fn check(
@@ -96,7 +114,7 @@ impl LoopGate {
             Verdict::Unusable
         } else if translation.is_nan() || translation > self.max_translation {
             Verdict::TooFar
-        } else if mahalanobis_sq > self.threshold {
+        } else if self.consistency && mahalanobis_sq > self.threshold {
             Verdict::Inconsistent
         } else {
             Verdict::Accepted
@@ -105,6 +123,7 @@ impl LoopGate {
             verdict,
             mahalanobis_sq,
             translation,
+            consistent: mahalanobis_sq <= self.threshold,
         }
     }
 }

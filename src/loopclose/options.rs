@@ -46,6 +46,10 @@ pub struct LoopCloseOptions {
     /// Probability of the chi-square(6) quantile a loop's Mahalanobis
     /// distance (squared) must stay below.
     pub gate_probability: f64,
+    /// Reject a loop whose pose disagrees with the odometry beyond that
+    /// quantile; without it every candidate within the largest translation
+    /// becomes an edge, as the paper adds its detector's loops.
+    pub odometry_gate: bool,
     /// Longest translation (m) of an accepted loop pose: a revisit is close.
     pub max_loop_translation: f64,
     pub solver: SolverOptions,
@@ -81,6 +85,7 @@ impl LoopCloseOptions {
                 ..LoopDetectorOptions::default()
             },
             gate_probability: 0.99,
+            odometry_gate: true,
             max_loop_translation: LOOP_RADIUS,
             solver: SolverOptions {
                 max_iterations: DEFAULT_ITERATIONS,

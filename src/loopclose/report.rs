@@ -40,16 +40,26 @@ fn chosen(opts: &LoopCloseOptions) -> String {
 
 fn detection_lines(o: &LoopCloseOutcome) -> Vec<String> {
     let d = &o.detector;
+    let gate = if o.gate.consistency {
+        format!(
+            "gate: squared Mahalanobis distance <= {:.3}, |t| <= {} m",
+            o.gate.threshold, o.gate.max_translation
+        )
+    } else {
+        format!(
+            "gate: |t| <= {} m only (--no-odometry-gate); {} of the candidates within squared Mahalanobis distance {:.3} of the odometry",
+            o.gate.max_translation,
+            o.consistent(),
+            o.gate.threshold
+        )
+    };
     let mut out = vec![format!(
-        "loop candidates (SeqSLAM): {}; accepted {}; rejected: {} too far, {} inconsistent, {} with an unusable covariance \
-         (gate: squared Mahalanobis distance <= {:.3}, |t| <= {} m)",
+        "loop candidates (SeqSLAM): {}; accepted {}; rejected: {} too far, {} inconsistent, {} with an unusable covariance ({gate})",
         d.candidates,
         d.accepted,
         o.count(Verdict::TooFar),
         o.count(Verdict::Inconsistent),
         o.count(Verdict::Unusable),
-        o.gate.threshold,
-        o.gate.max_translation
     )];
     if d.revisit_source.is_empty() {
         out.push("detector precision / recall: need ground truth".into());

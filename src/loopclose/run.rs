@@ -67,6 +67,11 @@ impl LoopCloseOutcome {
             .iter()
             .filter(|c| c.gate.verdict == Verdict::Accepted)
     }
+    /// Candidates whose pose agrees with the odometry within the gate's
+    /// threshold (all the accepted ones when the gate tests it).
+    pub fn consistent(&self) -> usize {
+        self.checks.iter().filter(|c| c.gate.consistent).count()
+    }
     pub fn count(&self, verdict: Verdict) -> usize {
         self.checks
             .iter()
@@ -97,7 +102,12 @@ fn check_options(opts: &LoopCloseOptions) -> Result<LoopGate> {
             opts.revisit_radius
         );
     }
-    LoopGate::new(opts.gate_probability, opts.max_loop_translation)
+    let gate = LoopGate::new(opts.gate_probability, opts.max_loop_translation)?;
+    Ok(if opts.odometry_gate {
+        gate
+    } else {
+        gate.without_consistency()
+    })
 }
 
 pub fn run(gpu: &Arc<Gpu>, opts: &LoopCloseOptions) -> Result<LoopCloseOutcome> {

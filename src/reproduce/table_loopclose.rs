@@ -23,6 +23,9 @@ pub struct LoopRow {
 pub struct Detector {
     pub candidates: usize,
     pub accepted: usize,
+    /// Candidates whose pose agrees with the odometry within the
+    /// chi-square(6) 0.99 gate, which this table does not apply.
+    pub consistent: usize,
     pub true_revisits: usize,
     pub precision: f64,
     pub recall: f64,
@@ -67,8 +70,11 @@ pub fn loop_table(
         let mut opts = LoopCloseOptions::new(checkpoint, root, name.as_str(), &dir);
         opts.cov = CovarianceMode::Network;
         opts.resize = resize;
+        // The paper adds its detector's loops as edges without testing them
+        // against the odometry; the test is reported, not applied.
+        opts.odometry_gate = false;
         commands.push(format!(
-            "uvo loopclose --checkpoint {} --data {} --sequence {name} --out {} --cov network{}",
+            "uvo loopclose --checkpoint {} --data {} --sequence {name} --out {} --cov network --no-odometry-gate{}",
             checkpoint.display(),
             root.display(),
             dir.display(),
@@ -95,6 +101,7 @@ pub fn loop_table(
                 detector: Some(Detector {
                     candidates: o.detector.candidates,
                     accepted: o.detector.accepted,
+                    consistent: o.consistent(),
                     true_revisits: o.detector.true_revisits,
                     precision: o.detector.precision,
                     recall: o.detector.recall,
@@ -159,9 +166,10 @@ impl LoopTable {
             if let Some(d) = &q.detector {
                 let _ = writeln!(
                     s,
-                    "Loop detector: {} candidates, {} accepted, {} ground-truth revisit frames; precision {}, recall {}.\n",
+                    "Loop detector: {} candidates, {} accepted as edges (as in the paper, not tested against the odometry; {} of them within the chi-square(6) 0.99 gate of `uvo loopclose` without `--no-odometry-gate`), {} ground-truth revisit frames; precision {}, recall {}.\n",
                     d.candidates,
                     d.accepted,
+                    d.consistent,
                     d.true_revisits,
                     show(d.precision),
                     show(d.recall)
