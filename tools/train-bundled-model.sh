@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Trains the bundled model, models/uvo-small.safetensors, as models/README.md
-# records it, in resumable slices: each call works for at most SECONDS
+# Trains the model bundled before the reproduction's (its best checkpoint is
+# runs/uvo-small-tune-g3/best.safetensors; models/README.md, "The model
+# bundled before"), in resumable slices: each call works for at most SECONDS
 # (default 540) and the next call carries on where it stopped, so the
 # training fits sessions or machines lent for a while at a time. Every stage
 # is a `uvo` command that checkpoints on its time limit exactly as on Ctrl-C;
@@ -92,6 +93,5 @@ resume=(); [ -f "$RUN/last.safetensors" ] && resume=(--resume)
 
 echo "train-bundled-model: covariance fine-tuning at step $(last_step "$RUN") of $TUNE_STEPS"
 if [ "$(last_step "$RUN")" = "$TUNE_STEPS" ]; then
-  cp "$RUN/best.safetensors" models/uvo-small.safetensors
-  echo "train-bundled-model: wrote models/uvo-small.safetensors (best by validation)"
+  echo "train-bundled-model: done; the model is $RUN/best.safetensors (best by validation; models/uvo-small.safetensors is now the reproduction's, models/README.md)"
 fi

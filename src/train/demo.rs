@@ -433,25 +433,19 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     })
 }
 
-/// The committed runs that made the bundled model (tools/train-bundled-model.sh,
-/// models/README.md), each with the frame pairs seen before its first step:
-/// flow pretraining's 32 000, and for the fine-tune stage 4 up to its best step.
-const BUNDLED_MODEL_RUNS: [(&str, &str, f64); 2] = [
-    (
-        "stage 4: standardised squared loss from the flow encoder",
-        "runs/curve-g3",
-        32_000.0,
-    ),
-    (
-        "stage 5: uvo-loss fine-tune of stage 4's best",
-        "runs/uvo-small-tune-g3",
-        108_800.0,
-    ),
-];
+/// The committed runs that made the bundled model (models/README.md), each
+/// with the frame pairs seen before its first step: flow pretraining's 32 000.
+/// The bundled model is the reproduction's uvo-loss run of seed 3 (its first
+/// 800 steps the standardised squared error), recalibrated on validation.
+const BUNDLED_MODEL_RUNS: [(&str, &str, f64); 1] = [(
+    "the reproduction's uvo run, seed 3: the means for 800 steps, then the uvo loss",
+    "docs/reproduction/runs/uvo-seed3",
+    32_000.0,
+)];
 
-/// Frame pairs of the bundled model's training after flow pretraining
-/// (stage 4 to its best step, and stage 5), for the time it would take here.
-const BUNDLED_MODEL_PAIRS: f64 = 76_800.0 + 20_480.0;
+/// Frame pairs of the bundled model's training after flow pretraining (to
+/// its best step, 1 600 steps of 8 x 8), for the time it would take here.
+const BUNDLED_MODEL_PAIRS: f64 = 102_400.0;
 
 /// The calibration at a glance: coverage, NEES and NLL of the held-out steps
 /// and windows (the full tables and the calibration curve are in the model's

@@ -91,10 +91,13 @@ fn training_network(cfg: &NetworkConfig) -> Network {
 }
 
 #[test]
-fn the_bundled_model_gives_the_outputs_and_the_update_it_gave_before() {
+fn the_model_bundled_before_gives_the_outputs_and_the_update_it_gave_before() {
     let gpu = Gpu::shared().unwrap();
     let f = fixture();
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/uvo-small.safetensors");
+    // The model bundled when the fixture was written (the bundled model since
+    // is another: models/README.md), kept with the run that made it.
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("runs/uvo-small-tune-g3/best.safetensors");
     let ck = Checkpoint::load(&path).unwrap();
     let cfg = ck.params.config.clone();
 
