@@ -173,8 +173,11 @@ pub fn markdown(o: &LoopCloseOutcome, opts: &LoopCloseOptions) -> String {
         ),
         "verification: the network on the image pair (matched, query) as a 2-frame sequence with a fresh LSTM state".into(),
         format!(
-            "gate: r = log(Z O^-1) of the loop pose Z and the odometry O between the frames, squared Mahalanobis distance under Sigma_Z + Sigma_O (4th-order propagation) <= {:.4} (chi-square(6) quantile {}), loop translation <= {} m",
-            o.gate.threshold, opts.gate_probability, o.gate.max_translation
+            "gate: r = log(Z O^-1) of the loop pose Z and the odometry O between the frames, squared Mahalanobis distance under Sigma_Z + Sigma_O (4th-order propagation) <= {:.4} (chi-square(6) quantile {}){}, loop translation <= {} m",
+            o.gate.threshold,
+            opts.gate_probability,
+            if o.gate.consistency { "" } else { ": computed and reported, not applied (--no-odometry-gate)" },
+            o.gate.max_translation
         ),
         format!("fixed covariance (every odometry and loop edge of the fixed-covariance solution): {}, the diagonal of the mean network step covariance", diagonal(&o.fixed_covariance)),
         solve_line("solve, fixed covariance", &o.fixed_solve),

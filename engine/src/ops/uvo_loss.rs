@@ -8,7 +8,7 @@
 //! each writing its value, non-PD flag and gradient slab) + `reduce_scalars`.
 //! Backward = `reduce_grad` (slabs summed per output entry in a fixed
 //! order), scaled by the upstream gradient of the loss. Nothing is atomic.
-//! A graph [`Op`] (in the network's plan, or alone in a [`LossEvaluator`]);
+//! A graph [`Op`] (in the network's plan, or alone in a [`crate::graph::LossEvaluator`]);
 //! [`UvoLoss::record_forward`] / [`UvoLoss::record_backward`] record the
 //! kernels on given buffers.
 
