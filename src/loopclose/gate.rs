@@ -66,9 +66,6 @@ pub struct GateResult {
     /// `r^T (Sigma_Z + Sigma_O)^-1 r`, `r = log(Z O^-1)` (NaN when unusable).
     pub mahalanobis_sq: f64,
     pub translation: f64,
-    /// Whether `mahalanobis_sq` is within the threshold, whether or not the
-    /// gate rejects by it.
-    pub consistent: bool,
 }
 
 impl LoopGate {
@@ -94,6 +91,12 @@ impl LoopGate {
             consistency: false,
             ..self
         }
+    }
+
+    /// Whether a checked loop agrees with the odometry within the threshold,
+    /// whether or not this gate rejects by it.
+    pub fn is_consistent(&self, result: &GateResult) -> bool {
+        result.mahalanobis_sq <= self.threshold
     }
 
     pub fn check(
@@ -123,7 +126,6 @@ impl LoopGate {
             verdict,
             mahalanobis_sq,
             translation,
-            consistent: mahalanobis_sq <= self.threshold,
         }
     }
 }

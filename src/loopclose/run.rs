@@ -70,7 +70,10 @@ impl LoopCloseOutcome {
     /// Candidates whose pose agrees with the odometry within the gate's
     /// threshold (all the accepted ones when the gate tests it).
     pub fn consistent(&self) -> usize {
-        self.checks.iter().filter(|c| c.gate.consistent).count()
+        self.checks
+            .iter()
+            .filter(|c| self.gate.is_consistent(&c.gate))
+            .count()
     }
     pub fn count(&self, verdict: Verdict) -> usize {
         self.checks

@@ -125,7 +125,7 @@ fn the_gate_passes_a_consistent_loop_and_rejects_an_inconsistent_one() {
         gate.check(&z, &-loop_cov, &o, &Matrix6::zeros()).verdict,
         Verdict::Unusable
     );
-    assert!(ok.consistent && !bad.consistent);
+    assert!(gate.is_consistent(&ok) && !gate.is_consistent(&bad));
 
     // Without the consistency test (the paper's protocol) the same
     // disagreement is an edge, its distance still measured; the translation
@@ -135,7 +135,7 @@ fn the_gate_passes_a_consistent_loop_and_rejects_an_inconsistent_one() {
     let taken = open.check(&wrong, &loop_cov, &o, &odo_cov);
     assert_eq!(taken.verdict, Verdict::Accepted, "{taken:?}");
     assert_eq!(taken.mahalanobis_sq, bad.mahalanobis_sq);
-    assert!(!taken.consistent);
+    assert!(!open.is_consistent(&taken));
     assert_eq!(
         open.check(&far, &loop_cov, &far, &odo_cov).verdict,
         Verdict::TooFar
