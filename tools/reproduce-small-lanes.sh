@@ -15,7 +15,10 @@
 # ENCODER (default runs/flow-small/encoder.safetensors), RECORDS (default
 # docs/reproduction/runs: runs recorded there as finished, by `uvo reproduce
 # --no-training` in an earlier session, are not trained again), SECONDS_LIMIT
-# (per invocation of uvo train, default 30000).
+# (per invocation of uvo train, default 30000), WARMUPS (default RUNS: a
+# folder of runs whose mse-seedS saved the end of its mean warm-up with
+# these options, e.g. the runs of before --bn-refresh-batches, which only
+# changes validation; then every run of seed S, mse included, starts there).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 UVO=${UVO:-target/release/uvo}
@@ -23,6 +26,7 @@ WORLD=${WORLD:-data/uvo-train-world}
 RUNS=${RUNS:-runs/reproduction-small}
 ENCODER=${ENCODER:-runs/flow-small/encoder.safetensors}
 RECORDS=${RECORDS:-docs/reproduction/runs}
+WARMUPS=${WARMUPS:-$RUNS}
 mkdir -p "$RUNS"
 
 # train LOSS SEED OPTION...: uvo train with the reproduction's options.
@@ -36,7 +40,7 @@ train() {
     --preset small --batch 8 --seq-len 8 --clip-norm 5 --jitter 0 --mirror 0.5 --quiet \
     --init-encoder "$ENCODER" --loss "$loss" "${weights[@]}" --window 5 --lr 1e-3 --warmup 50 \
     --final-lr-fraction 0.1 --steps 1600 --validate-every 80 --checkpoint-every 40 \
-    --seed "$seed" --mean-warmup 800 --ema-decay 0.995 \
+    --seed "$seed" --mean-warmup 800 --ema-decay 0.995 --bn-refresh-batches 32 \
     --max-seconds "${SECONDS_LIMIT:-30000}" --out "$out" "$@" >> "$out.log" 2>&1
 }
 
@@ -68,6 +72,8 @@ run() {
   finished "$RECORDS/$loss-seed$seed" && return 0
   local start=()
   if [ -f "$out/last.safetensors" ]; then start=(--resume)
+  elif [ "$WARMUPS" != "$RUNS" ] && [ -f "$WARMUPS/mse-seed$seed/warmup.safetensors" ]; then
+    start=(--from-warmup "$WARMUPS/mse-seed$seed")
   elif [ -n "$from" ]; then
     ensure_warmup "$from" "$seed"
     start=(--from-warmup "$RUNS/$from-seed$seed")
@@ -82,9 +88,9 @@ lane() {
   done
 }
 
-# The mse and uvo runs first (the recipe must teach both on every seed); the
-# last two are seed 3's, so that runs left unfinished when a session ends
-# need one warm-up (seed 3's) to go on from, not three.
-lane "mse 2" "mse 3" "uvo 3 mse" "uvo 2 mse" "nll 2 mse" "nll 3 mse" &
-lane "mse 1" "uvo 1 mse" "nll 1 mse" "mse-composed 1 mse" "mse-composed 2 mse" "mse-composed 3 mse" &
+# Seed 1's mse and mse-composed runs first (the two that did not learn on
+# the test sequences before --bn-refresh-batches), then the other mse and
+# uvo runs (the recipe must teach both on every seed).
+lane "mse 1" "mse 2" "mse 3" "uvo 3 mse" "nll 2 mse" "nll 3 mse" &
+lane "mse-composed 1 mse" "uvo 1 mse" "uvo 2 mse" "nll 1 mse" "mse-composed 2 mse" "mse-composed 3 mse" &
 wait

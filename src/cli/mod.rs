@@ -17,6 +17,7 @@ pub mod posegraph;
 pub mod pretrain_flow;
 pub mod propagate;
 pub mod recalibrate;
+pub mod refresh_bn;
 pub mod reproduce;
 pub mod synth;
 pub mod train;
@@ -64,6 +65,8 @@ pub enum Command {
     Infer(infer::InferArgs),
     /// Fit a per-axis scale of a model's covariances on held-out sequences; every reader applies it.
     Recalibrate(recalibrate::RecalibrateArgs),
+    /// Estimate a model's batch-norm running statistics again for its own weights (after weight averaging).
+    RefreshBn(refresh_bn::RefreshBnArgs),
     /// A folder of frames from any camera, one at a time, into ROS-ready files (KITTI, TUM, ov_eval, MCAP).
     Odometry(odometry::OdometryArgs),
     /// The main job: fresh synthetic world, bundled model vs mean-motion baseline, short training, report.
@@ -90,6 +93,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::PretrainFlow(a) => pretrain_flow::run(a),
         Command::Infer(a) => infer::run(a),
         Command::Recalibrate(a) => recalibrate::run(a),
+        Command::RefreshBn(a) => refresh_bn::run(a),
         Command::Odometry(a) => odometry::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Reproduce(a) => reproduce::run(a),

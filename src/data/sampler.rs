@@ -194,10 +194,13 @@ impl WindowSource {
 
     /// Window order of one epoch.
     pub fn epoch_order(&self, epoch: u64) -> Vec<u32> {
+        self.epoch_order_of(self.config.seed, epoch)
+    }
+
+    fn epoch_order_of(&self, seed: u64, epoch: u64) -> Vec<u32> {
         let mut order: Vec<u32> = (0..self.windows.len() as u32).collect();
-        let mut rng = ChaCha8Rng::seed_from_u64(
-            self.config.seed ^ epoch.wrapping_mul(0x9e3779b97f4a7c15) ^ 0x0051_de55,
-        );
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ epoch.wrapping_mul(0x9e3779b97f4a7c15) ^ 0x0051_de55);
         order.shuffle(&mut rng);
         order
     }
@@ -209,6 +212,20 @@ impl WindowSource {
 
     /// Builds batch `index` (pure in `index`; `order` caches an epoch's permutation).
     pub fn batch_at(&self, index: u64, order: &mut Option<(u64, Vec<u32>)>) -> Batch {
+        self.batch_of_draw(self.config.seed, index, order)
+    }
+
+    /// The first `count` batches of the draw `seed` (the training draw's
+    /// windows, augmentations and frame skips, from another seed): batches
+    /// that see the training distribution without touching the run's own draw.
+    pub fn other_draw(&self, seed: u64, count: usize) -> Vec<Batch> {
+        let mut order = None;
+        (0..count as u64)
+            .map(|i| self.batch_of_draw(seed, i, &mut order))
+            .collect()
+    }
+
+    fn batch_of_draw(&self, seed: u64, index: u64, order: &mut Option<(u64, Vec<u32>)>) -> Batch {
         let cfg = &self.config;
         let (l, b) = (cfg.seq_len, cfg.batch);
         let first = &self.sequences[0].frames;
@@ -222,14 +239,13 @@ impl WindowSource {
             let pos = index * b as u64 + item as u64;
             let epoch = pos / total;
             if order.as_ref().is_none_or(|(e, _)| *e != epoch) {
-                *order = Some((epoch, self.epoch_order(epoch)));
+                *order = Some((epoch, self.epoch_order_of(seed, epoch)));
             }
             let (seq_i, start) =
                 self.windows[order.as_ref().expect("set").1[(pos % total) as usize] as usize];
             let seq = &self.sequences[seq_i as usize];
-            let mut rng = ChaCha8Rng::seed_from_u64(
-                cfg.seed ^ 0xa06_0e27 ^ pos.wrapping_mul(0xbf58476d1ce4e5b9),
-            );
+            let mut rng =
+                ChaCha8Rng::seed_from_u64(seed ^ 0xa06_0e27 ^ pos.wrapping_mul(0xbf58476d1ce4e5b9));
             let reversed =
                 cfg.reverse_probability > 0.0 && rng.random_bool(cfg.reverse_probability.min(1.0));
             let mirrored =

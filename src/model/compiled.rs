@@ -59,9 +59,11 @@ impl CompiledModel {
             let shape = BatchNorm::shape(&[graph.shape(node.inputs[0]), &c, &c])?;
             running.push((Tensor::zeros(gpu, "bn.running", &[2, c[0]]), shape));
         }
+        // The running statistics' update reads the batch statistics after the
+        // step, and a refresh of the running statistics reads them after a forward.
+        options = options.keep(bn_stats);
         if let Some(settings) = optimizer {
-            // The running statistics' update reads the batch statistics after the step.
-            options = options.keep(bn_stats).with_optimizer(settings);
+            options = options.with_optimizer(settings);
         }
         let mut plan = graph.compile(gpu, options)?;
         if let Some(opt) = plan.optimizer().and_then(|o| o.get::<Optimizer>()) {
@@ -188,6 +190,12 @@ impl CompiledModel {
             out.push(HostTensor::new(vec![shape.channels], var.to_vec()));
         }
         Ok(out)
+    }
+
+    /// Values each batch-normalised layer's batch statistics are taken over
+    /// (N * H * W), per layer.
+    pub fn batch_statistics_counts(&self) -> Vec<usize> {
+        self.running.iter().map(|(_, s)| s.count()).collect()
     }
 
     pub fn batches_tracked(&self) -> u64 {

@@ -209,6 +209,14 @@ pub struct TrainStep {
     pub skipped: bool,
 }
 
+/// One batch's statistics of a batch-normalised layer, per channel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BatchStatistics {
+    pub mean: Vec<f64>,
+    /// Unbiased (over N * H * W - 1), as PyTorch's running variance takes it.
+    pub variance: Vec<f64>,
+}
+
 /// The network on the GPU for a fixed batch and sequence length.
 pub struct Network {
     /// The config the network was asked for (that of the checkpoints it loads).
@@ -410,6 +418,31 @@ impl Network {
     /// the final LSTM states, the loss and its stats) in one readback.
     pub fn forward_and_read(&self, tensors: &[TensorId]) -> Result<Vec<Vec<f32>>> {
         Ok(self.model.run(Part::Forward, tensors)?.tensors)
+    }
+
+    /// Runs the forward of a training network on the images written and
+    /// gives, per batch-normalised layer, the batch's mean and unbiased
+    /// variance: what an optimizer step folds into the running statistics.
+    pub fn forward_batch_statistics(&self) -> Result<Vec<BatchStatistics>> {
+        if !self.backward || self.graph.bn_stats.is_empty() {
+            bail!("batch statistics need a training network with batch norm");
+        }
+        let stats = self.forward_and_read(&self.graph.bn_stats)?;
+        stats
+            .into_iter()
+            .zip(self.model.batch_statistics_counts())
+            .map(|(s, n)| {
+                if n < 2 || s.len() % 2 != 0 {
+                    bail!("batch statistics over {n} values ({} numbers)", s.len());
+                }
+                let (mean, var) = s.split_at(s.len() / 2);
+                let unbias = n as f64 / (n - 1) as f64;
+                Ok(BatchStatistics {
+                    mean: mean.iter().map(|&m| m as f64).collect(),
+                    variance: var.iter().map(|&v| v as f64 * unbias).collect(),
+                })
+            })
+            .collect()
     }
 
     /// Runs the forward and copies the outputs `[B, T, 12]` into `out`,

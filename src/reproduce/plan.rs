@@ -81,6 +81,9 @@ pub struct TrainPlan {
     pub mean_warmup: u64,
     /// Decay of the weight average that validation scores (`--ema-decay`; 0: none).
     pub ema_decay: f64,
+    /// Batches the batch-norm statistics of the validated weights are
+    /// estimated over before each validation (`--bn-refresh-batches`; 0: none).
+    pub bn_refresh_batches: usize,
     /// The squared losses weigh each axis by its inverse training variance
     /// (`--axis-weights standardised`) instead of the spec's DeepVO weights.
     pub standardised_squared_losses: bool,
@@ -116,6 +119,7 @@ impl TrainPlan {
             mirror_probability: 0.5,
             mean_warmup: 0,
             ema_decay: 0.0,
+            bn_refresh_batches: 0,
             standardised_squared_losses: false,
             needs_encoder: false,
         }
@@ -185,12 +189,14 @@ impl ScalePlan {
                 rationale: "the bundled model's network (small, 104x32) on the project's training world, from the flow-pretrained \
                             encoder, with the recipe chosen in docs/LEARNING.md: 800 steps of the standardised \
                             squared error before every loss, then the loss; batch 8 x 8 pairs, 1600 steps (102 400 frame pairs), lr 1e-3 \
-                            with a cosine decay to a tenth, no jitter, validation of an exponential moving average of the weights",
+                            with a cosine decay to a tenth, no jitter, validation of an exponential moving average of the weights \
+                            with its batch-norm statistics estimated again over 32 fixed training batches",
                 world: WorldPlan { seed: 1, train_sequences: 12, val_sequences: 2, test_sequences: 4, frames: 600, loop_sequences: 2, loop_frames: 1200, render_size: Some((208, 64)) },
                 train: TrainPlan {
                     jitter: 0.0,
                     mean_warmup: 800,
                     ema_decay: 0.995,
+                    bn_refresh_batches: 32,
                     standardised_squared_losses: true,
                     needs_encoder: true,
                     ..TrainPlan::with_defaults(1600, 8, 8, 5, 1e-3, 50, 80, 40)

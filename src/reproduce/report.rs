@@ -305,6 +305,12 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
             t.ema_decay
         ));
     }
+    if t.bn_refresh_batches > 0 {
+        extras.push(format!(
+            "before each validation the batch-norm statistics of the validated weights are estimated again over {} fixed training batches (`--bn-refresh-batches`)",
+            t.bn_refresh_batches
+        ));
+    }
     let _ = writeln!(
         s,
         "- Training, the same for every loss and seed: {} steps, batch {} x {} frames, windows up to {}, Adam lr {} with {} warm-up steps and cosine decay to {} lr, gradient clip {}, jitter {}, mirror {}{}; {}. Seeds: {:?}.\n",

@@ -86,6 +86,7 @@ pub fn train_options(
     o.mirror_probability = plan.mirror_probability;
     o.mean_warmup = plan.mean_warmup;
     o.ema_decay = plan.ema_decay;
+    o.bn_refresh_batches = plan.bn_refresh_batches;
     if plan.standardised_squared_losses && matches!(loss, LossKind::Mse | LossKind::MseComposed) {
         o.axis_weights = AxisWeights::Standardised;
     }
@@ -110,6 +111,9 @@ pub fn train_command(o: &TrainOptions) -> String {
     }
     if o.ema_decay > 0.0 {
         optional.push_str(&format!(" --ema-decay {}", o.ema_decay));
+    }
+    if o.bn_refresh_batches > 0 {
+        optional.push_str(&format!(" --bn-refresh-batches {}", o.bn_refresh_batches));
     }
     if o.resize {
         optional.push_str(" --resize");

@@ -2,6 +2,7 @@
 //! lists, metrics log, validation with the evaluation code, checkpoints
 //! (last and best, atomic), resume, interruption and bad-step handling.
 
+pub mod batch_norm_refresh;
 pub mod demo;
 pub mod diverged;
 pub mod flow_data;

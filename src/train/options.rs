@@ -129,6 +129,14 @@ pub struct TrainOptions {
     #[arg(long, default_value_t = 0.0)]
     #[serde(default, skip_serializing_if = "is_zero_f64")]
     pub ema_decay: f64,
+    /// Before each validation, estimate the batch-norm running statistics
+    /// of the validated weights again over this many fixed training batches
+    /// of a draw of their own (0: keep the training's running statistics).
+    /// `best.safetensors` and `average.safetensors` hold the estimated ones.
+    // Left out of `config.json` when 0, so runs from before the option resume.
+    #[arg(long, default_value_t = 0)]
+    #[serde(default, skip_serializing_if = "is_zero_usize")]
+    pub bn_refresh_batches: usize,
     /// Stop after this many NaN/Inf steps in a row.
     #[arg(long, default_value_t = 20)]
     pub max_bad_steps: u32,
@@ -323,6 +331,10 @@ fn one() -> usize {
 }
 
 fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
+fn is_zero_usize(n: &usize) -> bool {
     *n == 0
 }
 

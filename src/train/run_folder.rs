@@ -147,7 +147,7 @@ pub fn read_state_file(path: &Path, what: &str) -> Result<(TensorFile, TrainStat
 
 /// Options that may differ between a run and the one whose warm-up it
 /// starts from: what comes after the warm-up.
-const AFTER_WARMUP: [&str; 2] = ["loss", "axis_weights"];
+const AFTER_WARMUP: [&str; 3] = ["loss", "axis_weights", "bn_refresh_batches"];
 
 /// Refuses `--from-warmup SOURCE` when SOURCE's options differ from `new`
 /// in anything the warm-up depends on (the loss after it may differ).

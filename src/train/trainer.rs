@@ -7,6 +7,7 @@
 //! the gradient norm and the skip flag (a non-finite gradient, which the
 //! optimizer does not apply).
 
+use super::batch_norm_refresh::BatchNormRefresh;
 use super::interrupt;
 use super::metrics::MetricsLog;
 use super::options::TrainOptions;
@@ -18,7 +19,7 @@ use super::validation::{ValidationResult, Validator};
 use crate::data::sampler::Sampler;
 use crate::gpu::Gpu;
 use crate::model::Checkpoint;
-use anyhow::Result;
+use anyhow::{bail, Result};
 use serde_json::json;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -87,6 +88,11 @@ fn step_loop(
 
     let bar = progress::progress_bar(opts.progress, total, state.step);
 
+    let refresh = match opts.bn_refresh_batches {
+        0 => None,
+        _ if !cfg.batch_norm => bail!("--bn-refresh-batches: the network has no batch norm"),
+        n => Some(BatchNormRefresh::draw(&source, n, opts.seed)?),
+    };
     let mut sampler = Sampler::spawn(Arc::new(source), state.sampler_position);
     let frames_per_step = (opts.batch * opts.seq_len) as f64;
     let mut gt = vec![0f32; opts.batch * opts.seq_len * 16];
@@ -183,6 +189,10 @@ fn step_loop(
                 Some(a) => (a.applied_to(raw.clone())?, Some(raw)),
                 None => (raw, None),
             };
+            let params = match &refresh {
+                Some(r) => r.refreshed(&network, params)?,
+                None => params,
+            };
             let v = validator
                 .keep_if_best(params, raw, step, pairs_seen, &mut state, &run, &mut log)?;
             last_validation = Some(v);
@@ -202,8 +212,12 @@ fn step_loop(
         run_folder::save_last(&run, &network, average.as_ref(), &state)?;
     }
     if let Some(a) = average.as_ref().filter(|_| state.step == total) {
-        Checkpoint::new(a.applied_to(network.parameters()?)?)
-            .save(&average_checkpoint_path(&run))?;
+        let averaged = a.applied_to(network.parameters()?)?;
+        let averaged = match &refresh {
+            Some(r) => r.refreshed(&network, averaged)?,
+            None => averaged,
+        };
+        Checkpoint::new(averaged).save(&average_checkpoint_path(&run))?;
     }
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();

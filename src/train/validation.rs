@@ -53,29 +53,10 @@ impl Validator {
         if opts.val.is_empty() {
             return Ok(None);
         }
-        let mut sequences = Vec::new();
-        for name in &opts.val {
-            let seq = open_sequence(&opts.data, name, cfg, opts.resize)?;
-            let poses = seq
-                .poses_required()
-                .with_context(|| format!("--val {name}"))?
-                .to_vec();
-            sequences.push(ValSequence {
-                name: name.clone(),
-                frames: sequence_frames(&seq, cfg)?,
-                poses,
-            });
-        }
-        let predictor = Predictor::new(gpu, cfg, VALIDATION_CHUNK, None, 0)?;
-        let train_poses: Vec<Vec<Pose>> = opts
-            .train
-            .iter()
-            .map(|n| read_poses(&pose_path(&opts.data, n)))
-            .collect::<Result<_>>()?;
         Ok(Some(Validator {
-            sequences,
-            predictor,
-            mean_step: mean_relative_pose(&train_poses)?,
+            sequences: load_sequences(&opts.data, &opts.val, cfg, opts.resize, "--val")?,
+            predictor: validation_predictor(gpu, cfg)?,
+            mean_step: training_mean_step(&opts.data, &opts.train)?,
             select_after: opts.mean_warmup,
         }))
     }
@@ -125,6 +106,47 @@ impl Validator {
         }
         Ok(v)
     }
+}
+
+/// The validation sequences `names` of `data` with their poses (`flag`
+/// names the option they came from in messages).
+pub fn load_sequences(
+    data: &Path,
+    names: &[String],
+    cfg: &NetworkConfig,
+    resize: bool,
+    flag: &str,
+) -> Result<Vec<ValSequence>> {
+    names
+        .iter()
+        .map(|name| {
+            let seq = open_sequence(data, name, cfg, resize)?;
+            let poses = seq
+                .poses_required()
+                .with_context(|| format!("{flag} {name}"))?
+                .to_vec();
+            Ok(ValSequence {
+                name: name.clone(),
+                frames: sequence_frames(&seq, cfg)?,
+                poses,
+            })
+        })
+        .collect()
+}
+
+/// The inference network validation runs.
+pub fn validation_predictor(gpu: &Arc<Gpu>, cfg: &NetworkConfig) -> Result<Predictor> {
+    Predictor::new(gpu, cfg, VALIDATION_CHUNK, None, 0)
+}
+
+/// The mean relative pose of the training sequences: the mean-motion
+/// baseline the validation ratios divide by.
+pub fn training_mean_step(data: &Path, train: &[String]) -> Result<Pose> {
+    let train_poses: Vec<Vec<Pose>> = train
+        .iter()
+        .map(|n| read_poses(&pose_path(data, n)))
+        .collect::<Result<_>>()?;
+    mean_relative_pose(&train_poses)
 }
 
 pub struct ValSequence {

@@ -74,6 +74,34 @@ fn same_seed_same_batches_other_seed_other_order() {
 }
 
 #[test]
+fn another_draw_is_the_draw_of_another_seed() {
+    let root = dataset("sampler-other-draw");
+    let cfg = SamplerConfig {
+        seq_len: 3,
+        batch: 4,
+        seed: 5,
+        jitter: 0.2,
+        mirror_probability: 0.5,
+        ..SamplerConfig::default()
+    };
+    let a = source(&root, cfg.clone());
+    let c = source(&root, SamplerConfig { seed: 9, ..cfg });
+    let drawn = a.other_draw(9, 5);
+    assert_eq!(drawn.len(), 5);
+    let mut order = None;
+    let mut own = None;
+    let mut differs = false;
+    for (i, d) in drawn.iter().enumerate() {
+        let want = c.batch_at(i as u64, &mut order);
+        assert_eq!(d.images, want.images, "batch {i}");
+        assert_eq!(d.windows, want.windows, "batch {i}");
+        let mine = a.batch_at(i as u64, &mut own);
+        differs |= mine.windows != d.windows || mine.images != d.images;
+    }
+    assert!(differs, "the other draw must not be the source's own");
+}
+
+#[test]
 fn relative_poses_are_written_poses_composed() {
     let root = dataset("sampler-rel");
     let cfg = SamplerConfig {

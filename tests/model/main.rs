@@ -8,6 +8,7 @@ mod tolerance;
 #[path = "../train_support/mod.rs"]
 mod train_support;
 
+mod batch_norm_refresh;
 mod checkpoints_from_before_the_plan;
 mod flow_network;
 mod infer_stream;

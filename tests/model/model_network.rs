@@ -119,7 +119,7 @@ fn network_shaders_validate_with_naga() {
 
 /// micro with both recipe options, and buffers away from their initial values
 /// (running statistics and target statistics that change the numbers).
-fn recipe_parameters(seed: u64) -> Parameters {
+pub(crate) fn recipe_parameters(seed: u64) -> Parameters {
     let cfg = NetworkConfig {
         batch_norm: true,
         standardised_targets: true,
@@ -149,7 +149,12 @@ fn recipe_parameters(seed: u64) -> Parameters {
     p
 }
 
-fn random_images(cfg: &NetworkConfig, batch: usize, steps: usize, seed: u64) -> Vec<f32> {
+pub(crate) fn random_images(
+    cfg: &NetworkConfig,
+    batch: usize,
+    steps: usize,
+    seed: u64,
+) -> Vec<f32> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     (0..batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width)
         .map(|_| rng.random_range(-1.0..1.0))
