@@ -13,7 +13,7 @@
 use super::timer::{clock_of, median, Clock};
 use crate::gpu::{Dispatch, Gpu};
 use crate::graph::{Part, Phase};
-use crate::model::network::{Network, NetworkOptions};
+use crate::model::network::Network;
 use crate::model::{NetworkConfig, Parameters};
 use crate::ops::optim::{OptimizerSettings, Schedule};
 use crate::ops::uvo_loss::{LossConfig, LossKind};
@@ -241,18 +241,13 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         },
         ..OptimizerSettings::adam(1e-4)
     };
-    let network = Network::new(
+    let network = Network::training(
         gpu,
         &cfg,
         o.batch,
         o.seq_len,
-        NetworkOptions {
-            backward: true,
-            loss: Some(LossConfig::new(LossKind::Uvo, 5.min(o.seq_len))),
-            dropout: cfg.dropout > 0.0,
-            optimizer: Some(settings),
-            carry_state: false,
-        },
+        LossConfig::new(LossKind::Uvo, 5.min(o.seq_len)),
+        settings,
     )?;
     network.set_parameters(&Parameters::init(&cfg, 1)?)?;
     let (images, gt) = synthetic_batch(&cfg, o.batch, o.seq_len);

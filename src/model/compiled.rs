@@ -5,11 +5,11 @@
 //! update), the optimizer's state for checkpoints, and the layer each
 //! dispatch belongs to (for profiles).
 
-use super::checkpoint::OptimizerState;
+use super::checkpoint::{Checkpoint, OptimizerState};
 use super::layers::BatchNorm;
-use super::params::HostTensor;
+use super::params::{HostTensor, Parameters};
 use crate::gpu::Gpu;
-use crate::graph::{Graph, Part, Phase, Plan, PlanOptions, StepResults, TensorId};
+use crate::graph::{Graph, MemoryReport, Part, Phase, Plan, PlanOptions, StepResults, TensorId};
 use crate::ops::batch_norm::{self, BatchNormShape};
 use crate::ops::optim::{Optimizer, OptimizerSettings, SCALAR_SKIPPED};
 use crate::tensor::Tensor;
@@ -28,6 +28,8 @@ pub struct CompiledModel {
     /// layer, with the shape of its batch.
     running: Vec<(Tensor, BatchNormShape)>,
     batches_tracked: Cell<u64>,
+    /// The plan records a backward (from a loss or a seeded output).
+    backward: bool,
     /// The layer of each dispatch of the plan (`encoder.conv1`, `lstm.l0`;
     /// empty for ops without parameters and for the optimizer).
     layers: Vec<String>,
@@ -47,6 +49,7 @@ impl CompiledModel {
         optimizer: Option<OptimizerSettings>,
     ) -> Result<Self> {
         check_sizes(gpu, graph)?;
+        let backward = options.loss.is_some() || options.seed.is_some();
         let mut running = Vec::new();
         for t in bn_stats {
             // stats [2, C]; the op that wrote them reads the conv output [N, C, H, W].
@@ -100,6 +103,7 @@ impl CompiledModel {
             shapes,
             running,
             batches_tracked: Cell::new(0),
+            backward,
             layers,
         })
     }
@@ -220,6 +224,55 @@ impl CompiledModel {
             Some(o) => o.load_state(&self.gpu, state),
             None => Ok(()),
         }
+    }
+
+    /// Whether the plan records a backward.
+    pub fn has_backward(&self) -> bool {
+        self.backward
+    }
+
+    /// Runs the forward only (of a plan with a backward: no gradient, no update).
+    pub fn forward(&self) -> Result<()> {
+        self.run(Part::Forward, &[]).map(|_| ())
+    }
+
+    /// After [`CompiledModel::forward`]: the backward, and the update with an optimizer.
+    pub fn backward(&self) -> Result<()> {
+        if !self.backward {
+            bail!("the network was built without a backward");
+        }
+        self.run(Part::AfterForward, &[]).map(|_| ())
+    }
+
+    /// The gradients of the last backward, one per parameter in checkpoint order.
+    pub fn gradients(&self) -> Result<Vec<HostTensor>> {
+        if !self.backward {
+            bail!("the network was built without a backward");
+        }
+        self.read_gradients()
+    }
+
+    /// `params` (read from this model) with the optimizer's state, if any.
+    pub fn checkpoint(&self, params: Parameters) -> Result<Checkpoint> {
+        Ok(Checkpoint {
+            params,
+            optimizer: self.optimizer_state()?,
+            recalibration: None,
+        })
+    }
+
+    /// The optimizer state of a checkpoint whose parameters were just
+    /// written, where both the checkpoint and this model have one.
+    pub fn load_checkpoint_state(&self, ck: &Checkpoint) -> Result<()> {
+        match &ck.optimizer {
+            Some(state) => self.load_optimizer_state(state),
+            None => Ok(()),
+        }
+    }
+
+    /// Device bytes of the compiled step.
+    pub fn memory(&self) -> MemoryReport {
+        self.plan.memory()
     }
 
     /// Runs `part` of the step in one submit and reads `read` back with the

@@ -160,7 +160,6 @@ pub struct FlowNet {
     pub batch: usize,
     pub graph: FlowGraph,
     model: CompiledModel,
-    backward: bool,
 }
 
 impl FlowNet {
@@ -196,7 +195,6 @@ impl FlowNet {
             batch,
             graph,
             model,
-            backward,
         })
     }
 
@@ -250,13 +248,10 @@ impl FlowNet {
 
     /// Gradients of the last backward, under the parameter names (no buffers).
     pub fn gradients(&self) -> Result<Parameters> {
-        if !self.backward {
-            bail!("flow network built without backward");
-        }
         Ok(Parameters {
             config: self.config.clone(),
             names: self.param_names(),
-            tensors: self.model.read_gradients()?,
+            tensors: self.model.gradients()?,
             buffer_names: vec![],
             buffers: vec![],
             batches_tracked: 0,
@@ -285,15 +280,12 @@ impl FlowNet {
 
     /// Runs the forward only (no gradient, no update).
     pub fn forward(&self) -> Result<()> {
-        self.model.run(Part::Forward, &[]).map(|_| ())
+        self.model.forward()
     }
 
     /// After [`FlowNet::forward`]: the backward (and the update, with an optimizer).
     pub fn backward(&self) -> Result<()> {
-        if !self.backward {
-            bail!("flow network built without backward");
-        }
-        self.model.run(Part::AfterForward, &[]).map(|_| ())
+        self.model.backward()
     }
 
     /// flow2 of the last forward, `[N, 2, H/4, W/4]` in DIV_FLOW units.
@@ -342,19 +334,12 @@ impl FlowNet {
 
     /// Parameters and optimizer state.
     pub fn checkpoint(&self) -> Result<Checkpoint> {
-        Ok(Checkpoint {
-            params: self.parameters()?,
-            optimizer: self.model.optimizer_state()?,
-            recalibration: None,
-        })
+        self.model.checkpoint(self.parameters()?)
     }
 
     pub fn load_checkpoint(&self, ck: &Checkpoint) -> Result<()> {
         self.set_parameters(&ck.params)?;
-        if let Some(state) = &ck.optimizer {
-            self.model.load_optimizer_state(state)?;
-        }
-        Ok(())
+        self.model.load_checkpoint_state(ck)
     }
 }
 

@@ -227,7 +227,6 @@ pub struct Network {
     pub steps: usize,
     pub graph: NetworkGraph,
     model: CompiledModel,
-    backward: bool,
 }
 
 impl Network {
@@ -284,8 +283,34 @@ impl Network {
             steps,
             graph,
             model,
-            backward: options.backward,
         })
+    }
+
+    /// The training network: one plan of forward, `loss`, backward, the
+    /// optimizer's update and the running statistics in one submit (dropout
+    /// where the config has it). `uvo train`, `uvo bench` and the profile
+    /// all build it here, so that they time and train the same plan.
+    pub fn training(
+        gpu: &Arc<Gpu>,
+        config: &NetworkConfig,
+        batch: usize,
+        steps: usize,
+        loss: LossConfig,
+        optimizer: OptimizerSettings,
+    ) -> Result<Self> {
+        Self::new(
+            gpu,
+            config,
+            batch,
+            steps,
+            NetworkOptions {
+                backward: true,
+                dropout: config.dropout > 0.0,
+                loss: Some(loss),
+                optimizer: Some(optimizer),
+                carry_state: false,
+            },
+        )
     }
 
     /// Whether this network runs the folded inference form of its config.
@@ -368,13 +393,10 @@ impl Network {
     /// Gradients of the last backward, one per parameter, under the
     /// parameter names (no buffers: they get none).
     pub fn gradients(&self) -> Result<Parameters> {
-        if !self.backward {
-            bail!("network built without backward");
-        }
         Ok(Parameters {
             config: self.graph_config.clone(),
             names: self.model.param_names(),
-            tensors: self.model.read_gradients()?,
+            tensors: self.model.gradients()?,
             buffer_names: vec![],
             buffers: vec![],
             batches_tracked: 0,
@@ -411,7 +433,7 @@ impl Network {
     /// Runs the forward (of a network with a backward, only the forward:
     /// no gradient, no update).
     pub fn forward(&self) -> Result<()> {
-        self.model.run(Part::Forward, &[]).map(|_| ())
+        self.model.forward()
     }
 
     /// Runs the forward and reads back `tensors` (kept ones: the outputs,
@@ -424,7 +446,7 @@ impl Network {
     /// gives, per batch-normalised layer, the batch's mean and unbiased
     /// variance: what an optimizer step folds into the running statistics.
     pub fn forward_batch_statistics(&self) -> Result<Vec<BatchStatistics>> {
-        if !self.backward || self.graph.bn_stats.is_empty() {
+        if !self.model.has_backward() || self.graph.bn_stats.is_empty() {
             bail!("batch statistics need a training network with batch norm");
         }
         let stats = self.forward_and_read(&self.graph.bn_stats)?;
@@ -461,7 +483,7 @@ impl Network {
     /// Writes dL/d(outputs) `[B, T, 12]`, the seed of the backward of a
     /// network without a loss.
     pub fn write_grad_outputs(&self, grad: &[f32]) -> Result<()> {
-        if !self.backward || self.graph.loss.is_some() {
+        if !self.model.has_backward() || self.graph.loss.is_some() {
             bail!("only a network with a backward and no loss takes the gradient of its outputs");
         }
         self.plan().write_gradient(self.graph.outputs, grad)
@@ -470,10 +492,7 @@ impl Network {
     /// After [`Network::forward`]: the backward and, with an optimizer, its
     /// update (and the running statistics), in one submit.
     pub fn backward(&self) -> Result<()> {
-        if !self.backward {
-            bail!("network built without backward");
-        }
-        self.model.run(Part::AfterForward, &[]).map(|_| ())
+        self.model.backward()
     }
 
     pub fn optimizer(&self) -> Option<&Optimizer> {
@@ -530,20 +549,13 @@ impl Network {
 
     /// Parameters and optimizer state as a checkpoint.
     pub fn checkpoint(&self) -> Result<Checkpoint> {
-        Ok(Checkpoint {
-            params: self.parameters()?,
-            optimizer: self.model.optimizer_state()?,
-            recalibration: None,
-        })
+        self.model.checkpoint(self.parameters()?)
     }
 
     /// Loads a checkpoint's parameters and, if the network has an optimizer, its state.
     pub fn load_checkpoint(&self, ck: &Checkpoint) -> Result<()> {
         self.set_parameters(&ck.params)?;
-        if let Some(state) = &ck.optimizer {
-            self.model.load_optimizer_state(state)?;
-        }
-        Ok(())
+        self.model.load_checkpoint_state(ck)
     }
 
     /// The compiled step (its dispatches, their origins, memory).
@@ -553,6 +565,6 @@ impl Network {
 
     /// Device bytes of the compiled step.
     pub fn memory(&self) -> MemoryReport {
-        self.plan().memory()
+        self.model.memory()
     }
 }

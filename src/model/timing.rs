@@ -75,19 +75,7 @@ pub fn time_network(
 
     let loss = LossConfig::new(LossKind::Uvo, 5.min(steps.max(2)));
     let (train, train_memory_bytes) = allocated::counting(|| -> Result<Network> {
-        Network::new(
-            gpu,
-            cfg,
-            batch,
-            steps,
-            NetworkOptions {
-                backward: true,
-                dropout: cfg.dropout > 0.0,
-                loss: Some(loss),
-                optimizer: Some(OptimizerSettings::adam(1e-4)),
-                carry_state: false,
-            },
-        )
+        Network::training(gpu, cfg, batch, steps, loss, OptimizerSettings::adam(1e-4))
     });
     let train = train?;
     train.set_parameters(&params)?;

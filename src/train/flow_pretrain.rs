@@ -18,12 +18,11 @@
 
 use super::flow_data::FlowPairs;
 use super::flow_targets::{epe_sums, upsample_bilinear};
-use super::interrupt;
 use super::metrics::MetricsLog;
-use super::progress;
 use super::revision::git_revision;
 use super::run_folder;
 use super::state::TrainState;
+use super::step_loop::{run_steps, LoopSchedule, StepReport, TrainTask};
 use crate::data::sequences::check_sequences;
 use crate::gpu::Gpu;
 use crate::model::flow_checkpoint::{
@@ -38,7 +37,6 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::Instant;
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct FlowPretrainOptions {
@@ -144,11 +142,7 @@ impl FlowPretrainOptions {
 
 /// The options that decide the numbers (what `--resume` must keep).
 fn decisive(o: &FlowPretrainOptions) -> serde_json::Value {
-    let mut v = serde_json::to_value(o).expect("options serialise");
-    for k in ["resume", "progress", "stop_after", "max_seconds"] {
-        v.as_object_mut().expect("object").remove(k);
-    }
-    v
+    run_folder::decisive_options(o, &[])
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -315,34 +309,63 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
         &run.join("metrics.jsonl"),
         resumed.as_ref().map(|(_, s)| s.step),
     )?;
-    interrupt::install();
-    let bar = progress::progress_bar(opts.progress, opts.steps, state.step);
+    let mut task = FlowTask {
+        opts,
+        cfg,
+        net,
+        train,
+        val,
+        run,
+        last_validation: None,
+    };
+    let schedule = LoopSchedule {
+        total_steps: opts.steps,
+        validate_every: opts.validate_every,
+        checkpoint_every: opts.checkpoint_every,
+        max_bad_steps: opts.max_bad_steps,
+        stop_after: opts.stop_after,
+        max_seconds: opts.max_seconds,
+        progress: opts.progress,
+        rate_key: "pairs_per_s",
+        last_checkpoint: &last,
+    };
+    let done = run_steps(&mut task, &schedule, &mut state, &mut log)?;
+    Ok(FlowPretrainOutcome {
+        run_dir: task.run,
+        step: state.step,
+        applied: state.applied,
+        skipped: state.skipped,
+        interrupted: done.interrupted,
+        seconds: done.seconds,
+        pairs_per_second: done.items_per_second,
+        losses: done.losses,
+        last_validation: task.last_validation,
+    })
+}
 
-    let started = Instant::now();
-    let seconds_before = state.seconds;
-    let (start_step, mut steps_here) = (state.step, 0u64);
-    let (mut losses, mut bad_in_row, mut interrupted, mut last_validation) =
-        (Vec::new(), 0u32, false, None);
-    while state.step < opts.steps {
-        if interrupt::requested()
-            || opts.stop_after.is_some_and(|s| state.step >= s)
-            || opts
-                .max_seconds
-                .is_some_and(|m| started.elapsed().as_secs_f64() >= m)
-        {
-            interrupted = true;
-            break;
-        }
-        let step = state.step + 1;
-        let t0 = Instant::now();
-        let b = train.batch_at(
-            &cfg,
+/// `uvo pretrain-flow`'s task in the training loop: the encoder with the
+/// FlowNetS decoder on ground-truth flow.
+struct FlowTask<'a> {
+    opts: &'a FlowPretrainOptions,
+    cfg: NetworkConfig,
+    net: FlowNet,
+    train: FlowPairs,
+    val: Option<FlowPairs>,
+    run: PathBuf,
+    last_validation: Option<FlowValidation>,
+}
+
+impl TrainTask for FlowTask<'_> {
+    fn step(&mut self, step: u64, state: &mut TrainState) -> Result<StepReport> {
+        let opts = self.opts;
+        let b = self.train.batch_at(
+            &self.cfg,
             state.sampler_position,
             opts.batch,
             opts.seed,
             opts.mirror_probability,
         );
-        net.write_batch(&FlowBatchData {
+        self.net.write_batch(&FlowBatchData {
             pairs: &b.pairs,
             targets: b.targets.each_ref().map(|v| v.as_slice()),
             weights: b.weights.each_ref().map(|v| v.as_slice()),
@@ -353,73 +376,42 @@ pub fn pretrain_flow(gpu: &Arc<Gpu>, opts: &FlowPretrainOptions) -> Result<FlowP
             lr,
             grad_norm,
             skipped,
-        } = net.train_step()?;
-        // A non-finite gradient was skipped by the optimizer on the GPU:
-        // nothing changed. A non-finite loss still counts as a bad step.
-        let applied = !skipped;
-        if applied {
-            state.applied += 1;
-        }
-        let ok = applied && loss.is_finite();
-        state.step = step;
+        } = self.net.train_step()?;
         state.sampler_position += 1;
-        steps_here += 1;
-        let secs = t0.elapsed().as_secs_f64();
         let per_scale: serde_json::Map<String, serde_json::Value> = SCALE_NAMES
             .iter()
             .zip(epe)
             .map(|(n, e)| (n.to_string(), json!(e * DIV_FLOW)))
             .collect();
-        log.write(&json!({
-            "step": step, "loss": loss, "epe_px": per_scale, "pairs_seen": step * opts.batch as u64, "lr": lr, "grad_norm": grad_norm,
-            "applied": applied, "seconds": secs, "pairs_per_s": opts.batch as f64 / secs.max(1e-9),
-        }))?;
-        if ok {
-            bad_in_row = 0;
-            losses.push((step, loss));
-        } else {
-            bad_in_row += 1;
-            state.skipped += !applied as u64;
-            if bad_in_row >= opts.max_bad_steps {
-                bar.abandon();
-                return Err(super::Diverged::after_bad_steps(bad_in_row, step, &last).into());
-            }
-        }
-        bar.set_position(step);
-        bar.set_message(format!(
-            "loss {loss:.4}, flow2 EPE {:.3} px, {:.1} pairs/s",
-            epe[4] * DIV_FLOW,
-            opts.batch as f64 / secs.max(1e-9)
-        ));
-        let at_end = step == opts.steps;
-        if let Some(v) = val
-            .as_ref()
-            .filter(|_| at_end || (opts.validate_every > 0 && step % opts.validate_every == 0))
-        {
-            let r = validate_flow(&net, &cfg, v)?;
-            log.write(&json!({ "step": step, "validation": r, "sequences": opts.val }))?;
-            last_validation = Some(r);
-        }
-        if at_end || step % opts.checkpoint_every == 0 {
-            state.seconds = seconds_before + started.elapsed().as_secs_f64();
-            save_last(&run, &net, &state)?;
-        }
+        let pairs = opts.batch as f64;
+        Ok(StepReport {
+            loss,
+            applied: !skipped,
+            line: json!({
+                "step": step, "loss": loss, "epe_px": per_scale, "pairs_seen": step * opts.batch as u64, "lr": lr, "grad_norm": grad_norm,
+                "applied": !skipped,
+            }),
+            items: pairs,
+            message: Box::new(move |secs| {
+                format!(
+                    "loss {loss:.4}, flow2 EPE {:.3} px, {:.1} pairs/s",
+                    epe[4] * DIV_FLOW,
+                    pairs / secs.max(1e-9)
+                )
+            }),
+        })
     }
-    if interrupted || state.step == start_step {
-        state.seconds = seconds_before + started.elapsed().as_secs_f64();
-        save_last(&run, &net, &state)?;
+
+    fn validate(&mut self, step: u64, _state: &mut TrainState, log: &mut MetricsLog) -> Result<()> {
+        if let Some(v) = &self.val {
+            let r = validate_flow(&self.net, &self.cfg, v)?;
+            log.write(&json!({ "step": step, "validation": r, "sequences": self.opts.val }))?;
+            self.last_validation = Some(r);
+        }
+        Ok(())
     }
-    bar.finish_and_clear();
-    let seconds = started.elapsed().as_secs_f64();
-    Ok(FlowPretrainOutcome {
-        run_dir: run,
-        step: state.step,
-        applied: state.applied,
-        skipped: state.skipped,
-        interrupted,
-        seconds,
-        pairs_per_second: steps_here as f64 * opts.batch as f64 / seconds.max(1e-9),
-        losses,
-        last_validation,
-    })
+
+    fn save_last(&mut self, state: &TrainState) -> Result<()> {
+        save_last(&self.run, &self.net, state).map(|_| ())
+    }
 }

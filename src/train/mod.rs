@@ -17,6 +17,7 @@ pub mod revision;
 pub mod run_folder;
 pub mod setup;
 pub mod state;
+pub mod step_loop;
 pub mod targets;
 pub mod trainer;
 pub mod validation;

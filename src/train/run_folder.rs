@@ -147,6 +147,22 @@ pub fn read_state_file(path: &Path, what: &str) -> Result<(TensorFile, TrainStat
 
 /// Options that may differ between a run and the one whose warm-up it
 /// starts from: what comes after the warm-up.
+/// Options that steer an invocation, not the numbers: `--resume` may
+/// change them.
+const INVOCATION_OPTIONS: [&str; 4] = ["resume", "progress", "stop_after", "max_seconds"];
+
+/// A trainer's options without those of the invocation (and `also`): what
+/// `config.json` records and `--resume` must find unchanged.
+pub fn decisive_options(options: &impl serde::Serialize, also: &[&str]) -> Value {
+    let mut v = serde_json::to_value(options).expect("options serialise");
+    if let Some(o) = v.as_object_mut() {
+        for k in INVOCATION_OPTIONS.iter().chain(also) {
+            o.remove(*k);
+        }
+    }
+    v
+}
+
 const AFTER_WARMUP: [&str; 3] = ["loss", "axis_weights", "bn_refresh_batches"];
 
 /// Refuses `--from-warmup SOURCE` when SOURCE's options differ from `new`

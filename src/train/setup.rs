@@ -15,7 +15,7 @@ use crate::data::kitti::Camera;
 use crate::data::sampler::{SamplerConfig, WindowSource};
 use crate::data::sequences::{check_sequences, open_sequence};
 use crate::gpu::Gpu;
-use crate::model::network::{Network, NetworkOptions};
+use crate::model::network::Network;
 use crate::model::params::{param_specs, TARGET_MEAN, TARGET_STD, TARGET_STD_FLOOR};
 use crate::model::{Checkpoint, HostTensor, NetworkConfig, Parameters};
 use crate::ops::loss_config::{LossConfig, LossKind};
@@ -49,17 +49,7 @@ pub(super) struct Setup {
 
 /// The options that decide the numbers of a run (what --resume must keep).
 pub fn decisive(o: &TrainOptions) -> serde_json::Value {
-    let mut v = serde_json::to_value(o).expect("options serialise");
-    for k in [
-        "resume",
-        "progress",
-        "stop_after",
-        "max_seconds",
-        "from_warmup",
-    ] {
-        v.as_object_mut().expect("object").remove(k);
-    }
-    v
+    run_folder::decisive_options(o, &["from_warmup"])
 }
 
 /// The trained parameters' names, in the network's order.
@@ -287,19 +277,7 @@ pub(super) fn training_network(
     settings: OptimizerSettings,
     loss: LossConfig,
 ) -> Result<Network> {
-    Network::new(
-        gpu,
-        cfg,
-        opts.batch,
-        opts.seq_len,
-        NetworkOptions {
-            backward: true,
-            loss: Some(loss),
-            dropout: cfg.dropout > 0.0,
-            optimizer: Some(settings),
-            carry_state: false,
-        },
-    )
+    Network::training(gpu, cfg, opts.batch, opts.seq_len, loss, settings)
 }
 
 /// The loss that trains step `done + 1`: the warm-up's for the first

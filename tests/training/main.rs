@@ -11,6 +11,7 @@ mod train_support;
 mod model_training;
 mod pretrain_flow;
 mod train_bad_input;
+mod train_bn_refresh;
 mod train_recipes;
 mod train_resume;
 mod train_validation;
