@@ -377,8 +377,13 @@ mod tests {
             Path::new("/r"),
         );
         assert_eq!(
-            (o.axis_weights, o.mean_warmup, o.ema_decay),
-            (AxisWeights::Deepvo, 800, 0.995)
+            (
+                o.axis_weights,
+                o.mean_warmup,
+                o.ema_decay,
+                o.bn_refresh_batches
+            ),
+            (AxisWeights::Deepvo, 800, 0.995, 32)
         );
     }
 }

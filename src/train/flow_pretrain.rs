@@ -19,6 +19,7 @@
 use super::flow_data::FlowPairs;
 use super::flow_targets::{epe_sums, upsample_bilinear};
 use super::metrics::MetricsLog;
+use super::options;
 use super::revision::git_revision;
 use super::run_folder;
 use super::state::TrainState;
@@ -107,36 +108,10 @@ impl FlowPretrainOptions {
         if self.batch == 0 {
             bail!("--batch must be at least 1");
         }
-        if !(self.lr.is_finite() && self.lr > 0.0) {
-            bail!("--lr must be positive, got {}", self.lr);
-        }
-        if !(self.clip_norm.is_finite() && self.clip_norm >= 0.0) {
-            bail!(
-                "--clip-norm must be 0 (off) or positive, got {}",
-                self.clip_norm
-            );
-        }
-        if !(0.0..=1.0).contains(&self.final_lr_fraction) {
-            bail!(
-                "--final-lr-fraction must lie in [0, 1], got {}",
-                self.final_lr_fraction
-            );
-        }
-        super::options::check_probability("--mirror", self.mirror_probability)?;
-        super::options::check_split(&self.train, &self.val)?;
-        if self.checkpoint_every == 0 {
-            bail!("--checkpoint-every must be at least 1");
-        }
-        if self.max_bad_steps == 0 {
-            bail!("--max-bad-steps must be at least 1");
-        }
-        if self
-            .max_seconds
-            .is_some_and(|s| !(s.is_finite() && s >= 0.0))
-        {
-            bail!("--max-seconds must be a non-negative number of seconds");
-        }
-        Ok(())
+        options::check_optimizer_options(self.lr, self.clip_norm, self.final_lr_fraction)?;
+        options::check_probability("--mirror", self.mirror_probability)?;
+        options::check_split(&self.train, &self.val)?;
+        options::check_run_options(self.checkpoint_every, self.max_bad_steps, self.max_seconds)
     }
 }
 

@@ -244,21 +244,7 @@ impl TrainOptions {
         if self.steps == Some(0) {
             bail!("--steps must be at least 1");
         }
-        if !(self.lr.is_finite() && self.lr > 0.0) {
-            bail!("--lr must be positive, got {}", self.lr);
-        }
-        if !(self.clip_norm.is_finite() && self.clip_norm >= 0.0) {
-            bail!(
-                "--clip-norm must be 0 (off) or positive, got {}",
-                self.clip_norm
-            );
-        }
-        if !(0.0..=1.0).contains(&self.final_lr_fraction) {
-            bail!(
-                "--final-lr-fraction must lie in [0, 1], got {}",
-                self.final_lr_fraction
-            );
-        }
+        check_optimizer_options(self.lr, self.clip_norm, self.final_lr_fraction)?;
         if !(self.jitter.is_finite() && self.jitter >= 0.0) {
             bail!("--jitter must be 0 (off) or positive, got {}", self.jitter);
         }
@@ -279,20 +265,43 @@ impl TrainOptions {
         }
         check_probability("--mirror", self.mirror_probability)?;
         check_probability("--reverse", self.reverse_probability)?;
-        if self
-            .max_seconds
-            .is_some_and(|s| !(s.is_finite() && s >= 0.0))
-        {
-            bail!("--max-seconds must be a non-negative number of seconds");
-        }
-        if self.checkpoint_every == 0 {
-            bail!("--checkpoint-every must be at least 1");
-        }
-        if self.max_bad_steps == 0 {
-            bail!("--max-bad-steps must be at least 1");
-        }
+        check_run_options(self.checkpoint_every, self.max_bad_steps, self.max_seconds)?;
         Ok(())
     }
+}
+
+/// The optimizer's options of both trainers (`--lr`, `--clip-norm`,
+/// `--final-lr-fraction`).
+pub fn check_optimizer_options(lr: f32, clip_norm: f32, final_lr_fraction: f32) -> Result<()> {
+    if !(lr.is_finite() && lr > 0.0) {
+        bail!("--lr must be positive, got {lr}");
+    }
+    if !(clip_norm.is_finite() && clip_norm >= 0.0) {
+        bail!("--clip-norm must be 0 (off) or positive, got {clip_norm}");
+    }
+    if !(0.0..=1.0).contains(&final_lr_fraction) {
+        bail!("--final-lr-fraction must lie in [0, 1], got {final_lr_fraction}");
+    }
+    Ok(())
+}
+
+/// The training loop's options of both trainers (`--checkpoint-every`,
+/// `--max-bad-steps`, `--max-seconds`).
+pub fn check_run_options(
+    checkpoint_every: u64,
+    max_bad_steps: u32,
+    max_seconds: Option<f64>,
+) -> Result<()> {
+    if max_seconds.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
+        bail!("--max-seconds must be a non-negative number of seconds");
+    }
+    if checkpoint_every == 0 {
+        bail!("--checkpoint-every must be at least 1");
+    }
+    if max_bad_steps == 0 {
+        bail!("--max-bad-steps must be at least 1");
+    }
+    Ok(())
 }
 
 /// A probability option (`--mirror`, `--reverse`) lies in [0, 1].
