@@ -435,11 +435,13 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
 
 /// The committed runs that made the bundled model (models/README.md), each
 /// with the frame pairs seen before its first step: flow pretraining's 32 000.
-/// The bundled model is the reproduction's uvo-loss run of seed 3 (its first
-/// 800 steps the standardised squared error), recalibrated on validation.
+/// The bundled model is the first reproduction recipe's uvo-loss run of seed
+/// 3 (its first 800 steps the standardised squared error), recalibrated on
+/// validation; `models/uvo-small-run` keeps that run's record, which the
+/// reproduction's own records may replace.
 const BUNDLED_MODEL_RUNS: [(&str, &str, f64); 1] = [(
     "the reproduction's uvo run, seed 3: the means for 800 steps, then the uvo loss",
-    "docs/reproduction/runs/uvo-seed3",
+    "models/uvo-small-run",
     32_000.0,
 )];
 

@@ -76,7 +76,7 @@ fn the_demo_reports_calibration_against_a_constant_covariance_and_training_speed
     assert_eq!(s["training_speed"]["batch"], 8);
     assert!(s["training_speed"]["frame_pairs_per_s"].as_f64().unwrap() > 0.0);
     // Run from the repository's root, the bundled model's committed runs give its learning curve.
-    if Path::new("docs/reproduction/runs/uvo-seed3/metrics.jsonl").is_file() {
+    if Path::new("models/uvo-small-run/metrics.jsonl").is_file() {
         assert!(
             md.contains("figures/bundled-model-learning.png")
                 && dir
