@@ -24,6 +24,8 @@ fn main() -> anyhow::Result<()> {
             "  {:<18} train {:.2} ms/pair, infer {:.2} ms/pair",
             f.preset, f.train_ms_per_pair, f.infer_ms_per_pair
         ),
+        // The standard run streams no network (`uvo bench --stream` does).
+        Progress::StreamStart(_) | Progress::Stream(_) => {}
     })?;
     print!("{}", report.to_text());
     println!("{}", serde_json::to_string_pretty(&report)?);

@@ -8,6 +8,7 @@ pub mod ceiling;
 pub mod profile;
 pub mod report;
 pub mod steps;
+pub mod stream;
 pub mod timer;
 
 use crate::gpu::info::device_type_name;
@@ -26,6 +27,8 @@ pub struct Options {
     pub kernels: bool,
     /// The networks to time, in order (empty: no `"steps"`).
     pub steps: Vec<steps::StepCase>,
+    /// The networks to stream frame by frame (empty: no `"stream"`).
+    pub stream: Vec<stream::StreamCase>,
 }
 
 impl Options {
@@ -35,6 +38,7 @@ impl Options {
             quick,
             kernels: true,
             steps: steps::cases(&["tiny".to_string()], Default::default(), quick)?,
+            stream: Vec::new(),
         })
     }
 }
@@ -45,6 +49,9 @@ pub enum Progress<'a> {
     /// A network is about to be timed (this can take minutes).
     StepStart(&'a steps::StepCase),
     Step(&'a StepFigure),
+    /// A network is about to be streamed.
+    StreamStart(&'a stream::StreamCase),
+    Stream(&'a stream::StreamFigure),
 }
 
 /// Timed replays for a kernel whose one run took `first_ms`: about a second
@@ -112,6 +119,13 @@ pub fn run(gpu: &Arc<Gpu>, opts: &Options, mut progress: impl FnMut(Progress)) -
         progress(Progress::Step(&f));
         step_figures.push(f);
     }
+    let mut stream_figures = Vec::with_capacity(opts.stream.len());
+    for case in &opts.stream {
+        progress(Progress::StreamStart(case));
+        let f = stream::measure(gpu, case)?;
+        progress(Progress::Stream(&f));
+        stream_figures.push(f);
+    }
     Ok(Report {
         adapter: AdapterSummary {
             name: gpu.info.name.clone(),
@@ -132,6 +146,7 @@ pub fn run(gpu: &Arc<Gpu>, opts: &Options, mut progress: impl FnMut(Progress)) -
         ceiling_gflops: ceiling.gflops,
         kernels,
         steps: step_figures,
+        stream: stream_figures,
     })
 }
 

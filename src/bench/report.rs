@@ -51,6 +51,9 @@ pub struct Report {
     pub ceiling_gflops: f64,
     pub kernels: Vec<KernelFigure>,
     pub steps: Vec<StepFigure>,
+    /// `uvo bench --stream`: per-frame latency of `Odometry::step`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub stream: Vec<super::stream::StreamFigure>,
 }
 
 impl Report {
@@ -89,6 +92,18 @@ impl Report {
                     st.parameters,
                     mib(st.train_peak_bytes),
                     mib(st.infer_peak_bytes)
+                ));
+            }
+        }
+        if !self.stream.is_empty() {
+            s.push_str(&format!(
+                "\n{:<12} {:>10} {:>10} {:>10} {:>8} {:>11} {:>10}  (Odometry::step per frame, wall clock)\n",
+                "stream", "median ms", "p99 ms", "max ms", "frames", "startup ms", "first ms"
+            ));
+            for f in &self.stream {
+                s.push_str(&format!(
+                    "{:<12} {:>10.2} {:>10.2} {:>10.2} {:>8} {:>11.1} {:>10.2}\n",
+                    f.preset, f.median_ms, f.p99_ms, f.max_ms, f.frames, f.startup_ms, f.first_ms
                 ));
             }
         }

@@ -37,6 +37,14 @@ pub struct BenchArgs {
     /// --reps steps (default 5) after a warm-up.
     #[arg(long, conflicts_with_all = ["no_steps", "no_kernels", "quick"])]
     pub profile: bool,
+    /// Also stream frames one at a time through `Odometry` (batch 1, the
+    /// LSTM state carried) for each of --presets, and report the per-frame
+    /// latency (median, 99th percentile, start-up, first frame).
+    #[arg(long, conflicts_with_all = ["no_steps", "profile"])]
+    pub stream: bool,
+    /// With --stream: frames timed per network (default 200; --quick 10).
+    #[arg(long, requires = "stream")]
+    pub frames: Option<usize>,
     /// With --profile: also write the Chrome trace-event JSON (Perfetto, chrome://tracing) here.
     #[arg(long, requires = "profile")]
     pub trace: Option<std::path::PathBuf>,
@@ -59,10 +67,27 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             args.quick,
         )?
     };
+    let stream = if args.stream {
+        let frames = args.frames.unwrap_or(if args.quick { 10 } else { 200 });
+        if frames == 0 {
+            anyhow::bail!("--frames must be at least 1");
+        }
+        networks
+            .iter()
+            .map(|c| uvo::bench::stream::StreamCase {
+                preset: c.preset.clone(),
+                config: c.config.clone(),
+                frames,
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let opts = Options {
         quick: args.quick,
         kernels: !args.no_kernels,
         steps: networks,
+        stream,
     };
     let gpu = Gpu::new()?;
     let json = args.json;
@@ -93,6 +118,14 @@ pub fn progress_line(p: Progress) {
         Progress::Step(f) => eprintln!(
             "  {:<18} train {:.2} ms/pair, infer {:.2} ms/pair",
             f.preset, f.train_ms_per_pair, f.infer_ms_per_pair
+        ),
+        Progress::StreamStart(c) => eprintln!(
+            "  streaming network {} ({} frames through Odometry::step) ...",
+            c.preset, c.frames
+        ),
+        Progress::Stream(f) => eprintln!(
+            "  {:<18} stream median {:.2} ms/frame, p99 {:.2}",
+            f.preset, f.median_ms, f.p99_ms
         ),
     }
 }

@@ -96,6 +96,7 @@ fn report_json_has_the_issue_9_fields() {
             train_peak_bytes: 64_000,
             infer_peak_bytes: 1024,
         }],
+        stream: vec![],
     };
     let v: serde_json::Value = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
     for key in ["name", "backend", "device_type"] {
@@ -151,10 +152,16 @@ fn assert_step_fields(step: &serde_json::Value) {
 fn network_steps_fill_the_report() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let networks = steps::cases(&["micro".to_string()], SizeOverrides::default(), true).unwrap();
+    let stream = vec![uvo::bench::stream::StreamCase {
+        preset: "micro".into(),
+        config: networks[0].config.clone(),
+        frames: 3,
+    }];
     let opts = uvo::bench::Options {
         quick: true,
         kernels: false,
         steps: networks,
+        stream,
     };
     let mut heard = Vec::new();
     let report = uvo::bench::run(&gpu, &opts, |p| {
@@ -162,11 +169,15 @@ fn network_steps_fill_the_report() {
             uvo::bench::Progress::Kernel(_) => "kernel",
             uvo::bench::Progress::StepStart(_) => "start",
             uvo::bench::Progress::Step(_) => "step",
+            uvo::bench::Progress::StreamStart(_) => "stream start",
+            uvo::bench::Progress::Stream(_) => "stream",
         })
     })
     .unwrap();
-    assert_eq!(heard, ["start", "step"]);
+    assert_eq!(heard, ["start", "step", "stream start", "stream"]);
     let v: serde_json::Value = serde_json::to_value(&report).unwrap();
+    assert_eq!(v["stream"][0]["preset"], "micro");
+    assert_eq!(v["stream"][0]["frames"], 3);
     assert_eq!(v["kernels"], serde_json::json!([]));
     assert!(v["ceiling_gflops"].as_f64().is_some_and(|g| g > 0.0));
     let all = v["steps"].as_array().unwrap();
@@ -296,4 +307,28 @@ fn workgroup_fits_the_columns() {
     assert_eq!(fit_workgroup(208, 8, 8, 64), 32);
     // Never below the minimum.
     assert_eq!(fit_workgroup(3, 8, 64, 64), 64);
+}
+
+#[test]
+fn streaming_times_every_frame_of_the_micro_network() {
+    let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
+    let case = uvo::bench::stream::StreamCase {
+        preset: "micro".into(),
+        config: uvo::model::NetworkConfig::micro(),
+        frames: 7,
+    };
+    let f = uvo::bench::stream::measure(&gpu, &case).unwrap();
+    assert_eq!((f.preset.as_str(), f.frames), ("micro", 7));
+    assert!(
+        f.median_ms > 0.0 && f.median_ms <= f.p99_ms && f.p99_ms <= f.max_ms,
+        "{f:?}"
+    );
+    assert!(f.startup_ms > 0.0 && f.first_ms > 0.0, "{f:?}");
+    let zero = uvo::bench::stream::StreamCase { frames: 0, ..case };
+    assert!(uvo::bench::stream::measure(&gpu, &zero).is_err());
+    // In the report's JSON as issue 28 names it.
+    let v = serde_json::to_value(&f).unwrap();
+    for key in ["median_ms", "p99_ms", "frames"] {
+        assert!(v[key].is_number(), "{key}");
+    }
 }
