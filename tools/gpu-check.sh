@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The check a lent machine with an NVIDIA GPU runs, in one call of at most
 # 8 minutes (LIMIT seconds, default 470): what the adapter is, uvo's kernel
-# and network benchmark, the per-dispatch profile of a training step, the
+# and network benchmark, the per-frame latency of streaming odometry
+# (`uvo bench --stream`, table stream.md), the per-dispatch profile of a
+# training step, the
 # same shapes and steps in PyTorch CUDA with TF32 off and on, and the ratio
 # tables. Every part has its own time limit and a failed part is logged, not
 # fatal, so whatever ran comes back.
@@ -10,7 +12,8 @@
 #
 # Environment: UVO (the binary, default target/release/uvo, built beforehand:
 # the device machine reaches no registry), PRESETS (default tiny,paper),
-# PROFILE_PRESET (default paper), BENCH_FLAGS (extra `uvo bench` flags, e.g.
+# PROFILE_PRESET (default paper), STREAM_PRESETS (default small,tiny,paper),
+# STREAM_FRAMES (default 200), BENCH_FLAGS (extra `uvo bench` flags, e.g.
 # --quick for a dry run on lavapipe), LIMIT. Where PyTorch has no CUDA (or is
 # missing) the PyTorch part is skipped and the tables hold uvo alone.
 set -uo pipefail
@@ -21,6 +24,8 @@ mkdir -p "$out"
 UVO=${UVO:-target/release/uvo}
 PRESETS=${PRESETS:-tiny,paper}
 PROFILE_PRESET=${PROFILE_PRESET:-paper}
+STREAM_PRESETS=${STREAM_PRESETS:-small,tiny,paper}
+STREAM_FRAMES=${STREAM_FRAMES:-200}
 LIMIT=${LIMIT:-470}
 read -r -a bench_flags <<< "${BENCH_FLAGS:-}"
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
@@ -50,6 +55,8 @@ log "start $(date -u +%FT%TZ); load $(cut -d' ' -f1-3 /proc/loadavg); $(nproc) C
 part nvidia-smi 20 "$out/nvidia-smi.txt" nvidia-smi || log "no nvidia-smi"
 part info 30 "$out/info.txt" "$UVO" info
 part bench 170 "$out/uvo.json" "$UVO" bench --json --presets "$PRESETS" "${bench_flags[@]}"
+part stream 45 "$out/stream.json" "$UVO" bench --stream --no-kernels --json --presets "$STREAM_PRESETS" --frames "$STREAM_FRAMES" --reps 1 \
+  && { python3 tools/stream_table.py "$out/stream.json" > "$out/stream.md" 2>> "$out/log.txt" || log "stream table failed"; }
 part profile 90 "$out/profile.json" "$UVO" bench --profile --json --presets "$PROFILE_PRESET" --batch 2 --steps 5 --reps 3
 if python3 -c 'import sys, torch; sys.exit(0 if torch.cuda.is_available() else 1)' 2> /dev/null; then
   quick=()
@@ -67,4 +74,5 @@ if [[ -s $out/uvo.json ]]; then
   done
   cat "$out/table-cuda.md"
 fi
+[[ -s $out/stream.md ]] && cat "$out/stream.md"
 log "done in $(($(date +%s) - start)) s; files: $(cd "$out" && echo *)"
