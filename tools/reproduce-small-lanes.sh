@@ -77,6 +77,12 @@ run() {
   elif [ -n "$from" ]; then
     ensure_warmup "$from" "$seed"
     start=(--from-warmup "$RUNS/$from-seed$seed")
+  else
+    # The warm-up source itself: its first 800 steps go through the lock,
+    # so that a run of the other lane waiting on this warm-up never trains
+    # the same folder at the same time.
+    ensure_warmup "$loss" "$seed"
+    start=(--resume)
   fi
   train "$loss" "$seed" "${start[@]}"
 }
@@ -88,9 +94,9 @@ lane() {
   done
 }
 
-# Seed 1's mse and mse-composed runs first (the two that did not learn on
-# the test sequences before --bn-refresh-batches), then the other mse and
-# uvo runs (the recipe must teach both on every seed).
-lane "mse 1" "mse 2" "mse 3" "uvo 3 mse" "nll 2 mse" "nll 3 mse" &
-lane "mse-composed 1 mse" "uvo 1 mse" "uvo 2 mse" "nll 1 mse" "mse-composed 2 mse" "mse-composed 3 mse" &
+# Each lane trains a seed's warm-up first and then the runs that fork from
+# it; the mse and uvo runs of every seed come before the others (the recipe
+# must teach both on every seed).
+lane "mse 1" "uvo 1 mse" "mse 3" "uvo 3 mse" "mse-composed 1 mse" "nll 1 mse" &
+lane "mse 2" "uvo 2 mse" "mse-composed 2 mse" "nll 2 mse" "mse-composed 3 mse" "nll 3 mse" &
 wait
