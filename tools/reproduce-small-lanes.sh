@@ -46,6 +46,12 @@ train() {
 
 finished() { [ -f "$1/last.json" ] && grep -q '"step": 1600' "$1/last.json"; }
 
+# A record of these options: the first recipe's records (no batch-norm
+# refresh) are not these runs and are trained again.
+recorded_finished() {
+  finished "$1" && grep -q '"bn_refresh_batches": 32' "$1/config.json"
+}
+
 # ensure_warmup LOSS SEED: LOSS's run of SEED has saved the end of its mean
 # warm-up. A run finished in an earlier session is here only as its record:
 # it is trained again to step 800 (bit for bit what it was; training is
@@ -69,7 +75,7 @@ ensure_warmup() {
 run() {
   local loss=$1 seed=$2 from=${3:-} out="$RUNS/$1-seed$2"
   finished "$out" && return 0
-  finished "$RECORDS/$loss-seed$seed" && return 0
+  recorded_finished "$RECORDS/$loss-seed$seed" && return 0
   local start=()
   if [ -f "$out/last.safetensors" ]; then start=(--resume)
   elif [ "$WARMUPS" != "$RUNS" ] && [ -f "$WARMUPS/mse-seed$seed/warmup.safetensors" ]; then
