@@ -102,7 +102,9 @@ lane() {
 
 # Each lane trains a seed's warm-up first and then the runs that fork from
 # it; the mse and uvo runs of every seed come before the others (the recipe
-# must teach both on every seed).
-lane "mse 1" "uvo 1 mse" "mse 3" "uvo 3 mse" "mse-composed 1 mse" "nll 1 mse" &
-lane "mse 2" "uvo 2 mse" "mse-composed 2 mse" "nll 2 mse" "mse-composed 3 mse" "nll 3 mse" &
+# must teach both on every seed), and the two lanes finish them together:
+# lane 1's mse-composed seed 1 (800 steps) runs while lane 2 trains seed 3's
+# warm-up, which lane 1's uvo seed 3 waits for.
+lane "mse 1" "uvo 1 mse" "mse-composed 1 mse" "uvo 3 mse" "nll 1 mse" "mse-composed 3 mse" &
+lane "mse 2" "uvo 2 mse" "mse 3" "mse-composed 2 mse" "nll 2 mse" "nll 3 mse" &
 wait
