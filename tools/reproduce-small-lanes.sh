@@ -6,14 +6,17 @@
 # (seeds 1-3; each seed's mse run first, its other losses started from its
 # warm-up with --from-warmup). Then:
 #
-#   uvo reproduce --scale small --runs "$RUNS" --out docs/reproduction
+#   uvo reproduce --scale small --runs "$RUNS" --out docs/reproduction-recipe2
+#
+# (docs/reproduction holds the first recipe's runs, trained without the
+# batch-norm refresh; docs/reproduction-recipe2 this recipe's.)
 #
 # Environment: UVO (default target/release/uvo; train from a copy, so that
 # rebuilding does not change a running run), WORLD (default
 # data/uvo-train-world: `uvo synth --out data/uvo-train-world --sequences 18
 # --frames 600 --size 208x64 --seed 1`), RUNS (default runs/reproduction-small),
 # ENCODER (default runs/flow-small/encoder.safetensors), RECORDS (default
-# docs/reproduction/runs: runs recorded there as finished, by `uvo reproduce
+# docs/reproduction-recipe2/runs: runs recorded there as finished, by `uvo reproduce
 # --no-training` in an earlier session, are not trained again), SECONDS_LIMIT
 # (per invocation of uvo train, default 30000), WARMUPS (default RUNS: a
 # folder of runs whose mse-seedS saved the end of its mean warm-up with
@@ -25,7 +28,7 @@ UVO=${UVO:-target/release/uvo}
 WORLD=${WORLD:-data/uvo-train-world}
 RUNS=${RUNS:-runs/reproduction-small}
 ENCODER=${ENCODER:-runs/flow-small/encoder.safetensors}
-RECORDS=${RECORDS:-docs/reproduction/runs}
+RECORDS=${RECORDS:-docs/reproduction-recipe2/runs}
 WARMUPS=${WARMUPS:-$RUNS}
 mkdir -p "$RUNS"
 
