@@ -103,11 +103,11 @@ lane() {
   done
 }
 
-# Each lane trains a seed's warm-up first and then the runs that fork from
-# it; the mse and uvo runs of every seed come before the others (the recipe
-# must teach both on every seed), and the two lanes finish them together:
-# lane 1's mse-composed seed 1 (800 steps) runs while lane 2 trains seed 3's
-# warm-up, which lane 1's uvo seed 3 waits for.
-lane "mse 1" "uvo 1 mse" "mse-composed 1 mse" "uvo 3 mse" "nll 1 mse" "mse-composed 3 mse" &
-lane "mse 2" "uvo 2 mse" "mse 3" "mse-composed 2 mse" "nll 2 mse" "nll 3 mse" &
+# Each lane trains a seed's warm-up first and then runs that fork from it;
+# the mse and uvo runs of every seed come before the others (the recipe must
+# teach both on every seed), and five of those six are done after two runs'
+# time per lane: lane 1 trains seed 1's and seed 3's mse runs, then seed 3's
+# uvo run, while lane 2 trains seed 2's mse run and seed 1's and 2's uvo runs.
+lane "mse 1" "mse 3" "uvo 3 mse" "nll 1 mse" "mse-composed 3 mse" "nll 3 mse" &
+lane "mse 2" "uvo 1 mse" "uvo 2 mse" "mse-composed 1 mse" "mse-composed 2 mse" "nll 2 mse" &
 wait
