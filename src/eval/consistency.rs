@@ -20,7 +20,7 @@
 use super::calibration::{step_residuals, AXIS_NAMES};
 use super::chi_square::{chi_square_cdf, chi_square_quantile};
 use super::gaussian::two_sided_k;
-use crate::lie::compound::{compound, Order};
+use crate::lie::compound::{compound_definite, Order};
 use crate::lie::{se3, Pose};
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use serde::Serialize;
@@ -239,7 +239,7 @@ pub fn window_errors(
         let mut sigma = step_covariances[start];
         let mut composed = relative[start];
         for j in start + 1..start + k {
-            sigma = compound(&sigma, &step_covariances[j], &composed, Order::Fourth);
+            sigma = compound_definite(&sigma, &step_covariances[j], &composed, Order::Fourth);
             composed = composed * relative[j];
         }
         let t_gt = gt[start].inverse() * gt[start + k];

@@ -9,7 +9,7 @@
 use super::decode::decode_step;
 use crate::data::frames::normalise_into;
 use crate::gpu::Gpu;
-use crate::lie::compound::{compound, Order};
+use crate::lie::compound::{compound_definite, Order};
 use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::recalibration::Recalibration;
@@ -129,7 +129,7 @@ impl Odometry {
         if let Some(r) = &self.recalibration {
             est.covariance = r.apply(&est.covariance);
         }
-        self.global_covariance = compound(
+        self.global_covariance = compound_definite(
             &self.global_covariance,
             &est.covariance,
             &self.global,

@@ -3,8 +3,9 @@
 //! Formulas and conventions: `shared/spec/uvo-math.md`, "Compounding two
 //! uncertain poses". Left perturbations, tangent order `[rho; phi]`.
 
+use super::covariance_file::PSD_TOLERANCE;
 use super::se3::Pose;
-use nalgebra::{Matrix3, Matrix6};
+use nalgebra::{Matrix3, Matrix6, SymmetricEigen};
 
 /// How many terms of the compounding series to keep.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -101,11 +102,47 @@ pub fn compound(
     compound_moved(sigma1, &(ad * sigma2 * ad.transpose()), order)
 }
 
+/// `compound`, kept a covariance: the 4th-order series is a truncation that
+/// holds while the uncertainty is small. With rotation variances of order
+/// 1 rad^2 (an untrained network's steps) its negative `A` terms can outweigh
+/// the rest and leave a matrix that is not positive semi-definite, which no
+/// Gaussian has and no reader of covariance files accepts. Such a step keeps
+/// the 2nd order, a sum of two covariances and so always semi-definite. The
+/// training loss's kernels and their references use the plain series
+/// (`compound`); this is for the covariances the tools hand on.
+pub fn compound_definite(
+    sigma1: &Matrix6<f64>,
+    sigma2: &Matrix6<f64>,
+    t1bar: &Pose,
+    order: Order,
+) -> Matrix6<f64> {
+    let ad = t1bar.adjoint();
+    let moved = ad * sigma2 * ad.transpose();
+    let out = compound_moved(sigma1, &moved, order);
+    if order == Order::Fourth && !semi_definite(&out) {
+        return compound_moved(sigma1, &moved, Order::Second);
+    }
+    out
+}
+
+/// Semi-definite as the covariance files' reader counts it. A matrix with
+/// non-finite entries counts as semi-definite here: it is left for
+/// `first_overflow`'s callers to refuse (and the eigensolver would not end).
+fn semi_definite(m: &Matrix6<f64>) -> bool {
+    if m.iter().any(|v| !v.is_finite()) {
+        return true;
+    }
+    let eig = SymmetricEigen::new(*m).eigenvalues;
+    let scale = eig.iter().fold(0.0f64, |a, &e| a.max(e.abs()));
+    eig.min() >= -PSD_TOLERANCE * scale
+}
+
 /// Covariances of the global poses `P_i = P_{i-1} T_i` (left perturbation,
 /// world frame), given the global poses and the covariances of the relative
 /// poses `T_i = P_{i-1}^-1 P_i` (`covariances[i - 1]` belongs to `T_i`).
 /// `P_0` is taken as certain, so the result starts with zeros. The chain is
-/// folded left to right: `T1bar` of step i is `P_{i-1}`.
+/// folded left to right: `T1bar` of step i is `P_{i-1}`; each step is
+/// `compound_definite`, so every result is a covariance.
 pub fn propagate(global: &[Pose], covariances: &[Matrix6<f64>], order: Order) -> Vec<Matrix6<f64>> {
     assert_eq!(
         global.len(),
@@ -116,7 +153,7 @@ pub fn propagate(global: &[Pose], covariances: &[Matrix6<f64>], order: Order) ->
     let mut sigma = Matrix6::zeros();
     out.push(sigma);
     for (prev, c) in global.iter().zip(covariances) {
-        sigma = compound(&sigma, c, prev, order);
+        sigma = compound_definite(&sigma, c, prev, order);
         out.push(sigma);
     }
     out

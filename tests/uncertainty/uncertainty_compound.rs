@@ -269,3 +269,74 @@ fn propagate_matches_pairwise_compounding_and_starts_at_zero() {
     let expect2 = compound::compound(&out[1], &covs[1], &global[1], Order::Fourth);
     assert!((out[2] - expect2).norm() < 1e-15);
 }
+
+/// The smallest eigenvalue over the largest |eigenvalue|.
+fn definiteness_ratio(m: &Matrix6<f64>) -> f64 {
+    let eig = nalgebra::SymmetricEigen::new(*m).eigenvalues;
+    eig.min() / eig.iter().fold(0.0f64, |a, &e| a.max(e.abs()))
+}
+
+/// Steps as uncertain as an untrained network's (rotation std of about a
+/// radian, translation std of metres, as the micro demo's 3-second model
+/// gives): the plain 4th-order series leaves the semi-definite cone, which
+/// `uvo demo` once wrote to a global covariance file that `uvo eval` then
+/// refused. The propagated chain stays a covariance, its file reads back,
+/// and steps where the series is fine keep the 4th order.
+#[test]
+fn propagate_keeps_very_uncertain_chains_semi_definite() {
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let n = 40;
+    let rel: Vec<Pose> = (0..n)
+        .map(|_| se3::exp(&random_vec6(&mut rng, 0.8)))
+        .collect();
+    let scale = Matrix6::from_diagonal(&Vector6::new(3.0, 3.0, 3.0, 0.9, 0.9, 0.9));
+    let covs: Vec<Matrix6<f64>> = (0..n)
+        .map(|_| scale * random_spd(&mut rng) * scale)
+        .collect();
+    let mut global = vec![Pose::identity()];
+    for t in &rel {
+        let next = *global.last().unwrap() * *t;
+        global.push(next);
+    }
+    let out = compound::propagate(&global, &covs, Order::Fourth);
+    let mut series_left = 0;
+    let mut series_kept = 0;
+    for i in 1..out.len() {
+        let series = compound::compound(&out[i - 1], &covs[i - 1], &global[i - 1], Order::Fourth);
+        let second = compound::compound(&out[i - 1], &covs[i - 1], &global[i - 1], Order::Second);
+        if definiteness_ratio(&series) < -1e-9 {
+            series_left += 1;
+            assert!(
+                (out[i] - second).norm() <= 1e-12 * second.norm(),
+                "frame {i}: an indefinite series step keeps the 2nd order"
+            );
+        } else {
+            series_kept += 1;
+            assert!(
+                (out[i] - series).norm() <= 1e-12 * series.norm(),
+                "frame {i}: a semi-definite series step keeps the 4th order"
+            );
+        }
+        assert!(
+            definiteness_ratio(&out[i]) >= -1e-9,
+            "frame {i}: ratio {}",
+            definiteness_ratio(&out[i])
+        );
+    }
+    eprintln!("indefinite series steps {series_left}, kept {series_kept}");
+    assert!(
+        series_left > 0,
+        "the test needs steps where the series fails"
+    );
+    assert!(
+        series_kept > 0,
+        "the test needs steps where the series holds"
+    );
+    let text = uvo::lie::covariance_file::format_covariances(&out);
+    uvo::lie::covariance_file::parse_covariance_lines(
+        &text,
+        std::path::Path::new("global_cov.txt"),
+        uvo::lie::covariance_file::Definiteness::SemiDefinite,
+    )
+    .expect("the propagated covariances read back");
+}
