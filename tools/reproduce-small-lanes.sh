@@ -108,6 +108,10 @@ lane() {
 # teach both on every seed), and five of those six are done after two runs'
 # time per lane: lane 1 trains seed 1's and seed 3's mse runs, then seed 3's
 # uvo run, while lane 2 trains seed 2's mse run and seed 1's and 2's uvo runs.
-lane "mse 1" "mse 3" "uvo 3 mse" "nll 1 mse" "mse-composed 3 mse" "nll 3 mse" &
-lane "mse 2" "uvo 1 mse" "uvo 2 mse" "mse-composed 1 mse" "mse-composed 2 mse" "nll 2 mse" &
+# Seed 3's nll run is lane 2's last: with the seven runs before it recorded,
+# each lane then has four runs' time left (lane 1: seed 1's warm-up and nll,
+# seed 3's warm-up and mse-composed; lane 2: seed 2's warm-up and
+# mse-composed, seed 2's and seed 3's nll).
+lane "mse 1" "mse 3" "uvo 3 mse" "nll 1 mse" "mse-composed 3 mse" &
+lane "mse 2" "uvo 1 mse" "uvo 2 mse" "mse-composed 1 mse" "mse-composed 2 mse" "nll 2 mse" "nll 3 mse" &
 wait
