@@ -49,8 +49,10 @@ pub fn run(opts: TrainOptions) -> anyhow::Result<()> {
                 let forward = v.step_correlation[2].map_or(String::new(), |c| {
                     format!("; forward-step correlation {c:.2}")
                 });
+                let yaw =
+                    v.step_gain[4].map_or(String::new(), |g| format!(", yaw-step gain {g:.2}"));
                 println!(
-                    "validation: t_rel {t:.2} %, r_rel {r:.2} deg/100 m ({} segments){ratios}{forward}",
+                    "validation: t_rel {t:.2} %, r_rel {r:.2} deg/100 m ({} segments){ratios}{forward}{yaw}",
                     v.segments
                 )
             }

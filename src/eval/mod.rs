@@ -21,6 +21,7 @@ pub mod plots;
 pub mod position_covariance;
 pub mod rpe;
 pub mod run;
+pub mod step_agreement;
 pub mod text_table;
 pub mod umeyama;
 pub mod weighting;

@@ -342,11 +342,11 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
             .to_string()
     };
     let pairs_per_step = (plan.train.batch * plan.train.seq_len) as u64;
-    let test_correlations: Vec<[Option<f64>; 6]> = preds
+    let test_agreements: Vec<_> = preds
         .iter()
         .map(|p| {
             let gt: Vec<&[crate::lie::Pose]> = test.iter().map(|s| s.gt.as_slice()).collect();
-            summary::step_correlation(&p.test, &gt)
+            summary::step_agreement(&p.test, &gt)
         })
         .collect();
     let records = models
@@ -364,7 +364,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
                     .map(shown),
                 run_record_dir: shown(&records_dir.join(m.run_name())),
                 test: summary::HeldOut::of(&test_scores[i], &base),
-                test_correlation: test_correlations[i],
+                test_agreement: test_agreements[i],
                 unseen: unseen_tables
                     .as_ref()
                     .map(|(_, _, scores, ubase)| summary::HeldOut::of(&scores[i], ubase)),

@@ -319,13 +319,13 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
         if t.validate_every == 0 { "validation at the end only (the evaluated checkpoint is the last)".to_string() } else { format!("validation every {} steps, the evaluated checkpoint the best by validation t_rel", t.validate_every) },
         r.seeds
     );
-    let _ = writeln!(s, "| loss | seed | steps | best step | training (s) | reused | test t / r vs baseline | forward / yaw step correlation (test) | learned | checkpoint |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    let corr = |c: Option<f64>| c.map_or("-".to_string(), |c| format!("{c:.2}"));
+    let _ = writeln!(s, "| loss | seed | steps | best step | training (s) | reused | test t / r vs baseline | forward / yaw step correlation (test) | forward / yaw step gain (test) | learned | checkpoint |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let two_digits = |c: Option<f64>| c.map_or("-".to_string(), |c| format!("{c:.2}"));
     for (m, x) in r.models.iter().zip(&r.summary.runs) {
         let best = m.best_step.map_or("-".to_string(), |b| b.to_string());
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.0} | {} | {:.2}x / {:.2}x | {} / {} | {} | `{}` |",
+            "| {} | {} | {} | {} | {:.0} | {} | {:.2}x / {:.2}x | {} / {} | {} / {} | {} | `{}` |",
             m.loss,
             m.seed,
             m.steps,
@@ -334,8 +334,10 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
             if m.reused { "yes" } else { "no" },
             x.test.t_ratio,
             x.test.r_ratio,
-            corr(x.step_correlation.forward),
-            corr(x.step_correlation.yaw),
+            two_digits(x.step_correlation.forward),
+            two_digits(x.step_correlation.yaw),
+            two_digits(x.step_gain.forward),
+            two_digits(x.step_gain.yaw),
             if x.learned { "yes" } else { "**no**" },
             m.checkpoint
                 .as_ref()

@@ -2,18 +2,18 @@
 //! checks first: its budget and revision, where its test predictions and
 //! checkpoint are, its pooled test figures beside the mean-motion
 //! baseline's, how well its steps follow the truth on the forward, lateral
-//! and yaw axes (test and, at the chosen checkpoint, validation), and
+//! and yaw axes (correlation and gain; test and, at the chosen checkpoint,
+//! validation), and
 //! whether it learned (held out at most [`LEARNED_RATIO`] times the baseline on
 //! both t_rel and r_rel). Paths are as the command was given `--out`, so
 //! they hold from where it ran (the repository's root for docs/).
 
 use super::runs::TrainedModel;
-use crate::eval::correlation::pearson as correlation;
 use crate::eval::evaluate::EvalFigures;
+use crate::eval::step_agreement::{StepAgreement, StepPairs};
 use crate::infer::SequencePrediction;
-use crate::lie::{se3, Pose};
+use crate::lie::Pose;
 use anyhow::{Context, Result};
-use nalgebra::Vector6;
 use serde::Serialize;
 use serde_json::Value;
 use std::path::Path;
@@ -58,14 +58,15 @@ impl HeldOut {
     }
 }
 
+/// A figure on the forward, lateral and yaw axes.
 #[derive(Clone, Copy, Debug, Serialize)]
-pub struct AxisCorrelation {
+pub struct AxisFigures {
     pub forward: Option<f64>,
     pub lateral: Option<f64>,
     pub yaw: Option<f64>,
 }
 
-impl AxisCorrelation {
+impl AxisFigures {
     fn of(all: &[Option<f64>; 6]) -> Self {
         Self {
             forward: all[FORWARD],
@@ -75,20 +76,16 @@ impl AxisCorrelation {
     }
 }
 
-/// Per axis, Pearson's correlation of the predicted with the true steps
-/// over every step of `sequences` (ground truth beside each prediction).
-pub fn step_correlation(predictions: &[SequencePrediction], gt: &[&[Pose]]) -> [Option<f64>; 6] {
-    let (mut predicted, mut truth): (Vec<Vector6<f64>>, Vec<Vector6<f64>>) = (vec![], vec![]);
+/// Per axis, the correlation and gain of the predicted against the true
+/// steps over every step of `sequences` (ground truth beside each prediction).
+pub fn step_agreement(predictions: &[SequencePrediction], gt: &[&[Pose]]) -> StepAgreement {
+    let mut pairs = StepPairs::default();
     for (p, g) in predictions.iter().zip(gt) {
         for (k, step) in p.steps.iter().enumerate() {
-            predicted.push(se3::log(&step.pose));
-            truth.push(se3::log(&g[k].inverse().compose(&g[k + 1])));
+            pairs.push(&step.pose, &g[k].inverse().compose(&g[k + 1]));
         }
     }
-    std::array::from_fn(|axis| {
-        let pick = |v: &[Vector6<f64>]| v.iter().map(|l| l[axis]).collect::<Vec<_>>();
-        correlation(&pick(&predicted), &pick(&truth))
-    })
+    pairs.agreement()
 }
 
 /// The validation line of the run's `metrics.jsonl` at its chosen checkpoint.
@@ -117,10 +114,15 @@ pub struct RunRecord {
     pub checkpoint: Option<String>,
     pub test: HeldOut,
     /// On the test sequences.
-    pub step_correlation: AxisCorrelation,
+    pub step_correlation: AxisFigures,
+    /// On the test sequences: the slope of the predicted on the true steps
+    /// (under 1 where the network shrinks its steps, as an under-turning yaw).
+    pub step_gain: AxisFigures,
     /// The validation of the chosen checkpoint, as the run logged it.
     pub validation: Option<Value>,
-    pub validation_step_correlation: Option<AxisCorrelation>,
+    pub validation_step_correlation: Option<AxisFigures>,
+    /// Absent for runs logged before validations measured the gain.
+    pub validation_step_gain: Option<AxisFigures>,
     /// The same model on the world of an unseen seed.
     pub unseen: Option<HeldOut>,
     pub learned: bool,
@@ -133,7 +135,7 @@ pub struct RunInputs<'a> {
     pub checkpoint: Option<String>,
     pub run_record_dir: String,
     pub test: HeldOut,
-    pub test_correlation: [Option<f64>; 6],
+    pub test_agreement: StepAgreement,
     pub unseen: Option<HeldOut>,
 }
 
@@ -147,11 +149,16 @@ pub fn record(i: RunInputs) -> Result<RunRecord> {
         .and_then(|c| c["git_revision"].as_str())
         .map(str::to_string);
     let validation = validation_at(&m.run_dir, m.best_step)?;
-    let validation_step_correlation = validation.as_ref().and_then(|v| {
-        let axes = v["step_correlation"].as_array()?;
-        let all: [Option<f64>; 6] = std::array::from_fn(|k| axes.get(k).and_then(Value::as_f64));
-        Some(AxisCorrelation::of(&all))
-    });
+    let logged = |name: &str| {
+        validation.as_ref().and_then(|v| {
+            let axes = v[name].as_array()?;
+            let all: [Option<f64>; 6] =
+                std::array::from_fn(|k| axes.get(k).and_then(Value::as_f64));
+            Some(AxisFigures::of(&all))
+        })
+    };
+    let validation_step_correlation = logged("step_correlation");
+    let validation_step_gain = logged("step_gain");
     Ok(RunRecord {
         loss: m.loss.clone(),
         seed: m.seed,
@@ -164,9 +171,11 @@ pub fn record(i: RunInputs) -> Result<RunRecord> {
         checkpoint: i.checkpoint,
         learned: i.test.learned(),
         test: i.test,
-        step_correlation: AxisCorrelation::of(&i.test_correlation),
+        step_correlation: AxisFigures::of(&i.test_agreement.correlation),
+        step_gain: AxisFigures::of(&i.test_agreement.gain),
         validation,
         validation_step_correlation,
+        validation_step_gain,
         unseen: i.unseen,
     })
 }

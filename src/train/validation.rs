@@ -17,14 +17,14 @@ use crate::data::cache::FrameStack;
 use crate::data::kitti::pose_path;
 use crate::data::sequences::{open_sequence, sequence_frames};
 use crate::eval::kitti_metric::{mean_error, sequence_errors};
+use crate::eval::step_agreement::StepPairs;
 use crate::gpu::Gpu;
 use crate::infer::baseline::{constant_motion_trajectory, mean_relative_pose};
 use crate::infer::Predictor;
 use crate::lie::pose_file::read_poses;
-use crate::lie::{se3, Pose};
+use crate::lie::Pose;
 use crate::model::{Checkpoint, NetworkConfig, Parameters};
 use anyhow::{Context, Result};
-use nalgebra::Vector6;
 use serde::Serialize;
 use serde_json::json;
 use std::path::Path;
@@ -177,6 +177,11 @@ pub struct ValidationResult {
     /// forward step whatever the motion has about 0 on `rho_z`), 1 when it
     /// follows the truth. None on an axis where either side does not vary.
     pub step_correlation: [Option<f64>; 6],
+    /// Per axis, the least-squares slope of the predicted on the true steps:
+    /// 1 when the network moves as far as the truth, under 1 when it shrinks
+    /// its steps towards the mean (an under-turning network's yaw, `phi_y`).
+    /// None on an axis where the truth does not vary.
+    pub step_gain: [Option<f64>; 6],
 }
 
 impl ValidationResult {
@@ -198,7 +203,7 @@ pub fn validate(
     let mut segments = Vec::new();
     let mut baseline_segments = Vec::new();
     let (mut err_sum, mut err_n) = (0.0, 0usize);
-    let (mut predicted_logs, mut true_logs) = (Vec::new(), Vec::new());
+    let mut pairs = StepPairs::default();
     for s in sequences {
         let pred = predictor.predict(&s.frames)?;
         let est = pred.global_poses();
@@ -213,11 +218,11 @@ pub fn validate(
             let gt = s.poses[k].inverse().compose(&s.poses[k + 1]);
             err_sum += (step.pose.t - gt.t).norm();
             err_n += 1;
-            predicted_logs.push(se3::log(&step.pose));
-            true_logs.push(se3::log(&gt));
+            pairs.push(&step.pose, &gt);
         }
     }
     let m = mean_error(&segments);
+    let agreement = pairs.agreement();
     let has = m.segments > 0;
     let b = (mean_step.is_some() && has).then(|| mean_error(&baseline_segments));
     let ratio = |x: f64, y: f64| (y > 0.0).then_some(x / y);
@@ -237,10 +242,8 @@ pub fn validate(
         r_ratio: b
             .as_ref()
             .and_then(|b| ratio(m.r_deg_per_100m, b.r_deg_per_100m)),
-        step_correlation: std::array::from_fn(|axis| {
-            let pick = |logs: &[Vector6<f64>]| logs.iter().map(|l| l[axis]).collect::<Vec<_>>();
-            correlation(&pick(&predicted_logs), &pick(&true_logs))
-        }),
+        step_correlation: agreement.correlation,
+        step_gain: agreement.gain,
     })
 }
 

@@ -29,7 +29,7 @@ fn correlation_is_pearsons() {
 }
 
 #[test]
-fn validation_lines_carry_the_step_correlation_per_axis() {
+fn validation_lines_carry_the_step_correlation_and_gain_per_axis() {
     let root = temp_dir("train-validation");
     let data = root.join("data");
     micro_world(&data, 2, 14, 11);
@@ -67,6 +67,13 @@ fn validation_lines_carry_the_step_correlation_per_axis() {
                 .as_f64()
                 .unwrap_or_else(|| panic!("no correlation in {v}"));
             assert!((-1.0..=1.0).contains(&r), "{r}");
+        }
+        // The gain of every axis is there too, and finite.
+        let gains = v["validation"]["step_gain"].as_array().unwrap().clone();
+        assert_eq!(gains.len(), 6, "{v}");
+        for g in gains {
+            let g = g.as_f64().unwrap_or_else(|| panic!("no gain in {v}"));
+            assert!(g.is_finite(), "{g}");
         }
     }
     let _ = std::fs::remove_dir_all(&root);
