@@ -1,6 +1,6 @@
 //! Data: the KITTI odometry reader, preprocessing (resize, FlowNetS
 //! normalisation, binary cache), optical-flow files, the synthetic world
-//! (`uvo synth`), the training-window sampler and the frames of whole
+//! (`uvo synth`), the training-window sampler (with turn-balanced draws) and the frames of whole
 //! sequences at the network's size (`sequences`).
 
 pub mod cache;
@@ -12,3 +12,4 @@ pub mod kitti;
 pub mod sampler;
 pub mod sequences;
 pub mod synth;
+pub mod turn_balance;

@@ -5,13 +5,15 @@
 //! mirroring (image flipped left-right, poses conjugated by diag(-1, 1, 1)).
 //!
 //! Batch `b` is a pure function of (seed, b): window order is a seeded
-//! permutation per epoch and augmentation draws from a generator seeded by
+//! permutation per epoch (or, with `turn_balance`, a seeded weighted draw
+//! of as many windows, `turn_balance`) and augmentation draws from a generator seeded by
 //! (seed, b, item), so a run resumed at batch b sees what it would have
 //! seen. [`Sampler`] prepares batches ahead on a worker thread.
 
 use super::cache::{load_frames, CachePolicy, FrameStack};
 use super::frames::{normalise_jittered_into, Photometric};
 use super::kitti::{Camera, KittiSequence};
+use super::turn_balance::{balance_weights, window_turn_rate, WeightedDraw};
 use crate::lie::Pose;
 use anyhow::{bail, Context, Result};
 use nalgebra::Matrix3;
@@ -48,6 +50,17 @@ pub struct SamplerConfig {
     pub mirror_probability: f64,
     /// Batches prepared ahead by the worker.
     pub prefetch: usize,
+    /// Exponent of the turn-balanced draw (0: every window once an epoch,
+    /// shuffled): windows are drawn with weight `share^-turn_balance`, where
+    /// `share` is the fraction of windows turning at a like rate (see
+    /// `turn_balance`); 1 draws every turn-rate bin equally often.
+    // Left out when 0, so configurations from before the option read alike.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub turn_balance: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for SamplerConfig {
@@ -62,6 +75,7 @@ impl Default for SamplerConfig {
             reverse_probability: 0.0,
             mirror_probability: 0.0,
             prefetch: 2,
+            turn_balance: 0.0,
         }
     }
 }
@@ -102,6 +116,10 @@ pub struct WindowSource {
     pub sequences: Vec<TrainSequence>,
     pub windows: Vec<(u32, u32)>,
     pub config: SamplerConfig,
+    /// With `turn_balance` > 0: each window's mean rotation per step (deg)
+    /// and the draw its weights make.
+    pub turn_rates: Vec<f64>,
+    draw: Option<WeightedDraw>,
 }
 
 impl WindowSource {
@@ -185,10 +203,32 @@ impl WindowSource {
                 config.max_frame_skip
             );
         }
+        if !(config.turn_balance.is_finite() && config.turn_balance >= 0.0) {
+            bail!(
+                "sampler: the turn balance must be a number at least 0 (got {})",
+                config.turn_balance
+            );
+        }
+        let (turn_rates, draw) = if config.turn_balance > 0.0 {
+            // The rate of the consecutive frames from the window's start,
+            // whatever skip a draw then takes.
+            let rates: Vec<f64> = windows
+                .iter()
+                .map(|&(si, k)| {
+                    window_turn_rate(&sequences[si as usize].poses, k as usize, config.seq_len)
+                })
+                .collect();
+            let draw = WeightedDraw::new(&balance_weights(&rates, config.turn_balance));
+            (rates, Some(draw))
+        } else {
+            (Vec::new(), None)
+        };
         Ok(WindowSource {
             sequences,
             windows,
             config,
+            turn_rates,
+            draw,
         })
     }
 
@@ -198,9 +238,14 @@ impl WindowSource {
     }
 
     fn epoch_order_of(&self, seed: u64, epoch: u64) -> Vec<u32> {
-        let mut order: Vec<u32> = (0..self.windows.len() as u32).collect();
         let mut rng =
             ChaCha8Rng::seed_from_u64(seed ^ epoch.wrapping_mul(0x9e3779b97f4a7c15) ^ 0x0051_de55);
+        if let Some(draw) = &self.draw {
+            return (0..self.windows.len())
+                .map(|_| draw.index(rng.random::<f64>()) as u32)
+                .collect();
+        }
+        let mut order: Vec<u32> = (0..self.windows.len() as u32).collect();
         order.shuffle(&mut rng);
         order
     }

@@ -109,6 +109,9 @@ pub fn train_command(o: &TrainOptions) -> String {
     if o.max_frame_skip > 1 {
         optional.push_str(&format!(" --max-frame-skip {}", o.max_frame_skip));
     }
+    if o.turn_balance > 0.0 {
+        optional.push_str(&format!(" --turn-balance {}", o.turn_balance));
+    }
     if o.ema_decay > 0.0 {
         optional.push_str(&format!(" --ema-decay {}", o.ema_decay));
     }

@@ -122,6 +122,15 @@ pub struct TrainOptions {
     #[arg(long, default_value_t = 1)]
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub max_frame_skip: usize,
+    /// Draw training windows turn-balanced with this exponent (0: each
+    /// window once an epoch): a window's weight is the share of windows
+    /// turning at a like rate (octave bins of the mean rotation per step)
+    /// to the power -N, so rare sharp corners come up more often; 1 draws
+    /// every occupied bin equally often.
+    // Left out of `config.json` when 0, so runs from before the option resume.
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub turn_balance: f64,
     /// Validate and keep as best an exponential moving average of the
     /// weights with this decay per step (e.g. 0.995; 0: the raw weights).
     /// The average at the end is also written as `average.safetensors`.
@@ -259,6 +268,12 @@ impl TrainOptions {
         }
         if self.from_warmup.is_some() && self.resume {
             bail!("--from-warmup starts a run and --resume continues one; give one of them");
+        }
+        if !(self.turn_balance.is_finite() && self.turn_balance >= 0.0) {
+            bail!(
+                "--turn-balance must be a number at least 0 (got {})",
+                self.turn_balance
+            );
         }
         if self.max_frame_skip == 0 {
             bail!("--max-frame-skip must be at least 1 (1: consecutive frames)");

@@ -255,6 +255,7 @@ fn window_source(opts: &TrainOptions, cfg: &NetworkConfig) -> Result<WindowSourc
         reverse_probability: opts.reverse_probability,
         mirror_probability: opts.mirror_probability,
         prefetch: 2,
+        turn_balance: opts.turn_balance,
     };
     WindowSource::load(
         &opts.data,

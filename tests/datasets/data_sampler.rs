@@ -333,3 +333,91 @@ fn bad_sampler_settings_are_errors() {
     );
     assert!(format!("{:#}", e.err().unwrap()).contains("sequences/05"));
 }
+
+/// 80 straight steps, then 10 turning 3 degrees a step: 87 windows of 4
+/// steps, 10 of them touching the corner.
+fn turning_source(turn_balance: f64) -> anyhow::Result<WindowSource> {
+    let step = |yaw_deg: f64| {
+        uvo::lie::se3::exp(&nalgebra::Vector6::new(
+            0.0,
+            0.0,
+            1.0,
+            0.0,
+            yaw_deg.to_radians(),
+            0.0,
+        ))
+    };
+    let mut poses = vec![Pose::identity()];
+    for k in 0..90 {
+        let next = *poses.last().unwrap() * step(if k < 80 { 0.0 } else { 3.0 });
+        poses.push(next);
+    }
+    let frames = uvo::data::cache::FrameStack {
+        width: 2,
+        height: 2,
+        frames: poses.len(),
+        rgb: vec![0; 12 * poses.len()],
+    };
+    WindowSource::from_sequences(
+        vec![uvo::data::sampler::TrainSequence {
+            name: "corner".into(),
+            frames,
+            poses,
+        }],
+        SamplerConfig {
+            seq_len: 4,
+            batch: 1,
+            seed: 3,
+            turn_balance,
+            ..SamplerConfig::default()
+        },
+    )
+}
+
+#[test]
+fn turn_balanced_draws_bring_up_the_rare_corner_and_stay_deterministic() {
+    let uniform = turning_source(0.0).unwrap();
+    let balanced = turning_source(1.0).unwrap();
+    let touching_corner = |s: &WindowSource, order: &[u32]| {
+        order
+            .iter()
+            .filter(|&&w| s.windows[w as usize].1 >= 77)
+            .count() as f64
+            / order.len() as f64
+    };
+    assert_eq!(uniform.windows.len(), 87);
+    let uniform_share = touching_corner(&uniform, &uniform.epoch_order(0));
+    assert!(
+        (uniform_share - 10.0 / 87.0).abs() < 1e-12,
+        "{uniform_share}"
+    );
+    // The corner's windows turn 0.75, 1.5, 2.25 and 3 deg a step: with the
+    // straight ones four occupied bins, each drawn equally often at
+    // exponent 1, so about three quarters of the draws touch the corner.
+    assert!((balanced.turn_rates[77] - 0.75).abs() < 1e-9);
+    let orders: Vec<u32> = (0..20).flat_map(|e| balanced.epoch_order(e)).collect();
+    let share = touching_corner(&balanced, &orders);
+    assert!(
+        share > 0.65 && share < 0.85,
+        "balanced corner share {share}"
+    );
+    let again = turning_source(1.0).unwrap();
+    assert_eq!(balanced.epoch_order(4), again.epoch_order(4));
+    assert_ne!(balanced.epoch_order(4), balanced.epoch_order(5));
+    let (mut o1, mut o2) = (None, None);
+    assert_eq!(
+        balanced.batch_at(7, &mut o1).windows,
+        again.batch_at(7, &mut o2).windows
+    );
+}
+
+#[test]
+fn a_turn_balance_below_zero_or_not_a_number_is_refused() {
+    for bad in [-0.5, f64::NAN] {
+        let err = turning_source(bad).err().map(|e| e.to_string());
+        assert!(
+            err.as_deref().is_some_and(|e| e.contains("turn balance")),
+            "turn balance {bad}: {err:?}"
+        );
+    }
+}

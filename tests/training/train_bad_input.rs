@@ -43,6 +43,11 @@ fn bad_inputs_are_named() {
     o.val = vec!["3".into()];
     assert!(err_of(&o).contains("--val: unknown sequence"));
 
+    let mut o = micro_options(&data, root.join("r1"));
+    o.turn_balance = -1.0;
+    let e = err_of(&o);
+    assert!(e.contains("--turn-balance") && e.contains("-1"), "{e}");
+
     let mut o = micro_options(&data, root.join("r2"));
     o.preset = "tiny".into();
     let e = err_of(&o);
