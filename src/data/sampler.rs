@@ -5,8 +5,8 @@
 //! mirroring (image flipped left-right, poses conjugated by diag(-1, 1, 1)).
 //!
 //! Batch `b` is a pure function of (seed, b): window order is a seeded
-//! permutation per epoch (or, with `turn_balance`, a seeded weighted draw
-//! of as many windows, `turn_balance`) and augmentation draws from a generator seeded by
+//! permutation per epoch (with a turn balance, as many seeded weighted
+//! draws: `turn_balance`) and augmentation draws from a generator seeded by
 //! (seed, b, item), so a run resumed at batch b sees what it would have
 //! seen. [`Sampler`] prepares batches ahead on a worker thread.
 
@@ -116,9 +116,10 @@ pub struct WindowSource {
     pub sequences: Vec<TrainSequence>,
     pub windows: Vec<(u32, u32)>,
     pub config: SamplerConfig,
-    /// With `turn_balance` > 0: each window's mean rotation per step (deg)
-    /// and the draw its weights make.
+    /// With `turn_balance` > 0, each window's mean rotation per step (deg);
+    /// empty otherwise.
     pub turn_rates: Vec<f64>,
+    /// The weighted draw of windows those rates make (None: shuffled epochs).
     draw: Option<WeightedDraw>,
 }
 
