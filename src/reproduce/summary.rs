@@ -3,9 +3,8 @@
 //! checkpoint are, its pooled test figures beside the mean-motion
 //! baseline's, how well its steps follow the truth on the forward, lateral
 //! and yaw axes (correlation and gain; test and, at the chosen checkpoint,
-//! validation), and
-//! whether it learned (held out at most [`LEARNED_RATIO`] times the baseline on
-//! both t_rel and r_rel). Paths are as the command was given `--out`, so
+//! validation), and whether it learned (held out at most [`LEARNED_RATIO`]
+//! times the baseline on both t_rel and r_rel). Paths are as the command was given `--out`, so
 //! they hold from where it ran (the repository's root for docs/).
 
 use super::runs::TrainedModel;
