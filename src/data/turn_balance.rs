@@ -39,21 +39,6 @@ pub fn balance_weights(turn_rates_deg: &[f64], exponent: f64) -> Vec<f64> {
         .collect()
 }
 
-/// How many windows fall in each bin, and the share of draws the weights
-/// give the bin: `(upper edge or None for the last, windows, draw share)`.
-pub fn bin_shares(turn_rates_deg: &[f64], weights: &[f64]) -> Vec<(Option<f64>, usize, f64)> {
-    let total: f64 = weights.iter().sum();
-    let mut out: Vec<(Option<f64>, usize, f64)> = (0..=BIN_EDGES_DEG.len())
-        .map(|b| (BIN_EDGES_DEG.get(b).copied(), 0, 0.0))
-        .collect();
-    for (&r, &w) in turn_rates_deg.iter().zip(weights) {
-        let b = &mut out[bin_of(r)];
-        b.1 += 1;
-        b.2 += w / total;
-    }
-    out
-}
-
 /// Draws indices in proportion to `weights` from their running sums.
 pub struct WeightedDraw {
     cumulative: Vec<f64>,
@@ -87,6 +72,21 @@ mod tests {
     use super::*;
     use crate::lie::se3;
     use nalgebra::Vector6;
+
+    /// How many windows fall in each bin, and the share of draws the weights
+    /// give the bin: `(upper edge or None for the last, windows, draw share)`.
+    fn bin_shares(turn_rates_deg: &[f64], weights: &[f64]) -> Vec<(Option<f64>, usize, f64)> {
+        let total: f64 = weights.iter().sum();
+        let mut out: Vec<(Option<f64>, usize, f64)> = (0..=BIN_EDGES_DEG.len())
+            .map(|b| (BIN_EDGES_DEG.get(b).copied(), 0, 0.0))
+            .collect();
+        for (&r, &w) in turn_rates_deg.iter().zip(weights) {
+            let b = &mut out[bin_of(r)];
+            b.1 += 1;
+            b.2 += w / total;
+        }
+        out
+    }
 
     #[test]
     fn a_window_turning_one_degree_a_step_has_rate_one() {

@@ -4,6 +4,13 @@
 /// Pearson's correlation of two equally long series; None when either is
 /// constant (or shorter than two).
 pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
+    let (sab, saa, sbb) = centred_sums(a, b)?;
+    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
+}
+
+/// Over the common length of two series, about their means: the sums of
+/// `a b`, `a a` and `b b`; None when shorter than two.
+pub fn centred_sums(a: &[f64], b: &[f64]) -> Option<(f64, f64, f64)> {
     let n = a.len().min(b.len());
     if n < 2 {
         return None;
@@ -17,7 +24,7 @@ pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
         saa += da * da;
         sbb += db * db;
     }
-    (saa > 0.0 && sbb > 0.0).then(|| sab / (saa * sbb).sqrt())
+    Some((sab, saa, sbb))
 }
 
 /// Ranks from 1, ties given their mean rank.

@@ -5,25 +5,14 @@
 //! gain well under 1: its turns are right in direction and too small, which
 //! the rotation drift shows and the correlation does not.
 
-use super::correlation::pearson;
+use super::correlation::{centred_sums, pearson};
 use crate::lie::{se3, Pose};
 use nalgebra::Vector6;
 
 /// Slope of the least-squares line `predicted ~ a + gain * truth`; None when
 /// `truth` is constant (or shorter than two).
 pub fn gain(predicted: &[f64], truth: &[f64]) -> Option<f64> {
-    let n = predicted.len().min(truth.len());
-    if n < 2 {
-        return None;
-    }
-    let mean = |v: &[f64]| v[..n].iter().sum::<f64>() / n as f64;
-    let (mp, mt) = (mean(predicted), mean(truth));
-    let (mut spt, mut stt) = (0.0, 0.0);
-    for i in 0..n {
-        let dt = truth[i] - mt;
-        spt += (predicted[i] - mp) * dt;
-        stt += dt * dt;
-    }
+    let (spt, _, stt) = centred_sums(predicted, truth)?;
     (stt > 0.0).then(|| spt / stt)
 }
 

@@ -3,9 +3,9 @@
 //! Formulas and conventions: `shared/spec/uvo-math.md`, "Compounding two
 //! uncertain poses". Left perturbations, tangent order `[rho; phi]`.
 
-use super::covariance_file::PSD_TOLERANCE;
+use super::covariance_file::{definiteness_problem, Definiteness};
 use super::se3::Pose;
-use nalgebra::{Matrix3, Matrix6, SymmetricEigen};
+use nalgebra::{Matrix3, Matrix6};
 
 /// How many terms of the compounding series to keep.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -116,11 +116,9 @@ pub fn compound_definite(
     t1bar: &Pose,
     order: Order,
 ) -> Matrix6<f64> {
-    let ad = t1bar.adjoint();
-    let moved = ad * sigma2 * ad.transpose();
-    let out = compound_moved(sigma1, &moved, order);
+    let out = compound(sigma1, sigma2, t1bar, order);
     if order == Order::Fourth && !semi_definite(&out) {
-        return compound_moved(sigma1, &moved, Order::Second);
+        return compound(sigma1, sigma2, t1bar, Order::Second);
     }
     out
 }
@@ -129,12 +127,8 @@ pub fn compound_definite(
 /// non-finite entries counts as semi-definite here: it is left for
 /// `first_overflow`'s callers to refuse (and the eigensolver would not end).
 fn semi_definite(m: &Matrix6<f64>) -> bool {
-    if m.iter().any(|v| !v.is_finite()) {
-        return true;
-    }
-    let eig = SymmetricEigen::new(*m).eigenvalues;
-    let scale = eig.iter().fold(0.0f64, |a, &e| a.max(e.abs()));
-    eig.min() >= -PSD_TOLERANCE * scale
+    m.iter().any(|v| !v.is_finite())
+        || definiteness_problem(m, Definiteness::SemiDefinite).is_none()
 }
 
 /// Covariances of the global poses `P_i = P_{i-1} T_i` (left perturbation,
