@@ -43,16 +43,17 @@ train() {
     --preset small --batch 8 --seq-len 8 --clip-norm 5 --jitter 0 --mirror 0.5 --quiet \
     --init-encoder "$ENCODER" --loss "$loss" "${weights[@]}" --window 5 --lr 1e-3 --warmup 50 \
     --final-lr-fraction 0.1 --steps 1600 --validate-every 80 --checkpoint-every 40 \
-    --seed "$seed" --mean-warmup 800 --ema-decay 0.995 --bn-refresh-batches 32 \
+    --seed "$seed" --mean-warmup 800 --ema-decay 0.995 --bn-refresh-batches 32 --select-after 1200 \
     --max-seconds "${SECONDS_LIMIT:-30000}" --out "$out" "$@" >> "$out.log" 2>&1
 }
 
 finished() { [ -f "$1/last.json" ] && grep -q '"step": 1600' "$1/last.json"; }
 
-# A record of these options: the first recipe's records (no batch-norm
-# refresh) are not these runs and are trained again.
+# A record of these options: the earlier recipes' records (no batch-norm
+# refresh, or a best chosen before step 1200) are not these runs and are
+# trained again.
 recorded_finished() {
-  finished "$1" && grep -q '"bn_refresh_batches": 32' "$1/config.json"
+  finished "$1" && grep -q '"select_after": 1200' "$1/config.json"
 }
 
 # ensure_warmup LOSS SEED: LOSS's run of SEED has saved the end of its mean

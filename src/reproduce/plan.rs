@@ -84,6 +84,9 @@ pub struct TrainPlan {
     /// Batches the batch-norm statistics of the validated weights are
     /// estimated over before each validation (`--bn-refresh-batches`; 0: none).
     pub bn_refresh_batches: usize,
+    /// The best checkpoint is kept among the validations after this step
+    /// only (`--select-after`; 0: any after the warm-up).
+    pub select_after: u64,
     /// The squared losses weigh each axis by its inverse training variance
     /// (`--axis-weights standardised`) instead of the spec's DeepVO weights.
     pub standardised_squared_losses: bool,
@@ -120,6 +123,7 @@ impl TrainPlan {
             mean_warmup: 0,
             ema_decay: 0.0,
             bn_refresh_batches: 0,
+            select_after: 0,
             standardised_squared_losses: false,
             needs_encoder: false,
         }
@@ -190,13 +194,15 @@ impl ScalePlan {
                             encoder, with the recipe chosen in docs/LEARNING.md: 800 steps of the standardised \
                             squared error before every loss, then the loss; batch 8 x 8 pairs, 1600 steps (102 400 frame pairs), lr 1e-3 \
                             with a cosine decay to a tenth, no jitter, validation of an exponential moving average of the weights \
-                            with its batch-norm statistics estimated again over 32 fixed training batches",
+                            with its batch-norm statistics estimated again over 32 fixed training batches, the best of \
+                            the validations after step 1200 kept (each loss's model trained 400 steps at least by its loss)",
                 world: WorldPlan { seed: 1, train_sequences: 12, val_sequences: 2, test_sequences: 4, frames: 600, loop_sequences: 2, loop_frames: 1200, render_size: Some((208, 64)) },
                 train: TrainPlan {
                     jitter: 0.0,
                     mean_warmup: 800,
                     ema_decay: 0.995,
                     bn_refresh_batches: 32,
+                    select_after: 1200,
                     standardised_squared_losses: true,
                     needs_encoder: true,
                     ..TrainPlan::with_defaults(1600, 8, 8, 5, 1e-3, 50, 80, 40)

@@ -311,6 +311,12 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
             t.bn_refresh_batches
         ));
     }
+    if t.select_after > 0 {
+        extras.push(format!(
+            "the evaluated checkpoint is chosen among the validations after step {} (`--select-after`)",
+            t.select_after
+        ));
+    }
     let _ = writeln!(
         s,
         "- Training, the same for every loss and seed: {} steps, batch {} x {} frames, windows up to {}, Adam lr {} with {} warm-up steps and cosine decay to {} lr, gradient clip {}, jitter {}, mirror {}{}; {}. Seeds: {:?}.\n",

@@ -87,6 +87,7 @@ pub fn train_options(
     o.mean_warmup = plan.mean_warmup;
     o.ema_decay = plan.ema_decay;
     o.bn_refresh_batches = plan.bn_refresh_batches;
+    o.select_after = plan.select_after;
     if plan.standardised_squared_losses && matches!(loss, LossKind::Mse | LossKind::MseComposed) {
         o.axis_weights = AxisWeights::Standardised;
     }
@@ -117,6 +118,9 @@ pub fn train_command(o: &TrainOptions) -> String {
     }
     if o.bn_refresh_batches > 0 {
         optional.push_str(&format!(" --bn-refresh-batches {}", o.bn_refresh_batches));
+    }
+    if o.select_after > 0 {
+        optional.push_str(&format!(" --select-after {}", o.select_after));
     }
     if o.resize {
         optional.push_str(" --resize");
@@ -167,13 +171,48 @@ fn recorded(run: &Path, opts: &TrainOptions) -> Result<Recorded> {
         serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     let fingerprint = data_fingerprint(&opts.data, &opts.train);
     if let Err(e) = check_resume_options(run, &decisive(opts), Some(&fingerprint)) {
-        return Ok(Recorded::Other(format!("{e:#}")));
+        if !kept_what_select_after_keeps(run, opts, &saved, &fingerprint) {
+            return Ok(Recorded::Other(format!("{e:#}")));
+        }
     }
     let total_steps = saved
         .get("total_steps")
         .and_then(|v| v.as_u64())
         .with_context(|| format!("{}: no total_steps", path.display()))?;
     Ok(Recorded::Same { total_steps })
+}
+
+/// Whether `run` is a finished run of `opts` but for a smaller
+/// `--select-after` whose kept best came after `opts.select_after` anyway:
+/// the training is the same, and the best of all its eligible validations,
+/// lying after the threshold, is also the best of those after it, so the
+/// run is the one `opts` would train.
+fn kept_what_select_after_keeps(
+    run: &Path,
+    opts: &TrainOptions,
+    saved: &serde_json::Value,
+    fingerprint: &str,
+) -> bool {
+    let saved_select_after = match saved.pointer("/options/select_after") {
+        None => 0,
+        Some(v) => match v.as_u64() {
+            Some(n) => n,
+            None => return false,
+        },
+    };
+    if saved_select_after >= opts.select_after {
+        return false;
+    }
+    let mut as_trained = opts.clone();
+    as_trained.select_after = saved_select_after;
+    if check_resume_options(run, &decisive(&as_trained), Some(fingerprint)).is_err() {
+        return false;
+    }
+    let Some(total_steps) = saved.get("total_steps").and_then(|v| v.as_u64()) else {
+        return false;
+    };
+    TrainState::load(&run.join("last.json"))
+        .is_ok_and(|s| s.step >= total_steps && s.best_step.is_some_and(|b| b > opts.select_after))
 }
 
 /// The finished run of `opts` in `run` (its folder, or its record).
@@ -384,9 +423,93 @@ mod tests {
                 o.axis_weights,
                 o.mean_warmup,
                 o.ema_decay,
-                o.bn_refresh_batches
+                o.bn_refresh_batches,
+                o.select_after
             ),
-            (AxisWeights::Deepvo, 800, 0.995, 32)
+            (AxisWeights::Deepvo, 800, 0.995, 32, 1200)
         );
+    }
+
+    /// A run folder holding `as_trained`'s finished (or not) run with its
+    /// best at `best_step`.
+    fn run_folder(
+        name: &str,
+        as_trained: &TrainOptions,
+        step: u64,
+        best_step: Option<u64>,
+    ) -> PathBuf {
+        let run =
+            std::env::temp_dir().join(format!("uvo-select-after-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&run);
+        std::fs::create_dir_all(&run).unwrap();
+        let config = serde_json::json!({ "options": decisive(as_trained), "total_steps": 1600 });
+        std::fs::write(run.join("config.json"), config.to_string()).unwrap();
+        let mut state = TrainState::fresh(as_trained.seed);
+        state.step = step;
+        state.best_step = best_step;
+        state.best_score = best_step.map(|_| 1.0);
+        state.save(&run.join("last.json")).unwrap();
+        run
+    }
+
+    /// A finished run trained before `--select-after` stands for the run
+    /// with it only where its kept best already lies after the threshold.
+    #[test]
+    fn a_run_without_select_after_stands_where_its_best_came_after_the_threshold() {
+        let mut now = TrainOptions::new(
+            Path::new("/no/such/world"),
+            vec!["00".into()],
+            vec!["01".into()],
+            PathBuf::from("/r/uvo-seed1"),
+        );
+        now.steps = Some(1600);
+        now.mean_warmup = 800;
+        now.select_after = 1200;
+        let mut before = now.clone();
+        before.select_after = 0;
+        let check = |run: &Path, opts: &TrainOptions| {
+            let saved: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap())
+                    .unwrap();
+            kept_what_select_after_keeps(run, opts, &saved, "fingerprint")
+        };
+        let late = run_folder("late", &before, 1600, Some(1440));
+        assert!(check(&late, &now));
+        assert!(matches!(
+            recorded(&late, &now).unwrap(),
+            Recorded::Same { .. }
+        ));
+        let early = run_folder("early", &before, 1600, Some(880));
+        assert!(
+            !check(&early, &now),
+            "its best is not among those after step 1200"
+        );
+        assert!(
+            matches!(recorded(&early, &now).unwrap(), Recorded::Other(why) if why.contains("select_after"))
+        );
+        let at_threshold = run_folder("at", &before, 1600, Some(1200));
+        assert!(
+            !check(&at_threshold, &now),
+            "step 1200 itself is not after it"
+        );
+        let unfinished = run_folder("unfinished", &before, 1440, Some(1440));
+        assert!(
+            !check(&unfinished, &now),
+            "a later validation could still have won"
+        );
+        let mut other_lr = before.clone();
+        other_lr.lr = 5e-4;
+        let other = run_folder("other-lr", &other_lr, 1600, Some(1440));
+        assert!(!check(&other, &now), "another option differs too");
+        let mut stricter = now.clone();
+        stricter.select_after = 1400;
+        let from_stricter = run_folder("stricter", &stricter, 1600, Some(1440));
+        assert!(
+            !check(&from_stricter, &now),
+            "a larger threshold may have passed over this one's best"
+        );
+        for run in [late, early, at_threshold, unfinished, other, from_stricter] {
+            let _ = std::fs::remove_dir_all(run);
+        }
     }
 }

@@ -146,6 +146,13 @@ pub struct TrainOptions {
     #[arg(long, default_value_t = 0)]
     #[serde(default, skip_serializing_if = "is_zero_usize")]
     pub bn_refresh_batches: usize,
+    /// Keep as best only validations after this step (0: any; with
+    /// `--mean-warmup`, never one of the warm-up's), so the kept model has
+    /// trained some time with its own loss. Validations before it are logged.
+    // Left out of `config.json` when 0, so runs from before the option resume.
+    #[arg(long, default_value_t = 0)]
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub select_after: u64,
     /// Stop after this many NaN/Inf steps in a row.
     #[arg(long, default_value_t = 20)]
     pub max_bad_steps: u32,
@@ -262,6 +269,14 @@ impl TrainOptions {
                 "--ema-decay must lie in [0, 1) (0: no average), got {}",
                 self.ema_decay
             );
+        }
+        if let Some(steps) = self.steps {
+            if self.select_after >= steps && !self.val.is_empty() {
+                bail!(
+                    "--select-after {} keeps no validation: --steps is {steps}",
+                    self.select_after
+                );
+            }
         }
         if self.from_warmup.is_some() && self.mean_warmup == 0 {
             bail!("--from-warmup needs --mean-warmup: it starts where the warm-up ends");

@@ -163,7 +163,7 @@ pub fn decisive_options(options: &impl serde::Serialize, also: &[&str]) -> Value
     v
 }
 
-const AFTER_WARMUP: [&str; 3] = ["loss", "axis_weights", "bn_refresh_batches"];
+const AFTER_WARMUP: [&str; 4] = ["loss", "axis_weights", "bn_refresh_batches", "select_after"];
 
 /// Refuses `--from-warmup SOURCE` when SOURCE's options differ from `new`
 /// in anything the warm-up depends on (the loss after it may differ).

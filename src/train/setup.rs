@@ -162,6 +162,12 @@ pub(super) fn prepare(gpu: &Arc<Gpu>, opts: &TrainOptions) -> Result<Setup> {
 
     let source = window_source(opts, &cfg)?;
     let total = opts.total_steps(source.windows_per_epoch())?;
+    if opts.select_after >= total && !opts.val.is_empty() {
+        bail!(
+            "--select-after {} keeps no validation: the run has {total} steps",
+            opts.select_after
+        );
+    }
     // The training targets' spread: the standardised loss weights and a
     // fresh network's output layer both need it; computed once.
     let fresh_network = resumed.is_none() && init_model.is_none();

@@ -39,7 +39,8 @@ pub struct Validator {
     sequences: Vec<ValSequence>,
     predictor: Predictor,
     mean_step: Pose,
-    /// Validations up to this step (the mean warm-up's) are logged but never kept as best.
+    /// Validations up to this step (the mean warm-up's, or `--select-after`)
+    /// are logged but never kept as best.
     select_after: u64,
 }
 
@@ -57,7 +58,7 @@ impl Validator {
             sequences: load_sequences(&opts.data, &opts.val, cfg, opts.resize, "--val")?,
             predictor: validation_predictor(gpu, cfg)?,
             mean_step: training_mean_step(&opts.data, &opts.train)?,
-            select_after: opts.mean_warmup,
+            select_after: opts.mean_warmup.max(opts.select_after),
         }))
     }
 

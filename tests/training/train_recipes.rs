@@ -327,3 +327,61 @@ fn a_run_from_another_runs_warmup_equals_the_run_from_scratch() {
     no_snapshot.from_warmup = Some(root.join("scratch-missing"));
     assert!(err_of(&no_snapshot).contains("warmup.safetensors"));
 }
+
+/// `--select-after N` keeps as best only validations after step N (all are
+/// logged); it may differ from the warm-up source's, and one that leaves
+/// no validation to keep is refused by name.
+#[test]
+fn select_after_keeps_the_best_among_the_later_validations() {
+    let gpu = Gpu::shared().unwrap();
+    let root = temp_dir("train-select-after");
+    let data = root.join("data");
+    micro_world(&data, 3, 12, 5);
+    let preset = standardised_micro(&root);
+    let with = |out: &str, loss: LossKind| {
+        let mut o = options(&data, root.join(out), &preset);
+        o.val = vec!["02".into()];
+        o.validate_every = 1;
+        o.steps = Some(5);
+        o.mean_warmup = 2;
+        o.loss = loss;
+        o
+    };
+    let mut mse = with("mse", LossKind::Mse);
+    mse.axis_weights = AxisWeights::Standardised;
+    train(&gpu, &mse).unwrap();
+    let mut late = with("late", LossKind::Uvo);
+    late.select_after = 3;
+    late.from_warmup = Some(root.join("mse"));
+    train(&gpu, &late).unwrap();
+    let mut validated = Vec::new();
+    for line in step_lines(&root.join("late")) {
+        if line.get("validation").is_some() {
+            validated.push((line["step"].as_u64().unwrap(), line["best"] == true));
+        }
+    }
+    assert_eq!(validated.len(), 5, "every validation logged: {validated:?}");
+    assert!(
+        validated.iter().all(|(s, best)| *s > 3 || !best),
+        "{validated:?}"
+    );
+    assert_eq!(validated[3], (4, true), "the first validation after step 3");
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("late/last.json")).unwrap())
+            .unwrap();
+    assert!(state["best_step"].as_u64().unwrap() > 3, "{state}");
+    assert_eq!(config_of(&root.join("late"))["options"]["select_after"], 3);
+    // Left out of config.json when 0, so runs from before the option resume.
+    assert!(config_of(&root.join("mse"))["options"]
+        .get("select_after")
+        .is_none());
+
+    let mut none_left = with("none-left", LossKind::Uvo);
+    none_left.select_after = 5;
+    let e = err_of(&none_left);
+    assert!(
+        e.contains("--select-after 5") && e.contains("--steps is 5"),
+        "{e}"
+    );
+    assert!(!root.join("none-left").exists(), "nothing written");
+}
