@@ -4,7 +4,7 @@ figures (issue 9). Not a test dependency; needs torch (and numpy for torch).
 
     python3 tools/bench_pytorch.py [--presets tiny,paper] [--quick] [--threads 2]
                                    [--no-kernels] [--no-steps] [--no-cuda | --no-cpu]
-                                   [--batch B --steps T --reps R]
+                                   [--batch B --steps T --reps R] [--stream [--frames N]]
 
 Prints one JSON object: per run (CPU with --threads threads; and, when CUDA is
 present, CUDA with TF32 off and with TF32 on) the `"kernels"` (conv2d forward,
@@ -14,7 +14,10 @@ pair). The network is tools/uvo_torch.py's twin of uvo's (configs/*.toml);
 the step is forward + UVO loss (L_inc + L_comp, windows up to 5, float32,
 batched over the batch and window starts) + backward + Adam(lr 1e-4), as
 src/model/timing.rs times it; inference is the forward under inference_mode.
-Batch, pairs per sequence and repetitions default to uvo bench's.
+Batch, pairs per sequence and repetitions default to uvo bench's. With --stream
+each run also gets `"stream"`: per preset the per-frame latency of batch-1
+inference with the LSTM state carried (median and p99 over --frames frames),
+as `uvo bench --stream` measures Odometry::step.
 """
 import argparse
 import json
@@ -320,6 +323,80 @@ def step_figure(preset, dev, quick, over):
     return fig
 
 
+def moving_texture(w, h, shift):
+    """src/bench/stream.rs's frame: an RGB8 texture shifted `shift` pixels to the left, [H, W, 3] uint8."""
+    u = torch.arange(w, dtype=torch.float32).view(1, w, 1) + shift
+    v = torch.arange(h, dtype=torch.float32).view(h, 1, 1)
+    c = torch.arange(1, 4, dtype=torch.float32).view(1, 1, 3)
+    s = torch.sin(0.21 * u + 0.13 * v * c) * torch.cos(0.05 * u - 0.3 * v)
+    return (127.5 + 120.0 * s).to(torch.uint8)
+
+
+def folded_encoder(net):
+    """The encoder's layers with batch norm folded into each convolution (as uvo's inference plan does)."""
+    layers = []
+    for name, _, _ in LAYERS:
+        m = getattr(net.encoder, name)
+        if hasattr(m, "bn"):
+            scale = m.bn.weight / torch.sqrt(m.bn.running_var + m.bn.eps)
+            w = m.weight * scale.view(-1, 1, 1, 1)
+            b = m.bn.bias - m.bn.running_mean * scale
+            layers.append((w.detach(), b.detach(), m.stride, m.padding))
+        else:
+            layers.append((m.weight.detach(), m.bias.detach(), m.stride[0], m.padding[0]))
+    return layers
+
+
+def percentile(sorted_ms, q):
+    """Nearest rank, as src/bench/stream.rs."""
+    rank = math.ceil(q * len(sorted_ms))
+    return sorted_ms[min(max(rank, 1), len(sorted_ms)) - 1]
+
+
+def stream_figure(preset, dev, frames):
+    """What `uvo bench --stream` times, in PyTorch: one RGB8 frame in (made before the clock starts),
+    converted and paired with the previous one, the encoder with batch norm folded, one LSTM step with
+    its state carried, the head; batch 1 under inference_mode. The first frame only primes, the second
+    runs the network first; `frames` frames after those are timed."""
+    cfg = load_config(preset)
+    h, w = cfg["image_height"], cfg["image_width"]
+    torch.manual_seed(0)
+    net = UVONet(cfg).to(dev).eval()
+    layers = [(wt.to(dev), b.to(dev), s, p) for wt, b, s, p in folded_encoder(net)]
+    state = {"prev": None, "hc": None}
+
+    def step(frame):
+        with torch.inference_mode():
+            x = frame.to(dev).permute(2, 0, 1).float().div_(127.5).sub_(1.0)
+            prev, state["prev"] = state["prev"], x
+            if prev is None:
+                return None
+            y = torch.cat([prev, x], 0).unsqueeze(0)
+            for wt, b, s, p in layers:
+                y = F.leaky_relu(F.conv2d(y, wt, b, s, p), 0.1)
+            feat = y.mean(dim=(2, 3)).unsqueeze(1)
+            out, state["hc"] = net.lstm(feat, state["hc"])
+            z = net.head(out)
+            sync(dev)
+            return z
+
+    step(moving_texture(w, h, 0))
+    t0 = time.perf_counter()
+    step(moving_texture(w, h, 1))
+    first_ms = (time.perf_counter() - t0) * 1e3
+    ms = []
+    for k in range(frames):
+        frame = moving_texture(w, h, k + 2)
+        t0 = time.perf_counter()
+        step(frame)
+        ms.append((time.perf_counter() - t0) * 1e3)
+    ms.sort()
+    fig = dict(preset=preset, frames=frames, median_ms=percentile(ms, 0.5), p99_ms=percentile(ms, 0.99),
+               max_ms=ms[-1], first_ms=first_ms)
+    print(f"  {preset:<18} stream median {fig['median_ms']:.2f} ms, p99 {fig['p99_ms']:.2f} ms", file=sys.stderr)
+    return fig
+
+
 def run(dev, tf32, args, presets):
     if dev.type == "cuda":
         torch.backends.cuda.matmul.allow_tf32 = tf32
@@ -331,6 +408,8 @@ def run(dev, tf32, args, presets):
              name=torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu")
     r["kernels"] = [] if args.no_kernels else kernel_figures(dev, args.quick)
     r["steps"] = [] if args.no_steps else [step_figure(p, dev, args.quick, args) for p in presets]
+    if args.stream:
+        r["stream"] = [stream_figure(p, dev, args.frames) for p in presets]
     return r
 
 
@@ -343,6 +422,9 @@ def main():
     ap.add_argument("--no-steps", action="store_true")
     ap.add_argument("--no-cuda", action="store_true", help="CPU only even when CUDA is present")
     ap.add_argument("--no-cpu", action="store_true", help="CUDA only (a GPU machine's check: its CPU is not the comparison)")
+    ap.add_argument("--stream", action="store_true",
+                    help="also stream frames one at a time (batch 1, LSTM state carried), as uvo bench --stream")
+    ap.add_argument("--frames", type=int, default=200, help="timed frames of --stream (default 200)")
     ap.add_argument("--batch", type=int)
     ap.add_argument("--steps", type=int)
     ap.add_argument("--reps", type=int)

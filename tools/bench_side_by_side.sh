@@ -3,7 +3,9 @@
 # the same shapes, one after the other in one run, then the README table,
 # with the CPU's own 256-bit FMA peak (tools/fma_probe.c, built with gcc and
 # run before and after the benchmarks; the best counts) as a second ceiling.
-#   tools/bench_side_by_side.sh OUTDIR [--quick] [--presets tiny,paper]
+#   tools/bench_side_by_side.sh OUTDIR [--quick] [--presets tiny,paper] [--stream [--frames N]]
+# With --stream both uvo and PyTorch also stream frames at batch 1 (the
+# LSTM state carried) and the table gains the per-frame latencies.
 # Needs: the uvo binary (UVO, default target/release/uvo: the kernels run in the
 # driver's JIT either way, but the host's share of a training step does not), the burn-compare binary (BURN_COMPARE, default
 # benches/burn-compare/target/release/burn-compare), python3 with torch.
@@ -16,7 +18,12 @@ quick=()
 for a in "$@"; do [[ $a == --quick ]] && quick=(--quick); done
 presets=tiny
 args=("$@")
-for ((i = 0; i < ${#args[@]}; i++)); do [[ ${args[i]} == --presets ]] && presets=${args[i+1]}; done
+stream=()
+for ((i = 0; i < ${#args[@]}; i++)); do
+  [[ ${args[i]} == --presets ]] && presets=${args[i+1]}
+  [[ ${args[i]} == --stream ]] && stream+=(--stream)
+  [[ ${args[i]} == --frames ]] && stream+=(--frames "${args[i+1]}")
+done
 loads=()
 load() { loads+=("$1 $(cut -d' ' -f1 /proc/loadavg)"); }
 fma=()
@@ -37,7 +44,7 @@ else
   echo '{"kernels": []}' > "$out/burn.json"
 fi
 load pytorch
-python3 tools/bench_pytorch.py --presets "$presets" "${quick[@]}" > "$out/pytorch.json"
+python3 tools/bench_pytorch.py --presets "$presets" "${quick[@]}" "${stream[@]}" > "$out/pytorch.json"
 if [[ ${#fma[@]} -gt 0 ]]; then
   load fma-probe
   "$out/fma_probe" "$(nproc)" > "$out/cpu_fma_after.json"

@@ -88,6 +88,17 @@ def main():
                   f"{fmt(t and t['train_ms_per_pair'])} | {fmt(t and s['train_ms_per_pair'] / t['train_ms_per_pair'])} | "
                   f"{fmt(s['infer_ms_per_pair'])} | {fmt(t and t['infer_ms_per_pair'])} | "
                   f"{fmt(t and s['infer_ms_per_pair'] / t['infer_ms_per_pair'])} | {mib:.1f} |")
+    if uvo.get("stream"):
+        torch_stream = {s["preset"]: s for s in ((torch_cpu or {}).get("stream") or [])}
+        print()
+        print(f"| network (batch 1, LSTM carried) | frames | uvo median ms | uvo p99 ms | {who} median ms | {who} p99 ms | "
+              f"uvo / PyTorch (median) | uvo / PyTorch (p99) |")
+        print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+        for s in uvo["stream"]:
+            t = torch_stream.get(s["preset"])
+            print(f"| {s['preset']} | {s['frames']} | {fmt(s['median_ms'])} | {fmt(s['p99_ms'])} | "
+                  f"{fmt(t and t['median_ms'])} | {fmt(t and t['p99_ms'])} | "
+                  f"{fmt(t and s['median_ms'] / t['median_ms'])} | {fmt(t and s['p99_ms'] / t['p99_ms'])} |")
 
 
 if __name__ == "__main__":
