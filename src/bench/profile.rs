@@ -13,7 +13,8 @@
 use super::timer::{clock_of, median, Clock};
 use crate::gpu::{Dispatch, Gpu};
 use crate::graph::{Part, Phase};
-use crate::model::network::Network;
+use crate::model::compiled::CompiledModel;
+use crate::model::network::{Network, NetworkOptions};
 use crate::model::{NetworkConfig, Parameters};
 use crate::ops::optim::{OptimizerSettings, Schedule};
 use crate::ops::uvo_loss::{LossConfig, LossKind};
@@ -54,7 +55,9 @@ pub struct ProfileRow {
 }
 
 #[derive(Clone, Debug, Serialize)]
-pub struct TrainingProfile {
+pub struct StepProfile {
+    /// What was profiled: a training step, or a streaming step of `Odometry`.
+    pub what: String,
     pub adapter: String,
     pub clock: Clock,
     pub preset: String,
@@ -224,11 +227,87 @@ impl Accumulator {
     }
 }
 
+impl Accumulator {
+    fn new() -> Self {
+        Accumulator {
+            rows: BTreeMap::new(),
+            order: Vec::new(),
+            trace: Vec::new(),
+            cursor_us: 0.0,
+        }
+    }
+
+    /// One row per dispatch of `plan` (timed `ms`), in its phase and layer.
+    fn add_dispatches(&mut self, compiled: &CompiledModel, phases: &[&str], ms: &[f64]) {
+        for (i, (d, &t)) in compiled.plan.dispatches().iter().zip(ms).enumerate() {
+            let g = d.workgroups;
+            self.add_op(
+                phases[i],
+                &compiled.dispatch_layers()[i],
+                d.label,
+                format!("{}x{}x{}", g[0], g[1], g[2]),
+                t,
+                d.flops,
+            );
+        }
+    }
+
+    /// The rows, each a mean over `steps` profiled steps, slowest first.
+    fn rows_per_step(&self, steps: usize, mean_profiled: f64, ceiling: f64) -> Vec<ProfileRow> {
+        let n = steps as f64;
+        let mut rows: Vec<ProfileRow> = self
+            .order
+            .iter()
+            .map(|k| {
+                let (calls, ms, flops) = self.rows[k];
+                let gflops = if ms > 0.0 {
+                    flops / (ms * 1e-3) * 1e-9
+                } else {
+                    0.0
+                };
+                ProfileRow {
+                    phase: k.0.clone(),
+                    layer: k.1.clone(),
+                    name: k.2.clone(),
+                    grid: k.3.clone(),
+                    calls_per_step: calls / steps,
+                    ms_per_step: ms / n,
+                    share: ms / n / mean_profiled,
+                    gflops,
+                    ceiling_ratio: gflops / ceiling,
+                }
+            })
+            .collect();
+        rows.sort_by(|a, b| b.ms_per_step.total_cmp(&a.ms_per_step));
+        rows
+    }
+}
+
+/// Each dispatch's phase: the loss's own, else the plan's.
+fn dispatch_phases(network: &Network) -> Vec<&'static str> {
+    let nodes = network.graph.graph.nodes();
+    network
+        .compiled()
+        .plan
+        .dispatch_origins()
+        .iter()
+        .map(|origin| match (origin.phase, origin.node) {
+            (Phase::Forward | Phase::Backward, Some(n)) if nodes[n].op.name() == "uvo_loss" => {
+                "loss"
+            }
+            (Phase::Forward, _) => "forward",
+            (Phase::Backward, _) => "backward",
+            (Phase::Optimizer, _) => "optimizer",
+            (Phase::AfterUpdate, _) => "batch-norm running statistics",
+        })
+        .collect()
+}
+
 fn ms_since(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
-pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingProfile> {
+pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<StepProfile> {
     ensure!(o.batch >= 1 && o.seq_len >= 2 && o.steps >= 1, "--batch must be at least 1, --seq-len at least 2 (the consistency loss needs a window), --profile-steps at least 1");
     let cfg = NetworkConfig::from_preset_or_file(&o.preset)
         .with_context(|| format!("--preset {}", o.preset))?;
@@ -254,20 +333,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
     let ceiling = super::ceiling::measure(gpu, 5)?.gflops;
     let compiled = network.compiled();
     let plan = &compiled.plan;
-    let nodes = network.graph.graph.nodes();
-    let phases: Vec<&str> = plan
-        .dispatch_origins()
-        .iter()
-        .map(|origin| match (origin.phase, origin.node) {
-            (Phase::Forward | Phase::Backward, Some(n)) if nodes[n].op.name() == "uvo_loss" => {
-                "loss"
-            }
-            (Phase::Forward, _) => "forward",
-            (Phase::Backward, _) => "backward",
-            (Phase::Optimizer, _) => "optimizer",
-            (Phase::AfterUpdate, _) => "batch-norm running statistics",
-        })
-        .collect();
+    let phases = dispatch_phases(&network);
 
     let loss = network
         .graph
@@ -287,12 +353,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
     plain_step(&network)?;
     let mut plain = Vec::with_capacity(o.steps);
     let mut profiled = Vec::with_capacity(o.steps);
-    let mut acc = Accumulator {
-        rows: BTreeMap::new(),
-        order: Vec::new(),
-        trace: Vec::new(),
-        cursor_us: 0.0,
-    };
+    let mut acc = Accumulator::new();
     for _ in 0..o.steps {
         plain.push(plain_step(&network)?);
         let step = Instant::now();
@@ -306,17 +367,7 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
             ms_since(t),
         );
         let (ms, wall) = time_each(gpu, plan.dispatches())?;
-        for (i, (d, &t)) in plan.dispatches().iter().zip(&ms).enumerate() {
-            let g = d.workgroups;
-            acc.add_op(
-                phases[i],
-                &compiled.dispatch_layers()[i],
-                d.label,
-                format!("{}x{}x{}", g[0], g[1], g[2]),
-                t,
-                d.flops,
-            );
-        }
+        acc.add_dispatches(compiled, &phases, &ms);
         // One instrumented run of the whole step: its overhead is no phase's own.
         acc.add(
             "host",
@@ -334,35 +385,12 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
         );
         profiled.push(ms_since(step));
     }
-    let steps = o.steps as f64;
-    let mean_profiled = profiled.iter().sum::<f64>() / steps;
-    let mut rows: Vec<ProfileRow> = acc
-        .order
-        .iter()
-        .map(|k| {
-            let (calls, ms, flops) = acc.rows[k];
-            let gflops = if ms > 0.0 {
-                flops / (ms * 1e-3) * 1e-9
-            } else {
-                0.0
-            };
-            ProfileRow {
-                phase: k.0.clone(),
-                layer: k.1.clone(),
-                name: k.2.clone(),
-                grid: k.3.clone(),
-                calls_per_step: calls / o.steps,
-                ms_per_step: ms / steps,
-                share: ms / steps / mean_profiled,
-                gflops,
-                ceiling_ratio: gflops / ceiling,
-            }
-        })
-        .collect();
-    rows.sort_by(|a, b| b.ms_per_step.total_cmp(&a.ms_per_step));
+    let mean_profiled = profiled.iter().sum::<f64>() / o.steps as f64;
+    let rows = acc.rows_per_step(o.steps, mean_profiled, ceiling);
     let rows_sum_ms = rows.iter().map(|r| r.ms_per_step).sum();
     let plain_step_ms = median(&plain);
-    Ok(TrainingProfile {
+    Ok(StepProfile {
+        what: "training step".into(),
         adapter: gpu.info.name.clone(),
         clock: clock_of(gpu),
         preset: o.preset.clone(),
@@ -381,7 +409,93 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<TrainingPr
     })
 }
 
-impl TrainingProfile {
+/// Profiles the step a robot makes per frame: the network of
+/// [`crate::infer::Odometry`] (batch 1, one step, the LSTM state carried on
+/// the device, batch norm folded), the frame pair uploaded, the forward's
+/// dispatches one by one, the 12 outputs read back. The uninstrumented
+/// step is the same upload, forward and readback in one submit, as
+/// `Odometry::step` runs it (which adds the frame's normalisation and the
+/// compounding on the host: microseconds).
+pub fn profile_stream(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<StepProfile> {
+    ensure!(o.steps >= 1, "--reps must be at least 1");
+    let cfg = NetworkConfig::from_preset_or_file(&o.preset)
+        .with_context(|| format!("--preset {}", o.preset))?;
+    let network = Network::new(
+        gpu,
+        &cfg,
+        1,
+        1,
+        NetworkOptions {
+            carry_state: true,
+            ..NetworkOptions::default()
+        },
+    )?;
+    network.set_parameters(&Parameters::init(&cfg, 1)?)?;
+    let (images, _) = synthetic_batch(&cfg, 1, 1);
+    let ceiling = super::ceiling::measure(gpu, 5)?.gflops;
+    let compiled = network.compiled();
+    let plan = &compiled.plan;
+    let phases = dispatch_phases(&network);
+    let mut out = [0.0f32; 12];
+    let plain_step = |out: &mut [f32]| -> Result<f64> {
+        let t = Instant::now();
+        network.write_images(&images)?;
+        network.forward_into(out)?;
+        Ok(ms_since(t))
+    };
+    plain_step(&mut out)?;
+    let mut plain = Vec::with_capacity(o.steps);
+    let mut profiled = Vec::with_capacity(o.steps);
+    let mut acc = Accumulator::new();
+    for _ in 0..o.steps {
+        plain.push(plain_step(&mut out)?);
+        let step = Instant::now();
+        let t = Instant::now();
+        network.write_images(&images)?;
+        acc.add("host", "upload the frame pair", String::new(), ms_since(t));
+        let (ms, wall) = time_each(gpu, plan.dispatches())?;
+        acc.add_dispatches(compiled, &phases, &ms);
+        acc.add(
+            "host",
+            "submit + wait overhead (host and driver, beyond the kernels)",
+            String::new(),
+            (wall - ms.iter().sum::<f64>()).max(0.0),
+        );
+        let t = Instant::now();
+        plan.step_part(Part::ReadBack, &[], &[network.graph.outputs])?;
+        acc.add(
+            "host",
+            "read back the 12 outputs",
+            String::new(),
+            ms_since(t),
+        );
+        profiled.push(ms_since(step));
+    }
+    let mean_profiled = profiled.iter().sum::<f64>() / o.steps as f64;
+    let rows = acc.rows_per_step(o.steps, mean_profiled, ceiling);
+    let rows_sum_ms = rows.iter().map(|r| r.ms_per_step).sum();
+    let plain_step_ms = median(&plain);
+    Ok(StepProfile {
+        what: "streaming step (Odometry: batch 1, the LSTM state carried)".into(),
+        adapter: gpu.info.name.clone(),
+        clock: clock_of(gpu),
+        preset: o.preset.clone(),
+        batch: 1,
+        seq_len: 1,
+        steps: o.steps,
+        dispatches_per_step: plan.dispatch_count(),
+        profiled_step_ms: mean_profiled,
+        profiled_step_median_ms: median(&profiled),
+        rows_sum_ms,
+        plain_step_ms,
+        plain_pairs_per_s: 1.0 / (plain_step_ms * 1e-3),
+        fma_ceiling_gflops: ceiling,
+        rows,
+        trace: acc.trace,
+    })
+}
+
+impl StepProfile {
     /// The Chrome trace-event JSON of the profiled steps.
     pub fn trace_json(&self) -> Result<String> {
         Ok(serde_json::to_string(
@@ -392,7 +506,8 @@ impl TrainingProfile {
     /// The table: the rows of at least `min_share` of the step, the rest summed per phase.
     pub fn to_text(&self, min_share: f64) -> String {
         let mut s = format!(
-            "training step of {} at batch {} x {} pairs on {} ({}; {} steps after a warm-up, {} dispatches a step)\n",
+            "{} of {} at batch {} x {} pairs on {} ({}; {} steps after a warm-up, {} dispatches a step)\n",
+            self.what,
             self.preset,
             self.batch,
             self.seq_len,

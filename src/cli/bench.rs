@@ -34,13 +34,15 @@ pub struct BenchArgs {
     pub reps: Option<usize>,
     /// Profile a training step dispatch by dispatch instead: the first of
     /// --presets at --batch (default 8) x --steps pairs (default 8), over
-    /// --reps steps (default 5) after a warm-up.
+    /// --reps steps (default 5) after a warm-up. With --stream: the
+    /// streaming step of `Odometry` (batch 1, one pair) over --reps steps
+    /// (default 20).
     #[arg(long, conflicts_with_all = ["no_steps", "no_kernels", "quick"])]
     pub profile: bool,
     /// Also stream frames one at a time through `Odometry` (batch 1, the
     /// LSTM state carried) for each of --presets, and report the per-frame
     /// latency (median, 99th percentile, start-up, first frame).
-    #[arg(long, conflicts_with_all = ["no_steps", "profile"])]
+    #[arg(long, conflicts_with_all = ["no_steps"])]
     pub stream: bool,
     /// With --stream: frames timed per network (default 200; --quick 10).
     #[arg(long, requires = "stream")]
@@ -148,7 +150,18 @@ fn profile(args: &BenchArgs) -> anyhow::Result<()> {
         steps: args.reps.unwrap_or(5),
     };
     let gpu = Gpu::new()?;
-    let p = uvo::bench::profile::profile_training(&gpu, &o)?;
+    let p = if args.stream {
+        if args.batch.is_some() || args.steps.is_some() || args.frames.is_some() {
+            anyhow::bail!("--profile --stream profiles one frame pair at batch 1 over --reps steps: --batch, --steps and --frames do not apply");
+        }
+        let o = uvo::bench::profile::ProfileOptions {
+            steps: args.reps.unwrap_or(20),
+            ..o
+        };
+        uvo::bench::profile::profile_stream(&gpu, &o)?
+    } else {
+        uvo::bench::profile::profile_training(&gpu, &o)?
+    };
     if let Some(path) = &args.trace {
         uvo::files::write_atomic(path, p.trace_json()?.as_bytes())?;
     }

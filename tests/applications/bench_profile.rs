@@ -1,8 +1,9 @@
 //! `uvo bench --profile` on the `micro` preset (lavapipe in CI): the rows
 //! add up to the profiled step, every dispatch of the step is in them, and
-//! the trace is Chrome trace-event JSON with the expected events.
+//! the trace is Chrome trace-event JSON with the expected events; the same
+//! for the streaming step (`--profile --stream`).
 
-use uvo::bench::profile::{profile_training, ProfileOptions};
+use uvo::bench::profile::{profile_stream, profile_training, ProfileOptions};
 use uvo::gpu::Gpu;
 
 #[test]
@@ -101,4 +102,56 @@ fn profile_rows_add_up_and_the_trace_parses() {
         .starts_with("encoder.conv1: conv2d_fwd")));
     let ts: Vec<f64> = events.iter().map(|e| e["ts"].as_f64().unwrap()).collect();
     assert!(ts.windows(2).all(|w| w[0] <= w[1]), "events in time order");
+}
+
+#[test]
+fn the_streaming_profile_has_every_dispatch_of_the_odometry_step() {
+    let gpu = Gpu::shared().unwrap();
+    let p = profile_stream(
+        &gpu,
+        &ProfileOptions {
+            preset: "micro".into(),
+            batch: 1,
+            seq_len: 1,
+            steps: 4,
+        },
+    )
+    .unwrap();
+    assert!(p.what.starts_with("streaming step"), "{}", p.what);
+    assert_eq!((p.batch, p.seq_len), (1, 1));
+    let calls: usize = p
+        .rows
+        .iter()
+        .filter(|r| !r.grid.is_empty())
+        .map(|r| r.calls_per_step)
+        .sum();
+    assert_eq!(calls, p.dispatches_per_step, "every dispatch is a row");
+    let rel = (p.rows_sum_ms - p.profiled_step_ms).abs() / p.profiled_step_ms;
+    assert!(
+        rel < 0.05,
+        "rows sum {} ms vs profiled step {} ms",
+        p.rows_sum_ms,
+        p.profiled_step_ms
+    );
+    // Inference only: no loss, backward or optimizer rows.
+    assert!(p
+        .rows
+        .iter()
+        .all(|r| r.phase == "forward" || r.phase == "host"));
+    for (layer, kernel) in [("encoder.conv1", "conv2d_fwd"), ("lstm.l0", "lstm")] {
+        assert!(
+            p.rows
+                .iter()
+                .any(|r| r.layer == layer && r.name.starts_with(kernel)),
+            "no row of {layer} / {kernel}"
+        );
+    }
+    for host in ["upload the frame pair", "read back the 12 outputs"] {
+        assert!(
+            p.rows.iter().any(|r| r.phase == "host" && r.name == host),
+            "no {host} row"
+        );
+    }
+    assert!(p.plain_step_ms > 0.0 && p.plain_pairs_per_s > 0.0);
+    assert!(p.to_text(0.01).starts_with("streaming step"));
 }
