@@ -359,3 +359,78 @@ fn inference_network_folds_running_and_target_statistics() {
     pnet.set_parameters(&plain).unwrap();
     assert_eq!(pnet.parameters().unwrap(), plain);
 }
+
+/// An inference plan packs its weights once after they are written, not
+/// every step: the packs leave the step, and new parameters written later
+/// give the outputs of a network made with them (the packs run again).
+#[test]
+fn inference_packs_weights_once_and_again_after_new_parameters() {
+    let gpu = Gpu::shared().unwrap();
+    let cfg = NetworkConfig::micro();
+    let (batch, steps) = (2, 3);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(31);
+    let n_img = batch * (steps + 1) * 3 * cfg.image_height * cfg.image_width;
+    let images: Vec<f32> = (0..n_img).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let (first, second) = (
+        Parameters::init(&cfg, 4).unwrap(),
+        Parameters::init(&cfg, 5).unwrap(),
+    );
+    let outputs_of = |net: &Network, params: &Parameters| {
+        net.set_parameters(params).unwrap();
+        net.write_images(&images).unwrap();
+        net.forward().unwrap();
+        net.outputs().unwrap()
+    };
+    for options in [
+        NetworkOptions::default(),
+        NetworkOptions {
+            carry_state: true,
+            ..Default::default()
+        },
+    ] {
+        let net = Network::new(&gpu, &cfg, batch, steps, options).unwrap();
+        let plan = &net.compiled().plan;
+        let (prepare, _) = plan.prepare_dispatches();
+        let labels: Vec<&str> = prepare.iter().map(|d| d.label).collect();
+        assert_eq!(
+            labels.iter().filter(|l| **l == "pack_weight").count(),
+            cfg.conv_widths.len(),
+            "one weight pack per convolution leaves the step: {labels:?}"
+        );
+        assert!(
+            plan.dispatches().iter().all(|d| d.label != "pack_weight"),
+            "no weight pack left in the step"
+        );
+        let a = outputs_of(&net, &first);
+        if options.carry_state {
+            // The state the first forward carried over, back to zeros.
+            let zeros = vec![0.0; batch * cfg.lstm_hidden];
+            for layer in 0..cfg.lstm_layers {
+                net.write_initial_state(layer, &zeros, &zeros).unwrap();
+            }
+        }
+        let b = outputs_of(&net, &second);
+        let fresh = Network::new(&gpu, &cfg, batch, steps, options).unwrap();
+        let b_fresh = outputs_of(&fresh, &second);
+        assert_eq!(
+            b, b_fresh,
+            "outputs after new parameters are those of a network made with them"
+        );
+        assert_ne!(a, b);
+        // And back: the first parameters again give the first outputs.
+        if !options.carry_state {
+            assert_eq!(outputs_of(&net, &first), a);
+        }
+    }
+    // A training plan updates its parameters every step: nothing leaves it.
+    let training = Network::training(
+        &gpu,
+        &cfg,
+        batch,
+        steps,
+        uvo::ops::uvo_loss::LossConfig::new(uvo::ops::uvo_loss::LossKind::Uvo, 2),
+        uvo::ops::optim::OptimizerSettings::adam(1e-3),
+    )
+    .unwrap();
+    assert!(training.compiled().plan.prepare_dispatches().0.is_empty());
+}

@@ -50,11 +50,24 @@ pub struct Dispatch {
     /// Floating-point operations of the dispatch where its op counts them
     /// (convolutions, GEMMs; 0 elsewhere), for the profile's GFLOP/s.
     pub flops: f64,
+    /// Set by an op on a forward dispatch that reads only these of the op's
+    /// inputs (bit i: input i) and writes only buffers the op allocated
+    /// itself (packed weights): where all of them are parameters of a plan
+    /// without an optimizer, the plan runs it once after they are written
+    /// instead of every step (see `Plan::write`).
+    pub reads_only_inputs: Option<u32>,
 }
 
 impl Dispatch {
     pub fn with_flops(mut self, flops: f64) -> Self {
         self.flops = flops;
+        self
+    }
+
+    /// Marks the dispatch as reading only the op's inputs in `inputs` and
+    /// writing only the op's own buffers ([`Dispatch::reads_only_inputs`]).
+    pub fn reading_only_inputs(mut self, inputs: &[usize]) -> Self {
+        self.reads_only_inputs = Some(inputs.iter().fold(0, |m, &i| m | (1 << i)));
         self
     }
 }
@@ -194,6 +207,7 @@ impl Gpu {
             bind_group,
             workgroups,
             flops: 0.0,
+            reads_only_inputs: None,
         })
     }
 

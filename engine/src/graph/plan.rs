@@ -7,14 +7,14 @@
 use super::liveness::{self, Lifetime};
 use super::optimizer::{Optimizer, RecordedOptimizer};
 use super::schedule::{self, Root, Schedule, Step};
-use super::tape::{Graph, TensorId};
+use super::tape::{Graph, TensorId, TensorKind};
 use crate::gpu::{allocated, kernel, Dispatch, Gpu};
 use crate::op::{BackwardCtx, ForwardCtx, Kept};
 use crate::ops::elementwise::{self, Unary};
 use crate::tensor::{numel, TensorRef};
 use anyhow::{anyhow, bail, Context as _, Result};
 use std::cell::Cell;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
 /// What to compile. Build it with the methods (new fields may come):
@@ -157,6 +157,14 @@ pub struct Plan {
     gpu: Arc<Gpu>,
     dispatches: Vec<Dispatch>,
     origins: Vec<DispatchOrigin>,
+    /// Forward dispatches that read only parameters (the weights' packing
+    /// of an inference plan): run before the first forward after any of
+    /// `prepare_reads` is written, not every step.
+    prepare: Vec<Dispatch>,
+    prepare_origins: Vec<DispatchOrigin>,
+    prepare_reads: HashSet<TensorId>,
+    /// Whether `prepare` has run since the parameters it reads were last written.
+    prepared: Cell<bool>,
     /// The forward's dispatches come first: this many.
     forward_len: usize,
     /// Persistent tensors (inputs, parameters, kept): buffer and shape.
@@ -257,9 +265,16 @@ impl Graph {
                 buffer_of[b] = Some(gpu.storage_buffer(&vb.label, bytes_of(&vb.shape)));
             }
         }
+        let fixed_parameters = options.optimizer.is_none();
         let (recorded, op_scratch_bytes) =
-            allocated::counting(|| record(gpu, self, &sched, &buffer_of));
-        let (mut dispatches, mut origins) = recorded?;
+            allocated::counting(|| record(gpu, self, &sched, &buffer_of, fixed_parameters));
+        let Recorded {
+            mut dispatches,
+            mut origins,
+            prepare,
+            prepare_origins,
+            prepare_reads,
+        } = recorded?;
         // The optimizer's update of every parameter, after the backward.
         let (optimizer, optimizer_bytes) = allocated::counting(|| -> Result<_> {
             let Some(opt) = &options.optimizer else {
@@ -355,6 +370,10 @@ impl Graph {
             gpu: gpu.clone(),
             dispatches,
             origins,
+            prepare,
+            prepare_origins,
+            prepare_reads,
+            prepared: Cell::new(false),
             forward_len,
             persistent,
             grads,
@@ -384,12 +403,27 @@ fn placed<'a>(
     }
 }
 
+/// The recorded dispatches of a step, and those taken out of it to run
+/// only after the parameters they read are written.
+struct Recorded {
+    dispatches: Vec<Dispatch>,
+    origins: Vec<DispatchOrigin>,
+    prepare: Vec<Dispatch>,
+    prepare_origins: Vec<DispatchOrigin>,
+    prepare_reads: HashSet<TensorId>,
+}
+
+/// `fixed_parameters`: the plan has no optimizer, so its parameters change
+/// only when the host writes them, and a forward dispatch that reads only
+/// parameters into its op's own buffers ([`Dispatch::reads_only_inputs`])
+/// moves to the prepare list.
 fn record(
     gpu: &Gpu,
     graph: &Graph,
     sched: &Schedule,
     buffer_of: &[Option<wgpu::Buffer>],
-) -> Result<(Vec<Dispatch>, Vec<DispatchOrigin>)> {
+    fixed_parameters: bool,
+) -> Result<Recorded> {
     let view = |b: usize| placed(sched, buffer_of, b);
     let values = |ts: &[TensorId]| {
         ts.iter()
@@ -398,6 +432,8 @@ fn record(
     };
     let mut out = Vec::new();
     let mut origins = Vec::new();
+    let (mut prepare, mut prepare_origins, mut prepare_reads) =
+        (Vec::new(), Vec::new(), HashSet::new());
     let kept: Vec<Kept> = graph.nodes.iter().map(|_| Kept::default()).collect();
     // Seeds and accumulations count as part of the node whose backward they follow.
     let mut backward_node = None;
@@ -437,9 +473,19 @@ fn record(
                     scratch: &scratch,
                     kept: &kept[*node],
                 };
-                out.extend(n.op.forward(&ctx).with_context(|| {
+                let recorded = n.op.forward(&ctx).with_context(|| {
                     format!("recording forward of op {} (node {node})", n.op.name())
-                })?);
+                })?;
+                for d in recorded {
+                    match parameters_only(graph, &n.inputs, &d, fixed_parameters) {
+                        Some(reads) => {
+                            prepare_reads.extend(reads);
+                            prepare.push(d);
+                            prepare_origins.push(origin);
+                        }
+                        None => out.push(d),
+                    }
+                }
             }
             Step::Backward {
                 node,
@@ -485,7 +531,34 @@ fn record(
         }
         origins.resize(out.len(), origin);
     }
-    Ok((out, origins))
+    Ok(Recorded {
+        dispatches: out,
+        origins,
+        prepare,
+        prepare_origins,
+        prepare_reads,
+    })
+}
+
+/// The parameters a forward dispatch of a node with `inputs` reads, where
+/// it reads nothing else and the plan's parameters are fixed.
+fn parameters_only(
+    graph: &Graph,
+    inputs: &[TensorId],
+    d: &Dispatch,
+    fixed_parameters: bool,
+) -> Option<Vec<TensorId>> {
+    let mask = d.reads_only_inputs.filter(|_| fixed_parameters)?;
+    let reads: Vec<TensorId> = inputs
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| mask & (1 << i) != 0)
+        .map(|(_, &t)| t)
+        .collect();
+    reads
+        .iter()
+        .all(|&t| graph.info(t).kind == TensorKind::Parameter)
+        .then_some(reads)
 }
 
 impl Plan {
@@ -504,6 +577,9 @@ impl Plan {
         self.gpu
             .queue
             .write_buffer(buffer, 0, bytemuck::cast_slice(data));
+        if self.prepare_reads.contains(&t) {
+            self.prepared.set(false);
+        }
         Ok(())
     }
 
@@ -632,6 +708,10 @@ impl Plan {
             Part::AfterForward => &self.dispatches[self.forward_len..],
             Part::ReadBack => &[],
         };
+        if matches!(part, Part::Whole | Part::Forward) && !self.prepared.get() {
+            kernel::encode(&mut enc, &self.prepare);
+            self.prepared.set(true);
+        }
         kernel::encode(&mut enc, dispatches);
         if matches!(part, Part::Whole | Part::Forward) {
             for (from, to, bytes) in &self.carry {
@@ -700,6 +780,13 @@ impl Plan {
 
     pub fn dispatches(&self) -> &[Dispatch] {
         &self.dispatches
+    }
+
+    /// The dispatches taken out of the step (weights packed from fixed
+    /// parameters), run before the first forward after those are written,
+    /// with where each comes from.
+    pub fn prepare_dispatches(&self) -> (&[Dispatch], &[DispatchOrigin]) {
+        (&self.prepare, &self.prepare_origins)
     }
 }
 

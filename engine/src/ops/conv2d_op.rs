@@ -86,7 +86,14 @@ impl Op for Conv2d {
             &conv2d::Launch::TUNED,
         )?;
         packed_input.keep(c.kept);
-        Ok(d)
+        // The weights' packing reads w alone into the op's own buffer: with
+        // fixed parameters, once.
+        Ok(d.into_iter()
+            .map(|d| match d.label {
+                "pack_weight" => d.reading_only_inputs(&[1]),
+                _ => d,
+            })
+            .collect())
     }
 
     fn backward(&self, c: &BackwardCtx) -> Result<Vec<Dispatch>> {

@@ -294,13 +294,17 @@ impl Op for Lstm {
             return Ok(out);
         }
         let w_in = s.texture(gpu, "lstm: W_hh for the forward", s.hidden * s.hidden)?;
-        out.push(s.pack(
-            gpu,
-            "pack_forward_weights",
-            w_hh,
-            &w_in,
-            s.hidden * s.hidden,
-        )?);
+        // W_hh (input 2) into the op's own texture: with fixed parameters, once.
+        out.push(
+            s.pack(
+                gpu,
+                "pack_forward_weights",
+                w_hh,
+                &w_in,
+                s.hidden * s.hidden,
+            )?
+            .reading_only_inputs(&[2]),
+        );
         // h_{t-1} alternates between two textures: step t reads state[t % 2].
         let state = [
             s.texture(gpu, "lstm: h", s.batch * s.hidden)?,
