@@ -265,7 +265,7 @@ impl Graph {
                 buffer_of[b] = Some(gpu.storage_buffer(&vb.label, bytes_of(&vb.shape)));
             }
         }
-        let fixed_parameters = options.optimizer.is_none();
+        let fixed_parameters = options.optimizer.is_none() && packs_weights_once();
         let (recorded, op_scratch_bytes) =
             allocated::counting(|| record(gpu, self, &sched, &buffer_of, fixed_parameters));
         let Recorded {
@@ -538,6 +538,16 @@ fn record(
         prepare_origins,
         prepare_reads,
     })
+}
+
+/// Whether plans without an optimizer take the weights' packing out of the
+/// step (`UVO_PACK_ONCE=off`: every step, as training plans do; for
+/// side-by-side timing).
+fn packs_weights_once() -> bool {
+    !matches!(
+        std::env::var("UVO_PACK_ONCE").as_deref(),
+        Ok("off") | Ok("0")
+    )
 }
 
 /// The parameters a forward dispatch of a node with `inputs` reads, where
