@@ -345,8 +345,10 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
             two_digits(x.step_gain.forward),
             two_digits(x.step_gain.yaw),
             if x.learned { "yes" } else { "**no**" },
+            // A checkpoint outside the report (in `--runs`) is not one its reader can open.
             m.checkpoint
                 .as_ref()
+                .filter(|c| c.starts_with(dir))
                 .map_or("not kept (its predictions are)".to_string(), |c| rel(
                     c, dir
                 ))

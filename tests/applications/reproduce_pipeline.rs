@@ -55,6 +55,13 @@ fn micro_reproduction_writes_every_table_with_finite_numbers_and_resumes() {
     let _ = std::fs::remove_dir_all(runs_of(&out));
     let (report, json) = written(reproduce(&options(&out)).unwrap());
     let md = std::fs::read_to_string(&report).unwrap();
+    // The runs trained outside the report: no checkpoint of theirs in its table.
+    let runs_dir = runs_of(&out).display().to_string();
+    assert!(
+        md.lines()
+            .all(|l| !(l.contains(&runs_dir) && l.contains(".safetensors"))),
+        "the report names a checkpoint in {runs_dir}"
+    );
     for heading in [
         "## Table I",
         "## Table II",
