@@ -6,29 +6,32 @@
 # (seeds 1-3; each seed's mse run first, its other losses started from its
 # warm-up with --from-warmup). Then:
 #
-#   uvo reproduce --scale small --runs "$RUNS" --out docs/reproduction-recipe2
+#   uvo reproduce --scale small --runs "$RUNS" --out docs/reproduction-recipe3
 #
 # (docs/reproduction holds the first recipe's runs, trained without the
-# batch-norm refresh; docs/reproduction-recipe2 this recipe's.)
+# batch-norm refresh; docs/reproduction-recipe2 the second's, which kept
+# the best validation after the warm-up; docs/reproduction-recipe3 this
+# recipe's, which keeps the best after step 1200.)
 #
 # Environment: UVO (default target/release/uvo; train from a copy, so that
 # rebuilding does not change a running run), WORLD (default
 # data/uvo-train-world: `uvo synth --out data/uvo-train-world --sequences 18
 # --frames 600 --size 208x64 --seed 1`), RUNS (default runs/reproduction-small),
 # ENCODER (default runs/flow-small/encoder.safetensors), RECORDS (default
-# docs/reproduction-recipe2/runs: runs recorded there as finished, by `uvo reproduce
+# docs/reproduction-recipe3/runs: runs recorded there as finished, by `uvo reproduce
 # --no-training` in an earlier session, are not trained again), SECONDS_LIMIT
 # (per invocation of uvo train, default 30000), WARMUPS (default RUNS: a
 # folder of runs whose mse-seedS saved the end of its mean warm-up with
-# these options, e.g. the runs of before --bn-refresh-batches, which only
-# changes validation; then every run of seed S, mse included, starts there).
+# these options, e.g. the runs of before --bn-refresh-batches or
+# --select-after, which only change validation; then every run of seed S,
+# mse included, starts there).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 UVO=${UVO:-target/release/uvo}
 WORLD=${WORLD:-data/uvo-train-world}
 RUNS=${RUNS:-runs/reproduction-small}
 ENCODER=${ENCODER:-runs/flow-small/encoder.safetensors}
-RECORDS=${RECORDS:-docs/reproduction-recipe2/runs}
+RECORDS=${RECORDS:-docs/reproduction-recipe3/runs}
 WARMUPS=${WARMUPS:-$RUNS}
 mkdir -p "$RUNS"
 
@@ -49,11 +52,16 @@ train() {
 
 finished() { [ -f "$1/last.json" ] && grep -q '"step": 1600' "$1/last.json"; }
 
-# A record of these options: the earlier recipes' records (no batch-norm
-# refresh, or a best chosen before step 1200) are not these runs and are
-# trained again.
+# A record of these options: the first recipe's records (no batch-norm
+# refresh) are not these runs and are trained again; a second recipe's
+# record (the best kept after the warm-up) is one where its best came
+# after step 1200 anyway, as uvo reproduce judges it.
 recorded_finished() {
-  finished "$1" && grep -q '"select_after": 1200' "$1/config.json"
+  finished "$1" || return 1
+  grep -q '"select_after": 1200' "$1/config.json" && return 0
+  grep -q '"bn_refresh_batches": 32' "$1/config.json" &&
+    ! grep -q '"select_after"' "$1/config.json" &&
+    [ "$(sed -n 's/.*"best_step": *\([0-9]*\).*/\1/p' "$1/last.json")" -gt 1200 ] 2>/dev/null
 }
 
 # ensure_warmup LOSS SEED: LOSS's run of SEED has saved the end of its mean
