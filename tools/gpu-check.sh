@@ -2,8 +2,9 @@
 # The check a lent machine with an NVIDIA GPU runs, in one call of at most
 # 8 minutes (LIMIT seconds, default 470): what the adapter is, uvo's kernel
 # and network benchmark, the per-frame latency of streaming odometry
-# (`uvo bench --stream`, table stream.md), the per-dispatch profile of a
-# training step, the
+# (`uvo bench --stream`, table stream.md, beside PyTorch CUDA's batch-1
+# stream of the same networks), the per-dispatch profile of a training step
+# and of the streaming step (stream-profile.txt), the
 # same shapes and steps in PyTorch CUDA with TF32 off and on, and the ratio
 # tables. Every part has its own time limit and a failed part is logged, not
 # fatal, so whatever ran comes back.
@@ -55,16 +56,23 @@ log "start $(date -u +%FT%TZ); load $(cut -d' ' -f1-3 /proc/loadavg); $(nproc) C
 part nvidia-smi 20 "$out/nvidia-smi.txt" nvidia-smi || log "no nvidia-smi"
 part info 30 "$out/info.txt" "$UVO" info
 part bench 170 "$out/uvo.json" "$UVO" bench --json --presets "$PRESETS" "${bench_flags[@]}"
-part stream 45 "$out/stream.json" "$UVO" bench --stream --no-kernels --json --presets "$STREAM_PRESETS" --frames "$STREAM_FRAMES" --reps 1 \
-  && { python3 tools/stream_table.py "$out/stream.json" > "$out/stream.md" 2>> "$out/log.txt" || log "stream table failed"; }
+part stream 45 "$out/stream.json" "$UVO" bench --stream --no-kernels --json --presets "$STREAM_PRESETS" --frames "$STREAM_FRAMES" --reps 1
 part profile 90 "$out/profile.json" "$UVO" bench --profile --json --presets "$PROFILE_PRESET" --batch 2 --steps 5 --reps 3
+part stream-profile 20 "$out/stream-profile.txt" "$UVO" bench --profile --stream --presets small --reps 20
 if python3 -c 'import sys, torch; sys.exit(0 if torch.cuda.is_available() else 1)' 2> /dev/null; then
   quick=()
   [[ " ${bench_flags[*]} " == *" --quick "* ]] && quick=(--quick)
   part pytorch 150 "$out/pytorch.json" python3 tools/bench_pytorch.py --presets "$PRESETS" --no-cpu "${quick[@]}"
+  part pytorch-stream 40 "$out/pytorch-stream.json" python3 tools/bench_pytorch.py --presets "$STREAM_PRESETS" --no-cpu \
+    --no-kernels --no-steps --stream --frames "$STREAM_FRAMES"
 else
   log "pytorch: skipped (no torch with CUDA here)"
   echo '{"library": "none", "runs": []}' > "$out/pytorch.json"
+fi
+[[ -s $out/pytorch-stream.json ]] || echo '{"library": "none", "runs": []}' > "$out/pytorch-stream.json"
+if [[ -s $out/stream.json ]]; then
+  python3 tools/stream_table.py "$out/stream.json" "$out/pytorch-stream.json" > "$out/stream.md" 2>> "$out/log.txt" \
+    || log "stream table failed"
 fi
 
 if [[ -s $out/uvo.json ]]; then
