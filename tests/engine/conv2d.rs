@@ -440,3 +440,53 @@ fn the_layer_backward_on_reused_packed_operands_matches_the_separate_kernels() {
         );
     }
 }
+
+/// A frame pair's deep layers have a handful of output pixels: the rules
+/// give them fewer positions per invocation (on a CPU adapter, whose
+/// smallest workgroup is 8), and the outputs are the same bits as with the
+/// full tile, and the reference's.
+#[test]
+fn few_output_pixels_take_a_narrower_tile_with_the_same_bits() {
+    let gpu = Gpu::shared().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    // 2 x 1 and 4 x 2 outputs at batch 1, as conv6 and conv4 of `small`.
+    for s in [
+        shape(1, 37, 3, 2, 29, 3, 2, 1),
+        shape(1, 21, 7, 3, 13, 3, 2, 1),
+    ] {
+        let columns = s.batch * s.out_h() * s.out_w();
+        let rules = conv2d::default_tiles(&gpu, &s, conv2d::Kernel::Forward);
+        if gpu.info.device_type == wgpu::DeviceType::Cpu {
+            assert!(
+                (rules.wg * rules.tn) as usize <= 2 * columns.max(8),
+                "{columns} columns, tiles {rules:?}"
+            );
+        }
+        let x = random(&mut rng, s.input_len());
+        let w = random(&mut rng, s.weight_len());
+        let b = random(&mut rng, s.out_channels);
+        let (bx, bw, bb) = (
+            gpu.upload_f32("x", &to_f32(&x)),
+            gpu.upload_f32("w", &to_f32(&w)),
+            gpu.upload_f32("b", &to_f32(&b)),
+        );
+        let by = gpu.storage_buffer("y", (s.output_len() * 4) as u64);
+        let outputs = |launch: &Launch| {
+            run(
+                &gpu,
+                conv2d::forward(&gpu, &s, &bx, &bw, &bb, &by, true, launch).unwrap(),
+            );
+            gpu.read_f32(&by, s.output_len()).unwrap()
+        };
+        let narrow = outputs(&Launch::TUNED);
+        let full = outputs(&Launch::tiles(Tiles { tn: 8, ..rules }));
+        assert_eq!(narrow, full, "{s:?}");
+        assert_close(
+            &format!("forward {s:?}"),
+            &narrow,
+            &reference::forward(&s, &x, &w, &b, true),
+            f32_sum_rounding(s.in_channels * s.kernel_h * s.kernel_w + 1),
+            Relative::Largest { floor: 1.0 },
+        );
+    }
+}

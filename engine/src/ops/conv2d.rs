@@ -315,6 +315,20 @@ pub fn default_tiles(gpu: &Gpu, s: &Conv2dShape, kernel: Kernel) -> Tiles {
     } else {
         64
     };
+    // Few columns (the deep layers of one frame pair: 2-14 output pixels)
+    // would leave most of even the smallest workgroup's positions clamped
+    // copies of the last one, computed in full: fewer positions per
+    // invocation there. Each output's sum runs in the same order whatever
+    // the tile, so the results are the same bits.
+    let tn = match kernel {
+        Kernel::Forward | Kernel::BackwardData => {
+            let covering = columns
+                .div_ceil(min_wg.min(max_wg) as usize)
+                .next_power_of_two();
+            tn.min(covering.max(1) as u32)
+        }
+        Kernel::BackwardWeight => tn,
+    };
     let wg = fit_workgroup(columns, tn as usize, min_wg.min(max_wg), max_wg);
     Tiles {
         wg,
