@@ -68,6 +68,8 @@ fn vec4_gemm_matches_reference_on_aligned_shapes_with_ragged_blocks() {
         GemmShape::new(5, 44, 8),
         GemmShape::new(12, 4, 100),
         GemmShape::new(4, 4, 4),
+        // One row, as the LSTM's and the head's GEMMs of one frame pair.
+        GemmShape::new(1, 36, 12),
     ] {
         for s in [
             base,

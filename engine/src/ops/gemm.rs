@@ -116,6 +116,18 @@ pub struct GemmOffsets {
     pub c: usize,
 }
 
+/// Rows of invocations a workgroup has: `WG_Y`, but one where the matrix has
+/// no more rows than one invocation's block (the LSTM and head of one frame
+/// pair: M = 1), so that the others do not compute clamped copies. Each
+/// output's sum keeps its order, so the results are the same bits.
+fn rows_of_invocations(m: usize, block_rows: usize) -> u32 {
+    if m <= block_rows {
+        1
+    } else {
+        WG_Y
+    }
+}
+
 /// Records `C = op(A) op(B) (+ bias[n]) (+ C)`. All buffers must be
 /// distinct. `bias` is broadcast over rows.
 pub fn gemm(
@@ -180,13 +192,14 @@ pub fn gemm_at(
             (true, false) => "gemm_tn",
             (true, true) => "gemm_tt",
         };
+        let wg_y = rows_of_invocations(s.m, BLOCK_VEC4);
         let spec = KernelSpec::new("gemm_vec4", SHADER_VEC4, entry)
             .with("ACCUMULATE", s.accumulate as u32 as f64)
             .with("HAS_BIAS", bias.is_some() as u32 as f64)
             .with("WG_X", WG_X as f64)
-            .with("WG_Y", WG_Y as f64);
+            .with("WG_Y", wg_y as f64);
         let gx = s.n.div_ceil(BLOCK_VEC4).div_ceil(WG_X as usize) as u32;
-        let gy = s.m.div_ceil(BLOCK_VEC4).div_ceil(WG_Y as usize) as u32;
+        let gy = s.m.div_ceil(BLOCK_VEC4).div_ceil(wg_y as usize) as u32;
         return Ok(gpu
             .dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?
             .with_flops(s.flops()));
@@ -201,15 +214,16 @@ pub fn gemm_at(
         c_off,
         _pad2: 0,
     };
+    let wg_y = rows_of_invocations(s.m, TM);
     let spec = KernelSpec::new("gemm", SHADER, "gemm")
         .with("TRANS_A", s.trans_a as u32 as f64)
         .with("TRANS_B", s.trans_b as u32 as f64)
         .with("ACCUMULATE", s.accumulate as u32 as f64)
         .with("HAS_BIAS", bias.is_some() as u32 as f64)
         .with("WG_X", WG_X as f64)
-        .with("WG_Y", WG_Y as f64);
+        .with("WG_Y", wg_y as f64);
     let gx = s.n.div_ceil(TN).div_ceil(WG_X as usize) as u32;
-    let gy = s.m.div_ceil(TM).div_ceil(WG_Y as usize) as u32;
+    let gy = s.m.div_ceil(TM).div_ceil(wg_y as usize) as u32;
     Ok(gpu
         .dispatch(&spec, &params, &[a, b, bias_buf, c], [gx, gy, 1])?
         .with_flops(s.flops()))
