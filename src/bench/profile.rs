@@ -12,7 +12,7 @@
 
 use super::timer::{clock_of, median, Clock};
 use crate::gpu::{Dispatch, Gpu};
-use crate::graph::{Part, Phase};
+use crate::graph::{Part, Phase, TensorId};
 use crate::model::compiled::CompiledModel;
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::{NetworkConfig, Parameters};
@@ -307,6 +307,78 @@ fn ms_since(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
+/// What a profiled step does beside its dispatches.
+struct StepHost<'a> {
+    what: &'static str,
+    /// The step as it runs uninstrumented, in one submit (its wall time in ms).
+    plain: &'a dyn Fn() -> Result<f64>,
+    upload_row: &'static str,
+    upload: &'a dyn Fn() -> Result<()>,
+    readback_row: &'static str,
+    reads: &'a [TensorId],
+}
+
+/// Times `o.steps` steps of `network` after one plain warm-up, each once
+/// plain and once dispatch by dispatch (the upload, every dispatch, the
+/// submit overhead and the readback as rows), and builds the profile.
+fn profile_steps(
+    gpu: &Arc<Gpu>,
+    network: &Network,
+    o: &ProfileOptions,
+    host: StepHost,
+) -> Result<StepProfile> {
+    let ceiling = super::ceiling::measure(gpu, 5)?.gflops;
+    let compiled = network.compiled();
+    let plan = &compiled.plan;
+    let phases = dispatch_phases(network);
+    (host.plain)()?;
+    let mut plain = Vec::with_capacity(o.steps);
+    let mut profiled = Vec::with_capacity(o.steps);
+    let mut acc = Accumulator::new();
+    for _ in 0..o.steps {
+        plain.push((host.plain)()?);
+        let step = Instant::now();
+        let t = Instant::now();
+        (host.upload)()?;
+        acc.add("host", host.upload_row, String::new(), ms_since(t));
+        let (ms, wall) = time_each(gpu, plan.dispatches())?;
+        acc.add_dispatches(compiled, &phases, &ms);
+        // One instrumented run of the whole step: its overhead is no phase's own.
+        acc.add(
+            "host",
+            "submit + wait overhead (host and driver, beyond the kernels)",
+            String::new(),
+            (wall - ms.iter().sum::<f64>()).max(0.0),
+        );
+        let t = Instant::now();
+        plan.step_part(Part::ReadBack, &[], host.reads)?;
+        acc.add("host", host.readback_row, String::new(), ms_since(t));
+        profiled.push(ms_since(step));
+    }
+    let mean_profiled = profiled.iter().sum::<f64>() / o.steps as f64;
+    let rows = acc.rows_per_step(o.steps, mean_profiled, ceiling);
+    let rows_sum_ms = rows.iter().map(|r| r.ms_per_step).sum();
+    let plain_step_ms = median(&plain);
+    Ok(StepProfile {
+        what: host.what.into(),
+        adapter: gpu.info.name.clone(),
+        clock: clock_of(gpu),
+        preset: o.preset.clone(),
+        batch: o.batch,
+        seq_len: o.seq_len,
+        steps: o.steps,
+        dispatches_per_step: plan.dispatch_count(),
+        profiled_step_ms: mean_profiled,
+        profiled_step_median_ms: median(&profiled),
+        rows_sum_ms,
+        plain_step_ms,
+        plain_pairs_per_s: (o.batch * o.seq_len) as f64 / (plain_step_ms * 1e-3),
+        fma_ceiling_gflops: ceiling,
+        rows,
+        trace: acc.trace,
+    })
+}
+
 pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<StepProfile> {
     ensure!(o.batch >= 1 && o.seq_len >= 2 && o.steps >= 1, "--batch must be at least 1, --seq-len at least 2 (the consistency loss needs a window), --profile-steps at least 1");
     let cfg = NetworkConfig::from_preset_or_file(&o.preset)
@@ -330,83 +402,35 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<StepProfil
     )?;
     network.set_parameters(&Parameters::init(&cfg, 1)?)?;
     let (images, gt) = synthetic_batch(&cfg, o.batch, o.seq_len);
-    let ceiling = super::ceiling::measure(gpu, 5)?.gflops;
-    let compiled = network.compiled();
-    let plan = &compiled.plan;
-    let phases = dispatch_phases(&network);
-
     let loss = network
         .graph
         .loss
         .as_ref()
         .context("a network with a loss")?;
-    let loss_reads = [loss.loss, loss.stats];
-
-    // The plain step, as the trainer runs it (warm-up first).
-    let plain_step = |network: &Network| -> Result<f64> {
-        let t = Instant::now();
+    let upload = || -> Result<()> {
         network.write_images(&images)?;
-        network.write_targets(&gt)?;
+        network.write_targets(&gt)
+    };
+    // The plain step, as the trainer runs it.
+    let plain = || -> Result<f64> {
+        let t = Instant::now();
+        upload()?;
         network.train_step()?;
         Ok(ms_since(t))
     };
-    plain_step(&network)?;
-    let mut plain = Vec::with_capacity(o.steps);
-    let mut profiled = Vec::with_capacity(o.steps);
-    let mut acc = Accumulator::new();
-    for _ in 0..o.steps {
-        plain.push(plain_step(&network)?);
-        let step = Instant::now();
-        let t = Instant::now();
-        network.write_images(&images)?;
-        network.write_targets(&gt)?;
-        acc.add(
-            "host",
-            "upload images and targets",
-            String::new(),
-            ms_since(t),
-        );
-        let (ms, wall) = time_each(gpu, plan.dispatches())?;
-        acc.add_dispatches(compiled, &phases, &ms);
-        // One instrumented run of the whole step: its overhead is no phase's own.
-        acc.add(
-            "host",
-            "submit + wait overhead (host and driver, beyond the kernels)",
-            String::new(),
-            (wall - ms.iter().sum::<f64>()).max(0.0),
-        );
-        let t = Instant::now();
-        plan.step_part(Part::ReadBack, &[], &loss_reads)?;
-        acc.add(
-            "host",
-            "read back the loss, its parts and the optimizer scalars",
-            String::new(),
-            ms_since(t),
-        );
-        profiled.push(ms_since(step));
-    }
-    let mean_profiled = profiled.iter().sum::<f64>() / o.steps as f64;
-    let rows = acc.rows_per_step(o.steps, mean_profiled, ceiling);
-    let rows_sum_ms = rows.iter().map(|r| r.ms_per_step).sum();
-    let plain_step_ms = median(&plain);
-    Ok(StepProfile {
-        what: "training step".into(),
-        adapter: gpu.info.name.clone(),
-        clock: clock_of(gpu),
-        preset: o.preset.clone(),
-        batch: o.batch,
-        seq_len: o.seq_len,
-        steps: o.steps,
-        dispatches_per_step: plan.dispatch_count(),
-        profiled_step_ms: mean_profiled,
-        profiled_step_median_ms: median(&profiled),
-        rows_sum_ms,
-        plain_step_ms,
-        plain_pairs_per_s: (o.batch * o.seq_len) as f64 / (plain_step_ms * 1e-3),
-        fma_ceiling_gflops: ceiling,
-        rows,
-        trace: acc.trace,
-    })
+    profile_steps(
+        gpu,
+        &network,
+        o,
+        StepHost {
+            what: "training step",
+            plain: &plain,
+            upload_row: "upload images and targets",
+            upload: &upload,
+            readback_row: "read back the loss, its parts and the optimizer scalars",
+            reads: &[loss.loss, loss.stats],
+        },
+    )
 }
 
 /// Profiles the step a robot makes per frame: the network of
@@ -415,9 +439,15 @@ pub fn profile_training(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<StepProfil
 /// dispatches one by one, the 12 outputs read back. The uninstrumented
 /// step is the same upload, forward and readback in one submit, as
 /// `Odometry::step` runs it (which adds the frame's normalisation and the
-/// compounding on the host: microseconds).
+/// compounding on the host: microseconds). `o.batch` and `o.seq_len` are
+/// taken as 1.
 pub fn profile_stream(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<StepProfile> {
     ensure!(o.steps >= 1, "--reps must be at least 1");
+    let o = &ProfileOptions {
+        batch: 1,
+        seq_len: 1,
+        ..o.clone()
+    };
     let cfg = NetworkConfig::from_preset_or_file(&o.preset)
         .with_context(|| format!("--preset {}", o.preset))?;
     let network = Network::new(
@@ -432,67 +462,27 @@ pub fn profile_stream(gpu: &Arc<Gpu>, o: &ProfileOptions) -> Result<StepProfile>
     )?;
     network.set_parameters(&Parameters::init(&cfg, 1)?)?;
     let (images, _) = synthetic_batch(&cfg, 1, 1);
-    let ceiling = super::ceiling::measure(gpu, 5)?.gflops;
-    let compiled = network.compiled();
-    let plan = &compiled.plan;
-    let phases = dispatch_phases(&network);
-    let mut out = [0.0f32; 12];
-    let plain_step = |out: &mut [f32]| -> Result<f64> {
+    let out = std::cell::RefCell::new([0.0f32; 12]);
+    let upload = || network.write_images(&images);
+    let plain = || -> Result<f64> {
         let t = Instant::now();
-        network.write_images(&images)?;
-        network.forward_into(out)?;
+        upload()?;
+        network.forward_into(&mut *out.borrow_mut())?;
         Ok(ms_since(t))
     };
-    plain_step(&mut out)?;
-    let mut plain = Vec::with_capacity(o.steps);
-    let mut profiled = Vec::with_capacity(o.steps);
-    let mut acc = Accumulator::new();
-    for _ in 0..o.steps {
-        plain.push(plain_step(&mut out)?);
-        let step = Instant::now();
-        let t = Instant::now();
-        network.write_images(&images)?;
-        acc.add("host", "upload the frame pair", String::new(), ms_since(t));
-        let (ms, wall) = time_each(gpu, plan.dispatches())?;
-        acc.add_dispatches(compiled, &phases, &ms);
-        acc.add(
-            "host",
-            "submit + wait overhead (host and driver, beyond the kernels)",
-            String::new(),
-            (wall - ms.iter().sum::<f64>()).max(0.0),
-        );
-        let t = Instant::now();
-        plan.step_part(Part::ReadBack, &[], &[network.graph.outputs])?;
-        acc.add(
-            "host",
-            "read back the 12 outputs",
-            String::new(),
-            ms_since(t),
-        );
-        profiled.push(ms_since(step));
-    }
-    let mean_profiled = profiled.iter().sum::<f64>() / o.steps as f64;
-    let rows = acc.rows_per_step(o.steps, mean_profiled, ceiling);
-    let rows_sum_ms = rows.iter().map(|r| r.ms_per_step).sum();
-    let plain_step_ms = median(&plain);
-    Ok(StepProfile {
-        what: "streaming step (Odometry: batch 1, the LSTM state carried)".into(),
-        adapter: gpu.info.name.clone(),
-        clock: clock_of(gpu),
-        preset: o.preset.clone(),
-        batch: 1,
-        seq_len: 1,
-        steps: o.steps,
-        dispatches_per_step: plan.dispatch_count(),
-        profiled_step_ms: mean_profiled,
-        profiled_step_median_ms: median(&profiled),
-        rows_sum_ms,
-        plain_step_ms,
-        plain_pairs_per_s: 1.0 / (plain_step_ms * 1e-3),
-        fma_ceiling_gflops: ceiling,
-        rows,
-        trace: acc.trace,
-    })
+    profile_steps(
+        gpu,
+        &network,
+        o,
+        StepHost {
+            what: "streaming step (Odometry: batch 1, the LSTM state carried)",
+            plain: &plain,
+            upload_row: "upload the frame pair",
+            upload: &upload,
+            readback_row: "read back the 12 outputs",
+            reads: &[network.graph.outputs],
+        },
+    )
 }
 
 impl StepProfile {
