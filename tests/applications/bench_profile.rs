@@ -3,8 +3,30 @@
 //! the trace is Chrome trace-event JSON with the expected events; the same
 //! for the streaming step (`--profile --stream`).
 
-use uvo::bench::profile::{profile_stream, profile_training, ProfileOptions};
+use uvo::bench::profile::{profile_stream, profile_training, ProfileOptions, StepProfile};
 use uvo::gpu::Gpu;
+
+/// Every dispatch of the step is a row, and the rows are the step's parts:
+/// their sum is the profiled step's mean (within 5 %).
+fn assert_rows_are_the_step(p: &StepProfile) {
+    let calls: usize = p
+        .rows
+        .iter()
+        .filter(|r| !r.grid.is_empty())
+        .map(|r| r.calls_per_step)
+        .sum();
+    assert_eq!(
+        calls, p.dispatches_per_step,
+        "every dispatch of the step is a row"
+    );
+    let rel = (p.rows_sum_ms - p.profiled_step_ms).abs() / p.profiled_step_ms;
+    assert!(
+        rel < 0.05,
+        "rows sum {} ms vs profiled step {} ms",
+        p.rows_sum_ms,
+        p.profiled_step_ms
+    );
+}
 
 #[test]
 fn profile_rows_add_up_and_the_trace_parses() {
@@ -19,24 +41,7 @@ fn profile_rows_add_up_and_the_trace_parses() {
         },
     )
     .unwrap();
-    let mean_calls: usize = p
-        .rows
-        .iter()
-        .filter(|r| !r.grid.is_empty())
-        .map(|r| r.calls_per_step)
-        .sum();
-    assert_eq!(
-        mean_calls, p.dispatches_per_step,
-        "every dispatch of the step is a row"
-    );
-    // The rows are the step's parts: their sum is the profiled step's mean (within 5 %).
-    let rel = (p.rows_sum_ms - p.profiled_step_ms).abs() / p.profiled_step_ms;
-    assert!(
-        rel < 0.05,
-        "rows sum {} ms vs profiled step {} ms",
-        p.rows_sum_ms,
-        p.profiled_step_ms
-    );
+    assert_rows_are_the_step(&p);
     assert!(p
         .rows
         .iter()
@@ -119,20 +124,7 @@ fn the_streaming_profile_has_every_dispatch_of_the_odometry_step() {
     .unwrap();
     assert!(p.what.starts_with("streaming step"), "{}", p.what);
     assert_eq!((p.batch, p.seq_len), (1, 1));
-    let calls: usize = p
-        .rows
-        .iter()
-        .filter(|r| !r.grid.is_empty())
-        .map(|r| r.calls_per_step)
-        .sum();
-    assert_eq!(calls, p.dispatches_per_step, "every dispatch is a row");
-    let rel = (p.rows_sum_ms - p.profiled_step_ms).abs() / p.profiled_step_ms;
-    assert!(
-        rel < 0.05,
-        "rows sum {} ms vs profiled step {} ms",
-        p.rows_sum_ms,
-        p.profiled_step_ms
-    );
+    assert_rows_are_the_step(&p);
     // Inference only: no loss, backward or optimizer rows.
     assert!(p
         .rows

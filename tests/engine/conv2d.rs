@@ -88,6 +88,33 @@ fn tile_variants() -> Vec<Option<Tiles>> {
     ]
 }
 
+/// Random x, w and b of a forward of shape `s`, on the host and uploaded,
+/// and a buffer for y.
+struct Forward {
+    x: Vec<f64>,
+    w: Vec<f64>,
+    b: Vec<f64>,
+    bx: wgpu::Buffer,
+    bw: wgpu::Buffer,
+    bb: wgpu::Buffer,
+    by: wgpu::Buffer,
+}
+
+fn forward_operands(gpu: &Gpu, rng: &mut ChaCha8Rng, s: &Conv2dShape) -> Forward {
+    let x = random(rng, s.input_len());
+    let w = random(rng, s.weight_len());
+    let b = random(rng, s.out_channels);
+    Forward {
+        bx: gpu.upload_f32("x", &to_f32(&x)),
+        bw: gpu.upload_f32("w", &to_f32(&w)),
+        bb: gpu.upload_f32("b", &to_f32(&b)),
+        by: gpu.storage_buffer("y", (s.output_len() * 4) as u64),
+        x,
+        w,
+        b,
+    }
+}
+
 fn run(gpu: &Gpu, d: Vec<Dispatch>) {
     gpu.run(&d).expect("conv2d dispatch");
 }
@@ -97,15 +124,15 @@ fn forward_matches_reference_on_odd_shapes() {
     let gpu = Gpu::shared().expect("a GPU adapter (install mesa-vulkan-drivers)");
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     for s in odd_shapes() {
-        let x = random(&mut rng, s.input_len());
-        let w = random(&mut rng, s.weight_len());
-        let b = random(&mut rng, s.out_channels);
-        let (bx, bw, bb) = (
-            gpu.upload_f32("x", &to_f32(&x)),
-            gpu.upload_f32("w", &to_f32(&w)),
-            gpu.upload_f32("b", &to_f32(&b)),
-        );
-        let by = gpu.storage_buffer("y", (s.output_len() * 4) as u64);
+        let Forward {
+            x,
+            w,
+            b,
+            bx,
+            bw,
+            bb,
+            by,
+        } = forward_operands(&gpu, &mut rng, &s);
         for leaky in [false, true] {
             let want = reference::forward(&s, &x, &w, &b, leaky);
             for t in tile_variants() {
@@ -462,15 +489,15 @@ fn few_output_pixels_take_a_narrower_tile_with_the_same_bits() {
                 "{columns} columns, tiles {rules:?}"
             );
         }
-        let x = random(&mut rng, s.input_len());
-        let w = random(&mut rng, s.weight_len());
-        let b = random(&mut rng, s.out_channels);
-        let (bx, bw, bb) = (
-            gpu.upload_f32("x", &to_f32(&x)),
-            gpu.upload_f32("w", &to_f32(&w)),
-            gpu.upload_f32("b", &to_f32(&b)),
-        );
-        let by = gpu.storage_buffer("y", (s.output_len() * 4) as u64);
+        let Forward {
+            x,
+            w,
+            b,
+            bx,
+            bw,
+            bb,
+            by,
+        } = forward_operands(&gpu, &mut rng, &s);
         let outputs = |launch: &Launch| {
             run(
                 &gpu,

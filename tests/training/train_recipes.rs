@@ -25,6 +25,23 @@ fn options(data: &std::path::Path, out: std::path::PathBuf, preset: &str) -> Tra
     o
 }
 
+/// Five steps of `loss` after a mean warm-up of two, validated on sequence
+/// 02 at every step.
+fn validated_warmup_run(
+    data: &std::path::Path,
+    out: std::path::PathBuf,
+    preset: &str,
+    loss: LossKind,
+) -> TrainOptions {
+    let mut o = options(data, out, preset);
+    o.val = vec!["02".into()];
+    o.validate_every = 1;
+    o.steps = Some(5);
+    o.mean_warmup = 2;
+    o.loss = loss;
+    o
+}
+
 fn config_of(run: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap()
 }
@@ -253,15 +270,9 @@ fn a_run_from_another_runs_warmup_equals_the_run_from_scratch() {
     let data = root.join("data");
     micro_world(&data, 3, 12, 5);
     let preset = standardised_micro(&root);
-    let with = |out: &str, loss: LossKind| {
-        let mut o = options(&data, root.join(out), &preset);
-        o.val = vec!["02".into()];
-        o.validate_every = 1;
-        o.steps = Some(5);
-        o.mean_warmup = 2;
-        o.ema_decay = 0.9;
-        o.loss = loss;
-        o
+    let with = |out: &str, loss: LossKind| TrainOptions {
+        ema_decay: 0.9,
+        ..validated_warmup_run(&data, root.join(out), &preset, loss)
     };
     let mut mse = with("mse", LossKind::Mse);
     mse.axis_weights = AxisWeights::Standardised;
@@ -338,15 +349,8 @@ fn select_after_keeps_the_best_among_the_later_validations() {
     let data = root.join("data");
     micro_world(&data, 3, 12, 5);
     let preset = standardised_micro(&root);
-    let with = |out: &str, loss: LossKind| {
-        let mut o = options(&data, root.join(out), &preset);
-        o.val = vec!["02".into()];
-        o.validate_every = 1;
-        o.steps = Some(5);
-        o.mean_warmup = 2;
-        o.loss = loss;
-        o
-    };
+    let with =
+        |out: &str, loss: LossKind| validated_warmup_run(&data, root.join(out), &preset, loss);
     let mut mse = with("mse", LossKind::Mse);
     mse.axis_weights = AxisWeights::Standardised;
     train(&gpu, &mse).unwrap();
