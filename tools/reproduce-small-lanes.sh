@@ -6,19 +6,23 @@
 # (seeds 1-3; each seed's mse run first, its other losses started from its
 # warm-up with --from-warmup). Then:
 #
-#   uvo reproduce --scale small --runs "$RUNS" --out docs/reproduction-recipe3
+#   uvo reproduce --scale small --runs "$RUNS" --out docs/reproduction-recipe4
 #
 # (docs/reproduction holds the first recipe's runs, trained without the
 # batch-norm refresh; docs/reproduction-recipe2 the second's, which kept
-# the best validation after the warm-up; docs/reproduction-recipe3 this
-# recipe's, which keeps the best after step 1200.)
+# the best validation after the warm-up; docs/reproduction-recipe3 the
+# third's, which keeps the best after step 1200; docs/reproduction-recipe4
+# this recipe's: the same runs, each scored by its final weight average,
+# average.safetensors, which only a run trained here has: a run recorded
+# in docs/reproduction-recipe3 stands by its best's predictions, not its
+# average's, so the script trains it again.)
 #
 # Environment: UVO (default target/release/uvo; train from a copy, so that
 # rebuilding does not change a running run), WORLD (default
 # data/uvo-train-world: `uvo synth --out data/uvo-train-world --sequences 18
 # --frames 600 --size 208x64 --seed 1`), RUNS (default runs/reproduction-small),
 # ENCODER (default runs/flow-small/encoder.safetensors), RECORDS (default
-# docs/reproduction-recipe3/runs: runs recorded there as finished, by `uvo reproduce
+# docs/reproduction-recipe4/runs: runs recorded there as finished, by `uvo reproduce
 # --no-training` in an earlier session, are not trained again), SECONDS_LIMIT
 # (per invocation of uvo train, default 30000), WARMUPS (default RUNS: a
 # folder of runs whose mse-seedS saved the end of its mean warm-up with
@@ -31,7 +35,7 @@ UVO=${UVO:-target/release/uvo}
 WORLD=${WORLD:-data/uvo-train-world}
 RUNS=${RUNS:-runs/reproduction-small}
 ENCODER=${ENCODER:-runs/flow-small/encoder.safetensors}
-RECORDS=${RECORDS:-docs/reproduction-recipe3/runs}
+RECORDS=${RECORDS:-docs/reproduction-recipe4/runs}
 WARMUPS=${WARMUPS:-$RUNS}
 mkdir -p "$RUNS"
 

@@ -1,7 +1,7 @@
 //! `uvo reproduce`: the paper's three experiments (library: `uvo::reproduce`).
 
 use std::path::PathBuf;
-use uvo::reproduce::plan::Scale;
+use uvo::reproduce::plan::{Evaluated, Scale};
 use uvo::reproduce::{reproduce, ReproduceOptions, ReproduceOutcome};
 
 #[derive(clap::Args)]
@@ -26,6 +26,12 @@ pub struct ReproduceArgs {
     /// chosen parameters, small enough to commit.
     #[arg(long)]
     pub runs: Option<PathBuf>,
+    /// Which parameters of each run the tables score: best (the best
+    /// validation t_rel, after the scale's --select-after) or average (the
+    /// weight average at the last step, no selection). Default: the scale's
+    /// (small: average; the others: best).
+    #[arg(long)]
+    pub evaluate: Option<String>,
     /// Train nothing: record the finished runs (config, metrics and
     /// predictions, kept in OUT), list the others, and write the tables only
     /// once every run has finished (runs trained elsewhere, e.g. by
@@ -56,6 +62,7 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
         runs: args.runs,
         scale: Scale::parse(&args.scale)?,
         seeds: args.seeds,
+        evaluate: args.evaluate.as_deref().map(Evaluated::parse).transpose()?,
         no_training: args.no_training,
         command_line,
     };

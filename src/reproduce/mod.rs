@@ -43,6 +43,8 @@ pub struct ReproduceOptions {
     pub kitti: Option<PathBuf>,
     pub scale: Scale,
     pub seeds: usize,
+    /// Which parameters of each run the tables score (default: the scale's).
+    pub evaluate: Option<plan::Evaluated>,
     /// Train nothing: record the finished runs and their predictions, list
     /// the others, and write the tables only when every run has finished.
     pub no_training: bool,
@@ -119,7 +121,16 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     std::fs::create_dir_all(&o.out)
         .with_context(|| format!("{}: cannot create", o.out.display()))?;
     let out = std::path::absolute(&o.out)?;
-    let plan = ScalePlan::new(o.scale);
+    let mut plan = ScalePlan::new(o.scale);
+    if let Some(e) = o.evaluate {
+        plan.train.evaluated = e;
+    }
+    if plan.train.evaluated == plan::Evaluated::FinalAverage && plan.train.ema_decay == 0.0 {
+        bail!(
+            "--evaluate average: scale {} keeps no weight average (its runs train without --ema-decay); use --evaluate best",
+            plan.scale.name()
+        );
+    }
     let gpu = Gpu::new()?;
     let preset = preset_for(&plan, &out)?;
     let encoder = encoder_for(&plan, o.encoder.as_deref())?;
@@ -159,7 +170,7 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
                 &runs_dir,
             );
             let record = records_dir.join(format!("{loss}-seed{seed}"));
-            match train_or_reuse(&gpu, &opts, &record, unfinished)? {
+            match train_or_reuse(&gpu, &opts, &record, unfinished, plan.train.evaluated)? {
                 Some(m) => models.push(m),
                 None => not_finished.push(format!("{loss}-seed{seed}")),
             }
@@ -318,9 +329,13 @@ pub fn reproduce(o: &ReproduceOptions) -> Result<ReproduceOutcome> {
     for (m, _) in &uvo {
         let checkpoint = m.checkpoint.as_deref().with_context(|| {
             format!(
-                "{}: the uvo run's parameters are not kept ({} has no best.safetensors)",
+                "{}: the uvo run's parameters are not kept ({} holds no {})",
                 m.run_name(),
-                m.run_dir.display()
+                m.run_dir.display(),
+                match m.evaluated {
+                    plan::Evaluated::Best => "best.safetensors",
+                    plan::Evaluated::FinalAverage => "average.safetensors",
+                }
             )
         })?;
         table3.push(table_loopclose::loop_table(

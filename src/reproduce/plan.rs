@@ -62,6 +62,35 @@ pub struct WorldPlan {
     pub render_size: Option<(u32, u32)>,
 }
 
+/// Which parameters of each finished run the tables score.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Evaluated {
+    /// `best.safetensors`: the best validation t_rel (after `--select-after`).
+    Best,
+    /// `average.safetensors`: the weight average at the run's last step, with
+    /// no selection by validation (which is then only logged).
+    FinalAverage,
+}
+
+impl Evaluated {
+    pub fn parse(name: &str) -> Result<Evaluated> {
+        match name {
+            "best" => Ok(Evaluated::Best),
+            "average" => Ok(Evaluated::FinalAverage),
+            other => bail!("--evaluate {other:?}: expected best or average"),
+        }
+    }
+
+    /// How the report names the scored parameters.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Evaluated::Best => "the best by validation t_rel",
+            Evaluated::FinalAverage => "the final weight average (no selection by validation)",
+        }
+    }
+}
+
 /// The training budget and hyper-parameters, the same for every loss and seed.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct TrainPlan {
@@ -92,6 +121,8 @@ pub struct TrainPlan {
     pub standardised_squared_losses: bool,
     /// Every run starts from a flow-pretrained encoder (`--init-encoder`).
     pub needs_encoder: bool,
+    /// What the tables score of each run (training is the same either way).
+    pub evaluated: Evaluated,
 }
 
 impl TrainPlan {
@@ -126,6 +157,7 @@ impl TrainPlan {
             select_after: 0,
             standardised_squared_losses: false,
             needs_encoder: false,
+            evaluated: Evaluated::Best,
         }
     }
 }
@@ -195,7 +227,8 @@ impl ScalePlan {
                             squared error before every loss, then the loss; batch 8 x 8 pairs, 1600 steps (102 400 frame pairs), lr 1e-3 \
                             with a cosine decay to a tenth, no jitter, validation of an exponential moving average of the weights \
                             with its batch-norm statistics estimated again over 32 fixed training batches, the best of \
-                            the validations after step 1200 kept (each loss's model trained 400 steps at least by its loss)",
+                            the validations after step 1200 kept and logged, and the tables scoring each run's final weight \
+                            average (no selection by validation: the fourth recipe of docs/LEARNING.md)",
                 world: WorldPlan { seed: 1, train_sequences: 12, val_sequences: 2, test_sequences: 4, frames: 600, loop_sequences: 2, loop_frames: 1200, render_size: Some((208, 64)) },
                 train: TrainPlan {
                     jitter: 0.0,
@@ -205,6 +238,7 @@ impl ScalePlan {
                     select_after: 1200,
                     standardised_squared_losses: true,
                     needs_encoder: true,
+                    evaluated: Evaluated::FinalAverage,
                     ..TrainPlan::with_defaults(1600, 8, 8, 5, 1e-3, 50, 80, 40)
                 },
                 weighting_max_steps: 20,

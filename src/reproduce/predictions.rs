@@ -4,6 +4,7 @@
 //! infer`, its manifest naming the run and checkpoint) and kept: the tables
 //! are scored from these files, which a later reproduction reuses.
 
+use super::plan::Evaluated;
 use super::runs::TrainedModel;
 use crate::data::cache::FrameStack;
 use crate::data::sequences::{open_sequence, sequence_frames};
@@ -60,30 +61,41 @@ pub struct ModelPredictions {
 }
 
 /// What a predictions folder's manifest records of the model that wrote a
-/// sequence: its run and a fingerprint of the checkpoint's bytes.
+/// sequence: its run, which of its parameters and a fingerprint of the
+/// checkpoint's bytes.
 fn made_by(model: &TrainedModel, checkpoint: &Path) -> Result<serde_json::Value> {
     let p = provenance(checkpoint)?;
     Ok(serde_json::json!({
         "run": model.run_name(),
+        "evaluated": model.evaluated,
         "checkpoint_fnv1a": p["checkpoint_fnv1a"],
         "revision": p["revision"],
     }))
 }
 
 /// Whether `dir` holds every one of `seqs`, complete and written by this
-/// run: by the checkpoint `fingerprint` when it is on this machine, by the
-/// run's name when it is not (a run recorded in an earlier session).
+/// run's `evaluated` parameters: by the checkpoint `fingerprint` when it is
+/// on this machine, by the run's name when it is not (a run recorded in an
+/// earlier session). Manifests written before the choice existed are of the best.
 fn recorded(
     dir: &Path,
-    seqs: &[LoadedSequence],
+    sequences: &[&str],
     run: &str,
+    evaluated: Evaluated,
     fingerprint: Option<&serde_json::Value>,
 ) -> bool {
-    seqs.iter().all(|s| {
-        let Ok(Some(group)) = output_manifest::group(dir, &s.name) else {
+    let evaluated = serde_json::json!(evaluated);
+    sequences.iter().all(|name| {
+        let Ok(Some(group)) = output_manifest::group(dir, name) else {
             return false;
         };
+        let by = group
+            .detail
+            .get("evaluated")
+            .cloned()
+            .unwrap_or_else(|| serde_json::json!(Evaluated::Best));
         group.detail["run"] == run
+            && by == evaluated
             && fingerprint.is_none_or(|f| group.detail["checkpoint_fnv1a"] == *f)
     })
 }
@@ -137,7 +149,8 @@ pub fn predict_model(
     let mut predictor: Option<Predictor> = None;
     let mut run_on = |seqs: &[LoadedSequence], dir: &Path| -> Result<Vec<SequencePrediction>> {
         let id = fingerprint.as_ref().map(|f| &f["checkpoint_fnv1a"]);
-        if !recorded(dir, seqs, &run, id) {
+        let names: Vec<&str> = seqs.iter().map(|s| s.name.as_str()).collect();
+        if !recorded(dir, &names, &run, model.evaluated, id) {
             let (Some(ck), Some(detail)) = (&model.checkpoint, &fingerprint) else {
                 bail!(
                     "{run}: its checkpoint is not on this machine and {} does not hold its predictions of every sequence ({}); train the run again (its options are in {})",
@@ -172,4 +185,58 @@ pub fn predict_model(
     let val = run_on(val, &out.join("val"))?;
     let unseen = run_on(unseen, &out.join("unseen"))?;
     Ok(ModelPredictions { test, val, unseen })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Recorded predictions stand for the parameters that wrote them only:
+    /// a best's are not taken for the final average, and a manifest of
+    /// before the choice is the best's.
+    #[test]
+    fn recorded_predictions_are_of_the_evaluated_parameters() {
+        let dir = std::env::temp_dir().join(format!("uvo-recorded-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let detail = |evaluated: Option<Evaluated>| {
+            let mut d = serde_json::json!({ "run": "uvo-seed1", "checkpoint_fnv1a": "ab12" });
+            if let Some(e) = evaluated {
+                d["evaluated"] = serde_json::json!(e);
+            }
+            d
+        };
+        let finish = |name: &str, d: serde_json::Value| {
+            let file = dir.join(format!("{name}.txt"));
+            std::fs::write(&file, "1 0 0 0 0 1 0 0 0 0 1 0\n").unwrap();
+            output_manifest::finish_group(&dir, "uvo infer", name, &[file.as_path()], d).unwrap();
+        };
+        finish("14", detail(Some(Evaluated::FinalAverage)));
+        finish("15", detail(Some(Evaluated::FinalAverage)));
+        let average = Evaluated::FinalAverage;
+        assert!(recorded(&dir, &["14", "15"], "uvo-seed1", average, None));
+        let id = serde_json::json!("ab12");
+        assert!(recorded(
+            &dir,
+            &["14", "15"],
+            "uvo-seed1",
+            average,
+            Some(&id)
+        ));
+        assert!(!recorded(
+            &dir,
+            &["14", "15"],
+            "uvo-seed1",
+            Evaluated::Best,
+            None
+        ));
+        assert!(!recorded(&dir, &["14", "15"], "uvo-seed2", average, None));
+        let other = serde_json::json!("cd34");
+        assert!(!recorded(&dir, &["14"], "uvo-seed1", average, Some(&other)));
+        assert!(!recorded(&dir, &["14", "16"], "uvo-seed1", average, None));
+        finish("16", detail(None));
+        assert!(recorded(&dir, &["16"], "uvo-seed1", Evaluated::Best, None));
+        assert!(!recorded(&dir, &["16"], "uvo-seed1", average, None));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

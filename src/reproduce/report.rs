@@ -5,7 +5,7 @@
 
 use super::data::DataSplit;
 use super::paired::{self, PairedRow};
-use super::plan::ScalePlan;
+use super::plan::{Evaluated, ScalePlan};
 use super::runs::TrainedModel;
 use super::summary::{Summary, LEARNED_RATIO};
 use super::table_calibration::CalibrationTable;
@@ -322,20 +322,28 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
         "- Training, the same for every loss and seed: {} steps, batch {} x {} frames, windows up to {}, Adam lr {} with {} warm-up steps and cosine decay to {} lr, gradient clip {}, jitter {}, mirror {}{}; {}. Seeds: {:?}.\n",
         t.steps, t.batch, t.seq_len, t.window, t.lr, t.warmup_steps, t.final_lr_fraction, t.clip_norm, t.jitter, t.mirror_probability,
         extras.iter().map(|e| format!("; {e}")).collect::<String>(),
-        if t.validate_every == 0 { "validation at the end only (the evaluated checkpoint is the last)".to_string() } else { format!("validation every {} steps, the evaluated checkpoint the best by validation t_rel", t.validate_every) },
+        match (t.validate_every, t.evaluated) {
+            (_, Evaluated::FinalAverage) => format!("the evaluated parameters {} (validation every {} steps, logged)", t.evaluated.describe(), t.validate_every),
+            (0, Evaluated::Best) => "validation at the end only (the evaluated checkpoint is the last)".to_string(),
+            (every, Evaluated::Best) => format!("validation every {every} steps, the evaluated checkpoint {}", t.evaluated.describe()),
+        },
         r.seeds
     );
-    let _ = writeln!(s, "| loss | seed | steps | best step | training (s) | reused | test t / r vs baseline | forward / yaw step correlation (test) | forward / yaw step gain (test) | learned | checkpoint |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let _ = writeln!(s, "| loss | seed | steps | best step | scored step | training (s) | reused | test t / r vs baseline | forward / yaw step correlation (test) | forward / yaw step gain (test) | learned | checkpoint |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let two_digits = |c: Option<f64>| c.map_or("-".to_string(), |c| format!("{c:.2}"));
     for (m, x) in r.models.iter().zip(&r.summary.runs) {
-        let best = m.best_step.map_or("-".to_string(), |b| b.to_string());
+        let step = |b: Option<u64>| b.map_or("-".to_string(), |b| b.to_string());
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.0} | {} | {:.2}x / {:.2}x | {} / {} | {} / {} | {} | `{}` |",
+            "| {} | {} | {} | {} | {} | {:.0} | {} | {:.2}x / {:.2}x | {} / {} | {} / {} | {} | `{}` |",
             m.loss,
             m.seed,
             m.steps,
-            best,
+            step(m.best_step),
+            match m.evaluated {
+                Evaluated::Best => step(m.scored_step),
+                Evaluated::FinalAverage => format!("{} (final average)", step(m.scored_step)),
+            },
             m.train_seconds,
             if m.reused { "yes" } else { "no" },
             x.test.t_ratio,

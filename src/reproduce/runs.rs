@@ -5,14 +5,16 @@
 //! options is refused, naming what differs (it is not deleted).
 
 use super::data::DataSplit;
-use super::plan::TrainPlan;
+use super::plan::{Evaluated, TrainPlan};
 use crate::gpu::Gpu;
 use crate::ops::loss_config::LossKind;
 use crate::train::run_folder::{
     check_resume_options, check_warmup_options, data_fingerprint, warmup_checkpoint_path,
 };
 use crate::train::state::TrainState;
-use crate::train::trainer::{best_checkpoint_path, decisive, last_checkpoint_path};
+use crate::train::trainer::{
+    average_checkpoint_path, best_checkpoint_path, decisive, last_checkpoint_path,
+};
 use crate::train::{train, AxisWeights, TrainOptions};
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
@@ -39,13 +41,18 @@ pub struct TrainedModel {
     pub loss: String,
     pub seed: u64,
     pub run_dir: PathBuf,
-    /// `best.safetensors` (by validation t_rel) when there is one, else
-    /// `last`; none for a run known only from its record (a finished run of
-    /// an earlier session whose checkpoint was not kept: its recorded
-    /// predictions stand for it).
+    /// The parameters `evaluated` names: `best.safetensors` (by validation
+    /// t_rel) when there is one, else `last`; or `average.safetensors`. None
+    /// for a run known only from its record (a finished run of an earlier
+    /// session whose checkpoint was not kept: its recorded predictions stand
+    /// for it).
     pub checkpoint: Option<PathBuf>,
+    pub evaluated: Evaluated,
     pub steps: u64,
     pub best_step: Option<u64>,
+    /// The step of the scored parameters: the best's, or the last (the
+    /// final average's, whose validation is the run's last).
+    pub scored_step: Option<u64>,
     /// Training seconds over every invocation of the run.
     pub train_seconds: f64,
     /// Finished by an earlier `uvo reproduce` and reused as it was.
@@ -215,19 +222,39 @@ fn kept_what_select_after_keeps(
         .is_ok_and(|s| s.step >= total_steps && s.best_step.is_some_and(|b| b > opts.select_after))
 }
 
-/// The finished run of `opts` in `run` (its folder, or its record).
-fn finished_model(run: &Path, opts: &TrainOptions, reused: bool) -> Result<TrainedModel> {
+/// The finished run of `opts` in `run` (its folder, or its record), its
+/// `evaluated` parameters the ones scored.
+fn finished_model(
+    run: &Path,
+    opts: &TrainOptions,
+    reused: bool,
+    evaluated: Evaluated,
+) -> Result<TrainedModel> {
     let state = TrainState::load(&run.join("last.json"))?;
-    let checkpoint = [best_checkpoint_path(run), last_checkpoint_path(run)]
-        .into_iter()
-        .find(|p| p.is_file());
+    let (candidates, scored_step) = match evaluated {
+        Evaluated::Best => (
+            vec![best_checkpoint_path(run), last_checkpoint_path(run)],
+            state.best_step,
+        ),
+        Evaluated::FinalAverage => (vec![average_checkpoint_path(run)], Some(state.step)),
+    };
+    let checkpoint = candidates.into_iter().find(|p| p.is_file());
+    if evaluated == Evaluated::FinalAverage && checkpoint.is_none() && !reused {
+        // Trained here just now: the average must be there.
+        bail!(
+            "{}: no average.safetensors after training; the run keeps no weight average (--ema-decay 0)",
+            run.display()
+        );
+    }
     Ok(TrainedModel {
         loss: opts.loss.to_string(),
         seed: opts.seed,
         run_dir: run.to_path_buf(),
         checkpoint,
+        evaluated,
         steps: state.step,
         best_step: state.best_step,
+        scored_step,
         train_seconds: state.seconds,
         reused,
         command: train_command(opts),
@@ -280,6 +307,7 @@ pub fn train_or_reuse(
     opts: &TrainOptions,
     record: &Path,
     unfinished: Unfinished,
+    evaluated: Evaluated,
 ) -> Result<Option<TrainedModel>> {
     let run = &opts.out;
     let mut o = opts.clone();
@@ -292,14 +320,14 @@ pub fn train_or_reuse(
             record.display(),
             run.display()
         );
-        return finished_model(record, opts, true).map(Some);
+        return finished_model(record, opts, true, evaluated).map(Some);
     }
     match recorded(run, opts)? {
         Recorded::Same { total_steps } => {
             let state = TrainState::load(&run.join("last.json")).ok();
             if state.as_ref().is_some_and(|s| s.step >= total_steps) {
                 eprintln!("uvo reproduce: reusing the finished run {}", run.display());
-                return finished_model(run, opts, true).map(Some);
+                return finished_model(run, opts, true, evaluated).map(Some);
             }
             o.resume = last_checkpoint_path(run).is_file() && state.is_some();
         }
@@ -343,7 +371,7 @@ pub fn train_or_reuse(
     if outcome.interrupted {
         bail!("training {} was interrupted at step {} of {}; run the same `uvo reproduce` again to continue", run.display(), outcome.step, outcome.total_steps);
     }
-    finished_model(run, opts, false).map(Some)
+    finished_model(run, opts, false, evaluated).map(Some)
 }
 
 #[cfg(test)]
@@ -511,5 +539,36 @@ mod tests {
         for run in [late, early, at_threshold, unfinished, other, from_stricter] {
             let _ = std::fs::remove_dir_all(run);
         }
+    }
+
+    /// The tables score the parameters the plan names, at their step: the
+    /// best at its step, or the final average at the last step; a record
+    /// without the file stands by its predictions, a run trained here
+    /// without its average is an error.
+    #[test]
+    fn the_scored_checkpoint_is_the_one_the_plan_evaluates() {
+        let mut o = TrainOptions::new(
+            Path::new("/no/such/world"),
+            vec!["00".into()],
+            vec!["01".into()],
+            PathBuf::from("/r/uvo-seed2"),
+        );
+        o.steps = Some(1600);
+        let run = run_folder("scored", &o, 1600, Some(1440));
+        std::fs::write(best_checkpoint_path(&run), b"best").unwrap();
+        let best = finished_model(&run, &o, true, Evaluated::Best).unwrap();
+        assert_eq!(best.checkpoint, Some(best_checkpoint_path(&run)));
+        assert_eq!((best.best_step, best.scored_step), (Some(1440), Some(1440)));
+        let without = finished_model(&run, &o, true, Evaluated::FinalAverage).unwrap();
+        assert_eq!(without.checkpoint, None, "best is not the average");
+        assert!(finished_model(&run, &o, false, Evaluated::FinalAverage).is_err());
+        std::fs::write(average_checkpoint_path(&run), b"average").unwrap();
+        let average = finished_model(&run, &o, false, Evaluated::FinalAverage).unwrap();
+        assert_eq!(average.checkpoint, Some(average_checkpoint_path(&run)));
+        assert_eq!(
+            (average.best_step, average.scored_step),
+            (Some(1440), Some(1600))
+        );
+        let _ = std::fs::remove_dir_all(run);
     }
 }

@@ -7,6 +7,7 @@
 //! times the baseline on both t_rel and r_rel). Paths are as the command was given `--out`, so
 //! they hold from where it ran (the repository's root for docs/).
 
+use super::plan::Evaluated;
 use super::runs::TrainedModel;
 use crate::eval::evaluate::EvalFigures;
 use crate::eval::step_agreement::{StepAgreement, StepPairs};
@@ -107,6 +108,10 @@ pub struct RunRecord {
     pub pairs: u64,
     pub steps: u64,
     pub best_step: Option<u64>,
+    /// Which parameters the figures are of (`best` or `final-average`).
+    pub evaluated: Evaluated,
+    /// Their step: the best's, or the last.
+    pub scored_step: Option<u64>,
     pub revision: Option<String>,
     pub run_dir: String,
     pub predictions: String,
@@ -117,7 +122,7 @@ pub struct RunRecord {
     /// On the test sequences: the slope of the predicted on the true steps
     /// (under 1 where the network shrinks its steps, as an under-turning yaw).
     pub step_gain: AxisFigures,
-    /// The validation of the chosen checkpoint, as the run logged it.
+    /// The validation of the scored parameters, as the run logged it.
     pub validation: Option<Value>,
     pub validation_step_correlation: Option<AxisFigures>,
     /// Absent for runs logged before validations measured the gain.
@@ -147,7 +152,7 @@ pub fn record(i: RunInputs) -> Result<RunRecord> {
         .as_ref()
         .and_then(|c| c["git_revision"].as_str())
         .map(str::to_string);
-    let validation = validation_at(&m.run_dir, m.best_step)?;
+    let validation = validation_at(&m.run_dir, m.scored_step)?;
     let logged = |name: &str| {
         validation.as_ref().and_then(|v| {
             let axes = v[name].as_array()?;
@@ -164,6 +169,8 @@ pub fn record(i: RunInputs) -> Result<RunRecord> {
         pairs: m.steps * i.pairs_per_step,
         steps: m.steps,
         best_step: m.best_step,
+        evaluated: m.evaluated,
+        scored_step: m.scored_step,
         revision,
         run_dir: i.run_record_dir,
         predictions: i.predictions,

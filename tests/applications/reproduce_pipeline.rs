@@ -29,6 +29,7 @@ fn options(out: &Path) -> ReproduceOptions {
         runs: Some(runs_of(out)),
         scale: Scale::Micro,
         seeds: 2,
+        evaluate: None,
         no_training: false,
         command_line: "uvo reproduce --scale micro --seeds 2".into(),
     }
