@@ -86,7 +86,7 @@ impl Evaluated {
     pub fn describe(self) -> &'static str {
         match self {
             Evaluated::Best => "the best by validation t_rel",
-            Evaluated::FinalAverage => "the final weight average (no selection by validation)",
+            Evaluated::FinalAverage => "the final weight average, chosen by no validation",
         }
     }
 }

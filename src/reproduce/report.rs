@@ -312,10 +312,16 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
         ));
     }
     if t.select_after > 0 {
-        extras.push(format!(
-            "the evaluated checkpoint is chosen among the validations after step {} (`--select-after`)",
-            t.select_after
-        ));
+        extras.push(match t.evaluated {
+            Evaluated::Best => format!(
+                "the evaluated checkpoint is chosen among the validations after step {} (`--select-after`)",
+                t.select_after
+            ),
+            Evaluated::FinalAverage => format!(
+                "`best.safetensors` is kept among the validations after step {} (`--select-after`) but not scored",
+                t.select_after
+            ),
+        });
     }
     let _ = writeln!(
         s,
@@ -323,7 +329,7 @@ pub fn markdown(r: &Reproduction, dir: &Path) -> String {
         t.steps, t.batch, t.seq_len, t.window, t.lr, t.warmup_steps, t.final_lr_fraction, t.clip_norm, t.jitter, t.mirror_probability,
         extras.iter().map(|e| format!("; {e}")).collect::<String>(),
         match (t.validate_every, t.evaluated) {
-            (_, Evaluated::FinalAverage) => format!("the evaluated parameters {} (validation every {} steps, logged)", t.evaluated.describe(), t.validate_every),
+            (_, Evaluated::FinalAverage) => format!("the evaluated parameters are {}; validation every {} steps, logged", t.evaluated.describe(), t.validate_every),
             (0, Evaluated::Best) => "validation at the end only (the evaluated checkpoint is the last)".to_string(),
             (every, Evaluated::Best) => format!("validation every {every} steps, the evaluated checkpoint {}", t.evaluated.describe()),
         },
