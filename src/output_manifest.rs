@@ -127,6 +127,23 @@ pub fn check_listed(file: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The detail recorded with the group that lists `file` (none where the
+/// folder has no manifest or no group lists it).
+pub fn detail_of(file: &Path) -> Result<Option<serde_json::Value>> {
+    let dir = file
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let Some(m) = read(dir)? else { return Ok(None) };
+    let Some(name) = file.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return Ok(None);
+    };
+    Ok(m.groups
+        .into_values()
+        .find(|g| g.files.contains(&name))
+        .map(|g| g.detail))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -20,6 +20,7 @@ fn figures_render_without_any_text_when_no_font_exists() {
         est: n.est,
         step_cov: Some(vec![diag_cov(&SIGMA); 600]),
         global_cov: None,
+        lag_correlation: Vec::new(),
     };
     let e = evaluate(&[input], Alignment::Se3, None).unwrap();
     let figs = render_all(&e.figures, &e.details, 50, false).unwrap();

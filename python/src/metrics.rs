@@ -58,6 +58,8 @@ fn sequence(
         est,
         step_cov,
         global_cov: None,
+        // Arrays carry no writer's manifest: windows as independent steps.
+        lag_correlation: Vec::new(),
     })
 }
 

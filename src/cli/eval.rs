@@ -37,6 +37,11 @@ pub struct EvalArgs {
     /// Draw a covariance ellipse every this many frames.
     #[arg(long, default_value_t = 100)]
     pub ellipse_every: usize,
+    /// Compound the windows as if the steps' errors were independent, even
+    /// where the covariances' manifest records their lag correlations
+    /// (`uvo recalibrate --lags`, applied by `uvo infer`).
+    #[arg(long)]
+    pub independent_windows: bool,
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
@@ -68,6 +73,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         plots: a.plots,
         report: a.report,
         ellipse_every: a.ellipse_every,
+        independent_windows: a.independent_windows,
     };
     let outcome = run_eval(&opts)?;
     if !outcome.plot_text {

@@ -4,7 +4,7 @@ use anyhow::Context;
 use std::path::PathBuf;
 use uvo::data::sequences::{check_sequences, open_sequence, parse_list, sequence_frames};
 use uvo::gpu::Gpu;
-use uvo::infer::write::{commit_predictions, provenance, stage_prediction};
+use uvo::infer::write::{commit_predictions, covariance_detail, provenance, stage_prediction};
 use uvo::infer::Predictor;
 use uvo::model::Checkpoint;
 
@@ -46,7 +46,7 @@ pub fn run(args: InferArgs) -> anyhow::Result<()> {
     check_sequences(&args.data, &names, "--sequences")?;
     let ck = Checkpoint::load(&args.checkpoint)
         .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
-    let written_by = provenance(&args.checkpoint)?;
+    let mut written_by = provenance(&args.checkpoint)?;
     let cfg = ck.params.config.clone();
     let seqs = names
         .iter()
@@ -58,6 +58,12 @@ pub fn run(args: InferArgs) -> anyhow::Result<()> {
     predictor.set_parameters(&ck.params)?;
     if !args.no_recalibration {
         predictor.set_recalibration(ck.recalibration.clone());
+        if let (Some(d), Some(c)) = (
+            written_by.as_object_mut(),
+            covariance_detail(ck.recalibration.as_ref()).as_object(),
+        ) {
+            d.extend(c.clone());
+        }
     }
     uvo::files::remove_stale_temporaries(&args.out);
     // Every sequence staged before any replaces an earlier file: an

@@ -6,7 +6,7 @@ use anyhow::Context;
 use std::path::PathBuf;
 use uvo::data::sequences::{check_sequences, open_sequence, parse_list, sequence_frames};
 use uvo::eval::calibration::step_residuals;
-use uvo::eval::consistency::consistency;
+use uvo::eval::consistency::{consistency, consistency_by_window, Track, MAX_WINDOW};
 use uvo::gpu::Gpu;
 use uvo::infer::Predictor;
 use uvo::model::recalibration::Recalibration;
@@ -30,6 +30,11 @@ pub struct RecalibrateArgs {
     /// Scale images of another size to the network's input size.
     #[arg(long)]
     pub resize: bool,
+    /// Also fit the correlation of the errors in time at lags 1..=N, with
+    /// which windows of up to N + 1 steps are compounded (0: the steps
+    /// taken as independent).
+    #[arg(long, default_value_t = MAX_WINDOW - 1)]
+    pub lags: usize,
 }
 
 pub fn run(args: RecalibrateArgs) -> anyhow::Result<()> {
@@ -46,6 +51,7 @@ pub fn run(args: RecalibrateArgs) -> anyhow::Result<()> {
     let mut predictor = Predictor::new(&gpu, &cfg, 32, None, 0)?;
     predictor.set_parameters(&ck.params)?;
     let (mut errors, mut covariances) = (Vec::new(), Vec::new());
+    let mut sequences = Vec::new();
     for name in &names {
         let seq = open_sequence(&args.data, name, &cfg, args.resize)?;
         let gt = seq
@@ -55,13 +61,22 @@ pub fn run(args: RecalibrateArgs) -> anyhow::Result<()> {
         let pred = predictor
             .predict(&sequence_frames(&seq, &cfg)?)
             .with_context(|| format!("sequence {name}"))?;
-        let e = step_residuals(&gt, &pred.global_poses());
-        covariances.extend(pred.step_covariances().into_iter().take(e.len()));
-        errors.extend(e);
+        let est = pred.global_poses();
+        let e = step_residuals(&gt, &est);
+        let covs: Vec<_> = pred.step_covariances().into_iter().take(e.len()).collect();
+        covariances.extend(covs.iter().copied());
+        errors.extend(e.iter().copied());
+        sequences.push((gt, est, e, covs));
     }
     let before = consistency(&errors, &covariances, 1);
     let fitted_on = format!("{} sequences {}", args.data.display(), names.join(","));
-    let r = Recalibration::fit(&errors, &covariances, fitted_on)
+    let mut r = Recalibration::fit(&errors, &covariances, fitted_on)
+        .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
+    let per_sequence: Vec<_> = sequences
+        .iter()
+        .map(|(_, _, e, c)| (e.clone(), c.clone()))
+        .collect();
+    r.fit_lag_correlation(&per_sequence, args.lags)
         .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
     let after: Vec<_> = covariances.iter().map(|c| r.apply(c)).collect();
     let after = consistency(&errors, &after, 1);
@@ -93,6 +108,32 @@ pub fn run(args: RecalibrateArgs) -> anyhow::Result<()> {
         "NEES 6-D {:.2} -> {:.2} (ideal 6); NLL {:.2} -> {:.2} nats per step",
         before.nees_6d.mean, after.nees_6d.mean, before.gaussian_nll, after.gaussian_nll
     );
+    if !r.lag_correlation.is_empty() {
+        println!("lag correlation of the errors (rho_x rho_y rho_z phi_x phi_y phi_z):");
+        for (d, lag) in r.lag_correlation.iter().enumerate() {
+            let cells: Vec<String> = lag.iter().map(|x| format!("{x:>6.3}")).collect();
+            println!("  lag {}: {}", d + 1, cells.join(" "));
+        }
+        let scaled: Vec<Vec<_>> = sequences
+            .iter()
+            .map(|(_, _, _, c)| c.iter().map(|s| r.apply(s)).collect())
+            .collect();
+        let tracks: Vec<Track> = sequences
+            .iter()
+            .zip(&scaled)
+            .map(|((gt, est, _, _), c)| (gt.as_slice(), est.as_slice(), c.as_slice()))
+            .collect();
+        let windows = r.lag_correlation.len() + 1;
+        let independent = consistency_by_window(&tracks, windows, &[]);
+        let correlated = consistency_by_window(&tracks, windows, &r.lag_correlation);
+        println!("window  NEES 6-D as independent -> with the lags (ideal 6)");
+        for (a, b) in independent.iter().zip(&correlated).skip(1) {
+            println!(
+                "{:>6}  {:>8.2} -> {:.2}",
+                a.window, a.nees_6d.mean, b.nees_6d.mean
+            );
+        }
+    }
     println!("recalibrated model: {}", args.out.display());
     Ok(())
 }

@@ -20,7 +20,7 @@
 use super::calibration::{step_residuals, AXIS_NAMES};
 use super::chi_square::{chi_square_cdf, chi_square_quantile};
 use super::gaussian::two_sided_k;
-use crate::lie::compound::{compound_definite, Order};
+use crate::lie::correlated_window::window_covariance;
 use crate::lie::{se3, Pose};
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use serde::Serialize;
@@ -218,12 +218,15 @@ pub fn consistency(
 
 /// Errors and covariances of every window of `k` consecutive steps (windows
 /// overlap): the composed estimate against the composed ground truth, and
-/// the step covariances compounded along the estimate (4th order).
+/// the step covariances compounded along the estimate (4th order), with
+/// the steps' errors correlated at the lags of `lag_correlation` (none:
+/// independent; `lie::correlated_window`).
 pub fn window_errors(
     gt: &[Pose],
     est: &[Pose],
     step_covariances: &[Matrix6<f64>],
     k: usize,
+    lag_correlation: &[[f64; 6]],
 ) -> (Vec<Vector6<f64>>, Vec<Matrix6<f64>>) {
     let steps = step_covariances
         .len()
@@ -236,15 +239,18 @@ pub fn window_errors(
         return (errors, covariances);
     }
     for start in 0..=steps - k {
-        let mut sigma = step_covariances[start];
-        let mut composed = relative[start];
-        for j in start + 1..start + k {
-            sigma = compound_definite(&sigma, &step_covariances[j], &composed, Order::Fourth);
-            composed = composed * relative[j];
-        }
+        let window = start..start + k;
+        let composed = relative[window.clone()]
+            .iter()
+            .skip(1)
+            .fold(relative[start], |t, r| t * *r);
         let t_gt = gt[start].inverse() * gt[start + k];
         errors.push(se3::log(&(composed * t_gt.inverse())));
-        covariances.push(sigma);
+        covariances.push(window_covariance(
+            &step_covariances[window.clone()],
+            &relative[window],
+            lag_correlation,
+        ));
     }
     (errors, covariances)
 }
@@ -264,14 +270,33 @@ pub fn axis_cells(a: &AxisConsistency) -> String {
     )
 }
 
+/// How the windows' covariances treat the steps' errors, in words.
+pub fn window_model(lag_correlation: &[[f64; 6]]) -> String {
+    if lag_correlation.is_empty() {
+        return "with the steps' errors taken as independent".into();
+    }
+    format!(
+        "with the steps' errors correlated at lags 1-{} as the covariances' writer recorded them (`uvo recalibrate --lags`; lag 1: {})",
+        lag_correlation.len(),
+        lag_correlation[0]
+            .iter()
+            .map(|r| format!("{r:.2}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    )
+}
+
 /// The report's tables: per window the NEES, NLL and joint calibration;
 /// per axis, for single steps and the longest window, coverage, z^2,
 /// sharpness and how sigma follows the error.
-pub fn markdown(windows: &[Consistency]) -> String {
+pub fn markdown(windows: &[Consistency], lag_correlation: &[[f64; 6]]) -> String {
     use std::fmt::Write as _;
-    let mut s = String::from(
-        "Error `e = log(T_est T_gt^-1)`, tangent `[rho; phi]` (m, rad); windows of k steps compound the step covariances along the estimate (4th order) and compare the composed estimate with the composed ground truth.\n\n\
-         | window (steps) | errors | NEES 6-D mean (ideal 6) | in chi2(6) 95 % band | NEES translation (ideal 3) | NEES rotation (ideal 3) | NLL (nats) | joint miscalibration area |\n\
+    let mut s = format!(
+        "Error `e = log(T_est T_gt^-1)`, tangent `[rho; phi]` (m, rad); windows of k steps compound the step covariances along the estimate (4th order) {} and compare the composed estimate with the composed ground truth.\n\n",
+        window_model(lag_correlation)
+    );
+    s.push_str(
+        "| window (steps) | errors | NEES 6-D mean (ideal 6) | in chi2(6) 95 % band | NEES translation (ideal 3) | NEES rotation (ideal 3) | NLL (nats) | joint miscalibration area |\n\
          | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for c in windows {
@@ -316,8 +341,13 @@ pub const MAX_WINDOW: usize = 5;
 pub type Track<'a> = (&'a [Pose], &'a [Pose], &'a [Matrix6<f64>]);
 
 /// The figures of single steps (window 1) and of compounded windows of
-/// 2..=`max_window` steps, every track's errors pooled.
-pub fn consistency_by_window(tracks: &[Track], max_window: usize) -> Vec<Consistency> {
+/// 2..=`max_window` steps, every track's errors pooled, the windows
+/// compounded with the steps' `lag_correlation` (empty: independent).
+pub fn consistency_by_window(
+    tracks: &[Track],
+    max_window: usize,
+    lag_correlation: &[[f64; 6]],
+) -> Vec<Consistency> {
     let mut out = Vec::new();
     for k in 1..=max_window {
         let (mut e, mut c) = (Vec::new(), Vec::new());
@@ -327,7 +357,7 @@ pub fn consistency_by_window(tracks: &[Track], max_window: usize) -> Vec<Consist
                 let n = r.len().min(covs.len());
                 (r[..n].to_vec(), covs[..n].to_vec())
             } else {
-                window_errors(gt, est, covs, k)
+                window_errors(gt, est, covs, k, lag_correlation)
             };
             e.extend(ek);
             c.extend(ck);
@@ -476,6 +506,55 @@ mod tests {
         );
     }
 
+    /// Windows of steps whose errors last (an AR(1) of 0.9 on every axis):
+    /// compounded as independent they are overconfident; with the lag
+    /// correlations they hold the composed error as steps do.
+    #[test]
+    fn windows_of_correlated_errors_are_held_with_their_lags() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+        let a: f64 = 0.9;
+        let c: Matrix6<f64> =
+            Matrix6::from_diagonal(&Vector6::new(4e-4, 1e-4, 2.5e-3, 1e-6, 4e-6, 1e-6));
+        let step = se3::exp(&Vector6::new(0.0, 0.0, 1.0, 0.0, 0.01, 0.0));
+        let (mut gt, mut est, mut covs) = (vec![Pose::identity()], vec![Pose::identity()], vec![]);
+        let mut z = Vector6::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal));
+        for i in 0..4_000 {
+            z = z * a
+                + Vector6::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal))
+                    * (1.0 - a * a).sqrt();
+            let e = Vector6::from_fn(|x, _| z[x] * c[(x, x)].sqrt());
+            gt.push(gt[i] * step);
+            est.push(est[i] * (se3::exp(&e) * step));
+            covs.push(c);
+        }
+        let lags: Vec<[f64; 6]> = (1..5).map(|d| [a.powi(d); 6]).collect();
+        let with = consistency_by_window(&[(&gt, &est, &covs)], 5, &lags);
+        let without = consistency_by_window(&[(&gt, &est, &covs)], 5, &[]);
+        assert!(
+            (with[0].nees_6d.mean - without[0].nees_6d.mean).abs() < 1e-12,
+            "steps alike"
+        );
+        for (w, i) in with.iter().zip(&without).skip(1) {
+            assert!(
+                (w.nees_6d.mean - 6.0).abs() < 0.8,
+                "window {} with the lags: NEES {}",
+                w.window,
+                w.nees_6d.mean
+            );
+            assert!(
+                i.nees_6d.mean > 8.0,
+                "window {} as independent: {}",
+                i.window,
+                i.nees_6d.mean
+            );
+        }
+        assert!(
+            without[4].nees_6d.mean > 15.0,
+            "{}",
+            without[4].nees_6d.mean
+        );
+    }
+
     /// Windows: steps perturbed by left noise of their stated covariance;
     /// the compounded covariance holds the composed error as a single step's does.
     #[test]
@@ -500,7 +579,7 @@ mod tests {
             est.push(est[i] * noisy);
             covs.push(c);
         }
-        let by = consistency_by_window(&[(&gt, &est, &covs)], 5);
+        let by = consistency_by_window(&[(&gt, &est, &covs)], 5, &[]);
         assert_eq!(
             by.iter().map(|c| c.window).collect::<Vec<_>>(),
             [1, 2, 3, 4, 5]

@@ -48,7 +48,7 @@ pub fn constant_covariance_consistency(
         .zip(&constant)
         .map(|((gt, est), c)| (gt.as_slice(), est.as_slice(), c.as_slice()))
         .collect();
-    Some((sigma, consistency_by_window(&scored, max_window)))
+    Some((sigma, consistency_by_window(&scored, max_window, &[])))
 }
 
 #[cfg(test)]
@@ -104,7 +104,7 @@ mod tests {
             est.push(*est.last().unwrap() * step_est);
             covs.push(Matrix6::identity() * scale(i) * scale(i));
         }
-        let network = consistency_by_window(&[(&gt, &est, &covs)], 1);
+        let network = consistency_by_window(&[(&gt, &est, &covs)], 1, &[]);
         let (sigma, constant) = constant_covariance_consistency(
             &[(gt.clone(), est.clone())],
             &[(gt.clone(), est.clone())],
@@ -119,7 +119,7 @@ mod tests {
         );
         for factor in [0.25, 4.0] {
             let c = vec![sigma * factor; steps];
-            let other = consistency_by_window(&[(&gt, &est, &c)], 1);
+            let other = consistency_by_window(&[(&gt, &est, &c)], 1, &[]);
             assert!(
                 other[0].gaussian_nll > constant[0].gaussian_nll,
                 "factor {factor}"

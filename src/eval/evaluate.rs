@@ -13,7 +13,7 @@ use super::umeyama::Similarity;
 use super::weighting::{weighting_curve, WeightingPoint};
 use crate::lie::compound::{propagate, Order};
 use crate::lie::{pose_file::relative_poses, Pose};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use nalgebra::Matrix6;
 use serde::Serialize;
 
@@ -68,6 +68,10 @@ pub struct EvalFigures {
     /// The consistency figures over every sequence's steps and windows.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub consistency: Option<Vec<Consistency>>,
+    /// The step errors' correlation at lags 1, 2, ... that the windows were
+    /// compounded with (recorded by the covariances' writer); empty: the
+    /// steps taken as independent.
+    pub window_lag_correlation: Vec<[f64; 6]>,
 }
 
 /// Where the global covariances of the ellipses came from.
@@ -129,7 +133,7 @@ pub fn evaluate(
         let consistency = s
             .step_cov
             .as_ref()
-            .map(|c| consistency_by_window(&[(&s.gt, &s.est, c)], MAX_WINDOW));
+            .map(|c| consistency_by_window(&[(&s.gt, &s.est, c)], MAX_WINDOW, &s.lag_correlation));
         let global_cov = match (&s.global_cov, &s.step_cov) {
             (Some(g), _) => Some((g.clone(), GlobalCovSource::File)),
             (None, Some(c)) if !s.est.is_empty() => {
@@ -186,13 +190,29 @@ pub fn evaluate(
                 .map(|c| (s.gt.as_slice(), s.est.as_slice(), c.as_slice()))
         })
         .collect();
-    let consistency = (!tracks.is_empty()).then(|| consistency_by_window(&tracks, MAX_WINDOW));
+    // One model's covariances: every sequence with the same correlations.
+    let with_covariances: Vec<&SequenceInput> =
+        inputs.iter().filter(|s| s.step_cov.is_some()).collect();
+    let lags = with_covariances
+        .first()
+        .map(|s| s.lag_correlation.clone())
+        .unwrap_or_default();
+    if let Some(other) = with_covariances.iter().find(|s| s.lag_correlation != lags) {
+        bail!(
+            "{} and {}: their covariances were written with different lag correlations (another model or recalibration); score them apart",
+            with_covariances[0].est_path.display(),
+            other.est_path.display()
+        );
+    }
+    let consistency =
+        (!tracks.is_empty()).then(|| consistency_by_window(&tracks, MAX_WINDOW, &lags));
     Ok(Evaluation {
         figures: EvalFigures {
             sequences,
             pooled,
             mean_of_sequences,
             consistency,
+            window_lag_correlation: lags,
         },
         details,
     })

@@ -21,6 +21,43 @@ pub struct SequenceInput {
     pub step_cov: Option<Vec<Matrix6<f64>>>,
     /// One per frame, read from `<est stem>_global_cov.txt` beside the estimate.
     pub global_cov: Option<Vec<Matrix6<f64>>>,
+    /// The correlation of the step errors at lags 1, 2, ... that the
+    /// writer of the step covariances recorded in its manifest (`uvo
+    /// infer` with a recalibration fitted with lags); empty: none.
+    pub lag_correlation: Vec<[f64; 6]>,
+}
+
+/// The lag correlations recorded with a step covariance file: its
+/// manifest group's `lag_correlation`, checked as a recalibration checks them.
+fn recorded_lag_correlation(cov_file: &Path) -> Result<Vec<[f64; 6]>> {
+    let Some(detail) = crate::output_manifest::detail_of(cov_file)? else {
+        return Ok(Vec::new());
+    };
+    let Some(value) = detail.get("lag_correlation") else {
+        return Ok(Vec::new());
+    };
+    let lags: Vec<[f64; 6]> = serde_json::from_value(value.clone()).with_context(|| {
+        format!(
+            "{}: the manifest's lag_correlation of {} is not a list of 6 numbers a lag",
+            cov_file
+                .with_file_name(crate::output_manifest::MANIFEST_NAME)
+                .display(),
+            cov_file.display()
+        )
+    })?;
+    if let Some((d, a, r)) = lags.iter().enumerate().find_map(|(d, l)| {
+        l.iter()
+            .position(|r| !(r.is_finite() && r.abs() <= 1.0))
+            .map(|a| (d, a, l[a]))
+    }) {
+        bail!(
+            "{}: the manifest's lag {} correlation of axis {a} for {} is {r}: it must lie in [-1, 1]",
+            cov_file.with_file_name(crate::output_manifest::MANIFEST_NAME).display(),
+            d + 1,
+            cov_file.display()
+        );
+    }
+    Ok(lags)
 }
 
 fn stem(path: &Path) -> String {
@@ -159,10 +196,12 @@ pub fn read_sequences(gt: &Path, est: &Path, cov: Option<&Path>) -> Result<Vec<S
     let mut out = Vec::with_capacity(triples.len());
     for (name, gt_path, est_path) in triples {
         let (gt, est) = read_pose_pair(&gt_path, &est_path)?;
+        let mut lag_correlation = Vec::new();
         let step_cov = match cov {
             None => None,
             Some(c) => {
                 let path = step_cov_path(c, &name)?;
+                lag_correlation = recorded_lag_correlation(&path)?;
                 let covs = read_covariances(&path, true)?;
                 if covs.len() != gt.len() - 1 {
                     bail!(
@@ -203,6 +242,7 @@ pub fn read_sequences(gt: &Path, est: &Path, cov: Option<&Path>) -> Result<Vec<S
             est,
             step_cov,
             global_cov,
+            lag_correlation,
         });
     }
     Ok(out)

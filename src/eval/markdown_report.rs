@@ -106,7 +106,7 @@ pub fn markdown_report(
         let _ = writeln!(
             s,
             "## Uncertainty consistency, all sequences\n\n{}",
-            super::consistency::markdown(c)
+            super::consistency::markdown(c, &f.window_lag_correlation)
         );
     }
     if details.iter().any(|d| d.global_cov.is_some()) {

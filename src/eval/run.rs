@@ -25,6 +25,9 @@ pub struct EvalOptions {
     pub report: Option<PathBuf>,
     /// Draw an ellipse every this many frames.
     pub ellipse_every: usize,
+    /// Compound windows as if the steps' errors were independent, ignoring
+    /// the lag correlations the covariances' writer recorded.
+    pub independent_windows: bool,
 }
 
 pub struct EvalOutcome {
@@ -77,7 +80,12 @@ pub fn plots_dir(plots: Option<&Path>, report: Option<&Path>) -> Option<PathBuf>
 }
 
 pub fn run_eval(opts: &EvalOptions) -> Result<EvalOutcome> {
-    let inputs = read_sequences(&opts.gt, &opts.est, opts.cov.as_deref())?;
+    let mut inputs = read_sequences(&opts.gt, &opts.est, opts.cov.as_deref())?;
+    if opts.independent_windows {
+        for s in &mut inputs {
+            s.lag_correlation.clear();
+        }
+    }
     let fixed = match &opts.fixed_interval_from {
         Some((e, g)) => Some(fit_fixed_interval(e, g)?),
         None => None,

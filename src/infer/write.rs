@@ -12,6 +12,7 @@ use super::sequence::SequencePrediction;
 use crate::files::Staged;
 use crate::lie::covariance_file::format_covariances;
 use crate::lie::pose_file::format_poses;
+use crate::model::recalibration::Recalibration;
 use crate::output_manifest;
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
@@ -83,13 +84,29 @@ pub fn commit_predictions(
     output_manifest::finish_groups(out, WRITER, &groups)
 }
 
-/// Stages and commits one sequence (the library's callers write one at a time).
-pub fn write_prediction(out: &Path, name: &str, p: &SequencePrediction) -> Result<Vec<PathBuf>> {
+/// Stages and commits one sequence (the library's callers write one at a
+/// time), its manifest group recording `detail` (see [`covariance_detail`]).
+pub fn write_prediction(
+    out: &Path,
+    name: &str,
+    p: &SequencePrediction,
+    detail: &serde_json::Value,
+) -> Result<Vec<PathBuf>> {
     crate::files::remove_stale_temporaries(out);
     let staged = stage_prediction(out, name, p)?;
     let paths = staged.paths();
-    commit_predictions(out, vec![staged], &serde_json::json!({}))?;
+    commit_predictions(out, vec![staged], detail)?;
     Ok(paths)
+}
+
+/// What the readers of the step covariances need recorded beside them: the
+/// lag correlations of the errors of the recalibration applied, with which
+/// `uvo eval` compounds windows (`lie::correlated_window`); `{}` without.
+pub fn covariance_detail(applied: Option<&Recalibration>) -> serde_json::Value {
+    match applied.filter(|r| !r.lag_correlation.is_empty()) {
+        Some(r) => serde_json::json!({ "lag_correlation": r.lag_correlation }),
+        None => serde_json::json!({}),
+    }
 }
 
 /// What the manifest records of the run that wrote a group: the checkpoint

@@ -126,7 +126,7 @@ pub fn compound_definite(
 /// Semi-definite as the covariance files' reader counts it. A matrix with
 /// non-finite entries counts as semi-definite here: it is left for
 /// `first_overflow`'s callers to refuse (and the eigensolver would not end).
-fn semi_definite(m: &Matrix6<f64>) -> bool {
+pub(crate) fn semi_definite(m: &Matrix6<f64>) -> bool {
     m.iter().any(|v| !v.is_finite())
         || definiteness_problem(m, Definiteness::SemiDefinite).is_none()
 }

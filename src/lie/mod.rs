@@ -3,6 +3,7 @@
 
 pub mod c_format;
 pub mod compound;
+pub mod correlated_window;
 pub mod covariance_file;
 pub mod pose_file;
 pub mod se3;

@@ -9,6 +9,13 @@
 //! every axis's mean `z^2` there is 1; correlations are kept. It corrects an
 //! interval that is too wide or too narrow on an axis, not one that does not
 //! move with the error (a scaling keeps every rank).
+//!
+//! The correlation of the errors in time: per axis and lag `d = 1..L`,
+//! `r_a(d) = sum_t z_{t,a} z_{t+d,a} / sum_t z_{t,a}^2` over the fitting
+//! sequences (`z = e / sigma`, not centred: a lasting bias is what it
+//! measures), which windows of consecutive steps compound with
+//! (`lie::correlated_window`). Dividing every lag by the same sum keeps the
+//! correlations of any window of at most `L + 1` steps a covariance.
 
 use anyhow::{bail, Context, Result};
 use nalgebra::{Matrix6, Vector6};
@@ -25,6 +32,11 @@ pub struct Recalibration {
     pub steps: usize,
     /// What it was fitted on (data and sequences), for the record.
     pub fitted_on: String,
+    /// Per axis, the correlation of the standardised step errors at lags
+    /// 1, 2, ... (`lag_correlation[d - 1]`); empty: steps independent (and
+    /// every recalibration written before it was fitted).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lag_correlation: Vec<[f64; 6]>,
 }
 
 impl Recalibration {
@@ -57,9 +69,50 @@ impl Recalibration {
             sigma_scale,
             steps: errors.len(),
             fitted_on,
+            lag_correlation: Vec::new(),
         };
         r.check().context("the fitting steps' covariances")?;
         Ok(r)
+    }
+
+    /// Fits the lag correlations `1..=max_lag` of the errors of each
+    /// sequence in `sequences` (its errors and covariances, in frame order),
+    /// pooled; a scale per axis does not change them.
+    pub fn fit_lag_correlation(
+        &mut self,
+        sequences: &[(Vec<Vector6<f64>>, Vec<Matrix6<f64>>)],
+        max_lag: usize,
+    ) -> Result<()> {
+        let standardised: Vec<Vec<Vector6<f64>>> = sequences
+            .iter()
+            .map(|(errors, covariances)| {
+                errors
+                    .iter()
+                    .zip(covariances)
+                    .map(|(e, s)| Vector6::from_fn(|a, _| e[a] / s[(a, a)].sqrt()))
+                    .collect()
+            })
+            .collect();
+        let squares: [f64; 6] = std::array::from_fn(|a| {
+            standardised
+                .iter()
+                .flatten()
+                .map(|z| z[a] * z[a])
+                .sum::<f64>()
+        });
+        self.lag_correlation = (1..=max_lag)
+            .map(|d| {
+                std::array::from_fn(|a| {
+                    let products: f64 = standardised
+                        .iter()
+                        .flat_map(|z| z.iter().zip(z.iter().skip(d)))
+                        .map(|(x, y)| x[a] * y[a])
+                        .sum();
+                    products / squares[a]
+                })
+            })
+            .collect();
+        self.check().context("the fitting steps' lag correlations")
     }
 
     fn check(&self) -> Result<()> {
@@ -70,6 +123,18 @@ impl Recalibration {
             .find(|(_, d)| !(d.is_finite() && **d > 0.0))
         {
             bail!("sigma scale of axis {a} is {d}: it must be a positive finite number");
+        }
+        for (d, lag) in self.lag_correlation.iter().enumerate() {
+            if let Some((a, r)) = lag
+                .iter()
+                .enumerate()
+                .find(|(_, r)| !(r.is_finite() && r.abs() <= 1.0))
+            {
+                bail!(
+                    "lag {} correlation of axis {a} is {r}: it must lie in [-1, 1]",
+                    d + 1
+                );
+            }
         }
         Ok(())
     }
@@ -142,14 +207,80 @@ mod tests {
         assert!((corr(&t) - corr(&s)).abs() < 1e-12);
     }
 
+    /// AR(1) errors per axis (`r(d) = a^d`), each sequence on its own
+    /// sigmas: the fit finds the lags, whatever the sigmas' scale.
+    #[test]
+    fn the_lag_correlations_of_ar1_errors_are_recovered() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+        let a = [0.9, 0.0, 0.95, 0.5, -0.4, 0.3];
+        let sequences: Vec<(Vec<Vector6<f64>>, Vec<Matrix6<f64>>)> = (0..4)
+            .map(|_| {
+                let mut z = Vector6::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal));
+                let (mut errors, mut covs) = (Vec::new(), Vec::new());
+                for t in 0..5000 {
+                    if t > 0 {
+                        z = Vector6::from_fn(|x, _| {
+                            a[x] * z[x]
+                                + (1.0f64 - a[x] * a[x]).sqrt()
+                                    * rng.sample::<f64, _>(StandardNormal)
+                        });
+                    }
+                    let sigma =
+                        Vector6::from_fn(|x, _| 1e-3 * (1.0 + (t % 5) as f64) * (x + 1) as f64);
+                    covs.push(Matrix6::from_diagonal(&sigma.component_mul(&sigma)));
+                    errors.push(z.component_mul(&sigma));
+                }
+                (errors, covs)
+            })
+            .collect();
+        let mut r = Recalibration {
+            sigma_scale: [1.0; 6],
+            steps: 0,
+            fitted_on: String::new(),
+            lag_correlation: vec![],
+        };
+        r.fit_lag_correlation(&sequences, 3).unwrap();
+        assert_eq!(r.lag_correlation.len(), 3);
+        for (d, lag) in r.lag_correlation.iter().enumerate() {
+            for x in 0..6 {
+                let expected = a[x].powi(d as i32 + 1);
+                assert!(
+                    (lag[x] - expected).abs() < 0.04,
+                    "lag {} axis {x}: {} vs {expected}",
+                    d + 1,
+                    lag[x]
+                );
+            }
+        }
+    }
+
     #[test]
     fn metadata_round_trips_and_a_bad_scale_is_refused_naming_the_file() {
         let r = Recalibration {
             sigma_scale: [1.0, 2.0, 0.5, 1.0, 1.0, 3.0],
             steps: 10,
             fitted_on: "x".into(),
+            lag_correlation: vec![],
         };
+        // Written before the lags existed: read as steps independent.
+        let old = r#"{"sigma_scale":[1,2,0.5,1,1,3],"steps":10,"fitted_on":"x"}"#;
+        assert_eq!(
+            Recalibration::from_json(old, std::path::Path::new("o")).unwrap(),
+            r
+        );
+        let mut lagged = r.clone();
+        lagged.lag_correlation = vec![[0.9, 0.5, 0.1, 0.0, -0.2, 1.0]];
         let path = std::path::Path::new("m.safetensors");
+        assert_eq!(
+            Recalibration::from_json(&lagged.to_json(), path).unwrap(),
+            lagged
+        );
+        lagged.lag_correlation[0][3] = 1.5;
+        let err = format!(
+            "{:#}",
+            Recalibration::from_json(&lagged.to_json(), path).unwrap_err()
+        );
+        assert!(err.contains("lag 1 correlation of axis 3"), "{err}");
         assert_eq!(Recalibration::from_json(&r.to_json(), path).unwrap(), r);
         let bad = r.to_json().replace("0.5", "-0.5");
         let err = format!("{:#}", Recalibration::from_json(&bad, path).unwrap_err());

@@ -52,7 +52,7 @@ pub fn model_consistency(
         .zip(&covs)
         .map(|((s, e), c)| (s.gt.as_slice(), e.as_slice(), c.as_slice()))
         .collect();
-    Some(consistency_by_window(&tracks, MAX_WINDOW))
+    Some(consistency_by_window(&tracks, MAX_WINDOW, &[]))
 }
 
 /// Rows per window for the seeds of one loss (seeds without usable covariances left out).

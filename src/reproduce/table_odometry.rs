@@ -42,6 +42,7 @@ pub fn score(
             est: est.clone(),
             step_cov: None,
             global_cov: None,
+            lag_correlation: Vec::new(),
         })
         .collect();
     Ok(evaluate(&inputs, Alignment::None, None)?.figures)

@@ -18,13 +18,13 @@ use super::trainer::{best_checkpoint_path, last_checkpoint_path, train, TrainOut
 use crate::data::sequences::{open_sequence, sequence_frames};
 use crate::data::synth::{self, SynthConfig};
 use crate::eval::ate::Alignment;
-use crate::eval::consistency::{axis_cells, Consistency, MAX_WINDOW};
+use crate::eval::consistency::{axis_cells, window_model, Consistency, MAX_WINDOW};
 use crate::eval::constant_covariance::constant_covariance_consistency;
 use crate::eval::run::{run_eval, EvalOptions};
 use crate::files::write_atomic;
 use crate::gpu::Gpu;
 use crate::infer::baseline::{constant_motion_trajectory, mean_relative_pose};
-use crate::infer::write::write_prediction;
+use crate::infer::write::{covariance_detail, write_prediction};
 use crate::infer::Predictor;
 use crate::lie::pose_file::{format_poses, read_poses};
 use crate::model::{Checkpoint, NetworkConfig};
@@ -100,6 +100,7 @@ fn evaluate_dir(
         plots: None,
         report: Some(report.to_path_buf()),
         ellipse_every: 100,
+        independent_windows: false,
     })
 }
 
@@ -240,6 +241,7 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     let mut predictor = Predictor::new(&gpu, &mcfg, 32, None, 0)?;
     predictor.set_parameters(&ck.params)?;
     predictor.set_recalibration(ck.recalibration.clone());
+    let recorded = covariance_detail(ck.recalibration.as_ref());
     let pred_dir = out.join("predictions");
     let base_dir = out.join("baseline");
     let gt_dir = out.join("gt");
@@ -253,7 +255,7 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     for name in &test_names {
         let seq = open_sequence(&test_data, name, &mcfg, true)?;
         let pred = predictor.predict(&sequence_frames(&seq, &mcfg)?)?;
-        write_prediction(&pred_dir, name, &pred)?;
+        write_prediction(&pred_dir, name, &pred, &recorded)?;
         let gt = seq.poses_required()?;
         write_atomic(
             &gt_dir.join(format!("{name}.txt")),
@@ -380,6 +382,7 @@ pub fn run_demo(o: &DemoOptions) -> Result<DemoSummary> {
     uncertainty_section(
         &mut r,
         &windows,
+        &model_eval.evaluation.figures.window_lag_correlation,
         constant.as_ref().map(|c| c.1.as_slice()),
         bundled,
     )?;
@@ -455,6 +458,7 @@ const BUNDLED_MODEL_PAIRS: f64 = 102_400.0;
 fn uncertainty_section(
     r: &mut String,
     windows: &[Consistency],
+    lag_correlation: &[[f64; 6]],
     constant: Option<&[Consistency]>,
     bundled: bool,
 ) -> Result<()> {
@@ -476,7 +480,7 @@ fn uncertainty_section(
     } else {
         "the demo's training sequences (the ones this model was trained on)"
     };
-    writeln!(r, "\nOver windows of k steps (the step covariances compounded to 4th order against the composed motion), with the Gaussian NLL of a constant covariance fitted on {fitted_on}; lower NLL is better:\n")?;
+    writeln!(r, "\nOver windows of k steps (the step covariances compounded to 4th order {} against the composed motion), with the Gaussian NLL of a constant covariance fitted on {fitted_on} (its steps as independent); lower NLL is better:\n", window_model(lag_correlation))?;
     writeln!(
         r,
         "| window (steps) | NEES 6-D mean (ideal 6) | in chi2(6) 95 % band | NLL, network (nats) | NLL, constant covariance |\n| --- | --- | --- | --- | --- |"

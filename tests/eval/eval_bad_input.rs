@@ -34,6 +34,7 @@ fn options(dir: &Path, gt: PathBuf, est: PathBuf, cov: Option<PathBuf>) -> EvalO
         plots: Some(dir.join("plots")),
         report: Some(dir.join("report.md")),
         ellipse_every: 10,
+        independent_windows: false,
     }
 }
 

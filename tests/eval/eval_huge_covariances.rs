@@ -20,6 +20,7 @@ fn input(step_cov: Matrix6<f64>, global_cov: Option<Vec<Matrix6<f64>>>) -> Seque
         est: n.est,
         step_cov: Some(vec![step_cov; 300]),
         global_cov,
+        lag_correlation: Vec::new(),
     }
 }
 

@@ -12,5 +12,6 @@ mod eval_calibration;
 mod eval_cli;
 mod eval_huge_covariances;
 mod eval_kitti_metric;
+mod eval_lag_correlation;
 mod eval_propagation;
 mod propagate_cli;

@@ -72,7 +72,7 @@ fn streaming_equals_batch_inference() {
 
     // The files: N poses, N-1 step covariances, N global covariances.
     let out = root.join("out");
-    write_prediction(&out, "00", &pred).unwrap();
+    write_prediction(&out, "00", &pred, &serde_json::json!({})).unwrap();
     let count = |f: &str, fields: usize| {
         let text = std::fs::read_to_string(out.join(f)).unwrap();
         assert!(
