@@ -11,7 +11,7 @@ use super::kitti_metric::{
 use super::rpe::one_frame_rpe;
 use super::umeyama::Similarity;
 use super::weighting::{weighting_curve, WeightingPoint};
-use crate::lie::compound::{propagate, Order};
+use crate::lie::correlated_window::propagate_correlated;
 use crate::lie::{pose_file::relative_poses, Pose};
 use anyhow::{bail, Context, Result};
 use nalgebra::Matrix6;
@@ -78,7 +78,8 @@ pub struct EvalFigures {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GlobalCovSource {
     File,
-    /// Propagated from the per-step covariances (4th-order compounding).
+    /// Propagated from the per-step covariances (4th-order compounding,
+    /// with the lag correlations the covariances' writer recorded).
     Propagated,
 }
 
@@ -139,7 +140,7 @@ pub fn evaluate(
             (None, Some(c)) if !s.est.is_empty() => {
                 let steps = c.len().min(s.est.len() - 1);
                 Some((
-                    propagate(&s.est[..=steps], &c[..steps], Order::Fourth),
+                    propagate_correlated(&s.est[..=steps], &c[..steps], &s.lag_correlation),
                     GlobalCovSource::Propagated,
                 ))
             }

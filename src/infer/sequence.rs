@@ -7,7 +7,7 @@ use super::decode::{combine_samples, decode_step, StepEstimate};
 use crate::data::cache::FrameStack;
 use crate::data::frames::normalise_into;
 use crate::gpu::Gpu;
-use crate::lie::compound::{propagate, Order};
+use crate::lie::correlated_window::propagate_correlated;
 use crate::lie::pose_file::chain;
 use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
@@ -19,6 +19,10 @@ use std::sync::Arc;
 
 pub struct SequencePrediction {
     pub steps: Vec<StepEstimate>,
+    /// The correlation of the step errors at lags 1, 2, ... of the
+    /// recalibration applied (empty: the steps independent), with which
+    /// the global covariances are compounded.
+    pub lag_correlation: Vec<[f64; 6]>,
 }
 
 impl SequencePrediction {
@@ -32,12 +36,13 @@ impl SequencePrediction {
     pub fn step_covariances(&self) -> Vec<Matrix6<f64>> {
         self.steps.iter().map(|s| s.covariance).collect()
     }
-    /// Covariance of every global pose, 4th-order compounding (`uvo propagate`).
+    /// Covariance of every global pose, 4th-order compounding (`uvo
+    /// propagate`), the steps' errors correlated at `lag_correlation`.
     pub fn global_covariances(&self) -> Vec<Matrix6<f64>> {
-        propagate(
+        propagate_correlated(
             &self.global_poses(),
             &self.step_covariances(),
-            Order::Fourth,
+            &self.lag_correlation,
         )
     }
 }
@@ -192,6 +197,13 @@ impl Predictor {
             }
             done += real;
         }
-        Ok(SequencePrediction { steps })
+        Ok(SequencePrediction {
+            steps,
+            lag_correlation: self
+                .recalibration
+                .as_ref()
+                .map(|r| r.lag_correlation.clone())
+                .unwrap_or_default(),
+        })
     }
 }

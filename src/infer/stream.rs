@@ -10,6 +10,7 @@ use super::decode::decode_step;
 use crate::data::frames::normalise_into;
 use crate::gpu::Gpu;
 use crate::lie::compound::{compound_definite, Order};
+use crate::lie::correlated_window::CrossTerms;
 use crate::lie::Pose;
 use crate::model::network::{Network, NetworkOptions};
 use crate::model::recalibration::Recalibration;
@@ -55,9 +56,17 @@ pub struct Odometry {
     images: Vec<f32>,
     frames_seen: u64,
     global: Pose,
+    /// The global covariance with the steps taken as independent, and the
+    /// cross terms of their correlation (the recalibration's lags).
+    independent_covariance: Matrix6<f64>,
+    cross: CrossTerms,
     global_covariance: Matrix6<f64>,
     out: [f32; 12],
     recalibration: Option<Recalibration>,
+}
+
+fn lags_of(recalibration: Option<&Recalibration>) -> &[[f64; 6]] {
+    recalibration.map_or(&[], |r| r.lag_correlation.as_slice())
 }
 
 impl Odometry {
@@ -82,6 +91,8 @@ impl Odometry {
             images,
             frames_seen: 0,
             global: Pose::identity(),
+            independent_covariance: Matrix6::zeros(),
+            cross: CrossTerms::new(lags_of(checkpoint.recalibration.as_ref())),
             global_covariance: Matrix6::zeros(),
             out: [0.0; 12],
             recalibration: checkpoint.recalibration.clone(),
@@ -89,8 +100,11 @@ impl Odometry {
     }
 
     /// Replaces the checkpoint's recalibration of the covariances (`None`:
-    /// the network's own, as `--no-recalibration` gives them).
+    /// the network's own, as `--no-recalibration` gives them). It applies
+    /// from the next step on: the global covariance so far is kept as it is.
     pub fn set_recalibration(&mut self, recalibration: Option<Recalibration>) {
+        self.independent_covariance = self.global_covariance;
+        self.cross = CrossTerms::new(lags_of(recalibration.as_ref()));
         self.recalibration = recalibration;
     }
 
@@ -129,12 +143,14 @@ impl Odometry {
         if let Some(r) = &self.recalibration {
             est.covariance = r.apply(&est.covariance);
         }
-        self.global_covariance = compound_definite(
-            &self.global_covariance,
+        self.independent_covariance = compound_definite(
+            &self.independent_covariance,
             &est.covariance,
             &self.global,
             Order::Fourth,
         );
+        self.cross.push(&self.global.adjoint(), &est.covariance);
+        self.global_covariance = self.cross.added_to(&self.independent_covariance);
         self.global = self.global.compose(&est.pose);
         Ok(Some(OdometryStep {
             relative: est.pose,
@@ -147,7 +163,8 @@ impl Odometry {
         &self.global
     }
 
-    /// Its covariance (left perturbation, world frame).
+    /// Its covariance (left perturbation, world frame; the steps' errors
+    /// correlated at the recalibration's lags, as `uvo infer`'s global covariances).
     pub fn global_covariance(&self) -> &Matrix6<f64> {
         &self.global_covariance
     }
@@ -160,6 +177,8 @@ impl Odometry {
         }
         self.frames_seen = 0;
         self.global = Pose::identity();
+        self.independent_covariance = Matrix6::zeros();
+        self.cross = CrossTerms::new(lags_of(self.recalibration.as_ref()));
         self.global_covariance = Matrix6::zeros();
         Ok(())
     }

@@ -13,10 +13,67 @@
 //! `C_ij = D_i R(|i - j|) D_j`: `D_i` the diagonal of step i's standard
 //! deviations, `R(d)` the diagonal of each axis's lag-d correlation of the
 //! standardised errors (`model::recalibration`), zero beyond the lags given.
+//! A chain from frame 0 (`propagate_correlated`, the global covariances)
+//! sums the same cross terms with `A_i = Ad(P_{i-1})`.
 
-use super::compound::{compound_definite, semi_definite, Order};
+use super::compound::{compound_definite, propagate, semi_definite, Order};
 use super::se3::Pose;
-use nalgebra::Matrix6;
+use nalgebra::{Matrix6, Vector6};
+use std::collections::VecDeque;
+
+/// The cross terms of a chain of correlated steps, summed as the steps
+/// come: each step's `A_i D_i` is kept for as many later steps as there are
+/// lags.
+pub struct CrossTerms {
+    lag_correlation: Vec<[f64; 6]>,
+    /// `A_i D_i` of the latest steps, the newest last.
+    recent: VecDeque<Matrix6<f64>>,
+    sum: Matrix6<f64>,
+}
+
+impl CrossTerms {
+    pub fn new(lag_correlation: &[[f64; 6]]) -> CrossTerms {
+        CrossTerms {
+            lag_correlation: lag_correlation.to_vec(),
+            recent: VecDeque::with_capacity(lag_correlation.len() + 1),
+            sum: Matrix6::zeros(),
+        }
+    }
+
+    /// Adds a step of covariance `sigma` whose error moves into the chain's
+    /// frame by `moved` (`Ad` of the chain before it) and returns the sum
+    /// of every cross term so far.
+    pub fn push(&mut self, moved: &Matrix6<f64>, sigma: &Matrix6<f64>) -> Matrix6<f64> {
+        if self.lag_correlation.is_empty() {
+            return self.sum;
+        }
+        let spread =
+            moved * Matrix6::from_diagonal(&Vector6::from_fn(|a, _| sigma[(a, a)].max(0.0).sqrt()));
+        for (earlier, rho) in self.recent.iter().rev().zip(&self.lag_correlation) {
+            let term = earlier
+                * Matrix6::from_diagonal(&Vector6::from_row_slice(rho))
+                * spread.transpose();
+            self.sum += term + term.transpose();
+        }
+        self.recent.push_back(spread);
+        if self.recent.len() > self.lag_correlation.len() {
+            self.recent.pop_front();
+        }
+        self.sum
+    }
+
+    /// `independent` plus the cross terms, where the sum is a covariance
+    /// (lag correlations no Gaussian has can make it not one: then
+    /// `independent` alone).
+    pub fn added_to(&self, independent: &Matrix6<f64>) -> Matrix6<f64> {
+        let total = independent + self.sum;
+        if semi_definite(&total) {
+            total
+        } else {
+            *independent
+        }
+    }
+}
 
 /// The covariance of `relative[0] ... relative[k-1]` given each step's
 /// covariance and the correlation of the errors `lag_correlation[d - 1]`
@@ -37,48 +94,43 @@ pub fn window_covariance(
         return Matrix6::zeros();
     };
     let mut independent = *first;
+    let mut cross = CrossTerms::new(lag_correlation);
+    cross.push(&Matrix6::identity(), first);
     let mut composed = relative[0];
-    // Ad(Tbar_1 ... Tbar_{i-1}) per step: the identity for the first.
-    let mut moved = vec![Matrix6::identity()];
     for (sigma, step) in step_covariances.iter().zip(relative).skip(1) {
         independent = compound_definite(&independent, sigma, &composed, Order::Fourth);
-        moved.push(composed.adjoint());
+        cross.push(&composed.adjoint(), sigma);
         composed = composed * *step;
     }
+    cross.added_to(&independent)
+}
+
+/// `compound::propagate` (the covariance of every global pose, 4th order,
+/// `P_0` certain) with the steps' errors correlated at the lags given.
+pub fn propagate_correlated(
+    global: &[Pose],
+    covariances: &[Matrix6<f64>],
+    lag_correlation: &[[f64; 6]],
+) -> Vec<Matrix6<f64>> {
+    let independent = propagate(global, covariances, Order::Fourth);
     if lag_correlation.is_empty() {
         return independent;
     }
-    let deviations: Vec<[f64; 6]> = step_covariances
-        .iter()
-        .map(|s| std::array::from_fn(|a| s[(a, a)].max(0.0).sqrt()))
-        .collect();
-    let mut cross = Matrix6::zeros();
-    for i in 0..step_covariances.len() {
-        for (d, rho) in lag_correlation.iter().enumerate() {
-            let j = i + d + 1;
-            if j >= step_covariances.len() {
-                break;
-            }
-            let c = Matrix6::from_diagonal(&nalgebra::Vector6::from_fn(|a, _| {
-                deviations[i][a] * rho[a] * deviations[j][a]
-            }));
-            let term = moved[i] * c * moved[j].transpose();
-            cross += term + term.transpose();
-        }
+    let mut cross = CrossTerms::new(lag_correlation);
+    let mut out = Vec::with_capacity(independent.len());
+    out.push(independent[0]);
+    for ((prev, sigma), ind) in global.iter().zip(covariances).zip(&independent[1..]) {
+        cross.push(&prev.adjoint(), sigma);
+        out.push(cross.added_to(ind));
     }
-    let total = independent + cross;
-    if semi_definite(&total) {
-        total
-    } else {
-        independent
-    }
+    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lie::pose_file::chain;
     use crate::lie::se3;
-    use nalgebra::Vector6;
     use rand::{Rng, SeedableRng};
     use rand_distr::StandardNormal;
 
@@ -161,6 +213,31 @@ mod tests {
             "with the cross terms: NEES {with}"
         );
         assert!(without > 12.0, "as independent: NEES {without}");
+    }
+
+    /// The global covariance of every frame is the window from frame 0 to
+    /// it; without lags it is `propagate`'s.
+    #[test]
+    fn the_chain_from_frame_zero_is_the_window_to_each_frame() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(4);
+        let steps: Vec<Pose> = (0..9).map(|_| step(&mut rng)).collect();
+        let covs: Vec<Matrix6<f64>> = (0..9).map(|_| diagonal(&mut rng)).collect();
+        let global = chain(&steps);
+        let lags = [
+            [0.8, 0.9, 0.7, 0.6, 0.85, 0.3],
+            [0.6, 0.8, 0.5, 0.3, 0.7, 0.1],
+        ];
+        let chained = propagate_correlated(&global, &covs, &lags);
+        assert_eq!(chained[0], Matrix6::zeros());
+        for n in 1..=9 {
+            let window = window_covariance(&covs[..n], &steps[..n], &lags);
+            let scale = window.norm();
+            assert!((chained[n] - window).norm() <= 1e-9 * scale, "frame {n}");
+        }
+        assert_eq!(
+            propagate_correlated(&global, &covs, &[]),
+            propagate(&global, &covs, Order::Fourth)
+        );
     }
 
     #[test]

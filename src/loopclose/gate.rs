@@ -11,20 +11,22 @@
 //! odometry whose compounded covariance does not hold its drift.
 
 use super::chi_square::quantile6;
-use crate::lie::compound::{propagate, Order};
+use crate::lie::correlated_window::propagate_correlated;
 use crate::lie::pose_file::chain;
 use crate::lie::{se3, Pose};
 use anyhow::{bail, Result};
 use nalgebra::Matrix6;
 
 /// The odometry-implied pose `P_i^-1 P_j` and its covariance (4th-order
-/// compounding of the steps i+1..j, frame i taken as certain).
+/// compounding of the steps i+1..j, frame i taken as certain, the steps'
+/// errors correlated at `lag_correlation`, `lie::correlated_window`).
 /// `steps[k]` is the relative pose of step k+1 (frame k -> k+1), `covs[k]` its covariance.
 pub fn odometry_between(
     steps: &[Pose],
     covs: &[Matrix6<f64>],
     i: usize,
     j: usize,
+    lag_correlation: &[[f64; 6]],
 ) -> (Pose, Matrix6<f64>) {
     assert!(
         i < j && j <= steps.len() && steps.len() == covs.len(),
@@ -32,7 +34,7 @@ pub fn odometry_between(
         steps.len()
     );
     let poses = chain(&steps[i..j]);
-    let sigma = propagate(&poses, &covs[i..j], Order::Fourth);
+    let sigma = propagate_correlated(&poses, &covs[i..j], lag_correlation);
     (
         *poses.last().expect("at least one step"),
         *sigma.last().expect("at least one step"),

@@ -155,7 +155,8 @@ pub fn run(gpu: &Arc<Gpu>, opts: &LoopCloseOptions) -> Result<LoopCloseOutcome> 
             .predict(&pair_frames(&frames, i, j))
             .with_context(|| format!("loop pair {i} -> {j}"))?;
         let est = &pair.steps[0];
-        let (odo_pose, odo_cov) = odometry_between(&steps, &step_covs, i, j);
+        let (odo_pose, odo_cov) =
+            odometry_between(&steps, &step_covs, i, j, &prediction.lag_correlation);
         let result = gate.check(&est.pose, &est.covariance, &odo_pose, &odo_cov);
         checks.push(CandidateCheck {
             candidate: *c,

@@ -115,6 +115,8 @@ fn read_prediction(dir: &Path, name: &str) -> Result<SequencePrediction> {
         );
     }
     Ok(SequencePrediction {
+        // The reproduction's models are scored as trained, not recalibrated.
+        lag_correlation: Vec::new(),
         steps: steps
             .into_iter()
             .zip(covariances)

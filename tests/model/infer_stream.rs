@@ -10,6 +10,7 @@ use uvo::gpu::Gpu;
 use uvo::infer::write::write_prediction;
 use uvo::infer::{Odometry, Predictor};
 use uvo::lie::se3;
+use uvo::model::recalibration::Recalibration;
 use uvo::model::{Checkpoint, NetworkConfig, Parameters};
 
 #[test]
@@ -50,6 +51,39 @@ fn streaming_equals_batch_inference() {
     let gc = pred.global_covariances();
     let dgc = (odo.global_covariance() - gc[10]).abs().max() / gc[10].abs().max();
     assert!(dgc < 1e-4, "global covariance differs by {dgc}");
+    // With a recalibration whose errors last (lag correlations), both
+    // compound the global covariance with them, the same way, and wider.
+    let lagged = Recalibration {
+        sigma_scale: [1.0; 6],
+        steps: 10,
+        fitted_on: "test".into(),
+        lag_correlation: vec![[0.8; 6], [0.5; 6]],
+    };
+    batch.set_recalibration(Some(lagged.clone()));
+    let lagged_pred = batch.predict(&frames).unwrap();
+    let lagged_gc = lagged_pred.global_covariances();
+    let mut lagged_odo = Odometry::new(
+        &gpu,
+        &Checkpoint {
+            params: params.clone(),
+            optimizer: None,
+            recalibration: Some(lagged),
+        },
+    )
+    .unwrap();
+    for k in 0..frames.frames {
+        lagged_odo.step(frames.frame(k)).unwrap();
+    }
+    let d =
+        (lagged_odo.global_covariance() - lagged_gc[10]).abs().max() / lagged_gc[10].abs().max();
+    assert!(d < 1e-4, "lagged global covariance differs by {d}");
+    assert!(
+        lagged_gc[10].trace() > 1.5 * gc[10].trace(),
+        "lags {} against independent {}",
+        lagged_gc[10].trace(),
+        gc[10].trace()
+    );
+    batch.set_recalibration(None);
     // The state really carries: with restarts every 2 steps the third step differs.
     let mut restarted = Predictor::new(&gpu, &cfg, 4, Some(2), 0).unwrap();
     restarted.set_parameters(&params).unwrap();

@@ -64,7 +64,7 @@ fn odometry_span_composes_the_steps_between_the_frames() {
     let covs: Vec<Matrix6<f64>> = (0..6)
         .map(|k| diag([1e-2, 2e-2, 3e-2, 1e-4, (k + 1) as f64 * 1e-4, 2e-4]))
         .collect();
-    let (pose, cov) = odometry_between(&steps, &covs, 2, 5);
+    let (pose, cov) = odometry_between(&steps, &covs, 2, 5, &[]);
     let expected_pose = steps[2] * steps[3] * steps[4];
     assert!((pose.to_matrix() - expected_pose.to_matrix()).abs().max() < 1e-12);
     let c = compound(
@@ -74,7 +74,7 @@ fn odometry_span_composes_the_steps_between_the_frames() {
         Order::Fourth,
     );
     assert!((cov - c).abs().max() < 1e-15);
-    let (one, one_cov) = odometry_between(&steps, &covs, 4, 5);
+    let (one, one_cov) = odometry_between(&steps, &covs, 4, 5, &[]);
     assert_eq!((one, one_cov), (steps[4], covs[4]));
 }
 
