@@ -41,11 +41,11 @@ impl CrossTerms {
     }
 
     /// Adds a step of covariance `sigma` whose error moves into the chain's
-    /// frame by `moved` (`Ad` of the chain before it) and returns the sum
-    /// of every cross term so far.
-    pub fn push(&mut self, moved: &Matrix6<f64>, sigma: &Matrix6<f64>) -> Matrix6<f64> {
+    /// frame by `moved` (`Ad` of the chain before it): its cross terms with
+    /// the steps before it join the sum.
+    pub fn push(&mut self, moved: &Matrix6<f64>, sigma: &Matrix6<f64>) {
         if self.lag_correlation.is_empty() {
-            return self.sum;
+            return;
         }
         let spread =
             moved * Matrix6::from_diagonal(&Vector6::from_fn(|a, _| sigma[(a, a)].max(0.0).sqrt()));
@@ -59,7 +59,6 @@ impl CrossTerms {
         if self.recent.len() > self.lag_correlation.len() {
             self.recent.pop_front();
         }
-        self.sum
     }
 
     /// `independent` plus the cross terms, where the sum is a covariance
