@@ -45,18 +45,15 @@ fn recorded_lag_correlation(cov_file: &Path) -> Result<Vec<[f64; 6]>> {
             cov_file.display()
         )
     })?;
-    if let Some((d, a, r)) = lags.iter().enumerate().find_map(|(d, l)| {
-        l.iter()
-            .position(|r| !(r.is_finite() && r.abs() <= 1.0))
-            .map(|a| (d, a, l[a]))
-    }) {
-        bail!(
-            "{}: the manifest's lag {} correlation of axis {a} for {} is {r}: it must lie in [-1, 1]",
-            cov_file.with_file_name(crate::output_manifest::MANIFEST_NAME).display(),
-            d + 1,
+    crate::model::recalibration::check_lag_correlation(&lags).with_context(|| {
+        format!(
+            "{}: the manifest's lag_correlation of {}",
+            cov_file
+                .with_file_name(crate::output_manifest::MANIFEST_NAME)
+                .display(),
             cov_file.display()
-        );
-    }
+        )
+    })?;
     Ok(lags)
 }
 
