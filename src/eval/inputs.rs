@@ -45,7 +45,7 @@ fn recorded_lag_correlation(cov_file: &Path) -> Result<Vec<[f64; 6]>> {
             cov_file.display()
         )
     })?;
-    crate::model::recalibration::check_lag_correlation(&lags).with_context(|| {
+    crate::lie::correlated_window::check_lag_correlation(&lags).with_context(|| {
         format!(
             "{}: the manifest's lag_correlation of {}",
             cov_file

@@ -18,6 +18,7 @@
 
 use super::compound::{compound_definite, propagate, semi_definite, Order};
 use super::se3::Pose;
+use anyhow::{bail, Result};
 use nalgebra::{Matrix6, Vector6};
 use std::collections::VecDeque;
 
@@ -123,6 +124,23 @@ pub fn propagate_correlated(
         out.push(cross.added_to(ind));
     }
     out
+}
+
+/// Every lag correlation a correlation: finite, within [-1, 1].
+pub fn check_lag_correlation(lags: &[[f64; 6]]) -> Result<()> {
+    for (d, lag) in lags.iter().enumerate() {
+        if let Some((a, r)) = lag
+            .iter()
+            .enumerate()
+            .find(|(_, r)| !(r.is_finite() && r.abs() <= 1.0))
+        {
+            bail!(
+                "lag {} correlation of axis {a} is {r}: it must lie in [-1, 1]",
+                d + 1
+            );
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -124,7 +124,7 @@ impl Recalibration {
         {
             bail!("sigma scale of axis {a} is {d}: it must be a positive finite number");
         }
-        check_lag_correlation(&self.lag_correlation)
+        crate::lie::correlated_window::check_lag_correlation(&self.lag_correlation)
     }
 
     /// The covariance as recalibrated: `D S D`.
@@ -148,23 +148,6 @@ impl Recalibration {
             .with_context(|| format!("{}: metadata {RECALIBRATION_KEY}", file.display()))?;
         Ok(r)
     }
-}
-
-/// Every lag correlation a correlation: finite, within [-1, 1].
-pub fn check_lag_correlation(lags: &[[f64; 6]]) -> Result<()> {
-    for (d, lag) in lags.iter().enumerate() {
-        if let Some((a, r)) = lag
-            .iter()
-            .enumerate()
-            .find(|(_, r)| !(r.is_finite() && r.abs() <= 1.0))
-        {
-            bail!(
-                "lag {} correlation of axis {a} is {r}: it must lie in [-1, 1]",
-                d + 1
-            );
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]
