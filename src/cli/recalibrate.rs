@@ -50,7 +50,6 @@ pub fn run(args: RecalibrateArgs) -> anyhow::Result<()> {
     let gpu = Gpu::new()?;
     let mut predictor = Predictor::new(&gpu, &cfg, 32, None, 0)?;
     predictor.set_parameters(&ck.params)?;
-    let (mut errors, mut covariances) = (Vec::new(), Vec::new());
     let mut sequences = Vec::new();
     for name in &names {
         let seq = open_sequence(&args.data, name, &cfg, args.resize)?;
@@ -64,17 +63,23 @@ pub fn run(args: RecalibrateArgs) -> anyhow::Result<()> {
         let est = pred.global_poses();
         let e = step_residuals(&gt, &est);
         let covs: Vec<_> = pred.step_covariances().into_iter().take(e.len()).collect();
-        covariances.extend(covs.iter().copied());
-        errors.extend(e.iter().copied());
         sequences.push((gt, est, e, covs));
     }
+    let errors: Vec<_> = sequences
+        .iter()
+        .flat_map(|(_, _, e, _)| e.iter().copied())
+        .collect();
+    let covariances: Vec<_> = sequences
+        .iter()
+        .flat_map(|(_, _, _, c)| c.iter().copied())
+        .collect();
     let before = consistency(&errors, &covariances, 1);
     let fitted_on = format!("{} sequences {}", args.data.display(), names.join(","));
     let mut r = Recalibration::fit(&errors, &covariances, fitted_on)
         .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;
     let per_sequence: Vec<_> = sequences
         .iter()
-        .map(|(_, _, e, c)| (e.clone(), c.clone()))
+        .map(|(_, _, e, c)| (e.as_slice(), c.as_slice()))
         .collect();
     r.fit_lag_correlation(&per_sequence, args.lags)
         .with_context(|| format!("--checkpoint {}", args.checkpoint.display()))?;

@@ -66,6 +66,11 @@ impl CrossTerms {
     /// (lag correlations no Gaussian has can make it not one: then
     /// `independent` alone).
     pub fn added_to(&self, independent: &Matrix6<f64>) -> Matrix6<f64> {
+        // No lags, no cross terms: nothing to check (the streaming step's
+        // hot path without a lagged recalibration).
+        if self.lag_correlation.is_empty() {
+            return *independent;
+        }
         let total = independent + self.sum;
         if semi_definite(&total) {
             total

@@ -80,7 +80,7 @@ impl Recalibration {
     /// pooled; a scale per axis does not change them.
     pub fn fit_lag_correlation(
         &mut self,
-        sequences: &[(Vec<Vector6<f64>>, Vec<Matrix6<f64>>)],
+        sequences: &[(&[Vector6<f64>], &[Matrix6<f64>])],
         max_lag: usize,
     ) -> Result<()> {
         let standardised: Vec<Vec<Vector6<f64>>> = sequences
@@ -88,7 +88,7 @@ impl Recalibration {
             .map(|(errors, covariances)| {
                 errors
                     .iter()
-                    .zip(covariances)
+                    .zip(covariances.iter())
                     .map(|(e, s)| Vector6::from_fn(|a, _| e[a] / s[(a, a)].sqrt()))
                     .collect()
             })
@@ -227,7 +227,11 @@ mod tests {
             fitted_on: String::new(),
             lag_correlation: vec![],
         };
-        r.fit_lag_correlation(&sequences, 3).unwrap();
+        let borrowed: Vec<(&[Vector6<f64>], &[Matrix6<f64>])> = sequences
+            .iter()
+            .map(|(e, c)| (e.as_slice(), c.as_slice()))
+            .collect();
+        r.fit_lag_correlation(&borrowed, 3).unwrap();
         assert_eq!(r.lag_correlation.len(), 3);
         for (d, lag) in r.lag_correlation.iter().enumerate() {
             for x in 0..6 {

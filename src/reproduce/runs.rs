@@ -458,6 +458,18 @@ mod tests {
         );
     }
 
+    /// The options of a 1600-step run in `out` (on no world: only compared).
+    fn options_of_1600_steps(out: &str) -> TrainOptions {
+        let mut o = TrainOptions::new(
+            Path::new("/no/such/world"),
+            vec!["00".into()],
+            vec!["01".into()],
+            PathBuf::from(out),
+        );
+        o.steps = Some(1600);
+        o
+    }
+
     /// A run folder holding `as_trained`'s finished (or not) run with its
     /// best at `best_step`.
     fn run_folder(
@@ -484,13 +496,7 @@ mod tests {
     /// with it only where its kept best already lies after the threshold.
     #[test]
     fn a_run_without_select_after_stands_where_its_best_came_after_the_threshold() {
-        let mut now = TrainOptions::new(
-            Path::new("/no/such/world"),
-            vec!["00".into()],
-            vec!["01".into()],
-            PathBuf::from("/r/uvo-seed1"),
-        );
-        now.steps = Some(1600);
+        let mut now = options_of_1600_steps("/r/uvo-seed1");
         now.mean_warmup = 800;
         now.select_after = 1200;
         let mut before = now.clone();
@@ -547,13 +553,7 @@ mod tests {
     /// without its average is an error.
     #[test]
     fn the_scored_checkpoint_is_the_one_the_plan_evaluates() {
-        let mut o = TrainOptions::new(
-            Path::new("/no/such/world"),
-            vec!["00".into()],
-            vec!["01".into()],
-            PathBuf::from("/r/uvo-seed2"),
-        );
-        o.steps = Some(1600);
+        let o = options_of_1600_steps("/r/uvo-seed2");
         let run = run_folder("scored", &o, 1600, Some(1440));
         std::fs::write(best_checkpoint_path(&run), b"best").unwrap();
         let best = finished_model(&run, &o, true, Evaluated::Best).unwrap();
